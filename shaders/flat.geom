@@ -1,0 +1,41 @@
+// Flat shading as defined: the model evaluated once per cell, at its centre (mean of its
+// nodes), with the cell normal (cross product of two edges), flipped for a cell seen from
+// behind. The side is the rasteriser's: the sign of the cell's homogeneous screen area.
+layout(triangles) in;
+layout(triangle_strip, max_vertices = 3) out;
+#include "lighting.glsl"
+#include "surface_color_pars.glsl"
+
+in vec3 g_pos[];
+#ifdef HAS_NODE_COLOR
+in vec3 g_color[];
+#endif
+flat out vec3 f_I;
+
+void main() {
+    vec3 p0 = g_pos[0], p1 = g_pos[1], p2 = g_pos[2];
+    vec3 centre = (p0 + p1 + p2) / 3.0;
+    vec3 N = safe_normalize(cross(p1 - p0, p2 - p0), vec3(0.0, 0.0, 1.0));
+    vec4 c0 = gl_in[0].gl_Position, c1 = gl_in[1].gl_Position, c2 = gl_in[2].gl_Position;
+    float facing = determinant(mat3(c0.xyw, c1.xyw, c2.xyw));
+    if (facing < 0.0) N = -N;
+#ifdef HAS_NODE_COLOR
+    vec3 C = (g_color[0] + g_color[1] + g_color[2]) / 3.0;
+    vec3 I = illuminate(centre, N, C, C);
+#else
+    vec3 Ca = vec3(0.0), Cd = vec3(0.0);
+#ifdef HAS_AMBIENT
+    Ca = u_Ca;
+#endif
+#ifdef HAS_DIFFUSE
+    Cd = u_Cd;
+#endif
+    vec3 I = illuminate(centre, N, Ca, Cd);
+#endif
+    for (int i = 0; i < 3; ++i) {
+        f_I = I;
+        gl_Position = gl_in[i].gl_Position;
+        EmitVertex();
+    }
+    EndPrimitive();
+}

@@ -1,0 +1,16 @@
+// Flat: nodes pass through; the geometry stage evaluates the model once per cell.
+in vec3 a_pos;
+#ifdef HAS_NODE_COLOR
+in vec3 a_color;
+out vec3 g_color;
+#endif
+out vec3 g_pos;
+uniform mat4 u_mvp;
+
+void main() {
+    g_pos = a_pos;
+#ifdef HAS_NODE_COLOR
+    g_color = a_color;
+#endif
+    gl_Position = u_mvp * vec4(a_pos, 1.0);
+}

@@ -1,0 +1,33 @@
+"""viewer: the classic rendering pipeline, exact and fast, headless or in a window.
+
+    import viewer
+    img = viewer.render("bunny.ply", shading="gouraud")      # (H, W, 3) uint8
+    with viewer.Renderer() as r:                             # one context, many frames
+        a = r.render(viewer.load_scene("scene.toml"))
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "Renderer", "render", "load_scene", "load", "compare", "ViewerError"]
+
+from .errors import ViewerError
+from .scene import load, load_scene
+
+
+def __getattr__(name: str):
+    # Heavy pieces import on first use: `import viewer` stays cheap and glfw-free.
+    if name == "Renderer":
+        from .api import Renderer
+
+        return Renderer
+    if name == "render":
+        from .api import render
+
+        return render
+    if name == "compare":
+        from .compare import compare
+
+        return compare
+    raise AttributeError(name)

@@ -1,0 +1,118 @@
+"""The seam between surfaces and GL: EGL (surfaceless), OSMesa, or an existing window context.
+
+EGL and OSMesa share Mesa's dispatch library; use one backend per process.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+from .errors import BackendError
+
+BACKENDS = ("auto", "egl", "osmesa")
+GL_REQUIRE = 330
+
+
+def egl():
+    """A surfaceless EGL context (Mesa's llvmpipe on a machine without a GPU)."""
+    import moderngl
+
+    try:
+        return moderngl.create_context(standalone=True, backend="egl", require=GL_REQUIRE)
+    except Exception as e:
+        raise BackendError(
+            f"EGL: cannot create an OpenGL {GL_REQUIRE // 100}.{GL_REQUIRE % 100 // 10} context "
+            f"({str(e).strip().splitlines()[0] if str(e) else type(e).__name__}); "
+            "install libegl1 and libgl1-mesa-dri, or use --backend osmesa"
+        ) from None
+
+
+class _OSMesaLoader:
+    """moderngl loader over OSMesaGetProcAddress; keeps the OSMesa context alive."""
+
+    OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS = 0x22, 0x1908, 0x30
+    OSMESA_PROFILE, OSMESA_CORE_PROFILE = 0x33, 0x34
+    OSMESA_MAJOR, OSMESA_MINOR = 0x36, 0x37
+
+    def __init__(self) -> None:
+        name = ctypes.util.find_library("OSMesa")
+        lib = None
+        for cand in ([name] if name else []) + ["libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"]:
+            try:
+                lib = ctypes.CDLL(cand)
+                break
+            except OSError:
+                continue
+        if lib is None:
+            raise BackendError("OSMesa: libOSMesa not found; install libosmesa6 (Debian/Ubuntu)")
+        lib.OSMesaCreateContextAttribs.restype = ctypes.c_void_p
+        lib.OSMesaCreateContextAttribs.argtypes = [ctypes.POINTER(ctypes.c_int), ctypes.c_void_p]
+        lib.OSMesaMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint,
+                                          ctypes.c_int, ctypes.c_int]
+        lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
+        lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
+        lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
+        attrs = (ctypes.c_int * 13)(
+            self.OSMESA_FORMAT, self.OSMESA_RGBA, self.OSMESA_DEPTH_BITS, 24,
+            self.OSMESA_PROFILE, self.OSMESA_CORE_PROFILE,
+            self.OSMESA_MAJOR, GL_REQUIRE // 100, self.OSMESA_MINOR, GL_REQUIRE % 100 // 10,
+            0, 0, 0)
+        handle = lib.OSMesaCreateContextAttribs(attrs, None)
+        if not handle:
+            raise BackendError("OSMesa: cannot create an OpenGL 3.3 core context")
+        # We draw into framebuffer objects; OSMesa still wants a (tiny) default buffer.
+        self._buffer = (ctypes.c_ubyte * 16)()
+        if not lib.OSMesaMakeCurrent(handle, self._buffer, 0x1401, 1, 1):  # GL_UNSIGNED_BYTE
+            raise BackendError("OSMesa: cannot make the context current")
+        self.lib, self.handle = lib, handle
+
+    def load_opengl_function(self, name: str) -> int:
+        return self.lib.OSMesaGetProcAddress(name.encode()) or 0
+
+    def release(self) -> None:
+        if self.handle:
+            self.lib.OSMesaDestroyContext(self.handle)
+            self.handle = None
+
+
+def osmesa():
+    import moderngl
+
+    loader = _OSMesaLoader()
+    moderngl.init_context(loader=loader)
+    ctx = moderngl.get_context()
+    ctx.extra = {"osmesa_loader": loader}
+    return ctx
+
+
+def create(backend: str = "auto"):
+    """A headless context: EGL, or OSMesa when EGL is unavailable or asked for."""
+    if backend not in BACKENDS:
+        raise BackendError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
+    if backend == "egl":
+        return egl()
+    if backend == "osmesa":
+        return osmesa()
+    try:
+        return egl()
+    except BackendError as e_egl:
+        try:
+            return osmesa()
+        except BackendError as e_os:
+            raise BackendError(
+                f"no headless OpenGL: {e_egl}; {e_os}. Install libegl1 libgl1-mesa-dri "
+                "(EGL) or libosmesa6 (OSMesa)"
+            ) from None
+
+
+def from_window():
+    """The context of the current window (glfw made it current)."""
+    import moderngl
+
+    return moderngl.create_context(require=GL_REQUIRE)
+
+
+def describe(ctx) -> str:
+    info = ctx.info
+    return f"{info.get('GL_RENDERER', '?')} / {info.get('GL_VERSION', '?')}"

@@ -1,0 +1,401 @@
+"""Geometric model: a mesh file -> float64 nodes, uint32 cells, cell and node normals.
+
+Robust by construction: every threshold is relative to the mesh's extent, soups are merged
+by position before node normals are averaged, nodes at one position share one normal, and
+nodes whose adjacent cell normals cancel fall back to their largest adjacent cell's normal.
+Everything is vectorised (no Python loop over cells or nodes).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MeshError, warn
+
+# Positions closer than extent * 2**-21 (about 5e-7 of the extent) are one node.
+MERGE_BITS = 21
+# A cell whose doubled area is below this share of extent**2 is degenerate (no normal).
+DEGENERATE_AREA = 1e-14
+# A node normal sum shorter than this share of its cell count has cancelled.
+CANCELLED = 1e-6
+
+SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
+
+
+@dataclass
+class Geometry:
+    """One mesh in world space (float64), ready for the renderer.
+
+    `groups[i]` is the position group of node i: nodes at one position share a normal even
+    where colour seams split them.
+    """
+
+    nodes: np.ndarray  # (N, 3) float64, world space
+    cells: np.ndarray  # (M, 3) uint32
+    node_colors: np.ndarray | None = None  # (N, 3) float32 in 0..1
+    file_normals: np.ndarray | None = None  # (N, 3) float64, world space, unit
+    groups: np.ndarray | None = None  # (N,) int64
+    name: str = ""
+    _cell_normals: np.ndarray | None = field(default=None, repr=False)
+    _node_normals: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def extent(self) -> float:
+        lo, hi = self.nodes.min(axis=0), self.nodes.max(axis=0)
+        return float(np.linalg.norm(hi - lo))
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre of the bounding box and the largest node distance from it (float64)."""
+        used = self.nodes
+        centre = (used.min(axis=0) + used.max(axis=0)) * 0.5
+        radius = float(np.sqrt(((used - centre) ** 2).sum(axis=1).max()))
+        return centre, radius
+
+    def cell_normals(self) -> np.ndarray:
+        if self._cell_normals is None:
+            self._cell_normals, _ = cell_normals(self.nodes, self.cells)
+        return self._cell_normals
+
+    def node_normals(self) -> np.ndarray:
+        if self._node_normals is None:
+            self._node_normals = node_normals(self.nodes, self.cells, self.groups)
+        return self._node_normals
+
+
+# --------------------------------------------------------------------------- normals
+
+
+def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit cell normals (cross product of two edges) and doubled areas; degenerate -> 0."""
+    v0 = nodes[cells[:, 0]]
+    e1 = nodes[cells[:, 1]] - v0
+    e2 = nodes[cells[:, 2]] - v0
+    cr = np.cross(e1, e2)
+    area2 = np.sqrt(np.einsum("ij,ij->i", cr, cr))
+    ext = float(np.ptp(nodes, axis=0).max()) if len(nodes) else 0.0
+    ok = area2 > DEGENERATE_AREA * ext * ext
+    unit = np.zeros_like(cr)
+    np.divide(cr, area2[:, None], out=unit, where=ok[:, None])
+    return unit, np.where(ok, area2, 0.0)
+
+
+def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
+    """Group id per node: equal after quantising to a grid of extent * 2**-MERGE_BITS."""
+    if len(nodes) == 0:
+        return np.zeros(0, np.int64), 0
+    lo = nodes.min(axis=0)
+    span = float(np.ptp(nodes, axis=0).max())
+    if span == 0.0:
+        return np.zeros(len(nodes), np.int64), 1
+    levels = (1 << MERGE_BITS) - 1
+    q = np.rint((nodes - lo) * (levels / span)).astype(np.int64)
+    key = (q[:, 0] << (2 * MERGE_BITS)) | (q[:, 1] << MERGE_BITS) | q[:, 2]
+    uniq, inverse = np.unique(key, return_inverse=True)
+    return inverse.reshape(-1).astype(np.int64), len(uniq)
+
+
+def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+    """The lecture's node normal: normalised mean of the adjacent unit cell normals.
+
+    Degenerate cells are left out. Where the mean cancels (double-sided sheets, opposite-wound
+    duplicates) the largest adjacent cell's normal is used; a node with no usable cell gets
+    +z (it is only reached by degenerate cells, which cover no pixels).
+    """
+    if groups is None:
+        groups, n_groups = position_groups(nodes)
+    else:
+        n_groups = int(groups.max()) + 1 if len(groups) else 0
+    unit, area2 = cell_normals(nodes, cells)
+    corner_group = groups[cells].reshape(-1)
+    w = np.repeat(unit, 3, axis=0)
+    acc = np.empty((n_groups, 3))
+    for k in range(3):
+        acc[:, k] = np.bincount(corner_group, weights=w[:, k], minlength=n_groups)
+    count = np.bincount(corner_group, weights=np.repeat(area2 > 0, 3).astype(np.float64),
+                        minlength=n_groups)
+    length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+    bad = length <= CANCELLED * np.maximum(count, 1.0)
+    out = np.zeros_like(acc)
+    good = ~bad
+    out[good] = acc[good] / length[good, None]
+    if bad.any():
+        out[bad] = (0.0, 0.0, 1.0)
+        # Largest adjacent non-degenerate cell, only over the corners of cancelled groups.
+        corner_area = np.repeat(area2, 3)
+        sel = np.nonzero(bad[corner_group] & (corner_area > 0))[0]
+        if len(sel):
+            order = np.lexsort((corner_area[sel], corner_group[sel]))
+            sel = sel[order]
+            g = corner_group[sel]
+            last = np.r_[g[1:] != g[:-1], True]
+            out[g[last]] = unit[sel[last] // 3]
+    return out[groups]
+
+
+# --------------------------------------------------------------------------- loading
+
+
+@dataclass
+class RawMesh:
+    nodes: np.ndarray
+    cells: np.ndarray
+    node_colors: np.ndarray | None
+    cell_colors: np.ndarray | None
+    file_normals: np.ndarray | None
+
+
+def _check_file(path: Path) -> None:
+    name = str(path)
+    if not path.exists():
+        raise MeshError(f"{name}: no such mesh file")
+    if path.is_dir():
+        raise MeshError(f"{name}: is a directory, not a mesh file")
+    ext = path.suffix.lower()
+    if ext not in SUPPORTED:
+        raise MeshError(
+            f"{name}: unsupported mesh format {ext or '(no extension)'!r}; "
+            f"use one of {', '.join(sorted(SUPPORTED))}"
+        )
+    if not os.access(path, os.R_OK):
+        raise MeshError(f"{name}: cannot read the file (permission denied)")
+    size = path.stat().st_size
+    if size == 0:
+        raise MeshError(f"{name}: the file is empty; nothing to draw")
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError):  # pragma: no cover
+        avail = 0
+    # Parsing text formats takes several times the file's size; refuse before trying.
+    if avail and size * 4 > avail:
+        raise MeshError(
+            f"{name}: {size / 2**30:.1f} GiB file is too large for the "
+            f"{avail / 2**30:.1f} GiB of free memory; decimate it first"
+        )
+    if ext == ".stl":
+        _check_binary_stl(path, size)
+
+
+def _check_binary_stl(path: Path, size: int) -> None:
+    """A binary STL (even one whose header says "solid") must be 84 + 50 * count bytes."""
+    with open(path, "rb") as f:
+        head = f.read(84)
+    if size >= 84:
+        count = int.from_bytes(head[80:84], "little")
+        if 84 + 50 * count == size:
+            return  # binary and complete
+    # Not an exact binary STL: fine if it is ASCII text.
+    if head.lstrip()[:5].lower() == b"solid":
+        with open(path, "rb") as f:
+            sample = f.read(4096)
+        if all(b in b"\t\n\r\f\v" or 32 <= b < 127 for b in sample):
+            return
+    if size >= 84:
+        count = int.from_bytes(head[80:84], "little")
+        if size < 84 + 50 * count:
+            raise MeshError(
+                f"{path}: truncated binary STL: header declares {count} cells "
+                f"({84 + 50 * count} bytes) but the file has {size} bytes"
+            )
+    raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary)")
+
+
+def _file_colors(mesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Per-node or per-cell colours the file really carries (not trimesh's defaults)."""
+    visual = getattr(mesh, "visual", None)
+    kind = getattr(visual, "kind", None)
+    if kind == "vertex":
+        return np.asarray(visual.vertex_colors[:, :3], np.float32) / 255.0, None
+    if kind == "face":
+        return None, np.asarray(visual.face_colors[:, :3], np.float32) / 255.0
+    if kind == "texture":
+        mat = getattr(visual, "material", None)
+        ext = path.suffix.lower()
+        color = None
+        has_texture = False
+        if ext in (".glb", ".gltf"):
+            bcf = getattr(mat, "baseColorFactor", None)
+            if bcf is not None:
+                color = np.asarray(bcf[:3], np.float32) / (255.0 if np.max(bcf) > 1 else 1.0)
+            has_texture = getattr(mat, "baseColorTexture", None) is not None
+        elif ext == ".obj" and _obj_has_mtl(path):
+            d = getattr(mat, "diffuse", None)
+            if d is not None:
+                color = np.asarray(d[:3], np.float32) / 255.0
+            has_texture = _obj_mtl_has_map(path)
+        if has_texture:
+            warn(f"{path}: textures are not drawn (the material colour is used)")
+        if color is not None:
+            return None, np.broadcast_to(color, (len(mesh.faces), 3)).copy()
+    return None, None
+
+
+def _obj_mtllibs(path: Path) -> list[Path]:
+    libs = []
+    try:
+        with open(path, "rb") as f:
+            for line in f:
+                if line.startswith(b"mtllib"):
+                    libs.append(path.parent / line[6:].strip().decode("utf-8", "replace"))
+    except OSError:
+        pass
+    return libs
+
+
+def _obj_has_mtl(path: Path) -> bool:
+    return any(p.is_file() for p in _obj_mtllibs(path))
+
+
+def _obj_mtl_has_map(path: Path) -> bool:
+    for p in _obj_mtllibs(path):
+        try:
+            if p.is_file() and b"map_Kd" in p.read_bytes():
+                return True
+        except OSError:
+            pass
+    return False
+
+
+def read_mesh(path: str | Path) -> RawMesh:
+    """Load whatever trimesh loads, unprocessed (we merge with relative tolerances ourselves)."""
+    path = Path(path)
+    _check_file(path)
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(path), force="mesh", process=False)
+    except MemoryError:
+        raise MeshError(f"{path}: too large to load into memory") from None
+    except Exception as e:  # trimesh raises many kinds for malformed files
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise MeshError(f"{path}: cannot parse the file: {msg}") from None
+    if not hasattr(mesh, "faces") or not hasattr(mesh, "vertices"):
+        raise MeshError(f"{path}: holds no triangle mesh (points or lines only?)")
+    nodes = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    if faces.ndim != 2 or (faces.size and faces.shape[1] != 3):
+        raise MeshError(f"{path}: faces are not triangles (shape {faces.shape})")
+    faces = faces.astype(np.int64, copy=False).reshape(-1, 3)
+    if len(faces) == 0 and path.suffix.lower() == ".ply":
+        from .plystrips import read_tristrips
+
+        strips = read_tristrips(path)
+        if strips is not None:
+            faces = strips
+    node_colors, cell_colors = _file_colors(mesh, path)
+    file_normals = None
+    try:
+        if "vertex_normals" in mesh._cache or getattr(mesh, "_vertex_normals", None) is not None:
+            file_normals = np.asarray(mesh.vertex_normals, np.float64)
+    except Exception:  # pragma: no cover - trimesh internals vary by version
+        file_normals = None
+    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals)
+
+
+def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
+          use_file_colors: bool = True, file_normals: bool = False) -> Geometry:
+    """Repair, transform to world space (float64), merge by position, fix winding."""
+    name = str(path)
+    nodes, cells = raw.nodes, raw.cells
+    n_nodes, n_cells = len(nodes), len(cells)
+    if n_cells == 0:
+        raise MeshError(f"{name}: the mesh has no cells (faces); nothing to draw")
+    # --- repair: drop cells with out-of-range or non-finite nodes, or < 3 distinct nodes
+    in_range = ((cells >= 0) & (cells < n_nodes)).all(axis=1)
+    finite_node = np.isfinite(nodes).all(axis=1)
+    safe = np.where(in_range[:, None], cells, 0)
+    finite = finite_node[safe].all(axis=1) & in_range
+    distinct = (safe[:, 0] != safe[:, 1]) & (safe[:, 1] != safe[:, 2]) & (safe[:, 0] != safe[:, 2])
+    keep = in_range & finite & distinct
+    dropped = {
+        "out-of-range": int((~in_range).sum()),
+        "non-finite": int((in_range & ~finite).sum()),
+        "fewer than 3 distinct nodes": int((in_range & finite & ~distinct).sum()),
+    }
+    node_colors = raw.node_colors if use_file_colors else None
+    cell_colors = raw.cell_colors if use_file_colors else None
+    if node_colors is not None and not np.isfinite(node_colors).all():
+        warn(f"{name}: colours contain NaN or inf; file colours dropped")
+        node_colors = None
+    if cell_colors is not None and not np.isfinite(cell_colors).all():
+        warn(f"{name}: colours contain NaN or inf; file colours dropped")
+        cell_colors = None
+    if not keep.all():
+        cells = cells[keep]
+        if cell_colors is not None:
+            cell_colors = cell_colors[keep]
+        parts = ", ".join(f"{v} {k}" for k, v in dropped.items() if v)
+        if len(cells) == 0:
+            raise MeshError(f"{name}: no valid cells left after dropping {parts}; nothing to draw")
+        warn(f"{name}: dropped {int((~keep).sum())} of {n_cells} cells ({parts})")
+    # Keep only the nodes cells use (NaN nodes no cell references must not poison bounds).
+    used = np.zeros(n_nodes, bool)
+    used[cells.reshape(-1)] = True
+    if not used.all():
+        remap = np.cumsum(used) - 1
+        nodes = nodes[used]
+        cells = remap[cells]
+        if node_colors is not None:
+            node_colors = node_colors[used]
+        fnormals = raw.file_normals[used] if raw.file_normals is not None else None
+    else:
+        fnormals = raw.file_normals
+    # --- per-cell colours become per-node colours by splitting nodes at cell corners
+    if cell_colors is not None:
+        corner = cells.reshape(-1)
+        nodes = nodes[corner]
+        node_colors = np.repeat(cell_colors, 3, axis=0)
+        fnormals = fnormals[corner] if fnormals is not None else None
+        cells = np.arange(len(corner), dtype=np.int64).reshape(-1, 3)
+    # --- to world space in float64
+    if matrix is not None:
+        nodes = nodes @ matrix[:3, :3].T + matrix[:3, 3]
+        if fnormals is not None:
+            nm = np.linalg.inv(matrix[:3, :3]).T
+            fnormals = fnormals @ nm.T
+        if np.linalg.det(matrix[:3, :3]) < 0:
+            cells = cells[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
+    if not np.isfinite(nodes).all():
+        raise MeshError(f"{name}: node coordinates overflow after the transform")
+    # --- merge by position (relative tolerance); colour seams keep their nodes
+    groups, n_groups = position_groups(nodes)
+    if node_colors is None and fnormals is None and n_groups < len(nodes):
+        first = np.full(n_groups, len(nodes), np.int64)
+        np.minimum.at(first, groups, np.arange(len(nodes)))
+        nodes = nodes[first]
+        cells = groups[cells]
+        groups = np.arange(n_groups, dtype=np.int64)
+        distinct = (cells[:, 0] != cells[:, 1]) & (cells[:, 1] != cells[:, 2]) & (
+            cells[:, 0] != cells[:, 2])
+        if not distinct.all():
+            cells = cells[distinct]
+            if len(cells) == 0:
+                raise MeshError(f"{name}: every cell is smaller than the merge tolerance")
+    if fnormals is not None:
+        ln = np.linalg.norm(fnormals, axis=1)
+        ok = np.isfinite(ln) & (ln > 0)
+        fnormals = np.divide(fnormals, ln[:, None], out=np.zeros_like(fnormals), where=ok[:, None])
+    geo = Geometry(nodes=nodes, cells=cells.astype(np.uint32), node_colors=node_colors,
+                   file_normals=fnormals, groups=groups, name=name)
+    if file_normals:
+        if fnormals is None:
+            warn(f"{name}: the file has no normals; computing node normals from cells")
+        else:
+            bad = ~np.isfinite(fnormals).all(axis=1) | (np.abs(fnormals).sum(axis=1) == 0)
+            if bad.any():
+                # File normals that are zero (many STLs) fall back to computed ones there.
+                computed = geo.node_normals()
+                fnormals = np.where(bad[:, None], computed, fnormals)
+            geo._node_normals = fnormals
+    return geo
+
+
+def load_geometry(path: str | Path, matrix: np.ndarray | None = None, *,
+                  use_file_colors: bool = True, file_normals: bool = False) -> Geometry:
+    """Read, repair and prepare a mesh for rendering."""
+    path = Path(path)
+    return build(read_mesh(path), path, matrix, use_file_colors=use_file_colors,
+                 file_normals=file_normals)

@@ -1,0 +1,77 @@
+"""Raster display, headless: pixels -> PNG (atomic write, scene and command in text chunks),
+and the "shading summarized" side-by-side image with labels in the font shipped in assets/.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ViewerError
+
+LABEL_HEIGHT = 28
+
+
+def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None = None) -> Path:
+    """Write atomically: a temp file in the same folder, renamed over the target on success."""
+    from PIL import Image, PngImagePlugin
+
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ViewerError(f"{path}: the output folder {folder} does not exist")
+    mode = "RGBA" if image.shape[2] == 4 else "RGB"
+    info = PngImagePlugin.PngInfo()
+    for k, v in (text or {}).items():
+        info.add_itxt(k, v)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            Image.fromarray(np.ascontiguousarray(image), mode).save(f, format="PNG", pnginfo=info)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return path
+
+
+def _font(size: int):
+    from importlib.resources import files
+
+    from PIL import ImageFont
+
+    return ImageFont.truetype(str(files("viewer.assets").joinpath("DejaVuSans.ttf")), size)
+
+
+def side_by_side(images: list[np.ndarray], labels: list[str]) -> np.ndarray:
+    """Panels left to right, each with its label centred in a strip below it."""
+    from PIL import Image, ImageDraw
+
+    h, w, c = images[0].shape
+    out = np.zeros((h + LABEL_HEIGHT, w * len(images), c), np.uint8)
+    if c == 4:
+        out[h:, :, 3] = 255
+    for i, img in enumerate(images):
+        out[:h, i * w:(i + 1) * w] = img
+    strip = Image.fromarray(out[h:, :, :3].copy(), "RGB")
+    draw = ImageDraw.Draw(strip)
+    font = _font(16)
+    for i, label in enumerate(labels):
+        x0, y0, x1, y1 = draw.textbbox((0, 0), label, font=font)
+        draw.text((i * w + (w - (x1 - x0)) / 2 - x0, (LABEL_HEIGHT - (y1 - y0)) / 2 - y0),
+                  label, font=font, fill=(255, 255, 255))
+    out[h:, :, :3] = np.asarray(strip)
+    return out
+
+
+def read_png_text(path: str | Path) -> dict[str, str]:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return dict(getattr(im, "text", {}) or {})

@@ -1,0 +1,110 @@
+"""What a scene needs: the program variant (defines) and the buffers of each mesh.
+
+Pure Python, no GL: the renderer compiles and uploads exactly what this says, `--explain`
+prints it, and tests check it as text. Structure (methods, light kinds and counts, terms
+absent from the scene, attributes) goes into defines; coefficients stay uniforms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .programs import ProgramKey
+from .scene import Light, Material
+
+RGB = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Terms:
+    """Which of the model's terms are switched on (the window's 1..4 keys)."""
+
+    ambient: bool = True
+    diffuse: bool = True
+    specular: bool = True
+    emission: bool = True
+
+
+@dataclass(frozen=True)
+class MeshPlan:
+    key: ProgramKey
+    attributes: tuple[str, ...]  # a_pos, a_normal, a_color
+    left_out: tuple[str, ...] = field(default=())  # one sentence per feature left out
+
+    @property
+    def needs_node_normals(self) -> bool:
+        return "a_normal" in self.attributes
+
+
+def _nonzero(c: RGB) -> bool:
+    return any(x != 0.0 for x in c)
+
+
+def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambient: RGB, *,
+              has_node_colors: bool, orthographic: bool, terms: Terms = Terms(),
+              debug_nonfinite: bool = False) -> MeshPlan:
+    """Decide the defines and attributes for one mesh drawn with `method`."""
+    left: list[str] = []
+    colors = has_node_colors and material.file_colors
+    Ca_nz = colors or _nonzero(material.ambient_color)
+    Cd_nz = colors or _nonzero(material.diffuse_color)
+    emission = terms.emission and _nonzero(material.emission)
+    ambient_on = terms.ambient and material.ka > 0 and Ca_nz and _nonzero(ambient)
+    diffuse = terms.diffuse and material.kd > 0 and Cd_nz
+    specular = terms.specular and material.ks > 0 and _nonzero(material.specular_color) \
+        and material.n >= 0
+    lit = [light for light in lights if _nonzero(light.intensity)]
+    if len(lit) < len(lights):
+        left.append(f"{len(lights) - len(lit)} light(s) of zero intensity: not compiled in")
+    if not (diffuse or specular):
+        if lit:
+            left.append("no diffuse or specular term: lights not compiled in")
+        lit = []
+    n_dir = sum(1 for light in lit if light.type == "directional")
+    n_point = len(lit) - n_dir
+    if not lit:
+        specular = diffuse = False
+    defines: list[tuple[str, str]] = [(f"SHADING_{method.upper()}", "")]
+    if emission:
+        defines.append(("HAS_EMISSION", ""))
+    else:
+        left.append("emission: " + ("switched off" if not terms.emission else "Ie is zero"))
+    if ambient_on:
+        defines.append(("HAS_AMBIENT", ""))
+    else:
+        left.append("ambient: " + ("switched off" if not terms.ambient else "ka, Ca or Ia is zero"))
+    if diffuse:
+        defines.append(("HAS_DIFFUSE", ""))
+    else:
+        left.append("diffuse: " + ("switched off" if not terms.diffuse else
+                                   "kd or Cd is zero, or no light"))
+    if specular:
+        defines.append(("HAS_SPECULAR", ""))
+    else:
+        left.append("specular: " + ("switched off" if not terms.specular else
+                                    "ks or Cs is zero, or no light"))
+    defines.append(("NUM_DIR_LIGHTS", str(n_dir)))
+    defines.append(("NUM_POINT_LIGHTS", str(n_point)))
+    if n_point == 0:
+        left.append("point-light code: no point lights")
+    if n_dir == 0:
+        left.append("directional-light code: no directional lights")
+    if orthographic:
+        defines.append(("ORTHOGRAPHIC", ""))
+    attributes = ["a_pos"]
+    if method != "flat":
+        attributes.append("a_normal")
+    else:
+        left.append("node normals: flat uses cell normals only (not computed, not uploaded)")
+    if colors and (ambient_on or diffuse):
+        defines.append(("HAS_NODE_COLOR", ""))
+        attributes.append("a_color")
+    elif has_node_colors and not material.file_colors:
+        left.append("node colours: material.file_colors = false")
+    elif has_node_colors:
+        left.append("node colours: no ambient or diffuse term reads them")
+    else:
+        left.append("colour attribute: the mesh has no colours")
+    if debug_nonfinite:
+        defines.append(("DEBUG_NONFINITE", ""))
+    return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))

@@ -1,0 +1,456 @@
+"""Scene description: TOML (and CLI flags) -> frozen dataclasses, parsed and validated once.
+
+Everything downstream reads these and never mutates them; the window makes new scenes with
+`dataclasses.replace`. Unknown keys and wrong types are errors naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .colors import RGB, parse_color
+from .errors import SceneError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+Vec3 = tuple[float, float, float]
+SHADINGS = ("flat", "gouraud", "phong")
+PROJECTIONS = ("perspective", "orthographic")
+SUPPORTED_SAMPLES = (0, 1, 2, 4)  # validated against the context's maximum at render time
+
+
+@dataclass(frozen=True)
+class Material:
+    """The lecture's coefficients and colours: ka kd ks n, Ca Cd Cs, Ie."""
+
+    ka: float = 0.1
+    kd: float = 0.7
+    ks: float = 0.5
+    n: float = 32.0
+    ambient_color: RGB = (0.8, 0.3, 0.2)
+    diffuse_color: RGB = (0.8, 77 / 255, 0.2)  # "#cc4d33"
+    specular_color: RGB = (1.0, 1.0, 1.0)
+    emission: RGB = (0.0, 0.0, 0.0)
+    file_colors: bool = True
+
+
+@dataclass(frozen=True)
+class Transform:
+    """M = T * Rz * Ry * Rx * S (rotations in degrees about the world axes)."""
+
+    translate: Vec3 = (0.0, 0.0, 0.0)
+    rotate: Vec3 = (0.0, 0.0, 0.0)
+    scale: Vec3 = (1.0, 1.0, 1.0)
+
+    @property
+    def is_identity(self) -> bool:
+        return self == Transform()
+
+    def matrix(self):  # -> np.ndarray (4, 4) float64
+        import numpy as np
+
+        ax, ay, az = (math.radians(a) for a in self.rotate)
+
+        def rot(axis: int, a: float) -> np.ndarray:
+            c, s = math.cos(a), math.sin(a)
+            i, j = [(1, 2), (2, 0), (0, 1)][axis]
+            m = np.eye(4)
+            m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+            return m
+
+        t = np.eye(4)
+        t[:3, 3] = self.translate
+        s = np.diag([*self.scale, 1.0])
+        return t @ rot(2, az) @ rot(1, ay) @ rot(0, ax) @ s
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    path: Path
+    normals: str = "node"  # "node" (computed from cells) or "file"
+    material: Material = field(default_factory=Material)
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """None means "fitted from the scene's bounding sphere" (see camera.frame)."""
+
+    eye: Vec3 | None = None
+    target: Vec3 | None = None
+    up: Vec3 = (0.0, 1.0, 0.0)
+    fov: float = 30.0
+    projection: str = "perspective"
+    near: float | None = None
+    far: float | None = None
+    height: float | None = None  # orthographic view height in world units
+
+
+@dataclass(frozen=True)
+class Light:
+    type: str  # "directional" or "point"
+    vector: Vec3  # direction of travel (directional) or position (point)
+    intensity: RGB = (1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Render:
+    shading: str = "phong"
+    width: int = 800
+    height: int = 600
+    background: RGB | None = (0.0, 0.0, 0.0)  # None: transparent
+    samples: int = 4
+    wireframe: bool = False
+    node_normals: bool = False
+    cull_back: bool = False
+    debug_nonfinite: bool = False
+
+
+@dataclass(frozen=True)
+class Scene:
+    meshes: tuple[MeshSpec, ...]
+    camera: Camera = field(default_factory=Camera)
+    ambient: RGB = (1.0, 1.0, 1.0)
+    lights: tuple[Light, ...] | None = None  # None: the default light over the eye's shoulder
+    render: Render = field(default_factory=Render)
+    source: Path | None = None
+
+    def replace(self, **changes: Any) -> Scene:
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- parsing helpers
+
+
+class _Ctx:
+    """Carries the file name so every error can name it."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def err(self, key: str, problem: str) -> SceneError:
+        return SceneError(f"{self.file}: {key}: {problem}")
+
+    def table(self, value: Any, key: str, allowed: set[str]) -> dict:
+        if not isinstance(value, dict):
+            raise self.err(key, f"expected a table, got {type(value).__name__}")
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise self.err(
+                f"{key}.{unknown[0]}" if key else unknown[0],
+                f"unknown key (allowed: {', '.join(sorted(allowed))})",
+            )
+        return value
+
+    def number(self, value: Any, key: str, *, lo: float | None = None, lo_open: bool = False,
+               hi: float | None = None, hi_open: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.err(key, f"expected a number, got {type(value).__name__} {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise self.err(key, f"must be finite, got {value!r}")
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            raise self.err(key, f"must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
+        if hi is not None and (v >= hi if hi_open else v > hi):
+            raise self.err(key, f"must be {'<' if hi_open else '<='} {hi:g}, got {value!r}")
+        return v
+
+    def integer(self, value: Any, key: str, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.err(key, f"expected an integer, got {type(value).__name__} {value!r}")
+        if not lo <= value <= hi:
+            raise self.err(key, f"must be in {lo}..{hi}, got {value}")
+        return value
+
+    def boolean(self, value: Any, key: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.err(key, f"expected true or false, got {value!r}")
+        return value
+
+    def vec3(self, value: Any, key: str) -> Vec3:
+        if (not isinstance(value, list) or len(value) != 3
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in value)):
+            raise self.err(key, f"expected [x, y, z] of three numbers, got {value!r}")
+        v = tuple(float(c) for c in value)
+        if not all(math.isfinite(c) for c in v):
+            raise self.err(key, f"must be finite, got {value!r}")
+        return v  # type: ignore[return-value]
+
+    def choice(self, value: Any, key: str, options: tuple[str, ...]) -> str:
+        if not isinstance(value, str) or value not in options:
+            raise self.err(key, f"expected one of {', '.join(options)}, got {value!r}")
+        return value
+
+    def color(self, value: Any, key: str, *, intensity: bool = False) -> RGB:
+        try:
+            return parse_color(value, key, allow_above_one=intensity)
+        except SceneError as e:
+            raise SceneError(f"{self.file}: {e}") from None
+
+
+_MATERIAL_KEYS = {"ka", "kd", "ks", "n", "ambient_color", "diffuse_color", "specular_color",
+                  "emission", "file_colors"}
+_MESH_KEYS = {"path", "normals", "material", "transform"}
+_CAMERA_KEYS = {"eye", "target", "up", "fov", "projection", "near", "far", "height"}
+_LIGHT_KEYS = {"type", "direction", "position", "intensity"}
+_RENDER_KEYS = {"shading", "width", "height", "background", "samples", "wireframe",
+                "node_normals", "cull_back", "debug_nonfinite"}
+_TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
+MAX_SIZE = 16384
+
+
+def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
+    t = c.table(t, key, _MATERIAL_KEYS)
+    kw: dict[str, Any] = {}
+    for k in ("ka", "kd", "ks"):
+        if k in t:
+            kw[k] = c.number(t[k], f"{key}.{k}", lo=0.0)
+    if "n" in t:
+        kw["n"] = c.number(t["n"], f"{key}.n", lo=0.0)
+    for k in ("ambient_color", "diffuse_color", "specular_color", "emission"):
+        if k in t:
+            kw[k] = c.color(t[k], f"{key}.{k}", intensity=(k == "emission"))
+    if "file_colors" in t:
+        kw["file_colors"] = c.boolean(t["file_colors"], f"{key}.file_colors")
+    return dataclasses.replace(base, **kw)
+
+
+def _transform(c: _Ctx, t: dict, key: str) -> Transform:
+    t = c.table(t, key, {"translate", "rotate", "scale"})
+    kw: dict[str, Any] = {}
+    if "translate" in t:
+        kw["translate"] = c.vec3(t["translate"], f"{key}.translate")
+    if "rotate" in t:
+        kw["rotate"] = c.vec3(t["rotate"], f"{key}.rotate")
+    if "scale" in t:
+        s = t["scale"]
+        if isinstance(s, (int, float)) and not isinstance(s, bool):
+            v = c.number(s, f"{key}.scale")
+            sc = (v, v, v)
+        else:
+            sc = c.vec3(s, f"{key}.scale")
+        if any(abs(x) == 0.0 for x in sc):
+            raise c.err(f"{key}.scale", f"a zero scale collapses the mesh, got {s!r}")
+        kw["scale"] = sc
+    return Transform(**kw)
+
+
+def _mesh(c: _Ctx, t: dict, key: str, base_dir: Path, material: Material) -> MeshSpec:
+    t = c.table(t, key, _MESH_KEYS)
+    if "path" not in t:
+        raise c.err(f"{key}.path", "missing (the mesh file to load)")
+    p = t["path"]
+    if not isinstance(p, str) or not p:
+        raise c.err(f"{key}.path", f"expected a file path string, got {p!r}")
+    path = Path(p).expanduser()
+    if not path.is_absolute():
+        path = base_dir / path
+    kw: dict[str, Any] = {"path": path}
+    if "normals" in t:
+        kw["normals"] = c.choice(t["normals"], f"{key}.normals", ("node", "file"))
+    kw["material"] = _material(c, t["material"], f"{key}.material", material) if "material" in t \
+        else material
+    if "transform" in t:
+        kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
+    return MeshSpec(**kw)
+
+
+def _camera(c: _Ctx, t: dict) -> Camera:
+    t = c.table(t, "camera", _CAMERA_KEYS)
+    kw: dict[str, Any] = {}
+    for k in ("eye", "target", "up"):
+        if k in t:
+            kw[k] = c.vec3(t[k], f"camera.{k}")
+    if "up" in kw and all(x == 0.0 for x in kw["up"]):
+        raise c.err("camera.up", "must not be the zero vector")
+    if "fov" in t:
+        kw["fov"] = c.number(t["fov"], "camera.fov", lo=0.0, lo_open=True, hi=180.0, hi_open=True)
+    if "projection" in t:
+        kw["projection"] = c.choice(t["projection"], "camera.projection", PROJECTIONS)
+    for k in ("near", "far", "height"):
+        if k in t:
+            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, lo_open=True)
+    if "near" in kw and "far" in kw and kw["far"] <= kw["near"]:
+        raise c.err("camera.far", f"must be greater than near ({kw['near']:g}), got {kw['far']:g}")
+    if "eye" in kw and "target" in kw and kw["eye"] == kw["target"]:
+        raise c.err("camera.eye", "equals camera.target: the view direction is undefined")
+    return Camera(**kw)
+
+
+def _light(c: _Ctx, t: dict, key: str) -> Light:
+    t = c.table(t, key, _LIGHT_KEYS)
+    kind = c.choice(t.get("type", "directional"), f"{key}.type", ("directional", "point"))
+    intensity = c.color(t.get("intensity", [1.0, 1.0, 1.0]), f"{key}.intensity", intensity=True)
+    if kind == "directional":
+        if "position" in t:
+            raise c.err(f"{key}.position", "a directional light has a direction, not a position")
+        d = c.vec3(t.get("direction", [-1.0, -1.0, -1.0]), f"{key}.direction")
+        if all(x == 0.0 for x in d):
+            raise c.err(f"{key}.direction", "must not be the zero vector")
+        return Light("directional", d, intensity)
+    if "direction" in t:
+        raise c.err(f"{key}.direction", "a point light has a position, not a direction")
+    if "position" not in t:
+        raise c.err(f"{key}.position", "missing (a point light needs a position)")
+    return Light("point", c.vec3(t["position"], f"{key}.position"), intensity)
+
+
+def _render(c: _Ctx, t: dict) -> Render:
+    t = c.table(t, "render", _RENDER_KEYS)
+    kw: dict[str, Any] = {}
+    if "shading" in t:
+        kw["shading"] = c.choice(t["shading"], "render.shading", SHADINGS)
+    for k in ("width", "height"):
+        if k in t:
+            kw[k] = c.integer(t[k], f"render.{k}", 1, MAX_SIZE)
+    if "background" in t:
+        bg = t["background"]
+        kw["background"] = None if bg == "none" else c.color(bg, "render.background")
+    if "samples" in t:
+        kw["samples"] = c.integer(t["samples"], "render.samples", 0, 64)
+    for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite"):
+        if k in t:
+            kw[k] = c.boolean(t[k], f"render.{k}")
+    return Render(**kw)
+
+
+def parse_scene(data: dict, file: str = "<scene>", base_dir: Path | None = None,
+                default_mesh: Path | None = None) -> Scene:
+    """Validate a TOML document (already parsed) into a Scene."""
+    c = _Ctx(file)
+    base_dir = base_dir or Path.cwd()
+    c.table(data, "", _TOP_KEYS)
+    material = _material(c, data["material"], "material", Material()) if "material" in data \
+        else Material()
+    raw = data.get("mesh")
+    if raw is None:
+        if default_mesh is None:
+            raise c.err("mesh", "missing: give a [mesh] table with a path")
+        meshes = (MeshSpec(path=default_mesh, material=material),)
+    elif isinstance(raw, dict):
+        meshes = (_mesh(c, raw, "mesh", base_dir, material),)
+    elif isinstance(raw, list) and raw:
+        meshes = tuple(_mesh(c, m, f"mesh[{i}]", base_dir, material) for i, m in enumerate(raw))
+    else:
+        raise c.err("mesh", "expected a [mesh] table or [[mesh]] entries")
+    kw: dict[str, Any] = {"meshes": meshes, "source": Path(file) if file != "<scene>" else None}
+    if "camera" in data:
+        kw["camera"] = _camera(c, data["camera"])
+    if "ambient" in data:
+        a = c.table(data["ambient"], "ambient", {"intensity"})
+        kw["ambient"] = c.color(a.get("intensity", [1, 1, 1]), "ambient.intensity", intensity=True)
+    if "light" in data:
+        lights = data["light"]
+        if isinstance(lights, dict):
+            lights = [lights]
+        if not isinstance(lights, list):
+            raise c.err("light", "expected [[light]] entries")
+        kw["lights"] = tuple(_light(c, t, f"light[{i}]") for i, t in enumerate(lights))
+    if "render" in data:
+        kw["render"] = _render(c, data["render"])
+    return Scene(**kw)
+
+
+def default_scene_path() -> Path:
+    from importlib.resources import files
+
+    return Path(str(files("viewer.assets").joinpath("default.toml")))
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a scene TOML file. Errors name the file (and the line, where TOML gives one)."""
+    p = Path(path)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{p}: no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{p}: is a directory, not a scene file") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{p}: not a UTF-8 text (TOML) file") from None
+    except OSError as e:
+        raise SceneError(f"{p}: cannot read: {e.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{p}: invalid TOML: {e}") from None
+    from importlib.resources import files
+
+    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
+    return parse_scene(data, str(p), p.resolve().parent, default_mesh)
+
+
+def scene_for_mesh(path: str | Path) -> Scene:
+    """A bare mesh path gets every default."""
+    return Scene(meshes=(MeshSpec(path=Path(path)),))
+
+
+def load(path: str | Path | None = None) -> Scene:
+    """Scene file, mesh file or nothing (the built-in default scene)."""
+    if path is None:
+        return load_scene(default_scene_path())
+    p = Path(path)
+    if p.suffix.lower() == ".toml":
+        return load_scene(p)
+    return scene_for_mesh(p)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_fmt(float(x) if isinstance(x, int) else x) for x in v) + "]"
+    raise TypeError(v)
+
+
+def to_toml(scene: Scene) -> str:
+    """The whole scene as TOML that load_scene reads back to an equal scene (paths absolute)."""
+    out: list[str] = []
+    for m in scene.meshes:
+        out.append("[[mesh]]")
+        out.append(f"path = {_fmt(str(Path(m.path).resolve()))}")
+        out.append(f"normals = {_fmt(m.normals)}")
+        out.append("[mesh.material]")
+        for f in dataclasses.fields(Material):
+            out.append(f"{f.name} = {_fmt(getattr(m.material, f.name))}")
+        if not m.transform.is_identity:
+            out.append("[mesh.transform]")
+            for f in dataclasses.fields(Transform):
+                out.append(f"{f.name} = {_fmt(getattr(m.transform, f.name))}")
+        out.append("")
+    cam = scene.camera
+    out.append("[camera]")
+    for f in dataclasses.fields(Camera):
+        v = getattr(cam, f.name)
+        if v is not None:
+            out.append(f"{f.name} = {_fmt(v)}")
+    out += ["", "[ambient]", f"intensity = {_fmt(scene.ambient)}", ""]
+    for light in scene.lights or ():
+        out.append("[[light]]")
+        out.append(f"type = {_fmt(light.type)}")
+        key = "direction" if light.type == "directional" else "position"
+        out.append(f"{key} = {_fmt(light.vector)}")
+        out.append(f"intensity = {_fmt(light.intensity)}")
+        out.append("")
+    out.append("[render]")
+    for f in dataclasses.fields(Render):
+        v = getattr(scene.render, f.name)
+        out.append(f"{f.name} = {_fmt(v) if v is not None else _fmt('none')}")
+    return "\n".join(out) + "\n"

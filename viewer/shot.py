@@ -1,0 +1,112 @@
+"""`viewer shot`: scene or mesh -> PNG, headless. Flags override the scene."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from .errors import SceneError, ViewerError
+
+
+def _vec3(text: str) -> tuple[float, float, float]:
+    axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+    if text.lower() in axes:
+        return axes[text.lower()]
+    parts = text.split(",")
+    try:
+        v = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
+    if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return v  # type: ignore[return-value]
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 800x600), got {text!r}") from None
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"width and height must be in 1..16384, got {text!r}")
+    return w, h
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
+    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument("--shading", choices=["flat", "gouraud", "phong", "all"])
+    p.add_argument("--size", type=_size, metavar="WxH")
+    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
+    p.add_argument("--eye", type=_vec3, metavar="X,Y,Z")
+    p.add_argument("--target", type=_vec3, metavar="X,Y,Z")
+    p.add_argument("--up", type=_vec3, metavar="X,Y,Z|x|y|z")
+    p.add_argument("--fov", type=float, metavar="DEG")
+    p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto")
+    p.add_argument("--reference", metavar="REF.png",
+                   help="compare with REF.png (exit 0 same, 1 different); a missing REF is written")
+    p.add_argument("--diff", metavar="DIFF.png", help="with --reference: write a diff picture")
+    p.add_argument("--explain", action="store_true",
+                   help="print the plan: program variants, buffers, what was left out, timings")
+    p.add_argument("--debug-nonfinite", action="store_true",
+                   help="paint non-finite pixels magenta (for tests and debugging)")
+
+
+def run(args: argparse.Namespace) -> int:
+    t_start = time.perf_counter()
+    from . import api, scene as sc
+    from .offscreen import side_by_side, write_png
+    from .renderer import resolve_frame
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".png":
+        raise ViewerError(f"{out}: the output must be a .png file")
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise ViewerError(f"{out}: the output folder {out.parent} does not exist")
+    t0 = time.perf_counter()
+    base = sc.load(args.input)
+    shading = args.shading
+    scene = api.apply_overrides(
+        base, shading=None if shading in (None, "all") else shading, size=args.size,
+        samples=args.samples, eye=args.eye, target=args.target, up=args.up, fov=args.fov,
+        debug_nonfinite=True if args.debug_nonfinite else None)
+    t_parse = time.perf_counter() - t0
+    r = api.Renderer(backend=args.backend)
+    r.check_samples(scene.render.samples)
+    loaded = r.load(scene)
+    methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
+    images = []
+    frame = None
+    for m in methods:
+        frame = resolve_frame(scene, loaded, m)
+        images.append(r.render(scene, frame=frame))
+    img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
+    t0 = time.perf_counter()
+    resolved = api.resolved_scene(scene, frame)
+    text = {"viewer:scene": sc.to_toml(resolved), "viewer:command": shlex.join(args.argv),
+            "Software": "viewer"}
+    status = 0
+    if args.reference:
+        from . import compare
+
+        ref = Path(args.reference)
+        if not ref.exists():
+            write_png(ref, img, text)
+            print(f"viewer shot: reference {ref} did not exist; wrote this render there",
+                  file=sys.stderr)
+            status = 1
+        else:
+            status = compare.report_against(ref, img, diff=args.diff)
+    write_png(out, img, text)
+    r.timings["encode"] = time.perf_counter() - t0
+    if args.explain:
+        from .explain import explain
+
+        r.timings["parse"] = t_parse
+        r.timings["total"] = time.perf_counter() - t_start
+        print(explain(r, loaded, scene, methods))
+    print(out)
+    return status
