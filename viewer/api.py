@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +12,7 @@ import numpy as np
 
 from . import renderer as _r
 from .errors import SceneError
-from .scene import SHADINGS, Scene, load
+from .scene import MAX_SIZE, SHADINGS, Scene, load
 
 Vec3 = tuple[float, float, float]
 
@@ -28,12 +30,12 @@ def apply_overrides(scene: Scene, *, shading: str | None = None, size: tuple[int
         render_kw["shading"] = shading
     if size is not None:
         w, h = size
-        if not (1 <= w <= 16384 and 1 <= h <= 16384):
-            raise SceneError(f"size: width and height must be in 1..16384, got {w}x{h}")
+        if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+            raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
         render_kw["width"], render_kw["height"] = int(w), int(h)
     if samples is not None:
-        if samples < 0:
-            raise SceneError(f"samples: must be >= 0, got {samples}")
+        if isinstance(samples, bool) or int(samples) != samples or samples < 0:
+            raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
         render_kw["samples"] = int(samples)
     if background != "keep":
         render_kw["background"] = background
@@ -59,17 +61,55 @@ def as_scene(scene: Scene | str | Path | None) -> Scene:
     return scene if isinstance(scene, Scene) else load(scene)
 
 
+@contextmanager
+def naming(scene: Scene) -> Iterator[None]:
+    """Errors found after parsing (camera fit, MSAA support) still name the scene file."""
+    try:
+        yield
+    except SceneError as e:
+        src = scene.source
+        if src is None or str(e).startswith(f"{src}:"):
+            raise
+        raise SceneError(f"{src}: {e}") from None
+
+
+def check_meshes(scene: Scene) -> None:
+    """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
+    for i, spec in enumerate(scene.meshes):
+        p = Path(spec.path)
+        if not p.exists():
+            key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
+            where = f"{scene.source}: {key}: " if scene.source is not None else ""
+            raise SceneError(f"{where}{p}: no such mesh file")
+
+
 class Renderer(_r.Renderer):
     """A headless renderer that keeps its context: render many scenes or frames to arrays.
 
         with Renderer() as r:
             img = r.render("mesh.ply", shading="flat", size=(640, 480))
+
+    Programs are compiled once per variant (`r.programs.compiled`), meshes uploaded once.
     """
+
+    def check_scene(self, scene: Scene, samples_flag: bool = False) -> None:
+        """What only the context can say: is the MSAA count supported?"""
+        try:
+            self.check_samples(scene.render.samples)
+        except SceneError as e:
+            if samples_flag:
+                raise SceneError(str(e).replace("render.samples:", "--samples:", 1)) from None
+            with naming(scene):
+                raise
 
     def render(self, scene: Scene | str | Path | None = None, shading: str | None = None,
                frame: _r.Frame | None = None, **overrides: Any) -> np.ndarray:
-        s = apply_overrides(as_scene(scene), **overrides)
-        return super().render(s, shading=shading, frame=frame)
+        """(H, W, 3) uint8, row 0 at the top; (H, W, 4) when the background is "none"."""
+        s = apply_overrides(as_scene(scene), shading=shading, **overrides)
+        with naming(s):
+            check_meshes(s)
+            self.check_scene(s, samples_flag="samples" in overrides)
+            return super().render(s, frame=frame)
 
     def __enter__(self) -> Renderer:
         return self
@@ -80,7 +120,10 @@ class Renderer(_r.Renderer):
 
 def render(scene: Scene | str | Path | None = None, *, backend: str = "auto",
            **overrides: Any) -> np.ndarray:
-    """Scene, scene file or mesh file -> (H, W, 3) uint8 pixels, row 0 at the top."""
+    """Scene, scene file or mesh file -> (H, W, 3) uint8 pixels, row 0 at the top.
+
+    Creates and releases a context per call; keep a `Renderer` for many frames.
+    """
     with Renderer(backend=backend) as r:
         return r.render(scene, **overrides)
 

@@ -143,7 +143,14 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
     far = cam.far if cam.far is not None else 1.01 * (d + radius)
     if far <= 0:
         far = radius  # the scene is behind the eye: nothing to see, but valid matrices
-    near = cam.near if cam.near is not None else max(0.99 * (d - radius), far * 1e-4)
+    if cam.near is not None:
+        near = float(cam.near)
+        if cam.far is None and far <= near:
+            far = 2.0 * near  # a near plane beyond the scene: nothing to see, valid matrices
+    else:
+        near = max(0.99 * (d - radius), far * 1e-4)
+        if near >= far:  # a given far plane in front of the scene
+            near = far * 1e-4
     if near >= far:
         raise SceneError(f"camera: near ({near:g}) must be less than far ({far:g})")
     if cam.height is not None:

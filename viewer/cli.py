@@ -23,8 +23,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors are one line too (exit 2), pointing at --help instead of dumping usage."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def _top_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="viewer",
         description="Exact, fast mesh viewer: the classic rendering pipeline.",
         epilog="commands:\n" + "\n".join(f"  {k:<9} {v[1]}" for k, v in COMMANDS.items())
@@ -45,8 +52,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name, rest = argv[0], argv[1:]
     try:
-        module = importlib.import_module(COMMANDS[name][0])
-        parser = argparse.ArgumentParser(prog=f"viewer {name}", description=COMMANDS[name][1])
+        try:
+            module = importlib.import_module(COMMANDS[name][0])
+        except ModuleNotFoundError as e:
+            if e.name != COMMANDS[name][0]:
+                raise
+            raise ViewerError(f"the {name} command is not part of this installation") from None
+        parser = _Parser(prog=f"viewer {name}", description=COMMANDS[name][1])
         module.add_arguments(parser)
         args = parser.parse_args(rest)
         args.argv = ["viewer", *argv]

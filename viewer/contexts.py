@@ -77,11 +77,18 @@ class _OSMesaLoader:
 
 
 def osmesa():
+    """An OSMesa context (Mesa's software renderer, no display and no EGL needed)."""
     import moderngl
 
     loader = _OSMesaLoader()
-    moderngl.init_context(loader=loader)
-    ctx = moderngl.get_context()
+    try:
+        moderngl.init_context(loader=loader)
+        ctx = moderngl.get_context()
+    except Exception as e:
+        loader.release()
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise BackendError(f"OSMesa: moderngl cannot use the context ({first}); "
+                           "install libosmesa6 (Debian/Ubuntu)") from None
     ctx.extra = {"osmesa_loader": loader}
     return ctx
 
@@ -101,9 +108,14 @@ def create(backend: str = "auto"):
             return osmesa()
         except BackendError as e_os:
             raise BackendError(
-                f"no headless OpenGL: {e_egl}; {e_os}. Install libegl1 libgl1-mesa-dri "
-                "(EGL) or libosmesa6 (OSMesa)"
+                f"no headless OpenGL context ({_reason(e_egl)}; {_reason(e_os)}): install "
+                "libegl1 and libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)"
             ) from None
+
+
+def _reason(e: BackendError) -> str:
+    """The failure without its own install advice, for the combined one-line message."""
+    return str(e).split("; install", 1)[0]
 
 
 def from_window():

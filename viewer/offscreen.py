@@ -15,6 +15,12 @@ from .errors import ViewerError
 LABEL_HEIGHT = 28
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None = None) -> Path:
     """Write atomically: a temp file in the same folder, renamed over the target on success."""
     from PIL import Image, PngImagePlugin
@@ -27,16 +33,22 @@ def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None =
     info = PngImagePlugin.PngInfo()
     for k, v in (text or {}).items():
         info.add_itxt(k, v)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             Image.fromarray(np.ascontiguousarray(image), mode).save(f, format="PNG", pnginfo=info)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a PNG is as readable as any file
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(e, OSError):
+            raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
         raise
     return path
 

@@ -243,16 +243,20 @@ def _transform(c: _Ctx, t: dict, key: str) -> Transform:
     return Transform(**kw)
 
 
-def _mesh(c: _Ctx, t: dict, key: str, base_dir: Path, material: Material) -> MeshSpec:
+def _mesh(c: _Ctx, t: dict, key: str, base_dir: Path, material: Material,
+          default_mesh: Path | None) -> MeshSpec:
     t = c.table(t, key, _MESH_KEYS)
     if "path" not in t:
-        raise c.err(f"{key}.path", "missing (the mesh file to load)")
-    p = t["path"]
-    if not isinstance(p, str) or not p:
-        raise c.err(f"{key}.path", f"expected a file path string, got {p!r}")
-    path = Path(p).expanduser()
-    if not path.is_absolute():
-        path = base_dir / path
+        if default_mesh is None:
+            raise c.err(f"{key}.path", "missing (the mesh file to load)")
+        path = default_mesh  # every key is optional: no path draws the built-in mesh
+    else:
+        p = t["path"]
+        if not isinstance(p, str) or not p:
+            raise c.err(f"{key}.path", f"expected a file path string, got {p!r}")
+        path = Path(p).expanduser()
+        if not path.is_absolute():
+            path = base_dir / path
     kw: dict[str, Any] = {"path": path}
     if "normals" in t:
         kw["normals"] = c.choice(t["normals"], f"{key}.normals", ("node", "file"))
@@ -336,9 +340,10 @@ def parse_scene(data: dict, file: str = "<scene>", base_dir: Path | None = None,
             raise c.err("mesh", "missing: give a [mesh] table with a path")
         meshes = (MeshSpec(path=default_mesh, material=material),)
     elif isinstance(raw, dict):
-        meshes = (_mesh(c, raw, "mesh", base_dir, material),)
+        meshes = (_mesh(c, raw, "mesh", base_dir, material, default_mesh),)
     elif isinstance(raw, list) and raw:
-        meshes = tuple(_mesh(c, m, f"mesh[{i}]", base_dir, material) for i, m in enumerate(raw))
+        meshes = tuple(_mesh(c, m, f"mesh[{i}]", base_dir, material, default_mesh)
+                       for i, m in enumerate(raw))
     else:
         raise c.err("mesh", "expected a [mesh] table or [[mesh]] entries")
     kw: dict[str, Any] = {"meshes": meshes, "source": Path(file) if file != "<scene>" else None}

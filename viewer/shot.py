@@ -73,15 +73,18 @@ def run(args: argparse.Namespace) -> int:
         base, shading=None if shading in (None, "all") else shading, size=args.size,
         samples=args.samples, eye=args.eye, target=args.target, up=args.up, fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None)
+    api.check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
     r = api.Renderer(backend=args.backend)
-    r.check_samples(scene.render.samples)
-    loaded = r.load(scene)
+    r.check_scene(scene, samples_flag=args.samples is not None)
+    with api.naming(scene):
+        loaded = r.load(scene)
     methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
     images = []
     frame = None
     for m in methods:
-        frame = resolve_frame(scene, loaded, m)
+        with api.naming(scene):
+            frame = resolve_frame(scene, loaded, m)
         images.append(r.render(scene, frame=frame))
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     t0 = time.perf_counter()
