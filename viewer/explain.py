@@ -1,37 +1,95 @@
-"""`viewer shot --explain`: the plan for a scene, as text a person reads."""
+"""`viewer shot --explain`: the plan for a scene, as text a person reads.
+
+It reports what the renderer actually did, not what it would do: the program variants come
+from the renderer's cache (with the uniforms the driver kept active), the buffers from its
+upload log, and the timings from its stage clocks.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+# Each stage of a shot and what its clock covers (renderer.timings, shot.py).
+STAGES = (
+    ("parse", "scene TOML and flags -> Scene"),
+    ("load", "mesh file read, repaired, merged (geometry.py)"),
+    ("normals", "node normals (Gouraud and Phong only)"),
+    ("upload", "vertex and index buffers to the GPU"),
+    ("compile", "GLSL compile + link + the driver's code generation"),
+    ("draw", "clear, uniforms, draw calls, until ctx.finish()"),
+    ("read-back", "MSAA resolve + glReadPixels + row flip"),
+    ("encode", "PNG encode and atomic write"),
+)
+
+
+def _defines(defines: tuple[tuple[str, str], ...]) -> str:
+    return " ".join(f"{k}={v}" if v else k for k, v in defines)
+
+
+def active_uniforms(prog) -> list[str]:
+    """The uniforms the driver kept after compiling (arrays as name[length])."""
+    import moderngl
+
+    names = []
+    for name in prog:
+        member = prog[name]
+        if isinstance(member, moderngl.Uniform):
+            n = member.array_length
+            names.append(f"{name}[{n}]" if n > 1 or name.startswith(("u_dir", "u_point"))
+                         else name)
+    return sorted(names)
+
+
+def _lights(scene, lights) -> str:
+    n_dir = sum(1 for light in lights if light.type == "directional")
+    kinds = f"{n_dir} directional, {len(lights) - n_dir} point"
+    return kinds + (" (the default light over the eye's shoulder)" if scene.lights is None else "")
 
 
 def explain(renderer, loaded, scene, methods: list[str]) -> str:
-    lines = ["plan:"]
-    for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries)):
-        lines.append(f"  mesh {i}: {spec.path} ({len(geo.nodes):,} nodes, {len(geo.cells):,} cells)")
+    """The plan of the shot just rendered by `renderer` (call after rendering)."""
     from .renderer import resolve_frame
 
-    for m in methods:
-        frame = resolve_frame(scene, loaded, m)
+    r = scene.render
+    frames = [resolve_frame(scene, loaded, m) for m in methods]
+    lines = [f"plan for {scene.source or 'the built-in default scene'}:"]
+    samples = f"{r.samples}x MSAA" if r.samples > 1 else "no MSAA"
+    lines.append(f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
+                 f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}")
+    for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries)):
+        colours = "node colours" if geo.node_colors is not None else "no node colours"
+        lines.append(f"  mesh {i}: {spec.path} ({len(geo.nodes):,} nodes, "
+                     f"{len(geo.cells):,} cells, {colours})")
+    for m, frame in zip(methods, frames):
         for i, plan in enumerate(renderer.plan(loaded, frame)):
-            defs = " ".join(f"{k}={v}" if v else k for k, v in plan.key.defines)
-            lines.append(f"  program {m} (mesh {i}): {defs}")
+            lines.append(f"  program {m} (mesh {i}): {_defines(plan.key.defines)}")
             lines.append(f"    attributes: {', '.join(plan.attributes)}")
+            prog = renderer.programs.peek(plan.key)
+            if prog is not None:
+                lines.append(f"    uniforms:   {', '.join(active_uniforms(prog))}")
             for why in plan.left_out:
-                lines.append(f"    left out: {why}")
-    lines.append("  buffers uploaded:")
+                lines.append(f"    left out:   {why}")
+    lines.append("  buffers uploaded (bytes):")
     total = 0
     for name, nbytes in renderer.uploaded.items():
-        lines.append(f"    {name:<32} {nbytes:>12,} bytes")
+        lines.append(f"    {name:<40} {nbytes:>13,}")
         total += nbytes
-    lines.append(f"    {'total':<32} {total:>12,} bytes")
-    lines.append(f"  programs compiled: {len(renderer.programs.compiled)}")
+    lines.append(f"    {'total':<40} {total:>13,}")
+    for i, geo in enumerate(loaded.geometries):
+        if geo._node_normals is None:  # the geometry computes them only when asked
+            lines.append(f"  data left out: mesh {i}: node normals never computed")
+    n = len(renderer.programs.compiled)
+    lines.append(f"  programs compiled: {n} ({len(set(renderer.programs.compiled))} distinct)")
+    t = renderer.timings
     lines.append("  timings (ms):")
-    for stage in ("parse", "load", "normals", "upload", "compile", "draw", "read-back", "encode",
-                  "total"):
-        if stage in renderer.timings:
-            lines.append(f"    {stage:<10} {1000 * renderer.timings[stage]:9.2f}")
+    accounted = 0.0
+    for stage, what in STAGES:
+        if stage in t:
+            accounted += t[stage]
+            lines.append(f"    {stage:<10} {1000 * t[stage]:9.2f}  {what}")
+    if "total" in t:
+        lines.append(f"    {'other':<10} {1000 * (t['total'] - accounted):9.2f}  "
+                     "imports, GL context creation, framing")
+        lines.append(f"    {'total':<10} {1000 * t['total']:9.2f}")
     return "\n".join(lines)
 
 
-__all__ = ["explain", "Path"]
+__all__ = ["explain", "active_uniforms", "STAGES"]

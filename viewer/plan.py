@@ -40,6 +40,13 @@ def _nonzero(c: RGB) -> bool:
     return any(x != 0.0 for x in c)
 
 
+def _why(switched_on: bool, *checks: tuple[str, bool]) -> str:
+    """Why a term is left out: the window switched it off, or the first zero factor."""
+    if not switched_on:
+        return "switched off"
+    return next((text for text, ok in checks if not ok), "not needed")
+
+
 def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambient: RGB, *,
               has_node_colors: bool, orthographic: bool, terms: Terms = Terms(),
               debug_nonfinite: bool = False) -> MeshPlan:
@@ -51,8 +58,7 @@ def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambien
     emission = terms.emission and _nonzero(material.emission)
     ambient_on = terms.ambient and material.ka > 0 and Ca_nz and _nonzero(ambient)
     diffuse = terms.diffuse and material.kd > 0 and Cd_nz
-    specular = terms.specular and material.ks > 0 and _nonzero(material.specular_color) \
-        and material.n >= 0
+    specular = terms.specular and material.ks > 0 and _nonzero(material.specular_color)
     lit = [light for light in lights if _nonzero(light.intensity)]
     if len(lit) < len(lights):
         left.append(f"{len(lights) - len(lit)} light(s) of zero intensity: not compiled in")
@@ -65,24 +71,21 @@ def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambien
     if not lit:
         specular = diffuse = False
     defines: list[tuple[str, str]] = [(f"SHADING_{method.upper()}", "")]
-    if emission:
-        defines.append(("HAS_EMISSION", ""))
-    else:
-        left.append("emission: " + ("switched off" if not terms.emission else "Ie is zero"))
-    if ambient_on:
-        defines.append(("HAS_AMBIENT", ""))
-    else:
-        left.append("ambient: " + ("switched off" if not terms.ambient else "ka, Ca or Ia is zero"))
-    if diffuse:
-        defines.append(("HAS_DIFFUSE", ""))
-    else:
-        left.append("diffuse: " + ("switched off" if not terms.diffuse else
-                                   "kd or Cd is zero, or no light"))
-    if specular:
-        defines.append(("HAS_SPECULAR", ""))
-    else:
-        left.append("specular: " + ("switched off" if not terms.specular else
-                                    "ks or Cs is zero, or no light"))
+    why_ambient = _why(terms.ambient, ("ka = 0", material.ka > 0), ("Ca is zero", Ca_nz),
+                       ("Ia is zero", _nonzero(ambient)))
+    why_diffuse = _why(terms.diffuse, ("kd = 0", material.kd > 0), ("Cd is zero", Cd_nz),
+                       ("no light of non-zero intensity", bool(lit)))
+    why_specular = _why(terms.specular, ("ks = 0", material.ks > 0),
+                        ("Cs is zero", _nonzero(material.specular_color)),
+                        ("no light of non-zero intensity", bool(lit)))
+    for name, on, why in (("EMISSION", emission, _why(terms.emission, ("Ie is zero", emission))),
+                          ("AMBIENT", ambient_on, why_ambient),
+                          ("DIFFUSE", diffuse, why_diffuse),
+                          ("SPECULAR", specular, why_specular)):
+        if on:
+            defines.append((f"HAS_{name}", ""))
+        else:
+            left.append(f"{name.lower()}: {why}")
     defines.append(("NUM_DIR_LIGHTS", str(n_dir)))
     defines.append(("NUM_POINT_LIGHTS", str(n_point)))
     if n_point == 0:
@@ -92,10 +95,12 @@ def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambien
     if orthographic:
         defines.append(("ORTHOGRAPHIC", ""))
     attributes = ["a_pos"]
-    if method != "flat":
+    if method == "flat":
+        left.append("node normals: flat uses cell normals only (not computed, not uploaded)")
+    elif lit:
         attributes.append("a_normal")
     else:
-        left.append("node normals: flat uses cell normals only (not computed, not uploaded)")
+        left.append("node normals: no light term reads a normal (not computed, not uploaded)")
     if colors and (ambient_on or diffuse):
         defines.append(("HAS_NODE_COLOR", ""))
         attributes.append("a_color")

@@ -69,19 +69,38 @@ def expand(name: str, defines: tuple[tuple[str, str], ...]) -> Source:
     return Source("\n".join(lines) + "\n", tuple(origin))
 
 
-# Mesa prints "0:12(5): error: ..."; others "ERROR: 0:12: ..." or "0(12) : error".
-_ERR_LINE = re.compile(r"(?:^|\s)0[:(](\d+)[)]?[:(]")
+# Driver log lines that name a line of the source string: Mesa "0:84(15): error: ...",
+# NVIDIA "0(84) : error C1008: ...", AMD and others "ERROR: 0:84: ...".
+_ERR_LINE = (re.compile(r"^0:(\d+)\((\d+)\):\s*(.*)$"),
+             re.compile(r"^0\((\d+)\)()\s*:\s*(.*)$"),
+             re.compile(r"^(?:ERROR|WARNING):\s*0:(\d+)():\s*(.*)$"))
 
 
-def _translate(log: str, src: Source) -> str:
-    out = []
-    for line in log.strip().splitlines():
-        m = _ERR_LINE.search(line)
-        if m:
-            f, ln = src.locate(int(m.group(1)))
-            line = f"shaders/{f}:{ln}: {line.strip()}"
+def translate_log(log: str, sources: dict[str, Source]) -> list[str]:
+    """The driver's log with each expanded line number replaced by shaders/FILE:LINE.
+
+    moderngl prints a headline, then per failing stage its name underlined with '=', then the
+    driver's lines; a line that names no source line is kept as it is.
+    """
+    out: list[str] = []
+    stage = None
+    for raw in log.splitlines():
+        line = raw.strip()
+        if line in sources:
+            stage = line
+            continue
+        if not line or set(line) == {"="} or line.startswith("GLSL Compiler failed"):
+            continue
+        for pattern in _ERR_LINE:
+            m = pattern.match(line)
+            if m and stage is not None:
+                f, ln = sources[stage].locate(int(m.group(1)))
+                col = f":{m.group(2)}" if m.group(2) else ""
+                where = f"shaders/{f}:{ln}{col}" if not f.startswith("<") else f"{f}:{ln}"
+                line = f"{where}: {m.group(3)} ({stage.replace('_', ' ')})"
+                break
         out.append(line)
-    return "; ".join(out[:3])
+    return out
 
 
 @dataclass(frozen=True)
@@ -95,12 +114,23 @@ class ProgramKey:
 
 
 class ProgramCache:
-    """Compiles each (method, defines) once per context and counts compilations."""
+    """Compiles each (method, defines) once per context and counts compilations.
+
+    `compiled` lists the keys in the order they were compiled: a key appears at most once,
+    which is what the tests and `--explain` check.
+    """
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         self._programs: dict[ProgramKey, object] = {}
         self.compiled: list[ProgramKey] = []
+
+    def __contains__(self, key: ProgramKey) -> bool:
+        return key in self._programs
+
+    def peek(self, key: ProgramKey):
+        """The compiled program for `key`, or None (never compiles)."""
+        return self._programs.get(key)
 
     def get(self, key: ProgramKey):
         prog = self._programs.get(key)
@@ -109,13 +139,36 @@ class ProgramCache:
             try:
                 prog = self.ctx.program(**{k: s.text for k, s in srcs.items()})
             except Exception as e:  # moderngl raises a plain Error with the driver's log
-                msg = str(e)
-                stage = next((s for s in srcs if s.split("_")[0] in msg.lower()), None)
-                detail = _translate(msg, srcs[stage]) if stage else msg.strip().splitlines()[-1]
-                raise ViewerError(f"GLSL compile error in {key.method} program: {detail}") from None
+                lines = translate_log(str(e), srcs) or [str(e).strip() or type(e).__name__]
+                head = "link" if "Linker" in str(e) else "compile"
+                raise ViewerError(f"GLSL {head} error in the {key.method} program: "
+                                  + "; ".join(lines[:3])) from None
             self._programs[key] = prog
             self.compiled.append(key)
         return prog
+
+    def warm(self, vao) -> bool:
+        """Make the driver finish compiling `vao`'s program now, not during the first frame.
+
+        Mesa's llvmpipe (and other drivers) generate machine code at the first draw with a
+        program; one draw of one cell under an empty scissor box pays that cost here, so the
+        compile timing is the whole compile and the draw timing is drawing only. It touches
+        no pixel. Returns False when this vertex array was warmed already.
+        """
+        if getattr(vao, "extra", None) == "warm":
+            return False
+        import moderngl
+
+        ctx = self.ctx
+        old = ctx.scissor
+        ctx.scissor = (0, 0, 0, 0)
+        try:
+            vao.render(moderngl.TRIANGLES, vertices=3)
+            ctx.finish()
+        finally:
+            ctx.scissor = old
+        vao.extra = "warm"
+        return True
 
     def __len__(self) -> int:
         return len(self._programs)

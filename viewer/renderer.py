@@ -204,7 +204,7 @@ class Renderer:
         self.draw(loaded, frame, target.fbo)
         t0 = time.perf_counter()
         img = target.read(alpha=r.background is None)
-        self.timings["read-back"] = time.perf_counter() - t0
+        self.timings["read-back"] = self.timings.get("read-back", 0.0) + time.perf_counter() - t0
         return img
 
     # ------------------------------------------------------------------ the draw path
@@ -225,6 +225,9 @@ class Renderer:
         import moderngl
 
         ctx = self.ctx
+        t_start = time.perf_counter()
+        setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
+        before = sum(self.timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
         fbo.use()
         w, h = fbo.size
@@ -247,22 +250,24 @@ class Renderer:
         mvp = view.projection_matrix() @ view.view_matrix(origin)
         mvp_b = _mat_bytes(mvp)
         self.plans = self.plan(loaded, frame)
-        t_draw = 0.0
         for i, (geo, plan) in enumerate(zip(loaded.geometries, self.plans)):
             material = frame.materials[i] if frame.materials else loaded.scene.meshes[i].material
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
-            self.timings["compile"] = self.timings.get("compile", 0.0) + time.perf_counter() - t0
+            t_compile = time.perf_counter() - t0
             vao = self._vao(geo, origin, plan, prog)
             self._set_uniforms(prog, plan, material, frame, loaded, mvp_b)
             t0 = time.perf_counter()
+            self.programs.warm(vao)  # the driver's deferred code generation counts as compile
+            t_compile += time.perf_counter() - t0
+            self.timings["compile"] = self.timings.get("compile", 0.0) + t_compile
             vao.render(moderngl.TRIANGLES)
-            t_draw += time.perf_counter() - t0
         if r.wireframe or r.node_normals:
             self._overlays(loaded, mvp_b, r.wireframe, r.node_normals)
-        t0 = time.perf_counter()
-        ctx.finish()
-        self.timings["draw"] = t_draw + time.perf_counter() - t0
+        ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
+        spent = sum(self.timings.get(k, 0.0) for k in setup) - before
+        self.timings["draw"] = (self.timings.get("draw", 0.0)
+                                + time.perf_counter() - t_start - spent)
 
     def _set_uniforms(self, prog, plan: MeshPlan, material, frame: Frame, loaded: Loaded,
                       mvp_b: bytes) -> None:
@@ -311,13 +316,15 @@ class Renderer:
         if buf is not None:
             return buf
         t0 = time.perf_counter()
+        t_normals = 0.0  # node normals are their own stage, not part of the upload
         geo = g.geometry
         if name == "a_pos":
             data = (geo.nodes - g.origin).astype("f4")
         elif name == "a_normal":
             t1 = time.perf_counter()
             normals = geo.node_normals()
-            self.timings["normals"] = self.timings.get("normals", 0.0) + time.perf_counter() - t1
+            t_normals = time.perf_counter() - t1
+            self.timings["normals"] = self.timings.get("normals", 0.0) + t_normals
             data = normals.astype("f4")
         elif name == "a_color":
             data = np.asarray(geo.node_colors, "f4")
@@ -338,8 +345,8 @@ class Renderer:
         g.buffers[name] = buf
         g.counts[name] = data.size
         self.uploaded[f"{Path(geo.name).name}:{name}"] = data.nbytes
-        if name != "a_normal":
-            self.timings["upload"] = self.timings.get("upload", 0.0) + time.perf_counter() - t0
+        self.timings["upload"] = (self.timings.get("upload", 0.0)
+                                  + time.perf_counter() - t0 - t_normals)
         return buf
 
     def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog):
