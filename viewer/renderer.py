@@ -386,6 +386,13 @@ class Renderer:
                 prog["u_depth_bias"].value = 0.0
                 vao.render(moderngl.LINES)
 
+    def forget_unused(self, loaded: Loaded) -> None:
+        """After a reload: free the buffers and cached geometry `loaded` no longer uses."""
+        keep = {id(g): g for g in loaded.geometries}
+        for k in [k for k, g in self._gpu.items() if keep.get(k) is not g.geometry]:
+            self._gpu.pop(k).release()
+        self.geometry_cache = {k: g for k, g in self.geometry_cache.items() if id(g) in keep}
+
     def release(self) -> None:
         for g in self._gpu.values():
             g.release()
