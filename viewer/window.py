@@ -1,0 +1,398 @@
+"""`viewer show`: the glfw window. A surface, events and a camera controller around the
+renderer's one draw call; nothing about lighting lives here.
+
+Each frame is `Renderer.draw(loaded, frame, target.fbo)` into an offscreen target of the
+framebuffer's size (with the scene's MSAA), blitted 1:1 onto the window: the window shows
+the pixels `viewer shot` writes. It draws only when something changed (glfw.wait_events);
+every POLL_S it looks at the files' mtimes and reloads in a thread, so neither a slow load
+nor a file change blocks input. Input that arrives during a slow frame is coalesced into
+the next one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import dataclasses
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import bindings, state as st
+from .errors import ViewerError
+
+POLL_S = 0.5  # how often the files are checked for changes while idle
+NO_DISPLAY = ("no display to open a window on{why}; render headless instead: "
+              "viewer shot SCENE -o out.png")
+
+_GL_READ_FRAMEBUFFER, _GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
+_GL_COLOR_BUFFER_BIT, _GL_NEAREST, _GL_BACK = 0x4000, 0x2600, 0x0405
+_GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x1908, 0x1401
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from .shot import _size
+
+    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
+    p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
+    p.add_argument("--size", type=_size, metavar="WxH", help="framebuffer size of the window")
+    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
+
+
+class _Surface:
+    """The few raw GL calls moderngl lacks for a resizable default framebuffer.
+
+    moderngl's `ctx.screen` keeps the size the window had when the context was made, so
+    `copy_framebuffer` and `read` clip after a resize; these take the size each call.
+    """
+
+    def __init__(self, glfw) -> None:
+        def fn(name: str, *args):
+            return ctypes.CFUNCTYPE(None, *args)(glfw.get_proc_address(name))
+
+        u, i = ctypes.c_uint, ctypes.c_int
+        self._bind = fn("glBindFramebuffer", u, u)
+        self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
+        self._read_buffer = fn("glReadBuffer", u)
+        self._pixel_store = fn("glPixelStorei", u, i)
+        self._read_pixels = fn("glReadPixels", i, i, i, i, u, u, ctypes.c_void_p)
+
+    def present(self, src_fbo, w: int, h: int) -> None:
+        """Copy the resolved target onto the window's back buffer, pixel for pixel."""
+        self._bind(_GL_READ_FRAMEBUFFER, src_fbo.glo)
+        self._bind(_GL_DRAW_FRAMEBUFFER, 0)
+        self._blit(0, 0, w, h, 0, 0, w, h, _GL_COLOR_BUFFER_BIT, _GL_NEAREST)
+
+    def read(self, w: int, h: int, alpha: bool) -> np.ndarray:
+        """The window's back buffer (what the next swap shows), row 0 at the top."""
+        c = 4 if alpha else 3
+        out = np.empty((h, w, c), np.uint8)
+        self._bind(_GL_READ_FRAMEBUFFER, 0)
+        self._read_buffer(_GL_BACK)
+        self._pixel_store(_GL_PACK_ALIGNMENT, 1)
+        self._read_pixels(0, 0, w, h, _GL_RGBA if alpha else _GL_RGB, _GL_UNSIGNED_BYTE,
+                          out.ctypes.data)
+        return np.ascontiguousarray(out[::-1])
+
+
+def _stamp(paths: list[Path]) -> tuple:
+    out = []
+    for p in paths:
+        try:
+            s = p.stat()
+            out.append((s.st_mtime_ns, s.st_size))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
+def _free_name(folder: Path) -> tuple[Path, Path]:
+    for i in range(1, 100000):
+        png, toml = folder / f"viewer-{i:04d}.png", folder / f"viewer-{i:04d}.toml"
+        if not png.exists() and not toml.exists():
+            return png, toml
+    raise ViewerError(f"{folder}: no free viewer-NNNN.png name")
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class Window:
+    def __init__(self, glfw, scene, args: argparse.Namespace) -> None:
+        from . import contexts
+        from .api import Renderer
+
+        self.glfw, self.args = glfw, args
+        r = scene.render
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.SAMPLES, 0)  # MSAA happens in the target, as in `viewer shot`
+        glfw.window_hint(glfw.ALPHA_BITS, 8)
+        glfw.window_hint(glfw.SCALE_TO_MONITOR, False)
+        self.win = glfw.create_window(r.width, r.height, "viewer", None, None)
+        if not self.win:
+            raise ViewerError("cannot open an OpenGL 3.3 core window on this display; "
+                              "render headless instead: viewer shot SCENE -o out.png")
+        glfw.make_context_current(self.win)
+        fw, fh = glfw.get_framebuffer_size(self.win)
+        if (fw, fh) != (r.width, r.height) and fw and fh:  # HiDPI: ask for framebuffer pixels
+            ww, wh = glfw.get_window_size(self.win)
+            glfw.set_window_size(self.win, round(r.width * ww / fw), round(r.height * wh / fh))
+        glfw.swap_interval(1)
+        self.renderer = Renderer(ctx=contexts.from_window())
+        self.surface = _Surface(glfw)
+        self.samples = r.samples if r.samples > 1 else 0
+        self.renderer.check_samples(self.samples)
+        self.scene, self.loaded, self.controller = scene, None, None
+        self.state = st.State.of(scene)
+        self.dirty, self.shot_pending, self.frame_ms = True, False, None
+        self.drag: tuple[str, float, float] | None = None
+        self._job: threading.Thread | None = None
+        self._result: tuple | None = None
+        self._lock = threading.Lock()
+        self._reload_wanted = False
+        self.watch = self._watched(scene)
+        self.stamps = _stamp(self.watch)
+        self._next_poll = time.monotonic() + POLL_S
+        self._install_callbacks()
+        self._start_load(scene)
+
+    # ------------------------------------------------------------------ loading
+
+    def _watched(self, scene) -> list[Path]:
+        paths = [Path(self.args.input)] if self.args.input and \
+            Path(self.args.input).suffix.lower() == ".toml" else []
+        return paths + [Path(m.path) for m in scene.meshes]
+
+    def _scene_from_disk(self):
+        from . import api, scene as sc
+
+        a = self.args
+        return api.apply_overrides(sc.load(a.input), shading=a.shading, size=a.size,
+                                   samples=a.samples)
+
+    def _start_load(self, scene=None) -> None:
+        """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
+        uploading, happens on the next draw."""
+        from .renderer import load_scene_geometry
+
+        cache = self.renderer.geometry_cache
+
+        def job() -> None:
+            try:
+                s = scene if scene is not None else self._scene_from_disk()
+                loaded = load_scene_geometry(s, cache)
+                for g in loaded.geometries:
+                    g.node_normals()  # here, off the event loop (G and P need them)
+                result = (s, loaded, None)
+            except ViewerError as e:
+                result = (None, None, e)
+            with self._lock:
+                self._result = result
+            self.glfw.post_empty_event()
+
+        self._job = threading.Thread(target=job, daemon=True, name="viewer-load")
+        self._job.start()
+
+    def _take_result(self) -> None:
+        with self._lock:
+            result, self._result = self._result, None
+        if result is None:
+            return
+        self._job = None
+        scene, loaded, err = result
+        if err is not None:
+            if self.loaded is None:
+                raise err  # the first load: nothing to show, exit 2 with the one line
+            print(f"viewer show: error: {err}", file=sys.stderr, flush=True)
+        else:
+            first = self.loaded is None
+            self.scene, self.loaded = scene, loaded
+            self.renderer.forget_unused(loaded)
+            fw, fh = self.glfw.get_framebuffer_size(self.win)
+            if first:
+                from .controller import Controller
+
+                self.controller = Controller(scene.camera, loaded.centre, loaded.radius,
+                                             fw / fh if fw and fh else
+                                             scene.render.width / scene.render.height)
+            else:
+                self.state = self.state.reloaded(scene)
+                self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
+                print(f"viewer show: reloaded {self.watch[0]}", file=sys.stderr, flush=True)
+            self.watch = self._watched(scene)
+            self.dirty = True
+        if self._reload_wanted:
+            self._reload_wanted = False
+            self._start_load()
+
+    def _poll_files(self) -> None:
+        now = time.monotonic()
+        if now < self._next_poll:
+            return
+        self._next_poll = now + POLL_S
+        stamps = _stamp(self.watch)
+        if stamps != self.stamps:
+            self.stamps = stamps
+            if self._job is not None:
+                self._reload_wanted = True
+            else:
+                self._start_load()
+
+    # ------------------------------------------------------------------ input
+
+    def _install_callbacks(self) -> None:
+        g, w = self.glfw, self.win
+        g.set_key_callback(w, self._on_key)
+        g.set_char_callback(w, self._on_char)
+        g.set_mouse_button_callback(w, self._on_button)
+        g.set_cursor_pos_callback(w, self._on_cursor)
+        g.set_scroll_callback(w, self._on_scroll)
+        g.set_framebuffer_size_callback(w, self._on_resize)
+        g.set_window_refresh_callback(w, lambda _w: self._touch())
+
+    def _touch(self) -> None:
+        self.dirty = True
+
+    def _on_key(self, _w, key, _scancode, action, _mods) -> None:
+        g = self.glfw
+        if action not in (g.PRESS, g.REPEAT):
+            return
+        name = {g.KEY_TAB: "Tab", g.KEY_ESCAPE: "Esc", g.KEY_F12: "F12"}.get(key)
+        if name:
+            self.command(bindings.lookup(name))
+
+    def _on_char(self, _w, codepoint: int) -> None:
+        self.command(bindings.lookup(chr(codepoint)))
+
+    def _on_button(self, _w, button, action, mods) -> None:
+        g = self.glfw
+        if action == g.RELEASE:
+            self.drag = None
+            return
+        x, y = g.get_cursor_pos(self.win)
+        if button == g.MOUSE_BUTTON_LEFT:
+            kind = "camera pan" if mods & g.MOD_SHIFT else "camera orbit"
+        elif button == g.MOUSE_BUTTON_RIGHT:
+            kind = "camera pan"
+        else:
+            return
+        self.drag = (kind, x, y)
+
+    def _on_cursor(self, _w, x: float, y: float) -> None:
+        if self.drag is None or self.controller is None:
+            return
+        kind, x0, y0 = self.drag
+        self.drag = (kind, x, y)
+        if kind == "camera orbit":
+            self.controller.orbit(x - x0, y - y0)
+        else:
+            self.controller.pan(x - x0, y - y0, self.glfw.get_window_size(self.win)[1] or 1)
+        self.dirty = True
+
+    def _on_scroll(self, _w, _dx: float, dy: float) -> None:
+        if self.controller is not None:
+            self.controller.zoom(dy)
+            self.dirty = True
+
+    def _on_resize(self, _w, fw: int, fh: int) -> None:
+        if self.controller is not None and fw and fh:
+            self.controller.resize(fw / fh)
+        self.dirty = True
+
+    def command(self, name: str | None) -> None:
+        if name is None:
+            return
+        if name in st.COMMANDS:
+            self.state = st.COMMANDS[name](self.state)
+        elif name == "lights cycle":
+            self.state = st.cycle_light(self.state, self.n_lights)
+        elif name == "camera projection" and self.controller is not None:
+            self.controller.toggle_projection()
+        elif name == "camera reset" and self.controller is not None:
+            self.controller.reset()
+        elif name == "screenshot":
+            self.shot_pending = True
+        elif name == "help":
+            print(bindings.help_text(), flush=True)
+            return
+        elif name == "quit":
+            self.glfw.set_window_should_close(self.win, True)
+            return
+        self.dirty = True
+
+    @property
+    def n_lights(self) -> int:
+        return len(self.scene.lights) if self.scene.lights is not None else 1
+
+    # ------------------------------------------------------------------ drawing
+
+    def draw(self) -> None:
+        g = self.glfw
+        fw, fh = g.get_framebuffer_size(self.win)
+        if not fw or not fh:
+            return  # minimised
+        self.dirty = False
+        t0 = time.perf_counter()
+        target = self.renderer.target(fw, fh, self.samples)
+        frame = None
+        if self.loaded is None or self.controller is None:
+            bg = self.scene.render.background or (0.0, 0.0, 0.0)
+            target.fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
+        else:
+            self.controller.resize(fw / fh)
+            frame = st.frame(self.state, self.scene, self.controller.view)
+            loaded = dataclasses.replace(self.loaded,
+                                         scene=st.render_scene(self.state, self.scene))
+            self.renderer.draw(loaded, frame, target.fbo)
+        self.surface.present(target.resolve(), fw, fh)
+        if self.shot_pending and frame is not None:
+            self.shot_pending = False
+            self._screenshot(fw, fh)
+        g.swap_buffers(self.win)
+        target.fbo.use()  # hand moderngl back a binding it knows about
+        self.frame_ms = (time.perf_counter() - t0) * 1000.0
+        g.set_window_title(self.win, self.title())
+
+    def title(self) -> str:
+        name = Path(self.args.input).name if self.args.input else "default scene"
+        if self.loaded is None:
+            return f"viewer: {name} (loading)"
+        return f"viewer: {name} | {st.describe(self.state, self.n_lights, self.frame_ms)}"
+
+    def _screenshot(self, fw: int, fh: int) -> None:
+        from .offscreen import write_png
+        from .scene import to_toml
+
+        alpha = self.scene.render.background is None
+        img = self.surface.read(fw, fh, alpha)
+        text = to_toml(st.snapshot(self.state, self.scene, self.controller.view, (fw, fh)))
+        png, toml = _free_name(Path.cwd())
+        _write_text(toml, text)
+        write_png(png, img, {"viewer:scene": text, "Software": "viewer show"})
+        print(f"{png}\n{toml}", flush=True)
+
+    # ------------------------------------------------------------------ loop
+
+    def loop(self) -> None:
+        g = self.glfw
+        while not g.window_should_close(self.win):
+            self._take_result()
+            if self.dirty:
+                self.draw()
+            g.wait_events_timeout(POLL_S)
+            self._poll_files()
+
+
+def _require_display() -> None:
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise ViewerError(NO_DISPLAY.format(why=" (DISPLAY and WAYLAND_DISPLAY are unset)"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import api, scene as sc
+
+    scene = api.apply_overrides(sc.load(args.input), shading=args.shading, size=args.size,
+                                samples=args.samples)
+    _require_display()
+    try:
+        import glfw
+    except ImportError as e:  # the glfw package is there but not its shared library
+        raise ViewerError(NO_DISPLAY.format(why=f" (glfw: {e})")) from None
+    glfw.ERROR_REPORTING = "ignore"  # its messages become our one line, below
+    if not glfw.init():
+        raise ViewerError(NO_DISPLAY.format(why=" (glfw cannot connect to it)"))
+    try:
+        Window(glfw, scene, args).loop()
+    finally:
+        glfw.terminate()
+    return 0
