@@ -93,7 +93,7 @@ def help_text() -> str:
         if g != group:
             lines.append(f"{g}:")
             group = g
-        lines.append(f"  {keys:<22} {doc}")
+        lines.append(f"  {keys:<30} {doc}")
     return "\n".join(lines)
 
 
