@@ -92,6 +92,24 @@ class Renderer(_r.Renderer):
     Programs are compiled once per variant (`r.programs.compiled`), meshes uploaded once.
     """
 
+    def __init__(self, ctx=None, backend: str = "auto") -> None:
+        self._owns_ctx = ctx is None  # a context we made is ours to release
+        super().__init__(ctx, backend)
+
+    def release(self) -> None:
+        """Free the uploads and targets, and the context too if this renderer made it."""
+        super().release()
+        ctx, self._owns_ctx = (self.ctx if self._owns_ctx else None), False
+        if ctx is not None:
+            loader = (getattr(ctx, "extra", None) or {}).get("osmesa_loader")
+            ctx.release()
+            if loader is not None:
+                loader.release()
+
+    def make_current(self) -> None:
+        """Several renderers may live in one process: draw into this one's context."""
+        self.ctx.__enter__()  # moderngl makes the context current; we never "exit" it
+
     def check_scene(self, scene: Scene, samples_flag: bool = False) -> None:
         """What only the context can say: is the MSAA count supported?"""
         try:
@@ -106,6 +124,7 @@ class Renderer(_r.Renderer):
                frame: _r.Frame | None = None, **overrides: Any) -> np.ndarray:
         """(H, W, 3) uint8, row 0 at the top; (H, W, 4) when the background is "none"."""
         s = apply_overrides(as_scene(scene), shading=shading, **overrides)
+        self.make_current()
         with naming(s):
             check_meshes(s)
             self.check_scene(s, samples_flag="samples" in overrides)

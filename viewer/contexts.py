@@ -67,6 +67,14 @@ class _OSMesaLoader:
             raise BackendError("OSMesa: cannot make the context current")
         self.lib, self.handle = lib, handle
 
+    def __enter__(self) -> None:
+        """moderngl's `ctx.__enter__` lands here: make this context current again."""
+        if self.handle:
+            self.lib.OSMesaMakeCurrent(self.handle, self._buffer, 0x1401, 1, 1)
+
+    def __exit__(self, *exc: object) -> None:
+        """Stay current: the next renderer to draw makes its own context current."""
+
     def load_opengl_function(self, name: str) -> int:
         return self.lib.OSMesaGetProcAddress(name.encode()) or 0
 
