@@ -92,4 +92,4 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["explain", "active_uniforms", "STAGES"]
+__all__ = ["STAGES", "active_uniforms", "explain"]
