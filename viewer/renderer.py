@@ -189,9 +189,12 @@ class Renderer:
         t = self._targets.get(key)
         if t is None:
             self.check_samples(samples)
+            # Create before releasing: moderngl rebinds the framebuffer bound before a
+            # creation, and rebinding a released one is GL_INVALID_OPERATION.
+            t = Target(self.ctx, width, height, samples)
             for old in self._targets.values():
                 old.release()
-            self._targets = {key: (t := Target(self.ctx, width, height, samples))}
+            self._targets = {key: t}
         return t
 
     def render(self, scene: Scene, shading: str | None = None, frame: Frame | None = None
