@@ -55,7 +55,7 @@ def test_help_lists_every_binding():
 
 def _readme_table() -> str:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    m = re.search(r"<!-- BEGIN window-keys[^>]*-->\n(.*?)\n<!-- END window-keys -->", readme, re.S)
+    m = re.search(r"<!-- BEGIN window-keys[^>]*-->\n(.*?)\n<!-- END window-keys -->", readme, re.DOTALL)
     assert m, "README has no window-keys table"
     return m.group(1)
 

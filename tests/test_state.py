@@ -82,6 +82,8 @@ def test_title_shows_the_state(sphere):
     s = run(st.State.of(sphere), "term specular", "n x2", "headlight", "shading gouraud")
     t = st.describe(s, 1, 12.34)
     assert t == "gouraud | terms AD-E | n 64 | ks 0.5 | lights all (1) +head | 12.3 ms"
+    t = st.describe(run(s, "wireframe", "node normals"), 1, None, "orthographic")
+    assert t.endswith("| wire | normals | ortho")
 
 
 def test_ambient_only_is_ka_ca_ia_everywhere(renderer, sphere):

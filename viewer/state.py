@@ -9,8 +9,8 @@ which the plan leaves out exactly as it leaves out a switched-off term).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from . import camera as cam
 from .plan import Terms
@@ -154,8 +154,9 @@ CAMERA_COMMANDS = ("camera projection", "camera reset", "camera orbit", "camera 
 WINDOW_COMMANDS = ("screenshot", "help", "quit")
 
 
-def describe(state: State, n_lights: int, frame_ms: float | None) -> str:
-    """The window title: method, terms on, n, ks, lights, frame time."""
+def describe(state: State, n_lights: int, frame_ms: float | None,
+             projection: str = "perspective") -> str:
+    """The window title: method, terms on, n, ks, lights, toggles, frame time."""
     t = state.terms
     terms = "".join(c if on else "-" for c, on in
                     zip("ADSE", (t.ambient, t.diffuse, t.specular, t.emission)))
@@ -164,10 +165,10 @@ def describe(state: State, n_lights: int, frame_ms: float | None) -> str:
     lights = f"{lights} ({n_lights})" if state.light < 0 else lights
     parts = [state.shading, f"terms {terms}", f"n {m.n:g}", f"ks {m.ks:g}",
              f"lights {lights}{' +head' if state.headlight else ''}"]
-    if state.wireframe:
-        parts.append("wire")
-    if state.cull_back:
-        parts.append("cull")
+    for on, word in ((state.wireframe, "wire"), (state.node_normals, "normals"),
+                     (state.cull_back, "cull"), (projection == "orthographic", "ortho")):
+        if on:
+            parts.append(word)
     if frame_ms is not None:
         parts.append(f"{frame_ms:.1f} ms")
     return " | ".join(parts)

@@ -176,6 +176,8 @@ class Window:
                 result = (s, loaded, None)
             except ViewerError as e:
                 result = (None, None, e)
+            except Exception as e:  # a file the loaders choke on: still one line on reload
+                result = (None, None, e)
             with self._lock:
                 self._result = result
             self.glfw.post_empty_event()
@@ -193,7 +195,9 @@ class Window:
         if err is not None:
             if self.loaded is None:
                 raise err  # the first load: nothing to show, exit 2 with the one line
-            print(f"viewer show: error: {err}", file=sys.stderr, flush=True)
+            why = str(err) if isinstance(err, ViewerError) else \
+                f"{self.watch[0]}: {type(err).__name__}: {err}"
+            print(f"viewer show: error: {why}", file=sys.stderr, flush=True)
         else:
             first = self.loaded is None
             self.scene, self.loaded = scene, loaded
@@ -335,19 +339,20 @@ class Window:
                                          scene=st.render_scene(self.state, self.scene))
             self.renderer.draw(loaded, frame, target.fbo)
         self.surface.present(target.resolve(), fw, fh)
+        self.frame_ms = (time.perf_counter() - t0) * 1000.0  # draw and copy, not vsync
         if self.shot_pending and frame is not None:
             self.shot_pending = False
             self._screenshot(fw, fh)
         g.swap_buffers(self.win)
         target.fbo.use()  # hand moderngl back a binding it knows about
-        self.frame_ms = (time.perf_counter() - t0) * 1000.0
         g.set_window_title(self.win, self.title())
 
     def title(self) -> str:
         name = Path(self.args.input).name if self.args.input else "default scene"
         if self.loaded is None:
             return f"viewer: {name} (loading)"
-        return f"viewer: {name} | {st.describe(self.state, self.n_lights, self.frame_ms)}"
+        d = st.describe(self.state, self.n_lights, self.frame_ms, self.controller.view.projection)
+        return f"viewer: {name} | {d}"
 
     def _screenshot(self, fw: int, fh: int) -> None:
         from .offscreen import write_png
