@@ -201,6 +201,7 @@ def bad_scenes(tmp_path: Path) -> dict[str, tuple[str, list[str]]]:
                                                           "no such mesh file"]),
         "missing_mesh2": (f'[[mesh]]\npath = "{MESHES / "soup.stl"}"\n[[mesh]]\npath = "x.obj"\n',
                           ["mesh[1].path", "x.obj", "no such mesh file"]),
+        "dir_mesh": (f'[mesh]\npath = "{tmp_path}"\n', ["mesh.path", "is a directory"]),
         "empty_mesh": (f'[mesh]\npath = "{MESHES / "empty.stl"}"\n', ["empty.stl", "nothing"]),
         "garbage_mesh": ('[mesh]\npath = "garbage.ply"\n', ["garbage.ply"]),
         "eye_target": ("[camera]\neye = [1, 1, 1]\ntarget = [1, 1, 1]\n", ["camera.eye"]),

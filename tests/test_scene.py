@@ -256,6 +256,18 @@ def test_transform_reaches_the_world_space_nodes(tmp_path):
     assert {tuple(np.round(n, 12) + 0.0) for n in geo.nodes} == expected
 
 
+def test_file_colors_false_drops_the_files_colours(tmp_path):
+    from viewer.renderer import load_scene_geometry
+
+    glb = ROOT.parent / "shared" / "meshes" / "cubevc.glb"  # per-node colours
+    on = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n')
+    off = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n[mesh.material]\nfile_colors = false\n')
+    colors = load_scene_geometry(on).geometries[0].node_colors
+    assert colors is not None and len(colors) == 54
+    np.testing.assert_allclose(colors, np.tile([1.0, 0.0, 1.0], (54, 1)))  # the file's magenta
+    assert load_scene_geometry(off).geometries[0].node_colors is None
+
+
 # --------------------------------------------------------------------------- round trip
 
 

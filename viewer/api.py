@@ -77,10 +77,12 @@ def check_meshes(scene: Scene) -> None:
     """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
     for i, spec in enumerate(scene.meshes):
         p = Path(spec.path)
-        if not p.exists():
+        problem = "no such mesh file" if not p.exists() else \
+            "is a directory, not a mesh file" if p.is_dir() else None
+        if problem:
             key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
             where = f"{scene.source}: {key}: " if scene.source is not None else ""
-            raise SceneError(f"{where}{p}: no such mesh file")
+            raise SceneError(f"{where}{p}: {problem}")
 
 
 class Renderer(_r.Renderer):

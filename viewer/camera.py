@@ -136,6 +136,9 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
         dist = FRAME_MARGIN * radius / math.sin(half_min)
         eye = target + default_direction(up) * dist
     if np.array_equal(eye, target) or not np.linalg.norm(eye - target) > 0:
+        if cam.eye is None:
+            raise SceneError("camera: the target is too far out to place the eye from "
+                             "(float64 cannot separate them)")
         raise SceneError("camera: eye equals target; the view direction is undefined")
     forward = (target - eye) / np.linalg.norm(target - eye)
     up = orthonormal_up(forward, up)
