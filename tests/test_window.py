@@ -84,7 +84,8 @@ class Viewer:
         for stream, q in ((self.proc.stdout, self.out), (self.proc.stderr, self.err)):
             threading.Thread(target=lambda s=stream, q=q: [q.put(x.rstrip("\n")) for x in s],
                              daemon=True).start()
-        self.wid = self.xdo("search", "--sync", "--name", "^viewer: scene.toml").split()[0]
+        # The title gets its state (" | phong | ...") once the mesh has loaded and drawn.
+        self.wid = self.xdo("search", "--sync", "--name", r"^viewer: scene\.toml \|").split()[0]
         self.xdo("windowfocus", "--sync", self.wid)
 
     def xdo(self, *args: str) -> str:
