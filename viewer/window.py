@@ -174,9 +174,7 @@ class Window:
                 for g in loaded.geometries:
                     g.node_normals()  # here, off the event loop (G and P need them)
                 result = (s, loaded, None)
-            except ViewerError as e:
-                result = (None, None, e)
-            except Exception as e:  # a file the loaders choke on: still one line on reload
+            except Exception as e:  # ViewerError, or a file a loader chokes on
                 result = (None, None, e)
             with self._lock:
                 self._result = result
@@ -213,7 +211,9 @@ class Window:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
                 print(f"viewer show: reloaded {self.watch[0]}", file=sys.stderr, flush=True)
-            self.watch = self._watched(scene)
+            watch = self._watched(scene)
+            if watch != self.watch:  # other meshes now: their stamps are the new baseline
+                self.watch, self.stamps = watch, _stamp(watch)
             self.dirty = True
         if self._reload_wanted:
             self._reload_wanted = False
