@@ -4,6 +4,7 @@ errors: one line on stderr naming the file, exit 2, no PNG and no temp file, no 
 
 from __future__ import annotations
 
+import re
 import shlex
 import subprocess
 import sys
@@ -297,3 +298,24 @@ def test_no_backend_names_what_to_install(tmp_path, backend, fragments):
                         "-o", str(out)], capture_output=True, text=True, timeout=60)
     assert_user_error(r, *fragments)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_readme_usage_examples_parse_and_every_flag_is_documented():
+    import argparse
+
+    from viewer import shot as shot_cmd
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("<!-- BEGIN usage -->"):readme.index("<!-- END usage -->")]
+    blocks = re.findall(r"```sh\n(.*?)```", section, re.S)  # the examples, not the synopsis
+    examples = [line.split("  #")[0].strip() for b in blocks for line in b.splitlines()
+                if line.strip().startswith("viewer shot ")]
+    assert len(examples) >= 7
+    parser = argparse.ArgumentParser(exit_on_error=False)
+    shot_cmd.add_arguments(parser)
+    for line in examples:
+        parser.parse_args(shlex.split(line)[2:])  # raises on a flag or value that drifted
+    flags = {o for a in parser._actions for o in a.option_strings if o.startswith("--")}
+    undocumented = sorted(f for f in flags - {"--help", "--output", "--debug-nonfinite"}
+                          if f not in section)
+    assert undocumented == []

@@ -12,7 +12,8 @@ import numpy as np
 
 from . import renderer as _r
 from .errors import SceneError
-from .scene import MAX_SIZE, SHADINGS, Scene, load
+from .colors import parse_color
+from .scene import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
 
 Vec3 = tuple[float, float, float]
 
@@ -38,7 +39,11 @@ def apply_overrides(scene: Scene, *, shading: str | None = None, size: tuple[int
             raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
         render_kw["samples"] = int(samples)
     if background != "keep":
-        render_kw["background"] = background
+        render_kw["background"] = None if background in (None, "none") else \
+            parse_color(background, "background")
+    if projection is not None and projection not in PROJECTIONS:
+        raise SceneError(f"projection: expected one of {', '.join(PROJECTIONS)}, "
+                         f"got {projection!r}")
     if debug_nonfinite is not None:
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}

@@ -38,14 +38,17 @@ def _size(text: str) -> tuple[int, int]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("-o", "--output", required=True, help="PNG to write")
-    p.add_argument("--shading", choices=["flat", "gouraud", "phong", "all"])
-    p.add_argument("--size", type=_size, metavar="WxH")
+    p.add_argument("--shading", choices=["flat", "gouraud", "phong", "all"],
+                   help="shading method; all = the three side by side, labelled")
+    p.add_argument("--size", type=_size, metavar="WxH", help="image size in pixels")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    p.add_argument("--eye", type=_vec3, metavar="X,Y,Z")
-    p.add_argument("--target", type=_vec3, metavar="X,Y,Z")
-    p.add_argument("--up", type=_vec3, metavar="X,Y,Z|x|y|z")
-    p.add_argument("--fov", type=float, metavar="DEG")
-    p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto")
+    p.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="camera position (world)")
+    p.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (world)")
+    p.add_argument("--up", type=_vec3, metavar="X,Y,Z|x|y|z",
+                   help="up direction; z frames Z-up (CAD) meshes upright")
+    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
+    p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto",
+                   help="OpenGL context: auto = EGL, else OSMesa")
     p.add_argument("--reference", metavar="REF.png",
                    help="compare with REF.png (exit 0 same, 1 different); a missing REF is written")
     p.add_argument("--diff", metavar="DIFF.png", help="with --reference: write a diff picture")
