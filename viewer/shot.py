@@ -67,8 +67,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix.lower() != ".png":
         raise ViewerError(f"{out}: the output must be a .png file")
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise ViewerError(f"{out}: the output folder {out.parent} does not exist")
+    for path in (out, args.reference, args.diff):  # fail before rendering, not after
+        if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
+            raise ViewerError(f"{path}: the output folder {Path(path).parent} does not exist")
     t0 = time.perf_counter()
     base = sc.load(args.input)
     shading = args.shading
