@@ -61,6 +61,12 @@ def transformed(nodes, cells, translate=(0, 0, 0), rotate=(0, 0, 0), scale=(1, 1
     return out, (cells[:, [0, 2, 1]] if np.linalg.det(m) < 0 else cells)
 
 
+def painted_sphere():
+    """Per-node colours in the file (they replace Ca and Cd; flat takes the cell's mean)."""
+    n, c = ref.icosphere(3)
+    return n, c, np.rint(np.abs(n) * 255).astype(np.uint8)
+
+
 def bowl():
     n, c = ref.icosphere(3)
     return n, c[n[c].mean(axis=1)[:, 2] > 0.0]  # open hemisphere: inside and outside seen
@@ -90,47 +96,52 @@ def material(t: dict) -> Material:
 
 # name -> meshes [(mesh maker, suffix, material table, transform)], camera, lights
 SCENES = {
-    "sphere-hex-directional": dict(
-        meshes=[(lambda: ref.icosphere(4), ".ply", MAT_HEX, None)],
-        camera=dict(eye=[2.5, 1.5, 3.0], target=[0.0, 0.0, 0.0]),
-        lights=[dict(type="directional", direction=[-1.0, -1.0, -1.0])]),
-    "sphere20k-hsv-point-rolled": dict(
-        meshes=[(lambda: ref.icosphere(5), ".ply", MAT_HSV, None)],
-        camera=dict(eye=[-1.5, 2.0, 3.0], target=[0.1, -0.1, 0.0], up=[0.4, 1.0, 0.0], fov=35.0),
-        lights=[dict(type="point", position=[2.0, 1.0, 3.0]),
-                dict(type="directional", direction=[1.0, -0.5, -1.0], intensity=[0.4, 0.4, 0.4])]),
-    "torus-point-zup": dict(
-        meshes=[(lambda: ref.torus(), ".obj", MAT_HEX, None)],
-        camera=dict(eye=[1.0, -3.0, 2.5], target=[0.0, 0.0, 0.0], up=[0.0, 0.0, 1.0]),
-        lights=[dict(type="point", position=[2.0, -1.0, 3.0], intensity="#e0e0ff")]),
-    "torus-ortho-hsv": dict(
-        meshes=[(lambda: ref.torus(1.0, 0.4, 40, 20), ".obj", MAT_HSV, None)],
-        camera=dict(eye=[0.5, -3.0, 2.0], target=[0.0, 0.0, 0.0], up=[0.0, 0.0, 1.0],
-                    projection="orthographic", height=2.6),
-        lights=[dict(type="directional", direction=[-1.0, 1.0, -1.0]),
-                dict(type="point", position=[0.0, -1.5, 1.0], intensity=[0.5, 0.3, 0.3])]),
-    "sphere-ortho-point": dict(
-        meshes=[(lambda: ref.icosphere(3), ".ply", MAT_MIX, None)],
-        camera=dict(eye=[0.0, 0.0, 5.0], target=[0.0, 0.0, 0.0], projection="orthographic",
-                    height=2.4),
-        lights=[dict(type="point", position=[1.2, 1.0, 1.5])]),
-    "bowl-two-sided": dict(
-        meshes=[(bowl, ".ply", MAT_HEX, None)],
-        camera=dict(eye=[0.5, -2.0, 3.0], target=[0.0, 0.0, 0.3], up=[0.0, 0.0, 1.0]),
-        lights=[dict(type="directional", direction=[-1.0, 0.5, -1.0]),
-                dict(type="point", position=[0.2, 0.3, 0.9], intensity=[0.5, 0.5, 0.5])]),
-    "two-meshes-transformed": dict(
-        meshes=[(lambda: ref.icosphere(4), ".ply", MAT_MIX,
-                 dict(translate=[1.5, 0.0, 0.0], scale=[1.0, 0.6, 1.2])),
+    "sphere-hex-directional": {
+        "meshes": [(lambda: ref.icosphere(4), ".ply", MAT_HEX, None)],
+        "camera": {"eye": [2.5, 1.5, 3.0], "target": [0.0, 0.0, 0.0]},
+        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]}]},
+    "sphere20k-hsv-point-rolled": {
+        "meshes": [(lambda: ref.icosphere(5), ".ply", MAT_HSV, None)],
+        "camera": {"eye": [-1.5, 2.0, 3.0], "target": [0.1, -0.1, 0.0], "up": [0.4, 1.0, 0.0], "fov": 35.0},
+        "lights": [{"type": "point", "position": [2.0, 1.0, 3.0]},
+                {"type": "directional", "direction": [1.0, -0.5, -1.0], "intensity": [0.4, 0.4, 0.4]}]},
+    "torus-point-zup": {
+        "meshes": [(lambda: ref.torus(), ".obj", MAT_HEX, None)],
+        "camera": {"eye": [1.0, -3.0, 2.5], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0]},
+        "lights": [{"type": "point", "position": [2.0, -1.0, 3.0], "intensity": "#e0e0ff"}]},
+    "torus-ortho-hsv": {
+        "meshes": [(lambda: ref.torus(1.0, 0.4, 40, 20), ".obj", MAT_HSV, None)],
+        "camera": {"eye": [0.5, -3.0, 2.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0],
+                    "projection": "orthographic", "height": 2.6},
+        "lights": [{"type": "directional", "direction": [-1.0, 1.0, -1.0]},
+                {"type": "point", "position": [0.0, -1.5, 1.0], "intensity": [0.5, 0.3, 0.3]}]},
+    "sphere-ortho-point": {
+        "meshes": [(lambda: ref.icosphere(3), ".ply", MAT_MIX, None)],
+        "camera": {"eye": [0.0, 0.0, 5.0], "target": [0.0, 0.0, 0.0], "projection": "orthographic",
+                    "height": 2.4},
+        "lights": [{"type": "point", "position": [1.2, 1.0, 1.5]}]},
+    "bowl-two-sided": {
+        "meshes": [(bowl, ".ply", MAT_HEX, None)],
+        "camera": {"eye": [0.5, -2.0, 3.0], "target": [0.0, 0.0, 0.3], "up": [0.0, 0.0, 1.0]},
+        "lights": [{"type": "directional", "direction": [-1.0, 0.5, -1.0]},
+                {"type": "point", "position": [0.2, 0.3, 0.9], "intensity": [0.5, 0.5, 0.5]}]},
+    "two-meshes-transformed": {
+        "meshes": [(lambda: ref.icosphere(4), ".ply", MAT_MIX,
+                 {"translate": [1.5, 0.0, 0.0], "scale": [1.0, 0.6, 1.2]}),
                 (lambda: ref.torus(), ".obj", MAT_HSV,
-                 dict(rotate=[60.0, 20.0, 10.0], scale=[-1.0, 1.0, 1.0]))],
-        camera=dict(eye=[1.0, 2.0, 6.0], target=[0.7, 0.0, 0.0]),
-        lights=[dict(type="point", position=[3.0, 3.0, 3.0], intensity=[1.5, 1.2, 1.0]),
-                dict(type="directional", direction=[0.0, 0.0, -1.0], intensity=0.3)]),
-    "sphere-saturating-light": dict(  # node values above 1: Gouraud must clamp after blending
-        meshes=[(lambda: ref.icosphere(2), ".ply", dict(MAT_HEX, ks=1.0, n=6.0), None)],
-        camera=dict(eye=[0.3, 0.2, 4.0], target=[0.0, 0.0, 0.0]),
-        lights=[dict(type="directional", direction=[-1.0, -1.0, -1.0], intensity=2.0)]),
+                 {"rotate": [60.0, 20.0, 10.0], "scale": [-1.0, 1.0, 1.0]})],
+        "camera": {"eye": [1.0, 2.0, 6.0], "target": [0.7, 0.0, 0.0]},
+        "lights": [{"type": "point", "position": [3.0, 3.0, 3.0], "intensity": [1.5, 1.2, 1.0]},
+                {"type": "directional", "direction": [0.0, 0.0, -1.0], "intensity": 0.3}]},
+    "sphere-node-colours": {
+        "meshes": [(painted_sphere, ".ply", dict(MAT_HEX, n=12.0), None)],
+        "camera": {"eye": [2.0, 2.0, 2.5], "target": [0.0, 0.0, 0.0]},
+        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]},
+                {"type": "point", "position": [-2.0, 0.5, 2.0], "intensity": [0.4, 0.4, 0.4]}]},
+    "sphere-saturating-light": {  # node values above 1: Gouraud must clamp after blending
+        "meshes": [(lambda: ref.icosphere(2), ".ply", dict(MAT_HEX, ks=1.0, n=6.0), None)],
+        "camera": {"eye": [0.3, 0.2, 4.0], "target": [0.0, 0.0, 0.0]},
+        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0], "intensity": 2.0}]},
 }
 
 
@@ -139,16 +150,20 @@ def scene_toml(name: str, folder: Path) -> tuple[Path, list[ref.Surface]]:
     spec = SCENES[name]
     lines, surfaces = [], []
     for k, (make, suffix, mat, tf) in enumerate(spec["meshes"]):
-        nodes, cells = make()
+        nodes, cells, *colors = make()
         path = folder / f"{name}-{k}{suffix}"
-        (ref.write_obj if suffix == ".obj" else ref.write_ply)(path, nodes, cells)
+        if suffix == ".obj":
+            ref.write_obj(path, nodes, cells)
+        else:
+            ref.write_ply(path, nodes, cells, *colors)
         lines += ["[[mesh]]", f"path = {toml_value(path.name)}", "[mesh.material]"]
         lines += [f"{key} = {toml_value(v)}" for key, v in mat.items()]
         if tf:
             lines.append("[mesh.transform]")
             lines += [f"{key} = {toml_value(v)}" for key, v in tf.items()]
             nodes, cells = transformed(nodes, cells, **tf)
-        surfaces.append(ref.Surface(nodes, cells, material(mat)))
+        surfaces.append(ref.Surface(nodes, cells, material(mat),
+                                    colors[0] / 255.0 if colors else None))
     lines.append("[camera]")
     lines += [f"{key} = {toml_value(v)}" for key, v in spec["camera"].items()]
     for light in spec["lights"]:
@@ -182,7 +197,8 @@ def lights_of(spec: dict) -> list[Light]:
 
 def shot(scene: Path, out: Path, *extra: str) -> np.ndarray:
     r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(scene), "-o", str(out),
-                        "--shading", "all", *extra], capture_output=True, text=True, timeout=120)
+                        "--shading", "all", *extra], check=False,
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape[1] == 3 * W
@@ -247,7 +263,7 @@ def _gouraud_clamped_first() -> np.ndarray:
     nodes, cells = spec["meshes"][0][0]()
     mat = material(spec["meshes"][0][2])
     view, lights = view_of(spec["camera"]), lights_of(spec)
-    cell, t, b1, b2 = r.cast(view, nodes, cells, W, H)
+    cell, _t, b1, b2 = r.cast(view, nodes, cells, W, H)
     hit = cell >= 0
     nn = r.reference_node_normals(nodes, cells)
     Vn = r._unit(view.eye - nodes)
@@ -264,6 +280,6 @@ def test_backends_give_the_same_pixels(rendered, tmp_path):
     path, _ = scene_toml("torus-point-zup", tmp_path)
     a = shot(path, tmp_path / "egl.png", "--backend", "egl")
     b = shot(path, tmp_path / "osmesa.png", "--backend", "osmesa")
-    img, R = rendered("torus-point-zup")["phong"]
+    _img, R = rendered("torus-point-zup")["phong"]
     assert R.mask.mean() > 0.1
     assert np.array_equal(a, b), int(np.abs(a.astype(int) - b.astype(int)).max())

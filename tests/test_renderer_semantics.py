@@ -23,9 +23,9 @@ from viewer.model import illuminate, to_pixels
 from viewer.scene import Camera, Light, Material, MeshSpec, Render, Scene
 
 
-def _scene(path: Path, shading: str, w: int, h: int, camera: Camera, lights, material=Material(),
-           background=(0.0, 0.0, 0.0)) -> Scene:
-    return Scene(meshes=(MeshSpec(path=path, material=material),), camera=camera,
+def _scene(path: Path, shading: str, w: int, h: int, camera: Camera, lights,
+           material: Material | None = None, background=(0.0, 0.0, 0.0)) -> Scene:
+    return Scene(meshes=(MeshSpec(path=path, material=material or Material()),), camera=camera,
                  lights=tuple(lights), render=Render(shading=shading, width=w, height=h,
                                                      samples=0, background=background))
 
@@ -150,8 +150,8 @@ def test_phong_and_gouraud_differ_where_a_highlight_falls_inside_a_cell(renderer
 
 
 def _shot(args: list[str]) -> np.ndarray:
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", *args], capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", "viewer", "shot", *args], check=False,
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     return np.asarray(Image.open(args[args.index("-o") + 1]).convert("RGB")).astype(int)
 
@@ -159,7 +159,7 @@ def _shot(args: list[str]) -> np.ndarray:
 @pytest.mark.parametrize("up,travel", [("y", [-1.0, -1.0, -1.0]), ("z", [-1.0, 1.0, -1.0])])
 def test_light_from_the_upper_right_lights_the_upper_right(tmp_path, up, travel):
     """Default framing looks along -z (y up) or +y (z up); right is +x in both."""
-    path = ref.write_ply(tmp_path / "sphere.ply", *ref.icosphere(3))
+    ref.write_ply(tmp_path / "sphere.ply", *ref.icosphere(3))
     toml = tmp_path / "s.toml"
     toml.write_text(f'[mesh]\npath = "sphere.ply"\n[material]\nks = 0.0\n'
                     f'[[light]]\ndirection = {travel}\n'

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +46,7 @@ class Surface:
 
     nodes: np.ndarray  # (N, 3) float64
     cells: np.ndarray  # (M, 3) int64
-    material: Material = Material()
+    material: Material = field(default_factory=Material)
     node_colors: np.ndarray | None = None  # (N, 3): replace Ca and Cd
 
 
