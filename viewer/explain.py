@@ -7,6 +7,8 @@ upload log, and the timings from its stage clocks.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 # Each stage of a shot and what its clock covers (renderer.timings, shot.py).
 STAGES = (
     ("parse", "scene TOML and flags -> Scene"),
@@ -38,6 +40,15 @@ def active_uniforms(prog) -> list[str]:
     return sorted(names)
 
 
+def _shown(path) -> str:
+    """A path as the user would type it: relative to the working folder when inside it."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
 def _lights(scene, lights) -> str:
     n_dir = sum(1 for light in lights if light.type == "directional")
     kinds = f"{n_dir} directional, {len(lights) - n_dir} point"
@@ -50,13 +61,13 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
 
     r = scene.render
     frames = [resolve_frame(scene, loaded, m) for m in methods]
-    lines = [f"plan for {scene.source or 'the built-in default scene'}:"]
+    lines = [f"plan for {_shown(scene.source) if scene.source else 'the built-in default scene'}:"]
     samples = f"{r.samples}x MSAA" if r.samples > 1 else "no MSAA"
     lines.append(f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
                  f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}")
     for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries)):
         colours = "node colours" if geo.node_colors is not None else "no node colours"
-        lines.append(f"  mesh {i}: {spec.path} ({len(geo.nodes):,} nodes, "
+        lines.append(f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, "
                      f"{len(geo.cells):,} cells, {colours})")
     for m, frame in zip(methods, frames):
         for i, plan in enumerate(renderer.plan(loaded, frame)):

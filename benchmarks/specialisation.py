@@ -1,0 +1,220 @@
+"""What shader specialisation saves: specialised vs general program on the 1.3M-cell sphere.
+
+The scene leaves features out: one directional light, ks = 0, no emission (flat and Phong).
+"Specialised" is what `viewer` compiles for it (plan.py). "General" is the same shaders with
+every feature compiled in (emission, ambient, diffuse, specular; one directional and one
+point-light slot, the point light of zero intensity) and the absent terms fed as zero
+uniforms: the program a viewer without specialisation would run. Both draw through
+`Renderer.draw`, the one draw path, and give the same pixels (tests/test_programs.py).
+
+Frame time: median of interleaved frames (draw until ctx.finish(), no read-back) in one
+process. Cold start: fresh processes, alternating, from interpreter start to the first
+image read back; the compile stage (GLSL compile + link + the driver's code generation at
+first draw) is reported alone as well, since it is the only stage the program changes.
+
+usage: python benchmarks/specialisation.py [--frames 9] [--cold 3] [--size 800x600]
+"""
+
+from __future__ import annotations
+
+import time
+
+T_START = time.perf_counter()
+
+import argparse
+import dataclasses
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from viewer import scene as sc
+from viewer.plan import MeshPlan
+from viewer.programs import ProgramKey
+from viewer.renderer import Renderer, resolve_frame
+
+DIR = sc.Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
+
+
+class GeneralRenderer(Renderer):
+    """The same renderer drawing every mesh with the all-features program.
+
+    With `all_data`, it also prepares what a viewer that leaves nothing out prepares: node
+    normals computed and uploaded for every mesh, whether the method reads them or not.
+    """
+
+    def __init__(self, ctx=None, backend: str = "auto", all_data: bool = False) -> None:
+        super().__init__(ctx, backend)
+        self.all_data = all_data
+
+    def _vao(self, geo, origin, plan, prog):
+        if self.all_data:
+            self._buffer(self._gpu_mesh(geo, origin), "a_normal")
+        return super()._vao(geo, origin, plan, prog)
+
+    def plan(self, loaded, frame):
+        plans = []
+        for p in super().plan(loaded, frame):
+            d = dict(p.key.defines)
+            defines = [(f"SHADING_{frame.shading.upper()}", ""), ("HAS_EMISSION", ""),
+                       ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""), ("HAS_SPECULAR", ""),
+                       ("NUM_DIR_LIGHTS", str(max(1, int(d["NUM_DIR_LIGHTS"])))),
+                       ("NUM_POINT_LIGHTS", str(max(1, int(d["NUM_POINT_LIGHTS"]))))]
+            defines += [(k, v) for k, v in p.key.defines if k in ("ORTHOGRAPHIC",
+                                                                   "HAS_NODE_COLOR")]
+            attrs = ("a_pos",) if frame.shading == "flat" else ("a_pos", "a_normal")
+            plans.append(MeshPlan(ProgramKey(frame.shading, tuple(defines)), attrs))
+        return plans
+
+    def _set_uniforms(self, prog, plan, material, frame, loaded, mvp_b):
+        # The base class writes light arrays for the lights present; an empty slot of the
+        # general program (no light of that kind in the scene) gets a zero-intensity light.
+        d = dict(plan.key.defines)
+        present = {kind: sum(1 for x in frame.lights if x.type == kind)
+                   for kind in ("directional", "point")}
+        base = tuple((k, v) for k, v in plan.key.defines if not k.startswith("NUM_")) + (
+            ("NUM_DIR_LIGHTS", str(present["directional"])),
+            ("NUM_POINT_LIGHTS", str(present["point"])))
+        super()._set_uniforms(prog, MeshPlan(ProgramKey(plan.key.method, base), ()),
+                              material, frame, loaded, mvp_b)
+        for kind, prefix, slots in (("directional", "u_dir_", "NUM_DIR_LIGHTS"),
+                                    ("point", "u_point_", "NUM_POINT_LIGHTS")):
+            if not present[kind]:
+                zeros = np.zeros((int(d[slots]), 3), "f4")
+                first = "u_dir_L" if kind == "directional" else "u_point_pos"
+                prog[first].write((zeros + (0.0, 0.0, 1.0)).astype("f4").tobytes())
+                prog[prefix + "I"].write(zeros.tobytes())
+
+
+def sphere_scene(path: Path, shading: str, size: tuple[int, int]) -> sc.Scene:
+    s = sc.load(None)
+    mat = dataclasses.replace(s.meshes[0].material, ks=0.0, emission=(0.0, 0.0, 0.0))
+    mesh = dataclasses.replace(s.meshes[0], path=path, material=mat)
+    render = dataclasses.replace(s.render, shading=shading, width=size[0], height=size[1])
+    return dataclasses.replace(s, meshes=(mesh,), lights=(DIR,), render=render)
+
+
+def write_sphere(folder: Path) -> Path:
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=8)
+    path = folder / "icosphere8.ply"
+    m.export(path)
+    return path
+
+
+def frame_times(path: Path, size, n_frames: int) -> dict:
+    out = {}
+    spec, gen = Renderer(backend="egl"), None
+    gen = GeneralRenderer(ctx=spec.ctx)
+    for shading in ("flat", "phong"):
+        scene = sphere_scene(path, shading, size)
+        r = scene.render
+        times: dict[str, list[float]] = {"specialised": [], "general": []}
+        renderers = {"specialised": spec, "general": gen}
+        loaded = spec.load(scene)
+        frame = resolve_frame(scene, loaded, shading)
+        images = {}
+        for name, rr in renderers.items():  # compile, upload, warm
+            images[name] = rr.render(scene, frame=frame)
+        diff = int(np.abs(images["specialised"].astype(int) - images["general"]).max())
+        for _ in range(n_frames):
+            for name, rr in renderers.items():
+                target = rr.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+                rr.timings.pop("draw", None)
+                rr.draw(loaded, frame, target.fbo)
+                times[name].append(rr.timings["draw"])
+        out[shading] = {
+            "specialised_ms": 1000 * statistics.median(times["specialised"]),
+            "general_ms": 1000 * statistics.median(times["general"]),
+            "max_pixel_difference": diff,
+            "specialised_key": " ".join(k if not v else f"{k}={v}"
+                                        for k, v in spec.plans[0].key.defines),
+            "general_key": " ".join(k if not v else f"{k}={v}"
+                                    for k, v in gen.plans[0].key.defines),
+        }
+    spec.release()
+    return out
+
+
+def cold_child(path: Path, variant: str, shading: str, size) -> None:
+    """One cold start: context, load, (normals), upload, compile, draw, read-back."""
+    t0 = time.perf_counter()
+    if variant == "specialised":
+        rr = Renderer(backend="egl")
+    else:
+        rr = GeneralRenderer(backend="egl", all_data=(variant == "general+data"))
+    t_ctx = time.perf_counter() - t0
+    scene = sphere_scene(path, shading, size)
+    rr.render(scene)
+    total = time.perf_counter() - T_START
+    print(json.dumps({"total": total, "context": t_ctx, **rr.timings}))
+
+
+def cold_starts(path: Path, size, runs: int) -> dict:
+    res: dict = {}
+    for shading in ("flat", "phong"):
+        acc: dict[str, list[dict]] = {"specialised": [], "general": [], "general+data": []}
+        for _ in range(runs):
+            for variant, results in acc.items():
+                p = subprocess.run([sys.executable, __file__, "--child", variant, shading,
+                                    str(path), f"{size[0]}x{size[1]}"], capture_output=True,
+                                   text=True, check=True)
+                results.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        res[shading] = {v: {k: 1000 * statistics.median(d[k] for d in runs_) for k in runs_[0]}
+                        for v, runs_ in acc.items()}
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=9)
+    ap.add_argument("--cold", type=int, default=3, help="fresh processes per variant")
+    ap.add_argument("--size", default="800x600")
+    ap.add_argument("--child", nargs=4, metavar=("VARIANT", "SHADING", "MESH", "SIZE"),
+                    help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.child:
+        variant, shading, mesh, sz = a.child
+        w, h = (int(x) for x in sz.split("x"))
+        cold_child(Path(mesh), variant, shading, (w, h))
+        return
+    size = tuple(int(x) for x in a.size.split("x"))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_sphere(Path(tmp))
+        from viewer.geometry import load_geometry
+
+        g = load_geometry(path)
+        print(f"mesh: icosphere(subdivisions=8): {len(g.nodes):,} nodes, {len(g.cells):,} cells;"
+              f" {size[0]}x{size[1]}, 4x MSAA, llvmpipe/EGL unless the driver says otherwise")
+        print("scene: one directional light, ks = 0, no emission (ka = 0.1, kd = 0.7)")
+        ft = frame_times(path, size, a.frames)
+        for shading, d in ft.items():
+            print(f"\n{shading}: specialised {d['specialised_key']}")
+            print(f"{'':{len(shading)}}  general     {d['general_key']}")
+            print(f"  frame time  specialised {d['specialised_ms']:8.1f} ms   general "
+                  f"{d['general_ms']:8.1f} ms   general/specialised "
+                  f"{d['general_ms'] / d['specialised_ms']:.2f}x   (median of {a.frames}; "
+                  f"max pixel difference {d['max_pixel_difference']} levels)")
+        cold = cold_starts(path, size, a.cold)
+        for shading, d in cold.items():
+            print(f"\n{shading} cold start, ms (median of {a.cold} fresh processes each; "
+                  "ratio = other / specialised):")
+            print(f"  {'stage':<10} {'specialised':>11} {'general':>9} {'ratio':>6} "
+                  f"{'general+data':>13} {'ratio':>6}")
+            for stage in ("total", "context", "load", "normals", "upload", "compile", "draw",
+                          "read-back"):
+                vals = [d[v].get(stage, 0.0) for v in ("specialised", "general", "general+data")]
+                if not any(vals):
+                    continue
+                ratios = [f"{x / vals[0]:5.2f}x" if vals[0] > 0 else "    -" for x in vals[1:]]
+                print(f"  {stage:<10} {vals[0]:11.1f} {vals[1]:9.1f} {ratios[0]:>6} "
+                      f"{vals[2]:13.1f} {ratios[1]:>6}")
+
+
+if __name__ == "__main__":
+    main()
