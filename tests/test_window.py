@@ -109,6 +109,16 @@ class Viewer:
         except queue.Empty:
             raise AssertionError(f"no output from viewer show; stderr: {self.stderr()}") from None
 
+    def reload_line(self) -> str:
+        """The next line on stderr about a reload ("reloaded ..." or "error: ...")."""
+        other = []
+        while True:
+            line = self.line(self.err)
+            if "reloaded" in line or "error" in line:
+                return line
+            other.append(line)
+            assert len(other) < 50, other
+
     def shot(self) -> tuple[np.ndarray, Path]:
         """Press S: the window's framebuffer as a PNG, and the scene TOML beside it."""
         self.keys("s")
@@ -259,17 +269,17 @@ def test_reload_on_change_and_a_broken_file_keeps_the_last_good(viewer):
     before, _ = viewer.shot()
     good = SCENE.format(w=W, h=H).replace("[0.8, 0.3, 0.2]\n[[light]]", "[0.2, 0.3, 0.8]\n[[light]]")
     scene.write_text(good)
-    assert "reloaded" in viewer.line(viewer.err)
+    assert "reloaded" in viewer.reload_line()
     blue, _ = viewer.shot()
     assert blue[..., 2].max() > before[..., 2].max() + 50
     assert diff(blue, shot_cli(viewer.folder, "scene.toml")) <= 2  # camera untouched: framing
     scene.write_text("[mesh\n")
-    err = viewer.line(viewer.err)
+    err = viewer.reload_line()
     assert "error" in err and "scene.toml" in err and "\n" not in err
     still, _ = viewer.shot()
     assert np.array_equal(still, blue)
     scene.write_text(SCENE.format(w=W, h=H))
-    assert "reloaded" in viewer.line(viewer.err)
+    assert "reloaded" in viewer.reload_line()
 
 
 def test_no_display_exits_2_pointing_at_viewer_shot(tmp_path):

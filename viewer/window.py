@@ -26,6 +26,7 @@ from . import bindings, state as st
 from .errors import ViewerError
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
+SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
 NO_DISPLAY = ("no display to open a window on{why}; render headless instead: "
               "viewer shot SCENE -o out.png")
 
@@ -143,6 +144,7 @@ class Window:
         self.watch = self._watched(scene)
         self.stamps = _stamp(self.watch)
         self._next_poll = time.monotonic() + POLL_S
+        self._changed: tuple | None = None  # stamps seen changed, waiting to settle
         self._install_callbacks()
         self._start_load(scene)
 
@@ -225,8 +227,13 @@ class Window:
             return
         self._next_poll = now + POLL_S
         stamps = _stamp(self.watch)
-        if stamps != self.stamps:
-            self.stamps = stamps
+        if stamps == self.stamps:
+            self._changed = None
+        elif stamps != self._changed:  # changed (again): look once more after SETTLE_S
+            self._changed = stamps
+            self._next_poll = now + SETTLE_S
+        else:  # the same new stamps SETTLE_S apart: the write is done
+            self.stamps, self._changed = stamps, None
             if self._job is not None:
                 self._reload_wanted = True
             else:
@@ -374,7 +381,7 @@ class Window:
             self._take_result()
             if self.dirty:
                 self.draw()
-            g.wait_events_timeout(POLL_S)
+            g.wait_events_timeout(max(1e-3, min(POLL_S, self._next_poll - time.monotonic())))
             self._poll_files()
 
 
