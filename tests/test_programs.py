@@ -193,6 +193,26 @@ def test_line_map_names_the_true_file_and_line():
             assert ("lighting.glsl" in files_seen) == ((method, stage) in MODEL_STAGES)
 
 
+def test_driver_logs_of_three_vendors_are_translated():
+    key = ProgramKey("phong", (("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1"),
+                               ("NUM_POINT_LIGHTS", "0")))
+    srcs = key.sources()
+    frag = srcs["fragment_shader"]
+    i = next(n for n, (f, ln) in enumerate(frag.line_map, start=1)
+             if f == "lighting.glsl" and read_shader(f).splitlines()[ln - 1].strip()
+             == "vec3 I = vec3(0.0);")
+    want = f"shaders/lighting.glsl:{frag.locate(i)[1]}"
+    for log in (f"GLSL Compiler failed\n\nfragment_shader\n===============\n0:{i}(7): error: x",
+                f"GLSL Compiler failed\n\nfragment_shader\n===\n0({i}) : error C1008: x",
+                f"GLSL Compiler failed\n\nfragment_shader\n===\nERROR: 0:{i}: 'x' : undeclared"):
+        lines = programs.translate_log(log, srcs)
+        assert len(lines) == 1 and lines[0].startswith(want), lines
+        assert lines[0].endswith("(fragment shader)")
+    # a define line is named as the n-th added define, not as a line of a shader file
+    assert programs.translate_log("fragment_shader\n0:2(1): error: y", srcs)[0].startswith(
+        "<defines>:1: error: y")
+
+
 # --------------------------------------------------------------------------- GPU: compile errors
 
 
