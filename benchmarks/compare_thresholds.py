@@ -1,0 +1,287 @@
+"""Derive `viewer compare`'s thresholds from measured benign variants and regressions.
+
+    .venv/bin/python benchmarks/compare_thresholds.py [--size 800x600] [--size 240x180]
+
+Renders each scene (MSAA off) and its variants, prints each variant's statistics under the
+default thresholds, then sweeps every threshold alone (the others at their defaults) and
+prints the interval in which every variant is judged right, with the default's margins.
+
+Benign (must pass): re-render, sub-ulp light direction change, triangle order permutation,
++-1 LSB noise, quarter-pixel camera jitter (which stands in for another driver's rasteriser).
+Regressions (must fail): n +25%, light moved 5 degrees, one missing triangle that covers
+dozens of pixels, kd -0.05, Gouraud instead of Phong.
+
+tests/test_compare.py imports `variants` from here, so the suite checks the same cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+MESHES = ROOT.parent / "shared" / "meshes"
+SCENES = ("knot", "knot-close", "bunny", "icosphere")
+BENIGN = ("re-render", "sub-ulp light", "triangle order", "+-1 LSB noise", "1/4 px pan",
+          "1/4 px shift")
+REGRESSIONS = ("n +25%", "light 5 deg", "missing triangle", "kd -0.05", "Gouraud for Phong")
+MIN_HOLE_PIXELS = 36  # the missing triangle must cover "dozens of pixels" ...
+HOLE_LEVEL = 24  # ... each changed by more than this
+
+
+def base_scene(name: str, size: tuple[int, int], folder: Path):
+    """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
+    from viewer import api, scene as sc
+    from viewer.renderer import load_scene_geometry, resolve_frame
+
+    if name in ("knot", "knot-close"):
+        s = sc.load(None)
+
+    elif name == "bunny":
+        s = sc.scene_for_mesh(MESHES / "bunny.ply")
+    elif name == "icosphere":
+        import trimesh
+
+        path = folder / "icosphere.ply"
+        trimesh.creation.icosphere(subdivisions=3).export(path)
+        s = sc.scene_for_mesh(path)
+    else:
+        raise ValueError(name)
+    s = api.apply_overrides(s, size=size, samples=0)
+    loaded = load_scene_geometry(s)
+    s = api.resolved_scene(s, resolve_frame(s, loaded))
+    if name == "knot-close":  # the same eye, a narrower view: cells cover dozens of pixels
+        s = dataclasses.replace(s, camera=dataclasses.replace(s.camera, fov=10.0))
+    return s, loaded
+
+
+def _with_mesh(scene, path: Path):
+    return dataclasses.replace(scene, meshes=(dataclasses.replace(scene.meshes[0], path=path),))
+
+
+def _material(scene, **kw):
+    m = dataclasses.replace(scene.meshes[0].material, **kw)
+    return dataclasses.replace(scene, meshes=(dataclasses.replace(scene.meshes[0], material=m),))
+
+
+def _rotate(v, axis, deg: float) -> tuple[float, float, float]:
+    """Rodrigues rotation of v about the unit axis."""
+    v, k = np.asarray(v, float), np.asarray(axis, float) / np.linalg.norm(axis)
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    r = v * c + np.cross(k, v) * s + k * np.dot(k, v) * (1 - c)
+    return tuple(float(x) for x in r)
+
+
+def _camera_basis(scene):
+    eye, target = np.asarray(scene.camera.eye), np.asarray(scene.camera.target)
+    f = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(f, scene.camera.up)
+    right /= np.linalg.norm(right)
+    return eye, target, f, right, np.cross(right, f)
+
+
+def _jitter(scene, px: tuple[float, float], pan: bool):
+    """Move the image by px = (right, down) pixels: pan (turn the camera: every depth moves
+    alike, like another rasteriser's sample position) or shift (move eye and target: parallax)."""
+    eye, target, f, right, up = _camera_basis(scene)
+    pixel = 2 * np.linalg.norm(target - eye) * math.tan(math.radians(scene.camera.fov) / 2) \
+        / scene.render.height
+    off = (-right * px[0] + up * px[1]) * pixel  # moving the camera left moves the image right
+    new_eye = eye if pan else eye + off
+    cam = dataclasses.replace(scene.camera, eye=tuple(map(float, new_eye)),
+                              target=tuple(map(float, target + off)))
+    return dataclasses.replace(scene, camera=cam)
+
+
+def _lights(scene, fn):
+    return dataclasses.replace(scene, lights=tuple(fn(light) for light in scene.lights))
+
+
+def _move_lights(scene, deg: float):
+    """Rotate every light `deg` about the view's up axis (through the target for points)."""
+    _, target, _, _, up = _camera_basis(scene)
+
+    def move(light):
+        if light.type == "directional":
+            return dataclasses.replace(light, vector=_rotate(light.vector, up, deg))
+        rel = np.asarray(light.vector) - target
+        return dataclasses.replace(light, vector=tuple(
+            float(x) for x in target + np.asarray(_rotate(rel, up, deg))))
+
+    return _lights(scene, move)
+
+
+def _sub_ulp(scene):
+    def nudge(light):
+        return dataclasses.replace(light, vector=tuple(
+            float(np.nextafter(x, np.inf)) for x in light.vector))
+
+    return _lights(scene, nudge)
+
+
+def _mesh_arrays(scene):
+    import trimesh
+
+    m = trimesh.load(scene.meshes[0].path, process=False, force="mesh")
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def _write_mesh(path: Path, nodes: np.ndarray, cells: np.ndarray) -> Path:
+    import trimesh
+
+    trimesh.Trimesh(nodes, cells, process=False).export(path)
+    return path
+
+
+def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
+    """Front-facing cells with the largest projected pixel area (occlusion checked later)."""
+    from viewer.camera import frame
+
+    r = scene.render
+    view = frame(scene.camera, np.zeros(3), 1.0, r.width / r.height)
+    mvp = view.projection_matrix() @ view.view_matrix()
+    p = np.c_[nodes, np.ones(len(nodes))] @ mvp.T
+    ndc = p[:, :2] / np.where(p[:, 3] > 0, p[:, 3], 1.0)[:, None]
+    ok = (p[:, 3] > 0) & (np.abs(ndc) < 1).all(axis=1)  # in front of the eye, in the image
+    xy = ndc * 0.5 * np.array([r.width, r.height])
+    a, b, c = xy[cells[:, 0]], xy[cells[:, 1]], xy[cells[:, 2]]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    area = np.where(ok[cells].all(axis=1), area, 0.0)  # > 0: counter-clockwise, front-facing
+    return np.argsort(-area)[:k]
+
+
+def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int = 1):
+    """Yield (variant name, "benign" | "regression", expected image, actual image)."""
+    scene, _ = base_scene(name, size, folder)
+    base = renderer.render(scene)
+    yield "re-render", "benign", base, renderer.render(scene)
+    yield "sub-ulp light", "benign", base, renderer.render(_sub_ulp(scene))
+    nodes, cells = _mesh_arrays(scene)
+    perm = np.random.default_rng(seed).permutation(len(cells))
+    shuffled = _write_mesh(folder / f"{name}-shuffled.ply", nodes, cells[perm])
+    yield "triangle order", "benign", base, renderer.render(_with_mesh(scene, shuffled))
+    noise = np.random.default_rng(seed).integers(-1, 2, base.shape)
+    yield "+-1 LSB noise", "benign", base, np.clip(base + noise, 0, 255).astype(np.uint8)
+    yield "1/4 px pan", "benign", base, renderer.render(_jitter(scene, (0.25, 0.25), pan=True))
+    yield "1/4 px shift", "benign", base, renderer.render(_jitter(scene, (-0.25, 0.0), pan=False))
+    n = scene.meshes[0].material.n
+    yield "n +25%", "regression", base, renderer.render(_material(scene, n=n * 1.25))
+    yield "light 5 deg", "regression", base, renderer.render(_move_lights(scene, 5.0))
+    for i in _hole_candidates(scene, nodes, cells):  # the first that covers dozens of pixels
+        holed = _write_mesh(folder / f"{name}-hole.ply", nodes, np.delete(cells, i, axis=0))
+        img = renderer.render(_with_mesh(scene, holed))
+        changed = np.abs(img.astype(int) - base).max(axis=2) > HOLE_LEVEL
+        if int(changed.sum()) >= MIN_HOLE_PIXELS:
+            yield "missing triangle", "regression", base, img
+            break
+    # else: no cell covers dozens of pixels at this size; removing one is no visible regression
+    kd = scene.meshes[0].material.kd
+    yield "kd -0.05", "regression", base, renderer.render(_material(scene, kd=kd - 0.05))
+    yield "Gouraud for Phong", "regression", base, renderer.render(scene, shading="gouraud")
+
+
+def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[int, int]:
+    """Ground truth without any tolerance: (pixels changed by > level, largest such area)."""
+    from viewer.compare import label
+
+    m = np.abs(expected.astype(int) - actual).max(axis=2) > level
+    _, sizes = label(m)
+    return int(m.sum()), int(sizes.max()) if sizes.size else 0
+
+
+# Thresholds that change the per-pixel maps are swept by re-comparing; the counting ones
+# (share, area, blob size) by re-judging the measured numbers.
+MAP_SWEEPS = {
+    "interior_level": [1, 2, 3, 4, 5, 6, 8, 10],
+    "edge_level": [8, 16, 32, 48, 64, 96, 128, 192],
+    "blob_level": [8, 12, 16, 24, 32, 48],
+}
+COUNT_SWEEPS = {
+    "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.002, 0.003, 0.005, 0.01],
+    "area_pixels": [8, 12, 16, 20, 24, 32, 40, 48, 64],
+    "blob_pixels": [2, 4, 8, 12, 16, 24, 32, 48],
+}
+
+
+def judged(res, t) -> bool:
+    """The rule's verdict on measured numbers under other counting thresholds."""
+    return not (res.largest_blob >= t.blob_pixels or res.interior_share > t.outlier_share
+                or res.largest_area >= t.area_pixels)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from viewer.api import Renderer
+    from viewer.compare import Thresholds, compare
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", action="append", help="WxH (repeatable)")
+    ap.add_argument("--scene", action="append", choices=SCENES)
+    args = ap.parse_args(argv)
+    sizes = [tuple(int(x) for x in s.split("x")) for s in (args.size or ["800x600", "320x240"])]
+    cases = []
+    with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
+        for name in args.scene or SCENES:
+            for size in sizes:
+                for vname, kind, e, a in variants(r, name, size, Path(tmp)):
+                    cases.append((f"{name} {size[0]}x{size[1]}", vname, kind, e, a))
+    t = Thresholds()
+    print(f"defaults: {t}\n")
+    print(f"{'scene':<18} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
+          f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
+          f" {'dir':>7}")
+    wrong = 0
+    results = []
+    for scene, vname, kind, e, a in cases:
+        res = compare(e, a, t)
+        results.append((scene, vname, kind, res))
+        ok = res.passed == (kind == "benign")
+        wrong += not ok
+        vis, vis_area = visible(e, a)
+        print(f"{scene:<18} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
+              f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
+              f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
+              f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
+              f"{str(res.direction):>7}")
+    print(f"\n{wrong} wrong of {len(cases)}.  vis>4 / visA: pixels changed by more than 4 levels "
+          "and their largest 4-connected area, with no tolerance; env: largest difference\n"
+          "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
+          "pixels over interior_level after the best direction dir; area: their largest\n"
+          "cluster; blob: largest opened blob over blob_level\n")
+    print("each threshold alone (others at defaults): + judges every case right, - does not")
+    for key, values in {**MAP_SWEEPS, **COUNT_SWEEPS}.items():
+        marks = []
+        for v in values:
+            tv = dataclasses.replace(t, **{key: v})
+            if key in MAP_SWEEPS:
+                ok = all(compare(e, a, tv).passed == (k == "benign") for _, _, k, e, a in cases)
+            else:
+                ok = all(judged(res, tv) == (k == "benign") for _, _, k, res in results)
+            marks.append(f"{v}{'+' if ok else '-'}")
+        print(f"  {key:<15} default {getattr(t, key):<7} [{' '.join(marks)}]")
+    ben = [x[3] for x in results if x[2] == "benign"]
+    reg = [x for x in results if x[2] == "regression"]
+    print("\nmargins of the defaults")
+    for label_, stat, limit, strict in (
+            ("interior share %", lambda r: 100 * r.interior_share, 100 * t.outlier_share, False),
+            ("interior cluster px", lambda r: r.largest_area, t.area_pixels, True),
+            ("blob px", lambda r: r.largest_blob, t.blob_pixels, True)):
+        worst = max(ben, key=stat)
+        print(f"  {label_:<20} benign max {stat(worst):8.3f}  limit {limit:8.3f}"
+              f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}")
+    print("  each regression: how far over its nearest limit (1.0 = at the limit)")
+    for s, v, k, rr in reg:
+        ratio = max(rr.interior_share / t.outlier_share, rr.largest_area / t.area_pixels,
+                    rr.largest_blob / t.blob_pixels)
+        print(f"    {s:<18} {v:<18} {ratio:7.1f}x")
+    return 1 if wrong else 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    sys.exit(main())

@@ -1,0 +1,287 @@
+"""viewer.compare: the rule on synthetic images with known answers, the CLI's exit codes, and
+the benign variants / regressions of benchmarks/compare_thresholds.py on three scenes."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from viewer.compare import (Thresholds, compare, directional_diff, label, load_image,
+                            shift_tolerant_diff)
+from viewer.errors import ViewerError
+from viewer.offscreen import LABEL_HEIGHT
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bfs_sizes(mask: np.ndarray) -> list[int]:
+    """Component sizes by a plain breadth-first search: the independent reference for label."""
+    seen = np.zeros_like(mask, bool)
+    sizes = []
+    h, w = mask.shape
+    for y0, x0 in zip(*np.nonzero(mask)):
+        if seen[y0, x0]:
+            continue
+        seen[y0, x0] = True
+        queue, n = deque([(y0, x0)]), 0
+        while queue:
+            y, x = queue.popleft()
+            n += 1
+            for yy, xx in ((y + 1, x), (y - 1, x), (y, x + 1), (y, x - 1)):
+                if 0 <= yy < h and 0 <= xx < w and mask[yy, xx] and not seen[yy, xx]:
+                    seen[yy, xx] = True
+                    queue.append((yy, xx))
+        sizes.append(n)
+    return sorted(sizes)
+
+
+def _write(path: Path, img: np.ndarray) -> Path:
+    Image.fromarray(img).save(path)
+    return path
+
+
+def _viewer(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "viewer", *args], capture_output=True, text=True,
+                          cwd=ROOT)
+
+
+def _ramp(h: int = 60, w: int = 80, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
+    """A smooth shaded disc on black sampled at pixel centres offset by (dx, dy)."""
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    x, y = x + 0.5 - dx, y + 0.5 - dy
+    r2 = ((x - w / 2) ** 2 + (y - h / 2) ** 2) / (0.4 * h) ** 2
+    inside = r2 < 1
+    shade = np.where(inside, 40 + 200 * np.sqrt(np.clip(1 - r2, 0, 1)) ** 3, 0)
+    img = np.stack([shade, 0.6 * shade, 0.3 * shade], axis=2)
+    return np.rint(img).astype(np.uint8)
+
+
+# --------------------------------------------------------------------------- imports
+
+
+def test_compare_imports_neither_moderngl_nor_trimesh():
+    code = ("import sys, viewer.compare, viewer.cli; "
+            "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+# --------------------------------------------------------------------------- labelling
+
+
+def test_label_known_shapes():
+    m = np.zeros((7, 9), bool)
+    m[1, 1:4] = True  # a bar of 3
+    m[3:6, 6:9] = True  # a 3x3 square
+    m[5, 0] = True  # a single pixel
+    m[4, 3] = m[5, 4] = True  # diagonal neighbours: two components under 4-connectivity
+    labels, sizes = label(m)
+    assert sorted(sizes.tolist()) == [1, 1, 1, 3, 9]
+    assert labels[m].min() == 1 and (labels[~m] == 0).all()
+    assert len(np.unique(labels[3:6, 6:9])) == 1
+    assert labels[4, 3] != labels[5, 4]
+
+
+def test_label_spiral_is_one_component():
+    # A long snake defeats plain neighbour-min propagation; union-find must still join it.
+    n = 41
+    m = np.zeros((n, n), bool)
+    y, x, dy, dx, lo, hi = 0, 0, 0, 1, 0, n - 1
+    for _ in range(n * n):
+        m[y, x] = True
+        ny, nx = y + 2 * dy, x + 2 * dx
+        if not (lo <= ny <= hi and lo <= nx <= hi) or m[ny, nx]:
+            dy, dx = dx, -dy
+            ny, nx = y + 2 * dy, x + 2 * dx
+            if not (0 <= ny < n and 0 <= nx < n) or m[ny, nx]:
+                break
+        m[y + dy, x + dx] = True
+        y, x = ny, nx
+    _, sizes = label(m)
+    assert sizes.tolist() == _bfs_sizes(m) and len(sizes) == 1 and sizes[0] > 700
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_label_matches_bfs_on_random_masks(seed):
+    m = np.random.default_rng(seed).random((50, 70)) < 0.55
+    _, sizes = label(m)
+    assert sorted(sizes.tolist()) == _bfs_sizes(m)
+
+
+def test_label_empty_and_full():
+    assert label(np.zeros((4, 5), bool))[1].size == 0
+    assert label(np.ones((4, 5), bool))[1].tolist() == [20]
+
+
+# --------------------------------------------------------------------------- shift tolerance
+
+
+def test_whole_pixel_shift_scores_zero_in_the_envelope():
+    img = np.random.default_rng(3).integers(0, 256, (30, 40, 3)).astype(np.uint8)
+    moved = np.roll(img, 1, axis=1)
+    d = shift_tolerant_diff(img, moved, 1)
+    assert d[:, 1:-1].max() == 0  # away from the wrapped column
+    assert shift_tolerant_diff(img, np.roll(img, 2, axis=1), 1)[:, 2:-2].max() > 50
+
+
+def test_sub_pixel_shift_passes_and_a_level_change_fails():
+    e = _ramp()
+    a = _ramp(dx=0.3, dy=0.2)
+    assert np.abs(e.astype(int) - a).max() > 20  # a plain difference sees a lot
+    res = compare(e, a)
+    assert res.passed, res.summary()
+    assert res.direction == (-1, -1)  # a(p) samples e up and to the left: moved right, down
+    # The directional test gives exactly 0 for a displacement along its direction...
+    assert directional_diff(e, a, (-1, -1))[5:-5, 5:-5].max() <= 1
+    # ...while a 6-level change of a 12x12 patch (not a displacement) fails as an area.
+    b = e.copy()
+    b[20:32, 30:42] = np.clip(b[20:32, 30:42].astype(int) - 6, 0, 255)
+    res = compare(e, b)
+    assert not res.passed and res.largest_area >= 60 and res.max_interior_diff == 6
+
+
+def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
+    e = _ramp()
+    a = e.copy()
+    a[10, 10] = 255  # one bad pixel: tolerated
+    assert compare(e, a).passed
+    a[25:31, 36:42] = 0  # a 6x6 hole of large difference
+    res = compare(e, a)
+    assert not res.passed and res.largest_blob == 36
+    assert "blob" in res.reason
+
+
+def test_thresholds_are_parameters():
+    e = _ramp()
+    b = e.copy()
+    b[20:32, 30:42] -= 6
+    assert not compare(e, b).passed
+    assert compare(e, b, interior_level=6).passed
+    assert compare(e, b, Thresholds(interior_level=6)).passed
+    with pytest.raises(TypeError):
+        compare(e, b, nonsense=1)
+
+
+def test_size_mismatch_and_unusable_input(tmp_path):
+    with pytest.raises(ViewerError, match="different sizes"):
+        compare(np.zeros((4, 5, 3), np.uint8), np.zeros((5, 4, 3), np.uint8))
+    with pytest.raises(ViewerError, match="missing"):
+        load_image(tmp_path / "nope.png")
+    (tmp_path / "t.png").write_text("not a png")
+    with pytest.raises(ViewerError, match="not an image"):
+        load_image(tmp_path / "t.png")
+
+
+def test_rgb_equals_opaque_rgba():
+    e = _ramp()
+    a = np.concatenate([e, np.full(e.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    assert compare(e, a).max_diff == 0
+
+
+def test_to_dict_is_json():
+    d = json.loads(json.dumps(compare(_ramp(), _ramp()).to_dict()))
+    assert d["passed"] is True and d["max_diff"] == 0 and d["thresholds"]["interior_level"] >= 1
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def test_cli_exit_codes(tmp_path):
+    e = _write(tmp_path / "e.png", _ramp())
+    same = _write(tmp_path / "same.png", _ramp(dx=0.25))
+    b = _ramp()
+    b[20:32, 30:42] -= 8
+    diff = _write(tmp_path / "b.png", b)
+    r = _viewer("compare", str(e), str(same))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.startswith("same:") and "interior" in r.stdout
+    r = _viewer("compare", str(e), str(diff))
+    assert r.returncode == 1 and r.stdout.startswith("DIFFERENT:") and "coherent" in r.stdout
+    r = _viewer("compare", str(e), str(tmp_path / "missing.png"))
+    assert r.returncode == 2 and "missing" in r.stderr and "Traceback" not in r.stderr
+    (tmp_path / "junk.png").write_bytes(b"\x89PNG junk")
+    r = _viewer("compare", str(e), str(tmp_path / "junk.png"))
+    assert r.returncode == 2 and "not an image" in r.stderr and "junk.png" in r.stderr
+    small = _write(tmp_path / "small.png", _ramp(30, 40))
+    r = _viewer("compare", str(e), str(small))
+    assert r.returncode == 2 and "different sizes" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_cli_json_and_diff_picture(tmp_path):
+    e = _ramp()
+    b = e.copy()
+    b[20:32, 30:42] -= 8
+    b[5:11, 5:11] = 255
+    pe, pb = _write(tmp_path / "e.png", e), _write(tmp_path / "b.png", b)
+    out = tmp_path / "diff.png"
+    r = _viewer("compare", str(pe), str(pb), "--json", "--diff", str(out))
+    assert r.returncode == 1, r.stderr
+    d = json.loads(r.stdout)
+    assert d["passed"] is False and d["largest_area"] >= 100 and d["largest_blob"] == 36
+    pic = np.asarray(Image.open(out).convert("RGB"))
+    h, w = e.shape[:2]
+    assert pic.shape == (h + LABEL_HEIGHT, 4 * w, 3)
+    assert np.array_equal(pic[:h, :w], e) and np.array_equal(pic[:h, w:2 * w], b)
+    amp = pic[:h, 2 * w:3 * w]
+    assert amp[25, 35].max() >= 4 * 8 and amp[50, 5].max() == 0
+    overlay = pic[:h, 3 * w:]
+    assert tuple(overlay[25, 35]) == (255, 0, 0)  # failing interior
+    assert tuple(overlay[7, 7]) == (0, 160, 255)  # the blob
+
+
+def test_shot_reference_missing_writes_it_and_exits_1(tmp_path):
+    ref, out = tmp_path / "ref.png", tmp_path / "out.png"
+    args = ["shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--reference",
+            str(ref)]
+    r = _viewer(*args)
+    assert r.returncode == 1, r.stderr
+    assert ref.exists() and "did not exist" in r.stderr
+    assert np.array_equal(np.asarray(Image.open(ref)), np.asarray(Image.open(out)))
+    r = _viewer(*args, "--diff", str(tmp_path / "d.png"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (tmp_path / "d.png").exists()
+    r = _viewer("shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--shading",
+                "flat", "--reference", str(ref))
+    assert r.returncode == 1 and "DIFFERENT" in r.stdout
+
+
+# --------------------------------------------------------------------------- variants
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location(
+        "compare_thresholds", ROOT / "benchmarks" / "compare_thresholds.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("scene,size", [("knot-close", (320, 240)), ("icosphere", (240, 180)),
+                                        ("bunny", (320, 240))])
+def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, size):
+    bench = _bench()
+    seen = {}
+    for name, kind, e, a in bench.variants(renderer, scene, size, tmp_path):
+        res = compare(e, a)
+        seen[name] = res
+        assert res.passed == (kind == "benign"), f"{scene} {name}: {res.summary()}"
+    expected = set(bench.BENIGN) | set(bench.REGRESSIONS)
+    if scene == "bunny":  # no bunny cell covers dozens of pixels at 320x240
+        expected.discard("missing triangle")
+    assert set(seen) == expected
+    # The variants are what they claim: benign ones differ (except the exact re-renders)...
+    assert seen["1/4 px pan"].max_diff > 20 and seen["+-1 LSB noise"].max_diff == 1
+    # ...and each regression changes a coherent area a person sees.
+    for name in bench.REGRESSIONS:
+        if name in seen:
+            r = seen[name]
+            assert r.largest_area >= 24 or r.largest_blob >= 16, name
