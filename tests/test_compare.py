@@ -285,3 +285,50 @@ def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, si
         if name in seen:
             r = seen[name]
             assert r.largest_area >= 24 or r.largest_blob >= 16, name
+
+
+# --------------------------------------------------------------------------- pytest plugin
+
+PLUGIN_TEST = '''
+import os
+import numpy as np
+
+def test_picture(assert_matches_golden):
+    assert_matches_golden(np.load(os.environ["GOLDEN_TEST_IMAGE"]), "picture")
+'''
+
+
+def _pytest(folder: Path, image: np.ndarray, *args: str) -> subprocess.CompletedProcess:
+    np.save(folder / "img.npy", image)
+    env = {**__import__("os").environ, "GOLDEN_TEST_IMAGE": str(folder / "img.npy")}
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "--rootdir", str(folder), str(folder / "test_picture.py"), *args],
+                          capture_output=True, text=True, cwd=folder, env=env)
+
+
+def test_plugin_update_alternates_and_artifacts(tmp_path):
+    (tmp_path / "test_picture.py").write_text(PLUGIN_TEST)
+    img = _ramp()
+    golden, arts = tmp_path / "golden", tmp_path / "test-artifacts"
+    r = _pytest(tmp_path, img)  # no golden yet: fails and leaves the render for CI
+    assert r.returncode == 1 and "--update-goldens" in r.stdout
+    assert (arts / "picture-actual.png").exists() and not golden.exists()
+    r = _pytest(tmp_path, img, "--update-goldens")
+    assert r.returncode == 0, r.stdout
+    assert np.array_equal(load_image(golden / "picture.png"), img)
+    other = img.copy()
+    other[20:32, 30:42] -= 8  # a regression
+    r = _pytest(tmp_path, other, "--golden-artifacts", "kept")
+    assert r.returncode == 1 and "coherent interior area" in r.stdout
+    for kind in ("actual", "expected", "diff"):
+        assert (tmp_path / "kept" / f"picture-{kind}.png").exists(), kind
+    assert load_image(tmp_path / "kept" / "picture-diff.png").shape[1] == 4 * img.shape[1]
+    # an alternate baseline (another driver's rendering) makes it pass; the primary is kept
+    Image.fromarray(other).save(golden / "picture_1.png")
+    assert _pytest(tmp_path, other).returncode == 0
+    # --update-goldens rewrites the primary when no baseline matches
+    third = img.copy()
+    third[5:20, 5:20] = 255
+    assert _pytest(tmp_path, third).returncode == 1
+    assert _pytest(tmp_path, third, "--update-goldens").returncode == 0
+    assert np.array_equal(load_image(golden / "picture.png"), third)
