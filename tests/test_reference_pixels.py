@@ -94,6 +94,8 @@ def material(t: dict) -> Material:
     return Material(**kw)
 
 
+FAR = (1.0e6, -2.0e6, 3.0e5)
+
 # name -> meshes [(mesh maker, suffix, material table, transform)], camera, lights
 SCENES = {
     "sphere-hex-directional": {
@@ -138,6 +140,11 @@ SCENES = {
         "camera": {"eye": [2.0, 2.0, 2.5], "target": [0.0, 0.0, 0.0]},
         "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]},
                 {"type": "point", "position": [-2.0, 0.5, 2.0], "intensity": [0.4, 0.4, 0.4]}]},
+    "sphere-far-from-origin": {  # camera-relative rendering: float32 never sees 1e6
+        "meshes": [(lambda: ref.icosphere(4, centre=FAR), ".ply", MAT_MIX, None)],
+        "camera": {"eye": [FAR[0] + 2.0, FAR[1] + 1.5, FAR[2] + 3.0], "target": list(FAR)},
+        "lights": [{"type": "point", "position": [FAR[0] + 2.0, FAR[1] + 2.0, FAR[2] + 1.0]}],
+    },
     "sphere-saturating-light": {  # node values above 1: Gouraud must clamp after blending
         "meshes": [(lambda: ref.icosphere(2), ".ply", dict(MAT_HEX, ks=1.0, n=6.0), None)],
         "camera": {"eye": [0.3, 0.2, 4.0], "target": [0.0, 0.0, 0.0]},
