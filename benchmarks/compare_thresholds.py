@@ -37,7 +37,8 @@ HOLE_LEVEL = 24  # ... each changed by more than this
 
 def base_scene(name: str, size: tuple[int, int], folder: Path):
     """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
-    from viewer import api, scene as sc
+    from viewer import api
+    from viewer import scene as sc
     from viewer.renderer import load_scene_geometry, resolve_frame
 
     if name in ("knot", "knot-close"):
@@ -89,7 +90,7 @@ def _camera_basis(scene):
 def _jitter(scene, px: tuple[float, float], pan: bool):
     """Move the image by px = (right, down) pixels: pan (turn the camera: every depth moves
     alike, like another rasteriser's sample position) or shift (move eye and target: parallax)."""
-    eye, target, f, right, up = _camera_basis(scene)
+    eye, target, _, right, up = _camera_basis(scene)
     pixel = 2 * np.linalg.norm(target - eye) * math.tan(math.radians(scene.camera.fov) / 2) \
         / scene.render.height
     off = (-right * px[0] + up * px[1]) * pixel  # moving the camera left moves the image right
@@ -198,9 +199,9 @@ def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[i
 # Thresholds that change the per-pixel maps are swept by re-comparing; the counting ones
 # (share, area, blob size) by re-judging the measured numbers.
 MAP_SWEEPS = {
-    "interior_level": [1, 2, 3, 4, 5, 6, 8, 10],
-    "edge_level": [8, 16, 32, 48, 64, 96, 128, 192],
-    "blob_level": [8, 12, 16, 24, 32, 48],
+    "interior_level": [1, 2, 4, 6, 8, 10],
+    "edge_level": [16, 32, 64, 128, 255],
+    "blob_level": [8, 16, 32, 48],
 }
 COUNT_SWEEPS = {
     "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.002, 0.003, 0.005, 0.01],
@@ -247,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
               f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
               f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
               f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
-              f"{str(res.direction):>7}")
+              f"{res.direction!s:>7}")
     print(f"\n{wrong} wrong of {len(cases)}.  vis>4 / visA: pixels changed by more than 4 levels "
           "and their largest 4-connected area, with no tolerance; env: largest difference\n"
           "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "

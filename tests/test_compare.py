@@ -14,8 +14,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from viewer.compare import (Thresholds, compare, directional_diff, label, load_image,
-                            shift_tolerant_diff)
+from viewer.compare import (
+    Thresholds,
+    compare,
+    directional_diff,
+    label,
+    load_image,
+    shift_tolerant_diff,
+)
 from viewer.errors import ViewerError
 from viewer.offscreen import LABEL_HEIGHT
 

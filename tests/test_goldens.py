@@ -189,7 +189,7 @@ def test_golden(renderer, meshes, mesh, method, assert_matches_golden):
 
 def test_golden_shading_all(renderer, meshes, tmp_path, assert_matches_golden):
     """`viewer shot --shading all`: three panels, each the verified render of its method."""
-    path, nodes, cells = meshes["torus"]
+    path = meshes["torus"][0]
     toml = tmp_path / "torus.toml"
     toml.write_text(sc.to_toml(_scene(path)))
     out = tmp_path / "all.png"

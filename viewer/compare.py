@@ -3,16 +3,19 @@
 No single global number separates the two (a half-pixel camera jitter moves RMS more than a
 shininess change does), so edges and interiors are judged apart:
 
-1. d = the shift-tolerant difference: for each pixel, the smallest max-channel difference to
-   the other image within +-`shift` px, taken both ways (E against A and A against E).
-2. Edges = pixels where either image jumps by more than `edge_level` to a 4-neighbour,
-   dilated by `edge_radius`. Edge pixels are tolerated: drivers disagree there.
-3. Interior rule: interior pixels with d > `interior_level` fail; more than `outlier_share`
-   of the interior failing, or a 4-connected cluster of them of `area_pixels` or more, is a
-   shading regression (a coherent area a person sees).
-4. Blob rule: a 4-connected blob of d > `blob_level` anywhere (edges included), after a 3x3
-   opening that removes the 1-2 px wide lines silhouettes produce, of `blob_pixels` or more
-   is a geometry regression (a missing cell).
+1. Edges: pixels where either image jumps by more than `edge_level` to a 4-neighbour,
+   dilated by `edge_radius`. Drivers disagree there (silhouettes, depth edges): tolerated.
+2. Interior rule, shift-tolerant: a pixel of one image may take any value between the other
+   image's values over the 2x2 block towards one global direction (one of 8, or none, the
+   one that explains the most pixels): that is what any displacement of up to 1 px does,
+   sub-pixel or whole, at gradients and at steps. A change of shading is no displacement.
+   Interior pixels further than `interior_level` from that range fail; more than
+   `outlier_share` of the interior failing, or a 4-connected cluster of `area_pixels` or
+   more, is a shading regression (a coherent area a person sees).
+3. Blob rule, on edges too: the difference outside the other image's +-`shift` px envelope
+   (any direction, per pixel); its 4-connected blobs above `blob_level`, after a 3x3 opening
+   that drops the 1-2 px wide lines silhouettes leave, fail at `blob_pixels` or more: a
+   geometry regression (a missing cell).
 
 The defaults come from benchmarks/compare_thresholds.py (see the README's compare section).
 """
@@ -81,19 +84,22 @@ class CompareResult:
         """The numbers and the verdict, as lines a person reads."""
         t = self.thresholds
         verdict = "same" if self.passed else "DIFFERENT"
-        return "\n".join([
+        lines = [
             f"{verdict}: {self.reason}",
-            f"  size {self.width}x{self.height}; max difference {self.max_diff} levels, "
-            f"{self.max_shifted_diff} with +-{t.shift} px shift tolerance",
-            f"  edges: {self.edge_pixels} px (jump > {t.edge_level}, dilated {t.edge_radius} px);"
-            f" {self.tolerated_edge_pixels} of them differ by > {t.interior_level} (tolerated)",
-            f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
-            f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
-            f"{100 * t.outlier_share:.3f}%); max {self.max_interior_diff}; largest cluster "
-            f"{self.largest_area} px (fails at {t.area_pixels})",
-            f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
-            f"(fails at {t.blob_pixels})",
-        ])
+            (f"  size {self.width}x{self.height}; max difference {self.max_diff} levels, "
+             f"{self.max_shifted_diff} outside the +-{t.shift} px envelope"),
+            (f"  edges: {self.edge_pixels} px (jump > {t.edge_level}, dilated "
+             f"{t.edge_radius} px); {self.tolerated_edge_pixels} of them differ by > "
+             f"{t.interior_level} (tolerated)"),
+            (f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
+             f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
+             f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
+             f"max {self.max_interior_diff}; largest cluster {self.largest_area} px "
+             f"(fails at {t.area_pixels})"),
+            (f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
+             f"(fails at {t.blob_pixels})"),
+        ]
+        return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- image input
@@ -147,7 +153,7 @@ def _matched(e: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _envelope(planes: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-channel min and max over each pixel's (2k+1)^2 neighbourhood (edges replicated)."""
-    c, h, w = planes.shape
+    h, w = planes.shape[1:]
     p = np.pad(planes, ((0, 0), (k, k), (k, k)), mode="edge")
     lo, hi = planes.copy(), planes.copy()
     for dy in range(-k, k + 1):
@@ -290,7 +296,7 @@ def label(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             if np.array_equal(pp, parent):
                 break
             parent = pp
-    roots, inverse = np.unique(parent, return_inverse=True)
+    _, inverse = np.unique(parent, return_inverse=True)
     labels[idx] = inverse.astype(np.int32) + 1
     return labels.reshape(h, w), np.bincount(inverse).astype(np.int64)
 
@@ -351,18 +357,18 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
                        f"{t.interior_level} levels (fails at {t.area_pixels} px)")
     passed = not reasons
     if passed:
-        reason = (f"interior within {t.interior_level} levels but {n_fail} px "
-                  f"({100 * share:.3f}%, largest cluster {area} px), no blob of "
-                  f"{t.blob_pixels} px above {t.blob_level}; {int((edges & over).sum())} "
-                  f"edge px tolerated")
+        reason = (f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
+                  f"{t.interior_level} levels, largest cluster {area} px, largest blob "
+                  f"{blob_size} px: all below the limits; {int((edges & over).sum())} edge px "
+                  "tolerated")
     else:
         reason = "; ".join(reasons)
     return CompareResult(
         width=w, height=h, thresholds=t, max_diff=plain, max_shifted_diff=int(d.max()),
         edge_pixels=int(edges.sum()), tolerated_edge_pixels=int((edges & over).sum()),
         interior_pixels=n_int, interior_failing=n_fail, interior_share=share,
-        max_interior_diff=int(d_int[interior].max()) if n_int else 0, direction=direction, largest_area=area,
-        largest_blob=blob_size, passed=passed, reason=reason,
+        max_interior_diff=int(d_int[interior].max()) if n_int else 0, direction=direction,
+        largest_area=area, largest_blob=blob_size, passed=passed, reason=reason,
         diff=np.where(interior, d_int, d), edges=edges, failing=failing, blob=blob)
 
 

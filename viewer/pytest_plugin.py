@@ -84,7 +84,7 @@ class GoldenChecker:
             return None
         # Report against the closest baseline (fewest failing interior pixels).
         comparable = [x for x in tried if x[2] is not None]
-        path, ref, result, why = min(
+        path, ref, result, _ = min(
             comparable, key=lambda x: x[2].interior_failing + x[2].largest_blob) \
             if comparable else tried[0]
         self._artifact(f"{name}-actual.png", image)
