@@ -26,6 +26,7 @@ from viewer.errors import ViewerError
 from viewer.offscreen import LABEL_HEIGHT
 
 ROOT = Path(__file__).resolve().parents[1]
+pytest_plugins = ["pytester"]
 
 
 def _bfs_sizes(mask: np.ndarray) -> list[int]:
@@ -304,37 +305,37 @@ def test_picture(assert_matches_golden):
 '''
 
 
-def _pytest(folder: Path, image: np.ndarray, *args: str) -> subprocess.CompletedProcess:
-    np.save(folder / "img.npy", image)
-    env = {**__import__("os").environ, "GOLDEN_TEST_IMAGE": str(folder / "img.npy")}
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           "--rootdir", str(folder), str(folder / "test_picture.py"), *args],
-                          capture_output=True, text=True, cwd=folder, env=env)
+def _pytest(pytester, image: np.ndarray, *args: str):
+    """Run the inner test session in-process (pytester): the same interpreter and plugin."""
+    np.save(pytester.path / "img.npy", image)
+    return pytester.runpytest_inprocess("-q", "-p", "no:cacheprovider", *args)
 
 
-def test_plugin_update_alternates_and_artifacts(tmp_path):
+def test_plugin_update_alternates_and_artifacts(pytester, monkeypatch):
+    tmp_path = pytester.path
+    monkeypatch.setenv("GOLDEN_TEST_IMAGE", str(tmp_path / "img.npy"))
     (tmp_path / "test_picture.py").write_text(PLUGIN_TEST)
     img = _ramp()
     golden, arts = tmp_path / "golden", tmp_path / "test-artifacts"
-    r = _pytest(tmp_path, img)  # no golden yet: fails and leaves the render for CI
-    assert r.returncode == 1 and "--update-goldens" in r.stdout
+    r = _pytest(pytester, img)  # no golden yet: fails and leaves the render for CI
+    assert r.ret == 1 and "--update-goldens" in r.stdout.str()
     assert (arts / "picture-actual.png").exists() and not golden.exists()
-    r = _pytest(tmp_path, img, "--update-goldens")
-    assert r.returncode == 0, r.stdout
+    r = _pytest(pytester, img, "--update-goldens")
+    assert r.ret == 0, r.stdout.str()
     assert np.array_equal(load_image(golden / "picture.png"), img)
     other = img.copy()
     other[20:32, 30:42] -= 8  # a regression
-    r = _pytest(tmp_path, other, "--golden-artifacts", "kept")
-    assert r.returncode == 1 and "coherent interior area" in r.stdout
+    r = _pytest(pytester, other, "--golden-artifacts", "kept")
+    assert r.ret == 1 and "coherent interior area" in r.stdout.str()
     for kind in ("actual", "expected", "diff"):
         assert (tmp_path / "kept" / f"picture-{kind}.png").exists(), kind
     assert load_image(tmp_path / "kept" / "picture-diff.png").shape[1] == 4 * img.shape[1]
     # an alternate baseline (another driver's rendering) makes it pass; the primary is kept
     Image.fromarray(other).save(golden / "picture_1.png")
-    assert _pytest(tmp_path, other).returncode == 0
+    assert _pytest(pytester, other).ret == 0
     # --update-goldens rewrites the primary when no baseline matches
     third = img.copy()
     third[5:20, 5:20] = 255
-    assert _pytest(tmp_path, third).returncode == 1
-    assert _pytest(tmp_path, third, "--update-goldens").returncode == 0
+    assert _pytest(pytester, third).ret == 1
+    assert _pytest(pytester, third, "--update-goldens").ret == 0
     assert np.array_equal(load_image(golden / "picture.png"), third)
