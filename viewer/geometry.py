@@ -69,18 +69,35 @@ class Geometry:
 # --------------------------------------------------------------------------- normals
 
 
+def _unit_columns(nodes: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cell normal components and doubled areas from corner index columns (degenerate -> 0).
+
+    Column arrays and np.take: gathers of one coordinate at a time stay in cache, which makes
+    this several times faster than row gathers and np.cross on (M, 3) arrays.
+    """
+    X, Y, Z = (np.ascontiguousarray(nodes[:, k]) for k in range(3))
+    x0, y0, z0 = X.take(a), Y.take(a), Z.take(a)
+    ux, uy, uz = X.take(b) - x0, Y.take(b) - y0, Z.take(b) - z0
+    vx, vy, vz = X.take(c) - x0, Y.take(c) - y0, Z.take(c) - z0
+    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    area2 = np.sqrt((cx * cx + cz * cz) + cy * cy)  # einsum's order: equal-area ties as before
+    ext = float(max(np.ptp(X), np.ptp(Y), np.ptp(Z))) if len(nodes) else 0.0
+    ok = area2 > DEGENERATE_AREA * ext * ext
+    if ok.all():
+        return cx / area2, cy / area2, cz / area2, area2
+    units = [np.divide(v, area2, out=np.zeros_like(v), where=ok) for v in (cx, cy, cz)]
+    return units[0], units[1], units[2], np.where(ok, area2, 0.0)
+
+
+def _corner_columns(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return tuple(np.ascontiguousarray(cells[:, k], dtype=np.intp) for k in range(3))
+
+
 def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit cell normals (cross product of two edges) and doubled areas; degenerate -> 0."""
-    v0 = nodes[cells[:, 0]]
-    e1 = nodes[cells[:, 1]] - v0
-    e2 = nodes[cells[:, 2]] - v0
-    cr = np.cross(e1, e2)
-    area2 = np.sqrt(np.einsum("ij,ij->i", cr, cr))
-    ext = float(np.ptp(nodes, axis=0).max()) if len(nodes) else 0.0
-    ok = area2 > DEGENERATE_AREA * ext * ext
-    unit = np.zeros_like(cr)
-    np.divide(cr, area2[:, None], out=unit, where=ok[:, None])
-    return unit, np.where(ok, area2, 0.0)
+    ux, uy, uz, area2 = _unit_columns(nodes, *_corner_columns(cells))
+    return np.stack([ux, uy, uz], axis=1), area2
 
 
 def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
@@ -109,22 +126,32 @@ def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None
         groups, n_groups = position_groups(nodes)
     else:
         n_groups = int(groups.max()) + 1 if len(groups) else 0
-    unit, area2 = cell_normals(nodes, cells)
-    corner_group = groups[cells].reshape(-1)
-    w = np.repeat(unit, 3, axis=0)
+    cols = _corner_columns(cells)
+    ux, uy, uz, area2 = _unit_columns(nodes, *cols)
+    # Merged meshes have one node per group (groups = 0..n-1): no remapping needed.
+    identity = n_groups == len(groups) and np.array_equal(groups, np.arange(n_groups))
+    corner = cols if identity else tuple(groups.take(c) for c in cols)
     acc = np.empty((n_groups, 3))
-    for k in range(3):
-        acc[:, k] = np.bincount(corner_group, weights=w[:, k], minlength=n_groups)
-    count = np.bincount(corner_group, weights=np.repeat(area2 > 0, 3).astype(np.float64),
-                        minlength=n_groups)
+    for k, u in enumerate((ux, uy, uz)):
+        acc[:, k] = sum(np.bincount(g, weights=u, minlength=n_groups) for g in corner)
+    used = area2 > 0
+    if used.all():
+        count = sum(np.bincount(g, minlength=n_groups) for g in corner)
+    else:
+        count = sum(np.bincount(g[used], minlength=n_groups) for g in corner)
     length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     bad = length <= CANCELLED * np.maximum(count, 1.0)
     out = np.zeros_like(acc)
     good = ~bad
-    out[good] = acc[good] / length[good, None]
+    if good.all():
+        np.divide(acc, length[:, None], out=out)
+    else:
+        out[good] = acc[good] / length[good, None]
     if bad.any():
         out[bad] = (0.0, 0.0, 1.0)
         # Largest adjacent non-degenerate cell, only over the corners of cancelled groups.
+        unit = np.stack([ux, uy, uz], axis=1)
+        corner_group = np.stack(corner, axis=1).reshape(-1)
         corner_area = np.repeat(area2, 3)
         sel = np.nonzero(bad[corner_group] & (corner_area > 0))[0]
         if len(sel):
@@ -133,7 +160,7 @@ def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None
             g = corner_group[sel]
             last = np.r_[g[1:] != g[:-1], True]
             out[g[last]] = unit[sel[last] // 3]
-    return out[groups]
+    return out if identity else out[groups]
 
 
 # --------------------------------------------------------------------------- loading
