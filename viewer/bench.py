@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -89,8 +90,10 @@ LAUNCHER = ("import json, resource, subprocess, sys, time\n"
 
 def run_child(cmd: list[str]) -> tuple[float, float]:
     """Wall seconds and peak RSS (MiB) of one child process (getrusage(RUSAGE_CHILDREN))."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # Python's default: imports use cached bytecode
     p = subprocess.run([sys.executable, "-c", LAUNCHER, *cmd], capture_output=True, text=True,
-                       check=False)
+                       check=False, env=env)
     try:
         rc, wall, rss_kib = json.loads(p.stdout.strip().splitlines()[-1])
     except (ValueError, IndexError):
@@ -265,7 +268,7 @@ def report(records: list[dict]) -> str:
         else:
             lines.append(f"{rec['part']:<11} {n:>9,} cells {size:>9}: {rec['ms']:8.2f} ms")
     lines.append("cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
-                 "bare_cold.py), peak RSS per child from wait4(); frames: ctx.finish() included, "
+                 "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: ctx.finish() included, "
                  "interleaved with the bare frame in one context; all medians.")
     return "\n".join(lines)
 
