@@ -9,6 +9,7 @@ Everything is vectorised (no Python loop over cells or nodes).
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,8 +17,9 @@ import numpy as np
 
 from .errors import MeshError, warn
 
-# Positions closer than extent * 2**-21 (about 5e-7 of the extent) are one node.
-MERGE_BITS = 21
+# Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
+# at the scene origin's distance) are one node.
+MERGE_BITS = 20
 # A cell whose doubled area is below this share of extent**2 is degenerate (no normal).
 DEGENERATE_AREA = 1e-14
 # A node normal sum shorter than this share of its cell count has cancelled.
@@ -40,6 +42,7 @@ class Geometry:
     file_normals: np.ndarray | None = None  # (N, 3) float64, world space, unit
     groups: np.ndarray | None = None  # (N,) int64
     name: str = ""
+    duplicates: int = 0  # duplicate cells dropped (same nodes, either winding)
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
 
@@ -100,19 +103,53 @@ def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.n
     return np.stack([ux, uy, uz], axis=1), area2
 
 
+def _sorted_ids(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Compact ids of equal keys, with the sort order and the start of each run (one sort)."""
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    first = np.empty(len(k), bool)
+    first[0] = True
+    np.not_equal(k[1:], k[:-1], out=first[1:])
+    ids = np.empty(len(k), np.int64)
+    ids[order] = np.cumsum(first) - 1
+    return ids, order, np.flatnonzero(first)
+
+
 def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
-    """Group id per node: equal after quantising to a grid of extent * 2**-MERGE_BITS."""
-    if len(nodes) == 0:
+    """Group id per node: nodes within the merge tolerance (extent * 2**-MERGE_BITS) share one.
+
+    Two grids, offset by a quarter and three quarters of a cell, are united: a single grid
+    splits near-equal nodes that straddle a cell boundary (symmetric meshes put whole planes
+    of nodes on the boundaries of a grid anchored at the bounds), and a node pair closer than
+    half a cell is split by at most one of the two grids on each axis.
+    """
+    n = len(nodes)
+    if n == 0:
         return np.zeros(0, np.int64), 0
     lo = nodes.min(axis=0)
     span = float(np.ptp(nodes, axis=0).max())
     if span == 0.0:
-        return np.zeros(len(nodes), np.int64), 1
-    levels = (1 << MERGE_BITS) - 1
-    q = np.rint((nodes - lo) * (levels / span)).astype(np.int64)
-    key = (q[:, 0] << (2 * MERGE_BITS)) | (q[:, 1] << MERGE_BITS) | q[:, 2]
-    uniq, inverse = np.unique(key, return_inverse=True)
-    return inverse.reshape(-1).astype(np.int64), len(uniq)
+        return np.zeros(n, np.int64), 1
+    f = (nodes - lo) * (float(1 << MERGE_BITS) / span)  # 0 .. 2**MERGE_BITS
+    bits = MERGE_BITS + 1
+
+    def grid(offset: float) -> np.ndarray:
+        q = np.floor(f + offset).astype(np.int64)
+        return (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
+
+    a, order_a, starts_a = _sorted_ids(grid(0.25))
+    b, order_b, starts_b = _sorted_ids(grid(0.75))
+    label = a
+    for _ in range(64):  # connected components of the two partitions; 1-2 rounds in practice
+        via_b = np.minimum.reduceat(label[order_b], starts_b)[b]
+        new = np.minimum.reduceat(via_b[order_a], starts_a)[a]
+        if np.array_equal(new, label):
+            break
+        label = new
+    present = np.zeros(len(starts_a), bool)
+    present[label] = True
+    remap = np.cumsum(present) - 1
+    return remap[label], int(present.sum())
 
 
 def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
@@ -173,14 +210,15 @@ class RawMesh:
     node_colors: np.ndarray | None
     cell_colors: np.ndarray | None
     file_normals: np.ndarray | None
+    colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
 
 
 def _check_file(path: Path) -> None:
     name = str(path)
     if not path.exists():
-        raise MeshError(f"{name}: no such mesh file")
+        raise MeshError(f"{name}: no such mesh file; check the path")
     if path.is_dir():
-        raise MeshError(f"{name}: is a directory, not a mesh file")
+        raise MeshError(f"{name}: is a directory, not a mesh file; name a mesh file inside it")
     ext = path.suffix.lower()
     if ext not in SUPPORTED:
         raise MeshError(
@@ -188,10 +226,10 @@ def _check_file(path: Path) -> None:
             f"use one of {', '.join(sorted(SUPPORTED))}"
         )
     if not os.access(path, os.R_OK):
-        raise MeshError(f"{name}: cannot read the file (permission denied)")
+        raise MeshError(f"{name}: cannot read the file (permission denied); check its permissions")
     size = path.stat().st_size
     if size == 0:
-        raise MeshError(f"{name}: the file is empty; nothing to draw")
+        raise MeshError(f"{name}: the file is empty; nothing to draw (re-export the mesh)")
     try:
         avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError):  # pragma: no cover
@@ -225,9 +263,10 @@ def _check_binary_stl(path: Path, size: int) -> None:
         if size < 84 + 50 * count:
             raise MeshError(
                 f"{path}: truncated binary STL: header declares {count} cells "
-                f"({84 + 50 * count} bytes) but the file has {size} bytes"
+                f"({84 + 50 * count} bytes) but the file has {size} bytes; re-export or "
+                "re-download it"
             )
-    raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary)")
+    raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary); re-export it")
 
 
 def _file_colors(mesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -260,6 +299,32 @@ def _file_colors(mesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None
     return None, None
 
 
+_OBJ_BAD_COLOR = re.compile(rb"^[ \t]*v(?:[ \t]+\S+){3}[ \t]+[^\n]*?(?:nan|inf)",
+                            re.MULTILINE | re.IGNORECASE)
+
+
+def _raw_colors_nonfinite(mesh, path: Path) -> bool:
+    """NaN/inf in the colours as written: trimesh has already cast them to 0 (black)."""
+    ext = path.suffix.lower()
+    if ext == ".obj":
+        try:
+            return _OBJ_BAD_COLOR.search(path.read_bytes()) is not None
+        except OSError:
+            return False
+    if ext == ".ply":
+        raw = getattr(mesh, "metadata", {}).get("_ply_raw") or {}
+        for element in raw.values():
+            data = element.get("data") if isinstance(element, dict) else None
+            items = data.items() if isinstance(data, dict) else (
+                [(n, data[n]) for n in data.dtype.names] if getattr(data, "dtype", None) is not
+                None and data.dtype.names else [])
+            for key, values in items:
+                if key in ("red", "green", "blue", "alpha", "r", "g", "b", "a") and \
+                        np.asarray(values).dtype.kind == "f" and not np.isfinite(values).all():
+                    return True
+    return False
+
+
 def _obj_mtllibs(path: Path) -> list[Path]:
     libs = []
     try:
@@ -286,78 +351,188 @@ def _obj_mtl_has_map(path: Path) -> bool:
     return False
 
 
+def _trimesh_load(path: Path):
+    """trimesh's mesh, unprocessed. Not force="mesh": that drops the file's node normals
+    and the nodes of a PLY without faces; scenes (several bodies, glTF) are concatenated."""
+    import trimesh
+
+    loaded = trimesh.load(str(path), process=False)
+    if isinstance(loaded, trimesh.Scene):
+        parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
+        if not parts:
+            return None
+        loaded = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+    return loaded
+
+
 def read_mesh(path: str | Path) -> RawMesh:
     """Load whatever trimesh loads, unprocessed (we merge with relative tolerances ourselves)."""
     path = Path(path)
     _check_file(path)
-    import trimesh
-
+    ext = path.suffix.lower()
     try:
-        mesh = trimesh.load(str(path), force="mesh", process=False)
+        mesh = _trimesh_load(path)
     except MemoryError:
-        raise MeshError(f"{path}: too large to load into memory") from None
-    except Exception as e:  # trimesh raises many kinds for malformed files
+        raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
+    except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
+        if ext == ".obj":
+            # trimesh gives up on a whole OBJ for one face with a bad index; we repair.
+            return _read_obj_plain(path)
+        strips = _strip_mesh(path) if ext == ".ply" else None
+        if strips is not None and strips.nodes is not None:
+            return strips  # trimesh cannot size a binary `tristrips` element
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise MeshError(f"{path}: cannot parse the file: {msg}") from None
-    if not hasattr(mesh, "faces") or not hasattr(mesh, "vertices"):
-        raise MeshError(f"{path}: holds no triangle mesh (points or lines only?)")
-    nodes = np.asarray(mesh.vertices, dtype=np.float64)
-    faces = np.asarray(mesh.faces)
+        raise MeshError(f"{path}: cannot parse the file ({msg}); check that it is a complete, "
+                        f"valid {ext.lstrip('.').upper()} file (re-export it)") from None
+    nodes = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    if nodes.ndim != 2 or (nodes.size and nodes.shape[1] != 3):
+        raise MeshError(f"{path}: nodes are not 3D points (shape {nodes.shape}); "
+                        "check the file is a valid mesh")
+    nodes = nodes.reshape(-1, 3)
+    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3), np.int64)))
     if faces.ndim != 2 or (faces.size and faces.shape[1] != 3):
-        raise MeshError(f"{path}: faces are not triangles (shape {faces.shape})")
+        raise MeshError(f"{path}: the faces could not be read (shape {faces.shape}): truncated "
+                        "or malformed file; re-export it")
     faces = faces.astype(np.int64, copy=False).reshape(-1, 3)
-    if len(faces) == 0 and path.suffix.lower() == ".ply":
-        from .plystrips import read_tristrips
-
-        strips = read_tristrips(path)
+    if len(faces) == 0 and ext == ".ply":
+        strips = _strip_mesh(path, nodes)
         if strips is not None:
-            faces = strips
+            return strips
+    if mesh is None or not hasattr(mesh, "faces"):
+        raise MeshError(f"{path}: holds no cells (faces), only points or lines; nothing to "
+                        "draw (export it with faces)")
     node_colors, cell_colors = _file_colors(mesh, path)
+    bad_colors = (node_colors is not None or cell_colors is not None) and \
+        _raw_colors_nonfinite(mesh, path)
     file_normals = None
     try:
-        if "vertex_normals" in mesh._cache or getattr(mesh, "_vertex_normals", None) is not None:
-            file_normals = np.asarray(mesh.vertex_normals, np.float64)
-    except Exception:  # pragma: no cover - trimesh internals vary by version
+        if "vertex_normals" in mesh._cache:
+            file_normals = np.asarray(mesh.vertex_normals, np.float64).reshape(-1, 3)
+            if len(file_normals) != len(nodes):
+                file_normals = None
+    except Exception:  # noqa: BLE001 (trimesh internals vary by version)
         file_normals = None
-    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals)
+    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals, bad_colors)
+
+
+def _strip_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:
+    """A triangle-strip PLY (see plystrips.py), or None if the file has no strips."""
+    from .plystrips import read_strip_mesh
+
+    got = read_strip_mesh(path)
+    if got is None:
+        return None
+    strip_nodes, cells = got
+    if strip_nodes is None:
+        strip_nodes = nodes
+    if strip_nodes is None:
+        return RawMesh(None, cells, None, None, None)  # type: ignore[arg-type]
+    return RawMesh(strip_nodes, cells, None, None, None)
+
+
+def _read_obj_plain(path: Path) -> RawMesh:
+    """A plain OBJ reader (v and f only) for files trimesh refuses, so build() can repair them.
+
+    Polygons are fanned; relative (negative) indices are resolved; index 0 and unreadable
+    coordinates become out-of-range and NaN, which build() drops with a warning.
+    """
+    nodes: list[list[float]] = []
+    colors: list[list[float]] = []
+    cells: list[tuple[int, int, int]] = []
+    with open(path, "rb") as f:
+        for raw in f:
+            w = raw.split()
+            if not w:
+                continue
+            if w[0] == b"v":
+                vals = []
+                for t in w[1:7]:
+                    try:
+                        vals.append(float(t))
+                    except ValueError:
+                        vals.append(float("nan"))
+                nodes.append((vals[:3] + [float("nan")] * 3)[:3])
+                colors.append(vals[3:6] if len(vals) >= 6 else [])
+            elif w[0] == b"f":
+                idx = []
+                for t in w[1:]:
+                    try:
+                        i = int(t.split(b"/")[0])
+                    except ValueError:
+                        i = 0
+                    idx.append(i - 1 if i > 0 else len(nodes) + i if i < 0 else -1)
+                cells += [(idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1)]
+    node_colors = None
+    if nodes and all(len(c) == 3 for c in colors):
+        node_colors = np.clip(np.asarray(colors, np.float32), 0.0, 1.0)
+    return RawMesh(np.asarray(nodes, np.float64).reshape(-1, 3),
+                   np.asarray(cells, np.int64).reshape(-1, 3), node_colors, None, None,
+                   node_colors is not None and not np.isfinite(node_colors).all())
+
+
+def _distinct(c: np.ndarray) -> np.ndarray:
+    return (c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])
+
+
+def _first_of_each_node_set(g: np.ndarray) -> np.ndarray:
+    """Mask keeping the first cell of each set of (position-group) nodes, whatever its winding.
+
+    Duplicates cover the same pixels at the same depth, so the first drawn wins anyway; an
+    opposite-wound copy (a double-sided sheet) is the same cell seen from its other side,
+    which two-sided lighting already draws, and keeping it would cancel the node normals and
+    let Gouraud/Phong pixels z-fight between the two sides' illuminations.
+    """
+    s = np.sort(g, axis=1)
+    if len(s) and int(s[:, 2].max()) < (1 << 21):
+        key = (s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        dup_sorted = np.r_[False, ks[1:] == ks[:-1]]
+    else:
+        order = np.lexsort((s[:, 2], s[:, 1], s[:, 0]))
+        ks = s[order]
+        dup_sorted = np.r_[False, (ks[1:] == ks[:-1]).all(axis=1)]
+    keep = np.ones(len(s), bool)
+    keep[order[dup_sorted]] = False
+    return keep
 
 
 def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
           use_file_colors: bool = True, file_normals: bool = False) -> Geometry:
-    """Repair, transform to world space (float64), merge by position, fix winding."""
+    """Repair, transform to world space (float64), merge by position, fix winding.
+
+    Cells with out-of-range or non-finite nodes, or fewer than 3 distinct nodes (after merging
+    within the tolerance), are dropped with one warning line; duplicate cells silently.
+    """
     name = str(path)
     nodes, cells = raw.nodes, raw.cells
+    if nodes is None or len(nodes) == 0:
+        if len(cells):
+            raise MeshError(f"{name}: the mesh has {len(cells)} cells but no nodes; nothing to "
+                            "draw (re-export it)")
+        nodes = np.zeros((0, 3))
     n_nodes, n_cells = len(nodes), len(cells)
     if n_cells == 0:
-        raise MeshError(f"{name}: the mesh has no cells (faces); nothing to draw")
-    # --- repair: drop cells with out-of-range or non-finite nodes, or < 3 distinct nodes
+        raise MeshError(f"{name}: the mesh has no cells (faces); nothing to draw (export it with "
+                        "faces: a point cloud cannot be shaded)")
+    # --- repair by index: out-of-range, non-finite
     in_range = ((cells >= 0) & (cells < n_nodes)).all(axis=1)
-    finite_node = np.isfinite(nodes).all(axis=1)
     safe = np.where(in_range[:, None], cells, 0)
-    finite = finite_node[safe].all(axis=1) & in_range
-    distinct = (safe[:, 0] != safe[:, 1]) & (safe[:, 1] != safe[:, 2]) & (safe[:, 0] != safe[:, 2])
-    keep = in_range & finite & distinct
-    dropped = {
-        "out-of-range": int((~in_range).sum()),
-        "non-finite": int((in_range & ~finite).sum()),
-        "fewer than 3 distinct nodes": int((in_range & finite & ~distinct).sum()),
-    }
+    finite = np.isfinite(nodes).all(axis=1)[safe].all(axis=1) & in_range
+    dropped = {"out-of-range": int((~in_range).sum()), "non-finite": int((in_range & ~finite).sum()),
+               "fewer than 3 distinct nodes": 0}
     node_colors = raw.node_colors if use_file_colors else None
     cell_colors = raw.cell_colors if use_file_colors else None
-    if node_colors is not None and not np.isfinite(node_colors).all():
+    if (node_colors is not None or cell_colors is not None) and (
+            raw.colors_nonfinite or not np.isfinite(node_colors if node_colors is not None
+                                                    else cell_colors).all()):
         warn(f"{name}: colours contain NaN or inf; file colours dropped")
-        node_colors = None
-    if cell_colors is not None and not np.isfinite(cell_colors).all():
-        warn(f"{name}: colours contain NaN or inf; file colours dropped")
-        cell_colors = None
-    if not keep.all():
-        cells = cells[keep]
+        node_colors = cell_colors = None
+    fnormals = raw.file_normals if file_normals else None
+    if not finite.all():
+        cells = cells[finite]
         if cell_colors is not None:
-            cell_colors = cell_colors[keep]
-        parts = ", ".join(f"{v} {k}" for k, v in dropped.items() if v)
-        if len(cells) == 0:
-            raise MeshError(f"{name}: no valid cells left after dropping {parts}; nothing to draw")
-        warn(f"{name}: dropped {int((~keep).sum())} of {n_cells} cells ({parts})")
+            cell_colors = cell_colors[finite]
     # Keep only the nodes cells use (NaN nodes no cell references must not poison bounds).
     used = np.zeros(n_nodes, bool)
     used[cells.reshape(-1)] = True
@@ -367,9 +542,8 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         cells = remap[cells]
         if node_colors is not None:
             node_colors = node_colors[used]
-        fnormals = raw.file_normals[used] if raw.file_normals is not None else None
-    else:
-        fnormals = raw.file_normals
+        if fnormals is not None:
+            fnormals = fnormals[used]
     # --- per-cell colours become per-node colours by splitting nodes at cell corners
     if cell_colors is not None:
         corner = cells.reshape(-1)
@@ -378,16 +552,16 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         fnormals = fnormals[corner] if fnormals is not None else None
         cells = np.arange(len(corner), dtype=np.int64).reshape(-1, 3)
     # --- to world space in float64
-    if matrix is not None:
+    if matrix is not None and len(nodes):
         nodes = nodes @ matrix[:3, :3].T + matrix[:3, 3]
         if fnormals is not None:
-            nm = np.linalg.inv(matrix[:3, :3]).T
-            fnormals = fnormals @ nm.T
+            fnormals = fnormals @ np.linalg.inv(matrix[:3, :3])  # rows: n' = M^-T n
         if np.linalg.det(matrix[:3, :3]) < 0:
             cells = cells[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
     if not np.isfinite(nodes).all():
-        raise MeshError(f"{name}: node coordinates overflow after the transform")
-    # --- merge by position (relative tolerance); colour seams keep their nodes
+        raise MeshError(f"{name}: node coordinates overflow after the transform; use a "
+                        "smaller scale")
+    # --- merge by position (relative tolerance); colour seams and file normals keep nodes
     groups, n_groups = position_groups(nodes)
     if node_colors is None and fnormals is None and n_groups < len(nodes):
         first = np.full(n_groups, len(nodes), np.int64)
@@ -395,18 +569,27 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         nodes = nodes[first]
         cells = groups[cells]
         groups = np.arange(n_groups, dtype=np.int64)
-        distinct = (cells[:, 0] != cells[:, 1]) & (cells[:, 1] != cells[:, 2]) & (
-            cells[:, 0] != cells[:, 2])
-        if not distinct.all():
-            cells = cells[distinct]
-            if len(cells) == 0:
-                raise MeshError(f"{name}: every cell is smaller than the merge tolerance")
+    g = groups[cells]
+    distinct = _distinct(g)
+    dropped["fewer than 3 distinct nodes"] = int((~distinct).sum())
+    n_bad = n_cells - int(distinct.sum())
+    if n_bad:
+        parts = ", ".join(f"{v} {k}" for k, v in dropped.items() if v)
+        if not distinct.any():
+            raise MeshError(f"{name}: no valid cells left after dropping {parts}; nothing to "
+                            "draw (repair the mesh in a modeller)")
+        warn(f"{name}: dropped {n_bad} of {n_cells} cells ({parts})")
+        cells, g = cells[distinct], g[distinct]
+    unique = _first_of_each_node_set(g)
+    duplicates = int((~unique).sum())
+    if duplicates:
+        cells = cells[unique]
     if fnormals is not None:
-        ln = np.linalg.norm(fnormals, axis=1)
+        ln = np.sqrt(np.einsum("ij,ij->i", fnormals, fnormals))
         ok = np.isfinite(ln) & (ln > 0)
         fnormals = np.divide(fnormals, ln[:, None], out=np.zeros_like(fnormals), where=ok[:, None])
     geo = Geometry(nodes=nodes, cells=cells.astype(np.uint32), node_colors=node_colors,
-                   file_normals=fnormals, groups=groups, name=name)
+                   file_normals=fnormals, groups=groups, name=name, duplicates=duplicates)
     if file_normals:
         if fnormals is None:
             warn(f"{name}: the file has no normals; computing node normals from cells")
