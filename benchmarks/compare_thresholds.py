@@ -199,14 +199,14 @@ def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[i
 # Thresholds that change the per-pixel maps are swept by re-comparing; the counting ones
 # (share, area, blob size) by re-judging the measured numbers.
 MAP_SWEEPS = {
-    "interior_level": [1, 2, 4, 6, 8, 10],
-    "edge_level": [16, 32, 64, 128, 255],
-    "blob_level": [8, 16, 32, 48],
+    "interior_level": [2, 3, 4, 6, 8, 10, 12],
+    "edge_level": [16, 24, 32, 48, 96, 128, 192, 255],
+    "blob_level": [8, 12, 16, 24, 32, 48, 64],
 }
 COUNT_SWEEPS = {
-    "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.002, 0.003, 0.005, 0.01],
-    "area_pixels": [8, 12, 16, 20, 24, 32, 40, 48, 64],
-    "blob_pixels": [2, 4, 8, 12, 16, 24, 32, 48],
+    "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.003, 0.005, 0.01, 0.02],
+    "area_pixels": [8, 12, 16, 20, 24, 28, 40, 48, 64, 96],
+    "blob_pixels": [2, 4, 8, 12, 24, 32, 40, 48],
 }
 
 

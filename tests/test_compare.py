@@ -149,11 +149,11 @@ def test_sub_pixel_shift_passes_and_a_level_change_fails():
     assert res.direction == (-1, -1)  # a(p) samples e up and to the left: moved right, down
     # The directional test gives exactly 0 for a displacement along its direction...
     assert directional_diff(e, a, (-1, -1))[5:-5, 5:-5].max() <= 1
-    # ...while a 6-level change of a 12x12 patch (not a displacement) fails as an area.
+    # ...while a 9-level change of a 12x12 patch (not a displacement) fails as an area.
     b = e.copy()
-    b[20:32, 30:42] = np.clip(b[20:32, 30:42].astype(int) - 6, 0, 255)
+    b[20:32, 30:42] = np.clip(b[20:32, 30:42].astype(int) - 9, 0, 255)
     res = compare(e, b)
-    assert not res.passed and res.largest_area >= 60 and res.max_interior_diff == 6
+    assert not res.passed and res.largest_area >= 60 and res.max_interior_diff == 9
 
 
 def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
@@ -170,10 +170,10 @@ def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
 def test_thresholds_are_parameters():
     e = _ramp()
     b = e.copy()
-    b[20:32, 30:42] -= 6
+    b[20:32, 30:42] -= 9
     assert not compare(e, b).passed
-    assert compare(e, b, interior_level=6).passed
-    assert compare(e, b, Thresholds(interior_level=6)).passed
+    assert compare(e, b, interior_level=9).passed
+    assert compare(e, b, Thresholds(interior_level=9)).passed
     with pytest.raises(TypeError):
         compare(e, b, nonsense=1)
 
@@ -206,7 +206,7 @@ def test_cli_exit_codes(tmp_path):
     e = _write(tmp_path / "e.png", _ramp())
     same = _write(tmp_path / "same.png", _ramp(dx=0.25))
     b = _ramp()
-    b[20:32, 30:42] -= 8
+    b[20:32, 30:42] -= 10
     diff = _write(tmp_path / "b.png", b)
     r = _viewer("compare", str(e), str(same))
     assert r.returncode == 0, r.stdout + r.stderr
@@ -226,7 +226,7 @@ def test_cli_exit_codes(tmp_path):
 def test_cli_json_and_diff_picture(tmp_path):
     e = _ramp()
     b = e.copy()
-    b[20:32, 30:42] -= 8
+    b[20:32, 30:42] -= 10
     b[5:11, 5:11] = 255
     pe, pb = _write(tmp_path / "e.png", e), _write(tmp_path / "b.png", b)
     out = tmp_path / "diff.png"
@@ -324,7 +324,7 @@ def test_plugin_update_alternates_and_artifacts(pytester, monkeypatch):
     assert r.ret == 0, r.stdout.str()
     assert np.array_equal(load_image(golden / "picture.png"), img)
     other = img.copy()
-    other[20:32, 30:42] -= 8  # a regression
+    other[20:32, 30:42] -= 10  # a regression
     r = _pytest(pytester, other, "--golden-artifacts", "kept")
     assert r.ret == 1 and "coherent interior area" in r.stdout.str()
     for kind in ("actual", "expected", "diff"):

@@ -38,12 +38,12 @@ class Thresholds:
     """The rule's parameters; defaults derived from measurements (README, compare section)."""
 
     shift: int = 1
-    edge_level: int = 48
+    edge_level: int = 64
     edge_radius: int = 1
-    interior_level: int = 3
-    outlier_share: float = 0.0015
-    area_pixels: int = 24
-    blob_level: int = 24
+    interior_level: int = 5
+    outlier_share: float = 0.002
+    area_pixels: int = 32
+    blob_level: int = 20
     blob_pixels: int = 16
 
 
