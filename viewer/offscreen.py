@@ -21,8 +21,13 @@ def _umask() -> int:
     return mask
 
 
-def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None = None) -> Path:
-    """Write atomically: a temp file in the same folder, renamed over the target on success."""
+def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None = None,
+              compress_level: int = 6) -> Path:
+    """Write atomically: a temp file in the same folder, renamed over the target on success.
+
+    `compress_level` is zlib's (lossless either way): `viewer shot` uses 1, about 2.5x faster
+    to encode than the default 6 for some 1.6x the bytes.
+    """
     from PIL import Image, PngImagePlugin
 
     path = Path(path)
@@ -39,7 +44,8 @@ def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None =
         raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "wb") as f:
-            Image.fromarray(np.ascontiguousarray(image), mode).save(f, format="PNG", pnginfo=info)
+            Image.fromarray(np.ascontiguousarray(image), mode).save(f, format="PNG", pnginfo=info,
+                                                                compress_level=compress_level)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a PNG is as readable as any file
         os.replace(tmp, path)
     except BaseException as e:

@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             status = 1
         else:
             status = compare.report_against(ref, img, diff=args.diff)
-    write_png(out, img, text)
+    write_png(out, img, text, compress_level=1)  # speed over bytes (lossless either way)
     r.timings["encode"] = time.perf_counter() - t0
     if args.explain:
         from .explain import explain
