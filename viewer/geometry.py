@@ -406,7 +406,8 @@ def read_mesh(path: str | Path) -> RawMesh:
         _raw_colors_nonfinite(mesh, path)
     file_normals = None
     try:
-        if "vertex_normals" in mesh._cache:
+        # The cache's own dict: `in mesh._cache` first re-hashes every array (0.1 s at 1M cells).
+        if "vertex_normals" in mesh._cache.cache:
             file_normals = np.asarray(mesh.vertex_normals, np.float64).reshape(-1, 3)
             if len(file_normals) != len(nodes):
                 file_normals = None
