@@ -105,7 +105,7 @@ def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _sorted_ids(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Compact ids of equal keys, with the sort order and the start of each run (one sort)."""
-    order = np.argsort(key, kind="stable")
+    order = np.argsort(key)  # ids, runs and run minima do not depend on the order within a run
     k = key[order]
     first = np.empty(len(k), bool)
     first[0] = True
@@ -139,6 +139,8 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
 
     a, order_a, starts_a = _sorted_ids(grid(0.25))
     b, order_b, starts_b = _sorted_ids(grid(0.75))
+    if len(starts_a) == n and len(starts_b) == n:
+        return np.arange(n, dtype=np.int64), n  # no two nodes share a cell of either grid
     label = a
     for _ in range(64):  # connected components of the two partitions; 1-2 rounds in practice
         via_b = np.minimum.reduceat(label[order_b], starts_b)[b]
@@ -486,6 +488,9 @@ def _first_of_each_node_set(g: np.ndarray) -> np.ndarray:
     s = np.sort(g, axis=1)
     if len(s) and int(s[:, 2].max()) < (1 << 21):
         key = (s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2]
+        ks = np.sort(key)  # unstable and value-only: 3-4x cheaper than the stable argsort
+        if not (ks[1:] == ks[:-1]).any():
+            return np.ones(len(s), bool)  # no duplicates (the common case)
         order = np.argsort(key, kind="stable")
         ks = key[order]
         dup_sorted = np.r_[False, ks[1:] == ks[:-1]]

@@ -78,13 +78,16 @@ def load_scene_geometry(scene: Scene, cache: dict | None = None,
                 cache[key] = geo
         geos.append(geo)
         keys.append(key)
-    lo = np.min([g.nodes.min(axis=0) for g in geos], axis=0)
-    hi = np.max([g.nodes.max(axis=0) for g in geos], axis=0)
-    centre = (lo + hi) * 0.5
-    radius = 0.0
-    for g in geos:
-        c, r = g.bounding_sphere()
-        radius = max(radius, float(np.linalg.norm(c - centre)) + r)
+    if len(geos) == 1:  # the general case below, without a second pass over the nodes
+        centre, radius = geos[0].bounding_sphere()
+    else:
+        lo = np.min([g.nodes.min(axis=0) for g in geos], axis=0)
+        hi = np.max([g.nodes.max(axis=0) for g in geos], axis=0)
+        centre = (lo + hi) * 0.5
+        radius = 0.0
+        for g in geos:
+            c, r = g.bounding_sphere()
+            radius = max(radius, float(np.linalg.norm(c - centre)) + r)
     if timings is not None:
         timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
     return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys)
@@ -344,7 +347,7 @@ class Renderer:
             data = np.stack([p, p + n * length], axis=1).astype("f4")
         else:  # pragma: no cover
             raise KeyError(name)
-        buf = self.ctx.buffer(np.ascontiguousarray(data).tobytes())
+        buf = self.ctx.buffer(np.ascontiguousarray(data))  # buffer protocol: no bytes copy
         g.buffers[name] = buf
         g.counts[name] = data.size
         self.uploaded[f"{Path(geo.name).name}:{name}"] = data.nbytes
