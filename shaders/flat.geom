@@ -15,7 +15,13 @@ flat out vec3 f_I;
 void main() {
     vec3 p0 = g_pos[0], p1 = g_pos[1], p2 = g_pos[2];
     vec3 centre = (p0 + p1 + p2) / 3.0;
-    vec3 N = safe_normalize(cross(p1 - p0, p2 - p0), vec3(0.0, 0.0, 1.0));
+    // Edges scaled to a largest component of 1 first: the cross product of 1e-7 edges
+    // (a 1e-6 mesh) is below safe_normalize's floor, that of 1e11 edges overflows float32.
+    vec3 e1 = p1 - p0, e2 = p2 - p0;
+    vec3 m = max(abs(e1), abs(e2));
+    float s = max(m.x, max(m.y, m.z));
+    vec3 N = s > 0.0 ? safe_normalize(cross(e1 / s, e2 / s), vec3(0.0, 0.0, 1.0))
+                     : vec3(0.0, 0.0, 1.0);
     vec4 c0 = gl_in[0].gl_Position, c1 = gl_in[1].gl_Position, c2 = gl_in[2].gl_Position;
     float facing = determinant(mat3(c0.xyw, c1.xyw, c2.xyw));
     if (facing < 0.0) N = -N;

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from viewer.errors import MeshError, SceneError, ViewerError
@@ -197,6 +197,7 @@ def _finite_tuple(v) -> bool:
 
 @given(data=scene_dict())
 @FUZZ
+@example(data={"mesh": {"path": "m.obj"}, "\n": 1})  # found by a deeper run: a newline key
 def test_scene_parser_accepts_valid_or_refuses_with_one_line(data):
     try:
         s = parse_scene(data, "fuzz.toml", Path("/tmp"))

@@ -25,6 +25,11 @@ DEGENERATE_AREA = 1e-14
 # A node normal sum shorter than this share of its cell count has cancelled.
 CANCELLED = 1e-6
 
+# Extents float32 shading handles (measured: a sphere renders exactly like the unit one for
+# radii 1e-12 .. 1e18; below, |eye - P|^2 falls under safe_normalize's floor, above it
+# overflows float32).
+EXTENT_RANGE = (1e-10, 1e16)
+
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
 
 
@@ -567,6 +572,11 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
     if not np.isfinite(nodes).all():
         raise MeshError(f"{name}: node coordinates overflow after the transform; use a "
                         "smaller scale")
+    extent = float(np.ptp(nodes, axis=0).max()) if len(nodes) else 0.0
+    if 0.0 < extent < EXTENT_RANGE[0] or extent > EXTENT_RANGE[1]:
+        raise MeshError(f"{name}: the mesh's extent {extent:.3g} is outside "
+                        f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}, where float32 shading "
+                        "loses its precision; rescale it ([mesh.transform] scale)")
     # --- merge by position (relative tolerance); colour seams and file normals keep nodes
     groups, n_groups = position_groups(nodes)
     if node_colors is None and fnormals is None and n_groups < len(nodes):

@@ -137,7 +137,8 @@ class _Ctx:
         self.file = file
 
     def err(self, key: str, problem: str) -> SceneError:
-        return SceneError(f"{self.file}: {key}: {problem}")
+        msg = f"{self.file}: {key}: {problem}"  # one line even for a key with a newline
+        return SceneError(msg.replace("\n", "\\n").replace("\r", "\\r"))
 
     def table(self, value: Any, key: str, allowed: set[str]) -> dict:
         if not isinstance(value, dict):
