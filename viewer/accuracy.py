@@ -122,23 +122,33 @@ class Timed:
     image: np.ndarray
 
 
-def time_frames(r, loaded, frame, repeats: int, warmup: int = 1) -> Timed:
-    """Median wall time of `repeats` draws (each ending in ctx.finish()) after `warmup`."""
+def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[str, Timed]:
+    """Per method: median wall time of `repeats` draws (each ending in ctx.finish()) after
+    `warmup`. The methods take turns frame by frame, so load from elsewhere on the machine
+    falls on all of them alike."""
     w, h = loaded.scene.render.width, loaded.scene.render.height
     target = r.target(w, h, 0)
     for _ in range(warmup):  # compiles, uploads, node normals
-        r.draw(loaded, frame, target.fbo)
-    walls, gpus, samples = [], [], 0
+        for frame in frames.values():
+            r.draw(loaded, frame, target.fbo)
+    walls: dict[str, list[float]] = {m: [] for m in frames}
+    gpus: dict[str, list[float]] = {m: [] for m in frames}
+    samples: dict[str, int] = {}
     q = r.ctx.query(time=True, samples=True)
     for _ in range(max(1, repeats)):
-        t0 = time.perf_counter()
-        with q:
-            r.draw(loaded, frame, target.fbo)
-        walls.append(time.perf_counter() - t0)
-        gpus.append(q.elapsed / 1e6)
-        samples = int(q.samples)
-    img = target.read(alpha=True)
-    return Timed(1000 * statistics.median(walls), statistics.median(gpus), samples, img)
+        for m, frame in frames.items():
+            t0 = time.perf_counter()
+            with q:
+                r.draw(loaded, frame, target.fbo)
+            walls[m].append(time.perf_counter() - t0)
+            gpus[m].append(q.elapsed / 1e6)
+            samples[m] = int(q.samples)
+    out = {}
+    for m, frame in frames.items():  # the pictures, after the timing
+        r.draw(loaded, frame, target.fbo)
+        out[m] = Timed(1000 * statistics.median(walls[m]), statistics.median(gpus[m]),
+                       samples[m], target.read(alpha=True))
+    return out
 
 
 # --------------------------------------------------------------------------- the report
@@ -162,9 +172,10 @@ def _loaded(scene, geo, centre, radius):
 def _points(r, scene, geo, centre, radius, frames, ref, ref_cov, surface, reference,
             repeats) -> list[dict]:
     loaded = _loaded(scene, geo, centre, radius)
+    timed = time_frames(r, loaded, frames, repeats)
     out = []
     for m in METHODS:
-        t = time_frames(r, loaded, frames[m], repeats)
+        t = timed[m]
         evals = {"flat": len(geo.cells), "gouraud": len(geo.nodes), "phong": t.samples}[m]
         rec = {"surface": surface, "method": m, "cells": len(geo.cells),
                "nodes": len(geo.nodes), "evaluations": evals, "evaluated_per": KINDS[m],
@@ -251,7 +262,7 @@ def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]
     _, _, frames = _frames(scene, centre, radius)
     fine, how = subdivide(geo)
     progress(f"{path}: no exact surface; reference = {how}")
-    t = time_frames(r, _loaded(scene, fine, centre, radius), frames["phong"], 0)
+    t = time_frames(r, _loaded(scene, fine, centre, radius), {"phong": frames["phong"]}, 1, 0)["phong"]
     free_uploads(r)
     ref, ref_cov = t.image[..., :3], t.image[..., 3] > 0
     return _points(r, scene, geo, centre, radius, frames, ref, ref_cov, Path(path).name, how,
