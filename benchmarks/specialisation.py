@@ -131,6 +131,8 @@ def frame_times(path: Path, size, n_frames: int) -> dict:
         out[shading] = {
             "specialised_ms": 1000 * statistics.median(times["specialised"]),
             "general_ms": 1000 * statistics.median(times["general"]),
+            "specialised_min_ms": 1000 * min(times["specialised"]),
+            "general_min_ms": 1000 * min(times["general"]),
             "max_pixel_difference": diff,
             "specialised_key": " ".join(k if not v else f"{k}={v}"
                                         for k, v in spec.plans[0].key.defines),
@@ -161,12 +163,21 @@ def cold_starts(path: Path, size, runs: int) -> dict:
         acc: dict[str, list[dict]] = {"specialised": [], "general": [], "general+data": []}
         for _ in range(runs):
             for variant, results in acc.items():
-                p = subprocess.run([sys.executable, __file__, "--child", variant, shading,
-                                    str(path), f"{size[0]}x{size[1]}"], capture_output=True,
-                                   text=True, check=True)
+                cmd = [sys.executable, __file__, "--child", variant, shading, str(path),
+                       f"{size[0]}x{size[1]}"]
+                for attempt in (1, 2):  # a shared machine can fail a context once; say so
+                    p = subprocess.run(cmd, capture_output=True, text=True, check=False)
+                    if p.returncode == 0:
+                        break
+                    print(f"  ({variant} {shading} cold start failed, attempt {attempt}: "
+                          f"{(p.stderr.strip().splitlines() or ['?'])[-1]})", file=sys.stderr)
+                else:
+                    raise SystemExit(f"cold start of {variant} {shading} failed twice")
                 results.append(json.loads(p.stdout.strip().splitlines()[-1]))
-        res[shading] = {v: {k: 1000 * statistics.median(d[k] for d in runs_) for k in runs_[0]}
-                        for v, runs_ in acc.items()}
+        res[shading] = {v: {k: 1000 * statistics.median(d.get(k, 0.0) for d in runs_)
+                            for k in runs_[0]} for v, runs_ in acc.items()}
+        for v, runs_ in acc.items():  # the fastest run: contention only ever adds time
+            res[shading][v]["fastest total"] = 1000 * min(d["total"] for d in runs_)
     return res
 
 
@@ -199,20 +210,22 @@ def main() -> None:
             print(f"  frame time  specialised {d['specialised_ms']:8.1f} ms   general "
                   f"{d['general_ms']:8.1f} ms   general/specialised "
                   f"{d['general_ms'] / d['specialised_ms']:.2f}x   (median of {a.frames}; "
+                  f"fastest: {d['specialised_min_ms']:.1f} vs {d['general_min_ms']:.1f} ms, "
+                  f"{d['general_min_ms'] / d['specialised_min_ms']:.2f}x; "
                   f"max pixel difference {d['max_pixel_difference']} levels)")
         cold = cold_starts(path, size, a.cold)
         for shading, d in cold.items():
             print(f"\n{shading} cold start, ms (median of {a.cold} fresh processes each; "
                   "ratio = other / specialised):")
-            print(f"  {'stage':<10} {'specialised':>11} {'general':>9} {'ratio':>6} "
+            print(f"  {'stage':<13} {'specialised':>11} {'general':>9} {'ratio':>6} "
                   f"{'general+data':>13} {'ratio':>6}")
-            for stage in ("total", "context", "load", "normals", "upload", "compile", "draw",
-                          "read-back"):
+            for stage in ("total", "fastest total", "context", "load", "normals", "upload",
+                          "compile", "draw", "read-back"):
                 vals = [d[v].get(stage, 0.0) for v in ("specialised", "general", "general+data")]
                 if not any(vals):
                     continue
                 ratios = [f"{x / vals[0]:5.2f}x" if vals[0] > 0 else "    -" for x in vals[1:]]
-                print(f"  {stage:<10} {vals[0]:11.1f} {vals[1]:9.1f} {ratios[0]:>6} "
+                print(f"  {stage:<13} {vals[0]:11.1f} {vals[1]:9.1f} {ratios[0]:>6} "
                       f"{vals[2]:13.1f} {ratios[1]:>6}")
 
 
