@@ -142,7 +142,9 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     scene = apply_overrides(scene_for_mesh(mesh), size=size, samples=0)
     loaded = r.load(scene)
     target = r.target(w, h, 0)
-    bare = _bare_frame_module().build(str(mesh), w, h, r.ctx)
+    mod = _bare_frame_module()
+    bare = mod.build(str(mesh), w, h, r.ctx)
+    bare_u = mod.build(str(mesh), w, h, r.ctx, uniforms=True)
     out = {}
     for m in METHODS:
         frame = resolve_frame(scene, loaded, m)
@@ -150,15 +152,17 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
         def ours(frame=frame):
             r.draw(loaded, frame, target.fbo)
 
-        times: dict[str, list[float]] = {"ours": [], "bare": []}
+        runs = [("ours", ours), ("bare", bare[m]), ("bare_uniform", bare_u[m])]
+        times: dict[str, list[float]] = {name: [] for name, _ in runs}
         for i in range(repeats + 1):
-            for name, fn in (("ours", ours), ("bare", bare[m]))[:: 1 if i % 2 else -1]:
+            for name, fn in runs[i % 3:] + runs[:i % 3]:  # rotate who goes first
                 t0 = time.perf_counter()
                 fn()
                 if i:  # the first round compiles and uploads
                     times[name].append(time.perf_counter() - t0)
-        out[m] = {"ours_ms": 1000 * _med(times["ours"]), "bare_ms": 1000 * _med(times["bare"])}
+        out[m] = {f"{name}_ms": 1000 * _med(ts) for name, ts in times.items()}
     bare["fbo"].release()
+    bare_u["fbo"].release()
     free_uploads(r)
     return out
 
@@ -188,7 +192,8 @@ def normals(mesh: Path, repeats: int) -> dict:
         tm.vertex_normals  # noqa: B018 (a cached property: fresh mesh each time)
         theirs.append(time.perf_counter() - t0)
     return {"ours_ms": 1000 * _med(ours), "ours_grouping_ms": 1000 * _med(grouped),
-            "trimesh_ms": 1000 * _med(theirs)}
+            "trimesh_ms": 1000 * _med(theirs),
+            "trimesh_scipy": importlib.util.find_spec("scipy") is not None}
 
 
 def others_available() -> list[str]:
@@ -257,19 +262,25 @@ def report(records: list[dict]) -> str:
         elif rec["part"] == "frame":
             lines.append(
                 f"frame {rec['method']:<7} {n:>9,} cells {size:>9}: ours {rec['ours_ms']:8.2f} ms"
-                f" | bare {rec['bare_ms']:8.2f} ms | {_ratio(rec['ours_ms'], rec['bare_ms'])} "
-                f"(<= 1.15x) | {rec['ours_ms'] * per_m:7.1f} ms per M cells")
+                f" | bare {rec['bare_ms']:8.2f} ms {_ratio(rec['ours_ms'], rec['bare_ms'])} "
+                f"(<= 1.15x) | bare, material as uniforms {rec['bare_uniform_ms']:8.2f} ms "
+                f"{_ratio(rec['ours_ms'], rec['bare_uniform_ms'])} | "
+                f"{rec['ours_ms'] * per_m:7.1f} ms per M cells")
         elif rec["part"] == "normals":
             lines.append(
                 f"normals     {n:>9,} cells          : ours {rec['ours_ms']:8.2f} ms "
                 f"(+grouping {rec['ours_grouping_ms']:.2f}) | trimesh {rec['trimesh_ms']:8.2f} ms"
+                f"{'' if rec['trimesh_scipy'] else ' (no scipy: its slow fallback)'}"
                 f" | {rec['trimesh_ms'] / rec['ours_ms']:5.2f}x faster (>= 3x at 1.3M) | "
                 f"{rec['ours_ms'] * per_m:6.1f} ms per M cells")
         else:
             lines.append(f"{rec['part']:<11} {n:>9,} cells {size:>9}: {rec['ms']:8.2f} ms")
     lines.append("cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
                  "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: ctx.finish() included, "
-                 "interleaved with the bare frame in one context; all medians.")
+                 "interleaved with the bare frames in one context; all medians.\n"
+                 "bare: the material and light as GLSL constants (folded by the compiler); "
+                 "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
+                 "takes a material has them.")
     return "\n".join(lines)
 
 
