@@ -31,6 +31,11 @@ SCENES = ("knot", "knot-close", "bunny", "icosphere")
 BENIGN = ("re-render", "sub-ulp light", "triangle order", "+-1 LSB noise", "1/4 px pan",
           "1/4 px shift")
 REGRESSIONS = ("n +25%", "light 5 deg", "missing triangle", "kd -0.05", "Gouraud for Phong")
+# Held out: never used to choose the thresholds, only to check them afterwards.
+HOLDOUT = ("mesh:torus.STL", "mesh:teapot.stl", "mesh:capsule.obj", "mesh:cycloidal.ply",
+           "mesh:chair_model.obj")
+HOLDOUT_SETTINGS = (("phong", 0, (640, 480)), ("gouraud", 0, (256, 192)),
+                    ("flat", 0, (640, 480)), ("phong", 4, (400, 300)))
 MIN_HOLE_PIXELS = 36  # the missing triangle must cover "dozens of pixels" ...
 HOLE_LEVEL = 24  # ... each changed by more than this
 
@@ -46,6 +51,8 @@ def base_scene(name: str, size: tuple[int, int], folder: Path):
 
     elif name == "bunny":
         s = sc.scene_for_mesh(MESHES / "bunny.ply")
+    elif name.startswith("mesh:"):  # any file of the shared meshes (held-out scenes)
+        s = sc.scene_for_mesh(MESHES / name[5:])
     elif name == "icosphere":
         import trimesh
 
@@ -127,17 +134,41 @@ def _sub_ulp(scene):
 
 
 def _mesh_arrays(scene):
+    """Nodes, cells and per-node colours (or None) of the scene's mesh file, as stored."""
     import trimesh
 
     m = trimesh.load(scene.meshes[0].path, process=False, force="mesh")
-    return np.asarray(m.vertices), np.asarray(m.faces)
+    colors = None
+    if m.visual.kind == "vertex":
+        colors = np.asarray(m.visual.vertex_colors)[:, :3]
+    return np.asarray(m.vertices), np.asarray(m.faces), colors
 
 
-def _write_mesh(path: Path, nodes: np.ndarray, cells: np.ndarray) -> Path:
-    import trimesh
+def _write_mesh(path: Path, nodes: np.ndarray, cells: np.ndarray, colors=None) -> Path:
+    from viewer.reference import write_ply
 
-    trimesh.Trimesh(nodes, cells, process=False).export(path)
-    return path
+    return write_ply(path, nodes, cells, colors)
+
+
+def shuffle_cells(cells: np.ndarray, seed: int) -> np.ndarray:
+    """A random cell order that keeps the relative order of cells on the same three nodes.
+
+    Coincident cells (bunny.ply's opposite-wound duplicates) are an ambiguity of the mesh:
+    which one is drawn (or kept by the repair) follows the file order, so reordering them is
+    a different picture, not a benign variant.
+    """
+    n = len(cells)
+    new_pos = np.empty(n, np.int64)
+    new_pos[np.random.default_rng(seed).permutation(n)] = np.arange(n)
+    _, group = np.unique(np.sort(cells, axis=1), axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    members = np.lexsort((np.arange(n), group))  # each group's cells in file order
+    slots = np.lexsort((new_pos, group))  # each group's new positions, ascending
+    pos = np.empty(n, np.int64)
+    pos[members] = new_pos[slots]
+    out = np.empty_like(cells)
+    out[pos] = cells
+    return out
 
 
 def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
@@ -157,15 +188,18 @@ def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
     return np.argsort(-area)[:k]
 
 
-def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int = 1):
+def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int = 1,
+             shading: str = "phong", samples: int = 0):
     """Yield (variant name, "benign" | "regression", expected image, actual image)."""
     scene, _ = base_scene(name, size, folder)
+    scene = dataclasses.replace(scene, render=dataclasses.replace(
+        scene.render, shading=shading, samples=samples))
     base = renderer.render(scene)
     yield "re-render", "benign", base, renderer.render(scene)
     yield "sub-ulp light", "benign", base, renderer.render(_sub_ulp(scene))
-    nodes, cells = _mesh_arrays(scene)
-    perm = np.random.default_rng(seed).permutation(len(cells))
-    shuffled = _write_mesh(folder / f"{name}-shuffled.ply", nodes, cells[perm])
+    nodes, cells, colors = _mesh_arrays(scene)
+    shuffled = _write_mesh(folder / f"{name}-shuffled.ply", nodes,
+                           shuffle_cells(cells, seed), colors)
     yield "triangle order", "benign", base, renderer.render(_with_mesh(scene, shuffled))
     noise = np.random.default_rng(seed).integers(-1, 2, base.shape)
     yield "+-1 LSB noise", "benign", base, np.clip(base + noise, 0, 255).astype(np.uint8)
@@ -175,7 +209,8 @@ def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int
     yield "n +25%", "regression", base, renderer.render(_material(scene, n=n * 1.25))
     yield "light 5 deg", "regression", base, renderer.render(_move_lights(scene, 5.0))
     for i in _hole_candidates(scene, nodes, cells):  # the first that covers dozens of pixels
-        holed = _write_mesh(folder / f"{name}-hole.ply", nodes, np.delete(cells, i, axis=0))
+        holed = _write_mesh(folder / f"{name}-hole.ply", nodes, np.delete(cells, i, axis=0),
+                            colors)
         img = renderer.render(_with_mesh(scene, holed))
         changed = np.abs(img.astype(int) - base).max(axis=2) > HOLE_LEVEL
         if int(changed.sum()) >= MIN_HOLE_PIXELS:
@@ -184,7 +219,9 @@ def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int
     # else: no cell covers dozens of pixels at this size; removing one is no visible regression
     kd = scene.meshes[0].material.kd
     yield "kd -0.05", "regression", base, renderer.render(_material(scene, kd=kd - 0.05))
-    yield "Gouraud for Phong", "regression", base, renderer.render(scene, shading="gouraud")
+    other = {"phong": "gouraud", "gouraud": "phong", "flat": "gouraud"}[shading]
+    swapped = "Gouraud for Phong" if shading == "phong" else f"{other} for {shading}"
+    yield swapped, "regression", base, renderer.render(scene, shading=other)
 
 
 def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[int, int]:
@@ -223,17 +260,26 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", action="append", help="WxH (repeatable)")
     ap.add_argument("--scene", action="append", choices=SCENES)
+    ap.add_argument("--holdout", action="store_true",
+                    help="judge the held-out meshes and settings (no sweeps)")
     args = ap.parse_args(argv)
     sizes = [tuple(int(x) for x in s.split("x")) for s in (args.size or ["800x600", "320x240"])]
     cases = []
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
-        for name in args.scene or SCENES:
+        if args.holdout:
+            for name in HOLDOUT:
+                for shading, samples, size in HOLDOUT_SETTINGS:
+                    for vname, kind, e, a in variants(r, name, size, Path(tmp), shading=shading,
+                                                      samples=samples):
+                        cases.append((f"{name[5:]} {shading[:3]} x{samples} "
+                                      f"{size[0]}x{size[1]}", vname, kind, e, a))
+        for name in [] if args.holdout else args.scene or SCENES:
             for size in sizes:
                 for vname, kind, e, a in variants(r, name, size, Path(tmp)):
                     cases.append((f"{name} {size[0]}x{size[1]}", vname, kind, e, a))
     t = Thresholds()
     print(f"defaults: {t}\n")
-    print(f"{'scene':<18} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
+    print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
           f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
           f" {'dir':>7}")
     wrong = 0
@@ -244,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         ok = res.passed == (kind == "benign")
         wrong += not ok
         vis, vis_area = visible(e, a)
-        print(f"{scene:<18} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
+        print(f"{scene:<24} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
               f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
               f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
               f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
@@ -254,6 +300,16 @@ def main(argv: list[str] | None = None) -> int:
           "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
           "pixels over interior_level after the best direction dir; area: their largest\n"
           "cluster; blob: largest opened blob over blob_level\n")
+    if args.holdout:
+        seen = [(s, v, k, res) for (s, v, k, e, a), (_, _, _, res) in zip(cases, results)
+                if k == "benign" or visible(e, a)[1] >= MIN_HOLE_PIXELS]
+        bad = [x for x in seen if x[3].passed != (x[2] == "benign")]
+        print(f"counting only regressions a person sees (a connected area of at least "
+              f"{MIN_HOLE_PIXELS} px changed by more than 4 levels): {len(bad)} wrong of "
+              f"{len(seen)}")
+        for s, v, k, _ in bad:
+            print(f"  {s:<24} {v:<18} {k}")
+        return 1 if wrong else 0
     print("each threshold alone (others at defaults): + judges every case right, - does not")
     for key, values in {**MAP_SWEEPS, **COUNT_SWEEPS}.items():
         marks = []
