@@ -396,7 +396,7 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
     overlay[result.failing] = FAIL_COLOR
     overlay[result.blob] = BLOB_COLOR
     return side_by_side([e, a, amp, overlay], [
-        "expected", "actual", f"difference x{DIFF_GAIN}", "edge / interior / blob"])
+        "expected", "actual", f"difference x{DIFF_GAIN}", "yellow edge, red fail, blue blob"])
 
 
 def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Path:
