@@ -89,7 +89,7 @@ def translate_log(log: str, sources: dict[str, Source]) -> list[str]:
         if line in sources:
             stage = line
             continue
-        if not line or set(line) == {"="} or line.startswith("GLSL Compiler failed"):
+        if not line or set(line) == {"="} or line.startswith(("GLSL Compiler", "GLSL Linker")):
             continue
         for pattern in _ERR_LINE:
             m = pattern.match(line)
