@@ -61,7 +61,9 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
 
     r = scene.render
     frames = [resolve_frame(scene, loaded, m) for m in methods]
-    lines = [f"plan for {_shown(scene.source) if scene.source else 'the built-in default scene'}:"]
+    what = _shown(scene.source) if scene.source else (
+        _shown(scene.meshes[0].path) if len(scene.meshes) == 1 else "the scene")
+    lines = [f"plan for {what}:"]
     samples = f"{r.samples}x MSAA" if r.samples > 1 else "no MSAA"
     lines.append(f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
                  f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}")
