@@ -27,34 +27,48 @@ vec3 model(vec3 P, vec3 N) {
     return I;
 }
 """
+# The same model with the scene's numbers as uniforms, as a viewer that takes any material
+# must have them: separates what constant folding buys from any overhead of ours.
+MODEL_UNIFORMS = MODEL.replace(
+    "const vec3 L = vec3(0.57735027), Cd = vec3(0.8, 0.30196, 0.2), Ca = vec3(0.8, 0.3, 0.2);",
+    "uniform vec3 L, Cd, Ca; uniform float ka, kd, ks, shin;").replace("0.1 * Ca", "ka * Ca").replace(
+    "0.7 * Cd", "kd * Cd").replace("0.5 * pow", "ks * pow").replace("0.0), 32.0)", "0.0), shin)")
+UNIFORMS = {"L": (0.57735027,) * 3, "Cd": (0.8, 0.30196, 0.2), "Ca": (0.8, 0.3, 0.2), "ka": 0.1,
+            "kd": 0.7, "ks": 0.5, "shin": 32.0}
 H = "#version 330\n"
-SHADERS = {
-    "flat": {
-        "vertex_shader": H + "in vec3 p; uniform mat4 mvp; out vec3 gp;"
-        "void main() { gp = p; gl_Position = mvp * vec4(p, 1.0); }",
-        "geometry_shader": H + "layout(triangles) in; layout(triangle_strip, max_vertices = 3) out;"
-        "in vec3 gp[]; flat out vec3 I;" + MODEL + """
+
+
+def shaders(MODEL: str) -> dict:
+    return {
+        "flat": {
+            "vertex_shader": H + "in vec3 p; uniform mat4 mvp; out vec3 gp;"
+            "void main() { gp = p; gl_Position = mvp * vec4(p, 1.0); }",
+            "geometry_shader": H + "layout(triangles) in; layout(triangle_strip, max_vertices = 3) out;"
+            "in vec3 gp[]; flat out vec3 I;" + MODEL + """
 void main() {
     vec3 N = normalize(cross(gp[1] - gp[0], gp[2] - gp[0]));
     mat3 s = mat3(gl_in[0].gl_Position.xyw, gl_in[1].gl_Position.xyw, gl_in[2].gl_Position.xyw);
     vec3 c = model((gp[0] + gp[1] + gp[2]) / 3.0, determinant(s) < 0.0 ? -N : N);
     for (int i = 0; i < 3; ++i) { I = c; gl_Position = gl_in[i].gl_Position; EmitVertex(); }
 }""",
-        "fragment_shader": H + "flat in vec3 I; out vec4 o; void main() { o = vec4(clamp(I, 0.0, 1.0), 1.0); }"},
-    "gouraud": {
-        "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 If; out vec3 Ib;" + MODEL +
-        "void main() { If = model(p, n); Ib = model(p, -n); gl_Position = mvp * vec4(p, 1.0); }",
-        "fragment_shader": H + "in vec3 If; in vec3 Ib; out vec4 o;"
-        "void main() { o = vec4(clamp(gl_FrontFacing ? If : Ib, 0.0, 1.0), 1.0); }"},
-    "phong": {
-        "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 vp; out vec3 vn;"
-        "void main() { vp = p; vn = n; gl_Position = mvp * vec4(p, 1.0); }",
-        "fragment_shader": H + "in vec3 vp; in vec3 vn; out vec4 o;" + MODEL +
-        "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), 0.0, 1.0), 1.0); }"},
-}
+            "fragment_shader": H + "flat in vec3 I; out vec4 o; void main() { o = vec4(clamp(I, 0.0, 1.0), 1.0); }"},
+        "gouraud": {
+            "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 If; out vec3 Ib;" + MODEL +
+            "void main() { If = model(p, n); Ib = model(p, -n); gl_Position = mvp * vec4(p, 1.0); }",
+            "fragment_shader": H + "in vec3 If; in vec3 Ib; out vec4 o;"
+            "void main() { o = vec4(clamp(gl_FrontFacing ? If : Ib, 0.0, 1.0), 1.0); }"},
+        "phong": {
+            "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 vp; out vec3 vn;"
+            "void main() { vp = p; vn = n; gl_Position = mvp * vec4(p, 1.0); }",
+            "fragment_shader": H + "in vec3 vp; in vec3 vn; out vec4 o;" + MODEL +
+            "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), 0.0, 1.0), 1.0); }"},
+    }
 
 
-def build(path: str, w: int, h: int, ctx) -> dict:
+SHADERS = shaders(MODEL)
+
+
+def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
     """{method: frame()}: each call clears, draws the mesh and waits (ctx.finish())."""
     mesh = trimesh.load(path, force="mesh", process=False)
     v, f = np.asarray(mesh.vertices, "f8"), np.asarray(mesh.faces, "i8")
@@ -75,8 +89,11 @@ def build(path: str, w: int, h: int, ctx) -> dict:
     idx = ctx.buffer(f.astype("u4"))
     fbo = ctx.framebuffer([ctx.renderbuffer((w, h))], ctx.depth_renderbuffer((w, h)))
     frames = {}
-    for method, src in SHADERS.items():
+    for method, src in (shaders(MODEL_UNIFORMS) if uniforms else SHADERS).items():
         prog = ctx.program(**src)
+        for k, val in UNIFORMS.items():
+            if uniforms and k in prog:
+                prog[k].value = val
         prog["mvp"].write(mvp.T.astype("f4").tobytes())
         prog["eye"].value = (0.0, 0.0, d)
         attrs = [(pos, "3f", "p")] + ([(nor, "3f", "n")] if method != "flat" else [])
