@@ -469,6 +469,13 @@ def test_unreadable_file_is_refused(tmp_path, monkeypatch):
             p.chmod(0o644)
     monkeypatch.setattr(G.os, "access", lambda path, mode: False)
     _refused(p, "permission denied")
+    monkeypatch.undo()
+
+    def denied(*args, **kwargs):  # readable when checked, not when read
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(trimesh, "load", denied)
+    _refused(p, "cannot read the file (Permission denied)")
 
 
 def test_file_too_large_for_memory_is_refused(tmp_path, monkeypatch):

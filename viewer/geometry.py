@@ -381,6 +381,9 @@ def read_mesh(path: str | Path) -> RawMesh:
         mesh = _trimesh_load(path)
     except MemoryError:
         raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
+    except OSError as e:  # unreadable after all (permissions changed, I/O error)
+        raise MeshError(f"{path}: cannot read the file ({e.strerror or e}); check that it is "
+                        "readable") from None
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
         if ext == ".obj":
             # trimesh gives up on a whole OBJ for one face with a bad index; we repair.
