@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from conftest import MESHES
 
 from viewer import model
 from viewer.errors import SceneError, ViewerError
@@ -510,9 +511,7 @@ def test_non_uniform_scale_normals(renderer, tmp_path, normals):
 def test_negative_scale_mirrors_the_image(renderer, tmp_path, cull):
     """A mesh mirrored in x, lit by the mirrored light, is the mirror image of the original:
     winding is flipped so front faces (culling) and cross-product normals stay outward."""
-    mesh = tmp_path / "bunny.ply"
-    mesh.write_bytes((Path(__file__).resolve().parents[2] / "shared" / "meshes" / "bunny.ply")
-                     .read_bytes())
+    mesh = MESHES / "bunny.ply"
     cam = {"eye": [0, 0.1, 0.3], "target": [0, 0.1, 0], "up": [0, 1, 0], "fov": 40}
     d = [-0.5, -0.4, -1.0]
     base = scene(mesh, lights=[{"type": "directional", "direction": d}], camera=cam,
@@ -659,3 +658,42 @@ def test_cli_camera_errors_exit_2_with_one_line_and_no_png(tmp_path, args):
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert list(out.parent.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- repaired input
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_repaired_mesh_renders_what_is_left(renderer, tmp_path, capfd, method):
+    """Cells with a NaN, an inf or an out-of-range node and a repeated node are dropped; the
+    two good cells (the unit square) render exactly as the model says, nothing else shows."""
+    nodes = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [np.nan, 0, 0], [1, 1, 0], [np.inf, 1, 0]]
+    cells = [[0, 1, 2], [0, 1, 8], [0, 3, 2], [0, 0, 2], [1, 4, 2], [1, 5, 4]]
+    path = tmp_path / "bad.obj"
+    path.write_text("".join("v " + " ".join(str(c) for c in v) + "\n" for v in nodes)
+                    + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in cells))
+    light = [{"type": "directional", "direction": [0.2, -0.1, -1]}]
+    cam = dict(ORTHO, eye=[0.5, 0.5, 3], target=[0.5, 0.5, 0])
+    renderer.geometry_cache.clear()
+    img = render(renderer, scene(path, lights=light, camera=cam), method)
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "dropped 4 of 6 cells" in err[0]
+    pts = ortho_points() + [0.5, 0.5, 0.0]
+    inside = (pts[..., 0] > 0) & (pts[..., 0] < 1) & (pts[..., 1] > 0) & (pts[..., 1] < 1)
+    edge = (np.abs(pts[..., 0] - 0.5) > 0.49) | (np.abs(pts[..., 1] - 0.5) > 0.49)
+    assert (covered(img) == inside)[~edge].all()
+    assert_close(img, _flat_quad_expected(MAT, lights_of(light)), inside, what=method)
+
+
+def test_nan_colours_are_dropped_entirely(renderer, capfd):
+    """nancolor.obj: not one node black (trimesh's cast of NaN), the material everywhere."""
+    renderer.geometry_cache.clear()
+    sc = scene(MESHES / "nancolor.obj")
+    plain = scene([{"path": str(MESHES / "nancolor.obj"),
+                    "material": {"file_colors": False}}])
+    for m in METHODS:
+        img = render(renderer, sc, m)
+        assert covered(img).mean() > 0.1
+        assert (img == render(renderer, plain, m)).all()
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "colours" in err[0]
