@@ -261,7 +261,8 @@ def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]
     centre, radius = geo.bounding_sphere()
     _, _, frames = _frames(scene, centre, radius)
     fine, how = subdivide(geo)
-    progress(f"{path}: no exact surface; reference = {how}")
+    progress(f"{path}: no exact surface; reference = {how}; the material's colours are used "
+             "(file colours are not subdivided)")
     t = time_frames(r, _loaded(scene, fine, centre, radius), {"phong": frames["phong"]}, 1, 0)["phong"]
     free_uploads(r)
     ref, ref_cov = t.image[..., :3], t.image[..., 3] > 0
