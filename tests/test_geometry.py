@@ -480,8 +480,14 @@ def test_unreadable_file_is_refused(tmp_path, monkeypatch):
 
 def test_file_too_large_for_memory_is_refused(tmp_path, monkeypatch):
     p = write_obj(tmp_path / "big.obj", np.eye(3), [[0, 1, 2]])
-    monkeypatch.setattr(G.os, "sysconf", lambda name: 1)  # one page of one byte free
+    monkeypatch.setattr(G, "available_memory", lambda: 100)  # 100 bytes available
     _refused(p, "too large")
+
+
+def test_available_memory_counts_reclaimable_cache():
+    avail = G.available_memory()
+    free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    assert avail >= 0.9 * free and avail > 0  # MemAvailable >= MemFree, give or take churn
 
 
 def test_a_large_file_with_enough_memory_loads():

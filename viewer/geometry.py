@@ -220,6 +220,22 @@ class RawMesh:
     colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
 
 
+def available_memory() -> int:
+    """Bytes the system can give us: MemAvailable (free plus reclaimable page cache; "free"
+    alone is small on any busy machine), else free pages; 0 if unknown (no check)."""
+    try:
+        with open("/proc/meminfo", "rb") as f:
+            for line in f:
+                if line.startswith(b"MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError):  # pragma: no cover
+        return 0
+
+
 def _check_file(path: Path) -> None:
     name = str(path)
     if not path.exists():
@@ -237,15 +253,12 @@ def _check_file(path: Path) -> None:
     size = path.stat().st_size
     if size == 0:
         raise MeshError(f"{name}: the file is empty; nothing to draw (re-export the mesh)")
-    try:
-        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError):  # pragma: no cover
-        avail = 0
+    avail = available_memory()
     # Parsing text formats takes several times the file's size; refuse before trying.
     if avail and size * 4 > avail:
         raise MeshError(
             f"{name}: {size / 2**30:.1f} GiB file is too large for the "
-            f"{avail / 2**30:.1f} GiB of free memory; decimate it first"
+            f"{avail / 2**30:.1f} GiB of available memory; decimate it first"
         )
     if ext == ".stl":
         _check_binary_stl(path, size)
