@@ -4,6 +4,7 @@
 // fallback when the length is not a sane positive number.
 vec3 safe_normalize(vec3 v, vec3 fallback) {
     float len2 = dot(v, v);
-    if (!(len2 > 1e-24) || isinf(len2)) return fallback;
-    return v * inversesqrt(len2);
+    // A select, not a branch: llvmpipe shades pixels in SIMD lanes, where this is cheaper.
+    // (NaN fails both comparisons; 1e38 rejects +inf.)
+    return (len2 > 1e-24 && len2 < 1e38) ? v * inversesqrt(len2) : fallback;
 }

@@ -4,7 +4,6 @@
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 #include "lighting.glsl"
-#include "surface_color_pars.glsl"
 
 in vec3 g_pos[];
 #ifdef HAS_NODE_COLOR
@@ -26,18 +25,11 @@ void main() {
     float facing = determinant(mat3(c0.xyw, c1.xyw, c2.xyw));
     if (facing < 0.0) N = -N;
 #ifdef HAS_NODE_COLOR
-    vec3 C = (g_color[0] + g_color[1] + g_color[2]) / 3.0;
-    vec3 I = illuminate(centre, N, C, C);
+    vec3 C = (g_color[0] + g_color[1] + g_color[2]) / 3.0;  // the mean of the cell's nodes
 #else
-    vec3 Ca = vec3(0.0), Cd = vec3(0.0);
-#ifdef HAS_AMBIENT
-    Ca = u_Ca;
+    vec3 C = vec3(1.0);
 #endif
-#ifdef HAS_DIFFUSE
-    Cd = u_Cd;
-#endif
-    vec3 I = illuminate(centre, N, Ca, Cd);
-#endif
+    vec3 I = illuminate(centre, N, C);
     for (int i = 0; i < 3; ++i) {
         f_I = I;
         gl_Position = gl_in[i].gl_Position;

@@ -4,97 +4,151 @@
 // with R = 2(N.L)N - L, the specular term zero where N.L <= 0, no attenuation, no gamma.
 // Terms absent from the scene are compiled out by the defines the program cache adds:
 // HAS_EMISSION, HAS_AMBIENT, HAS_DIFFUSE, HAS_SPECULAR, NUM_DIR_LIGHTS, NUM_POINT_LIGHTS,
-// ORTHOGRAPHIC. All positions are relative to the scene origin (camera-relative rendering).
+// HAS_NODE_COLOR, ORTHOGRAPHIC. All positions are relative to the scene origin
+// (camera-relative rendering).
+//
+// Products of constants are formed once per draw on the CPU (in float64), not per pixel:
+//   u_base             = Ie + ka*Ca*Ia          (Ie alone with node colours)
+//   u_ka_Ia            = ka*Ia                  (with node colours: times the node colour)
+//   u_*_diffuse[i]     = Ii*kd*Cd               (Ii*kd with node colours)
+//   u_*_specular[i]    = Ii*ks*Cs
+// so the per-pixel work is the model's geometry: N.L, R, V.R and the power.
 #include "common.glsl"
 
-#ifdef HAS_EMISSION
-uniform vec3 u_Ie;
+#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !defined(HAS_NODE_COLOR))
+uniform vec3 u_base;
 #endif
-#ifdef HAS_AMBIENT
-uniform float u_ka;
-uniform vec3 u_Ia;
+#if defined(HAS_AMBIENT) && defined(HAS_NODE_COLOR)
+uniform vec3 u_ka_Ia;
 #endif
-#ifdef HAS_DIFFUSE
-uniform float u_kd;
-#endif
-#ifdef HAS_SPECULAR
-uniform float u_ks;
+#if defined(HAS_SPECULAR) && !defined(SPECULAR_SQUARINGS)
 uniform float u_n;
-uniform vec3 u_Cs;
 #endif
 #if NUM_DIR_LIGHTS > 0
 uniform vec3 u_dir_L[NUM_DIR_LIGHTS];   // unit, towards the light (minus its travel direction)
-uniform vec3 u_dir_I[NUM_DIR_LIGHTS];
+#ifdef HAS_DIFFUSE
+uniform vec3 u_dir_diffuse[NUM_DIR_LIGHTS];
+#endif
+#ifdef HAS_SPECULAR
+uniform vec3 u_dir_specular[NUM_DIR_LIGHTS];
+#endif
 #endif
 #if NUM_POINT_LIGHTS > 0
 uniform vec3 u_point_pos[NUM_POINT_LIGHTS];
-uniform vec3 u_point_I[NUM_POINT_LIGHTS];
+#ifdef HAS_DIFFUSE
+uniform vec3 u_point_diffuse[NUM_POINT_LIGHTS];
+#endif
+#ifdef HAS_SPECULAR
+uniform vec3 u_point_specular[NUM_POINT_LIGHTS];
+#endif
 uniform float u_tiny2;                  // (1e-7 * scene extent)^2: L shorter than this is zero
 #endif
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
 uniform vec3 u_eye;
 #endif
-#if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR)
-uniform vec3 u_to_viewer;               // unit, towards the viewer (orthographic V)
+#if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR) && (defined(ORTHOGRAPHIC) || !defined(SHADING_PHONG))
+uniform vec3 u_to_viewer;               // unit, towards the viewer (orthographic V; fallback)
 #endif
 
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0
-#ifdef HAS_SPECULAR
-// max(x,0)^n, exact at the edges: pow() is NaN for x < 0 and pow(0,0) is 0 at run time.
-float specular_factor(float rv) {
-    if (u_n == 0.0) return 1.0;
-    float x = clamp(rv, 0.0, 1.0);
-    return x > 0.0 ? pow(x, u_n) : 0.0;
-}
-#endif
-
-// One light's diffuse + specular contribution (before its intensity).
-vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 Cd) {
+// One light's diffuse + specular contribution; kd_I = Ii*kd*Cd, ks_I = Ii*ks*Cs.
+vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 kd_I, vec3 ks_I) {
     float ndl = dot(N, L);
     if (!(ndl > 0.0)) return vec3(0.0);
     vec3 c = vec3(0.0);
 #ifdef HAS_DIFFUSE
-    c += u_kd * Cd * ndl;
+    c += kd_I * ndl;
 #endif
 #ifdef HAS_SPECULAR
     vec3 R = 2.0 * ndl * N - L;
-    c += u_ks * u_Cs * specular_factor(dot(R, V));
+    // max(V.R, 0)^n, exact at the edges: pow() is NaN for a base < 0, and pow(0, 0) is 0 at
+    // run time but 1 by definition: n = 0 makes the factor 1 wherever N.L > 0.
+#ifdef SPECULAR_SQUARINGS
+    // n = 2^SPECULAR_SQUARINGS: the power by repeated squaring (as a compiler does for a
+    // constant exponent), exact to float rounding; n itself stays a uniform elsewhere.
+    float s = max(dot(R, V), 0.0);
+    for (int k = 0; k < SPECULAR_SQUARINGS; ++k) s *= s;
+    c += ks_I * s;
+#else
+#ifdef SPECULAR_SQUARINGS
+    // n = 2^SPECULAR_SQUARINGS: the power by repeated squaring (what a compiler does for a
+    // constant exponent; no exp2/log2 per pixel), exact to float rounding.
+    float s = max(dot(R, V), 0.0);
+    for (int k = 0; k < SPECULAR_SQUARINGS; ++k) s *= s;
+    c += ks_I * s;
+#else
+    c += ks_I * pow(u_n == 0.0 ? 1.0 : max(dot(R, V), 0.0), u_n);
+#endif
+#endif
 #endif
     return c;
 }
 #endif
 
-// The model at surface point P (scene-relative) with unit normal N facing the viewer's side.
-vec3 illuminate(vec3 P, vec3 N, vec3 Ca, vec3 Cd) {
+// The model at surface point P (scene-relative) with unit normal N facing the viewer's side;
+// C is the node colour (Ca = Cd = C), read only with HAS_NODE_COLOR.
+vec3 illuminate(vec3 P, vec3 N, vec3 C) {
+#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !defined(HAS_NODE_COLOR))
+    vec3 I = u_base;
+#else
     vec3 I = vec3(0.0);
-#ifdef HAS_EMISSION
-    I += u_Ie;
 #endif
-#ifdef HAS_AMBIENT
-    I += u_ka * Ca * u_Ia;
+#if defined(HAS_AMBIENT) && defined(HAS_NODE_COLOR)
+    I += u_ka_Ia * C;
 #endif
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0
-#if defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
+#if defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC) && defined(SHADING_PHONG)
+    // A fragment lies at least `near` (> 0) in front of the eye, so u_eye - P is never zero
+    // here and the plain normalize is safe (and measurably cheaper per pixel).
+    vec3 V = normalize(u_eye - P);
+#elif defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
+    // Nodes and cell centres can sit at the eye (they are clipped later): guard them.
     vec3 V = safe_normalize(u_eye - P, u_to_viewer);
 #elif defined(HAS_SPECULAR)
     vec3 V = u_to_viewer;
 #else
     vec3 V = vec3(0.0);
 #endif
+    vec3 lit = vec3(0.0);
 #if NUM_DIR_LIGHTS > 0
     for (int i = 0; i < NUM_DIR_LIGHTS; ++i) {
-        I += u_dir_I[i] * light_term(N, u_dir_L[i], V, Cd);
+#if defined(HAS_DIFFUSE) && defined(HAS_NODE_COLOR)
+        vec3 kd_I = u_dir_diffuse[i] * C;  // Cd is the node colour
+#elif defined(HAS_DIFFUSE)
+        vec3 kd_I = u_dir_diffuse[i];
+#else
+        vec3 kd_I = vec3(0.0);
+#endif
+#ifdef HAS_SPECULAR
+        vec3 ks_I = u_dir_specular[i];
+#else
+        vec3 ks_I = vec3(0.0);
+#endif
+        lit += light_term(N, u_dir_L[i], V, kd_I, ks_I);
     }
 #endif
 #if NUM_POINT_LIGHTS > 0
     for (int i = 0; i < NUM_POINT_LIGHTS; ++i) {
         vec3 Lv = u_point_pos[i] - P;
         float l2 = dot(Lv, Lv);
+#if defined(HAS_DIFFUSE) && defined(HAS_NODE_COLOR)
+        vec3 kd_I = u_point_diffuse[i] * C;  // Cd is the node colour
+#elif defined(HAS_DIFFUSE)
+        vec3 kd_I = u_point_diffuse[i];
+#else
+        vec3 kd_I = vec3(0.0);
+#endif
+#ifdef HAS_SPECULAR
+        vec3 ks_I = u_point_specular[i];
+#else
+        vec3 ks_I = vec3(0.0);
+#endif
         if (l2 > u_tiny2) {  // a light at the surface point contributes nothing there
-            I += u_point_I[i] * light_term(N, Lv * inversesqrt(l2), V, Cd);
+            lit += light_term(N, Lv * inversesqrt(l2), V, kd_I, ks_I);
         }
     }
 #endif
+    I += lit;
 #endif
     return I;
 }

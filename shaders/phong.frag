@@ -1,7 +1,6 @@
 // Phong: the interpolated normal renormalised and the model evaluated per pixel. Where the
 // interpolated normal vanishes (opposite node normals), the cell's own normal is used.
 #include "lighting.glsl"
-#include "surface_color_pars.glsl"
 #include "output_frag.glsl"
 in vec3 v_pos;
 in vec3 v_normal;
@@ -10,19 +9,16 @@ in vec3 v_color;
 #endif
 
 void main() {
-    // Cell normal facing the viewer, from screen-space derivatives (only a fallback).
-    vec3 cell_n = safe_normalize(cross(dFdx(v_pos), dFdy(v_pos)), vec3(0.0, 0.0, 1.0));
-    vec3 N = safe_normalize(gl_FrontFacing ? v_normal : -v_normal, cell_n);
+    // The cell normal facing the viewer, from screen-space derivatives (derivatives need
+    // uniform control flow, so they are taken here; normalised only if needed).
+    vec3 cell_n = cross(dFdx(v_pos), dFdy(v_pos));
+    vec3 n = gl_FrontFacing ? v_normal : -v_normal;
+    float len2 = dot(n, n);
+    vec3 N = n * inversesqrt(len2);
+    if (!(len2 > 1e-24 && len2 < 1e38)) N = safe_normalize(cell_n, vec3(0.0, 0.0, 1.0));
 #ifdef HAS_NODE_COLOR
-    vec3 Ca = v_color, Cd = v_color;
+    write_pixel(illuminate(v_pos, N, v_color));
 #else
-    vec3 Ca = vec3(0.0), Cd = vec3(0.0);
-#ifdef HAS_AMBIENT
-    Ca = u_Ca;
+    write_pixel(illuminate(v_pos, N, vec3(1.0)));
 #endif
-#ifdef HAS_DIFFUSE
-    Cd = u_Cd;
-#endif
-#endif
-    write_pixel(illuminate(v_pos, N, Ca, Cd));
 }

@@ -50,7 +50,7 @@ def test_explain_default_scene(tmp_path, default_counts):
     out = explain(tmp_path)
     n, m = default_counts
     assert ("program phong (mesh 0): SHADING_PHONG HAS_AMBIENT HAS_DIFFUSE HAS_SPECULAR "
-            "NUM_DIR_LIGHTS=1 NUM_POINT_LIGHTS=1\n") in out
+            "SPECULAR_SQUARINGS=5 NUM_DIR_LIGHTS=1 NUM_POINT_LIGHTS=1\n") in out
     assert "    attributes: a_pos, a_normal\n" in out
     assert "left out:   emission: Ie is zero" in out
     assert "left out:   colour attribute: the mesh has no colours" in out
@@ -58,8 +58,9 @@ def test_explain_default_scene(tmp_path, default_counts):
     assert f"total {24 * n + 12 * m:>13,}".split() == \
         re.search(r"^\s+total\s+[\d,]+$", out, re.MULTILINE).group(0).split()
     uniforms = re.search(r"uniforms:\s+(.*)", out).group(1).split(", ")
-    assert {"u_ks", "u_n", "u_Cs", "u_point_pos[1]", "u_dir_L[1]"} <= set(uniforms)
-    assert "u_Ie" not in uniforms
+    assert {"u_base", "u_dir_specular[1]", "u_point_specular[1]", "u_point_pos[1]",
+            "u_dir_L[1]", "u_eye"} <= set(uniforms)
+    assert "u_n" not in uniforms  # n = 32 = 2^5: squarings
     t = timings(out)
     assert set(STAGES) <= set(t), t
     assert all(t[s] >= 0 for s in STAGES) and t["compile"] > 0 and t["draw"] > 0
@@ -78,8 +79,9 @@ def test_explain_flat_single_light_ks0(tmp_path, default_counts):
     assert "data left out: mesh 0: node normals never computed" in out
     assert buffers(out) == {"a_pos": 12 * n, "cells": 12 * m}  # no a_normal
     uniforms = re.search(r"uniforms:\s+(.*)", out).group(1).split(", ")
-    assert not {u for u in uniforms if u.startswith(("u_ks", "u_Cs", "u_n", "u_point", "u_eye"))}
-    assert {"u_kd", "u_ka", "u_dir_L[1]", "u_dir_I[1]"} <= set(uniforms)
+    assert not {u for u in uniforms
+                if u.startswith(("u_dir_specular", "u_n", "u_point", "u_eye"))}
+    assert {"u_base", "u_dir_L[1]", "u_dir_diffuse[1]"} <= set(uniforms)
     t = timings(out)
     assert "normals" not in t  # never computed, so never timed
     assert set(STAGES) - {"normals"} <= set(t)

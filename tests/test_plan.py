@@ -27,7 +27,7 @@ def test_default_scene_exact_defines():
     p = plan()
     assert p.key == ProgramKey("phong", (
         ("SHADING_PHONG", ""), ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""), ("HAS_SPECULAR", ""),
-        ("NUM_DIR_LIGHTS", "1"), ("NUM_POINT_LIGHTS", "1")))
+        ("SPECULAR_SQUARINGS", "5"), ("NUM_DIR_LIGHTS", "1"), ("NUM_POINT_LIGHTS", "1")))
     assert p.attributes == ("a_pos", "a_normal")
     assert "emission: Ie is zero" in p.left_out
     assert "colour attribute: the mesh has no colours" in p.left_out
@@ -113,9 +113,19 @@ def test_terms_switch_variants_and_back():
 
 
 def test_structure_not_coefficients_in_the_key():
-    a = plan(material=Material(ka=0.1, kd=0.7, ks=0.5, n=32.0))
+    a = plan(material=Material(ka=0.1, kd=0.7, ks=0.5, n=20.0))
     b = plan(material=Material(ka=0.3, kd=0.2, ks=0.9, n=5.0, diffuse_color=(0.1, 0.9, 0.1)))
-    assert a.key == b.key  # coefficients are uniforms: changing n or ks compiles nothing
+    assert a.key == b.key  # coefficients are uniforms: changing ka, kd, ks, n compiles nothing
+
+
+def test_power_of_two_exponent_is_squarings():
+    """n = 2^k is the one coefficient that enters the key (as k): the power is then k
+    squarings instead of exp2(n*log2(x)) per pixel. The window's +/- keys keep n = 2^k."""
+    for n, k in ((1.0, "0"), (2.0, "1"), (32.0, "5"), (64.0, "6"), (1024.0, "10")):
+        assert dict(plan(material=Material(n=n)).key.defines)["SPECULAR_SQUARINGS"] == k
+    for n in (0.0, 0.5, 3.0, 20.0, 32.5, 2048.0, 1e4):
+        assert "SPECULAR_SQUARINGS" not in names(plan(material=Material(n=n)))
+    assert "SPECULAR_SQUARINGS" not in names(plan(material=Material(ks=0.0, n=32.0)))
 
 
 def test_projection_and_debug_defines():

@@ -19,7 +19,7 @@ from viewer import scene as sc
 from viewer.errors import ViewerError
 from viewer.plan import MeshPlan, Terms, mesh_plan
 from viewer.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
-from viewer.renderer import resolve_frame
+from viewer.renderer import resolve_frame, uniform_values
 from viewer.scene import Light, Material
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,19 +88,26 @@ def test_preprocessor_itself():
 
 # --------------------------------------------------------------------------- text tests
 
-# Identifiers that exist only where their feature is compiled in.
+# Identifiers that exist only where their feature is compiled in. Products of constants are
+# uniforms formed on the CPU: u_base = Ie + ka*Ca*Ia, u_ka_Ia (times node colours),
+# u_*_diffuse = Ii*kd*Cd, u_*_specular = Ii*ks*Cs.
 FEATURES = {
-    "emission": {"u_Ie"},
-    "ambient": {"u_ka", "u_Ia"},
-    "diffuse": {"u_kd"},
-    "specular": {"u_ks", "u_n", "u_Cs", "specular_factor", "u_to_viewer"},
-    "dir": {"u_dir_L", "u_dir_I"},
-    "point": {"u_point_pos", "u_point_I", "u_tiny2"},
+    "base": {"u_base"},  # emission, or ambient without node colours
+    "ambient_colors": {"u_ka_Ia"},
+    "power": {"u_n"},  # absent where n = 2^k is done by SPECULAR_SQUARINGS
+    "dir": {"u_dir_L"},
+    "dir_diffuse": {"u_dir_diffuse"},
+    "dir_specular": {"u_dir_specular"},
+    "point": {"u_point_pos", "u_tiny2"},
+    "point_diffuse": {"u_point_diffuse"},
+    "point_specular": {"u_point_specular"},
+    "eye": {"u_eye"},
+    "to_viewer": {"u_to_viewer"},
     "normals": {"a_normal"},
     "colors": {"a_color"},
-    "material_colors": {"u_Ca", "u_Cd"},  # at least one of them
 }
-VOCAB = set().union(*FEATURES.values()) | {"u_eye"}
+VOCAB = set().union(*FEATURES.values())
+SPECULAR = {"u_dir_specular", "u_point_specular", "u_n"}
 
 DIR = Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 POINT = Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5))
@@ -120,19 +127,21 @@ def identifiers(key: ProgramKey) -> set[str]:
 CASES = [
     # (method, material, lights, node colours, orthographic, expected identifiers)
     ("flat", Material(ks=0.0), (DIR,), False, False,
-     {"u_ka", "u_Ia", "u_kd", "u_Ca", "u_Cd", "u_dir_L", "u_dir_I"}),
-    ("phong", Material(), (DIR, POINT), False, False,
-     FEATURES["ambient"] | FEATURES["diffuse"] | FEATURES["specular"] | FEATURES["dir"]
-     | FEATURES["point"] | {"a_normal", "u_Ca", "u_Cd", "u_eye"}),
-    ("phong", Material(), (DIR,), False, True,  # orthographic: V is constant, no u_eye
-     FEATURES["ambient"] | FEATURES["diffuse"] | FEATURES["specular"] | FEATURES["dir"]
-     | {"a_normal", "u_Ca", "u_Cd"}),
+     {"u_base", "u_dir_L", "u_dir_diffuse"}),
+    ("phong", Material(), (DIR, POINT), False, False,  # n = 32: squarings, no u_n
+     {"u_base", "u_dir_L", "u_dir_diffuse", "u_dir_specular", "u_point_pos", "u_tiny2",
+      "u_point_diffuse", "u_point_specular", "u_eye", "a_normal"}),
+    ("phong", Material(n=20.0), (DIR,), False, True,  # orthographic: V is constant, no u_eye
+     {"u_base", "u_n", "u_dir_L", "u_dir_diffuse", "u_dir_specular", "u_to_viewer",
+      "a_normal"}),
     ("gouraud", Material(ka=0.0, emission=(0.1, 0.1, 0.1)), (POINT,), False, False,
-     {"u_Ie", "u_kd", "u_Cd", "a_normal", "u_eye"} | FEATURES["specular"] | FEATURES["point"]),
+     {"u_base", "u_point_pos", "u_tiny2", "u_point_diffuse", "u_point_specular", "u_eye",
+      "u_to_viewer", "a_normal"}),
     ("gouraud", Material(ks=0.0), (DIR, DIR), True, False,
-     FEATURES["ambient"] | FEATURES["diffuse"] | FEATURES["dir"] | {"a_normal", "a_color"}),
-    ("flat", Material(kd=0.0), (POINT,), True, False,  # specular only: colours unread
-     FEATURES["specular"] | FEATURES["point"] | FEATURES["ambient"] | {"a_color", "u_eye"}),
+     {"u_ka_Ia", "u_dir_L", "u_dir_diffuse", "a_normal", "a_color"}),
+    ("flat", Material(kd=0.0, n=7.5), (POINT,), True, False,  # colours read by ambient only
+     {"u_ka_Ia", "u_n", "u_point_pos", "u_tiny2", "u_point_specular", "u_eye", "u_to_viewer",
+      "a_color"}),
 ]
 
 
@@ -218,7 +227,7 @@ def test_driver_logs_of_three_vendors_are_translated():
 
 def test_compile_error_names_file_and_line(renderer, monkeypatch):
     original = read_shader("lighting.glsl").splitlines()
-    at = next(i for i, ln in enumerate(original) if "vec3 I = vec3(0.0);" in ln) + 1
+    at = next(i for i, ln in enumerate(original) if "vec3 lit = vec3(0.0);" in ln) + 1
     broken = "\n".join(original[:at] + ["    I += undefined_thing;"] + original[at:])
     real = programs.read_shader
     monkeypatch.setattr(programs, "read_shader",
@@ -259,7 +268,7 @@ def test_driver_keeps_what_the_text_has(renderer, method, material, lights, colo
     assert got <= expected
     for absent in VOCAB - expected:
         assert absent not in got
-    assert ("u_ks" in got) == (material.ks > 0)
+    assert bool(got & SPECULAR) == (material.ks > 0)
     assert ("a_normal" in got) == (method != "flat")
 
 
@@ -267,8 +276,8 @@ def test_no_light_gouraud_reads_no_normal(renderer):
     key = mesh_plan("gouraud", Material(kd=0.0, ks=0.0, emission=(0.2, 0, 0)), (DIR,),
                     (1, 1, 1), has_node_colors=False, orthographic=False).key
     prog = ProgramCache(renderer.ctx).get(key)
-    assert {"a_normal", "u_dir_L", "u_kd", "u_ks"}.isdisjoint(members(prog))
-    assert {"u_Ie", "u_ka"} <= members(prog)
+    assert {"a_normal", "u_dir_L", "u_dir_diffuse", "u_dir_specular"}.isdisjoint(members(prog))
+    assert {"u_base"} <= members(prog)
 
 
 # --------------------------------------------------------------------------- GPU: same pixels
@@ -322,18 +331,17 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         key = general_key(frame.shading, n_dir, n_point, colors, ortho)
         plans.append(MeshPlan(key, attrs if frame.shading != "flat" else
                               ("a_pos",) + attrs[2:]))
-    set_uniforms = renderer._set_uniforms
-
     def general_uniforms(prog, plan, material, fr, ld, mvp_b):
-        no_lights = MeshPlan(ProgramKey(plan.key.method, (("NUM_DIR_LIGHTS", "0"),
-                                                          ("NUM_POINT_LIGHTS", "0"))), ())
-        set_uniforms(prog, no_lights, material, fr, ld, mvp_b)
-        L = [-np.asarray(light.vector) / np.linalg.norm(light.vector) for light in dirs]
-        prog["u_dir_L"].write(np.asarray(L, "f4").tobytes())
-        prog["u_dir_I"].write(np.asarray([light.intensity for light in dirs], "f4").tobytes())
-        P = [np.asarray(light.vector) - ld.origin for light in points]
-        prog["u_point_pos"].write(np.asarray(P, "f4").tobytes())
-        prog["u_point_I"].write(np.asarray([light.intensity for light in points], "f4").tobytes())
+        # every light slot, zero-intensity padding included, in the order of the arrays
+        values = uniform_values(plan.key.defines, material, fr, ld.scene.ambient, ld.origin,
+                                ld.extent, lights=dirs + points)
+        values["u_mvp"] = mvp_b
+        for name, v in values.items():
+            if name in prog:
+                if isinstance(v, bytes):
+                    prog[name].write(v)
+                else:
+                    prog[name].value = v
 
     with monkeypatch.context() as mp:
         # test-only program cache and buffers: nothing general stays in the renderer

@@ -47,6 +47,16 @@ def _why(switched_on: bool, *checks: tuple[str, bool]) -> str:
     return next((text for text, ok in checks if not ok), "not needed")
 
 
+def _squarings(n: float) -> int | None:
+    """k where n = 2**k (1 <= n <= 1024): the power is then k squarings, not exp2(n*log2 x).
+    The window's +/- keys double and halve n, so they stay on this path."""
+    if n >= 1.0 and n <= 1024.0 and float(n).is_integer():
+        k = int(n).bit_length() - 1
+        if 1 << k == int(n):
+            return k
+    return None
+
+
 def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambient: RGB, *,
               has_node_colors: bool, orthographic: bool, terms: Terms = Terms(),
               debug_nonfinite: bool = False) -> MeshPlan:
@@ -84,6 +94,9 @@ def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambien
                           ("SPECULAR", specular, why_specular)):
         if on:
             defines.append((f"HAS_{name}", ""))
+            k = _squarings(material.n) if name == "SPECULAR" else None
+            if k is not None:
+                defines.append(("SPECULAR_SQUARINGS", str(k)))
         else:
             left.append(f"{name.lower()}: {why}")
     defines.append(("NUM_DIR_LIGHTS", str(n_dir)))

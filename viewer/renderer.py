@@ -105,6 +105,48 @@ def _mat_bytes(m: np.ndarray) -> bytes:
     return np.ascontiguousarray(m.T, dtype="f4").tobytes()
 
 
+def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
+                   extent: float, lights: list[Light] | None = None) -> dict[str, object]:
+    """The program's uniforms for one mesh (`lights` in the order of the light arrays).
+
+    Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
+    Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
+    d = dict(defines)
+    node_color = "HAS_NODE_COLOR" in d
+    f64 = np.asarray
+    Ia = f64(ambient, np.float64)
+    base = np.zeros(3)
+    if "HAS_EMISSION" in d:
+        base += f64(material.emission, np.float64)
+    if "HAS_AMBIENT" in d and not node_color:
+        base += material.ka * f64(material.ambient_color, np.float64) * Ia
+    kd_C = material.kd * (np.ones(3) if node_color else f64(material.diffuse_color, np.float64))
+    ks_C = material.ks * f64(material.specular_color, np.float64)
+    view = frame.view
+    values: dict[str, object] = {
+        "u_base": tuple(base), "u_ka_Ia": tuple(material.ka * Ia), "u_n": material.n,
+        "u_eye": tuple(view.eye - origin), "u_to_viewer": tuple(-view.forward),
+        "u_tiny2": (1e-7 * extent) ** 2,
+    }
+    if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
+        lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
+    for kind, prefix in (("directional", "u_dir"), ("point", "u_point")):
+        ls = [light for light in lights if light.type == kind]
+        if not ls or not int(d.get("NUM_DIR_LIGHTS" if kind == "directional"
+                                   else "NUM_POINT_LIGHTS", 0)):
+            continue
+        I = np.asarray([light.intensity for light in ls], np.float64)
+        values[f"{prefix}_diffuse"] = (I * kd_C).astype("f4").tobytes()
+        values[f"{prefix}_specular"] = (I * ks_C).astype("f4").tobytes()
+        vec = np.asarray([light.vector for light in ls], np.float64)
+        if kind == "directional":
+            L = -vec / np.linalg.norm(vec, axis=1, keepdims=True)
+            values["u_dir_L"] = L.astype("f4").tobytes()
+        else:
+            values["u_point_pos"] = (vec - origin).astype("f4").tobytes()
+    return values
+
+
 @dataclass
 class GpuMesh:
     """GL buffers of one geometry; created lazily, only for what a program reads."""
@@ -277,28 +319,9 @@ class Renderer:
 
     def _set_uniforms(self, prog, plan: MeshPlan, material, frame: Frame, loaded: Loaded,
                       mvp_b: bytes) -> None:
-        view, origin = frame.view, loaded.origin
-        d = dict(plan.key.defines)
-        lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
-        dirs = [light for light in lights if light.type == "directional"]
-        points = [light for light in lights if light.type == "point"]
-        values: dict[str, object] = {
-            "u_mvp": mvp_b,
-            "u_Ie": material.emission, "u_ka": material.ka, "u_Ia": loaded.scene.ambient,
-            "u_kd": material.kd, "u_ks": material.ks, "u_n": material.n,
-            "u_Cs": material.specular_color, "u_Ca": material.ambient_color,
-            "u_Cd": material.diffuse_color,
-            "u_eye": tuple(view.eye - origin), "u_to_viewer": tuple(-view.forward),
-            "u_tiny2": (1e-7 * loaded.extent) ** 2,
-        }
-        if int(d.get("NUM_DIR_LIGHTS", 0)):
-            L = [-np.asarray(light.vector) / np.linalg.norm(light.vector) for light in dirs]
-            values["u_dir_L"] = np.asarray(L, "f4").tobytes()
-            values["u_dir_I"] = np.asarray([light.intensity for light in dirs], "f4").tobytes()
-        if int(d.get("NUM_POINT_LIGHTS", 0)):
-            P = [np.asarray(light.vector) - origin for light in points]
-            values["u_point_pos"] = np.asarray(P, "f4").tobytes()
-            values["u_point_I"] = np.asarray([light.intensity for light in points], "f4").tobytes()
+        values = uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
+                                loaded.origin, loaded.extent)
+        values["u_mvp"] = mvp_b
         for name, v in values.items():
             if name in prog:
                 u = prog[name]
