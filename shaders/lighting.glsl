@@ -61,15 +61,6 @@ vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 kd_I, vec3 ks_I) {
 #endif
 #ifdef HAS_SPECULAR
     vec3 R = 2.0 * ndl * N - L;
-    // max(V.R, 0)^n, exact at the edges: pow() is NaN for a base < 0, and pow(0, 0) is 0 at
-    // run time but 1 by definition: n = 0 makes the factor 1 wherever N.L > 0.
-#ifdef SPECULAR_SQUARINGS
-    // n = 2^SPECULAR_SQUARINGS: the power by repeated squaring (as a compiler does for a
-    // constant exponent), exact to float rounding; n itself stays a uniform elsewhere.
-    float s = max(dot(R, V), 0.0);
-    for (int k = 0; k < SPECULAR_SQUARINGS; ++k) s *= s;
-    c += ks_I * s;
-#else
 #ifdef SPECULAR_SQUARINGS
     // n = 2^SPECULAR_SQUARINGS: the power by repeated squaring (what a compiler does for a
     // constant exponent; no exp2/log2 per pixel), exact to float rounding.
@@ -77,8 +68,9 @@ vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 kd_I, vec3 ks_I) {
     for (int k = 0; k < SPECULAR_SQUARINGS; ++k) s *= s;
     c += ks_I * s;
 #else
+    // max(V.R, 0)^n, exact at the edges: pow() is NaN for a base < 0, and pow(0, 0) is 0 at
+    // run time but 1 by definition: n = 0 makes the factor 1 wherever N.L > 0.
     c += ks_I * pow(u_n == 0.0 ? 1.0 : max(dot(R, V), 0.0), u_n);
-#endif
 #endif
 #endif
     return c;
