@@ -35,7 +35,7 @@ import numpy as np
 from viewer import scene as sc
 from viewer.plan import MeshPlan
 from viewer.programs import ProgramKey
-from viewer.renderer import Renderer, resolve_frame
+from viewer.renderer import Renderer, resolve_frame, uniform_values, write_uniforms
 
 DIR = sc.Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 
@@ -71,23 +71,18 @@ class GeneralRenderer(Renderer):
         return plans
 
     def _set_uniforms(self, prog, plan, material, frame, loaded, mvp_b):
-        # The base class writes light arrays for the lights present; an empty slot of the
-        # general program (no light of that kind in the scene) gets a zero-intensity light.
+        # Every light slot of the general program: an empty one (no light of that kind in
+        # the scene) gets a zero-intensity light.
         d = dict(plan.key.defines)
-        present = {kind: sum(1 for x in frame.lights if x.type == kind)
-                   for kind in ("directional", "point")}
-        base = tuple((k, v) for k, v in plan.key.defines if not k.startswith("NUM_")) + (
-            ("NUM_DIR_LIGHTS", str(present["directional"])),
-            ("NUM_POINT_LIGHTS", str(present["point"])))
-        super()._set_uniforms(prog, MeshPlan(ProgramKey(plan.key.method, base), ()),
-                              material, frame, loaded, mvp_b)
-        for kind, prefix, slots in (("directional", "u_dir_", "NUM_DIR_LIGHTS"),
-                                    ("point", "u_point_", "NUM_POINT_LIGHTS")):
-            if not present[kind]:
-                zeros = np.zeros((int(d[slots]), 3), "f4")
-                first = "u_dir_L" if kind == "directional" else "u_point_pos"
-                prog[first].write((zeros + (0.0, 0.0, 1.0)).astype("f4").tobytes())
-                prog[prefix + "I"].write(zeros.tobytes())
+        lights = []
+        for kind, slots, vec in (("directional", "NUM_DIR_LIGHTS", (0.0, 0.0, -1.0)),
+                                 ("point", "NUM_POINT_LIGHTS", (0.0, 0.0, 0.0))):
+            present = [x for x in frame.lights if x.type == kind]
+            lights += present or [sc.Light(kind, vec, (0.0, 0.0, 0.0))] * int(d[slots])
+        values = uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
+                                loaded.origin, loaded.extent, lights=lights)
+        values["u_mvp"] = mvp_b
+        write_uniforms(prog, values)
 
 
 def sphere_scene(path: Path, shading: str, size: tuple[int, int]) -> sc.Scene:

@@ -19,7 +19,7 @@ from viewer import scene as sc
 from viewer.errors import ViewerError
 from viewer.plan import MeshPlan, Terms, mesh_plan
 from viewer.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
-from viewer.renderer import resolve_frame, uniform_values
+from viewer.renderer import resolve_frame, uniform_values, write_uniforms
 from viewer.scene import Light, Material
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -336,12 +336,7 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         values = uniform_values(plan.key.defines, material, fr, ld.scene.ambient, ld.origin,
                                 ld.extent, lights=dirs + points)
         values["u_mvp"] = mvp_b
-        for name, v in values.items():
-            if name in prog:
-                if isinstance(v, bytes):
-                    prog[name].write(v)
-                else:
-                    prog[name].value = v
+        write_uniforms(prog, values)
 
     with monkeypatch.context() as mp:
         # test-only program cache and buffers: nothing general stays in the renderer

@@ -147,6 +147,16 @@ def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
     return values
 
 
+def write_uniforms(prog, values: dict[str, object]) -> None:
+    """Set the uniforms the program has active (the compiler drops unused ones)."""
+    for name, v in values.items():
+        if name in prog:
+            if isinstance(v, bytes):
+                prog[name].write(v)
+            else:
+                prog[name].value = v
+
+
 @dataclass
 class GpuMesh:
     """GL buffers of one geometry; created lazily, only for what a program reads."""
@@ -322,13 +332,7 @@ class Renderer:
         values = uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
                                 loaded.origin, loaded.extent)
         values["u_mvp"] = mvp_b
-        for name, v in values.items():
-            if name in prog:
-                u = prog[name]
-                if isinstance(v, bytes):
-                    u.write(v)
-                else:
-                    u.value = v
+        write_uniforms(prog, values)
 
     # ------------------------------------------------------------------ uploads
 
