@@ -1,6 +1,6 @@
 """Derive `viewer compare`'s thresholds from measured benign variants and regressions.
 
-    .venv/bin/python benchmarks/compare_thresholds.py [--size 800x600] [--size 240x180]
+    .venv/bin/python benchmarks/compare_thresholds.py [--set derivation|heldout] [--cache DIR]
 
 Renders each scene (MSAA off) and its variants, prints each variant's statistics under the
 default thresholds, then sweeps every threshold alone (the others at their defaults) and
@@ -10,6 +10,11 @@ Benign (must pass): re-render, sub-ulp light direction change, triangle order pe
 +-1 LSB noise, quarter-pixel camera jitter (which stands in for another driver's rasteriser).
 Regressions (must fail): n +25%, light moved 5 degrees, one missing triangle that covers
 dozens of pixels, kd -0.05, Gouraud instead of Phong.
+
+Two sets: --set derivation (the default; thresholds are swept on it) and --set heldout
+(other meshes, cameras, lights, sizes, MSAA, backgrounds; only judged). --cache DIR keeps the
+rendered pairs so a re-run of the rule takes seconds. Triangle order keeps the relative order
+of coincident cells (see shuffle_cells).
 
 tests/test_compare.py imports `variants` from here, so the suite checks the same cases.
 """
@@ -36,6 +41,54 @@ HOLDOUT = ("mesh:torus.STL", "mesh:teapot.stl", "mesh:capsule.obj", "mesh:cycloi
            "mesh:chair_model.obj")
 HOLDOUT_SETTINGS = (("phong", 0, (640, 480)), ("gouraud", 0, (256, 192)),
                     ("flat", 0, (640, 480)), ("phong", 4, (400, 300)))
+# The derivation set: the thresholds are chosen on these (the first 20 settings were once
+# held out; a later revision of the rule was made after seeing their misses, so they count
+# as derivation now). Each case: (scene, shading, samples, size, setup).
+DERIVATION = tuple(
+    [(name, "phong", 0, size, None) for name in SCENES for size in ((800, 600), (320, 240))]
+    + [(name, shading, samples, size, None) for name in HOLDOUT
+       for shading, samples, size in HOLDOUT_SETTINGS]
+    + [("icosphere", "phong", 4, (500, 375), {"background": (1, 1, 1), "lights": "point"}),
+       ("knot", "gouraud", 0, (360, 270), {"orbit": (60, 20), "lights": "two",
+                                           "background": (0.2, 0.25, 0.3)}),
+       ("mesh:bunny.ply", "flat", 4, (300, 225), {"orbit": (-50, 10), "lights": "rim"}),
+       ("mesh:teapot.stl", "phong", 0, (700, 525), {"orbit": (150, 30), "lights": "two",
+                                                    "background": (0.9, 0.9, 0.85)})])
+# The held-out set: other meshes, cameras, lights, sizes, MSAA and backgrounds, judged only
+# after the rule and its defaults were fixed (never swept, never looked at while tuning).
+HELDOUT = (
+    ("mesh:ADIS16480.STL", "phong", 0, (300, 200), {"orbit": (40, 20), "lights": "point",
+                                                    "background": (0.3, 0.3, 0.3)}),
+    ("mesh:busted.STL", "gouraud", 4, (500, 400), {"background": (1, 1, 1)}),
+    ("mesh:quadknot.obj", "flat", 0, (200, 150), {"lights": "two"}),
+    ("mesh:counter.unitsmm.STL", "phong", 0, (800, 600), {"orbit": (-30, 30)}),
+    ("prim:cylinder", "phong", 4, (400, 300), {"orbit": (0, 25), "background": (0.1, 0.2, 0.5)}),
+    ("prim:uvsphere", "gouraud", 0, (640, 480), {"lights": "point"}),
+    ("prim:annulus", "flat", 4, (300, 300), {"orbit": (20, 50), "lights": "rim"}),
+    ("mesh:cubevc.glb", "phong", 0, (320, 240), {"orbit": (35, 30)}),
+    ("mesh:wallhole.obj", "phong", 4, (400, 300), {"orbit": (30, 20),
+                                                   "background": (0.5, 0.5, 0.5)}),
+    ("mesh:multibody.stl", "gouraud", 0, (320, 240), {"lights": "two", "background": (1, 1, 1)}),
+    ("knot", "flat", 4, (600, 450), {"orbit": (90, 40), "lights": "two"}),
+    ("mesh:20mm-xyz-cube.stl", "phong", 0, (256, 256), {"orbit": (30, 35), "lights": "point"}),
+)
+
+
+def _primitives() -> dict:
+    import trimesh
+
+    c = trimesh.creation
+    return {"cylinder": lambda: c.cylinder(radius=0.5, height=1.5, sections=48),
+            "uvsphere": lambda: c.uv_sphere(radius=1.0, count=[32, 32]),
+            "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64)}
+
+
+class _Primitives(dict):
+    def __missing__(self, key):
+        return _primitives()[key]
+
+
+PRIMITIVES = _Primitives()
 MIN_HOLE_PIXELS = 36  # the missing triangle must cover "dozens of pixels" ...
 HOLE_LEVEL = 24  # ... each changed by more than this
 
@@ -58,6 +111,10 @@ def base_scene(name: str, size: tuple[int, int], folder: Path):
 
         path = folder / "icosphere.ply"
         trimesh.creation.icosphere(subdivisions=3).export(path)
+        s = sc.scene_for_mesh(path)
+    elif name.startswith("prim:"):  # a trimesh primitive (held-out scenes)
+        path = folder / f"{name[5:]}.ply"
+        PRIMITIVES[name[5:]]().export(path)
         s = sc.scene_for_mesh(path)
     else:
         raise ValueError(name)
@@ -188,10 +245,61 @@ def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
     return np.argsort(-area)[:k]
 
 
+def _orbit(scene, az: float, el: float):
+    """Turn the eye about the target: `az` degrees about the up axis, then `el` upwards."""
+    eye, target, _, right, up = _camera_basis(scene)
+    rel = np.asarray(_rotate(eye - target, up, az))
+    right = np.asarray(_rotate(right, up, az))
+    rel = np.asarray(_rotate(rel, right, -el))
+    up = np.asarray(_rotate(up, right, -el))
+    cam = dataclasses.replace(scene.camera, eye=tuple(float(x) for x in target + rel),
+                              up=tuple(float(x) for x in up))
+    return dataclasses.replace(scene, camera=cam)
+
+
+def _light_setup(scene, kind: str):
+    """Other lights than the default one: a point light near the eye, or two coloured ones."""
+    from viewer.scene import Light
+
+    eye, target, f, right, up = _camera_basis(scene)
+    dist = np.linalg.norm(eye - target)
+    if kind == "point":
+        pos = eye + (0.6 * right + 0.5 * up) * dist
+        lights = (Light("point", tuple(float(x) for x in pos), (1.0, 1.0, 1.0)),)
+    elif kind == "two":
+        d1 = f - 0.8 * right - 0.3 * up
+        d2 = f + 0.9 * right + 0.6 * up
+        lights = (Light("directional", tuple(float(x) for x in d1 / np.linalg.norm(d1)),
+                        (0.8, 0.7, 0.6)),
+                  Light("directional", tuple(float(x) for x in d2 / np.linalg.norm(d2)),
+                        (0.3, 0.4, 0.6)))
+    elif kind == "rim":  # from behind and above: lit rims on a dark body
+        d = 0.8 * f - 0.9 * up + 0.4 * right
+        lights = (Light("directional", tuple(float(x) for x in d / np.linalg.norm(d)),
+                        (1.0, 1.0, 1.0)),)
+    else:
+        raise ValueError(kind)
+    return dataclasses.replace(scene, lights=lights)
+
+
+def setup_scene(scene, setup: dict | None):
+    """Apply a case's camera orbit, light setup and background to the resolved scene."""
+    setup = setup or {}
+    if "orbit" in setup:
+        scene = _orbit(scene, *setup["orbit"])
+    if "lights" in setup:
+        scene = _light_setup(scene, setup["lights"])
+    if "background" in setup:
+        scene = dataclasses.replace(scene, render=dataclasses.replace(
+            scene.render, background=tuple(float(x) for x in setup["background"])))
+    return scene
+
+
 def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int = 1,
-             shading: str = "phong", samples: int = 0):
+             shading: str = "phong", samples: int = 0, setup: dict | None = None):
     """Yield (variant name, "benign" | "regression", expected image, actual image)."""
     scene, _ = base_scene(name, size, folder)
+    scene = setup_scene(scene, setup)
     scene = dataclasses.replace(scene, render=dataclasses.replace(
         scene.render, shading=shading, samples=samples))
     base = renderer.render(scene)
@@ -237,6 +345,7 @@ def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[i
 # (share, area, blob size) by re-judging the measured numbers.
 MAP_SWEEPS = {
     "interior_level": [2, 3, 4, 6, 8, 10, 12],
+    "area_level": [1, 3, 4, 5, 6],
     "edge_level": [16, 24, 32, 48, 96, 128, 192, 255],
     "blob_level": [8, 12, 16, 24, 32, 48, 64],
 }
@@ -253,30 +362,58 @@ def judged(res, t) -> bool:
                 or res.largest_area >= t.area_pixels)
 
 
+def case_label(case) -> str:
+    name, shading, samples, size, setup = case
+    extra = ""
+    if setup:
+        extra = " " + ",".join(f"{k[0]}{'' if k == 'background' else ''}" + (
+            str(v) if k == "lights" else "") for k, v in setup.items())
+    return f"{name.split(':')[-1]} {shading[:3]} x{samples} {size[0]}x{size[1]}{extra}"
+
+
+def collect(renderer, cases, folder: Path, cache: Path | None = None):
+    """[(case label, variant, kind, expected, actual)] for every case, rendered once (or read
+    from `cache`, one .npz per case keyed by the case's repr)."""
+    import hashlib
+
+    out = []
+    for case in cases:
+        name, shading, samples, size, setup = case
+        f = None
+        if cache is not None:
+            cache.mkdir(parents=True, exist_ok=True)
+            f = cache / (hashlib.sha1(repr(case).encode()).hexdigest()[:16] + ".npz")
+        if f is not None and f.exists():
+            z = np.load(f, allow_pickle=False)
+            rows = [(str(v), str(k), z[f"e{n}"], z[f"a{n}"])
+                    for n, (v, k) in enumerate(zip(z["names"], z["kinds"]))]
+        else:
+            rows = list(variants(renderer, name, size, folder, shading=shading,
+                                 samples=samples, setup=setup))
+            if f is not None:
+                arrays = {}
+                for n, (_, _, e, a) in enumerate(rows):
+                    arrays[f"e{n}"], arrays[f"a{n}"] = e, a
+                np.savez_compressed(f, names=[r[0] for r in rows], kinds=[r[1] for r in rows],
+                                    **arrays)
+        out += [(case_label(case), v, k, e, a) for v, k, e, a in rows]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from viewer.api import Renderer
     from viewer.compare import Thresholds, compare
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--size", action="append", help="WxH (repeatable)")
-    ap.add_argument("--scene", action="append", choices=SCENES)
-    ap.add_argument("--holdout", action="store_true",
-                    help="judge the held-out meshes and settings (no sweeps)")
+    ap.add_argument("--set", choices=("derivation", "heldout"), default="derivation",
+                    help="which cases (sweeps only on the derivation set)")
+    ap.add_argument("--holdout", action="store_true", help="the same as --set heldout")
+    ap.add_argument("--cache", type=Path, help="keep rendered pairs here (.npz per case)")
+    ap.add_argument("--no-sweep", action="store_true", help="verdicts and margins only")
     args = ap.parse_args(argv)
-    sizes = [tuple(int(x) for x in s.split("x")) for s in (args.size or ["800x600", "320x240"])]
-    cases = []
+    heldout = args.holdout or args.set == "heldout"
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
-        if args.holdout:
-            for name in HOLDOUT:
-                for shading, samples, size in HOLDOUT_SETTINGS:
-                    for vname, kind, e, a in variants(r, name, size, Path(tmp), shading=shading,
-                                                      samples=samples):
-                        cases.append((f"{name[5:]} {shading[:3]} x{samples} "
-                                      f"{size[0]}x{size[1]}", vname, kind, e, a))
-        for name in [] if args.holdout else args.scene or SCENES:
-            for size in sizes:
-                for vname, kind, e, a in variants(r, name, size, Path(tmp)):
-                    cases.append((f"{name} {size[0]}x{size[1]}", vname, kind, e, a))
+        cases = collect(r, HELDOUT if heldout else DERIVATION, Path(tmp), args.cache)
     t = Thresholds()
     print(f"defaults: {t}\n")
     print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
@@ -300,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
           "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
           "pixels over interior_level after the best direction dir; area: their largest\n"
           "cluster; blob: largest opened blob over blob_level\n")
-    if args.holdout:
+    if heldout or args.no_sweep:
         seen = [(s, v, k, res) for (s, v, k, e, a), (_, _, _, res) in zip(cases, results)
                 if k == "benign" or visible(e, a)[1] >= MIN_HOLE_PIXELS]
         bad = [x for x in seen if x[3].passed != (x[2] == "benign")]

@@ -172,8 +172,9 @@ def test_thresholds_are_parameters():
     b = e.copy()
     b[20:32, 30:42] -= 9
     assert not compare(e, b).passed
-    assert compare(e, b, interior_level=9).passed
-    assert compare(e, b, Thresholds(interior_level=9)).passed
+    assert not compare(e, b, interior_level=9).passed  # still a coherent area above area_level
+    assert compare(e, b, interior_level=9, area_level=9).passed
+    assert compare(e, b, Thresholds(interior_level=9, area_level=9)).passed
     with pytest.raises(TypeError):
         compare(e, b, nonsense=1)
 

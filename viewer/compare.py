@@ -41,7 +41,8 @@ class Thresholds:
     edge_level: int = 64
     edge_radius: int = 1
     interior_level: int = 5
-    outlier_share: float = 0.002
+    outlier_share: float = 0.005
+    area_level: int = 2
     area_pixels: int = 32
     blob_level: int = 20
     blob_pixels: int = 16
@@ -79,6 +80,10 @@ class CompareResult:
         d["thresholds"] = asdict(self.thresholds)
         d["direction"] = list(self.direction)
         return d
+
+    def brief(self) -> str:
+        return (f"share {100 * self.interior_share:.3f} area {self.largest_area} "
+                f"blob {self.largest_blob}")
 
     def summary(self) -> str:
         """The numbers and the verdict, as lines a person reads."""
@@ -222,6 +227,34 @@ def _directional(pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]) -> np.ndarr
     return np.maximum(d, 0, out=d)
 
 
+def _signed_outside(x: np.ndarray, y: np.ndarray, qy: int, qx: int) -> tuple[np.ndarray, np.ndarray]:
+    """(above, below): how far x(p) lies above / below y's range over the 2x2 block towards q,
+    max over channels, both >= 0."""
+    h, w = x.shape[1] - 2, x.shape[2] - 2
+    at = lambda p, dy, dx: p[:, 1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+    lo = at(y, 0, 0).copy()
+    hi = lo.copy()
+    for dy, dx in {(qy, 0), (0, qx), (qy, qx)} - {(0, 0)}:
+        v = at(y, dy, dx)
+        np.minimum(lo, v, out=lo)
+        np.maximum(hi, v, out=hi)
+    xv = at(x, 0, 0)
+    return np.maximum((xv - hi).max(axis=0), 0), np.maximum((lo - xv).max(axis=0), 0)
+
+
+def signed_directional(pe: np.ndarray, pa: np.ndarray,
+                       q: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The directional difference split by sign: (actual brighter, actual darker) per pixel.
+
+    A shading regression moves a region one way (kd -0.05 darkens it, a larger n narrows a
+    highlight: darker around it); the residue of a displacement that the 2x2 range does not
+    quite absorb alternates in sign along an edge. So coherent areas are measured per sign.
+    """
+    up1, dn1 = _signed_outside(pa, pe, *q)  # a above / below e's range
+    up2, dn2 = _signed_outside(pe, pa, -q[0], -q[1])  # e above / below a's range
+    return np.maximum(up1, dn2), np.maximum(dn1, up2)
+
+
 def edge_mask(img: np.ndarray, level: int) -> np.ndarray:
     """Pixels whose max-channel jump to a 4-neighbour exceeds `level` (both sides marked)."""
     planes = np.moveaxis(img.astype(np.int16), 2, 0)
@@ -333,7 +366,7 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     pe, pa = _planes(e), _planes(a)
     for q in QUADRANTS if t.shift > 0 else QUADRANTS[:1]:
         dq = _directional(pe, pa, q)
-        n = int((interior & (dq > t.interior_level)).sum())
+        n = int((interior & (dq > min(t.interior_level, t.area_level))).sum())
         if best is None or n < best[0]:
             best = (n, q, dq)
     _, direction, d_int = best
@@ -341,7 +374,11 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     n_int = int(interior.sum())
     n_fail = int(failing.sum())
     share = n_fail / n_int if n_int else 0.0
-    area, _ = _largest(failing)
+    pos, neg = signed_directional(pe, pa, direction)
+    area = 0
+    for m in (pos > t.area_level, neg > t.area_level):
+        n_area, _ = _largest(m & interior)
+        area = max(area, n_area)
     big = d > t.blob_level
     opened = dilate(erode(big, 1), 1) & big
     blob_size, blob = _largest(opened)
@@ -434,7 +471,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             ("edge_radius", "edge mask dilation in px"),
             ("interior_level", "interior tolerance in levels"),
             ("outlier_share", "allowed share of failing interior pixels"),
-            ("area_pixels", "a failing interior cluster this large fails"),
+            ("area_level", "level of the signed coherent-area test"),
+            ("area_pixels", "a same-signed interior area this large fails"),
             ("blob_level", "a blob's difference level"),
             ("blob_pixels", "a blob this large fails")):
         default = getattr(t, name)
