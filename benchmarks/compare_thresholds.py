@@ -73,6 +73,30 @@ HELDOUT = (
     ("mesh:20mm-xyz-cube.stl", "phong", 0, (256, 256), {"orbit": (30, 35), "lights": "point"}),
 )
 
+# A second held-out set, made after the first one had been looked at (and the rule revised
+# once on what it showed): the honest test of the final rule.
+HELDOUT2 = (
+    ("mesh:soup.stl", "phong", 0, (400, 300), {"orbit": (25, 15)}),
+    ("mesh:quadknot.obj", "phong", 4, (640, 480), {"orbit": (-40, 10),
+                                                   "background": (0.15, 0.15, 0.15)}),
+    ("mesh:busted.STL", "flat", 0, (320, 240), {"orbit": (70, -20), "lights": "point"}),
+    ("mesh:ADIS16480.STL", "gouraud", 0, (480, 360), {"orbit": (-120, 30), "lights": "two",
+                                                      "background": (1, 1, 1)}),
+    ("mesh:capsule.obj", "phong", 0, (220, 165), {"orbit": (0, 60), "lights": "point",
+                                                  "background": (0.5, 0.6, 0.5)}),
+    ("mesh:cycloidal.ply", "gouraud", 4, (560, 420), {"orbit": (45, 45),
+                                                      "background": (1, 1, 1)}),
+    ("mesh:torus.STL", "flat", 4, (360, 360), {"orbit": (30, 70), "lights": "two"}),
+    ("prim:cone", "gouraud", 4, (300, 400), {"orbit": (10, 20), "lights": "rim",
+                                             "background": (0.3, 0.2, 0.4)}),
+    ("prim:torus", "phong", 0, (500, 300), {"orbit": (0, 35), "lights": "two"}),
+    ("mesh:counter.unitsmm.STL", "gouraud", 0, (640, 360), {"orbit": (160, 20),
+                                                            "lights": "point"}),
+    ("knot", "phong", 4, (200, 150), {"orbit": (-70, -30), "background": (0.9, 0.9, 0.9)}),
+    ("mesh:teapot.stl", "gouraud", 4, (800, 600), {"orbit": (-90, 10), "lights": "rim"}),
+    ("prim:uvsphere", "flat", 0, (720, 540), {"lights": "two", "background": (0.2, 0.2, 0.2)}),
+)
+
 
 def _primitives() -> dict:
     import trimesh
@@ -80,7 +104,10 @@ def _primitives() -> dict:
     c = trimesh.creation
     return {"cylinder": lambda: c.cylinder(radius=0.5, height=1.5, sections=48),
             "uvsphere": lambda: c.uv_sphere(radius=1.0, count=[32, 32]),
-            "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64)}
+            "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64),
+            "cone": lambda: c.cone(radius=0.6, height=1.4, sections=40),
+            "torus": lambda: c.torus(major_radius=1.0, minor_radius=0.35, major_sections=48,
+                                     minor_sections=24)}
 
 
 class _Primitives(dict):
@@ -351,7 +378,7 @@ MAP_SWEEPS = {
 }
 COUNT_SWEEPS = {
     "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.003, 0.005, 0.01, 0.02],
-    "area_pixels": [8, 12, 16, 20, 24, 28, 40, 48, 64, 96],
+    "area_pixels": [8, 12, 16, 20, 24, 28, 36, 40, 48, 64, 96],
     "blob_pixels": [2, 4, 8, 12, 24, 32, 40, 48],
 }
 
@@ -405,15 +432,16 @@ def main(argv: list[str] | None = None) -> int:
     from viewer.compare import Thresholds, compare
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("derivation", "heldout"), default="derivation",
+    ap.add_argument("--set", choices=("derivation", "heldout", "heldout2"), default="derivation",
                     help="which cases (sweeps only on the derivation set)")
     ap.add_argument("--holdout", action="store_true", help="the same as --set heldout")
     ap.add_argument("--cache", type=Path, help="keep rendered pairs here (.npz per case)")
     ap.add_argument("--no-sweep", action="store_true", help="verdicts and margins only")
     args = ap.parse_args(argv)
-    heldout = args.holdout or args.set == "heldout"
+    heldout = args.holdout or args.set != "derivation"
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
-        cases = collect(r, HELDOUT if heldout else DERIVATION, Path(tmp), args.cache)
+        sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2}
+        cases = collect(r, sets["heldout" if args.holdout else args.set], Path(tmp), args.cache)
     t = Thresholds()
     print(f"defaults: {t}\n")
     print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
@@ -447,17 +475,18 @@ def main(argv: list[str] | None = None) -> int:
         for s, v, k, _ in bad:
             print(f"  {s:<24} {v:<18} {k}")
         return 1 if wrong else 0
-    print("each threshold alone (others at defaults): + judges every case right, - does not")
+    print("each threshold alone (others at defaults): value:cases judged wrong (the default's "
+          "count is the minimum to beat)")
     for key, values in {**MAP_SWEEPS, **COUNT_SWEEPS}.items():
         marks = []
-        for v in values:
+        for v in sorted(set(values) | {getattr(t, key)}):
             tv = dataclasses.replace(t, **{key: v})
             if key in MAP_SWEEPS:
-                ok = all(compare(e, a, tv).passed == (k == "benign") for _, _, k, e, a in cases)
+                bad = sum(compare(e, a, tv).passed != (k == "benign") for _, _, k, e, a in cases)
             else:
-                ok = all(judged(res, tv) == (k == "benign") for _, _, k, res in results)
-            marks.append(f"{v}{'+' if ok else '-'}")
-        print(f"  {key:<15} default {getattr(t, key):<7} [{' '.join(marks)}]")
+                bad = sum(judged(res, tv) != (k == "benign") for _, _, k, res in results)
+            marks.append(f"{v}:{bad}")
+        print(f"  {key:<15} default {getattr(t, key):<7} [{' '.join(marks)}]", flush=True)
     ben = [x[3] for x in results if x[2] == "benign"]
     reg = [x for x in results if x[2] == "regression"]
     print("\nmargins of the defaults")

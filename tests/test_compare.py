@@ -156,6 +156,30 @@ def test_sub_pixel_shift_passes_and_a_level_change_fails():
     assert not res.passed and res.largest_area >= 60 and res.max_interior_diff == 9
 
 
+def test_coherent_area_is_measured_per_sign():
+    e = np.full((60, 80, 3), 120, np.uint8)  # flat: no displacement explains a change
+    same = e.astype(int)
+    same[20:30, 30:40] -= 3  # 3 levels: below interior_level, above area_level, one sign
+    res = compare(e, np.clip(same, 0, 255).astype(np.uint8))
+    assert not res.passed and res.largest_area == 100 and res.interior_failing == 0
+    mixed = e.astype(int)
+    yy, xx = np.mgrid[20:30, 30:40]
+    mixed[20:30, 30:40] += np.where((yy + xx) % 2 == 0, 3, -3)[:, :, None]  # +- pairs
+    res = compare(e, np.clip(mixed, 0, 255).astype(np.uint8))
+    assert res.passed and res.largest_area == 1, res.summary()
+
+
+def test_gentle_gradient_shift_is_absorbed_at_the_area_level():
+    # 8 levels/px: a half-pixel shift moves every pixel by 4 levels, one sign, over the whole
+    # image; no pixel exceeds interior_level, so the displacement direction must be chosen at
+    # area_level or the whole image becomes one "coherent area".
+    x = np.arange(28, dtype=float)[None, :].repeat(40, axis=0)
+    img = lambda dx: np.repeat(np.rint(20 + 8 * (x + dx))[:, :, None], 3, 2).astype(np.uint8)
+    res = compare(img(0.0), img(0.5))
+    assert res.passed and res.direction[1] == 1 and res.max_diff == 4, res.summary()
+    assert compare(img(0.0), img(0.5), area_level=5).largest_area == 0
+
+
 def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
     e = _ramp()
     a = e.copy()

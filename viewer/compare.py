@@ -64,7 +64,7 @@ class CompareResult:
     interior_share: float
     max_interior_diff: int  # after the best global displacement direction
     direction: tuple[int, int]  # (dy, dx): actual(p) samples expected towards p + t (dy, dx)
-    largest_area: int  # largest 4-connected cluster of failing interior pixels
+    largest_area: int  # largest 4-connected same-signed interior area over area_level
     largest_blob: int  # largest blob of d > blob_level after the 3x3 opening
     passed: bool
     reason: str
@@ -99,8 +99,8 @@ class CompareResult:
             (f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
              f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
              f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
-             f"max {self.max_interior_diff}; largest cluster {self.largest_area} px "
-             f"(fails at {t.area_pixels})"),
+             f"max {self.max_interior_diff}; largest same-signed area over {t.area_level} "
+             f"levels {self.largest_area} px (fails at {t.area_pixels})"),
             (f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
              f"(fails at {t.blob_pixels})"),
         ]
@@ -359,6 +359,9 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     plain = int(np.abs(e - a).max()) if e.size else 0
     d = shift_tolerant_diff(e, a, t.shift)
     edges = dilate(edge_mask(e, t.edge_level) | edge_mask(a, t.edge_level), t.edge_radius)
+    if t.shift > 0:  # a displacement brings in what lies beyond the frame: unknown, tolerated
+        k = t.shift
+        edges[:k], edges[-k:], edges[:, :k], edges[:, -k:] = True, True, True, True
     interior = ~edges
     over = d > t.interior_level
     # Interior: one displacement direction for the whole image, the one that explains most.
@@ -391,7 +394,7 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
                        f"{t.interior_level} levels (allowed {100 * t.outlier_share:.3f}%)")
     if area >= t.area_pixels:
         reasons.append(f"a coherent interior area of {area} px differs by more than "
-                       f"{t.interior_level} levels (fails at {t.area_pixels} px)")
+                       f"{t.area_level} levels, all one way (fails at {t.area_pixels} px)")
     passed = not reasons
     if passed:
         reason = (f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
