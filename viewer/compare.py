@@ -7,11 +7,16 @@ shininess change does), so edges and interiors are judged apart:
    dilated by `edge_radius`. Drivers disagree there (silhouettes, depth edges): tolerated.
 2. Interior rule, shift-tolerant: a pixel of one image may take any value between the other
    image's values over the 2x2 block towards one global direction (one of 8, or none, the
-   one that explains the most pixels): that is what any displacement of up to 1 px does,
-   sub-pixel or whole, at gradients and at steps. A change of shading is no displacement.
-   Interior pixels further than `interior_level` from that range fail; more than
-   `outlier_share` of the interior failing, or a 4-connected cluster of `area_pixels` or
-   more, is a shading regression (a coherent area a person sees).
+   one that explains the most pixels at `area_level`): that is what any displacement of up
+   to 1 px does, sub-pixel or whole, at gradients and at steps. A change of shading is no
+   displacement. The outer `shift` px ring is tolerated (a shift brings in unknown content).
+   a) Coherent area, signed: the residue above the range (actual brighter) and below it
+      (actual darker) are labelled apart; a 4-connected same-signed area of `area_pixels`
+      or more, each pixel more than `area_level` outside, is a shading regression. A
+      regression moves a region one way (kd -0.05 darkens it, n +25% darkens a highlight's
+      rim); what a displacement leaves unexplained alternates in sign, so it stays small.
+   b) Scattered outliers: more than `outlier_share` of the interior further than
+      `interior_level` outside the range.
 3. Blob rule, on edges too: the difference outside the other image's +-`shift` px envelope
    (any direction, per pixel); its 4-connected blobs above `blob_level`, after a 3x3 opening
    that drops the 1-2 px wide lines silhouettes leave, fail at `blob_pixels` or more: a
@@ -72,7 +77,7 @@ class CompareResult:
     # edges); left out of to_dict().
     diff: np.ndarray | None = field(default=None, repr=False)
     edges: np.ndarray | None = field(default=None, repr=False)
-    failing: np.ndarray | None = field(default=None, repr=False)
+    failing: np.ndarray | None = field(default=None, repr=False)  # and the largest area
     blob: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
@@ -378,10 +383,11 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     n_fail = int(failing.sum())
     share = n_fail / n_int if n_int else 0.0
     pos, neg = signed_directional(pe, pa, direction)
-    area = 0
+    area, area_mask = 0, np.zeros((h, w), bool)
     for m in (pos > t.area_level, neg > t.area_level):
-        n_area, _ = _largest(m & interior)
-        area = max(area, n_area)
+        n_area, m_area = _largest(m & interior)
+        if n_area > area:
+            area, area_mask = n_area, m_area
     big = d > t.blob_level
     opened = dilate(erode(big, 1), 1) & big
     blob_size, blob = _largest(opened)
@@ -409,7 +415,7 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
         interior_pixels=n_int, interior_failing=n_fail, interior_share=share,
         max_interior_diff=int(d_int[interior].max()) if n_int else 0, direction=direction,
         largest_area=area, largest_blob=blob_size, passed=passed, reason=reason,
-        diff=np.where(interior, d_int, d), edges=edges, failing=failing, blob=blob)
+        diff=np.where(interior, d_int, d), edges=edges, failing=failing | area_mask, blob=blob)
 
 
 # --------------------------------------------------------------------------- the diff picture
