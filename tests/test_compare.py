@@ -297,12 +297,18 @@ def _bench():
     return mod
 
 
-@pytest.mark.parametrize("scene,size", [("knot-close", (320, 240)), ("icosphere", (240, 180)),
-                                        ("bunny", (320, 240))])
-def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, size):
+BLUE_CYLINDER = {"orbit": (0, 25), "background": (0.1, 0.2, 0.5)}  # held-out set 1, MSAA 4
+
+
+@pytest.mark.parametrize("scene,size,samples,setup", [
+    ("knot-close", (320, 240), 0, None), ("icosphere", (240, 180), 0, None),
+    ("bunny", (320, 240), 0, None), ("prim:cylinder", (400, 300), 4, BLUE_CYLINDER)])
+def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, size, samples,
+                                                   setup):
     bench = _bench()
     seen = {}
-    for name, kind, e, a in bench.variants(renderer, scene, size, tmp_path):
+    for name, kind, e, a in bench.variants(renderer, scene, size, tmp_path, samples=samples,
+                                           setup=setup):
         res = compare(e, a)
         seen[name] = res
         assert res.passed == (kind == "benign"), f"{scene} {name}: {res.summary()}"
