@@ -390,11 +390,11 @@ def judged(res, t) -> bool:
 
 
 def case_label(case) -> str:
+    """'mesh shading xSAMPLES WxH o,lKIND,b' (orbit, lights, background when set)."""
     name, shading, samples, size, setup = case
     extra = ""
     if setup:
-        extra = " " + ",".join(f"{k[0]}{'' if k == 'background' else ''}" + (
-            str(v) if k == "lights" else "") for k, v in setup.items())
+        extra = " " + ",".join(k[0] + (str(v) if k == "lights" else "") for k, v in setup.items())
     return f"{name.split(':')[-1]} {shading[:3]} x{samples} {size[0]}x{size[1]}{extra}"
 
 
