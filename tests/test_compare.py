@@ -57,7 +57,7 @@ def _write(path: Path, img: np.ndarray) -> Path:
 
 def _viewer(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "viewer", *args], capture_output=True, text=True,
-                          cwd=ROOT)
+                          cwd=ROOT, check=False)
 
 
 def _ramp(h: int = 60, w: int = 80, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
@@ -78,7 +78,7 @@ def test_compare_imports_neither_moderngl_nor_trimesh():
     code = ("import sys, viewer.compare, viewer.cli; "
             "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stdout + r.stderr
 
 

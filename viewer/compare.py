@@ -232,7 +232,8 @@ def _directional(pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]) -> np.ndarr
     return np.maximum(d, 0, out=d)
 
 
-def _signed_outside(x: np.ndarray, y: np.ndarray, qy: int, qx: int) -> tuple[np.ndarray, np.ndarray]:
+def _signed_outside(x: np.ndarray, y: np.ndarray, qy: int,
+                    qx: int) -> tuple[np.ndarray, np.ndarray]:
     """(above, below): how far x(p) lies above / below y's range over the 2x2 block towards q,
     max over channels, both >= 0."""
     h, w = x.shape[1] - 2, x.shape[2] - 2
