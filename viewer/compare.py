@@ -199,20 +199,10 @@ def _planes(img: np.ndarray) -> np.ndarray:
 
 
 def _outside_block(x: np.ndarray, y: np.ndarray, qy: int, qx: int) -> np.ndarray:
-    """max over channels of the distance of x(p) from y's range over the 2x2 block towards q."""
-    h, w = x.shape[1] - 2, x.shape[2] - 2
-    at = lambda p, dy, dx: p[:, 1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
-    lo = at(y, 0, 0).copy()
-    hi = lo.copy()
-    for dy, dx in {(qy, 0), (0, qx), (qy, qx)} - {(0, 0)}:
-        v = at(y, dy, dx)
-        np.minimum(lo, v, out=lo)
-        np.maximum(hi, v, out=hi)
-    xv = at(x, 0, 0)
-    np.subtract(lo, xv, out=lo)
-    np.subtract(xv, hi, out=hi)
-    np.maximum(lo, hi, out=lo)
-    return lo.max(axis=0)
+    """max over channels of the distance of x(p) from y's range over the 2x2 block towards q
+    (0 inside the range)."""
+    above, below = _signed_outside(x, y, qy, qx)
+    return np.maximum(above, below)
 
 
 def directional_diff(e: np.ndarray, a: np.ndarray, q: tuple[int, int]) -> np.ndarray:
