@@ -25,13 +25,9 @@ def torus_knot(p: int = 2, q: int = 3, n_u: int = 360, n_v: int = 32, tube: floa
     v = np.linspace(0.0, 2.0 * np.pi, n_v, endpoint=False)
     ring = np.cos(v)[None, :, None] * nrm[:, None] + np.sin(v)[None, :, None] * bin_[:, None]
     nodes = (c[:, None] + tube * ring).reshape(-1, 3)
-    i, j = np.meshgrid(np.arange(n_u), np.arange(n_v), indexing="ij")
-    a = i * n_v + j
-    b = ((i + 1) % n_u) * n_v + j
-    c2 = ((i + 1) % n_u) * n_v + (j + 1) % n_v
-    d2 = i * n_v + (j + 1) % n_v
-    cells = np.concatenate([np.stack([a, b, c2], -1).reshape(-1, 3),
-                            np.stack([a, c2, d2], -1).reshape(-1, 3)])
+    from viewer.exact import periodic_grid_cells
+
+    cells = periodic_grid_cells(n_u, n_v)
     return nodes, cells
 
 

@@ -240,14 +240,7 @@ class Torus:
         rho = self.major + self.minor * np.cos(vv)
         local = np.stack([rho * np.cos(uu), rho * np.sin(uu), self.minor * np.sin(vv)], -1)
         nodes = local.reshape(-1, 3) @ self.frame + np.asarray(self.centre)
-        i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-        a = i * nv + j
-        b = ((i + 1) % nu) * nv + j
-        c = ((i + 1) % nu) * nv + (j + 1) % nv
-        e = i * nv + (j + 1) % nv
-        cells = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
-                                np.stack([a, c, e], -1).reshape(-1, 3)])
-        return nodes, cells.astype(np.uint32)
+        return nodes, periodic_grid_cells(nu, nv).astype(np.uint32)
 
 
 def _polyval(coef: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -259,3 +252,15 @@ def _polyval(coef: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 SURFACES = {"sphere": Sphere(), "torus": Torus()}
+
+
+def periodic_grid_cells(nu: int, nv: int) -> np.ndarray:
+    """Two cells per quad of an nu x nv grid that wraps in both directions (a torus's
+    parametrisation); node (i, j) is i * nv + j."""
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a = i * nv + j
+    b = ((i + 1) % nu) * nv + j
+    c = ((i + 1) % nu) * nv + (j + 1) % nv
+    e = i * nv + (j + 1) % nv
+    return np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                           np.stack([a, c, e], -1).reshape(-1, 3)])
