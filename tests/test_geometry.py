@@ -226,7 +226,9 @@ def test_int64_faces_are_converted_to_uint32_not_reinterpreted():
     geo = build(RawMesh(nodes, cells, None, None, None), Path("ring.obj"))
     assert geo.cells.dtype == np.uint32
     assert int(geo.cells.max()) == n
-    np.testing.assert_array_equal(geo.cells.astype(np.int64), cells)
+    # The same cells, each with its winding (the renderer draws them in its own order).
+    np.testing.assert_array_equal(np.unique(geo.cells.astype(np.int64), axis=0),
+                                  np.unique(cells, axis=0))
     np.testing.assert_array_equal(geo.nodes, nodes)
 
 
@@ -513,3 +515,17 @@ def test_cli_refuses_with_exit_2_one_line_and_no_png(tmp_path, case):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(src) in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert list(out_dir.iterdir()) == []  # no PNG, no temp file
+
+
+def test_draw_order_does_not_depend_on_the_file_order():
+    """Cells overlapping at equal depth keep whichever is drawn first, so the renderer draws
+    in an order of its own: any permutation of a file's cells builds the same cell array."""
+    s = sphere(3)
+    perm = np.random.default_rng(7).permutation(len(s.faces))
+    a = build(RawMesh(s.vertices.copy(), s.faces.astype(np.int64), None, None, None),
+              Path("a.obj"))
+    b = build(RawMesh(s.vertices.copy(), s.faces[perm].astype(np.int64), None, None, None),
+              Path("b.obj"))
+    assert not np.array_equal(s.faces[perm], s.faces)
+    np.testing.assert_array_equal(a.cells, b.cells)
+    assert {tuple(c) for c in a.cells.tolist()} == {tuple(c) for c in s.faces.tolist()}

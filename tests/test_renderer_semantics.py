@@ -137,6 +137,11 @@ def test_phong_and_gouraud_differ_where_a_highlight_falls_inside_a_cell(renderer
         imgs[method] = renderer.render(sc).astype(int)
         refs[method] = ref.render(view, ref.surfaces_for_scene(sc), w, h, method, lights)
         assert ref.error_stats(imgs[method], refs[method])["within2"] >= 0.995
+    # The renderer draws cells in its own (canonical) order: find cell k there by its nodes.
+    drawn = ref.surfaces_for_scene(sc)[0]
+    same = (np.sort(drawn.cells, axis=1) == np.sort(cells[k])).all(axis=1)
+    assert same.sum() == 1 and np.allclose(drawn.nodes[drawn.cells[same][0]].mean(0), centre[k])
+    k = int(np.argmax(same))
     in_cell = _interior(refs["phong"].cell) & (refs["phong"].cell == k)
     assert in_cell.sum() > 50
     phong, gouraud = imgs["phong"][in_cell], imgs["gouraud"][in_cell]

@@ -498,30 +498,35 @@ def _distinct(c: np.ndarray) -> np.ndarray:
     return (c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])
 
 
-def _first_of_each_node_set(g: np.ndarray) -> np.ndarray:
-    """Mask keeping the first cell of each set of (position-group) nodes, whatever its winding.
+def _canonical_unique(g: np.ndarray) -> np.ndarray:
+    """Indices of the cells to draw, in a canonical order: one cell per set of (position-group)
+    nodes, whatever its winding, sorted by that set.
 
     Duplicates cover the same pixels at the same depth, so the first drawn wins anyway; an
     opposite-wound copy (a double-sided sheet) is the same cell seen from its other side,
     which two-sided lighting already draws, and keeping it would cancel the node normals and
-    let Gouraud/Phong pixels z-fight between the two sides' illuminations.
+    let Gouraud/Phong pixels z-fight between the two sides' illuminations. The first in file
+    order is kept. Sorting by node set makes the picture independent of the file's cell order:
+    where distinct cells overlap at equal depth (coplanar overlaps in CAD exports), the depth
+    test keeps whichever is drawn first, so the file order would otherwise decide the pixels.
+    (It also draws neighbouring cells together, which the vertex cache likes.)
     """
     s = np.sort(g, axis=1)
     if len(s) and int(s[:, 2].max()) < (1 << 21):
         key = (s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2]
-        ks = np.sort(key)  # unstable and value-only: 3-4x cheaper than the stable argsort
-        if not (ks[1:] == ks[:-1]).any():
-            return np.ones(len(s), bool)  # no duplicates (the common case)
-        order = np.argsort(key, kind="stable")
+        order = np.argsort(key)  # unstable: 4x cheaper than stable, and ties are rare
+        ks = key[order]
+        same = ks[1:] == ks[:-1]
+        if not same.any():
+            return order  # no duplicates (the common case)
+        order = np.argsort(key, kind="stable")  # duplicates: keep the first in file order
         ks = key[order]
         dup_sorted = np.r_[False, ks[1:] == ks[:-1]]
     else:
         order = np.lexsort((s[:, 2], s[:, 1], s[:, 0]))
         ks = s[order]
         dup_sorted = np.r_[False, (ks[1:] == ks[:-1]).all(axis=1)]
-    keep = np.ones(len(s), bool)
-    keep[order[dup_sorted]] = False
-    return keep
+    return order[~dup_sorted]
 
 
 def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
@@ -612,10 +617,9 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
                             "draw (repair the mesh in a modeller)")
         warn(f"{name}: dropped {n_bad} of {n_cells} cells ({parts})")
         cells, g = cells[distinct], g[distinct]
-    unique = _first_of_each_node_set(g)
-    duplicates = int((~unique).sum())
-    if duplicates:
-        cells = cells[unique]
+    keep = _canonical_unique(g)
+    duplicates = len(cells) - len(keep)
+    cells = cells[keep]
     if fnormals is not None:
         ln = np.sqrt(np.einsum("ij,ij->i", fnormals, fnormals))
         ok = np.isfinite(ln) & (ln > 0)
