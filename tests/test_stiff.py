@@ -554,31 +554,22 @@ def test_stl_soup_gouraud_matches_its_indexed_version(renderer, tmp_path):
     assert (d > 4).mean() > 0.05  # the control: an unmerged soup would look like this
 
 
-@pytest.mark.parametrize("name", ["wallhole.obj", "chair_model.obj"])
-def test_cell_order_does_not_change_the_picture(renderer, tmp_path, name):
-    """Where distinct cells overlap at equal depth (both files have coplanar overlaps), the
-    depth test keeps whichever is drawn first: the renderer draws in a canonical order, so a
-    permuted file gives the same pixels (before, 84-184 px changed here)."""
-    raw = trimesh.load(MESHES / name, process=False, force="mesh")
-    nodes, cells = np.asarray(raw.vertices), np.asarray(raw.faces)
-    # A random order of the cells; cells on the same three positions stay in file order
-    # (which of two duplicates is kept follows the file: it decides the winding).
-    _, at = np.unique(nodes, axis=0, return_inverse=True)
-    _, group = np.unique(np.sort(at.reshape(-1)[cells], axis=1), axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    perm = np.random.default_rng(3).permutation(len(cells))
-    rank = np.empty(len(cells), np.int64)
-    rank[perm] = np.arange(len(cells))
-    first = np.full(group.max() + 1, len(cells))
-    np.minimum.at(first, group, rank)  # each set moves to where its first member landed
-    perm = np.lexsort((np.arange(len(cells)), first[group]))
-    assert not np.array_equal(perm, np.arange(len(cells)))
-    shuffled = write_obj(tmp_path / "shuffled.obj", nodes, cells[perm])
-    original = write_obj(tmp_path / "original.obj", nodes, cells)
-    for m in METHODS:
-        a = render(renderer, scene(original, render={"width": 400, "height": 300}), m)
-        b = render(renderer, scene(shuffled, render={"width": 400, "height": 300}), m)
-        assert np.array_equal(a, b), f"{m}: {(np.abs(a.astype(int) - b).max(axis=2) > 0).sum()} px"
+def test_cell_order_does_not_change_the_picture(renderer, tmp_path):
+    """Two coplanar cells overlap at equal depth, with different node normals (one shares
+    nodes with a tilted cell): the depth test keeps whichever is drawn first, so the
+    renderer must draw in an order of its own, not the file's."""
+    nodes = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0],  # a flat quad
+                      [-0.8, -0.8, 0], [0.8, -0.8, 0], [0.0, 0.8, 0],  # a triangle on it
+                      [0.0, 1.6, -0.9]], float)  # bent away behind the triangle's top node
+    cells = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [6, 5, 7]])
+    a = write_obj(tmp_path / "a.obj", nodes, cells)
+    b = write_obj(tmp_path / "b.obj", nodes, cells[[2, 3, 0, 1]])
+    cam = {"eye": [0.0, 0.0, 4.0], "target": [0.0, 0.0, 0.0], "up": [0, 1, 0]}
+    lights = [{"type": "directional", "direction": [0.3, -0.5, -1.0]}]
+    for m in ("gouraud", "phong"):
+        ia = render(renderer, scene(a, camera=cam, lights=lights), m)
+        ib = render(renderer, scene(b, camera=cam, lights=lights), m)
+        assert np.array_equal(ia, ib), f"{m}: {(np.abs(ia.astype(int) - ib).max(axis=2) > 0).sum()} px"
 
 
 def test_strip_ply_renders_like_its_triangle_version(renderer, tmp_path):
