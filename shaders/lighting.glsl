@@ -43,7 +43,7 @@ uniform vec3 u_point_specular[NUM_POINT_LIGHTS];
 #endif
 uniform float u_tiny2;                  // (1e-7 * scene extent)^2: L shorter than this is zero
 #endif
-#if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
+#if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC) && !defined(PHONG_TO_EYE)
 uniform vec3 u_eye;
 #endif
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0 && defined(HAS_SPECULAR) && (defined(ORTHOGRAPHIC) || !defined(SHADING_PHONG))
@@ -89,10 +89,11 @@ vec3 illuminate(vec3 P, vec3 N, vec3 C) {
     I += u_ka_Ia * C;
 #endif
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0
-#if defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC) && defined(SHADING_PHONG)
-    // A fragment lies at least `near` (> 0) in front of the eye, so u_eye - P is never zero
-    // here and the plain normalize is safe (and measurably cheaper per pixel).
-    vec3 V = normalize(u_eye - P);
+#if defined(PHONG_TO_EYE)
+    // Phong's interpolated E - P (phong_varyings.glsl). A fragment lies at least `near`
+    // (> 0) in front of the eye, so it is never zero here and the plain normalize is safe
+    // (and measurably cheaper per pixel).
+    vec3 V = normalize(v_to_eye);
 #elif defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
     // Nodes and cell centres can sit at the eye (they are clipped later): guard them.
     vec3 V = safe_normalize(u_eye - P, u_to_viewer);

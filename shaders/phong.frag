@@ -1,8 +1,14 @@
 // Phong: the interpolated normal renormalised and the model evaluated per pixel. Where the
 // interpolated normal vanishes (opposite node normals), the cell's own normal is used.
+#include "phong_varyings.glsl"
+#ifdef PHONG_TO_EYE
+in vec3 v_to_eye;  // read by illuminate() for V
+#endif
 #include "lighting.glsl"
 #include "output_frag.glsl"
+#ifdef PHONG_POSITION
 in vec3 v_pos;
+#endif
 in vec3 v_normal;
 #ifdef HAS_NODE_COLOR
 in vec3 v_color;
@@ -10,15 +16,25 @@ in vec3 v_color;
 
 void main() {
     // The cell normal facing the viewer, from screen-space derivatives (derivatives need
-    // uniform control flow, so they are taken here; normalised only if needed).
+    // uniform control flow, so they are taken here; normalised only if needed). The
+    // derivatives of E - P are minus those of P: the cross product is the same.
+#ifdef PHONG_TO_EYE
+    vec3 cell_n = cross(dFdx(v_to_eye), dFdy(v_to_eye));
+#else
     vec3 cell_n = cross(dFdx(v_pos), dFdy(v_pos));
+#endif
+#ifdef PHONG_POSITION
+    vec3 P = v_pos;
+#else
+    vec3 P = vec3(0.0);  // not read: no point lights, and V comes from v_to_eye
+#endif
     vec3 n = gl_FrontFacing ? v_normal : -v_normal;
     float len2 = dot(n, n);
     vec3 N = n * inversesqrt(len2);
     if (!(len2 > 1e-24 && len2 < 1e38)) N = safe_normalize(cell_n, vec3(0.0, 0.0, 1.0));
 #ifdef HAS_NODE_COLOR
-    write_pixel(illuminate(v_pos, N, v_color));
+    write_pixel(illuminate(P, N, v_color));
 #else
-    write_pixel(illuminate(v_pos, N, vec3(1.0)));
+    write_pixel(illuminate(P, N, vec3(1.0)));
 #endif
 }

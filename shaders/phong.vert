@@ -1,4 +1,6 @@
-// Phong: positions, node normals (and colours) go to the fragment stage for interpolation.
+// Phong: positions (or eye minus position), node normals (and colours) go to the fragment
+// stage for interpolation.
+#include "phong_varyings.glsl"
 in vec3 a_pos;
 in vec3 a_normal;
 #ifdef HAS_NODE_COLOR
@@ -6,11 +8,22 @@ in vec3 a_color;
 out vec3 v_color;
 #endif
 uniform mat4 u_mvp;
+#ifdef PHONG_POSITION
 out vec3 v_pos;
+#endif
+#ifdef PHONG_TO_EYE
+uniform vec3 u_eye;
+out vec3 v_to_eye;
+#endif
 out vec3 v_normal;
 
 void main() {
+#ifdef PHONG_POSITION
     v_pos = a_pos;
+#endif
+#ifdef PHONG_TO_EYE
+    v_to_eye = u_eye - a_pos;
+#endif
     v_normal = a_normal;
 #ifdef HAS_NODE_COLOR
     v_color = a_color;
