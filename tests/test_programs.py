@@ -19,7 +19,7 @@ from viewer import scene as sc
 from viewer.errors import ViewerError
 from viewer.plan import MeshPlan, Terms, mesh_plan
 from viewer.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
-from viewer.renderer import resolve_frame, uniform_values, write_uniforms
+from viewer.renderer import resolve_frame, uniform_values
 from viewer.scene import Light, Material
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -331,12 +331,10 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         key = general_key(frame.shading, n_dir, n_point, colors, ortho)
         plans.append(MeshPlan(key, attrs if frame.shading != "flat" else
                               ("a_pos",) + attrs[2:]))
-    def general_uniforms(prog, plan, material, fr, ld, mvp_b):
+    def general_uniforms(plan, material, fr, ld):
         # every light slot, zero-intensity padding included, in the order of the arrays
-        values = uniform_values(plan.key.defines, material, fr, ld.scene.ambient, ld.origin,
-                                ld.extent, lights=dirs + points)
-        values["u_mvp"] = mvp_b
-        write_uniforms(prog, values)
+        return uniform_values(plan.key.defines, material, fr, ld.scene.ambient, ld.origin,
+                              ld.extent, lights=dirs + points)
 
     with monkeypatch.context() as mp:
         # test-only program cache and buffers: nothing general stays in the renderer
@@ -344,7 +342,10 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         mp.setattr(renderer, "_gpu", {})
         mp.setattr(renderer, "uploaded", {})
         mp.setattr(renderer, "plan", lambda loaded, frame: plans)
-        mp.setattr(renderer, "_set_uniforms", general_uniforms)
+        mp.setattr(renderer, "_uniform_values", general_uniforms)
+        mp.setattr(renderer, "_memo", None)
+        mp.setattr(renderer, "_streaks", {})
+        mp.setattr(renderer, "_active", {})
         try:
             img = renderer.render(scene, frame=gframe)
             assert renderer.programs.compiled == [p.key for p in plans]

@@ -97,11 +97,13 @@ class Renderer(_r.Renderer):
             img = r.render("mesh.ply", shading="flat", size=(640, 480))
 
     Programs are compiled once per variant (`r.programs.compiled`), meshes uploaded once.
+    A frame drawn again with unchanged material and lights uses a program with those values
+    compiled in (`freeze_after` draws in a row; 0: never), which is faster per pixel.
     """
 
-    def __init__(self, ctx=None, backend: str = "auto") -> None:
+    def __init__(self, ctx=None, backend: str = "auto", freeze_after: int = 2) -> None:
         self._owns_ctx = ctx is None  # a context we made is ours to release
-        super().__init__(ctx, backend)
+        super().__init__(ctx, backend, freeze_after=freeze_after)
 
     def release(self) -> None:
         """Free the uploads and targets, and the context too if this renderer made it."""

@@ -152,10 +152,19 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
         def ours(frame=frame):
             r.draw(loaded, frame, target.fbo)
 
-        runs = [("ours", ours), ("bare", bare[m]), ("bare_uniform", bare_u[m])]
+        def ours_uniform(frame=frame):  # values stay uniforms: as when they change each frame
+            keep, r.freeze_after = r.freeze_after, 0
+            try:
+                r.draw(loaded, frame, target.fbo)
+            finally:
+                r.freeze_after = keep
+
+        runs = [("ours", ours), ("ours_uniform", ours_uniform), ("bare", bare[m]),
+                ("bare_uniform", bare_u[m])]
         times: dict[str, list[float]] = {name: [] for name, _ in runs}
         for i in range(repeats + 1):
-            for name, fn in runs[i % 3:] + runs[:i % 3]:  # rotate who goes first
+            k = i % len(runs)
+            for name, fn in runs[k:] + runs[:k]:  # rotate who goes first
                 t0 = time.perf_counter()
                 fn()
                 if i:  # the first round compiles and uploads
@@ -264,8 +273,9 @@ def report(records: list[dict]) -> str:
                 f"frame {rec['method']:<7} {n:>9,} cells {size:>9}: ours {rec['ours_ms']:8.2f} ms"
                 f" | bare {rec['bare_ms']:8.2f} ms {_ratio(rec['ours_ms'], rec['bare_ms'])} "
                 f"(<= 1.15x) | bare, material as uniforms {rec['bare_uniform_ms']:8.2f} ms "
-                f"{_ratio(rec['ours_ms'], rec['bare_uniform_ms'])} | "
-                f"{rec['ours_ms'] * per_m:7.1f} ms per M cells")
+                f"{_ratio(rec['ours_ms'], rec['bare_uniform_ms'])} | ours, values as uniforms "
+                f"{rec['ours_uniform_ms']:8.2f} ms {_ratio(rec['ours_uniform_ms'], rec['bare_ms'])}"
+                f" | {rec['ours_ms'] * per_m:7.1f} ms per M cells")
         elif rec["part"] == "normals":
             lines.append(
                 f"normals     {n:>9,} cells          : ours {rec['ours_ms']:8.2f} ms "
@@ -280,7 +290,10 @@ def report(records: list[dict]) -> str:
                  "interleaved with the bare frames in one context; all medians.\n"
                  "bare: the material and light as GLSL constants (folded by the compiler); "
                  "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
-                 "takes a material has them.")
+                 "takes a material has them.\n"
+                 "ours: the renderer as used (from the second draw with unchanged material and "
+                 "lights, those values are compiled in; the camera stays a uniform); ours, values "
+                 "as uniforms: freezing off, as when a value changes every frame (ratio to bare).")
     return "\n".join(lines)
 
 

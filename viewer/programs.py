@@ -3,14 +3,23 @@
 A program's key is its method plus its defines; each key is compiled at most once per
 context. Includes are expanded here (each file once), defines go right after #version, and
 a map from expanded lines back to (file, line) turns driver errors into true locations.
+
+Values (material, lights) are uniforms, so changing one never recompiles. A key may also
+carry `constants`: the same program with the scene's values compiled in, which the renderer
+uses once a program has been drawn again with unchanged values (see Renderer.freeze_after).
+llvmpipe folds them: a Phong frame at 1,280 cells and 1920x1080 drops from about 24 to 15 ms.
 """
 
 from __future__ import annotations
 
+import math
 import re
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib.resources import files
+
+import numpy as np
 
 from .errors import ViewerError
 
@@ -23,6 +32,11 @@ PROGRAM_STAGES = {
     "lines": ("vertex_shader", "fragment_shader"),
 }
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+# The uniforms that carry the scene's values (material, lights, the scene's extent), not the
+# camera's: these may be compiled in as constants. Each is declared on a line of its own.
+VALUE_UNIFORMS = ("u_base", "u_ka_Ia", "u_n", "u_dir_L", "u_dir_diffuse", "u_dir_specular",
+                  "u_point_pos", "u_point_diffuse", "u_point_specular", "u_tiny2")
+FROZEN_LIMIT = 8  # programs with compiled-in values kept per context (least recently used go)
 
 
 @lru_cache(maxsize=None)
@@ -103,46 +117,126 @@ def translate_log(log: str, sources: dict[str, Source]) -> list[str]:
     return out
 
 
+def glsl_float(x: float) -> str:
+    """The float32 nearest `x` as a GLSL literal that the compiler reads back exactly.
+
+    It is the float32's exact value as a 17-significant-digit double, so the driver's
+    decimal-to-double and double-to-float steps are both exact (no double rounding)."""
+    v = float(np.float32(x))
+    if not math.isfinite(v):
+        raise ValueError(f"not a finite float32: {x!r}")
+    return repr(v)
+
+
+def glsl_value(v) -> str:
+    """A uniform's value (float, 3-tuple, or float32 bytes of vec3s) as GLSL constructors:
+    'vec3(a, b, c)', or for arrays the comma list of the elements' constructors."""
+    if isinstance(v, bytes):
+        a = np.frombuffer(v, np.float32).reshape(-1, 3)
+        return ", ".join("vec3(" + ", ".join(glsl_float(x) for x in row) + ")" for row in a)
+    if isinstance(v, tuple):
+        return "vec3(" + ", ".join(glsl_float(x) for x in v) + ")"
+    return glsl_float(v)
+
+
+def _declaration(name: str) -> re.Pattern:
+    return re.compile(rf"^(\s*)uniform\s+(\w+)\s+{name}\s*(\[\s*(\w+)\s*\])?\s*;(.*)$",
+                      re.MULTILINE)
+
+
+def freeze(text: str, constants: tuple[tuple[str, str], ...]) -> tuple[str, set[str]]:
+    """Replace each named uniform's declaration by a constant of the same name and value
+    (one line for one: the line map stays right). Returns the text and the names found."""
+    found = set()
+    for name, value in constants:
+        def const(m: re.Match, name=name, value=value) -> str:
+            indent, typ, array, size, rest = m.groups()
+            init = f"{typ}[{size}]({value})" if array else value
+            return f"{indent}const {typ} {name}{array or ''} = {init};{rest}"
+        text, n = _declaration(name).subn(const, text)
+        if n:
+            found.add(name)
+    return text, found
+
+
 @dataclass(frozen=True)
 class ProgramKey:
     method: str  # flat | gouraud | phong | lines
     defines: tuple[tuple[str, str], ...]
+    # (uniform, GLSL value) compiled in as constants; () for the program with uniforms only
+    constants: tuple[tuple[str, str], ...] = ()
 
     def sources(self) -> dict[str, Source]:
-        return {stage: expand(f"{self.method}.{STAGES[stage]}", self.defines)
-                for stage in PROGRAM_STAGES[self.method]}
+        out, found = {}, set()
+        for stage in PROGRAM_STAGES[self.method]:
+            src = expand(f"{self.method}.{STAGES[stage]}", self.defines)
+            if self.constants:
+                text, names = freeze(src.text, self.constants)
+                src, found = Source(text, src.line_map), found | names
+            out[stage] = src
+        missing = {name for name, _ in self.constants} - found
+        if missing:
+            raise ValueError(f"no uniform declaration to freeze: {', '.join(sorted(missing))}")
+        return out
+
+    def frozen(self, values: dict[str, object], active) -> ProgramKey:
+        """This key with the value uniforms the program keeps (`active`) compiled in."""
+        consts = tuple((name, glsl_value(values[name])) for name in VALUE_UNIFORMS
+                       if name in values and name in active)
+        return replace(self, constants=consts)
 
 
 class ProgramCache:
     """Compiles each (method, defines) once per context and counts compilations.
 
     `compiled` lists the keys in the order they were compiled: a key appears at most once,
-    which is what the tests and `--explain` check.
+    which is what the tests and `--explain` check. Keys with compiled-in values are listed
+    in `frozen_compiled` instead, and only the FROZEN_LIMIT most recently used are kept:
+    each set of values is one more program, so they must not accumulate.
     """
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         self._programs: dict[ProgramKey, object] = {}
+        self._frozen: OrderedDict[ProgramKey, object] = OrderedDict()
         self.compiled: list[ProgramKey] = []
+        self.frozen_compiled: list[ProgramKey] = []
+        self.on_evict = None  # called with a frozen key whose program was released
 
     def __contains__(self, key: ProgramKey) -> bool:
-        return key in self._programs
+        return key in self._programs or key in self._frozen
 
     def peek(self, key: ProgramKey):
         """The compiled program for `key`, or None (never compiles)."""
-        return self._programs.get(key)
+        return self._frozen.get(key) if key.constants else self._programs.get(key)
 
     def get(self, key: ProgramKey):
-        prog = self._programs.get(key)
-        if prog is None:
-            srcs = key.sources()
-            try:
-                prog = self.ctx.program(**{k: s.text for k, s in srcs.items()})
-            except Exception as e:  # moderngl raises a plain Error with the driver's log
-                lines = translate_log(str(e), srcs) or [str(e).strip() or type(e).__name__]
-                head = "link" if "Linker" in str(e) else "compile"
-                raise ViewerError(f"GLSL {head} error in the {key.method} program: "
-                                  + "; ".join(lines[:3])) from None
+        if key.constants:
+            prog = self._frozen.get(key)
+            if prog is not None:
+                self._frozen.move_to_end(key)
+                return prog
+        else:
+            prog = self._programs.get(key)
+            if prog is not None:
+                return prog
+        srcs = key.sources()
+        try:
+            prog = self.ctx.program(**{k: s.text for k, s in srcs.items()})
+        except Exception as e:  # moderngl raises a plain Error with the driver's log
+            lines = translate_log(str(e), srcs) or [str(e).strip() or type(e).__name__]
+            head = "link" if "Linker" in str(e) else "compile"
+            raise ViewerError(f"GLSL {head} error in the {key.method} program: "
+                              + "; ".join(lines[:3])) from None
+        if key.constants:
+            self._frozen[key] = prog
+            self.frozen_compiled.append(key)
+            while len(self._frozen) > FROZEN_LIMIT:
+                old, old_prog = self._frozen.popitem(last=False)
+                if self.on_evict is not None:
+                    self.on_evict(old)
+                old_prog.release()
+        else:
             self._programs[key] = prog
             self.compiled.append(key)
         return prog

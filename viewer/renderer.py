@@ -17,7 +17,7 @@ from . import camera as cam
 from .errors import SceneError
 from .geometry import Geometry, load_geometry
 from .plan import MeshPlan, Terms, mesh_plan
-from .programs import ProgramCache, ProgramKey
+from .programs import VALUE_UNIFORMS, ProgramCache, ProgramKey
 from .scene import Light, Scene
 
 WIRE_COLOR = (0.05, 0.05, 0.05)
@@ -147,10 +147,13 @@ def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
     return values
 
 
-def write_uniforms(prog, values: dict[str, object]) -> None:
-    """Set the uniforms the program has active (the compiler drops unused ones)."""
+def write_uniforms(prog, values: dict[str, object], active=None) -> None:
+    """Set the uniforms the program has active (the compiler drops unused ones); `active`:
+    their names, if known (`name in prog` scans the program's members)."""
+    if active is None:
+        active = frozenset(prog)
     for name, v in values.items():
-        if name in prog:
+        if name in active:
             if isinstance(v, bytes):
                 prog[name].write(v)
             else:
@@ -212,15 +215,27 @@ class Target:
 
 
 class Renderer:
-    """Keeps a GL context, its program cache and uploaded meshes; renders many frames."""
+    """Keeps a GL context, its program cache and uploaded meshes; renders many frames.
 
-    def __init__(self, ctx=None, backend: str = "auto") -> None:
+    `freeze_after`: once a mesh has been drawn this many times in a row with the same
+    program and the same material and light values, it is drawn with a program that has
+    those values compiled in as constants (the camera stays a uniform, so an orbit keeps
+    it). llvmpipe folds them, which makes fragment-bound Phong frames about 1.5x faster;
+    one draw (a screenshot) never pays the extra compile. 0 turns it off.
+    """
+
+    def __init__(self, ctx=None, backend: str = "auto", freeze_after: int = 2) -> None:
         if ctx is None:
             from . import contexts
 
             ctx = contexts.create(backend)
         self.ctx = ctx
         self.programs = ProgramCache(ctx)
+        self.programs.on_evict = self._forget_vaos
+        self.freeze_after = freeze_after
+        self._streaks: dict[int, tuple] = {}  # mesh -> (key, values, draws in a row, frozen key)
+        self._active: dict[ProgramKey, frozenset[str]] = {}  # names a program keeps
+        self._memo: tuple | None = None  # the last draw's set-up, reused for the same frame
         self.geometry_cache: dict = {}
         self._gpu: dict[int, GpuMesh] = {}
         self._targets: dict[tuple, Target] = {}
@@ -303,18 +318,32 @@ class Renderer:
             ctx.cull_face = "back"
         else:
             ctx.disable(moderngl.CULL_FACE)
-        view = frame.view
         origin = loaded.origin
-        mvp = view.projection_matrix() @ view.view_matrix(origin)
-        mvp_b = _mat_bytes(mvp)
-        self.plans = self.plan(loaded, frame)
-        for i, (geo, plan) in enumerate(zip(loaded.geometries, self.plans)):
-            material = frame.materials[i] if frame.materials else loaded.scene.meshes[i].material
+        memo = self._memo
+        if memo is not None and memo[0] is loaded and memo[1] is frame:
+            # The same frame again (both are frozen dataclasses): skip the Python set-up.
+            mvp_b, self.plans, per_mesh = memo[2:]
+        else:
+            view = frame.view
+            mvp_b = _mat_bytes(view.projection_matrix() @ view.view_matrix(origin))
+            self.plans = self.plan(loaded, frame)
+            per_mesh = []
+            for i, plan in enumerate(self.plans):
+                material = (frame.materials[i] if frame.materials
+                            else loaded.scene.meshes[i].material)
+                values = self._uniform_values(plan, material, frame, loaded)
+                values["u_mvp"] = mvp_b
+                per_mesh.append(values)
+            self._memo = (loaded, frame, mvp_b, self.plans, per_mesh)
+        for i, (geo, plan, values) in enumerate(zip(loaded.geometries, self.plans, per_mesh)):
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
+            key = self._frozen_key(i, plan.key, prog, values)
+            if key is not plan.key:
+                prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
-            vao = self._vao(geo, origin, plan, prog)
-            self._set_uniforms(prog, plan, material, frame, loaded, mvp_b)
+            vao = self._vao(geo, origin, plan, prog, key)
+            write_uniforms(prog, values, self._names(key, prog))  # compiled-in: not uniforms
             t0 = time.perf_counter()
             self.programs.warm(vao)  # the driver's deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
@@ -327,12 +356,40 @@ class Renderer:
         self.timings["draw"] = (self.timings.get("draw", 0.0)
                                 + time.perf_counter() - t_start - spent)
 
-    def _set_uniforms(self, prog, plan: MeshPlan, material, frame: Frame, loaded: Loaded,
-                      mvp_b: bytes) -> None:
-        values = uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
-                                loaded.origin, loaded.extent)
-        values["u_mvp"] = mvp_b
-        write_uniforms(prog, values)
+    def _uniform_values(self, plan: MeshPlan, material, frame: Frame, loaded: Loaded) -> dict:
+        return uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
+                              loaded.origin, loaded.extent)
+
+    def _frozen_key(self, i: int, key: ProgramKey, prog, values: dict) -> ProgramKey:
+        """`key`, or its frozen variant once mesh i has been drawn `freeze_after` times in a
+        row with this program and these material and light values."""
+        if not self.freeze_after:
+            return key
+        active = self._names(key, prog)
+        seen = tuple((n, values[n]) for n in VALUE_UNIFORMS if n in values and n in active)
+        last = self._streaks.get(i)
+        if last is not None and last[0] == key and last[1] == seen:
+            count, frozen = last[2] + 1, last[3]
+        else:
+            count, frozen = 1, None
+        if count >= self.freeze_after and seen and frozen is None:
+            frozen = key.frozen(values, active)
+        self._streaks[i] = (key, seen, count, frozen)
+        return frozen if count >= self.freeze_after and frozen is not None else key
+
+    def _names(self, key: ProgramKey, prog) -> frozenset[str]:
+        """The members `prog` keeps (`name in prog` would scan them on every draw)."""
+        names = self._active.get(key)
+        if names is None:
+            names = self._active[key] = frozenset(prog)
+        return names
+
+    def _forget_vaos(self, key: ProgramKey) -> None:
+        self._active.pop(key, None)
+        for g in self._gpu.values():
+            vao = g.vaos.pop(key, None)
+            if vao is not None:
+                vao.release()
 
     # ------------------------------------------------------------------ uploads
 
@@ -382,14 +439,16 @@ class Renderer:
                                   + time.perf_counter() - t0 - t_normals)
         return buf
 
-    def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog):
+    def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog,
+             key: ProgramKey | None = None):
         g = self._gpu_mesh(geo, origin)
-        vao = g.vaos.get(plan.key)
+        key = key or plan.key
+        vao = g.vaos.get(key)
         if vao is None:
             content = [(self._buffer(g, a), "3f", a) for a in plan.attributes if a in prog]
             vao = self.ctx.vertex_array(prog, content, index_buffer=self._buffer(g, "cells"),
                                         index_element_size=4)
-            g.vaos[plan.key] = vao
+            g.vaos[key] = vao
         return vao
 
     def _overlays(self, loaded: Loaded, mvp_b: bytes, wire: bool, normals: bool) -> None:
