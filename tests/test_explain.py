@@ -66,6 +66,7 @@ def test_explain_default_scene(tmp_path, default_counts):
     assert all(t[s] >= 0 for s in STAGES) and t["compile"] > 0 and t["draw"] > 0
     assert sum(t[s] for s in (*STAGES, "parse")) <= t["total"] + 0.05
     assert "programs compiled: 1 (1 distinct)" in out
+    assert "values compiled in: 0 program(s)" in out  # one draw: values stay uniforms
 
 
 def test_explain_flat_single_light_ks0(tmp_path, default_counts):
