@@ -11,12 +11,11 @@ import re
 
 import numpy as np
 import pytest
-from conftest import MESHES
-from test_programs import EQUIVALENCE, base_scene
+from test_programs import EQUIVALENCE, base_scene, equivalence_case
 
 from viewer import programs
 from viewer.api import Renderer
-from viewer.programs import ProgramKey, freeze, glsl_float, glsl_value
+from viewer.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
 from viewer.renderer import resolve_frame
 
 # --------------------------------------------------------------------------- text (no GPU)
@@ -43,7 +42,7 @@ def test_frozen_source_declares_constants_line_for_line():
     L = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]], np.float32).tobytes()
     values = {"u_base": (0.1, 0.2, 0.3), "u_n": 20.0, "u_dir_L": L, "u_eye": (0.0, 0.0, 5.0),
               "u_tiny2": 1e-14}
-    frozen = key.frozen(values, {"u_base", "u_n", "u_dir_L", "u_eye", "u_tiny2"})
+    frozen = key.frozen(value_items(values, {"u_base", "u_n", "u_dir_L", "u_eye", "u_tiny2"}))
     assert [n for n, _ in frozen.constants] == ["u_base", "u_n", "u_dir_L", "u_tiny2"]  # no eye
     plain, cold = key.sources(), frozen.sources()
     for stage in plain:
@@ -65,20 +64,6 @@ def test_frozen_source_declares_constants_line_for_line():
 # --------------------------------------------------------------------------- GPU
 
 
-def _scene_and_frame(r, name, mat, method, lights, terms, projection):
-    if isinstance(mat, str):
-        scene = base_scene(MESHES / "cubevc.glb", **({"ks": 0.0} if mat.endswith("ks0") else {}))
-    else:
-        scene = base_scene(**mat)
-    scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera,
-                                                                  projection=projection))
-    loaded = r.load(scene)
-    frame = dataclasses.replace(resolve_frame(scene, loaded, method), terms=terms)
-    if lights is not None:
-        frame = dataclasses.replace(frame, lights=lights)
-    return scene, frame
-
-
 @pytest.fixture(scope="module")
 def fresh():
     r = Renderer(backend="egl")
@@ -91,7 +76,7 @@ def fresh():
 def test_frozen_program_draws_the_same_pixels(fresh, name, mat, method, lights, terms,
                                               projection):
     r = fresh
-    scene, frame = _scene_and_frame(r, name, mat, method, lights, terms, projection)
+    scene, frame = equivalence_case(r, mat, method, lights, terms, projection)
     n_frozen = len(r.programs.frozen_compiled)
     first = r.render(scene, frame=frame)
     assert len(r.programs.frozen_compiled) == n_frozen  # one draw: values stay uniforms
@@ -116,6 +101,7 @@ def test_values_change_back_to_uniforms_and_the_camera_stays_a_uniform(fresh):
     r.render(scene, frame=frame)
     compiled, frozen = len(r.programs.compiled), len(r.programs.frozen_compiled)
     # An orbit: new camera each frame, same material: stays on the frozen program.
+    plain = Renderer(r.ctx, freeze_after=0)  # the reference: values always uniforms
     for deg in (5.0, 10.0, 15.0):
         c = np.cos(np.radians(deg))
         s = np.sin(np.radians(deg))
@@ -124,8 +110,10 @@ def test_values_change_back_to_uniforms_and_the_camera_stays_a_uniform(fresh):
                                                               -s * eye[0] + c * eye[2]]))
         moved = dataclasses.replace(frame, view=view)
         img = r.render(scene, frame=moved)
-        ref = Renderer(r.ctx, freeze_after=0).render(scene, frame=moved)
+        ref = plain.render(scene, frame=moved)
         assert np.abs(img.astype(int) - ref).max() <= 1  # the camera uniform is honoured
+    plain.release()  # its uploads and programs; the shared context stays
+    r.make_current()
     assert len(r.programs.frozen_compiled) == frozen
     # A material change: back to the uniform program at once (no compile), frozen again
     # only when the new values are drawn a second time.

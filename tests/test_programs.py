@@ -373,10 +373,8 @@ EQUIVALENCE = [
 ]
 
 
-@pytest.mark.parametrize("name,mat,method,lights,terms,projection", EQUIVALENCE,
-                         ids=[c[0] for c in EQUIVALENCE])
-def test_specialised_matches_general_within_one_level(renderer, monkeypatch, name, mat, method,
-                                                      lights, terms, projection):
+def equivalence_case(renderer, mat, method, lights, terms, projection):
+    """(scene, frame) of an EQUIVALENCE row (test_freeze.py draws the same cases)."""
     if isinstance(mat, str):
         scene = base_scene(MESHES / "cubevc.glb", **({"ks": 0.0} if mat.endswith("ks0") else {}))
     else:
@@ -387,6 +385,14 @@ def test_specialised_matches_general_within_one_level(renderer, monkeypatch, nam
     frame = dataclasses.replace(resolve_frame(scene, loaded, method), terms=terms)
     if lights is not None:
         frame = dataclasses.replace(frame, lights=lights)
+    return scene, frame
+
+
+@pytest.mark.parametrize("name,mat,method,lights,terms,projection", EQUIVALENCE,
+                         ids=[c[0] for c in EQUIVALENCE])
+def test_specialised_matches_general_within_one_level(renderer, monkeypatch, name, mat, method,
+                                                      lights, terms, projection):
+    scene, frame = equivalence_case(renderer, mat, method, lights, terms, projection)
     special = renderer.render(scene, frame=frame)
     spec_key = renderer.plans[0].key
     general = render_general(renderer, scene, frame, monkeypatch)

@@ -91,11 +91,12 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
             lines.append(f"  data left out: mesh {i}: node normals never computed")
     n = len(renderer.programs.compiled)
     lines.append(f"  programs compiled: {n} ({len(set(renderer.programs.compiled))} distinct)")
-    nf = len(renderer.programs.frozen_compiled)
-    lines.append(f"  values compiled in: {nf} program(s); material and light values are "
-                 f"uniforms until a mesh is drawn {renderer.freeze_after} times in a row with "
-                 "them unchanged" if renderer.freeze_after else
-                 "  values compiled in: never (freeze_after = 0)")
+    if renderer.freeze_after:
+        lines.append(f"  values compiled in: {len(renderer.programs.frozen_compiled)} "
+                     "program(s); material and light values are uniforms until a mesh is "
+                     f"drawn {renderer.freeze_after} times in a row with them unchanged")
+    else:
+        lines.append("  values compiled in: never (freeze_after = 0)")
     t = renderer.timings
     lines.append("  timings (ms):")
     accounted = 0.0

@@ -7,7 +7,7 @@ a map from expanded lines back to (file, line) turns driver errors into true loc
 Values (material, lights) are uniforms, so changing one never recompiles. A key may also
 carry `constants`: the same program with the scene's values compiled in, which the renderer
 uses once a program has been drawn again with unchanged values (see Renderer.freeze_after).
-llvmpipe folds them: a Phong frame at 1,280 cells and 1920x1080 drops from about 24 to 15 ms.
+llvmpipe folds them: a Phong frame at 1,280 cells and 1920x1080 drops from about 20 to 15 ms.
 """
 
 from __future__ import annotations
@@ -179,11 +179,16 @@ class ProgramKey:
             raise ValueError(f"no uniform declaration to freeze: {', '.join(sorted(missing))}")
         return out
 
-    def frozen(self, values: dict[str, object], active) -> ProgramKey:
-        """This key with the value uniforms the program keeps (`active`) compiled in."""
-        consts = tuple((name, glsl_value(values[name])) for name in VALUE_UNIFORMS
-                       if name in values and name in active)
-        return replace(self, constants=consts)
+    def frozen(self, items: tuple[tuple[str, object], ...]) -> ProgramKey:
+        """This key with the given (uniform, value) pairs (from value_items) compiled in."""
+        return replace(self, constants=tuple((name, glsl_value(v)) for name, v in items))
+
+
+def value_items(values: dict[str, object], active) -> tuple[tuple[str, object], ...]:
+    """The (name, value) pairs of the value uniforms a program keeps (`active`), in a fixed
+    order: what freezing compiles in, and what must stay unchanged for it to."""
+    return tuple((name, values[name]) for name in VALUE_UNIFORMS
+                 if name in values and name in active)
 
 
 class ProgramCache:

@@ -17,7 +17,7 @@ from . import camera as cam
 from .errors import SceneError
 from .geometry import Geometry, load_geometry
 from .plan import MeshPlan, Terms, mesh_plan
-from .programs import VALUE_UNIFORMS, ProgramCache, ProgramKey
+from .programs import ProgramCache, ProgramKey, value_items
 from .scene import Light, Scene
 
 WIRE_COLOR = (0.05, 0.05, 0.05)
@@ -220,7 +220,7 @@ class Renderer:
     `freeze_after`: once a mesh has been drawn this many times in a row with the same
     program and the same material and light values, it is drawn with a program that has
     those values compiled in as constants (the camera stays a uniform, so an orbit keeps
-    it). llvmpipe folds them, which makes fragment-bound Phong frames about 1.5x faster;
+    it). llvmpipe folds them, which makes fragment-bound Phong frames 1.3-1.5x faster;
     one draw (a screenshot) never pays the extra compile. 0 turns it off.
     """
 
@@ -365,17 +365,16 @@ class Renderer:
         row with this program and these material and light values."""
         if not self.freeze_after:
             return key
-        active = self._names(key, prog)
-        seen = tuple((n, values[n]) for n in VALUE_UNIFORMS if n in values and n in active)
+        seen = value_items(values, self._names(key, prog))
         last = self._streaks.get(i)
         if last is not None and last[0] == key and last[1] == seen:
             count, frozen = last[2] + 1, last[3]
         else:
             count, frozen = 1, None
         if count >= self.freeze_after and seen and frozen is None:
-            frozen = key.frozen(values, active)
+            frozen = key.frozen(seen)
         self._streaks[i] = (key, seen, count, frozen)
-        return frozen if count >= self.freeze_after and frozen is not None else key
+        return frozen or key
 
     def _names(self, key: ProgramKey, prog) -> frozenset[str]:
         """The members `prog` keeps (`name in prog` would scan them on every draw)."""
@@ -439,10 +438,9 @@ class Renderer:
                                   + time.perf_counter() - t0 - t_normals)
         return buf
 
-    def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog,
-             key: ProgramKey | None = None):
+    def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog, key: ProgramKey):
+        """The vertex array of `geo` for the program of `key` (plan.key or its frozen one)."""
         g = self._gpu_mesh(geo, origin)
-        key = key or plan.key
         vao = g.vaos.get(key)
         if vao is None:
             content = [(self._buffer(g, a), "3f", a) for a in plan.attributes if a in prog]
