@@ -218,14 +218,18 @@ def _sub_ulp(scene):
 
 
 def _mesh_arrays(scene):
-    """Nodes, cells and per-node colours (or None) of the scene's mesh file, as stored."""
+    """Nodes, cells and per-node colours (or None) of the scene's mesh file, as stored (its
+    polygon faces triangulated as the renderer reads them: folded fans ear-clipped)."""
     import trimesh
+
+    from viewer.polygons import refan
 
     m = trimesh.load(scene.meshes[0].path, process=False, force="mesh")
     colors = None
     if m.visual.kind == "vertex":
         colors = np.asarray(m.visual.vertex_colors)[:, :3]
-    return np.asarray(m.vertices), np.asarray(m.faces), colors
+    nodes = np.asarray(m.vertices)
+    return nodes, refan(nodes, np.asarray(m.faces))[0], colors
 
 
 def _write_mesh(path: Path, nodes: np.ndarray, cells: np.ndarray, colors=None) -> Path:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError, warn
+from .polygons import refan
 
 # Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
 # at the scene origin's distance) are one node.
@@ -48,6 +49,7 @@ class Geometry:
     groups: np.ndarray | None = None  # (N,) int64
     name: str = ""
     duplicates: int = 0  # duplicate cells dropped (same nodes, either winding)
+    refanned: int = 0  # non-convex polygon faces re-triangulated (see polygons.py)
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
 
@@ -565,6 +567,8 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         cells = cells[finite]
         if cell_colors is not None:
             cell_colors = cell_colors[finite]
+    # --- a non-convex polygon face fanned by the reader folds over itself: ear-clip it
+    cells, refanned = refan(nodes, cells)
     # Keep only the nodes cells use (NaN nodes no cell references must not poison bounds).
     used = np.zeros(n_nodes, bool)
     used[cells.reshape(-1)] = True
@@ -625,7 +629,8 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         ok = np.isfinite(ln) & (ln > 0)
         fnormals = np.divide(fnormals, ln[:, None], out=np.zeros_like(fnormals), where=ok[:, None])
     geo = Geometry(nodes=nodes, cells=cells.astype(np.uint32), node_colors=node_colors,
-                   file_normals=fnormals, groups=groups, name=name, duplicates=duplicates)
+                   file_normals=fnormals, groups=groups, name=name, duplicates=duplicates,
+                   refanned=refanned)
     if file_normals:
         if fnormals is None:
             warn(f"{name}: the file has no normals; computing node normals from cells")
