@@ -97,6 +97,30 @@ HELDOUT2 = (
     ("prim:uvsphere", "flat", 0, (720, 540), {"lights": "two", "background": (0.2, 0.2, 0.2)}),
 )
 
+# A third held-out set, made after the one-way edge rule was derived on all of the above
+# (which had all been looked at by then) and judged once: new primitives (an axis-aligned
+# box seen square-on, a capsule, an icosahedron) and new views of the corpus meshes.
+HELDOUT3 = (
+    ("prim:box", "phong", 0, (400, 300), None),
+    ("prim:box", "gouraud", 4, (320, 240), {"orbit": (30, 20), "lights": "two",
+                                            "background": (1, 1, 1)}),
+    ("prim:capsule", "phong", 0, (300, 400), {"orbit": (20, -10), "lights": "point"}),
+    ("prim:icosahedron", "flat", 0, (256, 256), {"orbit": (15, 25), "lights": "rim",
+                                                 "background": (0.4, 0.4, 0.45)}),
+    ("mesh:bunny.ply", "gouraud", 4, (480, 360), {"orbit": (100, 15), "background": (1, 1, 1)}),
+    ("mesh:chair_model.obj", "phong", 0, (500, 500), {"orbit": (45, 25), "lights": "point"}),
+    ("mesh:teapot.stl", "phong", 0, (400, 300), {"orbit": (30, 10), "lights": "rim"}),
+    ("mesh:counter.unitsmm.STL", "phong", 4, (600, 400), {"orbit": (200, 40)}),
+    ("mesh:soup.stl", "gouraud", 0, (320, 320), {"lights": "two"}),
+    ("mesh:wallhole.obj", "flat", 0, (480, 360), {"orbit": (-40, 25), "lights": "point"}),
+    ("mesh:quadknot.obj", "gouraud", 0, (400, 400), {"lights": "rim",
+                                                      "background": (0.85, 0.85, 0.85)}),
+    ("mesh:cubevc.glb", "flat", 4, (240, 180), {"background": (0.1, 0.1, 0.1)}),
+    ("knot", "gouraud", 0, (800, 600), {"orbit": (180, 0), "lights": "point"}),
+    ("prim:torus", "flat", 4, (640, 480), {"orbit": (60, 60), "lights": "rim",
+                                           "background": (1, 1, 1)}),
+)
+
 
 def _primitives() -> dict:
     import trimesh
@@ -107,7 +131,10 @@ def _primitives() -> dict:
             "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64),
             "cone": lambda: c.cone(radius=0.6, height=1.4, sections=40),
             "torus": lambda: c.torus(major_radius=1.0, minor_radius=0.35, major_sections=48,
-                                     minor_sections=24)}
+                                     minor_sections=24),
+            "box": lambda: c.box(extents=(1.0, 1.4, 0.8)),
+            "capsule": lambda: c.capsule(height=1.2, radius=0.4, count=[32, 32]),
+            "icosahedron": lambda: c.icosahedron()}
 
 
 class _Primitives(dict):
@@ -379,18 +406,24 @@ MAP_SWEEPS = {
     "area_level": [1, 3, 4, 5, 6],
     "edge_level": [16, 24, 32, 48, 96, 128, 192, 255],
     "blob_level": [8, 12, 16, 24, 32, 48, 64],
+    "line_pixels": [0, 4, 6, 12, 16, 32],
 }
 COUNT_SWEEPS = {
     "outlier_share": [0.0002, 0.0005, 0.001, 0.0015, 0.003, 0.005, 0.01, 0.02],
     "area_pixels": [8, 12, 16, 20, 24, 28, 36, 40, 48, 64, 96],
     "blob_pixels": [2, 4, 8, 12, 24, 32, 40, 48],
+    "oneway_pixels": [8, 12, 16, 24, 48, 64, 96, 128],
+    "oneway_share": [0.0, 0.02, 0.05, 0.15, 0.2, 0.25, 0.3, 0.4],
 }
 
 
 def judged(res, t) -> bool:
     """The rule's verdict on measured numbers under other counting thresholds."""
+    many = max(res.edge_brighter, res.edge_darker)
+    few = min(res.edge_brighter, res.edge_darker)
     return not (res.largest_blob >= t.blob_pixels or res.interior_share > t.outlier_share
-                or res.largest_area >= t.area_pixels)
+                or res.largest_area >= t.area_pixels
+                or (many >= t.oneway_pixels and few <= t.oneway_share * many))
 
 
 def case_label(case) -> str:
@@ -436,7 +469,8 @@ def main(argv: list[str] | None = None) -> int:
     from viewer.compare import Thresholds, compare
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("derivation", "heldout", "heldout2"), default="derivation",
+    ap.add_argument("--set", choices=("derivation", "heldout", "heldout2", "heldout3"),
+                    default="derivation",
                     help="which cases (sweeps only on the derivation set)")
     ap.add_argument("--holdout", action="store_true", help="the same as --set heldout")
     ap.add_argument("--cache", type=Path, help="keep rendered pairs here (.npz per case)")
@@ -444,13 +478,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     heldout = args.holdout or args.set != "derivation"
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
-        sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2}
+        sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2,
+                "heldout3": HELDOUT3}
         cases = collect(r, sets["heldout" if args.holdout else args.set], Path(tmp), args.cache)
     t = Thresholds()
     print(f"defaults: {t}\n")
     print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
           f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
-          f" {'dir':>7}")
+          f" {'dir':>7} {'edge+/-':>10}")
     wrong = 0
     results = []
     for scene, vname, kind, e, a in cases:
@@ -463,12 +498,13 @@ def main(argv: list[str] | None = None) -> int:
               f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
               f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
               f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
-              f"{res.direction!s:>7}")
+              f"{res.direction!s:>7} {f'{res.edge_brighter}/{res.edge_darker}':>10}")
     print(f"\n{wrong} wrong of {len(cases)}.  vis>4 / visA: pixels changed by more than 4 levels "
           "and their largest 4-connected area, with no tolerance; env: largest difference\n"
           "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
           "pixels over interior_level after the best direction dir; area: their largest\n"
-          "cluster; blob: largest opened blob over blob_level\n")
+          "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
+          "above / below the range, outside axis-aligned runs\n")
     if heldout or args.no_sweep:
         seen = [(s, v, k, res) for (s, v, k, e, a), (_, _, _, res) in zip(cases, results)
                 if k == "benign" or visible(e, a)[1] >= MIN_HOLE_PIXELS]
@@ -503,8 +539,10 @@ def main(argv: list[str] | None = None) -> int:
               f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}")
     print("  each regression: how far over its nearest limit (1.0 = at the limit)")
     for s, v, k, rr in reg:
+        many, few = max(rr.edge_brighter, rr.edge_darker), min(rr.edge_brighter, rr.edge_darker)
+        oneway = many / t.oneway_pixels if few <= t.oneway_share * many else 0.0
         ratio = max(rr.interior_share / t.outlier_share, rr.largest_area / t.area_pixels,
-                    rr.largest_blob / t.blob_pixels)
+                    rr.largest_blob / t.blob_pixels, oneway)
         print(f"    {s:<18} {v:<18} {ratio:7.1f}x")
     return 1 if wrong else 0
 

@@ -180,6 +180,49 @@ def test_gentle_gradient_shift_is_absorbed_at_the_area_level():
     assert compare(img(0.0), img(0.5), area_level=5).largest_area == 0
 
 
+def _rimmed_disc(h: int = 90, w: int = 120, dx: float = 0.0, dy: float = 0.0,
+                 rim_gain: float = 1.0) -> np.ndarray:
+    """A dark disc on light grey whose outer 2 px carry a steep lit rim (a back-lit tube's
+    silhouette), sampled at pixel centres offset by (dx, dy): every rim pixel is edge zone."""
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    r = np.hypot(x + 0.5 - dx - w / 2, y + 0.5 - dy - h / 2)
+    R = 0.4 * h
+    t = np.clip((r - (R - 2.0)) / 2.0, 0, 1)  # 0 inside, 1 at the silhouette
+    rim = np.where(t > 0, 60 + 150 * t ** 2, 20) * rim_gain
+    shade = np.where(r < R, rim, 230)
+    img = np.stack([shade, np.where(r < R, 0.5 * shade, shade), np.where(r < R, 0.4 * shade,
+                                                                         shade)], axis=2)
+    return np.rint(img).astype(np.uint8)
+
+
+def test_one_way_change_of_thin_rims_fails_and_their_displacement_passes():
+    e = _rimmed_disc()
+    moved = compare(e, _rimmed_disc(dx=0.25, dy=0.1))
+    assert moved.passed, moved.summary()
+    assert moved.edge_brighter > 0 and moved.edge_darker > 0  # a displacement: both ways
+    # The rim 5% darker (kd -0.05 on a back-lit silhouette): all in the tolerated edge zone,
+    # no interior area, no blob; only its one-way direction gives it away.
+    dim = compare(e, _rimmed_disc(rim_gain=0.95))
+    assert not dim.passed and "edge px are darker" in dim.reason, dim.summary()
+    assert dim.largest_area < dim.thresholds.area_pixels and dim.largest_blob == 0
+    assert dim.edge_brighter == 0 and dim.edge_darker >= dim.thresholds.oneway_pixels
+    assert compare(e, _rimmed_disc(rim_gain=0.95), oneway_share=0.0, oneway_pixels=10**6).passed
+
+
+def test_axis_aligned_sub_pixel_face_appearing_is_not_one_way():
+    # A box seen square-on: after a quarter-pixel move its grazing side face, thinner than a
+    # pixel, is sampled along the whole vertical silhouette at once, all one way.
+    e = np.full((120, 100, 3), 255, np.uint8)
+    e[10:110, 40:70] = (120, 60, 40)  # the front face
+    a = e.copy()
+    a[10:110, 39] = (60, 30, 20)  # the side face's column appears
+    res = compare(e, a)
+    assert res.passed, res.summary()
+    assert res.edge_darker == 0 and res.largest_blob == 0
+    counted = compare(e, a, line_pixels=0)  # counted, the column would fail as one-way
+    assert not counted.passed and counted.edge_darker == 100, counted.summary()
+
+
 def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
     e = _ramp()
     a = e.copy()

@@ -17,7 +17,18 @@ shininess change does), so edges and interiors are judged apart:
       rim); what a displacement leaves unexplained alternates in sign, so it stays small.
    b) Scattered outliers: more than `outlier_share` of the interior further than
       `interior_level` outside the range.
-3. Blob rule, on edges too: the difference outside the other image's +-`shift` px envelope
+3. One-way edge rule: the edge zone is tolerated pixel by pixel, but a displacement moves
+   content both ways there (a silhouette advances on one side and retreats on the other, a
+   thin highlight shifts), so what the 2x2 range leaves unexplained comes in both signs. A
+   coefficient change (kd -0.05 darkening lit rims, n +25% narrowing highlights on thin
+   tubes) moves every changed edge pixel the same way. Fails when `oneway_pixels` or more
+   edge pixels lie more than `area_level` outside the range on one side and at most
+   `oneway_share` of that number on the other.
+   Neither this rule nor the area rule counts pixels on straight horizontal or vertical
+   lines of `line_pixels` px or more and at most 2 px thick: a face thinner than a pixel
+   along an axis-aligned edge (a box seen square-on, a sheet seen edge-on) appears or
+   vanishes along its whole length at once, one way, under a sub-pixel displacement.
+4. Blob rule, on edges too: the difference outside the other image's +-`shift` px envelope
    (any direction, per pixel); its 4-connected blobs above `blob_level`, after a 3x3 opening
    that drops the 1-2 px wide lines silhouettes leave, fail at `blob_pixels` or more: a
    geometry regression (a missing cell).
@@ -49,6 +60,9 @@ class Thresholds:
     outlier_share: float = 0.005
     area_level: int = 2
     area_pixels: int = 32
+    oneway_pixels: int = 32
+    oneway_share: float = 0.1
+    line_pixels: int = 8
     blob_level: int = 20
     blob_pixels: int = 16
 
@@ -70,6 +84,8 @@ class CompareResult:
     max_interior_diff: int  # after the best global displacement direction
     direction: tuple[int, int]  # (dy, dx): actual(p) samples expected towards p + t (dy, dx)
     largest_area: int  # largest 4-connected same-signed interior area over area_level
+    edge_brighter: int  # edge px over area_level above the range (outside axis-aligned runs)
+    edge_darker: int  # ... and below it
     largest_blob: int  # largest blob of d > blob_level after the 3x3 opening
     passed: bool
     reason: str
@@ -88,7 +104,7 @@ class CompareResult:
 
     def brief(self) -> str:
         return (f"share {100 * self.interior_share:.3f} area {self.largest_area} "
-                f"blob {self.largest_blob}")
+                f"edge +{self.edge_brighter}/-{self.edge_darker} blob {self.largest_blob}")
 
     def summary(self) -> str:
         """The numbers and the verdict, as lines a person reads."""
@@ -106,6 +122,9 @@ class CompareResult:
              f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
              f"max {self.max_interior_diff}; largest same-signed area over {t.area_level} "
              f"levels {self.largest_area} px (fails at {t.area_pixels})"),
+            (f"  edge pixels over {t.area_level} levels outside the range: {self.edge_brighter} "
+             f"brighter, {self.edge_darker} darker (fails if the larger is >= "
+             f"{t.oneway_pixels} and the smaller <= {100 * t.oneway_share:g}% of it)"),
             (f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
              f"(fails at {t.blob_pixels})"),
         ]
@@ -330,6 +349,28 @@ def label(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return labels.reshape(h, w), np.bincount(inverse).astype(np.int64)
 
 
+def _run_lengths(mask: np.ndarray) -> np.ndarray:
+    """Per pixel, the length of the horizontal run of set pixels it belongs to (0 if unset)."""
+    h, w = mask.shape
+    pad = np.zeros((h, w + 2), np.int8)
+    pad[:, 1:-1] = mask
+    d = np.diff(pad, axis=1).reshape(-1)  # (h, w + 1): +1 at a run's start, -1 after it
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    mark = np.zeros(d.size + 1, np.int64)
+    mark[starts] += stops - starts
+    mark[stops] -= stops - starts
+    return np.cumsum(mark[:-1]).reshape(h, w + 1)[:, :w] * mask
+
+
+def axis_lines(mask: np.ndarray, n: int, thickness: int = 2) -> np.ndarray:
+    """Pixels of `mask` on a straight horizontal or vertical line at least `n` px long and at
+    most `thickness` px thick: a sub-pixel face along an axis-aligned edge."""
+    if n <= 0:
+        return np.zeros(mask.shape, bool)
+    along, across = _run_lengths(mask), _run_lengths(mask.T).T
+    return ((along >= n) & (across <= thickness)) | ((across >= n) & (along <= thickness))
+
+
 def _largest(mask: np.ndarray) -> tuple[int, np.ndarray]:
     labels, sizes = label(mask)
     if sizes.size == 0:
@@ -376,9 +417,18 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     pos, neg = signed_directional(pe, pa, direction)
     area, area_mask = 0, np.zeros((h, w), bool)
     for m in (pos > t.area_level, neg > t.area_level):
-        n_area, m_area = _largest(m & interior)
+        m = m & interior
+        n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels))
         if n_area > area:
             area, area_mask = n_area, m_area
+    # Edges: one-way change (a displacement moves content both ways).
+    oneway = []
+    for m in (pos > t.area_level, neg > t.area_level):
+        m = m & edges
+        oneway.append(m & ~axis_lines(m, t.line_pixels))
+    brighter, darker = int(oneway[0].sum()), int(oneway[1].sum())
+    many, few = max(brighter, darker), min(brighter, darker)
+    oneway_fail = many >= t.oneway_pixels and few <= t.oneway_share * many
     big = d > t.blob_level
     opened = dilate(erode(big, 1), 1) & big
     blob_size, blob = _largest(opened)
@@ -392,12 +442,17 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     if area >= t.area_pixels:
         reasons.append(f"a coherent interior area of {area} px differs by more than "
                        f"{t.area_level} levels, all one way (fails at {t.area_pixels} px)")
+    if oneway_fail:
+        way = "darker" if darker > brighter else "brighter"
+        reasons.append(f"{many} edge px are {way} by more than {t.area_level} levels and only "
+                       f"{few} the other way (a displacement moves both ways; fails at "
+                       f"{t.oneway_pixels} px with at most {100 * t.oneway_share:g}% opposite)")
     passed = not reasons
     if passed:
         reason = (f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
                   f"{t.interior_level} levels, largest cluster {area} px, largest blob "
-                  f"{blob_size} px: all below the limits; {int((edges & over).sum())} edge px "
-                  "tolerated")
+                  f"{blob_size} px, edge change {brighter} brighter / {darker} darker: all "
+                  f"within the limits; {int((edges & over).sum())} edge px tolerated")
     else:
         reason = "; ".join(reasons)
     return CompareResult(
@@ -405,8 +460,10 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
         edge_pixels=int(edges.sum()), tolerated_edge_pixels=int((edges & over).sum()),
         interior_pixels=n_int, interior_failing=n_fail, interior_share=share,
         max_interior_diff=int(d_int[interior].max()) if n_int else 0, direction=direction,
-        largest_area=area, largest_blob=blob_size, passed=passed, reason=reason,
-        diff=np.where(interior, d_int, d), edges=edges, failing=failing | area_mask, blob=blob)
+        largest_area=area, edge_brighter=brighter, edge_darker=darker, largest_blob=blob_size,
+        passed=passed, reason=reason, diff=np.where(interior, d_int, d), edges=edges,
+        failing=failing | area_mask | (oneway[0] | oneway[1] if oneway_fail else False),
+        blob=blob)
 
 
 # --------------------------------------------------------------------------- the diff picture
@@ -473,6 +530,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             ("outlier_share", "allowed share of failing interior pixels"),
             ("area_level", "level of the signed coherent-area test"),
             ("area_pixels", "a same-signed interior area this large fails"),
+            ("oneway_pixels", "this many edge pixels changed one way fail"),
+            ("oneway_share", "... when at most this share of that changed the other way"),
+            ("line_pixels", "axis-aligned lines (<= 2 px thick) this long are not counted"),
             ("blob_level", "a blob's difference level"),
             ("blob_pixels", "a blob this large fails")):
         default = getattr(t, name)
