@@ -1,6 +1,7 @@
 """Derive `viewer compare`'s thresholds from measured benign variants and regressions.
 
-    .venv/bin/python benchmarks/compare_thresholds.py [--set derivation|heldout] [--cache DIR]
+    .venv/bin/python benchmarks/compare_thresholds.py [--set SET[,SET...]] [--cache DIR]
+        [--no-sweep] [--plot PNG]
 
 Renders each scene (MSAA off) and its variants, prints each variant's statistics under the
 default thresholds, then sweeps every threshold alone (the others at their defaults) and
@@ -11,10 +12,12 @@ Benign (must pass): re-render, sub-ulp light direction change, triangle order pe
 Regressions (must fail): n +25%, light moved 5 degrees, one missing triangle that covers
 dozens of pixels, kd -0.05, Gouraud instead of Phong.
 
-Two sets: --set derivation (the default; thresholds are swept on it) and --set heldout
-(other meshes, cameras, lights, sizes, MSAA, backgrounds; only judged). --cache DIR keeps the
-rendered pairs so a re-run of the rule takes seconds. Triangle order keeps the relative order
-of coincident cells (see shuffle_cells).
+Sets: derivation (the default; thresholds are swept on it), heldout, heldout2, heldout3
+(other meshes, cameras, lights, sizes, MSAA, backgrounds; only judged; see each set's
+comment for when it was made and looked at). --cache DIR keeps the rendered pairs so a
+re-run of the rule takes seconds; --plot writes every pair's margin by variant (the README's
+docs/compare.png). Triangle order keeps the relative order of coincident cells (see
+shuffle_cells).
 
 tests/test_compare.py imports `variants` from here, so the suite checks the same cases.
 """
@@ -464,36 +467,101 @@ def collect(renderer, cases, folder: Path, cache: Path | None = None):
     return out
 
 
+SET_NAMES = ("derivation", "heldout", "heldout2", "heldout3")
+
+
+def margin(res, t) -> float:
+    """The pair's largest statistic over its limit (the rule fails at >= 1)."""
+    many, few = max(res.edge_brighter, res.edge_darker), min(res.edge_brighter, res.edge_darker)
+    oneway = many / t.oneway_pixels if few <= t.oneway_share * many else 0.0
+    return max(res.interior_share / t.outlier_share, res.largest_area / t.area_pixels,
+               res.largest_blob / t.blob_pixels, oneway)
+
+
+def plot(rows, t, path: Path) -> Path:
+    """One dot per pair: its margin (log scale) by variant, benign vs regression, per set;
+    the regressions nobody can see (no 36 px area changed by > 4 levels) hollow."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(BENIGN) + ["n +25%", "light 5 deg", "missing triangle", "kd -0.05",
+                            "other shading"]
+    sets = list(dict.fromkeys(r[0] for r in rows))
+    colours = dict(zip(SET_NAMES, ("tab:gray", "tab:blue", "tab:orange", "tab:green")))
+    floor = 0.01
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    rng = np.random.default_rng(0)
+    for k, set_name in enumerate(sets):
+        for set_, variant, kind, res, seen in rows:
+            if set_ != set_name:
+                continue
+            v = "other shading" if " for " in variant else variant
+            x = names.index(v) + (k - (len(sets) - 1) / 2) * 0.18 + rng.uniform(-0.04, 0.04)
+            y = max(margin(res, t), floor)
+            c = colours.get(set_name, "k")
+            ax.scatter([x], [y], s=14, marker="o" if kind == "benign" else "^",
+                       facecolors=c if (kind == "benign" or seen) else "none", edgecolors=c,
+                       linewidths=0.8)
+    for set_name in sets:
+        ax.scatter([], [], s=14, color=colours.get(set_name, "k"), label=set_name)
+    ax.axhline(1.0, color="red", lw=1)
+    ax.axvline(len(BENIGN) - 0.5, color="k", lw=0.5)
+    ax.set_yscale("log")
+    ax.set_ylim(floor * 0.7, None)
+    ax.set_xticks(range(len(names)), names, rotation=25, ha="right", fontsize=8)
+    ax.set_ylabel("largest statistic / its limit (fails at >= 1)")
+    ax.set_title("viewer compare: benign variants (circles) must stay below the red line, "
+                 "regressions (triangles) above;\nhollow: a regression nobody can see; "
+                 f"{floor} = nothing measured", fontsize=9)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     from viewer.api import Renderer
     from viewer.compare import Thresholds, compare
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("derivation", "heldout", "heldout2", "heldout3"),
-                    default="derivation",
-                    help="which cases (sweeps only on the derivation set)")
+    ap.add_argument("--set", default="derivation",
+                    help="which cases: " + ", ".join(SET_NAMES) + ", or several joined by "
+                    "commas (sweeps only on the derivation set alone)")
+    ap.add_argument("--plot", type=Path, help="write each pair's margin by variant as a PNG")
     ap.add_argument("--holdout", action="store_true", help="the same as --set heldout")
     ap.add_argument("--cache", type=Path, help="keep rendered pairs here (.npz per case)")
     ap.add_argument("--no-sweep", action="store_true", help="verdicts and margins only")
     args = ap.parse_args(argv)
-    heldout = args.holdout or args.set != "derivation"
+    chosen = ["heldout"] if args.holdout else args.set.split(",")
+    unknown = [c for c in chosen if c not in SET_NAMES]
+    if unknown:
+        ap.error(f"unknown set {unknown[0]!r}: choose from {', '.join(SET_NAMES)}")
+    heldout = chosen != ["derivation"]
+    sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2,
+            "heldout3": HELDOUT3}
+    cases, of_set = [], []
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
-        sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2,
-                "heldout3": HELDOUT3}
-        cases = collect(r, sets["heldout" if args.holdout else args.set], Path(tmp), args.cache)
+        for name in chosen:
+            got = collect(r, sets[name], Path(tmp), args.cache)
+            cases += got
+            of_set += [name] * len(got)
     t = Thresholds()
     print(f"defaults: {t}\n")
     print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
           f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
           f" {'dir':>7} {'edge+/-':>10}")
     wrong = 0
-    results = []
+    results, seen_by = [], []
     for scene, vname, kind, e, a in cases:
         res = compare(e, a, t)
         results.append((scene, vname, kind, res))
         ok = res.passed == (kind == "benign")
         wrong += not ok
         vis, vis_area = visible(e, a)
+        seen_by.append(vis_area >= MIN_HOLE_PIXELS)
         print(f"{scene:<24} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
               f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
               f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
@@ -504,10 +572,13 @@ def main(argv: list[str] | None = None) -> int:
           "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
           "pixels over interior_level after the best direction dir; area: their largest\n"
           "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
-          "above / below the range, outside axis-aligned runs\n")
+          "above / below the range, off axis-aligned thin lines\n")
+    if args.plot:
+        rows = [(st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by)]
+        print(f"plot: {plot(rows, t, args.plot)}\n")
     if heldout or args.no_sweep:
-        seen = [(s, v, k, res) for (s, v, k, e, a), (_, _, _, res) in zip(cases, results)
-                if k == "benign" or visible(e, a)[1] >= MIN_HOLE_PIXELS]
+        seen = [(s, v, k, res) for (s, v, k, res), sb in zip(results, seen_by)
+                if k == "benign" or sb]
         bad = [x for x in seen if x[3].passed != (x[2] == "benign")]
         print(f"counting only regressions a person sees (a connected area of at least "
               f"{MIN_HOLE_PIXELS} px changed by more than 4 levels): {len(bad)} wrong of "

@@ -16,6 +16,7 @@ from PIL import Image
 
 from viewer.compare import (
     Thresholds,
+    axis_lines,
     compare,
     directional_diff,
     label,
@@ -122,6 +123,34 @@ def test_label_matches_bfs_on_random_masks(seed):
     m = np.random.default_rng(seed).random((50, 70)) < 0.55
     _, sizes = label(m)
     assert sorted(sizes.tolist()) == _bfs_sizes(m)
+
+
+def _run_lengths_by_loops(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel, its horizontal and vertical run lengths, by walking each row and column."""
+    h, w = mask.shape
+    rows, cols = np.zeros((h, w), int), np.zeros((h, w), int)
+    for out, m in ((rows, mask), (cols.T, mask.T)):
+        for y in range(m.shape[0]):
+            x = 0
+            while x < m.shape[1]:
+                end = x
+                while end < m.shape[1] and m[y, end]:
+                    end += 1
+                out[y, x:end] = end - x
+                x = max(end, x + 1)
+    return rows, cols
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_axis_lines_match_run_lengths_walked_by_loops(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        h, w = rng.integers(1, 30, 2)
+        mask = rng.random((h, w)) < rng.uniform(0.1, 0.95)
+        n = int(rng.integers(1, 12))
+        rows, cols = _run_lengths_by_loops(mask)
+        expected = ((rows >= n) & (cols <= 2)) | ((cols >= n) & (rows <= 2))
+        assert np.array_equal(axis_lines(mask, n), expected)
 
 
 def test_label_empty_and_full():

@@ -116,7 +116,7 @@ class CompareResult:
              f"{self.max_shifted_diff} outside the +-{t.shift} px envelope"),
             (f"  edges: {self.edge_pixels} px (jump > {t.edge_level}, dilated "
              f"{t.edge_radius} px); {self.tolerated_edge_pixels} of them differ by > "
-             f"{t.interior_level} (tolerated)"),
+             f"{t.interior_level} (tolerated one by one)"),
             (f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
              f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
              f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
@@ -349,26 +349,35 @@ def label(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return labels.reshape(h, w), np.bincount(inverse).astype(np.int64)
 
 
-def _run_lengths(mask: np.ndarray) -> np.ndarray:
-    """Per pixel, the length of the horizontal run of set pixels it belongs to (0 if unset)."""
-    h, w = mask.shape
-    pad = np.zeros((h, w + 2), np.int8)
-    pad[:, 1:-1] = mask
-    d = np.diff(pad, axis=1).reshape(-1)  # (h, w + 1): +1 at a run's start, -1 after it
-    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    mark = np.zeros(d.size + 1, np.int64)
-    mark[starts] += stops - starts
-    mark[stops] -= stops - starts
-    return np.cumsum(mark[:-1]).reshape(h, w + 1)[:, :w] * mask
+def _in_run(mask: np.ndarray, n: int, axis: int) -> np.ndarray:
+    """Pixels of `mask` in a run of at least `n` set pixels along `axis` (boolean window AND,
+    then OR back over the window: 2n passes, no per-run work)."""
+    m = np.moveaxis(mask, axis, 1)
+    w = m.shape[1]
+    if n > w:
+        return np.zeros(mask.shape, bool)
+    starts = m[:, :w - n + 1].copy()
+    for k in range(1, n):
+        starts &= m[:, k:w - n + 1 + k]
+    out = np.zeros(m.shape, bool)
+    for k in range(n):
+        out[:, k:w - n + 1 + k] |= starts
+    return np.moveaxis(out, 1, axis)
 
 
 def axis_lines(mask: np.ndarray, n: int, thickness: int = 2) -> np.ndarray:
     """Pixels of `mask` on a straight horizontal or vertical line at least `n` px long and at
     most `thickness` px thick: a sub-pixel face along an axis-aligned edge."""
-    if n <= 0:
-        return np.zeros(mask.shape, bool)
-    along, across = _run_lengths(mask), _run_lengths(mask.T).T
-    return ((along >= n) & (across <= thickness)) | ((across >= n) & (along <= thickness))
+    out = np.zeros(mask.shape, bool)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if n <= 0 or not rows.size:
+        return out
+    box = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]  # nothing outside is set
+    m = mask[box]
+    along, across = _in_run(m, n, 1), _in_run(m, n, 0)
+    thick_along, thick_across = _in_run(m, thickness + 1, 1), _in_run(m, thickness + 1, 0)
+    out[box] = (along & ~thick_across) | (across & ~thick_along)
+    return out
 
 
 def _largest(mask: np.ndarray) -> tuple[int, np.ndarray]:
@@ -418,7 +427,9 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     area, area_mask = 0, np.zeros((h, w), bool)
     for m in (pos > t.area_level, neg > t.area_level):
         m = m & interior
-        n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels))
+        n_area, m_area = _largest(m)
+        if n_area >= t.area_pixels:  # would fail: is it more than straight thin lines?
+            n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels))
         if n_area > area:
             area, area_mask = n_area, m_area
     # Edges: one-way change (a displacement moves content both ways).
@@ -470,7 +481,7 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
 
 DIFF_GAIN = 8
 EDGE_COLOR = (255, 200, 0)  # tolerated edge pixel (yellow)
-FAIL_COLOR = (255, 0, 0)  # failing interior pixel (red)
+FAIL_COLOR = (255, 0, 0)  # failing interior pixel, area, one-way edge pixel (red)
 BLOB_COLOR = (0, 160, 255)  # the largest blob (blue)
 
 
