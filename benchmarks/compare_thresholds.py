@@ -426,7 +426,7 @@ def judged(res, t) -> bool:
     few = min(res.edge_brighter, res.edge_darker)
     return not (res.largest_blob >= t.blob_pixels or res.interior_share > t.outlier_share
                 or res.largest_area >= t.area_pixels
-                or (many >= t.oneway_pixels and few <= t.oneway_share * many))
+                or (many >= max(t.oneway_pixels, 1) and few <= t.oneway_share * many))
 
 
 def case_label(case) -> str:
@@ -473,9 +473,50 @@ SET_NAMES = ("derivation", "heldout", "heldout2", "heldout3")
 def margin(res, t) -> float:
     """The pair's largest statistic over its limit (the rule fails at >= 1)."""
     many, few = max(res.edge_brighter, res.edge_darker), min(res.edge_brighter, res.edge_darker)
-    oneway = many / t.oneway_pixels if few <= t.oneway_share * many else 0.0
+    oneway = many / t.oneway_pixels if many and few <= t.oneway_share * many else 0.0
     return max(res.interior_share / t.outlier_share, res.largest_area / t.area_pixels,
                res.largest_blob / t.blob_pixels, oneway)
+
+
+def tables(rows, t) -> str:
+    """The README's tables: wrong counts per set, and each variant's numbers per set."""
+    sets = list(dict.fromkeys(r[0] for r in rows))
+    names = list(BENIGN) + ["n +25%", "light 5 deg", "missing triangle", "kd -0.05",
+                            "other shading"]
+    out = ["| set | pairs | wrong | wrong, visible regressions only |", "|---|---|---|---|"]
+    for set_name in sets:
+        mine = [r for r in rows if r[0] == set_name]
+        wrong = [r for r in mine if r[3].passed != (r[2] == "benign")]
+        counted = [r for r in mine if r[2] == "benign" or r[4]]
+        out.append(f"| {set_name} | {len(mine)} | {len(wrong)} | "
+                   f"{sum(r in wrong for r in counted)} of {len(counted)} |")
+    out += ["", "| variant | " + " | ".join(sets) + " |", "|---" * (len(sets) + 1) + "|"]
+    for name in names:
+        cells = []
+        for set_name in sets:
+            mine = [r for r in rows if r[0] == set_name
+                    and ("other shading" if " for " in r[1] else r[1]) == name]
+            if not mine:
+                cells.append("-")
+            elif mine[0][2] == "benign":
+                res = [r[3] for r in mine]
+                ways = [min(x.edge_brighter, x.edge_darker) / max(x.edge_brighter, x.edge_darker)
+                        for x in res if max(x.edge_brighter, x.edge_darker) >= t.oneway_pixels]
+                cells.append(
+                    f"{sum(x.passed for x in res)}/{len(res)} pass; max area "
+                    f"{max(x.largest_area for x in res)}, share "
+                    f"{max(100 * x.interior_share for x in res):.2f} %, blob "
+                    f"{max(x.largest_blob for x in res)}, one-way "
+                    + (f"min {100 * min(ways):.0f} % other way" if ways else "none"))
+            else:
+                seen = [r[3] for r in mine if r[4]]
+                hidden = len(mine) - len(seen)
+                low = min((margin(x, t) for x in seen), default=float("nan"))
+                cells.append(f"{sum(not x.passed for x in seen)}/{len(seen)} fail"
+                             + (f" (+{hidden} invisible)" if hidden else "")
+                             + f"; min {low:.1f}x limit")
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 def plot(rows, t, path: Path) -> Path:
@@ -573,8 +614,9 @@ def main(argv: list[str] | None = None) -> int:
           "pixels over interior_level after the best direction dir; area: their largest\n"
           "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
           "above / below the range, off axis-aligned thin lines\n")
+    rows = [(st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by)]
+    print(tables(rows, t) + "\n")
     if args.plot:
-        rows = [(st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by)]
         print(f"plot: {plot(rows, t, args.plot)}\n")
     if heldout or args.no_sweep:
         seen = [(s, v, k, res) for (s, v, k, res), sb in zip(results, seen_by)
@@ -610,11 +652,7 @@ def main(argv: list[str] | None = None) -> int:
               f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}")
     print("  each regression: how far over its nearest limit (1.0 = at the limit)")
     for s, v, k, rr in reg:
-        many, few = max(rr.edge_brighter, rr.edge_darker), min(rr.edge_brighter, rr.edge_darker)
-        oneway = many / t.oneway_pixels if few <= t.oneway_share * many else 0.0
-        ratio = max(rr.interior_share / t.outlier_share, rr.largest_area / t.area_pixels,
-                    rr.largest_blob / t.blob_pixels, oneway)
-        print(f"    {s:<18} {v:<18} {ratio:7.1f}x")
+        print(f"    {s:<18} {v:<18} {margin(rr, t):7.1f}x")
     return 1 if wrong else 0
 
 

@@ -252,6 +252,23 @@ def test_axis_aligned_sub_pixel_face_appearing_is_not_one_way():
     assert not counted.passed and counted.edge_darker == 100, counted.summary()
 
 
+def test_gentle_change_on_an_axis_gradient_is_an_area_not_lines():
+    # A vertical gradient of 0.3 levels/row darkened by 3 levels over a soft window: after
+    # rounding, the pixels more than area_level outside come out as 1 px horizontal stripes,
+    # but the change under them is one broad area (measured on the support, > 0 levels).
+    y, x = np.mgrid[0:200, 0:300].astype(float)
+    window = (np.clip((x - 40) / 30, 0, 1) * np.clip((260 - x) / 30, 0, 1)
+              * np.clip((y - 20) / 20, 0, 1) * np.clip((180 - y) / 20, 0, 1))
+    v = 60 + 0.3 * y
+    grey = lambda z: np.repeat(np.rint(z)[:, :, None], 3, 2).astype(np.uint8)
+    res = compare(grey(v), grey(v - 3.0 * window))
+    assert not res.passed and res.largest_area >= res.thresholds.area_pixels, res.summary()
+    stripes = np.zeros((9, 40), bool)
+    stripes[::2, 5:35] = True  # thin lines with nothing between them
+    assert axis_lines(stripes, 8).sum() == 5 * 30
+    assert axis_lines(stripes, 8, support=np.ones_like(stripes)).sum() == 0
+
+
 def test_single_outliers_pass_and_a_hole_fails_as_a_blob():
     e = _ramp()
     a = e.copy()

@@ -44,7 +44,7 @@ def test_fanned_non_convex_polygon_is_ear_clipped_without_overlap():
     z = np.array([0.0, 0.0, 1.0])
     assert (doubled_areas(L_SHAPE, cells, z) < 0).any()  # the reader's fan folds over
     assert folded_fans(L_SHAPE, cells) == [(0, 4)]
-    fixed, n = refan(L_SHAPE, cells)
+    fixed, n, _ = refan(L_SHAPE, cells)
     assert n == 1 and fixed.shape == cells.shape
     a = doubled_areas(L_SHAPE, fixed, z)
     assert (a >= 0).all()  # wound like the polygon: nothing folded, so nothing overlaps
@@ -73,11 +73,40 @@ def test_convex_curved_and_ring_fans_are_left_alone():
     assert folded_fans(bent, fan(6)) == []
 
 
+def test_next_face_chained_from_the_same_corner_does_not_hide_the_fold():
+    # The L shape, then a quad in another plane listed from the same first corner and
+    # starting on the L's last edge: the reader's cells chain on, but the fold is still found.
+    nodes = np.r_[L_SHAPE, [[3, 0, 1], [3, 1, 1]]]
+    cells = np.r_[fan(6), [[0, 5, 6], [0, 6, 7]]]
+    assert fan_runs(cells) == [(0, 6)]  # one chain by indices alone
+    assert folded_fans(nodes, cells) == [(0, 4)]
+    fixed, n, _ = refan(nodes, cells)
+    assert n == 1 and np.array_equal(fixed[4:], cells[4:])
+    assert (doubled_areas(nodes, fixed[:4], np.array([0.0, 0.0, 1.0])) >= 0).all()
+
+
+def test_huge_folded_polygon_is_left_fanned_with_one_warning(tmp_path, capfd):
+    # A comb with 2 x 150 teeth corners: folded when fanned from its first corner.
+    teeth = 150
+    top = [[2 * k + dx, 2.0 if dx else 1.0, 0.0] for k in range(teeth) for dx in (0, 1)]
+    corners = np.array([[2.0 * teeth, 0.0, 0.0]] + top[::-1] + [[0.0, 0.0, 0.0]])
+    n = len(corners)
+    assert n > 256
+    obj = tmp_path / "comb.obj"
+    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                   + "f " + " ".join(str(i + 1) for i in range(n)) + "\n")
+    assert folded_fans(corners, fan(n)) == [(0, n - 2)]
+    geo = load_geometry(obj)
+    err = capfd.readouterr().err
+    assert geo.refanned == 0 and err.count("\n") == 1
+    assert "1 non-convex polygon faces with more than 256 corners left fan-triangulated" in err
+
+
 def test_self_intersecting_polygon_keeps_its_fan():
     # A planar polygon whose boundary crosses itself: no ear-clipping exists; keep the file's.
     bow = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [1, -1, 0], [0, 2, 0]], float)
     cells = fan(5)
-    fixed, n = refan(bow, cells)
+    fixed, n, _ = refan(bow, cells)
     assert n == 0 and np.array_equal(fixed, cells)
 
 

@@ -365,18 +365,28 @@ def _in_run(mask: np.ndarray, n: int, axis: int) -> np.ndarray:
     return np.moveaxis(out, 1, axis)
 
 
-def axis_lines(mask: np.ndarray, n: int, thickness: int = 2) -> np.ndarray:
+def axis_lines(mask: np.ndarray, n: int, thickness: int = 2,
+               support: np.ndarray | None = None) -> np.ndarray:
     """Pixels of `mask` on a straight horizontal or vertical line at least `n` px long and at
-    most `thickness` px thick: a sub-pixel face along an axis-aligned edge."""
+    most `thickness` px thick across: a sub-pixel face along an axis-aligned edge.
+
+    Thickness is measured on `support` (a superset of `mask`, default `mask`): a broad, gentle
+    change whose pixels over a threshold come out as 1 px stripes is thick in its support.
+    """
+    mask = np.asarray(mask, bool)
+    support = mask if support is None else np.asarray(support, bool) | mask
     out = np.zeros(mask.shape, bool)
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if n <= 0 or not rows.size:
         return out
-    box = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]  # nothing outside is set
-    m = mask[box]
+    # Nothing outside the mask's box is set; the support's thickness needs a margin of it.
+    r0, r1 = max(rows[0] - thickness, 0), rows[-1] + thickness + 1
+    c0, c1 = max(cols[0] - thickness, 0), cols[-1] + thickness + 1
+    m, sup = mask[r0:r1, c0:c1], support[r0:r1, c0:c1]
     along, across = _in_run(m, n, 1), _in_run(m, n, 0)
-    thick_along, thick_across = _in_run(m, thickness + 1, 1), _in_run(m, thickness + 1, 0)
-    out[box] = (along & ~thick_across) | (across & ~thick_along)
+    thick_along, thick_across = (_in_run(sup, thickness + 1, 1) & m,
+                                 _in_run(sup, thickness + 1, 0) & m)
+    out[r0:r1, c0:c1] = (along & ~thick_across) | (across & ~thick_along)
     return out
 
 
@@ -425,21 +435,19 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     share = n_fail / n_int if n_int else 0.0
     pos, neg = signed_directional(pe, pa, direction)
     area, area_mask = 0, np.zeros((h, w), bool)
-    for m in (pos > t.area_level, neg > t.area_level):
-        m = m & interior
-        n_area, m_area = _largest(m)
-        if n_area >= t.area_pixels:  # would fail: is it more than straight thin lines?
-            n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels))
+    for sign in (pos, neg):
+        m = (sign > t.area_level) & interior
+        n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels, support=sign > 0))
         if n_area > area:
             area, area_mask = n_area, m_area
     # Edges: one-way change (a displacement moves content both ways).
     oneway = []
-    for m in (pos > t.area_level, neg > t.area_level):
-        m = m & edges
-        oneway.append(m & ~axis_lines(m, t.line_pixels))
+    for sign in (pos, neg):
+        m = (sign > t.area_level) & edges
+        oneway.append(m & ~axis_lines(m, t.line_pixels, support=sign > 0))
     brighter, darker = int(oneway[0].sum()), int(oneway[1].sum())
     many, few = max(brighter, darker), min(brighter, darker)
-    oneway_fail = many >= t.oneway_pixels and few <= t.oneway_share * many
+    oneway_fail = many >= max(t.oneway_pixels, 1) and few <= t.oneway_share * many
     big = d > t.blob_level
     opened = dilate(erode(big, 1), 1) & big
     blob_size, blob = _largest(opened)

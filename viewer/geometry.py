@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError, warn
-from .polygons import refan
+from .polygons import MAX_CORNERS, refan
 
 # Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
 # at the scene origin's distance) are one node.
@@ -568,7 +568,12 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         if cell_colors is not None:
             cell_colors = cell_colors[finite]
     # --- a non-convex polygon face fanned by the reader folds over itself: ear-clip it
-    cells, refanned = refan(nodes, cells)
+    with np.errstate(all="ignore"):  # extents are checked (one clear line) further down
+        cells, refanned, too_large = refan(nodes, cells)
+    if too_large:
+        warn(f"{name}: {too_large} non-convex polygon faces with more than {MAX_CORNERS} "
+             "corners left fan-triangulated (they overlap themselves); triangulate them in "
+             "a modeller")
     # Keep only the nodes cells use (NaN nodes no cell references must not poison bounds).
     used = np.zeros(n_nodes, bool)
     used[cells.reshape(-1)] = True

@@ -24,15 +24,28 @@ import numpy as np
 PLANAR = 1e-6
 # Orientations below this share of |edge|^2 count as collinear (a straight corner).
 STRAIGHT = 1e-12
+# Folded polygons with more corners than this are left fanned (ear-clipping is quadratic and
+# runs in Python); build() says how many with one warning line.
+MAX_CORNERS = 256
 
 
-def _runs(cells: np.ndarray, min_cells: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def _runs(cells: np.ndarray, min_cells: int = 3,
+          nodes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Chained fan ranges; with `nodes`, a chain is also cut where the next cell leaves the
+    previous one's plane (the next face, starting at the same corner, is not this polygon)."""
     empty = np.zeros(0, np.int64)
     if len(cells) < min_cells:
         return empty, empty
     link = (cells[1:, 0] == cells[:-1, 0]) & (cells[1:, 1] == cells[:-1, 2])
     if not link.any():
         return empty, empty
+    if nodes is not None:
+        i = np.flatnonzero(link)
+        c = nodes[cells[i, 0]]
+        u, v, w = nodes[cells[i, 1]] - c, nodes[cells[i, 2]] - c, nodes[cells[i + 1, 2]] - c
+        det = np.einsum("ij,ij->i", u, np.cross(v, w))
+        scale = np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1) * np.linalg.norm(w, axis=1)
+        link[i[np.abs(det) > PLANAR * scale]] = False
     edges = np.diff(np.r_[0, link.astype(np.int8), 0])
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) + 1  # link ranges
     keep = stops - starts >= min_cells
@@ -49,13 +62,9 @@ def _polygon(cells: np.ndarray, start: int, stop: int) -> np.ndarray:
     return np.r_[run[0, 0], run[0, 1], run[:, 2]]
 
 
-def folded_fans(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int]]:
-    """The fan runs that are planar polygons with a folded-over cell (see the module doc).
-
-    Screened for all runs at once (vector areas, plane distances and orientation signs by
-    reduceat); the per-run check of repeated corners runs only on the folded ones.
-    """
-    starts, stops = _runs(cells)
+def _folded(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """(start, stop, vector area) of the folded fans; see folded_fans."""
+    starts, stops = _runs(cells, nodes=nodes)
     if not len(starts):
         return []
     lengths = stops - starts
@@ -79,33 +88,46 @@ def folded_fans(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int]]:
         start, stop = int(starts[k]), int(stops[k])
         poly = _polygon(cells, start, stop)
         if len(np.unique(poly)) == len(poly):  # else a ring around a node: not one polygon
-            out.append((start, stop))
+            out.append((start, stop, area[k]))
     return out
+
+
+def folded_fans(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int]]:
+    """The fan runs that are planar polygons with a folded-over cell (see the module doc).
+
+    Screened for all runs at once (vector areas, plane distances and orientation signs by
+    reduceat); the per-run check of repeated corners runs only on the folded ones.
+    """
+    return [(start, stop) for start, stop, _ in _folded(nodes, cells)]
 
 
 def ear_clip(points: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
     """Triangles (k, 3) of local corner indices of a simple planar polygon, wound like it.
 
     Straight corners become zero-area cells (kept, so neighbours sharing the corner see no
-    T-junction). None if the polygon is not simple (no ear left).
+    T-junction). None if the polygon is not simple (edges cross, or no ear is left: a
+    keyhole whose bridge repeats a position). Plain Python floats: a polygon has few corners.
     """
     axis = int(np.argmax(np.abs(normal)))
     u, v = [(1, 2), (2, 0), (0, 1)][axis]
     xy = points[:, [u, v]].astype(np.float64)
     if normal[axis] < 0:
         xy = xy[:, ::-1]  # counter-clockwise in the projection, like the polygon's normal
-    scale = float(np.ptp(xy, axis=0).max()) ** 2
-    eps = STRAIGHT * scale
-    idx = list(range(len(xy)))
-    tris: list[tuple[int, int, int]] = []
-
-    def cross(a: int, b: int, c: int) -> float:
-        (ax, ay), (bx, by), (cx, cy) = xy[a], xy[b], xy[c]
-        return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
+    eps = STRAIGHT * float(np.ptp(xy, axis=0).max()) ** 2
     if not _simple(xy, eps):
         return None
+    X, Y = xy[:, 0].tolist(), xy[:, 1].tolist()
 
+    def cross(a: int, b: int, c: int) -> float:
+        return (X[b] - X[a]) * (Y[c] - Y[a]) - (Y[b] - Y[a]) * (X[c] - X[a])
+
+    def inside(a: int, b: int, c: int, p: int) -> bool:
+        if (X[p], Y[p]) in ((X[a], Y[a]), (X[c], Y[c])):
+            return False
+        return cross(a, b, p) >= -eps and cross(b, c, p) >= -eps and cross(c, a, p) >= -eps
+
+    idx = list(range(len(X)))
+    tris: list[tuple[int, int, int]] = []
     while len(idx) > 3:
         m = len(idx)
         for k in range(m):
@@ -113,23 +135,37 @@ def ear_clip(points: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
             turn = cross(a, b, c)
             if turn < -eps:
                 continue  # reflex corner
-            if turn > eps and any(
-                    cross(a, b, p) >= -eps and cross(b, c, p) >= -eps and cross(c, a, p) >= -eps
-                    and not (np.array_equal(xy[p], xy[a]) or np.array_equal(xy[p], xy[c]))
-                    for p in idx if p not in (a, b, c)):
+            if turn > eps and any(inside(a, b, c, p) for p in idx if p != a and p != b and p != c):
                 continue  # another corner lies in this ear
             tris.append((a, b, c))
             del idx[k]
             break
         else:
             return None
-    tris.append(tuple(idx))
+    tris.append((idx[0], idx[1], idx[2]))
     return np.asarray(tris, np.int64)
 
 
 def _simple(xy: np.ndarray, eps: float) -> bool:
-    """No two non-adjacent edges cross properly (vectorised over all edge pairs)."""
+    """No two non-adjacent edges cross properly (all edge pairs at once; plain Python for the
+    few corners most faces have, where numpy's call overhead would dominate)."""
     n = len(xy)
+    if n <= 32:
+        X, Y = xy[:, 0].tolist(), xy[:, 1].tolist()
+
+        def side(p: int, q: int, r: int) -> float:
+            return (X[q] - X[p]) * (Y[r] - Y[p]) - (Y[q] - Y[p]) * (X[r] - X[p])
+
+        for i in range(n):
+            i2 = (i + 1) % n
+            for j in range(i + 2, n if i else n - 1):
+                j2 = (j + 1) % n
+                d1, d2 = side(i, i2, j), side(i, i2, j2)
+                if (d1 > eps and d2 < -eps) or (d1 < -eps and d2 > eps):
+                    d3, d4 = side(j, j2, i), side(j, j2, i2)
+                    if (d3 > eps and d4 < -eps) or (d3 < -eps and d4 > eps):
+                        return False
+        return True
     a, b = xy, np.roll(xy, -1, axis=0)
     i, j = np.triu_indices(n, 2)
     keep = (j - i) % n != n - 1  # the last edge is adjacent to the first
@@ -145,21 +181,23 @@ def _simple(xy: np.ndarray, eps: float) -> bool:
     return not crossing.any()
 
 
-def refan(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, int]:
-    """`cells` with each folded fan replaced by an ear-clipping of its polygon, and how many
-    polygons were re-triangulated (the cell count and order are otherwise unchanged)."""
-    runs = folded_fans(nodes, cells)
+def refan(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """`cells` with each folded fan replaced by an ear-clipping of its polygon; how many
+    polygons were re-triangulated, and how many folded ones were left fanned because they
+    have more than MAX_CORNERS corners (the cell count and order are otherwise unchanged)."""
+    runs = _folded(nodes, cells)
     if not runs:
-        return cells, 0
+        return cells, 0, 0
     out = cells.copy()
-    fixed = 0
-    for start, stop in runs:
+    fixed = too_large = 0
+    for start, stop, normal in runs:
+        if stop - start + 2 > MAX_CORNERS:
+            too_large += 1
+            continue
         poly = _polygon(cells, start, stop)
-        p = nodes[poly]
-        normal = np.cross(p[1:-1] - p[0], p[2:] - p[0]).sum(axis=0)
-        tris = ear_clip(p, normal)
+        tris = ear_clip(nodes[poly], normal)
         if tris is None or len(tris) != stop - start:
             continue
         out[start:stop] = poly[tris]
         fixed += 1
-    return out, fixed
+    return out, fixed, too_large
