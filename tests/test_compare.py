@@ -300,6 +300,8 @@ def test_size_mismatch_and_unusable_input(tmp_path):
     (tmp_path / "t.png").write_text("not a png")
     with pytest.raises(ViewerError, match="not an image"):
         load_image(tmp_path / "t.png")
+    with pytest.raises(ViewerError, match="not an image: it is empty"):
+        compare(np.zeros((0, 0, 3), np.uint8), np.zeros((0, 0, 3), np.uint8))
 
 
 def test_rgb_equals_opaque_rgba():

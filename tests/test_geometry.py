@@ -387,6 +387,22 @@ def test_nan_colours_are_dropped_with_one_warning(capfd):
     assert len(err) == 1 and "nancolor.obj" in err[0] and "colours" in err[0]
 
 
+def test_face_colours_of_polygon_faces_are_dropped_with_one_warning(tmp_path, capfd):
+    # trimesh keeps 2 face colours for the 6 triangles of a hexagon and a quad: which colour
+    # belongs to which cell is lost, so the colours are dropped (they used to become node
+    # colours of the wrong length, silently).
+    ply = tmp_path / "colored_polygons.ply"
+    ply.write_text("ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
+                   "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                   "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+                   "2 1 0\n1 1 0\n1 2 0\n0 2 0\n0 0 0\n2 0 0\n3 0 0\n3 1 0\n"
+                   "6 0 1 2 3 4 5 255 0 0\n4 0 5 6 7 0 0 255\n")
+    geo = load_geometry(ply)
+    err = capfd.readouterr().err.strip().splitlines()
+    assert geo.node_colors is None and len(geo.cells) == 6 and len(geo.nodes) == 8
+    assert len(err) == 1 and "2 face colours for 6 cells" in err[0]
+
+
 def test_finite_colours_are_kept(capfd):
     geo = load_geometry(MESHES / "cycloidal.ply")
     assert geo.node_colors is not None and np.isfinite(geo.node_colors).all()

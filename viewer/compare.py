@@ -164,6 +164,8 @@ def _as_image(x, what: str) -> np.ndarray:
     if a.ndim != 3 or a.shape[2] not in (3, 4) or a.dtype != np.uint8:
         raise ViewerError(f"{what}: not an image: expected (H, W, 3|4) uint8, "
                           f"got {a.dtype} {a.shape}")
+    if a.shape[0] == 0 or a.shape[1] == 0:
+        raise ViewerError(f"{what}: not an image: it is empty ({a.shape[1]}x{a.shape[0]})")
     return a
 
 

@@ -557,6 +557,16 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
                "fewer than 3 distinct nodes": 0}
     node_colors = raw.node_colors if use_file_colors else None
     cell_colors = raw.cell_colors if use_file_colors else None
+    if cell_colors is not None and len(cell_colors) != n_cells:
+        # trimesh keeps one colour per polygon face but splits (and regroups) the faces into
+        # triangles, so the colours no longer say which cell is which.
+        warn(f"{name}: {len(cell_colors)} face colours for {n_cells} cells (polygon faces "
+             "split into triangles); file colours dropped")
+        cell_colors = None
+    if node_colors is not None and len(node_colors) != n_nodes:
+        warn(f"{name}: {len(node_colors)} node colours for {n_nodes} nodes; file colours "
+             "dropped")
+        node_colors = None
     if (node_colors is not None or cell_colors is not None) and (
             raw.colors_nonfinite or not np.isfinite(node_colors if node_colors is not None
                                                     else cell_colors).all()):
