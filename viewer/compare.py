@@ -84,7 +84,7 @@ class CompareResult:
     max_interior_diff: int  # after the best global displacement direction
     direction: tuple[int, int]  # (dy, dx): actual(p) samples expected towards p + t (dy, dx)
     largest_area: int  # largest 4-connected same-signed interior area over area_level
-    edge_brighter: int  # edge px over area_level above the range (outside axis-aligned runs)
+    edge_brighter: int  # edge px over area_level above the range (off axis-aligned lines)
     edge_darker: int  # ... and below it
     largest_blob: int  # largest blob of d > blob_level after the 3x3 opening
     passed: bool

@@ -3,7 +3,8 @@
 Robust by construction: every threshold is relative to the mesh's extent, soups are merged
 by position before node normals are averaged, nodes at one position share one normal, and
 nodes whose adjacent cell normals cancel fall back to their largest adjacent cell's normal.
-Everything is vectorised (no Python loop over cells or nodes).
+Everything is vectorised (no Python loop over cells or nodes; polygons.py ear-clips the
+corners of folded polygon faces, and only those, in Python).
 """
 
 from __future__ import annotations
@@ -563,10 +564,6 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         warn(f"{name}: {len(cell_colors)} face colours for {n_cells} cells (polygon faces "
              "split into triangles); file colours dropped")
         cell_colors = None
-    if node_colors is not None and len(node_colors) != n_nodes:
-        warn(f"{name}: {len(node_colors)} node colours for {n_nodes} nodes; file colours "
-             "dropped")
-        node_colors = None
     if (node_colors is not None or cell_colors is not None) and (
             raw.colors_nonfinite or not np.isfinite(node_colors if node_colors is not None
                                                     else cell_colors).all()):

@@ -68,8 +68,8 @@ def _folded(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int, np.nda
     if not len(starts):
         return []
     lengths = stops - starts
-    rows = np.repeat(starts - np.r_[0, np.cumsum(lengths)[:-1]], lengths) + np.arange(lengths.sum())
-    offsets = np.r_[0, np.cumsum(lengths)[:-1]]
+    offsets = np.r_[0, np.cumsum(lengths)[:-1]]  # each run's first row among `rows`
+    rows = np.repeat(starts - offsets, lengths) + np.arange(lengths.sum())
     run_of = np.repeat(np.arange(len(starts)), lengths)
     c, p1, p2 = (nodes[cells[rows, k]] for k in range(3))
     tri = np.cross(p1 - c, p2 - c)  # the fan cells' doubled vector areas
@@ -147,38 +147,24 @@ def ear_clip(points: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
 
 
 def _simple(xy: np.ndarray, eps: float) -> bool:
-    """No two non-adjacent edges cross properly (all edge pairs at once; plain Python for the
-    few corners most faces have, where numpy's call overhead would dominate)."""
+    """No two non-adjacent edges cross properly (plain Python floats: at most MAX_CORNERS
+    corners reach here, where numpy's per-call overhead would dominate)."""
     n = len(xy)
-    if n <= 32:
-        X, Y = xy[:, 0].tolist(), xy[:, 1].tolist()
+    X, Y = xy[:, 0].tolist(), xy[:, 1].tolist()
 
-        def side(p: int, q: int, r: int) -> float:
-            return (X[q] - X[p]) * (Y[r] - Y[p]) - (Y[q] - Y[p]) * (X[r] - X[p])
+    def side(p: int, q: int, r: int) -> float:
+        return (X[q] - X[p]) * (Y[r] - Y[p]) - (Y[q] - Y[p]) * (X[r] - X[p])
 
-        for i in range(n):
-            i2 = (i + 1) % n
-            for j in range(i + 2, n if i else n - 1):
-                j2 = (j + 1) % n
-                d1, d2 = side(i, i2, j), side(i, i2, j2)
-                if (d1 > eps and d2 < -eps) or (d1 < -eps and d2 > eps):
-                    d3, d4 = side(j, j2, i), side(j, j2, i2)
-                    if (d3 > eps and d4 < -eps) or (d3 < -eps and d4 > eps):
-                        return False
-        return True
-    a, b = xy, np.roll(xy, -1, axis=0)
-    i, j = np.triu_indices(n, 2)
-    keep = (j - i) % n != n - 1  # the last edge is adjacent to the first
-    i, j = i[keep], j[keep]
-
-    def side(p, q, r):
-        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
-
-    d1, d2 = side(a[i], b[i], a[j]), side(a[i], b[i], b[j])
-    d3, d4 = side(a[j], b[j], a[i]), side(a[j], b[j], b[i])
-    crossing = (((d1 > eps) & (d2 < -eps)) | ((d1 < -eps) & (d2 > eps))) & \
-               (((d3 > eps) & (d4 < -eps)) | ((d3 < -eps) & (d4 > eps)))
-    return not crossing.any()
+    for i in range(n):
+        i2 = (i + 1) % n
+        for j in range(i + 2, n if i else n - 1):  # the last edge is adjacent to the first
+            j2 = (j + 1) % n
+            d1, d2 = side(i, i2, j), side(i, i2, j2)
+            if (d1 > eps and d2 < -eps) or (d1 < -eps and d2 > eps):
+                d3, d4 = side(j, j2, i), side(j, j2, i2)
+                if (d3 > eps and d4 < -eps) or (d3 < -eps and d4 > eps):
+                    return False
+    return True
 
 
 def refan(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, int, int]:
