@@ -25,7 +25,7 @@ def torus_knot(p: int = 2, q: int = 3, n_u: int = 360, n_v: int = 32, tube: floa
     v = np.linspace(0.0, 2.0 * np.pi, n_v, endpoint=False)
     ring = np.cos(v)[None, :, None] * nrm[:, None] + np.sin(v)[None, :, None] * bin_[:, None]
     nodes = (c[:, None] + tube * ring).reshape(-1, 3)
-    from viewer.exact import periodic_grid_cells
+    from viewer.checking.exact import periodic_grid_cells
 
     cells = periodic_grid_cells(n_u, n_v)
     return nodes, cells

@@ -152,9 +152,10 @@ HOLE_LEVEL = 24  # ... each changed by more than this
 
 def base_scene(name: str, size: tuple[int, int], folder: Path):
     """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
-    from viewer import api
-    from viewer import scene as sc
-    from viewer.renderer import load_scene_geometry, resolve_frame
+    from viewer.rendering.frame import resolved_scene
+from viewer.scene.overrides import apply_overrides
+    from viewer.scene import spec as sc
+    from viewer.rendering.frame import load_scene_geometry, resolve_frame
 
     if name in ("knot", "knot-close"):
         s = sc.load(None)
@@ -175,9 +176,9 @@ def base_scene(name: str, size: tuple[int, int], folder: Path):
         s = sc.scene_for_mesh(path)
     else:
         raise ValueError(name)
-    s = api.apply_overrides(s, size=size, samples=0)
+    s = apply_overrides(s, size=size, samples=0)
     loaded = load_scene_geometry(s)
-    s = api.resolved_scene(s, resolve_frame(s, loaded))
+    s = resolved_scene(s, resolve_frame(s, loaded))
     if name == "knot-close":  # the same eye, a narrower view: cells cover dozens of pixels
         s = dataclasses.replace(s, camera=dataclasses.replace(s.camera, fov=10.0))
     return s, loaded
@@ -252,7 +253,7 @@ def _mesh_arrays(scene):
     polygon faces triangulated as the renderer reads them: folded fans ear-clipped)."""
     import trimesh
 
-    from viewer.polygons import refan
+    from viewer.geometry.polygons import refan
 
     m = trimesh.load(scene.meshes[0].path, process=False, force="mesh")
     colors = None
@@ -263,7 +264,7 @@ def _mesh_arrays(scene):
 
 
 def _write_mesh(path: Path, nodes: np.ndarray, cells: np.ndarray, colors=None) -> Path:
-    from viewer.reference import write_ply
+    from viewer.checking.reference import write_ply
 
     return write_ply(path, nodes, cells, colors)
 
@@ -291,7 +292,7 @@ def shuffle_cells(cells: np.ndarray, seed: int) -> np.ndarray:
 
 def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
     """Front-facing cells with the largest projected pixel area (occlusion checked later)."""
-    from viewer.camera import frame
+    from viewer.rendering.camera import frame
 
     r = scene.render
     view = frame(scene.camera, np.zeros(3), 1.0, r.width / r.height)
@@ -320,7 +321,7 @@ def _orbit(scene, az: float, el: float):
 
 def _light_setup(scene, kind: str):
     """Other lights than the default one: a point light near the eye, or two coloured ones."""
-    from viewer.scene import Light
+    from viewer.scene.spec import Light
 
     eye, target, f, right, up = _camera_basis(scene)
     dist = np.linalg.norm(eye - target)
@@ -395,7 +396,7 @@ def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int
 
 def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[int, int]:
     """Ground truth without any tolerance: (pixels changed by > level, largest such area)."""
-    from viewer.compare import label
+    from viewer.checking.compare import label
 
     m = np.abs(expected.astype(int) - actual).max(axis=2) > level
     _, sizes = label(m)
@@ -564,8 +565,8 @@ def plot(rows, t, path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from viewer.api import Renderer
-    from viewer.compare import Thresholds, compare
+    from viewer.rendering.renderer import Renderer
+    from viewer.checking.compare import Thresholds, compare
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", default="derivation",

@@ -32,10 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer import scene as sc
-from viewer.plan import MeshPlan
-from viewer.programs import ProgramKey
-from viewer.renderer import Renderer, resolve_frame, uniform_values, write_uniforms
+from viewer.scene import spec as sc
+from viewer.rendering.plan import MeshPlan
+from viewer.rendering.programs import ProgramKey
+from viewer.rendering.renderer import Renderer
+from viewer.rendering.frame import resolve_frame
+from viewer.rendering.uniforms import uniform_values, write_uniforms
 
 DIR = sc.Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 
@@ -192,7 +194,7 @@ def main() -> None:
     size = tuple(int(x) for x in a.size.split("x"))
     with tempfile.TemporaryDirectory() as tmp:
         path = write_sphere(Path(tmp))
-        from viewer.geometry import load_geometry
+        from viewer.geometry.mesh import load_geometry
 
         g = load_geometry(path)
         print(f"mesh: icosphere(subdivisions=8): {len(g.nodes):,} nodes, {len(g.cells):,} cells;"

@@ -12,7 +12,7 @@ MESHES = ROOT.parent / "shared" / "meshes"
 
 @pytest.fixture(scope="session")
 def renderer():
-    from viewer.api import Renderer
+    from viewer.rendering.renderer import Renderer
 
     r = Renderer(backend="egl")
     yield r

@@ -12,8 +12,12 @@ import sys
 import numpy as np
 import pytest
 
-from viewer import accuracy, camera, exact
-from viewer.scene import Camera, Material
+from viewer.checking import accuracy
+
+from viewer.rendering import camera
+
+from viewer.checking import exact
+from viewer.scene.spec import Camera, Material
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 MESHES = ROOT.parent / "shared" / "meshes"

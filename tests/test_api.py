@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 import viewer
-from viewer import api
+from viewer.rendering.frame import resolved_scene
+from viewer.scene.overrides import apply_overrides
 from viewer.errors import SceneError, ViewerError
-from viewer.renderer import resolve_frame
-from viewer.scene import tomllib
+from viewer.rendering.frame import resolve_frame
+from viewer.scene.spec import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT.parent / "shared" / "meshes"
@@ -98,7 +99,7 @@ def test_renderer_reuses_context_programs_and_uploads(renderer):
         n_geo = len(r.geometry_cache)
         assert n_geo == 2
         # Many frames of one scene: a camera orbit. Nothing new is compiled or loaded.
-        s = api.apply_overrides(scenes[1], shading="phong", size=(64, 48), samples=0)
+        s = apply_overrides(scenes[1], shading="phong", size=(64, 48), samples=0)
         loaded = r.load(s)
         base = resolve_frame(s, loaded)
         frames = []
@@ -138,11 +139,11 @@ def test_library_errors_are_viewer_errors(renderer, tmp_path):
 
 
 def test_resolved_scene_rerenders_identically(renderer):
-    s = api.apply_overrides(viewer.load(None), eye=(1.0, 2.0, 5.0), **SMALL)
+    s = apply_overrides(viewer.load(None), eye=(1.0, 2.0, 5.0), **SMALL)
     loaded = renderer.load(s)
     frame = resolve_frame(s, loaded, "gouraud")
     a = renderer.render(s, frame=frame)
-    explicit = api.resolved_scene(s, frame)
+    explicit = resolved_scene(s, frame)
     assert explicit.lights == frame.lights and explicit.camera.near == frame.view.near
     assert np.array_equal(a, renderer.render(explicit))
 

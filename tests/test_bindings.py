@@ -7,7 +7,8 @@ import subprocess
 import sys
 
 from conftest import ROOT
-from viewer import bindings, state
+from viewer.surfaces import bindings
+from viewer.surfaces import state
 
 # The issue's list, written out here independently of the table.
 ISSUE = {
@@ -65,7 +66,7 @@ def test_readme_key_table_is_the_generated_one():
 
 
 def test_markdown_command_line():
-    r = subprocess.run([sys.executable, "-m", "viewer.bindings", "--markdown"],
+    r = subprocess.run([sys.executable, "-m", "viewer.surfaces.bindings", "--markdown"],
                        capture_output=True, text=True, check=True)
     assert r.stdout.strip() == bindings.markdown()
     rows = [line for line in r.stdout.splitlines() if line.startswith("| `")]

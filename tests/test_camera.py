@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from pyrr import matrix44
 
-from viewer import camera as cam
+from viewer.rendering import camera as cam
 from viewer.errors import SceneError
-from viewer.scene import Camera
+from viewer.scene.spec import Camera
 
 RNG = np.random.default_rng(7)
 

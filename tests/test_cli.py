@@ -15,8 +15,8 @@ import pytest
 from PIL import Image
 
 import viewer
-from viewer.offscreen import LABEL_HEIGHT
-from viewer.scene import tomllib  # tomllib or, before 3.11, tomli
+from viewer.surfaces.offscreen import LABEL_HEIGHT
+from viewer.scene.spec import tomllib  # tomllib or, before 3.11, tomli
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT.parent / "shared" / "meshes"

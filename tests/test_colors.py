@@ -7,7 +7,7 @@ import colorsys
 
 import pytest
 
-from viewer.colors import hsv_to_rgb, parse_color
+from viewer.scene.colors import hsv_to_rgb, parse_color
 from viewer.errors import SceneError
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from viewer.compare import (
+from viewer.checking.compare import (
     Thresholds,
     axis_lines,
     compare,
@@ -24,7 +24,7 @@ from viewer.compare import (
     shift_tolerant_diff,
 )
 from viewer.errors import ViewerError
-from viewer.offscreen import LABEL_HEIGHT
+from viewer.surfaces.offscreen import LABEL_HEIGHT
 
 ROOT = Path(__file__).resolve().parents[1]
 pytest_plugins = ["pytester"]

@@ -9,9 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from viewer import camera as cam
-from viewer.controller import ORBIT_RAD_PER_PX, POLE_MARGIN, ZOOM_STEP, Controller
-from viewer.scene import Camera
+from viewer.rendering import camera as cam
+from viewer.surfaces.controller import ORBIT_RAD_PER_PX, POLE_MARGIN, ZOOM_STEP, Controller
+from viewer.scene.spec import Camera
 
 CENTRE = np.array([1.0, 2.0, -3.0])
 RADIUS = 0.5

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from conftest import MESHES
 
-from viewer import model
+from viewer.checking import model
 from viewer.errors import MeshError
-from viewer.geometry import load_geometry
-from viewer.scene import Material, MeshSpec, Render, Scene
+from viewer.geometry.mesh import load_geometry
+from viewer.scene.spec import Material, MeshSpec, Render, Scene
 
 METHODS = ("flat", "gouraud", "phong")
 FILES = sorted(p.name for p in MESHES.iterdir()

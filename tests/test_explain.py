@@ -40,7 +40,7 @@ def buffers(text: str) -> dict[str, int]:
 
 @pytest.fixture(scope="module")
 def default_counts() -> tuple[int, int]:
-    from viewer.geometry import load_geometry
+    from viewer.geometry.mesh import load_geometry
 
     g = load_geometry(ASSETS / "default.ply")
     return len(g.nodes), len(g.cells)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from test_programs import EQUIVALENCE, base_scene, equivalence_case
 
-from viewer import programs
-from viewer.api import Renderer
-from viewer.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
-from viewer.renderer import resolve_frame
+from viewer.rendering import programs
+from viewer.rendering.renderer import Renderer
+from viewer.rendering.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
+from viewer.rendering.frame import resolve_frame
 
 # --------------------------------------------------------------------------- text (no GPU)
 

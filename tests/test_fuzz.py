@@ -18,8 +18,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from viewer.errors import MeshError, SceneError, ViewerError
-from viewer.geometry import load_geometry
-from viewer.scene import parse_scene
+from viewer.geometry.mesh import load_geometry
+from viewer.scene.spec import parse_scene
 
 # VIEWER_FUZZ=2000 explores further (randomised); CI runs the fixed, bounded default.
 _DEEP = int(os.environ.get("VIEWER_FUZZ", "0"))
@@ -221,7 +221,7 @@ def test_scene_parser_accepts_valid_or_refuses_with_one_line(data):
 @settings(max_examples=25, deadline=None, derandomize=True)
 def test_parsed_scenes_resolve_to_finite_matrices(data):
     """Whatever parses also frames: finite view and projection, or one SceneError line."""
-    from viewer import camera as cam
+    from viewer.rendering import camera as cam
 
     try:
         s = parse_scene(data, "fuzz.toml", Path("/tmp"))

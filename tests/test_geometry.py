@@ -17,10 +17,10 @@ import pytest
 import trimesh
 from conftest import MESHES
 
-from viewer import geometry as G
+from viewer.geometry import mesh as G
 from viewer.errors import MeshError
-from viewer.geometry import RawMesh, build, cell_normals, load_geometry, node_normals, read_mesh
-from viewer.plystrips import decode_strips, read_tristrips
+from viewer.geometry.mesh import RawMesh, build, cell_normals, load_geometry, node_normals, read_mesh
+from viewer.geometry.plystrips import decode_strips, read_tristrips
 
 
 def sphere(subdivisions: int = 2) -> trimesh.Trimesh:

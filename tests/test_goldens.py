@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from viewer import reference as ref
-from viewer import scene as sc
-from viewer.model import illuminate, to_pixels
-from viewer.renderer import load_scene_geometry, resolve_frame
+from viewer.checking import reference as ref
+from viewer.scene import spec as sc
+from viewer.checking.model import illuminate, to_pixels
+from viewer.rendering.frame import load_scene_geometry, resolve_frame
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT.parent / "shared" / "meshes"

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from viewer.plan import Terms, mesh_plan
-from viewer.programs import ProgramKey
-from viewer.scene import Light, Material
+from viewer.rendering.plan import Terms, mesh_plan
+from viewer.rendering.programs import ProgramKey
+from viewer.scene.spec import Light, Material
 
 DIR = Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 POINT = Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5))

@@ -15,8 +15,8 @@ from conftest import MESHES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from viewer.geometry import load_geometry
-from viewer.polygons import ear_clip, fan_runs, folded_fans, refan
+from viewer.geometry.mesh import load_geometry
+from viewer.geometry.polygons import ear_clip, fan_runs, folded_fans, refan
 
 
 def newell_area(p: np.ndarray) -> float:

@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from viewer import programs
-from viewer import scene as sc
+from viewer.rendering import programs
+from viewer.scene import spec as sc
 from viewer.errors import ViewerError
-from viewer.plan import MeshPlan, Terms, mesh_plan
-from viewer.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
-from viewer.renderer import resolve_frame, uniform_values
-from viewer.scene import Light, Material
+from viewer.rendering.plan import MeshPlan, Terms, mesh_plan
+from viewer.rendering.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
+from viewer.rendering.frame import resolve_frame
+from viewer.rendering.uniforms import uniform_values
+from viewer.scene.spec import Light, Material
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT.parent / "shared" / "meshes"

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from viewer import reference as ref
-from viewer.camera import View
-from viewer.scene import Light, Material
+from viewer.checking import reference as ref
+from viewer.rendering.camera import View
+from viewer.scene.spec import Light, Material
 
 W, H = 200, 150
 BG = (0.1, 0.2, 0.3)
@@ -263,8 +263,8 @@ def test_gouraud_clamps_after_blending(rendered):
 
 def _gouraud_clamped_first() -> np.ndarray:
     """Pixels of the 'sphere-saturating-light' scene with node values clamped before blending."""
-    from viewer import reference as r
-    from viewer.model import illuminate
+    from viewer.checking import reference as r
+    from viewer.checking.model import illuminate
 
     spec = SCENES["sphere-saturating-light"]
     nodes, cells = spec["meshes"][0][0]()

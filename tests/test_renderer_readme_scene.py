@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from viewer.colors import parse_color
-from viewer.scene import Camera, Light, Material, Render, Transform, parse_scene, tomllib
+from viewer.scene.colors import parse_color
+from viewer.scene.spec import Camera, Light, Material, Render, Transform, parse_scene, tomllib
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from viewer import reference as ref
-from viewer.camera import View
-from viewer.model import illuminate, to_pixels
-from viewer.scene import Camera, Light, Material, MeshSpec, Render, Scene
+from viewer.checking import reference as ref
+from viewer.rendering.camera import View
+from viewer.checking.model import illuminate, to_pixels
+from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
 
 def _scene(path: Path, shading: str, w: int, h: int, camera: Camera, lights,

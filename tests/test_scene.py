@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from viewer import scene as sc
+from viewer.scene import spec as sc
 from viewer.errors import SceneError
-from viewer.scene import Camera, Light, Material, Render, Transform
+from viewer.scene.spec import Camera, Light, Material, Render, Transform
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PLY = ROOT / "assets" / "default.ply"
@@ -245,7 +245,7 @@ def test_transform_order_on_known_points():
 
 
 def test_transform_reaches_the_world_space_nodes(tmp_path):
-    from viewer.renderer import load_scene_geometry
+    from viewer.rendering.frame import load_scene_geometry
 
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     s = load_text(tmp_path, '[mesh]\npath = "tri.obj"\n[mesh.transform]\n'
@@ -257,7 +257,7 @@ def test_transform_reaches_the_world_space_nodes(tmp_path):
 
 
 def test_file_colors_false_drops_the_files_colours(tmp_path):
-    from viewer.renderer import load_scene_geometry
+    from viewer.rendering.frame import load_scene_geometry
 
     glb = ROOT.parent / "shared" / "meshes" / "cubevc.glb"  # per-node colours
     on = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n')

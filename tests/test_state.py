@@ -8,9 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from viewer import camera as cam, model, state as st
-from viewer.plan import Terms
-from viewer.scene import Light, MeshSpec, Render, Scene
+from viewer.rendering import camera as cam
+
+from viewer.checking import model
+
+from viewer.surfaces import state as st
+from viewer.rendering.plan import Terms
+from viewer.scene.spec import Light, MeshSpec, Render, Scene
 
 TWO_LIGHTS = (Light("directional", (0.0, 0.0, -1.0), (1.0, 1.0, 1.0)),
               Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5)))
@@ -126,7 +130,7 @@ def test_snapshot_scene_renders_the_frame(renderer, sphere):
     live = st.render_scene(s, sphere)
     a = renderer.render(live, frame=frame)
     snap = st.snapshot(s, sphere, view, (160, 120))
-    from viewer.scene import load_scene, to_toml
+    from viewer.scene.spec import load_scene, to_toml
 
     path = sphere.meshes[0].path.with_name("snap.toml")
     path.write_text(to_toml(snap))

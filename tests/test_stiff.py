@@ -15,10 +15,10 @@ import pytest
 import trimesh
 from conftest import MESHES
 
-from viewer import model
+from viewer.checking import model
 from viewer.errors import SceneError, ViewerError
-from viewer.renderer import resolve_frame
-from viewer.scene import Light, Material, parse_scene
+from viewer.rendering.frame import resolve_frame
+from viewer.scene.spec import Light, Material, parse_scene
 
 METHODS = ("flat", "gouraud", "phong")
 W, H = 96, 72

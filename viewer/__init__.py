@@ -12,22 +12,22 @@ __version__ = "0.1.0"
 
 __all__ = ["__version__", "Renderer", "render", "load_scene", "load", "compare", "ViewerError"]
 
-from .errors import ViewerError
-from .scene import load, load_scene
+from viewer.errors import ViewerError
+from viewer.scene.spec import load, load_scene
 
 
 def __getattr__(name: str):
     # Heavy pieces import on first use: `import viewer` stays cheap and glfw-free.
     if name == "Renderer":
-        from .api import Renderer
+        from viewer.rendering.renderer import Renderer
 
         return Renderer
     if name == "render":
-        from .api import render
+        from viewer.api import render
 
         return render
     if name == "compare":
-        from .compare import compare
+        from viewer.checking.compare import compare
 
         return compare
     raise AttributeError(name)

@@ -11,15 +11,15 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
-from .errors import ViewerError
+from viewer import __version__
+from viewer.errors import ViewerError
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
-    "show": ("viewer.window", "open a window with keyboard toggles for the model's terms"),
-    "compare": ("viewer.compare", "compare two images: benign differences vs regressions"),
-    "accuracy": ("viewer.accuracy", "error against run time of flat, Gouraud and Phong"),
-    "bench": ("viewer.bench", "benchmarks: cold start, frame time, node normals"),
+    "show": ("viewer.surfaces.window", "open a window with keyboard toggles for the model's terms"),
+    "compare": ("viewer.checking.compare", "compare two images: benign differences vs regressions"),
+    "accuracy": ("viewer.checking.accuracy", "error against run time of flat, Gouraud and Phong"),
+    "bench": ("viewer.checking.bench", "benchmarks: cold start, frame time, node normals"),
 }
 
 

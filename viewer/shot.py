@@ -8,31 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import SceneError, ViewerError
-
-
-def _vec3(text: str) -> tuple[float, float, float]:
-    axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-    if text.lower() in axes:
-        return axes[text.lower()]
-    parts = text.split(",")
-    try:
-        v = tuple(float(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
-    if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
-        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
-    return v  # type: ignore[return-value]
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(p) for p in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 800x600), got {text!r}") from None
-    if not (1 <= w <= 16384 and 1 <= h <= 16384):
-        raise argparse.ArgumentTypeError(f"width and height must be in 1..16384, got {text!r}")
-    return w, h
+from viewer.errors import SceneError, ViewerError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,11 +16,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="PNG to write")
     p.add_argument("--shading", choices=["flat", "gouraud", "phong", "all"],
                    help="shading method; all = the three side by side, labelled")
-    p.add_argument("--size", type=_size, metavar="WxH", help="image size in pixels")
+    p.add_argument("--size", type=size_flag, metavar="WxH", help="image size in pixels")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    p.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="camera position (world)")
-    p.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (world)")
-    p.add_argument("--up", type=_vec3, metavar="X,Y,Z|x|y|z",
+    p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
+    p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
+    p.add_argument("--up", type=vec3_flag, metavar="X,Y,Z|x|y|z",
                    help="up direction; z frames Z-up (CAD) meshes upright")
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto",
@@ -60,9 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
-    from . import api, scene as sc
-    from .offscreen import side_by_side, write_png
-    from .renderer import resolve_frame
+    from viewer.rendering.frame import resolve_frame, resolved_scene
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.overrides import apply_overrides, check_meshes, naming
+    from viewer.scene import spec as sc
+    from viewer.surfaces.offscreen import side_by_side, write_png
 
     out = Path(args.output)
     if out.suffix.lower() != ".png":
@@ -73,31 +51,31 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     base = sc.load(args.input)
     shading = args.shading
-    scene = api.apply_overrides(
+    scene = apply_overrides(
         base, shading=None if shading in (None, "all") else shading, size=args.size,
         samples=args.samples, eye=args.eye, target=args.target, up=args.up, fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None)
-    api.check_meshes(scene)  # before a context is made: a missing mesh fails fast
+    check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
-    r = api.Renderer(backend=args.backend)
+    r = Renderer(backend=args.backend)
     r.check_scene(scene, samples_flag=args.samples is not None)
-    with api.naming(scene):
+    with naming(scene):
         loaded = r.load(scene)
     methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
     images = []
     frame = None
     for m in methods:
-        with api.naming(scene):
+        with naming(scene):
             frame = resolve_frame(scene, loaded, m)
         images.append(r.render(scene, frame=frame))
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     t0 = time.perf_counter()
-    resolved = api.resolved_scene(scene, frame)
+    resolved = resolved_scene(scene, frame)
     text = {"viewer:scene": sc.to_toml(resolved), "viewer:command": shlex.join(args.argv),
             "Software": "viewer"}
     status = 0
     if args.reference:
-        from . import compare
+        from viewer.checking import compare
 
         ref = Path(args.reference)
         if not ref.exists():
@@ -110,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     write_png(out, img, text, compress_level=1)  # speed over bytes (lossless either way)
     r.timings["encode"] = time.perf_counter() - t0
     if args.explain:
-        from .explain import explain
+        from viewer.rendering.explain import explain
 
         r.timings["parse"] = t_parse
         r.timings["total"] = time.perf_counter() - t_start

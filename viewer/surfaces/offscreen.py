@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ViewerError
+from viewer.errors import ViewerError
 
 LABEL_HEIGHT = 28
 

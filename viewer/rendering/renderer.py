@@ -10,154 +10,26 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import camera as cam
-from .errors import SceneError
-from .geometry import Geometry, load_geometry
-from .plan import MeshPlan, Terms, mesh_plan
-from .programs import ProgramCache, ProgramKey, value_items
-from .scene import Light, Scene
+from viewer.rendering import camera as cam
+from viewer.errors import SceneError
+from viewer.geometry.mesh import Geometry
+from viewer.rendering.frame import Frame, Loaded, load_scene_geometry, resolve_frame
+from viewer.rendering.plan import MeshPlan, mesh_plan
+from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
+from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
+from viewer.scene.overrides import apply_overrides, as_scene, check_meshes, naming
+from viewer.scene.spec import Scene
+
+if TYPE_CHECKING:
+    import moderngl
 
 WIRE_COLOR = (0.05, 0.05, 0.05)
 NORMAL_COLOR = (1.0, 0.85, 0.0)
 NORMAL_LENGTH = 0.03  # of the scene's bounding radius
-
-
-@dataclass
-class Loaded:
-    """A scene's meshes in world space, with the scene origin for camera-relative upload."""
-
-    scene: Scene
-    geometries: list[Geometry]
-    centre: np.ndarray
-    radius: float
-    origin: np.ndarray
-    keys: list[tuple]
-
-    @property
-    def extent(self) -> float:
-        return 2.0 * self.radius
-
-
-@dataclass(frozen=True)
-class Frame:
-    """Everything that may change from frame to frame (the window's state)."""
-
-    view: cam.View
-    lights: tuple[Light, ...]
-    shading: str
-    terms: Terms = Terms()
-    materials: tuple | None = None  # per-mesh Material override (window's n, ks keys)
-
-
-def _file_key(spec) -> tuple:
-    p = Path(spec.path)
-    try:
-        st = p.stat()
-        stamp = (st.st_mtime_ns, st.st_size)
-    except OSError:
-        stamp = None
-    return (str(p.resolve()), stamp, spec.transform, spec.normals, spec.material.file_colors)
-
-
-def load_scene_geometry(scene: Scene, cache: dict | None = None,
-                        timings: dict | None = None) -> Loaded:
-    """Load (or reuse) each mesh of the scene in world space."""
-    t0 = time.perf_counter()
-    geos, keys = [], []
-    for spec in scene.meshes:
-        key = _file_key(spec)
-        geo = cache.get(key) if cache is not None else None
-        if geo is None:
-            m = None if spec.transform.is_identity else spec.transform.matrix()
-            geo = load_geometry(spec.path, m, use_file_colors=spec.material.file_colors,
-                                file_normals=(spec.normals == "file"))
-            if cache is not None:
-                cache[key] = geo
-        geos.append(geo)
-        keys.append(key)
-    if len(geos) == 1:  # the general case below, without a second pass over the nodes
-        centre, radius = geos[0].bounding_sphere()
-    else:
-        lo = np.min([g.nodes.min(axis=0) for g in geos], axis=0)
-        hi = np.max([g.nodes.max(axis=0) for g in geos], axis=0)
-        centre = (lo + hi) * 0.5
-        radius = 0.0
-        for g in geos:
-            c, r = g.bounding_sphere()
-            radius = max(radius, float(np.linalg.norm(c - centre)) + r)
-    if timings is not None:
-        timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
-    return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys)
-
-
-def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:
-    """The scene's initial frame: its camera framed on the bounds and its lights resolved."""
-    r = scene.render
-    view = cam.frame(scene.camera, loaded.centre, loaded.radius, r.width / r.height)
-    lights = scene.lights if scene.lights is not None else cam.default_lights(view)
-    return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
-
-
-def _mat_bytes(m: np.ndarray) -> bytes:
-    return np.ascontiguousarray(m.T, dtype="f4").tobytes()
-
-
-def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
-                   extent: float, lights: list[Light] | None = None) -> dict[str, object]:
-    """The program's uniforms for one mesh (`lights` in the order of the light arrays).
-
-    Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
-    Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
-    d = dict(defines)
-    node_color = "HAS_NODE_COLOR" in d
-    f64 = np.asarray
-    Ia = f64(ambient, np.float64)
-    base = np.zeros(3)
-    if "HAS_EMISSION" in d:
-        base += f64(material.emission, np.float64)
-    if "HAS_AMBIENT" in d and not node_color:
-        base += material.ka * f64(material.ambient_color, np.float64) * Ia
-    kd_C = material.kd * (np.ones(3) if node_color else f64(material.diffuse_color, np.float64))
-    ks_C = material.ks * f64(material.specular_color, np.float64)
-    view = frame.view
-    values: dict[str, object] = {
-        "u_base": tuple(base), "u_ka_Ia": tuple(material.ka * Ia), "u_n": material.n,
-        "u_eye": tuple(view.eye - origin), "u_to_viewer": tuple(-view.forward),
-        "u_tiny2": (1e-7 * extent) ** 2,
-    }
-    if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
-        lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
-    for kind, prefix in (("directional", "u_dir"), ("point", "u_point")):
-        ls = [light for light in lights if light.type == kind]
-        if not ls or not int(d.get("NUM_DIR_LIGHTS" if kind == "directional"
-                                   else "NUM_POINT_LIGHTS", 0)):
-            continue
-        I = np.asarray([light.intensity for light in ls], np.float64)
-        values[f"{prefix}_diffuse"] = (I * kd_C).astype("f4").tobytes()
-        values[f"{prefix}_specular"] = (I * ks_C).astype("f4").tobytes()
-        vec = np.asarray([light.vector for light in ls], np.float64)
-        if kind == "directional":
-            L = -vec / np.linalg.norm(vec, axis=1, keepdims=True)
-            values["u_dir_L"] = L.astype("f4").tobytes()
-        else:
-            values["u_point_pos"] = (vec - origin).astype("f4").tobytes()
-    return values
-
-
-def write_uniforms(prog, values: dict[str, object], active=None) -> None:
-    """Set the uniforms the program has active (the compiler drops unused ones); `active`:
-    their names, if known (`name in prog` scans the program's members)."""
-    if active is None:
-        active = frozenset(prog)
-    for name, v in values.items():
-        if name in active:
-            if isinstance(v, bytes):
-                prog[name].write(v)
-            else:
-                prog[name].value = v
 
 
 @dataclass
@@ -217,6 +89,13 @@ class Target:
 class Renderer:
     """Keeps a GL context, its program cache and uploaded meshes; renders many frames.
 
+        with Renderer() as r:
+            img = r.render("mesh.ply", shading="flat", size=(640, 480))
+
+    Without `ctx` it makes its own headless context (EGL or OSMesa, `backend`) and releases
+    it with `release()`; the window passes its own. Programs are compiled once per variant
+    (`r.programs.compiled`), meshes uploaded once.
+
     `freeze_after`: once a mesh has been drawn this many times in a row with the same
     program and the same material and light values, it is drawn with a program that has
     those values compiled in as constants (the camera stays a uniform, so an orbit keeps
@@ -224,9 +103,11 @@ class Renderer:
     one draw (a screenshot) never pays the extra compile. 0 turns it off.
     """
 
-    def __init__(self, ctx=None, backend: str = "auto", freeze_after: int = 2) -> None:
+    def __init__(self, ctx: moderngl.Context | None = None, backend: str = "auto",
+                 freeze_after: int = 2) -> None:
+        self._owns_ctx = ctx is None  # a context we made is ours to release
         if ctx is None:
-            from . import contexts
+            from viewer.rendering import contexts
 
             ctx = contexts.create(backend)
         self.ctx = ctx
@@ -267,18 +148,45 @@ class Renderer:
             self._targets = {key: t}
         return t
 
-    def render(self, scene: Scene, shading: str | None = None, frame: Frame | None = None
-               ) -> np.ndarray:
-        """One call: scene -> (H, W, 3) uint8 (RGBA when the background is "none")."""
-        loaded = self.load(scene)
-        frame = frame or resolve_frame(scene, loaded, shading)
-        r = scene.render
-        target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-        self.draw(loaded, frame, target.fbo)
+    def make_current(self) -> None:
+        """Several renderers may live in one process: draw into this one's context."""
+        self.ctx.__enter__()  # moderngl makes the context current; we never "exit" it
+
+    def check_scene(self, scene: Scene, samples_flag: bool = False) -> None:
+        """What only the context can say: is the MSAA count supported?"""
+        try:
+            self.check_samples(scene.render.samples)
+        except SceneError as e:
+            if samples_flag:
+                raise SceneError(str(e).replace("render.samples:", "--samples:", 1)) from None
+            with naming(scene):
+                raise
+
+    def render(self, scene: Scene | str | Path | None = None, shading: str | None = None,
+               frame: Frame | None = None, **overrides: Any) -> np.ndarray:
+        """Scene, scene file, mesh file or None (the default scene) -> (H, W, 3) uint8, row 0
+        at the top; (H, W, 4) when the background is "none". Keywords override the scene as
+        the CLI's flags do (`size=(w, h)`, `samples`, `eye`, ...)."""
+        s = apply_overrides(as_scene(scene), shading=shading, **overrides)
+        self.make_current()
+        with naming(s):
+            check_meshes(s)
+            self.check_scene(s, samples_flag="samples" in overrides)
+            loaded = self.load(s)
+            frame = frame or resolve_frame(s, loaded)
+            r = s.render
+            target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+            self.draw(loaded, frame, target.fbo)
         t0 = time.perf_counter()
         img = target.read(alpha=r.background is None)
         self.timings["read-back"] = self.timings.get("read-back", 0.0) + time.perf_counter() - t0
         return img
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
     # ------------------------------------------------------------------ the draw path
 
@@ -325,7 +233,7 @@ class Renderer:
             mvp_b, self.plans, per_mesh = memo[2:]
         else:
             view = frame.view
-            mvp_b = _mat_bytes(view.projection_matrix() @ view.view_matrix(origin))
+            mvp_b = mat_bytes(view.projection_matrix() @ view.view_matrix(origin))
             self.plans = self.plan(loaded, frame)
             per_mesh = []
             for i, plan in enumerate(self.plans):
@@ -483,10 +391,21 @@ class Renderer:
             self._gpu.pop(k).release()
         self.geometry_cache = {k: g for k, g in self.geometry_cache.items() if id(g) in keep}
 
-    def release(self) -> None:
+    def release_uploads(self) -> None:
+        """Free the GPU buffers and targets; keep the context and its compiled programs."""
         for g in self._gpu.values():
             g.release()
         self._gpu.clear()
         for t in self._targets.values():
             t.release()
         self._targets.clear()
+
+    def release(self) -> None:
+        """Free the uploads and targets, and the context too if this renderer made it."""
+        self.release_uploads()
+        ctx, self._owns_ctx = (self.ctx if self._owns_ctx else None), False
+        if ctx is not None:
+            loader = (getattr(ctx, "extra", None) or {}).get("osmesa_loader")
+            ctx.release()
+            if loader is not None:
+                loader.release()

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MeshError, warn
-from .polygons import MAX_CORNERS, refan
+from viewer.errors import MeshError, warn
+from viewer.geometry.polygons import MAX_CORNERS, refan
 
 # Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
 # at the scene origin's distance) are one node.
@@ -444,7 +444,7 @@ def read_mesh(path: str | Path) -> RawMesh:
 
 def _strip_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:
     """A triangle-strip PLY (see plystrips.py), or None if the file has no strips."""
-    from .plystrips import read_strip_mesh
+    from viewer.geometry.plystrips import read_strip_mesh
 
     got = read_strip_mesh(path)
     if got is None:

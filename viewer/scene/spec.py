@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .colors import RGB, parse_color
-from .errors import SceneError
+from viewer.scene.colors import RGB, parse_color
+from viewer.errors import SceneError
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import View
-from .model import illuminate, to_pixels
-from .scene import Light, Material
+from viewer.rendering.camera import View
+from viewer.checking.model import illuminate, to_pixels
+from viewer.scene.spec import Light, Material
 
 RGB = tuple[float, float, float]
 PAIRS_PER_CHUNK = 1 << 21  # pixel x cell candidate pairs evaluated at once
@@ -285,7 +285,7 @@ def render(view: View, surfaces: list[Surface] | Surface, width: int, height: in
 
 def surfaces_for_scene(scene) -> list[Surface]:
     """The scene's meshes in world space (read with viewer.geometry, normals not used)."""
-    from .geometry import load_geometry
+    from viewer.geometry.mesh import load_geometry
 
     out = []
     for spec in scene.meshes:

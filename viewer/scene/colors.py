@@ -9,7 +9,7 @@ import math
 import re
 from typing import Any
 
-from .errors import SceneError
+from viewer.errors import SceneError
 
 RGB = tuple[float, float, float]
 

@@ -12,10 +12,10 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import camera as cam
-from .plan import Terms
-from .renderer import Frame
-from .scene import SHADINGS, Light, Material, Scene
+from viewer.rendering import camera as cam
+from viewer.rendering.plan import Terms
+from viewer.rendering.frame import Frame
+from viewer.scene.spec import SHADINGS, Light, Material, Scene
 
 TERM_NAMES = ("ambient", "diffuse", "specular", "emission")
 HEADLIGHT = (1.0, 1.0, 1.0)
@@ -89,7 +89,7 @@ def baked_materials(state: State) -> tuple[Material, ...]:
 
 def snapshot(state: State, scene: Scene, view: cam.View, size: tuple[int, int]) -> Scene:
     """The whole current state as a scene: `viewer shot` on its TOML gives the same pixels."""
-    from .api import resolved_scene
+    from viewer.rendering.frame import resolved_scene
 
     f = dataclasses.replace(frame(state, scene, view), terms=Terms(),
                             materials=baked_materials(state))

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError, warn
-from .scene import Camera, Light
+from viewer.errors import SceneError, warn
+from viewer.scene.spec import Camera, Light
 
 # Default framing: the bounding sphere fills the narrower field of view with this margin.
 FRAME_MARGIN = 1.05

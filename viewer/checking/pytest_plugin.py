@@ -45,7 +45,7 @@ class GoldenChecker:
         self.folder, self.artifacts, self.update = folder, artifacts, update
 
     def _artifact(self, name: str, image) -> Path:
-        from .offscreen import write_png
+        from viewer.surfaces.offscreen import write_png
 
         self.artifacts.mkdir(parents=True, exist_ok=True)
         return write_png(self.artifacts / name, image)
@@ -54,9 +54,9 @@ class GoldenChecker:
         """Pass if `image` matches any baseline of `name`; return the matching CompareResult."""
         import numpy as np
 
-        from .compare import compare, load_image, write_diff
-        from .errors import ViewerError
-        from .offscreen import write_png
+        from viewer.checking.compare import compare, load_image, write_diff
+        from viewer.errors import ViewerError
+        from viewer.surfaces.offscreen import write_png
 
         image = np.ascontiguousarray(image)
         found = baselines(self.folder, name)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import Light, Material
+from viewer.scene.spec import Light, Material
 
 RGB = tuple[float, float, float]
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ViewerError
+from viewer.errors import ViewerError
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 CELLS = (1280, 81920, 1310720)
@@ -65,7 +65,7 @@ def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
 
 
 def icosphere_file(folder: Path, cells: int) -> Path:
-    from .exact import icosphere
+    from viewer.checking.exact import icosphere
 
     level = round(np.log(cells / 20) / np.log(4))
     if 20 * 4 ** level != cells:
@@ -133,10 +133,9 @@ def _bare_frame_module():
 
 def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     """Ours (viewer.api.Renderer.draw, the one draw path) and bare, interleaved per frame."""
-    from .accuracy import free_uploads
-    from .api import apply_overrides
-    from .renderer import resolve_frame
-    from .scene import scene_for_mesh
+    from viewer.scene.overrides import apply_overrides
+    from viewer.rendering.frame import resolve_frame
+    from viewer.scene.spec import scene_for_mesh
 
     w, h = size
     scene = apply_overrides(scene_for_mesh(mesh), size=size, samples=0)
@@ -172,7 +171,7 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
         out[m] = {f"{name}_ms": 1000 * _med(ts) for name, ts in times.items()}
     bare["fbo"].release()
     bare_u["fbo"].release()
-    free_uploads(r)
+    r.release_uploads()
     return out
 
 
@@ -184,7 +183,7 @@ def normals(mesh: Path, repeats: int) -> dict:
 
     import trimesh
 
-    from . import geometry
+    from viewer.geometry import mesh as geometry
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)  # its no-scipy fallback logs a traceback
     geo = geometry.load_geometry(mesh)
@@ -300,11 +299,11 @@ def report(records: list[dict]) -> str:
 def run(args: argparse.Namespace) -> int:
     if not (BENCH_DIR / "bare_cold.py").is_file():
         raise ViewerError(f"{BENCH_DIR}: the bare yardsticks are missing (run from a clone)")
-    from .shot import _size
+    from viewer.scene.overrides import size_flag
 
     try:
         cells = [int(c) for c in args.cells.split(",") if c.strip()]
-        sizes = [_size(s.strip()) for s in args.sizes.split(",") if s.strip()]
+        sizes = [size_flag(s.strip()) for s in args.sizes.split(",") if s.strip()]
     except (ValueError, argparse.ArgumentTypeError) as e:
         raise ViewerError(f"--cells/--sizes: {e}") from None
     parts = set(args.only.split(","))
@@ -325,7 +324,7 @@ def run(args: argparse.Namespace) -> int:
                 records.append(rec)
                 progress(report([rec]).splitlines()[0])
         if "frame" in parts:
-            from .api import Renderer
+            from viewer.rendering.renderer import Renderer
 
             with Renderer(backend="egl") as r:
                 for n, mesh in meshes.items():

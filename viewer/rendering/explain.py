@@ -57,7 +57,7 @@ def _lights(scene, lights) -> str:
 
 def explain(renderer, loaded, scene, methods: list[str]) -> str:
     """The plan of the shot just rendered by `renderer` (call after rendering)."""
-    from .renderer import resolve_frame
+    from viewer.rendering.frame import resolve_frame
 
     r = scene.render
     frames = [resolve_frame(scene, loaded, m) for m in methods]

@@ -8,7 +8,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 
-from .errors import BackendError
+from viewer.errors import BackendError
 
 BACKENDS = ("auto", "egl", "osmesa")
 GL_REQUIRE = 330

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .programs import ProgramKey
-from .scene import Light, Material
+from viewer.rendering.programs import ProgramKey
+from viewer.scene.spec import Light, Material
 
 RGB = tuple[float, float, float]
 

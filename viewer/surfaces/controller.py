@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from . import camera as cam
-from .scene import Camera
+from viewer.rendering import camera as cam
+from viewer.scene.spec import Camera
 
 ORBIT_RAD_PER_PX = math.radians(0.4)
 ZOOM_STEP = 1.1  # one scroll notch moves the eye 1/1.1 of the way (or 1.1x away)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ViewerError
+from viewer.errors import ViewerError
 
 METHODS = ("flat", "gouraud", "phong")
 KINDS = {"flat": "cells", "gouraud": "nodes", "phong": "fragments"}
@@ -38,7 +38,7 @@ EVAL_NOTE = ("evaluations of the model: flat once per cell, Gouraud once per nod
 
 
 def _size(text: str) -> tuple[int, int]:
-    from .shot import _size as parse
+    from viewer.scene.overrides import size_flag as parse
 
     return parse(text)
 
@@ -98,7 +98,8 @@ def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: 
 def exact_image(surface, view, lights, scene, width: int, height: int
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The model per pixel on the true surface: (H, W, 3) uint8 and the coverage mask."""
-    from . import exact, model
+    from viewer.checking import exact
+    from viewer.checking import model
 
     origin, d = exact.pixel_rays(view, width, height)
     hits = surface.cast(origin, d)
@@ -154,16 +155,8 @@ def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[
 # --------------------------------------------------------------------------- the report
 
 
-def free_uploads(r) -> None:
-    """Free the GPU buffers and targets but keep the context and its compiled programs
-    (api.Renderer.release would release the context too)."""
-    from .renderer import Renderer as Base
-
-    Base.release(r)
-
-
 def _loaded(scene, geo, centre, radius):
-    from .renderer import Loaded
+    from viewer.rendering.frame import Loaded
 
     return Loaded(scene, [geo], np.asarray(centre, np.float64), float(radius),
                   np.asarray(centre, np.float64).copy(), [None])
@@ -185,21 +178,21 @@ def _points(r, scene, geo, centre, radius, frames, ref, ref_cov, surface, refere
         out.append(rec)
         progress(f"  {surface:<8} {m:<8} {rec['cells']:>9,} cells  {rec['wall_ms']:8.1f} ms  "
                  f"rmse {rec['rmse']:6.2f}")
-    free_uploads(r)  # GPU buffers of this level; programs stay compiled
+    r.release_uploads()  # GPU buffers of this level; programs stay compiled
     return out
 
 
 def _scene(width: int, height: int, mesh: str | None = None):
-    from .api import apply_overrides
-    from .scene import scene_for_mesh
+    from viewer.scene.overrides import apply_overrides
+    from viewer.scene.spec import scene_for_mesh
 
     s = scene_for_mesh(mesh or "<exact surface>")
     return apply_overrides(s, size=(width, height), samples=0, background=None)
 
 
 def _frames(scene, centre, radius):
-    from . import camera
-    from .renderer import Frame
+    from viewer.rendering import camera
+    from viewer.rendering.frame import Frame
 
     view = camera.frame(scene.camera, centre, radius, scene.render.width / scene.render.height)
     lights = scene.lights if scene.lights is not None else camera.default_lights(view)
@@ -209,8 +202,8 @@ def _frames(scene, centre, radius):
 
 def exact_report(r, names: list[str], size: tuple[int, int], levels: int, repeats: int
                  ) -> list[dict]:
-    from .exact import SURFACES
-    from .geometry import Geometry
+    from viewer.checking.exact import SURFACES
+    from viewer.geometry.mesh import Geometry
 
     w, h = size
     scene = _scene(w, h)
@@ -235,7 +228,7 @@ def exact_report(r, names: list[str], size: tuple[int, int], levels: int, repeat
 
 def subdivide(geo) -> tuple[object, str]:
     """One Loop subdivision (4x cells, smoothed nodes); midpoint split where Loop fails."""
-    from .geometry import Geometry
+    from viewer.geometry.mesh import Geometry
 
     try:
         from trimesh.remesh import subdivide_loop
@@ -253,7 +246,7 @@ def subdivide(geo) -> tuple[object, str]:
 
 
 def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]:
-    from .geometry import load_geometry
+    from viewer.geometry.mesh import load_geometry
 
     w, h = size
     scene = _scene(w, h, path)
@@ -264,7 +257,7 @@ def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]
     progress(f"{path}: no exact surface; reference = {how}; the material's colours are used "
              "(file colours are not subdivided)")
     t = time_frames(r, _loaded(scene, fine, centre, radius), {"phong": frames["phong"]}, 1, 0)["phong"]
-    free_uploads(r)
+    r.release_uploads()
     ref, ref_cov = t.image[..., :3], t.image[..., 3] > 0
     return _points(r, scene, geo, centre, radius, frames, ref, ref_cov, Path(path).name, how,
                    repeats)
@@ -340,7 +333,7 @@ def _check_out(path: str | None, what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .api import Renderer
+    from viewer.rendering.renderer import Renderer
 
     _check_out(args.csv, "--csv")
     _check_out(args.plot, "--plot")
@@ -351,7 +344,7 @@ def run(args: argparse.Namespace) -> int:
     if bad or not names:
         raise ViewerError(f"--surfaces: expected sphere and/or torus, got {args.surfaces!r}")
     if args.mesh is not None:
-        from .geometry import _check_file
+        from viewer.geometry.mesh import _check_file
 
         _check_file(Path(args.mesh))
     t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from importlib.resources import files
 
 import numpy as np
 
-from .errors import ViewerError
+from viewer.errors import ViewerError
 
 GLSL_VERSION = "#version 330 core"
 STAGES = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}

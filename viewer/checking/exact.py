@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import View
+from viewer.rendering.camera import View
 
 
 @dataclass(frozen=True)

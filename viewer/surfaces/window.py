@@ -22,8 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bindings, state as st
-from .errors import ViewerError
+from viewer.surfaces import bindings
+
+from viewer.surfaces import state as st
+from viewer.errors import ViewerError
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
@@ -36,11 +38,11 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from .shot import _size
+    from viewer.scene.overrides import size_flag
 
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
-    p.add_argument("--size", type=_size, metavar="WxH", help="framebuffer size of the window")
+    p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
 
 
@@ -107,8 +109,8 @@ def _write_text(path: Path, text: str) -> None:
 
 class Window:
     def __init__(self, glfw, scene, args: argparse.Namespace) -> None:
-        from . import contexts
-        from .api import Renderer
+        from viewer.rendering import contexts
+        from viewer.rendering.renderer import Renderer
 
         self.glfw, self.args = glfw, args
         r = scene.render
@@ -156,16 +158,17 @@ class Window:
         return paths + [Path(m.path) for m in scene.meshes]
 
     def _scene_from_disk(self):
-        from . import api, scene as sc
+        from viewer.scene.overrides import apply_overrides
+        from viewer.scene import spec as sc
 
         a = self.args
-        return api.apply_overrides(sc.load(a.input), shading=a.shading, size=a.size,
+        return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size,
                                    samples=a.samples)
 
     def _start_load(self, scene=None) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
         uploading, happens on the next draw."""
-        from .renderer import load_scene_geometry
+        from viewer.rendering.frame import load_scene_geometry
 
         cache = self.renderer.geometry_cache
 
@@ -204,7 +207,7 @@ class Window:
             self.renderer.forget_unused(loaded)
             fw, fh = self.glfw.get_framebuffer_size(self.win)
             if first:
-                from .controller import Controller
+                from viewer.surfaces.controller import Controller
 
                 self.controller = Controller(scene.camera, loaded.centre, loaded.radius,
                                              fw / fh if fw and fh else
@@ -362,8 +365,8 @@ class Window:
         return f"viewer: {name} | {d}"
 
     def _screenshot(self, fw: int, fh: int) -> None:
-        from .offscreen import write_png
-        from .scene import to_toml
+        from viewer.surfaces.offscreen import write_png
+        from viewer.scene.spec import to_toml
 
         alpha = self.scene.render.background is None
         img = self.surface.read(fw, fh, alpha)
@@ -391,9 +394,10 @@ def _require_display() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import api, scene as sc
+    from viewer.scene.overrides import apply_overrides
+    from viewer.scene import spec as sc
 
-    scene = api.apply_overrides(sc.load(args.input), shading=args.shading, size=args.size,
+    scene = apply_overrides(sc.load(args.input), shading=args.shading, size=args.size,
                                 samples=args.samples)
     _require_display()
     try:

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ViewerError
+from viewer.errors import ViewerError
 
 
 @dataclass(frozen=True)
@@ -497,7 +497,7 @@ BLOB_COLOR = (0, 160, 255)  # the largest blob (blue)
 
 def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult) -> np.ndarray:
     """expected | actual | difference x DIFF_GAIN | overlay, labelled, as one RGB array."""
-    from .offscreen import side_by_side
+    from viewer.surfaces.offscreen import side_by_side
 
     e = _as_image(expected, "expected")[:, :, :3]
     a = _as_image(actual, "actual")[:, :, :3]
@@ -516,7 +516,7 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
 
 def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Path:
     """Write the four-panel diff picture a person reads at a glance."""
-    from .offscreen import write_png
+    from viewer.surfaces.offscreen import write_png
 
     return write_png(path, diff_panels(expected, actual, result))
 

@@ -1,0 +1,108 @@
+"""Frame state: a scene's meshes loaded in world space (`Loaded`) and what may change from
+frame to frame (`Frame`: view, lights, shading, toggled terms). No GL: the window, the
+screenshot and the checking tools resolve frames here and hand them to the renderer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from viewer.geometry.mesh import Geometry, load_geometry
+from viewer.rendering import camera as cam
+from viewer.rendering.plan import Terms
+from viewer.scene.spec import Camera, Light, Scene
+
+
+@dataclass
+class Loaded:
+    """A scene's meshes in world space, with the scene origin for camera-relative upload."""
+
+    scene: Scene
+    geometries: list[Geometry]
+    centre: np.ndarray
+    radius: float
+    origin: np.ndarray
+    keys: list[tuple]
+
+    @property
+    def extent(self) -> float:
+        return 2.0 * self.radius
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Everything that may change from frame to frame (the window's state)."""
+
+    view: cam.View
+    lights: tuple[Light, ...]
+    shading: str
+    terms: Terms = Terms()
+    materials: tuple | None = None  # per-mesh Material override (window's n, ks keys)
+
+
+def _file_key(spec) -> tuple:
+    p = Path(spec.path)
+    try:
+        st = p.stat()
+        stamp = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        stamp = None
+    return (str(p.resolve()), stamp, spec.transform, spec.normals, spec.material.file_colors)
+
+
+def load_scene_geometry(scene: Scene, cache: dict | None = None,
+                        timings: dict | None = None) -> Loaded:
+    """Load (or reuse) each mesh of the scene in world space."""
+    t0 = time.perf_counter()
+    geos, keys = [], []
+    for spec in scene.meshes:
+        key = _file_key(spec)
+        geo = cache.get(key) if cache is not None else None
+        if geo is None:
+            m = None if spec.transform.is_identity else spec.transform.matrix()
+            geo = load_geometry(spec.path, m, use_file_colors=spec.material.file_colors,
+                                file_normals=(spec.normals == "file"))
+            if cache is not None:
+                cache[key] = geo
+        geos.append(geo)
+        keys.append(key)
+    if len(geos) == 1:  # the general case below, without a second pass over the nodes
+        centre, radius = geos[0].bounding_sphere()
+    else:
+        lo = np.min([g.nodes.min(axis=0) for g in geos], axis=0)
+        hi = np.max([g.nodes.max(axis=0) for g in geos], axis=0)
+        centre = (lo + hi) * 0.5
+        radius = 0.0
+        for g in geos:
+            c, r = g.bounding_sphere()
+            radius = max(radius, float(np.linalg.norm(c - centre)) + r)
+    if timings is not None:
+        timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
+    return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys)
+
+
+def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:
+    """The scene's initial frame: its camera framed on the bounds and its lights resolved."""
+    r = scene.render
+    view = cam.frame(scene.camera, loaded.centre, loaded.radius, r.width / r.height)
+    lights = scene.lights if scene.lights is not None else cam.default_lights(view)
+    return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
+
+
+def resolved_scene(scene: Scene, frame: Frame) -> Scene:
+    """The scene with its camera and lights made explicit: re-renders to the same pixels."""
+    v = frame.view
+    camera = Camera(eye=tuple(map(float, v.eye)), target=tuple(map(float, v.target)),
+                    up=tuple(map(float, v.up)), fov=v.fov, projection=v.projection,
+                    near=v.near, far=v.far, height=v.height)
+    meshes = scene.meshes
+    if frame.materials:
+        meshes = tuple(dataclasses.replace(m, material=mat)
+                       for m, mat in zip(scene.meshes, frame.materials))
+    return dataclasses.replace(scene, camera=camera, lights=tuple(frame.lights), meshes=meshes,
+                               render=dataclasses.replace(scene.render, shading=frame.shading))

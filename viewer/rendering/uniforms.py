@@ -1,0 +1,69 @@
+"""The uniform contract on the CPU side: a mesh's material, lights and view -> the values
+the shaders of `shaders/lighting.glsl` read, with constant products formed once in float64.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from viewer.rendering.frame import Frame
+from viewer.scene.spec import Light
+
+
+def mat_bytes(m: np.ndarray) -> bytes:
+    return np.ascontiguousarray(m.T, dtype="f4").tobytes()
+
+
+def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
+                   extent: float, lights: list[Light] | None = None) -> dict[str, object]:
+    """The program's uniforms for one mesh (`lights` in the order of the light arrays).
+
+    Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
+    Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
+    d = dict(defines)
+    node_color = "HAS_NODE_COLOR" in d
+    f64 = np.asarray
+    Ia = f64(ambient, np.float64)
+    base = np.zeros(3)
+    if "HAS_EMISSION" in d:
+        base += f64(material.emission, np.float64)
+    if "HAS_AMBIENT" in d and not node_color:
+        base += material.ka * f64(material.ambient_color, np.float64) * Ia
+    kd_C = material.kd * (np.ones(3) if node_color else f64(material.diffuse_color, np.float64))
+    ks_C = material.ks * f64(material.specular_color, np.float64)
+    view = frame.view
+    values: dict[str, object] = {
+        "u_base": tuple(base), "u_ka_Ia": tuple(material.ka * Ia), "u_n": material.n,
+        "u_eye": tuple(view.eye - origin), "u_to_viewer": tuple(-view.forward),
+        "u_tiny2": (1e-7 * extent) ** 2,
+    }
+    if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
+        lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
+    for kind, prefix in (("directional", "u_dir"), ("point", "u_point")):
+        ls = [light for light in lights if light.type == kind]
+        if not ls or not int(d.get("NUM_DIR_LIGHTS" if kind == "directional"
+                                   else "NUM_POINT_LIGHTS", 0)):
+            continue
+        I = np.asarray([light.intensity for light in ls], np.float64)
+        values[f"{prefix}_diffuse"] = (I * kd_C).astype("f4").tobytes()
+        values[f"{prefix}_specular"] = (I * ks_C).astype("f4").tobytes()
+        vec = np.asarray([light.vector for light in ls], np.float64)
+        if kind == "directional":
+            L = -vec / np.linalg.norm(vec, axis=1, keepdims=True)
+            values["u_dir_L"] = L.astype("f4").tobytes()
+        else:
+            values["u_point_pos"] = (vec - origin).astype("f4").tobytes()
+    return values
+
+
+def write_uniforms(prog, values: dict[str, object], active=None) -> None:
+    """Set the uniforms the program has active (the compiler drops unused ones); `active`:
+    their names, if known (`name in prog` scans the program's members)."""
+    if active is None:
+        active = frozenset(prog)
+    for name, v in values.items():
+        if name in active:
+            if isinstance(v, bytes):
+                prog[name].write(v)
+            else:
+                prog[name].value = v

@@ -1,0 +1,113 @@
+"""Flags and keywords over a scene: the CLI's --shading, --size, --eye ... and the Python
+API's keywords become a new frozen Scene, checked with the scene file's rules."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from viewer.errors import SceneError
+from viewer.scene.colors import parse_color
+from viewer.scene.spec import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
+
+Vec3 = tuple[float, float, float]
+
+
+def apply_overrides(scene: Scene, *, shading: str | None = None, size: tuple[int, int] | None = None,
+                    samples: int | None = None, eye: Vec3 | None = None,
+                    target: Vec3 | None = None, up: Vec3 | None = None, fov: float | None = None,
+                    projection: str | None = None, background: Any = "keep",
+                    debug_nonfinite: bool | None = None) -> Scene:
+    """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
+    render_kw: dict[str, Any] = {}
+    if shading is not None:
+        if shading not in SHADINGS:
+            raise SceneError(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
+        render_kw["shading"] = shading
+    if size is not None:
+        w, h = size
+        if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+            raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
+        render_kw["width"], render_kw["height"] = int(w), int(h)
+    if samples is not None:
+        if isinstance(samples, bool) or int(samples) != samples or samples < 0:
+            raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
+        render_kw["samples"] = int(samples)
+    if background != "keep":
+        render_kw["background"] = None if background in (None, "none") else \
+            parse_color(background, "background")
+    if projection is not None and projection not in PROJECTIONS:
+        raise SceneError(f"projection: expected one of {', '.join(PROJECTIONS)}, "
+                         f"got {projection!r}")
+    if debug_nonfinite is not None:
+        render_kw["debug_nonfinite"] = debug_nonfinite
+    cam_kw: dict[str, Any] = {}
+    for k, v in (("eye", eye), ("target", target), ("up", up), ("fov", fov),
+                 ("projection", projection)):
+        if v is not None:
+            cam_kw[k] = tuple(float(x) for x in v) if isinstance(v, (tuple, list)) else v
+    if fov is not None and not 0.0 < float(fov) < 180.0:
+        raise SceneError(f"fov: must be in (0, 180) degrees, got {fov:g}")
+    if up is not None and not any(up):
+        raise SceneError("up: must not be the zero vector")
+    camera = dataclasses.replace(scene.camera, **cam_kw) if cam_kw else scene.camera
+    if camera.eye is not None and camera.target is not None and camera.eye == camera.target:
+        raise SceneError("camera: eye equals target; the view direction is undefined")
+    rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
+    return dataclasses.replace(scene, camera=camera, render=rend)
+
+
+def as_scene(scene: Scene | str | Path | None) -> Scene:
+    return scene if isinstance(scene, Scene) else load(scene)
+
+
+@contextmanager
+def naming(scene: Scene) -> Iterator[None]:
+    """Errors found after parsing (camera fit, MSAA support) still name the scene file."""
+    try:
+        yield
+    except SceneError as e:
+        src = scene.source
+        if src is None or str(e).startswith(f"{src}:"):
+            raise
+        raise SceneError(f"{src}: {e}") from None
+
+
+def check_meshes(scene: Scene) -> None:
+    """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
+    for i, spec in enumerate(scene.meshes):
+        p = Path(spec.path)
+        problem = "no such mesh file" if not p.exists() else \
+            "is a directory, not a mesh file" if p.is_dir() else None
+        if problem:
+            key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
+            where = f"{scene.source}: {key}: " if scene.source is not None else ""
+            raise SceneError(f"{where}{p}: {problem}")
+
+
+def vec3_flag(text: str) -> tuple[float, float, float]:
+    axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+    if text.lower() in axes:
+        return axes[text.lower()]
+    parts = text.split(",")
+    try:
+        v = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
+    if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return v  # type: ignore[return-value]
+
+
+def size_flag(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 800x600), got {text!r}") from None
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+        raise argparse.ArgumentTypeError(f"width and height must be in 1..{MAX_SIZE}, got {text!r}")
+    return w, h
