@@ -153,7 +153,7 @@ HOLE_LEVEL = 24  # ... each changed by more than this
 def base_scene(name: str, size: tuple[int, int], folder: Path):
     """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
     from viewer.rendering.frame import resolved_scene
-from viewer.scene.overrides import apply_overrides
+    from viewer.scene.overrides import apply_overrides
     from viewer.scene import spec as sc
     from viewer.rendering.frame import load_scene_geometry, resolve_frame
 

@@ -76,7 +76,7 @@ def _ramp(h: int = 60, w: int = 80, dx: float = 0.0, dy: float = 0.0) -> np.ndar
 
 
 def test_compare_imports_neither_moderngl_nor_trimesh():
-    code = ("import sys, viewer.compare, viewer.cli; "
+    code = ("import sys, viewer.checking.compare, viewer.cli; "
             "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)

@@ -17,9 +17,11 @@ import pytest
 import trimesh
 from conftest import MESHES
 
-from viewer.geometry import mesh as G
+from viewer.geometry import readers as G
 from viewer.errors import MeshError
-from viewer.geometry.mesh import RawMesh, build, cell_normals, load_geometry, node_normals, read_mesh
+from viewer.geometry.mesh import build, load_geometry
+from viewer.geometry.normals import cell_normals, node_normals
+from viewer.geometry.readers import RawMesh, read_mesh
 from viewer.geometry.plystrips import decode_strips, read_tristrips
 
 

@@ -8,7 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from viewer.errors import SceneError, ViewerError
+from viewer.errors import ViewerError
+from viewer.scene.overrides import size_flag, vec3_flag
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -344,9 +344,9 @@ def run(args: argparse.Namespace) -> int:
     if bad or not names:
         raise ViewerError(f"--surfaces: expected sphere and/or torus, got {args.surfaces!r}")
     if args.mesh is not None:
-        from viewer.geometry.mesh import _check_file
+        from viewer.geometry.readers import check_file
 
-        _check_file(Path(args.mesh))
+        check_file(Path(args.mesh))
     t0 = time.perf_counter()
     with Renderer(backend=args.backend) as r:
         if args.mesh is not None:

@@ -183,17 +183,18 @@ def normals(mesh: Path, repeats: int) -> dict:
 
     import trimesh
 
-    from viewer.geometry import mesh as geometry
+    from viewer.geometry.mesh import load_geometry
+    from viewer.geometry.normals import node_normals
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)  # its no-scipy fallback logs a traceback
-    geo = geometry.load_geometry(mesh)
+    geo = load_geometry(mesh)
     ours, grouped, theirs = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        geometry.node_normals(geo.nodes, geo.cells, geo.groups)  # what the renderer calls
+        node_normals(geo.nodes, geo.cells, geo.groups)  # what the renderer calls
         ours.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        geometry.node_normals(geo.nodes, geo.cells)  # position grouping included
+        node_normals(geo.nodes, geo.cells)  # position grouping included
         grouped.append(time.perf_counter() - t0)
         tm = trimesh.Trimesh(vertices=geo.nodes, faces=geo.cells, process=False)
         t0 = time.perf_counter()

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from viewer.rendering import camera as cam
 from viewer.errors import SceneError
 from viewer.geometry.mesh import Geometry
 from viewer.rendering.frame import Frame, Loaded, load_scene_geometry, resolve_frame
