@@ -2,6 +2,7 @@
 
 usage: python benchmarks/bench.py [--cells 1280,81920,1310720] [--sizes 800x600,1920x1080] ...
 """
+
 import sys
 
 from viewer.cli import main

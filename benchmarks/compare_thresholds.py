@@ -15,11 +15,16 @@ dozens of pixels, kd -0.05, Gouraud instead of Phong.
 Sets: derivation (the default; thresholds are swept on it), heldout, heldout2, heldout3
 (other meshes, cameras, lights, sizes, MSAA, backgrounds; only judged; see each set's
 comment for when it was made and looked at). --cache DIR keeps the rendered pairs so a
-re-run of the rule takes seconds; --plot writes every pair's margin by variant (the README's
+re-run of the rule takes seconds; --plot writes every pair's margin by variant (docs/compare.md's
 docs/compare.png). Triangle order keeps the relative order of coincident cells (see
 shuffle_cells).
 
 tests/test_compare.py imports `variants` from here, so the suite checks the same cases.
+
+This is a research script, not part of the installed package: it derived the defaults of
+`viewer.checking.compare.Thresholds` and produced the tables and the margin plot of
+docs/compare.md ("Rerunning the derivation" there says how to repeat it and what to compare).
+It reads meshes from tests/data/meshes only, so it runs from a clean clone.
 """
 
 from __future__ import annotations
@@ -34,34 +39,70 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
+MESHES = ROOT / "tests" / "data" / "meshes"  # the repository's copies (see its README)
 SCENES = ("knot", "knot-close", "bunny", "icosphere")
-BENIGN = ("re-render", "sub-ulp light", "triangle order", "+-1 LSB noise", "1/4 px pan",
-          "1/4 px shift")
+BENIGN = (
+    "re-render",
+    "sub-ulp light",
+    "triangle order",
+    "+-1 LSB noise",
+    "1/4 px pan",
+    "1/4 px shift",
+)
 REGRESSIONS = ("n +25%", "light 5 deg", "missing triangle", "kd -0.05", "Gouraud for Phong")
 # Held out: never used to choose the thresholds, only to check them afterwards.
-HOLDOUT = ("mesh:torus.STL", "mesh:teapot.stl", "mesh:capsule.obj", "mesh:cycloidal.ply",
-           "mesh:chair_model.obj")
-HOLDOUT_SETTINGS = (("phong", 0, (640, 480)), ("gouraud", 0, (256, 192)),
-                    ("flat", 0, (640, 480)), ("phong", 4, (400, 300)))
+HOLDOUT = (
+    "mesh:torus.STL",
+    "mesh:teapot.stl",
+    "mesh:capsule.obj",
+    "mesh:cycloidal.ply",
+    "mesh:chair_model.obj",
+)
+HOLDOUT_SETTINGS = (
+    ("phong", 0, (640, 480)),
+    ("gouraud", 0, (256, 192)),
+    ("flat", 0, (640, 480)),
+    ("phong", 4, (400, 300)),
+)
 # The derivation set: the thresholds are chosen on these (the first 20 settings were once
 # held out; a later revision of the rule was made after seeing their misses, so they count
 # as derivation now). Each case: (scene, shading, samples, size, setup).
 DERIVATION = tuple(
     [(name, "phong", 0, size, None) for name in SCENES for size in ((800, 600), (320, 240))]
-    + [(name, shading, samples, size, None) for name in HOLDOUT
-       for shading, samples, size in HOLDOUT_SETTINGS]
-    + [("icosphere", "phong", 4, (500, 375), {"background": (1, 1, 1), "lights": "point"}),
-       ("knot", "gouraud", 0, (360, 270), {"orbit": (60, 20), "lights": "two",
-                                           "background": (0.2, 0.25, 0.3)}),
-       ("mesh:bunny.ply", "flat", 4, (300, 225), {"orbit": (-50, 10), "lights": "rim"}),
-       ("mesh:teapot.stl", "phong", 0, (700, 525), {"orbit": (150, 30), "lights": "two",
-                                                    "background": (0.9, 0.9, 0.85)})])
+    + [
+        (name, shading, samples, size, None)
+        for name in HOLDOUT
+        for shading, samples, size in HOLDOUT_SETTINGS
+    ]
+    + [
+        ("icosphere", "phong", 4, (500, 375), {"background": (1, 1, 1), "lights": "point"}),
+        (
+            "knot",
+            "gouraud",
+            0,
+            (360, 270),
+            {"orbit": (60, 20), "lights": "two", "background": (0.2, 0.25, 0.3)},
+        ),
+        ("mesh:bunny.ply", "flat", 4, (300, 225), {"orbit": (-50, 10), "lights": "rim"}),
+        (
+            "mesh:teapot.stl",
+            "phong",
+            0,
+            (700, 525),
+            {"orbit": (150, 30), "lights": "two", "background": (0.9, 0.9, 0.85)},
+        ),
+    ]
+)
 # The held-out set: other meshes, cameras, lights, sizes, MSAA and backgrounds, judged only
 # after the rule and its defaults were fixed (never swept, never looked at while tuning).
 HELDOUT = (
-    ("mesh:ADIS16480.STL", "phong", 0, (300, 200), {"orbit": (40, 20), "lights": "point",
-                                                    "background": (0.3, 0.3, 0.3)}),
+    (
+        "mesh:ADIS16480.STL",
+        "phong",
+        0,
+        (300, 200),
+        {"orbit": (40, 20), "lights": "point", "background": (0.3, 0.3, 0.3)},
+    ),
     ("mesh:busted.STL", "gouraud", 4, (500, 400), {"background": (1, 1, 1)}),
     ("mesh:quadknot.obj", "flat", 0, (200, 150), {"lights": "two"}),
     ("mesh:counter.unitsmm.STL", "phong", 0, (800, 600), {"orbit": (-30, 30)}),
@@ -69,8 +110,13 @@ HELDOUT = (
     ("prim:uvsphere", "gouraud", 0, (640, 480), {"lights": "point"}),
     ("prim:annulus", "flat", 4, (300, 300), {"orbit": (20, 50), "lights": "rim"}),
     ("mesh:cubevc.glb", "phong", 0, (320, 240), {"orbit": (35, 30)}),
-    ("mesh:wallhole.obj", "phong", 4, (400, 300), {"orbit": (30, 20),
-                                                   "background": (0.5, 0.5, 0.5)}),
+    (
+        "mesh:wallhole.obj",
+        "phong",
+        4,
+        (400, 300),
+        {"orbit": (30, 20), "background": (0.5, 0.5, 0.5)},
+    ),
     ("mesh:multibody.stl", "gouraud", 0, (320, 240), {"lights": "two", "background": (1, 1, 1)}),
     ("knot", "flat", 4, (600, 450), {"orbit": (90, 40), "lights": "two"}),
     ("mesh:20mm-xyz-cube.stl", "phong", 0, (256, 256), {"orbit": (30, 35), "lights": "point"}),
@@ -80,21 +126,39 @@ HELDOUT = (
 # once on what it showed): the honest test of the final rule.
 HELDOUT2 = (
     ("mesh:soup.stl", "phong", 0, (400, 300), {"orbit": (25, 15)}),
-    ("mesh:quadknot.obj", "phong", 4, (640, 480), {"orbit": (-40, 10),
-                                                   "background": (0.15, 0.15, 0.15)}),
+    (
+        "mesh:quadknot.obj",
+        "phong",
+        4,
+        (640, 480),
+        {"orbit": (-40, 10), "background": (0.15, 0.15, 0.15)},
+    ),
     ("mesh:busted.STL", "flat", 0, (320, 240), {"orbit": (70, -20), "lights": "point"}),
-    ("mesh:ADIS16480.STL", "gouraud", 0, (480, 360), {"orbit": (-120, 30), "lights": "two",
-                                                      "background": (1, 1, 1)}),
-    ("mesh:capsule.obj", "phong", 0, (220, 165), {"orbit": (0, 60), "lights": "point",
-                                                  "background": (0.5, 0.6, 0.5)}),
-    ("mesh:cycloidal.ply", "gouraud", 4, (560, 420), {"orbit": (45, 45),
-                                                      "background": (1, 1, 1)}),
+    (
+        "mesh:ADIS16480.STL",
+        "gouraud",
+        0,
+        (480, 360),
+        {"orbit": (-120, 30), "lights": "two", "background": (1, 1, 1)},
+    ),
+    (
+        "mesh:capsule.obj",
+        "phong",
+        0,
+        (220, 165),
+        {"orbit": (0, 60), "lights": "point", "background": (0.5, 0.6, 0.5)},
+    ),
+    ("mesh:cycloidal.ply", "gouraud", 4, (560, 420), {"orbit": (45, 45), "background": (1, 1, 1)}),
     ("mesh:torus.STL", "flat", 4, (360, 360), {"orbit": (30, 70), "lights": "two"}),
-    ("prim:cone", "gouraud", 4, (300, 400), {"orbit": (10, 20), "lights": "rim",
-                                             "background": (0.3, 0.2, 0.4)}),
+    (
+        "prim:cone",
+        "gouraud",
+        4,
+        (300, 400),
+        {"orbit": (10, 20), "lights": "rim", "background": (0.3, 0.2, 0.4)},
+    ),
     ("prim:torus", "phong", 0, (500, 300), {"orbit": (0, 35), "lights": "two"}),
-    ("mesh:counter.unitsmm.STL", "gouraud", 0, (640, 360), {"orbit": (160, 20),
-                                                            "lights": "point"}),
+    ("mesh:counter.unitsmm.STL", "gouraud", 0, (640, 360), {"orbit": (160, 20), "lights": "point"}),
     ("knot", "phong", 4, (200, 150), {"orbit": (-70, -30), "background": (0.9, 0.9, 0.9)}),
     ("mesh:teapot.stl", "gouraud", 4, (800, 600), {"orbit": (-90, 10), "lights": "rim"}),
     ("prim:uvsphere", "flat", 0, (720, 540), {"lights": "two", "background": (0.2, 0.2, 0.2)}),
@@ -105,23 +169,43 @@ HELDOUT2 = (
 # box seen square-on, a capsule, an icosahedron) and new views of the corpus meshes.
 HELDOUT3 = (
     ("prim:box", "phong", 0, (400, 300), None),
-    ("prim:box", "gouraud", 4, (320, 240), {"orbit": (30, 20), "lights": "two",
-                                            "background": (1, 1, 1)}),
+    (
+        "prim:box",
+        "gouraud",
+        4,
+        (320, 240),
+        {"orbit": (30, 20), "lights": "two", "background": (1, 1, 1)},
+    ),
     ("prim:capsule", "phong", 0, (300, 400), {"orbit": (20, -10), "lights": "point"}),
-    ("prim:icosahedron", "flat", 0, (256, 256), {"orbit": (15, 25), "lights": "rim",
-                                                 "background": (0.4, 0.4, 0.45)}),
+    (
+        "prim:icosahedron",
+        "flat",
+        0,
+        (256, 256),
+        {"orbit": (15, 25), "lights": "rim", "background": (0.4, 0.4, 0.45)},
+    ),
     ("mesh:bunny.ply", "gouraud", 4, (480, 360), {"orbit": (100, 15), "background": (1, 1, 1)}),
     ("mesh:chair_model.obj", "phong", 0, (500, 500), {"orbit": (45, 25), "lights": "point"}),
     ("mesh:teapot.stl", "phong", 0, (400, 300), {"orbit": (30, 10), "lights": "rim"}),
     ("mesh:counter.unitsmm.STL", "phong", 4, (600, 400), {"orbit": (200, 40)}),
     ("mesh:soup.stl", "gouraud", 0, (320, 320), {"lights": "two"}),
     ("mesh:wallhole.obj", "flat", 0, (480, 360), {"orbit": (-40, 25), "lights": "point"}),
-    ("mesh:quadknot.obj", "gouraud", 0, (400, 400), {"lights": "rim",
-                                                      "background": (0.85, 0.85, 0.85)}),
+    (
+        "mesh:quadknot.obj",
+        "gouraud",
+        0,
+        (400, 400),
+        {"lights": "rim", "background": (0.85, 0.85, 0.85)},
+    ),
     ("mesh:cubevc.glb", "flat", 4, (240, 180), {"background": (0.1, 0.1, 0.1)}),
     ("knot", "gouraud", 0, (800, 600), {"orbit": (180, 0), "lights": "point"}),
-    ("prim:torus", "flat", 4, (640, 480), {"orbit": (60, 60), "lights": "rim",
-                                           "background": (1, 1, 1)}),
+    (
+        "prim:torus",
+        "flat",
+        4,
+        (640, 480),
+        {"orbit": (60, 60), "lights": "rim", "background": (1, 1, 1)},
+    ),
 )
 
 
@@ -129,15 +213,18 @@ def _primitives() -> dict:
     import trimesh
 
     c = trimesh.creation
-    return {"cylinder": lambda: c.cylinder(radius=0.5, height=1.5, sections=48),
-            "uvsphere": lambda: c.uv_sphere(radius=1.0, count=[32, 32]),
-            "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64),
-            "cone": lambda: c.cone(radius=0.6, height=1.4, sections=40),
-            "torus": lambda: c.torus(major_radius=1.0, minor_radius=0.35, major_sections=48,
-                                     minor_sections=24),
-            "box": lambda: c.box(extents=(1.0, 1.4, 0.8)),
-            "capsule": lambda: c.capsule(height=1.2, radius=0.4, count=[32, 32]),
-            "icosahedron": lambda: c.icosahedron()}
+    return {
+        "cylinder": lambda: c.cylinder(radius=0.5, height=1.5, sections=48),
+        "uvsphere": lambda: c.uv_sphere(radius=1.0, count=[32, 32]),
+        "annulus": lambda: c.annulus(r_min=0.4, r_max=1.0, height=0.5, sections=64),
+        "cone": lambda: c.cone(radius=0.6, height=1.4, sections=40),
+        "torus": lambda: c.torus(
+            major_radius=1.0, minor_radius=0.35, major_sections=48, minor_sections=24
+        ),
+        "box": lambda: c.box(extents=(1.0, 1.4, 0.8)),
+        "capsule": lambda: c.capsule(height=1.2, radius=0.4, count=[32, 32]),
+        "icosahedron": lambda: c.icosahedron(),
+    }
 
 
 class _Primitives(dict):
@@ -152,10 +239,9 @@ HOLE_LEVEL = 24  # ... each changed by more than this
 
 def base_scene(name: str, size: tuple[int, int], folder: Path):
     """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
-    from viewer.rendering.frame import resolved_scene
-    from viewer.scene.overrides import apply_overrides
+    from viewer.rendering.frame import load_scene_geometry, resolve_frame, resolved_scene
     from viewer.scene import spec as sc
-    from viewer.rendering.frame import load_scene_geometry, resolve_frame
+    from viewer.scene.overrides import apply_overrides
 
     if name in ("knot", "knot-close"):
         s = sc.load(None)
@@ -213,12 +299,17 @@ def _jitter(scene, px: tuple[float, float], pan: bool):
     """Move the image by px = (right, down) pixels: pan (turn the camera: every depth moves
     alike, like another rasteriser's sample position) or shift (move eye and target: parallax)."""
     eye, target, _, right, up = _camera_basis(scene)
-    pixel = 2 * np.linalg.norm(target - eye) * math.tan(math.radians(scene.camera.fov) / 2) \
+    pixel = (
+        2
+        * np.linalg.norm(target - eye)
+        * math.tan(math.radians(scene.camera.fov) / 2)
         / scene.render.height
+    )
     off = (-right * px[0] + up * px[1]) * pixel  # moving the camera left moves the image right
     new_eye = eye if pan else eye + off
-    cam = dataclasses.replace(scene.camera, eye=tuple(map(float, new_eye)),
-                              target=tuple(map(float, target + off)))
+    cam = dataclasses.replace(
+        scene.camera, eye=tuple(map(float, new_eye)), target=tuple(map(float, target + off))
+    )
     return dataclasses.replace(scene, camera=cam)
 
 
@@ -234,16 +325,18 @@ def _move_lights(scene, deg: float):
         if light.type == "directional":
             return dataclasses.replace(light, vector=_rotate(light.vector, up, deg))
         rel = np.asarray(light.vector) - target
-        return dataclasses.replace(light, vector=tuple(
-            float(x) for x in target + np.asarray(_rotate(rel, up, deg))))
+        return dataclasses.replace(
+            light, vector=tuple(float(x) for x in target + np.asarray(_rotate(rel, up, deg)))
+        )
 
     return _lights(scene, move)
 
 
 def _sub_ulp(scene):
     def nudge(light):
-        return dataclasses.replace(light, vector=tuple(
-            float(np.nextafter(x, np.inf)) for x in light.vector))
+        return dataclasses.replace(
+            light, vector=tuple(float(np.nextafter(x, np.inf)) for x in light.vector)
+        )
 
     return _lights(scene, nudge)
 
@@ -302,7 +395,9 @@ def _hole_candidates(scene, nodes, cells, k: int = 64) -> np.ndarray:
     ok = (p[:, 3] > 0) & (np.abs(ndc) < 1).all(axis=1)  # in front of the eye, in the image
     xy = ndc * 0.5 * np.array([r.width, r.height])
     a, b, c = xy[cells[:, 0]], xy[cells[:, 1]], xy[cells[:, 2]]
-    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    area = 0.5 * (
+        (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    )
     area = np.where(ok[cells].all(axis=1), area, 0.0)  # > 0: counter-clockwise, front-facing
     return np.argsort(-area)[:k]
 
@@ -314,8 +409,9 @@ def _orbit(scene, az: float, el: float):
     right = np.asarray(_rotate(right, up, az))
     rel = np.asarray(_rotate(rel, right, -el))
     up = np.asarray(_rotate(up, right, -el))
-    cam = dataclasses.replace(scene.camera, eye=tuple(float(x) for x in target + rel),
-                              up=tuple(float(x) for x in up))
+    cam = dataclasses.replace(
+        scene.camera, eye=tuple(float(x) for x in target + rel), up=tuple(float(x) for x in up)
+    )
     return dataclasses.replace(scene, camera=cam)
 
 
@@ -331,14 +427,15 @@ def _light_setup(scene, kind: str):
     elif kind == "two":
         d1 = f - 0.8 * right - 0.3 * up
         d2 = f + 0.9 * right + 0.6 * up
-        lights = (Light("directional", tuple(float(x) for x in d1 / np.linalg.norm(d1)),
-                        (0.8, 0.7, 0.6)),
-                  Light("directional", tuple(float(x) for x in d2 / np.linalg.norm(d2)),
-                        (0.3, 0.4, 0.6)))
+        lights = (
+            Light("directional", tuple(float(x) for x in d1 / np.linalg.norm(d1)), (0.8, 0.7, 0.6)),
+            Light("directional", tuple(float(x) for x in d2 / np.linalg.norm(d2)), (0.3, 0.4, 0.6)),
+        )
     elif kind == "rim":  # from behind and above: lit rims on a dark body
         d = 0.8 * f - 0.9 * up + 0.4 * right
-        lights = (Light("directional", tuple(float(x) for x in d / np.linalg.norm(d)),
-                        (1.0, 1.0, 1.0)),)
+        lights = (
+            Light("directional", tuple(float(x) for x in d / np.linalg.norm(d)), (1.0, 1.0, 1.0)),
+        )
     else:
         raise ValueError(kind)
     return dataclasses.replace(scene, lights=lights)
@@ -352,24 +449,38 @@ def setup_scene(scene, setup: dict | None):
     if "lights" in setup:
         scene = _light_setup(scene, setup["lights"])
     if "background" in setup:
-        scene = dataclasses.replace(scene, render=dataclasses.replace(
-            scene.render, background=tuple(float(x) for x in setup["background"])))
+        scene = dataclasses.replace(
+            scene,
+            render=dataclasses.replace(
+                scene.render, background=tuple(float(x) for x in setup["background"])
+            ),
+        )
     return scene
 
 
-def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int = 1,
-             shading: str = "phong", samples: int = 0, setup: dict | None = None):
+def variants(
+    renderer,
+    name: str,
+    size: tuple[int, int],
+    folder: Path,
+    seed: int = 1,
+    shading: str = "phong",
+    samples: int = 0,
+    setup: dict | None = None,
+):
     """Yield (variant name, "benign" | "regression", expected image, actual image)."""
     scene, _ = base_scene(name, size, folder)
     scene = setup_scene(scene, setup)
-    scene = dataclasses.replace(scene, render=dataclasses.replace(
-        scene.render, shading=shading, samples=samples))
+    scene = dataclasses.replace(
+        scene, render=dataclasses.replace(scene.render, shading=shading, samples=samples)
+    )
     base = renderer.render(scene)
     yield "re-render", "benign", base, renderer.render(scene)
     yield "sub-ulp light", "benign", base, renderer.render(_sub_ulp(scene))
     nodes, cells, colors = _mesh_arrays(scene)
-    shuffled = _write_mesh(folder / f"{name}-shuffled.ply", nodes,
-                           shuffle_cells(cells, seed), colors)
+    shuffled = _write_mesh(
+        folder / f"{name}-shuffled.ply", nodes, shuffle_cells(cells, seed), colors
+    )
     yield "triangle order", "benign", base, renderer.render(_with_mesh(scene, shuffled))
     noise = np.random.default_rng(seed).integers(-1, 2, base.shape)
     yield "+-1 LSB noise", "benign", base, np.clip(base + noise, 0, 255).astype(np.uint8)
@@ -379,8 +490,7 @@ def variants(renderer, name: str, size: tuple[int, int], folder: Path, seed: int
     yield "n +25%", "regression", base, renderer.render(_material(scene, n=n * 1.25))
     yield "light 5 deg", "regression", base, renderer.render(_move_lights(scene, 5.0))
     for i in _hole_candidates(scene, nodes, cells):  # the first that covers dozens of pixels
-        holed = _write_mesh(folder / f"{name}-hole.ply", nodes, np.delete(cells, i, axis=0),
-                            colors)
+        holed = _write_mesh(folder / f"{name}-hole.ply", nodes, np.delete(cells, i, axis=0), colors)
         img = renderer.render(_with_mesh(scene, holed))
         changed = np.abs(img.astype(int) - base).max(axis=2) > HOLE_LEVEL
         if int(changed.sum()) >= MIN_HOLE_PIXELS:
@@ -425,9 +535,12 @@ def judged(res, t) -> bool:
     """The rule's verdict on measured numbers under other counting thresholds."""
     many = max(res.edge_brighter, res.edge_darker)
     few = min(res.edge_brighter, res.edge_darker)
-    return not (res.largest_blob >= t.blob_pixels or res.interior_share > t.outlier_share
-                or res.largest_area >= t.area_pixels
-                or (many >= max(t.oneway_pixels, 1) and few <= t.oneway_share * many))
+    return not (
+        res.largest_blob >= t.blob_pixels
+        or res.interior_share > t.outlier_share
+        or res.largest_area >= t.area_pixels
+        or (many >= max(t.oneway_pixels, 1) and few <= t.oneway_share * many)
+    )
 
 
 def case_label(case) -> str:
@@ -453,17 +566,23 @@ def collect(renderer, cases, folder: Path, cache: Path | None = None):
             f = cache / (hashlib.sha1(repr(case).encode()).hexdigest()[:16] + ".npz")
         if f is not None and f.exists():
             z = np.load(f, allow_pickle=False)
-            rows = [(str(v), str(k), z[f"e{n}"], z[f"a{n}"])
-                    for n, (v, k) in enumerate(zip(z["names"], z["kinds"]))]
+            rows = [
+                (str(v), str(k), z[f"e{n}"], z[f"a{n}"])
+                for n, (v, k) in enumerate(zip(z["names"], z["kinds"]))
+            ]
         else:
-            rows = list(variants(renderer, name, size, folder, shading=shading,
-                                 samples=samples, setup=setup))
+            rows = list(
+                variants(
+                    renderer, name, size, folder, shading=shading, samples=samples, setup=setup
+                )
+            )
             if f is not None:
                 arrays = {}
                 for n, (_, _, e, a) in enumerate(rows):
                     arrays[f"e{n}"], arrays[f"a{n}"] = e, a
-                np.savez_compressed(f, names=[r[0] for r in rows], kinds=[r[1] for r in rows],
-                                    **arrays)
+                np.savez_compressed(
+                    f, names=[r[0] for r in rows], kinds=[r[1] for r in rows], **arrays
+                )
         out += [(case_label(case), v, k, e, a) for v, k, e, a in rows]
     return out
 
@@ -475,47 +594,67 @@ def margin(res, t) -> float:
     """The pair's largest statistic over its limit (the rule fails at >= 1)."""
     many, few = max(res.edge_brighter, res.edge_darker), min(res.edge_brighter, res.edge_darker)
     oneway = many / t.oneway_pixels if many and few <= t.oneway_share * many else 0.0
-    return max(res.interior_share / t.outlier_share, res.largest_area / t.area_pixels,
-               res.largest_blob / t.blob_pixels, oneway)
+    return max(
+        res.interior_share / t.outlier_share,
+        res.largest_area / t.area_pixels,
+        res.largest_blob / t.blob_pixels,
+        oneway,
+    )
 
 
 def tables(rows, t) -> str:
-    """The README's tables: wrong counts per set, and each variant's numbers per set."""
+    """docs/compare.md's tables: wrong counts per set, and each variant's numbers per set."""
     sets = list(dict.fromkeys(r[0] for r in rows))
-    names = list(BENIGN) + ["n +25%", "light 5 deg", "missing triangle", "kd -0.05",
-                            "other shading"]
+    names = list(BENIGN) + [
+        "n +25%",
+        "light 5 deg",
+        "missing triangle",
+        "kd -0.05",
+        "other shading",
+    ]
     out = ["| set | pairs | wrong | wrong, visible regressions only |", "|---|---|---|---|"]
     for set_name in sets:
         mine = [r for r in rows if r[0] == set_name]
         wrong = [r for r in mine if r[3].passed != (r[2] == "benign")]
         counted = [r for r in mine if r[2] == "benign" or r[4]]
-        out.append(f"| {set_name} | {len(mine)} | {len(wrong)} | "
-                   f"{sum(r in wrong for r in counted)} of {len(counted)} |")
+        out.append(
+            f"| {set_name} | {len(mine)} | {len(wrong)} | "
+            f"{sum(r in wrong for r in counted)} of {len(counted)} |"
+        )
     out += ["", "| variant | " + " | ".join(sets) + " |", "|---" * (len(sets) + 1) + "|"]
     for name in names:
         cells = []
         for set_name in sets:
-            mine = [r for r in rows if r[0] == set_name
-                    and ("other shading" if " for " in r[1] else r[1]) == name]
+            mine = [
+                r
+                for r in rows
+                if r[0] == set_name and ("other shading" if " for " in r[1] else r[1]) == name
+            ]
             if not mine:
                 cells.append("-")
             elif mine[0][2] == "benign":
                 res = [r[3] for r in mine]
-                ways = [min(x.edge_brighter, x.edge_darker) / max(x.edge_brighter, x.edge_darker)
-                        for x in res if max(x.edge_brighter, x.edge_darker) >= t.oneway_pixels]
+                ways = [
+                    min(x.edge_brighter, x.edge_darker) / max(x.edge_brighter, x.edge_darker)
+                    for x in res
+                    if max(x.edge_brighter, x.edge_darker) >= t.oneway_pixels
+                ]
                 cells.append(
                     f"{sum(x.passed for x in res)}/{len(res)} pass; max area "
                     f"{max(x.largest_area for x in res)}, share "
                     f"{max(100 * x.interior_share for x in res):.2f} %, blob "
                     f"{max(x.largest_blob for x in res)}, one-way "
-                    + (f"min {100 * min(ways):.0f} % other way" if ways else "none"))
+                    + (f"min {100 * min(ways):.0f} % other way" if ways else "none")
+                )
             else:
                 seen = [r[3] for r in mine if r[4]]
                 hidden = len(mine) - len(seen)
                 low = min((margin(x, t) for x in seen), default=float("nan"))
-                cells.append(f"{sum(not x.passed for x in seen)}/{len(seen)} fail"
-                             + (f" (+{hidden} invisible)" if hidden else "")
-                             + f"; min {low:.1f}x limit")
+                cells.append(
+                    f"{sum(not x.passed for x in seen)}/{len(seen)} fail"
+                    + (f" (+{hidden} invisible)" if hidden else "")
+                    + f"; min {low:.1f}x limit"
+                )
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
@@ -528,8 +667,13 @@ def plot(rows, t, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(BENIGN) + ["n +25%", "light 5 deg", "missing triangle", "kd -0.05",
-                            "other shading"]
+    names = list(BENIGN) + [
+        "n +25%",
+        "light 5 deg",
+        "missing triangle",
+        "kd -0.05",
+        "other shading",
+    ]
     sets = list(dict.fromkeys(r[0] for r in rows))
     colours = dict(zip(SET_NAMES, ("tab:gray", "tab:blue", "tab:orange", "tab:green")))
     floor = 0.01
@@ -543,9 +687,15 @@ def plot(rows, t, path: Path) -> Path:
             x = names.index(v) + (k - (len(sets) - 1) / 2) * 0.18 + rng.uniform(-0.04, 0.04)
             y = max(margin(res, t), floor)
             c = colours.get(set_name, "k")
-            ax.scatter([x], [y], s=14, marker="o" if kind == "benign" else "^",
-                       facecolors=c if (kind == "benign" or seen) else "none", edgecolors=c,
-                       linewidths=0.8)
+            ax.scatter(
+                [x],
+                [y],
+                s=14,
+                marker="o" if kind == "benign" else "^",
+                facecolors=c if (kind == "benign" or seen) else "none",
+                edgecolors=c,
+                linewidths=0.8,
+            )
     for set_name in sets:
         ax.scatter([], [], s=14, color=colours.get(set_name, "k"), label=set_name)
     ax.axhline(1.0, color="red", lw=1)
@@ -554,9 +704,12 @@ def plot(rows, t, path: Path) -> Path:
     ax.set_ylim(floor * 0.7, None)
     ax.set_xticks(range(len(names)), names, rotation=25, ha="right", fontsize=8)
     ax.set_ylabel("largest statistic / its limit (fails at >= 1)")
-    ax.set_title("viewer compare: benign variants (circles) must stay below the red line, "
-                 "regressions (triangles) above;\nhollow: a regression nobody can see; "
-                 f"{floor} = nothing measured", fontsize=9)
+    ax.set_title(
+        "viewer compare: benign variants (circles) must stay below the red line, "
+        "regressions (triangles) above;\nhollow: a regression nobody can see; "
+        f"{floor} = nothing measured",
+        fontsize=9,
+    )
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -565,13 +718,16 @@ def plot(rows, t, path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from viewer.rendering.renderer import Renderer
     from viewer.checking.compare import Thresholds, compare
+    from viewer.rendering.renderer import Renderer
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", default="derivation",
-                    help="which cases: " + ", ".join(SET_NAMES) + ", or several joined by "
-                    "commas (sweeps only on the derivation set alone)")
+    ap.add_argument(
+        "--set",
+        default="derivation",
+        help="which cases: " + ", ".join(SET_NAMES) + ", or several joined by "
+        "commas (sweeps only on the derivation set alone)",
+    )
     ap.add_argument("--plot", type=Path, help="write each pair's margin by variant as a PNG")
     ap.add_argument("--holdout", action="store_true", help="the same as --set heldout")
     ap.add_argument("--cache", type=Path, help="keep rendered pairs here (.npz per case)")
@@ -582,8 +738,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         ap.error(f"unknown set {unknown[0]!r}: choose from {', '.join(SET_NAMES)}")
     heldout = chosen != ["derivation"]
-    sets = {"derivation": DERIVATION, "heldout": HELDOUT, "heldout2": HELDOUT2,
-            "heldout3": HELDOUT3}
+    sets = {
+        "derivation": DERIVATION,
+        "heldout": HELDOUT,
+        "heldout2": HELDOUT2,
+        "heldout3": HELDOUT3,
+    }
     cases, of_set = [], []
     with tempfile.TemporaryDirectory() as tmp, Renderer(backend="egl") as r:
         for name in chosen:
@@ -592,9 +752,11 @@ def main(argv: list[str] | None = None) -> int:
             of_set += [name] * len(got)
     t = Thresholds()
     print(f"defaults: {t}\n")
-    print(f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
-          f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
-          f" {'dir':>7} {'edge+/-':>10}")
+    print(
+        f"{'scene':<24} {'variant':<18} {'verdict':<8} {'vis>4':>6} {'visA':>6} {'max':>4} "
+        f"{'env':>4} {'edge':>6} {'fail':>6} {'share%':>7} {'maxI':>4} {'area':>6} {'blob':>5}"
+        f" {'dir':>7} {'edge+/-':>10}"
+    )
     wrong = 0
     results, seen_by = [], []
     for scene, vname, kind, e, a in cases:
@@ -604,33 +766,42 @@ def main(argv: list[str] | None = None) -> int:
         wrong += not ok
         vis, vis_area = visible(e, a)
         seen_by.append(vis_area >= MIN_HOLE_PIXELS)
-        print(f"{scene:<24} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
-              f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
-              f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
-              f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
-              f"{res.direction!s:>7} {f'{res.edge_brighter}/{res.edge_darker}':>10}")
-    print(f"\n{wrong} wrong of {len(cases)}.  vis>4 / visA: pixels changed by more than 4 levels "
-          "and their largest 4-connected area, with no tolerance; env: largest difference\n"
-          "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
-          "pixels over interior_level after the best direction dir; area: their largest\n"
-          "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
-          "above / below the range, off axis-aligned thin lines\n")
+        print(
+            f"{scene:<24} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
+            f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
+            f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
+            f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
+            f"{res.direction!s:>7} {f'{res.edge_brighter}/{res.edge_darker}':>10}"
+        )
+    print(
+        f"\n{wrong} wrong of {len(cases)}.  vis>4 / visA: pixels changed by more than 4 levels "
+        "and their largest 4-connected area, with no tolerance; env: largest difference\n"
+        "outside the +-1 px envelope; edge: edge-zone pixels; fail/share/maxI: interior "
+        "pixels over interior_level after the best direction dir; area: their largest\n"
+        "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
+        "above / below the range, off axis-aligned thin lines\n"
+    )
     rows = [(st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by)]
     print(tables(rows, t) + "\n")
     if args.plot:
         print(f"plot: {plot(rows, t, args.plot)}\n")
     if heldout or args.no_sweep:
-        seen = [(s, v, k, res) for (s, v, k, res), sb in zip(results, seen_by)
-                if k == "benign" or sb]
+        seen = [
+            (s, v, k, res) for (s, v, k, res), sb in zip(results, seen_by) if k == "benign" or sb
+        ]
         bad = [x for x in seen if x[3].passed != (x[2] == "benign")]
-        print(f"counting only regressions a person sees (a connected area of at least "
-              f"{MIN_HOLE_PIXELS} px changed by more than 4 levels): {len(bad)} wrong of "
-              f"{len(seen)}")
+        print(
+            f"counting only regressions a person sees (a connected area of at least "
+            f"{MIN_HOLE_PIXELS} px changed by more than 4 levels): {len(bad)} wrong of "
+            f"{len(seen)}"
+        )
         for s, v, k, _ in bad:
             print(f"  {s:<24} {v:<18} {k}")
         return 1 if wrong else 0
-    print("each threshold alone (others at defaults): value:cases judged wrong (the default's "
-          "count is the minimum to beat)")
+    print(
+        "each threshold alone (others at defaults): value:cases judged wrong (the default's "
+        "count is the minimum to beat)"
+    )
     for key, values in {**MAP_SWEEPS, **COUNT_SWEEPS}.items():
         marks = []
         for v in sorted(set(values) | {getattr(t, key)}):
@@ -645,12 +816,15 @@ def main(argv: list[str] | None = None) -> int:
     reg = [x for x in results if x[2] == "regression"]
     print("\nmargins of the defaults")
     for label_, stat, limit, strict in (
-            ("interior share %", lambda r: 100 * r.interior_share, 100 * t.outlier_share, False),
-            ("interior cluster px", lambda r: r.largest_area, t.area_pixels, True),
-            ("blob px", lambda r: r.largest_blob, t.blob_pixels, True)):
+        ("interior share %", lambda r: 100 * r.interior_share, 100 * t.outlier_share, False),
+        ("interior cluster px", lambda r: r.largest_area, t.area_pixels, True),
+        ("blob px", lambda r: r.largest_blob, t.blob_pixels, True),
+    ):
         worst = max(ben, key=stat)
-        print(f"  {label_:<20} benign max {stat(worst):8.3f}  limit {limit:8.3f}"
-              f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}")
+        print(
+            f"  {label_:<20} benign max {stat(worst):8.3f}  limit {limit:8.3f}"
+            f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}"
+        )
     print("  each regression: how far over its nearest limit (1.0 = at the limit)")
     for s, v, k, rr in reg:
         print(f"    {s:<18} {v:<18} {margin(rr, t):7.1f}x")

@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.scene import spec as sc
+from viewer.rendering.frame import resolve_frame
 from viewer.rendering.plan import MeshPlan
 from viewer.rendering.programs import ProgramKey
 from viewer.rendering.renderer import Renderer
-from viewer.rendering.frame import resolve_frame
 from viewer.rendering.uniforms import uniform_values, write_uniforms
+from viewer.scene import spec as sc
 
 DIR = sc.Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 
@@ -62,12 +62,16 @@ class GeneralRenderer(Renderer):
         plans = []
         for p in super().plan(loaded, frame):
             d = dict(p.key.defines)
-            defines = [(f"SHADING_{frame.shading.upper()}", ""), ("HAS_EMISSION", ""),
-                       ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""), ("HAS_SPECULAR", ""),
-                       ("NUM_DIR_LIGHTS", str(max(1, int(d["NUM_DIR_LIGHTS"])))),
-                       ("NUM_POINT_LIGHTS", str(max(1, int(d["NUM_POINT_LIGHTS"]))))]
-            defines += [(k, v) for k, v in p.key.defines if k in ("ORTHOGRAPHIC",
-                                                                   "HAS_NODE_COLOR")]
+            defines = [
+                (f"SHADING_{frame.shading.upper()}", ""),
+                ("HAS_EMISSION", ""),
+                ("HAS_AMBIENT", ""),
+                ("HAS_DIFFUSE", ""),
+                ("HAS_SPECULAR", ""),
+                ("NUM_DIR_LIGHTS", str(max(1, int(d["NUM_DIR_LIGHTS"])))),
+                ("NUM_POINT_LIGHTS", str(max(1, int(d["NUM_POINT_LIGHTS"])))),
+            ]
+            defines += [(k, v) for k, v in p.key.defines if k in ("ORTHOGRAPHIC", "HAS_NODE_COLOR")]
             attrs = ("a_pos",) if frame.shading == "flat" else ("a_pos", "a_normal")
             plans.append(MeshPlan(ProgramKey(frame.shading, tuple(defines)), attrs))
         return plans
@@ -77,12 +81,21 @@ class GeneralRenderer(Renderer):
         # the scene) gets a zero-intensity light.
         d = dict(plan.key.defines)
         lights = []
-        for kind, slots, vec in (("directional", "NUM_DIR_LIGHTS", (0.0, 0.0, -1.0)),
-                                 ("point", "NUM_POINT_LIGHTS", (0.0, 0.0, 0.0))):
+        for kind, slots, vec in (
+            ("directional", "NUM_DIR_LIGHTS", (0.0, 0.0, -1.0)),
+            ("point", "NUM_POINT_LIGHTS", (0.0, 0.0, 0.0)),
+        ):
             present = [x for x in frame.lights if x.type == kind]
             lights += present or [sc.Light(kind, vec, (0.0, 0.0, 0.0))] * int(d[slots])
-        values = uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
-                                loaded.origin, loaded.extent, lights=lights)
+        values = uniform_values(
+            plan.key.defines,
+            material,
+            frame,
+            loaded.scene.ambient,
+            loaded.origin,
+            loaded.extent,
+            lights=lights,
+        )
         values["u_mvp"] = mvp_b
         write_uniforms(prog, values)
 
@@ -131,10 +144,12 @@ def frame_times(path: Path, size, n_frames: int) -> dict:
             "specialised_min_ms": 1000 * min(times["specialised"]),
             "general_min_ms": 1000 * min(times["general"]),
             "max_pixel_difference": diff,
-            "specialised_key": " ".join(k if not v else f"{k}={v}"
-                                        for k, v in spec.plans[0].key.defines),
-            "general_key": " ".join(k if not v else f"{k}={v}"
-                                    for k, v in gen.plans[0].key.defines),
+            "specialised_key": " ".join(
+                k if not v else f"{k}={v}" for k, v in spec.plans[0].key.defines
+            ),
+            "general_key": " ".join(
+                k if not v else f"{k}={v}" for k, v in gen.plans[0].key.defines
+            ),
         }
     spec.release()
     return out
@@ -160,19 +175,31 @@ def cold_starts(path: Path, size, runs: int) -> dict:
         acc: dict[str, list[dict]] = {"specialised": [], "general": [], "general+data": []}
         for _ in range(runs):
             for variant, results in acc.items():
-                cmd = [sys.executable, __file__, "--child", variant, shading, str(path),
-                       f"{size[0]}x{size[1]}"]
+                cmd = [
+                    sys.executable,
+                    __file__,
+                    "--child",
+                    variant,
+                    shading,
+                    str(path),
+                    f"{size[0]}x{size[1]}",
+                ]
                 for attempt in (1, 2):  # a shared machine can fail a context once; say so
                     p = subprocess.run(cmd, capture_output=True, text=True, check=False)
                     if p.returncode == 0:
                         break
-                    print(f"  ({variant} {shading} cold start failed, attempt {attempt}: "
-                          f"{(p.stderr.strip().splitlines() or ['?'])[-1]})", file=sys.stderr)
+                    print(
+                        f"  ({variant} {shading} cold start failed, attempt {attempt}: "
+                        f"{(p.stderr.strip().splitlines() or ['?'])[-1]})",
+                        file=sys.stderr,
+                    )
                 else:
                     raise SystemExit(f"cold start of {variant} {shading} failed twice")
                 results.append(json.loads(p.stdout.strip().splitlines()[-1]))
-        res[shading] = {v: {k: 1000 * statistics.median(d.get(k, 0.0) for d in runs_)
-                            for k in runs_[0]} for v, runs_ in acc.items()}
+        res[shading] = {
+            v: {k: 1000 * statistics.median(d.get(k, 0.0) for d in runs_) for k in runs_[0]}
+            for v, runs_ in acc.items()
+        }
         for v, runs_ in acc.items():  # the fastest run: contention only ever adds time
             res[shading][v]["fastest total"] = 1000 * min(d["total"] for d in runs_)
     return res
@@ -183,8 +210,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=9)
     ap.add_argument("--cold", type=int, default=3, help="fresh processes per variant")
     ap.add_argument("--size", default="800x600")
-    ap.add_argument("--child", nargs=4, metavar=("VARIANT", "SHADING", "MESH", "SIZE"),
-                    help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--child", nargs=4, metavar=("VARIANT", "SHADING", "MESH", "SIZE"), help=argparse.SUPPRESS
+    )
     a = ap.parse_args()
     if a.child:
         variant, shading, mesh, sz = a.child
@@ -197,33 +225,52 @@ def main() -> None:
         from viewer.geometry.mesh import load_geometry
 
         g = load_geometry(path)
-        print(f"mesh: icosphere(subdivisions=8): {len(g.nodes):,} nodes, {len(g.cells):,} cells;"
-              f" {size[0]}x{size[1]}, 4x MSAA, llvmpipe/EGL unless the driver says otherwise")
+        print(
+            f"mesh: icosphere(subdivisions=8): {len(g.nodes):,} nodes, {len(g.cells):,} cells;"
+            f" {size[0]}x{size[1]}, 4x MSAA, llvmpipe/EGL unless the driver says otherwise"
+        )
         print("scene: one directional light, ks = 0, no emission (ka = 0.1, kd = 0.7)")
         ft = frame_times(path, size, a.frames)
         for shading, d in ft.items():
             print(f"\n{shading}: specialised {d['specialised_key']}")
             print(f"{'':{len(shading)}}  general     {d['general_key']}")
-            print(f"  frame time  specialised {d['specialised_ms']:8.1f} ms   general "
-                  f"{d['general_ms']:8.1f} ms   general/specialised "
-                  f"{d['general_ms'] / d['specialised_ms']:.2f}x   (median of {a.frames}; "
-                  f"fastest: {d['specialised_min_ms']:.1f} vs {d['general_min_ms']:.1f} ms, "
-                  f"{d['general_min_ms'] / d['specialised_min_ms']:.2f}x; "
-                  f"max pixel difference {d['max_pixel_difference']} levels)")
+            print(
+                f"  frame time  specialised {d['specialised_ms']:8.1f} ms   general "
+                f"{d['general_ms']:8.1f} ms   general/specialised "
+                f"{d['general_ms'] / d['specialised_ms']:.2f}x   (median of {a.frames}; "
+                f"fastest: {d['specialised_min_ms']:.1f} vs {d['general_min_ms']:.1f} ms, "
+                f"{d['general_min_ms'] / d['specialised_min_ms']:.2f}x; "
+                f"max pixel difference {d['max_pixel_difference']} levels)"
+            )
         cold = cold_starts(path, size, a.cold)
         for shading, d in cold.items():
-            print(f"\n{shading} cold start, ms (median of {a.cold} fresh processes each; "
-                  "ratio = other / specialised):")
-            print(f"  {'stage':<13} {'specialised':>11} {'general':>9} {'ratio':>6} "
-                  f"{'general+data':>13} {'ratio':>6}")
-            for stage in ("total", "fastest total", "context", "load", "normals", "upload",
-                          "compile", "draw", "read-back"):
+            print(
+                f"\n{shading} cold start, ms (median of {a.cold} fresh processes each; "
+                "ratio = other / specialised):"
+            )
+            print(
+                f"  {'stage':<13} {'specialised':>11} {'general':>9} {'ratio':>6} "
+                f"{'general+data':>13} {'ratio':>6}"
+            )
+            for stage in (
+                "total",
+                "fastest total",
+                "context",
+                "load",
+                "normals",
+                "upload",
+                "compile",
+                "draw",
+                "read-back",
+            ):
                 vals = [d[v].get(stage, 0.0) for v in ("specialised", "general", "general+data")]
                 if not any(vals):
                     continue
                 ratios = [f"{x / vals[0]:5.2f}x" if vals[0] > 0 else "    -" for x in vals[1:]]
-                print(f"  {stage:<13} {vals[0]:11.1f} {vals[1]:9.1f} {ratios[0]:>6} "
-                      f"{vals[2]:13.1f} {ratios[1]:>6}")
+                print(
+                    f"  {stage:<13} {vals[0]:11.1f} {vals[1]:9.1f} {ratios[0]:>6} "
+                    f"{vals[2]:13.1f} {ratios[1]:>6}"
+                )
 
 
 if __name__ == "__main__":

@@ -45,14 +45,18 @@ def main() -> int:
     a = ap.parse_args()
     w, h = (int(x) for x in a.size.split("x"))
     r, wfd = os.pipe()
-    xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(wfd), "-screen", "0", "1920x1200x24",
-                             "-nolisten", "tcp"], pass_fds=(wfd,), stderr=subprocess.DEVNULL)
+    xvfb = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(wfd), "-screen", "0", "1920x1200x24", "-nolisten", "tcp"],
+        pass_fds=(wfd,),
+        stderr=subprocess.DEVNULL,
+    )
     os.close(wfd)
     env = {**os.environ, "DISPLAY": ":" + os.fdopen(r).readline().strip()}
 
     def xdo(*args: str) -> str:
-        return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True,
-                              timeout=120).stdout
+        return subprocess.run(
+            ["xdotool", *args], env=env, capture_output=True, text=True, timeout=120
+        ).stdout
 
     try:
         for s in a.subdivisions:
@@ -61,8 +65,12 @@ def main() -> int:
                 mesh.export(Path(d) / "sphere.ply")
                 (Path(d) / "scene.toml").write_text(SCENE.format(w=w, h=h, samples=a.samples))
                 t0 = time.perf_counter()
-                p = subprocess.Popen([sys.executable, "-m", "viewer", "show", "scene.toml"],
-                                     cwd=d, env=env, stdout=subprocess.DEVNULL)
+                p = subprocess.Popen(
+                    [sys.executable, "-m", "viewer", "show", "scene.toml"],
+                    cwd=d,
+                    env=env,
+                    stdout=subprocess.DEVNULL,
+                )
                 wid = xdo("search", "--sync", "--name", r"^viewer: scene.toml \|").split()[0]
                 t_open = time.perf_counter() - t0
                 xdo("windowfocus", "--sync", wid)
@@ -86,10 +94,12 @@ def main() -> int:
                 ms = [float(t) for _, t in times]
                 xdo("key", "Escape")
                 p.wait(30)
-                print(f"icosphere s={s}: {len(mesh.faces):,} cells at {w}x{h} samples={a.samples}: "
-                      f"first frame after {t_open:.2f} s; idle CPU {100 * idle:.2f} % of one core "
-                      f"over 5 s; frame time median {statistics.median(ms):.1f} ms "
-                      f"(min {min(ms):.1f}, max {max(ms):.1f}) over {len(ms)} orbit drags")
+                print(
+                    f"icosphere s={s}: {len(mesh.faces):,} cells at {w}x{h} samples={a.samples}: "
+                    f"first frame after {t_open:.2f} s; idle CPU {100 * idle:.2f} % of one core "
+                    f"over 5 s; frame time median {statistics.median(ms):.1f} ms "
+                    f"(min {min(ms):.1f}, max {max(ms):.1f}) over {len(ms)} orbit drags"
+                )
     finally:
         xvfb.terminate()
         xvfb.wait(10)

@@ -1,13 +1,73 @@
-"""Shared fixtures: one headless GL context for the GPU tests of a session."""
+"""Shared fixtures and guards.
+
+- `renderer`: one headless GL context for the GPU tests of a session; a GPU test must leave
+  no GL error behind (like moderngl's own suite).
+- Markers (see pyproject.toml): tests that use the `renderer` fixture are marked `gpu`
+  here, so `pytest -m "not gpu and not window"` runs the fast pure-Python tests alone.
+- Test data stays inside the repository: an audit hook sees every file a test opens, and a
+  test that opens a data file (mesh, image, scene; datapaths.DATA_SUFFIXES) outside the
+  repository and its temporary folders fails, unless it is marked `shared_corpus` (the
+  optional extra corpus) or `hostile` (special paths opened on purpose).
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import sys
 
 import pytest
+from datapaths import DATA_SUFFIXES, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
+_OUTSIDE: list[str] = []  # data files opened outside the allowed folders, by the current test
+_ALLOWED: list[str] = [str(ROOT) + os.sep]
+
+
+def _audit(event: str, args: tuple) -> None:
+    if event != "open" or not args or not isinstance(args[0], (str, os.PathLike)):
+        return
+    path = os.fspath(args[0])
+    if not isinstance(path, str) or os.path.splitext(path)[1].lower() not in DATA_SUFFIXES:
+        return
+    full = os.path.realpath(path)
+    if not any(full.startswith(a) for a in _ALLOWED):
+        _OUTSIDE.append(full)
+
+
+def _subprocess_audit(event: str, args: tuple) -> None:
+    """A path handed to a child process (viewer shot MESH ...) is a data read too."""
+    if event == "subprocess.Popen" and len(args) > 1 and isinstance(args[1], (list, tuple)):
+        for a in args[1]:
+            if isinstance(a, (str, os.PathLike)):
+                _audit("open", (os.fspath(a),))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    real = [os.path.realpath(p) + os.sep for p in (ROOT, sys.prefix, sys.base_prefix)]
+    _ALLOWED[:] = real
+    sys.addaudithook(_audit)
+    sys.addaudithook(_subprocess_audit)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _temporary_folders(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Files a test writes and reads back live under pytest's temporary folder."""
+    _ALLOWED.append(os.path.realpath(tmp_path_factory.getbasetemp()) + os.sep)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if "renderer" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.gpu)
+
+
+@pytest.fixture(autouse=True)
+def _data_inside_the_repository(request: pytest.FixtureRequest):
+    _OUTSIDE.clear()
+    yield
+    exempt = any(request.node.get_closest_marker(m) for m in ("shared_corpus", "hostile"))
+    outside, _OUTSIDE[:] = sorted(set(_OUTSIDE)), []
+    if outside and not exempt:
+        pytest.fail(f"test data outside the repository (copy it into tests/data/): {outside}")
 
 
 @pytest.fixture(scope="session")
@@ -20,8 +80,7 @@ def renderer():
 
 
 @pytest.fixture(autouse=True)
-def _no_gl_errors(request):
-    """Like moderngl's own suite: a GPU test must leave no GL error behind."""
+def _no_gl_errors(request: pytest.FixtureRequest):
     yield
     if "renderer" in request.fixturenames:
         r = request.getfixturevalue("renderer")

@@ -11,16 +11,11 @@ import sys
 
 import numpy as np
 import pytest
+from datapaths import MESHES, ROOT
 
-from viewer.checking import accuracy
-
+from viewer.checking import accuracy, exact
 from viewer.rendering import camera
-
-from viewer.checking import exact
 from viewer.scene.spec import Camera, Material
-
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
 
 
 def _view(surface, w=65, h=49):
@@ -83,7 +78,7 @@ def test_tessellations_have_80_times_4_to_the_k_cells_with_nodes_on_the_surface(
     for k in range(3):
         sn, sc = s.tessellate(k + 1)
         tn, tc = t.tessellate(k)
-        assert len(sc) == len(tc) == 80 * 4 ** k
+        assert len(sc) == len(tc) == 80 * 4**k
         np.testing.assert_allclose(np.linalg.norm(sn, axis=1), 1.0, atol=1e-14)
         np.testing.assert_allclose(t.sdf(tn), 0.0, atol=1e-14)
         # Closed surfaces: every edge is shared by exactly two cells (Euler: V - E + F).
@@ -100,8 +95,10 @@ def test_exact_image_centre_pixel_is_the_model_by_hand():
     m = Material()
     ndl = 1 / math.sqrt(3)
     rv = ndl  # R = 2(N.L)N - L = (-1, -1, 1)/sqrt(3); R.V = 1/sqrt(3)
-    want = [m.ka * ca + m.kd * cd * ndl + m.ks * rv ** m.n
-            for ca, cd in zip(m.ambient_color, m.diffuse_color)]
+    want = [
+        m.ka * ca + m.kd * cd * ndl + m.ks * rv**m.n
+        for ca, cd in zip(m.ambient_color, m.diffuse_color, strict=True)
+    ]
     assert mask[24, 32]
     np.testing.assert_array_equal(img[24, 32], np.rint(255 * np.clip(want, 0, 1)))
     assert not mask[0, 0] and (img[0, 0] == 0).all()
@@ -127,8 +124,14 @@ def test_compare_counts_interior_and_silhouette():
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "viewer", "accuracy", *args],
-                          capture_output=True, text=True, cwd=ROOT, timeout=120, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "viewer", "accuracy", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -181,8 +184,20 @@ def test_progress_goes_to_stderr_not_stdout(report):
 
 def test_table_csv_and_plot(tmp_path):
     csv_path, png = tmp_path / "a.csv", tmp_path / "a.png"
-    r = _run("--levels", "1", "--size", "48x36", "--repeats", "1", "--surfaces", "sphere",
-             "--csv", str(csv_path), "--plot", str(png))
+    r = _run(
+        "--levels",
+        "1",
+        "--size",
+        "48x36",
+        "--repeats",
+        "1",
+        "--surfaces",
+        "sphere",
+        "--csv",
+        str(csv_path),
+        "--plot",
+        str(png),
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("reference: exact")
     assert "rasterisation" in r.stdout  # the gpu_ms caveat is printed

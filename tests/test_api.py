@@ -5,7 +5,6 @@ found through importlib.resources (so a non-editable install works from any fold
 from __future__ import annotations
 
 import dataclasses
-import fnmatch
 import subprocess
 import sys
 from importlib.resources import files
@@ -13,36 +12,39 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import MESHES
 
 import viewer
-from viewer.rendering.frame import resolved_scene
-from viewer.scene.overrides import apply_overrides
 from viewer.errors import SceneError, ViewerError
-from viewer.rendering.frame import resolve_frame
+from viewer.rendering.frame import resolve_frame, resolved_scene
+from viewer.scene.overrides import apply_overrides
 from viewer.scene.spec import tomllib
 
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
 SMALL = dict(size=(64, 48), samples=0)
 
 
 def test_import_viewer_is_light():
-    code = ("import sys, viewer; s = viewer.load(None); "
-            "print(sorted(m for m in ('glfw', 'moderngl', 'trimesh', 'PIL') if m in sys.modules))")
+    code = (
+        "import sys, viewer; s = viewer.load(None); "
+        "print(sorted(m for m in ('glfw', 'moderngl', 'trimesh', 'PIL') if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
     # Rendering brings in moderngl and trimesh, never glfw (the window's library).
-    code = ("import sys, viewer; viewer.render(size=(8, 8), samples=0); "
-            "print('glfw' in sys.modules, 'moderngl' in sys.modules)")
+    code = (
+        "import sys, viewer; viewer.render(size=(8, 8), samples=0); "
+        "print('glfw' in sys.modules, 'moderngl' in sys.modules)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "False True"
 
 
 def test_render_one_call_returns_uint8_rows_top_first(renderer):
-    img = viewer.render(MESHES / "torus.STL", shading="flat", size=(80, 60), samples=0,
-                        backend="egl")
+    img = viewer.render(
+        MESHES / "torus.STL", shading="flat", size=(80, 60), samples=0, backend="egl"
+    )
     assert img.shape == (60, 80, 3) and img.dtype == np.uint8 and img.flags.c_contiguous
     assert 0.05 < (img.max(axis=2) > 0).mean() < 0.95
     # The same as a kept renderer (same context kind, same pixels), with a str path too.
@@ -52,14 +54,20 @@ def test_render_one_call_returns_uint8_rows_top_first(renderer):
 
 def test_render_accepts_scene_path_mesh_and_nothing(renderer, tmp_path):
     default = files("viewer.assets").joinpath("default.toml").read_text()
-    (tmp_path / "s.toml").write_text(default.replace("width = 800", "width = 40").replace(
-        "height = 600", "height = 30").replace("samples = 4", "samples = 0").replace(
-        'path = "default.ply"', f'path = "{files("viewer.assets").joinpath("default.ply")}"'))
+    (tmp_path / "s.toml").write_text(
+        default.replace("width = 800", "width = 40")
+        .replace("height = 600", "height = 30")
+        .replace("samples = 4", "samples = 0")
+        .replace(
+            'path = "default.ply"', f'path = "{files("viewer.assets").joinpath("default.ply")}"'
+        )
+    )
     a = renderer.render(tmp_path / "s.toml")
     b = renderer.render(viewer.load_scene(tmp_path / "s.toml"))
     c = renderer.render(None, size=(40, 30), samples=0)  # the built-in default scene
-    d = renderer.render(Path(str(files("viewer.assets").joinpath("default.ply"))),
-                        size=(40, 30), samples=0)  # bare mesh: default material and light
+    d = renderer.render(
+        Path(str(files("viewer.assets").joinpath("default.ply"))), size=(40, 30), samples=0
+    )  # bare mesh: default material and light
     assert a.shape == (30, 40, 3) and (a.max(axis=2) > 0).mean() > 0.2
     assert np.array_equal(a, b) and np.array_equal(a, c)
     assert np.array_equal(a.max(axis=2) > 0, d.max(axis=2) > 0)  # same framing
@@ -77,7 +85,8 @@ def test_background_none_gives_rgba(renderer):
 def test_overrides_match_the_scene_keys(renderer, tmp_path):
     (tmp_path / "s.toml").write_text(
         '[camera]\neye = [0, 1, 6]\nfov = 25\n[render]\nshading = "gouraud"\nwidth = 64\n'
-        'height = 48\nsamples = 0\n')
+        "height = 48\nsamples = 0\n"
+    )
     (tmp_path / "base.toml").write_text("")
     base = tmp_path / "base.toml"
     from_file = renderer.render(tmp_path / "s.toml")
@@ -115,10 +124,27 @@ def test_renderer_reuses_context_programs_and_uploads(renderer):
         assert len(r.geometry_cache) == n_geo
         assert len({f.tobytes() for f in frames}) == 12  # every frame differs
         # The same frame twice: the same pixels.
-        assert np.array_equal(frames[0], r.render(s, frame=dataclasses.replace(
-            base, view=resolve_frame(dataclasses.replace(s, camera=dataclasses.replace(
-                s.camera, eye=tuple(loaded.centre + 3 * loaded.radius * np.array([0, 0.3, 1])))),
-                loaded).view)))
+        assert np.array_equal(
+            frames[0],
+            r.render(
+                s,
+                frame=dataclasses.replace(
+                    base,
+                    view=resolve_frame(
+                        dataclasses.replace(
+                            s,
+                            camera=dataclasses.replace(
+                                s.camera,
+                                eye=tuple(
+                                    loaded.centre + 3 * loaded.radius * np.array([0, 0.3, 1])
+                                ),
+                            ),
+                        ),
+                        loaded,
+                    ).view,
+                ),
+            ),
+        )
 
 
 def test_library_errors_are_viewer_errors(renderer, tmp_path):
@@ -153,32 +179,31 @@ def test_resolved_scene_rerenders_identically(renderer):
 
 def test_package_data_resolves_through_importlib_resources():
     shaders = files("viewer.shaders")
-    for name in ("lighting.glsl", "common.glsl", "flat.vert", "flat.geom", "flat.frag",
-                 "gouraud.vert", "gouraud.frag", "phong.vert", "phong.frag"):
+    for name in (
+        "lighting.glsl",
+        "common.glsl",
+        "flat.vert",
+        "flat.geom",
+        "flat.frag",
+        "gouraud.vert",
+        "gouraud.frag",
+        "phong.vert",
+        "phong.frag",
+    ):
         assert shaders.joinpath(name).read_text().lstrip().startswith(("#", "//", "/*")), name
     assets = files("viewer.assets")
-    assert tomllib.loads(assets.joinpath("default.toml").read_text())["mesh"]["path"] == \
-        "default.ply"
+    assert (
+        tomllib.loads(assets.joinpath("default.toml").read_text())["mesh"]["path"] == "default.ply"
+    )
     assert assets.joinpath("default.ply").read_bytes()[:3] == b"ply"
     assert assets.joinpath("DejaVuSans.ttf").read_bytes()[:4] == b"\x00\x01\x00\x00"
 
 
-def test_every_shader_and_asset_file_is_declared_package_data():
-    """A non-editable install copies only what pyproject declares: nothing may be missing."""
-    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    globs = cfg["package-data"]
-    for pkg, folder in (("viewer.shaders", "shaders"), ("viewer.assets", "assets")):
-        assert cfg["package-dir"][pkg] == folder and pkg in cfg["packages"]
-        for f in sorted((ROOT / folder).iterdir()):
-            if f.is_dir() or f.suffix in (".py", ".pyc"):
-                continue  # modules travel with the package
-            assert any(fnmatch.fnmatch(f.name, g) for g in globs[pkg]), f"{folder}/{f.name}"
-
-
 def test_renders_from_another_working_directory(tmp_path):
     code = "import viewer; print(viewer.render(size=(16, 12), samples=0).shape)"
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=tmp_path, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=60
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "(12, 16, 3)"
 

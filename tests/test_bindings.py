@@ -1,4 +1,4 @@
-"""The bindings table: the issue's keys, every command handled, README table generated."""
+"""The bindings table: the issue's keys, every command handled, docs/window.md's table generated."""
 
 from __future__ import annotations
 
@@ -6,21 +6,35 @@ import re
 import subprocess
 import sys
 
-from conftest import ROOT
-from viewer.surfaces import bindings
-from viewer.surfaces import state
+from datapaths import ROOT
+
+from viewer.surfaces import bindings, state
 
 # The issue's list, written out here independently of the table.
 ISSUE = {
-    ("f", ""): "shading flat", ("g", ""): "shading gouraud", ("p", ""): "shading phong",
+    ("f", ""): "shading flat",
+    ("g", ""): "shading gouraud",
+    ("p", ""): "shading phong",
     ("Tab", ""): "shading cycle",
-    ("1", ""): "term ambient", ("2", ""): "term diffuse", ("3", ""): "term specular",
+    ("1", ""): "term ambient",
+    ("2", ""): "term diffuse",
+    ("3", ""): "term specular",
     ("4", ""): "term emission",
-    ("l", ""): "lights cycle", ("L", ""): "headlight",
-    ("+", ""): "n x2", ("-", ""): "n /2", ("[", ""): "ks -0.1", ("]", ""): "ks +0.1",
-    ("w", ""): "wireframe", ("n", ""): "node normals", ("b", ""): "cull back",
-    ("o", ""): "camera projection", ("r", ""): "camera reset",
-    ("s", ""): "screenshot", ("F12", ""): "screenshot", ("Esc", ""): "quit", ("q", ""): "quit",
+    ("l", ""): "lights cycle",
+    ("L", ""): "headlight",
+    ("+", ""): "n x2",
+    ("-", ""): "n /2",
+    ("[", ""): "ks -0.1",
+    ("]", ""): "ks +0.1",
+    ("w", ""): "wireframe",
+    ("n", ""): "node normals",
+    ("b", ""): "cull back",
+    ("o", ""): "camera projection",
+    ("r", ""): "camera reset",
+    ("s", ""): "screenshot",
+    ("F12", ""): "screenshot",
+    ("Esc", ""): "quit",
+    ("q", ""): "quit",
     ("h", ""): "help",
 }
 
@@ -36,8 +50,12 @@ def test_unbound_keys_do_nothing():
 
 
 def test_every_command_is_handled():
-    handled = set(state.COMMANDS) | set(state.LIGHT_COMMANDS) | set(state.CAMERA_COMMANDS) \
+    handled = (
+        set(state.COMMANDS)
+        | set(state.LIGHT_COMMANDS)
+        | set(state.CAMERA_COMMANDS)
         | set(state.WINDOW_COMMANDS)
+    )
     used = {b.command for b in bindings.BINDINGS}
     assert used <= handled, used - handled
     assert set(state.COMMANDS) <= used  # no state command without a key
@@ -55,19 +73,25 @@ def test_help_lists_every_binding():
 
 
 def _readme_table() -> str:
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    m = re.search(r"<!-- BEGIN window-keys[^>]*-->\n(.*?)\n<!-- END window-keys -->", readme, re.DOTALL)
-    assert m, "README has no window-keys table"
+    page = (ROOT / "docs" / "window.md").read_text(encoding="utf-8")
+    m = re.search(
+        r"<!-- BEGIN window-keys[^>]*-->\n(.*?)\n<!-- END window-keys -->", page, re.DOTALL
+    )
+    assert m, "docs/window.md has no window-keys table"
     return m.group(1)
 
 
-def test_readme_key_table_is_the_generated_one():
+def test_window_page_key_table_is_the_generated_one():
     assert _readme_table() == bindings.markdown()
 
 
 def test_markdown_command_line():
-    r = subprocess.run([sys.executable, "-m", "viewer.surfaces.bindings", "--markdown"],
-                       capture_output=True, text=True, check=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer.surfaces.bindings", "--markdown"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert r.stdout.strip() == bindings.markdown()
     rows = [line for line in r.stdout.splitlines() if line.startswith("| `")]
     assert len(rows) == len({(b.command, b.group) for b in bindings.BINDINGS})

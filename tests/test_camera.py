@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from pyrr import matrix44
 
-from viewer.rendering import camera as cam
 from viewer.errors import SceneError
+from viewer.rendering import camera as cam
 from viewer.scene.spec import Camera
 
 RNG = np.random.default_rng(7)
@@ -33,13 +33,16 @@ def to_ndc(view: cam.View, pts: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- matrices
 
 
-@pytest.mark.parametrize("eye, target, up", [
-    ((1, 2, 3), (0, 0, 0), (0, 1, 0)),
-    ((0, 0, 5), (0, 0, 0), (0, 1, 0)),
-    ((-3, 0.5, -2), (1, 1, 1), (0, 0, 1)),
-    ((1e7, 1e7, 1e7 + 4), (1e7, 1e7, 1e7), (0, 1, 0)),
-    ((2, 2, 2), (0, 0, 0), (0.3, 1, -0.2)),  # up not perpendicular: made so
-])
+@pytest.mark.parametrize(
+    "eye, target, up",
+    [
+        ((1, 2, 3), (0, 0, 0), (0, 1, 0)),
+        ((0, 0, 5), (0, 0, 0), (0, 1, 0)),
+        ((-3, 0.5, -2), (1, 1, 1), (0, 0, 1)),
+        ((1e7, 1e7, 1e7 + 4), (1e7, 1e7, 1e7), (0, 1, 0)),
+        ((2, 2, 2), (0, 0, 0), (0.3, 1, -0.2)),  # up not perpendicular: made so
+    ],
+)
 def test_look_at_matches_pyrr(eye, target, up):
     eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
     expected = matrix44.create_look_at(eye, target, up, dtype=np.float64).T
@@ -51,21 +54,24 @@ def test_look_at_matches_pyrr(eye, target, up):
     assert abs(t[0]) < 1e-6 and abs(t[1]) < 1e-6 and t[2] < 0
 
 
-@pytest.mark.parametrize("fov, aspect, near, far", [
-    (30, 4 / 3, 0.5, 10), (90, 1, 0.01, 1000), (5, 0.5, 3, 4), (170, 2.5, 1e-3, 1e3)])
+@pytest.mark.parametrize(
+    "fov, aspect, near, far",
+    [(30, 4 / 3, 0.5, 10), (90, 1, 0.01, 1000), (5, 0.5, 3, 4), (170, 2.5, 1e-3, 1e3)],
+)
 def test_perspective_matches_pyrr(fov, aspect, near, far):
-    expected = matrix44.create_perspective_projection(fov, aspect, near, far,
-                                                      dtype=np.float64).T
+    expected = matrix44.create_perspective_projection(fov, aspect, near, far, dtype=np.float64).T
     np.testing.assert_allclose(cam.perspective(fov, aspect, near, far), expected, rtol=1e-12)
 
 
 @pytest.mark.parametrize("height, aspect, near, far", [(2, 4 / 3, 0.5, 10), (0.01, 0.5, 1, 2)])
 def test_orthographic_matches_pyrr(height, aspect, near, far):
     w = height * aspect
-    expected = matrix44.create_orthogonal_projection(-w / 2, w / 2, -height / 2, height / 2,
-                                                     near, far, dtype=np.float64).T
-    np.testing.assert_allclose(cam.orthographic(height, aspect, near, far), expected,
-                               rtol=1e-12, atol=1e-15)
+    expected = matrix44.create_orthogonal_projection(
+        -w / 2, w / 2, -height / 2, height / 2, near, far, dtype=np.float64
+    ).T
+    np.testing.assert_allclose(
+        cam.orthographic(height, aspect, near, far), expected, rtol=1e-12, atol=1e-15
+    )
 
 
 # --------------------------------------------------------------------------- framing
@@ -164,8 +170,9 @@ def test_eye_equal_target_is_an_error():
 
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, -3.0, 0.0)])
 def test_up_parallel_to_view_falls_back(up, capsys):
-    view = cam.frame(Camera(eye=(0.0, 5.0, 0.0), target=(0.0, 0.0, 0.0), up=up),
-                     np.zeros(3), 1.0, 1.0)
+    view = cam.frame(
+        Camera(eye=(0.0, 5.0, 0.0), target=(0.0, 0.0, 0.0), up=up), np.zeros(3), 1.0, 1.0
+    )
     assert "up is parallel to the view direction" in capsys.readouterr().err
     m = view.view_matrix()
     assert np.isfinite(m).all()
@@ -199,8 +206,13 @@ def test_no_nan_matrices_over_random_cameras():
         eye = tuple(RNG.normal(size=3) * 10 ** RNG.uniform(-3, 6))
         target = tuple(RNG.normal(size=3) * 10 ** RNG.uniform(-3, 6))
         up = tuple(RNG.normal(size=3))
-        c = Camera(eye=eye, target=target, up=up, fov=float(RNG.uniform(1, 170)),
-                   projection=str(RNG.choice(["perspective", "orthographic"])))
+        c = Camera(
+            eye=eye,
+            target=target,
+            up=up,
+            fov=float(RNG.uniform(1, 170)),
+            projection=str(RNG.choice(["perspective", "orthographic"])),
+        )
         centre, r = RNG.normal(size=3) * 10, float(10 ** RNG.uniform(-4, 4))
         view = cam.frame(c, centre, r, float(RNG.uniform(0.2, 5)))
         m = view.projection_matrix() @ view.view_matrix(centre)

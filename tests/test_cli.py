@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import MESHES, ROOT
 from PIL import Image
 
 import viewer
-from viewer.surfaces.offscreen import LABEL_HEIGHT
 from viewer.scene.spec import tomllib  # tomllib or, before 3.11, tomli
+from viewer.surfaces.offscreen import LABEL_HEIGHT
 
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
 VIEWER = Path(sys.executable).with_name("viewer")  # the console script of this environment
 SMALL = ["--size", "96x72", "--samples", "0"]
 
@@ -88,17 +87,21 @@ def test_default_scene_png_carries_scene_and_command(tmp_path):
     assert img.shape == (72, 96, 3) and img.dtype == np.uint8
     assert 0.1 < (img.max(axis=2) > 0).mean() < 0.9
     assert text["viewer:command"] == shlex.join(
-        ["viewer", "shot", *SMALL, "-o", str(tmp_path / "out.png")])
+        ["viewer", "shot", *SMALL, "-o", str(tmp_path / "out.png")]
+    )
     scene = tomllib.loads(text["viewer:scene"])
     assert scene["render"]["width"] == 96 and scene["render"]["samples"] == 0
     assert len(scene["camera"]["eye"]) == 3 and len(scene["light"]) == 2  # made explicit
 
 
-@pytest.mark.parametrize("flags", [
-    ["--shading", "gouraud"],
-    ["--shading", "flat", "--eye", "1.5,2,3.5", "--up", "0.2,1,0"],
-    ["--samples", "4", "--fov", "22"],
-])
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--shading", "gouraud"],
+        ["--shading", "flat", "--eye", "1.5,2,3.5", "--up", "0.2,1,0"],
+        ["--samples", "4", "--fov", "22"],
+    ],
+)
 def test_rerendering_the_embedded_scene_gives_identical_pixels(tmp_path, flags):
     a, text = shot(tmp_path, "--size", "96x72", *flags, name="a.png")
     scene = tmp_path / "embedded.toml"
@@ -113,16 +116,16 @@ def test_shading_all_is_three_labelled_panels(tmp_path, renderer):
     img, text = shot(tmp_path, *SMALL, "--shading", "all")
     h, w = 72, 96
     assert img.shape == (h + LABEL_HEIGHT, 3 * w, 3)
-    panels = [img[:h, i * w:(i + 1) * w] for i in range(3)]
+    panels = [img[:h, i * w : (i + 1) * w] for i in range(3)]
     # Each panel is the one-method render of the same scene (same pixels as the library).
-    for panel, method in zip(panels, ("flat", "gouraud", "phong")):
+    for panel, method in zip(panels, ("flat", "gouraud", "phong"), strict=True):
         alone = renderer.render(None, shading=method, size=(w, h), samples=0)
         assert int(np.abs(panel.astype(int) - alone).max()) == 0, method
     assert np.abs(panels[0].astype(int) - panels[2]).max() > 10  # flat is not Phong
     # Each label is drawn (white text) in the strip below its own panel, centred.
     strip = img[h:, :, :].max(axis=2)
     for i in range(3):
-        cols = np.nonzero((strip[:, i * w:(i + 1) * w] > 128).any(axis=0))[0]
+        cols = np.nonzero((strip[:, i * w : (i + 1) * w] > 128).any(axis=0))[0]
         assert len(cols) > 5, i
         centre = (cols.min() + cols.max()) / 2
         assert abs(centre - w / 2) < 3, (i, centre)
@@ -132,10 +135,26 @@ def test_shading_all_is_three_labelled_panels(tmp_path, renderer):
 def test_flags_override_the_scene(tmp_path):
     (tmp_path / "s.toml").write_text(
         f'[mesh]\npath = "{MESHES / "torus.STL"}"\n[camera]\neye = [0, 0, 9]\nfov = 50\n'
-        '[render]\nshading = "flat"\nwidth = 200\nheight = 100\nsamples = 0\n')
-    img, text = shot(tmp_path, str(tmp_path / "s.toml"), "--size", "80x60", "--shading",
-                     "gouraud", "--samples", "2", "--eye", "0,-300,50", "--target", "0,0,1",
-                     "--up", "z", "--fov", "20")
+        '[render]\nshading = "flat"\nwidth = 200\nheight = 100\nsamples = 0\n'
+    )
+    img, text = shot(
+        tmp_path,
+        str(tmp_path / "s.toml"),
+        "--size",
+        "80x60",
+        "--shading",
+        "gouraud",
+        "--samples",
+        "2",
+        "--eye",
+        "0,-300,50",
+        "--target",
+        "0,0,1",
+        "--up",
+        "z",
+        "--fov",
+        "20",
+    )
     assert img.shape == (60, 80, 3)
     s = tomllib.loads(text["viewer:scene"])
     assert (s["render"]["width"], s["render"]["height"]) == (80, 60)
@@ -175,8 +194,9 @@ def test_backends_egl_and_osmesa_both_work(tmp_path):
 
 
 def test_background_none_writes_transparent_rgba(tmp_path):
-    (tmp_path / "s.toml").write_text('[render]\nbackground = "none"\nwidth = 64\nheight = 48\n'
-                                     "samples = 0\n")
+    (tmp_path / "s.toml").write_text(
+        '[render]\nbackground = "none"\nwidth = 64\nheight = 48\nsamples = 0\n'
+    )
     img, _ = shot(tmp_path, str(tmp_path / "s.toml"))
     assert img.shape == (48, 64, 4)
     assert img[0, 0, 3] == 0 and img[-1, -1, 3] == 0  # background: transparent
@@ -192,16 +212,22 @@ def bad_scenes(tmp_path: Path) -> dict[str, tuple[str, list[str]]]:
     """name -> (scene text, fragments the one-line error must contain)."""
     return {
         "syntax": ("[render\nwidth = 3\n", ["invalid TOML", "line 1"]),
-        "unknown": ('[render]\nmsaa = 4\n', ["render.msaa", "unknown key"]),
+        "unknown": ("[render]\nmsaa = 4\n", ["render.msaa", "unknown key"]),
         "type": ('[camera]\nfov = "wide"\n', ["camera.fov", "expected a number"]),
         "range": ("[material]\nka = -0.5\n", ["material.ka", ">= 0"]),
         "size0": ("[render]\nwidth = 0\n", ["render.width"]),
-        "samples8": ("[render]\nsamples = 8\n", ["render.samples", "8 is not supported",
-                                                 "up to 4"]),
-        "missing_mesh": ('[mesh]\npath = "nope.ply"\n', ["mesh.path", "nope.ply",
-                                                          "no such mesh file"]),
-        "missing_mesh2": (f'[[mesh]]\npath = "{MESHES / "soup.stl"}"\n[[mesh]]\npath = "x.obj"\n',
-                          ["mesh[1].path", "x.obj", "no such mesh file"]),
+        "samples8": (
+            "[render]\nsamples = 8\n",
+            ["render.samples", "8 is not supported", "up to 4"],
+        ),
+        "missing_mesh": (
+            '[mesh]\npath = "nope.ply"\n',
+            ["mesh.path", "nope.ply", "no such mesh file"],
+        ),
+        "missing_mesh2": (
+            f'[[mesh]]\npath = "{MESHES / "soup.stl"}"\n[[mesh]]\npath = "x.obj"\n',
+            ["mesh[1].path", "x.obj", "no such mesh file"],
+        ),
         "dir_mesh": (f'[mesh]\npath = "{tmp_path}"\n', ["mesh.path", "is a directory"]),
         "empty_mesh": (f'[mesh]\npath = "{MESHES / "empty.stl"}"\n', ["empty.stl", "nothing"]),
         "garbage_mesh": ('[mesh]\npath = "garbage.ply"\n', ["garbage.ply"]),
@@ -225,10 +251,13 @@ def test_bad_scene_one_line_exit_2_no_png(tmp_path, name):
     assert list(out_dir.iterdir()) == []  # no PNG, no temp file
 
 
-@pytest.mark.parametrize("mesh, fragment", [
-    ("missing.ply", "no such mesh file"),
-    (str(MESHES / "empty.stl"), "nothing to draw"),
-])
+@pytest.mark.parametrize(
+    "mesh, fragment",
+    [
+        ("missing.ply", "no such mesh file"),
+        (str(MESHES / "empty.stl"), "nothing to draw"),
+    ],
+)
 def test_bad_bare_mesh(tmp_path, mesh, fragment):
     out = tmp_path / "x.png"
     out.write_bytes(b"old")  # an earlier result stays as it was
@@ -238,26 +267,30 @@ def test_bad_bare_mesh(tmp_path, mesh, fragment):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.png"]
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["--size", "0x10"], "--size"),
-    (["--size", "big"], "--size"),
-    (["--eye", "1,2"], "--eye"),
-    (["--up", "0,0,0"], "up"),
-    (["--fov", "0"], "fov"),
-    (["--fov", "180"], "fov"),
-    (["--samples", "-1"], "samples"),
-    (["--samples", "8"], "--samples: 8 is not supported"),
-    (["--samples", "3"], "--samples: 3 is not supported"),
-    (["--shading", "smooth"], "--shading"),
-    (["--backend", "vulkan"], "--backend"),
-    (["--eye", "1,1,1", "--target", "1,1,1"], "eye equals target"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["--size", "0x10"], "--size"),
+        (["--size", "big"], "--size"),
+        (["--eye", "1,2"], "--eye"),
+        (["--up", "0,0,0"], "up"),
+        (["--fov", "0"], "fov"),
+        (["--fov", "180"], "fov"),
+        (["--samples", "-1"], "samples"),
+        (["--samples", "8"], "--samples: 8 is not supported"),
+        (["--samples", "3"], "--samples: 3 is not supported"),
+        (["--shading", "smooth"], "--shading"),
+        (["--backend", "vulkan"], "--backend"),
+        (["--eye", "1,1,1", "--target", "1,1,1"], "eye equals target"),
+    ],
+)
 def test_bad_flags_one_line_exit_2(tmp_path, args, fragment):
     r = run("shot", *args, "-o", str(tmp_path / "x.png"))
     assert_user_error(r, fragment)
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.hostile  # writes to /proc and other special paths on purpose
 def test_bad_outputs(tmp_path):
     assert_user_error(run("shot"), "-o")
     assert_user_error(run("shot", "-o", str(tmp_path / "x.jpg")), "x.jpg", ".png")
@@ -287,35 +320,47 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-@pytest.mark.parametrize("backend, fragments", [
-    ("auto", ["no headless OpenGL", "libegl1", "libosmesa6"]),
-    ("egl", ["EGL", "libegl1"]),
-    ("osmesa", ["OSMesa", "libosmesa6"]),
-])
+@pytest.mark.parametrize(
+    "backend, fragments",
+    [
+        ("auto", ["no headless OpenGL", "libegl1", "libosmesa6"]),
+        ("egl", ["EGL", "libegl1"]),
+        ("osmesa", ["OSMesa", "libosmesa6"]),
+    ],
+)
 def test_no_backend_names_what_to_install(tmp_path, backend, fragments):
     out = tmp_path / "x.png"
-    r = subprocess.run([sys.executable, "-c", NO_BACKEND, "shot", "--backend", backend,
-                        "-o", str(out)], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-c", NO_BACKEND, "shot", "--backend", backend, "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert_user_error(r, *fragments)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_readme_usage_examples_parse_and_every_flag_is_documented():
+def test_cli_page_examples_parse_and_every_flag_is_documented():
     import argparse
 
     from viewer import shot as shot_cmd
 
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme[readme.index("<!-- BEGIN usage -->"):readme.index("<!-- END usage -->")]
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    section = page[page.index("<!-- BEGIN usage -->") : page.index("<!-- END usage -->")]
     blocks = re.findall(r"```sh\n(.*?)```", section, re.S)  # the examples, not the synopsis
-    examples = [line.split("  #")[0].strip() for b in blocks for line in b.splitlines()
-                if line.strip().startswith("viewer shot ")]
+    examples = [
+        line.split("  #")[0].strip()
+        for b in blocks
+        for line in b.splitlines()
+        if line.strip().startswith("viewer shot ")
+    ]
     assert len(examples) >= 7
     parser = argparse.ArgumentParser(exit_on_error=False)
     shot_cmd.add_arguments(parser)
     for line in examples:
         parser.parse_args(shlex.split(line)[2:])  # raises on a flag or value that drifted
     flags = {o for a in parser._actions for o in a.option_strings if o.startswith("--")}
-    undocumented = sorted(f for f in flags - {"--help", "--output", "--debug-nonfinite"}
-                          if f not in section)
+    undocumented = sorted(
+        f for f in flags - {"--help", "--output", "--debug-nonfinite"} if f not in section
+    )
     assert undocumented == []

@@ -7,17 +7,23 @@ import colorsys
 
 import pytest
 
-from viewer.scene.colors import hsv_to_rgb, parse_color
 from viewer.errors import SceneError
+from viewer.scene.colors import hsv_to_rgb, parse_color
 
 
-@pytest.mark.parametrize("text, rgb", [
-    ("#cc4d33", (204 / 255, 77 / 255, 51 / 255)),
-    ("#CC4D33", (204 / 255, 77 / 255, 51 / 255)),
-    ("#000000", (0.0, 0.0, 0.0)),
-    ("#ffffff", (1.0, 1.0, 1.0)),
-    ("#0a8001", (10 / 255, 128 / 255, 1 / 255)),  # 128 -> 0.50196 (no sRGB decoding: not 0.2158)
-])
+@pytest.mark.parametrize(
+    "text, rgb",
+    [
+        ("#cc4d33", (204 / 255, 77 / 255, 51 / 255)),
+        ("#CC4D33", (204 / 255, 77 / 255, 51 / 255)),
+        ("#000000", (0.0, 0.0, 0.0)),
+        ("#ffffff", (1.0, 1.0, 1.0)),
+        (
+            "#0a8001",
+            (10 / 255, 128 / 255, 1 / 255),
+        ),  # 128 -> 0.50196 (no sRGB decoding: not 0.2158)
+    ],
+)
 def test_hex_is_bytes_over_255(text, rgb):
     assert parse_color(text, "k") == pytest.approx(rgb, abs=1e-15)
 
@@ -43,7 +49,8 @@ def test_hsv_sextants_are_all_distinct_primaries_and_secondaries():
 def test_hsv_hue_wraps(h, same_as):
     assert hsv_to_rgb(h, 0.6, 0.9) == pytest.approx(hsv_to_rgb(same_as, 0.6, 0.9), abs=1e-12)
     assert hsv_to_rgb(h, 0.6, 0.9) == pytest.approx(
-        colorsys.hsv_to_rgb((same_as % 360) / 360, 0.6, 0.9), abs=1e-12)
+        colorsys.hsv_to_rgb((same_as % 360) / 360, 0.6, 0.9), abs=1e-12
+    )
 
 
 def test_hsv_string_forms():
@@ -64,23 +71,26 @@ def test_intensities_may_exceed_one_colours_may_not():
         parse_color([2, 0.5, 3], "material.kd_color")
 
 
-@pytest.mark.parametrize("value, fragment", [
-    ("#cc4d3", "is not"),
-    ("#cc4d33ff", "is not"),
-    ("red", "is not"),
-    ("hsv(0, 2, 1)", "s and v in 0..1"),
-    ("hsv(0, 0.5, -0.1)", "s and v in 0..1"),
-    ("hsv(a, 0.5, 1)", "three numbers"),
-    ("hsv(nan, 0.5, 1)", "finite"),
-    ("hsv(0, 1)", "is not"),
-    ([1, 0], "three numbers"),
-    ([1, 0, "x"], "three numbers"),
-    ([True, 0, 0], "three numbers"),
-    ([float("inf"), 0, 0], "three numbers"),
-    ([-0.1, 0, 0], "in 0..1"),
-    ({"r": 1}, "expected a colour"),
-    (None, "expected a colour"),
-])
+@pytest.mark.parametrize(
+    "value, fragment",
+    [
+        ("#cc4d3", "is not"),
+        ("#cc4d33ff", "is not"),
+        ("red", "is not"),
+        ("hsv(0, 2, 1)", "s and v in 0..1"),
+        ("hsv(0, 0.5, -0.1)", "s and v in 0..1"),
+        ("hsv(a, 0.5, 1)", "three numbers"),
+        ("hsv(nan, 0.5, 1)", "finite"),
+        ("hsv(0, 1)", "is not"),
+        ([1, 0], "three numbers"),
+        ([1, 0, "x"], "three numbers"),
+        ([True, 0, 0], "three numbers"),
+        ([float("inf"), 0, 0], "three numbers"),
+        ([-0.1, 0, 0], "in 0..1"),
+        ({"r": 1}, "expected a colour"),
+        (None, "expected a colour"),
+    ],
+)
 def test_bad_colours_name_the_key(value, fragment):
     with pytest.raises(SceneError) as e:
         parse_color(value, "material.diffuse_color")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import ROOT
 from PIL import Image
 
 from viewer.checking.compare import (
@@ -26,7 +27,6 @@ from viewer.checking.compare import (
 from viewer.errors import ViewerError
 from viewer.surfaces.offscreen import LABEL_HEIGHT
 
-ROOT = Path(__file__).resolve().parents[1]
 pytest_plugins = ["pytester"]
 
 
@@ -35,7 +35,7 @@ def _bfs_sizes(mask: np.ndarray) -> list[int]:
     seen = np.zeros_like(mask, bool)
     sizes = []
     h, w = mask.shape
-    for y0, x0 in zip(*np.nonzero(mask)):
+    for y0, x0 in zip(*np.nonzero(mask), strict=True):
         if seen[y0, x0]:
             continue
         seen[y0, x0] = True
@@ -57,8 +57,13 @@ def _write(path: Path, img: np.ndarray) -> Path:
 
 
 def _viewer(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "viewer", *args], capture_output=True, text=True,
-                          cwd=ROOT, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "viewer", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
+    )
 
 
 def _ramp(h: int = 60, w: int = 80, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
@@ -76,9 +81,11 @@ def _ramp(h: int = 60, w: int = 80, dx: float = 0.0, dy: float = 0.0) -> np.ndar
 
 
 def test_compare_imports_neither_moderngl_nor_trimesh():
-    code = ("import sys, viewer.checking.compare, viewer.cli; "
-            "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, viewer.checking.compare, viewer.cli; "
+        "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stdout + r.stderr
 
@@ -209,18 +216,20 @@ def test_gentle_gradient_shift_is_absorbed_at_the_area_level():
     assert compare(img(0.0), img(0.5), area_level=5).largest_area == 0
 
 
-def _rimmed_disc(h: int = 90, w: int = 120, dx: float = 0.0, dy: float = 0.0,
-                 rim_gain: float = 1.0) -> np.ndarray:
+def _rimmed_disc(
+    h: int = 90, w: int = 120, dx: float = 0.0, dy: float = 0.0, rim_gain: float = 1.0
+) -> np.ndarray:
     """A dark disc on light grey whose outer 2 px carry a steep lit rim (a back-lit tube's
     silhouette), sampled at pixel centres offset by (dx, dy): every rim pixel is edge zone."""
     y, x = np.mgrid[0:h, 0:w].astype(float)
     r = np.hypot(x + 0.5 - dx - w / 2, y + 0.5 - dy - h / 2)
     R = 0.4 * h
     t = np.clip((r - (R - 2.0)) / 2.0, 0, 1)  # 0 inside, 1 at the silhouette
-    rim = np.where(t > 0, 60 + 150 * t ** 2, 20) * rim_gain
+    rim = np.where(t > 0, 60 + 150 * t**2, 20) * rim_gain
     shade = np.where(r < R, rim, 230)
-    img = np.stack([shade, np.where(r < R, 0.5 * shade, shade), np.where(r < R, 0.4 * shade,
-                                                                         shade)], axis=2)
+    img = np.stack(
+        [shade, np.where(r < R, 0.5 * shade, shade), np.where(r < R, 0.4 * shade, shade)], axis=2
+    )
     return np.rint(img).astype(np.uint8)
 
 
@@ -257,8 +266,12 @@ def test_gentle_change_on_an_axis_gradient_is_an_area_not_lines():
     # rounding, the pixels more than area_level outside come out as 1 px horizontal stripes,
     # but the change under them is one broad area (measured on the support, > 0 levels).
     y, x = np.mgrid[0:200, 0:300].astype(float)
-    window = (np.clip((x - 40) / 30, 0, 1) * np.clip((260 - x) / 30, 0, 1)
-              * np.clip((y - 20) / 20, 0, 1) * np.clip((180 - y) / 20, 0, 1))
+    window = (
+        np.clip((x - 40) / 30, 0, 1)
+        * np.clip((260 - x) / 30, 0, 1)
+        * np.clip((y - 20) / 20, 0, 1)
+        * np.clip((180 - y) / 20, 0, 1)
+    )
     v = 60 + 0.3 * y
     grey = lambda z: np.repeat(np.rint(z)[:, :, None], 3, 2).astype(np.uint8)
     res = compare(grey(v), grey(v - 3.0 * window))
@@ -353,18 +366,17 @@ def test_cli_json_and_diff_picture(tmp_path):
     pic = np.asarray(Image.open(out).convert("RGB"))
     h, w = e.shape[:2]
     assert pic.shape == (h + LABEL_HEIGHT, 4 * w, 3)
-    assert np.array_equal(pic[:h, :w], e) and np.array_equal(pic[:h, w:2 * w], b)
-    amp = pic[:h, 2 * w:3 * w]
+    assert np.array_equal(pic[:h, :w], e) and np.array_equal(pic[:h, w : 2 * w], b)
+    amp = pic[:h, 2 * w : 3 * w]
     assert amp[25, 35].max() >= 4 * 8 and amp[50, 5].max() == 0
-    overlay = pic[:h, 3 * w:]
+    overlay = pic[:h, 3 * w :]
     assert tuple(overlay[25, 35]) == (255, 0, 0)  # failing interior
     assert tuple(overlay[7, 7]) == (0, 160, 255)  # the blob
 
 
 def test_shot_reference_missing_writes_it_and_exits_1(tmp_path):
     ref, out = tmp_path / "ref.png", tmp_path / "out.png"
-    args = ["shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--reference",
-            str(ref)]
+    args = ["shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--reference", str(ref)]
     r = _viewer(*args)
     assert r.returncode == 1, r.stderr
     assert ref.exists() and "did not exist" in r.stderr
@@ -372,8 +384,19 @@ def test_shot_reference_missing_writes_it_and_exits_1(tmp_path):
     r = _viewer(*args, "--diff", str(tmp_path / "d.png"))
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "d.png").exists()
-    r = _viewer("shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--shading",
-                "flat", "--reference", str(ref))
+    r = _viewer(
+        "shot",
+        "-o",
+        str(out),
+        "--size",
+        "160x120",
+        "--samples",
+        "0",
+        "--shading",
+        "flat",
+        "--reference",
+        str(ref),
+    )
     assert r.returncode == 1 and "DIFFERENT" in r.stdout
 
 
@@ -382,7 +405,8 @@ def test_shot_reference_missing_writes_it_and_exits_1(tmp_path):
 
 def _bench():
     spec = importlib.util.spec_from_file_location(
-        "compare_thresholds", ROOT / "benchmarks" / "compare_thresholds.py")
+        "compare_thresholds", ROOT / "benchmarks" / "compare_thresholds.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -391,15 +415,21 @@ def _bench():
 BLUE_CYLINDER = {"orbit": (0, 25), "background": (0.1, 0.2, 0.5)}  # held-out set 1, MSAA 4
 
 
-@pytest.mark.parametrize("scene,size,samples,setup", [
-    ("knot-close", (320, 240), 0, None), ("icosphere", (240, 180), 0, None),
-    ("bunny", (320, 240), 0, None), ("prim:cylinder", (400, 300), 4, BLUE_CYLINDER)])
-def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, size, samples,
-                                                   setup):
+@pytest.mark.parametrize(
+    "scene,size,samples,setup",
+    [
+        ("knot-close", (320, 240), 0, None),
+        ("icosphere", (240, 180), 0, None),
+        ("bunny", (320, 240), 0, None),
+        ("prim:cylinder", (400, 300), 4, BLUE_CYLINDER),
+    ],
+)
+def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, size, samples, setup):
     bench = _bench()
     seen = {}
-    for name, kind, e, a in bench.variants(renderer, scene, size, tmp_path, samples=samples,
-                                           setup=setup):
+    for name, kind, e, a in bench.variants(
+        renderer, scene, size, tmp_path, samples=samples, setup=setup
+    ):
         res = compare(e, a)
         seen[name] = res
         assert res.passed == (kind == "benign"), f"{scene} {name}: {res.summary()}"
@@ -418,13 +448,13 @@ def test_benign_variants_pass_and_regressions_fail(renderer, tmp_path, scene, si
 
 # --------------------------------------------------------------------------- pytest plugin
 
-PLUGIN_TEST = '''
+PLUGIN_TEST = """
 import os
 import numpy as np
 
 def test_picture(assert_matches_golden):
     assert_matches_golden(np.load(os.environ["GOLDEN_TEST_IMAGE"]), "picture")
-'''
+"""
 
 
 def _pytest(pytester, image: np.ndarray, *args: str):

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from viewer.rendering import camera as cam
-from viewer.surfaces.controller import ORBIT_RAD_PER_PX, POLE_MARGIN, ZOOM_STEP, Controller
 from viewer.scene.spec import Camera
+from viewer.surfaces.controller import ORBIT_RAD_PER_PX, POLE_MARGIN, ZOOM_STEP, Controller
 
 CENTRE = np.array([1.0, 2.0, -3.0])
 RADIUS = 0.5
@@ -74,7 +74,8 @@ def test_orbit_down_raises_the_eye_and_stops_short_of_the_pole():
     assert math.isclose(math.acos(off[1]), POLE_MARGIN, abs_tol=1e-9)
     assert math.isclose(c.distance, d0, rel_tol=1e-12)
     assert abs(float(np.dot(v.up, v.forward))) < 1e-12 and math.isclose(
-        float(np.linalg.norm(v.up)), 1.0, rel_tol=1e-12)
+        float(np.linalg.norm(v.up)), 1.0, rel_tol=1e-12
+    )
 
 
 def test_pan_moves_the_target_point_with_the_cursor():

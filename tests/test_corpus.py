@@ -1,7 +1,9 @@
-"""The real-file corpus (../shared/meshes, trimesh's test models): every file renders in every
-method without a non-finite pixel and with no covered pixel below the ambient floor (every
-term of the model is >= 0, so I >= ka*Ca*Ia), printing a warning line only where it is
-repaired; empty.stl is refused with one line and exit 2.
+"""The real-file corpus (tests/data/meshes: trimesh's test models, see its README): every file
+renders in every method without a non-finite pixel and with no covered pixel below the ambient
+floor (every term of the model is >= 0, so I >= ka*Ca*Ia), printing warning lines only where
+it is repaired or loses something; files with nothing to draw and unsupported formats are
+refused with one line and exit 2. The optional extra corpus (datapaths.shared_meshes(), when present)
+gets the same render-or-refuse check for files this copy does not have.
 """
 
 from __future__ import annotations
@@ -11,44 +13,69 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import MESHES
+from datapaths import MESHES, shared_meshes, shared_reason
 
 from viewer.checking import model
 from viewer.errors import MeshError
 from viewer.geometry.mesh import load_geometry
+from viewer.geometry.readers import SUPPORTED
 from viewer.scene.spec import Material, MeshSpec, Render, Scene
 
 METHODS = ("flat", "gouraud", "phong")
-FILES = sorted(p.name for p in MESHES.iterdir()
-               if p.is_file() and p.suffix.lower() in {".obj", ".stl", ".ply", ".glb"})
-REFUSED = {"empty.stl"}
-# What each repaired file must say on its one warning line (from the corpus README).
-WARNINGS = {
-    "capsule.obj": "dropped 200 of 10200 cells (200 fewer than 3 distinct nodes)",
-    "nancolor.obj": "colours contain NaN or inf; file colours dropped",
+FILES = sorted(p.name for p in MESHES.iterdir() if p.is_file() and p.suffix.lower() in SUPPORTED)
+# Refused in one line today; the real-files issue (#14) draws points and polylines.
+REFUSED = {
+    "empty.stl": "nothing to draw",
+    "points_ascii.ply": "only points or lines",
+    "obj_wireframe.obj": "only points or lines",
 }
+UNSUPPORTED = sorted(
+    p.name for p in MESHES.iterdir() if p.suffix.lower() in {".3mf", ".dae", ".xyz"}
+)
+# The warning lines each file must print, in order (repairs, and what is not drawn).
+TEXTURES = "textures are not drawn (the material colour is used)"
+WARNINGS = {
+    "capsule.obj": [TEXTURES, "dropped 200 of 10200 cells (200 fewer than 3 distinct nodes)"],
+    "nancolor.obj": ["colours contain NaN or inf; file colours dropped"],
+    "CesiumMilkTruck.glb": [TEXTURES],
+}
+# Known wrong today, fixed by #14 (materials per part): the warning claims textures that
+# simple_pole.glb does not have. Strict: the test fails once the warning becomes true.
+KNOWN_WRONG = {"simple_pole.glb": "#14: false 'textures are not drawn' warning (no textures)"}
 
 
 def test_the_corpus_is_there():
-    assert len(FILES) == 20, FILES
+    assert len(FILES) == 26 and len(UNSUPPORTED) == 4, (FILES, UNSUPPORTED)
+    assert set(REFUSED) | set(WARNINGS) | set(KNOWN_WRONG) <= set(FILES)
 
 
 def _scene(name: str) -> Scene:
-    return Scene(meshes=(MeshSpec(path=MESHES / name),),
-                 render=Render(width=160, height=120, samples=0, debug_nonfinite=True))
+    return Scene(
+        meshes=(MeshSpec(path=MESHES / name),),
+        render=Render(width=160, height=120, samples=0, debug_nonfinite=True),
+    )
 
 
-@pytest.mark.parametrize("name", [f for f in FILES if f not in REFUSED])
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(f, marks=pytest.mark.xfail(strict=True, reason=KNOWN_WRONG[f]))
+        if f in KNOWN_WRONG
+        else f
+        for f in FILES
+        if f not in REFUSED
+    ],
+)
 def test_every_corpus_file_renders_finite_in_every_method(renderer, capfd, name):
     renderer.geometry_cache.clear()  # load afresh: its warnings are printed again
     capfd.readouterr()
     sc = _scene(name)
     loaded = renderer.load(sc)
     err = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
-    if name in WARNINGS:
-        assert len(err) == 1 and name in err[0] and WARNINGS[name] in err[0], err
-    else:
-        assert err == [], err
+    expected = WARNINGS.get(name, [])
+    assert len(err) == len(expected), err
+    for line, want in zip(err, expected, strict=True):
+        assert line.startswith("viewer: warning: ") and name in line and want in line, err
     geo = loaded.geometries[0]
     floor = None
     if geo.node_colors is None:
@@ -66,23 +93,86 @@ def test_every_corpus_file_renders_finite_in_every_method(renderer, capfd, name)
     assert capfd.readouterr().err == ""  # rendering itself warns about nothing
 
 
-def test_empty_stl_is_refused_with_one_line_and_exit_2(tmp_path):
-    with pytest.raises(MeshError) as e:
-        load_geometry(MESHES / "empty.stl")
-    assert "\n" not in str(e.value) and "nothing to draw" in str(e.value)
-    out = tmp_path / "empty.png"
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(MESHES / "empty.stl"), "-o",
-                        str(out)], capture_output=True, text=True, check=False)
-    assert r.returncode == 2
+def _refused_in_one_line(path, tmp_path, problem: str) -> None:
+    out = tmp_path / "refused.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(path), "-o", str(out), "--size", "64x48"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "empty.stl" in lines[0] and "Traceback" not in r.stderr
-    assert list(tmp_path.iterdir()) == []
+    assert len(lines) == 1 and path.name in lines[0] and problem in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
 
 
-@pytest.mark.parametrize("name", ["bunny.ply", "chair_model.obj", "capsule.obj", "busted.STL",
-                                  "teapot.stl"])
+@pytest.mark.parametrize("name", sorted(REFUSED))
+def test_files_with_nothing_to_draw_are_refused_with_one_line_and_exit_2(tmp_path, name):
+    with pytest.raises(MeshError) as e:
+        load_geometry(MESHES / name)
+    assert "\n" not in str(e.value) and REFUSED[name] in str(e.value)
+    _refused_in_one_line(MESHES / name, tmp_path, REFUSED[name])
+
+
+@pytest.mark.parametrize("name", UNSUPPORTED)
+def test_unsupported_formats_are_refused_with_one_line_and_exit_2(tmp_path, name):
+    _refused_in_one_line(MESHES / name, tmp_path, "unsupported mesh format")
+
+
+def _extra_corpus() -> list:
+    folder = shared_meshes()
+    if folder is None:
+        return [pytest.param(None, marks=pytest.mark.skip(reason=shared_reason()))]
+    ours = {p.name: p.stat().st_size for p in MESHES.iterdir()}
+    extra = sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and p.suffix.lower() in SUPPORTED and ours.get(p.name) != p.stat().st_size
+    )  # new, or not our copy
+    return extra or [
+        pytest.param(
+            None, marks=pytest.mark.skip(reason=f"{folder} holds no mesh this repository lacks")
+        )
+    ]
+
+
+@pytest.mark.shared_corpus
+@pytest.mark.parametrize("path", _extra_corpus(), ids=lambda p: getattr(p, "name", "none"))
+def test_extra_corpus_files_render_or_are_refused_in_one_line(tmp_path, path):
+    out = tmp_path / "extra.png"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "viewer",
+            "shot",
+            str(path),
+            "-o",
+            str(out),
+            "--size",
+            "96x72",
+            "--samples",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert "Traceback" not in r.stderr, r.stderr
+    if r.returncode == 0:
+        assert out.exists() and np.asarray(__import__("PIL.Image").Image.open(out)).max() > 0
+    else:
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["bunny.ply", "chair_model.obj", "capsule.obj", "busted.STL", "teapot.stl"]
+)
 def test_node_normals_of_stiff_files_are_unit_and_finite(name):
-    """These files give trimesh NaN or zero node normals (README): ours are all unit."""
+    """These files give trimesh NaN or zero node normals (tests/data/meshes/README.md): ours are all unit."""
     geo = load_geometry(MESHES / name)
     n = geo.node_normals()
     assert np.isfinite(n).all()

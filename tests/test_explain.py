@@ -5,13 +5,11 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import ASSETS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-ASSETS = ROOT / "assets"
 STAGES = ("load", "normals", "upload", "compile", "draw", "read-back", "encode")
 
 
@@ -21,21 +19,34 @@ def run(*args: str, importtime: bool = False) -> subprocess.CompletedProcess:
 
 
 def explain(tmp_path, *args: str) -> str:
-    p = run("shot", *args, "-o", str(tmp_path / "out.png"), "--size", "200x150",
-            "--explain", "--backend", "egl")
+    p = run(
+        "shot",
+        *args,
+        "-o",
+        str(tmp_path / "out.png"),
+        "--size",
+        "200x150",
+        "--explain",
+        "--backend",
+        "egl",
+    )
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "out.png").stat().st_size > 0
     return p.stdout
 
 
 def timings(text: str) -> dict[str, float]:
-    return {m.group(1): float(m.group(2))
-            for m in re.finditer(r"^\s{4}([a-z-]+)\s+(-?\d+\.\d+)(?:\s|$)", text, re.MULTILINE)}
+    return {
+        m.group(1): float(m.group(2))
+        for m in re.finditer(r"^\s{4}([a-z-]+)\s+(-?\d+\.\d+)(?:\s|$)", text, re.MULTILINE)
+    }
 
 
 def buffers(text: str) -> dict[str, int]:
-    return {m.group(1): int(m.group(2).replace(",", ""))
-            for m in re.finditer(r"^\s{4}\S+?:(a_\w+|cells)\s+([\d,]+)$", text, re.MULTILINE)}
+    return {
+        m.group(1): int(m.group(2).replace(",", ""))
+        for m in re.finditer(r"^\s{4}\S+?:(a_\w+|cells)\s+([\d,]+)$", text, re.MULTILINE)
+    }
 
 
 @pytest.fixture(scope="module")
@@ -49,17 +60,27 @@ def default_counts() -> tuple[int, int]:
 def test_explain_default_scene(tmp_path, default_counts):
     out = explain(tmp_path)
     n, m = default_counts
-    assert ("program phong (mesh 0): SHADING_PHONG HAS_AMBIENT HAS_DIFFUSE HAS_SPECULAR "
-            "SPECULAR_SQUARINGS=5 NUM_DIR_LIGHTS=1 NUM_POINT_LIGHTS=1\n") in out
+    assert (
+        "program phong (mesh 0): SHADING_PHONG HAS_AMBIENT HAS_DIFFUSE HAS_SPECULAR "
+        "SPECULAR_SQUARINGS=5 NUM_DIR_LIGHTS=1 NUM_POINT_LIGHTS=1\n"
+    ) in out
     assert "    attributes: a_pos, a_normal\n" in out
     assert "left out:   emission: Ie is zero" in out
     assert "left out:   colour attribute: the mesh has no colours" in out
     assert buffers(out) == {"a_pos": 12 * n, "a_normal": 12 * n, "cells": 12 * m}
-    assert f"total {24 * n + 12 * m:>13,}".split() == \
-        re.search(r"^\s+total\s+[\d,]+$", out, re.MULTILINE).group(0).split()
+    assert (
+        f"total {24 * n + 12 * m:>13,}".split()
+        == re.search(r"^\s+total\s+[\d,]+$", out, re.MULTILINE).group(0).split()
+    )
     uniforms = re.search(r"uniforms:\s+(.*)", out).group(1).split(", ")
-    assert {"u_base", "u_dir_specular[1]", "u_point_specular[1]", "u_point_pos[1]",
-            "u_dir_L[1]", "u_eye"} <= set(uniforms)
+    assert {
+        "u_base",
+        "u_dir_specular[1]",
+        "u_point_specular[1]",
+        "u_point_pos[1]",
+        "u_dir_L[1]",
+        "u_eye",
+    } <= set(uniforms)
     assert "u_n" not in uniforms  # n = 32 = 2^5: squarings
     t = timings(out)
     assert set(STAGES) <= set(t), t
@@ -72,16 +93,17 @@ def test_explain_default_scene(tmp_path, default_counts):
 def test_explain_flat_single_light_ks0(tmp_path, default_counts):
     out = explain(tmp_path, str(ASSETS / "flat_single_light.toml"))
     n, m = default_counts
-    assert ("program flat (mesh 0): SHADING_FLAT HAS_AMBIENT HAS_DIFFUSE NUM_DIR_LIGHTS=1 "
-            "NUM_POINT_LIGHTS=0\n") in out
+    assert (
+        "program flat (mesh 0): SHADING_FLAT HAS_AMBIENT HAS_DIFFUSE NUM_DIR_LIGHTS=1 "
+        "NUM_POINT_LIGHTS=0\n"
+    ) in out
     assert "    attributes: a_pos\n" in out
     assert "left out:   specular: ks = 0" in out
     assert "left out:   point-light code: no point lights" in out
     assert "data left out: mesh 0: node normals never computed" in out
     assert buffers(out) == {"a_pos": 12 * n, "cells": 12 * m}  # no a_normal
     uniforms = re.search(r"uniforms:\s+(.*)", out).group(1).split(", ")
-    assert not {u for u in uniforms
-                if u.startswith(("u_dir_specular", "u_n", "u_point", "u_eye"))}
+    assert not {u for u in uniforms if u.startswith(("u_dir_specular", "u_n", "u_point", "u_eye"))}
     assert {"u_base", "u_dir_L[1]", "u_dir_diffuse[1]"} <= set(uniforms)
     t = timings(out)
     assert "normals" not in t  # never computed, so never timed
@@ -106,8 +128,16 @@ def imported(stderr: str) -> set[str]:
 
 
 def test_shot_never_imports_glfw(tmp_path):
-    p = run("shot", "-o", str(tmp_path / "a.png"), "--size", "64x48", "--backend", "egl",
-            importtime=True)
+    p = run(
+        "shot",
+        "-o",
+        str(tmp_path / "a.png"),
+        "--size",
+        "64x48",
+        "--backend",
+        "egl",
+        importtime=True,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     mods = imported(p.stderr)
     assert {"moderngl", "trimesh", "numpy"} <= mods  # the check sees real imports

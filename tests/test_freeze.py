@@ -14,17 +14,21 @@ import pytest
 from test_programs import EQUIVALENCE, base_scene, equivalence_case
 
 from viewer.rendering import programs
-from viewer.rendering.renderer import Renderer
-from viewer.rendering.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
 from viewer.rendering.frame import resolve_frame
+from viewer.rendering.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
+from viewer.rendering.renderer import Renderer
 
 # --------------------------------------------------------------------------- text (no GPU)
 
 
 def test_glsl_float_reads_back_to_the_same_float32():
     rng = np.random.default_rng(5)
-    xs = np.concatenate([rng.normal(size=2000) * 10.0 ** rng.integers(-30, 30, 2000),
-                         [0.0, -0.0, 1.0, 0.1, 1 / 3, 1e-38, 3.4e38, 0.30196]])
+    xs = np.concatenate(
+        [
+            rng.normal(size=2000) * 10.0 ** rng.integers(-30, 30, 2000),
+            [0.0, -0.0, 1.0, 0.1, 1 / 3, 1e-38, 3.4e38, 0.30196],
+        ]
+    )
     for x in xs:
         text = glsl_float(x)
         assert re.fullmatch(r"-?\d+\.\d+(e[+-]?\d+)?|-?\d+(\.\d+)?e[+-]?\d+", text), text
@@ -36,12 +40,23 @@ def test_glsl_float_reads_back_to_the_same_float32():
 
 
 def test_frozen_source_declares_constants_line_for_line():
-    defines = (("SHADING_PHONG", ""), ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""),
-               ("HAS_SPECULAR", ""), ("NUM_DIR_LIGHTS", "2"), ("NUM_POINT_LIGHTS", "1"))
+    defines = (
+        ("SHADING_PHONG", ""),
+        ("HAS_AMBIENT", ""),
+        ("HAS_DIFFUSE", ""),
+        ("HAS_SPECULAR", ""),
+        ("NUM_DIR_LIGHTS", "2"),
+        ("NUM_POINT_LIGHTS", "1"),
+    )
     key = ProgramKey("phong", defines)
     L = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]], np.float32).tobytes()
-    values = {"u_base": (0.1, 0.2, 0.3), "u_n": 20.0, "u_dir_L": L, "u_eye": (0.0, 0.0, 5.0),
-              "u_tiny2": 1e-14}
+    values = {
+        "u_base": (0.1, 0.2, 0.3),
+        "u_n": 20.0,
+        "u_dir_L": L,
+        "u_eye": (0.0, 0.0, 5.0),
+        "u_tiny2": 1e-14,
+    }
     frozen = key.frozen(value_items(values, {"u_base", "u_n", "u_dir_L", "u_eye", "u_tiny2"}))
     assert [n for n, _ in frozen.constants] == ["u_base", "u_n", "u_dir_L", "u_tiny2"]  # no eye
     plain, cold = key.sources(), frozen.sources()
@@ -49,16 +64,20 @@ def test_frozen_source_declares_constants_line_for_line():
         assert len(cold[stage].text.splitlines()) == len(plain[stage].text.splitlines())
         assert cold[stage].line_map == plain[stage].line_map
     frag = cold["fragment_shader"].text
-    assert "const vec3 u_dir_L[NUM_DIR_LIGHTS] = vec3[NUM_DIR_LIGHTS](vec3(0.0, 0.0, 1.0), " \
-           f"vec3({glsl_float(0.6)}, 0.0, {glsl_float(0.8)}));" in frag
+    assert (
+        "const vec3 u_dir_L[NUM_DIR_LIGHTS] = vec3[NUM_DIR_LIGHTS](vec3(0.0, 0.0, 1.0), "
+        f"vec3({glsl_float(0.6)}, 0.0, {glsl_float(0.8)}));" in frag
+    )
     assert "const float u_n = 20.0;" in frag
     assert not re.search(r"uniform\s+\w+\s+(u_base|u_n|u_dir_L|u_tiny2)\b", frag)
     assert re.search(r"uniform\s+vec3\s+u_dir_diffuse\[", frag)  # not frozen: still a uniform
     assert frozen != key and hash(frozen) != hash(key)
     with pytest.raises(ValueError, match="u_nothing"):
         ProgramKey("phong", defines, (("u_nothing", "1.0"),)).sources()
-    assert freeze("uniform vec3 u_base;  // c\n", (("u_base", glsl_value((1, 2, 3))),))[0] == \
-        "const vec3 u_base = vec3(1.0, 2.0, 3.0);  // c\n"
+    assert (
+        freeze("uniform vec3 u_base;  // c\n", (("u_base", glsl_value((1, 2, 3))),))[0]
+        == "const vec3 u_base = vec3(1.0, 2.0, 3.0);  // c\n"
+    )
 
 
 # --------------------------------------------------------------------------- GPU
@@ -71,10 +90,10 @@ def fresh():
     r.release()
 
 
-@pytest.mark.parametrize("name,mat,method,lights,terms,projection", EQUIVALENCE,
-                         ids=[c[0] for c in EQUIVALENCE])
-def test_frozen_program_draws_the_same_pixels(fresh, name, mat, method, lights, terms,
-                                              projection):
+@pytest.mark.parametrize(
+    "name,mat,method,lights,terms,projection", EQUIVALENCE, ids=[c[0] for c in EQUIVALENCE]
+)
+def test_frozen_program_draws_the_same_pixels(fresh, name, mat, method, lights, terms, projection):
     r = fresh
     scene, frame = equivalence_case(r, mat, method, lights, terms, projection)
     n_frozen = len(r.programs.frozen_compiled)
@@ -106,8 +125,9 @@ def test_values_change_back_to_uniforms_and_the_camera_stays_a_uniform(fresh):
         c = np.cos(np.radians(deg))
         s = np.sin(np.radians(deg))
         eye = frame.view.eye
-        view = dataclasses.replace(frame.view, eye=np.array([c * eye[0] + s * eye[2], eye[1],
-                                                              -s * eye[0] + c * eye[2]]))
+        view = dataclasses.replace(
+            frame.view, eye=np.array([c * eye[0] + s * eye[2], eye[1], -s * eye[0] + c * eye[2]])
+        )
         moved = dataclasses.replace(frame, view=view)
         img = r.render(scene, frame=moved)
         ref = plain.render(scene, frame=moved)

@@ -23,9 +23,12 @@ from viewer.scene.spec import parse_scene
 
 # VIEWER_FUZZ=2000 explores further (randomised); CI runs the fixed, bounded default.
 _DEEP = int(os.environ.get("VIEWER_FUZZ", "0"))
-FUZZ = settings(max_examples=_DEEP or 60, deadline=None, derandomize=not _DEEP,
-                suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                       HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=_DEEP or 60,
+    deadline=None,
+    derandomize=not _DEEP,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 def _check_geometry(geo) -> None:
@@ -76,8 +79,14 @@ def obj_text(draw) -> str:
         k = draw(st.integers(1, 6))
         idx = [draw(st.integers(-n - 2, n + 2)) for _ in range(k)]
         lines.append("f " + " ".join(str(i) for i in idx))
-    lines += draw(st.lists(st.sampled_from(["vn 0 0 0", "vt 0.5", "s 1", "o body", "# c",
-                                            "usemtl x", "g", "f", "v", "l 1 2"]), max_size=3))
+    lines += draw(
+        st.lists(
+            st.sampled_from(
+                ["vn 0 0 0", "vt 0.5", "s 1", "o body", "# c", "usemtl x", "g", "f", "v", "l 1 2"]
+            ),
+            max_size=3,
+        )
+    )
     order = draw(st.permutations(range(len(lines))))
     return "\n".join(lines[i] for i in order) + "\n"
 
@@ -94,8 +103,10 @@ def test_random_obj_loads_finite_or_refuses(tmp_path, text):
 def stl_bytes(draw) -> bytes:
     """Binary STL with random (often non-finite) coordinates, a lying count or a cut tail."""
     n = draw(st.integers(0, 6))
-    tri = np.array([draw(st.floats(width=32, allow_nan=True, allow_infinity=True))
-                    for _ in range(n * 9)], np.float32).reshape(n, 3, 3)
+    tri = np.array(
+        [draw(st.floats(width=32, allow_nan=True, allow_infinity=True)) for _ in range(n * 9)],
+        np.float32,
+    ).reshape(n, 3, 3)
     rec = np.zeros(n, dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
     rec["v"] = tri
     header = draw(st.sampled_from([b"solid x", b"", b"COLOR=\xff\x00\x00\xff"])).ljust(80, b" ")
@@ -120,12 +131,15 @@ def ply_bytes(draw) -> bytes:
     m = draw(st.integers(0, 6))
     strips = draw(st.booleans())
     nodes = np.array([draw(numbers) for _ in range(3 * n)], np.float64).reshape(n, 3)
-    lists = [[draw(st.integers(-2, n + 1)) for _ in range(draw(st.integers(0, 7)))]
-             for _ in range(m)]
+    lists = [
+        [draw(st.integers(-2, n + 1)) for _ in range(draw(st.integers(0, 7)))] for _ in range(m)
+    ]
     elem = "tristrips" if strips else "face"
-    head = (f"ply\nformat {fmt} 1.0\nelement vertex {n}\nproperty double x\nproperty double y\n"
-            f"property double z\nelement {elem} {m}\nproperty list uchar int vertex_indices\n"
-            "end_header\n").encode()
+    head = (
+        f"ply\nformat {fmt} 1.0\nelement vertex {n}\nproperty double x\nproperty double y\n"
+        f"property double z\nelement {elem} {m}\nproperty list uchar int vertex_indices\n"
+        "end_header\n"
+    ).encode()
     if fmt == "ascii":
         body = "".join(" ".join(_num(c) for c in row) + "\n" for row in nodes.tolist())
         body += "".join(f"{len(r)} " + " ".join(map(str, r)) + "\n" for r in lists)
@@ -147,8 +161,10 @@ def test_random_ply_loads_finite_or_refuses(tmp_path, data):
     _load_or_refuse(p)
 
 
-@given(data=st.binary(max_size=400), ext=st.sampled_from([".obj", ".stl", ".ply", ".off",
-                                                          ".glb", ".gltf"]))
+@given(
+    data=st.binary(max_size=400),
+    ext=st.sampled_from([".obj", ".stl", ".ply", ".off", ".glb", ".gltf"]),
+)
 @FUZZ
 def test_random_bytes_load_finite_or_refuse(tmp_path, data, ext):
     p = tmp_path / f"fuzz{ext}"
@@ -159,19 +175,43 @@ def test_random_bytes_load_finite_or_refuse(tmp_path, data, ext):
 # --------------------------------------------------------------------------- scene parser
 
 toml_value = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
-              st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
-              st.sampled_from(["phong", "flat", "none", "#ff0000", "hsv(1,1,1)", "point"])),
-    lambda children: st.one_of(st.lists(children, max_size=4),
-                               st.dictionaries(st.text(max_size=6), children, max_size=3)),
+    st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(-(10**6), 10**6),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.text(max_size=8),
+        st.sampled_from(["phong", "flat", "none", "#ff0000", "hsv(1,1,1)", "point"]),
+    ),
+    lambda children: st.one_of(
+        st.lists(children, max_size=4), st.dictionaries(st.text(max_size=6), children, max_size=3)
+    ),
     max_leaves=8,
 )
 KEYS = {
     "camera": ["eye", "target", "up", "fov", "projection", "near", "far", "height"],
-    "render": ["shading", "width", "height", "background", "samples", "wireframe",
-               "node_normals", "cull_back", "debug_nonfinite"],
-    "material": ["ka", "kd", "ks", "n", "ambient_color", "diffuse_color", "specular_color",
-                 "emission", "file_colors"],
+    "render": [
+        "shading",
+        "width",
+        "height",
+        "background",
+        "samples",
+        "wireframe",
+        "node_normals",
+        "cull_back",
+        "debug_nonfinite",
+    ],
+    "material": [
+        "ka",
+        "kd",
+        "ks",
+        "n",
+        "ambient_color",
+        "diffuse_color",
+        "specular_color",
+        "emission",
+        "file_colors",
+    ],
     "light": ["type", "direction", "position", "intensity"],
     "ambient": ["intensity"],
 }

@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES
+from datapaths import MESHES
 
-from viewer.geometry import readers as G
 from viewer.errors import MeshError
+from viewer.geometry import readers as G
 from viewer.geometry.mesh import build, load_geometry
 from viewer.geometry.normals import cell_normals, node_normals
-from viewer.geometry.readers import RawMesh, read_mesh
 from viewer.geometry.plystrips import decode_strips, read_tristrips
+from viewer.geometry.readers import RawMesh, read_mesh
 
 
 def sphere(subdivisions: int = 2) -> trimesh.Trimesh:
@@ -40,8 +40,16 @@ def write_obj(path: Path, nodes, faces, colors=None) -> Path:
     return path
 
 
-def write_ply(path: Path, nodes, *, faces=None, strips=None, normals=None,
-              fmt: str = "ascii", dtype: str = "f4") -> Path:
+def write_ply(
+    path: Path,
+    nodes,
+    *,
+    faces=None,
+    strips=None,
+    normals=None,
+    fmt: str = "ascii",
+    dtype: str = "f4",
+) -> Path:
     """A PLY written here from the format's definition (not by trimesh)."""
     order = {"ascii": "", "binary_little_endian": "<", "binary_big_endian": ">"}[fmt]
     ptype = {"f4": "float", "f8": "double"}[dtype]
@@ -57,11 +65,14 @@ def write_ply(path: Path, nodes, *, faces=None, strips=None, normals=None,
     cols = np.asarray(nodes, np.float64)
     if normals is not None:
         cols = np.hstack([cols, np.asarray(normals, np.float64)])
-    lists = [(list(s), "i4") for s in strips or []] + [(list(f), "u1") for f in
-                                                       (faces if faces is not None else [])]
+    lists = [(list(s), "i4") for s in strips or []] + [
+        (list(f), "u1") for f in (faces if faces is not None else [])
+    ]
     if not order:
-        data += "".join(" ".join(repr(float(np.dtype(dtype).type(x))) for x in row) + "\n"
-                        for row in cols.tolist()).encode()
+        data += "".join(
+            " ".join(repr(float(np.dtype(dtype).type(x))) for x in row) + "\n"
+            for row in cols.tolist()
+        ).encode()
         data += "".join(f"{len(s)} " + " ".join(map(str, s)) + "\n" for s, _ in lists).encode()
     else:
         data += cols.astype(order + dtype).tobytes()
@@ -135,9 +146,14 @@ def test_opposite_wound_duplicates_fall_back_to_a_cell_normal():
     del g
     x, y = np.meshgrid(np.arange(4.0), np.arange(4.0))
     nodes = np.stack([x.ravel(), y.ravel(), np.zeros(16)], axis=1)
-    q = np.array([[i + 4 * j, i + 1 + 4 * j, i + 4 * (j + 1)] for j in range(3) for i in range(3)]
-                 + [[i + 1 + 4 * j, i + 1 + 4 * (j + 1), i + 4 * (j + 1)] for j in range(3)
-                    for i in range(3)])
+    q = np.array(
+        [[i + 4 * j, i + 1 + 4 * j, i + 4 * (j + 1)] for j in range(3) for i in range(3)]
+        + [
+            [i + 1 + 4 * j, i + 1 + 4 * (j + 1), i + 4 * (j + 1)]
+            for j in range(3)
+            for i in range(3)
+        ]
+    )
     cells = np.vstack([q, q[:, ::-1]])
     assert opposite_duplicates(cells) == len(q)
     n = node_normals(nodes, cells)  # the bare function: fallback to the largest cell
@@ -151,7 +167,9 @@ def test_opposite_wound_duplicates_fall_back_to_a_cell_normal():
 @pytest.mark.parametrize("name, pairs", [("bunny.ply", 81), ("chair_model.obj", 3690)])
 def test_real_files_with_cancelling_normals(name, pairs):
     raw = read_mesh(MESHES / name)
-    assert opposite_duplicates(raw.cells) == pairs  # the files really are stiff (README)
+    assert (
+        opposite_duplicates(raw.cells) == pairs
+    )  # the files really are stiff (tests/data/meshes/README.md)
     tm = trimesh.Trimesh(raw.nodes, raw.cells, process=True)
     zero_in_trimesh = int((np.linalg.norm(tm.vertex_normals, axis=1) < 0.5).sum())
     assert zero_in_trimesh > 0  # trimesh leaves zero node normals here
@@ -229,16 +247,20 @@ def test_int64_faces_are_converted_to_uint32_not_reinterpreted():
     assert geo.cells.dtype == np.uint32
     assert int(geo.cells.max()) == n
     # The same cells, each with its winding (the renderer draws them in its own order).
-    np.testing.assert_array_equal(np.unique(geo.cells.astype(np.int64), axis=0),
-                                  np.unique(cells, axis=0))
+    np.testing.assert_array_equal(
+        np.unique(geo.cells.astype(np.int64), axis=0), np.unique(cells, axis=0)
+    )
     np.testing.assert_array_equal(geo.nodes, nodes)
 
 
 def test_negative_scale_flips_winding_to_keep_normals_outward():
     s = sphere(2)
     mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
-    geo = build(RawMesh(s.vertices.copy(), s.faces.astype(np.int64), None, None, None),
-                Path("s.obj"), mirror)
+    geo = build(
+        RawMesh(s.vertices.copy(), s.faces.astype(np.int64), None, None, None),
+        Path("s.obj"),
+        mirror,
+    )
     centres = geo.nodes[geo.cells.astype(np.int64)].mean(axis=1)
     outward = np.einsum("ij,ij->i", geo.cell_normals(), centres)
     assert (outward > 0).all()
@@ -286,9 +308,17 @@ def test_binary_stl_whose_header_says_solid():
     assert len(geo.cells) == 8700 and len(geo.nodes) == 4350
 
 
-@pytest.mark.parametrize("name, cells", [("polygonfaces.obj", 3), ("quadknot.obj", 2880),
-                                         ("multibody.stl", 32), ("negative_indices.obj", 12),
-                                         ("chair_model.obj", 12756), ("wallhole.obj", 66)])
+@pytest.mark.parametrize(
+    "name, cells",
+    [
+        ("polygonfaces.obj", 3),
+        ("quadknot.obj", 2880),
+        ("multibody.stl", 32),
+        ("negative_indices.obj", 12),
+        ("chair_model.obj", 12756),
+        ("wallhole.obj", 66),
+    ],
+)
 def test_awkward_corpus_files_load_every_cell(name, cells, capfd):
     """Every cell is read; the geometry keeps all but the duplicates and the warned-about."""
     assert len(read_mesh(MESHES / name).cells) == cells
@@ -301,11 +331,15 @@ def test_awkward_corpus_files_load_every_cell(name, cells, capfd):
 def test_obj_negative_indices_and_quads(tmp_path):
     nodes = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1]], float)
     pos = tmp_path / "pos.obj"
-    pos.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in nodes)
-                   + "f 1 2 3 4\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n")
+    pos.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in nodes)
+        + "f 1 2 3 4\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n"
+    )
     neg = tmp_path / "neg.obj"
-    neg.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in nodes)
-                   + "f -5 -4 -3 -2\nf -5 -4 -1\nf -4 -3 -1\nf -3 -2 -1\nf -2 -5 -1\n")
+    neg.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in nodes)
+        + "f -5 -4 -3 -2\nf -5 -4 -1\nf -4 -3 -1\nf -3 -2 -1\nf -2 -5 -1\n"
+    )
     a, b = load_geometry(pos), load_geometry(neg)
     assert len(a.cells) == 6  # the quad became two cells
     np.testing.assert_array_equal(a.cells, b.cells)
@@ -319,6 +353,7 @@ def _grid(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray, list[list[int]]]:
     """Nodes, cells and row strips of a grid, written independently of the decoder."""
     x, y = np.meshgrid(np.linspace(-1, 1, nx), np.linspace(-1, 1, ny))
     nodes = np.stack([x.ravel(), y.ravel(), 0.1 * np.sin(3 * x.ravel()) * y.ravel()], axis=1)
+
     def v(i: int, j: int) -> int:
         return i + nx * j
 
@@ -394,11 +429,13 @@ def test_face_colours_of_polygon_faces_are_dropped_with_one_warning(tmp_path, ca
     # belongs to which cell is lost, so the colours are dropped (they used to become node
     # colours of the wrong length, silently).
     ply = tmp_path / "colored_polygons.ply"
-    ply.write_text("ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
-                   "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
-                   "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
-                   "2 1 0\n1 1 0\n1 2 0\n0 2 0\n0 0 0\n2 0 0\n3 0 0\n3 1 0\n"
-                   "6 0 1 2 3 4 5 255 0 0\n4 0 5 6 7 0 0 255\n")
+    ply.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+        "2 1 0\n1 1 0\n1 2 0\n0 2 0\n0 0 0\n2 0 0\n3 0 0\n3 1 0\n"
+        "6 0 1 2 3 4 5 255 0 0\n4 0 5 6 7 0 0 255\n"
+    )
     geo = load_geometry(ply)
     err = capfd.readouterr().err.strip().splitlines()
     assert geo.node_colors is None and len(geo.cells) == 6 and len(geo.nodes) == 8
@@ -424,14 +461,20 @@ def test_bad_cells_are_dropped_with_one_warning_line(tmp_path, capfd, ext):
     if ext == ".ply":
         write_ply(p, BAD_NODES, faces=BAD_CELLS)
     else:  # trimesh itself gives up on this OBJ; the plain reader lets us repair it
-        p.write_text("".join("v " + " ".join(str(c) for c in v) + "\n" for v in BAD_NODES)
-                     + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in BAD_CELLS))
+        p.write_text(
+            "".join("v " + " ".join(str(c) for c in v) + "\n" for v in BAD_NODES)
+            + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in BAD_CELLS)
+        )
     geo = load_geometry(p)
     err = capfd.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert str(p) in err[0]
-    for part in ("dropped 4 of 6 cells", "1 out-of-range", "2 non-finite",
-                 "1 fewer than 3 distinct nodes"):
+    for part in (
+        "dropped 4 of 6 cells",
+        "1 out-of-range",
+        "2 non-finite",
+        "1 fewer than 3 distinct nodes",
+    ):
         assert part in err[0], err[0]
     assert len(geo.cells) == 2 and np.isfinite(geo.nodes).all()
     assert sorted(map(tuple, geo.nodes.tolist())) == [(0, 0, 0), (0, 1, 0), (1, 0, 0), (1, 1, 0)]
@@ -459,9 +502,16 @@ def test_empty_file_and_empty_mesh_are_refused(tmp_path):
     _refused(tmp_path / "nofaces.obj", "no")
 
 
-@pytest.mark.parametrize("name, keep", [("torus.STL", 200_000), ("teapot.stl", 84 + 50 * 10 + 7),
-                                        ("cycloidal.ply", 300_000), ("cycloidal.ply", 600),
-                                        ("bunny.ply", 300_000)])
+@pytest.mark.parametrize(
+    "name, keep",
+    [
+        ("torus.STL", 200_000),
+        ("teapot.stl", 84 + 50 * 10 + 7),
+        ("cycloidal.ply", 300_000),
+        ("cycloidal.ply", 600),
+        ("bunny.ply", 300_000),
+    ],
+)
 def test_truncated_files_are_refused(tmp_path, name, keep):
     p = tmp_path / name
     p.write_bytes((MESHES / name).read_bytes()[:keep])
@@ -516,8 +566,12 @@ def test_a_large_file_with_enough_memory_loads():
 
 @pytest.mark.parametrize("case", ["empty", "truncated", "unsupported", "directory"])
 def test_cli_refuses_with_exit_2_one_line_and_no_png(tmp_path, case):
-    src = {"empty": MESHES / "empty.stl", "truncated": tmp_path / "cut.STL",
-           "unsupported": tmp_path / "m.xyz", "directory": tmp_path / "d.stl"}[case]
+    src = {
+        "empty": MESHES / "empty.stl",
+        "truncated": tmp_path / "cut.STL",
+        "unsupported": tmp_path / "m.xyz",
+        "directory": tmp_path / "d.stl",
+    }[case]
     if case == "truncated":
         src.write_bytes((MESHES / "torus.STL").read_bytes()[:5000])
     elif case == "unsupported":
@@ -527,8 +581,12 @@ def test_cli_refuses_with_exit_2_one_line_and_no_png(tmp_path, case):
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     out = out_dir / "x.png"
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(src), "-o", str(out),
-                        "--size", "32x24"], capture_output=True, text=True, check=False)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(src), "-o", str(out), "--size", "32x24"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(src) in lines[0] and "Traceback" not in r.stderr, r.stderr
@@ -540,10 +598,10 @@ def test_draw_order_does_not_depend_on_the_file_order():
     in an order of its own: any permutation of a file's cells builds the same cell array."""
     s = sphere(3)
     perm = np.random.default_rng(7).permutation(len(s.faces))
-    a = build(RawMesh(s.vertices.copy(), s.faces.astype(np.int64), None, None, None),
-              Path("a.obj"))
-    b = build(RawMesh(s.vertices.copy(), s.faces[perm].astype(np.int64), None, None, None),
-              Path("b.obj"))
+    a = build(RawMesh(s.vertices.copy(), s.faces.astype(np.int64), None, None, None), Path("a.obj"))
+    b = build(
+        RawMesh(s.vertices.copy(), s.faces[perm].astype(np.int64), None, None, None), Path("b.obj")
+    )
     assert not np.array_equal(s.faces[perm], s.faces)
     np.testing.assert_array_equal(a.cells, b.cells)
     assert {tuple(c) for c in a.cells.tolist()} == {tuple(c) for c in s.faces.tolist()}

@@ -21,18 +21,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import MESHES, ROOT
 from PIL import Image
 
 from viewer.checking import reference as ref
-from viewer.scene import spec as sc
 from viewer.checking.model import illuminate, to_pixels
 from viewer.rendering.frame import load_scene_geometry, resolve_frame
+from viewer.scene import spec as sc
 
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
 W, H = 200, 150
-LIGHTS = (sc.Light("directional", (-1.0, -1.0, -1.0)),
-          sc.Light("point", (2.0, 1.5, 3.0), (0.5, 0.5, 0.5)))
+LIGHTS = (
+    sc.Light("directional", (-1.0, -1.0, -1.0)),
+    sc.Light("point", (2.0, 1.5, 3.0), (0.5, 0.5, 0.5)),
+)
 TORUS_TILT = -60.0  # degrees about x, so the torus is seen from above its plane
 MINOR = 0.35
 
@@ -55,14 +56,20 @@ def meshes(tmp_path_factory) -> dict[str, tuple[Path, np.ndarray, np.ndarray]]:
     nodes = nodes @ _rot_x(TORUS_TILT).T
     out["torus"] = (ref.write_ply(folder / "torus.ply", nodes, cells), nodes, cells)
     m = trimesh.load(MESHES / "bunny.ply", process=False, force="mesh")
-    out["bunny"] = (MESHES / "bunny.ply", np.asarray(m.vertices, np.float64),
-                    np.asarray(m.faces, np.int64))
+    out["bunny"] = (
+        MESHES / "bunny.ply",
+        np.asarray(m.vertices, np.float64),
+        np.asarray(m.faces, np.int64),
+    )
     return out
 
 
 def _scene(path: Path) -> sc.Scene:
-    return sc.Scene(meshes=(sc.MeshSpec(path=path),), lights=LIGHTS,
-                    render=sc.Render(width=W, height=H, samples=0))
+    return sc.Scene(
+        meshes=(sc.MeshSpec(path=path),),
+        lights=LIGHTS,
+        render=sc.Render(width=W, height=H, samples=0),
+    )
 
 
 def _render(renderer, path: Path, method: str):
@@ -75,8 +82,9 @@ def _render(renderer, path: Path, method: str):
 
 
 def _check_reference(img, s, frame) -> None:
-    r = ref.render(frame.view, ref.surfaces_for_scene(s), W, H, frame.shading, frame.lights,
-                   s.ambient)
+    r = ref.render(
+        frame.view, ref.surfaces_for_scene(s), W, H, frame.shading, frame.lights, s.ambient
+    )
     e = ref.pixel_errors(img, r)
     assert e.size > 3000
     assert (e <= 1).mean() >= 0.995, f"{frame.shading}: {(e <= 1).mean():.4f} within 1 level"
@@ -93,7 +101,7 @@ def _check_flat_cells(img, nodes, cells, s, frame) -> None:
     inner = cell >= 0  # pixels whose 3x3 neighbourhood shows the same cell
     for dy in range(3):
         for dx in range(3):
-            inner &= p[dy:dy + H, dx:dx + W] == cell
+            inner &= p[dy : dy + H, dx : dx + W] == cell
     tri = nodes[cells]
     centre = tri.mean(axis=1)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -193,14 +201,18 @@ def test_golden_shading_all(renderer, meshes, tmp_path, assert_matches_golden):
     toml = tmp_path / "torus.toml"
     toml.write_text(sc.to_toml(_scene(path)))
     out = tmp_path / "all.png"
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(toml), "--shading", "all",
-                        "-o", str(out)], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(toml), "--shading", "all", "-o", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape[0] > H and img.shape[1] == 3 * W
     for k, method in enumerate(sc.SHADINGS):
         single, s, frame = _render(renderer, path, method)
         _check_reference(single, s, frame)
-        assert np.array_equal(img[:H, k * W:(k + 1) * W], single), method
+        assert np.array_equal(img[:H, k * W : (k + 1) * W], single), method
     assert img[H:].max() > 200  # the labels are drawn in the strip below
     assert_matches_golden(img, "torus-all")

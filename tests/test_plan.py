@@ -17,17 +17,43 @@ WHITE = (1.0, 1.0, 1.0)
 DEFAULT_MATERIAL, ALL_TERMS = Material(), Terms()
 
 
-def plan(method="phong", material=DEFAULT_MATERIAL, lights=(DIR, POINT), ambient=WHITE, *,
-         colors=False, ortho=False, terms=ALL_TERMS, debug=False):
-    return mesh_plan(method, material, lights, ambient, has_node_colors=colors,
-                     orthographic=ortho, terms=terms, debug_nonfinite=debug)
+def plan(
+    method="phong",
+    material=DEFAULT_MATERIAL,
+    lights=(DIR, POINT),
+    ambient=WHITE,
+    *,
+    colors=False,
+    ortho=False,
+    terms=ALL_TERMS,
+    debug=False,
+):
+    return mesh_plan(
+        method,
+        material,
+        lights,
+        ambient,
+        has_node_colors=colors,
+        orthographic=ortho,
+        terms=terms,
+        debug_nonfinite=debug,
+    )
 
 
 def test_default_scene_exact_defines():
     p = plan()
-    assert p.key == ProgramKey("phong", (
-        ("SHADING_PHONG", ""), ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""), ("HAS_SPECULAR", ""),
-        ("SPECULAR_SQUARINGS", "5"), ("NUM_DIR_LIGHTS", "1"), ("NUM_POINT_LIGHTS", "1")))
+    assert p.key == ProgramKey(
+        "phong",
+        (
+            ("SHADING_PHONG", ""),
+            ("HAS_AMBIENT", ""),
+            ("HAS_DIFFUSE", ""),
+            ("HAS_SPECULAR", ""),
+            ("SPECULAR_SQUARINGS", "5"),
+            ("NUM_DIR_LIGHTS", "1"),
+            ("NUM_POINT_LIGHTS", "1"),
+        ),
+    )
     assert p.attributes == ("a_pos", "a_normal")
     assert "emission: Ie is zero" in p.left_out
     assert "colour attribute: the mesh has no colours" in p.left_out
@@ -35,8 +61,13 @@ def test_default_scene_exact_defines():
 
 def test_flat_single_light_ks0_leaves_out_specular_points_and_normals():
     p = plan("flat", Material(ks=0.0), (DIR,))
-    assert p.key.defines == (("SHADING_FLAT", ""), ("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""),
-                             ("NUM_DIR_LIGHTS", "1"), ("NUM_POINT_LIGHTS", "0"))
+    assert p.key.defines == (
+        ("SHADING_FLAT", ""),
+        ("HAS_AMBIENT", ""),
+        ("HAS_DIFFUSE", ""),
+        ("NUM_DIR_LIGHTS", "1"),
+        ("NUM_POINT_LIGHTS", "0"),
+    )
     assert p.attributes == ("a_pos",)
     assert not p.needs_node_normals
     assert "specular: ks = 0" in p.left_out
@@ -108,8 +139,11 @@ def test_terms_switch_variants_and_back():
     assert plan(terms=Terms()).key == on.key  # same key: the cache finds the same program
     assert hash(plan(terms=Terms()).key) == hash(on.key)
     dark = plan(terms=Terms(ambient=False, diffuse=False, specular=False, emission=False))
-    assert dark.key.defines == (("SHADING_PHONG", ""), ("NUM_DIR_LIGHTS", "0"),
-                                ("NUM_POINT_LIGHTS", "0"))
+    assert dark.key.defines == (
+        ("SHADING_PHONG", ""),
+        ("NUM_DIR_LIGHTS", "0"),
+        ("NUM_POINT_LIGHTS", "0"),
+    )
 
 
 def test_structure_not_coefficients_in_the_key():

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES
+from datapaths import MESHES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -53,12 +53,15 @@ def test_fanned_non_convex_polygon_is_ear_clipped_without_overlap():
 
 
 def test_convex_curved_and_ring_fans_are_left_alone():
-    hexagon = np.array([[math.cos(t), math.sin(t), 0.0]
-                        for t in np.linspace(0, 2 * math.pi, 7)[:-1]])
+    hexagon = np.array(
+        [[math.cos(t), math.sin(t), 0.0] for t in np.linspace(0, 2 * math.pi, 7)[:-1]]
+    )
     assert folded_fans(hexagon, fan(6)) == []
     # A cap of a sphere fanned from its pole: curved, so the cells are the surface.
-    ring = [[0.5 * math.cos(t), 0.5 * math.sin(t), math.sqrt(0.75)]
-            for t in np.linspace(0, 2 * math.pi, 9)[:-1]]
+    ring = [
+        [0.5 * math.cos(t), 0.5 * math.sin(t), math.sqrt(0.75)]
+        for t in np.linspace(0, 2 * math.pi, 9)[:-1]
+    ]
     cap = np.array([[0.0, 0.0, 1.0]] + ring)
     assert fan_runs(fan(9)) == [(0, 7)] and folded_fans(cap, fan(9)) == []
     # A closed ring around a node repeats a corner: not one polygon.
@@ -93,8 +96,12 @@ def test_huge_folded_polygon_is_left_fanned_with_one_warning(tmp_path, capfd):
     n = len(corners)
     assert n > 256
     obj = tmp_path / "comb.obj"
-    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
-                   + "f " + " ".join(str(i + 1) for i in range(n)) + "\n")
+    obj.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+        + "f "
+        + " ".join(str(i + 1) for i in range(n))
+        + "\n"
+    )
     assert folded_fans(corners, fan(n)) == [(0, n - 2)]
     geo = load_geometry(obj)
     err = capfd.readouterr().err
@@ -112,8 +119,21 @@ def test_self_intersecting_polygon_keeps_its_fan():
 
 def test_straight_corners_become_zero_area_cells():
     # A notched rectangle with collinear corners, like wallhole.obj's walls.
-    p = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [2, 2, 0], [1.5, 2, 0], [1.5, 1, 0],
-                  [0.5, 1, 0], [0.5, 2, 0], [0, 2, 0], [0, 1, 0]], float)
+    p = np.array(
+        [
+            [0, 0, 0],
+            [1, 0, 0],
+            [2, 0, 0],
+            [2, 2, 0],
+            [1.5, 2, 0],
+            [1.5, 1, 0],
+            [0.5, 1, 0],
+            [0.5, 2, 0],
+            [0, 2, 0],
+            [0, 1, 0],
+        ],
+        float,
+    )
     tris = ear_clip(p, np.array([0.0, 0.0, 1.0]))
     assert tris is not None and len(tris) == len(p) - 2
     a = doubled_areas(p, tris, np.array([0.0, 0.0, 1.0]))
@@ -142,23 +162,30 @@ def test_ear_clipping_tiles_random_simple_polygons(n, seed):
 def _obj_faces(path) -> list[list[int]]:
     """The face corner lists of an OBJ, read here (with '\\' line continuations)."""
     text = path.read_bytes().decode().replace("\\\r\n", " ").replace("\\\n", " ")
-    return [[int(t.split("/")[0]) - 1 for t in line.split()[1:]]
-            for line in text.splitlines() if line.startswith("f ")]
+    return [
+        [int(t.split("/")[0]) - 1 for t in line.split()[1:]]
+        for line in text.splitlines()
+        if line.startswith("f ")
+    ]
 
 
 def test_wallhole_cells_tile_its_faces_exactly():
     """wallhole.obj's notched walls: the cells' area equals the faces' own area; fanned, it
     did not (the fans cover the hole twice over)."""
     path = MESHES / "wallhole.obj"
-    v = np.array([[float(x) for x in line.split()[1:4]]
-                  for line in path.read_text().splitlines() if line.startswith("v ")])
+    v = np.array(
+        [
+            [float(x) for x in line.split()[1:4]]
+            for line in path.read_text().splitlines()
+            if line.startswith("v ")
+        ]
+    )
     true_area = sum(newell_area(v[f]) for f in _obj_faces(path))
     raw = trimesh.load(path, process=False, force="mesh")
     fanned = float(raw.area)
     geo = load_geometry(path)
     p = geo.nodes[geo.cells.astype(np.int64)]
-    ours = 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
-                                      axis=1).sum())
+    ours = 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
     assert geo.refanned == 2
     assert fanned > true_area + 1.0  # the reader's fans fold over
     assert ours == pytest.approx(true_area, rel=1e-12)

@@ -9,22 +9,19 @@ from __future__ import annotations
 import dataclasses
 import re
 import uuid
-from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import MESHES
 
-from viewer.rendering import programs
-from viewer.scene import spec as sc
 from viewer.errors import ViewerError
+from viewer.rendering import programs
+from viewer.rendering.frame import resolve_frame
 from viewer.rendering.plan import MeshPlan, Terms, mesh_plan
 from viewer.rendering.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
-from viewer.rendering.frame import resolve_frame
 from viewer.rendering.uniforms import uniform_values
+from viewer.scene import spec as sc
 from viewer.scene.spec import Light, Material
-
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
 
 # --------------------------------------------------------------------------- a tiny preprocessor
 
@@ -50,8 +47,13 @@ def preprocess(text: str) -> tuple[str, dict[str, str]]:
             d, _, rest = s[1:].strip().partition(" ")
             rest = rest.strip()
             if d in ("if", "ifdef", "ifndef"):
-                cond = (rest in defs if d == "ifdef" else rest not in defs if d == "ifndef"
-                        else active and _eval(rest, defs))
+                cond = (
+                    rest in defs
+                    if d == "ifdef"
+                    else rest not in defs
+                    if d == "ifndef"
+                    else active and _eval(rest, defs)
+                )
                 stack.append((active, cond))
                 active = active and cond
                 continue
@@ -81,8 +83,10 @@ def preprocess(text: str) -> tuple[str, dict[str, str]]:
 
 
 def test_preprocessor_itself():
-    src = "#define A\n#define N 2\n#if N > 1 && defined(A)\nyes\n#else\nno\n#endif\n" \
-          "#ifndef A\nbad\n#elif N == 2\nelif\n#endif\n#if 0\n#if 1\nnested\n#endif\n#endif\n"
+    src = (
+        "#define A\n#define N 2\n#if N > 1 && defined(A)\nyes\n#else\nno\n#endif\n"
+        "#ifndef A\nbad\n#elif N == 2\nelif\n#endif\n#if 0\n#if 1\nnested\n#endif\n#endif\n"
+    )
     text, defs = preprocess(src)
     assert text.split() == ["yes", "elif"] and defs == {"A": "", "N": "2"}
 
@@ -127,62 +131,137 @@ def identifiers(key: ProgramKey) -> set[str]:
 
 CASES = [
     # (method, material, lights, node colours, orthographic, expected identifiers)
-    ("flat", Material(ks=0.0), (DIR,), False, False,
-     {"u_base", "u_dir_L", "u_dir_diffuse"}),
-    ("phong", Material(), (DIR, POINT), False, False,  # n = 32: squarings, no u_n
-     {"u_base", "u_dir_L", "u_dir_diffuse", "u_dir_specular", "u_point_pos", "u_tiny2",
-      "u_point_diffuse", "u_point_specular", "u_eye", "a_normal"}),
-    ("phong", Material(n=20.0), (DIR,), False, True,  # orthographic: V is constant, no u_eye
-     {"u_base", "u_n", "u_dir_L", "u_dir_diffuse", "u_dir_specular", "u_to_viewer",
-      "a_normal"}),
-    ("gouraud", Material(ka=0.0, emission=(0.1, 0.1, 0.1)), (POINT,), False, False,
-     {"u_base", "u_point_pos", "u_tiny2", "u_point_diffuse", "u_point_specular", "u_eye",
-      "u_to_viewer", "a_normal"}),
-    ("gouraud", Material(ks=0.0), (DIR, DIR), True, False,
-     {"u_ka_Ia", "u_dir_L", "u_dir_diffuse", "a_normal", "a_color"}),
-    ("flat", Material(kd=0.0, n=7.5), (POINT,), True, False,  # colours read by ambient only
-     {"u_ka_Ia", "u_n", "u_point_pos", "u_tiny2", "u_point_specular", "u_eye", "u_to_viewer",
-      "a_color"}),
+    ("flat", Material(ks=0.0), (DIR,), False, False, {"u_base", "u_dir_L", "u_dir_diffuse"}),
+    (
+        "phong",
+        Material(),
+        (DIR, POINT),
+        False,
+        False,  # n = 32: squarings, no u_n
+        {
+            "u_base",
+            "u_dir_L",
+            "u_dir_diffuse",
+            "u_dir_specular",
+            "u_point_pos",
+            "u_tiny2",
+            "u_point_diffuse",
+            "u_point_specular",
+            "u_eye",
+            "a_normal",
+        },
+    ),
+    (
+        "phong",
+        Material(n=20.0),
+        (DIR,),
+        False,
+        True,  # orthographic: V is constant, no u_eye
+        {"u_base", "u_n", "u_dir_L", "u_dir_diffuse", "u_dir_specular", "u_to_viewer", "a_normal"},
+    ),
+    (
+        "gouraud",
+        Material(ka=0.0, emission=(0.1, 0.1, 0.1)),
+        (POINT,),
+        False,
+        False,
+        {
+            "u_base",
+            "u_point_pos",
+            "u_tiny2",
+            "u_point_diffuse",
+            "u_point_specular",
+            "u_eye",
+            "u_to_viewer",
+            "a_normal",
+        },
+    ),
+    (
+        "gouraud",
+        Material(ks=0.0),
+        (DIR, DIR),
+        True,
+        False,
+        {"u_ka_Ia", "u_dir_L", "u_dir_diffuse", "a_normal", "a_color"},
+    ),
+    (
+        "flat",
+        Material(kd=0.0, n=7.5),
+        (POINT,),
+        True,
+        False,  # colours read by ambient only
+        {
+            "u_ka_Ia",
+            "u_n",
+            "u_point_pos",
+            "u_tiny2",
+            "u_point_specular",
+            "u_eye",
+            "u_to_viewer",
+            "a_color",
+        },
+    ),
 ]
 
 
 @pytest.mark.parametrize("method,material,lights,colors,ortho,expected", CASES)
-def test_expanded_source_has_only_the_features_present(method, material, lights, colors, ortho,
-                                                       expected):
-    plan = mesh_plan(method, material, lights, (1.0, 1.0, 1.0), has_node_colors=colors,
-                     orthographic=ortho)
+def test_expanded_source_has_only_the_features_present(
+    method, material, lights, colors, ortho, expected
+):
+    plan = mesh_plan(
+        method, material, lights, (1.0, 1.0, 1.0), has_node_colors=colors, orthographic=ortho
+    )
     assert identifiers(plan.key) == expected
 
 
 def test_defines_follow_version_exactly():
-    plan = mesh_plan("flat", Material(ks=0.0), (DIR,), (1.0, 1.0, 1.0), has_node_colors=False,
-                     orthographic=False)
+    plan = mesh_plan(
+        "flat", Material(ks=0.0), (DIR,), (1.0, 1.0, 1.0), has_node_colors=False, orthographic=False
+    )
     for src in plan.key.sources().values():
         lines = src.text.splitlines()
         assert lines[0] == "#version 330 core"
         n = len(plan.key.defines)
-        assert lines[1:1 + n] == ["#define SHADING_FLAT", "#define HAS_AMBIENT",
-                                  "#define HAS_DIFFUSE", "#define NUM_DIR_LIGHTS 1",
-                                  "#define NUM_POINT_LIGHTS 0"]
+        assert lines[1 : 1 + n] == [
+            "#define SHADING_FLAT",
+            "#define HAS_AMBIENT",
+            "#define HAS_DIFFUSE",
+            "#define NUM_DIR_LIGHTS 1",
+            "#define NUM_POINT_LIGHTS 0",
+        ]
         # no other #define anywhere: the shader files add none of their own
         assert sum(1 for ln in lines if ln.lstrip().startswith("#define")) == n
         _, defs = preprocess(src.text)
-        assert defs == {"SHADING_FLAT": "", "HAS_AMBIENT": "", "HAS_DIFFUSE": "",
-                        "NUM_DIR_LIGHTS": "1", "NUM_POINT_LIGHTS": "0"}
+        assert defs == {
+            "SHADING_FLAT": "",
+            "HAS_AMBIENT": "",
+            "HAS_DIFFUSE": "",
+            "NUM_DIR_LIGHTS": "1",
+            "NUM_POINT_LIGHTS": "0",
+        }
         # loops are sized to the lights present: no point-light loop at all
         assert "NUM_POINT_LIGHTS; ++i" not in preprocess(src.text)[0]
 
 
 def test_loops_sized_to_lights():
-    plan = mesh_plan("phong", Material(), (DIR, DIR, POINT), (1.0, 1.0, 1.0),
-                     has_node_colors=False, orthographic=False)
+    plan = mesh_plan(
+        "phong",
+        Material(),
+        (DIR, DIR, POINT),
+        (1.0, 1.0, 1.0),
+        has_node_colors=False,
+        orthographic=False,
+    )
     frag, defs = preprocess(plan.key.sources()["fragment_shader"].text)
     assert (defs["NUM_DIR_LIGHTS"], defs["NUM_POINT_LIGHTS"]) == ("2", "1")
     assert "u_dir_L[NUM_DIR_LIGHTS]" in frag and "u_point_pos[NUM_POINT_LIGHTS]" in frag
 
 
-MODEL_STAGES = {("flat", "geometry_shader"), ("gouraud", "vertex_shader"),
-                ("phong", "fragment_shader")}
+MODEL_STAGES = {
+    ("flat", "geometry_shader"),
+    ("gouraud", "vertex_shader"),
+    ("phong", "fragment_shader"),
+}
 
 
 def test_line_map_names_the_true_file_and_line():
@@ -204,23 +283,30 @@ def test_line_map_names_the_true_file_and_line():
 
 
 def test_driver_logs_of_three_vendors_are_translated():
-    key = ProgramKey("phong", (("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1"),
-                               ("NUM_POINT_LIGHTS", "0")))
+    key = ProgramKey(
+        "phong", (("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1"), ("NUM_POINT_LIGHTS", "0"))
+    )
     srcs = key.sources()
     frag = srcs["fragment_shader"]
-    i = next(n for n, (f, ln) in enumerate(frag.line_map, start=1)
-             if f == "lighting.glsl" and read_shader(f).splitlines()[ln - 1].strip()
-             == "vec3 I = vec3(0.0);")
+    i = next(
+        n
+        for n, (f, ln) in enumerate(frag.line_map, start=1)
+        if f == "lighting.glsl"
+        and read_shader(f).splitlines()[ln - 1].strip() == "vec3 I = vec3(0.0);"
+    )
     want = f"shaders/lighting.glsl:{frag.locate(i)[1]}"
-    for log in (f"GLSL Compiler failed\n\nfragment_shader\n===============\n0:{i}(7): error: x",
-                f"GLSL Compiler failed\n\nfragment_shader\n===\n0({i}) : error C1008: x",
-                f"GLSL Compiler failed\n\nfragment_shader\n===\nERROR: 0:{i}: 'x' : undeclared"):
+    for log in (
+        f"GLSL Compiler failed\n\nfragment_shader\n===============\n0:{i}(7): error: x",
+        f"GLSL Compiler failed\n\nfragment_shader\n===\n0({i}) : error C1008: x",
+        f"GLSL Compiler failed\n\nfragment_shader\n===\nERROR: 0:{i}: 'x' : undeclared",
+    ):
         lines = programs.translate_log(log, srcs)
         assert len(lines) == 1 and lines[0].startswith(want), lines
         assert lines[0].endswith("(fragment shader)")
     # a define line is named as the n-th added define, not as a line of a shader file
     assert programs.translate_log("fragment_shader\n0:2(1): error: y", srcs)[0].startswith(
-        "<defines>:1: error: y")
+        "<defines>:1: error: y"
+    )
 
 
 # --------------------------------------------------------------------------- GPU: compile errors
@@ -231,10 +317,12 @@ def test_compile_error_names_file_and_line(renderer, monkeypatch):
     at = next(i for i, ln in enumerate(original) if "vec3 lit = vec3(0.0);" in ln) + 1
     broken = "\n".join(original[:at] + ["    I += undefined_thing;"] + original[at:])
     real = programs.read_shader
-    monkeypatch.setattr(programs, "read_shader",
-                        lambda name: broken if name == "lighting.glsl" else real(name))
-    key = mesh_plan("phong", Material(), (DIR,), (1, 1, 1), has_node_colors=False,
-                    orthographic=False).key
+    monkeypatch.setattr(
+        programs, "read_shader", lambda name: broken if name == "lighting.glsl" else real(name)
+    )
+    key = mesh_plan(
+        "phong", Material(), (DIR,), (1, 1, 1), has_node_colors=False, orthographic=False
+    ).key
     with pytest.raises(ViewerError) as e:
         ProgramCache(renderer.ctx).get(key)
     msg = str(e.value)
@@ -244,8 +332,13 @@ def test_compile_error_names_file_and_line(renderer, monkeypatch):
 
 def test_link_or_compile_error_in_an_own_file(renderer, monkeypatch):
     real = programs.read_shader
-    monkeypatch.setattr(programs, "read_shader", lambda name: real(name).replace(
-        "void main() { write_pixel(f_I); }", "void main() { write_pixel(f_I) }"))
+    monkeypatch.setattr(
+        programs,
+        "read_shader",
+        lambda name: real(name).replace(
+            "void main() { write_pixel(f_I); }", "void main() { write_pixel(f_I) }"
+        ),
+    )
     key = ProgramKey("flat", (("NUM_DIR_LIGHTS", "0"), ("NUM_POINT_LIGHTS", "0")))
     with pytest.raises(ViewerError, match=r"shaders/flat\.frag:5"):
         ProgramCache(renderer.ctx).get(key)
@@ -259,10 +352,12 @@ def members(prog) -> set[str]:
 
 
 @pytest.mark.parametrize("method,material,lights,colors,ortho,expected", CASES)
-def test_driver_keeps_what_the_text_has(renderer, method, material, lights, colors, ortho,
-                                        expected):
-    key = mesh_plan(method, material, lights, (1.0, 1.0, 1.0), has_node_colors=colors,
-                    orthographic=ortho).key
+def test_driver_keeps_what_the_text_has(
+    renderer, method, material, lights, colors, ortho, expected
+):
+    key = mesh_plan(
+        method, material, lights, (1.0, 1.0, 1.0), has_node_colors=colors, orthographic=ortho
+    ).key
     prog = ProgramCache(renderer.ctx).get(key)
     got = members(prog) & VOCAB
     # a declared name the compiler keeps is used; what the text lacks the driver cannot have
@@ -274,8 +369,14 @@ def test_driver_keeps_what_the_text_has(renderer, method, material, lights, colo
 
 
 def test_no_light_gouraud_reads_no_normal(renderer):
-    key = mesh_plan("gouraud", Material(kd=0.0, ks=0.0, emission=(0.2, 0, 0)), (DIR,),
-                    (1, 1, 1), has_node_colors=False, orthographic=False).key
+    key = mesh_plan(
+        "gouraud",
+        Material(kd=0.0, ks=0.0, emission=(0.2, 0, 0)),
+        (DIR,),
+        (1, 1, 1),
+        has_node_colors=False,
+        orthographic=False,
+    ).key
     prog = ProgramCache(renderer.ctx).get(key)
     assert {"a_normal", "u_dir_L", "u_dir_diffuse", "u_dir_specular"}.isdisjoint(members(prog))
     assert {"u_base"} <= members(prog)
@@ -298,9 +399,15 @@ def base_scene(path=None, **material) -> sc.Scene:
 
 def general_key(method: str, n_dir: int, n_point: int, colors: bool, ortho: bool) -> ProgramKey:
     """Every term compiled in; light arrays sized to the scene's slots (at least one each)."""
-    defines = [(f"SHADING_{method.upper()}", ""), ("HAS_EMISSION", ""), ("HAS_AMBIENT", ""),
-               ("HAS_DIFFUSE", ""), ("HAS_SPECULAR", ""), ("NUM_DIR_LIGHTS", str(n_dir)),
-               ("NUM_POINT_LIGHTS", str(n_point))]
+    defines = [
+        (f"SHADING_{method.upper()}", ""),
+        ("HAS_EMISSION", ""),
+        ("HAS_AMBIENT", ""),
+        ("HAS_DIFFUSE", ""),
+        ("HAS_SPECULAR", ""),
+        ("NUM_DIR_LIGHTS", str(n_dir)),
+        ("NUM_POINT_LIGHTS", str(n_point)),
+    ]
     if ortho:
         defines.append(("ORTHOGRAPHIC", ""))
     if colors:
@@ -315,9 +422,15 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
     mats = []
     for spec in scene.meshes:
         m = spec.material
-        mats.append(dataclasses.replace(
-            m, ka=m.ka if t.ambient else 0.0, kd=m.kd if t.diffuse else 0.0,
-            ks=m.ks if t.specular else 0.0, emission=m.emission if t.emission else (0, 0, 0)))
+        mats.append(
+            dataclasses.replace(
+                m,
+                ka=m.ka if t.ambient else 0.0,
+                kd=m.kd if t.diffuse else 0.0,
+                ks=m.ks if t.specular else 0.0,
+                emission=m.emission if t.emission else (0, 0, 0),
+            )
+        )
     gframe = dataclasses.replace(frame, terms=Terms(), materials=tuple(mats))
     dirs = [light for light in frame.lights if light.type == "directional"]
     points = [light for light in frame.lights if light.type == "point"]
@@ -326,16 +439,23 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
     points += [Light("point", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))] * (n_point - len(points))
     ortho = frame.view.projection == "orthographic"
     plans = []
-    for spec, geo in zip(scene.meshes, loaded.geometries):
+    for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         colors = geo.node_colors is not None and spec.material.file_colors
         attrs = ("a_pos", "a_normal") + (("a_color",) if colors else ())
         key = general_key(frame.shading, n_dir, n_point, colors, ortho)
-        plans.append(MeshPlan(key, attrs if frame.shading != "flat" else
-                              ("a_pos",) + attrs[2:]))
+        plans.append(MeshPlan(key, attrs if frame.shading != "flat" else ("a_pos",) + attrs[2:]))
+
     def general_uniforms(plan, material, fr, ld):
         # every light slot, zero-intensity padding included, in the order of the arrays
-        return uniform_values(plan.key.defines, material, fr, ld.scene.ambient, ld.origin,
-                              ld.extent, lights=dirs + points)
+        return uniform_values(
+            plan.key.defines,
+            material,
+            fr,
+            ld.scene.ambient,
+            ld.origin,
+            ld.extent,
+            lights=dirs + points,
+        )
 
     with monkeypatch.context() as mp:
         # test-only program cache and buffers: nothing general stays in the renderer
@@ -362,13 +482,30 @@ EQUIVALENCE = [
     # (name, scene kwargs, method, lights or None (scene's), terms, projection)
     ("default-phong", {}, "phong", None, Terms(), "perspective"),
     ("flat-1dir-ks0", {"ks": 0.0}, "flat", (DIR,), Terms(), "perspective"),
-    ("gouraud-point-emission-ka0", {"ka": 0.0, "emission": (0.15, 0.05, 0.0)}, "gouraud",
-     (POINT,), Terms(), "perspective"),
-    ("phong-spec-off-ambient-off", {}, "phong", (DIR, POINT), Terms(specular=False,
-                                                                   ambient=False), "perspective"),
-    ("phong-ortho-2dir", {"n": 8.0}, "phong", (DIR, Light("directional", (1.0, -0.5, -1.0),
-                                                          (0.3, 0.6, 0.9))), Terms(),
-     "orthographic"),
+    (
+        "gouraud-point-emission-ka0",
+        {"ka": 0.0, "emission": (0.15, 0.05, 0.0)},
+        "gouraud",
+        (POINT,),
+        Terms(),
+        "perspective",
+    ),
+    (
+        "phong-spec-off-ambient-off",
+        {},
+        "phong",
+        (DIR, POINT),
+        Terms(specular=False, ambient=False),
+        "perspective",
+    ),
+    (
+        "phong-ortho-2dir",
+        {"n": 8.0},
+        "phong",
+        (DIR, Light("directional", (1.0, -0.5, -1.0), (0.3, 0.6, 0.9))),
+        Terms(),
+        "orthographic",
+    ),
     ("flat-colours", "cubevc", "flat", (DIR, POINT), Terms(), "perspective"),
     ("gouraud-colours-ks0", "cubevc-ks0", "gouraud", (POINT,), Terms(), "perspective"),
 ]
@@ -380,8 +517,9 @@ def equivalence_case(renderer, mat, method, lights, terms, projection):
         scene = base_scene(MESHES / "cubevc.glb", **({"ks": 0.0} if mat.endswith("ks0") else {}))
     else:
         scene = base_scene(**mat)
-    scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera,
-                                                                  projection=projection))
+    scene = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, projection=projection)
+    )
     loaded = renderer.load(scene)
     frame = dataclasses.replace(resolve_frame(scene, loaded, method), terms=terms)
     if lights is not None:
@@ -389,10 +527,12 @@ def equivalence_case(renderer, mat, method, lights, terms, projection):
     return scene, frame
 
 
-@pytest.mark.parametrize("name,mat,method,lights,terms,projection", EQUIVALENCE,
-                         ids=[c[0] for c in EQUIVALENCE])
-def test_specialised_matches_general_within_one_level(renderer, monkeypatch, name, mat, method,
-                                                      lights, terms, projection):
+@pytest.mark.parametrize(
+    "name,mat,method,lights,terms,projection", EQUIVALENCE, ids=[c[0] for c in EQUIVALENCE]
+)
+def test_specialised_matches_general_within_one_level(
+    renderer, monkeypatch, name, mat, method, lights, terms, projection
+):
     scene, frame = equivalence_case(renderer, mat, method, lights, terms, projection)
     special = renderer.render(scene, frame=frame)
     spec_key = renderer.plans[0].key
@@ -411,14 +551,21 @@ def test_terms_sequence_compiles_each_variant_once(renderer):
     scene = base_scene()
     loaded = renderer.load(scene)
     frame0 = resolve_frame(scene, loaded, "phong")
-    seq = [Terms(), Terms(specular=False), Terms(), Terms(ambient=False, specular=False),
-           Terms(specular=False), Terms(), Terms(diffuse=False)]
+    seq = [
+        Terms(),
+        Terms(specular=False),
+        Terms(),
+        Terms(ambient=False, specular=False),
+        Terms(specular=False),
+        Terms(),
+        Terms(diffuse=False),
+    ]
     before = list(renderer.programs.compiled)
     images, keys = [], []
     for t in seq:
         images.append(renderer.render(scene, frame=dataclasses.replace(frame0, terms=t)))
         keys.append(renderer.plans[0].key)
-    new = renderer.programs.compiled[len(before):]
+    new = renderer.programs.compiled[len(before) :]
     assert len(set(keys)) == 4
     assert sorted(new, key=repr) == sorted(set(keys) - set(before), key=repr)
     assert len(renderer.programs.compiled) == len(set(renderer.programs.compiled))
@@ -444,8 +591,11 @@ def fresh_mesh(tmp_path, colors: bool = False):
 
 
 def uploads_for(renderer, path) -> dict[str, int]:
-    return {k.split(":", 1)[1]: v for k, v in renderer.uploaded.items()
-            if k.split(":", 1)[0] == path.name}
+    return {
+        k.split(":", 1)[1]: v
+        for k, v in renderer.uploaded.items()
+        if k.split(":", 1)[0] == path.name
+    }
 
 
 def test_flat_render_computes_and_uploads_no_node_normals(renderer, tmp_path):

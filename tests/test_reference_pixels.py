@@ -31,7 +31,7 @@ METHODS = ("flat", "gouraud", "phong")
 
 
 def hexc(text: str) -> tuple[float, float, float]:
-    return tuple(int(text[i:i + 2], 16) / 255.0 for i in (1, 3, 5))  # type: ignore[return-value]
+    return tuple(int(text[i : i + 2], 16) / 255.0 for i in (1, 3, 5))  # type: ignore[return-value]
 
 
 def hsvc(h: float, s: float, v: float) -> tuple[float, float, float]:
@@ -72,12 +72,33 @@ def bowl():
     return n, c[n[c].mean(axis=1)[:, 2] > 0.0]  # open hemisphere: inside and outside seen
 
 
-MAT_HEX = {"ka": 0.15, "kd": 0.7, "ks": 0.6, "n": 24.0, "ambient_color": "#336699",
-           "diffuse_color": "#cc4d33", "specular_color": "#ffffe0"}
-MAT_HSV = {"ka": 0.1, "kd": 0.8, "ks": 0.5, "n": 40.0, "ambient_color": "hsv(200, 0.5, 0.8)",
-           "diffuse_color": "hsv(120, 0.7, 0.9)", "specular_color": "hsv(60, 0.2, 1)"}
-MAT_MIX = {"ka": 0.2, "kd": 0.6, "ks": 0.9, "n": 8.0, "ambient_color": [0.2, 0.1, 0.4],
-           "diffuse_color": "hsv(300, 0.6, 0.7)", "emission": "#100800"}
+MAT_HEX = {
+    "ka": 0.15,
+    "kd": 0.7,
+    "ks": 0.6,
+    "n": 24.0,
+    "ambient_color": "#336699",
+    "diffuse_color": "#cc4d33",
+    "specular_color": "#ffffe0",
+}
+MAT_HSV = {
+    "ka": 0.1,
+    "kd": 0.8,
+    "ks": 0.5,
+    "n": 40.0,
+    "ambient_color": "hsv(200, 0.5, 0.8)",
+    "diffuse_color": "hsv(120, 0.7, 0.9)",
+    "specular_color": "hsv(60, 0.2, 1)",
+}
+MAT_MIX = {
+    "ka": 0.2,
+    "kd": 0.6,
+    "ks": 0.9,
+    "n": 8.0,
+    "ambient_color": [0.2, 0.1, 0.4],
+    "diffuse_color": "hsv(300, 0.6, 0.7)",
+    "emission": "#100800",
+}
 
 
 def material(t: dict) -> Material:
@@ -89,8 +110,7 @@ def material(t: dict) -> Material:
             return hsvc(h, s, val)
         return tuple(float(x) for x in v)
 
-    kw = {k: (col(v) if k.endswith("color") or k == "emission" else float(v))
-          for k, v in t.items()}
+    kw = {k: (col(v) if k.endswith("color") or k == "emission" else float(v)) for k, v in t.items()}
     return Material(**kw)
 
 
@@ -101,45 +121,87 @@ SCENES = {
     "sphere-hex-directional": {
         "meshes": [(lambda: ref.icosphere(4), ".ply", MAT_HEX, None)],
         "camera": {"eye": [2.5, 1.5, 3.0], "target": [0.0, 0.0, 0.0]},
-        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]}]},
+        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]}],
+    },
     "sphere20k-hsv-point-rolled": {
         "meshes": [(lambda: ref.icosphere(5), ".ply", MAT_HSV, None)],
-        "camera": {"eye": [-1.5, 2.0, 3.0], "target": [0.1, -0.1, 0.0], "up": [0.4, 1.0, 0.0], "fov": 35.0},
-        "lights": [{"type": "point", "position": [2.0, 1.0, 3.0]},
-                {"type": "directional", "direction": [1.0, -0.5, -1.0], "intensity": [0.4, 0.4, 0.4]}]},
+        "camera": {
+            "eye": [-1.5, 2.0, 3.0],
+            "target": [0.1, -0.1, 0.0],
+            "up": [0.4, 1.0, 0.0],
+            "fov": 35.0,
+        },
+        "lights": [
+            {"type": "point", "position": [2.0, 1.0, 3.0]},
+            {"type": "directional", "direction": [1.0, -0.5, -1.0], "intensity": [0.4, 0.4, 0.4]},
+        ],
+    },
     "torus-point-zup": {
         "meshes": [(lambda: ref.torus(), ".obj", MAT_HEX, None)],
         "camera": {"eye": [1.0, -3.0, 2.5], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0]},
-        "lights": [{"type": "point", "position": [2.0, -1.0, 3.0], "intensity": "#e0e0ff"}]},
+        "lights": [{"type": "point", "position": [2.0, -1.0, 3.0], "intensity": "#e0e0ff"}],
+    },
     "torus-ortho-hsv": {
         "meshes": [(lambda: ref.torus(1.0, 0.4, 40, 20), ".obj", MAT_HSV, None)],
-        "camera": {"eye": [0.5, -3.0, 2.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0],
-                    "projection": "orthographic", "height": 2.6},
-        "lights": [{"type": "directional", "direction": [-1.0, 1.0, -1.0]},
-                {"type": "point", "position": [0.0, -1.5, 1.0], "intensity": [0.5, 0.3, 0.3]}]},
+        "camera": {
+            "eye": [0.5, -3.0, 2.0],
+            "target": [0.0, 0.0, 0.0],
+            "up": [0.0, 0.0, 1.0],
+            "projection": "orthographic",
+            "height": 2.6,
+        },
+        "lights": [
+            {"type": "directional", "direction": [-1.0, 1.0, -1.0]},
+            {"type": "point", "position": [0.0, -1.5, 1.0], "intensity": [0.5, 0.3, 0.3]},
+        ],
+    },
     "sphere-ortho-point": {
         "meshes": [(lambda: ref.icosphere(3), ".ply", MAT_MIX, None)],
-        "camera": {"eye": [0.0, 0.0, 5.0], "target": [0.0, 0.0, 0.0], "projection": "orthographic",
-                    "height": 2.4},
-        "lights": [{"type": "point", "position": [1.2, 1.0, 1.5]}]},
+        "camera": {
+            "eye": [0.0, 0.0, 5.0],
+            "target": [0.0, 0.0, 0.0],
+            "projection": "orthographic",
+            "height": 2.4,
+        },
+        "lights": [{"type": "point", "position": [1.2, 1.0, 1.5]}],
+    },
     "bowl-two-sided": {
         "meshes": [(bowl, ".ply", MAT_HEX, None)],
         "camera": {"eye": [0.5, -2.0, 3.0], "target": [0.0, 0.0, 0.3], "up": [0.0, 0.0, 1.0]},
-        "lights": [{"type": "directional", "direction": [-1.0, 0.5, -1.0]},
-                {"type": "point", "position": [0.2, 0.3, 0.9], "intensity": [0.5, 0.5, 0.5]}]},
+        "lights": [
+            {"type": "directional", "direction": [-1.0, 0.5, -1.0]},
+            {"type": "point", "position": [0.2, 0.3, 0.9], "intensity": [0.5, 0.5, 0.5]},
+        ],
+    },
     "two-meshes-transformed": {
-        "meshes": [(lambda: ref.icosphere(4), ".ply", MAT_MIX,
-                 {"translate": [1.5, 0.0, 0.0], "scale": [1.0, 0.6, 1.2]}),
-                (lambda: ref.torus(), ".obj", MAT_HSV,
-                 {"rotate": [60.0, 20.0, 10.0], "scale": [-1.0, 1.0, 1.0]})],
+        "meshes": [
+            (
+                lambda: ref.icosphere(4),
+                ".ply",
+                MAT_MIX,
+                {"translate": [1.5, 0.0, 0.0], "scale": [1.0, 0.6, 1.2]},
+            ),
+            (
+                lambda: ref.torus(),
+                ".obj",
+                MAT_HSV,
+                {"rotate": [60.0, 20.0, 10.0], "scale": [-1.0, 1.0, 1.0]},
+            ),
+        ],
         "camera": {"eye": [1.0, 2.0, 6.0], "target": [0.7, 0.0, 0.0]},
-        "lights": [{"type": "point", "position": [3.0, 3.0, 3.0], "intensity": [1.5, 1.2, 1.0]},
-                {"type": "directional", "direction": [0.0, 0.0, -1.0], "intensity": 0.3}]},
+        "lights": [
+            {"type": "point", "position": [3.0, 3.0, 3.0], "intensity": [1.5, 1.2, 1.0]},
+            {"type": "directional", "direction": [0.0, 0.0, -1.0], "intensity": 0.3},
+        ],
+    },
     "sphere-node-colours": {
         "meshes": [(painted_sphere, ".ply", dict(MAT_HEX, n=12.0), None)],
         "camera": {"eye": [2.0, 2.0, 2.5], "target": [0.0, 0.0, 0.0]},
-        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0]},
-                {"type": "point", "position": [-2.0, 0.5, 2.0], "intensity": [0.4, 0.4, 0.4]}]},
+        "lights": [
+            {"type": "directional", "direction": [-1.0, -1.0, -1.0]},
+            {"type": "point", "position": [-2.0, 0.5, 2.0], "intensity": [0.4, 0.4, 0.4]},
+        ],
+    },
     "sphere-far-from-origin": {  # camera-relative rendering: float32 never sees 1e6
         "meshes": [(lambda: ref.icosphere(4, centre=FAR), ".ply", MAT_MIX, None)],
         "camera": {"eye": [FAR[0] + 2.0, FAR[1] + 1.5, FAR[2] + 3.0], "target": list(FAR)},
@@ -148,7 +210,8 @@ SCENES = {
     "sphere-saturating-light": {  # node values above 1: Gouraud must clamp after blending
         "meshes": [(lambda: ref.icosphere(2), ".ply", dict(MAT_HEX, ks=1.0, n=6.0), None)],
         "camera": {"eye": [0.3, 0.2, 4.0], "target": [0.0, 0.0, 0.0]},
-        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0], "intensity": 2.0}]},
+        "lights": [{"type": "directional", "direction": [-1.0, -1.0, -1.0], "intensity": 2.0}],
+    },
 }
 
 
@@ -169,15 +232,21 @@ def scene_toml(name: str, folder: Path) -> tuple[Path, list[ref.Surface]]:
             lines.append("[mesh.transform]")
             lines += [f"{key} = {toml_value(v)}" for key, v in tf.items()]
             nodes, cells = transformed(nodes, cells, **tf)
-        surfaces.append(ref.Surface(nodes, cells, material(mat),
-                                    colors[0] / 255.0 if colors else None))
+        surfaces.append(
+            ref.Surface(nodes, cells, material(mat), colors[0] / 255.0 if colors else None)
+        )
     lines.append("[camera]")
     lines += [f"{key} = {toml_value(v)}" for key, v in spec["camera"].items()]
     for light in spec["lights"]:
         lines.append("[[light]]")
         lines += [f"{key} = {toml_value(v)}" for key, v in light.items()]
-    lines += ["[render]", f"width = {W}", f"height = {H}", "samples = 0",
-              f"background = {toml_value(list(BG))}"]
+    lines += [
+        "[render]",
+        f"width = {W}",
+        f"height = {H}",
+        "samples = 0",
+        f"background = {toml_value(list(BG))}",
+    ]
     path = folder / f"{name}.toml"
     path.write_text("\n".join(lines) + "\n")
     return path, surfaces
@@ -185,11 +254,17 @@ def scene_toml(name: str, folder: Path) -> tuple[Path, list[ref.Surface]]:
 
 def view_of(camera: dict) -> View:
     """The camera exactly as the scene gives it (near/far wide: nothing is clipped)."""
-    return View(eye=np.array(camera["eye"], float), target=np.array(camera["target"], float),
-                up=np.array(camera.get("up", [0.0, 1.0, 0.0]), float),
-                fov=float(camera.get("fov", 30.0)),
-                projection=camera.get("projection", "perspective"), near=1e-3, far=1e3,
-                height=float(camera.get("height", 0.0)), aspect=W / H)
+    return View(
+        eye=np.array(camera["eye"], float),
+        target=np.array(camera["target"], float),
+        up=np.array(camera.get("up", [0.0, 1.0, 0.0]), float),
+        fov=float(camera.get("fov", 30.0)),
+        projection=camera.get("projection", "perspective"),
+        near=1e-3,
+        far=1e3,
+        height=float(camera.get("height", 0.0)),
+        aspect=W / H,
+    )
 
 
 def lights_of(spec: dict) -> list[Light]:
@@ -203,9 +278,24 @@ def lights_of(spec: dict) -> list[Light]:
 
 
 def shot(scene: Path, out: Path, *extra: str) -> np.ndarray:
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(scene), "-o", str(out),
-                        "--shading", "all", *extra], check=False,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "viewer",
+            "shot",
+            str(scene),
+            "-o",
+            str(out),
+            "--shading",
+            "all",
+            *extra,
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape[1] == 3 * W
@@ -224,9 +314,13 @@ def rendered(tmp_path_factory):
             img = shot(path, folder / f"{name}.png")
             spec = SCENES[name]
             view, lights = view_of(spec["camera"]), lights_of(spec)
-            cache[name] = {m: (img[:H, i * W:(i + 1) * W],
-                               ref.render(view, surfaces, W, H, m, lights, background=BG))
-                           for i, m in enumerate(METHODS)}
+            cache[name] = {
+                m: (
+                    img[:H, i * W : (i + 1) * W],
+                    ref.render(view, surfaces, W, H, m, lights, background=BG),
+                )
+                for i, m in enumerate(METHODS)
+            }
         return cache[name]
 
     return get

@@ -2,7 +2,7 @@
 
 Flat: one colour per cell. Gouraud: the perspective-correct (world-space barycentric) blend
 of the node illuminations. Phong vs Gouraud: a highlight inside a cell. Orientation: row 0
-is the top of the view. Defaults: the README's framing rule, default light and material.
+is the top of the view. Defaults: docs/scene.md's framing rule, default light and material.
 Expected values come from the numpy model and the ray-cast reference, never from the GL path.
 """
 
@@ -18,22 +18,41 @@ import pytest
 from PIL import Image
 
 from viewer.checking import reference as ref
-from viewer.rendering.camera import View
 from viewer.checking.model import illuminate, to_pixels
+from viewer.rendering.camera import View
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
 
-def _scene(path: Path, shading: str, w: int, h: int, camera: Camera, lights,
-           material: Material | None = None, background=(0.0, 0.0, 0.0)) -> Scene:
-    return Scene(meshes=(MeshSpec(path=path, material=material or Material()),), camera=camera,
-                 lights=tuple(lights), render=Render(shading=shading, width=w, height=h,
-                                                     samples=0, background=background))
+def _scene(
+    path: Path,
+    shading: str,
+    w: int,
+    h: int,
+    camera: Camera,
+    lights,
+    material: Material | None = None,
+    background=(0.0, 0.0, 0.0),
+) -> Scene:
+    return Scene(
+        meshes=(MeshSpec(path=path, material=material or Material()),),
+        camera=camera,
+        lights=tuple(lights),
+        render=Render(shading=shading, width=w, height=h, samples=0, background=background),
+    )
 
 
 def _view(camera: Camera, w: int, h: int) -> View:
-    return View(eye=np.array(camera.eye, float), target=np.array(camera.target, float),
-                up=np.array(camera.up, float), fov=camera.fov, projection=camera.projection,
-                near=1e-3, far=1e3, height=camera.height or 0.0, aspect=w / h)
+    return View(
+        eye=np.array(camera.eye, float),
+        target=np.array(camera.target, float),
+        up=np.array(camera.up, float),
+        fov=camera.fov,
+        projection=camera.projection,
+        near=1e-3,
+        far=1e3,
+        height=camera.height or 0.0,
+        aspect=w / h,
+    )
 
 
 def _interior(cell: np.ndarray) -> np.ndarray:
@@ -42,7 +61,7 @@ def _interior(cell: np.ndarray) -> np.ndarray:
     same = cell >= 0
     for di in range(3):
         for dj in range(3):
-            same &= p[di:di + cell.shape[0], dj:dj + cell.shape[1]] == cell
+            same &= p[di : di + cell.shape[0], dj : dj + cell.shape[1]] == cell
     return same
 
 
@@ -55,9 +74,14 @@ def test_flat_gives_one_colour_per_cell(renderer, tmp_path):
     cam = Camera(eye=(1.5, 1.0, 3.2), target=(0.0, 0.0, 0.0))
     lights = [Light("point", (1.5, 2.0, 2.0)), Light("directional", (0.5, -1.0, -1.0), (0.3,) * 3)]
     img = renderer.render(_scene(path, "flat", w, h, cam, lights))
-    R = ref.render(_view(cam, w, h), ref.surfaces_for_scene(_scene(path, "flat", w, h, cam,
-                                                                   lights)),
-                   w, h, "flat", lights)
+    R = ref.render(
+        _view(cam, w, h),
+        ref.surfaces_for_scene(_scene(path, "flat", w, h, cam, lights)),
+        w,
+        h,
+        "flat",
+        lights,
+    )
     inside = _interior(R.cell)
     cells = R.cell[inside]
     packed = img[inside].astype(np.int64) @ np.array([1 << 16, 1 << 8, 1])
@@ -80,8 +104,15 @@ def test_gouraud_single_triangle_is_the_perspective_correct_blend(renderer, tmp_
     cells = np.array([[0, 1, 2]])
     path = ref.write_ply(tmp_path / "tri.ply", nodes, cells)
     cam = Camera(eye=(0.0, 0.0, 2.5), target=(0.0, 0.0, -1.0), fov=60.0)
-    mat = Material(ka=0.1, kd=0.8, ks=0.3, n=4.0, ambient_color=(0.2, 0.2, 0.2),
-                   diffuse_color=(0.9, 0.6, 0.3), specular_color=(1.0, 1.0, 1.0))
+    mat = Material(
+        ka=0.1,
+        kd=0.8,
+        ks=0.3,
+        n=4.0,
+        ambient_color=(0.2, 0.2, 0.2),
+        diffuse_color=(0.9, 0.6, 0.3),
+        specular_color=(1.0, 1.0, 1.0),
+    )
     lights = [Light("point", (-1.2, -0.9, 1.2), (0.9, 0.9, 0.9))]
     img = renderer.render(_scene(path, "gouraud", w, h, cam, lights, mat))
     view = _view(cam, w, h)
@@ -155,8 +186,13 @@ def test_phong_and_gouraud_differ_where_a_highlight_falls_inside_a_cell(renderer
 
 
 def _shot(args: list[str]) -> np.ndarray:
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", *args], check=False,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", *args],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     return np.asarray(Image.open(args[args.index("-o") + 1]).convert("RGB")).astype(int)
 
@@ -166,9 +202,11 @@ def test_light_from_the_upper_right_lights_the_upper_right(tmp_path, up, travel)
     """Default framing looks along -z (y up) or +y (z up); right is +x in both."""
     ref.write_ply(tmp_path / "sphere.ply", *ref.icosphere(3))
     toml = tmp_path / "s.toml"
-    toml.write_text(f'[mesh]\npath = "sphere.ply"\n[material]\nks = 0.0\n'
-                    f'[[light]]\ndirection = {travel}\n'
-                    '[render]\nwidth = 160\nheight = 120\nsamples = 0\n')
+    toml.write_text(
+        f'[mesh]\npath = "sphere.ply"\n[material]\nks = 0.0\n'
+        f"[[light]]\ndirection = {travel}\n"
+        "[render]\nwidth = 160\nheight = 120\nsamples = 0\n"
+    )
     img = _shot([str(toml), "-o", str(tmp_path / "o.png"), "--up", up]).sum(axis=2)
     hh, ww = img.shape[0] // 2, img.shape[1] // 2
     upper_right, lower_left = img[:hh, ww:].mean(), img[hh:, :ww].mean()
@@ -188,25 +226,56 @@ def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
     nodes, cells = ref.icosphere(3, radius=0.7, centre=(0.3, -0.2, 0.5))
     nodes = nodes * np.array([1.0, 1.3, 0.8])  # not a sphere: r is the farthest node
     path = ref.write_ply(tmp_path / "blob.ply", nodes, cells)
-    img = _shot([str(path), "-o", str(tmp_path / "o.png"), "--shading", "all",
-                 "--size", f"{w}x{h}", "--samples", "0", "--up", up])
+    img = _shot(
+        [
+            str(path),
+            "-o",
+            str(tmp_path / "o.png"),
+            "--shading",
+            "all",
+            "--size",
+            f"{w}x{h}",
+            "--samples",
+            "0",
+            "--up",
+            up,
+        ]
+    )
     centre = (nodes.min(axis=0) + nodes.max(axis=0)) / 2.0
     r = np.linalg.norm(nodes - centre, axis=1).max()
     d = 1.05 * r / math.sin(math.radians(15.0))  # fov 30 is the narrower one at 4:3
-    back, upv = (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])) if up == "y" else \
-        (np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
-    view = View(eye=centre + d * back, target=centre, up=upv, fov=30.0,
-                projection="perspective", near=1e-3, far=1e3, height=0.0, aspect=w / h)
+    back, upv = (
+        (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+        if up == "y"
+        else (np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    )
+    view = View(
+        eye=centre + d * back,
+        target=centre,
+        up=upv,
+        fov=30.0,
+        projection="perspective",
+        near=1e-3,
+        far=1e3,
+        height=0.0,
+        aspect=w / h,
+    )
     right = np.cross(-back, upv)
     travel = -right - upv - back
     lights = [Light("directional", tuple(travel / np.linalg.norm(travel)), (1.0, 1.0, 1.0))]
-    mat = Material(ka=0.1, kd=0.7, ks=0.5, n=32.0, ambient_color=(0.8, 0.3, 0.2),
-                   diffuse_color=(0xcc / 255, 0x4d / 255, 0x33 / 255),
-                   specular_color=(1.0, 1.0, 1.0))
+    mat = Material(
+        ka=0.1,
+        kd=0.7,
+        ks=0.5,
+        n=32.0,
+        ambient_color=(0.8, 0.3, 0.2),
+        diffuse_color=(0xCC / 255, 0x4D / 255, 0x33 / 255),
+        specular_color=(1.0, 1.0, 1.0),
+    )
     surface = ref.Surface(nodes, cells, mat)
     for i, method in enumerate(("flat", "gouraud", "phong")):
         R = ref.render(view, surface, w, h, method, lights)
-        s = ref.error_stats(img[:h, i * w:(i + 1) * w], R)
+        s = ref.error_stats(img[:h, i * w : (i + 1) * w], R)
         mean_max, share = (0.6, 0.98) if method == "flat" else (0.25, 0.995)
         assert s["pixels"] > 0.2 * w * h
         assert s["mean"] <= mean_max and s["within2"] >= share, (method, s)

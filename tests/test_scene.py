@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import MESHES, ROOT
 
-from viewer.scene import spec as sc
 from viewer.errors import SceneError
+from viewer.scene import spec as sc
 from viewer.scene.spec import Camera, Light, Material, Render, Transform
 
-ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PLY = ROOT / "assets" / "default.ply"
 
 # The issue's scene, verbatim but for the mesh path.
@@ -87,12 +87,20 @@ def test_issue_example_parses_to_its_values(tmp_path):
     assert mat.specular_color == (1.0, 1.0, 1.0)
     assert mat.emission == (0.0, 0.0, 0.0) and mat.file_colors is True
     assert s.ambient == (1.0, 1.0, 1.0)
-    assert s.camera == Camera(eye=(0.0, 0.0, 4.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
-                              fov=30.0, projection="perspective")
-    assert s.lights == (Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)),
-                        Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5)))
-    assert s.render == Render(shading="phong", width=800, height=600,
-                              background=(0.0, 0.0, 0.0), samples=4)
+    assert s.camera == Camera(
+        eye=(0.0, 0.0, 4.0),
+        target=(0.0, 0.0, 0.0),
+        up=(0.0, 1.0, 0.0),
+        fov=30.0,
+        projection="perspective",
+    )
+    assert s.lights == (
+        Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)),
+        Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5)),
+    )
+    assert s.render == Render(
+        shading="phong", width=800, height=600, background=(0.0, 0.0, 0.0), samples=4
+    )
     assert s.source == tmp_path / "scene.toml"
 
 
@@ -113,8 +121,13 @@ def test_empty_scene_gets_every_documented_default(tmp_path):
     assert s.ambient == (1.0, 1.0, 1.0)
     assert s.lights is None  # the default light over the eye's shoulder
     r = s.render
-    assert (r.shading, r.width, r.height, r.background, r.samples) == \
-        ("phong", 800, 600, (0.0, 0.0, 0.0), 4)
+    assert (r.shading, r.width, r.height, r.background, r.samples) == (
+        "phong",
+        800,
+        600,
+        (0.0, 0.0, 0.0),
+        4,
+    )
 
 
 def test_mesh_table_without_path_draws_the_default_mesh(tmp_path):
@@ -145,30 +158,47 @@ def test_background_none_is_transparent(tmp_path):
 
 
 def test_orthographic_height_and_near_far(tmp_path):
-    s = load_text(tmp_path, '[camera]\nprojection = "orthographic"\nheight = 2.5\n'
-                            'near = 0.5\nfar = 9\n')
-    assert (s.camera.projection, s.camera.height, s.camera.near, s.camera.far) == \
-        ("orthographic", 2.5, 0.5, 9.0)
+    s = load_text(
+        tmp_path, '[camera]\nprojection = "orthographic"\nheight = 2.5\nnear = 0.5\nfar = 9\n'
+    )
+    assert (s.camera.projection, s.camera.height, s.camera.near, s.camera.far) == (
+        "orthographic",
+        2.5,
+        0.5,
+        9.0,
+    )
 
 
 def test_render_flags_and_file_colors(tmp_path):
-    s = load_text(tmp_path, "[material]\nfile_colors = false\n[render]\nwireframe = true\n"
-                            "node_normals = true\ncull_back = true\nsamples = 0\n")
+    s = load_text(
+        tmp_path,
+        "[material]\nfile_colors = false\n[render]\nwireframe = true\n"
+        "node_normals = true\ncull_back = true\nsamples = 0\n",
+    )
     assert s.meshes[0].material.file_colors is False
-    assert (s.render.wireframe, s.render.node_normals, s.render.cull_back, s.render.samples) == \
-        (True, True, True, 0)
+    assert (s.render.wireframe, s.render.node_normals, s.render.cull_back, s.render.samples) == (
+        True,
+        True,
+        True,
+        0,
+    )
 
 
 def test_integers_are_allowed_for_floats_and_colours(tmp_path):
-    s = load_text(tmp_path, "[material]\nka = 0\nn = 8\nambient_color = [1, 0, 0]\n"
-                            "[camera]\nfov = 45\neye = [0, 0, 5]\n")
+    s = load_text(
+        tmp_path,
+        "[material]\nka = 0\nn = 8\nambient_color = [1, 0, 0]\n"
+        "[camera]\nfov = 45\neye = [0, 0, 5]\n",
+    )
     m = s.meshes[0].material
     assert (m.ka, m.n, m.ambient_color) == (0.0, 8.0, (1.0, 0.0, 0.0))
     assert type(m.n) is float and s.camera.fov == 45.0 and s.camera.eye == (0.0, 0.0, 5.0)
 
 
 def test_several_meshes_each_with_material_and_transform(tmp_path):
-    s = load_text(tmp_path, """
+    s = load_text(
+        tmp_path,
+        """
 [material]
 kd = 0.3
 ks = 0.0
@@ -191,7 +221,8 @@ scale = 2
 path = "c.stl"
 [mesh.transform]
 scale = [1, 2, 3]
-""")
+""",
+    )
     a, b, c = s.meshes
     assert a.path == tmp_path.resolve() / "a.ply" and b.path == Path("/abs/b.obj")
     assert (a.material.kd, a.material.ks) == (0.3, 0.0)  # top-level [material] is the base
@@ -220,11 +251,14 @@ def _rz(a):
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
 
 
-@pytest.mark.parametrize("t, r, s", [
-    ((1, 2, 3), (10, 20, 30), (2, 3, 4)),
-    ((0, 0, 0), (90, 0, 0), (1, 1, 1)),
-    ((-5, 0.5, 7), (-45, 135, 260), (1, -1, 0.25)),
-])
+@pytest.mark.parametrize(
+    "t, r, s",
+    [
+        ((1, 2, 3), (10, 20, 30), (2, 3, 4)),
+        ((0, 0, 0), (90, 0, 0), (1, 1, 1)),
+        ((-5, 0.5, 7), (-45, 135, 260), (1, -1, 0.25)),
+    ],
+)
 def test_transform_is_T_Rz_Ry_Rx_S(t, r, s):
     T = np.eye(4)
     T[:3, 3] = t
@@ -248,8 +282,11 @@ def test_transform_reaches_the_world_space_nodes(tmp_path):
     from viewer.rendering.frame import load_scene_geometry
 
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    s = load_text(tmp_path, '[mesh]\npath = "tri.obj"\n[mesh.transform]\n'
-                            'translate = [1, 2, 3]\nrotate = [0, 0, 90]\nscale = [2, 3, 4]\n')
+    s = load_text(
+        tmp_path,
+        '[mesh]\npath = "tri.obj"\n[mesh.transform]\n'
+        "translate = [1, 2, 3]\nrotate = [0, 0, 90]\nscale = [2, 3, 4]\n",
+    )
     geo = load_scene_geometry(s).geometries[0]
     # S then Rz(90) (x -> y, y -> -x) then T, by hand:
     expected = {(1.0, 2.0, 3.0), (1.0, 4.0, 3.0), (-2.0, 2.0, 3.0)}
@@ -259,7 +296,7 @@ def test_transform_reaches_the_world_space_nodes(tmp_path):
 def test_file_colors_false_drops_the_files_colours(tmp_path):
     from viewer.rendering.frame import load_scene_geometry
 
-    glb = ROOT.parent / "shared" / "meshes" / "cubevc.glb"  # per-node colours
+    glb = MESHES / "cubevc.glb"  # per-node colours
     on = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n')
     off = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n[mesh.material]\nfile_colors = false\n')
     colors = load_scene_geometry(on).geometries[0].node_colors
@@ -272,10 +309,18 @@ def test_file_colors_false_drops_the_files_colours(tmp_path):
 
 
 def test_to_toml_reads_back_to_an_equal_scene(tmp_path):
-    s = load_text(tmp_path, ISSUE_TOML.replace('background = [0.0, 0.0, 0.0]',
-                                               'background = "none"\nwireframe = true'))
-    s = dataclasses.replace(s, meshes=(dataclasses.replace(
-        s.meshes[0], transform=Transform((0.1, 0.2, 0.3), (1.0, 2.0, 3.0), (0.5, 0.5, 0.5))),))
+    s = load_text(
+        tmp_path,
+        ISSUE_TOML.replace("background = [0.0, 0.0, 0.0]", 'background = "none"\nwireframe = true'),
+    )
+    s = dataclasses.replace(
+        s,
+        meshes=(
+            dataclasses.replace(
+                s.meshes[0], transform=Transform((0.1, 0.2, 0.3), (1.0, 2.0, 3.0), (0.5, 0.5, 0.5))
+            ),
+        ),
+    )
     text = sc.to_toml(s)
     back = sc.load_scene(write(tmp_path, text, "back.toml"))
     assert dataclasses.replace(back, source=None) == dataclasses.replace(s, source=None)
@@ -296,92 +341,105 @@ def error_of(tmp_path: Path, text: str) -> str:
 
 
 def test_toml_syntax_error_names_file_and_line(tmp_path):
-    msg = error_of(tmp_path, '[render]\nwidth = 800\nheight = = 3\n')
+    msg = error_of(tmp_path, "[render]\nwidth = 800\nheight = = 3\n")
     assert "invalid TOML" in msg and "line 3" in msg, msg
-    msg = error_of(tmp_path, '[render]\nwidth = 1\nwidth = 2\n')  # duplicate key
+    msg = error_of(tmp_path, "[render]\nwidth = 1\nwidth = 2\n")  # duplicate key
     assert "line 3" in msg, msg
 
 
-@pytest.mark.parametrize("text, key", [
-    ("colour = 1\n", "colour"),
-    ("[mesh]\npath = 'a.ply'\nnormal = 'node'\n", "mesh.normal"),
-    ("[[mesh]]\npath = 'a.ply'\n[mesh.material]\nkdd = 1\n", "mesh[0].material.kdd"),
-    ("[[mesh]]\npath = 'a.ply'\n[mesh.transform]\nrotation = [0, 0, 0]\n",
-     "mesh[0].transform.rotation"),
-    ("[camera]\nfovy = 30\n", "camera.fovy"),
-    ("[material]\nshininess = 3\n", "material.shininess"),
-    ("[ambient]\ncolor = [1, 1, 1]\n", "ambient.color"),
-    ("[[light]]\ntype = 'directional'\ncolor = [1, 1, 1]\n", "light[0].color"),
-    ("[render]\nmsaa = 4\n", "render.msaa"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("colour = 1\n", "colour"),
+        ("[mesh]\npath = 'a.ply'\nnormal = 'node'\n", "mesh.normal"),
+        ("[[mesh]]\npath = 'a.ply'\n[mesh.material]\nkdd = 1\n", "mesh[0].material.kdd"),
+        (
+            "[[mesh]]\npath = 'a.ply'\n[mesh.transform]\nrotation = [0, 0, 0]\n",
+            "mesh[0].transform.rotation",
+        ),
+        ("[camera]\nfovy = 30\n", "camera.fovy"),
+        ("[material]\nshininess = 3\n", "material.shininess"),
+        ("[ambient]\ncolor = [1, 1, 1]\n", "ambient.color"),
+        ("[[light]]\ntype = 'directional'\ncolor = [1, 1, 1]\n", "light[0].color"),
+        ("[render]\nmsaa = 4\n", "render.msaa"),
+    ],
+)
 def test_unknown_keys_name_key_and_file(tmp_path, text, key):
     msg = error_of(tmp_path, text)
     assert f": {key}: unknown key" in msg, msg
 
 
-@pytest.mark.parametrize("text, key", [
-    ("mesh = 3\n", "mesh"),
-    ("camera = 3\n", "camera"),
-    ("[mesh]\npath = 3\n", "mesh.path"),
-    ("[mesh]\nnormals = 'face'\n", "mesh.normals"),
-    ("[camera]\neye = [0, 0]\n", "camera.eye"),
-    ("[camera]\ntarget = 'origin'\n", "camera.target"),
-    ("[camera]\nup = [0, 'y', 0]\n", "camera.up"),
-    ("[camera]\nfov = '30'\n", "camera.fov"),
-    ("[camera]\nprojection = 'fisheye'\n", "camera.projection"),
-    ("[camera]\nheight = true\n", "camera.height"),
-    ("[material]\nka = '0.1'\n", "material.ka"),
-    ("[material]\nn = [32]\n", "material.n"),
-    ("[material]\ndiffuse_color = 'red'\n", "material.diffuse_color"),
-    ("[material]\nemission = [0, 0]\n", "material.emission"),
-    ("[material]\nfile_colors = 'no'\n", "material.file_colors"),
-    ("[ambient]\nintensity = 'bright'\n", "ambient.intensity"),
-    ("[[light]]\ntype = 'spot'\n", "light[0].type"),
-    ("[[light]]\ndirection = 'down'\n", "light[0].direction"),
-    ("[[light]]\ntype = 'point'\nposition = 3\n", "light[0].position"),
-    ("[[light]]\nintensity = 'hsv(0,0,1'\n", "light[0].intensity"),
-    ("[render]\nshading = 'smooth'\n", "render.shading"),
-    ("[render]\nwidth = 800.0\n", "render.width"),
-    ("[render]\nheight = '600'\n", "render.height"),
-    ("[render]\nsamples = 4.0\n", "render.samples"),
-    ("[render]\nbackground = 'transparent'\n", "render.background"),
-    ("[render]\nwireframe = 1\n", "render.wireframe"),
-    ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = 'big'\n", "mesh.transform.scale"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("mesh = 3\n", "mesh"),
+        ("camera = 3\n", "camera"),
+        ("[mesh]\npath = 3\n", "mesh.path"),
+        ("[mesh]\nnormals = 'face'\n", "mesh.normals"),
+        ("[camera]\neye = [0, 0]\n", "camera.eye"),
+        ("[camera]\ntarget = 'origin'\n", "camera.target"),
+        ("[camera]\nup = [0, 'y', 0]\n", "camera.up"),
+        ("[camera]\nfov = '30'\n", "camera.fov"),
+        ("[camera]\nprojection = 'fisheye'\n", "camera.projection"),
+        ("[camera]\nheight = true\n", "camera.height"),
+        ("[material]\nka = '0.1'\n", "material.ka"),
+        ("[material]\nn = [32]\n", "material.n"),
+        ("[material]\ndiffuse_color = 'red'\n", "material.diffuse_color"),
+        ("[material]\nemission = [0, 0]\n", "material.emission"),
+        ("[material]\nfile_colors = 'no'\n", "material.file_colors"),
+        ("[ambient]\nintensity = 'bright'\n", "ambient.intensity"),
+        ("[[light]]\ntype = 'spot'\n", "light[0].type"),
+        ("[[light]]\ndirection = 'down'\n", "light[0].direction"),
+        ("[[light]]\ntype = 'point'\nposition = 3\n", "light[0].position"),
+        ("[[light]]\nintensity = 'hsv(0,0,1'\n", "light[0].intensity"),
+        ("[render]\nshading = 'smooth'\n", "render.shading"),
+        ("[render]\nwidth = 800.0\n", "render.width"),
+        ("[render]\nheight = '600'\n", "render.height"),
+        ("[render]\nsamples = 4.0\n", "render.samples"),
+        ("[render]\nbackground = 'transparent'\n", "render.background"),
+        ("[render]\nwireframe = 1\n", "render.wireframe"),
+        ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = 'big'\n", "mesh.transform.scale"),
+    ],
+)
 def test_wrong_types_name_key_and_file(tmp_path, text, key):
     msg = error_of(tmp_path, text)
     assert f": {key}: " in msg, msg
 
 
-@pytest.mark.parametrize("text, key", [
-    ("[material]\nka = -0.1\n", "material.ka"),
-    ("[material]\nkd = -1\n", "material.kd"),
-    ("[material]\nks = -0.5\n", "material.ks"),
-    ("[material]\nn = -1\n", "material.n"),
-    ("[material]\nambient_color = [1.5, 0, 0]\n", "material.ambient_color"),
-    ("[material]\nemission = [-0.1, 0, 0]\n", "material.emission"),
-    ("[ambient]\nintensity = [-1, 0, 0]\n", "ambient.intensity"),
-    ("[[light]]\nintensity = [1, -1, 1]\n", "light[0].intensity"),
-    ("[render]\nwidth = 0\n", "render.width"),
-    ("[render]\nheight = 0\n", "render.height"),
-    ("[render]\nwidth = -800\n", "render.width"),
-    ("[render]\nwidth = 100000\n", "render.width"),
-    ("[render]\nsamples = -1\n", "render.samples"),
-    ("[camera]\nfov = 0\n", "camera.fov"),
-    ("[camera]\nfov = 180\n", "camera.fov"),
-    ("[camera]\nnear = 0\n", "camera.near"),
-    ("[camera]\nnear = 2\nfar = 1\n", "camera.far"),
-    ("[camera]\nheight = -1\n", "camera.height"),
-    ("[camera]\nup = [0, 0, 0]\n", "camera.up"),
-    ("[camera]\neye = [1, 2, 3]\ntarget = [1, 2, 3]\n", "camera.eye"),
-    ("[camera]\neye = [nan, 0, 1]\n", "camera.eye"),
-    ("[[light]]\ndirection = [0, 0, 0]\n", "light[0].direction"),
-    ("[[light]]\ntype = 'point'\n", "light[0].position"),
-    ("[[light]]\ntype = 'point'\nposition = [0, 0, 1]\ndirection = [0, 0, 1]\n",
-     "light[0].direction"),
-    ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = 0\n", "mesh.transform.scale"),
-    ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = [1, 0, 1]\n", "mesh.transform.scale"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("[material]\nka = -0.1\n", "material.ka"),
+        ("[material]\nkd = -1\n", "material.kd"),
+        ("[material]\nks = -0.5\n", "material.ks"),
+        ("[material]\nn = -1\n", "material.n"),
+        ("[material]\nambient_color = [1.5, 0, 0]\n", "material.ambient_color"),
+        ("[material]\nemission = [-0.1, 0, 0]\n", "material.emission"),
+        ("[ambient]\nintensity = [-1, 0, 0]\n", "ambient.intensity"),
+        ("[[light]]\nintensity = [1, -1, 1]\n", "light[0].intensity"),
+        ("[render]\nwidth = 0\n", "render.width"),
+        ("[render]\nheight = 0\n", "render.height"),
+        ("[render]\nwidth = -800\n", "render.width"),
+        ("[render]\nwidth = 100000\n", "render.width"),
+        ("[render]\nsamples = -1\n", "render.samples"),
+        ("[camera]\nfov = 0\n", "camera.fov"),
+        ("[camera]\nfov = 180\n", "camera.fov"),
+        ("[camera]\nnear = 0\n", "camera.near"),
+        ("[camera]\nnear = 2\nfar = 1\n", "camera.far"),
+        ("[camera]\nheight = -1\n", "camera.height"),
+        ("[camera]\nup = [0, 0, 0]\n", "camera.up"),
+        ("[camera]\neye = [1, 2, 3]\ntarget = [1, 2, 3]\n", "camera.eye"),
+        ("[camera]\neye = [nan, 0, 1]\n", "camera.eye"),
+        ("[[light]]\ndirection = [0, 0, 0]\n", "light[0].direction"),
+        ("[[light]]\ntype = 'point'\n", "light[0].position"),
+        (
+            "[[light]]\ntype = 'point'\nposition = [0, 0, 1]\ndirection = [0, 0, 1]\n",
+            "light[0].direction",
+        ),
+        ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = 0\n", "mesh.transform.scale"),
+        ("[mesh]\npath = 'a.ply'\n[mesh.transform]\nscale = [1, 0, 1]\n", "mesh.transform.scale"),
+    ],
+)
 def test_out_of_range_values_name_key_and_file(tmp_path, text, key):
     msg = error_of(tmp_path, text)
     assert f": {key}: " in msg, msg

@@ -9,8 +9,9 @@ from PIL import Image
 
 def test_default_scene_renders(tmp_path):
     out = tmp_path / "default.png"
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", "-o", str(out)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", "-o", str(out)], capture_output=True, text=True
+    )
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(out))
     assert img.shape == (600, 800, 3)

@@ -8,16 +8,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from viewer.rendering import camera as cam
-
 from viewer.checking import model
-
-from viewer.surfaces import state as st
+from viewer.rendering import camera as cam
 from viewer.rendering.plan import Terms
 from viewer.scene.spec import Light, MeshSpec, Render, Scene
+from viewer.surfaces import state as st
 
-TWO_LIGHTS = (Light("directional", (0.0, 0.0, -1.0), (1.0, 1.0, 1.0)),
-              Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5)))
+TWO_LIGHTS = (
+    Light("directional", (0.0, 0.0, -1.0), (1.0, 1.0, 1.0)),
+    Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5)),
+)
 
 
 def run(s: st.State, *names: str) -> st.State:
@@ -32,8 +32,9 @@ def sphere(tmp_path_factory):
 
     p = tmp_path_factory.mktemp("mesh") / "sphere.ply"
     trimesh.creation.icosphere(subdivisions=3).export(p)
-    return Scene(meshes=(MeshSpec(path=p),),
-                 render=Render(width=160, height=120, samples=0, shading="phong"))
+    return Scene(
+        meshes=(MeshSpec(path=p),), render=Render(width=160, height=120, samples=0, shading="phong")
+    )
 
 
 def test_commands_change_one_thing_each(sphere):
@@ -76,8 +77,12 @@ def test_headlight_travels_along_the_view(sphere):
 
 def test_default_light_follows_the_eye(sphere):
     a = cam.frame(sphere.camera, np.zeros(3), 1.0, 1.0)
-    b = cam.frame(dataclasses.replace(sphere.camera, eye=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0)),
-                  np.zeros(3), 1.0, 1.0)
+    b = cam.frame(
+        dataclasses.replace(sphere.camera, eye=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0)),
+        np.zeros(3),
+        1.0,
+        1.0,
+    )
     la, lb = (st.frame(st.State.of(sphere), sphere, v).lights[0] for v in (a, b))
     assert la == cam.default_lights(a)[0] and lb == cam.default_lights(b)[0] and la != lb
 
@@ -97,8 +102,11 @@ def test_ambient_only_is_ka_ca_ia_everywhere(renderer, sphere):
     view = cam.frame(sphere.camera, loaded.centre, loaded.radius, 160 / 120)
     img = renderer.render(sphere, frame=st.frame(s, sphere, view))
     m = sphere.meshes[0].material
-    expect = model.to_pixels(model.illuminate(np.zeros(3), np.array([0, 0, 1.0]),
-                                              np.array([0, 0, 1.0]), m, sphere.ambient, []))
+    expect = model.to_pixels(
+        model.illuminate(
+            np.zeros(3), np.array([0, 0, 1.0]), np.array([0, 0, 1.0]), m, sphere.ambient, []
+        )
+    )
     covered = img.any(axis=2)
     assert covered.mean() > 0.2
     assert (img[covered] == expect).all()
@@ -113,19 +121,34 @@ def test_headlight_alone_lights_the_facing_point_fully(renderer, sphere):
     img = renderer.render(scene, frame=st.frame(s, scene, view))
     n = -view.forward
     m = dataclasses.replace(scene.meshes[0].material, ka=0.0, ks=0.0)  # keys 1 and 3
-    expect = model.to_pixels(model.illuminate(np.zeros(3), n, n, m, scene.ambient,
-                                              [Light("directional", tuple(-n), (1, 1, 1))]))
+    expect = model.to_pixels(
+        model.illuminate(
+            np.zeros(3), n, n, m, scene.ambient, [Light("directional", tuple(-n), (1, 1, 1))]
+        )
+    )
     assert np.abs(img[60, 80].astype(int) - expect).max() <= 2, (img[60, 80], expect)
 
 
 def test_snapshot_scene_renders_the_frame(renderer, sphere):
     """What `S` writes beside the screenshot: terms baked into coefficients, the camera
     and lights explicit; it renders to the very pixels of the window's frame."""
-    s = run(st.State.of(sphere), "term ambient", "term specular", "headlight", "n x2",
-            "ks +0.1", "wireframe", "shading gouraud")
+    s = run(
+        st.State.of(sphere),
+        "term ambient",
+        "term specular",
+        "headlight",
+        "n x2",
+        "ks +0.1",
+        "wireframe",
+        "shading gouraud",
+    )
     loaded = renderer.load(sphere)
-    view = cam.frame(dataclasses.replace(sphere.camera, eye=(1.0, 2.0, 3.0)),
-                     loaded.centre, loaded.radius, 160 / 120)
+    view = cam.frame(
+        dataclasses.replace(sphere.camera, eye=(1.0, 2.0, 3.0)),
+        loaded.centre,
+        loaded.radius,
+        160 / 120,
+    )
     frame = st.frame(s, sphere, view)
     live = st.render_scene(s, sphere)
     a = renderer.render(live, frame=frame)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import MESHES
+from datapaths import MESHES
 
 from viewer.checking import model
 from viewer.errors import SceneError, ViewerError
@@ -60,8 +60,17 @@ def sphere_obj(path: Path, subdivisions: int = 3, offset=(0.0, 0.0, 0.0), scale:
     return write_obj(path, s.vertices * scale + np.asarray(offset), s.faces), s
 
 
-def scene(mesh: Path | list[dict], *, lights=None, camera=None, material=None, render=None,
-          ambient=None, transform=None, normals=None):
+def scene(
+    mesh: Path | list[dict],
+    *,
+    lights=None,
+    camera=None,
+    material=None,
+    render=None,
+    ambient=None,
+    transform=None,
+    normals=None,
+):
     meshes = mesh if isinstance(mesh, list) else [{"path": str(mesh)}]
     for m in meshes:
         if material is not None:
@@ -70,9 +79,16 @@ def scene(mesh: Path | list[dict], *, lights=None, camera=None, material=None, r
             m.setdefault("transform", transform)
         if normals is not None:
             m.setdefault("normals", normals)
-    d: dict = {"mesh": meshes,
-               "render": {"width": W, "height": H, "samples": 0, "debug_nonfinite": True,
-                          **(render or {})}}
+    d: dict = {
+        "mesh": meshes,
+        "render": {
+            "width": W,
+            "height": H,
+            "samples": 0,
+            "debug_nonfinite": True,
+            **(render or {}),
+        },
+    }
     if lights is not None:
         d["light"] = lights
     if camera is not None:
@@ -88,8 +104,13 @@ def render(renderer, sc, method: str) -> np.ndarray:
     return img
 
 
-ORTHO = {"eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "projection": "orthographic",
-         "height": 1.4}
+ORTHO = {
+    "eye": [0, 0, 3],
+    "target": [0, 0, 0],
+    "up": [0, 1, 0],
+    "projection": "orthographic",
+    "height": 1.4,
+}
 
 
 def ortho_points(height: float = 1.4) -> np.ndarray:
@@ -129,8 +150,11 @@ def interpolate_on_quad_cells(nodes, cells, node_values, pts) -> np.ndarray:
         l1, l2 = lam[..., 0], lam[..., 1]
         l0 = 1 - l1 - l2
         inside = (l0 >= -1e-9) & (l1 >= -1e-9) & (l2 >= -1e-9)
-        v = (l0[..., None] * node_values[c[0]] + l1[..., None] * node_values[c[1]]
-             + l2[..., None] * node_values[c[2]])
+        v = (
+            l0[..., None] * node_values[c[0]]
+            + l1[..., None] * node_values[c[1]]
+            + l2[..., None] * node_values[c[2]]
+        )
         out[inside] = v[inside]
     return out
 
@@ -152,8 +176,9 @@ def quad(tmp_path):
 
 def _flat_quad_expected(m: Material, lights, ambient=(1.0, 1.0, 1.0), N=(0.0, 0.0, 1.0)):
     P = ortho_points()
-    I = model.illuminate(P, np.broadcast_to(N, P.shape), np.broadcast_to((0, 0, 1.0), P.shape),
-                         m, ambient, lights)
+    I = model.illuminate(
+        P, np.broadcast_to(N, P.shape), np.broadcast_to((0, 0, 1.0), P.shape), m, ambient, lights
+    )
     return model.to_pixels(I)
 
 
@@ -198,8 +223,9 @@ def test_huge_exponent_gives_a_tiny_finite_highlight(renderer, tmp_path):
     m = mat(n=1e4, ks=0.8, kd=0.3)
     light = [{"type": "directional", "direction": [0, 0, -1]}]
     cam = {"eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov": 20}
-    sc = scene(path, lights=light, camera=cam, material=mat_toml(m), render={"width": W,
-                                                                             "height": H})
+    sc = scene(
+        path, lights=light, camera=cam, material=mat_toml(m), render={"width": W, "height": H}
+    )
     P = _perspective_plane_points(3.0, 20)
     V = np.array([0, 0, 3.0]) - P
     V /= np.linalg.norm(V, axis=-1, keepdims=True)
@@ -208,21 +234,25 @@ def test_huge_exponent_gives_a_tiny_finite_highlight(renderer, tmp_path):
     expected = model.to_pixels(I)
     img = render(renderer, sc, "phong")
     assert_close(img, expected, np.ones((H, W), bool), tol=2, what="phong n=1e4")
-    diffuse_only = model.to_pixels(model.illuminate(P, N, V, mat(ks=0.0, kd=0.3), (1, 1, 1),
-                                                    lights_of(light)))
+    diffuse_only = model.to_pixels(
+        model.illuminate(P, N, V, mat(ks=0.0, kd=0.3), (1, 1, 1), lights_of(light))
+    )
     hot_model = (expected.astype(int) - diffuse_only > 2).any(axis=2)
     hot = (img.astype(int) - diffuse_only > 2).any(axis=2)
     assert 0 < hot_model.sum() < 0.05 * H * W  # tiny, but there
     assert abs(int(hot.sum()) - int(hot_model.sum())) <= max(2, 0.1 * hot_model.sum())
-    centre = img[H // 2 - 1: H // 2 + 1, W // 2 - 1: W // 2 + 1].astype(int)
+    centre = img[H // 2 - 1 : H // 2 + 1, W // 2 - 1 : W // 2 + 1].astype(int)
     assert (centre[..., 1] - diffuse_only[H // 2, W // 2, 1] > 150).all()  # R = V: ks fully
     # flat: once per cell at its centre, far from the highlight (both centres alike here)
     flat = render(renderer, sc, "flat")
     for c in cells:
         centre = nodes[c].mean(axis=0)
         v = np.array([0, 0, 3.0]) - centre
-        e = model.to_pixels(model.illuminate(centre, np.array([0, 0, 1.0]), v / np.linalg.norm(v),
-                                             m, (1, 1, 1), lights_of(light)))
+        e = model.to_pixels(
+            model.illuminate(
+                centre, np.array([0, 0, 1.0]), v / np.linalg.norm(v), m, (1, 1, 1), lights_of(light)
+            )
+        )
         assert (np.abs(flat.astype(int) - e).max(axis=2) <= 1).all()
 
 
@@ -235,8 +265,11 @@ def test_point_light_exactly_on_a_surface_node(renderer, tmp_path, method):
     light = [{"type": "point", "position": top.tolist(), "intensity": [1, 1, 1]}]
     cam = {"eye": [0, 0, 4], "target": [0, 0, 0], "up": [0, 1, 0], "fov": 40}
     img = render(renderer, scene(path, lights=light, camera=cam), method)
-    ambient = model.to_pixels(model.illuminate(top, np.array([0, 0, 1.0]), np.array([0, 0, 1.0]),
-                                               MAT, (1, 1, 1), lights_of(light)))
+    ambient = model.to_pixels(
+        model.illuminate(
+            top, np.array([0, 0, 1.0]), np.array([0, 0, 1.0]), MAT, (1, 1, 1), lights_of(light)
+        )
+    )
     assert (ambient == model.to_pixels(MAT.ka * np.asarray(MAT.ambient_color))).all()
     cov = covered(img)
     assert cov.mean() > 0.2
@@ -258,9 +291,11 @@ def _tilted_plane(n: int = 5):
 
 
 def _ply_with_normals(path: Path, nodes, cells, normals) -> Path:
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
-            + "".join(f"property float {a}\n" for a in ("x", "y", "z", "nx", "ny", "nz"))
-            + f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n")
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
+        + "".join(f"property float {a}\n" for a in ("x", "y", "z", "nx", "ny", "nz"))
+        + f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
     body = np.hstack([nodes, normals]).astype("<f4").tobytes()
     for c in cells:
         body += b"\x03" + np.asarray(c, "<i4").tobytes()
@@ -293,8 +328,11 @@ def test_intensities_above_one_saturate_per_channel(renderer, quad, method):
     path, _, _ = quad
     light = [{"type": "directional", "direction": [0.2, -0.1, -1], "intensity": [3.0, 0.4, 0.0]}]
     m = mat(ks=0.2)
-    img = render(renderer, scene(path, lights=light, camera=ORTHO, material=mat_toml(m),
-                                 ambient=[2.0, 0.0, 0.0]), method)
+    img = render(
+        renderer,
+        scene(path, lights=light, camera=ORTHO, material=mat_toml(m), ambient=[2.0, 0.0, 0.0]),
+        method,
+    )
     expected = _flat_quad_expected(m, lights_of(light), ambient=(2.0, 0.0, 0.0))
     assert expected[0, 0, 0] == 255 and 0 < expected[0, 0, 1] < 255 and expected[0, 0, 2] == 0
     assert_close(img, expected, covered(img) | True, what=method)
@@ -305,10 +343,15 @@ def test_gouraud_interpolates_unclamped_and_clamps_per_pixel(renderer, quad):
     path, nodes, cells = quad
     light = [{"type": "point", "position": [-1.2, -1.2, 0.4], "intensity": [4.0, 1.5, 0.3]}]
     m = mat(ks=0.0)
-    img = render(renderer, scene(path, lights=light, camera=ORTHO, material=mat_toml(m)),
-                 "gouraud")
-    Lnodes = model.illuminate(nodes, np.tile([0, 0, 1.0], (4, 1)), np.tile([0, 0, 1.0], (4, 1)),
-                              m, (1, 1, 1), lights_of(light))
+    img = render(renderer, scene(path, lights=light, camera=ORTHO, material=mat_toml(m)), "gouraud")
+    Lnodes = model.illuminate(
+        nodes,
+        np.tile([0, 0, 1.0], (4, 1)),
+        np.tile([0, 0, 1.0], (4, 1)),
+        m,
+        (1, 1, 1),
+        lights_of(light),
+    )
     assert Lnodes.max() > 1.5 and Lnodes.min() < 0.5
     pts = ortho_points()
     unclamped = interpolate_on_quad_cells(nodes, cells, Lnodes, pts)
@@ -329,10 +372,20 @@ def test_many_lights_match_the_model(renderer, quad, method):
     for i in range(12):
         d = rng.normal(size=3)
         d[2] = -abs(d[2]) - 0.3
-        lights.append({"type": "directional", "direction": d.tolist(),
-                       "intensity": rng.uniform(0.0, 0.08, 3).tolist()})
-        lights.append({"type": "point", "position": [*rng.uniform(-1.5, 1.5, 2), 0.5 + i * 0.1],
-                       "intensity": rng.uniform(0.0, 0.08, 3).tolist()})
+        lights.append(
+            {
+                "type": "directional",
+                "direction": d.tolist(),
+                "intensity": rng.uniform(0.0, 0.08, 3).tolist(),
+            }
+        )
+        lights.append(
+            {
+                "type": "point",
+                "position": [*rng.uniform(-1.5, 1.5, 2), 0.5 + i * 0.1],
+                "intensity": rng.uniform(0.0, 0.08, 3).tolist(),
+            }
+        )
     m = mat(ks=0.3, n=8.0)
     sc = scene(path, lights=lights, camera=ORTHO, material=mat_toml(m))
     img = render(renderer, sc, method)
@@ -343,23 +396,36 @@ def test_many_lights_match_the_model(renderer, quad, method):
         expected = model.to_pixels(model.illuminate(pts, up, up, m, (1, 1, 1), L))
         where = np.ones((H, W), bool)
     elif method == "gouraud":
-        In = model.illuminate(nodes, np.tile([0, 0, 1.0], (4, 1)), np.tile([0, 0, 1.0], (4, 1)),
-                              m, (1, 1, 1), L)
+        In = model.illuminate(
+            nodes, np.tile([0, 0, 1.0], (4, 1)), np.tile([0, 0, 1.0], (4, 1)), m, (1, 1, 1), L
+        )
         expected = model.to_pixels(interpolate_on_quad_cells(nodes, cells, In, pts))
         where = np.abs(pts[..., 0] - pts[..., 1]) > 0.03
     else:
         expected = np.zeros_like(img)
         for c in cells:
             centre = nodes[c].mean(axis=0)
-            e = model.to_pixels(model.illuminate(centre, np.array([0, 0, 1.0]),
-                                                 np.array([0, 0, 1.0]), m, (1, 1, 1), L))
+            e = model.to_pixels(
+                model.illuminate(
+                    centre, np.array([0, 0, 1.0]), np.array([0, 0, 1.0]), m, (1, 1, 1), L
+                )
+            )
             mask = interpolate_on_quad_cells(nodes, [c], np.ones((4, 3)), pts)[..., 0] > 0.5
             expected[mask] = e
         where = np.abs(pts[..., 0] - pts[..., 1]) > 0.03
     assert_close(img, expected, where, tol=2, what=method)
     # leaving any one light out changes the image: all 24 are summed
-    assert (np.abs(img.astype(int) - render(renderer, scene(path, lights=lights[:-1],
-            camera=ORTHO, material=mat_toml(m)), method)).max() > 0)
+    assert (
+        np.abs(
+            img.astype(int)
+            - render(
+                renderer,
+                scene(path, lights=lights[:-1], camera=ORTHO, material=mat_toml(m)),
+                method,
+            )
+        ).max()
+        > 0
+    )
 
 
 def test_light_count_beyond_the_uniform_limit_is_one_clear_error(renderer, quad):
@@ -388,12 +454,17 @@ def test_unit_mesh_at_distance_1e5_has_no_z_fighting(renderer, tmp_path, fitted)
     pf = write_obj(tmp_path / "front.obj", front, cells)
     red = mat_toml(mat(ka=0.0, kd=0.0, ks=0.0, emission=(1.0, 0.0, 0.0)))
     blue = mat_toml(mat(ka=0.0, kd=0.0, ks=0.0, emission=(0.0, 0.0, 1.0)))
-    cam = {"eye": [0, 0, 1e5], "target": [0, 0, 0], "up": [0, 1, 0],
-           "fov": math.degrees(2 * math.atan(0.7 / 1e5))}
+    cam = {
+        "eye": [0, 0, 1e5],
+        "target": [0, 0, 0],
+        "up": [0, 1, 0],
+        "fov": math.degrees(2 * math.atan(0.7 / 1e5)),
+    }
     if not fitted:
         cam |= {"near": 0.01, "far": 1e6}
-    sc = scene([{"path": str(pb), "material": blue}, {"path": str(pf), "material": red}],
-               camera=cam)
+    sc = scene(
+        [{"path": str(pb), "material": blue}, {"path": str(pf), "material": red}], camera=cam
+    )
     img = render(renderer, sc, "flat")
     wrong = (img[..., 2] > 0).mean()
     if fitted:
@@ -423,8 +494,9 @@ def _same(a: np.ndarray, b: np.ndarray, share: float = 0.995, tol: int = 2) -> f
 @pytest.mark.parametrize("how", ["file", "translate"])
 def test_unit_sphere_at_1e7_renders_like_the_one_at_the_origin(renderer, tmp_path, how):
     """float32 has a step of 1.0 at 1e7: camera-relative upload keeps the sphere round."""
-    assert np.unique(np.float32(1e7 + trimesh.creation.icosphere(3).vertices), axis=0).shape[0] \
-        < 30  # what a float32 upload of world positions would leave of the sphere
+    assert (
+        np.unique(np.float32(1e7 + trimesh.creation.icosphere(3).vertices), axis=0).shape[0] < 30
+    )  # what a float32 upload of world positions would leave of the sphere
     ref_path, _ = sphere_obj(tmp_path / "s.obj", 3)
     light = [{"type": "point", "position": [3, 4, 6]}]
     ref = _images(renderer, scene(ref_path, lights=light))
@@ -433,8 +505,11 @@ def test_unit_sphere_at_1e7_renders_like_the_one_at_the_origin(renderer, tmp_pat
         p, _ = sphere_obj(tmp_path / "far.obj", 3, offset=off)
         sc = scene(p, lights=[{"type": "point", "position": (off + [3, 4, 6]).tolist()}])
     else:
-        sc = scene(ref_path, transform={"translate": off.tolist()},
-                   lights=[{"type": "point", "position": (off + [3, 4, 6]).tolist()}])
+        sc = scene(
+            ref_path,
+            transform={"translate": off.tolist()},
+            lights=[{"type": "point", "position": (off + [3, 4, 6]).tolist()}],
+        )
     for m, img in _images(renderer, sc).items():
         assert covered(img).mean() > 0.2
         _same(img, ref[m])
@@ -502,8 +577,11 @@ def test_non_uniform_scale_normals(renderer, tmp_path, normals):
     # the control: a normal transformed by M itself, not M^-T, is this wrong here
     n_wrong = s.vertices * axes
     n_right = (s.vertices * axes) / np.asarray(axes) ** 2
-    cos = (n_wrong * n_right).sum(1) / np.linalg.norm(n_wrong, axis=1) / \
-        np.linalg.norm(n_right, axis=1)
+    cos = (
+        (n_wrong * n_right).sum(1)
+        / np.linalg.norm(n_wrong, axis=1)
+        / np.linalg.norm(n_right, axis=1)
+    )
     assert np.degrees(np.arccos(cos.min())) > 30
 
 
@@ -514,10 +592,19 @@ def test_negative_scale_mirrors_the_image(renderer, tmp_path, cull):
     mesh = MESHES / "bunny.ply"
     cam = {"eye": [0, 0.1, 0.3], "target": [0, 0.1, 0], "up": [0, 1, 0], "fov": 40}
     d = [-0.5, -0.4, -1.0]
-    base = scene(mesh, lights=[{"type": "directional", "direction": d}], camera=cam,
-                 render={"cull_back": cull})
-    mirrored = scene(mesh, lights=[{"type": "directional", "direction": [0.5, -0.4, -1.0]}],
-                     camera=cam, transform={"scale": [-1, 1, 1]}, render={"cull_back": cull})
+    base = scene(
+        mesh,
+        lights=[{"type": "directional", "direction": d}],
+        camera=cam,
+        render={"cull_back": cull},
+    )
+    mirrored = scene(
+        mesh,
+        lights=[{"type": "directional", "direction": [0.5, -0.4, -1.0]}],
+        camera=cam,
+        transform={"scale": [-1, 1, 1]},
+        render={"cull_back": cull},
+    )
     for m in METHODS:
         a = render(renderer, base, m)
         b = render(renderer, mirrored, m)[:, ::-1]
@@ -558,9 +645,19 @@ def test_cell_order_does_not_change_the_picture(renderer, tmp_path):
     """Two coplanar cells overlap at equal depth, with different node normals (one shares
     nodes with a tilted cell): the depth test keeps whichever is drawn first, so the
     renderer must draw in an order of its own, not the file's."""
-    nodes = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0],  # a flat quad
-                      [-0.8, -0.8, 0], [0.8, -0.8, 0], [0.0, 0.8, 0],  # a triangle on it
-                      [0.0, 1.6, -0.9]], float)  # bent away behind the triangle's top node
+    nodes = np.array(
+        [
+            [-1, -1, 0],
+            [1, -1, 0],
+            [1, 1, 0],
+            [-1, 1, 0],  # a flat quad
+            [-0.8, -0.8, 0],
+            [0.8, -0.8, 0],
+            [0.0, 0.8, 0],  # a triangle on it
+            [0.0, 1.6, -0.9],
+        ],
+        float,
+    )  # bent away behind the triangle's top node
     cells = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [6, 5, 7]])
     a = write_obj(tmp_path / "a.obj", nodes, cells)
     b = write_obj(tmp_path / "b.obj", nodes, cells[[2, 3, 0, 1]])
@@ -569,7 +666,9 @@ def test_cell_order_does_not_change_the_picture(renderer, tmp_path):
     for m in ("gouraud", "phong"):
         ia = render(renderer, scene(a, camera=cam, lights=lights), m)
         ib = render(renderer, scene(b, camera=cam, lights=lights), m)
-        assert np.array_equal(ia, ib), f"{m}: {(np.abs(ia.astype(int) - ib).max(axis=2) > 0).sum()} px"
+        assert np.array_equal(ia, ib), (
+            f"{m}: {(np.abs(ia.astype(int) - ib).max(axis=2) > 0).sum()} px"
+        )
 
 
 def test_strip_ply_renders_like_its_triangle_version(renderer, tmp_path):
@@ -583,10 +682,12 @@ def test_strip_ply_renders_like_its_triangle_version(renderer, tmp_path):
         strips.append(strip)
 
     def ply(path: Path, element: str, lists, count_type: str) -> Path:
-        head = (f"ply\nformat binary_big_endian 1.0\nelement vertex {len(nodes)}\n"
-                "property double x\nproperty double y\nproperty double z\n"
-                f"element {element} {len(lists)}\nproperty list {count_type} int "
-                "vertex_indices\nend_header\n")
+        head = (
+            f"ply\nformat binary_big_endian 1.0\nelement vertex {len(nodes)}\n"
+            "property double x\nproperty double y\nproperty double z\n"
+            f"element {element} {len(lists)}\nproperty list {count_type} int "
+            "vertex_indices\nend_header\n"
+        )
         body = nodes.astype(">f8").tobytes()
         for r in lists:
             body += np.asarray([len(r)], ">u1" if count_type == "uchar" else ">i4").tobytes()
@@ -607,8 +708,7 @@ def test_strip_ply_renders_like_its_triangle_version(renderer, tmp_path):
     cam = {"eye": [0.5, -2.0, 2.5], "target": [0, 0, 0], "up": [0, 0, 1], "fov": 50}
     for m in METHODS:
         a = render(renderer, scene(tri, lights=light, camera=cam, render={"cull_back": True}), m)
-        b = render(renderer, scene(strip, lights=light, camera=cam, render={"cull_back": True}),
-                   m)
+        b = render(renderer, scene(strip, lights=light, camera=cam, render={"cull_back": True}), m)
         assert covered(a).mean() > 0.2
         assert (a == b).all(), f"{m}: {(a != b).any(axis=2).sum()} pixels differ"
 
@@ -627,10 +727,10 @@ def test_camera_eye_equal_to_target_is_a_clear_error(renderer, tmp_path):
 def test_up_parallel_to_the_view_falls_back_with_one_warning(renderer, tmp_path, capfd):
     path, _ = sphere_obj(tmp_path / "s.obj", 3)
     light = [{"type": "directional", "direction": [-0.5, -0.3, -1]}]
-    good = scene(path, lights=light, camera={"eye": [0, 0, 5], "target": [0, 0, 0],
-                                             "up": [0, 1, 0]})
-    bad = scene(path, lights=light, camera={"eye": [0, 0, 5], "target": [0, 0, 0],
-                                            "up": [0, 0, 2]})
+    good = scene(
+        path, lights=light, camera={"eye": [0, 0, 5], "target": [0, 0, 0], "up": [0, 1, 0]}
+    )
+    bad = scene(path, lights=light, camera={"eye": [0, 0, 5], "target": [0, 0, 0], "up": [0, 0, 2]})
     ref = _images(renderer, good)
     capfd.readouterr()
     for m, img in _images(renderer, bad).items():
@@ -655,8 +755,10 @@ def test_zero_size_is_refused(tmp_path):
 
 def test_eye_almost_at_target_and_inside_the_mesh_stay_finite(renderer, tmp_path):
     path, _ = sphere_obj(tmp_path / "s.obj", 3)
-    for cam in ({"eye": [0, 0, 1e-9], "target": [0, 0, 0]},  # inside, looking at the centre
-                {"eye": [0, 0, 3], "target": [0, 0, 3 - 1e-12]}):
+    for cam in (
+        {"eye": [0, 0, 1e-9], "target": [0, 0, 0]},  # inside, looking at the centre
+        {"eye": [0, 0, 3], "target": [0, 0, 3 - 1e-12]},
+    ):
         sc = scene(path, camera=cam)
         view = resolve_frame(sc, renderer.load(sc)).view
         assert np.isfinite(view.view_matrix()).all()
@@ -665,14 +767,20 @@ def test_eye_almost_at_target_and_inside_the_mesh_stay_finite(renderer, tmp_path
             render(renderer, sc, m)
 
 
-@pytest.mark.parametrize("args", [["--fov", "0"], ["--fov", "180"], ["--size", "0x10"],
-                                  ["--eye", "0,0,0", "--target", "0,0,0"]])
+@pytest.mark.parametrize(
+    "args",
+    [["--fov", "0"], ["--fov", "180"], ["--size", "0x10"], ["--eye", "0,0,0", "--target", "0,0,0"]],
+)
 def test_cli_camera_errors_exit_2_with_one_line_and_no_png(tmp_path, args):
     path, _ = sphere_obj(tmp_path / "s.obj", 1)
     out = tmp_path / "o" / "x.png"
     out.parent.mkdir()
-    r = subprocess.run([sys.executable, "-m", "viewer", "shot", str(path), "-o", str(out), *args],
-                       capture_output=True, text=True, check=False)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(path), "-o", str(out), *args],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert list(out.parent.iterdir()) == []
@@ -688,8 +796,10 @@ def test_repaired_mesh_renders_what_is_left(renderer, tmp_path, capfd, method):
     nodes = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [np.nan, 0, 0], [1, 1, 0], [np.inf, 1, 0]]
     cells = [[0, 1, 2], [0, 1, 8], [0, 3, 2], [0, 0, 2], [1, 4, 2], [1, 5, 4]]
     path = tmp_path / "bad.obj"
-    path.write_text("".join("v " + " ".join(str(c) for c in v) + "\n" for v in nodes)
-                    + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in cells))
+    path.write_text(
+        "".join("v " + " ".join(str(c) for c in v) + "\n" for v in nodes)
+        + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in cells)
+    )
     light = [{"type": "directional", "direction": [0.2, -0.1, -1]}]
     cam = dict(ORTHO, eye=[0.5, 0.5, 3], target=[0.5, 0.5, 0])
     renderer.geometry_cache.clear()
@@ -707,8 +817,7 @@ def test_nan_colours_are_dropped_entirely(renderer, capfd):
     """nancolor.obj: not one node black (trimesh's cast of NaN), the material everywhere."""
     renderer.geometry_cache.clear()
     sc = scene(MESHES / "nancolor.obj")
-    plain = scene([{"path": str(MESHES / "nancolor.obj"),
-                    "material": {"file_colors": False}}])
+    plain = scene([{"path": str(MESHES / "nancolor.obj"), "material": {"file_colors": False}}])
     for m in METHODS:
         img = render(renderer, sc, m)
         assert covered(img).mean() > 0.1

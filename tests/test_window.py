@@ -17,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from datapaths import ROOT
 from PIL import Image
-
-from conftest import ROOT
 
 W, H = 320, 240
 # Material of the scene below: the largest green value without the specular term is
@@ -59,8 +58,11 @@ def _tools() -> None:
 def display():
     _tools()
     r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x1024x24",
-                             "-nolisten", "tcp"], pass_fds=(w,), stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stderr=subprocess.DEVNULL,
+    )
     os.close(w)
     with os.fdopen(r) as f:
         number = f.readline().strip()
@@ -77,20 +79,28 @@ class Viewer:
         self.env = {**os.environ, "DISPLAY": display}
         self.env.pop("WAYLAND_DISPLAY", None)
         self.folder = folder
-        self.proc = subprocess.Popen([*VIEWER, "show", "scene.toml"], cwd=folder, env=self.env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [*VIEWER, "show", "scene.toml"],
+            cwd=folder,
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.out: queue.Queue[str] = queue.Queue()
         self.err: queue.Queue[str] = queue.Queue()
         for stream, q in ((self.proc.stdout, self.out), (self.proc.stderr, self.err)):
-            threading.Thread(target=lambda s=stream, q=q: [q.put(x.rstrip("\n")) for x in s],
-                             daemon=True).start()
+            threading.Thread(
+                target=lambda s=stream, q=q: [q.put(x.rstrip("\n")) for x in s], daemon=True
+            ).start()
         # The title gets its state (" | phong | ...") once the mesh has loaded and drawn.
         self.wid = self.xdo("search", "--sync", "--name", r"^viewer: scene\.toml \|").split()[0]
         self.xdo("windowfocus", "--sync", self.wid)
 
     def xdo(self, *args: str) -> str:
-        r = subprocess.run(["xdotool", *args], env=self.env, capture_output=True, text=True,
-                           timeout=20)
+        r = subprocess.run(
+            ["xdotool", *args], env=self.env, capture_output=True, text=True, timeout=20
+        )
         assert r.returncode == 0, (args, r.stderr, self.stderr())
         return r.stdout
 
@@ -161,8 +171,9 @@ def viewer(display, tmp_path_factory):
 
 def shot_cli(folder: Path, *args: str) -> np.ndarray:
     out = folder / f"cli-{len(list(folder.glob('cli-*')))}.png"
-    r = subprocess.run([*VIEWER, "shot", *args, "-o", str(out)], cwd=folder,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [*VIEWER, "shot", *args, "-o", str(out)], cwd=folder, capture_output=True, text=True
+    )
     assert r.returncode == 0, r.stderr
     return np.asarray(Image.open(out)).copy()
 
@@ -179,7 +190,7 @@ def highlight(img: np.ndarray) -> np.ndarray:
 
 def test_flat_gouraud_phong_keys_give_viewer_shot_pixels(viewer):
     ref = shot_cli(viewer.folder, "scene.toml", "--shading", "all")
-    panels = {m: ref[:H, i * W:(i + 1) * W] for i, m in enumerate(("flat", "gouraud", "phong"))}
+    panels = {m: ref[:H, i * W : (i + 1) * W] for i, m in enumerate(("flat", "gouraud", "phong"))}
     for key, method in (("f", "flat"), ("g", "gouraud"), ("p", "phong")):
         viewer.keys(key)
         img, toml = viewer.shot()
@@ -267,7 +278,9 @@ def test_reload_on_change_and_a_broken_file_keeps_the_last_good(viewer):
     scene = viewer.folder / "scene.toml"
     viewer.keys("p")
     before, _ = viewer.shot()
-    good = SCENE.format(w=W, h=H).replace("[0.8, 0.3, 0.2]\n[[light]]", "[0.2, 0.3, 0.8]\n[[light]]")
+    good = SCENE.format(w=W, h=H).replace(
+        "[0.8, 0.3, 0.2]\n[[light]]", "[0.2, 0.3, 0.8]\n[[light]]"
+    )
     scene.write_text(good)
     assert "reloaded" in viewer.reload_line()
     blue, _ = viewer.shot()
@@ -285,8 +298,13 @@ def test_reload_on_change_and_a_broken_file_keeps_the_last_good(viewer):
 def test_no_display_exits_2_pointing_at_viewer_shot(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     for extra in ({}, {"DISPLAY": ":59999"}):
-        r = subprocess.run([*VIEWER, "show", str(ROOT / "assets" / "default.toml")],
-                           env={**env, **extra}, capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [*VIEWER, "show", str(ROOT / "assets" / "default.toml")],
+            env={**env, **extra},
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert r.returncode == 2
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "viewer shot" in lines[0], r.stderr

@@ -1,9 +1,9 @@
 """viewer: the classic rendering pipeline, exact and fast, headless or in a window.
 
-    import viewer
-    img = viewer.render("bunny.ply", shading="gouraud")      # (H, W, 3) uint8
-    with viewer.Renderer() as r:                             # one context, many frames
-        a = r.render(viewer.load_scene("scene.toml"))
+import viewer
+img = viewer.render("bunny.ply", shading="gouraud")      # (H, W, 3) uint8
+with viewer.Renderer() as r:                             # one context, many frames
+    a = r.render(viewer.load_scene("scene.toml"))
 """
 
 from __future__ import annotations

@@ -13,8 +13,9 @@ from viewer.scene.spec import Scene
 __all__ = ["Renderer", "render"]
 
 
-def render(scene: Scene | str | Path | None = None, *, backend: str = "auto",
-           **overrides: Any) -> np.ndarray:
+def render(
+    scene: Scene | str | Path | None = None, *, backend: str = "auto", **overrides: Any
+) -> np.ndarray:
     """Scene, scene file or mesh file -> (H, W, 3) uint8 pixels, row 0 at the top.
 
     Creates and releases a context per call; keep a `Renderer` for many frames.

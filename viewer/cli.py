@@ -34,7 +34,8 @@ def _top_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="viewer",
         description="Exact, fast mesh viewer: the classic rendering pipeline.",
-        epilog="commands:\n" + "\n".join(f"  {k:<9} {v[1]}" for k, v in COMMANDS.items())
+        epilog="commands:\n"
+        + "\n".join(f"  {k:<9} {v[1]}" for k, v in COMMANDS.items())
         + "\n\nrun 'viewer COMMAND --help' for a command's options",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

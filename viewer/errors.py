@@ -1,6 +1,10 @@
-"""One exception type for everything a user did wrong, so the CLI can print one line and exit 2."""
+"""One exception type for everything a user did wrong, so the CLI can print one line and exit 2;
+and one way to warn: the `viewer` logger, which prints `viewer: warning: ...` on stderr."""
 
 from __future__ import annotations
+
+import logging
+import sys
 
 
 class ViewerError(Exception):
@@ -21,8 +25,24 @@ class BackendError(ViewerError):
     """No OpenGL context could be created."""
 
 
-def warn(message: str) -> None:
-    """Warnings are one line on stderr, prefixed so scripts can grep them."""
-    import sys
+class _OneLine(logging.Handler):
+    """`viewer: warning: MESSAGE`, one line on the current stderr (so scripts can grep it)."""
 
-    print(f"viewer: warning: {message}", file=sys.stderr)
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(f"viewer: {record.levelname.lower()}: {record.getMessage()}\n")
+        except Exception:  # noqa: BLE001 (a broken stderr must not break a render)
+            self.handleError(record)
+
+
+log = logging.getLogger("viewer")
+if not log.handlers:
+    # Our own line by default; an application that wants the records elsewhere replaces this
+    # handler (logging.getLogger("viewer").handlers[:] = [...]) or sets propagate back on.
+    log.addHandler(_OneLine())
+    log.propagate = False
+
+
+def warn(message: str) -> None:
+    """A warning: something was repaired or left out, and the render goes on."""
+    log.warning(message)

@@ -15,32 +15,52 @@ from viewer.scene.overrides import size_flag, vec3_flag
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("-o", "--output", required=True, help="PNG to write")
-    p.add_argument("--shading", choices=["flat", "gouraud", "phong", "all"],
-                   help="shading method; all = the three side by side, labelled")
+    p.add_argument(
+        "--shading",
+        choices=["flat", "gouraud", "phong", "all"],
+        help="shading method; all = the three side by side, labelled",
+    )
     p.add_argument("--size", type=size_flag, metavar="WxH", help="image size in pixels")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
     p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
     p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
-    p.add_argument("--up", type=vec3_flag, metavar="X,Y,Z|x|y|z",
-                   help="up direction; z frames Z-up (CAD) meshes upright")
+    p.add_argument(
+        "--up",
+        type=vec3_flag,
+        metavar="X,Y,Z|x|y|z",
+        help="up direction; z frames Z-up (CAD) meshes upright",
+    )
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto",
-                   help="OpenGL context: auto = EGL, else OSMesa")
-    p.add_argument("--reference", metavar="REF.png",
-                   help="compare with REF.png (exit 0 same, 1 different); a missing REF is written")
+    p.add_argument(
+        "--backend",
+        choices=["auto", "egl", "osmesa"],
+        default="auto",
+        help="OpenGL context: auto = EGL, else OSMesa",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="REF.png",
+        help="compare with REF.png (exit 0 same, 1 different); a missing REF is written",
+    )
     p.add_argument("--diff", metavar="DIFF.png", help="with --reference: write a diff picture")
-    p.add_argument("--explain", action="store_true",
-                   help="print the plan: program variants, buffers, what was left out, timings")
-    p.add_argument("--debug-nonfinite", action="store_true",
-                   help="paint non-finite pixels magenta (for tests and debugging)")
+    p.add_argument(
+        "--explain",
+        action="store_true",
+        help="print the plan: program variants, buffers, what was left out, timings",
+    )
+    p.add_argument(
+        "--debug-nonfinite",
+        action="store_true",
+        help="paint non-finite pixels magenta (for tests and debugging)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     from viewer.rendering.frame import resolve_frame, resolved_scene
     from viewer.rendering.renderer import Renderer
-    from viewer.scene.overrides import apply_overrides, check_meshes, naming
     from viewer.scene import spec as sc
+    from viewer.scene.overrides import apply_overrides, check_meshes, naming
     from viewer.surfaces.offscreen import side_by_side, write_png
 
     out = Path(args.output)
@@ -53,9 +73,16 @@ def run(args: argparse.Namespace) -> int:
     base = sc.load(args.input)
     shading = args.shading
     scene = apply_overrides(
-        base, shading=None if shading in (None, "all") else shading, size=args.size,
-        samples=args.samples, eye=args.eye, target=args.target, up=args.up, fov=args.fov,
-        debug_nonfinite=True if args.debug_nonfinite else None)
+        base,
+        shading=None if shading in (None, "all") else shading,
+        size=args.size,
+        samples=args.samples,
+        eye=args.eye,
+        target=args.target,
+        up=args.up,
+        fov=args.fov,
+        debug_nonfinite=True if args.debug_nonfinite else None,
+    )
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
     r = Renderer(backend=args.backend)
@@ -72,8 +99,11 @@ def run(args: argparse.Namespace) -> int:
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     t0 = time.perf_counter()
     resolved = resolved_scene(scene, frame)
-    text = {"viewer:scene": sc.to_toml(resolved), "viewer:command": shlex.join(args.argv),
-            "Software": "viewer"}
+    text = {
+        "viewer:scene": sc.to_toml(resolved),
+        "viewer:command": shlex.join(args.argv),
+        "Software": "viewer",
+    }
     status = 0
     if args.reference:
         from viewer.checking import compare
@@ -81,8 +111,10 @@ def run(args: argparse.Namespace) -> int:
         ref = Path(args.reference)
         if not ref.exists():
             write_png(ref, img, text)
-            print(f"viewer shot: reference {ref} did not exist; wrote this render there",
-                  file=sys.stderr)
+            print(
+                f"viewer shot: reference {ref} did not exist; wrote this render there",
+                file=sys.stderr,
+            )
             status = 1
         else:
             status = compare.report_against(ref, img, diff=args.diff)

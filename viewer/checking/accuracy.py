@@ -26,15 +26,33 @@ from viewer.errors import ViewerError
 
 METHODS = ("flat", "gouraud", "phong")
 KINDS = {"flat": "cells", "gouraud": "nodes", "phong": "fragments"}
-KEYS = ("surface", "method", "cells", "nodes", "evaluations", "evaluated_per", "wall_ms",
-        "gpu_ms", "rmse", "mean", "max", "pixels", "silhouette_pixels", "silhouette_rmse",
-        "reference")
-GPU_NOTE = ("gpu_ms is a GL timer query; on llvmpipe it covers rasterisation and fragment work, "
-            "not vertex work (done on the CPU at submission), so wall_ms (median, ctx.finish() "
-            "included) is the main figure.")
-EVAL_NOTE = ("evaluations of the model: flat once per cell, Gouraud once per node (for each "
-             "side), Phong once per shaded fragment (a samples-passed query: fragments that "
-             "passed the depth test, back faces reached first included).")
+KEYS = (
+    "surface",
+    "method",
+    "cells",
+    "nodes",
+    "evaluations",
+    "evaluated_per",
+    "wall_ms",
+    "gpu_ms",
+    "rmse",
+    "mean",
+    "max",
+    "pixels",
+    "silhouette_pixels",
+    "silhouette_rmse",
+    "reference",
+)
+GPU_NOTE = (
+    "gpu_ms is a GL timer query; on llvmpipe it covers rasterisation and fragment work, "
+    "not vertex work (done on the CPU at submission), so wall_ms (median, ctx.finish() "
+    "included) is the main figure."
+)
+EVAL_NOTE = (
+    "evaluations of the model: flat once per cell, Gouraud once per node (for each "
+    "side), Phong once per shaded fragment (a samples-passed query: fragments that "
+    "passed the depth test, back faces reached first included)."
+)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -44,14 +62,23 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("mesh", nargs="?", help="a mesh file: compared with Phong on its Loop "
-                   "subdivision (default: the exact sphere and torus)")
+    p.add_argument(
+        "mesh",
+        nargs="?",
+        help="a mesh file: compared with Phong on its Loop "
+        "subdivision (default: the exact sphere and torus)",
+    )
     p.add_argument("--json", action="store_true", help="stdout holds only a JSON list of records")
     p.add_argument("--csv", metavar="FILE", help="also write the records as CSV")
     p.add_argument("--plot", metavar="OUT.png", help="log-log error against time (matplotlib)")
     p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH")
-    p.add_argument("--levels", type=int, default=8, metavar="K",
-                   help="tessellations of 80 * 4**k cells, k < K (default 8: 80 .. 1.3M)")
+    p.add_argument(
+        "--levels",
+        type=int,
+        default=8,
+        metavar="K",
+        help="tessellations of 80 * 4**k cells, k < K (default 8: 80 .. 1.3M)",
+    )
     p.add_argument("--surfaces", default="sphere,torus", help="comma list of sphere, torus")
     p.add_argument("--repeats", type=int, default=5, help="timed frames per point (median)")
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto")
@@ -71,12 +98,11 @@ def erode(mask: np.ndarray) -> np.ndarray:
     h, w = mask.shape
     for dy in (0, 1, 2):
         for dx in (0, 1, 2):
-            out &= p[dy:dy + h, dx:dx + w]
+            out &= p[dy : dy + h, dx : dx + w]
     return out
 
 
-def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: np.ndarray
-            ) -> dict:
+def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: np.ndarray) -> dict:
     """RMSE, mean and max |difference| in levels of 255 over interior pixels, silhouettes apart."""
     interior = erode(covered & ref_covered)
     d = img[..., :3].astype(np.float64) - ref[..., :3].astype(np.float64)
@@ -86,20 +112,20 @@ def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: 
     b = np.where(ref_covered[..., None], ref[..., :3], 0).astype(np.float64)
     ds = (a - b)[band]
     return {
-        "rmse": float(np.sqrt(np.mean(di ** 2))) if di.size else float("nan"),
+        "rmse": float(np.sqrt(np.mean(di**2))) if di.size else float("nan"),
         "mean": float(di.mean()) if di.size else float("nan"),
         "max": float(di.max()) if di.size else float("nan"),
         "pixels": int(interior.sum()),
         "silhouette_pixels": int(band.sum()),
-        "silhouette_rmse": float(np.sqrt(np.mean(ds ** 2))) if ds.size else 0.0,
+        "silhouette_rmse": float(np.sqrt(np.mean(ds**2))) if ds.size else 0.0,
     }
 
 
-def exact_image(surface, view, lights, scene, width: int, height: int
-                ) -> tuple[np.ndarray, np.ndarray]:
+def exact_image(
+    surface, view, lights, scene, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The model per pixel on the true surface: (H, W, 3) uint8 and the coverage mask."""
-    from viewer.checking import exact
-    from viewer.checking import model
+    from viewer.checking import exact, model
 
     origin, d = exact.pixel_rays(view, width, height)
     hits = surface.cast(origin, d)
@@ -147,8 +173,12 @@ def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[
     out = {}
     for m, frame in frames.items():  # the pictures, after the timing
         r.draw(loaded, frame, target.fbo)
-        out[m] = Timed(1000 * statistics.median(walls[m]), statistics.median(gpus[m]),
-                       samples[m], target.read(alpha=True))
+        out[m] = Timed(
+            1000 * statistics.median(walls[m]),
+            statistics.median(gpus[m]),
+            samples[m],
+            target.read(alpha=True),
+        )
     return out
 
 
@@ -158,26 +188,42 @@ def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[
 def _loaded(scene, geo, centre, radius):
     from viewer.rendering.frame import Loaded
 
-    return Loaded(scene, [geo], np.asarray(centre, np.float64), float(radius),
-                  np.asarray(centre, np.float64).copy(), [None])
+    return Loaded(
+        scene,
+        [geo],
+        np.asarray(centre, np.float64),
+        float(radius),
+        np.asarray(centre, np.float64).copy(),
+        [None],
+    )
 
 
-def _points(r, scene, geo, centre, radius, frames, ref, ref_cov, surface, reference,
-            repeats) -> list[dict]:
+def _points(
+    r, scene, geo, centre, radius, frames, ref, ref_cov, surface, reference, repeats
+) -> list[dict]:
     loaded = _loaded(scene, geo, centre, radius)
     timed = time_frames(r, loaded, frames, repeats)
     out = []
     for m in METHODS:
         t = timed[m]
         evals = {"flat": len(geo.cells), "gouraud": len(geo.nodes), "phong": t.samples}[m]
-        rec = {"surface": surface, "method": m, "cells": len(geo.cells),
-               "nodes": len(geo.nodes), "evaluations": evals, "evaluated_per": KINDS[m],
-               "wall_ms": round(t.wall_ms, 3), "gpu_ms": round(t.gpu_ms, 3)}
+        rec = {
+            "surface": surface,
+            "method": m,
+            "cells": len(geo.cells),
+            "nodes": len(geo.nodes),
+            "evaluations": evals,
+            "evaluated_per": KINDS[m],
+            "wall_ms": round(t.wall_ms, 3),
+            "gpu_ms": round(t.gpu_ms, 3),
+        }
         rec.update(compare(t.image[..., :3], t.image[..., 3] > 0, ref, ref_cov))
         rec["reference"] = reference
         out.append(rec)
-        progress(f"  {surface:<8} {m:<8} {rec['cells']:>9,} cells  {rec['wall_ms']:8.1f} ms  "
-                 f"rmse {rec['rmse']:6.2f}")
+        progress(
+            f"  {surface:<8} {m:<8} {rec['cells']:>9,} cells  {rec['wall_ms']:8.1f} ms  "
+            f"rmse {rec['rmse']:6.2f}"
+        )
     r.release_uploads()  # GPU buffers of this level; programs stay compiled
     return out
 
@@ -196,12 +242,16 @@ def _frames(scene, centre, radius):
 
     view = camera.frame(scene.camera, centre, radius, scene.render.width / scene.render.height)
     lights = scene.lights if scene.lights is not None else camera.default_lights(view)
-    return view, tuple(lights), {m: Frame(view=view, lights=tuple(lights), shading=m)
-                                 for m in METHODS}
+    return (
+        view,
+        tuple(lights),
+        {m: Frame(view=view, lights=tuple(lights), shading=m) for m in METHODS},
+    )
 
 
-def exact_report(r, names: list[str], size: tuple[int, int], levels: int, repeats: int
-                 ) -> list[dict]:
+def exact_report(
+    r, names: list[str], size: tuple[int, int], levels: int, repeats: int
+) -> list[dict]:
     from viewer.checking.exact import SURFACES
     from viewer.geometry.mesh import Geometry
 
@@ -214,15 +264,29 @@ def exact_report(r, names: list[str], size: tuple[int, int], levels: int, repeat
         view, lights, frames = _frames(scene, centre, radius)
         t0 = time.perf_counter()
         ref, ref_cov = exact_image(surface, view, lights, scene, w, h)
-        progress(f"{name}: exact image by ray cast in {time.perf_counter() - t0:.2f} s "
-                 f"({int(ref_cov.sum()):,} pixels covered)")
+        progress(
+            f"{name}: exact image by ray cast in {time.perf_counter() - t0:.2f} s "
+            f"({int(ref_cov.sum()):,} pixels covered)"
+        )
         for k in range(levels):
             # Both give 80 * 4**k cells: icosphere level k+1, torus grid level k.
             nodes, cells = surface.tessellate(k + 1 if name == "sphere" else k)
-            geo = Geometry(nodes=nodes, cells=cells, groups=np.arange(len(nodes)),
-                           name=f"{name}-{len(cells)}")
-            records += _points(r, scene, geo, centre, radius, frames, ref, ref_cov, name,
-                               "exact (analytic ray cast)", repeats)
+            geo = Geometry(
+                nodes=nodes, cells=cells, groups=np.arange(len(nodes)), name=f"{name}-{len(cells)}"
+            )
+            records += _points(
+                r,
+                scene,
+                geo,
+                centre,
+                radius,
+                frames,
+                ref,
+                ref_cov,
+                name,
+                "exact (analytic ray cast)",
+                repeats,
+            )
     return records
 
 
@@ -240,8 +304,12 @@ def subdivide(geo) -> tuple[object, str]:
 
         nodes, cells = subdivide(geo.nodes, geo.cells.astype(np.int64))
         how = "Phong on the mesh midpoint-subdivided once (4x cells; Loop failed)"
-    sub = Geometry(nodes=np.asarray(nodes, np.float64), cells=np.asarray(cells, np.uint32),
-                   groups=np.arange(len(nodes)), name=geo.name + " (subdivided)")
+    sub = Geometry(
+        nodes=np.asarray(nodes, np.float64),
+        cells=np.asarray(cells, np.uint32),
+        groups=np.arange(len(nodes)),
+        name=geo.name + " (subdivided)",
+    )
     return sub, how
 
 
@@ -254,29 +322,43 @@ def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]
     centre, radius = geo.bounding_sphere()
     _, _, frames = _frames(scene, centre, radius)
     fine, how = subdivide(geo)
-    progress(f"{path}: no exact surface; reference = {how}; the material's colours are used "
-             "(file colours are not subdivided)")
-    t = time_frames(r, _loaded(scene, fine, centre, radius), {"phong": frames["phong"]}, 1, 0)["phong"]
+    progress(
+        f"{path}: no exact surface; reference = {how}; the material's colours are used "
+        "(file colours are not subdivided)"
+    )
+    t = time_frames(r, _loaded(scene, fine, centre, radius), {"phong": frames["phong"]}, 1, 0)[
+        "phong"
+    ]
     r.release_uploads()
     ref, ref_cov = t.image[..., :3], t.image[..., 3] > 0
-    return _points(r, scene, geo, centre, radius, frames, ref, ref_cov, Path(path).name, how,
-                   repeats)
+    return _points(
+        r, scene, geo, centre, radius, frames, ref, ref_cov, Path(path).name, how, repeats
+    )
 
 
 # --------------------------------------------------------------------------- output
 
 
 def table(records: list[dict]) -> str:
-    head = (f"{'surface':<10} {'method':<8} {'cells':>10} {'evaluations':>12} {'wall_ms':>9} "
-            f"{'gpu_ms':>8} {'rmse':>7} {'mean':>7} {'max':>5} {'sil_px':>7} {'sil_rmse':>8}")
+    head = (
+        f"{'surface':<10} {'method':<8} {'cells':>10} {'evaluations':>12} {'wall_ms':>9} "
+        f"{'gpu_ms':>8} {'rmse':>7} {'mean':>7} {'max':>5} {'sil_px':>7} {'sil_rmse':>8}"
+    )
     lines = [f"reference: {records[0]['reference']}" if records else "no records", head]
     for x in records:
         lines.append(
             f"{x['surface']:<10} {x['method']:<8} {x['cells']:>10,} {x['evaluations']:>12,} "
             f"{x['wall_ms']:>9.2f} {x['gpu_ms']:>8.2f} {x['rmse']:>7.3f} {x['mean']:>7.3f} "
-            f"{x['max']:>5.0f} {x['silhouette_pixels']:>7,} {x['silhouette_rmse']:>8.2f}")
-    lines += [("errors in levels of 255 over interior pixels (covered in both, eroded 1 px); "
-               "sil_*: the silhouette band, apart."), EVAL_NOTE, GPU_NOTE]
+            f"{x['max']:>5.0f} {x['silhouette_pixels']:>7,} {x['silhouette_rmse']:>8.2f}"
+        )
+    lines += [
+        (
+            "errors in levels of 255 over interior pixels (covered in both, eroded 1 px); "
+            "sil_*: the silhouette band, apart."
+        ),
+        EVAL_NOTE,
+        GPU_NOTE,
+    ]
     return "\n".join(lines)
 
 
@@ -288,8 +370,15 @@ def write_csv(path: str, records: list[dict]) -> None:
 
 
 def _short(n: int) -> str:
-    return f"{n / 1e6:.1f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e4 else \
-        f"{n / 1e3:.1f}k" if n >= 1e3 else str(n)
+    return (
+        f"{n / 1e6:.1f}M"
+        if n >= 1e6
+        else f"{n / 1e3:.0f}k"
+        if n >= 1e4
+        else f"{n / 1e3:.1f}k"
+        if n >= 1e3
+        else str(n)
+    )
 
 
 def plot(path: str, records: list[dict]) -> None:
@@ -304,14 +393,20 @@ def plot(path: str, records: list[dict]) -> None:
     surfaces = list(dict.fromkeys(x["surface"] for x in records))
     fig, axes = plt.subplots(1, len(surfaces), figsize=(6.2 * len(surfaces), 4.8), squeeze=False)
     colors = {"flat": "tab:blue", "gouraud": "tab:orange", "phong": "tab:green"}
-    for ax, s in zip(axes[0], surfaces):
+    for ax, s in zip(axes[0], surfaces, strict=True):
         for m in METHODS:
             pts = [x for x in records if x["surface"] == s and x["method"] == m]
             xs, ys = [x["wall_ms"] for x in pts], [max(x["rmse"], 1e-3) for x in pts]
             ax.plot(xs, ys, "o-", color=colors[m], label=m, ms=4)
-            for x, y, p in zip(xs, ys, pts):
-                ax.annotate(_short(p["cells"]), (x, y), textcoords="offset points",
-                            xytext=(3, 3), fontsize=6, color=colors[m])
+            for x, y, p in zip(xs, ys, pts, strict=True):
+                ax.annotate(
+                    _short(p["cells"]),
+                    (x, y),
+                    textcoords="offset points",
+                    xytext=(3, 3),
+                    fontsize=6,
+                    color=colors[m],
+                )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("frame time, wall ms (median, ctx.finish())")

@@ -1,6 +1,7 @@
 """`viewer bench`: cold start, steady frames and node normals, as ratios to bare yardsticks.
 
-The yardsticks (benchmarks/bare_cold.py, benchmarks/bare_frame.py) are the fewest lines
+The yardsticks (yardsticks/bare_cold.py, yardsticks/bare_frame.py beside this module, shipped
+in the wheel as data files, not modules) are the fewest lines
 moderngl allows for the same work: the limit of this stack. Ours and theirs are measured
 side by side and interleaved (the machine may be shared), and every figure is a median.
 Benchmarks live here, never as timed asserts in tests.
@@ -23,7 +24,7 @@ import numpy as np
 
 from viewer.errors import ViewerError
 
-BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
+BENCH_DIR = Path(__file__).resolve().parent / "yardsticks"
 CELLS = (1280, 81920, 1310720)
 SIZES = ((800, 600), (1920, 1080))
 METHODS = ("flat", "gouraud", "phong")
@@ -31,8 +32,11 @@ OTHERS = ("pyrender", "pyvista", "f3d")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--cells", default=",".join(map(str, CELLS)),
-                   help="icosphere cell counts, 20 * 4**k (default 1280,81920,1310720)")
+    p.add_argument(
+        "--cells",
+        default=",".join(map(str, CELLS)),
+        help="icosphere cell counts, 20 * 4**k (default 1280,81920,1310720)",
+    )
     p.add_argument("--sizes", default="800x600,1920x1080", help="comma list of WxH")
     p.add_argument("--repeats", type=int, default=7, help="timed frames per method (median)")
     p.add_argument("--cold-repeats", type=int, default=5, help="cold processes each (median)")
@@ -53,9 +57,11 @@ def _med(xs: list[float]) -> float:
 
 def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
     """Binary little-endian PLY (float32 nodes, uchar-counted int32 cells)."""
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
-            "property float x\nproperty float y\nproperty float z\n"
-            f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n")
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
     face = np.empty(len(cells), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     face["n"], face["i"] = 3, cells
     with open(path, "wb") as f:
@@ -68,7 +74,7 @@ def icosphere_file(folder: Path, cells: int) -> Path:
     from viewer.checking.exact import icosphere
 
     level = round(np.log(cells / 20) / np.log(4))
-    if 20 * 4 ** level != cells:
+    if 20 * 4**level != cells:
         raise ViewerError(f"--cells: {cells} is not 20 * 4**k (an icosphere)")
     path = folder / f"icosphere-{cells}.ply"
     if not path.exists():
@@ -81,19 +87,22 @@ def icosphere_file(folder: Path, cells: int) -> Path:
 
 # A small launcher forks the child, so the child's peak RSS is its own (a child forked from
 # this process would count the pages it inherited before exec).
-LAUNCHER = ("import json, resource, subprocess, sys, time\n"
-            "t = time.perf_counter()\n"
-            "rc = subprocess.call(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
-            "w = time.perf_counter() - t\n"
-            "print(json.dumps([rc, w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss]))")
+LAUNCHER = (
+    "import json, resource, subprocess, sys, time\n"
+    "t = time.perf_counter()\n"
+    "rc = subprocess.call(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+    "w = time.perf_counter() - t\n"
+    "print(json.dumps([rc, w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss]))"
+)
 
 
 def run_child(cmd: list[str]) -> tuple[float, float]:
     """Wall seconds and peak RSS (MiB) of one child process (getrusage(RUSAGE_CHILDREN))."""
     env = dict(os.environ)
     env.pop("PYTHONDONTWRITEBYTECODE", None)  # Python's default: imports use cached bytecode
-    p = subprocess.run([sys.executable, "-c", LAUNCHER, *cmd], capture_output=True, text=True,
-                       check=False, env=env)
+    p = subprocess.run(
+        [sys.executable, "-c", LAUNCHER, *cmd], capture_output=True, text=True, check=False, env=env
+    )
     try:
         rc, wall, rss_kib = json.loads(p.stdout.strip().splitlines()[-1])
     except (ValueError, IndexError):
@@ -106,10 +115,29 @@ def run_child(cmd: list[str]) -> tuple[float, float]:
 
 def cold(mesh: Path, size: tuple[int, int], repeats: int, out: Path) -> dict:
     w, h = size
-    ours = [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out / "ours.png"),
-            "--size", f"{w}x{h}", "--samples", "0", "--shading", "phong"]
-    bare = [sys.executable, str(BENCH_DIR / "bare_cold.py"), str(mesh), str(out / "bare.png"),
-            str(w), str(h)]
+    ours = [
+        sys.executable,
+        "-m",
+        "viewer",
+        "shot",
+        str(mesh),
+        "-o",
+        str(out / "ours.png"),
+        "--size",
+        f"{w}x{h}",
+        "--samples",
+        "0",
+        "--shading",
+        "phong",
+    ]
+    bare = [
+        sys.executable,
+        str(BENCH_DIR / "bare_cold.py"),
+        str(mesh),
+        str(out / "bare.png"),
+        str(w),
+        str(h),
+    ]
     res: dict[str, list] = {"ours": [], "bare": []}
     for i in range(repeats + 1):  # the first round warms the file cache
         for name, cmd in (("ours", ours), ("bare", bare))[:: 1 if i % 2 else -1]:
@@ -117,8 +145,12 @@ def cold(mesh: Path, size: tuple[int, int], repeats: int, out: Path) -> dict:
             if i:
                 res[name].append(r)
     o, b = res["ours"], res["bare"]
-    return {"ours_s": _med([x[0] for x in o]), "bare_s": _med([x[0] for x in b]),
-            "ours_mib": _med([x[1] for x in o]), "bare_mib": _med([x[1] for x in b])}
+    return {
+        "ours_s": _med([x[0] for x in o]),
+        "bare_s": _med([x[0] for x in b]),
+        "ours_mib": _med([x[1] for x in o]),
+        "bare_mib": _med([x[1] for x in b]),
+    }
 
 
 # --------------------------------------------------------------------------- frames
@@ -133,8 +165,8 @@ def _bare_frame_module():
 
 def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     """Ours (viewer.api.Renderer.draw, the one draw path) and bare, interleaved per frame."""
-    from viewer.scene.overrides import apply_overrides
     from viewer.rendering.frame import resolve_frame
+    from viewer.scene.overrides import apply_overrides
     from viewer.scene.spec import scene_for_mesh
 
     w, h = size
@@ -158,8 +190,12 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
             finally:
                 r.freeze_after = keep
 
-        runs = [("ours", ours), ("ours_uniform", ours_uniform), ("bare", bare[m]),
-                ("bare_uniform", bare_u[m])]
+        runs = [
+            ("ours", ours),
+            ("ours_uniform", ours_uniform),
+            ("bare", bare[m]),
+            ("bare_uniform", bare_u[m]),
+        ]
         times: dict[str, list[float]] = {name: [] for name, _ in runs}
         for i in range(repeats + 1):
             k = i % len(runs)
@@ -200,9 +236,12 @@ def normals(mesh: Path, repeats: int) -> dict:
         t0 = time.perf_counter()
         tm.vertex_normals  # noqa: B018 (a cached property: fresh mesh each time)
         theirs.append(time.perf_counter() - t0)
-    return {"ours_ms": 1000 * _med(ours), "ours_grouping_ms": 1000 * _med(grouped),
-            "trimesh_ms": 1000 * _med(theirs),
-            "trimesh_scipy": importlib.util.find_spec("scipy") is not None}
+    return {
+        "ours_ms": 1000 * _med(ours),
+        "ours_grouping_ms": 1000 * _med(grouped),
+        "trimesh_ms": 1000 * _med(theirs),
+        "trimesh_scipy": importlib.util.find_spec("scipy") is not None,
+    }
 
 
 def others_available() -> list[str]:
@@ -267,7 +306,8 @@ def report(records: list[dict]) -> str:
                 f"cold shot   {n:>9,} cells {size:>9}: ours {rec['ours_s']:6.3f} s "
                 f"{rec['ours_mib']:6.0f} MiB | bare {rec['bare_s']:6.3f} s {rec['bare_mib']:6.0f}"
                 f" MiB | time {_ratio(rec['ours_s'], rec['bare_s'])} (target <= 1.25x), RSS "
-                f"{_ratio(rec['ours_mib'], rec['bare_mib'])} (<= 1.2x)")
+                f"{_ratio(rec['ours_mib'], rec['bare_mib'])} (<= 1.2x)"
+            )
         elif rec["part"] == "frame":
             lines.append(
                 f"frame {rec['method']:<7} {n:>9,} cells {size:>9}: ours {rec['ours_ms']:8.2f} ms"
@@ -275,31 +315,33 @@ def report(records: list[dict]) -> str:
                 f"(<= 1.15x) | bare, material as uniforms {rec['bare_uniform_ms']:8.2f} ms "
                 f"{_ratio(rec['ours_ms'], rec['bare_uniform_ms'])} | ours, values as uniforms "
                 f"{rec['ours_uniform_ms']:8.2f} ms {_ratio(rec['ours_uniform_ms'], rec['bare_ms'])}"
-                f" | {rec['ours_ms'] * per_m:7.1f} ms per M cells")
+                f" | {rec['ours_ms'] * per_m:7.1f} ms per M cells"
+            )
         elif rec["part"] == "normals":
             lines.append(
                 f"normals     {n:>9,} cells          : ours {rec['ours_ms']:8.2f} ms "
                 f"(+grouping {rec['ours_grouping_ms']:.2f}) | trimesh {rec['trimesh_ms']:8.2f} ms"
                 f"{'' if rec['trimesh_scipy'] else ' (no scipy: its slow fallback)'}"
                 f" | {rec['trimesh_ms'] / rec['ours_ms']:5.2f}x faster (>= 3x at 1.3M) | "
-                f"{rec['ours_ms'] * per_m:6.1f} ms per M cells")
+                f"{rec['ours_ms'] * per_m:6.1f} ms per M cells"
+            )
         else:
             lines.append(f"{rec['part']:<11} {n:>9,} cells {size:>9}: {rec['ms']:8.2f} ms")
-    lines.append("cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
-                 "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: ctx.finish() included, "
-                 "interleaved with the bare frames in one context; all medians.\n"
-                 "bare: the material and light as GLSL constants (folded by the compiler); "
-                 "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
-                 "takes a material has them.\n"
-                 "ours: the renderer as used (from the second draw with unchanged material and "
-                 "lights, those values are compiled in; the camera stays a uniform); ours, values "
-                 "as uniforms: freezing off, as when a value changes every frame (ratio to bare).")
+    lines.append(
+        "cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
+        "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: ctx.finish() included, "
+        "interleaved with the bare frames in one context; all medians.\n"
+        "bare: the material and light as GLSL constants (folded by the compiler); "
+        "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
+        "takes a material has them.\n"
+        "ours: the renderer as used (from the second draw with unchanged material and "
+        "lights, those values are compiled in; the camera stays a uniform); ours, values "
+        "as uniforms: freezing off, as when a value changes every frame (ratio to bare)."
+    )
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (BENCH_DIR / "bare_cold.py").is_file():
-        raise ViewerError(f"{BENCH_DIR}: the bare yardsticks are missing (run from a clone)")
     from viewer.scene.overrides import size_flag
 
     try:
@@ -315,8 +357,12 @@ def run(args: argparse.Namespace) -> int:
         if "cold" in parts:
             for n, mesh in meshes.items():
                 for size in sizes:
-                    rec = {"part": "cold", "cells": n, "size": f"{size[0]}x{size[1]}",
-                           **cold(mesh, size, args.cold_repeats, folder)}
+                    rec = {
+                        "part": "cold",
+                        "cells": n,
+                        "size": f"{size[0]}x{size[1]}",
+                        **cold(mesh, size, args.cold_repeats, folder),
+                    }
                     records.append(rec)
                     progress(report([rec]).splitlines()[0])
         if "normals" in parts:
@@ -332,15 +378,21 @@ def run(args: argparse.Namespace) -> int:
                     for size in sizes:
                         res = frames(r, mesh, size, args.repeats)
                         for m, v in res.items():
-                            rec = {"part": "frame", "method": m, "cells": n,
-                                   "size": f"{size[0]}x{size[1]}", **v}
+                            rec = {
+                                "part": "frame",
+                                "method": m,
+                                "cells": n,
+                                "size": f"{size[0]}x{size[1]}",
+                                **v,
+                            }
                             records.append(rec)
                             progress(report([rec]).splitlines()[0])
         for name in others_available():
             for n, mesh in meshes.items():
                 for size in sizes:
                     ms = time_other(name, mesh, size, args.repeats)
-                    records.append({"part": name, "cells": n, "size": f"{size[0]}x{size[1]}",
-                                    "ms": ms})
+                    records.append(
+                        {"part": name, "cells": n, "size": f"{size[0]}x{size[1]}", "ms": ms}
+                    )
     print(json.dumps(records, indent=1) if args.json else report(records))
     return 0

@@ -33,7 +33,7 @@ shininess change does), so edges and interiors are judged apart:
    that drops the 1-2 px wide lines silhouettes leave, fail at `blob_pixels` or more: a
    geometry regression (a missing cell).
 
-The defaults come from benchmarks/compare_thresholds.py (see the README's compare section).
+The defaults come from benchmarks/compare_thresholds.py (see docs/compare.md).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from viewer.errors import ViewerError
 
 @dataclass(frozen=True)
 class Thresholds:
-    """The rule's parameters; defaults derived from measurements (README, compare section)."""
+    """The rule's parameters; defaults derived from measurements (docs/compare.md)."""
 
     shift: int = 1
     edge_level: int = 64
@@ -103,8 +103,10 @@ class CompareResult:
         return d
 
     def brief(self) -> str:
-        return (f"share {100 * self.interior_share:.3f} area {self.largest_area} "
-                f"edge +{self.edge_brighter}/-{self.edge_darker} blob {self.largest_blob}")
+        return (
+            f"share {100 * self.interior_share:.3f} area {self.largest_area} "
+            f"edge +{self.edge_brighter}/-{self.edge_darker} blob {self.largest_blob}"
+        )
 
     def summary(self) -> str:
         """The numbers and the verdict, as lines a person reads."""
@@ -112,21 +114,31 @@ class CompareResult:
         verdict = "same" if self.passed else "DIFFERENT"
         lines = [
             f"{verdict}: {self.reason}",
-            (f"  size {self.width}x{self.height}; max difference {self.max_diff} levels, "
-             f"{self.max_shifted_diff} outside the +-{t.shift} px envelope"),
-            (f"  edges: {self.edge_pixels} px (jump > {t.edge_level}, dilated "
-             f"{t.edge_radius} px); {self.tolerated_edge_pixels} of them differ by > "
-             f"{t.interior_level} (tolerated one by one)"),
-            (f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
-             f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
-             f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
-             f"max {self.max_interior_diff}; largest same-signed area over {t.area_level} "
-             f"levels {self.largest_area} px (fails at {t.area_pixels})"),
-            (f"  edge pixels over {t.area_level} levels outside the range: {self.edge_brighter} "
-             f"brighter, {self.edge_darker} darker (fails if the larger is >= "
-             f"{t.oneway_pixels} and the smaller <= {100 * t.oneway_share:g}% of it)"),
-            (f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
-             f"(fails at {t.blob_pixels})"),
+            (
+                f"  size {self.width}x{self.height}; max difference {self.max_diff} levels, "
+                f"{self.max_shifted_diff} outside the +-{t.shift} px envelope"
+            ),
+            (
+                f"  edges: {self.edge_pixels} px (jump > {t.edge_level}, dilated "
+                f"{t.edge_radius} px); {self.tolerated_edge_pixels} of them differ by > "
+                f"{t.interior_level} (tolerated one by one)"
+            ),
+            (
+                f"  interior: {self.interior_failing} of {self.interior_pixels} px differ by > "
+                f"{t.interior_level} levels ({100 * self.interior_share:.3f}%, allowed "
+                f"{100 * t.outlier_share:.3f}%) with displacement direction {self.direction}; "
+                f"max {self.max_interior_diff}; largest same-signed area over {t.area_level} "
+                f"levels {self.largest_area} px (fails at {t.area_pixels})"
+            ),
+            (
+                f"  edge pixels over {t.area_level} levels outside the range: {self.edge_brighter} "
+                f"brighter, {self.edge_darker} darker (fails if the larger is >= "
+                f"{t.oneway_pixels} and the smaller <= {100 * t.oneway_share:g}% of it)"
+            ),
+            (
+                f"  blobs: largest {self.largest_blob} px of difference > {t.blob_level} levels "
+                f"(fails at {t.blob_pixels})"
+            ),
         ]
         return "\n".join(lines)
 
@@ -162,8 +174,9 @@ def _as_image(x, what: str) -> np.ndarray:
     if a.ndim == 2:
         a = np.repeat(a[:, :, None], 3, axis=2)
     if a.ndim != 3 or a.shape[2] not in (3, 4) or a.dtype != np.uint8:
-        raise ViewerError(f"{what}: not an image: expected (H, W, 3|4) uint8, "
-                          f"got {a.dtype} {a.shape}")
+        raise ViewerError(
+            f"{what}: not an image: expected (H, W, 3|4) uint8, got {a.dtype} {a.shape}"
+        )
     if a.shape[0] == 0 or a.shape[1] == 0:
         raise ViewerError(f"{what}: not an image: it is empty ({a.shape[1]}x{a.shape[0]})")
     return a
@@ -171,8 +184,10 @@ def _as_image(x, what: str) -> np.ndarray:
 
 def _matched(e: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if e.shape[:2] != a.shape[:2]:
-        raise ViewerError(f"different sizes: expected is {e.shape[1]}x{e.shape[0]}, "
-                          f"actual is {a.shape[1]}x{a.shape[0]}")
+        raise ViewerError(
+            f"different sizes: expected is {e.shape[1]}x{e.shape[0]}, "
+            f"actual is {a.shape[1]}x{a.shape[0]}"
+        )
     if e.shape[2] != a.shape[2]:  # RGB equals RGBA with opaque alpha
         opaque = lambda x: np.concatenate([x, np.full(x.shape[:2] + (1,), 255, np.uint8)], 2)
         e, a = (opaque(e) if e.shape[2] == 3 else e), (opaque(a) if a.shape[2] == 3 else a)
@@ -189,7 +204,7 @@ def _envelope(planes: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = planes.copy(), planes.copy()
     for dy in range(-k, k + 1):
         for dx in range(-k, k + 1):
-            view = p[:, k + dy:k + dy + h, k + dx:k + dx + w]
+            view = p[:, k + dy : k + dy + h, k + dx : k + dx + w]
             np.minimum(lo, view, out=lo)
             np.maximum(hi, view, out=hi)
     return lo, hi
@@ -243,12 +258,13 @@ def _directional(pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]) -> np.ndarr
     return np.maximum(d, 0, out=d)
 
 
-def _signed_outside(x: np.ndarray, y: np.ndarray, qy: int,
-                    qx: int) -> tuple[np.ndarray, np.ndarray]:
+def _signed_outside(
+    x: np.ndarray, y: np.ndarray, qy: int, qx: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(above, below): how far x(p) lies above / below y's range over the 2x2 block towards q,
     max over channels, both >= 0."""
     h, w = x.shape[1] - 2, x.shape[2] - 2
-    at = lambda p, dy, dx: p[:, 1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+    at = lambda p, dy, dx: p[:, 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
     lo = at(y, 0, 0).copy()
     hi = lo.copy()
     for dy, dx in {(qy, 0), (0, qx), (qy, qx)} - {(0, 0)}:
@@ -259,8 +275,9 @@ def _signed_outside(x: np.ndarray, y: np.ndarray, qy: int,
     return np.maximum((xv - hi).max(axis=0), 0), np.maximum((lo - xv).max(axis=0), 0)
 
 
-def signed_directional(pe: np.ndarray, pa: np.ndarray,
-                       q: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+def signed_directional(
+    pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
     """The directional difference split by sign: (actual brighter, actual darker) per pixel.
 
     A shading regression moves a region one way (kd -0.05 darkens it, a larger n narrows a
@@ -358,17 +375,18 @@ def _in_run(mask: np.ndarray, n: int, axis: int) -> np.ndarray:
     w = m.shape[1]
     if n > w:
         return np.zeros(mask.shape, bool)
-    starts = m[:, :w - n + 1].copy()
+    starts = m[:, : w - n + 1].copy()
     for k in range(1, n):
-        starts &= m[:, k:w - n + 1 + k]
+        starts &= m[:, k : w - n + 1 + k]
     out = np.zeros(m.shape, bool)
     for k in range(n):
-        out[:, k:w - n + 1 + k] |= starts
+        out[:, k : w - n + 1 + k] |= starts
     return np.moveaxis(out, 1, axis)
 
 
-def axis_lines(mask: np.ndarray, n: int, thickness: int = 2,
-               support: np.ndarray | None = None) -> np.ndarray:
+def axis_lines(
+    mask: np.ndarray, n: int, thickness: int = 2, support: np.ndarray | None = None
+) -> np.ndarray:
     """Pixels of `mask` on a straight horizontal or vertical line at least `n` px long and at
     most `thickness` px thick across: a sub-pixel face along an axis-aligned edge.
 
@@ -386,8 +404,10 @@ def axis_lines(mask: np.ndarray, n: int, thickness: int = 2,
     c0, c1 = max(cols[0] - thickness, 0), cols[-1] + thickness + 1
     m, sup = mask[r0:r1, c0:c1], support[r0:r1, c0:c1]
     along, across = _in_run(m, n, 1), _in_run(m, n, 0)
-    thick_along, thick_across = (_in_run(sup, thickness + 1, 1) & m,
-                                 _in_run(sup, thickness + 1, 0) & m)
+    thick_along, thick_across = (
+        _in_run(sup, thickness + 1, 1) & m,
+        _in_run(sup, thickness + 1, 0) & m,
+    )
     out[r0:r1, c0:c1] = (along & ~thick_across) | (across & ~thick_along)
     return out
 
@@ -403,8 +423,9 @@ def _largest(mask: np.ndarray) -> tuple[int, np.ndarray]:
 # --------------------------------------------------------------------------- the rule
 
 
-def compare(expected, actual, thresholds: Thresholds | None = None,
-            **overrides: float) -> CompareResult:
+def compare(
+    expected, actual, thresholds: Thresholds | None = None, **overrides: float
+) -> CompareResult:
     """Judge `actual` against `expected` (arrays or paths). Different sizes: ViewerError."""
     t = thresholds or Thresholds()
     if overrides:
@@ -455,36 +476,61 @@ def compare(expected, actual, thresholds: Thresholds | None = None,
     blob_size, blob = _largest(opened)
     reasons = []
     if blob_size >= t.blob_pixels:
-        reasons.append(f"a blob of {blob_size} px differs by more than {t.blob_level} levels "
-                       f"(geometry: fails at {t.blob_pixels} px)")
+        reasons.append(
+            f"a blob of {blob_size} px differs by more than {t.blob_level} levels "
+            f"(geometry: fails at {t.blob_pixels} px)"
+        )
     if share > t.outlier_share:
-        reasons.append(f"{100 * share:.3f}% of interior pixels differ by more than "
-                       f"{t.interior_level} levels (allowed {100 * t.outlier_share:.3f}%)")
+        reasons.append(
+            f"{100 * share:.3f}% of interior pixels differ by more than "
+            f"{t.interior_level} levels (allowed {100 * t.outlier_share:.3f}%)"
+        )
     if area >= t.area_pixels:
-        reasons.append(f"a coherent interior area of {area} px differs by more than "
-                       f"{t.area_level} levels, all one way (fails at {t.area_pixels} px)")
+        reasons.append(
+            f"a coherent interior area of {area} px differs by more than "
+            f"{t.area_level} levels, all one way (fails at {t.area_pixels} px)"
+        )
     if oneway_fail:
         way = "darker" if darker > brighter else "brighter"
-        reasons.append(f"{many} edge px are {way} by more than {t.area_level} levels and only "
-                       f"{few} the other way (a displacement moves both ways; fails at "
-                       f"{t.oneway_pixels} px with at most {100 * t.oneway_share:g}% opposite)")
+        reasons.append(
+            f"{many} edge px are {way} by more than {t.area_level} levels and only "
+            f"{few} the other way (a displacement moves both ways; fails at "
+            f"{t.oneway_pixels} px with at most {100 * t.oneway_share:g}% opposite)"
+        )
     passed = not reasons
     if passed:
-        reason = (f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
-                  f"{t.interior_level} levels, largest cluster {area} px, largest blob "
-                  f"{blob_size} px, edge change {brighter} brighter / {darker} darker: all "
-                  f"within the limits; {int((edges & over).sum())} edge px tolerated")
+        reason = (
+            f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
+            f"{t.interior_level} levels, largest cluster {area} px, largest blob "
+            f"{blob_size} px, edge change {brighter} brighter / {darker} darker: all "
+            f"within the limits; {int((edges & over).sum())} edge px tolerated"
+        )
     else:
         reason = "; ".join(reasons)
     return CompareResult(
-        width=w, height=h, thresholds=t, max_diff=plain, max_shifted_diff=int(d.max()),
-        edge_pixels=int(edges.sum()), tolerated_edge_pixels=int((edges & over).sum()),
-        interior_pixels=n_int, interior_failing=n_fail, interior_share=share,
-        max_interior_diff=int(d_int[interior].max()) if n_int else 0, direction=direction,
-        largest_area=area, edge_brighter=brighter, edge_darker=darker, largest_blob=blob_size,
-        passed=passed, reason=reason, diff=np.where(interior, d_int, d), edges=edges,
+        width=w,
+        height=h,
+        thresholds=t,
+        max_diff=plain,
+        max_shifted_diff=int(d.max()),
+        edge_pixels=int(edges.sum()),
+        tolerated_edge_pixels=int((edges & over).sum()),
+        interior_pixels=n_int,
+        interior_failing=n_fail,
+        interior_share=share,
+        max_interior_diff=int(d_int[interior].max()) if n_int else 0,
+        direction=direction,
+        largest_area=area,
+        edge_brighter=brighter,
+        edge_darker=darker,
+        largest_blob=blob_size,
+        passed=passed,
+        reason=reason,
+        diff=np.where(interior, d_int, d),
+        edges=edges,
         failing=failing | area_mask | (oneway[0] | oneway[1] if oneway_fail else False),
-        blob=blob)
+        blob=blob,
+    )
 
 
 # --------------------------------------------------------------------------- the diff picture
@@ -510,8 +556,10 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
     overlay[result.edges & over] = EDGE_COLOR
     overlay[result.failing] = FAIL_COLOR
     overlay[result.blob] = BLOB_COLOR
-    return side_by_side([e, a, amp, overlay], [
-        "expected", "actual", f"difference x{DIFF_GAIN}", "yellow edge, red fail, blue blob"])
+    return side_by_side(
+        [e, a, amp, overlay],
+        ["expected", "actual", f"difference x{DIFF_GAIN}", "yellow edge, red fail, blue blob"],
+    )
 
 
 def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Path:
@@ -524,8 +572,9 @@ def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Pat
 # --------------------------------------------------------------------------- CLI hooks
 
 
-def report_against(ref_path: str | Path, image: np.ndarray, diff: str | Path | None = None,
-                   out=None) -> int:
+def report_against(
+    ref_path: str | Path, image: np.ndarray, diff: str | Path | None = None, out=None
+) -> int:
     """`viewer shot --reference`: compare a fresh render with REF; 0 same, 1 different."""
     out = out or sys.stdout
     ref = load_image(ref_path)
@@ -540,25 +589,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     t = Thresholds()
     p.add_argument("expected", metavar="EXPECTED.png")
     p.add_argument("actual", metavar="ACTUAL.png")
-    p.add_argument("--diff", metavar="DIFF.png",
-                   help="write expected | actual | amplified difference | overlay")
+    p.add_argument(
+        "--diff",
+        metavar="DIFF.png",
+        help="write expected | actual | amplified difference | overlay",
+    )
     p.add_argument("--json", action="store_true", help="print the numbers as JSON")
     for name, help_ in (
-            ("shift", "shift tolerance in px"),
-            ("edge_level", "neighbour jump (levels) that marks an edge"),
-            ("edge_radius", "edge mask dilation in px"),
-            ("interior_level", "interior tolerance in levels"),
-            ("outlier_share", "allowed share of failing interior pixels"),
-            ("area_level", "level of the signed coherent-area test"),
-            ("area_pixels", "a same-signed interior area this large fails"),
-            ("oneway_pixels", "this many edge pixels changed one way fail"),
-            ("oneway_share", "... when at most this share of that changed the other way"),
-            ("line_pixels", "axis-aligned lines (<= 2 px thick) this long are not counted"),
-            ("blob_level", "a blob's difference level"),
-            ("blob_pixels", "a blob this large fails")):
+        ("shift", "shift tolerance in px"),
+        ("edge_level", "neighbour jump (levels) that marks an edge"),
+        ("edge_radius", "edge mask dilation in px"),
+        ("interior_level", "interior tolerance in levels"),
+        ("outlier_share", "allowed share of failing interior pixels"),
+        ("area_level", "level of the signed coherent-area test"),
+        ("area_pixels", "a same-signed interior area this large fails"),
+        ("oneway_pixels", "this many edge pixels changed one way fail"),
+        ("oneway_share", "... when at most this share of that changed the other way"),
+        ("line_pixels", "axis-aligned lines (<= 2 px thick) this long are not counted"),
+        ("blob_level", "a blob's difference level"),
+        ("blob_pixels", "a blob this large fails"),
+    ):
         default = getattr(t, name)
-        p.add_argument("--" + name.replace("_", "-"), dest=name, type=type(default),
-                       default=default, help=f"{help_} (default {default})")
+        p.add_argument(
+            "--" + name.replace("_", "-"),
+            dest=name,
+            type=type(default),
+            default=default,
+            help=f"{help_} (default {default})",
+        )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -76,7 +76,7 @@ class Sphere:
         shape = d.shape[:-1]
         oc = origin - np.asarray(self.centre)
         b = np.einsum("...i,...i->...", oc, d)
-        c = np.einsum("...i,...i->...", oc, oc) - self.radius ** 2
+        c = np.einsum("...i,...i->...", oc, oc) - self.radius**2
         disc = b * b - c
         mask = disc >= 0.0
         sq = np.sqrt(np.where(mask, disc, 0.0))
@@ -102,13 +102,48 @@ class Sphere:
 def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit icosphere: each level splits every cell in four (shared midpoints), renormalised."""
     p = (1.0 + math.sqrt(5.0)) / 2.0
-    nodes = np.array([[-1, p, 0], [1, p, 0], [-1, -p, 0], [1, -p, 0], [0, -1, p], [0, 1, p],
-                      [0, -1, -p], [0, 1, -p], [p, 0, -1], [p, 0, 1], [-p, 0, -1], [-p, 0, 1]],
-                     np.float64)
-    cells = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
-                      [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
-                      [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
-                      [8, 6, 7], [9, 8, 1]], np.int64)
+    nodes = np.array(
+        [
+            [-1, p, 0],
+            [1, p, 0],
+            [-1, -p, 0],
+            [1, -p, 0],
+            [0, -1, p],
+            [0, 1, p],
+            [0, -1, -p],
+            [0, 1, -p],
+            [p, 0, -1],
+            [p, 0, 1],
+            [-p, 0, -1],
+            [-p, 0, 1],
+        ],
+        np.float64,
+    )
+    cells = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ],
+        np.int64,
+    )
     nodes /= np.linalg.norm(nodes, axis=1, keepdims=True)
     for _ in range(level):
         edges = np.sort(cells[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
@@ -117,11 +152,17 @@ def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
         a, b = uniq // len(nodes), uniq % len(nodes)
         mid = nodes[a] + nodes[b]
         mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-        m = (inv.reshape(-1, 3) + len(nodes))
+        m = inv.reshape(-1, 3) + len(nodes)
         v0, v1, v2 = cells[:, 0], cells[:, 1], cells[:, 2]
         m01, m12, m20 = m[:, 0], m[:, 1], m[:, 2]
-        cells = np.concatenate([np.stack([v0, m01, m20], 1), np.stack([v1, m12, m01], 1),
-                                np.stack([v2, m20, m12], 1), np.stack([m01, m12, m20], 1)])
+        cells = np.concatenate(
+            [
+                np.stack([v0, m01, m20], 1),
+                np.stack([v1, m12, m01], 1),
+                np.stack([v2, m20, m12], 1),
+                np.stack([m01, m12, m20], 1),
+            ]
+        )
         nodes = np.concatenate([nodes, mid])
     return nodes, cells.astype(np.uint32)
 
@@ -178,7 +219,7 @@ class Torus:
         (|p|^2 + R^2 - r^2)^2 - 4 R^2 (x^2 + y^2) in local coordinates.
         """
         o, d = self._local(o), d @ self.frame.T
-        R2, r2 = self.major ** 2, self.minor ** 2
+        R2, r2 = self.major**2, self.minor**2
         od = np.einsum("...i,...i->...", o, d)
         oo = np.einsum("...i,...i->...", o, o)
         k = oo + R2 - r2
@@ -262,5 +303,6 @@ def periodic_grid_cells(nu: int, nv: int) -> np.ndarray:
     b = ((i + 1) % nu) * nv + j
     c = ((i + 1) % nu) * nv + (j + 1) % nv
     e = i * nv + (j + 1) % nv
-    return np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
-                           np.stack([a, c, e], -1).reshape(-1, 3)])
+    return np.concatenate(
+        [np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, e], -1).reshape(-1, 3)]
+    )

@@ -18,9 +18,16 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
 
 
-def illuminate(P: np.ndarray, N: np.ndarray, V: np.ndarray, material: Material, ambient: RGB,
-               lights: tuple[Light, ...] | list[Light], Ca: np.ndarray | None = None,
-               Cd: np.ndarray | None = None) -> np.ndarray:
+def illuminate(
+    P: np.ndarray,
+    N: np.ndarray,
+    V: np.ndarray,
+    material: Material,
+    ambient: RGB,
+    lights: tuple[Light, ...] | list[Light],
+    Ca: np.ndarray | None = None,
+    Cd: np.ndarray | None = None,
+) -> np.ndarray:
     """I (unclamped, float64, shape (..., 3)) at points P with unit normals N, unit V to the eye.
 
     `Ca`/`Cd` (shape (..., 3)) replace the material colours (per-node colours from a file).
@@ -43,7 +50,7 @@ def illuminate(P: np.ndarray, N: np.ndarray, V: np.ndarray, material: Material, 
         lit = ndl > 0
         R = 2.0 * ndl * N - L
         rv = np.clip(np.sum(R * V, axis=-1, keepdims=True), 0.0, None)
-        spec = np.ones_like(rv) if m.n == 0 else rv ** m.n
+        spec = np.ones_like(rv) if m.n == 0 else rv**m.n
         term = m.kd * Cd * np.maximum(ndl, 0.0) + m.ks * Cs * spec
         I = I + np.asarray(light.intensity) * np.where(lit, term, 0.0)
     return I

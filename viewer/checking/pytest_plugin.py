@@ -19,12 +19,22 @@ import pytest
 
 def pytest_addoption(parser) -> None:
     g = parser.getgroup("viewer golden images")
-    g.addoption("--update-goldens", action="store_true", default=False,
-                help="write golden images that are missing or do not match")
-    g.addoption("--golden-dir", default=None,
-                help="folder of golden images (default: golden/ beside each test file)")
-    g.addoption("--golden-artifacts", default="test-artifacts",
-                help="folder for failed actual/expected/diff images (default test-artifacts)")
+    g.addoption(
+        "--update-goldens",
+        action="store_true",
+        default=False,
+        help="write golden images that are missing or do not match",
+    )
+    g.addoption(
+        "--golden-dir",
+        default=None,
+        help="folder of golden images (default: golden/ beside each test file)",
+    )
+    g.addoption(
+        "--golden-artifacts",
+        default="test-artifacts",
+        help="folder for failed actual/expected/diff images (default test-artifacts)",
+    )
 
 
 def baselines(folder: Path, name: str) -> list[Path]:
@@ -66,8 +76,11 @@ class GoldenChecker:
                 write_png(self.folder / f"{name}.png", image)
                 return None
             art = self._artifact(f"{name}-actual.png", image)
-            pytest.fail(f"golden {self.folder / name}.png is missing (this render: {art}); "
-                        "run pytest --update-goldens to write it", pytrace=False)
+            pytest.fail(
+                f"golden {self.folder / name}.png is missing (this render: {art}); "
+                "run pytest --update-goldens to write it",
+                pytrace=False,
+            )
         tried = []
         for path in found:
             ref = load_image(path)
@@ -84,18 +97,22 @@ class GoldenChecker:
             return None
         # Report against the closest baseline (fewest failing interior pixels).
         comparable = [x for x in tried if x[2] is not None]
-        path, ref, result, _ = min(
-            comparable, key=lambda x: x[2].interior_failing + x[2].largest_blob) \
-            if comparable else tried[0]
+        path, ref, result, _ = (
+            min(comparable, key=lambda x: x[2].interior_failing + x[2].largest_blob)
+            if comparable
+            else tried[0]
+        )
         self._artifact(f"{name}-actual.png", image)
         self._artifact(f"{name}-expected.png", ref)
         if result is not None:
             self.artifacts.mkdir(parents=True, exist_ok=True)
             write_diff(self.artifacts / f"{name}-diff.png", ref, image, result)
         others = "".join(f"\n  {p.name}: {w}" for p, _, _, w in tried)
-        pytest.fail(f"{name}: matches none of {len(found)} golden(s) in {self.folder}{others}\n"
-                    f"  images in {self.artifacts}/{name}-{{actual,expected,diff}}.png",
-                    pytrace=False)
+        pytest.fail(
+            f"{name}: matches none of {len(found)} golden(s) in {self.folder}{others}\n"
+            f"  images in {self.artifacts}/{name}-{{actual,expected,diff}}.png",
+            pytrace=False,
+        )
 
 
 @pytest.fixture

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.rendering.camera import View
 from viewer.checking.model import illuminate, to_pixels
+from viewer.rendering.camera import View
 from viewer.scene.spec import Light, Material
 
 RGB = tuple[float, float, float]
@@ -69,7 +69,9 @@ def pixel_ndc(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     i = np.arange(height, dtype=np.float64)
     x = (j + 0.5) / width * 2.0 - 1.0
     y = 1.0 - (i + 0.5) / height * 2.0
-    return np.broadcast_to(x[None, :], (height, width)), np.broadcast_to(y[:, None], (height, width))
+    return np.broadcast_to(x[None, :], (height, width)), np.broadcast_to(
+        y[:, None], (height, width)
+    )
 
 
 def _half_extents(view: View) -> tuple[float, float, bool]:
@@ -120,8 +122,15 @@ def _screen_boxes(view: View, tri: np.ndarray, width: int, height: int) -> np.nd
     hi_j = np.ceil(jx.max(axis=1)) + 1
     lo_i = np.floor(iy.min(axis=1)) - 1
     hi_i = np.ceil(iy.max(axis=1)) + 1
-    b = np.stack([np.clip(lo_j, 0, width - 1), np.clip(hi_j, 0, width - 1),
-                  np.clip(lo_i, 0, height - 1), np.clip(hi_i, 0, height - 1)], axis=1)
+    b = np.stack(
+        [
+            np.clip(lo_j, 0, width - 1),
+            np.clip(hi_j, 0, width - 1),
+            np.clip(lo_i, 0, height - 1),
+            np.clip(hi_i, 0, height - 1),
+        ],
+        axis=1,
+    )
     outside = (hi_j < 0) | (lo_j > width - 1) | (hi_i < 0) | (lo_i > height - 1)
     b = b.astype(np.int64)
     boxes[ok] = b[ok]
@@ -129,8 +138,9 @@ def _screen_boxes(view: View, tri: np.ndarray, width: int, height: int) -> np.nd
     return boxes
 
 
-def cast(view: View, nodes: np.ndarray, cells: np.ndarray, width: int, height: int
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def cast(
+    view: View, nodes: np.ndarray, cells: np.ndarray, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Nearest hit per pixel: cell id (-1 none), ray parameter t, barycentrics (b1, b2).
 
     Möller–Trumbore in float64 over (pixel, cell) pairs restricted to each cell's screen box;
@@ -177,8 +187,9 @@ def cast(view: View, nodes: np.ndarray, cells: np.ndarray, width: int, height: i
         b2 = np.einsum("ij,ij->i", dvec, q) * inv
         t = np.einsum("ij,ij->i", e2, q) * inv
         depth = t * (dvec @ f)
-        hit = ok & (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1) & (depth >= view.near) & \
-            (depth <= view.far)
+        hit = (
+            ok & (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1) & (depth >= view.near) & (depth <= view.far)
+        )
         if not hit.any():
             continue
         pix, c, t, b1, b2 = pix[hit], c[hit], t[hit], b1[hit], b2[hit]
@@ -222,9 +233,18 @@ def _view_vectors(view: View, P: np.ndarray) -> np.ndarray:
     return _unit(np.asarray(view.eye, np.float64) - P)
 
 
-def _shade_surface(view: View, s: Surface, ambient: RGB, lights, shading: str,
-                   cell: np.ndarray, b1: np.ndarray, b2: np.ndarray, P: np.ndarray,
-                   dirs: np.ndarray) -> np.ndarray:
+def _shade_surface(
+    view: View,
+    s: Surface,
+    ambient: RGB,
+    lights,
+    shading: str,
+    cell: np.ndarray,
+    b1: np.ndarray,
+    b2: np.ndarray,
+    P: np.ndarray,
+    dirs: np.ndarray,
+) -> np.ndarray:
     """I at hit pixels of one surface (cell ids local to it)."""
     tri = s.cells[cell]  # (K, 3) node ids
     bary = np.stack([1.0 - b1 - b2, b1, b2], axis=1)[:, :, None]  # (K, 3, 1)
@@ -238,8 +258,9 @@ def _shade_surface(view: View, s: Surface, ambient: RGB, lights, shading: str,
     if shading == "flat":
         centre = s.nodes[s.cells].mean(axis=1)[cell]
         C = None if colors is None else np.asarray(colors, np.float64)[tri].mean(axis=1)
-        return illuminate(centre, sign * Nc, _view_vectors(view, centre), m, ambient, lights,
-                          Ca=C, Cd=C)
+        return illuminate(
+            centre, sign * Nc, _view_vectors(view, centre), m, ambient, lights, Ca=C, Cd=C
+        )
     nn = reference_node_normals(s.nodes, s.cells)
     if shading == "gouraud":
         Vn = _view_vectors(view, s.nodes)
@@ -256,17 +277,25 @@ def _shade_surface(view: View, s: Surface, ambient: RGB, lights, shading: str,
     raise ValueError(f"unknown shading {shading!r}")
 
 
-def render(view: View, surfaces: list[Surface] | Surface, width: int, height: int,
-           shading: str, lights: tuple[Light, ...] | list[Light], ambient: RGB = (1.0, 1.0, 1.0),
-           background: RGB = (0.0, 0.0, 0.0)) -> ReferenceImage:
+def render(
+    view: View,
+    surfaces: list[Surface] | Surface,
+    width: int,
+    height: int,
+    shading: str,
+    lights: tuple[Light, ...] | list[Light],
+    ambient: RGB = (1.0, 1.0, 1.0),
+    background: RGB = (0.0, 0.0, 0.0),
+) -> ReferenceImage:
     """The reference picture of `surfaces` (world space) seen through `view`."""
     if isinstance(surfaces, Surface):
         surfaces = [surfaces]
     offsets = np.cumsum([0] + [len(s.cells) for s in surfaces])
     nodes = np.concatenate([s.nodes for s in surfaces]).astype(np.float64)
     node_off = np.cumsum([0] + [len(s.nodes) for s in surfaces])
-    cells = np.concatenate([np.asarray(s.cells, np.int64) + node_off[k]
-                            for k, s in enumerate(surfaces)])
+    cells = np.concatenate(
+        [np.asarray(s.cells, np.int64) + node_off[k] for k, s in enumerate(surfaces)]
+    )
     cell, t, b1, b2 = cast(view, nodes, cells, width, height)
     origins, dirs = rays(view, width, height)
     I = np.broadcast_to(np.asarray(background, np.float64), (width * height, 3)).copy()
@@ -277,10 +306,15 @@ def render(view: View, surfaces: list[Surface] | Surface, width: int, height: in
             continue
         mesh[px] = k
         P = origins[px] + t[px, None] * dirs[px]
-        I[px] = _shade_surface(view, s, ambient, lights, shading, cell[px] - offsets[k],
-                               b1[px], b2[px], P, dirs[px])
-    return ReferenceImage(I=I.reshape(height, width, 3), mask=(cell >= 0).reshape(height, width),
-                          cell=cell.reshape(height, width), mesh=mesh.reshape(height, width))
+        I[px] = _shade_surface(
+            view, s, ambient, lights, shading, cell[px] - offsets[k], b1[px], b2[px], P, dirs[px]
+        )
+    return ReferenceImage(
+        I=I.reshape(height, width, 3),
+        mask=(cell >= 0).reshape(height, width),
+        cell=cell.reshape(height, width),
+        mesh=mesh.reshape(height, width),
+    )
 
 
 def surfaces_for_scene(scene) -> list[Surface]:
@@ -291,8 +325,14 @@ def surfaces_for_scene(scene) -> list[Surface]:
     for spec in scene.meshes:
         m = None if spec.transform.is_identity else spec.transform.matrix()
         g = load_geometry(spec.path, m, use_file_colors=spec.material.file_colors)
-        out.append(Surface(np.asarray(g.nodes, np.float64), np.asarray(g.cells, np.int64),
-                           spec.material, g.node_colors))
+        out.append(
+            Surface(
+                np.asarray(g.nodes, np.float64),
+                np.asarray(g.cells, np.int64),
+                spec.material,
+                g.node_colors,
+            )
+        )
     return out
 
 
@@ -307,7 +347,7 @@ def erode(mask: np.ndarray, steps: int = 1) -> np.ndarray:
         out = np.ones_like(m)
         for di in range(3):
             for dj in range(3):
-                out &= p[di:di + m.shape[0], dj:dj + m.shape[1]]
+                out &= p[di : di + m.shape[0], dj : dj + m.shape[1]]
         m = out
     return m
 
@@ -324,25 +364,32 @@ def error_stats(image: np.ndarray, ref: ReferenceImage) -> dict[str, float]:
     e = pixel_errors(image, ref)
     if e.size == 0:
         return {"mean": float("nan"), "max": float("nan"), "within2": float("nan"), "pixels": 0}
-    return {"mean": float(e.mean()), "max": float(e.max()), "within2": float((e <= 2).mean()),
-            "pixels": int(e.size)}
+    return {
+        "mean": float(e.mean()),
+        "max": float(e.max()),
+        "within2": float((e <= 2).mean()),
+        "pixels": int(e.size),
+    }
 
 
 # --------------------------------------------------------------------------- test meshes
 
 
-def icosphere(subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0)
-              ) -> tuple[np.ndarray, np.ndarray]:
+def icosphere(
+    subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """trimesh's icosphere: 20 * 4**subdivisions cells, wound outwards."""
     import trimesh
 
     m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
-    return np.asarray(m.vertices, np.float64) + np.asarray(centre, np.float64), \
-        np.asarray(m.faces, np.int64)
+    return np.asarray(m.vertices, np.float64) + np.asarray(centre, np.float64), np.asarray(
+        m.faces, np.int64
+    )
 
 
-def torus(major: float = 1.0, minor: float = 0.35, n_major: int = 48, n_minor: int = 24
-          ) -> tuple[np.ndarray, np.ndarray]:
+def torus(
+    major: float = 1.0, minor: float = 0.35, n_major: int = 48, n_minor: int = 24
+) -> tuple[np.ndarray, np.ndarray]:
     """A parametric torus about z: 2 * n_major * n_minor cells, wound outwards."""
     u = np.arange(n_major) * (2.0 * np.pi / n_major)
     v = np.arange(n_minor) * (2.0 * np.pi / n_minor)
@@ -370,8 +417,9 @@ def torus(major: float = 1.0, minor: float = 0.35, n_major: int = 48, n_minor: i
     return nodes, cells
 
 
-def write_ply(path: str | Path, nodes: np.ndarray, cells: np.ndarray,
-              colors: np.ndarray | None = None) -> Path:
+def write_ply(
+    path: str | Path, nodes: np.ndarray, cells: np.ndarray, colors: np.ndarray | None = None
+) -> Path:
     """Binary little-endian PLY with float64 nodes (no precision lost before the renderer)
     and, if given, per-node colours as bytes (0..255)."""
     path = Path(path)
@@ -380,8 +428,10 @@ def write_ply(path: str | Path, nodes: np.ndarray, cells: np.ndarray,
     if colors is not None:
         props += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
         vdtype.append(("c", "u1", (3,)))
-    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n{props}"
-              f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n")
+    header = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n{props}"
+        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
     verts = np.zeros(len(nodes), dtype=vdtype)
     verts["p"] = nodes
     if colors is not None:
@@ -405,8 +455,9 @@ def write_obj(path: str | Path, nodes: np.ndarray, cells: np.ndarray) -> Path:
     return path
 
 
-def temp_mesh(nodes: np.ndarray, cells: np.ndarray, suffix: str = ".ply",
-              folder: str | Path | None = None) -> Path:
+def temp_mesh(
+    nodes: np.ndarray, cells: np.ndarray, suffix: str = ".ply", folder: str | Path | None = None
+) -> Path:
     """Write a mesh to a new temporary PLY or OBJ file (for CLI tests)."""
     fd, name = tempfile.mkstemp(suffix=suffix, dir=folder)
     import os

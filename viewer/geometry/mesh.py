@@ -24,6 +24,7 @@ from viewer.geometry.readers import RawMesh, read_mesh
 # overflows float32).
 EXTENT_RANGE = (1e-10, 1e16)
 
+
 @dataclass
 class Geometry:
     """One mesh in world space (float64), ready for the renderer.
@@ -104,8 +105,14 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     return order[~dup_sorted]
 
 
-def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
-          use_file_colors: bool = True, file_normals: bool = False) -> Geometry:
+def build(
+    raw: RawMesh,
+    path: Path,
+    matrix: np.ndarray | None = None,
+    *,
+    use_file_colors: bool = True,
+    file_normals: bool = False,
+) -> Geometry:
     """Repair, transform to world space (float64), merge by position, fix winding.
 
     Cells with out-of-range or non-finite nodes, or fewer than 3 distinct nodes (after merging
@@ -115,30 +122,40 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
     nodes, cells = raw.nodes, raw.cells
     if nodes is None or len(nodes) == 0:
         if len(cells):
-            raise MeshError(f"{name}: the mesh has {len(cells)} cells but no nodes; nothing to "
-                            "draw (re-export it)")
+            raise MeshError(
+                f"{name}: the mesh has {len(cells)} cells but no nodes; nothing to "
+                "draw (re-export it)"
+            )
         nodes = np.zeros((0, 3))
     n_nodes, n_cells = len(nodes), len(cells)
     if n_cells == 0:
-        raise MeshError(f"{name}: the mesh has no cells (faces); nothing to draw (export it with "
-                        "faces: a point cloud cannot be shaded)")
+        raise MeshError(
+            f"{name}: the mesh has no cells (faces); nothing to draw (export it with "
+            "faces: a point cloud cannot be shaded)"
+        )
     # --- repair by index: out-of-range, non-finite
     in_range = ((cells >= 0) & (cells < n_nodes)).all(axis=1)
     safe = np.where(in_range[:, None], cells, 0)
     finite = np.isfinite(nodes).all(axis=1)[safe].all(axis=1) & in_range
-    dropped = {"out-of-range": int((~in_range).sum()), "non-finite": int((in_range & ~finite).sum()),
-               "fewer than 3 distinct nodes": 0}
+    dropped = {
+        "out-of-range": int((~in_range).sum()),
+        "non-finite": int((in_range & ~finite).sum()),
+        "fewer than 3 distinct nodes": 0,
+    }
     node_colors = raw.node_colors if use_file_colors else None
     cell_colors = raw.cell_colors if use_file_colors else None
     if cell_colors is not None and len(cell_colors) != n_cells:
         # trimesh keeps one colour per polygon face but splits (and regroups) the faces into
         # triangles, so the colours no longer say which cell is which.
-        warn(f"{name}: {len(cell_colors)} face colours for {n_cells} cells (polygon faces "
-             "split into triangles); file colours dropped")
+        warn(
+            f"{name}: {len(cell_colors)} face colours for {n_cells} cells (polygon faces "
+            "split into triangles); file colours dropped"
+        )
         cell_colors = None
     if (node_colors is not None or cell_colors is not None) and (
-            raw.colors_nonfinite or not np.isfinite(node_colors if node_colors is not None
-                                                    else cell_colors).all()):
+        raw.colors_nonfinite
+        or not np.isfinite(node_colors if node_colors is not None else cell_colors).all()
+    ):
         warn(f"{name}: colours contain NaN or inf; file colours dropped")
         node_colors = cell_colors = None
     fnormals = raw.file_normals if file_normals else None
@@ -150,9 +167,11 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
     with np.errstate(all="ignore"):  # extents are checked (one clear line) further down
         cells, refanned, too_large = refan(nodes, cells)
     if too_large:
-        warn(f"{name}: {too_large} non-convex polygon faces with more than {MAX_CORNERS} "
-             "corners left fan-triangulated (they overlap themselves); triangulate them in "
-             "a modeller")
+        warn(
+            f"{name}: {too_large} non-convex polygon faces with more than {MAX_CORNERS} "
+            "corners left fan-triangulated (they overlap themselves); triangulate them in "
+            "a modeller"
+        )
     # Keep only the nodes cells use (NaN nodes no cell references must not poison bounds).
     used = np.zeros(n_nodes, bool)
     used[cells.reshape(-1)] = True
@@ -179,13 +198,16 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         if np.linalg.det(matrix[:3, :3]) < 0:
             cells = cells[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
     if not np.isfinite(nodes).all():
-        raise MeshError(f"{name}: node coordinates overflow after the transform; use a "
-                        "smaller scale")
+        raise MeshError(
+            f"{name}: node coordinates overflow after the transform; use a smaller scale"
+        )
     extent = float(np.ptp(nodes, axis=0).max()) if len(nodes) else 0.0
     if 0.0 < extent < EXTENT_RANGE[0] or extent > EXTENT_RANGE[1]:
-        raise MeshError(f"{name}: the mesh's extent {extent:.3g} is outside "
-                        f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}, where float32 shading "
-                        "loses its precision; rescale it ([mesh.transform] scale)")
+        raise MeshError(
+            f"{name}: the mesh's extent {extent:.3g} is outside "
+            f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}, where float32 shading "
+            "loses its precision; rescale it ([mesh.transform] scale)"
+        )
     # --- merge by position (relative tolerance); colour seams and file normals keep nodes
     groups, n_groups = position_groups(nodes)
     if node_colors is None and fnormals is None and n_groups < len(nodes):
@@ -201,8 +223,10 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
     if n_bad:
         parts = ", ".join(f"{v} {k}" for k, v in dropped.items() if v)
         if not distinct.any():
-            raise MeshError(f"{name}: no valid cells left after dropping {parts}; nothing to "
-                            "draw (repair the mesh in a modeller)")
+            raise MeshError(
+                f"{name}: no valid cells left after dropping {parts}; nothing to "
+                "draw (repair the mesh in a modeller)"
+            )
         warn(f"{name}: dropped {n_bad} of {n_cells} cells ({parts})")
         cells, g = cells[distinct], g[distinct]
     keep = _canonical_unique(g)
@@ -212,9 +236,16 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
         ln = np.sqrt(np.einsum("ij,ij->i", fnormals, fnormals))
         ok = np.isfinite(ln) & (ln > 0)
         fnormals = np.divide(fnormals, ln[:, None], out=np.zeros_like(fnormals), where=ok[:, None])
-    geo = Geometry(nodes=nodes, cells=cells.astype(np.uint32), node_colors=node_colors,
-                   file_normals=fnormals, groups=groups, name=name, duplicates=duplicates,
-                   refanned=refanned)
+    geo = Geometry(
+        nodes=nodes,
+        cells=cells.astype(np.uint32),
+        node_colors=node_colors,
+        file_normals=fnormals,
+        groups=groups,
+        name=name,
+        duplicates=duplicates,
+        refanned=refanned,
+    )
     if file_normals:
         if fnormals is None:
             warn(f"{name}: the file has no normals; computing node normals from cells")
@@ -228,9 +259,15 @@ def build(raw: RawMesh, path: Path, matrix: np.ndarray | None = None, *,
     return geo
 
 
-def load_geometry(path: str | Path, matrix: np.ndarray | None = None, *,
-                  use_file_colors: bool = True, file_normals: bool = False) -> Geometry:
+def load_geometry(
+    path: str | Path,
+    matrix: np.ndarray | None = None,
+    *,
+    use_file_colors: bool = True,
+    file_normals: bool = False,
+) -> Geometry:
     """Read, repair and prepare a mesh for rendering."""
     path = Path(path)
-    return build(read_mesh(path), path, matrix, use_file_colors=use_file_colors,
-                 file_normals=file_normals)
+    return build(
+        read_mesh(path), path, matrix, use_file_colors=use_file_colors, file_normals=file_normals
+    )

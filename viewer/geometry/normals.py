@@ -6,9 +6,7 @@ largest adjacent cell's normal.
 
 from __future__ import annotations
 
-
 import numpy as np
-
 
 # Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
 # at the scene origin's distance) are one node.
@@ -19,9 +17,9 @@ DEGENERATE_AREA = 1e-14
 CANCELLED = 1e-6
 
 
-
-def _unit_columns(nodes: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _unit_columns(
+    nodes: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cell normal components and doubled areas from corner index columns (degenerate -> 0).
 
     Column arrays and np.take: gathers of one coordinate at a time stay in cache, which makes
@@ -102,7 +100,9 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
     return remap[label], int(present.sum())
 
 
-def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+def node_normals(
+    nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None
+) -> np.ndarray:
     """The lecture's node normal: normalised mean of the adjacent unit cell normals.
 
     Degenerate cells are left out. Where the mean cancels (double-sided sheets, opposite-wound
@@ -151,5 +151,3 @@ def node_normals(nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None
 
 
 # --------------------------------------------------------------------------- loading
-
-

@@ -18,10 +18,22 @@ import numpy as np
 from viewer.errors import MeshError
 
 _TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 _FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 STRIP_ELEMENT = "tristrips"
@@ -80,8 +92,9 @@ def _xyz(columns: dict[str, np.ndarray], path: Path) -> np.ndarray:
         raise MeshError(f"{path}: the PLY vertex element has no x, y, z properties") from None
 
 
-def _strips_binary(data: bytes, order: str, elements: list[_Element], offset: int,
-                   path: Path) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
+def _strips_binary(
+    data: bytes, order: str, elements: list[_Element], offset: int, path: Path
+) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
     """Walk the body: fixed-size elements are read or skipped in one step, list rows one by
     one. Returns the vertex positions (if fixed-size) and the strips (None: no strips)."""
     pos = offset
@@ -120,8 +133,9 @@ def _strips_binary(data: bytes, order: str, elements: list[_Element], offset: in
     return nodes, None
 
 
-def _strips_ascii(data: bytes, elements: list[_Element], offset: int,
-                  path: Path) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
+def _strips_ascii(
+    data: bytes, elements: list[_Element], offset: int, path: Path
+) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
     tokens = data[offset:].split()
     pos = 0
     nodes = None
@@ -130,7 +144,7 @@ def _strips_ascii(data: bytes, elements: list[_Element], offset: int,
         if all(p.count_dtype is None for p in el.properties) and not is_strip:
             k = len(el.properties)
             if el.name == "vertex":
-                block = tokens[pos:pos + el.count * k]
+                block = tokens[pos : pos + el.count * k]
                 if len(block) < el.count * k:
                     raise MeshError(f"{path}: truncated PLY: the vertex element ends early")
                 try:
@@ -149,14 +163,15 @@ def _strips_ascii(data: bytes, elements: list[_Element], offset: int,
                 try:
                     n = int(tokens[pos])
                 except (IndexError, ValueError):
-                    raise MeshError(f"{path}: truncated or malformed PLY {el.name} element") \
-                        from None
+                    raise MeshError(
+                        f"{path}: truncated or malformed PLY {el.name} element"
+                    ) from None
                 pos += 1
                 if n < 0 or pos + n > len(tokens):
                     raise MeshError(f"{path}: truncated PLY: the {el.name} element ends early")
                 if is_strip and p.name == "vertex_indices":
                     try:
-                        rows.append(np.array(tokens[pos:pos + n], dtype=np.int64))
+                        rows.append(np.array(tokens[pos : pos + n], dtype=np.int64))
                     except ValueError:
                         raise MeshError(f"{path}: non-integer index in the PLY strips") from None
                 pos += n

@@ -29,8 +29,9 @@ STRAIGHT = 1e-12
 MAX_CORNERS = 256
 
 
-def _runs(cells: np.ndarray, min_cells: int = 3,
-          nodes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _runs(
+    cells: np.ndarray, min_cells: int = 3, nodes: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Chained fan ranges; with `nodes`, a chain is also cut where the next cell leaves the
     previous one's plane (the next face, starting at the same corner, is not this polygon)."""
     empty = np.zeros(0, np.int64)
@@ -54,7 +55,7 @@ def _runs(cells: np.ndarray, min_cells: int = 3,
 
 def fan_runs(cells: np.ndarray, min_cells: int = 3) -> list[tuple[int, int]]:
     """[start, stop) ranges of consecutive cells chained as a fan of at least `min_cells`."""
-    return [(int(a), int(b)) for a, b in zip(*_runs(cells, min_cells))]
+    return [(int(a), int(b)) for a, b in zip(*_runs(cells, min_cells), strict=True)]
 
 
 def _polygon(cells: np.ndarray, start: int, stop: int) -> np.ndarray:
@@ -78,8 +79,10 @@ def _folded(nodes: np.ndarray, cells: np.ndarray) -> list[tuple[int, int, np.nda
     unit = np.divide(area, n[:, None], out=np.zeros_like(area), where=n[:, None] > 0)
     reach = np.maximum(np.linalg.norm(p1 - c, axis=1), np.linalg.norm(p2 - c, axis=1))
     size = np.maximum.reduceat(reach, offsets)
-    off = np.maximum(np.abs(np.einsum("ij,ij->i", p1 - c, unit[run_of])),
-                     np.abs(np.einsum("ij,ij->i", p2 - c, unit[run_of])))
+    off = np.maximum(
+        np.abs(np.einsum("ij,ij->i", p1 - c, unit[run_of])),
+        np.abs(np.einsum("ij,ij->i", p2 - c, unit[run_of])),
+    )
     planar = (np.maximum.reduceat(off, offsets) <= PLANAR * size) & (n > 0) & (size > 0)
     folded_cell = np.einsum("ij,ij->i", tri, area[run_of]) < -STRAIGHT * (size * size * n)[run_of]
     folded = np.logical_or.reduceat(folded_cell, offsets) & planar

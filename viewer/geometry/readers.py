@@ -16,6 +16,7 @@ from viewer.errors import MeshError, warn
 
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
 
+
 @dataclass
 class RawMesh:
     nodes: np.ndarray
@@ -125,8 +126,9 @@ def _file_colors(mesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None
     return None, None
 
 
-_OBJ_BAD_COLOR = re.compile(rb"^[ \t]*v(?:[ \t]+\S+){3}[ \t]+[^\n]*?(?:nan|inf)",
-                            re.MULTILINE | re.IGNORECASE)
+_OBJ_BAD_COLOR = re.compile(
+    rb"^[ \t]*v(?:[ \t]+\S+){3}[ \t]+[^\n]*?(?:nan|inf)", re.MULTILINE | re.IGNORECASE
+)
 
 
 def _raw_colors_nonfinite(mesh, path: Path) -> bool:
@@ -141,12 +143,21 @@ def _raw_colors_nonfinite(mesh, path: Path) -> bool:
         raw = getattr(mesh, "metadata", {}).get("_ply_raw") or {}
         for element in raw.values():
             data = element.get("data") if isinstance(element, dict) else None
-            items = data.items() if isinstance(data, dict) else (
-                [(n, data[n]) for n in data.dtype.names] if getattr(data, "dtype", None) is not
-                None and data.dtype.names else [])
+            items = (
+                data.items()
+                if isinstance(data, dict)
+                else (
+                    [(n, data[n]) for n in data.dtype.names]
+                    if getattr(data, "dtype", None) is not None and data.dtype.names
+                    else []
+                )
+            )
             for key, values in items:
-                if key in ("red", "green", "blue", "alpha", "r", "g", "b", "a") and \
-                        np.asarray(values).dtype.kind == "f" and not np.isfinite(values).all():
+                if (
+                    key in ("red", "green", "blue", "alpha", "r", "g", "b", "a")
+                    and np.asarray(values).dtype.kind == "f"
+                    and not np.isfinite(values).all()
+                ):
                     return True
     return False
 
@@ -201,8 +212,9 @@ def read_mesh(path: str | Path) -> RawMesh:
     except MemoryError:
         raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
     except OSError as e:  # unreadable after all (permissions changed, I/O error)
-        raise MeshError(f"{path}: cannot read the file ({e.strerror or e}); check that it is "
-                        "readable") from None
+        raise MeshError(
+            f"{path}: cannot read the file ({e.strerror or e}); check that it is readable"
+        ) from None
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
         if ext == ".obj":
             # trimesh gives up on a whole OBJ for one face with a bad index; we repair.
@@ -211,28 +223,36 @@ def read_mesh(path: str | Path) -> RawMesh:
         if strips is not None and strips.nodes is not None:
             return strips  # trimesh cannot size a binary `tristrips` element
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise MeshError(f"{path}: cannot parse the file ({msg}); check that it is a complete, "
-                        f"valid {ext.lstrip('.').upper()} file (re-export it)") from None
+        raise MeshError(
+            f"{path}: cannot parse the file ({msg}); check that it is a complete, "
+            f"valid {ext.lstrip('.').upper()} file (re-export it)"
+        ) from None
     nodes = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
     if nodes.ndim != 2 or (nodes.size and nodes.shape[1] != 3):
-        raise MeshError(f"{path}: nodes are not 3D points (shape {nodes.shape}); "
-                        "check the file is a valid mesh")
+        raise MeshError(
+            f"{path}: nodes are not 3D points (shape {nodes.shape}); check the file is a valid mesh"
+        )
     nodes = nodes.reshape(-1, 3)
     faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3), np.int64)))
     if faces.ndim != 2 or (faces.size and faces.shape[1] != 3):
-        raise MeshError(f"{path}: the faces could not be read (shape {faces.shape}): truncated "
-                        "or malformed file; re-export it")
+        raise MeshError(
+            f"{path}: the faces could not be read (shape {faces.shape}): truncated "
+            "or malformed file; re-export it"
+        )
     faces = faces.astype(np.int64, copy=False).reshape(-1, 3)
     if len(faces) == 0 and ext == ".ply":
         strips = _strip_mesh(path, nodes)
         if strips is not None:
             return strips
     if mesh is None or not hasattr(mesh, "faces"):
-        raise MeshError(f"{path}: holds no cells (faces), only points or lines; nothing to "
-                        "draw (export it with faces)")
+        raise MeshError(
+            f"{path}: holds no cells (faces), only points or lines; nothing to "
+            "draw (export it with faces)"
+        )
     node_colors, cell_colors = _file_colors(mesh, path)
-    bad_colors = (node_colors is not None or cell_colors is not None) and \
-        _raw_colors_nonfinite(mesh, path)
+    bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
+        mesh, path
+    )
     file_normals = None
     try:
         # The cache's own dict: `in mesh._cache` first re-hashes every array (0.1 s at 1M cells).
@@ -295,8 +315,11 @@ def _read_obj_plain(path: Path) -> RawMesh:
     node_colors = None
     if nodes and all(len(c) == 3 for c in colors):
         node_colors = np.clip(np.asarray(colors, np.float32), 0.0, 1.0)
-    return RawMesh(np.asarray(nodes, np.float64).reshape(-1, 3),
-                   np.asarray(cells, np.int64).reshape(-1, 3), node_colors, None, None,
-                   node_colors is not None and not np.isfinite(node_colors).all())
-
-
+    return RawMesh(
+        np.asarray(nodes, np.float64).reshape(-1, 3),
+        np.asarray(cells, np.int64).reshape(-1, 3),
+        node_colors,
+        None,
+        None,
+        node_colors is not None and not np.isfinite(node_colors).all(),
+    )

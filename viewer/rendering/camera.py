@@ -40,8 +40,11 @@ class View:
 
     def view_matrix(self, origin: np.ndarray | None = None) -> np.ndarray:
         """World (relative to `origin`) -> eye space, float64."""
-        return look_at(self.eye - (origin if origin is not None else 0.0),
-                       self.target - (origin if origin is not None else 0.0), self.up)
+        return look_at(
+            self.eye - (origin if origin is not None else 0.0),
+            self.target - (origin if origin is not None else 0.0),
+            self.up,
+        )
 
     def projection_matrix(self) -> np.ndarray:
         if self.projection == "orthographic":
@@ -60,12 +63,17 @@ def orthonormal_up(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """`up` made perpendicular to `forward`; if they are parallel, a fallback axis is used."""
     u = up - forward * float(np.dot(up, forward))
     if np.linalg.norm(u) <= 1e-9 * np.linalg.norm(up):
-        for axis in (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]),
-                     np.array([1.0, 0.0, 0.0])):
+        for axis in (
+            np.array([0.0, 1.0, 0.0]),
+            np.array([0.0, 0.0, 1.0]),
+            np.array([1.0, 0.0, 0.0]),
+        ):
             u = axis - forward * float(np.dot(axis, forward))
             if np.linalg.norm(u) > 0.5:
-                warn("camera: up is parallel to the view direction; using "
-                     f"[{axis[0]:g}, {axis[1]:g}, {axis[2]:g}] instead")
+                warn(
+                    "camera: up is parallel to the view direction; using "
+                    f"[{axis[0]:g}, {axis[1]:g}, {axis[2]:g}] instead"
+                )
                 break
     return u / np.linalg.norm(u)
 
@@ -124,7 +132,11 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
         raise SceneError("camera: the image size must be positive")
     radius = float(radius) if radius > 0 else 1.0
     up = _unit(np.asarray(cam.up, np.float64), "up")
-    target = np.asarray(cam.target, np.float64) if cam.target is not None else np.asarray(centre, np.float64)
+    target = (
+        np.asarray(cam.target, np.float64)
+        if cam.target is not None
+        else np.asarray(centre, np.float64)
+    )
     fov = float(cam.fov)
     if not 0.0 < fov < 180.0:
         raise SceneError(f"camera: fov must be in (0, 180) degrees, got {fov:g}")
@@ -137,8 +149,10 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
         eye = target + default_direction(up) * dist
     if np.array_equal(eye, target) or not np.linalg.norm(eye - target) > 0:
         if cam.eye is None:
-            raise SceneError("camera: the target is too far out to place the eye from "
-                             "(float64 cannot separate them)")
+            raise SceneError(
+                "camera: the target is too far out to place the eye from "
+                "(float64 cannot separate them)"
+            )
         raise SceneError("camera: eye equals target; the view direction is undefined")
     forward = (target - eye) / np.linalg.norm(target - eye)
     up = orthonormal_up(forward, up)
@@ -161,10 +175,22 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
     else:
         # The orthographic framing shows what the perspective framing shows at the target.
         dist_t = float(np.linalg.norm(target - eye))
-        height = 2.0 * FRAME_MARGIN * radius / min(1.0, aspect) if cam.eye is None else \
-            2.0 * dist_t * math.tan(half_v)
-    return View(eye=eye, target=target, up=up, fov=fov, projection=cam.projection,
-                near=float(near), far=float(far), height=height, aspect=aspect)
+        height = (
+            2.0 * FRAME_MARGIN * radius / min(1.0, aspect)
+            if cam.eye is None
+            else 2.0 * dist_t * math.tan(half_v)
+        )
+    return View(
+        eye=eye,
+        target=target,
+        up=up,
+        fov=fov,
+        projection=cam.projection,
+        near=float(near),
+        far=float(far),
+        height=height,
+        aspect=aspect,
+    )
 
 
 def default_lights(view: View) -> tuple[Light, ...]:

@@ -48,16 +48,31 @@ class _OSMesaLoader:
             raise BackendError("OSMesa: libOSMesa not found; install libosmesa6 (Debian/Ubuntu)")
         lib.OSMesaCreateContextAttribs.restype = ctypes.c_void_p
         lib.OSMesaCreateContextAttribs.argtypes = [ctypes.POINTER(ctypes.c_int), ctypes.c_void_p]
-        lib.OSMesaMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint,
-                                          ctypes.c_int, ctypes.c_int]
+        lib.OSMesaMakeCurrent.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_uint,
+            ctypes.c_int,
+            ctypes.c_int,
+        ]
         lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
         lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
         lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
         attrs = (ctypes.c_int * 13)(
-            self.OSMESA_FORMAT, self.OSMESA_RGBA, self.OSMESA_DEPTH_BITS, 24,
-            self.OSMESA_PROFILE, self.OSMESA_CORE_PROFILE,
-            self.OSMESA_MAJOR, GL_REQUIRE // 100, self.OSMESA_MINOR, GL_REQUIRE % 100 // 10,
-            0, 0, 0)
+            self.OSMESA_FORMAT,
+            self.OSMESA_RGBA,
+            self.OSMESA_DEPTH_BITS,
+            24,
+            self.OSMESA_PROFILE,
+            self.OSMESA_CORE_PROFILE,
+            self.OSMESA_MAJOR,
+            GL_REQUIRE // 100,
+            self.OSMESA_MINOR,
+            GL_REQUIRE % 100 // 10,
+            0,
+            0,
+            0,
+        )
         handle = lib.OSMesaCreateContextAttribs(attrs, None)
         if not handle:
             raise BackendError("OSMesa: cannot create an OpenGL 3.3 core context")
@@ -95,8 +110,9 @@ def osmesa():
     except Exception as e:
         loader.release()
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise BackendError(f"OSMesa: moderngl cannot use the context ({first}); "
-                           "install libosmesa6 (Debian/Ubuntu)") from None
+        raise BackendError(
+            f"OSMesa: moderngl cannot use the context ({first}); install libosmesa6 (Debian/Ubuntu)"
+        ) from None
     ctx.extra = {"osmesa_loader": loader}
     return ctx
 

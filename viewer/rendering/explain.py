@@ -35,8 +35,7 @@ def active_uniforms(prog) -> list[str]:
         member = prog[name]
         if isinstance(member, moderngl.Uniform):
             n = member.array_length
-            names.append(f"{name}[{n}]" if n > 1 or name.startswith(("u_dir", "u_point"))
-                         else name)
+            names.append(f"{name}[{n}]" if n > 1 or name.startswith(("u_dir", "u_point")) else name)
     return sorted(names)
 
 
@@ -61,17 +60,24 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
 
     r = scene.render
     frames = [resolve_frame(scene, loaded, m) for m in methods]
-    what = _shown(scene.source) if scene.source else (
-        _shown(scene.meshes[0].path) if len(scene.meshes) == 1 else "the scene")
+    what = (
+        _shown(scene.source)
+        if scene.source
+        else (_shown(scene.meshes[0].path) if len(scene.meshes) == 1 else "the scene")
+    )
     lines = [f"plan for {what}:"]
     samples = f"{r.samples}x MSAA" if r.samples > 1 else "no MSAA"
-    lines.append(f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
-                 f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}")
-    for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries)):
+    lines.append(
+        f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
+        f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}"
+    )
+    for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries, strict=True)):
         colours = "node colours" if geo.node_colors is not None else "no node colours"
-        lines.append(f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, "
-                     f"{len(geo.cells):,} cells, {colours})")
-    for m, frame in zip(methods, frames):
+        lines.append(
+            f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, "
+            f"{len(geo.cells):,} cells, {colours})"
+        )
+    for m, frame in zip(methods, frames, strict=True):
         for i, plan in enumerate(renderer.plan(loaded, frame)):
             lines.append(f"  program {m} (mesh {i}): {_defines(plan.key.defines)}")
             lines.append(f"    attributes: {', '.join(plan.attributes)}")
@@ -92,9 +98,11 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
     n = len(renderer.programs.compiled)
     lines.append(f"  programs compiled: {n} ({len(set(renderer.programs.compiled))} distinct)")
     if renderer.freeze_after:
-        lines.append(f"  values compiled in: {len(renderer.programs.frozen_compiled)} "
-                     "program(s); material and light values are uniforms until a mesh is "
-                     f"drawn {renderer.freeze_after} times in a row with them unchanged")
+        lines.append(
+            f"  values compiled in: {len(renderer.programs.frozen_compiled)} "
+            "program(s); material and light values are uniforms until a mesh is "
+            f"drawn {renderer.freeze_after} times in a row with them unchanged"
+        )
     else:
         lines.append("  values compiled in: never (freeze_after = 0)")
     t = renderer.timings
@@ -105,8 +113,10 @@ def explain(renderer, loaded, scene, methods: list[str]) -> str:
             accounted += t[stage]
             lines.append(f"    {stage:<10} {1000 * t[stage]:9.2f}  {what}")
     if "total" in t:
-        lines.append(f"    {'other':<10} {1000 * (t['total'] - accounted):9.2f}  "
-                     "imports, GL context creation, framing")
+        lines.append(
+            f"    {'other':<10} {1000 * (t['total'] - accounted):9.2f}  "
+            "imports, GL context creation, framing"
+        )
         lines.append(f"    {'total':<10} {1000 * t['total']:9.2f}")
     return "\n".join(lines)
 

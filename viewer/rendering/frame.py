@@ -55,8 +55,9 @@ def _file_key(spec) -> tuple:
     return (str(p.resolve()), stamp, spec.transform, spec.normals, spec.material.file_colors)
 
 
-def load_scene_geometry(scene: Scene, cache: dict | None = None,
-                        timings: dict | None = None) -> Loaded:
+def load_scene_geometry(
+    scene: Scene, cache: dict | None = None, timings: dict | None = None
+) -> Loaded:
     """Load (or reuse) each mesh of the scene in world space."""
     t0 = time.perf_counter()
     geos, keys = [], []
@@ -65,8 +66,12 @@ def load_scene_geometry(scene: Scene, cache: dict | None = None,
         geo = cache.get(key) if cache is not None else None
         if geo is None:
             m = None if spec.transform.is_identity else spec.transform.matrix()
-            geo = load_geometry(spec.path, m, use_file_colors=spec.material.file_colors,
-                                file_normals=(spec.normals == "file"))
+            geo = load_geometry(
+                spec.path,
+                m,
+                use_file_colors=spec.material.file_colors,
+                file_normals=(spec.normals == "file"),
+            )
             if cache is not None:
                 cache[key] = geo
         geos.append(geo)
@@ -97,12 +102,25 @@ def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> F
 def resolved_scene(scene: Scene, frame: Frame) -> Scene:
     """The scene with its camera and lights made explicit: re-renders to the same pixels."""
     v = frame.view
-    camera = Camera(eye=tuple(map(float, v.eye)), target=tuple(map(float, v.target)),
-                    up=tuple(map(float, v.up)), fov=v.fov, projection=v.projection,
-                    near=v.near, far=v.far, height=v.height)
+    camera = Camera(
+        eye=tuple(map(float, v.eye)),
+        target=tuple(map(float, v.target)),
+        up=tuple(map(float, v.up)),
+        fov=v.fov,
+        projection=v.projection,
+        near=v.near,
+        far=v.far,
+        height=v.height,
+    )
     meshes = scene.meshes
     if frame.materials:
-        meshes = tuple(dataclasses.replace(m, material=mat)
-                       for m, mat in zip(scene.meshes, frame.materials))
-    return dataclasses.replace(scene, camera=camera, lights=tuple(frame.lights), meshes=meshes,
-                               render=dataclasses.replace(scene.render, shading=frame.shading))
+        meshes = tuple(
+            dataclasses.replace(m, material=mat) for m, mat in zip(scene.meshes, frame.materials, strict=True)
+        )
+    return dataclasses.replace(
+        scene,
+        camera=camera,
+        lights=tuple(frame.lights),
+        meshes=meshes,
+        render=dataclasses.replace(scene.render, shading=frame.shading),
+    )

@@ -57,9 +57,17 @@ def _squarings(n: float) -> int | None:
     return None
 
 
-def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambient: RGB, *,
-              has_node_colors: bool, orthographic: bool, terms: Terms = Terms(),
-              debug_nonfinite: bool = False) -> MeshPlan:
+def mesh_plan(
+    method: str,
+    material: Material,
+    lights: tuple[Light, ...],
+    ambient: RGB,
+    *,
+    has_node_colors: bool,
+    orthographic: bool,
+    terms: Terms = Terms(),
+    debug_nonfinite: bool = False,
+) -> MeshPlan:
     """Decide the defines and attributes for one mesh drawn with `method`."""
     left: list[str] = []
     colors = has_node_colors and material.file_colors
@@ -81,17 +89,30 @@ def mesh_plan(method: str, material: Material, lights: tuple[Light, ...], ambien
     if not lit:
         specular = diffuse = False
     defines: list[tuple[str, str]] = [(f"SHADING_{method.upper()}", "")]
-    why_ambient = _why(terms.ambient, ("ka = 0", material.ka > 0), ("Ca is zero", Ca_nz),
-                       ("Ia is zero", _nonzero(ambient)))
-    why_diffuse = _why(terms.diffuse, ("kd = 0", material.kd > 0), ("Cd is zero", Cd_nz),
-                       ("no light of non-zero intensity", bool(lit)))
-    why_specular = _why(terms.specular, ("ks = 0", material.ks > 0),
-                        ("Cs is zero", _nonzero(material.specular_color)),
-                        ("no light of non-zero intensity", bool(lit)))
-    for name, on, why in (("EMISSION", emission, _why(terms.emission, ("Ie is zero", emission))),
-                          ("AMBIENT", ambient_on, why_ambient),
-                          ("DIFFUSE", diffuse, why_diffuse),
-                          ("SPECULAR", specular, why_specular)):
+    why_ambient = _why(
+        terms.ambient,
+        ("ka = 0", material.ka > 0),
+        ("Ca is zero", Ca_nz),
+        ("Ia is zero", _nonzero(ambient)),
+    )
+    why_diffuse = _why(
+        terms.diffuse,
+        ("kd = 0", material.kd > 0),
+        ("Cd is zero", Cd_nz),
+        ("no light of non-zero intensity", bool(lit)),
+    )
+    why_specular = _why(
+        terms.specular,
+        ("ks = 0", material.ks > 0),
+        ("Cs is zero", _nonzero(material.specular_color)),
+        ("no light of non-zero intensity", bool(lit)),
+    )
+    for name, on, why in (
+        ("EMISSION", emission, _why(terms.emission, ("Ie is zero", emission))),
+        ("AMBIENT", ambient_on, why_ambient),
+        ("DIFFUSE", diffuse, why_diffuse),
+        ("SPECULAR", specular, why_specular),
+    ):
         if on:
             defines.append((f"HAS_{name}", ""))
             k = _squarings(material.n) if name == "SPECULAR" else None

@@ -16,7 +16,7 @@ import math
 import re
 from collections import OrderedDict
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cache
 from importlib.resources import files
 
 import numpy as np
@@ -34,12 +34,22 @@ PROGRAM_STAGES = {
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 # The uniforms that carry the scene's values (material, lights, the scene's extent), not the
 # camera's: these may be compiled in as constants. Each is declared on a line of its own.
-VALUE_UNIFORMS = ("u_base", "u_ka_Ia", "u_n", "u_dir_L", "u_dir_diffuse", "u_dir_specular",
-                  "u_point_pos", "u_point_diffuse", "u_point_specular", "u_tiny2")
+VALUE_UNIFORMS = (
+    "u_base",
+    "u_ka_Ia",
+    "u_n",
+    "u_dir_L",
+    "u_dir_diffuse",
+    "u_dir_specular",
+    "u_point_pos",
+    "u_point_diffuse",
+    "u_point_specular",
+    "u_tiny2",
+)
 FROZEN_LIMIT = 8  # programs with compiled-in values kept per context (least recently used go)
 
 
-@lru_cache(maxsize=None)
+@cache
 def read_shader(name: str) -> str:
     try:
         return files("viewer.shaders").joinpath(name).read_text(encoding="utf-8")
@@ -85,9 +95,11 @@ def expand(name: str, defines: tuple[tuple[str, str], ...]) -> Source:
 
 # Driver log lines that name a line of the source string: Mesa "0:84(15): error: ...",
 # NVIDIA "0(84) : error C1008: ...", AMD and others "ERROR: 0:84: ...".
-_ERR_LINE = (re.compile(r"^0:(\d+)\((\d+)\):\s*(.*)$"),
-             re.compile(r"^0\((\d+)\)()\s*:\s*(.*)$"),
-             re.compile(r"^(?:ERROR|WARNING):\s*0:(\d+)():\s*(.*)$"))
+_ERR_LINE = (
+    re.compile(r"^0:(\d+)\((\d+)\):\s*(.*)$"),
+    re.compile(r"^0\((\d+)\)()\s*:\s*(.*)$"),
+    re.compile(r"^(?:ERROR|WARNING):\s*0:(\d+)():\s*(.*)$"),
+)
 
 
 def translate_log(log: str, sources: dict[str, Source]) -> list[str]:
@@ -140,8 +152,9 @@ def glsl_value(v) -> str:
 
 
 def _declaration(name: str) -> re.Pattern:
-    return re.compile(rf"^(\s*)uniform\s+(\w+)\s+{name}\s*(\[\s*(\w+)\s*\])?\s*;(.*)$",
-                      re.MULTILINE)
+    return re.compile(
+        rf"^(\s*)uniform\s+(\w+)\s+{name}\s*(\[\s*(\w+)\s*\])?\s*;(.*)$", re.MULTILINE
+    )
 
 
 def freeze(text: str, constants: tuple[tuple[str, str], ...]) -> tuple[str, set[str]]:
@@ -149,10 +162,12 @@ def freeze(text: str, constants: tuple[tuple[str, str], ...]) -> tuple[str, set[
     (one line for one: the line map stays right). Returns the text and the names found."""
     found = set()
     for name, value in constants:
+
         def const(m: re.Match, name=name, value=value) -> str:
             indent, typ, array, size, rest = m.groups()
             init = f"{typ}[{size}]({value})" if array else value
             return f"{indent}const {typ} {name}{array or ''} = {init};{rest}"
+
         text, n = _declaration(name).subn(const, text)
         if n:
             found.add(name)
@@ -187,8 +202,9 @@ class ProgramKey:
 def value_items(values: dict[str, object], active) -> tuple[tuple[str, object], ...]:
     """The (name, value) pairs of the value uniforms a program keeps (`active`), in a fixed
     order: what freezing compiles in, and what must stay unchanged for it to."""
-    return tuple((name, values[name]) for name in VALUE_UNIFORMS
-                 if name in values and name in active)
+    return tuple(
+        (name, values[name]) for name in VALUE_UNIFORMS if name in values and name in active
+    )
 
 
 class ProgramCache:
@@ -231,8 +247,9 @@ class ProgramCache:
         except Exception as e:  # moderngl raises a plain Error with the driver's log
             lines = translate_log(str(e), srcs) or [str(e).strip() or type(e).__name__]
             head = "link" if "Linker" in str(e) else "compile"
-            raise ViewerError(f"GLSL {head} error in the {key.method} program: "
-                              + "; ".join(lines[:3])) from None
+            raise ViewerError(
+                f"GLSL {head} error in the {key.method} program: " + "; ".join(lines[:3])
+            ) from None
         if key.constants:
             self._frozen[key] = prog
             self.frozen_compiled.append(key)

@@ -102,8 +102,9 @@ class Renderer:
     one draw (a screenshot) never pays the extra compile. 0 turns it off.
     """
 
-    def __init__(self, ctx: moderngl.Context | None = None, backend: str = "auto",
-                 freeze_after: int = 2) -> None:
+    def __init__(
+        self, ctx: moderngl.Context | None = None, backend: str = "auto", freeze_after: int = 2
+    ) -> None:
         self._owns_ctx = ctx is None  # a context we made is ours to release
         if ctx is None:
             from viewer.rendering import contexts
@@ -131,8 +132,10 @@ class Renderer:
     def check_samples(self, samples: int) -> None:
         mx = int(self.ctx.max_samples)
         if samples > 1 and (samples > mx or samples & (samples - 1)):
-            raise SceneError(f"render.samples: {samples} is not supported by this context "
-                             f"(powers of two up to {mx}; 0 = off)")
+            raise SceneError(
+                f"render.samples: {samples} is not supported by this context "
+                f"(powers of two up to {mx}; 0 = off)"
+            )
 
     def target(self, width: int, height: int, samples: int) -> Target:
         key = (width, height, samples)
@@ -161,8 +164,13 @@ class Renderer:
             with naming(scene):
                 raise
 
-    def render(self, scene: Scene | str | Path | None = None, shading: str | None = None,
-               frame: Frame | None = None, **overrides: Any) -> np.ndarray:
+    def render(
+        self,
+        scene: Scene | str | Path | None = None,
+        shading: str | None = None,
+        frame: Frame | None = None,
+        **overrides: Any,
+    ) -> np.ndarray:
         """Scene, scene file, mesh file or None (the default scene) -> (H, W, 3) uint8, row 0
         at the top; (H, W, 4) when the background is "none". Keywords override the scene as
         the CLI's flags do (`size=(w, h)`, `samples`, `eye`, ...)."""
@@ -192,12 +200,20 @@ class Renderer:
     def plan(self, loaded: Loaded, frame: Frame) -> list[MeshPlan]:
         r = loaded.scene.render
         plans = []
-        for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries)):
+        for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries, strict=True)):
             material = frame.materials[i] if frame.materials else spec.material
-            plans.append(mesh_plan(frame.shading, material, frame.lights, loaded.scene.ambient,
-                                   has_node_colors=geo.node_colors is not None,
-                                   orthographic=frame.view.projection == "orthographic",
-                                   terms=frame.terms, debug_nonfinite=r.debug_nonfinite))
+            plans.append(
+                mesh_plan(
+                    frame.shading,
+                    material,
+                    frame.lights,
+                    loaded.scene.ambient,
+                    has_node_colors=geo.node_colors is not None,
+                    orthographic=frame.view.projection == "orthographic",
+                    terms=frame.terms,
+                    debug_nonfinite=r.debug_nonfinite,
+                )
+            )
         return plans
 
     def draw(self, loaded: Loaded, frame: Frame, fbo) -> None:
@@ -236,13 +252,14 @@ class Renderer:
             self.plans = self.plan(loaded, frame)
             per_mesh = []
             for i, plan in enumerate(self.plans):
-                material = (frame.materials[i] if frame.materials
-                            else loaded.scene.meshes[i].material)
+                material = (
+                    frame.materials[i] if frame.materials else loaded.scene.meshes[i].material
+                )
                 values = self._uniform_values(plan, material, frame, loaded)
                 values["u_mvp"] = mvp_b
                 per_mesh.append(values)
             self._memo = (loaded, frame, mvp_b, self.plans, per_mesh)
-        for i, (geo, plan, values) in enumerate(zip(loaded.geometries, self.plans, per_mesh)):
+        for i, (geo, plan, values) in enumerate(zip(loaded.geometries, self.plans, per_mesh, strict=True)):
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
             key = self._frozen_key(i, plan.key, prog, values)
@@ -260,12 +277,12 @@ class Renderer:
             self._overlays(loaded, mvp_b, r.wireframe, r.node_normals)
         ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
-        self.timings["draw"] = (self.timings.get("draw", 0.0)
-                                + time.perf_counter() - t_start - spent)
+        self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
 
     def _uniform_values(self, plan: MeshPlan, material, frame: Frame, loaded: Loaded) -> dict:
-        return uniform_values(plan.key.defines, material, frame, loaded.scene.ambient,
-                              loaded.origin, loaded.extent)
+        return uniform_values(
+            plan.key.defines, material, frame, loaded.scene.ambient, loaded.origin, loaded.extent
+        )
 
     def _frozen_key(self, i: int, key: ProgramKey, prog, values: dict) -> ProgramKey:
         """`key`, or its frozen variant once mesh i has been drawn `freeze_after` times in a
@@ -341,8 +358,9 @@ class Renderer:
         g.buffers[name] = buf
         g.counts[name] = data.size
         self.uploaded[f"{Path(geo.name).name}:{name}"] = data.nbytes
-        self.timings["upload"] = (self.timings.get("upload", 0.0)
-                                  + time.perf_counter() - t0 - t_normals)
+        self.timings["upload"] = (
+            self.timings.get("upload", 0.0) + time.perf_counter() - t0 - t_normals
+        )
         return buf
 
     def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog, key: ProgramKey):
@@ -351,8 +369,9 @@ class Renderer:
         vao = g.vaos.get(key)
         if vao is None:
             content = [(self._buffer(g, a), "3f", a) for a in plan.attributes if a in prog]
-            vao = self.ctx.vertex_array(prog, content, index_buffer=self._buffer(g, "cells"),
-                                        index_element_size=4)
+            vao = self.ctx.vertex_array(
+                prog, content, index_buffer=self._buffer(g, "cells"), index_element_size=4
+            )
             g.vaos[key] = vao
         return vao
 
@@ -368,8 +387,11 @@ class Renderer:
                 vao = g.vaos.get(key)
                 if vao is None:
                     vao = g.vaos[key] = self.ctx.vertex_array(
-                        prog, [(self._buffer(g, "a_pos"), "3f", "a_pos")],
-                        index_buffer=self._buffer(g, "edges"), index_element_size=4)
+                        prog,
+                        [(self._buffer(g, "a_pos"), "3f", "a_pos")],
+                        index_buffer=self._buffer(g, "edges"),
+                        index_element_size=4,
+                    )
                 prog["u_color"].value = WIRE_COLOR
                 prog["u_depth_bias"].value = 2e-4
                 vao.render(moderngl.LINES)
@@ -378,7 +400,8 @@ class Renderer:
                 vao = g.vaos.get(key)
                 if vao is None:
                     vao = g.vaos[key] = self.ctx.vertex_array(
-                        prog, [(self._buffer(g, "normal_lines"), "3f", "a_pos")])
+                        prog, [(self._buffer(g, "normal_lines"), "3f", "a_pos")]
+                    )
                 prog["u_color"].value = NORMAL_COLOR
                 prog["u_depth_bias"].value = 0.0
                 vao.render(moderngl.LINES)

@@ -14,8 +14,15 @@ def mat_bytes(m: np.ndarray) -> bytes:
     return np.ascontiguousarray(m.T, dtype="f4").tobytes()
 
 
-def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
-                   extent: float, lights: list[Light] | None = None) -> dict[str, object]:
+def uniform_values(
+    defines,
+    material,
+    frame: Frame,
+    ambient,
+    origin: np.ndarray,
+    extent: float,
+    lights: list[Light] | None = None,
+) -> dict[str, object]:
     """The program's uniforms for one mesh (`lights` in the order of the light arrays).
 
     Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
@@ -33,16 +40,20 @@ def uniform_values(defines, material, frame: Frame, ambient, origin: np.ndarray,
     ks_C = material.ks * f64(material.specular_color, np.float64)
     view = frame.view
     values: dict[str, object] = {
-        "u_base": tuple(base), "u_ka_Ia": tuple(material.ka * Ia), "u_n": material.n,
-        "u_eye": tuple(view.eye - origin), "u_to_viewer": tuple(-view.forward),
+        "u_base": tuple(base),
+        "u_ka_Ia": tuple(material.ka * Ia),
+        "u_n": material.n,
+        "u_eye": tuple(view.eye - origin),
+        "u_to_viewer": tuple(-view.forward),
         "u_tiny2": (1e-7 * extent) ** 2,
     }
     if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
         lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
     for kind, prefix in (("directional", "u_dir"), ("point", "u_point")):
         ls = [light for light in lights if light.type == kind]
-        if not ls or not int(d.get("NUM_DIR_LIGHTS" if kind == "directional"
-                                   else "NUM_POINT_LIGHTS", 0)):
+        if not ls or not int(
+            d.get("NUM_DIR_LIGHTS" if kind == "directional" else "NUM_POINT_LIGHTS", 0)
+        ):
             continue
         I = np.asarray([light.intensity for light in ls], np.float64)
         values[f"{prefix}_diffuse"] = (I * kd_C).astype("f4").tobytes()

@@ -55,7 +55,7 @@ def parse_color(value: Any, where: str, *, allow_above_one: bool = False) -> RGB
             m = _HSV.match(text)
             if not m:
                 raise SceneError(
-                    f"{where}: colour {value!r} is not [r, g, b], \"#rrggbb\" or \"hsv(h, s, v)\""
+                    f'{where}: colour {value!r} is not [r, g, b], "#rrggbb" or "hsv(h, s, v)"'
                 )
             try:
                 h, s, v = (float(g) for g in m.groups())

@@ -17,11 +17,20 @@ from viewer.scene.spec import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
 Vec3 = tuple[float, float, float]
 
 
-def apply_overrides(scene: Scene, *, shading: str | None = None, size: tuple[int, int] | None = None,
-                    samples: int | None = None, eye: Vec3 | None = None,
-                    target: Vec3 | None = None, up: Vec3 | None = None, fov: float | None = None,
-                    projection: str | None = None, background: Any = "keep",
-                    debug_nonfinite: bool | None = None) -> Scene:
+def apply_overrides(
+    scene: Scene,
+    *,
+    shading: str | None = None,
+    size: tuple[int, int] | None = None,
+    samples: int | None = None,
+    eye: Vec3 | None = None,
+    target: Vec3 | None = None,
+    up: Vec3 | None = None,
+    fov: float | None = None,
+    projection: str | None = None,
+    background: Any = "keep",
+    debug_nonfinite: bool | None = None,
+) -> Scene:
     """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
     render_kw: dict[str, Any] = {}
     if shading is not None:
@@ -38,16 +47,23 @@ def apply_overrides(scene: Scene, *, shading: str | None = None, size: tuple[int
             raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
         render_kw["samples"] = int(samples)
     if background != "keep":
-        render_kw["background"] = None if background in (None, "none") else \
-            parse_color(background, "background")
+        render_kw["background"] = (
+            None if background in (None, "none") else parse_color(background, "background")
+        )
     if projection is not None and projection not in PROJECTIONS:
-        raise SceneError(f"projection: expected one of {', '.join(PROJECTIONS)}, "
-                         f"got {projection!r}")
+        raise SceneError(
+            f"projection: expected one of {', '.join(PROJECTIONS)}, got {projection!r}"
+        )
     if debug_nonfinite is not None:
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
-    for k, v in (("eye", eye), ("target", target), ("up", up), ("fov", fov),
-                 ("projection", projection)):
+    for k, v in (
+        ("eye", eye),
+        ("target", target),
+        ("up", up),
+        ("fov", fov),
+        ("projection", projection),
+    ):
         if v is not None:
             cam_kw[k] = tuple(float(x) for x in v) if isinstance(v, (tuple, list)) else v
     if fov is not None and not 0.0 < float(fov) < 180.0:
@@ -81,8 +97,13 @@ def check_meshes(scene: Scene) -> None:
     """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
     for i, spec in enumerate(scene.meshes):
         p = Path(spec.path)
-        problem = "no such mesh file" if not p.exists() else \
-            "is a directory, not a mesh file" if p.is_dir() else None
+        problem = (
+            "no such mesh file"
+            if not p.exists()
+            else "is a directory, not a mesh file"
+            if p.is_dir()
+            else None
+        )
         if problem:
             key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
             where = f"{scene.source}: {key}: " if scene.source is not None else ""

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from viewer.scene.colors import RGB, parse_color
 from viewer.errors import SceneError
+from viewer.scene.colors import RGB, parse_color
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -151,8 +151,16 @@ class _Ctx:
             )
         return value
 
-    def number(self, value: Any, key: str, *, lo: float | None = None, lo_open: bool = False,
-               hi: float | None = None, hi_open: bool = False) -> float:
+    def number(
+        self,
+        value: Any,
+        key: str,
+        *,
+        lo: float | None = None,
+        lo_open: bool = False,
+        hi: float | None = None,
+        hi_open: bool = False,
+    ) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.err(key, f"expected a number, got {type(value).__name__} {value!r}")
         v = float(value)
@@ -177,8 +185,11 @@ class _Ctx:
         return value
 
     def vec3(self, value: Any, key: str) -> Vec3:
-        if (not isinstance(value, list) or len(value) != 3
-                or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in value)):
+        if (
+            not isinstance(value, list)
+            or len(value) != 3
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in value)
+        ):
             raise self.err(key, f"expected [x, y, z] of three numbers, got {value!r}")
         v = tuple(float(c) for c in value)
         if not all(math.isfinite(c) for c in v):
@@ -197,13 +208,31 @@ class _Ctx:
             raise SceneError(f"{self.file}: {e}") from None
 
 
-_MATERIAL_KEYS = {"ka", "kd", "ks", "n", "ambient_color", "diffuse_color", "specular_color",
-                  "emission", "file_colors"}
+_MATERIAL_KEYS = {
+    "ka",
+    "kd",
+    "ks",
+    "n",
+    "ambient_color",
+    "diffuse_color",
+    "specular_color",
+    "emission",
+    "file_colors",
+}
 _MESH_KEYS = {"path", "normals", "material", "transform"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "projection", "near", "far", "height"}
 _LIGHT_KEYS = {"type", "direction", "position", "intensity"}
-_RENDER_KEYS = {"shading", "width", "height", "background", "samples", "wireframe",
-                "node_normals", "cull_back", "debug_nonfinite"}
+_RENDER_KEYS = {
+    "shading",
+    "width",
+    "height",
+    "background",
+    "samples",
+    "wireframe",
+    "node_normals",
+    "cull_back",
+    "debug_nonfinite",
+}
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 MAX_SIZE = 16384
 
@@ -244,8 +273,9 @@ def _transform(c: _Ctx, t: dict, key: str) -> Transform:
     return Transform(**kw)
 
 
-def _mesh(c: _Ctx, t: dict, key: str, base_dir: Path, material: Material,
-          default_mesh: Path | None) -> MeshSpec:
+def _mesh(
+    c: _Ctx, t: dict, key: str, base_dir: Path, material: Material, default_mesh: Path | None
+) -> MeshSpec:
     t = c.table(t, key, _MESH_KEYS)
     if "path" not in t:
         if default_mesh is None:
@@ -261,8 +291,9 @@ def _mesh(c: _Ctx, t: dict, key: str, base_dir: Path, material: Material,
     kw: dict[str, Any] = {"path": path}
     if "normals" in t:
         kw["normals"] = c.choice(t["normals"], f"{key}.normals", ("node", "file"))
-    kw["material"] = _material(c, t["material"], f"{key}.material", material) if "material" in t \
-        else material
+    kw["material"] = (
+        _material(c, t["material"], f"{key}.material", material) if "material" in t else material
+    )
     if "transform" in t:
         kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
     return MeshSpec(**kw)
@@ -327,14 +358,19 @@ def _render(c: _Ctx, t: dict) -> Render:
     return Render(**kw)
 
 
-def parse_scene(data: dict, file: str = "<scene>", base_dir: Path | None = None,
-                default_mesh: Path | None = None) -> Scene:
+def parse_scene(
+    data: dict,
+    file: str = "<scene>",
+    base_dir: Path | None = None,
+    default_mesh: Path | None = None,
+) -> Scene:
     """Validate a TOML document (already parsed) into a Scene."""
     c = _Ctx(file)
     base_dir = base_dir or Path.cwd()
     c.table(data, "", _TOP_KEYS)
-    material = _material(c, data["material"], "material", Material()) if "material" in data \
-        else Material()
+    material = (
+        _material(c, data["material"], "material", Material()) if "material" in data else Material()
+    )
     raw = data.get("mesh")
     if raw is None:
         if default_mesh is None:
@@ -343,8 +379,9 @@ def parse_scene(data: dict, file: str = "<scene>", base_dir: Path | None = None,
     elif isinstance(raw, dict):
         meshes = (_mesh(c, raw, "mesh", base_dir, material, default_mesh),)
     elif isinstance(raw, list) and raw:
-        meshes = tuple(_mesh(c, m, f"mesh[{i}]", base_dir, material, default_mesh)
-                       for i, m in enumerate(raw))
+        meshes = tuple(
+            _mesh(c, m, f"mesh[{i}]", base_dir, material, default_mesh) for i, m in enumerate(raw)
+        )
     else:
         raise c.err("mesh", "expected a [mesh] table or [[mesh]] entries")
     kw: dict[str, Any] = {"meshes": meshes, "source": Path(file) if file != "<scene>" else None}

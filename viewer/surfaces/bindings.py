@@ -1,7 +1,7 @@
 """The window's bindings: ONE table of key, modifiers, command, group and doc.
 
-The window dispatches through `lookup`, `H` prints `help_text()`, and the README's key
-table is `markdown()` (`python -m viewer.bindings --markdown`; a test checks they agree).
+The window dispatches through `lookup`, `H` prints `help_text()`, and docs/window.md's key
+table is `markdown()` (`python -m viewer.surfaces.bindings --markdown`; a test checks they agree).
 Keys are the characters typed (so `+` is whatever key types a plus on the user's layout),
 or the names of keys that type nothing (Tab, Esc, F12); mouse rows are documentation for
 the gestures the window handles itself.
@@ -32,7 +32,9 @@ MOUSE = ("Left drag", "Right drag", "Shift+Left drag", "Scroll")
 BINDINGS: tuple[Binding, ...] = (
     Binding("F", "", "shading flat", "shading", "flat: the model once per cell, at its centre"),
     Binding("G", "", "shading gouraud", "shading", "Gouraud: once per node, colours interpolated"),
-    Binding("P", "", "shading phong", "shading", "Phong: node normals interpolated, once per pixel"),
+    Binding(
+        "P", "", "shading phong", "shading", "Phong: node normals interpolated, once per pixel"
+    ),
     Binding("Tab", "", "shading cycle", "shading", "cycle flat -> Gouraud -> Phong"),
     Binding("1", "", "term ambient", "terms", "toggle the ambient term ka Ca Ia"),
     Binding("2", "", "term diffuse", "terms", "toggle the diffuse term kd Cd max(N.L, 0)"),
@@ -53,8 +55,13 @@ BINDINGS: tuple[Binding, ...] = (
     Binding("Right drag", "", "camera pan", "camera", "pan"),
     Binding("Left drag", "Shift", "camera pan", "camera", "pan"),
     Binding("Scroll", "", "camera zoom", "camera", "zoom towards the target"),
-    Binding("S", "", "screenshot", "window",
-            "screenshot of the window to ./viewer-NNNN.png, its scene to ./viewer-NNNN.toml"),
+    Binding(
+        "S",
+        "",
+        "screenshot",
+        "window",
+        "screenshot of the window to ./viewer-NNNN.png, its scene to ./viewer-NNNN.toml",
+    ),
     Binding("F12", "", "screenshot", "window", "screenshot (as S)"),
     Binding("H", "", "help", "window", "print this table"),
     Binding("Esc", "", "quit", "window", "quit"),
@@ -98,7 +105,7 @@ def help_text() -> str:
 
 
 def markdown() -> str:
-    """The README's key table (generated from BINDINGS)."""
+    """The key table of docs/window.md (generated from BINDINGS)."""
     out = ["| Key | Group | Does |", "|---|---|---|"]
     for keys, g, doc in _merged():
         ks = ", ".join(f"`{k}`" for k in keys.split(", "))

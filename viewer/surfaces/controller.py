@@ -13,6 +13,7 @@ import dataclasses
 import math
 
 import numpy as np
+from pyrr import quaternion as quat
 
 from viewer.rendering import camera as cam
 from viewer.scene.spec import Camera
@@ -23,10 +24,9 @@ POLE_MARGIN = math.radians(0.5)  # the tilt stops this far from the up axis
 MIN_DISTANCE = 1e-4  # of the bounding radius
 
 
-def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues' rotation of v about the unit axis."""
-    c, s = math.cos(angle), math.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * float(np.dot(axis, v)) * (1.0 - c)
+def _turn(axis: np.ndarray, angle: float) -> np.ndarray:
+    """The rotation by `angle` about the unit `axis`, as a float64 quaternion (pyrr)."""
+    return quat.create_from_axis_rotation(axis, angle, dtype=np.float64)
 
 
 class Controller:
@@ -48,26 +48,39 @@ class Controller:
     def distance(self) -> float:
         return float(np.linalg.norm(self.view.eye - self.view.target))
 
-    def _make(self, eye: np.ndarray, target: np.ndarray, *, projection: str | None = None,
-              height: float | None = None, aspect: float | None = None) -> cam.View:
+    def _make(
+        self,
+        eye: np.ndarray,
+        target: np.ndarray,
+        *,
+        projection: str | None = None,
+        height: float | None = None,
+        aspect: float | None = None,
+    ) -> cam.View:
         v = self.view
         c = dataclasses.replace(
-            self.camera, eye=tuple(eye), target=tuple(target), up=tuple(self.world_up),
-            projection=projection or v.projection, height=v.height if height is None else height)
+            self.camera,
+            eye=tuple(eye),
+            target=tuple(target),
+            up=tuple(self.world_up),
+            projection=projection or v.projection,
+            height=v.height if height is None else height,
+        )
         self.view = cam.frame(c, self.centre, self.radius, v.aspect if aspect is None else aspect)
         return self.view
 
     def orbit(self, dx_px: float, dy_px: float) -> cam.View:
         """Drag the scene: right turns it right (the eye goes left), down shows its top."""
         v, up = self.view, self.world_up
-        offset = _rotate(v.eye - v.target, up, -dx_px * ORBIT_RAD_PER_PX)
+        turn = _turn(up, -dx_px * ORBIT_RAD_PER_PX)
+        offset = quat.apply_to_vector(turn, v.eye - v.target)
         cos_polar = float(np.dot(offset, up)) / float(np.linalg.norm(offset))
         polar = math.acos(max(-1.0, min(1.0, cos_polar)))
         new = max(POLE_MARGIN, min(math.pi - POLE_MARGIN, polar - dy_px * ORBIT_RAD_PER_PX))
         # cross(view up, offset) equals cross(world up, offset) and never vanishes.
-        axis = np.cross(_rotate(v.up, up, -dx_px * ORBIT_RAD_PER_PX), offset)
+        axis = np.cross(quat.apply_to_vector(turn, v.up), offset)
         if new != polar:
-            offset = _rotate(offset, axis / np.linalg.norm(axis), new - polar)
+            offset = quat.apply_to_vector(_turn(axis / np.linalg.norm(axis), new - polar), offset)
         return self._make(v.target + offset, v.target)
 
     def world_per_pixel(self, viewport_h: float) -> float:

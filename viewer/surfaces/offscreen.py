@@ -21,8 +21,9 @@ def _umask() -> int:
     return mask
 
 
-def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None = None,
-              compress_level: int = 6) -> Path:
+def write_png(
+    path: str | Path, image: np.ndarray, text: dict[str, str] | None = None, compress_level: int = 6
+) -> Path:
     """Write atomically: a temp file in the same folder, renamed over the target on success.
 
     `compress_level` is zlib's (lossless either way): `viewer shot` uses 1, about 2.5x faster
@@ -44,8 +45,9 @@ def write_png(path: str | Path, image: np.ndarray, text: dict[str, str] | None =
         raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "wb") as f:
-            Image.fromarray(np.ascontiguousarray(image), mode).save(f, format="PNG", pnginfo=info,
-                                                                compress_level=compress_level)
+            Image.fromarray(np.ascontiguousarray(image), mode).save(
+                f, format="PNG", pnginfo=info, compress_level=compress_level
+            )
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a PNG is as readable as any file
         os.replace(tmp, path)
     except BaseException as e:
@@ -76,14 +78,18 @@ def side_by_side(images: list[np.ndarray], labels: list[str]) -> np.ndarray:
     if c == 4:
         out[h:, :, 3] = 255
     for i, img in enumerate(images):
-        out[:h, i * w:(i + 1) * w] = img
+        out[:h, i * w : (i + 1) * w] = img
     strip = Image.fromarray(out[h:, :, :3].copy(), "RGB")
     draw = ImageDraw.Draw(strip)
     font = _font(16)
     for i, label in enumerate(labels):
         x0, y0, x1, y1 = draw.textbbox((0, 0), label, font=font)
-        draw.text((i * w + (w - (x1 - x0)) / 2 - x0, (LABEL_HEIGHT - (y1 - y0)) / 2 - y0),
-                  label, font=font, fill=(255, 255, 255))
+        draw.text(
+            (i * w + (w - (x1 - x0)) / 2 - x0, (LABEL_HEIGHT - (y1 - y0)) / 2 - y0),
+            label,
+            font=font,
+            fill=(255, 255, 255),
+        )
     out[h:, :, :3] = np.asarray(strip)
     return out
 

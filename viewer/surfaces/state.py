@@ -13,8 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from viewer.rendering import camera as cam
-from viewer.rendering.plan import Terms
 from viewer.rendering.frame import Frame
+from viewer.rendering.plan import Terms
 from viewer.scene.spec import SHADINGS, Light, Material, Scene
 
 TERM_NAMES = ("ambient", "diffuse", "specular", "emission")
@@ -37,14 +37,22 @@ class State:
     @classmethod
     def of(cls, scene: Scene) -> State:
         r = scene.render
-        return cls(shading=r.shading, materials=tuple(m.material for m in scene.meshes),
-                   wireframe=r.wireframe, node_normals=r.node_normals, cull_back=r.cull_back)
+        return cls(
+            shading=r.shading,
+            materials=tuple(m.material for m in scene.meshes),
+            wireframe=r.wireframe,
+            node_normals=r.node_normals,
+            cull_back=r.cull_back,
+        )
 
     def reloaded(self, scene: Scene) -> State:
         """A reload takes the file's meshes and materials and keeps the keyboard toggles."""
         n = len(scene.lights) if scene.lights is not None else 1
-        return dataclasses.replace(self, materials=tuple(m.material for m in scene.meshes),
-                                   light=self.light if self.light < n else -1)
+        return dataclasses.replace(
+            self,
+            materials=tuple(m.material for m in scene.meshes),
+            light=self.light if self.light < n else -1,
+        )
 
 
 def scene_lights(scene: Scene, view: cam.View) -> tuple[Light, ...]:
@@ -55,17 +63,26 @@ def scene_lights(scene: Scene, view: cam.View) -> tuple[Light, ...]:
 def frame(state: State, scene: Scene, view: cam.View) -> Frame:
     lights = scene_lights(scene, view)
     if state.light >= 0:
-        lights = lights[state.light:state.light + 1]
+        lights = lights[state.light : state.light + 1]
     if state.headlight:
         lights = (*lights, Light("directional", tuple(float(x) for x in view.forward), HEADLIGHT))
-    return Frame(view=view, lights=lights, shading=state.shading, terms=state.terms,
-                 materials=state.materials)
+    return Frame(
+        view=view,
+        lights=lights,
+        shading=state.shading,
+        terms=state.terms,
+        materials=state.materials,
+    )
 
 
 def render_scene(state: State, scene: Scene) -> Scene:
     """The scene with the overlay and culling toggles the renderer reads from `render`."""
-    r = dataclasses.replace(scene.render, wireframe=state.wireframe,
-                            node_normals=state.node_normals, cull_back=state.cull_back)
+    r = dataclasses.replace(
+        scene.render,
+        wireframe=state.wireframe,
+        node_normals=state.node_normals,
+        cull_back=state.cull_back,
+    )
     return dataclasses.replace(scene, render=r)
 
 
@@ -91,8 +108,9 @@ def snapshot(state: State, scene: Scene, view: cam.View, size: tuple[int, int]) 
     """The whole current state as a scene: `viewer shot` on its TOML gives the same pixels."""
     from viewer.rendering.frame import resolved_scene
 
-    f = dataclasses.replace(frame(state, scene, view), terms=Terms(),
-                            materials=baked_materials(state))
+    f = dataclasses.replace(
+        frame(state, scene, view), terms=Terms(), materials=baked_materials(state)
+    )
     s = resolved_scene(render_scene(state, scene), f)
     w, h = size
     return dataclasses.replace(s, render=dataclasses.replace(s.render, width=w, height=h))
@@ -119,7 +137,8 @@ def _term(name: str) -> Callable[[State], State]:
 
 def _materials(fn: Callable[[Material], dict]) -> Callable[[State], State]:
     return lambda s: dataclasses.replace(
-        s, materials=tuple(dataclasses.replace(m, **fn(m)) for m in s.materials))
+        s, materials=tuple(dataclasses.replace(m, **fn(m)) for m in s.materials)
+    )
 
 
 def _flag(name: str) -> Callable[[State], State]:
@@ -149,27 +168,36 @@ COMMANDS: dict[str, Callable[[State], State]] = {
 }
 # Commands that need more than the state: the light count, the controller, the window.
 LIGHT_COMMANDS = ("lights cycle",)
-CAMERA_COMMANDS = ("camera projection", "camera reset", "camera orbit", "camera pan",
-                   "camera zoom")
+CAMERA_COMMANDS = ("camera projection", "camera reset", "camera orbit", "camera pan", "camera zoom")
 WINDOW_COMMANDS = ("screenshot", "help", "quit")
 
 
-def describe(state: State, n_lights: int, frame_ms: float | None,
-             projection: str = "perspective") -> str:
+def describe(
+    state: State, n_lights: int, frame_ms: float | None, projection: str = "perspective"
+) -> str:
     """The window title: method, terms on, n, ks, lights, toggles, frame time."""
     t = state.terms
-    terms = "".join(c if on else "-" for c, on in
-                    zip("ADSE", (t.ambient, t.diffuse, t.specular, t.emission)))
+    terms = "".join(
+        c if on else "-" for c, on in zip("ADSE", (t.ambient, t.diffuse, t.specular, t.emission), strict=True)
+    )
     m = state.materials[0] if state.materials else Material()
     lights = "all" if state.light < 0 else f"{state.light + 1}/{n_lights}"
     lights = f"{lights} ({n_lights})" if state.light < 0 else lights
-    parts = [state.shading, f"terms {terms}", f"n {m.n:g}", f"ks {m.ks:g}",
-             f"lights {lights}{' +head' if state.headlight else ''}"]
-    for on, word in ((state.wireframe, "wire"), (state.node_normals, "normals"),
-                     (state.cull_back, "cull"), (projection == "orthographic", "ortho")):
+    parts = [
+        state.shading,
+        f"terms {terms}",
+        f"n {m.n:g}",
+        f"ks {m.ks:g}",
+        f"lights {lights}{' +head' if state.headlight else ''}",
+    ]
+    for on, word in (
+        (state.wireframe, "wire"),
+        (state.node_normals, "normals"),
+        (state.cull_back, "cull"),
+        (projection == "orthographic", "ortho"),
+    ):
         if on:
             parts.append(word)
     if frame_ms is not None:
         parts.append(f"{frame_ms:.1f} ms")
     return " | ".join(parts)
-

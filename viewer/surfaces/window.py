@@ -22,15 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.surfaces import bindings
-
-from viewer.surfaces import state as st
 from viewer.errors import ViewerError
+from viewer.surfaces import bindings
+from viewer.surfaces import state as st
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
-NO_DISPLAY = ("no display to open a window on{why}; render headless instead: "
-              "viewer shot SCENE -o out.png")
+NO_DISPLAY = (
+    "no display to open a window on{why}; render headless instead: viewer shot SCENE -o out.png"
+)
 
 _GL_READ_FRAMEBUFFER, _GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
 _GL_COLOR_BUFFER_BIT, _GL_NEAREST, _GL_BACK = 0x4000, 0x2600, 0x0405
@@ -77,8 +77,9 @@ class _Surface:
         self._bind(_GL_READ_FRAMEBUFFER, 0)
         self._read_buffer(_GL_BACK)
         self._pixel_store(_GL_PACK_ALIGNMENT, 1)
-        self._read_pixels(0, 0, w, h, _GL_RGBA if alpha else _GL_RGB, _GL_UNSIGNED_BYTE,
-                          out.ctypes.data)
+        self._read_pixels(
+            0, 0, w, h, _GL_RGBA if alpha else _GL_RGB, _GL_UNSIGNED_BYTE, out.ctypes.data
+        )
         return np.ascontiguousarray(out[::-1])
 
 
@@ -123,8 +124,10 @@ class Window:
         glfw.window_hint(glfw.SCALE_TO_MONITOR, False)
         self.win = glfw.create_window(r.width, r.height, "viewer", None, None)
         if not self.win:
-            raise ViewerError("cannot open an OpenGL 3.3 core window on this display; "
-                              "render headless instead: viewer shot SCENE -o out.png")
+            raise ViewerError(
+                "cannot open an OpenGL 3.3 core window on this display; "
+                "render headless instead: viewer shot SCENE -o out.png"
+            )
         glfw.make_context_current(self.win)
         fw, fh = glfw.get_framebuffer_size(self.win)
         if (fw, fh) != (r.width, r.height) and fw and fh:  # HiDPI: ask for framebuffer pixels
@@ -153,17 +156,19 @@ class Window:
     # ------------------------------------------------------------------ loading
 
     def _watched(self, scene) -> list[Path]:
-        paths = [Path(self.args.input)] if self.args.input and \
-            Path(self.args.input).suffix.lower() == ".toml" else []
+        paths = (
+            [Path(self.args.input)]
+            if self.args.input and Path(self.args.input).suffix.lower() == ".toml"
+            else []
+        )
         return paths + [Path(m.path) for m in scene.meshes]
 
     def _scene_from_disk(self):
-        from viewer.scene.overrides import apply_overrides
         from viewer.scene import spec as sc
+        from viewer.scene.overrides import apply_overrides
 
         a = self.args
-        return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size,
-                                   samples=a.samples)
+        return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size, samples=a.samples)
 
     def _start_load(self, scene=None) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
@@ -198,8 +203,11 @@ class Window:
         if err is not None:
             if self.loaded is None:
                 raise err  # the first load: nothing to show, exit 2 with the one line
-            why = str(err) if isinstance(err, ViewerError) else \
-                f"{self.watch[0]}: {type(err).__name__}: {err}"
+            why = (
+                str(err)
+                if isinstance(err, ViewerError)
+                else f"{self.watch[0]}: {type(err).__name__}: {err}"
+            )
             print(f"viewer show: error: {why}", file=sys.stderr, flush=True)
         else:
             first = self.loaded is None
@@ -209,9 +217,12 @@ class Window:
             if first:
                 from viewer.surfaces.controller import Controller
 
-                self.controller = Controller(scene.camera, loaded.centre, loaded.radius,
-                                             fw / fh if fw and fh else
-                                             scene.render.width / scene.render.height)
+                self.controller = Controller(
+                    scene.camera,
+                    loaded.centre,
+                    loaded.radius,
+                    fw / fh if fw and fh else scene.render.width / scene.render.height,
+                )
             else:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
@@ -345,8 +356,7 @@ class Window:
         else:
             self.controller.resize(fw / fh)
             frame = st.frame(self.state, self.scene, self.controller.view)
-            loaded = dataclasses.replace(self.loaded,
-                                         scene=st.render_scene(self.state, self.scene))
+            loaded = dataclasses.replace(self.loaded, scene=st.render_scene(self.state, self.scene))
             self.renderer.draw(loaded, frame, target.fbo)
         self.surface.present(target.resolve(), fw, fh)
         self.frame_ms = (time.perf_counter() - t0) * 1000.0  # draw and copy, not vsync
@@ -365,8 +375,8 @@ class Window:
         return f"viewer: {name} | {d}"
 
     def _screenshot(self, fw: int, fh: int) -> None:
-        from viewer.surfaces.offscreen import write_png
         from viewer.scene.spec import to_toml
+        from viewer.surfaces.offscreen import write_png
 
         alpha = self.scene.render.background is None
         img = self.surface.read(fw, fh, alpha)
@@ -394,11 +404,12 @@ def _require_display() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from viewer.scene.overrides import apply_overrides
     from viewer.scene import spec as sc
+    from viewer.scene.overrides import apply_overrides
 
-    scene = apply_overrides(sc.load(args.input), shading=args.shading, size=args.size,
-                                samples=args.samples)
+    scene = apply_overrides(
+        sc.load(args.input), shading=args.shading, size=args.size, samples=args.samples
+    )
     _require_display()
     try:
         import glfw

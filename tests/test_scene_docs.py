@@ -1,4 +1,4 @@
-"""The README's scene reference lists the true defaults: its TOML parses to the default scene."""
+"""The scene reference (docs/scene.md) lists the true defaults: its TOML parses to the default scene."""
 
 from __future__ import annotations
 
@@ -11,19 +11,19 @@ import pytest
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import Camera, Light, Material, Render, Transform, parse_scene, tomllib
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "scene.md"
 
 
 def _section() -> str:
-    text = README.read_text(encoding="utf-8")
+    text = PAGE.read_text(encoding="utf-8")
     m = re.search(r"<!-- BEGIN scene -->(.*?)<!-- END scene -->", text, re.DOTALL)
-    assert m, "README has no scene section"
+    assert m, "docs/scene.md has no scene section"
     return m.group(1)
 
 
 def test_reference_toml_is_the_defaults(tmp_path):
     block = re.search(r"```toml\n(.*?)```", _section(), re.DOTALL).group(1)
-    scene = parse_scene(tomllib.loads(block), "README.md", tmp_path)
+    scene = parse_scene(tomllib.loads(block), "docs/scene.md", tmp_path)
     (mesh,) = scene.meshes
     assert mesh.path == tmp_path / "bunny.ply" and mesh.normals == "node"
     assert mesh.material == Material() and mesh.transform == Transform()
@@ -33,12 +33,15 @@ def test_reference_toml_is_the_defaults(tmp_path):
     assert scene.lights[1] == Light("point", (2.0, 1.0, 3.0), (0.5, 0.5, 0.5))
 
 
-@pytest.mark.parametrize("text,expected", [
-    ("#cc4d33", (0xcc / 255, 0x4d / 255, 0x33 / 255)),
-    ("hsv(120, 0.5, 0.8)", colorsys.hsv_to_rgb(120 / 360, 0.5, 0.8)),
-    ("hsv(0, 0, 1)", (1.0, 1.0, 1.0)),
-    (0.5, (0.5, 0.5, 0.5)),
-])
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("#cc4d33", (0xCC / 255, 0x4D / 255, 0x33 / 255)),
+        ("hsv(120, 0.5, 0.8)", colorsys.hsv_to_rgb(120 / 360, 0.5, 0.8)),
+        ("hsv(0, 0, 1)", (1.0, 1.0, 1.0)),
+        (0.5, (0.5, 0.5, 0.5)),
+    ],
+)
 def test_colour_table_examples(text, expected):
     assert _section().count(str(text).split(",")[0]) >= 1
     assert parse_color(text, "c") == pytest.approx(expected, abs=1e-12)

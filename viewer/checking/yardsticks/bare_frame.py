@@ -7,6 +7,7 @@ directional light, two-sided, MSAA off. Prints {"flat": ms, ...}: median wall ti
 frame (clear, draw, ctx.finish()) re-rendered after warm-up.
 usage: python bare_frame.py MESH WIDTH HEIGHT [REPEATS]
 """
+
 import json
 import math
 import statistics
@@ -29,12 +30,25 @@ vec3 model(vec3 P, vec3 N) {
 """
 # The same model with the scene's numbers as uniforms, as a viewer that takes any material
 # must have them: separates what constant folding buys from any overhead of ours.
-MODEL_UNIFORMS = MODEL.replace(
-    "const vec3 L = vec3(0.57735027), Cd = vec3(0.8, 0.30196, 0.2), Ca = vec3(0.8, 0.3, 0.2);",
-    "uniform vec3 L, Cd, Ca; uniform float ka, kd, ks, shin;").replace("0.1 * Ca", "ka * Ca").replace(
-    "0.7 * Cd", "kd * Cd").replace("0.5 * pow", "ks * pow").replace("0.0), 32.0)", "0.0), shin)")
-UNIFORMS = {"L": (0.57735027,) * 3, "Cd": (0.8, 0.30196, 0.2), "Ca": (0.8, 0.3, 0.2), "ka": 0.1,
-            "kd": 0.7, "ks": 0.5, "shin": 32.0}
+MODEL_UNIFORMS = (
+    MODEL.replace(
+        "const vec3 L = vec3(0.57735027), Cd = vec3(0.8, 0.30196, 0.2), Ca = vec3(0.8, 0.3, 0.2);",
+        "uniform vec3 L, Cd, Ca; uniform float ka, kd, ks, shin;",
+    )
+    .replace("0.1 * Ca", "ka * Ca")
+    .replace("0.7 * Cd", "kd * Cd")
+    .replace("0.5 * pow", "ks * pow")
+    .replace("0.0), 32.0)", "0.0), shin)")
+)
+UNIFORMS = {
+    "L": (0.57735027,) * 3,
+    "Cd": (0.8, 0.30196, 0.2),
+    "Ca": (0.8, 0.3, 0.2),
+    "ka": 0.1,
+    "kd": 0.7,
+    "ks": 0.5,
+    "shin": 32.0,
+}
 H = "#version 330\n"
 
 
@@ -43,25 +57,36 @@ def shaders(MODEL: str) -> dict:
         "flat": {
             "vertex_shader": H + "in vec3 p; uniform mat4 mvp; out vec3 gp;"
             "void main() { gp = p; gl_Position = mvp * vec4(p, 1.0); }",
-            "geometry_shader": H + "layout(triangles) in; layout(triangle_strip, max_vertices = 3) out;"
-            "in vec3 gp[]; flat out vec3 I;" + MODEL + """
+            "geometry_shader": H
+            + "layout(triangles) in; layout(triangle_strip, max_vertices = 3) out;"
+            "in vec3 gp[]; flat out vec3 I;"
+            + MODEL
+            + """
 void main() {
     vec3 N = normalize(cross(gp[1] - gp[0], gp[2] - gp[0]));
     mat3 s = mat3(gl_in[0].gl_Position.xyw, gl_in[1].gl_Position.xyw, gl_in[2].gl_Position.xyw);
     vec3 c = model((gp[0] + gp[1] + gp[2]) / 3.0, determinant(s) < 0.0 ? -N : N);
     for (int i = 0; i < 3; ++i) { I = c; gl_Position = gl_in[i].gl_Position; EmitVertex(); }
 }""",
-            "fragment_shader": H + "flat in vec3 I; out vec4 o; void main() { o = vec4(clamp(I, 0.0, 1.0), 1.0); }"},
+            "fragment_shader": H
+            + "flat in vec3 I; out vec4 o; void main() { o = vec4(clamp(I, 0.0, 1.0), 1.0); }",
+        },
         "gouraud": {
-            "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 If; out vec3 Ib;" + MODEL +
-            "void main() { If = model(p, n); Ib = model(p, -n); gl_Position = mvp * vec4(p, 1.0); }",
+            "vertex_shader": H
+            + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 If; out vec3 Ib;"
+            + MODEL
+            + "void main() { If = model(p, n); Ib = model(p, -n); gl_Position = mvp * vec4(p, 1.0); }",
             "fragment_shader": H + "in vec3 If; in vec3 Ib; out vec4 o;"
-            "void main() { o = vec4(clamp(gl_FrontFacing ? If : Ib, 0.0, 1.0), 1.0); }"},
+            "void main() { o = vec4(clamp(gl_FrontFacing ? If : Ib, 0.0, 1.0), 1.0); }",
+        },
         "phong": {
             "vertex_shader": H + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 vp; out vec3 vn;"
             "void main() { vp = p; vn = n; gl_Position = mvp * vec4(p, 1.0); }",
-            "fragment_shader": H + "in vec3 vp; in vec3 vn; out vec4 o;" + MODEL +
-            "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), 0.0, 1.0), 1.0); }"},
+            "fragment_shader": H
+            + "in vec3 vp; in vec3 vn; out vec4 o;"
+            + MODEL
+            + "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), 0.0, 1.0), 1.0); }",
+        },
     }
 
 
@@ -82,8 +107,14 @@ def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
     d = 1.05 * r / math.sin(half)
     near, far = max(0.99 * (d - r), 1e-4 * 1.01 * (d + r)), 1.01 * (d + r)
     t = 1 / math.tan(math.radians(15.0))
-    mvp = np.array([[t * h / w, 0, 0, 0], [0, t, 0, 0],
-                    [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]])
+    mvp = np.array(
+        [
+            [t * h / w, 0, 0, 0],
+            [0, t, 0, 0],
+            [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
+            [0, 0, -1, 0],
+        ]
+    )
     mvp = mvp @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -d], [0, 0, 0, 1.0]])
     pos, nor = ctx.buffer((v - c).astype("f4")), ctx.buffer(nn.astype("f4"))
     idx = ctx.buffer(f.astype("u4"))
@@ -106,6 +137,7 @@ def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
             fbo.clear(0, 0, 0, 1)
             vao.render()
             ctx.finish()
+
         frames[method] = frame
     frames["fbo"] = fbo
     return frames
