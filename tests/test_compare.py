@@ -210,7 +210,10 @@ def test_gentle_gradient_shift_is_absorbed_at_the_area_level():
     # image; no pixel exceeds interior_level, so the displacement direction must be chosen at
     # area_level or the whole image becomes one "coherent area".
     x = np.arange(28, dtype=float)[None, :].repeat(40, axis=0)
-    img = lambda dx: np.repeat(np.rint(20 + 8 * (x + dx))[:, :, None], 3, 2).astype(np.uint8)
+
+    def img(dx: float) -> np.ndarray:
+        return np.repeat(np.rint(20 + 8 * (x + dx))[:, :, None], 3, 2).astype(np.uint8)
+
     res = compare(img(0.0), img(0.5))
     assert res.passed and res.direction[1] == 1 and res.max_diff == 4, res.summary()
     assert compare(img(0.0), img(0.5), area_level=5).largest_area == 0
@@ -273,7 +276,10 @@ def test_gentle_change_on_an_axis_gradient_is_an_area_not_lines():
         * np.clip((180 - y) / 20, 0, 1)
     )
     v = 60 + 0.3 * y
-    grey = lambda z: np.repeat(np.rint(z)[:, :, None], 3, 2).astype(np.uint8)
+
+    def grey(z: np.ndarray) -> np.ndarray:
+        return np.repeat(np.rint(z)[:, :, None], 3, 2).astype(np.uint8)
+
     res = compare(grey(v), grey(v - 3.0 * window))
     assert not res.passed and res.largest_area >= res.thresholds.area_pixels, res.summary()
     stripes = np.zeros((9, 40), bool)

@@ -2,8 +2,8 @@
 renders in every method without a non-finite pixel and with no covered pixel below the ambient
 floor (every term of the model is >= 0, so I >= ka*Ca*Ia), printing warning lines only where
 it is repaired or loses something; files with nothing to draw and unsupported formats are
-refused with one line and exit 2. The optional extra corpus (datapaths.shared_meshes(), when present)
-gets the same render-or-refuse check for files this copy does not have.
+refused with one line and exit 2. The optional extra corpus (datapaths.shared_meshes(), when
+present) gets the same render-or-refuse check for files this copy does not have.
 """
 
 from __future__ import annotations
@@ -172,7 +172,8 @@ def test_extra_corpus_files_render_or_are_refused_in_one_line(tmp_path, path):
     "name", ["bunny.ply", "chair_model.obj", "capsule.obj", "busted.STL", "teapot.stl"]
 )
 def test_node_normals_of_stiff_files_are_unit_and_finite(name):
-    """These files give trimesh NaN or zero node normals (tests/data/meshes/README.md): ours are all unit."""
+    """These files give trimesh NaN or zero node normals (tests/data/meshes/README.md); ours
+    are all unit."""
     geo = load_geometry(MESHES / name)
     n = geo.node_normals()
     assert np.isfinite(n).all()

@@ -55,7 +55,7 @@ RUN = [p for p in PAGES if any(not b[2].startswith("skip") for b in runnable(p))
 
 def test_every_page_has_runnable_blocks_and_only_known_marks():
     for page in PAGES:
-        for line, lang, mark, body in blocks(page):
+        for line, lang, mark, _body in blocks(page):
             if mark:
                 kind, _, arg = mark.partition(" ")
                 assert kind in ("skip", "exit"), f"{page.name}:{line}: unknown mark {mark!r}"

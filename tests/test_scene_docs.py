@@ -1,4 +1,5 @@
-"""The scene reference (docs/scene.md) lists the true defaults: its TOML parses to the default scene."""
+"""The scene reference (docs/scene.md) lists the true defaults: its TOML parses to the
+default scene."""
 
 from __future__ import annotations
 

@@ -141,7 +141,7 @@ class Viewer:
         if shift:
             self.xdo("keydown", "shift")
         self.xdo("mousedown", str(button))
-        for i in range(1, 5):
+        for _ in range(1, 5):
             self.xdo("mousemove_relative", "--", str(dx // 4), str(dy // 4))
         self.xdo("mouseup", str(button))
         if shift:
