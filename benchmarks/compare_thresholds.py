@@ -23,7 +23,7 @@ tests/test_compare.py imports `variants` from here, so the suite checks the same
 
 This is a research script, not part of the installed package: it derived the defaults of
 `viewer.checking.compare.Thresholds` and produced the tables and the margin plot of
-docs/compare.md ("Rerunning the derivation" there says how to repeat it and what to compare).
+docs/compare.md ("The protocol" there says how to repeat it and what each set is).
 It reads meshes from tests/data/meshes only, so it runs from a clean clone.
 """
 
@@ -481,7 +481,15 @@ def variants(
     shuffled = _write_mesh(
         folder / f"{name}-shuffled.ply", nodes, shuffle_cells(cells, seed), colors
     )
-    yield "triangle order", "benign", base, renderer.render(_with_mesh(scene, shuffled))
+    # Against the same cells re-written in file order: a rewrite keeps only nodes, cells and
+    # node colours, so a file's side files (capsule.obj's MTL colour) must not count here.
+    ordered = _write_mesh(folder / f"{name}-ordered.ply", nodes, cells, colors)
+    yield (
+        "triangle order",
+        "benign",
+        renderer.render(_with_mesh(scene, ordered)),
+        renderer.render(_with_mesh(scene, shuffled)),
+    )
     noise = np.random.default_rng(seed).integers(-1, 2, base.shape)
     yield "+-1 LSB noise", "benign", base, np.clip(base + noise, 0, 255).astype(np.uint8)
     yield "1/4 px pan", "benign", base, renderer.render(_jitter(scene, (0.25, 0.25), pan=True))
@@ -568,7 +576,7 @@ def collect(renderer, cases, folder: Path, cache: Path | None = None):
             z = np.load(f, allow_pickle=False)
             rows = [
                 (str(v), str(k), z[f"e{n}"], z[f"a{n}"])
-                for n, (v, k) in enumerate(zip(z["names"], z["kinds"]))
+                for n, (v, k) in enumerate(zip(z["names"], z["kinds"], strict=True))
             ]
         else:
             rows = list(
@@ -675,7 +683,7 @@ def plot(rows, t, path: Path) -> Path:
         "other shading",
     ]
     sets = list(dict.fromkeys(r[0] for r in rows))
-    colours = dict(zip(SET_NAMES, ("tab:gray", "tab:blue", "tab:orange", "tab:green")))
+    colours = dict(zip(SET_NAMES, ("tab:gray", "tab:blue", "tab:orange", "tab:green"), strict=True))
     floor = 0.01
     fig, ax = plt.subplots(figsize=(11, 4.8))
     rng = np.random.default_rng(0)
@@ -767,7 +775,8 @@ def main(argv: list[str] | None = None) -> int:
         vis, vis_area = visible(e, a)
         seen_by.append(vis_area >= MIN_HOLE_PIXELS)
         print(
-            f"{scene:<24} {vname:<18} {('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
+            f"{scene:<24} {vname:<18} "
+            f"{('pass' if res.passed else 'FAIL') + ('' if ok else '!!'):<8}"
             f" {vis:>6} {vis_area:>6} {res.max_diff:>4} {res.max_shifted_diff:>4} "
             f"{res.edge_pixels:>6} {res.interior_failing:>6} {100 * res.interior_share:>7.3f} "
             f"{res.max_interior_diff:>4} {res.largest_area:>6} {res.largest_blob:>5} "
@@ -781,13 +790,17 @@ def main(argv: list[str] | None = None) -> int:
         "cluster; blob: largest opened blob over blob_level; edge+/-: edge pixels over area_level\n"
         "above / below the range, off axis-aligned thin lines\n"
     )
-    rows = [(st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by)]
+    rows = [
+        (st, v, k, res, sb) for st, (_, v, k, res), sb in zip(of_set, results, seen_by, strict=True)
+    ]
     print(tables(rows, t) + "\n")
     if args.plot:
         print(f"plot: {plot(rows, t, args.plot)}\n")
     if heldout or args.no_sweep:
         seen = [
-            (s, v, k, res) for (s, v, k, res), sb in zip(results, seen_by) if k == "benign" or sb
+            (s, v, k, res)
+            for (s, v, k, res), sb in zip(results, seen_by, strict=True)
+            if k == "benign" or sb
         ]
         bad = [x for x in seen if x[3].passed != (x[2] == "benign")]
         print(
@@ -815,18 +828,19 @@ def main(argv: list[str] | None = None) -> int:
     ben = [x[3] for x in results if x[2] == "benign"]
     reg = [x for x in results if x[2] == "regression"]
     print("\nmargins of the defaults")
-    for label_, stat, limit, strict in (
+    for label_, stat, limit, _strict in (
         ("interior share %", lambda r: 100 * r.interior_share, 100 * t.outlier_share, False),
         ("interior cluster px", lambda r: r.largest_area, t.area_pixels, True),
         ("blob px", lambda r: r.largest_blob, t.blob_pixels, True),
     ):
         worst = max(ben, key=stat)
+        caught = [stat(x[3]) for x in reg if stat(x[3]) >= limit]
         print(
             f"  {label_:<20} benign max {stat(worst):8.3f}  limit {limit:8.3f}"
-            f"  regressions caught by it: min {min(stat(x[3]) for x in reg if stat(x[3]) >= limit) if any(stat(x[3]) >= limit for x in reg) else float('nan'):8.3f}"
+            f"  regressions caught by it: min {min(caught) if caught else float('nan'):8.3f}"
         )
     print("  each regression: how far over its nearest limit (1.0 = at the limit)")
-    for s, v, k, rr in reg:
+    for s, v, _k, rr in reg:
         print(f"    {s:<18} {v:<18} {margin(rr, t):7.1f}x")
     return 1 if wrong else 0
 

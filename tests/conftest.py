@@ -3,7 +3,9 @@
 - `renderer`: one headless GL context for the GPU tests of a session; a GPU test must leave
   no GL error behind (like moderngl's own suite).
 - Markers (see pyproject.toml): tests that use the `renderer` fixture are marked `gpu`
-  here, so `pytest -m "not gpu and not window"` runs the fast pure-Python tests alone.
+  here, so `pytest -m "not gpu and not window"` runs the fast pure-Python tests alone. The
+  marker stays true: a test that makes a GL context, or starts a rendering `viewer` command,
+  without the `gpu` marker fails.
 - Test data stays inside the repository: an audit hook sees every file a test opens, and a
   test that opens a data file (mesh, image, scene; datapaths.DATA_SUFFIXES) outside the
   repository and its temporary folders fails, unless it is marked `shared_corpus` (the
@@ -19,6 +21,8 @@ import pytest
 from datapaths import DATA_SUFFIXES, ROOT
 
 _OUTSIDE: list[str] = []  # data files opened outside the allowed folders, by the current test
+_GL: list[str] = []  # what made a GL context (or started a command that does), this test
+RENDERING = {"shot", "show", "accuracy", "bench"}  # the commands that make a context
 _ALLOWED: list[str] = [str(ROOT) + os.sep]
 
 
@@ -36,9 +40,12 @@ def _audit(event: str, args: tuple) -> None:
 def _subprocess_audit(event: str, args: tuple) -> None:
     """A path handed to a child process (viewer shot MESH ...) is a data read too."""
     if event == "subprocess.Popen" and len(args) > 1 and isinstance(args[1], (list, tuple)):
-        for a in args[1]:
-            if isinstance(a, (str, os.PathLike)):
-                _audit("open", (os.fspath(a),))
+        argv = [os.fspath(a) for a in args[1] if isinstance(a, (str, os.PathLike))]
+        for a in argv:
+            _audit("open", (a,))
+        words = [w for a in argv for w in str(a).split()]
+        if any(w in RENDERING for w in words) and any("viewer" in w for w in words):
+            _GL.append(" ".join(map(str, argv))[:120])
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -46,6 +53,16 @@ def pytest_configure(config: pytest.Config) -> None:
     _ALLOWED[:] = real
     sys.addaudithook(_audit)
     sys.addaudithook(_subprocess_audit)
+    from viewer.rendering import contexts
+
+    for name in ("egl", "osmesa"):  # every headless context goes through one of these two
+        made = getattr(contexts, name)
+
+        def recording(*a, _made=made, _name=name, **k):
+            _GL.append(f"contexts.{_name}()")
+            return _made(*a, **k)
+
+        setattr(contexts, name, recording)
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -58,6 +75,15 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if "renderer" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.gpu)
+
+
+@pytest.fixture(autouse=True)
+def _gpu_marker_is_true(request: pytest.FixtureRequest):
+    _GL.clear()
+    yield
+    used, _GL[:] = list(_GL), []
+    if used and not request.node.get_closest_marker("gpu"):
+        pytest.fail(f"uses OpenGL but is not marked gpu: {used[0]}")
 
 
 @pytest.fixture(autouse=True)

@@ -17,6 +17,8 @@ from viewer.checking import accuracy, exact
 from viewer.rendering import camera
 from viewer.scene.spec import Camera, Material
 
+pytestmark = pytest.mark.gpu  # runs viewer commands that make GL contexts
+
 
 def _view(surface, w=65, h=49):
     c, r = surface.bounds

@@ -19,6 +19,8 @@ import viewer
 from viewer.scene.spec import tomllib  # tomllib or, before 3.11, tomli
 from viewer.surfaces.offscreen import LABEL_HEIGHT
 
+pytestmark = pytest.mark.gpu  # runs viewer commands that make GL contexts
+
 VIEWER = Path(sys.executable).with_name("viewer")  # the console script of this environment
 SMALL = ["--size", "96x72", "--samples", "0"]
 

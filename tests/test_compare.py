@@ -380,6 +380,7 @@ def test_cli_json_and_diff_picture(tmp_path):
     assert tuple(overlay[7, 7]) == (0, 160, 255)  # the blob
 
 
+@pytest.mark.gpu
 def test_shot_reference_missing_writes_it_and_exits_1(tmp_path):
     ref, out = tmp_path / "ref.png", tmp_path / "out.png"
     args = ["shot", "-o", str(out), "--size", "160x120", "--samples", "0", "--reference", str(ref)]

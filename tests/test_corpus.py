@@ -107,6 +107,7 @@ def _refused_in_one_line(path, tmp_path, problem: str) -> None:
     assert "Traceback" not in r.stderr and not out.exists()
 
 
+@pytest.mark.gpu
 @pytest.mark.parametrize("name", sorted(REFUSED))
 def test_files_with_nothing_to_draw_are_refused_with_one_line_and_exit_2(tmp_path, name):
     with pytest.raises(MeshError) as e:
@@ -115,6 +116,7 @@ def test_files_with_nothing_to_draw_are_refused_with_one_line_and_exit_2(tmp_pat
     _refused_in_one_line(MESHES / name, tmp_path, REFUSED[name])
 
 
+@pytest.mark.gpu
 @pytest.mark.parametrize("name", UNSUPPORTED)
 def test_unsupported_formats_are_refused_with_one_line_and_exit_2(tmp_path, name):
     _refused_in_one_line(MESHES / name, tmp_path, "unsupported mesh format")
@@ -137,6 +139,7 @@ def _extra_corpus() -> list:
     ]
 
 
+@pytest.mark.gpu
 @pytest.mark.shared_corpus
 @pytest.mark.parametrize("path", _extra_corpus(), ids=lambda p: getattr(p, "name", "none"))
 def test_extra_corpus_files_render_or_are_refused_in_one_line(tmp_path, path):

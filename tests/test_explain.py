@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from datapaths import ASSETS, ROOT
 
+pytestmark = pytest.mark.gpu  # every test here renders
+
 STAGES = ("load", "normals", "upload", "compile", "draw", "read-back", "encode")
 
 

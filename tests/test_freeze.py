@@ -18,6 +18,8 @@ from viewer.rendering.frame import resolve_frame
 from viewer.rendering.programs import ProgramKey, freeze, glsl_float, glsl_value, value_items
 from viewer.rendering.renderer import Renderer
 
+pytestmark = pytest.mark.gpu  # every test here renders
+
 # --------------------------------------------------------------------------- text (no GPU)
 
 

@@ -564,6 +564,7 @@ def test_a_large_file_with_enough_memory_loads():
     assert len(load_geometry(MESHES / "ADIS16480.STL").cells) == 7436
 
 
+@pytest.mark.gpu
 @pytest.mark.parametrize("case", ["empty", "truncated", "unsupported", "directory"])
 def test_cli_refuses_with_exit_2_one_line_and_no_png(tmp_path, case):
     src = {

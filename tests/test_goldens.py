@@ -29,6 +29,8 @@ from viewer.checking.model import illuminate, to_pixels
 from viewer.rendering.frame import load_scene_geometry, resolve_frame
 from viewer.scene import spec as sc
 
+pytestmark = pytest.mark.gpu  # every test here renders
+
 W, H = 200, 150
 LIGHTS = (
     sc.Light("directional", (-1.0, -1.0, -1.0)),

@@ -24,6 +24,8 @@ from viewer.checking import reference as ref
 from viewer.rendering.camera import View
 from viewer.scene.spec import Light, Material
 
+pytestmark = pytest.mark.gpu  # every test here renders
+
 W, H = 200, 150
 BG = (0.1, 0.2, 0.3)
 LIMITS = {"flat": (0.6, 0.98), "gouraud": (0.25, 0.995), "phong": (0.25, 0.995)}

@@ -22,6 +22,8 @@ from viewer.checking.model import illuminate, to_pixels
 from viewer.rendering.camera import View
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
+pytestmark = pytest.mark.gpu  # every test here renders
+
 
 def _scene(
     path: Path,

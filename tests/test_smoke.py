@@ -4,7 +4,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from PIL import Image
+
+pytestmark = pytest.mark.gpu  # every test here renders
 
 
 def test_default_scene_renders(tmp_path):

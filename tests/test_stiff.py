@@ -771,6 +771,7 @@ def test_eye_almost_at_target_and_inside_the_mesh_stay_finite(renderer, tmp_path
     "args",
     [["--fov", "0"], ["--fov", "180"], ["--size", "0x10"], ["--eye", "0,0,0", "--target", "0,0,0"]],
 )
+@pytest.mark.gpu
 def test_cli_camera_errors_exit_2_with_one_line_and_no_png(tmp_path, args):
     path, _ = sphere_obj(tmp_path / "s.obj", 1)
     out = tmp_path / "o" / "x.png"

@@ -20,6 +20,8 @@ import pytest
 from datapaths import ROOT
 from PIL import Image
 
+pytestmark = [pytest.mark.window, pytest.mark.gpu]
+
 W, H = 320, 240
 # Material of the scene below: the largest green value without the specular term is
 # 255 * (ka Ca_g Ia + kd Cd_g max(N.L)) = 255 * (0.1 * 0.3 + 0.7 * 0.3) = 61.2.

@@ -19,10 +19,19 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from viewer.errors import ViewerError
+
+if TYPE_CHECKING:
+    from viewer.checking.exact import Sphere, Torus
+    from viewer.geometry.mesh import Geometry
+    from viewer.rendering.camera import View
+    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import Light, Scene
 
 METHODS = ("flat", "gouraud", "phong")
 KINDS = {"flat": "cells", "gouraud": "nodes", "phong": "fragments"}
@@ -122,7 +131,12 @@ def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: 
 
 
 def exact_image(
-    surface, view, lights, scene, width: int, height: int
+    surface: Sphere | Torus,
+    view: View,
+    lights: tuple[Light, ...],
+    scene: Scene,
+    width: int,
+    height: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The model per pixel on the true surface: (H, W, 3) uint8 and the coverage mask."""
     from viewer.checking import exact, model
@@ -149,7 +163,9 @@ class Timed:
     image: np.ndarray
 
 
-def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[str, Timed]:
+def time_frames(
+    r: Renderer, loaded: Loaded, frames: dict, repeats: int, warmup: int = 1
+) -> dict[str, Timed]:
     """Per method: median wall time of `repeats` draws (each ending in ctx.finish()) after
     `warmup`. The methods take turns frame by frame, so load from elsewhere on the machine
     falls on all of them alike."""
@@ -185,7 +201,7 @@ def time_frames(r, loaded, frames: dict, repeats: int, warmup: int = 1) -> dict[
 # --------------------------------------------------------------------------- the report
 
 
-def _loaded(scene, geo, centre, radius):
+def _loaded(scene: Scene, geo: Geometry, centre: np.ndarray, radius: float):
     from viewer.rendering.frame import Loaded
 
     return Loaded(
@@ -199,7 +215,17 @@ def _loaded(scene, geo, centre, radius):
 
 
 def _points(
-    r, scene, geo, centre, radius, frames, ref, ref_cov, surface, reference, repeats
+    r: Renderer,
+    scene: Scene,
+    geo: Geometry,
+    centre: np.ndarray,
+    radius: float,
+    frames: dict[str, Frame],
+    ref: np.ndarray,
+    ref_cov: np.ndarray,
+    surface: str,
+    reference: str,
+    repeats: int,
 ) -> list[dict]:
     loaded = _loaded(scene, geo, centre, radius)
     timed = time_frames(r, loaded, frames, repeats)
@@ -236,7 +262,7 @@ def _scene(width: int, height: int, mesh: str | None = None):
     return apply_overrides(s, size=(width, height), samples=0, background=None)
 
 
-def _frames(scene, centre, radius):
+def _frames(scene: Scene, centre: np.ndarray, radius: float):
     from viewer.rendering import camera
     from viewer.rendering.frame import Frame
 
@@ -250,7 +276,7 @@ def _frames(scene, centre, radius):
 
 
 def exact_report(
-    r, names: list[str], size: tuple[int, int], levels: int, repeats: int
+    r: Renderer, names: list[str], size: tuple[int, int], levels: int, repeats: int
 ) -> list[dict]:
     from viewer.checking.exact import SURFACES
     from viewer.geometry.mesh import Geometry
@@ -290,7 +316,7 @@ def exact_report(
     return records
 
 
-def subdivide(geo) -> tuple[object, str]:
+def subdivide(geo: Geometry) -> tuple[object, str]:
     """One Loop subdivision (4x cells, smoothed nodes); midpoint split where Loop fails."""
     from viewer.geometry.mesh import Geometry
 
@@ -313,7 +339,7 @@ def subdivide(geo) -> tuple[object, str]:
     return sub, how
 
 
-def mesh_report(r, path: str, size: tuple[int, int], repeats: int) -> list[dict]:
+def mesh_report(r: Renderer, path: str, size: tuple[int, int], repeats: int) -> list[dict]:
     from viewer.geometry.mesh import load_geometry
 
     w, h = size

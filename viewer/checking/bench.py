@@ -19,10 +19,15 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from viewer.errors import ViewerError
+
+if TYPE_CHECKING:
+    from viewer.rendering.frame import Frame
+    from viewer.rendering.renderer import Renderer
 
 BENCH_DIR = Path(__file__).resolve().parent / "yardsticks"
 CELLS = (1280, 81920, 1310720)
@@ -163,7 +168,7 @@ def _bare_frame_module():
     return mod
 
 
-def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
+def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     """Ours (viewer.api.Renderer.draw, the one draw path) and bare, interleaved per frame."""
     from viewer.rendering.frame import resolve_frame
     from viewer.scene.overrides import apply_overrides
@@ -180,10 +185,11 @@ def frames(r, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     for m in METHODS:
         frame = resolve_frame(scene, loaded, m)
 
-        def ours(frame=frame):
+        def ours(frame: Frame = frame) -> None:
             r.draw(loaded, frame, target.fbo)
 
-        def ours_uniform(frame=frame):  # values stay uniforms: as when they change each frame
+        def ours_uniform(frame: Frame = frame) -> None:
+            # values stay uniforms: as when they change each frame
             keep, r.freeze_after = r.freeze_after, 0
             try:
                 r.draw(loaded, frame, target.fbo)
@@ -272,14 +278,19 @@ def time_other(name: str, mesh: Path, size: tuple[int, int], repeats: int) -> fl
         sc.add(pyrender.PerspectiveCamera(yfov=np.radians(30)), pose=pose)
         sc.add(pyrender.DirectionalLight(), pose=pose)
         rnd = pyrender.OffscreenRenderer(w, h)
-        fn = lambda: rnd.render(sc)
+
+        def fn():
+            return rnd.render(sc)
     else:
         import f3d
 
         eng = f3d.Engine.create(True)
         eng.scene.add(str(mesh))
         eng.window.size = (w, h)
-        fn = lambda: eng.window.render_to_image()
+
+        def fn():
+            return eng.window.render_to_image()
+
     fn()
     ts = []
     for _ in range(repeats):
@@ -329,8 +340,8 @@ def report(records: list[dict]) -> str:
             lines.append(f"{rec['part']:<11} {n:>9,} cells {size:>9}: {rec['ms']:8.2f} ms")
     lines.append(
         "cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
-        "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: ctx.finish() included, "
-        "interleaved with the bare frames in one context; all medians.\n"
+        "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: "
+        "ctx.finish() included, interleaved with the bare frames in one context; all medians.\n"
         "bare: the material and light as GLSL constants (folded by the compiler); "
         "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
         "takes a material has them.\n"

@@ -43,6 +43,7 @@ import json
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -167,7 +168,7 @@ def load_image(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _as_image(x, what: str) -> np.ndarray:
+def _as_image(x: np.ndarray | str | Path, what: str) -> np.ndarray:
     if isinstance(x, (str, Path)):
         return load_image(x)
     a = np.asarray(x)
@@ -189,7 +190,10 @@ def _matched(e: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             f"actual is {a.shape[1]}x{a.shape[0]}"
         )
     if e.shape[2] != a.shape[2]:  # RGB equals RGBA with opaque alpha
-        opaque = lambda x: np.concatenate([x, np.full(x.shape[:2] + (1,), 255, np.uint8)], 2)
+
+        def opaque(x: np.ndarray) -> np.ndarray:
+            return np.concatenate([x, np.full(x.shape[:2] + (1,), 255, np.uint8)], 2)
+
         e, a = (opaque(e) if e.shape[2] == 3 else e), (opaque(a) if a.shape[2] == 3 else a)
     return e.astype(np.int16), a.astype(np.int16)
 
@@ -264,7 +268,10 @@ def _signed_outside(
     """(above, below): how far x(p) lies above / below y's range over the 2x2 block towards q,
     max over channels, both >= 0."""
     h, w = x.shape[1] - 2, x.shape[2] - 2
-    at = lambda p, dy, dx: p[:, 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+
+    def at(p: np.ndarray, dy: int, dx: int) -> np.ndarray:
+        return p[:, 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+
     lo = at(y, 0, 0).copy()
     hi = lo.copy()
     for dy, dx in {(qy, 0), (0, qx), (qy, qx)} - {(0, 0)}:
@@ -424,7 +431,10 @@ def _largest(mask: np.ndarray) -> tuple[int, np.ndarray]:
 
 
 def compare(
-    expected, actual, thresholds: Thresholds | None = None, **overrides: float
+    expected: np.ndarray | str | Path,
+    actual: np.ndarray | str | Path,
+    thresholds: Thresholds | None = None,
+    **overrides: float,
 ) -> CompareResult:
     """Judge `actual` against `expected` (arrays or paths). Different sizes: ViewerError."""
     t = thresholds or Thresholds()
@@ -562,7 +572,9 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
     )
 
 
-def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Path:
+def write_diff(
+    path: str | Path, expected: np.ndarray, actual: np.ndarray, result: CompareResult
+) -> Path:
     """Write the four-panel diff picture a person reads at a glance."""
     from viewer.surfaces.offscreen import write_png
 
@@ -573,7 +585,10 @@ def write_diff(path: str | Path, expected, actual, result: CompareResult) -> Pat
 
 
 def report_against(
-    ref_path: str | Path, image: np.ndarray, diff: str | Path | None = None, out=None
+    ref_path: str | Path,
+    image: np.ndarray,
+    diff: str | Path | None = None,
+    out: TextIO | None = None,
 ) -> int:
     """`viewer shot --reference`: compare a fresh render with REF; 0 same, 1 different."""
     out = out or sys.stdout

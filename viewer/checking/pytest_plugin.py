@@ -13,11 +13,15 @@ leaves NAME-actual.png, NAME-expected.png and NAME-diff.png in `--golden-artifac
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
+if TYPE_CHECKING:
+    import numpy as np
 
-def pytest_addoption(parser) -> None:
+
+def pytest_addoption(parser: pytest.Parser) -> None:
     g = parser.getgroup("viewer golden images")
     g.addoption(
         "--update-goldens",
@@ -54,13 +58,13 @@ class GoldenChecker:
     def __init__(self, folder: Path, artifacts: Path, update: bool) -> None:
         self.folder, self.artifacts, self.update = folder, artifacts, update
 
-    def _artifact(self, name: str, image) -> Path:
+    def _artifact(self, name: str, image: np.ndarray) -> Path:
         from viewer.surfaces.offscreen import write_png
 
         self.artifacts.mkdir(parents=True, exist_ok=True)
         return write_png(self.artifacts / name, image)
 
-    def __call__(self, image, name: str, **thresholds):
+    def __call__(self, image: np.ndarray, name: str, **thresholds):
         """Pass if `image` matches any baseline of `name`; return the matching CompareResult."""
         import numpy as np
 
@@ -116,7 +120,7 @@ class GoldenChecker:
 
 
 @pytest.fixture
-def assert_matches_golden(request) -> GoldenChecker:
+def assert_matches_golden(request: pytest.FixtureRequest) -> GoldenChecker:
     """assert_matches_golden(image, name, **thresholds): compare with golden/NAME*.png."""
     config = request.config
     opt = config.getoption("golden_dir")

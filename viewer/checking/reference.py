@@ -19,7 +19,7 @@ import numpy as np
 
 from viewer.checking.model import illuminate, to_pixels
 from viewer.rendering.camera import View
-from viewer.scene.spec import Light, Material
+from viewer.scene.spec import Light, Material, Scene
 
 RGB = tuple[float, float, float]
 PAIRS_PER_CHUNK = 1 << 21  # pixel x cell candidate pairs evaluated at once
@@ -237,7 +237,7 @@ def _shade_surface(
     view: View,
     s: Surface,
     ambient: RGB,
-    lights,
+    lights: tuple[Light, ...] | list[Light],
     shading: str,
     cell: np.ndarray,
     b1: np.ndarray,
@@ -317,7 +317,7 @@ def render(
     )
 
 
-def surfaces_for_scene(scene) -> list[Surface]:
+def surfaces_for_scene(scene: Scene) -> list[Surface]:
     """The scene's meshes in world space (read with viewer.geometry, normals not used)."""
     from viewer.geometry.mesh import load_geometry
 
@@ -376,7 +376,7 @@ def error_stats(image: np.ndarray, ref: ReferenceImage) -> dict[str, float]:
 
 
 def icosphere(
-    subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0)
+    subdivisions: int, radius: float = 1.0, centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
 ) -> tuple[np.ndarray, np.ndarray]:
     """trimesh's icosphere: 20 * 4**subdivisions cells, wound outwards."""
     import trimesh
@@ -400,7 +400,7 @@ def torus(
     b = np.arange(n_minor)[None, :]
     an, bn = (a + 1) % n_major, (b + 1) % n_minor
 
-    def idx(i, j):
+    def idx(i: np.ndarray, j: np.ndarray) -> np.ndarray:
         return np.broadcast_to(i * n_minor + j, (n_major, n_minor)).reshape(-1)
 
     q00, q10, q11, q01 = idx(a, b), idx(an, b), idx(an, bn), idx(a, bn)

@@ -9,10 +9,14 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from viewer.errors import MeshError, warn
+
+if TYPE_CHECKING:
+    import trimesh
 
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
 
@@ -96,7 +100,7 @@ def _check_binary_stl(path: Path, size: int) -> None:
     raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary); re-export it")
 
 
-def _file_colors(mesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+def _file_colors(mesh: trimesh.Trimesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Per-node or per-cell colours the file really carries (not trimesh's defaults)."""
     visual = getattr(mesh, "visual", None)
     kind = getattr(visual, "kind", None)
@@ -131,7 +135,7 @@ _OBJ_BAD_COLOR = re.compile(
 )
 
 
-def _raw_colors_nonfinite(mesh, path: Path) -> bool:
+def _raw_colors_nonfinite(mesh: trimesh.Trimesh, path: Path) -> bool:
     """NaN/inf in the colours as written: trimesh has already cast them to 0 (black)."""
     ext = path.suffix.lower()
     if ext == ".obj":

@@ -7,14 +7,18 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+from typing import TYPE_CHECKING
 
 from viewer.errors import BackendError
+
+if TYPE_CHECKING:
+    import moderngl
 
 BACKENDS = ("auto", "egl", "osmesa")
 GL_REQUIRE = 330
 
 
-def egl():
+def egl() -> moderngl.Context:
     """A surfaceless EGL context (Mesa's llvmpipe on a machine without a GPU)."""
     import moderngl
 
@@ -99,7 +103,7 @@ class _OSMesaLoader:
             self.handle = None
 
 
-def osmesa():
+def osmesa() -> moderngl.Context:
     """An OSMesa context (Mesa's software renderer, no display and no EGL needed)."""
     import moderngl
 
@@ -117,7 +121,7 @@ def osmesa():
     return ctx
 
 
-def create(backend: str = "auto"):
+def create(backend: str = "auto") -> moderngl.Context:
     """A headless context: EGL, or OSMesa when EGL is unavailable or asked for."""
     if backend not in BACKENDS:
         raise BackendError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
@@ -142,13 +146,13 @@ def _reason(e: BackendError) -> str:
     return str(e).split("; install", 1)[0]
 
 
-def from_window():
+def from_window() -> moderngl.Context:
     """The context of the current window (glfw made it current)."""
     import moderngl
 
     return moderngl.create_context(require=GL_REQUIRE)
 
 
-def describe(ctx) -> str:
+def describe(ctx: moderngl.Context) -> str:
     info = ctx.info
     return f"{info.get('GL_RENDERER', '?')} / {info.get('GL_VERSION', '?')}"

@@ -8,6 +8,14 @@ upload log, and the timings from its stage clocks.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import moderngl
+
+    from viewer.rendering.frame import Loaded
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import Light, Scene
 
 # Each stage of a shot and what its clock covers (renderer.timings, shot.py).
 STAGES = (
@@ -26,7 +34,7 @@ def _defines(defines: tuple[tuple[str, str], ...]) -> str:
     return " ".join(f"{k}={v}" if v else k for k, v in defines)
 
 
-def active_uniforms(prog) -> list[str]:
+def active_uniforms(prog: moderngl.Program) -> list[str]:
     """The uniforms the driver kept after compiling (arrays as name[length])."""
     import moderngl
 
@@ -39,7 +47,7 @@ def active_uniforms(prog) -> list[str]:
     return sorted(names)
 
 
-def _shown(path) -> str:
+def _shown(path: str | Path) -> str:
     """A path as the user would type it: relative to the working folder when inside it."""
     p = Path(path)
     try:
@@ -48,13 +56,13 @@ def _shown(path) -> str:
         return str(p)
 
 
-def _lights(scene, lights) -> str:
+def _lights(scene: Scene, lights: tuple[Light, ...]) -> str:
     n_dir = sum(1 for light in lights if light.type == "directional")
     kinds = f"{n_dir} directional, {len(lights) - n_dir} point"
     return kinds + (" (the default light over the eye's shoulder)" if scene.lights is None else "")
 
 
-def explain(renderer, loaded, scene, methods: list[str]) -> str:
+def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]) -> str:
     """The plan of the shot just rendered by `renderer` (call after rendering)."""
     from viewer.rendering.frame import resolve_frame
 

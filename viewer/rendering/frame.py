@@ -15,7 +15,7 @@ import numpy as np
 from viewer.geometry.mesh import Geometry, load_geometry
 from viewer.rendering import camera as cam
 from viewer.rendering.plan import Terms
-from viewer.scene.spec import Camera, Light, Scene
+from viewer.scene.spec import Camera, Light, MeshSpec, Scene
 
 
 @dataclass
@@ -45,7 +45,7 @@ class Frame:
     materials: tuple | None = None  # per-mesh Material override (window's n, ks keys)
 
 
-def _file_key(spec) -> tuple:
+def _file_key(spec: MeshSpec) -> tuple:
     p = Path(spec.path)
     try:
         st = p.stat()
@@ -115,7 +115,8 @@ def resolved_scene(scene: Scene, frame: Frame) -> Scene:
     meshes = scene.meshes
     if frame.materials:
         meshes = tuple(
-            dataclasses.replace(m, material=mat) for m, mat in zip(scene.meshes, frame.materials, strict=True)
+            dataclasses.replace(m, material=mat)
+            for m, mat in zip(scene.meshes, frame.materials, strict=True)
         )
     return dataclasses.replace(
         scene,

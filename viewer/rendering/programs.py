@@ -15,13 +15,18 @@ from __future__ import annotations
 import math
 import re
 from collections import OrderedDict
+from collections.abc import Collection
 from dataclasses import dataclass, replace
 from functools import cache
 from importlib.resources import files
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from viewer.errors import ViewerError
+
+if TYPE_CHECKING:
+    import moderngl
 
 GLSL_VERSION = "#version 330 core"
 STAGES = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}
@@ -140,7 +145,7 @@ def glsl_float(x: float) -> str:
     return repr(v)
 
 
-def glsl_value(v) -> str:
+def glsl_value(v: float | tuple[float, ...] | bytes) -> str:
     """A uniform's value (float, 3-tuple, or float32 bytes of vec3s) as GLSL constructors:
     'vec3(a, b, c)', or for arrays the comma list of the elements' constructors."""
     if isinstance(v, bytes):
@@ -163,7 +168,7 @@ def freeze(text: str, constants: tuple[tuple[str, str], ...]) -> tuple[str, set[
     found = set()
     for name, value in constants:
 
-        def const(m: re.Match, name=name, value=value) -> str:
+        def const(m: re.Match, name: str = name, value: str = value) -> str:
             indent, typ, array, size, rest = m.groups()
             init = f"{typ}[{size}]({value})" if array else value
             return f"{indent}const {typ} {name}{array or ''} = {init};{rest}"
@@ -199,7 +204,9 @@ class ProgramKey:
         return replace(self, constants=tuple((name, glsl_value(v)) for name, v in items))
 
 
-def value_items(values: dict[str, object], active) -> tuple[tuple[str, object], ...]:
+def value_items(
+    values: dict[str, object], active: Collection[str]
+) -> tuple[tuple[str, object], ...]:
     """The (name, value) pairs of the value uniforms a program keeps (`active`), in a fixed
     order: what freezing compiles in, and what must stay unchanged for it to."""
     return tuple(
@@ -216,10 +223,10 @@ class ProgramCache:
     each set of values is one more program, so they must not accumulate.
     """
 
-    def __init__(self, ctx) -> None:
+    def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self._programs: dict[ProgramKey, object] = {}
-        self._frozen: OrderedDict[ProgramKey, object] = OrderedDict()
+        self._programs: dict[ProgramKey, moderngl.Program] = {}
+        self._frozen: OrderedDict[ProgramKey, moderngl.Program] = OrderedDict()
         self.compiled: list[ProgramKey] = []
         self.frozen_compiled: list[ProgramKey] = []
         self.on_evict = None  # called with a frozen key whose program was released
@@ -227,11 +234,11 @@ class ProgramCache:
     def __contains__(self, key: ProgramKey) -> bool:
         return key in self._programs or key in self._frozen
 
-    def peek(self, key: ProgramKey):
+    def peek(self, key: ProgramKey) -> moderngl.Program | None:
         """The compiled program for `key`, or None (never compiles)."""
         return self._frozen.get(key) if key.constants else self._programs.get(key)
 
-    def get(self, key: ProgramKey):
+    def get(self, key: ProgramKey) -> moderngl.Program:
         if key.constants:
             prog = self._frozen.get(key)
             if prog is not None:
@@ -263,7 +270,7 @@ class ProgramCache:
             self.compiled.append(key)
         return prog
 
-    def warm(self, vao) -> bool:
+    def warm(self, vao: moderngl.VertexArray) -> bool:
         """Make the driver finish compiling `vao`'s program now, not during the first frame.
 
         Mesa's llvmpipe (and other drivers) generate machine code at the first draw with a

@@ -21,7 +21,7 @@ from viewer.rendering.plan import MeshPlan, mesh_plan
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
 from viewer.scene.overrides import apply_overrides, as_scene, check_meshes, naming
-from viewer.scene.spec import Scene
+from viewer.scene.spec import Material, Scene
 
 if TYPE_CHECKING:
     import moderngl
@@ -53,7 +53,7 @@ class GpuMesh:
 class Target:
     """An offscreen framebuffer (multisampled if asked) with its single-sample resolve."""
 
-    def __init__(self, ctx, width: int, height: int, samples: int = 0) -> None:
+    def __init__(self, ctx: moderngl.Context, width: int, height: int, samples: int = 0) -> None:
         self.ctx, self.size, self.samples = ctx, (width, height), samples
         if samples > 1:
             color = ctx.renderbuffer((width, height), 4, samples=samples)
@@ -67,7 +67,7 @@ class Target:
             self.fbo = self.resolved = ctx.framebuffer([color], depth)
             self._objects = [color, depth, self.fbo]
 
-    def resolve(self):
+    def resolve(self) -> moderngl.Framebuffer:
         if self.fbo is not self.resolved:
             self.ctx.copy_framebuffer(self.resolved, self.fbo)
         return self.resolved
@@ -216,7 +216,7 @@ class Renderer:
             )
         return plans
 
-    def draw(self, loaded: Loaded, frame: Frame, fbo) -> None:
+    def draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
         """Draw the frame into `fbo` (any framebuffer: offscreen target or window)."""
         import moderngl
 
@@ -259,7 +259,9 @@ class Renderer:
                 values["u_mvp"] = mvp_b
                 per_mesh.append(values)
             self._memo = (loaded, frame, mvp_b, self.plans, per_mesh)
-        for i, (geo, plan, values) in enumerate(zip(loaded.geometries, self.plans, per_mesh, strict=True)):
+        for i, (geo, plan, values) in enumerate(
+            zip(loaded.geometries, self.plans, per_mesh, strict=True)
+        ):
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
             key = self._frozen_key(i, plan.key, prog, values)
@@ -279,12 +281,16 @@ class Renderer:
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
         self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
 
-    def _uniform_values(self, plan: MeshPlan, material, frame: Frame, loaded: Loaded) -> dict:
+    def _uniform_values(
+        self, plan: MeshPlan, material: Material, frame: Frame, loaded: Loaded
+    ) -> dict:
         return uniform_values(
             plan.key.defines, material, frame, loaded.scene.ambient, loaded.origin, loaded.extent
         )
 
-    def _frozen_key(self, i: int, key: ProgramKey, prog, values: dict) -> ProgramKey:
+    def _frozen_key(
+        self, i: int, key: ProgramKey, prog: moderngl.Program, values: dict
+    ) -> ProgramKey:
         """`key`, or its frozen variant once mesh i has been drawn `freeze_after` times in a
         row with this program and these material and light values."""
         if not self.freeze_after:
@@ -300,7 +306,7 @@ class Renderer:
         self._streaks[i] = (key, seen, count, frozen)
         return frozen or key
 
-    def _names(self, key: ProgramKey, prog) -> frozenset[str]:
+    def _names(self, key: ProgramKey, prog: moderngl.Program) -> frozenset[str]:
         """The members `prog` keeps (`name in prog` would scan them on every draw)."""
         names = self._active.get(key)
         if names is None:
@@ -363,7 +369,14 @@ class Renderer:
         )
         return buf
 
-    def _vao(self, geo: Geometry, origin: np.ndarray, plan: MeshPlan, prog, key: ProgramKey):
+    def _vao(
+        self,
+        geo: Geometry,
+        origin: np.ndarray,
+        plan: MeshPlan,
+        prog: moderngl.Program,
+        key: ProgramKey,
+    ) -> moderngl.VertexArray:
         """The vertex array of `geo` for the program of `key` (plan.key or its frozen one)."""
         g = self._gpu_mesh(geo, origin)
         vao = g.vaos.get(key)

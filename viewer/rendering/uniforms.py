@@ -4,10 +4,17 @@ the shaders of `shaders/lighting.glsl` read, with constant products formed once 
 
 from __future__ import annotations
 
+from collections.abc import Collection
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from viewer.rendering.frame import Frame
-from viewer.scene.spec import Light
+from viewer.scene.colors import RGB
+from viewer.scene.spec import Light, Material
+
+if TYPE_CHECKING:
+    import moderngl
 
 
 def mat_bytes(m: np.ndarray) -> bytes:
@@ -15,10 +22,10 @@ def mat_bytes(m: np.ndarray) -> bytes:
 
 
 def uniform_values(
-    defines,
-    material,
+    defines: tuple[tuple[str, str], ...],
+    material: Material,
     frame: Frame,
-    ambient,
+    ambient: RGB,
     origin: np.ndarray,
     extent: float,
     lights: list[Light] | None = None,
@@ -67,7 +74,9 @@ def uniform_values(
     return values
 
 
-def write_uniforms(prog, values: dict[str, object], active=None) -> None:
+def write_uniforms(
+    prog: moderngl.Program, values: dict[str, object], active: Collection[str] | None = None
+) -> None:
     """Set the uniforms the program has active (the compiler drops unused ones); `active`:
     their names, if known (`name in prog` scans the program's members)."""
     if active is None:

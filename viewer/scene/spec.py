@@ -11,7 +11,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from viewer.errors import SceneError
 from viewer.scene.colors import RGB, parse_color
@@ -20,6 +20,9 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Vec3 = tuple[float, float, float]
 SHADINGS = ("flat", "gouraud", "phong")
@@ -54,7 +57,7 @@ class Transform:
     def is_identity(self) -> bool:
         return self == Transform()
 
-    def matrix(self):  # -> np.ndarray (4, 4) float64
+    def matrix(self) -> np.ndarray:  # (4, 4) float64
         import numpy as np
 
         ax, ay, az = (math.radians(a) for a in self.rotate)

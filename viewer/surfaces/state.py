@@ -178,7 +178,8 @@ def describe(
     """The window title: method, terms on, n, ks, lights, toggles, frame time."""
     t = state.terms
     terms = "".join(
-        c if on else "-" for c, on in zip("ADSE", (t.ambient, t.diffuse, t.specular, t.emission), strict=True)
+        c if on else "-"
+        for c, on in zip("ADSE", (t.ambient, t.diffuse, t.specular, t.emission), strict=True)
     )
     m = state.materials[0] if state.materials else Material()
     lights = "all" if state.light < 0 else f"{state.light + 1}/{n_lights}"

@@ -19,12 +19,20 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.surfaces import bindings
 from viewer.surfaces import state as st
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+    import moderngl
+
+    from viewer.scene.spec import Scene
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
@@ -53,7 +61,7 @@ class _Surface:
     `copy_framebuffer` and `read` clip after a resize; these take the size each call.
     """
 
-    def __init__(self, glfw) -> None:
+    def __init__(self, glfw: ModuleType) -> None:
         def fn(name: str, *args):
             return ctypes.CFUNCTYPE(None, *args)(glfw.get_proc_address(name))
 
@@ -64,7 +72,7 @@ class _Surface:
         self._pixel_store = fn("glPixelStorei", u, i)
         self._read_pixels = fn("glReadPixels", i, i, i, i, u, u, ctypes.c_void_p)
 
-    def present(self, src_fbo, w: int, h: int) -> None:
+    def present(self, src_fbo: moderngl.Framebuffer, w: int, h: int) -> None:
         """Copy the resolved target onto the window's back buffer, pixel for pixel."""
         self._bind(_GL_READ_FRAMEBUFFER, src_fbo.glo)
         self._bind(_GL_DRAW_FRAMEBUFFER, 0)
@@ -109,7 +117,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 class Window:
-    def __init__(self, glfw, scene, args: argparse.Namespace) -> None:
+    def __init__(self, glfw: ModuleType, scene: Scene, args: argparse.Namespace) -> None:
         from viewer.rendering import contexts
         from viewer.rendering.renderer import Renderer
 
@@ -155,7 +163,7 @@ class Window:
 
     # ------------------------------------------------------------------ loading
 
-    def _watched(self, scene) -> list[Path]:
+    def _watched(self, scene: Scene) -> list[Path]:
         paths = (
             [Path(self.args.input)]
             if self.args.input and Path(self.args.input).suffix.lower() == ".toml"
@@ -170,7 +178,7 @@ class Window:
         a = self.args
         return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size, samples=a.samples)
 
-    def _start_load(self, scene=None) -> None:
+    def _start_load(self, scene: Scene | None = None) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
         uploading, happens on the next draw."""
         from viewer.rendering.frame import load_scene_geometry
@@ -268,7 +276,7 @@ class Window:
     def _touch(self) -> None:
         self.dirty = True
 
-    def _on_key(self, _w, key, _scancode, action, _mods) -> None:
+    def _on_key(self, _w: object, key: int, _scancode: int, action: int, _mods: int) -> None:
         g = self.glfw
         if action not in (g.PRESS, g.REPEAT):
             return
@@ -276,10 +284,10 @@ class Window:
         if name:
             self.command(bindings.lookup(name))
 
-    def _on_char(self, _w, codepoint: int) -> None:
+    def _on_char(self, _w: object, codepoint: int) -> None:
         self.command(bindings.lookup(chr(codepoint)))
 
-    def _on_button(self, _w, button, action, mods) -> None:
+    def _on_button(self, _w: object, button: int, action: int, mods: int) -> None:
         g = self.glfw
         if action == g.RELEASE:
             self.drag = None
@@ -293,7 +301,7 @@ class Window:
             return
         self.drag = (kind, x, y)
 
-    def _on_cursor(self, _w, x: float, y: float) -> None:
+    def _on_cursor(self, _w: object, x: float, y: float) -> None:
         if self.drag is None or self.controller is None:
             return
         kind, x0, y0 = self.drag
@@ -304,12 +312,12 @@ class Window:
             self.controller.pan(x - x0, y - y0, self.glfw.get_window_size(self.win)[1] or 1)
         self.dirty = True
 
-    def _on_scroll(self, _w, _dx: float, dy: float) -> None:
+    def _on_scroll(self, _w: object, _dx: float, dy: float) -> None:
         if self.controller is not None:
             self.controller.zoom(dy)
             self.dirty = True
 
-    def _on_resize(self, _w, fw: int, fh: int) -> None:
+    def _on_resize(self, _w: object, fw: int, fh: int) -> None:
         if self.controller is not None and fw and fh:
             self.controller.resize(fw / fh)
         self.dirty = True

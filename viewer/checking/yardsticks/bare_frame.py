@@ -24,7 +24,8 @@ uniform vec3 eye;
 vec3 model(vec3 P, vec3 N) {
     float nl = dot(N, L);
     vec3 I = 0.1 * Ca;
-    if (nl > 0.0) I += 0.7 * Cd * nl + 0.5 * pow(max(dot(2.0 * nl * N - L, normalize(eye - P)), 0.0), 32.0);
+    if (nl > 0.0)
+        I += 0.7 * Cd * nl + 0.5 * pow(max(dot(2.0 * nl * N - L, normalize(eye - P)), 0.0), 32.0);
     return I;
 }
 """
@@ -75,7 +76,8 @@ void main() {
             "vertex_shader": H
             + "in vec3 p; in vec3 n; uniform mat4 mvp; out vec3 If; out vec3 Ib;"
             + MODEL
-            + "void main() { If = model(p, n); Ib = model(p, -n); gl_Position = mvp * vec4(p, 1.0); }",
+            + "void main() { If = model(p, n); Ib = model(p, -n); "
+            "gl_Position = mvp * vec4(p, 1.0); }",
             "fragment_shader": H + "in vec3 If; in vec3 Ib; out vec4 o;"
             "void main() { o = vec4(clamp(gl_FrontFacing ? If : Ib, 0.0, 1.0), 1.0); }",
         },
@@ -85,7 +87,8 @@ void main() {
             "fragment_shader": H
             + "in vec3 vp; in vec3 vn; out vec4 o;"
             + MODEL
-            + "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), 0.0, 1.0), 1.0); }",
+            + "void main() { o = vec4(clamp(model(vp, normalize(gl_FrontFacing ? vn : -vn)), "
+            "0.0, 1.0), 1.0); }",
         },
     }
 
@@ -150,7 +153,7 @@ if __name__ == "__main__":
     out = {}
     for method in SHADERS:
         times = []
-        for i in range(repeats + 1):
+        for _i in range(repeats + 1):
             t0 = time.perf_counter()
             frames[method]()
             times.append(time.perf_counter() - t0)
