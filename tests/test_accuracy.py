@@ -114,7 +114,7 @@ def test_compare_counts_interior_and_silhouette():
     img = ref.copy()
     img[4, 4] = 110  # interior: the 3x3 centre of the 5x5 square survives erosion
     img[2, 2] = 0  # a silhouette pixel: not counted in the interior error
-    res = accuracy.compare(img, cov, ref, cov)
+    res = accuracy.error_against_exact(img, cov, ref, cov)
     assert res["pixels"] == 9
     assert res["max"] == 10
     assert res["mean"] == pytest.approx(10 / 9)

@@ -277,7 +277,7 @@ def test_line_map_names_the_true_file_and_line():
                     continue
                 files_seen.add(f)
                 assert read_shader(f).splitlines()[ln - 1] == text, (f, ln)
-            assert f"{method}.{programs.STAGES[stage]}" in files_seen
+            assert f"{method}.{programs.STAGE_SUFFIX[stage]}" in files_seen
             # the model is included exactly where each method evaluates it
             assert ("lighting.glsl" in files_seen) == ((method, stage) in MODEL_STAGES)
 

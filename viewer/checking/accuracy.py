@@ -100,19 +100,12 @@ def progress(msg: str) -> None:
 # --------------------------------------------------------------------------- comparison
 
 
-def erode(mask: np.ndarray) -> np.ndarray:
-    """A pixel stays if it and its 8 neighbours are set (1 px erosion)."""
-    p = np.pad(mask, 1, constant_values=False)
-    out = mask.copy()
-    h, w = mask.shape
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            out &= p[dy : dy + h, dx : dx + w]
-    return out
-
-
-def compare(img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: np.ndarray) -> dict:
+def error_against_exact(
+    img: np.ndarray, covered: np.ndarray, ref: np.ndarray, ref_covered: np.ndarray
+) -> dict:
     """RMSE, mean and max |difference| in levels of 255 over interior pixels, silhouettes apart."""
+    from viewer.checking.reference import erode
+
     interior = erode(covered & ref_covered)
     d = img[..., :3].astype(np.float64) - ref[..., :3].astype(np.float64)
     di = np.abs(d[interior])
@@ -243,7 +236,7 @@ def _points(
             "wall_ms": round(t.wall_ms, 3),
             "gpu_ms": round(t.gpu_ms, 3),
         }
-        rec.update(compare(t.image[..., :3], t.image[..., 3] > 0, ref, ref_cov))
+        rec.update(error_against_exact(t.image[..., :3], t.image[..., 3] > 0, ref, ref_cov))
         rec["reference"] = reference
         out.append(rec)
         progress(

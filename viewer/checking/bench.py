@@ -60,30 +60,16 @@ def _med(xs: list[float]) -> float:
 # --------------------------------------------------------------------------- meshes
 
 
-def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
-    """Binary little-endian PLY (float32 nodes, uchar-counted int32 cells)."""
-    head = (
-        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
-    )
-    face = np.empty(len(cells), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-    face["n"], face["i"] = 3, cells
-    with open(path, "wb") as f:
-        f.write(head.encode())
-        f.write(np.ascontiguousarray(nodes, "<f4").tobytes())
-        f.write(face.tobytes())
-
-
 def icosphere_file(folder: Path, cells: int) -> Path:
     from viewer.checking.exact import icosphere
+    from viewer.checking.reference import write_ply
 
     level = round(np.log(cells / 20) / np.log(4))
     if 20 * 4**level != cells:
         raise ViewerError(f"--cells: {cells} is not 20 * 4**k (an icosphere)")
     path = folder / f"icosphere-{cells}.ply"
     if not path.exists():
-        write_ply(path, *icosphere(level))
+        write_ply(path, *icosphere(level), single=True)  # float32 nodes, as files have
     return path
 
 

@@ -418,13 +418,19 @@ def torus(
 
 
 def write_ply(
-    path: str | Path, nodes: np.ndarray, cells: np.ndarray, colors: np.ndarray | None = None
+    path: str | Path,
+    nodes: np.ndarray,
+    cells: np.ndarray,
+    colors: np.ndarray | None = None,
+    *,
+    single: bool = False,
 ) -> Path:
-    """Binary little-endian PLY with float64 nodes (no precision lost before the renderer)
-    and, if given, per-node colours as bytes (0..255)."""
+    """Binary little-endian PLY with float64 nodes (no precision lost before the renderer;
+    `single`: float32, as most tools write them) and, if given, per-node colours as bytes."""
     path = Path(path)
-    props = "property double x\nproperty double y\nproperty double z\n"
-    vdtype = [("p", "<f8", (3,))]
+    kind, code = ("float", "<f4") if single else ("double", "<f8")
+    props = "".join(f"property {kind} {axis}\n" for axis in "xyz")
+    vdtype = [("p", code, (3,))]
     if colors is not None:
         props += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
         vdtype.append(("c", "u1", (3,)))

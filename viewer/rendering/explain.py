@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from viewer.scene.spec import Light, Scene
 
 # Each stage of a shot and what its clock covers (renderer.timings, shot.py).
-STAGES = (
+TIMED_STAGES = (
     ("parse", "scene TOML and flags -> Scene"),
     ("load", "mesh file read, repaired, merged (geometry.py)"),
     ("normals", "node normals (Gouraud and Phong only)"),
@@ -116,7 +116,7 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
     t = renderer.timings
     lines.append("  timings (ms):")
     accounted = 0.0
-    for stage, what in STAGES:
+    for stage, what in TIMED_STAGES:
         if stage in t:
             accounted += t[stage]
             lines.append(f"    {stage:<10} {1000 * t[stage]:9.2f}  {what}")
@@ -129,4 +129,4 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
     return "\n".join(lines)
 
 
-__all__ = ["STAGES", "active_uniforms", "explain"]
+__all__ = ["TIMED_STAGES", "active_uniforms", "explain"]

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     import moderngl
 
 GLSL_VERSION = "#version 330 core"
-STAGES = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}
+STAGE_SUFFIX = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}
 PROGRAM_STAGES = {
     "flat": ("vertex_shader", "geometry_shader", "fragment_shader"),
     "gouraud": ("vertex_shader", "fragment_shader"),
@@ -189,7 +189,7 @@ class ProgramKey:
     def sources(self) -> dict[str, Source]:
         out, found = {}, set()
         for stage in PROGRAM_STAGES[self.method]:
-            src = expand(f"{self.method}.{STAGES[stage]}", self.defines)
+            src = expand(f"{self.method}.{STAGE_SUFFIX[stage]}", self.defines)
             if self.constants:
                 text, names = freeze(src.text, self.constants)
                 src, found = Source(text, src.line_map), found | names

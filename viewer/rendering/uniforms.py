@@ -36,15 +36,16 @@ def uniform_values(
     Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
     d = dict(defines)
     node_color = "HAS_NODE_COLOR" in d
-    f64 = np.asarray
-    Ia = f64(ambient, np.float64)
+    Ia = np.asarray(ambient, np.float64)
     base = np.zeros(3)
     if "HAS_EMISSION" in d:
-        base += f64(material.emission, np.float64)
+        base += np.asarray(material.emission, np.float64)
     if "HAS_AMBIENT" in d and not node_color:
-        base += material.ka * f64(material.ambient_color, np.float64) * Ia
-    kd_C = material.kd * (np.ones(3) if node_color else f64(material.diffuse_color, np.float64))
-    ks_C = material.ks * f64(material.specular_color, np.float64)
+        base += material.ka * np.asarray(material.ambient_color, np.float64) * Ia
+    kd_C = material.kd * (
+        np.ones(3) if node_color else np.asarray(material.diffuse_color, np.float64)
+    )
+    ks_C = material.ks * np.asarray(material.specular_color, np.float64)
     view = frame.view
     values: dict[str, object] = {
         "u_base": tuple(base),
