@@ -12,7 +12,7 @@ from datapaths import ROOT
 
 # Lowest first. A module of viewer/ outside every entry is an error: place it in a layer.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("errors", ("viewer.errors",)),
+    ("errors, files", ("viewer.errors", "viewer.files")),
     ("scene", ("viewer.scene",)),
     ("geometry", ("viewer.geometry",)),
     ("rendering", ("viewer.rendering",)),

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from viewer.errors import SceneError
+from viewer.errors import SceneError, ViewerError
 from viewer.scene.colors import RGB, parse_color
 
 if sys.version_info >= (3, 11):
@@ -81,6 +81,9 @@ class MeshSpec:
     normals: str = "node"  # "node" (computed from cells) or "file"
     material: Material = field(default_factory=Material)
     transform: Transform = field(default_factory=Transform)
+    # A folder beyond the mesh's own from which its side files (materials, textures,
+    # buffers) may be read too; None: only the mesh file's folder and below.
+    side_files: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -222,7 +225,7 @@ _MATERIAL_KEYS = {
     "emission",
     "file_colors",
 }
-_MESH_KEYS = {"path", "normals", "material", "transform"}
+_MESH_KEYS = {"path", "normals", "material", "transform", "side_files"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "projection", "near", "far", "height"}
 _LIGHT_KEYS = {"type", "direction", "position", "intensity"}
 _RENDER_KEYS = {
@@ -292,6 +295,12 @@ def _mesh(
         if not path.is_absolute():
             path = base_dir / path
     kw: dict[str, Any] = {"path": path}
+    if "side_files" in t:
+        s = t["side_files"]
+        if not isinstance(s, str) or not s:
+            raise c.err(f"{key}.side_files", f"expected a folder path string, got {s!r}")
+        folder = Path(s).expanduser()
+        kw["side_files"] = folder if folder.is_absolute() else base_dir / folder
     if "normals" in t:
         kw["normals"] = c.choice(t["normals"], f"{key}.normals", ("node", "file"))
     kw["material"] = (
@@ -411,23 +420,60 @@ def default_scene_path() -> Path:
     return Path(str(files("viewer.assets").joinpath("default.toml")))
 
 
+MAX_NESTING = 64  # arrays and inline tables inside each other: a scene needs 3
+
+
+def _nesting(text: str) -> int:
+    """The deepest [ / { nesting outside strings and comments (the parser recurses on it)."""
+    depth = best = 0
+    quote = None
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if quote:
+            if ch == "\\" and quote == '"':
+                i += 1
+            elif text.startswith(quote, i):
+                i += len(quote) - 1
+                quote = None
+        elif ch == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+        elif ch in "\"'":
+            quote = ch * 3 if text.startswith(ch * 3, i) else ch
+            i += len(quote) - 1
+        elif ch in "[{":
+            depth += 1
+            best = max(best, depth)
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return best
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read a scene TOML file. Errors name the file (and the line, where TOML gives one)."""
+    from viewer.files import describe, read_regular
+
     p = Path(path)
+    name = describe(p)
+    if not p.exists() and not p.is_symlink():
+        raise SceneError(f"{name}: no such scene file")
     try:
-        text = p.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise SceneError(f"{p}: no such scene file") from None
-    except IsADirectoryError:
-        raise SceneError(f"{p}: is a directory, not a scene file") from None
+        raw = read_regular(p, "scene")  # a FIFO or /dev/zero is one line, never a hang
+    except ViewerError as e:
+        raise SceneError(str(e)) from None
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise SceneError(f"{p}: not a UTF-8 text (TOML) file") from None
-    except OSError as e:
-        raise SceneError(f"{p}: cannot read: {e.strerror}") from None
+        raise SceneError(f"{name}: not a UTF-8 text (TOML) file") from None
+    depth = _nesting(text) if text.count("[") + text.count("{") > MAX_NESTING else 0
+    if depth > MAX_NESTING:
+        raise SceneError(f"{name}: invalid TOML: nested {depth} deep (at most {MAX_NESTING})")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{p}: invalid TOML: {e}") from None
+        raise SceneError(f"{name}: invalid TOML: {e}") from None
     from importlib.resources import files
 
     default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
@@ -473,6 +519,8 @@ def to_toml(scene: Scene) -> str:
         out.append("[[mesh]]")
         out.append(f"path = {_fmt(str(Path(m.path).resolve()))}")
         out.append(f"normals = {_fmt(m.normals)}")
+        if m.side_files is not None:
+            out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
         out.append("[mesh.material]")
         for f in dataclasses.fields(Material):
             out.append(f"{f.name} = {_fmt(getattr(m.material, f.name))}")

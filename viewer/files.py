@@ -1,0 +1,76 @@
+"""Reading what the user named, and only as much as is needed.
+
+Every file the viewer reads on the user's behalf (a scene TOML, a PNG given to `compare`, a
+mesh's side file) goes through `read_regular`: opened non-blocking, so a FIFO or a device
+never hangs the process; refused unless it is a regular file; and read to at most a limit
+that the error names, so `/dev/zero` or a 2 GiB file is one line, not a memory blow-up.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+from viewer.errors import ViewerError
+
+MiB = 1 << 20
+# The limits, by what is read (docs/cli.md lists them).
+LIMITS = {
+    "scene": 16 * MiB,  # a scene TOML: a few KiB in practice
+    "image": 1024 * MiB,  # a PNG: the largest `viewer shot` writes is 16384 x 16384 RGBA
+    "side file": 256 * MiB,  # a material, texture or buffer a mesh file names
+}
+
+
+def describe(path: str | os.PathLike) -> str:
+    """A path as one printable line: control characters and undecodable bytes escaped."""
+    text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # lone surrogates
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def _size(n: int) -> str:
+    return f"{n / MiB:.0f} MiB" if n >= MiB else f"{n} bytes"
+
+
+def read_regular(path: str | os.PathLike, what: str, limit: int | None = None) -> bytes:
+    """The bytes of a regular file of at most `limit` bytes (default: LIMITS[what])."""
+    limit = LIMITS[what] if limit is None else limit
+    name = describe(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise ViewerError(f"{name}: no such file") from None
+    except IsADirectoryError:
+        raise ViewerError(f"{name}: is a directory, not a file") from None
+    except PermissionError:
+        raise ViewerError(f"{name}: cannot read the file (permission denied)") from None
+    except OSError as e:
+        why = "the name is too long" if e.errno == errno.ENAMETOOLONG else e.strerror
+        raise ViewerError(f"{name}: cannot open: {why}") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ViewerError(f"{name}: is a directory, not a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise ViewerError(f"{name}: not a regular file (a pipe, socket or device); name a file")
+        if st.st_size > limit:
+            raise ViewerError(
+                f"{name}: {_size(st.st_size)} is over the {_size(limit)} limit for a {what}"
+            )
+        chunks, total = [], 0
+        while True:  # a file that grows while it is read stops at the limit too
+            chunk = os.read(fd, min(limit + 1 - total, 16 * MiB))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise ViewerError(f"{name}: over the {_size(limit)} limit for a {what}")
+        return b"".join(chunks)
+    except OSError as e:
+        raise ViewerError(f"{name}: cannot read: {e.strerror}") from None
+    finally:
+        os.close(fd)
