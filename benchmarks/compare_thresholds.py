@@ -514,7 +514,7 @@ def variants(
 
 def visible(expected: np.ndarray, actual: np.ndarray, level: int = 4) -> tuple[int, int]:
     """Ground truth without any tolerance: (pixels changed by > level, largest such area)."""
-    from viewer.checking.compare import label
+    from viewer.checking.masks import label
 
     m = np.abs(expected.astype(int) - actual).max(axis=2) > level
     _, sizes = label(m)

@@ -15,15 +15,10 @@ import pytest
 from datapaths import ROOT
 from PIL import Image
 
-from viewer.checking.compare import (
-    Thresholds,
-    axis_lines,
-    compare,
-    directional_diff,
-    label,
-    load_image,
-    shift_tolerant_diff,
-)
+from viewer.checking.compare import Thresholds, compare
+from viewer.checking.differences import directional_diff, shift_tolerant_diff
+from viewer.checking.images import load_image
+from viewer.checking.masks import axis_lines, label
 from viewer.errors import ViewerError
 from viewer.surfaces.offscreen import LABEL_HEIGHT
 

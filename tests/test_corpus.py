@@ -34,8 +34,14 @@ UNSUPPORTED = sorted(
 )
 # The warning lines each file must print, in order (repairs, and what is not drawn).
 TEXTURES = "textures are not drawn (the material colour is used)"
+MISSING = "(not found beside the mesh file)"  # an MTL the OBJ names but the model lacks
 WARNINGS = {
     "capsule.obj": [TEXTURES, "dropped 200 of 10200 cells (200 fewer than 3 distinct nodes)"],
+    "chair_model.obj": [f"side files not read: model.mtl {MISSING}"],
+    "notenoughindices.obj": [f"side files not read: surface.mtl {MISSING}"],
+    "polygonfaces.obj": [f"side files not read: surface.mtl {MISSING}"],
+    "quadknot.obj": [f"side files not read: ./quadknot.obj.mtl {MISSING}"],
+    "wallhole.obj": [f"side files not read: 00.mtl {MISSING}"],
     "nancolor.obj": ["colours contain NaN or inf; file colours dropped"],
     "CesiumMilkTruck.glb": [TEXTURES],
 }

@@ -10,9 +10,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from viewer import __version__
 from viewer.errors import ViewerError
+from viewer.files import describe, one_line
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
@@ -52,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         top.print_help()
         return 2
     name, rest = argv[0], argv[1:]
+    debug = "--debug" in rest
     try:
         try:
             module = importlib.import_module(COMMANDS[name][0])
@@ -61,20 +64,66 @@ def main(argv: list[str] | None = None) -> int:
             raise ViewerError(f"the {name} command is not part of this installation") from None
         parser = _Parser(prog=f"viewer {name}", description=COMMANDS[name][1])
         module.add_arguments(parser)
+        parser.add_argument(
+            "--debug", action="store_true", help="on an internal error, print its traceback"
+        )
         args = parser.parse_args(rest)
         args.argv = ["viewer", *argv]
-        return int(module.run(args) or 0)
+        debug = args.debug
+        with warnings.catch_warnings():
+            if not debug:
+                _one_line_warnings()
+            return int(module.run(args) or 0)
     except ViewerError as e:
-        print(f"viewer {name}: error: {e}", file=sys.stderr)
+        _error(name, str(e))
         return e.exit_code
     except KeyboardInterrupt:
         return 130
+    except MemoryError:
+        _error(name, "out of memory; try a smaller size, fewer samples or a decimated mesh")
+        return 2
+    except OSError as e:  # a file the user named: the output path, a folder, a full disk
+        where = f"{describe(e.filename)}: " if e.filename is not None else ""
+        _error(name, f"{where}{e.strerror or e}")
+        return 2
     except BrokenPipeError:
         # `viewer shot --explain | head`: the reader left; not an error of ours.
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as e:  # noqa: BLE001 (the last line of defence: one line, never a trace)
+        if debug:
+            raise
+        what = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+        _error(
+            name,
+            f"internal error ({what}); this is a bug: please report it with the command "
+            "line and the input (see the README's 'Reporting a bug'); --debug shows the "
+            "traceback",
+        )
+        return INTERNAL_ERROR
+
+
+INTERNAL_ERROR = 3  # not the user's input: a bug of ours
+
+
+def _error(name: str, message: str) -> None:
+    print(f"viewer {name}: error: {one_line(message)}", file=sys.stderr)
+
+
+def _one_line_warnings() -> None:
+    """Python warnings (numpy's RuntimeWarnings above all) never print their own text: the
+    arithmetic they report is either handled or refused with a line naming the key, so they
+    are dropped; any other warning becomes one `viewer: warning:` line."""
+    from viewer.errors import warn
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+        if not issubclass(category, RuntimeWarning):
+            warn(f"{category.__name__}: {message}")
+
+    warnings.simplefilter("default")
+    warnings.showwarning = show
 
 
 if __name__ == "__main__":  # pragma: no cover

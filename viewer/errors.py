@@ -30,7 +30,11 @@ class _OneLine(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            sys.stderr.write(f"viewer: {record.levelname.lower()}: {record.getMessage()}\n")
+            from viewer.files import one_line
+
+            sys.stderr.write(
+                f"viewer: {record.levelname.lower()}: {one_line(record.getMessage())}\n"
+            )
         except Exception:  # noqa: BLE001 (a broken stderr must not break a render)
             self.handleError(record)
 

@@ -30,6 +30,11 @@ def describe(path: str | os.PathLike) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def one_line(message: str) -> str:
+    """A message as one printable line (a file name with a newline or escape codes in it)."""
+    return describe(message)
+
+
 def _size(n: int) -> str:
     return f"{n / MiB:.0f} MiB" if n >= MiB else f"{n} bytes"
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 import sys
 import time
 from pathlib import Path
 
 from viewer.errors import ViewerError
+from viewer.files import describe
 from viewer.scene.overrides import size_flag, vec3_flag
 
 
@@ -31,6 +33,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="up direction; z frames Z-up (CAD) meshes upright",
     )
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
+    p.add_argument(
+        "--side-files",
+        type=Path,
+        metavar="DIR",
+        help="a folder the meshes' materials, textures and buffers may also come from "
+        "(default: only each mesh file's own folder and below)",
+    )
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],
@@ -57,7 +66,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
+    from viewer.errors import warn
+    from viewer.rendering.camera import nothing_visible
     from viewer.rendering.frame import resolve_frame, resolved_scene
+    from viewer.rendering.plan import check_drawable
     from viewer.rendering.renderer import Renderer
     from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides, check_meshes, naming
@@ -83,18 +95,30 @@ def run(args: argparse.Namespace) -> int:
         fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None,
     )
+    if args.side_files is not None:
+        if not args.side_files.is_dir():
+            raise ViewerError(f"--side-files: {describe(args.side_files)}: not a folder")
+        folder = args.side_files.resolve()
+        meshes = tuple(dataclasses.replace(m, side_files=folder) for m in scene.meshes)
+        scene = dataclasses.replace(scene, meshes=meshes)
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
     r = Renderer(backend=args.backend)
     r.check_scene(scene, samples_flag=args.samples is not None)
     with naming(scene):
         loaded = r.load(scene)
+        check_drawable(loaded.geometries)  # only zero-area cells: one line, no black PNG
     methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
     images = []
     frame = None
     for m in methods:
         with naming(scene):
             frame = resolve_frame(scene, loaded, m)
+        if m == methods[0]:
+            spheres = [g.bounding_sphere() for g in loaded.geometries]
+            why = nothing_visible(frame.view, spheres, scene.render.height)
+            if why is not None:
+                warn(why)  # exit 0 with an empty picture never goes unsaid
         images.append(r.render(scene, frame=frame))
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     t0 = time.perf_counter()
@@ -104,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
         "viewer:command": shlex.join(args.argv),
         "Software": "viewer",
     }
+    # PNG text is UTF-8: a file name that is not (bytes undecodable on this system) is kept
+    # escaped, so the chunk is written; its TOML then names the file as escaped text.
+    text = {k: v.encode("utf-8", "backslashreplace").decode("utf-8") for k, v in text.items()}
     status = 0
     if args.reference:
         from viewer.checking import compare
@@ -126,5 +153,5 @@ def run(args: argparse.Namespace) -> int:
         r.timings["parse"] = t_parse
         r.timings["total"] = time.perf_counter() - t_start
         print(explain(r, loaded, scene, methods))
-    print(out)
+    print(describe(out))
     return status

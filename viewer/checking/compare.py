@@ -34,6 +34,9 @@ shininess change does), so edges and interiors are judged apart:
    geometry regression (a missing cell).
 
 The defaults come from benchmarks/compare_thresholds.py (see docs/compare.md).
+
+Input: `viewer.checking.images` (PNG only, exact, within MAX_SIDE px a side). Every stage
+runs on bands of rows (`viewer.checking.masks`), so memory stays near 16 bytes a pixel.
 """
 
 from __future__ import annotations
@@ -47,6 +50,23 @@ from typing import TextIO
 
 import numpy as np
 
+from viewer.checking.differences import (
+    QUADRANTS,
+    _Blocks,
+    _directional,
+    _planes,
+    shift_tolerant_diff,
+    signed_directional,
+)
+from viewer.checking.images import MAX_PIXELS, _as_image, _matched, load_image
+from viewer.checking.masks import (
+    _bands,
+    _largest,
+    axis_lines,
+    dilate,
+    edge_mask,
+    erode,
+)
 from viewer.errors import ViewerError
 
 
@@ -144,290 +164,40 @@ class CompareResult:
         return "\n".join(lines)
 
 
-# --------------------------------------------------------------------------- image input
-
-
-def load_image(path: str | Path) -> np.ndarray:
-    """PNG (or any image pillow reads) -> (H, W, 3|4) uint8. Unusable input is a ViewerError."""
-    from PIL import Image, UnidentifiedImageError
-
-    p = Path(path)
-    if not p.exists():
-        raise ViewerError(f"{p}: missing: no such file")
-    if p.is_dir():
-        raise ViewerError(f"{p}: not an image: is a directory")
-    try:
-        with Image.open(p) as im:
-            im.load()
-            has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
-            arr = np.asarray(im.convert("RGBA" if has_alpha else "RGB"))
-    except (UnidentifiedImageError, SyntaxError, ValueError):
-        raise ViewerError(f"{p}: not an image: pillow cannot read it") from None
-    except OSError as e:
-        raise ViewerError(f"{p}: not an image: {e}") from None
-    return np.ascontiguousarray(arr)
-
-
-def _as_image(x: np.ndarray | str | Path, what: str) -> np.ndarray:
-    if isinstance(x, (str, Path)):
-        return load_image(x)
-    a = np.asarray(x)
-    if a.ndim == 2:
-        a = np.repeat(a[:, :, None], 3, axis=2)
-    if a.ndim != 3 or a.shape[2] not in (3, 4) or a.dtype != np.uint8:
-        raise ViewerError(
-            f"{what}: not an image: expected (H, W, 3|4) uint8, got {a.dtype} {a.shape}"
-        )
-    if a.shape[0] == 0 or a.shape[1] == 0:
-        raise ViewerError(f"{what}: not an image: it is empty ({a.shape[1]}x{a.shape[0]})")
-    return a
-
-
-def _matched(e: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if e.shape[:2] != a.shape[:2]:
-        raise ViewerError(
-            f"different sizes: expected is {e.shape[1]}x{e.shape[0]}, "
-            f"actual is {a.shape[1]}x{a.shape[0]}"
-        )
-    if e.shape[2] != a.shape[2]:  # RGB equals RGBA with opaque alpha
-
-        def opaque(x: np.ndarray) -> np.ndarray:
-            return np.concatenate([x, np.full(x.shape[:2] + (1,), 255, np.uint8)], 2)
-
-        e, a = (opaque(e) if e.shape[2] == 3 else e), (opaque(a) if a.shape[2] == 3 else a)
-    return e.astype(np.int16), a.astype(np.int16)
-
-
-# --------------------------------------------------------------------------- pixel operations
-
-
-def _envelope(planes: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-channel min and max over each pixel's (2k+1)^2 neighbourhood (edges replicated)."""
-    h, w = planes.shape[1:]
-    p = np.pad(planes, ((0, 0), (k, k), (k, k)), mode="edge")
-    lo, hi = planes.copy(), planes.copy()
-    for dy in range(-k, k + 1):
-        for dx in range(-k, k + 1):
-            view = p[:, k + dy : k + dy + h, k + dx : k + dx + w]
-            np.minimum(lo, view, out=lo)
-            np.maximum(hi, view, out=hi)
-    return lo, hi
-
-
-def shift_tolerant_diff(e: np.ndarray, a: np.ndarray, shift: int = 1) -> np.ndarray:
-    """How far each pixel of one image lies outside the other's +-shift px envelope: (H, W).
-
-    Per channel, the distance of a(p) from [min, max] of e over p's (2 shift + 1)^2
-    neighbourhood, and the same the other way; the larger, over channels. Any displacement
-    of up to `shift` px, in any direction, scores 0 (used for edges and blobs).
-    """
-    ce = np.moveaxis(e.astype(np.int16), 2, 0)
-    ca = np.moveaxis(a.astype(np.int16), 2, 0)
-    d = np.zeros(e.shape[:2], np.int16)
-    for x, y in ((ca, ce), (ce, ca)):
-        lo, hi = _envelope(y, shift)
-        np.maximum(d, np.maximum(x - hi, lo - x).max(axis=0), out=d)
-    return np.maximum(d, 0)
-
-
-QUADRANTS = [(0, 0), (0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)]
-
-
-def _planes(img: np.ndarray) -> np.ndarray:
-    """(H, W, C) -> (C, H+2, W+2) int16 with replicated borders: views give 1 px shifts."""
-    return np.pad(np.moveaxis(img.astype(np.int16), 2, 0), ((0, 0), (1, 1), (1, 1)), mode="edge")
-
-
-def _outside_block(x: np.ndarray, y: np.ndarray, qy: int, qx: int) -> np.ndarray:
-    """max over channels of the distance of x(p) from y's range over the 2x2 block towards q
-    (0 inside the range)."""
-    above, below = _signed_outside(x, y, qy, qx)
-    return np.maximum(above, below)
-
-
-def directional_diff(e: np.ndarray, a: np.ndarray, q: tuple[int, int]) -> np.ndarray:
-    """Distance of a(p) from e's range over the 2x2 block towards q (and e from a's towards -q).
-
-    If a is e displaced by up to 1 px towards q (a(p) = e(p + t q), 0 <= t <= 1: a camera
-    jitter, another rasteriser's sample position), a(p) lies between e's values in that block,
-    at smooth gradients and at steps alike, so the score is 0. A change of shading is not a
-    displacement and is not absorbed, even where the gradient is steep (a highlight).
-    """
-    return _directional(_planes(e), _planes(a), q)
-
-
-def _directional(pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]) -> np.ndarray:
-    d = _outside_block(pa, pe, *q)
-    np.maximum(d, _outside_block(pe, pa, -q[0], -q[1]), out=d)
-    return np.maximum(d, 0, out=d)
-
-
-def _signed_outside(
-    x: np.ndarray, y: np.ndarray, qy: int, qx: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(above, below): how far x(p) lies above / below y's range over the 2x2 block towards q,
-    max over channels, both >= 0."""
-    h, w = x.shape[1] - 2, x.shape[2] - 2
-
-    def at(p: np.ndarray, dy: int, dx: int) -> np.ndarray:
-        return p[:, 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
-
-    lo = at(y, 0, 0).copy()
-    hi = lo.copy()
-    for dy, dx in {(qy, 0), (0, qx), (qy, qx)} - {(0, 0)}:
-        v = at(y, dy, dx)
-        np.minimum(lo, v, out=lo)
-        np.maximum(hi, v, out=hi)
-    xv = at(x, 0, 0)
-    return np.maximum((xv - hi).max(axis=0), 0), np.maximum((lo - xv).max(axis=0), 0)
-
-
-def signed_directional(
-    pe: np.ndarray, pa: np.ndarray, q: tuple[int, int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The directional difference split by sign: (actual brighter, actual darker) per pixel.
-
-    A shading regression moves a region one way (kd -0.05 darkens it, a larger n narrows a
-    highlight: darker around it); the residue of a displacement that the 2x2 range does not
-    quite absorb alternates in sign along an edge. So coherent areas are measured per sign.
-    """
-    up1, dn1 = _signed_outside(pa, pe, *q)  # a above / below e's range
-    up2, dn2 = _signed_outside(pe, pa, -q[0], -q[1])  # e above / below a's range
-    return np.maximum(up1, dn2), np.maximum(dn1, up2)
-
-
-def edge_mask(img: np.ndarray, level: int) -> np.ndarray:
-    """Pixels whose max-channel jump to a 4-neighbour exceeds `level` (both sides marked)."""
-    planes = np.moveaxis(img.astype(np.int16), 2, 0)
-    h, w = img.shape[:2]
-    jx = np.zeros((h, w - 1), bool)
-    jy = np.zeros((h - 1, w), bool)
-    for c in planes:
-        jx |= np.abs(c[:, 1:] - c[:, :-1]) > level
-        jy |= np.abs(c[1:] - c[:-1]) > level
-    m = np.zeros((h, w), bool)
-    m[:, 1:] |= jx
-    m[:, :-1] |= jx
-    m[1:] |= jy
-    m[:-1] |= jy
-    return m
-
-
-def dilate(mask: np.ndarray, r: int = 1) -> np.ndarray:
-    """Square (2r+1)^2 dilation."""
-    if r <= 0:
-        return mask.copy()
-    out = mask.copy()
-    for _ in range(r):
-        m = out.copy()
-        m[1:] |= out[:-1]
-        m[:-1] |= out[1:]
-        rows = m.copy()
-        rows[:, 1:] |= m[:, :-1]
-        rows[:, :-1] |= m[:, 1:]
-        out = rows
-    return out
-
-
-def erode(mask: np.ndarray, r: int = 1) -> np.ndarray:
-    """Square (2r+1)^2 erosion; outside the image counts as set (a blob may touch the border)."""
-    return ~dilate(~mask, r)
-
-
-def label(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """4-connected components: (labels (H, W) int32, 0 = unset, 1..k; sizes (k,) int64).
-
-    Vectorised union-find: every round hooks the larger root of each still-split neighbour
-    pair onto the smaller one, then pointer-jumps to the roots, so a 1920x1080 mask takes a
-    few dozen numpy passes however long its blobs snake.
-    """
-    mask = np.asarray(mask, bool)
-    h, w = mask.shape
-    idx = np.flatnonzero(mask)
-    labels = np.zeros(h * w, np.int32)
-    if idx.size == 0:
-        return labels.reshape(h, w), np.zeros(0, np.int64)
-    pos = np.full(h * w, -1, np.int64)
-    pos[idx] = np.arange(idx.size)
-    ys, xs = np.nonzero(mask[:, :-1] & mask[:, 1:])
-    p = ys * w + xs
-    u, v = [pos[p]], [pos[p + 1]]
-    ys, xs = np.nonzero(mask[:-1] & mask[1:])
-    p = ys * w + xs
-    u.append(pos[p])
-    v.append(pos[p + w])
-    u, v = np.concatenate(u), np.concatenate(v)
-    parent = np.arange(idx.size)
-    while u.size:
-        ru, rv = parent[u], parent[v]
-        split = ru != rv
-        if not split.any():
-            break
-        u, v, ru, rv = u[split], v[split], ru[split], rv[split]
-        parent[np.maximum(ru, rv)] = np.minimum(ru, rv)  # roots only: stays a forest
-        while True:
-            pp = parent[parent]
-            if np.array_equal(pp, parent):
-                break
-            parent = pp
-    _, inverse = np.unique(parent, return_inverse=True)
-    labels[idx] = inverse.astype(np.int32) + 1
-    return labels.reshape(h, w), np.bincount(inverse).astype(np.int64)
-
-
-def _in_run(mask: np.ndarray, n: int, axis: int) -> np.ndarray:
-    """Pixels of `mask` in a run of at least `n` set pixels along `axis` (boolean window AND,
-    then OR back over the window: 2n passes, no per-run work)."""
-    m = np.moveaxis(mask, axis, 1)
-    w = m.shape[1]
-    if n > w:
-        return np.zeros(mask.shape, bool)
-    starts = m[:, : w - n + 1].copy()
-    for k in range(1, n):
-        starts &= m[:, k : w - n + 1 + k]
-    out = np.zeros(m.shape, bool)
-    for k in range(n):
-        out[:, k : w - n + 1 + k] |= starts
-    return np.moveaxis(out, 1, axis)
-
-
-def axis_lines(
-    mask: np.ndarray, n: int, thickness: int = 2, support: np.ndarray | None = None
-) -> np.ndarray:
-    """Pixels of `mask` on a straight horizontal or vertical line at least `n` px long and at
-    most `thickness` px thick across: a sub-pixel face along an axis-aligned edge.
-
-    Thickness is measured on `support` (a superset of `mask`, default `mask`): a broad, gentle
-    change whose pixels over a threshold come out as 1 px stripes is thick in its support.
-    """
-    mask = np.asarray(mask, bool)
-    support = mask if support is None else np.asarray(support, bool) | mask
-    out = np.zeros(mask.shape, bool)
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    if n <= 0 or not rows.size:
-        return out
-    # Nothing outside the mask's box is set; the support's thickness needs a margin of it.
-    r0, r1 = max(rows[0] - thickness, 0), rows[-1] + thickness + 1
-    c0, c1 = max(cols[0] - thickness, 0), cols[-1] + thickness + 1
-    m, sup = mask[r0:r1, c0:c1], support[r0:r1, c0:c1]
-    along, across = _in_run(m, n, 1), _in_run(m, n, 0)
-    thick_along, thick_across = (
-        _in_run(sup, thickness + 1, 1) & m,
-        _in_run(sup, thickness + 1, 0) & m,
-    )
-    out[r0:r1, c0:c1] = (along & ~thick_across) | (across & ~thick_along)
-    return out
-
-
-def _largest(mask: np.ndarray) -> tuple[int, np.ndarray]:
-    labels, sizes = label(mask)
-    if sizes.size == 0:
-        return 0, np.zeros(mask.shape, bool)
-    k = int(np.argmax(sizes))
-    return int(sizes[k]), labels == k + 1
-
-
 # --------------------------------------------------------------------------- the rule
+
+
+# name -> (kind, lowest, highest): the allowed values of each threshold (CLI and Python).
+LIMITS: dict[str, tuple[type, float, float]] = {
+    "shift": (int, 0, 64),
+    "edge_level": (int, 0, 255),
+    "edge_radius": (int, 0, 64),
+    "interior_level": (int, 0, 255),
+    "outlier_share": (float, 0.0, 1.0),
+    "area_level": (int, 0, 255),
+    "area_pixels": (int, 0, MAX_PIXELS),
+    "oneway_pixels": (int, 0, MAX_PIXELS),
+    "oneway_share": (float, 0.0, 1.0),
+    "line_pixels": (int, 0, 64),
+    "blob_level": (int, 0, 255),
+    "blob_pixels": (int, 0, MAX_PIXELS),
+}
+
+
+def _allowed(name: str) -> str:
+    kind, lo, hi = LIMITS[name]
+    if kind is int:
+        return f"an integer in {int(lo)}..{int(hi)}"
+    return f"a number in {lo:g}..{hi:g}"
+
+
+def _check_threshold(name: str, value: object) -> None:
+    kind, lo, hi = LIMITS[name]
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    if ok and kind is int:
+        ok = float(value).is_integer()
+    if not ok or not lo <= value <= hi:  # NaN fails the range test
+        raise ViewerError(f"{name} must be {_allowed(name)}, got {value!r}")
 
 
 def compare(
@@ -436,54 +206,104 @@ def compare(
     thresholds: Thresholds | None = None,
     **overrides: float,
 ) -> CompareResult:
-    """Judge `actual` against `expected` (arrays or paths). Different sizes: ViewerError."""
+    """Judge `actual` against `expected` (arrays or paths). Different sizes: ViewerError.
+
+    Every per-pixel stage runs on bands of rows (with the halo its reach needs, so the numbers
+    are those of the whole image at once) and keeps uint8 / bool maps, so memory is about
+    16 bytes a pixel however large the image (docs/compare.md, inputs and limits).
+    """
     t = thresholds or Thresholds()
     if overrides:
         unknown = set(overrides) - set(asdict(t))
         if unknown:
             raise TypeError(f"unknown thresholds: {', '.join(sorted(unknown))}")
         t = Thresholds(**{**asdict(t), **overrides})
+    for name, value in asdict(t).items():
+        _check_threshold(name, value)
+    t = Thresholds(**{name: LIMITS[name][0](value) for name, value in asdict(t).items()})
     e, a = _matched(_as_image(expected, "expected"), _as_image(actual, "actual"))
     h, w = e.shape[:2]
-    plain = int(np.abs(e - a).max()) if e.size else 0
-    d = shift_tolerant_diff(e, a, t.shift)
-    edges = dilate(edge_mask(e, t.edge_level) | edge_mask(a, t.edge_level), t.edge_radius)
-    if t.shift > 0:  # a displacement brings in what lies beyond the frame: unknown, tolerated
-        k = t.shift
-        edges[:k], edges[-k:], edges[:, :k], edges[:, -k:] = True, True, True, True
-    interior = ~edges
-    over = d > t.interior_level
-    # Interior: one displacement direction for the whole image, the one that explains most.
-    best = None
-    pe, pa = _planes(e), _planes(a)
-    for q in QUADRANTS if t.shift > 0 else QUADRANTS[:1]:
-        dq = _directional(pe, pa, q)
-        n = int((interior & (dq > min(t.interior_level, t.area_level))).sum())
-        if best is None or n < best[0]:
-            best = (n, q, dq)
-    _, direction, d_int = best
-    failing = interior & (d_int > t.interior_level)
-    n_int = int(interior.sum())
-    n_fail = int(failing.sum())
+    k = int(t.shift)
+    if k > min(h, w):
+        raise ViewerError(f"shift {k} px is larger than the image ({w}x{h})")
+    quadrants = QUADRANTS if k > 0 else QUADRANTS[:1]
+    level = min(t.interior_level, t.area_level)
+    # Pass 1: the envelope difference, edges, the 3x3 opening of blobs, and each direction's
+    # count. Reach: the envelope k rows, the opening 2 more, edges 1 + edge_radius.
+    d_all = np.empty((h, w), np.uint8)
+    edges_all = np.empty((h, w), bool)
+    opened_all = np.empty((h, w), bool)
+    counts = np.zeros(len(quadrants), np.int64)
+    plain = 0
+    for r0, r1, s0, s1 in _bands(h, w, max(k + 2, t.edge_radius + 1, 1)):
+        ce, ca, c = e[s0:s1], a[s0:s1], slice(r0 - s0, r1 - s0)
+        plain = max(plain, int(np.abs(ce[c].astype(np.int16) - ca[c]).max()))
+        d = shift_tolerant_diff(ce, ca, k)
+        d_all[r0:r1] = d[c]
+        big = d > t.blob_level
+        opened_all[r0:r1] = (dilate(erode(big, 1), 1) & big)[c]
+        del big
+        edges = dilate(edge_mask(ce, t.edge_level) | edge_mask(ca, t.edge_level), t.edge_radius)
+        edges = edges[c]
+        if k > 0:  # a displacement brings in what lies beyond the frame: unknown, tolerated
+            rows = np.arange(r0, r1)
+            edges[(rows < k) | (rows >= h - k)] = True
+            edges[:, :k], edges[:, -k:] = True, True
+        edges_all[r0:r1] = edges
+        interior = ~edges
+        pe, pa = _planes(ce), _planes(ca)
+        be, ba = _Blocks(pe), _Blocks(pa)
+        for i, q in enumerate(quadrants):
+            counts[i] += np.count_nonzero(interior & (_directional(pe, pa, q, be, ba)[c] > level))
+        del d, pe, pa, be, ba
+    direction = quadrants[int(np.argmin(counts))]  # the first of the fewest, as one pass would
+    # Pass 2: in the chosen direction, failing pixels, the judged difference, and the signed
+    # residue off axis-aligned lines. Reach: the 2x2 block 1 row, the lines line_pixels - 1.
+    diff = np.empty((h, w), np.uint8)
+    failing = np.empty((h, w), bool)
+    areas = [np.empty((h, w), bool), np.empty((h, w), bool)]
+    oneway_all = np.zeros((h, w), bool)
+    n_fail = n_int = tolerated = max_int = 0
+    oneway_n = [0, 0]
+    for r0, r1, s0, s1 in _bands(h, w, max(t.line_pixels - 1, 2) + 1):
+        pe, pa, c = _planes(e[s0:s1]), _planes(a[s0:s1]), slice(r0 - s0, r1 - s0)
+        be, ba = _Blocks(pe), _Blocks(pa)
+        edges = edges_all[s0:s1]
+        interior = ~edges
+        d_int = _directional(pe, pa, direction, be, ba)[c]
+        ic = interior[c]
+        f = ic & (d_int > t.interior_level)
+        failing[r0:r1] = f
+        n_fail += int(np.count_nonzero(f))
+        n_int += int(np.count_nonzero(ic))
+        if ic.any():
+            max_int = max(max_int, int(d_int[ic].max()))
+        d = d_all[r0:r1]
+        tolerated += int((edges[c] & (d > t.interior_level)).sum())
+        diff[r0:r1] = np.where(ic, d_int, d)
+        del d_int, f
+        for i, sign in enumerate(signed_directional(pe, pa, direction, be, ba)):
+            above, support = sign > t.area_level, sign > 0
+            m = above & interior
+            areas[i][r0:r1] = (m & ~axis_lines(m, t.line_pixels, support=support))[c]
+            m = above & edges
+            way = (m & ~axis_lines(m, t.line_pixels, support=support))[c]
+            oneway_n[i] += int(np.count_nonzero(way))
+            oneway_all[r0:r1] |= way
+        del pe, pa, be, ba
     share = n_fail / n_int if n_int else 0.0
-    pos, neg = signed_directional(pe, pa, direction)
-    area, area_mask = 0, np.zeros((h, w), bool)
-    for sign in (pos, neg):
-        m = (sign > t.area_level) & interior
-        n_area, m_area = _largest(m & ~axis_lines(m, t.line_pixels, support=sign > 0))
+    area, area_mask = 0, None
+    for i in (0, 1):
+        n_area, m_area = _largest(areas[i])
+        areas[i] = None  # free it
         if n_area > area:
             area, area_mask = n_area, m_area
-    # Edges: one-way change (a displacement moves content both ways).
-    oneway = []
-    for sign in (pos, neg):
-        m = (sign > t.area_level) & edges
-        oneway.append(m & ~axis_lines(m, t.line_pixels, support=sign > 0))
-    brighter, darker = int(oneway[0].sum()), int(oneway[1].sum())
+        del m_area
+    brighter, darker = oneway_n
     many, few = max(brighter, darker), min(brighter, darker)
     oneway_fail = many >= max(t.oneway_pixels, 1) and few <= t.oneway_share * many
-    big = d > t.blob_level
-    opened = dilate(erode(big, 1), 1) & big
-    blob_size, blob = _largest(opened)
+    blob_size, blob = _largest(opened_all)
+    del opened_all
     reasons = []
     if blob_size >= t.blob_pixels:
         reasons.append(
@@ -513,22 +333,27 @@ def compare(
             f"{n_fail} interior px ({100 * share:.3f}%) differ by more than "
             f"{t.interior_level} levels, largest cluster {area} px, largest blob "
             f"{blob_size} px, edge change {brighter} brighter / {darker} darker: all "
-            f"within the limits; {int((edges & over).sum())} edge px tolerated"
+            f"within the limits; {tolerated} edge px tolerated"
         )
     else:
         reason = "; ".join(reasons)
+    if area_mask is not None:
+        failing |= area_mask
+    if oneway_fail:
+        failing |= oneway_all
+    del oneway_all
     return CompareResult(
         width=w,
         height=h,
         thresholds=t,
         max_diff=plain,
-        max_shifted_diff=int(d.max()),
-        edge_pixels=int(edges.sum()),
-        tolerated_edge_pixels=int((edges & over).sum()),
+        max_shifted_diff=int(d_all.max()),
+        edge_pixels=int(edges_all.sum()),
+        tolerated_edge_pixels=tolerated,
         interior_pixels=n_int,
         interior_failing=n_fail,
         interior_share=share,
-        max_interior_diff=int(d_int[interior].max()) if n_int else 0,
+        max_interior_diff=max_int,
         direction=direction,
         largest_area=area,
         edge_brighter=brighter,
@@ -536,9 +361,9 @@ def compare(
         largest_blob=blob_size,
         passed=passed,
         reason=reason,
-        diff=np.where(interior, d_int, d),
-        edges=edges,
-        failing=failing | area_mask | (oneway[0] | oneway[1] if oneway_fail else False),
+        diff=diff,
+        edges=edges_all,
+        failing=failing,
         blob=blob,
     )
 
@@ -628,10 +453,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         p.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,
-            type=type(default),
+            type=_flag_type(name),
             default=default,
-            help=f"{help_} (default {default})",
+            help=f"{help_} (default {default}; {_allowed(name)})",
         )
+
+
+def _flag_type(name: str):
+    """argparse type of a threshold flag: a one-line usage error naming the allowed range."""
+    kind = LIMITS[name][0]
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+            _check_threshold(name, value)
+        except (ValueError, ViewerError):
+            raise argparse.ArgumentTypeError(f"must be {_allowed(name)}, got {text!r}") from None
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,9 +13,29 @@ from viewer.scene.spec import Light, Material
 RGB = tuple[float, float, float]
 
 
+# The renderer uploads products of constants (Ii*kd*Cd, Ii*ks*Cs, ka*Ia, Ie + ka*Ca*Ia) no
+# larger than this (viewer/rendering/uniforms.py, PRODUCT_LIMIT: float32 would make them inf
+# and inf * 0 NaN); the model limits them the same way, so a lit pixel saturates alike.
+PRODUCT_LIMIT = 1e30
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+    """v / |v| (zero stays zero); rows whose |v| under- or overflows (1e-200, 1e200 per
+    component) are scaled by their largest |component| first, so the direction survives."""
+    with np.errstate(over="ignore", under="ignore"):
+        n = np.linalg.norm(v, axis=-1, keepdims=True)
+    out = np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+    bad = ~((n > 1e-150) & (n < 1e150)) & (np.abs(v).max(axis=-1, keepdims=True) > 0)
+    if bad.any():
+        m = np.abs(v).max(axis=-1, keepdims=True)
+        s = np.divide(v, m, out=np.zeros_like(v), where=m > 0)
+        k = np.linalg.norm(s, axis=-1, keepdims=True)
+        out = np.where(bad, np.divide(s, k, out=np.zeros_like(s), where=k > 0), out)
+    return out
+
+
+def _limited(v: np.ndarray) -> np.ndarray:
+    return np.minimum(v, PRODUCT_LIMIT)
 
 
 def illuminate(
@@ -40,7 +60,9 @@ def illuminate(
     Cd = np.asarray(m.diffuse_color if Cd is None else Cd, np.float64)
     Cs = np.asarray(m.specular_color, np.float64)
     I = np.zeros(np.broadcast_shapes(P.shape, N.shape), np.float64)
-    I = I + np.asarray(m.emission) + m.ka * Ca * np.asarray(ambient)
+    with np.errstate(over="ignore"):
+        base = np.asarray(m.emission) + m.ka * Ca * np.asarray(ambient)
+    I = I + (_limited(base) if not np.all(base <= PRODUCT_LIMIT) else base)
     for light in lights:
         if light.type == "directional":
             L = np.broadcast_to(-_unit(np.asarray(light.vector, np.float64)), I.shape)
@@ -50,9 +72,17 @@ def illuminate(
         lit = ndl > 0
         R = 2.0 * ndl * N - L
         rv = np.clip(np.sum(R * V, axis=-1, keepdims=True), 0.0, None)
-        spec = np.ones_like(rv) if m.n == 0 else rv**m.n
-        term = m.kd * Cd * np.maximum(ndl, 0.0) + m.ks * Cs * spec
-        I = I + np.asarray(light.intensity) * np.where(lit, term, 0.0)
+        with np.errstate(under="ignore"):
+            spec = np.ones_like(rv) if m.n == 0 else rv**m.n
+        Ii = np.asarray(light.intensity, np.float64)
+        with np.errstate(over="ignore"):
+            kd_I, ks_I = Ii * m.kd * Cd, Ii * m.ks * Cs
+        if np.all(kd_I <= PRODUCT_LIMIT) and np.all(ks_I <= PRODUCT_LIMIT):
+            term = m.kd * Cd * np.maximum(ndl, 0.0) + m.ks * Cs * spec
+            I = I + Ii * np.where(lit, term, 0.0)
+        else:  # the renderer's limited products (unlimited, inf * 0 would be NaN there)
+            term = _limited(kd_I) * np.maximum(ndl, 0.0) + _limited(ks_I) * spec
+            I = I + np.where(lit, term, 0.0)
     return I
 
 

@@ -68,7 +68,8 @@ class GoldenChecker:
         """Pass if `image` matches any baseline of `name`; return the matching CompareResult."""
         import numpy as np
 
-        from viewer.checking.compare import compare, load_image, write_diff
+        from viewer.checking.compare import compare, write_diff
+        from viewer.checking.images import load_image
         from viewer.errors import ViewerError
         from viewer.surfaces.offscreen import write_png
 
@@ -87,7 +88,10 @@ class GoldenChecker:
             )
         tried = []
         for path in found:
-            ref = load_image(path)
+            try:
+                ref = load_image(path)
+            except ViewerError as e:  # a golden that is no usable PNG: one line, no traceback
+                pytest.fail(f"golden {e}", pytrace=False)
             try:
                 result = compare(ref, image, **thresholds)
             except ViewerError as e:  # a different size: no match, say why

@@ -265,9 +265,15 @@ def load_geometry(
     *,
     use_file_colors: bool = True,
     file_normals: bool = False,
+    side_files: Path | None = None,
 ) -> Geometry:
-    """Read, repair and prepare a mesh for rendering."""
+    """Read, repair and prepare a mesh for rendering (`side_files`: a folder its materials,
+    textures and buffers may also come from, beyond the mesh file's own)."""
     path = Path(path)
     return build(
-        read_mesh(path), path, matrix, use_file_colors=use_file_colors, file_normals=file_normals
+        read_mesh(path, side_files),
+        path,
+        matrix,
+        use_file_colors=use_file_colors,
+        file_normals=file_normals,
     )

@@ -5,8 +5,12 @@ trimesh fails. No repair here: mesh.py builds the geometric model from what this
 
 from __future__ import annotations
 
+import io
+import logging
 import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -14,9 +18,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from viewer.errors import MeshError, warn
+from viewer.files import describe
 
 if TYPE_CHECKING:
     import trimesh
+
+    from viewer.geometry.sidefiles import SideFiles
 
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
 
@@ -48,11 +55,19 @@ def available_memory() -> int:
 
 
 def check_file(path: Path) -> None:
-    name = str(path)
+    name = describe(path)
+    try:
+        path.stat()
+    except FileNotFoundError:
+        raise MeshError(f"{name}: no such mesh file; check the path") from None
+    except OSError as e:  # a name too long, a loop of symlinks, a folder we may not enter
+        raise MeshError(f"{name}: cannot open: {e.strerror}") from None
     if not path.exists():
         raise MeshError(f"{name}: no such mesh file; check the path")
     if path.is_dir():
         raise MeshError(f"{name}: is a directory, not a mesh file; name a mesh file inside it")
+    if not path.is_file():  # a FIFO, socket or device: trimesh would block or read forever
+        raise MeshError(f"{name}: not a regular file (a pipe, socket or device); name a file")
     ext = path.suffix.lower()
     if ext not in SUPPORTED:
         raise MeshError(
@@ -89,6 +104,8 @@ def _check_binary_stl(path: Path, size: int) -> None:
             sample = f.read(4096)
         if all(b in b"\t\n\r\f\v" or 32 <= b < 127 for b in sample):
             return
+        if b"\0" not in sample and re.search(rb"\bfacet\b|\bendsolid\b", sample.lower()):
+            return  # ASCII, with a name in another encoding (Latin-1 and the like)
     if size >= 84:
         count = int.from_bytes(head[80:84], "little")
         if size < 84 + 50 * count:
@@ -100,7 +117,9 @@ def _check_binary_stl(path: Path, size: int) -> None:
     raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary); re-export it")
 
 
-def _file_colors(mesh: trimesh.Trimesh, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+def _file_colors(
+    mesh: trimesh.Trimesh, path: Path, side: SideFiles
+) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Per-node or per-cell colours the file really carries (not trimesh's defaults)."""
     visual = getattr(mesh, "visual", None)
     kind = getattr(visual, "kind", None)
@@ -118,11 +137,11 @@ def _file_colors(mesh: trimesh.Trimesh, path: Path) -> tuple[np.ndarray | None, 
             if bcf is not None:
                 color = np.asarray(bcf[:3], np.float32) / (255.0 if np.max(bcf) > 1 else 1.0)
             has_texture = getattr(mat, "baseColorTexture", None) is not None
-        elif ext == ".obj" and _obj_has_mtl(path):
+        elif ext == ".obj" and _mtl_files(side):
             d = getattr(mat, "diffuse", None)
             if d is not None:
                 color = np.asarray(d[:3], np.float32) / 255.0
-            has_texture = _obj_mtl_has_map(path)
+            has_texture = any(b"map_kd" in data.lower() for data in _mtl_files(side))
         if has_texture:
             warn(f"{path}: textures are not drawn (the material colour is used)")
         if color is not None:
@@ -166,38 +185,53 @@ def _raw_colors_nonfinite(mesh: trimesh.Trimesh, path: Path) -> bool:
     return False
 
 
-def _obj_mtllibs(path: Path) -> list[Path]:
-    libs = []
+def _mtl_files(side: SideFiles) -> list[bytes]:
+    """The OBJ's material files, as trimesh read them through the resolver (bounded)."""
+    return [data for name, data in side.read.items() if name.lower().endswith(".mtl")]
+
+
+@contextmanager
+def _quiet_trimesh() -> Iterator[None]:
+    """trimesh logs tracebacks for side files it cannot load; we say it in one line."""
+    log = logging.getLogger("trimesh")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
-        with open(path, "rb") as f:
-            for line in f:
-                if line.startswith(b"mtllib"):
-                    libs.append(path.parent / line[6:].strip().decode("utf-8", "replace"))
-    except OSError:
-        pass
-    return libs
+        yield
+    finally:
+        log.setLevel(level)
 
 
-def _obj_has_mtl(path: Path) -> bool:
-    return any(p.is_file() for p in _obj_mtllibs(path))
+_NON_ASCII = bytes(range(128)) + b"?" * 128  # a translation table: bytes >= 128 -> "?"
 
 
-def _obj_mtl_has_map(path: Path) -> bool:
-    for p in _obj_mtllibs(path):
-        try:
-            if p.is_file() and b"map_Kd" in p.read_bytes():
-                return True
-        except OSError:
-            pass
-    return False
+def _ascii_text(path: Path) -> io.BytesIO:
+    """The file with non-ASCII bytes as "?" (a PLY: in its header only; the body may be binary)."""
+    data = path.read_bytes()
+    if path.suffix.lower() == ".ply":
+        end = data.find(b"end_header")
+        end = len(data) if end < 0 else end
+        return io.BytesIO(data[:end].translate(_NON_ASCII) + data[end:])
+    return io.BytesIO(data.translate(_NON_ASCII))
 
 
-def _trimesh_load(path: Path):
+def _trimesh_load(path: Path, side: SideFiles):
     """trimesh's mesh, unprocessed. Not force="mesh": that drops the file's node normals
-    and the nodes of a PLY without faces; scenes (several bodies, glTF) are concatenated."""
+    and the nodes of a PLY without faces; scenes (several bodies, glTF) are concatenated.
+    Every side file is read through `side` (sidefiles.py)."""
     import trimesh
 
-    loaded = trimesh.load(str(path), process=False)
+    with _quiet_trimesh():
+        try:
+            loaded = trimesh.load(str(path), process=False, resolver=side)
+        except (UnicodeDecodeError, ModuleNotFoundError) as e:
+            if isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer":
+                raise
+            # A comment or name in another encoding (Latin-1, say): text formats hold such
+            # bytes only there, so they become "?" and the numbers are read as written.
+            loaded = trimesh.load(
+                _ascii_text(path), file_type=path.suffix.lower()[1:], process=False, resolver=side
+            )
     if isinstance(loaded, trimesh.Scene):
         parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
         if not parts:
@@ -206,13 +240,19 @@ def _trimesh_load(path: Path):
     return loaded
 
 
-def read_mesh(path: str | Path) -> RawMesh:
-    """Load whatever trimesh loads, unprocessed (we merge with relative tolerances ourselves)."""
+def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
+    """Load whatever trimesh loads, unprocessed (we merge with relative tolerances ourselves).
+
+    Side files come only from the mesh's folder or `side_files` (sidefiles.py); what was not
+    read is one warning line, or the error when the geometry needed it."""
+    from viewer.geometry.sidefiles import SideFiles
+
     path = Path(path)
     check_file(path)
     ext = path.suffix.lower()
+    side = SideFiles(path, side_files)
     try:
-        mesh = _trimesh_load(path)
+        mesh = _trimesh_load(path, side)
     except MemoryError:
         raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
     except OSError as e:  # unreadable after all (permissions changed, I/O error)
@@ -220,6 +260,11 @@ def read_mesh(path: str | Path) -> RawMesh:
             f"{path}: cannot read the file ({e.strerror or e}); check that it is readable"
         ) from None
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
+        if side.refused and ext == ".gltf":  # its buffers hold the geometry
+            raise MeshError(
+                f"{describe(path)}: needs side files that were not read: {side.summary()}; "
+                "keep them in the mesh file's folder, or allow theirs with --side-files DIR"
+            ) from None
         if ext == ".obj":
             # trimesh gives up on a whole OBJ for one face with a bad index; we repair.
             return _read_obj_plain(path)
@@ -253,7 +298,9 @@ def read_mesh(path: str | Path) -> RawMesh:
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
         )
-    node_colors, cell_colors = _file_colors(mesh, path)
+    if side.refused:
+        warn(f"{describe(path)}: side files not read: {side.summary()}")
+    node_colors, cell_colors = _file_colors(mesh, path, side)
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
         mesh, path
     )
@@ -313,6 +360,8 @@ def _read_obj_plain(path: Path) -> RawMesh:
                     try:
                         i = int(t.split(b"/")[0])
                     except ValueError:
+                        i = 0
+                    if abs(i) > 1 << 62:  # beyond int64: out of range, dropped like index 0
                         i = 0
                     idx.append(i - 1 if i > 0 else len(nodes) + i if i < 0 else -1)
                 cells += [(idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1)]

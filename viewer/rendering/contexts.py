@@ -156,3 +156,25 @@ def from_window() -> moderngl.Context:
 def describe(ctx: moderngl.Context) -> str:
     info = ctx.info
     return f"{info.get('GL_RENDERER', '?')} / {info.get('GL_VERSION', '?')}"
+
+
+def target_problem(ctx: moderngl.Context, width: int, height: int, samples: int) -> str | None:
+    """Why the context cannot hold a width x height target at `samples`, or None.
+
+    The driver's own limits first (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_SAMPLES), then memory: the
+    colour and depth attachments (4 bytes each per sample), the resolve and the read-back,
+    against what the machine has available (llvmpipe keeps them in system memory)."""
+    limit = int(ctx.info.get("GL_MAX_RENDERBUFFER_SIZE") or 0)
+    if limit and max(width, height) > limit:
+        return f"{width}x{height} is larger than this context's {limit}x{limit} targets"
+    n = max(samples, 1)
+    need = width * height * (8 * n + 4 + 4 + 3)
+    from viewer.geometry.readers import available_memory
+
+    have = available_memory()
+    if have and need > have:
+        return (
+            f"{width}x{height} at {n} sample(s) needs about {need / 2**30:.1f} GiB, more "
+            f"than the {have / 2**30:.1f} GiB available"
+        )
+    return None

@@ -6,7 +6,10 @@ screenshot and the checking tools resolve frames here and hand them to the rende
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from collections import OrderedDict
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +48,91 @@ class Frame:
     materials: tuple | None = None  # per-mesh Material override (window's n, ks keys)
 
 
+DEFAULT_CACHE_BYTES = 512 * 2**20  # Renderer(cache_bytes=...): host geometry, and GPU buffers
+
+
+def geometry_bytes(geo: Geometry) -> int:
+    """The bytes of a geometry's arrays, the normals it has computed so far included."""
+    return sum(v.nbytes for v in vars(geo).values() if isinstance(v, np.ndarray))
+
+
+class GeometryCache:
+    """Loaded geometries by file key, least recently used first out, bounded by bytes.
+
+    A key is (resolved path, (mtime_ns, size), ...): a file rewritten on disk (same path, new
+    stamp) replaces its entries instead of adding one. The entry just stored is never
+    evicted, so a mesh larger than the bound still loads (and goes at the next store).
+    Thread-safe: the window's loader thread stores while the event loop reads.
+    """
+
+    def __init__(self, max_bytes: int = DEFAULT_CACHE_BYTES) -> None:
+        if max_bytes < 0:
+            raise ValueError(f"cache_bytes must be >= 0, got {max_bytes}")
+        self.max_bytes = int(max_bytes)
+        self._entries: OrderedDict[tuple, Geometry] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple, default: Geometry | None = None) -> Geometry | None:
+        with self._lock:
+            geo = self._entries.get(key)
+            if geo is None:
+                return default
+            self._entries.move_to_end(key)
+            return geo
+
+    def __setitem__(self, key: tuple, geo: Geometry) -> None:
+        with self._lock:
+            stale = [k for k in self._entries if k[0] == key[0] and k[1] != key[1]]
+            for k in stale:  # the same file, rewritten since: its old geometry is gone
+                del self._entries[k]
+            self._entries[key] = geo
+            self._entries.move_to_end(key)
+            self._evict()
+
+    def __getitem__(self, key: tuple) -> Geometry:
+        geo = self.get(key)
+        if geo is None:
+            raise KeyError(key)
+        return geo
+
+    def __contains__(self, key: object) -> bool:
+        with self._lock:
+            return key in self._entries
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __iter__(self) -> Iterator[tuple]:
+        with self._lock:
+            return iter(list(self._entries))
+
+    def values(self) -> list[Geometry]:
+        with self._lock:
+            return list(self._entries.values())
+
+    @property
+    def bytes(self) -> int:
+        with self._lock:
+            return sum(geometry_bytes(g) for g in self._entries.values())
+
+    def _evict(self) -> None:
+        total = sum(geometry_bytes(g) for g in self._entries.values())
+        while total > self.max_bytes and len(self._entries) > 1:
+            _, old = self._entries.popitem(last=False)
+            total -= geometry_bytes(old)
+
+    def retain(self, keep: Iterable[Geometry]) -> None:
+        """Keep only the entries whose geometry is one of `keep` (after a reload)."""
+        ids = {id(g) for g in keep}
+        with self._lock:
+            for k in [k for k, g in self._entries.items() if id(g) not in ids]:
+                del self._entries[k]
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+
 def _file_key(spec: MeshSpec) -> tuple:
     p = Path(spec.path)
     try:
@@ -52,11 +140,18 @@ def _file_key(spec: MeshSpec) -> tuple:
         stamp = (st.st_mtime_ns, st.st_size)
     except OSError:
         stamp = None
-    return (str(p.resolve()), stamp, spec.transform, spec.normals, spec.material.file_colors)
+    return (
+        str(p.resolve()),
+        stamp,
+        spec.transform,
+        spec.normals,
+        spec.material.file_colors,
+        spec.side_files,
+    )
 
 
 def load_scene_geometry(
-    scene: Scene, cache: dict | None = None, timings: dict | None = None
+    scene: Scene, cache: GeometryCache | dict | None = None, timings: dict | None = None
 ) -> Loaded:
     """Load (or reuse) each mesh of the scene in world space."""
     t0 = time.perf_counter()
@@ -71,6 +166,7 @@ def load_scene_geometry(
                 m,
                 use_file_colors=spec.material.file_colors,
                 file_normals=(spec.normals == "file"),
+                side_files=spec.side_files,
             )
             if cache is not None:
                 cache[key] = geo

@@ -8,9 +8,16 @@ absent from the scene, attributes) goes into defines; coefficients stay uniforms
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
+import numpy as np
+
+from viewer.errors import MeshError
 from viewer.rendering.programs import ProgramKey
 from viewer.scene.spec import Light, Material
+
+if TYPE_CHECKING:
+    from viewer.geometry.mesh import Geometry
 
 RGB = tuple[float, float, float]
 
@@ -147,3 +154,25 @@ def mesh_plan(
     if debug_nonfinite:
         defines.append(("DEBUG_NONFINITE", ""))
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))
+
+
+def nothing_to_draw(geometry: Geometry) -> str | None:
+    """Why the mesh covers no pixel from any view, or None: every cell has zero area (its
+    nodes collinear, within the degenerate threshold of viewer/geometry/normals.py), which
+    the rasteriser draws as nothing."""
+    normals = geometry.cell_normals()  # zero rows: degenerate cells
+    if len(normals) and not np.any(normals):
+        n = len(normals)
+        return (
+            f"{geometry.name}: all {n} cell{'s' if n != 1 else ''} have zero area (collinear "
+            "nodes); nothing to draw (repair the mesh in a modeller)"
+        )
+    return None
+
+
+def check_drawable(geometries: list[Geometry]) -> None:
+    """Refuse (MeshError, one line) a loaded mesh of which nothing can be drawn."""
+    for geo in geometries:
+        why = nothing_to_draw(geo)
+        if why is not None:
+            raise MeshError(why)

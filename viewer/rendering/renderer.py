@@ -7,17 +7,29 @@ the cache keyed by their defines (see plan.py).
 
 from __future__ import annotations
 
+import threading
 import time
+import weakref
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from viewer.errors import SceneError
+from viewer.errors import SceneError, ViewerError
 from viewer.geometry.mesh import Geometry
-from viewer.rendering.frame import Frame, Loaded, load_scene_geometry, resolve_frame
-from viewer.rendering.plan import MeshPlan, mesh_plan
+from viewer.rendering.contexts import target_problem
+from viewer.rendering.frame import (
+    DEFAULT_CACHE_BYTES,
+    Frame,
+    GeometryCache,
+    Loaded,
+    load_scene_geometry,
+    resolve_frame,
+)
+from viewer.rendering.plan import MeshPlan, check_drawable, mesh_plan
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
 from viewer.scene.overrides import apply_overrides, as_scene, check_meshes, naming
@@ -29,17 +41,32 @@ if TYPE_CHECKING:
 WIRE_COLOR = (0.05, 0.05, 0.05)
 NORMAL_COLOR = (1.0, 0.85, 0.0)
 NORMAL_LENGTH = 0.03  # of the scene's bounding radius
+UPLOADED_NAMES = 1024  # `Renderer.uploaded` keeps the most recent this many buffer names
+IN_USE = "Renderer is in use by another thread; use one Renderer per thread, or take turns"
+
+_bound = threading.local()  # .ctx: the moderngl context this module last made current here
 
 
 @dataclass
 class GpuMesh:
-    """GL buffers of one geometry; created lazily, only for what a program reads."""
+    """GL buffers of one geometry; created lazily, only for what a program reads.
 
-    geometry: Geometry
+    It holds its geometry weakly: a geometry the geometry cache has let go of is freed, and
+    its buffers go at the next draw (`geometry` is then None)."""
+
+    ref: weakref.ref
     origin: np.ndarray
     buffers: dict = field(default_factory=dict)
     vaos: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)
+
+    @property
+    def geometry(self) -> Geometry | None:
+        return self.ref()
+
+    @property
+    def nbytes(self) -> int:
+        return sum(int(b.size) for b in self.buffers.values())
 
     def release(self) -> None:
         for v in self.vaos.values():
@@ -59,8 +86,9 @@ class Target:
             color = ctx.renderbuffer((width, height), 4, samples=samples)
             depth = ctx.depth_renderbuffer((width, height), samples=samples)
             self.fbo = ctx.framebuffer([color], depth)
-            self.resolved = ctx.framebuffer([ctx.renderbuffer((width, height), 4)])
-            self._objects = [color, depth, self.fbo, self.resolved]
+            resolved = ctx.renderbuffer((width, height), 4)
+            self.resolved = ctx.framebuffer([resolved])
+            self._objects = [color, depth, self.fbo, resolved, self.resolved]
         else:
             color = ctx.renderbuffer((width, height), 4)
             depth = ctx.depth_renderbuffer((width, height))
@@ -81,8 +109,14 @@ class Target:
         return np.ascontiguousarray(img if alpha else img[:, :, :3])
 
     def release(self) -> None:
-        for o in self._objects:
+        """Every GL object this target made: framebuffers first, then their attachments."""
+        if getattr(self.ctx, "fbo", None) in (self.fbo, self.resolved):
+            # moderngl rebinds the framebuffer bound last after each creation: not a released
+            # one (GL_INVALID_OPERATION in a context another renderer goes on drawing in).
+            (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
+        for o in sorted(self._objects, key=lambda o: not hasattr(o, "color_attachments")):
             o.release()
+        self._objects = []
 
 
 class Renderer:
@@ -100,29 +134,113 @@ class Renderer:
     those values compiled in as constants (the camera stays a uniform, so an orbit keeps
     it). llvmpipe folds them, which makes fragment-bound Phong frames 1.3-1.5x faster;
     one draw (a screenshot) never pays the extra compile. 0 turns it off.
+
+    `cache_bytes` (default 512 MiB) bounds each of its two mesh caches, least recently used
+    first out: the loaded geometries (host memory, `geometry_cache`) and the uploaded GPU
+    buffers. What the frame being drawn uses is never evicted; a file rewritten on disk
+    replaces its entry. `release()` empties both.
+
+    Threads: a Renderer may pass from thread to thread in turn (`render` makes the context
+    current in the calling thread and hands it back when it returns); used from two threads
+    at once it raises `ViewerError` ("Renderer is in use by another thread").
     """
 
     def __init__(
-        self, ctx: moderngl.Context | None = None, backend: str = "auto", freeze_after: int = 2
+        self,
+        ctx: moderngl.Context | None = None,
+        backend: str = "auto",
+        freeze_after: int = 2,
+        cache_bytes: int = DEFAULT_CACHE_BYTES,
     ) -> None:
         self._owns_ctx = ctx is None  # a context we made is ours to release
         if ctx is None:
             from viewer.rendering import contexts
 
             ctx = contexts.create(backend)
-        self.ctx = ctx
+        self._ctx = ctx
+        self._released = False
+        self._guard = threading.Lock()  # held while a thread uses this renderer
+        self._user: int | None = None  # that thread's ident
+        self._depth = 0  # nested uses by that thread
+        self._current_in: int | None = None  # the thread our own context is current in
+        if self._owns_ctx:
+            _bound.ctx = ctx  # creation made it current here
+            self._current_in = threading.get_ident()
+            self._hand_back()  # so that any thread may take it first
+        self.cache_bytes = int(cache_bytes)
         self.programs = ProgramCache(ctx)
         self.programs.on_evict = self._forget_vaos
         self.freeze_after = freeze_after
         self._streaks: dict[int, tuple] = {}  # mesh -> (key, values, draws in a row, frozen key)
         self._active: dict[ProgramKey, frozenset[str]] = {}  # names a program keeps
         self._memo: tuple | None = None  # the last draw's set-up, reused for the same frame
-        self.geometry_cache: dict = {}
-        self._gpu: dict[int, GpuMesh] = {}
+        self.geometry_cache = GeometryCache(cache_bytes)
+        self._gpu: dict[int, GpuMesh] = {}  # in insertion order: least recently drawn first
         self._targets: dict[tuple, Target] = {}
         self.timings: dict[str, float] = {}
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ threads, context
+
+    @property
+    def ctx(self) -> moderngl.Context:
+        """The GL context, current in the calling thread (made so if it was not)."""
+        self._bind()
+        return self._ctx
+
+    def _bind(self) -> None:
+        """Make our own context current in this thread, unless it already is. A context
+        passed in (the window's) is the caller's to make current (`make_current`)."""
+        if not self._owns_ctx or self._released or getattr(_bound, "ctx", None) is self._ctx:
+            return
+        me = threading.get_ident()
+        held = self._current_in
+        if held not in (None, me) and held in {t.ident for t in threading.enumerate()}:
+            # EGL binds a context to one thread at a time; that thread took it outside
+            # render() and has not handed it back (it is idle: the guard is free).
+            raise ViewerError(
+                "Renderer: its GL context is still current in another thread (used there "
+                "outside render()); call release_thread() there first"
+            )
+        self._ctx.__enter__()  # moderngl makes the context current
+        _bound.ctx = self._ctx
+        self._current_in = me
+
+    def _hand_back(self) -> None:
+        """Release our own context from this thread, so that another thread may take it."""
+        if self._owns_ctx and not self._released and self._current_in == threading.get_ident():
+            self._ctx.__exit__(None, None, None)
+            self._current_in = None
+            if getattr(_bound, "ctx", None) is self._ctx:
+                _bound.ctx = None
+
+    def release_thread(self) -> None:
+        """Hand the context back from this thread (render() does so when it returns)."""
+        with self._using(hand_back=True):
+            pass
+
+    @contextmanager
+    def _using(self, hand_back: bool = False) -> Iterator[None]:
+        """One thread at a time; the context current in it for the duration."""
+        me = threading.get_ident()
+        if self._user != me:
+            if not self._guard.acquire(blocking=False):
+                raise ViewerError(IN_USE)
+            self._user = me
+        self._depth += 1
+        try:
+            self._bind()
+            yield
+        finally:
+            self._depth -= 1
+            if self._depth == 0:
+                try:
+                    if hand_back:
+                        self._hand_back()
+                finally:
+                    self._user = None
+                    self._guard.release()
 
     # ------------------------------------------------------------------ scene level
 
@@ -130,7 +248,7 @@ class Renderer:
         return load_scene_geometry(scene, self.geometry_cache, self.timings)
 
     def check_samples(self, samples: int) -> None:
-        mx = int(self.ctx.max_samples)
+        mx = int(self._ctx.max_samples)  # read at creation: no need to make it current
         if samples > 1 and (samples > mx or samples & (samples - 1)):
             raise SceneError(
                 f"render.samples: {samples} is not supported by this context "
@@ -141,10 +259,30 @@ class Renderer:
         key = (width, height, samples)
         t = self._targets.get(key)
         if t is None:
+            with self._using():
+                t = self._new_target(key)
+        return t
+
+    def _new_target(self, key: tuple) -> Target:
+        width, height, samples = key
+        t = self._targets.get(key)
+        if t is None:
             self.check_samples(samples)
+            problem = target_problem(self.ctx, width, height, samples)
+            if problem is not None:
+                raise SceneError(f"render: {problem}; use a smaller size or fewer samples")
             # Create before releasing: moderngl rebinds the framebuffer bound before a
             # creation, and rebinding a released one is GL_INVALID_OPERATION.
-            t = Target(self.ctx, width, height, samples)
+            try:
+                t = Target(self.ctx, width, height, samples)
+            except Exception as e:  # noqa: BLE001 (moderngl.Error: the driver's own limit)
+                if "framebuffer is not complete" not in str(e):
+                    raise
+                raise SceneError(
+                    f"render: {width}x{height} at {max(samples, 1)} sample(s) is more than "
+                    "this OpenGL context can allocate (its framebuffer is incomplete); use a "
+                    "smaller size or fewer samples"
+                ) from None
             for old in self._targets.values():
                 old.release()
             self._targets = {key: t}
@@ -152,7 +290,13 @@ class Renderer:
 
     def make_current(self) -> None:
         """Several renderers may live in one process: draw into this one's context."""
-        self.ctx.__enter__()  # moderngl makes the context current; we never "exit" it
+        with self._using():
+            if self._released:
+                return
+            self._ctx.__enter__()  # even if another renderer's context was made current
+            _bound.ctx = self._ctx
+            if self._owns_ctx:
+                self._current_in = threading.get_ident()
 
     def check_scene(self, scene: Scene, samples_flag: bool = False) -> None:
         """What only the context can say: is the MSAA count supported?"""
@@ -175,18 +319,24 @@ class Renderer:
         at the top; (H, W, 4) when the background is "none". Keywords override the scene as
         the CLI's flags do (`size=(w, h)`, `samples`, `eye`, ...)."""
         s = apply_overrides(as_scene(scene), shading=shading, **overrides)
-        self.make_current()
-        with naming(s):
-            check_meshes(s)
-            self.check_scene(s, samples_flag="samples" in overrides)
-            loaded = self.load(s)
-            frame = frame or resolve_frame(s, loaded)
-            r = s.render
-            target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-            self.draw(loaded, frame, target.fbo)
-        t0 = time.perf_counter()
-        img = target.read(alpha=r.background is None)
-        self.timings["read-back"] = self.timings.get("read-back", 0.0) + time.perf_counter() - t0
+        with self._using(hand_back=True):
+            if self._released:
+                raise ViewerError("Renderer: used after release(); make a new one")
+            if not self._owns_ctx:
+                self.make_current()  # a shared context: another renderer may have drawn
+            with naming(s):
+                check_meshes(s)
+                self.check_scene(s, samples_flag="samples" in overrides)
+                loaded = self.load(s)
+                check_drawable(loaded.geometries)
+                frame = frame or resolve_frame(s, loaded)
+                r = s.render
+                target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+                self.draw(loaded, frame, target.fbo)
+            t0 = time.perf_counter()
+            img = target.read(alpha=r.background is None)
+            spent = time.perf_counter() - t0
+            self.timings["read-back"] = self.timings.get("read-back", 0.0) + spent
         return img
 
     def __enter__(self) -> Renderer:
@@ -218,9 +368,14 @@ class Renderer:
 
     def draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
         """Draw the frame into `fbo` (any framebuffer: offscreen target or window)."""
+        with self._using():
+            self._draw(loaded, frame, fbo)
+        self._trim_gpu(loaded)
+
+    def _draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
         import moderngl
 
-        ctx = self.ctx
+        ctx = self._ctx
         t_start = time.perf_counter()
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
         before = sum(self.timings.get(k, 0.0) for k in setup)
@@ -327,8 +482,35 @@ class Renderer:
         if g is None or g.geometry is not geo or not np.array_equal(g.origin, origin):
             if g is not None:
                 g.release()
-            g = self._gpu[id(geo)] = GpuMesh(geo, origin.copy())
+            g = self._gpu[id(geo)] = GpuMesh(weakref.ref(geo), origin.copy())
+        else:
+            self._gpu[id(geo)] = self._gpu.pop(id(geo))  # the most recently drawn: last
         return g
+
+    @property
+    def gpu_bytes(self) -> int:
+        """Bytes of the GPU buffers uploaded and kept (bounded by `cache_bytes`)."""
+        return sum(g.nbytes for g in self._gpu.values())
+
+    def _trim_gpu(self, loaded: Loaded) -> None:
+        """Free the buffers of geometries that are gone, then the least recently drawn ones
+        beyond `cache_bytes`; never those of the frame just drawn."""
+        keep = {id(g) for g in loaded.geometries}
+        dead = [k for k, g in self._gpu.items() if g.geometry is None]
+        total = self.gpu_bytes
+        if not dead and total <= self.cache_bytes:
+            return
+        with self._using():
+            for k in dead:
+                self._gpu.pop(k).release()
+            total = self.gpu_bytes
+            for k in list(self._gpu):  # oldest first
+                if total <= self.cache_bytes:
+                    break
+                if k not in keep:
+                    g = self._gpu.pop(k)
+                    total -= g.nbytes
+                    g.release()
 
     def _buffer(self, g: GpuMesh, name: str):
         buf = g.buffers.get(name)
@@ -363,7 +545,11 @@ class Renderer:
         buf = self.ctx.buffer(np.ascontiguousarray(data))  # buffer protocol: no bytes copy
         g.buffers[name] = buf
         g.counts[name] = data.size
-        self.uploaded[f"{Path(geo.name).name}:{name}"] = data.nbytes
+        label = f"{Path(geo.name).name}:{name}"
+        self.uploaded.pop(label, None)  # a plain dict keeps insertion order: newest last
+        self.uploaded[label] = data.nbytes
+        while len(self.uploaded) > UPLOADED_NAMES:
+            del self.uploaded[next(iter(self.uploaded))]
         self.timings["upload"] = (
             self.timings.get("upload", 0.0) + time.perf_counter() - t0 - t_normals
         )
@@ -422,25 +608,42 @@ class Renderer:
     def forget_unused(self, loaded: Loaded) -> None:
         """After a reload: free the buffers and cached geometry `loaded` no longer uses."""
         keep = {id(g): g for g in loaded.geometries}
-        for k in [k for k, g in self._gpu.items() if keep.get(k) is not g.geometry]:
-            self._gpu.pop(k).release()
-        self.geometry_cache = {k: g for k, g in self.geometry_cache.items() if id(g) in keep}
+        with self._using():
+            for k in [k for k, g in self._gpu.items() if keep.get(k) is not g.geometry]:
+                self._gpu.pop(k).release()
+        self.geometry_cache.retain(loaded.geometries)
 
     def release_uploads(self) -> None:
         """Free the GPU buffers and targets; keep the context and its compiled programs."""
-        for g in self._gpu.values():
-            g.release()
-        self._gpu.clear()
-        for t in self._targets.values():
-            t.release()
-        self._targets.clear()
+        if self._released:
+            return
+        with self._using():
+            for g in self._gpu.values():
+                g.release()
+            self._gpu.clear()
+            for t in self._targets.values():
+                t.release()
+            self._targets.clear()
 
     def release(self) -> None:
-        """Free the uploads and targets, and the context too if this renderer made it."""
-        self.release_uploads()
-        ctx, self._owns_ctx = (self.ctx if self._owns_ctx else None), False
-        if ctx is not None:
-            loader = (getattr(ctx, "extra", None) or {}).get("osmesa_loader")
-            ctx.release()
-            if loader is not None:
-                loader.release()
+        """Free the uploads, targets and caches, and the context too if this renderer made
+        it. What it uploaded is released; so are the programs of a context it made."""
+        if self._released:
+            return
+        with self._using():
+            self.release_uploads()
+            self.geometry_cache.clear()
+            self._memo, self.plans = None, []
+            self._streaks.clear()
+            self.uploaded.clear()
+            owned, self._owns_ctx = self._owns_ctx, False
+            self._released = owned  # a context passed in stays usable
+            if owned:
+                ctx = self._ctx
+                loader = (getattr(ctx, "extra", None) or {}).get("osmesa_loader")
+                ctx.release()
+                if getattr(_bound, "ctx", None) is ctx:
+                    _bound.ctx = None
+                self._current_in = None
+                if loader is not None:
+                    loader.release()

@@ -1,5 +1,12 @@
 """The uniform contract on the CPU side: a mesh's material, lights and view -> the values
 the shaders of `shaders/lighting.glsl` read, with constant products formed once in float64.
+
+Hostile values stay finite on upload: products of constants are clamped to PRODUCT_LIMIT
+(float32 would make 1e300 inf, and inf * 0 is NaN in the shader: black where white was
+meant; the pixel clamps at 1 long before), light directions are normalised with scaling
+(1e-200 and 1e200 components keep their direction), and a point light farther than
+POINT_LIMIT from the scene origin is moved along its direction to that distance (where
+float32 |L|^2 would overflow; from there its direction differs by less than extent/POINT_LIMIT).
 """
 
 from __future__ import annotations
@@ -9,12 +16,24 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from viewer.rendering.camera import unit_rows
 from viewer.rendering.frame import Frame
 from viewer.scene.colors import RGB
 from viewer.scene.spec import Light, Material
 
 if TYPE_CHECKING:
     import moderngl
+
+
+# A large finite float32: products above it are uploaded as it (the pixel clamps at 1, and
+# 24 lights times it stay finite). viewer/checking/model.py mirrors it.
+PRODUCT_LIMIT = 1e30
+# 2**62: |L|^2 of a point light stays below float32's 3.4e38 for scenes up to 1e16 across.
+POINT_LIMIT = 2.0**62
+
+
+def _limited(v: np.ndarray) -> np.ndarray:
+    return np.minimum(v, PRODUCT_LIMIT)
 
 
 def mat_bytes(m: np.ndarray) -> bytes:
@@ -38,20 +57,22 @@ def uniform_values(
     node_color = "HAS_NODE_COLOR" in d
     Ia = np.asarray(ambient, np.float64)
     base = np.zeros(3)
-    if "HAS_EMISSION" in d:
-        base += np.asarray(material.emission, np.float64)
-    if "HAS_AMBIENT" in d and not node_color:
-        base += material.ka * np.asarray(material.ambient_color, np.float64) * Ia
-    kd_C = material.kd * (
-        np.ones(3) if node_color else np.asarray(material.diffuse_color, np.float64)
-    )
-    ks_C = material.ks * np.asarray(material.specular_color, np.float64)
+    with np.errstate(over="ignore"):  # inf products are limited below
+        if "HAS_EMISSION" in d:
+            base += np.asarray(material.emission, np.float64)
+        if "HAS_AMBIENT" in d and not node_color:
+            base += material.ka * np.asarray(material.ambient_color, np.float64) * Ia
+        kd_C = material.kd * (
+            np.ones(3) if node_color else np.asarray(material.diffuse_color, np.float64)
+        )
+        ks_C = material.ks * np.asarray(material.specular_color, np.float64)
+        ka_Ia = material.ka * Ia
     view = frame.view
     values: dict[str, object] = {
-        "u_base": tuple(base),
-        "u_ka_Ia": tuple(material.ka * Ia),
+        "u_base": tuple(_limited(base)),
+        "u_ka_Ia": tuple(_limited(ka_Ia)),
         "u_n": material.n,
-        "u_eye": tuple(view.eye - origin),
+        "u_eye": tuple(view.eye_relative(origin)),
         "u_to_viewer": tuple(-view.forward),
         "u_tiny2": (1e-7 * extent) ** 2,
     }
@@ -64,15 +85,28 @@ def uniform_values(
         ):
             continue
         I = np.asarray([light.intensity for light in ls], np.float64)
-        values[f"{prefix}_diffuse"] = (I * kd_C).astype("f4").tobytes()
-        values[f"{prefix}_specular"] = (I * ks_C).astype("f4").tobytes()
+        with np.errstate(over="ignore"):
+            values[f"{prefix}_diffuse"] = _limited(I * kd_C).astype("f4").tobytes()
+            values[f"{prefix}_specular"] = _limited(I * ks_C).astype("f4").tobytes()
         vec = np.asarray([light.vector for light in ls], np.float64)
         if kind == "directional":
-            L = -vec / np.linalg.norm(vec, axis=1, keepdims=True)
+            L = -unit_rows(vec)
             values["u_dir_L"] = L.astype("f4").tobytes()
         else:
-            values["u_point_pos"] = (vec - origin).astype("f4").tobytes()
+            values["u_point_pos"] = point_positions(vec, origin).astype("f4").tobytes()
     return values
+
+
+def point_positions(vec: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """Point lights relative to the scene origin, those beyond POINT_LIMIT moved along their
+    direction to it (float64; the direction survives positions up to 1.7e308)."""
+    with np.errstate(over="ignore"):
+        rel = np.asarray(vec, np.float64) - origin
+        dist = np.linalg.norm(rel, axis=1, keepdims=True)
+    far = ~(dist <= POINT_LIMIT)  # inf (overflowed) too
+    if far.any():
+        rel = np.where(far, unit_rows(rel) * POINT_LIMIT, rel)
+    return rel
 
 
 def write_uniforms(

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import numbers
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -15,6 +17,29 @@ from viewer.scene.colors import parse_color
 from viewer.scene.spec import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
 
 Vec3 = tuple[float, float, float]
+
+
+def _shown(v: Any) -> str:
+    text = repr(tuple(v)) if isinstance(v, list) else repr(v)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def vec3(name: str, v: Any) -> Vec3:
+    """A keyword's vector: exactly 3 finite real numbers (a tuple, list or numpy array)."""
+    if isinstance(v, (str, bytes, dict, set)) or not hasattr(v, "__len__"):
+        raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
+    items = list(v)
+    if len(items) != 3:
+        raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
+    out = []
+    for x in items:
+        if isinstance(x, bool) or not isinstance(x, numbers.Real):
+            raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
+        f = float(x)
+        if not math.isfinite(f):
+            raise SceneError(f"{name}: expected 3 finite numbers, got {_shown(v)}")
+        out.append(f)
+    return (out[0], out[1], out[2])
 
 
 def apply_overrides(
@@ -57,18 +82,18 @@ def apply_overrides(
     if debug_nonfinite is not None:
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
-    for k, v in (
-        ("eye", eye),
-        ("target", target),
-        ("up", up),
-        ("fov", fov),
-        ("projection", projection),
-    ):
+    for k, v in (("eye", eye), ("target", target), ("up", up)):
         if v is not None:
-            cam_kw[k] = tuple(float(x) for x in v) if isinstance(v, (tuple, list)) else v
-    if fov is not None and not 0.0 < float(fov) < 180.0:
-        raise SceneError(f"fov: must be in (0, 180) degrees, got {fov:g}")
-    if up is not None and not any(up):
+            cam_kw[k] = vec3(k, v)
+    if fov is not None:
+        if isinstance(fov, bool) or not isinstance(fov, numbers.Real):
+            raise SceneError(f"fov: expected a number of degrees, got {_shown(fov)}")
+        if not 0.0 < float(fov) < 180.0:  # NaN fails this too
+            raise SceneError(f"fov: must be in (0, 180) degrees, got {float(fov):g}")
+        cam_kw["fov"] = float(fov)
+    if projection is not None:
+        cam_kw["projection"] = projection
+    if up is not None and not any(cam_kw["up"]):
         raise SceneError("up: must not be the zero vector")
     camera = dataclasses.replace(scene.camera, **cam_kw) if cam_kw else scene.camera
     if camera.eye is not None and camera.target is not None and camera.eye == camera.target:

@@ -241,6 +241,9 @@ _RENDER_KEYS = {
 }
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 MAX_SIZE = 16384
+# camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
+# within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
+CAMERA_RANGE = (1e-30, 1e30)
 
 
 def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
@@ -325,7 +328,14 @@ def _camera(c: _Ctx, t: dict) -> Camera:
         kw["projection"] = c.choice(t["projection"], "camera.projection", PROJECTIONS)
     for k in ("near", "far", "height"):
         if k in t:
-            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, lo_open=True)
+            v = c.number(t[k], f"camera.{k}", lo=0.0, lo_open=True)
+            if not CAMERA_RANGE[0] <= v <= CAMERA_RANGE[1]:
+                raise c.err(
+                    f"camera.{k}",
+                    f"must be in {CAMERA_RANGE[0]:g} .. {CAMERA_RANGE[1]:g} (what the float32 "
+                    f"projection and depth buffer resolve), got {t[k]!r}",
+                )
+            kw[k] = v
     if "near" in kw and "far" in kw and kw["far"] <= kw["near"]:
         raise c.err("camera.far", f"must be greater than near ({kw['near']:g}), got {kw['far']:g}")
     if "eye" in kw and "target" in kw and kw["eye"] == kw["target"]:

@@ -5,7 +5,11 @@ and the "shading summarized" side-by-side image with labels in the font shipped 
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +25,58 @@ def _umask() -> int:
     return mask
 
 
+class _Terminated(BaseException):
+    """SIGTERM or SIGHUP arrived during a write: unwind (removing the temp file), then the
+    signal is delivered again to whatever handled it before."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+CLEANUP_SIGNALS = tuple(
+    getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)
+)  # SIGINT already unwinds as KeyboardInterrupt
+
+
+@contextmanager
+def _cleanup_on_signals() -> Iterator[None]:
+    """For the duration: SIGTERM and SIGHUP raise `_Terminated` (so `finally` and `except`
+    blocks run); afterwards the previous handlers are back, and a signal that arrived is
+    raised again under them (the default: the process ends by that signal). Only in the
+    main thread (Python delivers signals there); a signal that is ignored stays ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    active = [True]
+
+    def handler(signum: int, _frame: object) -> None:
+        got.append(signum)
+        if active[0] and len(got) == 1:  # once, and not while the handlers are restored
+            raise _Terminated(signum)
+
+    previous = {}
+    for sig in CLEANUP_SIGNALS:
+        old = signal.getsignal(sig)
+        if old is signal.SIG_IGN or old is None:  # ignored, or set outside Python: leave it
+            continue
+        previous[sig] = old
+        signal.signal(sig, handler)
+    try:
+        yield
+    except _Terminated:
+        pass  # re-raised below, once the old handlers are back
+    finally:
+        active[0] = False
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    if got:
+        signal.raise_signal(got[0])
+        # The previous handler returned: the write did not happen; say so.
+        raise ViewerError(f"interrupted by {signal.Signals(got[0]).name}: PNG not written")
+
+
 def write_png(
     path: str | Path, image: np.ndarray, text: dict[str, str] | None = None, compress_level: int = 6
 ) -> Path:
@@ -29,7 +85,7 @@ def write_png(
     `compress_level` is zlib's (lossless either way): `viewer shot` uses 1, about 2.5x faster
     to encode than the default 6 for some 1.6x the bytes.
     """
-    from PIL import Image, PngImagePlugin
+    from PIL import PngImagePlugin
 
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -39,6 +95,16 @@ def write_png(
     info = PngImagePlugin.PngInfo()
     for k, v in (text or {}).items():
         info.add_itxt(k, v)
+    with _cleanup_on_signals():
+        _write_atomic(path, folder, image, mode, info, compress_level)
+    return path
+
+
+def _write_atomic(
+    path: Path, folder: Path, image: np.ndarray, mode: str, info: object, compress_level: int
+) -> None:
+    from PIL import Image
+
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as e:
@@ -58,7 +124,6 @@ def write_png(
         if isinstance(e, OSError):
             raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
         raise
-    return path
 
 
 def _font(size: int):

@@ -6,7 +6,7 @@ framebuffer's size (with the scene's MSAA), blitted 1:1 onto the window: the win
 the pixels `viewer shot` writes. It draws only when something changed (glfw.wait_events);
 every POLL_S it looks at the files' mtimes and reloads in a thread, so neither a slow load
 nor a file change blocks input. Input that arrives during a slow frame is coalesced into
-the next one.
+the next one. `ReloadWatch` decides when to reload (no GL, no threads: unit-tested alone).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -102,6 +103,70 @@ def _stamp(paths: list[Path]) -> tuple:
     return tuple(out)
 
 
+class ReloadWatch:
+    """When to reload, from the watched files' stamps (mtime_ns, size); pure: the clock
+    comes in as `now`, the stamps from `stamp`.
+
+    The baseline is what the last load read: the stamps its loader took *before* reading
+    (`finished(paths, before, now)`). An edit during a load, or right after one, differs
+    from that baseline and so always brings another load; a baseline taken when the change
+    was seen, or after the load, would hide an edit that landed while the load ran.
+    A changed stamp must hold `settle_s` (an editor mid-write) before a load starts.
+    """
+
+    def __init__(
+        self,
+        paths: Sequence[Path],
+        now: float,
+        stamp: Callable[[list[Path]], tuple] | None = None,
+        before: tuple | None = None,
+        poll_s: float = POLL_S,
+        settle_s: float = SETTLE_S,
+    ) -> None:
+        self.stamp = stamp or _stamp
+        self.paths = list(paths)
+        self.baseline = before if before is not None else self.stamp(self.paths)
+        self.poll_s, self.settle_s = poll_s, settle_s
+        self.next_poll = now + poll_s
+        self.loading = False  # a load is running
+        self.wanted = False  # a change settled while it ran: load again when it ends
+        self._changed: tuple | None = None  # stamps seen changed, waiting to settle
+
+    def started(self) -> None:
+        self.loading, self.wanted = True, False
+
+    def finished(self, paths: Sequence[Path], before: tuple, now: float) -> bool:
+        """A load ended (read or failed); `before`: the stamps of `paths` its loader took
+        before reading them. True: load again now (a change settled while it ran)."""
+        self.loading = False
+        self.paths, self.baseline = list(paths), before
+        again = self.wanted and self.stamp(self.paths) != before
+        self.wanted = False
+        self.next_poll = min(self.next_poll, now)  # look at once: an edit during the load
+        return again
+
+    def poll(self, now: float) -> bool:
+        """True: start a load now."""
+        if now < self.next_poll:
+            return False
+        self.next_poll = now + self.poll_s
+        stamps = self.stamp(self.paths)
+        if stamps == self.baseline:
+            self._changed = None
+            return False
+        if stamps != self._changed:  # changed (again): look once more after settle_s
+            self._changed = stamps
+            self.next_poll = now + self.settle_s
+            return False
+        # the same new stamps settle_s apart: the write is done; the baseline is this until
+        # the load says what it read
+        self.baseline, self._changed = stamps, None
+        if self.loading:
+            self.wanted = True
+            return False
+        return True
+
+
 def _free_name(folder: Path) -> tuple[Path, Path]:
     for i in range(1, 100000):
         png, toml = folder / f"viewer-{i:04d}.png", folder / f"viewer-{i:04d}.toml"
@@ -117,7 +182,14 @@ def _write_text(path: Path, text: str) -> None:
 
 
 class Window:
-    def __init__(self, glfw: ModuleType, scene: Scene, args: argparse.Namespace) -> None:
+    def __init__(
+        self,
+        glfw: ModuleType,
+        scene: Scene,
+        args: argparse.Namespace,
+        before: tuple | None = None,
+    ) -> None:
+        """`before`: the scene file's stamp taken before `scene` was read from it."""
         from viewer.rendering import contexts
         from viewer.rendering.renderer import Renderer
 
@@ -153,23 +225,28 @@ class Window:
         self._job: threading.Thread | None = None
         self._result: tuple | None = None
         self._lock = threading.Lock()
-        self._reload_wanted = False
-        self.watch = self._watched(scene)
-        self.stamps = _stamp(self.watch)
-        self._next_poll = time.monotonic() + POLL_S
-        self._changed: tuple | None = None  # stamps seen changed, waiting to settle
+        toml = self._toml()
+        first = before if before is not None and len(before) == len(toml) else _stamp(toml)
+        self.reload = ReloadWatch(self._watched(scene), time.monotonic())
         self._install_callbacks()
-        self._start_load(scene)
+        self._start_load(scene, first)
+
+    @property
+    def watch(self) -> list[Path]:
+        return self.reload.paths
+
+    @property
+    def _next_poll(self) -> float:
+        return self.reload.next_poll
 
     # ------------------------------------------------------------------ loading
 
+    def _toml(self) -> list[Path]:
+        a = self.args.input
+        return [Path(a)] if a and Path(a).suffix.lower() == ".toml" else []
+
     def _watched(self, scene: Scene) -> list[Path]:
-        paths = (
-            [Path(self.args.input)]
-            if self.args.input and Path(self.args.input).suffix.lower() == ".toml"
-            else []
-        )
-        return paths + [Path(m.path) for m in scene.meshes]
+        return self._toml() + [Path(m.path) for m in scene.meshes]
 
     def _scene_from_disk(self):
         from viewer.scene import spec as sc
@@ -178,22 +255,32 @@ class Window:
         a = self.args
         return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size, samples=a.samples)
 
-    def _start_load(self, scene: Scene | None = None) -> None:
+    def _start_load(self, scene: Scene | None = None, toml_before: tuple | None = None) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
-        uploading, happens on the next draw."""
+        uploading, happens on the next draw. The loader stamps each file before it reads
+        it; the watch compares later stamps with those (`ReloadWatch`)."""
         from viewer.rendering.frame import load_scene_geometry
 
         cache = self.renderer.geometry_cache
+        old = list(self.reload.paths)
+        toml = self._toml()
+        self.reload.started()
 
         def job() -> None:
+            before_old = _stamp(old)
+            t_before = toml_before if toml_before is not None else before_old[: len(toml)]
+            paths, before = old, t_before + before_old[len(toml) :]
             try:
                 s = scene if scene is not None else self._scene_from_disk()
+                paths = self._watched(s)
+                if paths != old:  # other meshes now: stamp them before reading them
+                    before = t_before + _stamp(paths[len(toml) :])
                 loaded = load_scene_geometry(s, cache)
                 for g in loaded.geometries:
                     g.node_normals()  # here, off the event loop (G and P need them)
-                result = (s, loaded, None)
+                result = (s, loaded, None, paths, before)
             except Exception as e:  # ViewerError, or a file a loader chokes on
-                result = (None, None, e)
+                result = (None, None, e, old, before)
             with self._lock:
                 self._result = result
             self.glfw.post_empty_event()
@@ -207,7 +294,8 @@ class Window:
         if result is None:
             return
         self._job = None
-        scene, loaded, err = result
+        scene, loaded, err, paths, before = result
+        again = self.reload.finished(paths, before, time.monotonic())
         if err is not None:
             if self.loaded is None:
                 raise err  # the first load: nothing to show, exit 2 with the one line
@@ -235,31 +323,13 @@ class Window:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
                 print(f"viewer show: reloaded {self.watch[0]}", file=sys.stderr, flush=True)
-            watch = self._watched(scene)
-            if watch != self.watch:  # other meshes now: their stamps are the new baseline
-                self.watch, self.stamps = watch, _stamp(watch)
             self.dirty = True
-        if self._reload_wanted:
-            self._reload_wanted = False
+        if again:
             self._start_load()
 
     def _poll_files(self) -> None:
-        now = time.monotonic()
-        if now < self._next_poll:
-            return
-        self._next_poll = now + POLL_S
-        stamps = _stamp(self.watch)
-        if stamps == self.stamps:
-            self._changed = None
-        elif stamps != self._changed:  # changed (again): look once more after SETTLE_S
-            self._changed = stamps
-            self._next_poll = now + SETTLE_S
-        else:  # the same new stamps SETTLE_S apart: the write is done
-            self.stamps, self._changed = stamps, None
-            if self._job is not None:
-                self._reload_wanted = True
-            else:
-                self._start_load()
+        if self.reload.poll(time.monotonic()):
+            self._start_load()
 
     # ------------------------------------------------------------------ input
 
@@ -415,6 +485,8 @@ def run(args: argparse.Namespace) -> int:
     from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides
 
+    toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
+    before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
     scene = apply_overrides(
         sc.load(args.input), shading=args.shading, size=args.size, samples=args.samples
     )
@@ -427,7 +499,7 @@ def run(args: argparse.Namespace) -> int:
     if not glfw.init():
         raise ViewerError(NO_DISPLAY.format(why=" (glfw cannot connect to it)"))
     try:
-        Window(glfw, scene, args).loop()
+        Window(glfw, scene, args, before).loop()
     finally:
         glfw.terminate()
     return 0

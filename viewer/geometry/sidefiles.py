@@ -1,0 +1,116 @@
+"""The one resolver for the files a mesh file pulls in: materials (OBJ `mtllib`), textures
+(`map_Kd`, glTF images, PLY `TextureFile`) and glTF buffers.
+
+A side file is read only from the mesh file's own folder or below, or from the one folder the
+user allows on purpose (`mesh.side_files`, `--side-files`), after resolving symlinks; never
+through an absolute path, a `..` escape, a URL or a device or special file, and never more
+than the side-file size limit (viewer/files.py). Names are normalised as real files write
+them: `..\\textures\\a.png` and `C:\\work\\a.png` are tried as written (both refused) and
+then as `a.png` beside the mesh, where exporters' users usually keep it. trimesh reads every
+side file through `get`, so our own probes and trimesh's loaders obey the same rule; what was
+refused is recorded, for one warning line (or one error, when the geometry needed it).
+"""
+
+from __future__ import annotations
+
+import re
+import stat
+from pathlib import Path, PurePosixPath
+
+from trimesh.resolvers import Resolver
+
+from viewer.errors import ViewerError
+from viewer.files import describe, read_regular
+
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")  # http://, file://, ...
+_DRIVE = re.compile(r"^[A-Za-z]:")  # C:\... or C:/...
+
+
+class SideFiles(Resolver):
+    """Side files of one mesh file: `get(name)` returns their bytes or raises `KeyError`."""
+
+    def __init__(self, mesh: Path, allowed: Path | None = None) -> None:
+        self.mesh = Path(mesh)
+        self.folder = self.mesh.resolve().parent
+        self.roots = [self.folder] + ([Path(allowed).resolve()] if allowed is not None else [])
+        self.refused: dict[str, str] = {}  # name as written -> why it was not read
+        self.read: dict[str, bytes] = {}  # name as written -> its bytes (read once)
+        self.file_name = self.mesh.name  # trimesh asks for it
+
+    def _candidates(self, name: str) -> tuple[list[Path], str]:
+        """Places `name` may mean, inside the allowed folders, and why the literal was refused."""
+        text = name.strip().replace("\\", "/")
+        base = PurePosixPath(text).name
+        why = ""
+        literal: Path | None = None
+        if _SCHEME.match(text):
+            why = "a URL"
+        elif text.startswith(("/", "~")) or _DRIVE.match(text):
+            why = "an absolute path"
+        else:
+            literal = self.folder / text
+        out = [literal] if literal is not None else []
+        if base and base != text:
+            out.append(self.folder / base)  # the exporter's folder structure is gone
+        return out, why
+
+    def find(self, name: str) -> Path | None:
+        """The regular file inside the allowed folders that `name` names, or None (recorded)."""
+        candidates, why = self._candidates(name)
+        for c in candidates:
+            try:
+                real = c.resolve()
+            except (OSError, RuntimeError):  # a symlink loop
+                why = why or "a symlink loop"
+                continue
+            if not any(real.is_relative_to(r) for r in self.roots):
+                why = why or "outside the mesh file's folder"
+                continue
+            try:
+                mode = real.stat().st_mode
+            except OSError:
+                continue  # not there: the next candidate, or missing
+            if stat.S_ISREG(mode):
+                return real
+            why = why or "not a regular file"
+        self.refused[name] = why or "not found beside the mesh file"
+        return None
+
+    def get(self, name: str) -> bytes:
+        if name in self.read:
+            return self.read[name]
+        path = self.find(name)
+        if path is None:
+            raise KeyError(name)
+        try:
+            data = read_regular(path, "side file")
+        except ViewerError as e:
+            self.refused[name] = str(e).split(": ", 1)[-1]
+            raise KeyError(name) from None
+        self.read[name] = data
+        return data
+
+    def __getitem__(self, name: str) -> bytes:
+        return self.get(name)
+
+    def __contains__(self, name: str) -> bool:
+        return self.find(name) is not None
+
+    def keys(self) -> list[str]:
+        return []  # nothing is listed: a loader asks for what the file names
+
+    def namespaced(self, namespace: str) -> SideFiles:
+        """A loader asking for a sub-folder's files: the same roots (the rule does not widen)."""
+        sub = SideFiles.__new__(SideFiles)
+        sub.__dict__.update(self.__dict__)
+        sub.folder = (self.folder / namespace.replace("\\", "/")).resolve()
+        if not any(sub.folder.is_relative_to(r) for r in self.roots):
+            sub.folder = self.folder
+        return sub
+
+    def write(self, name: str, data: bytes) -> None:
+        raise ViewerError(f"{describe(name)}: side files are read only")
+
+    def summary(self) -> str:
+        """`a.mtl (outside the mesh file's folder), b.png (...)`: what was refused."""
+        return ", ".join(f"{describe(n)} ({why})" for n, why in self.refused.items())
