@@ -240,11 +240,11 @@ def test_small_orthographic_height_within_the_rule_renders_finite(renderer, sphe
 @pytest.mark.parametrize("translate", [[1e20, 0.0, 0.0], [0.0, 0.0, 1e20]])
 def test_unit_sphere_at_1e20_is_refused_naming_the_rounding(tmp_path, sphere, translate):
     """At 1e20 doubles are 16384 apart: the unit sphere's nodes round onto a plane (or a
-    point) in the transform. Refused: its shape is lost. (The 'dropped 32 cells' warning
-    comes from the geometry's merge, before the camera sees the scene; see docs/stiff.md.)"""
+    point) in the transform. Refused in one line, before the merge (whose 'dropped 32 cells'
+    warning used to come first): its shape is lost."""
     assert np.spacing(1e20) == 16384.0
     r = shot(tmp_path, scene_dict(sphere, transform={"translate": translate}))
-    line = assert_refused(r, "mesh.transform.translate", "1.64e+04", "shape is lost", warnings=True)
+    line = assert_refused(r, "mesh.transform", "1.64e+04", "shape is lost")
     assert "1e+20" in line
 
 
@@ -316,8 +316,18 @@ def test_cli_refuses_a_mesh_of_zero_area_cells(tmp_path, collinear):
     assert_refused(shot(tmp_path, scene_dict(collinear)), "zero area")
 
 
-def test_zero_area_mesh_really_draws_nothing(renderer, collinear):
-    assert not covered(renderer.render(parsed(scene_dict(collinear)))).any()
+def test_zero_area_mesh_is_refused_by_the_api_and_really_draws_nothing(renderer, collinear):
+    from viewer.errors import MeshError
+    from viewer.rendering.frame import resolve_frame
+
+    s = parsed(scene_dict(collinear))
+    with pytest.raises(MeshError) as e:
+        renderer.render(s)
+    assert "zero area" in str(e.value) and "\n" not in str(e.value)
+    loaded = renderer.load(s)  # the draw path itself, below the refusal: no pixel
+    target = renderer.target(s.render.width, s.render.height, 0)
+    renderer.draw(loaded, resolve_frame(s, loaded), target.fbo)
+    assert not covered(target.read(alpha=False)).any()
 
 
 # --------------------------------------------------------------------------- lights

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from viewer.errors import MeshError, warn
-from viewer.geometry.normals import cell_normals, node_normals, position_groups
+from viewer.geometry.normals import MERGE_BITS, cell_normals, node_normals, position_groups
 from viewer.geometry.polygons import MAX_CORNERS, refan
 from viewer.geometry.readers import RawMesh, read_mesh
 
@@ -207,6 +207,15 @@ def build(
             f"{name}: the mesh's extent {extent:.3g} is outside "
             f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}, where float32 shading "
             "loses its precision; rescale it ([mesh.transform] scale)"
+        )
+    far = float(np.abs(nodes).max()) if len(nodes) else 0.0
+    step = float(np.spacing(far))
+    if extent > 0.0 and step > 0.5 * extent * 2.0**-MERGE_BITS:
+        # Checked before the merge: its "dropped cells" would otherwise be the first line.
+        raise MeshError(
+            f"{name}: the mesh (extent {extent:.3g}) lies {far:.3g} from the world origin, "
+            f"where float64 coordinates are {step:.3g} apart: its nodes were rounded and its "
+            "shape is lost; move it nearer the origin ([mesh.transform] translate)"
         )
     # --- merge by position (relative tolerance); colour seams and file normals keep nodes
     groups, n_groups = position_groups(nodes)

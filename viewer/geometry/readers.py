@@ -260,7 +260,7 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{path}: cannot read the file ({e.strerror or e}); check that it is readable"
         ) from None
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
-        if side.refused and ext == ".gltf":  # its buffers hold the geometry
+        if side.refused and ext in (".gltf", ".glb"):  # its buffers hold the geometry
             raise MeshError(
                 f"{describe(path)}: needs side files that were not read: {side.summary()}; "
                 "keep them in the mesh file's folder, or allow theirs with --side-files DIR"
