@@ -111,7 +111,7 @@ samples = 4
 """
 
 
-def soak_window(resizes: int) -> None:
+def soak_window(resizes: int, rewrite_s: float) -> None:
     if any(shutil.which(t) is None for t in ("Xvfb", "xdotool")):
         print("window: skipped (needs Xvfb and xdotool on PATH)")
         return
@@ -158,6 +158,25 @@ def soak_window(resizes: int) -> None:
                 f"window: RSS {start:.0f} MB -> {end:.0f} MB ({end - start:+.0f} MB) over "
                 f"{resizes} resizes (samples = 4), {time.perf_counter() - t0:.1f} s"
             )
+            # Its files rewritten for `rewrite_s` seconds: the mesh (a new level each time,
+            # so each reload is real work) and the scene, as an editor saving would.
+            t0, writes = time.perf_counter(), 0
+            while time.perf_counter() - t0 < rewrite_s:
+                level = 2 + writes % 3
+                tmp_mesh = folder / "sphere.tmp.ply"
+                trimesh.creation.icosphere(subdivisions=level).export(tmp_mesh)
+                os.replace(tmp_mesh, folder / "sphere.ply")
+                if writes % 5 == 4:
+                    (folder / "scene.toml").write_text(SCENE + f"# save {writes}\n")
+                writes += 1
+                time.sleep(0.2)
+            time.sleep(2.0)  # the last reload lands
+            after = rss_mb(show.pid)
+            alive = show.poll() is None
+            print(
+                f"window: RSS {end:.0f} MB -> {after:.0f} MB ({after - end:+.0f} MB) over "
+                f"{writes} rewrites in {rewrite_s:.0f} s; still running: {alive}"
+            )
         finally:
             if show.poll() is None:
                 show.terminate()
@@ -175,11 +194,12 @@ def main() -> int:
     ap.add_argument("--meshes", type=int, default=500)
     ap.add_argument("--resizes", type=int, default=150)
     ap.add_argument("--cache-mib", type=float, default=512.0, help="Renderer(cache_bytes=...)")
+    ap.add_argument("--rewrite-s", type=float, default=60.0, help="seconds of file rewrites")
     a = ap.parse_args()
     if a.meshes:
         soak_renderer(a.meshes, a.cache_mib)
     if a.resizes:
-        soak_window(a.resizes)
+        soak_window(a.resizes, a.rewrite_s)
     return 0
 
 

@@ -394,3 +394,20 @@ def test_a_target_the_context_cannot_allocate_is_one_line(tmp_path):
     r = _run("shot", "-o", str(out), "--size", "12000x12000", "--samples", "4")
     _one_line(r, 2, "12000x12000 at 4 sample(s)", "smaller size or fewer samples")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dir", "dev", "loop"])
+def test_a_mesh_path_that_is_not_a_regular_file_is_one_line(tmp_path, kind):
+    mesh = tmp_path / "m.ply"
+    if kind == "fifo":
+        os.mkfifo(mesh)
+    elif kind == "dir":
+        mesh.mkdir()
+    elif kind == "dev":
+        mesh.symlink_to("/dev/zero")
+    else:
+        mesh.symlink_to(tmp_path / "m2.ply")
+        (tmp_path / "m2.ply").symlink_to(mesh)
+    r = _run("shot", str(mesh), "-o", str(tmp_path / "o.png"), timeout=20)
+    _one_line(r, 2, "m.ply")
+    assert not (tmp_path / "o.png").exists()
