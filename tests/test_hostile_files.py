@@ -409,5 +409,11 @@ def test_a_mesh_path_that_is_not_a_regular_file_is_one_line(tmp_path, kind):
         mesh.symlink_to(tmp_path / "m2.ply")
         (tmp_path / "m2.ply").symlink_to(mesh)
     r = _run("shot", str(mesh), "-o", str(tmp_path / "o.png"), timeout=20)
-    _one_line(r, 2, "m.ply")
+    why = {
+        "fifo": "not a regular file",
+        "dir": "is a directory",
+        "dev": "not a regular file",
+        "loop": "symbolic links",
+    }[kind]
+    _one_line(r, 2, "m.ply", why)
     assert not (tmp_path / "o.png").exists()

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from viewer.errors import SceneError
+from viewer.files import describe
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
 
@@ -122,17 +123,20 @@ def check_meshes(scene: Scene) -> None:
     """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
     for i, spec in enumerate(scene.meshes):
         p = Path(spec.path)
-        problem = (
-            "no such mesh file"
-            if not p.exists()
-            else "is a directory, not a mesh file"
-            if p.is_dir()
-            else None
-        )
+        problem = None
+        try:
+            if p.is_dir():
+                problem = "is a directory, not a mesh file"
+            else:
+                p.stat()
+        except FileNotFoundError:
+            problem = "no such mesh file"
+        except OSError as e:  # a symlink loop, a name too long, a folder we may not enter
+            problem = f"cannot open: {e.strerror}"
         if problem:
             key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
             where = f"{scene.source}: {key}: " if scene.source is not None else ""
-            raise SceneError(f"{where}{p}: {problem}")
+            raise SceneError(f"{where}{describe(p)}: {problem}")
 
 
 def vec3_flag(text: str) -> tuple[float, float, float]:
