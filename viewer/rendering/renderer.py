@@ -12,7 +12,6 @@ import time
 import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +30,7 @@ from viewer.rendering.frame import (
 )
 from viewer.rendering.plan import MeshPlan, check_drawable, mesh_plan
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
+from viewer.rendering.targets import GpuMesh, Target
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
 from viewer.scene.overrides import apply_overrides, as_scene, check_meshes, naming
 from viewer.scene.spec import Material, Scene
@@ -45,78 +45,6 @@ UPLOADED_NAMES = 1024  # `Renderer.uploaded` keeps the most recent this many buf
 IN_USE = "Renderer is in use by another thread; use one Renderer per thread, or take turns"
 
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
-
-
-@dataclass
-class GpuMesh:
-    """GL buffers of one geometry; created lazily, only for what a program reads.
-
-    It holds its geometry weakly: a geometry the geometry cache has let go of is freed, and
-    its buffers go at the next draw (`geometry` is then None)."""
-
-    ref: weakref.ref
-    origin: np.ndarray
-    buffers: dict = field(default_factory=dict)
-    vaos: dict = field(default_factory=dict)
-    counts: dict = field(default_factory=dict)
-
-    @property
-    def geometry(self) -> Geometry | None:
-        return self.ref()
-
-    @property
-    def nbytes(self) -> int:
-        return sum(int(b.size) for b in self.buffers.values())
-
-    def release(self) -> None:
-        for v in self.vaos.values():
-            v.release()
-        for b in self.buffers.values():
-            b.release()
-        self.vaos.clear()
-        self.buffers.clear()
-
-
-class Target:
-    """An offscreen framebuffer (multisampled if asked) with its single-sample resolve."""
-
-    def __init__(self, ctx: moderngl.Context, width: int, height: int, samples: int = 0) -> None:
-        self.ctx, self.size, self.samples = ctx, (width, height), samples
-        if samples > 1:
-            color = ctx.renderbuffer((width, height), 4, samples=samples)
-            depth = ctx.depth_renderbuffer((width, height), samples=samples)
-            self.fbo = ctx.framebuffer([color], depth)
-            resolved = ctx.renderbuffer((width, height), 4)
-            self.resolved = ctx.framebuffer([resolved])
-            self._objects = [color, depth, self.fbo, resolved, self.resolved]
-        else:
-            color = ctx.renderbuffer((width, height), 4)
-            depth = ctx.depth_renderbuffer((width, height))
-            self.fbo = self.resolved = ctx.framebuffer([color], depth)
-            self._objects = [color, depth, self.fbo]
-
-    def resolve(self) -> moderngl.Framebuffer:
-        if self.fbo is not self.resolved:
-            self.ctx.copy_framebuffer(self.resolved, self.fbo)
-        return self.resolved
-
-    def read(self, alpha: bool) -> np.ndarray:
-        """RGBA8 pixels, row 0 at the top of the view."""
-        fbo = self.resolve()
-        w, h = self.size
-        data = fbo.read(components=4, alignment=1)
-        img = np.frombuffer(data, np.uint8).reshape(h, w, 4)[::-1]
-        return np.ascontiguousarray(img if alpha else img[:, :, :3])
-
-    def release(self) -> None:
-        """Every GL object this target made: framebuffers first, then their attachments."""
-        if getattr(self.ctx, "fbo", None) in (self.fbo, self.resolved):
-            # moderngl rebinds the framebuffer bound last after each creation: not a released
-            # one (GL_INVALID_OPERATION in a context another renderer goes on drawing in).
-            (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
-        for o in sorted(self._objects, key=lambda o: not hasattr(o, "color_attachments")):
-            o.release()
-        self._objects = []
 
 
 class Renderer:
