@@ -24,8 +24,6 @@ from pathlib import Path
 import pytest
 from datapaths import EXAMPLES, ROOT
 
-pytestmark = pytest.mark.gpu
-
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(
     r"(?:^ *<!-- doc-test: (?P<mark>[^>]*?) -->\n)?^(?P<indent> *)```(?P<lang>\w*)\n"
@@ -76,6 +74,7 @@ def test_blocks_ci_runs_itself_are_in_ci_run():
                     assert cmd.split("  #")[0].strip() in ci, f"{page.name}:{line}: {cmd!r}"
 
 
+@pytest.mark.gpu
 @pytest.mark.slow
 @pytest.mark.parametrize("page", RUN, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_every_block_runs_as_written(page, tmp_path):

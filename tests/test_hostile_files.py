@@ -389,7 +389,9 @@ def test_a_binary_ply_with_a_latin1_header_comment(tmp_path):
     assert r.returncode == 0 and r.stderr == "", r.stderr
 
 
-def test_a_target_the_context_cannot_allocate_is_one_line(tmp_path):
+def test_a_target_the_context_cannot_allocate_is_one_line(tmp_path, renderer):
+    if "llvmpipe" not in renderer.ctx.info.get("GL_RENDERER", ""):
+        pytest.skip("the size that cannot be allocated is llvmpipe's (16384x8192 at 4x fits)")
     out = tmp_path / "big.png"
     r = _run("shot", "-o", str(out), "--size", "12000x12000", "--samples", "4")
     _one_line(r, 2, "12000x12000 at 4 sample(s)", "smaller size or fewer samples")
@@ -417,3 +419,32 @@ def test_a_mesh_path_that_is_not_a_regular_file_is_one_line(tmp_path, kind):
     }[kind]
     _one_line(r, 2, "m.ply", why)
     assert not (tmp_path / "o.png").exists()
+
+
+def test_the_side_files_flag_and_keyword_allow_a_folder_too(world):
+    import viewer
+
+    obj = _obj(world, "cube.obj", "../outside/secret.mtl")
+    rc, err, _, out = shot(world, str(obj), "--side-files", str(world["outside"]))
+    assert rc == 0 and not any("not read" in line for line in err), err
+    r, g, _ = _mean_colour(out)
+    assert g > 2 * r
+    img = viewer.render(obj, side_files=world["outside"], size=(64, 48), samples=0)
+    covered = img.max(axis=2) > 0
+    assert img[covered][:, 1].mean() > 2 * img[covered][:, 0].mean()
+    rc, err, _, _ = shot(world, str(obj), "--side-files", str(world["root"] / "nowhere"))
+    assert rc == 2 and len(err) == 1 and "not a folder" in err[0], err
+
+
+def test_a_rewritten_side_file_is_read_again_by_a_kept_renderer(world, renderer):
+    obj = _obj(world, "cube.obj", "ok.mtl")
+    small = {"size": (48, 36), "samples": 0}
+    before = renderer.render(obj, **small).astype(float)
+    mtl = world["mesh"] / "ok.mtl"
+    stat = mtl.stat()
+    mtl.write_text("newmtl m\nKd 0.0 1.0 0.0\n")  # blue -> green, a new stamp
+    os.utime(mtl, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    after = renderer.render(obj, **small).astype(float)
+    cov = after.max(axis=2) > 0
+    assert before[cov][:, 2].mean() > before[cov][:, 1].mean()  # blue first
+    assert after[cov][:, 1].mean() > after[cov][:, 2].mean()  # then green, not the cached blue

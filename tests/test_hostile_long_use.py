@@ -79,13 +79,14 @@ def test_a_target_releases_every_gl_object_it_made(renderer):
 def test_one_renderer_through_100_sizes_and_sample_counts_keeps_its_memory():
     r = Renderer(backend="egl")
     try:
-        for samples in (0, 2, 4):  # programs compiled, the allocator warmed
-            r.render(None, size=(640, 480), samples=samples)
+        for samples in (0, 2, 4):  # programs compiled, the allocator warmed, up to the
+            r.render(None, size=(640, 480), samples=samples)  # largest target of the run,
+        r.render(None, size=(640 + 3 * 99, 480 + 2 * 99), samples=4)  # so growth is a leak
         gc.collect()
         before = rss_mb()
         for i in range(100):
-            # measured: +24 MB here (allocator high water, flat after); +212 MB when the
-            # MSAA resolve renderbuffer leaked
+            # measured: +24 MB without the warm-up at the largest size, +10 MB with it;
+            # +212 MB when the MSAA resolve renderbuffer leaked
             r.render(None, size=(640 + 3 * i, 480 + 2 * i), samples=(2, 4, 0, 4)[i % 4])
         gc.collect()
         grown = rss_mb() - before

@@ -1,4 +1,5 @@
-"""Command line: `viewer COMMAND ...`. Exit codes: 0 success, 1 images differ, 2 bad input.
+"""Command line: `viewer COMMAND ...`. Exit codes: 0 success, 1 images differ, 2 bad input,
+3 an internal error (a bug: one line; --debug shows the traceback).
 
 Each command lives in its own module, imported only when that command runs (so `compare`
 never imports moderngl or trimesh, and `shot` never imports glfw). User errors are one
@@ -14,7 +15,7 @@ import warnings
 
 from viewer import __version__
 from viewer.errors import ViewerError
-from viewer.files import describe, one_line
+from viewer.files import describe
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
@@ -82,16 +83,16 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         _error(name, "out of memory; try a smaller size, fewer samples or a decimated mesh")
         return 2
-    except OSError as e:  # a file the user named: the output path, a folder, a full disk
-        where = f"{describe(e.filename)}: " if e.filename is not None else ""
-        _error(name, f"{where}{e.strerror or e}")
-        return 2
     except BrokenPipeError:
         # `viewer shot --explain | head`: the reader left; not an error of ours.
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as e:  # a file the user named: the output path, a folder, a full disk
+        where = f"{describe(e.filename)}: " if e.filename is not None else ""
+        _error(name, f"{where}{e.strerror or e}")
+        return 2
     except Exception as e:  # noqa: BLE001 (the last line of defence: one line, never a trace)
         if debug:
             raise
@@ -109,7 +110,7 @@ INTERNAL_ERROR = 3  # not the user's input: a bug of ours
 
 
 def _error(name: str, message: str) -> None:
-    print(f"viewer {name}: error: {one_line(message)}", file=sys.stderr)
+    print(f"viewer {name}: error: {describe(message)}", file=sys.stderr)
 
 
 def _one_line_warnings() -> None:

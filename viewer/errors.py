@@ -30,10 +30,10 @@ class _OneLine(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            from viewer.files import one_line
+            from viewer.files import describe
 
             sys.stderr.write(
-                f"viewer: {record.levelname.lower()}: {one_line(record.getMessage())}\n"
+                f"viewer: {record.levelname.lower()}: {describe(record.getMessage())}\n"
             )
         except Exception:  # noqa: BLE001 (a broken stderr must not break a render)
             self.handleError(record)

@@ -24,15 +24,11 @@ LIMITS = {
 
 
 def describe(path: str | os.PathLike) -> str:
-    """A path as one printable line: control characters and undecodable bytes escaped."""
+    """A path or message as one printable line: control characters and undecodable bytes
+    escaped (a file name with a newline or escape codes in it stays on its line)."""
     text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
     text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # lone surrogates
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
-
-
-def one_line(message: str) -> str:
-    """A message as one printable line (a file name with a newline or escape codes in it)."""
-    return describe(message)
 
 
 def _size(n: int) -> str:

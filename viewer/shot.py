@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import shlex
 import sys
 import time
@@ -94,13 +93,8 @@ def run(args: argparse.Namespace) -> int:
         up=args.up,
         fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None,
+        side_files=args.side_files,
     )
-    if args.side_files is not None:
-        if not args.side_files.is_dir():
-            raise ViewerError(f"--side-files: {describe(args.side_files)}: not a folder")
-        folder = args.side_files.resolve()
-        meshes = tuple(dataclasses.replace(m, side_files=folder) for m in scene.meshes)
-        scene = dataclasses.replace(scene, meshes=meshes)
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
     r = Renderer(backend=args.backend)

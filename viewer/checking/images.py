@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from viewer.errors import ViewerError
+from viewer.scene.spec import MAX_SIZE
 
-MAX_SIDE = 16384  # px a side: the largest image `viewer shot` writes (scene.spec.MAX_SIZE)
+MAX_SIDE = MAX_SIZE  # px a side: the largest image `viewer shot` writes
 MAX_PIXELS = MAX_SIDE * MAX_SIDE
 FINER = "16-bit image with values finer than 8 bits: compare needs 8-bit PNGs"
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"

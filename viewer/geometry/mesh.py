@@ -41,6 +41,7 @@ class Geometry:
     name: str = ""
     duplicates: int = 0  # duplicate cells dropped (same nodes, either winding)
     refanned: int = 0  # non-convex polygon faces re-triangulated (see polygons.py)
+    sources: tuple = ()  # side files read, with their stamps (readers.RawMesh.sources)
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
 
@@ -254,6 +255,7 @@ def build(
         name=name,
         duplicates=duplicates,
         refanned=refanned,
+        sources=raw.sources,
     )
     if file_normals:
         if fnormals is None:

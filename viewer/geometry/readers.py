@@ -36,6 +36,7 @@ class RawMesh:
     cell_colors: np.ndarray | None
     file_normals: np.ndarray | None
     colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
+    sources: tuple = ()  # (path, mtime_ns, size) of each side file read, for cache checks
 
 
 def available_memory() -> int:
@@ -313,7 +314,7 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
                 file_normals = None
     except Exception:  # noqa: BLE001 (trimesh internals vary by version)
         file_normals = None
-    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals, bad_colors)
+    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals, bad_colors, side.sources())
 
 
 def _strip_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:

@@ -23,7 +23,16 @@ from viewer.errors import ViewerError
 from viewer.files import describe, read_regular
 
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")  # http://, file://, ...
-_DRIVE = re.compile(r"^[A-Za-z]:")  # C:\... or C:/...
+_DRIVE = re.compile(r"^[A-Za-z]:/")  # C:\... or C:/... (after the separators are normalised)
+
+
+def stamp(path: Path) -> tuple[str, int, int]:
+    """A file's identity for caches: a rewritten file (new mtime or size) is another file."""
+    try:
+        st = path.stat()
+        return (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        return (str(path), -1, -1)
 
 
 class SideFiles(Resolver):
@@ -32,9 +41,13 @@ class SideFiles(Resolver):
     def __init__(self, mesh: Path, allowed: Path | None = None) -> None:
         self.mesh = Path(mesh)
         self.folder = self.mesh.resolve().parent
-        self.roots = [self.folder] + ([Path(allowed).resolve()] if allowed is not None else [])
+        # The folder the user named the mesh in counts too (a symlinked mesh file keeps its
+        # materials beside the link or beside its target).
+        self.beside = self.mesh.absolute().parent.resolve()
+        self.roots = [self.folder, self.beside] + ([Path(allowed).resolve()] if allowed else [])
         self.refused: dict[str, str] = {}  # name as written -> why it was not read
         self.read: dict[str, bytes] = {}  # name as written -> its bytes (read once)
+        self.paths: dict[str, Path] = {}  # name as written -> the file it was read from
         self.file_name = self.mesh.name  # trimesh asks for it
 
     def _candidates(self, name: str) -> tuple[list[Path], str]:
@@ -45,13 +58,14 @@ class SideFiles(Resolver):
         literal: Path | None = None
         if _SCHEME.match(text):
             why = "a URL"
-        elif text.startswith(("/", "~")) or _DRIVE.match(text):
+        elif text.startswith(("/", "~/")) or text == "~" or _DRIVE.match(text):
             why = "an absolute path"
         else:
-            literal = self.folder / text
-        out = [literal] if literal is not None else []
+            literal = PurePosixPath(text)
+        folders = [self.folder] + ([self.beside] if self.beside != self.folder else [])
+        out = [f / literal for f in folders] if literal is not None else []
         if base and base != text:
-            out.append(self.folder / base)  # the exporter's folder structure is gone
+            out += [f / base for f in folders]  # the exporter's folder structure is gone
         return out, why
 
     def find(self, name: str) -> Path | None:
@@ -88,6 +102,7 @@ class SideFiles(Resolver):
             self.refused[name] = str(e).split(": ", 1)[-1]
             raise KeyError(name) from None
         self.read[name] = data
+        self.paths[name] = path
         return data
 
     def __getitem__(self, name: str) -> bytes:
@@ -100,16 +115,15 @@ class SideFiles(Resolver):
         return []  # nothing is listed: a loader asks for what the file names
 
     def namespaced(self, namespace: str) -> SideFiles:
-        """A loader asking for a sub-folder's files: the same roots (the rule does not widen)."""
-        sub = SideFiles.__new__(SideFiles)
-        sub.__dict__.update(self.__dict__)
-        sub.folder = (self.folder / namespace.replace("\\", "/")).resolve()
-        if not any(sub.folder.is_relative_to(r) for r in self.roots):
-            sub.folder = self.folder
-        return sub
+        """Not offered: the loaders read side files by their names from the mesh's folder."""
+        raise ViewerError("side files are resolved from the mesh file's folder only")
 
     def write(self, name: str, data: bytes) -> None:
         raise ViewerError(f"{describe(name)}: side files are read only")
+
+    def sources(self) -> tuple[tuple[str, int, int], ...]:
+        """(path, mtime_ns, size) of every side file read: a cache of the mesh checks them."""
+        return tuple(stamp(p) for p in self.paths.values())
 
     def summary(self) -> str:
         """`a.mtl (outside the mesh file's folder), b.png (...)`: what was refused."""

@@ -150,6 +150,12 @@ def _file_key(spec: MeshSpec) -> tuple:
     )
 
 
+def _side_files_changed(geo: Geometry) -> bool:
+    from viewer.geometry.sidefiles import stamp
+
+    return any(stamp(Path(path)) != (path, mtime, size) for path, mtime, size in geo.sources)
+
+
 def load_scene_geometry(
     scene: Scene, cache: GeometryCache | dict | None = None, timings: dict | None = None
 ) -> Loaded:
@@ -159,6 +165,8 @@ def load_scene_geometry(
     for spec in scene.meshes:
         key = _file_key(spec)
         geo = cache.get(key) if cache is not None else None
+        if geo is not None and _side_files_changed(geo):
+            geo = None  # its MTL, texture or buffer was rewritten: load again (and replace)
         if geo is None:
             m = None if spec.transform.is_identity else spec.transform.matrix()
             geo = load_geometry(

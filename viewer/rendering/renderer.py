@@ -298,7 +298,7 @@ class Renderer:
         """Draw the frame into `fbo` (any framebuffer: offscreen target or window)."""
         with self._using():
             self._draw(loaded, frame, fbo)
-        self._trim_gpu(loaded)
+            self._trim_gpu(loaded)  # under the guard: another thread may be next
 
     def _draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
         import moderngl

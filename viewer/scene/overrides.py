@@ -56,6 +56,7 @@ def apply_overrides(
     projection: str | None = None,
     background: Any = "keep",
     debug_nonfinite: bool | None = None,
+    side_files: str | Path | None = None,
 ) -> Scene:
     """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
     render_kw: dict[str, Any] = {}
@@ -100,7 +101,13 @@ def apply_overrides(
     if camera.eye is not None and camera.target is not None and camera.eye == camera.target:
         raise SceneError("camera: eye equals target; the view direction is undefined")
     rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
-    return dataclasses.replace(scene, camera=camera, render=rend)
+    meshes = scene.meshes
+    if side_files is not None:  # one more folder every mesh's side files may come from
+        folder = Path(side_files)
+        if not folder.is_dir():
+            raise SceneError(f"side_files: {describe(folder)}: not a folder")
+        meshes = tuple(dataclasses.replace(m, side_files=folder.resolve()) for m in meshes)
+    return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
 
 
 def as_scene(scene: Scene | str | Path | None) -> Scene:

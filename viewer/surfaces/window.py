@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from viewer.errors import ViewerError
+from viewer.files import describe
 from viewer.surfaces import bindings
 from viewer.surfaces import state as st
 
@@ -53,6 +54,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
+    p.add_argument(
+        "--side-files",
+        type=Path,
+        metavar="DIR",
+        help="a folder the meshes' materials, textures and buffers may also come from",
+    )
 
 
 class _Surface:
@@ -253,7 +260,13 @@ class Window:
         from viewer.scene.overrides import apply_overrides
 
         a = self.args
-        return apply_overrides(sc.load(a.input), shading=a.shading, size=a.size, samples=a.samples)
+        return apply_overrides(
+            sc.load(a.input),
+            shading=a.shading,
+            size=a.size,
+            samples=a.samples,
+            side_files=a.side_files,
+        )
 
     def _start_load(self, scene: Scene | None = None, toml_before: tuple | None = None) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
@@ -304,7 +317,7 @@ class Window:
                 if isinstance(err, ViewerError)
                 else f"{self.watch[0]}: {type(err).__name__}: {err}"
             )
-            print(f"viewer show: error: {why}", file=sys.stderr, flush=True)
+            print(f"viewer show: error: {describe(str(why))}", file=sys.stderr, flush=True)
         else:
             first = self.loaded is None
             self.scene, self.loaded = scene, loaded
@@ -322,7 +335,8 @@ class Window:
             else:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
-                print(f"viewer show: reloaded {self.watch[0]}", file=sys.stderr, flush=True)
+                shown = describe(self.watch[0])
+                print(f"viewer show: reloaded {shown}", file=sys.stderr, flush=True)
             self.dirty = True
         if again:
             self._start_load()
@@ -488,7 +502,11 @@ def run(args: argparse.Namespace) -> int:
     toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
     before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
     scene = apply_overrides(
-        sc.load(args.input), shading=args.shading, size=args.size, samples=args.samples
+        sc.load(args.input),
+        shading=args.shading,
+        size=args.size,
+        samples=args.samples,
+        side_files=args.side_files,
     )
     _require_display()
     try:
