@@ -73,8 +73,9 @@ def _cleanup_on_signals() -> Iterator[None]:
             signal.signal(sig, old)
     if got:
         signal.raise_signal(got[0])
-        # The previous handler returned: the write did not happen; say so.
-        raise ViewerError(f"interrupted by {signal.Signals(got[0]).name}: PNG not written")
+        # The previous handler returned. The write may or may not have finished (the signal
+        # can land after the rename); no temp file is left either way.
+        raise ViewerError(f"interrupted by {signal.Signals(got[0]).name} during the PNG write")
 
 
 def write_png(
