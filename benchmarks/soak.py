@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from xvfb import display  # benchmarks/xvfb.py
+
 
 def rss_mb(pid: int | str = "self") -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -117,22 +119,7 @@ def soak_window(resizes: int, rewrite_s: float) -> None:
         return
     import trimesh
 
-    r, wfd = os.pipe()
-    xvfb = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(wfd), "-screen", "0", "1920x1200x24", "-nolisten", "tcp"],
-        pass_fds=(wfd,),
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(wfd)
-    env = {**os.environ, "DISPLAY": ":" + os.fdopen(r).readline().strip()}
-    env.pop("WAYLAND_DISPLAY", None)
-
-    def xdo(*args: str) -> str:
-        return subprocess.run(
-            ["xdotool", *args], env=env, capture_output=True, text=True, timeout=120
-        ).stdout
-
-    with tempfile.TemporaryDirectory(prefix="viewer-soak-win-") as tmp:
+    with display() as (env, xdo), tempfile.TemporaryDirectory(prefix="viewer-soak-win-") as tmp:
         folder = Path(tmp)
         trimesh.creation.icosphere(subdivisions=4).export(folder / "sphere.ply")
         (folder / "scene.toml").write_text(SCENE)
@@ -185,8 +172,6 @@ def soak_window(resizes: int, rewrite_s: float) -> None:
             except subprocess.TimeoutExpired:
                 show.kill()
                 show.wait()
-            xvfb.terminate()
-            xvfb.wait(10)
 
 
 def main() -> int:

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from xvfb import display  # benchmarks/xvfb.py
+
 SCENE = """[mesh]
 path = "sphere.ply"
 [render]
@@ -44,21 +46,7 @@ def main() -> int:
     ap.add_argument("--drags", type=int, default=10)
     a = ap.parse_args()
     w, h = (int(x) for x in a.size.split("x"))
-    r, wfd = os.pipe()
-    xvfb = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(wfd), "-screen", "0", "1920x1200x24", "-nolisten", "tcp"],
-        pass_fds=(wfd,),
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(wfd)
-    env = {**os.environ, "DISPLAY": ":" + os.fdopen(r).readline().strip()}
-
-    def xdo(*args: str) -> str:
-        return subprocess.run(
-            ["xdotool", *args], env=env, capture_output=True, text=True, timeout=120
-        ).stdout
-
-    try:
+    with display() as (env, xdo):
         for s in a.subdivisions:
             with tempfile.TemporaryDirectory() as d:
                 mesh = trimesh.creation.icosphere(subdivisions=s)
@@ -100,9 +88,6 @@ def main() -> int:
                     f"over 5 s; frame time median {statistics.median(ms):.1f} ms "
                     f"(min {min(ms):.1f}, max {max(ms):.1f}) over {len(ms)} orbit drags"
                 )
-    finally:
-        xvfb.terminate()
-        xvfb.wait(10)
     return 0
 
 

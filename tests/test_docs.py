@@ -51,7 +51,7 @@ def runnable(page: Path) -> list[tuple[int, str, str, str]]:
 RUN = [p for p in PAGES if any(not b[2].startswith("skip") for b in runnable(p))]
 
 
-def test_every_page_has_runnable_blocks_and_only_known_marks():
+def test_marks_are_known_and_the_readme_has_runnable_blocks():
     for page in PAGES:
         for line, lang, mark, _body in blocks(page):
             if mark:

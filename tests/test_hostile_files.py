@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-pytestmark = [pytest.mark.gpu, pytest.mark.hostile]
+pytestmark = pytest.mark.gpu
 
 WATCH = r"""
 import os, sys
@@ -232,6 +232,7 @@ def test_a_gltf_whose_geometry_is_outside_is_refused_in_one_line(world, uri):
     _assert_nothing_outside(world, opened)
 
 
+@pytest.mark.hostile  # opens /dev/zero on purpose
 @pytest.mark.parametrize("special", ["/dev/zero", "fifo"])
 def test_a_scene_that_is_not_a_regular_file_is_one_line(world, special):
     path = special
@@ -398,6 +399,7 @@ def test_a_target_the_context_cannot_allocate_is_one_line(tmp_path, renderer):
     assert not out.exists()
 
 
+@pytest.mark.hostile  # opens /dev/zero on purpose
 @pytest.mark.parametrize("kind", ["fifo", "dir", "dev", "loop"])
 def test_a_mesh_path_that_is_not_a_regular_file_is_one_line(tmp_path, kind):
     mesh = tmp_path / "m.ply"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from viewer.errors import ViewerError
 from viewer.files import describe
-from viewer.scene.overrides import size_flag, vec3_flag
+from viewer.scene.overrides import add_side_files_flag, size_flag, vec3_flag
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,13 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="up direction; z frames Z-up (CAD) meshes upright",
     )
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    p.add_argument(
-        "--side-files",
-        type=Path,
-        metavar="DIR",
-        help="a folder the meshes' materials, textures and buffers may also come from "
-        "(default: only each mesh file's own folder and below)",
-    )
+    add_side_files_flag(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],

@@ -168,3 +168,14 @@ def size_flag(text: str) -> tuple[int, int]:
     if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
         raise argparse.ArgumentTypeError(f"width and height must be in 1..{MAX_SIZE}, got {text!r}")
     return w, h
+
+
+def add_side_files_flag(p: argparse.ArgumentParser) -> None:
+    """`--side-files DIR`, the same for `viewer shot` and `viewer show` (see apply_overrides)."""
+    p.add_argument(
+        "--side-files",
+        type=Path,
+        metavar="DIR",
+        help="a folder the meshes' materials, textures and buffers may also come from "
+        "(default: only each mesh file's own folder and below)",
+    )

@@ -48,18 +48,13 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from viewer.scene.overrides import size_flag
+    from viewer.scene.overrides import add_side_files_flag, size_flag
 
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    p.add_argument(
-        "--side-files",
-        type=Path,
-        metavar="DIR",
-        help="a folder the meshes' materials, textures and buffers may also come from",
-    )
+    add_side_files_flag(p)
 
 
 class _Surface:
