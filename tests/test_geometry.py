@@ -545,6 +545,7 @@ def test_unreadable_file_is_refused(tmp_path, monkeypatch):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(trimesh, "load", denied)
+    monkeypatch.setattr("viewer.geometry.fastread.read_fast", lambda path: None)  # trimesh's
     _refused(p, "cannot read the file (Permission denied)")
 
 

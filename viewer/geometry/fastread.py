@@ -1,0 +1,294 @@
+"""Readers straight from bytes to numpy for the common, plain files: binary PLY (as trimesh and
+MeshLab write it), binary STL and plain OBJ (v and triangle f lines only).
+
+Why: trimesh's import alone is 0.2 s of a cold screenshot and its loaders copy every array
+a few times. Each reader here gives exactly the RawMesh the trimesh path gives for the same
+file (tests/test_fastread.py holds them to it) and returns None for anything it does not
+handle (ASCII PLY, strips, UVs, polygons, materials, extra elements, a size that does not
+add up), so that readers.read_mesh() goes on with trimesh and its checks and messages.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from viewer.errors import MeshError
+from viewer.geometry.readers import RawMesh
+
+_PLY_TYPES = {
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
+}
+_XYZ = ("x", "y", "z")
+_NORMALS = ("nx", "ny", "nz")
+_RGB = ("red", "green", "blue")
+_VERTEX_NAMES = frozenset(_XYZ + _NORMALS + _RGB + ("alpha",))
+_HEADER_MAX = 1 << 16  # a header longer than this is not one we know
+
+
+def read_fast(path: Path) -> RawMesh | None:
+    """The file's RawMesh, or None where the trimesh path must read it."""
+    ext = path.suffix.lower()
+    reader = {".ply": _read_ply, ".stl": _read_stl, ".obj": _read_obj}.get(ext)
+    if reader is None:
+        return None
+    try:
+        return reader(path)
+    except MemoryError:
+        raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
+    except OSError as e:  # unreadable after all: read_mesh's words for it
+        raise MeshError(
+            f"{path}: cannot read the file ({e.strerror or e}); check that it is readable"
+        ) from None
+    except ValueError:  # the trimesh path says what is wrong, in its words
+        return None
+
+
+# --------------------------------------------------------------------------- PLY
+
+
+def _ply_header(head: bytes) -> tuple[str, list, int] | None:
+    """(byte order, [(element, count, [(name, type or (count type, index type))])], data
+    start) of a binary PLY header, or None."""
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return None
+    stop = head.find(b"\n", end)
+    if stop < 0 or head[end + 10 : stop].strip():
+        return None
+    order = None
+    elements: list = []
+    for raw in head[:end].decode("latin-1").splitlines()[1:]:
+        w = raw.split()
+        if not w or w[0] in ("comment", "obj_info"):
+            if len(w) > 1 and w[0] == "comment" and "texturefile" in w[1].lower():
+                return None  # a texture: the trimesh path reads it through the side files
+            continue
+        if w[0] == "format" and len(w) == 3 and order is None:
+            order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(w[1])
+            if order is None or w[2] != "1.0":
+                return None
+        elif w[0] == "element" and len(w) == 3 and w[2].isdigit():
+            elements.append((w[1], int(w[2]), []))
+        elif w[0] == "property" and elements and len(w) == 3 and w[1] in _PLY_TYPES:
+            elements[-1][2].append((w[2], _PLY_TYPES[w[1]]))
+        elif (
+            w[0] == "property"
+            and elements
+            and len(w) == 5
+            and w[1] == "list"
+            and w[2] in _PLY_TYPES
+            and w[3] in _PLY_TYPES
+        ):
+            elements[-1][2].append((w[4], (_PLY_TYPES[w[2]], _PLY_TYPES[w[3]])))
+        else:
+            return None
+    if order is None:
+        return None
+    return order, elements, stop + 1
+
+
+def _read_ply(path: Path) -> RawMesh | None:
+    with open(path, "rb") as f:
+        head = f.read(_HEADER_MAX)
+        got = _ply_header(head)
+        if got is None:
+            return None
+        order, elements, start = got
+        if [e[0] for e in elements] != ["vertex", "face"]:
+            return None
+        (_, n_nodes, vprops), (_, n_cells, fprops) = elements
+        names = [p[0] for p in vprops]
+        if (
+            n_nodes == 0
+            or n_cells == 0
+            or len(set(names)) != len(names)
+            or not set(names) <= _VERTEX_NAMES
+            or any(isinstance(t, tuple) for _, t in vprops)
+        ):
+            return None
+        types = dict(vprops)
+        if any(types.get(k) not in ("f4", "f8") for k in _XYZ):
+            return None
+        has_normals = any(k in types for k in _NORMALS)
+        if has_normals and any(types.get(k) not in ("f4", "f8") for k in _NORMALS):
+            return None
+        has_colors = any(k in types for k in (*_RGB, "alpha"))
+        if has_colors and any(types.get(k, "none") != "u1" for k in _RGB):
+            return None
+        if has_colors and types.get("alpha", "u1") != "u1":
+            return None
+        if not fprops or fprops[0][0] not in ("vertex_indices", "vertex_index"):
+            return None
+        ftype = fprops[0][1]
+        if not isinstance(ftype, tuple) or ftype[0][0] not in "iu" or ftype[1][0] not in "iu":
+            return None
+        # MeshLab may give cells colours too (uchar RGB, optional alpha)
+        fcolors = dict(fprops[1:])
+        if fcolors and (
+            len(fcolors) != len(fprops) - 1
+            or set(fcolors) not in (set(_RGB), {*_RGB, "alpha"})
+            or any(t != "u1" for t in fcolors.values())
+        ):
+            return None
+        vdtype = np.dtype([(n, order + t) for n, t in vprops])
+        fdtype = np.dtype(
+            [("n", order + ftype[0]), ("i", order + ftype[1], 3)]
+            + [(n, order + t) for n, t in fprops[1:]]
+        )
+        size = path.stat().st_size
+        if start + n_nodes * vdtype.itemsize + n_cells * fdtype.itemsize != size:
+            return None  # polygons, a truncated file or trailing bytes
+        f.seek(start)
+        vertex = np.fromfile(f, vdtype, n_nodes)
+        face = np.fromfile(f, fdtype, n_cells)
+    if len(vertex) != n_nodes or len(face) != n_cells or not (face["n"] == 3).all():
+        return None
+    nodes = np.empty((n_nodes, 3))
+    for k, name in enumerate(_XYZ):
+        nodes[:, k] = vertex[name]
+    normals = None
+    if has_normals:
+        normals = np.empty((n_nodes, 3))
+        for k, name in enumerate(_NORMALS):
+            normals[:, k] = vertex[name]
+    # trimesh's choice where both are given: node colours
+    colors = _colors(vertex) if has_colors else None
+    cell_colors = _colors(face) if colors is None and fcolors else None
+    return RawMesh(
+        nodes=nodes,
+        cells=face["i"].astype(np.int64),
+        node_colors=colors,
+        cell_colors=cell_colors,
+        file_normals=normals,
+        part_colored=(colors is not None or cell_colors is not None,),
+    )
+
+
+def _colors(element: np.ndarray) -> np.ndarray:
+    rgb = np.empty((len(element), 3), np.float32)
+    for k, name in enumerate(_RGB):
+        rgb[:, k] = element[name]
+    return rgb / 255.0  # as readers._file_colors divides trimesh's uint8 colours
+
+
+# --------------------------------------------------------------------------- STL
+
+_STL_DTYPE = np.dtype([("normal", "<f4", 3), ("nodes", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def _read_stl(path: Path) -> RawMesh | None:
+    """Binary STL: one node per corner, unmerged (build() merges), as trimesh gives it."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(84)
+        if len(head) < 84:
+            return None
+        count = int.from_bytes(head[80:84], "little")
+        if count == 0 or 84 + 50 * count != size:
+            return None  # ASCII (readers.check_file has refused anything else)
+        blob = np.fromfile(f, _STL_DTYPE, count)
+    if len(blob) != count:
+        return None
+    nodes = blob["nodes"].reshape(-1, 3).astype(np.float64)
+    cells = np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
+    return RawMesh(nodes=nodes, cells=cells, node_colors=None, cell_colors=None, file_normals=None)
+
+
+# --------------------------------------------------------------------------- OBJ
+
+# Only `v x y z` and `f i j k` lines (positive plain indices, one part) and whole-line
+# comments; anything else (vt, vn, materials, groups, objects, polygons, slashes, colours,
+# indented or inline-commented lines, tabs) goes to trimesh, whose parser has its own ways.
+_BYTES_V = b"0123456789+-.eE v\n"
+_BYTES_F = b"0123456789 f\n"
+
+
+def _plain_lines(block: bytes, key: bytes, allowed: bytes) -> int | None:
+    """How many lines `block` holds, if each is `key` and three numbers with single spaces
+    (blank lines aside), else None. `block` ends with a newline."""
+    if block.translate(None, allowed) or b"  " in block or b" \n" in block:
+        return None
+    b = np.frombuffer(block, np.uint8)
+    ends = np.flatnonzero(b == 10)
+    starts = np.r_[0, ends[:-1] + 1]
+    spaces = np.diff(np.searchsorted(np.flatnonzero(b == 32), ends), prepend=0)
+    full = ends > starts
+    starts = starts[full]
+    n = len(starts)
+    if block.count(key) != n or not (b[starts] == key[0]).all():
+        return None  # a line of another kind, or the key letter inside a line
+    if not (b[starts + 1] == 32).all() or not (spaces[full] == 3).all():
+        return None  # colours, w, polygons, lines
+    return n
+
+
+def _read_obj(path: Path) -> RawMesh | None:
+    data = path.read_bytes()
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n")
+    if b"#" in data:  # whole-line comments only
+        data = _without_comments(data)
+        if data is None:
+            return None
+    data = data.strip(b"\n") + b"\n"
+    first_f = data.find(b"f ") if data.startswith(b"f ") else data.find(b"\nf ") + 1
+    if first_f <= 0:
+        return None  # no faces, or faces before nodes
+    vblock, fblock = data[:first_f], data[first_f:]
+    if b"-e" in vblock or b"+e" in vblock:
+        return None  # trimesh rewrites those
+    n_nodes = _plain_lines(vblock, b"v", _BYTES_V)
+    n_cells = _plain_lines(fblock, b"f", _BYTES_F)
+    if not n_nodes or not n_cells:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a malformed number: the count check says so
+        values = np.fromstring(vblock.replace(b"v", b" "), dtype=np.float64, sep=" ")
+        index = np.fromstring(fblock.replace(b"f", b" "), dtype=np.int64, sep=" ")
+    if len(values) != 3 * n_nodes or len(index) != 3 * n_cells:
+        return None
+    if index.min() < 1 or index.max() > n_nodes:
+        return None  # out-of-range indices: trimesh's (and our repair's) path
+    nodes = values.reshape(-1, 3)
+    cells = (index - 1).reshape(-1, 3)
+    used = np.zeros(n_nodes, bool)
+    used[cells.reshape(-1)] = True
+    if not used.all():  # trimesh keeps the referenced nodes only, in file order
+        remap = np.cumsum(used) - 1
+        nodes, cells = nodes[used], remap[cells]
+    return RawMesh(nodes=nodes, cells=cells, node_colors=None, cell_colors=None, file_normals=None)
+
+
+def _without_comments(data: bytes) -> bytes | None:
+    """The text without its whole-line comments; None for a comment after data on a line
+    or more than a few comments (trimesh's path)."""
+    parts, at = [], 0
+    while True:
+        k = data.find(b"#", at)
+        if k < 0:
+            break
+        if (k and data[k - 1] != 10) or len(parts) > 1000:
+            return None
+        parts.append(data[at:k])
+        end = data.find(b"\n", k)
+        at = len(data) if end < 0 else end
+    parts.append(data[at:])
+    return b"".join(parts)
