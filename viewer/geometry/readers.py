@@ -246,10 +246,15 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
 
     Side files come only from the mesh's folder or `side_files` (sidefiles.py); what was not
     read is one warning line, or the error when the geometry needed it."""
-    from viewer.geometry.sidefiles import SideFiles
-
     path = Path(path)
     check_file(path)
+    from viewer.geometry.fastread import read_fast  # plain binary PLY/STL, plain OBJ
+
+    fast = read_fast(path)
+    if fast is not None:
+        return fast  # the same RawMesh as below, without trimesh's import and copies
+    from viewer.geometry.sidefiles import SideFiles
+
     ext = path.suffix.lower()
     side = SideFiles(path, side_files)
     try:
