@@ -4,10 +4,14 @@
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 #include "lighting.glsl"
+#include "texture.glsl"
 
 in vec3 g_pos[];
 #ifdef HAS_NODE_COLOR
 in vec3 g_color[];
+#endif
+#ifdef HAS_TEXTURE
+in vec2 g_uv[];
 #endif
 flat out vec3 f_I;
 
@@ -28,6 +32,14 @@ void main() {
     vec3 C = (g_color[0] + g_color[1] + g_color[2]) / 3.0;  // the mean of the cell's nodes
 #else
     vec3 C = vec3(1.0);
+#endif
+#ifdef HAS_TEXTURE
+    // The texture at the centre's UV (the mean of the cell's node UVs), like the colour.
+    vec4 T = sample_texture((g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);
+#ifdef ALPHA_MASK
+    if (T.a < u_alpha_cutoff) return;  // the whole cell is masked: nothing emitted
+#endif
+    C *= T.rgb;
 #endif
     vec3 I = illuminate(centre, N, C);
     for (int i = 0; i < 3; ++i) {

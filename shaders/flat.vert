@@ -4,6 +4,10 @@ in vec3 a_pos;
 in vec3 a_color;
 out vec3 g_color;
 #endif
+#ifdef HAS_TEXTURE
+in vec2 a_uv;
+out vec2 g_uv;
+#endif
 out vec3 g_pos;
 uniform mat4 u_mvp;
 
@@ -11,6 +15,9 @@ void main() {
     g_pos = a_pos;
 #ifdef HAS_NODE_COLOR
     g_color = a_color;
+#endif
+#ifdef HAS_TEXTURE
+    g_uv = a_uv;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);
 }

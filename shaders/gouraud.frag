@@ -1,6 +1,27 @@
-// Gouraud: interpolated node illuminations; the clamp applies to the pixel's value.
+// Gouraud: interpolated node illuminations; the clamp applies to the pixel's value. With a
+// texture: factor * T(uv) + rest, from the interpolated parts, clamped last.
+#include "texture.glsl"
 #include "output_frag.glsl"
+#ifdef HAS_TEXTURE
+in vec2 v_uv;
+in vec3 v_factor_front;
+in vec3 v_factor_back;
+in vec3 v_rest_front;
+in vec3 v_rest_back;
+#else
 in vec3 v_I_front;
 in vec3 v_I_back;
+#endif
 
-void main() { write_pixel(gl_FrontFacing ? v_I_front : v_I_back); }
+void main() {
+#ifdef HAS_TEXTURE
+    vec4 T = sample_texture(v_uv);
+#ifdef ALPHA_MASK
+    if (T.a < u_alpha_cutoff) discard;
+#endif
+    write_pixel(gl_FrontFacing ? v_factor_front * T.rgb + v_rest_front
+                               : v_factor_back * T.rgb + v_rest_back);
+#else
+    write_pixel(gl_FrontFacing ? v_I_front : v_I_back);
+#endif
+}

@@ -1,5 +1,6 @@
 // Gouraud: the model evaluated once per node with its node normal, for the front and the
-// back side; the fragment takes its cell's side. Values are interpolated unclamped.
+// back side; the fragment takes its cell's side. Values are interpolated unclamped. With a
+// texture the model is split at it (lighting.glsl illuminate_split): both parts interpolated.
 #include "lighting.glsl"
 in vec3 a_pos;
 in vec3 a_normal;
@@ -7,8 +8,17 @@ in vec3 a_normal;
 in vec3 a_color;
 #endif
 uniform mat4 u_mvp;
+#ifdef HAS_TEXTURE
+in vec2 a_uv;
+out vec2 v_uv;
+out vec3 v_factor_front;
+out vec3 v_factor_back;
+out vec3 v_rest_front;
+out vec3 v_rest_back;
+#else
 out vec3 v_I_front;
 out vec3 v_I_back;
+#endif
 
 void main() {
     vec3 N = safe_normalize(a_normal, vec3(0.0, 0.0, 1.0));
@@ -17,7 +27,13 @@ void main() {
 #else
     vec3 C = vec3(1.0);
 #endif
+#ifdef HAS_TEXTURE
+    v_uv = a_uv;
+    illuminate_split(a_pos, N, C, v_factor_front, v_rest_front);
+    illuminate_split(a_pos, -N, C, v_factor_back, v_rest_back);
+#else
     v_I_front = illuminate(a_pos, N, C);
     v_I_back = illuminate(a_pos, -N, C);
+#endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);
 }

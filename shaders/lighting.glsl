@@ -4,7 +4,7 @@
 // with R = 2(N.L)N - L, the specular term zero where N.L <= 0, no attenuation, no gamma.
 // Terms absent from the scene are compiled out by the defines the program cache adds:
 // HAS_EMISSION, HAS_AMBIENT, HAS_DIFFUSE, HAS_SPECULAR, NUM_DIR_LIGHTS, NUM_POINT_LIGHTS,
-// HAS_NODE_COLOR, ORTHOGRAPHIC. All positions are relative to the scene origin
+// HAS_NODE_COLOR, HAS_TEXTURE, ORTHOGRAPHIC. All positions are relative to the scene origin
 // (camera-relative rendering).
 //
 // Products of constants are formed once per draw on the CPU (in float64), not per pixel:
@@ -13,12 +13,14 @@
 //   u_*_diffuse[i]     = Ii*kd*Cd               (Ii*kd with node colours)
 //   u_*_specular[i]    = Ii*ks*Cs
 // so the per-pixel work is the model's geometry: N.L, R, V.R and the power.
+// A colour C that varies over the surface (node colours, a texture, or both multiplied)
+// multiplies Ca and Cd per point; the uniforms then hold the part's Ca, Cd as factors.
 #include "common.glsl"
 
-#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !defined(HAS_NODE_COLOR))
+#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
 uniform vec3 u_base;
 #endif
-#if defined(HAS_AMBIENT) && defined(HAS_NODE_COLOR)
+#if defined(HAS_AMBIENT) && (defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE))
 uniform vec3 u_ka_Ia;
 #endif
 #if defined(HAS_SPECULAR) && !defined(SPECULAR_SQUARINGS)
@@ -78,14 +80,14 @@ vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 kd_I, vec3 ks_I) {
 #endif
 
 // The model at surface point P (scene-relative) with unit normal N facing the viewer's side;
-// C is the node colour (Ca = Cd = C), read only with HAS_NODE_COLOR.
+// C is the node colour (Ca = Cd = C), read only with HAS_NODE_COLOR or HAS_TEXTURE.
 vec3 illuminate(vec3 P, vec3 N, vec3 C) {
-#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !defined(HAS_NODE_COLOR))
+#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
     vec3 I = u_base;
 #else
     vec3 I = vec3(0.0);
 #endif
-#if defined(HAS_AMBIENT) && defined(HAS_NODE_COLOR)
+#if defined(HAS_AMBIENT) && (defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE))
     I += u_ka_Ia * C;
 #endif
 #if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0
@@ -105,8 +107,8 @@ vec3 illuminate(vec3 P, vec3 N, vec3 C) {
     vec3 lit = vec3(0.0);
 #if NUM_DIR_LIGHTS > 0
     for (int i = 0; i < NUM_DIR_LIGHTS; ++i) {
-#if defined(HAS_DIFFUSE) && defined(HAS_NODE_COLOR)
-        vec3 kd_I = u_dir_diffuse[i] * C;  // Cd is the node colour
+#if defined(HAS_DIFFUSE) && (defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE))
+        vec3 kd_I = u_dir_diffuse[i] * C;  // Cd is the point colour
 #elif defined(HAS_DIFFUSE)
         vec3 kd_I = u_dir_diffuse[i];
 #else
@@ -124,8 +126,8 @@ vec3 illuminate(vec3 P, vec3 N, vec3 C) {
     for (int i = 0; i < NUM_POINT_LIGHTS; ++i) {
         vec3 Lv = u_point_pos[i] - P;
         float l2 = dot(Lv, Lv);
-#if defined(HAS_DIFFUSE) && defined(HAS_NODE_COLOR)
-        vec3 kd_I = u_point_diffuse[i] * C;  // Cd is the node colour
+#if defined(HAS_DIFFUSE) && (defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE))
+        vec3 kd_I = u_point_diffuse[i] * C;  // Cd is the point colour
 #elif defined(HAS_DIFFUSE)
         vec3 kd_I = u_point_diffuse[i];
 #else
@@ -145,3 +147,66 @@ vec3 illuminate(vec3 P, vec3 N, vec3 C) {
 #endif
     return I;
 }
+
+#if defined(HAS_TEXTURE) && defined(SHADING_GOURAUD)
+// Gouraud with a texture: the model split at the texture, I = factor * T + rest, with
+//   factor = ka*Ca*Ia + sum_i Ii*kd*Cd*max(N.L_i,0)   (Ca, Cd without T; C the node colour)
+//   rest   = Ie + sum_i Ii*ks*Cs*max(V.R_i,0)^n
+// both evaluated per node and interpolated; the fragment multiplies by T(uv) and adds.
+void illuminate_split(vec3 P, vec3 N, vec3 C, out vec3 factor, out vec3 rest) {
+#if defined(HAS_EMISSION)
+    rest = u_base;
+#else
+    rest = vec3(0.0);
+#endif
+#if defined(HAS_AMBIENT)
+    factor = u_ka_Ia * C;
+#else
+    factor = vec3(0.0);
+#endif
+#if (NUM_DIR_LIGHTS + NUM_POINT_LIGHTS) > 0
+#if defined(HAS_SPECULAR) && !defined(ORTHOGRAPHIC)
+    vec3 V = safe_normalize(u_eye - P, u_to_viewer);
+#elif defined(HAS_SPECULAR)
+    vec3 V = u_to_viewer;
+#else
+    vec3 V = vec3(0.0);
+#endif
+    for (int i = 0; i < NUM_DIR_LIGHTS + NUM_POINT_LIGHTS; ++i) {
+        vec3 L, kd_I = vec3(0.0), ks_I = vec3(0.0);
+        bool on = true;
+#if NUM_DIR_LIGHTS > 0
+        if (i < NUM_DIR_LIGHTS) {
+            L = u_dir_L[i];
+#ifdef HAS_DIFFUSE
+            kd_I = u_dir_diffuse[i] * C;
+#endif
+#ifdef HAS_SPECULAR
+            ks_I = u_dir_specular[i];
+#endif
+        }
+#endif
+#if NUM_POINT_LIGHTS > 0
+        if (i >= NUM_DIR_LIGHTS) {
+            int j = i - NUM_DIR_LIGHTS;
+            vec3 Lv = u_point_pos[j] - P;
+            float l2 = dot(Lv, Lv);
+            on = l2 > u_tiny2;
+            L = Lv * inversesqrt(max(l2, 1e-37));
+#ifdef HAS_DIFFUSE
+            kd_I = u_point_diffuse[j] * C;
+#endif
+#ifdef HAS_SPECULAR
+            ks_I = u_point_specular[j];
+#endif
+        }
+#endif
+        if (on) {
+            // light_term() of the diffuse and the specular part alone: the same sums.
+            factor += light_term(N, L, V, kd_I, vec3(0.0));
+            rest += light_term(N, L, V, vec3(0.0), ks_I);
+        }
+    }
+#endif
+}
+#endif

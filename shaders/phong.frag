@@ -5,6 +5,7 @@
 in vec3 v_to_eye;  // read by illuminate() for V
 #endif
 #include "lighting.glsl"
+#include "texture.glsl"
 #include "output_frag.glsl"
 #ifdef PHONG_POSITION
 in vec3 v_pos;
@@ -12,6 +13,9 @@ in vec3 v_pos;
 in vec3 v_normal;
 #ifdef HAS_NODE_COLOR
 in vec3 v_color;
+#endif
+#ifdef HAS_TEXTURE
+in vec2 v_uv;
 #endif
 
 void main() {
@@ -33,8 +37,16 @@ void main() {
     vec3 N = n * inversesqrt(len2);
     if (!(len2 > 1e-24 && len2 < 1e38)) N = safe_normalize(cell_n, vec3(0.0, 0.0, 1.0));
 #ifdef HAS_NODE_COLOR
-    write_pixel(illuminate(P, N, v_color));
+    vec3 C = v_color;
 #else
-    write_pixel(illuminate(P, N, vec3(1.0)));
+    vec3 C = vec3(1.0);
 #endif
+#ifdef HAS_TEXTURE
+    vec4 T = sample_texture(v_uv);  // at the fragment's interpolated UV
+#ifdef ALPHA_MASK
+    if (T.a < u_alpha_cutoff) discard;
+#endif
+    C *= T.rgb;
+#endif
+    write_pixel(illuminate(P, N, C));
 }

@@ -16,6 +16,10 @@ uniform vec3 u_eye;
 out vec3 v_to_eye;
 #endif
 out vec3 v_normal;
+#ifdef HAS_TEXTURE
+in vec2 a_uv;
+out vec2 v_uv;
+#endif
 
 void main() {
 #ifdef PHONG_POSITION
@@ -25,6 +29,9 @@ void main() {
     v_to_eye = u_eye - a_pos;
 #endif
     v_normal = a_normal;
+#ifdef HAS_TEXTURE
+    v_uv = a_uv;
+#endif
 #ifdef HAS_NODE_COLOR
     v_color = a_color;
 #endif

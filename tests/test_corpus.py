@@ -33,21 +33,17 @@ UNSUPPORTED = sorted(
     p.name for p in MESHES.iterdir() if p.suffix.lower() in {".3mf", ".dae", ".xyz"}
 )
 # The warning lines each file must print, in order (repairs, and what is not drawn).
-TEXTURES = "textures are not drawn (the material colour is used)"
 MISSING = "(not found beside the mesh file)"  # an MTL the OBJ names but the model lacks
 WARNINGS = {
-    "capsule.obj": [TEXTURES, "dropped 200 of 10200 cells (200 fewer than 3 distinct nodes)"],
+    "capsule.obj": ["dropped 200 of 10200 cells (200 fewer than 3 distinct nodes)"],
     "chair_model.obj": [f"side files not read: model.mtl {MISSING}"],
     "notenoughindices.obj": [f"side files not read: surface.mtl {MISSING}"],
     "polygonfaces.obj": [f"side files not read: surface.mtl {MISSING}"],
     "quadknot.obj": [f"side files not read: ./quadknot.obj.mtl {MISSING}"],
     "wallhole.obj": [f"side files not read: 00.mtl {MISSING}"],
     "nancolor.obj": ["colours contain NaN or inf; file colours dropped"],
-    "CesiumMilkTruck.glb": [TEXTURES],
 }
-# Known wrong today, fixed by #14 (materials per part): the warning claims textures that
-# simple_pole.glb does not have. Strict: the test fails once the warning becomes true.
-KNOWN_WRONG = {"simple_pole.glb": "#14: false 'textures are not drawn' warning (no textures)"}
+KNOWN_WRONG: dict[str, str] = {}  # file -> why, for a strict xfail (none today)
 
 
 def test_the_corpus_is_there():
@@ -84,7 +80,8 @@ def test_every_corpus_file_renders_finite_in_every_method(renderer, capfd, name)
         assert line.startswith("viewer: warning: ") and name in line and want in line, err
     geo = loaded.geometries[0]
     floor = None
-    if geo.node_colors is None:
+    if geo.node_colors is None and not geo.parts and sc.output == "linear":
+        # The scene's own material everywhere (no file materials): I >= ka*Ca*Ia.
         m = Material()
         floor = model.to_pixels(m.ka * np.asarray(m.ambient_color) * np.asarray(sc.ambient))
     for method in METHODS:

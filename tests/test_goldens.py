@@ -68,9 +68,10 @@ def meshes(tmp_path_factory) -> dict[str, tuple[Path, np.ndarray, np.ndarray]]:
 
 def _scene(path: Path) -> sc.Scene:
     return sc.Scene(
-        meshes=(sc.MeshSpec(path=path),),
+        # The lecture's node normals and linear output, stated: the goldens guard them.
+        meshes=(sc.MeshSpec(path=path, normals="node"),),
         lights=LIGHTS,
-        render=sc.Render(width=W, height=H, samples=0),
+        render=sc.Render(width=W, height=H, samples=0, output="linear"),
     )
 
 

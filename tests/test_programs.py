@@ -17,8 +17,10 @@ from datapaths import MESHES
 from viewer.errors import ViewerError
 from viewer.rendering import programs
 from viewer.rendering.frame import resolve_frame
+from viewer.rendering.materials import part_material
 from viewer.rendering.plan import MeshPlan, Terms, mesh_plan
 from viewer.rendering.programs import PROGRAM_STAGES, ProgramCache, ProgramKey, read_shader
+from viewer.rendering.renderer import DrawItem
 from viewer.rendering.uniforms import uniform_values
 from viewer.scene import spec as sc
 from viewer.scene.spec import Light, Material
@@ -393,7 +395,7 @@ def base_scene(path=None, **material) -> sc.Scene:
     if path is not None:
         spec = dataclasses.replace(spec, path=path)
     spec = dataclasses.replace(spec, material=dataclasses.replace(spec.material, **material))
-    r = dataclasses.replace(s.render, width=SIZE[0], height=SIZE[1], samples=0)
+    r = dataclasses.replace(s.render, width=SIZE[0], height=SIZE[1], samples=0, output="linear")
     return dataclasses.replace(s, meshes=(spec,), render=r)
 
 
@@ -462,7 +464,11 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         mp.setattr(renderer, "programs", ProgramCache(renderer.ctx))
         mp.setattr(renderer, "_gpu", {})
         mp.setattr(renderer, "uploaded", {})
-        mp.setattr(renderer, "plan", lambda loaded, frame: plans)
+        items = [
+            DrawItem(i, 0, geo.draw_parts[0], part_material(geo, geo.draw_parts[0], m, True), plan)
+            for i, (m, geo, plan) in enumerate(zip(mats, loaded.geometries, plans, strict=True))
+        ]
+        mp.setattr(renderer, "items", lambda loaded, frame: items)
         mp.setattr(renderer, "_uniform_values", general_uniforms)
         mp.setattr(renderer, "_memo", None)
         mp.setattr(renderer, "_streaks", {})

@@ -7,15 +7,27 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 from viewer.errors import ViewerError
 from viewer.files import describe
-from viewer.scene.overrides import add_side_files_flag, size_flag, vec3_flag
+from viewer.scene.overrides import add_mesh_flags, mesh_overrides, size_flag, vec3_flag
+
+if TYPE_CHECKING:
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import Scene
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
-    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument(
+        "input",
+        nargs="*",
+        help="scene .toml or mesh file (default: built-in scene); several, a folder, a glob "
+        "or a [[shot]] manifest render many (docs/batch.md)",
+    )
+    p.add_argument(
+        "-o", "--output", required=True, help="PNG to write (many inputs: the output folder)"
+    )
     p.add_argument(
         "--shading",
         choices=["flat", "gouraud", "phong", "all"],
@@ -32,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="up direction; z frames Z-up (CAD) meshes upright",
     )
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    add_side_files_flag(p)
+    add_mesh_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],
@@ -55,9 +67,38 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="paint non-finite pixels magenta (for tests and debugging)",
     )
+    from viewer.jobs import add_flags
+
+    add_flags(p)
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="many inputs: skip items whose output is newer than their input",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    from viewer import batch
+
+    if batch.is_batch(args.input, args.output):  # several inputs, a folder, a glob or a manifest
+        return batch.run(args)
+    args.input = args.input[0] if args.input else None
+    batch.refuse_batch_flags(args)
+    return shoot(args)
+
+
+def shoot(
+    args: argparse.Namespace,
+    renderer: Renderer | None = None,
+    scene: Scene | None = None,
+    stdout: TextIO | None = None,
+    stderr: TextIO | None = None,
+) -> int:
+    """One shot: `viewer shot` with one input, and each item of a batch (with the worker's
+    kept `renderer`, a manifest's `scene`, and the item's printing captured), so a batch
+    writes the very PNG a single shot writes."""
+    stdout = stdout or sys.stdout
+    stderr = stderr or sys.stderr
     t_start = time.perf_counter()
     from viewer.errors import warn
     from viewer.rendering.camera import nothing_visible
@@ -75,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
         if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
             raise ViewerError(f"{path}: the output folder {Path(path).parent} does not exist")
     t0 = time.perf_counter()
-    base = sc.load(args.input)
+    base = scene if scene is not None else sc.load(args.input)
     shading = args.shading
     scene = apply_overrides(
         base,
@@ -87,11 +128,11 @@ def run(args: argparse.Namespace) -> int:
         up=args.up,
         fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None,
-        side_files=args.side_files,
+        **mesh_overrides(args),
     )
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
-    r = Renderer(backend=args.backend)
+    r = renderer or Renderer(backend=args.backend)
     r.check_scene(scene, samples_flag=args.samples is not None)
     with naming(scene):
         loaded = r.load(scene)
@@ -128,11 +169,11 @@ def run(args: argparse.Namespace) -> int:
             write_png(ref, img, text)
             print(
                 f"viewer shot: reference {ref} did not exist; wrote this render there",
-                file=sys.stderr,
+                file=stderr,
             )
             status = 1
         else:
-            status = compare.report_against(ref, img, diff=args.diff)
+            status = compare.report_against(ref, img, diff=args.diff, out=stdout)
     write_png(out, img, text, compress_level=1)  # speed over bytes (lossless either way)
     r.timings["encode"] = time.perf_counter() - t0
     if args.explain:
@@ -140,6 +181,6 @@ def run(args: argparse.Namespace) -> int:
 
         r.timings["parse"] = t_parse
         r.timings["total"] = time.perf_counter() - t_start
-        print(explain(r, loaded, scene, methods))
-    print(describe(out))
+        print(explain(r, loaded, scene, methods), file=stdout)
+    print(describe(out), file=stdout)
     return status

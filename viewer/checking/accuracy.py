@@ -252,7 +252,11 @@ def _scene(width: int, height: int, mesh: str | None = None):
     from viewer.scene.spec import scene_for_mesh
 
     s = scene_for_mesh(mesh or "<exact surface>")
-    return apply_overrides(s, size=(width, height), samples=0, background=None)
+    # The lecture's definitions, stated: node normals (mean of all adjacent cells), linear
+    # output. The defaults ("auto" normals, sRGB for glTF) serve users' files, not the check.
+    return apply_overrides(
+        s, size=(width, height), samples=0, background=None, normals="node", output="linear"
+    )
 
 
 def _frames(scene: Scene, centre: np.ndarray, radius: float):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,11 +19,25 @@ from viewer.errors import MeshError, warn
 from viewer.geometry.normals import MERGE_BITS, cell_normals, node_normals, position_groups
 from viewer.geometry.polygons import MAX_CORNERS, refan
 from viewer.geometry.readers import RawMesh, read_mesh
+from viewer.scene.spec import DEFAULT_CREASE_ANGLE
+
+if TYPE_CHECKING:
+    from viewer.geometry.materials import FileMaterial
 
 # Extents float32 shading handles (measured: a sphere renders exactly like the unit one for
 # radii 1e-12 .. 1e18; below, |eye - P|^2 falls under safe_normalize's floor, above it
 # overflows float32).
 EXTENT_RANGE = (1e-10, 1e16)
+
+
+@dataclass(frozen=True)
+class Part:
+    """A run of cells drawn with one material: a glTF primitive, an OBJ material group."""
+
+    start: int  # first cell
+    count: int  # number of cells
+    material: FileMaterial | None = None  # what the file says (None: the scene's material)
+    colored: bool = False  # its nodes carry the file's own colours
 
 
 @dataclass
@@ -42,20 +57,53 @@ class Geometry:
     duplicates: int = 0  # duplicate cells dropped (same nodes, either winding)
     refanned: int = 0  # non-convex polygon faces re-triangulated (see polygons.py)
     sources: tuple = ()  # side files read, with their stamps (readers.RawMesh.sources)
+    uv: np.ndarray | None = None  # (N, 2) float32 texture coordinates (v up)
+    parts: tuple[Part, ...] = ()  # in cell order, covering every cell; () = one plain part
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
+    _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)
+    # "auto" normals without the file's: the crease angle, until node_normals() splits the
+    # nodes at creases (only when a program reads normals: flat never pays for it).
+    _crease: float | None = field(default=None, repr=False)
+    # Bumped when the nodes are replaced (the crease split): uploaded buffers are stale.
+    version: int = 0
 
     @property
     def extent(self) -> float:
-        lo, hi = self.nodes.min(axis=0), self.nodes.max(axis=0)
+        lo, hi = self.bounds
         return float(np.linalg.norm(hi - lo))
+
+    def _spheres(self) -> tuple:
+        """Bounds and bounding sphere, computed once per nodes array (render() asks every
+        call: 47 ms at 1.3M cells each time otherwise)."""
+        s = self._sphere
+        if s is None or s[0] is not self.nodes:
+            used = self.nodes
+            lo, hi = used.min(axis=0), used.max(axis=0)
+            centre = (lo + hi) * 0.5
+            radius = float(np.sqrt(((used - centre) ** 2).sum(axis=1).max()))
+            s = self._sphere = (used, (lo, hi), (centre, radius))
+        return s
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned (lo, hi) of the nodes, float64."""
+        lo, hi = self._spheres()[1]
+        return lo.copy(), hi.copy()
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """Centre of the bounding box and the largest node distance from it (float64)."""
-        used = self.nodes
-        centre = (used.min(axis=0) + used.max(axis=0)) * 0.5
-        radius = float(np.sqrt(((used - centre) ** 2).sum(axis=1).max()))
-        return centre, radius
+        centre, radius = self._spheres()[2]
+        return centre.copy(), radius
+
+    @property
+    def draw_parts(self) -> tuple[Part, ...]:
+        """The parts to draw, in cell order (one covering every cell if the file has none)."""
+        return self.parts or (Part(0, len(self.cells), None, self.node_colors is not None),)
+
+    @property
+    def textured(self) -> bool:
+        return any(p.material is not None and p.material.has_texture for p in self.parts)
 
     def cell_normals(self) -> np.ndarray:
         if self._cell_normals is None:
@@ -64,7 +112,10 @@ class Geometry:
 
     def node_normals(self) -> np.ndarray:
         if self._node_normals is None:
-            self._node_normals = node_normals(self.nodes, self.cells, self.groups)
+            if self._crease is not None:
+                _split_creases(self, self._crease)
+            else:
+                self._node_normals = node_normals(self.nodes, self.cells, self.groups)
         return self._node_normals
 
 
@@ -113,13 +164,19 @@ def build(
     *,
     use_file_colors: bool = True,
     file_normals: bool = False,
+    normals: str | None = None,
+    crease_angle: float = DEFAULT_CREASE_ANGLE,
 ) -> Geometry:
     """Repair, transform to world space (float64), merge by position, fix winding.
+
+    `normals` ("node", "file" or "auto", see MeshSpec.normals; default: "file" if
+    `file_normals` else "node") decides the node normals; "auto" may split nodes at creases.
 
     Cells with out-of-range or non-finite nodes, or fewer than 3 distinct nodes (after merging
     within the tolerance), are dropped with one warning line; duplicate cells silently.
     """
     name = str(path)
+    mode = normals or ("file" if file_normals else "node")
     nodes, cells = raw.nodes, raw.cells
     if nodes is None or len(nodes) == 0:
         if len(cells):
@@ -159,11 +216,17 @@ def build(
     ):
         warn(f"{name}: colours contain NaN or inf; file colours dropped")
         node_colors = cell_colors = None
-    fnormals = raw.file_normals if file_normals else None
+    fnormals = raw.file_normals if mode in ("file", "auto") else None
+    uv = raw.uv if use_file_colors else None
+    part = raw.cell_parts
+    if part is not None and len(part) != n_cells:
+        part = None
     if not finite.all():
         cells = cells[finite]
         if cell_colors is not None:
             cell_colors = cell_colors[finite]
+        if part is not None:
+            part = part[finite]
     # --- a non-convex polygon face fanned by the reader folds over itself: ear-clip it
     with np.errstate(all="ignore"):  # extents are checked (one clear line) further down
         cells, refanned, too_large = refan(nodes, cells)
@@ -184,12 +247,15 @@ def build(
             node_colors = node_colors[used]
         if fnormals is not None:
             fnormals = fnormals[used]
+        if uv is not None:
+            uv = uv[used]
     # --- per-cell colours become per-node colours by splitting nodes at cell corners
     if cell_colors is not None:
         corner = cells.reshape(-1)
         nodes = nodes[corner]
         node_colors = np.repeat(cell_colors, 3, axis=0)
         fnormals = fnormals[corner] if fnormals is not None else None
+        uv = uv[corner] if uv is not None else None
         cells = np.arange(len(corner), dtype=np.int64).reshape(-1, 3)
     # --- to world space in float64
     if matrix is not None and len(nodes):
@@ -220,7 +286,7 @@ def build(
         )
     # --- merge by position (relative tolerance); colour seams and file normals keep nodes
     groups, n_groups = position_groups(nodes)
-    if node_colors is None and fnormals is None and n_groups < len(nodes):
+    if node_colors is None and fnormals is None and uv is None and n_groups < len(nodes):
         first = np.full(n_groups, len(nodes), np.int64)
         np.minimum.at(first, groups, np.arange(len(nodes)))
         nodes = nodes[first]
@@ -239,9 +305,14 @@ def build(
             )
         warn(f"{name}: dropped {n_bad} of {n_cells} cells ({parts})")
         cells, g = cells[distinct], g[distinct]
+        if part is not None:
+            part = part[distinct]
     keep = _canonical_unique(g)
     duplicates = len(cells) - len(keep)
+    if part is not None:  # parts drawn in runs: grouped by part, canonical within each
+        keep = keep[np.argsort(part[keep], kind="stable")]
     cells = cells[keep]
+    draw_parts = _parts(raw, part[keep] if part is not None else None, len(cells), use_file_colors)
     if fnormals is not None:
         ln = np.sqrt(np.einsum("ij,ij->i", fnormals, fnormals))
         ok = np.isfinite(ln) & (ln > 0)
@@ -256,8 +327,19 @@ def build(
         duplicates=duplicates,
         refanned=refanned,
         sources=raw.sources,
+        uv=None if uv is None else uv.astype(np.float32),
+        parts=draw_parts,
     )
-    if file_normals:
+    if mode == "auto":
+        usable = fnormals is not None and (
+            np.isfinite(fnormals).all() and (np.abs(fnormals).sum(axis=1) > 0).all()
+        )
+        if usable:
+            geo._node_normals = fnormals  # the file's own, at every node
+        else:
+            geo.file_normals = None
+            geo._crease = crease_angle  # split when normals are first asked for
+    elif mode == "file":
         if fnormals is None:
             warn(f"{name}: the file has no normals; computing node normals from cells")
         else:
@@ -270,6 +352,46 @@ def build(
     return geo
 
 
+def _parts(
+    raw: RawMesh, part: np.ndarray | None, n_cells: int, use_file_colors: bool
+) -> tuple[Part, ...]:
+    """The cell runs of each part (cells already grouped by part), with their materials."""
+    mats = raw.part_materials if use_file_colors else (None,) * len(raw.part_materials)
+    colored = raw.part_colored if use_file_colors else (False,) * len(raw.part_colored)
+    if part is None:
+        if mats[0] is None and not colored[0]:
+            return ()
+        return (Part(0, n_cells, mats[0], colored[0]),)
+    counts = np.bincount(part, minlength=len(mats))
+    out, start = [], 0
+    for k, count in enumerate(counts.tolist()):
+        if count:
+            out.append(Part(start, count, mats[k], colored[k]))
+            start += count
+    if all(p.material is None and not p.colored for p in out):
+        return ()  # nothing per part: draw it as one
+    return tuple(out)
+
+
+def _split_creases(geo: Geometry, angle: float) -> None:
+    """"auto" normals without the file's: split nodes at creases (creases.py), in place."""
+    from viewer.geometry.creases import split_creases
+
+    source, cells, normals = split_creases(geo.nodes, geo.cells, geo.groups, angle)
+    if len(source) != len(geo.nodes) or not np.array_equal(source, np.arange(len(geo.nodes))):
+        geo.nodes = geo.nodes[source]
+        if geo.node_colors is not None:
+            geo.node_colors = geo.node_colors[source]
+        if geo.uv is not None:
+            geo.uv = geo.uv[source]
+        geo.groups = geo.groups[source]
+        geo.cells = np.ascontiguousarray(cells, dtype=np.uint32)
+        geo._cell_normals = None
+        geo.version += 1
+    geo._crease = None
+    geo._node_normals = normals
+
+
 def load_geometry(
     path: str | Path,
     matrix: np.ndarray | None = None,
@@ -277,6 +399,8 @@ def load_geometry(
     use_file_colors: bool = True,
     file_normals: bool = False,
     side_files: Path | None = None,
+    normals: str | None = None,
+    crease_angle: float = DEFAULT_CREASE_ANGLE,
 ) -> Geometry:
     """Read, repair and prepare a mesh for rendering (`side_files`: a folder its materials,
     textures and buffers may also come from, beyond the mesh file's own)."""
@@ -287,4 +411,6 @@ def load_geometry(
         matrix,
         use_file_colors=use_file_colors,
         file_normals=file_normals,
+        normals=normals,
+        crease_angle=crease_angle,
     )

@@ -23,6 +23,7 @@ from viewer.files import describe
 if TYPE_CHECKING:
     import trimesh
 
+    from viewer.geometry.materials import FileMaterial
     from viewer.geometry.sidefiles import SideFiles
 
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
@@ -37,6 +38,13 @@ class RawMesh:
     file_normals: np.ndarray | None
     colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
     sources: tuple = ()  # (path, mtime_ns, size) of each side file read, for cache checks
+    uv: np.ndarray | None = None  # (N, 2) float64 texture coordinates, v up (OBJ convention)
+    # Parts (glTF primitives, OBJ material groups): the part of each cell (None: one part)
+    # and each part's material as the file gives it (materials.py; None: the scene's).
+    cell_parts: np.ndarray | None = None
+    part_materials: tuple[FileMaterial | None, ...] = (None,)
+    # Which parts carry their own node or cell colours (the file's COLOR_0, PLY colours).
+    part_colored: tuple[bool, ...] = (False,)
 
 
 def available_memory() -> int:
@@ -118,9 +126,7 @@ def _check_binary_stl(path: Path, size: int) -> None:
     raise MeshError(f"{path}: not a valid STL file (neither ASCII nor binary); re-export it")
 
 
-def _file_colors(
-    mesh: trimesh.Trimesh, path: Path, side: SideFiles
-) -> tuple[np.ndarray | None, np.ndarray | None]:
+def _file_colors(mesh: trimesh.Trimesh) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Per-node or per-cell colours the file really carries (not trimesh's defaults)."""
     visual = getattr(mesh, "visual", None)
     kind = getattr(visual, "kind", None)
@@ -128,26 +134,20 @@ def _file_colors(
         return np.asarray(visual.vertex_colors[:, :3], np.float32) / 255.0, None
     if kind == "face":
         return None, np.asarray(visual.face_colors[:, :3], np.float32) / 255.0
-    if kind == "texture":
-        mat = getattr(visual, "material", None)
-        ext = path.suffix.lower()
-        color = None
-        has_texture = False
-        if ext in (".glb", ".gltf"):
-            bcf = getattr(mat, "baseColorFactor", None)
-            if bcf is not None:
-                color = np.asarray(bcf[:3], np.float32) / (255.0 if np.max(bcf) > 1 else 1.0)
-            has_texture = getattr(mat, "baseColorTexture", None) is not None
-        elif ext == ".obj" and _mtl_files(side):
-            d = getattr(mat, "diffuse", None)
-            if d is not None:
-                color = np.asarray(d[:3], np.float32) / 255.0
-            has_texture = any(b"map_kd" in data.lower() for data in _mtl_files(side))
-        if has_texture:
-            warn(f"{path}: textures are not drawn (the material colour is used)")
-        if color is not None:
-            return None, np.broadcast_to(color, (len(mesh.faces), 3)).copy()
     return None, None
+
+
+def _file_uv(mesh: trimesh.Trimesh) -> np.ndarray | None:
+    visual = getattr(mesh, "visual", None)
+    if getattr(visual, "kind", None) != "texture":
+        return None
+    uv = getattr(visual, "uv", None)
+    if uv is None:
+        return None
+    uv = np.asarray(uv, np.float64)
+    if uv.ndim != 2 or uv.shape[0] != len(mesh.vertices) or uv.shape[1] < 2:
+        return None
+    return uv[:, :2]
 
 
 _OBJ_BAD_COLOR = re.compile(
@@ -186,11 +186,6 @@ def _raw_colors_nonfinite(mesh: trimesh.Trimesh, path: Path) -> bool:
     return False
 
 
-def _mtl_files(side: SideFiles) -> list[bytes]:
-    """The OBJ's material files, as trimesh read them through the resolver (bounded)."""
-    return [data for name, data in side.read.items() if name.lower().endswith(".mtl")]
-
-
 @contextmanager
 def _quiet_trimesh() -> Iterator[None]:
     """trimesh logs tracebacks for side files it cannot load; we say it in one line."""
@@ -217,9 +212,10 @@ def _ascii_text(path: Path) -> io.BytesIO:
 
 
 def _trimesh_load(path: Path, side: SideFiles):
-    """trimesh's mesh, unprocessed. Not force="mesh": that drops the file's node normals
-    and the nodes of a PLY without faces; scenes (several bodies, glTF) are concatenated.
-    Every side file is read through `side` (sidefiles.py)."""
+    """trimesh's meshes, unprocessed: a list of parts (a scene's geometries with their node
+    transforms applied, instances repeated), or a single non-mesh object (points, lines), or
+    None. Not force="mesh": that drops the file's node normals and the nodes of a PLY
+    without faces. Every side file is read through `side` (sidefiles.py)."""
     import trimesh
 
     with _quiet_trimesh():
@@ -234,11 +230,124 @@ def _trimesh_load(path: Path, side: SideFiles):
                 _ascii_text(path), file_type=path.suffix.lower()[1:], process=False, resolver=side
             )
     if isinstance(loaded, trimesh.Scene):
-        parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
-        if not parts:
-            return None
-        loaded = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+        # The scene graph walked as trimesh's dump() does, without its copies (which drop
+        # the file's normals): each instance is (geometry, its node's world matrix).
+        parts = []
+        for node in loaded.graph.nodes_geometry:
+            matrix, name = loaded.graph[node]
+            g = loaded.geometry.get(name)
+            if isinstance(g, trimesh.Trimesh):
+                m = np.asarray(matrix, np.float64)
+                parts.append((g, None if np.array_equal(m, np.eye(4)) else m))
+        return parts or None
+    if isinstance(loaded, trimesh.Trimesh):
+        return [(loaded, None)]
     return loaded
+
+
+def _file_normals(mesh: trimesh.Trimesh, n_nodes: int) -> np.ndarray | None:
+    try:
+        # The cache's own dict: `in mesh._cache` first re-hashes every array (0.1 s at 1M cells).
+        if "vertex_normals" in mesh._cache.cache:
+            normals = np.asarray(mesh.vertex_normals, np.float64).reshape(-1, 3)
+            return normals if len(normals) == n_nodes else None
+    except Exception:  # noqa: BLE001 (trimesh internals vary by version)
+        pass
+    return None
+
+
+def _joined(parts: list, path: Path, side: SideFiles) -> tuple:
+    """Parts -> one indexed mesh: nodes, cells, colours, normals, UVs, and per part its cells'
+    range and material (concatenated here: trimesh's own concatenation merges materials)."""
+    from viewer.geometry.materials import from_visual
+
+    nodes, cells, node_cols, cell_cols, normals, uvs = [], [], [], [], [], []
+    part_of_cell, materials, colored = [], [], []
+    cache: dict = {}
+    offset = 0
+    for k, (mesh, matrix) in enumerate(parts):
+        v = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+        if v.ndim != 2 or (v.size and v.shape[1] != 3):
+            raise MeshError(
+                f"{path}: nodes are not 3D points (shape {v.shape}); check the file is a valid mesh"
+            )
+        v = v.reshape(-1, 3)
+        f = np.asarray(getattr(mesh, "faces", np.zeros((0, 3), np.int64)))
+        if f.ndim != 2 or (f.size and f.shape[1] != 3):
+            raise MeshError(
+                f"{path}: the faces could not be read (shape {f.shape}): truncated "
+                "or malformed file; re-export it"
+            )
+        f = f.astype(np.int64, copy=False).reshape(-1, 3)
+        nc, cc = _file_colors(mesh)
+        nrm = _file_normals(mesh, len(v))
+        if matrix is not None:  # the node's transform (scene graph), as dump() applies it
+            v = v @ matrix[:3, :3].T + matrix[:3, 3]
+            if nrm is not None:
+                nrm = nrm @ np.linalg.inv(matrix[:3, :3])  # rows: n' = M^-T n
+            if np.linalg.det(matrix[:3, :3]) < 0:
+                f = f[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
+        nodes.append(v)
+        cells.append(f + offset)
+        node_cols.append(nc)
+        cell_cols.append(cc)
+        normals.append(nrm)
+        uvs.append(_file_uv(mesh))
+        part_of_cell.append(np.full(len(f), k, np.int32))
+        materials.append(from_visual(getattr(mesh, "visual", None), path, side, cache))
+        colored.append(nc is not None or cc is not None)
+        offset += len(v)
+    maps = cache.get("not drawn")
+    if maps:
+        warn(
+            f"{describe(path)}: {', '.join(sorted(maps))} textures are not drawn (base colour only)"
+        )
+    n = offset
+    all_nodes = np.concatenate(nodes) if len(nodes) > 1 else nodes[0]
+    all_cells = np.concatenate(cells) if len(cells) > 1 else cells[0]
+    node_colors = cell_colors = None
+    if any(c is not None for c in node_cols) or any(c is not None for c in cell_cols):
+        if len(parts) == 1:
+            node_colors, cell_colors = node_cols[0], cell_cols[0]
+        else:  # per-cell colours for all (white where a part has none: its material says)
+            per_cell = []
+            for f, nc, cc in zip(cells, node_cols, cell_cols, strict=True):
+                if cc is not None:
+                    per_cell.append(cc)
+                elif nc is not None:
+                    per_cell.append(None)
+                else:
+                    per_cell.append(np.ones((len(f), 3), np.float32))
+            if all(c is not None for c in per_cell):
+                cell_colors = np.concatenate(per_cell)
+            else:  # some parts colour their nodes: colours per node for all
+                cols = []
+                for v, nc, cc in zip(nodes, node_cols, cell_cols, strict=True):
+                    cols.append(nc if nc is not None else np.ones((len(v), 3), np.float32))
+                    if cc is not None:  # rare: face colours beside node colours; mean per node
+                        cols[-1] = np.ones((len(v), 3), np.float32)
+                node_colors = np.concatenate(cols)
+    file_normals = None
+    if all(x is not None for x in normals):
+        file_normals = np.concatenate(normals) if len(normals) > 1 else normals[0]
+    uv = None
+    if any(u is not None for u in uvs):
+        uv = np.concatenate(
+            [u if u is not None else np.zeros((len(v), 2)) for u, v in zip(uvs, nodes, strict=True)]
+        )
+    cell_parts = np.concatenate(part_of_cell) if len(parts) > 1 else None
+    assert len(all_nodes) == n
+    return (
+        all_nodes,
+        all_cells,
+        node_colors,
+        cell_colors,
+        file_normals,
+        uv,
+        cell_parts,
+        tuple(materials),
+        tuple(colored),
+    )
 
 
 def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
@@ -282,44 +391,48 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{path}: cannot parse the file ({msg}); check that it is a complete, "
             f"valid {ext.lstrip('.').upper()} file (re-export it)"
         ) from None
-    nodes = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
-    if nodes.ndim != 2 or (nodes.size and nodes.shape[1] != 3):
-        raise MeshError(
-            f"{path}: nodes are not 3D points (shape {nodes.shape}); check the file is a valid mesh"
-        )
-    nodes = nodes.reshape(-1, 3)
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3), np.int64)))
-    if faces.ndim != 2 or (faces.size and faces.shape[1] != 3):
-        raise MeshError(
-            f"{path}: the faces could not be read (shape {faces.shape}): truncated "
-            "or malformed file; re-export it"
-        )
-    faces = faces.astype(np.int64, copy=False).reshape(-1, 3)
-    if len(faces) == 0 and ext == ".ply":
-        strips = _strip_mesh(path, nodes)
-        if strips is not None:
-            return strips
-    if mesh is None or not hasattr(mesh, "faces"):
+    if mesh is None or not isinstance(mesh, list):
+        if ext == ".ply":
+            strips = _strip_mesh(path, _point_nodes(mesh))
+            if strips is not None:
+                return strips
         raise MeshError(
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
         )
+    nodes, faces, node_colors, cell_colors, file_normals, uv, cell_parts, materials, colored = (
+        _joined(mesh, path, side)
+    )
+    if len(faces) == 0 and ext == ".ply":
+        strips = _strip_mesh(path, nodes)
+        if strips is not None:
+            return strips
     if side.refused:
         warn(f"{describe(path)}: side files not read: {side.summary()}")
-    node_colors, cell_colors = _file_colors(mesh, path, side)
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
-        mesh, path
+        mesh[0][0], path
     )
-    file_normals = None
-    try:
-        # The cache's own dict: `in mesh._cache` first re-hashes every array (0.1 s at 1M cells).
-        if "vertex_normals" in mesh._cache.cache:
-            file_normals = np.asarray(mesh.vertex_normals, np.float64).reshape(-1, 3)
-            if len(file_normals) != len(nodes):
-                file_normals = None
-    except Exception:  # noqa: BLE001 (trimesh internals vary by version)
-        file_normals = None
-    return RawMesh(nodes, faces, node_colors, cell_colors, file_normals, bad_colors, side.sources())
+    return RawMesh(
+        nodes,
+        faces,
+        node_colors,
+        cell_colors,
+        file_normals,
+        bad_colors,
+        side.sources(),
+        uv=uv,
+        cell_parts=cell_parts,
+        part_materials=materials,
+        part_colored=colored,
+    )
+
+
+def _point_nodes(obj: object) -> np.ndarray | None:
+    v = getattr(obj, "vertices", None)
+    if v is None:
+        return None
+    v = np.asarray(v, np.float64)
+    return v.reshape(-1, 3) if v.ndim == 2 and v.shape[1:] == (3,) else None
 
 
 def _strip_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:

@@ -31,6 +31,8 @@ class Loaded:
     radius: float
     origin: np.ndarray
     keys: list[tuple]
+    # The scene's axis-aligned bounds (lo, hi), float64 world space: framing fits these.
+    bounds: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def extent(self) -> float:
@@ -145,6 +147,7 @@ def _file_key(spec: MeshSpec) -> tuple:
         stamp,
         spec.transform,
         spec.normals,
+        spec.crease_angle if spec.normals == "auto" else None,
         spec.material.file_colors,
         spec.side_files,
     )
@@ -173,18 +176,19 @@ def load_scene_geometry(
                 spec.path,
                 m,
                 use_file_colors=spec.material.file_colors,
-                file_normals=(spec.normals == "file"),
+                normals=spec.normals,
+                crease_angle=spec.crease_angle,
                 side_files=spec.side_files,
             )
             if cache is not None:
                 cache[key] = geo
         geos.append(geo)
         keys.append(key)
+    lo = np.min([g.bounds[0] for g in geos], axis=0)
+    hi = np.max([g.bounds[1] for g in geos], axis=0)
     if len(geos) == 1:  # the general case below, without a second pass over the nodes
         centre, radius = geos[0].bounding_sphere()
     else:
-        lo = np.min([g.nodes.min(axis=0) for g in geos], axis=0)
-        hi = np.max([g.nodes.max(axis=0) for g in geos], axis=0)
         centre = (lo + hi) * 0.5
         radius = 0.0
         for g in geos:
@@ -192,7 +196,9 @@ def load_scene_geometry(
             radius = max(radius, float(np.linalg.norm(c - centre)) + r)
     if timings is not None:
         timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
-    return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys)
+    return Loaded(
+        scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys, (lo, hi)
+    )
 
 
 def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:

@@ -35,7 +35,7 @@ class Terms:
 @dataclass(frozen=True)
 class MeshPlan:
     key: ProgramKey
-    attributes: tuple[str, ...]  # a_pos, a_normal, a_color
+    attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv
     left_out: tuple[str, ...] = field(default=())  # one sentence per feature left out
 
     @property
@@ -74,10 +74,18 @@ def mesh_plan(
     orthographic: bool,
     terms: Terms = Terms(),
     debug_nonfinite: bool = False,
+    has_texture: bool = False,
+    alpha_mask: bool = False,
+    srgb: bool = False,
 ) -> MeshPlan:
-    """Decide the defines and attributes for one mesh drawn with `method`."""
+    """Decide the defines and attributes for one mesh (or part) drawn with `method`.
+
+    `has_texture`: the part's diffuse texture multiplies Cd and Ca (rendering/materials.py);
+    `alpha_mask`: its texels below the glTF alpha cutoff are not drawn; `srgb`: the pixel is
+    sRGB-encoded (render.output)."""
     left: list[str] = []
     colors = has_node_colors and material.file_colors
+    textured = has_texture and material.file_colors
     Ca_nz = colors or _nonzero(material.ambient_color)
     Cd_nz = colors or _nonzero(material.diffuse_color)
     emission = terms.emission and _nonzero(material.emission)
@@ -151,6 +159,15 @@ def mesh_plan(
         left.append("node colours: no ambient or diffuse term reads them")
     else:
         left.append("colour attribute: the mesh has no colours")
+    if textured and (ambient_on or diffuse or alpha_mask):
+        defines.append(("HAS_TEXTURE", ""))
+        attributes.append("a_uv")
+        if alpha_mask:
+            defines.append(("ALPHA_MASK", ""))
+    elif textured:
+        left.append("texture: no ambient or diffuse term reads it")
+    if srgb:
+        defines.append(("OUTPUT_SRGB", ""))
     if debug_nonfinite:
         defines.append(("DEBUG_NONFINITE", ""))
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))

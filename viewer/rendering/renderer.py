@@ -12,13 +12,14 @@ import time
 import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from viewer.errors import SceneError, ViewerError
-from viewer.geometry.mesh import Geometry
+from viewer.geometry.mesh import Geometry, Part
 from viewer.rendering.contexts import target_problem
 from viewer.rendering.frame import (
     DEFAULT_CACHE_BYTES,
@@ -28,6 +29,7 @@ from viewer.rendering.frame import (
     load_scene_geometry,
     resolve_frame,
 )
+from viewer.rendering.materials import part_colored, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, check_drawable, mesh_plan
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
@@ -43,6 +45,18 @@ NORMAL_COLOR = (1.0, 0.85, 0.0)
 NORMAL_LENGTH = 0.03  # of the scene's bounding radius
 UPLOADED_NAMES = 1024  # `Renderer.uploaded` keeps the most recent this many buffer names
 IN_USE = "Renderer is in use by another thread; use one Renderer per thread, or take turns"
+
+
+@dataclass(frozen=True)
+class DrawItem:
+    """One draw call: part `index` of mesh `mesh`, its material and program plan."""
+
+    mesh: int
+    index: int
+    part: Part
+    material: Material
+    plan: MeshPlan
+
 
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
 
@@ -99,7 +113,8 @@ class Renderer:
         self.programs = ProgramCache(ctx)
         self.programs.on_evict = self._forget_vaos
         self.freeze_after = freeze_after
-        self._streaks: dict[int, tuple] = {}  # mesh -> (key, values, draws in a row, frozen key)
+        # (mesh, part) -> (key, values, draws in a row, frozen key)
+        self._streaks: dict[tuple[int, int], tuple] = {}
         self._active: dict[ProgramKey, frozenset[str]] = {}  # names a program keeps
         self._memo: tuple | None = None  # the last draw's set-up, reused for the same frame
         self.geometry_cache = GeometryCache(cache_bytes)
@@ -276,23 +291,36 @@ class Renderer:
     # ------------------------------------------------------------------ the draw path
 
     def plan(self, loaded: Loaded, frame: Frame) -> list[MeshPlan]:
+        """One plan per draw item: each part of each mesh (see `items`)."""
+        return [item.plan for item in self.items(loaded, frame)]
+
+    def items(self, loaded: Loaded, frame: Frame) -> list[DrawItem]:
+        """What one frame draws: each part of each mesh, with the material it is drawn with
+        (rendering/materials.py) and its program plan."""
         r = loaded.scene.render
-        plans = []
+        srgb = loaded.scene.output == "srgb"
+        out = []
         for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries, strict=True)):
-            material = frame.materials[i] if frame.materials else spec.material
-            plans.append(
-                mesh_plan(
+            base = frame.materials[i] if frame.materials else spec.material
+            for j, part in enumerate(geo.draw_parts):
+                material = part_material(geo, part, base, frame.materials is not None)
+                fm = part.material
+                textured = part_textured(part, base)
+                plan = mesh_plan(
                     frame.shading,
                     material,
                     frame.lights,
                     loaded.scene.ambient,
-                    has_node_colors=geo.node_colors is not None,
+                    has_node_colors=part_colored(geo, part, base),
                     orthographic=frame.view.projection == "orthographic",
                     terms=frame.terms,
                     debug_nonfinite=r.debug_nonfinite,
+                    has_texture=textured,
+                    alpha_mask=textured and fm is not None and fm.alpha_mode == "MASK",
+                    srgb=srgb,
                 )
-            )
-        return plans
+                out.append(DrawItem(i, j, part, material, plan))
+        return out
 
     def draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
         """Draw the frame into `fbo` (any framebuffer: offscreen target or window)."""
@@ -328,36 +356,45 @@ class Renderer:
         memo = self._memo
         if memo is not None and memo[0] is loaded and memo[1] is frame:
             # The same frame again (both are frozen dataclasses): skip the Python set-up.
-            mvp_b, self.plans, per_mesh = memo[2:]
+            mvp_b, items, per_item = memo[2:]
         else:
             view = frame.view
             mvp_b = mat_bytes(view.projection_matrix() @ view.view_matrix(origin))
-            self.plans = self.plan(loaded, frame)
-            per_mesh = []
-            for i, plan in enumerate(self.plans):
-                material = (
-                    frame.materials[i] if frame.materials else loaded.scene.meshes[i].material
-                )
-                values = self._uniform_values(plan, material, frame, loaded)
+            items = self.items(loaded, frame)
+            per_item = []
+            for item in items:
+                values = self._uniform_values(item.plan, item.material, frame, loaded)
                 values["u_mvp"] = mvp_b
-                per_mesh.append(values)
-            self._memo = (loaded, frame, mvp_b, self.plans, per_mesh)
-        for i, (geo, plan, values) in enumerate(
-            zip(loaded.geometries, self.plans, per_mesh, strict=True)
-        ):
+                fm = item.part.material
+                if fm is not None and "ALPHA_MASK" in dict(item.plan.key.defines):
+                    # T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)
+                    values["u_alpha_cutoff"] = fm.alpha_cutoff / fm.alpha if fm.alpha else 2.0
+                per_item.append(values)
+            self._memo = (loaded, frame, mvp_b, items, per_item)
+        self.plans = [item.plan for item in items]
+        whole = {i: len(g.draw_parts) == 1 for i, g in enumerate(loaded.geometries)}
+        for item, values in zip(items, per_item, strict=True):
+            geo, plan = loaded.geometries[item.mesh], item.plan
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
-            key = self._frozen_key(i, plan.key, prog, values)
+            key = self._frozen_key((item.mesh, item.index), plan.key, prog, values)
             if key is not plan.key:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
             vao = self._vao(geo, origin, plan, prog, key)
+            if "HAS_TEXTURE" in dict(plan.key.defines):
+                self._texture(geo, origin, item, loaded.scene).use(location=0)
             write_uniforms(prog, values, self._names(key, prog))  # compiled-in: not uniforms
             t0 = time.perf_counter()
             self.programs.warm(vao)  # the driver's deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
             self.timings["compile"] = self.timings.get("compile", 0.0) + t_compile
-            vao.render(moderngl.TRIANGLES)
+            if whole[item.mesh]:
+                vao.render(moderngl.TRIANGLES)
+            else:
+                vao.render(
+                    moderngl.TRIANGLES, vertices=3 * item.part.count, first=3 * item.part.start
+                )
         if r.wireframe or r.node_normals:
             self._overlays(loaded, mvp_b, r.wireframe, r.node_normals)
         ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
@@ -372,7 +409,7 @@ class Renderer:
         )
 
     def _frozen_key(
-        self, i: int, key: ProgramKey, prog: moderngl.Program, values: dict
+        self, i: tuple[int, int], key: ProgramKey, prog: moderngl.Program, values: dict
     ) -> ProgramKey:
         """`key`, or its frozen variant once mesh i has been drawn `freeze_after` times in a
         row with this program and these material and light values."""
@@ -407,10 +444,15 @@ class Renderer:
 
     def _gpu_mesh(self, geo: Geometry, origin: np.ndarray) -> GpuMesh:
         g = self._gpu.get(id(geo))
-        if g is None or g.geometry is not geo or not np.array_equal(g.origin, origin):
+        if (
+            g is None
+            or g.geometry is not geo
+            or g.version != geo.version  # its nodes were split at creases since
+            or not np.array_equal(g.origin, origin)
+        ):
             if g is not None:
                 g.release()
-            g = self._gpu[id(geo)] = GpuMesh(weakref.ref(geo), origin.copy())
+            g = self._gpu[id(geo)] = GpuMesh(weakref.ref(geo), origin.copy(), geo.version)
         else:
             self._gpu[id(geo)] = self._gpu.pop(id(geo))  # the most recently drawn: last
         return g
@@ -457,6 +499,8 @@ class Renderer:
             data = normals.astype("f4")
         elif name == "a_color":
             data = np.asarray(geo.node_colors, "f4")
+        elif name == "a_uv":
+            data = np.asarray(geo.uv, "f4")
         elif name == "cells":
             data = np.ascontiguousarray(geo.cells, dtype="u4")
         elif name == "edges":
@@ -492,15 +536,56 @@ class Renderer:
         key: ProgramKey,
     ) -> moderngl.VertexArray:
         """The vertex array of `geo` for the program of `key` (plan.key or its frozen one)."""
+        if plan.needs_node_normals:
+            geo.node_normals()  # first: "auto" normals may split the nodes at creases
         g = self._gpu_mesh(geo, origin)
         vao = g.vaos.get(key)
         if vao is None:
-            content = [(self._buffer(g, a), "3f", a) for a in plan.attributes if a in prog]
+            content = [
+                (self._buffer(g, a), "2f" if a == "a_uv" else "3f", a)
+                for a in plan.attributes
+                if a in prog
+            ]
             vao = self.ctx.vertex_array(
                 prog, content, index_buffer=self._buffer(g, "cells"), index_element_size=4
             )
             g.vaos[key] = vao
         return vao
+
+    def _texture(self, geo: Geometry, origin: np.ndarray, item: DrawItem, scene: Scene):
+        """The part's texture on the GPU (made once per part, encoding and filter)."""
+        import moderngl
+
+        g = self._gpu_mesh(geo, origin)
+        fm = item.part.material
+        srgb = fm.texture_srgb and scene.output == "srgb"
+        nearest = scene.render.texture_filter == "nearest"
+        key = (item.index, srgb, nearest)
+        tex = g.textures.get(key)
+        if tex is None:
+            t0 = time.perf_counter()
+            image = fm.texture[::-1]  # row 0 at the bottom: GL's t = 0 is v = 0 (OBJ's UVs)
+            h, w = image.shape[:2]
+            limit = self._ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384)
+            if max(w, h) > limit:
+                step = -(-max(w, h) // limit)
+                image = image[::step, ::step]
+                h, w = image.shape[:2]
+            tex = self._ctx.texture(
+                (w, h),
+                4,
+                np.ascontiguousarray(image),
+                alignment=1,
+                internal_format=0x8C43 if srgb else None,  # GL_SRGB8_ALPHA8: decoded by GL
+            )
+            f = moderngl.NEAREST if nearest else moderngl.LINEAR
+            tex.filter = (f, f)
+            tex.repeat_x = tex.repeat_y = True
+            g.textures[key] = tex
+            label = f"{Path(geo.name).name}:texture[{item.index}]"
+            self.uploaded[label] = image.nbytes
+            self.timings["upload"] = self.timings.get("upload", 0.0) + time.perf_counter() - t0
+        return tex
 
     def _overlays(self, loaded: Loaded, mvp_b: bytes, wire: bool, normals: bool) -> None:
         import moderngl

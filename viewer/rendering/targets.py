@@ -25,9 +25,11 @@ class GpuMesh:
 
     ref: weakref.ref
     origin: np.ndarray
+    version: int = 0  # the geometry's version its buffers were made from
     buffers: dict = field(default_factory=dict)
     vaos: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)
+    textures: dict = field(default_factory=dict)  # (part, sRGB, nearest) -> texture
 
     @property
     def geometry(self) -> Geometry | None:
@@ -35,15 +37,20 @@ class GpuMesh:
 
     @property
     def nbytes(self) -> int:
-        return sum(int(b.size) for b in self.buffers.values())
+        return sum(int(b.size) for b in self.buffers.values()) + sum(
+            t.width * t.height * 4 for t in self.textures.values()
+        )
 
     def release(self) -> None:
         for v in self.vaos.values():
             v.release()
         for b in self.buffers.values():
             b.release()
+        for t in self.textures.values():
+            t.release()
         self.vaos.clear()
         self.buffers.clear()
+        self.textures.clear()
 
 
 class Target:

@@ -54,19 +54,21 @@ def uniform_values(
     Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
     Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
     d = dict(defines)
-    node_color = "HAS_NODE_COLOR" in d
+    # The colour varies over the mesh (node colours, a texture): the shader multiplies by
+    # it per point, and Ca, Cd are factors on it (1 for the lecture's node colours).
+    node_color = "HAS_NODE_COLOR" in d or "HAS_TEXTURE" in d
     Ia = np.asarray(ambient, np.float64)
+    Ca = np.asarray(material.ambient_color, np.float64)
+    Cd = np.asarray(material.diffuse_color, np.float64)
     base = np.zeros(3)
     with np.errstate(over="ignore"):  # inf products are limited below
         if "HAS_EMISSION" in d:
             base += np.asarray(material.emission, np.float64)
         if "HAS_AMBIENT" in d and not node_color:
-            base += material.ka * np.asarray(material.ambient_color, np.float64) * Ia
-        kd_C = material.kd * (
-            np.ones(3) if node_color else np.asarray(material.diffuse_color, np.float64)
-        )
+            base += material.ka * Ca * Ia
+        kd_C = material.kd * Cd
         ks_C = material.ks * np.asarray(material.specular_color, np.float64)
-        ka_Ia = material.ka * Ia
+        ka_Ia = material.ka * Ia * Ca if node_color else material.ka * Ia
     view = frame.view
     values: dict[str, object] = {
         "u_base": tuple(_limited(base)),
@@ -75,6 +77,7 @@ def uniform_values(
         "u_eye": tuple(view.eye_relative(origin)),
         "u_to_viewer": tuple(-view.forward),
         "u_tiny2": (1e-7 * extent) ** 2,
+        "u_texture": 0,  # texture unit 0 (the renderer binds the part's texture there)
     }
     if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
         lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]

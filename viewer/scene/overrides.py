@@ -15,7 +15,7 @@ from typing import Any
 from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.colors import parse_color
-from viewer.scene.spec import MAX_SIZE, PROJECTIONS, SHADINGS, Scene, load
+from viewer.scene.spec import MAX_SIZE, NORMALS, OUTPUTS, PROJECTIONS, SHADINGS, Scene, load
 
 Vec3 = tuple[float, float, float]
 
@@ -57,9 +57,16 @@ def apply_overrides(
     background: Any = "keep",
     debug_nonfinite: bool | None = None,
     side_files: str | Path | None = None,
+    normals: str | None = None,
+    crease_angle: float | None = None,
+    output: str | None = None,
 ) -> Scene:
     """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
     render_kw: dict[str, Any] = {}
+    if output is not None:
+        if output not in OUTPUTS:
+            raise SceneError(f"output: expected one of {', '.join(OUTPUTS)}, got {output!r}")
+        render_kw["output"] = output
     if shading is not None:
         if shading not in SHADINGS:
             raise SceneError(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
@@ -107,6 +114,23 @@ def apply_overrides(
         if not folder.is_dir():
             raise SceneError(f"side_files: {describe(folder)}: not a folder")
         meshes = tuple(dataclasses.replace(m, side_files=folder.resolve()) for m in meshes)
+    mesh_kw: dict[str, Any] = {}
+    if normals is not None:
+        if normals not in NORMALS:
+            raise SceneError(f"normals: expected one of {', '.join(NORMALS)}, got {normals!r}")
+        mesh_kw["normals"] = normals
+    if crease_angle is not None:
+        if isinstance(crease_angle, bool) or not isinstance(crease_angle, numbers.Real):
+            raise SceneError(
+                f"crease_angle: expected a number of degrees, got {_shown(crease_angle)}"
+            )
+        if not 0.0 <= float(crease_angle) <= 180.0:  # NaN fails this too
+            raise SceneError(
+                f"crease_angle: must be in 0..180 degrees, got {float(crease_angle):g}"
+            )
+        mesh_kw["crease_angle"] = float(crease_angle)
+    if mesh_kw:
+        meshes = tuple(dataclasses.replace(m, **mesh_kw) for m in meshes)
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
 
 
@@ -170,8 +194,26 @@ def size_flag(text: str) -> tuple[int, int]:
     return w, h
 
 
-def add_side_files_flag(p: argparse.ArgumentParser) -> None:
-    """`--side-files DIR`, the same for `viewer shot` and `viewer show` (see apply_overrides)."""
+def add_mesh_flags(p: argparse.ArgumentParser) -> None:
+    """The flags `viewer shot` and `viewer show` share about the meshes and the output
+    encoding (see apply_overrides; `mesh_overrides` reads them back)."""
+    p.add_argument(
+        "--normals",
+        choices=NORMALS,
+        help="node normals: auto = the file's, else split at creases (default); "
+        "node = the mean of all adjacent cells (the lecture's); file = the file's own",
+    )
+    p.add_argument(
+        "--crease-angle",
+        type=float,
+        metavar="DEG",
+        help="with --normals auto: split nodes where cells meet at more than DEG degrees",
+    )
+    p.add_argument(
+        "--encoding",
+        choices=OUTPUTS,
+        help="pixel encoding: linear (the model's value), srgb, or auto (srgb for glTF)",
+    )
     p.add_argument(
         "--side-files",
         type=Path,
@@ -179,3 +221,13 @@ def add_side_files_flag(p: argparse.ArgumentParser) -> None:
         help="a folder the meshes' materials, textures and buffers may also come from "
         "(default: only each mesh file's own folder and below)",
     )
+
+
+def mesh_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """apply_overrides' keywords from the flags `add_mesh_flags` added."""
+    return {
+        "side_files": args.side_files,
+        "normals": args.normals,
+        "crease_angle": args.crease_angle,
+        "output": args.encoding,
+    }

@@ -28,6 +28,11 @@ Vec3 = tuple[float, float, float]
 SHADINGS = ("flat", "gouraud", "phong")
 PROJECTIONS = ("perspective", "orthographic")
 SUPPORTED_SAMPLES = (0, 1, 2, 4)  # validated against the context's maximum at render time
+NORMALS = ("auto", "node", "file")  # see MeshSpec.normals
+OUTPUTS = ("auto", "linear", "srgb")  # see Render.output
+FILTERS = ("linear", "nearest")  # see Render.texture_filter
+# Dihedral angle (degrees) above which "auto" normals split nodes (geometry/creases.py).
+DEFAULT_CREASE_ANGLE = 60.0
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,11 @@ class Transform:
 @dataclass(frozen=True)
 class MeshSpec:
     path: Path
-    normals: str = "node"  # "node" (computed from cells) or "file"
+    # "node": the lecture's mean of all adjacent cell normals; "file": the file's own (computed
+    # where it has none); "auto": the file's where it has them at every node, else node
+    # normals split where adjacent cells meet at more than `crease_angle` degrees.
+    normals: str = "auto"
+    crease_angle: float = DEFAULT_CREASE_ANGLE
     material: Material = field(default_factory=Material)
     transform: Transform = field(default_factory=Transform)
     # A folder beyond the mesh's own from which its side files (materials, textures,
@@ -118,6 +127,15 @@ class Render:
     node_normals: bool = False
     cull_back: bool = False
     debug_nonfinite: bool = False
+    # "linear": the model's value is the pixel (the lecture); "srgb": encoded with the sRGB
+    # transfer function (glTF colours and textures are authored for it); "auto": "srgb" when
+    # any mesh of the scene is glTF, else "linear" (see Scene.output).
+    output: str = "auto"
+    point_size: float = 3.0  # point clouds: disc diameter in framebuffer pixels
+    texture_filter: str = "linear"  # "linear" (bilinear) or "nearest"; never mipmapped
+
+
+GLTF_SUFFIXES = (".gltf", ".glb")
 
 
 @dataclass(frozen=True)
@@ -131,6 +149,15 @@ class Scene:
 
     def replace(self, **changes: Any) -> Scene:
         return dataclasses.replace(self, **changes)
+
+    @property
+    def output(self) -> str:
+        """The output encoding in effect: render.output, with "auto" resolved."""
+        out = self.render.output
+        if out != "auto":
+            return out
+        gltf = any(Path(m.path).suffix.lower() in GLTF_SUFFIXES for m in self.meshes)
+        return "srgb" if gltf else "linear"
 
 
 # --------------------------------------------------------------------------- parsing helpers
@@ -225,7 +252,7 @@ _MATERIAL_KEYS = {
     "emission",
     "file_colors",
 }
-_MESH_KEYS = {"path", "normals", "material", "transform", "side_files"}
+_MESH_KEYS = {"path", "normals", "crease_angle", "material", "transform", "side_files"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "projection", "near", "far", "height"}
 _LIGHT_KEYS = {"type", "direction", "position", "intensity"}
 _RENDER_KEYS = {
@@ -238,6 +265,9 @@ _RENDER_KEYS = {
     "node_normals",
     "cull_back",
     "debug_nonfinite",
+    "output",
+    "point_size",
+    "texture_filter",
 }
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 MAX_SIZE = 16384
@@ -305,7 +335,9 @@ def _mesh(
         folder = Path(s).expanduser()
         kw["side_files"] = folder if folder.is_absolute() else base_dir / folder
     if "normals" in t:
-        kw["normals"] = c.choice(t["normals"], f"{key}.normals", ("node", "file"))
+        kw["normals"] = c.choice(t["normals"], f"{key}.normals", NORMALS)
+    if "crease_angle" in t:
+        kw["crease_angle"] = c.number(t["crease_angle"], f"{key}.crease_angle", lo=0.0, hi=180.0)
     kw["material"] = (
         _material(c, t["material"], f"{key}.material", material) if "material" in t else material
     )
@@ -377,6 +409,14 @@ def _render(c: _Ctx, t: dict) -> Render:
     for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite"):
         if k in t:
             kw[k] = c.boolean(t[k], f"render.{k}")
+    if "output" in t:
+        kw["output"] = c.choice(t["output"], "render.output", OUTPUTS)
+    if "texture_filter" in t:
+        kw["texture_filter"] = c.choice(t["texture_filter"], "render.texture_filter", FILTERS)
+    if "point_size" in t:
+        kw["point_size"] = c.number(
+            t["point_size"], "render.point_size", lo=0.0, lo_open=True, hi=256.0
+        )
     return Render(**kw)
 
 
@@ -529,6 +569,7 @@ def to_toml(scene: Scene) -> str:
         out.append("[[mesh]]")
         out.append(f"path = {_fmt(str(Path(m.path).resolve()))}")
         out.append(f"normals = {_fmt(m.normals)}")
+        out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
         out.append("[mesh.material]")

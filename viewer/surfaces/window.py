@@ -48,13 +48,13 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from viewer.scene.overrides import add_side_files_flag, size_flag
+    from viewer.scene.overrides import add_mesh_flags, size_flag
 
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    add_side_files_flag(p)
+    add_mesh_flags(p)
 
 
 class _Surface:
@@ -252,7 +252,7 @@ class Window:
 
     def _scene_from_disk(self):
         from viewer.scene import spec as sc
-        from viewer.scene.overrides import apply_overrides
+        from viewer.scene.overrides import apply_overrides, mesh_overrides
 
         a = self.args
         return apply_overrides(
@@ -260,7 +260,7 @@ class Window:
             shading=a.shading,
             size=a.size,
             samples=a.samples,
-            side_files=a.side_files,
+            **mesh_overrides(a),
         )
 
     def _start_load(self, scene: Scene | None = None, toml_before: tuple | None = None) -> None:
@@ -492,7 +492,7 @@ def _require_display() -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer.scene import spec as sc
-    from viewer.scene.overrides import apply_overrides
+    from viewer.scene.overrides import apply_overrides, mesh_overrides
 
     toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
     before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
@@ -501,7 +501,7 @@ def run(args: argparse.Namespace) -> int:
         shading=args.shading,
         size=args.size,
         samples=args.samples,
-        side_files=args.side_files,
+        **mesh_overrides(args),
     )
     _require_display()
     try:
