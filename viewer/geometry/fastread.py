@@ -172,14 +172,16 @@ def _read_ply(path: Path) -> RawMesh | None:
     # trimesh's choice where both are given: node colours
     colors = _colors(vertex) if has_colors else None
     cell_colors = _colors(face) if colors is None and fcolors else None
-    return RawMesh(
+    raw = RawMesh(
         nodes=nodes,
         cells=face["i"].astype(np.int64),
         node_colors=colors,
         cell_colors=cell_colors,
         file_normals=normals,
-        part_colored=(colors is not None or cell_colors is not None,),
     )
+    if hasattr(raw, "part_colored"):  # one part; whether it carries its own colours
+        raw.part_colored = (colors is not None or cell_colors is not None,)
+    return raw
 
 
 def _colors(element: np.ndarray) -> np.ndarray:
