@@ -12,13 +12,16 @@ from datapaths import ROOT
 
 # Lowest first. A module of viewer/ outside every entry is an error: place it in a layer.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("errors, files", ("viewer.errors", "viewer.files")),
+    ("errors, files, jobs", ("viewer.errors", "viewer.files", "viewer.jobs")),
     ("scene", ("viewer.scene",)),
     ("geometry", ("viewer.geometry",)),
     ("rendering", ("viewer.rendering",)),
     ("surfaces", ("viewer.surfaces",)),
     ("checking", ("viewer.checking",)),
-    ("front door", ("viewer", "viewer.api", "viewer.cli", "viewer.shot", "viewer.__main__")),
+    (
+        "front door",
+        ("viewer", "viewer.api", "viewer.cli", "viewer.shot", "viewer.batch", "viewer.__main__"),
+    ),
 ]
 DATA = ("viewer.shaders", "viewer.assets")  # data packages: any layer may read them
 

@@ -1,0 +1,428 @@
+"""Many independent items, each to an outcome: in this process, a local process pool
+(`--workers N`) or a Dask cluster (`--dask ADDRESS|local`), with a progress bar on stderr and
+one summary. `viewer shot` over many inputs and `viewer compare DIR_A DIR_B` both run here.
+
+Why an engine and not our own scheduler: `concurrent.futures` and `dask.distributed` already
+know how to start, feed and lose workers. What is ours is small: items travel in chunks (a
+task of ~16 items costs the scheduler once, not 16 times); every item is caught on its own, so
+one failure never stops the others; a worker process that dies (a driver crash, the OOM
+killer) costs only the item it was drawing (its chunk's other items are retried, the culprit
+alone); and the outcome of each item is plain data for `--json` (docs/batch.md has the schema).
+
+The task functions are module-level functions named by `module:function` strings, so a Dask
+worker on another machine imports them from its own installation of `viewer`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, TextIO
+
+from viewer.errors import ViewerError
+from viewer.files import describe
+
+STATUSES = ("ok", "differ", "error", "skipped")
+SCHEMA = "viewer-batch/1"
+MAX_CHUNK = 16  # items per task: the scheduler's cost is paid once per chunk
+DIED = "the worker process died while on this item (a crash in the driver, or out of memory)"
+
+
+@dataclass
+class Outcome:
+    """One item's result, as `--json` prints it (docs/batch.md, "The summary")."""
+
+    input: str
+    output: str
+    status: str = "ok"  # ok | differ | error | skipped
+    seconds: float = 0.0
+    error: str | None = None  # the one line: why it failed or differs
+    warnings: list[str] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)  # command-specific numbers
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        extra = d.pop("extra")
+        return {**d, **extra}
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker runs: `func` ("module:function") on each item with the shared `options`;
+    the function returns an Outcome (a failure it raises becomes one here)."""
+
+    func: str
+    options: Any
+    items: tuple
+
+
+def one_line(e: BaseException) -> str:
+    """An exception as the CLI's one line: a user error as itself, anything else as a bug."""
+    if isinstance(e, ViewerError):
+        return describe(str(e))
+    if isinstance(e, MemoryError):
+        return "out of memory; try a smaller size, fewer samples or a decimated mesh"
+    if isinstance(e, OSError) and e.strerror:
+        where = f"{describe(e.filename)}: " if e.filename is not None else ""
+        return f"{where}{e.strerror}"
+    what = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+    return describe(f"internal error ({what}); this is a bug: please report it")
+
+
+def _resolve(name: str) -> Callable[..., Outcome]:
+    module, _, attr = name.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+@contextmanager
+def _captured_warnings(into: list[str]) -> Iterator[None]:
+    """The `viewer` logger's records during one item, kept on its outcome (the parent prints
+    them naming the item, above the progress bar) instead of written from the worker."""
+    log = logging.getLogger("viewer")
+    handler = logging.Handler()
+    handler.emit = lambda record: into.append(describe(record.getMessage()))  # type: ignore[method-assign]
+    saved = log.handlers[:]
+    log.handlers[:] = [handler]
+    try:
+        yield
+    finally:
+        log.handlers[:] = saved
+
+
+def run_task(task: Task) -> list[Outcome]:
+    """Run one chunk in this process: each item caught on its own."""
+    import warnings
+
+    func = _resolve(task.func)
+    outs = []
+    for item in task.items:
+        t0 = time.perf_counter()
+        caught: list[str] = []
+        try:
+            with _captured_warnings(caught), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # numpy's RuntimeWarnings: handled or refused
+                out = func(item, task.options)
+        except Exception as e:  # noqa: BLE001 (an item's failure is its outcome, never the run's)
+            out = Outcome(*_names(item), status="error", error=one_line(e))
+        out.seconds = round(time.perf_counter() - t0, 6)
+        out.warnings = caught + out.warnings
+        outs.append(out)
+    return outs
+
+
+def _names(item: Any) -> tuple[str, str]:
+    return str(getattr(item, "label", item)), str(getattr(item, "output", ""))
+
+
+# --------------------------------------------------------------------------- engines
+
+
+def chunks(items: Sequence, workers: int) -> list[tuple]:
+    """Enough chunks to keep every worker busy to the end (about 8 each), at most MAX_CHUNK
+    items apiece."""
+    n = len(items)
+    size = max(1, min(MAX_CHUNK, n // max(1, 8 * workers)))
+    return [tuple(items[i : i + size]) for i in range(0, n, size)]
+
+
+def run_all(
+    func: str,
+    items: Sequence,
+    options: Any,
+    workers: int = 1,
+    dask: str | None = None,
+    progress: bool | None = None,
+    what: str = "item",
+    on_outcome: Callable[[Outcome], None] | None = None,
+) -> tuple[list[Outcome], str]:
+    """Every item's outcome, in the items' order, and the engine's name.
+
+    `workers` 1 without `dask` runs here (no process to start: the cost per item is that of
+    a loop); more starts a pool of that many processes; `dask` is a scheduler address or
+    "local" (a LocalCluster of `workers` processes). `on_outcome` sees each outcome as it
+    arrives (in completion order): the caller prints, the bar counts.
+    """
+    bar = _bar(len(items), progress, what)
+    if not isinstance(bar, _NoBar):
+        _BAR.append(bar)
+    done: dict[int, Outcome] = {}
+    index = {id(item): i for i, item in enumerate(items)}
+
+    def arrived(outs: list[Outcome], chunk: tuple) -> None:
+        for item, out in zip(chunk, outs, strict=True):
+            done[index[id(item)]] = out
+            if on_outcome is not None:
+                on_outcome(out)
+        bar.update(len(outs))
+
+    try:
+        if dask:
+            engine = "dask"
+            _dask_run(func, items, options, workers, dask, arrived)
+        elif workers > 1:
+            engine = "pool"
+            _pool_run(func, items, options, workers, arrived)
+        else:
+            engine = "inline"
+            for chunk in chunks(items, 1):
+                arrived(run_task(Task(func, options, chunk)), chunk)
+    finally:
+        bar.close()
+        _BAR.clear()
+    return [done[i] for i in range(len(items))], engine
+
+
+def _pool_run(
+    func: str, items: Sequence, options: Any, workers: int, arrived: Callable[..., None]
+) -> None:
+    """A spawn-started process pool (no GL state crosses a fork). A worker that dies breaks
+    the pool for every item in flight or queued: those run again in a fresh pool one item a
+    task, and what breaks again runs one item at a time, so the item that kills its worker
+    is named and the others are drawn."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    todo = chunks(items, workers)
+    for _round in (1, 2):
+        broken: list = []
+        with _pool(min(workers, len(todo))) as pool:
+            futures = {pool.submit(run_task, Task(func, options, c)): c for c in todo}
+            for f in _completed(futures):
+                try:
+                    arrived(f.result(), futures[f])
+                except BrokenProcessPool:
+                    broken.extend(futures[f])
+        todo = [(item,) for item in broken]
+        if not todo:
+            return
+    pool = None
+    try:
+        for chunk in todo:  # one at a time: a break now is this item's own
+            pool = pool or _pool(1)
+            try:
+                outs = pool.submit(run_task, Task(func, options, chunk)).result()
+            except BrokenProcessPool:
+                outs = [_died(chunk[0])]
+                pool.shutdown()
+                pool = None
+            arrived(outs, chunk)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _pool(workers: int) -> Any:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _completed(futures: dict) -> Iterator[Any]:
+    from concurrent.futures import as_completed
+
+    return as_completed(futures)
+
+
+def _died(item: Any) -> Outcome:
+    return Outcome(*_names(item), status="error", error=DIED)
+
+
+def _dask_run(
+    func: str,
+    items: Sequence,
+    options: Any,
+    workers: int,
+    address: str,
+    arrived: Callable[..., None],
+) -> None:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ViewerError("--dask needs dask.distributed: pip install 'viewer[dask]'") from None
+    cluster = None
+    if address == "local":
+        cluster = LocalCluster(
+            n_workers=max(1, workers),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(address, timeout=30)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise ViewerError(
+                f"--dask {describe(address)}: cannot reach the scheduler: {e}"
+            ) from None
+    try:
+        n = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        todo = chunks(items, n)
+        futures = {client.submit(run_task, Task(func, options, c), pure=False): c for c in todo}
+        for f in as_completed(futures):
+            chunk = futures[f]
+            try:
+                outs = f.result()
+            except Exception as e:  # noqa: BLE001 (KilledWorker and the like: the chunk failed)
+                outs = [Outcome(*_names(it), status="error", error=one_line(e)) for it in chunk]
+            arrived(outs, chunk)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# --------------------------------------------------------------------------- progress
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _bar(total: int, progress: bool | None, what: str) -> Any:
+    """tqdm on stderr, with rate and ETA: on a terminal by default, or as `--progress` says.
+    Without tqdm installed (the `batch` extra) there is no bar, and nothing else changes."""
+    show = sys.stderr.isatty() if progress is None else progress
+    if not show:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        if progress:
+            print("viewer: warning: no progress bar: pip install tqdm", file=sys.stderr)
+        return _NoBar()
+    return tqdm(total=total, unit=what, file=sys.stderr, mininterval=0.25, dynamic_ncols=True)
+
+
+_BAR: list[Any] = []  # the bar being drawn, if any: say() prints above it
+
+
+def say(line: str, err: bool = True) -> None:
+    """Print a line on stderr (or stdout) without tearing the progress bar."""
+    stream = sys.stderr if err else sys.stdout
+    if _BAR and (err or stream.isatty()):
+        from tqdm import tqdm
+
+        tqdm.write(line, file=stream)
+    else:
+        print(line, file=stream)
+
+
+# --------------------------------------------------------------------------- flags, summary
+
+
+def add_flags(p: argparse.ArgumentParser) -> None:
+    """The flags every many-item command shares (documented in docs/batch.md)."""
+    p.add_argument(
+        "--workers",
+        type=_workers_flag,
+        metavar="N",
+        help="many items: N worker processes, each with one kept renderer (default 1; "
+        "0 = one per CPU)",
+    )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS|local",
+        help="many items: run on a Dask cluster (a scheduler address, or local = a "
+        "LocalCluster of --workers processes)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the summary as JSON on stdout (many items: docs/batch.md has the schema)",
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="many items: a progress bar on stderr (default: when stderr is a terminal)",
+    )
+
+
+def _workers_flag(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if not 0 <= n <= 1024:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..1024, got {text!r}")
+    return n
+
+
+def workers_of(args: argparse.Namespace, dask: bool = False) -> int:
+    """--workers as a count: 0 is one per CPU; unset is 1 (2 with --dask local)."""
+    n = getattr(args, "workers", None)
+    if n is None:
+        return 2 if dask else 1
+    return n or (os.cpu_count() or 1)
+
+
+def counts(outcomes: Sequence[Outcome]) -> dict[str, int]:
+    c = dict.fromkeys(STATUSES, 0)
+    for o in outcomes:
+        c[o.status] += 1
+    return c
+
+
+def exit_status(outcomes: Sequence[Outcome]) -> int:
+    """0 when every item is ok (or skipped by --resume), 1 when any differs or failed."""
+    return 1 if any(o.status in ("differ", "error") for o in outcomes) else 0
+
+
+def summary(
+    command: str,
+    outcomes: Sequence[Outcome],
+    engine: str,
+    workers: int,
+    seconds: float,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The `--json` document (docs/batch.md, "The summary")."""
+    return {
+        "schema": SCHEMA,
+        "command": command,
+        "engine": engine,
+        "workers": workers,
+        "seconds": round(seconds, 3),
+        "counts": counts(outcomes),
+        **extra,
+        "items": [o.to_dict() for o in outcomes],
+    }
+
+
+def print_summary(
+    command: str,
+    outcomes: Sequence[Outcome],
+    seconds: float,
+    as_json: dict[str, Any] | None,
+    stdout: TextIO | None = None,
+) -> None:
+    """--json: the document on stdout; always: one line of counts and rate on stderr."""
+    c = counts(outcomes)
+    shown = ", ".join(f"{v} {k}" for k, v in c.items() if v or k == "ok")
+    rate = len(outcomes) / seconds if seconds > 0 else 0.0
+    n = len(outcomes)
+    print(
+        f"viewer {command}: {n} item{'' if n == 1 else 's'}: {shown} in {seconds:.1f} s "
+        f"({rate:.1f}/s)",
+        file=sys.stderr,
+    )
+    if as_json is not None:
+        print(json.dumps(as_json, indent=1), file=stdout or sys.stdout)
+
+
+def with_status(out: Outcome, status: str, error: str | None = None) -> Outcome:
+    return replace(out, status=status, error=error)
