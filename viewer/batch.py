@@ -69,22 +69,12 @@ def is_batch(inputs: list[str] | None, output: str | None = None) -> bool:
 
 def refuse_batch_flags(args: argparse.Namespace) -> None:
     """With one input into OUT.png the batch flags have nothing to act on: say so."""
-    given = [
-        f
-        for f, v in (
-            ("--workers", args.workers is not None),
-            ("--dask", args.dask is not None),
-            ("--json", args.json),
-            ("--resume", args.resume),
-            ("--progress", args.progress is not None),
-        )
-        if v
-    ]
-    if given:
-        raise ViewerError(
-            f"{given[0]}: only with many inputs (several, a folder, a glob or a manifest) "
-            "or an output folder (-o DIR/)"
-        )
+    flags = {**jobs.common_flags(args), "--json": args.json, "--resume": args.resume}
+    jobs.only_with_many(
+        args,
+        flags,
+        "many inputs (several, a folder, a glob or a manifest) or an output folder (-o DIR/)",
+    )
 
 
 def _manifest(path: Path) -> list | None:

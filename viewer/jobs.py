@@ -324,8 +324,9 @@ def say(line: str, err: bool = True) -> None:
 # --------------------------------------------------------------------------- flags, summary
 
 
-def add_flags(p: argparse.ArgumentParser) -> None:
-    """The flags every many-item command shares (documented in docs/batch.md)."""
+def add_flags(p: argparse.ArgumentParser, json_flag: bool = True) -> None:
+    """The flags every many-item command shares (documented in docs/batch.md); `json_flag`
+    False where the command has its own --json."""
     p.add_argument(
         "--workers",
         type=_workers_flag,
@@ -339,11 +340,12 @@ def add_flags(p: argparse.ArgumentParser) -> None:
         help="many items: run on a Dask cluster (a scheduler address, or local = a "
         "LocalCluster of --workers processes)",
     )
-    p.add_argument(
-        "--json",
-        action="store_true",
-        help="print the summary as JSON on stdout (many items: docs/batch.md has the schema)",
-    )
+    if json_flag:
+        p.add_argument(
+            "--json",
+            action="store_true",
+            help="print the summary as JSON on stdout (many items: docs/batch.md has the schema)",
+        )
     p.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
@@ -368,6 +370,22 @@ def workers_of(args: argparse.Namespace, dask: bool = False) -> int:
     if n is None:
         return 2 if dask else 1
     return n or (os.cpu_count() or 1)
+
+
+def only_with_many(args: argparse.Namespace, flags: dict[str, bool], many: str) -> None:
+    """A many-item flag given to a one-item command: one line saying what it needs."""
+    given = [f for f, v in flags.items() if v]
+    if given:
+        raise ViewerError(f"{given[0]}: only with {many}")
+
+
+def common_flags(args: argparse.Namespace) -> dict[str, bool]:
+    """Which of add_flags' flags were given (--json aside: one item has its own)."""
+    return {
+        "--workers": getattr(args, "workers", None) is not None,
+        "--dask": getattr(args, "dask", None) is not None,
+        "--progress": getattr(args, "progress", None) is not None,
+    }
 
 
 def counts(outcomes: Sequence[Outcome]) -> dict[str, int]:

@@ -385,16 +385,22 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
     d = result.diff if result.diff is not None else compare(e, a, result.thresholds).diff
     amp = np.clip(d.astype(np.int32) * DIFF_GAIN, 0, 255).astype(np.uint8)
     amp = np.repeat(amp[:, :, None], 3, axis=2)
-    grey = (e.astype(np.float32).mean(axis=2) * 0.35).astype(np.uint8)
-    overlay = np.repeat(grey[:, :, None], 3, axis=2)
-    over = d > result.thresholds.interior_level
-    overlay[result.edges & over] = EDGE_COLOR
-    overlay[result.failing] = FAIL_COLOR
-    overlay[result.blob] = BLOB_COLOR
     return side_by_side(
-        [e, a, amp, overlay],
+        [e, a, amp, overlay(e, d, result)],
         ["expected", "actual", f"difference x{DIFF_GAIN}", "yellow edge, red fail, blue blob"],
     )
+
+
+def overlay(expected: np.ndarray, diff: np.ndarray, result: CompareResult) -> np.ndarray:
+    """The expected picture dimmed, with tolerated edge pixels (yellow), failing pixels (red)
+    and the largest blob (blue) marked: the diff picture's last panel and the HTML report's."""
+    grey = (expected[:, :, :3].astype(np.float32).mean(axis=2) * 0.35).astype(np.uint8)
+    out = np.repeat(grey[:, :, None], 3, axis=2)
+    over = diff > result.thresholds.interior_level
+    out[result.edges & over] = EDGE_COLOR
+    out[result.failing] = FAIL_COLOR
+    out[result.blob] = BLOB_COLOR
+    return out
 
 
 def write_diff(
@@ -427,14 +433,22 @@ def report_against(
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     t = Thresholds()
-    p.add_argument("expected", metavar="EXPECTED.png")
-    p.add_argument("actual", metavar="ACTUAL.png")
+    p.add_argument("expected", metavar="EXPECTED.png", help="an image, or a folder of them")
+    p.add_argument("actual", metavar="ACTUAL.png", help="an image, or a folder of them")
     p.add_argument(
         "--diff",
         metavar="DIFF.png",
         help="write expected | actual | amplified difference | overlay",
     )
     p.add_argument("--json", action="store_true", help="print the numbers as JSON")
+    p.add_argument(
+        "--html",
+        metavar="REPORT.html",
+        help="two folders: write a static report, every pair worst first (docs/batch.md)",
+    )
+    from viewer.jobs import add_flags
+
+    add_flags(p, json_flag=False)
     for name, help_ in (
         ("shift", "shift tolerance in px"),
         ("edge_level", "neighbour jump (levels) that marks an edge"),
@@ -476,6 +490,14 @@ def _flag_type(name: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    if Path(args.expected).is_dir() or Path(args.actual).is_dir():
+        from viewer.checking import folders  # DIR_A DIR_B: pairs by relative path
+
+        return folders.run(args)
+    from viewer import jobs
+
+    many = {**jobs.common_flags(args), "--html": args.html is not None}
+    jobs.only_with_many(args, many, "two folders (viewer compare DIR_A DIR_B)")
     t = Thresholds(**{k: getattr(args, k) for k in asdict(Thresholds())})
     e, a = load_image(args.expected), load_image(args.actual)
     result = compare(e, a, t)
