@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,15 +24,10 @@ from viewer.scene.spec import Material, MeshSpec, Render, Scene
 
 METHODS = ("flat", "gouraud", "phong")
 FILES = sorted(p.name for p in MESHES.iterdir() if p.is_file() and p.suffix.lower() in SUPPORTED)
-# Refused in one line today; the real-files issue (#14) draws points and polylines.
-REFUSED = {
-    "empty.stl": "nothing to draw",
-    "points_ascii.ply": "only points or lines",
-    "obj_wireframe.obj": "only points or lines",
-}
-UNSUPPORTED = sorted(
-    p.name for p in MESHES.iterdir() if p.suffix.lower() in {".3mf", ".dae", ".xyz"}
-)
+REFUSED = {"empty.stl": "nothing to draw"}  # refused in one line
+# Drawn through an optional reader package (the `formats` extra): without it, one line.
+OPTIONAL = {".3mf": "networkx", ".dae": "collada"}
+MARKS = {"points_ascii.ply", "points_cloudcompare.xyz", "obj_wireframe.obj"}  # no cells
 # The warning lines each file must print, in order (repairs, and what is not drawn).
 MISSING = "(not found beside the mesh file)"  # an MTL the OBJ names but the model lacks
 WARNINGS = {
@@ -47,8 +43,8 @@ KNOWN_WRONG: dict[str, str] = {}  # file -> why, for a strict xfail (none today)
 
 
 def test_the_corpus_is_there():
-    assert len(FILES) == 26 and len(UNSUPPORTED) == 4, (FILES, UNSUPPORTED)
-    assert set(REFUSED) | set(WARNINGS) | set(KNOWN_WRONG) <= set(FILES)
+    assert len(FILES) == 30, FILES
+    assert set(REFUSED) | set(WARNINGS) | set(KNOWN_WRONG) | MARKS <= set(FILES)
 
 
 def _scene(name: str) -> Scene:
@@ -80,7 +76,8 @@ def test_every_corpus_file_renders_finite_in_every_method(renderer, capfd, name)
         assert line.startswith("viewer: warning: ") and name in line and want in line, err
     geo = loaded.geometries[0]
     floor = None
-    if geo.node_colors is None and not geo.parts and sc.output == "linear":
+    assert (geo.kind != "cells") == (name in MARKS), geo.kind
+    if geo.kind == "cells" and geo.node_colors is None and not geo.parts and sc.output == "linear":
         # The scene's own material everywhere (no file materials): I >= ka*Ca*Ia.
         m = Material()
         floor = model.to_pixels(m.ka * np.asarray(m.ambient_color) * np.asarray(sc.ambient))
@@ -89,7 +86,8 @@ def test_every_corpus_file_renders_finite_in_every_method(renderer, capfd, name)
         mag = (img[..., 0] == 255) & (img[..., 1] == 0) & (img[..., 2] == 255)
         assert not mag.any(), f"{name} {method}: {int(mag.sum())} non-finite pixels"
         cov = img.max(axis=2) > 0
-        assert cov.mean() > 0.005, f"{name} {method}: coverage {cov.mean():.4f}"
+        least = 0.0002 if name in MARKS else 0.005  # a few points of 3 px
+        assert cov.mean() > least, f"{name} {method}: coverage {cov.mean():.4f}"
         if floor is not None:
             dark = (img[cov].astype(int) < floor.astype(int) - 1).any(axis=1)
             assert not dark.any(), f"{name} {method}: {int(dark.sum())} pixels below ambient"
@@ -120,9 +118,20 @@ def test_files_with_nothing_to_draw_are_refused_with_one_line_and_exit_2(tmp_pat
 
 
 @pytest.mark.gpu
-@pytest.mark.parametrize("name", UNSUPPORTED)
-def test_unsupported_formats_are_refused_with_one_line_and_exit_2(tmp_path, name):
-    _refused_in_one_line(MESHES / name, tmp_path, "unsupported mesh format")
+@pytest.mark.parametrize("name", sorted(f for f in FILES if Path(f).suffix.lower() in OPTIONAL))
+def test_a_missing_optional_reader_is_one_line_naming_the_extra(tmp_path, name):
+    """Without the `formats` extra a 3MF or COLLADA file is one line saying what to install."""
+    out = tmp_path / "refused.png"
+    blocked = OPTIONAL[Path(name).suffix.lower()]
+    code = (
+        f"import sys; sys.modules[{blocked!r}] = None; from viewer.cli import main; "
+        f"sys.exit(main(['shot', {str(MESHES / name)!r}, '-o', {str(out)!r}, '--size', '64x48']))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0] and "viewer[formats]" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
 
 
 def _extra_corpus() -> list:

@@ -59,6 +59,9 @@ class Geometry:
     sources: tuple = ()  # side files read, with their stamps (readers.RawMesh.sources)
     uv: np.ndarray | None = None  # (N, 2) float32 texture coordinates (v up)
     parts: tuple[Part, ...] = ()  # in cell order, covering every cell; () = one plain part
+    # "cells" (a surface), "points" (a point cloud: no cells) or "lines" (polylines)
+    kind: str = "cells"
+    segments: np.ndarray | None = None  # lines: (E, 2) uint32 node pairs
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
     _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)
@@ -177,6 +180,8 @@ def build(
     """
     name = str(path)
     mode = normals or ("file" if file_normals else "node")
+    if raw.kind != "cells":
+        return _build_marks(raw, name, matrix, use_file_colors)
     nodes, cells = raw.nodes, raw.cells
     if nodes is None or len(nodes) == 0:
         if len(cells):
@@ -352,6 +357,60 @@ def build(
     return geo
 
 
+def _build_marks(
+    raw: RawMesh, name: str, matrix: np.ndarray | None, use_file_colors: bool
+) -> Geometry:
+    """Points or polylines in world space: non-finite nodes dropped (one line), the file's
+    normals (points) kept as the nodes' normals, colours as the file gives them."""
+    nodes = np.asarray(raw.nodes, np.float64)
+    colors = raw.node_colors if use_file_colors else None
+    normals = raw.file_normals
+    if colors is not None and not np.isfinite(colors).all():
+        warn(f"{name}: colours contain NaN or inf; file colours dropped")
+        colors = None
+    finite = np.isfinite(nodes).all(axis=1)
+    seg = raw.segments
+    if not finite.all():
+        warn(f"{name}: dropped {int((~finite).sum())} of {len(nodes)} nodes (non-finite)")
+        if seg is not None:
+            seg = seg[finite[seg].all(axis=1)]
+            remap = np.cumsum(finite) - 1
+            seg = remap[seg]
+        nodes = nodes[finite]
+        colors = colors[finite] if colors is not None else None
+        normals = normals[finite] if normals is not None else None
+    if len(nodes) == 0 or (seg is not None and len(seg) == 0):
+        raise MeshError(f"{name}: no finite {raw.kind} left; nothing to draw (re-export it)")
+    if matrix is not None:
+        nodes = nodes @ matrix[:3, :3].T + matrix[:3, 3]
+        if normals is not None:
+            normals = normals @ np.linalg.inv(matrix[:3, :3])
+    extent = float(np.ptp(nodes, axis=0).max())
+    if 0.0 < extent < EXTENT_RANGE[0] or extent > EXTENT_RANGE[1] or not np.isfinite(extent):
+        raise MeshError(
+            f"{name}: the {raw.kind}' extent {extent:.3g} is outside "
+            f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}; rescale it ([mesh.transform] scale)"
+        )
+    geo = Geometry(
+        nodes=nodes,
+        cells=np.zeros((0, 3), np.uint32),
+        node_colors=colors,
+        name=name,
+        sources=raw.sources,
+        kind=raw.kind,
+        segments=None if seg is None else np.ascontiguousarray(seg, dtype=np.uint32),
+    )
+    if normals is not None:
+        ln = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        ok = np.isfinite(ln) & (ln > 0)
+        if ok.any():
+            geo.file_normals = np.divide(
+                normals, ln[:, None], out=np.zeros_like(normals), where=ok[:, None]
+            )
+            geo._node_normals = geo.file_normals
+    return geo
+
+
 def _parts(
     raw: RawMesh, part: np.ndarray | None, n_cells: int, use_file_colors: bool
 ) -> tuple[Part, ...]:
@@ -374,7 +433,7 @@ def _parts(
 
 
 def _split_creases(geo: Geometry, angle: float) -> None:
-    """"auto" normals without the file's: split nodes at creases (creases.py), in place."""
+    """ "auto" normals without the file's: split nodes at creases (creases.py), in place."""
     from viewer.geometry.creases import split_creases
 
     source, cells, normals = split_creases(geo.nodes, geo.cells, geo.groups, angle)

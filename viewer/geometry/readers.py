@@ -26,7 +26,9 @@ if TYPE_CHECKING:
     from viewer.geometry.materials import FileMaterial
     from viewer.geometry.sidefiles import SideFiles
 
-SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf"}
+SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae", ".xyz"}
+# Formats trimesh reads through optional packages (the `formats` extra of pyproject.toml).
+NEEDS = {".3mf": "networkx and lxml", ".dae": "pycollada"}
 
 
 @dataclass
@@ -45,6 +47,10 @@ class RawMesh:
     part_materials: tuple[FileMaterial | None, ...] = (None,)
     # Which parts carry their own node or cell colours (the file's COLOR_0, PLY colours).
     part_colored: tuple[bool, ...] = (False,)
+    # "cells" (a surface), "points" (a point cloud: no cells) or "lines" (polylines:
+    # `segments`, (E, 2) node index pairs).
+    kind: str = "cells"
+    segments: np.ndarray | None = None
 
 
 def available_memory() -> int:
@@ -374,6 +380,12 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         raise MeshError(
             f"{path}: cannot read the file ({e.strerror or e}); check that it is readable"
         ) from None
+    except ImportError as e:  # an optional reader package (3MF, COLLADA) is missing
+        what = NEEDS.get(ext, getattr(e, "name", None) or "an optional package")
+        raise MeshError(
+            f"{describe(path)}: reading {ext.lstrip('.').upper()} files needs {what}; "
+            "install them with: pip install 'viewer[formats]'"
+        ) from None
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
         if side.refused and ext in (".gltf", ".glb"):  # its buffers hold the geometry
             raise MeshError(
@@ -396,6 +408,9 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             strips = _strip_mesh(path, _point_nodes(mesh))
             if strips is not None:
                 return strips
+        marks = _marks(mesh, path)
+        if marks is not None:
+            return marks
         raise MeshError(
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
@@ -425,6 +440,70 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         part_materials=materials,
         part_colored=colored,
     )
+
+
+def _obj_segments(path: Path, n_nodes: int) -> np.ndarray | None:
+    """The OBJ's `l` records (polylines) as node index pairs; None if it has none."""
+    pairs: list[tuple[int, int]] = []
+    count = 0
+    with open(path, "rb") as f:
+        for raw in f:
+            w = raw.split()
+            if not w:
+                continue
+            if w[0] == b"v":
+                count += 1
+            elif w[0] == b"l":
+                idx = []
+                for t in w[1:]:
+                    try:
+                        i = int(t.split(b"/")[0])
+                    except ValueError:
+                        i = 0
+                    idx.append(i - 1 if i > 0 else count + i if i < 0 else -1)
+                pairs += [(idx[k], idx[k + 1]) for k in range(len(idx) - 1)]
+    if not pairs:
+        return None
+    seg = np.asarray(pairs, np.int64).reshape(-1, 2)
+    ok = ((seg >= 0) & (seg < n_nodes)).all(axis=1) & (seg[:, 0] != seg[:, 1])
+    if not ok.all():
+        warn(
+            f"{describe(path)}: dropped {int((~ok).sum())} of {len(seg)} line segments "
+            "(out-of-range or repeated nodes)"
+        )
+    return seg[ok]
+
+
+def _marks(obj: object, path: Path) -> RawMesh | None:
+    """A point cloud (PLY, XYZ, an OBJ of nodes) or an OBJ's polylines, or None."""
+    nodes = _point_nodes(obj)
+    if nodes is None or len(nodes) == 0:
+        return None
+    colors = None
+    raw_colors = getattr(obj, "colors", None)
+    if raw_colors is not None and len(raw_colors) == len(nodes):
+        c = np.asarray(raw_colors)
+        if c.ndim == 2 and c.shape[1] >= 3:
+            scale = 255.0 if c.dtype.kind in "ui" or c[:, :3].max() > 1.0 else 1.0
+            colors = (c[:, :3].astype(np.float32) / scale).astype(np.float32)
+    normals = None
+    raw = (getattr(obj, "metadata", None) or {}).get("_ply_raw") or {}
+    vertex = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
+    if isinstance(vertex, dict) and all(k in vertex for k in ("nx", "ny", "nz")):
+        normals = np.column_stack(
+            [np.asarray(vertex[k], np.float64).reshape(-1) for k in ("nx", "ny", "nz")]
+        )
+        if len(normals) != len(nodes):
+            normals = None
+    if path.suffix.lower() == ".obj":
+        seg = _obj_segments(path, len(nodes))
+        if seg is not None:
+            if len(seg) == 0:
+                return None
+            return RawMesh(
+                nodes, np.zeros((0, 3), np.int64), colors, None, None, kind="lines", segments=seg
+            )
+    return RawMesh(nodes, np.zeros((0, 3), np.int64), colors, None, normals, kind="points")
 
 
 def _point_nodes(obj: object) -> np.ndarray | None:

@@ -173,10 +173,54 @@ def mesh_plan(
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))
 
 
+def marks_plan(
+    kind: str,
+    material: Material,
+    lights: tuple[Light, ...],
+    ambient: RGB,
+    *,
+    has_node_colors: bool,
+    has_normals: bool,
+    orthographic: bool,
+    terms: Terms = Terms(),
+    srgb: bool = False,
+    debug_nonfinite: bool = False,
+) -> MeshPlan:
+    """Points ("points") or polylines ("lines"): a point cloud with normals is lit per point
+    by the model (the defines as for a mesh); without normals, and lines always, unlit."""
+    mark = ("MARKS_POINTS", "") if kind == "points" else ("MARKS_LINES", "")
+    extra = [("OUTPUT_SRGB", "")] if srgb else []
+    extra += [("DEBUG_NONFINITE", "")] if debug_nonfinite else []
+    if kind == "points" and has_normals:
+        p = mesh_plan(
+            "marks",
+            material,
+            lights,
+            ambient,
+            has_node_colors=has_node_colors,
+            orthographic=orthographic,
+            terms=terms,
+            srgb=srgb,
+            debug_nonfinite=debug_nonfinite,
+        )
+        defines = (p.key.defines[0], mark, ("MARKS_LIT", "")) + p.key.defines[1:]
+        attrs = p.attributes if "a_normal" in p.attributes else p.attributes + ("a_normal",)
+        return MeshPlan(ProgramKey("marks", defines), attrs, p.left_out)
+    defines = [("SHADING_MARKS", ""), mark]
+    attrs = ["a_pos"]
+    left = ["lighting: " + ("lines are drawn unlit" if kind == "lines" else "no point normals")]
+    if has_node_colors and material.file_colors:
+        defines.append(("HAS_NODE_COLOR", ""))
+        attrs.append("a_color")
+    return MeshPlan(ProgramKey("marks", tuple(defines + extra)), tuple(attrs), tuple(left))
+
+
 def nothing_to_draw(geometry: Geometry) -> str | None:
     """Why the mesh covers no pixel from any view, or None: every cell has zero area (its
     nodes collinear, within the degenerate threshold of viewer/geometry/normals.py), which
     the rasteriser draws as nothing."""
+    if geometry.kind != "cells":
+        return None  # points and lines are drawn at any size
     normals = geometry.cell_normals()  # zero rows: degenerate cells
     if len(normals) and not np.any(normals):
         n = len(normals)

@@ -35,6 +35,7 @@ PROGRAM_STAGES = {
     "gouraud": ("vertex_shader", "fragment_shader"),
     "phong": ("vertex_shader", "fragment_shader"),
     "lines": ("vertex_shader", "fragment_shader"),
+    "marks": ("vertex_shader", "fragment_shader"),  # point clouds and polylines
 }
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 # The uniforms that carry the scene's values (material, lights, the scene's extent), not the
@@ -270,7 +271,7 @@ class ProgramCache:
             self.compiled.append(key)
         return prog
 
-    def warm(self, vao: moderngl.VertexArray) -> bool:
+    def warm(self, vao: moderngl.VertexArray, kind: str = "cells") -> bool:
         """Make the driver finish compiling `vao`'s program now, not during the first frame.
 
         Mesa's llvmpipe (and other drivers) generate machine code at the first draw with a
@@ -286,7 +287,10 @@ class ProgramCache:
         old = ctx.scissor
         ctx.scissor = (0, 0, 0, 0)
         try:
-            vao.render(moderngl.TRIANGLES, vertices=3)
+            mode, n = {"points": (moderngl.POINTS, 1), "lines": (moderngl.LINES, 2)}.get(
+                kind, (moderngl.TRIANGLES, 3)
+            )
+            vao.render(mode, vertices=n)
             ctx.finish()
         finally:
             ctx.scissor = old

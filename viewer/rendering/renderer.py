@@ -30,7 +30,7 @@ from viewer.rendering.frame import (
     resolve_frame,
 )
 from viewer.rendering.materials import part_colored, part_material, part_textured
-from viewer.rendering.plan import MeshPlan, check_drawable, mesh_plan
+from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_plan
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
@@ -302,6 +302,24 @@ class Renderer:
         out = []
         for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries, strict=True)):
             base = frame.materials[i] if frame.materials else spec.material
+            if geo.kind != "cells":  # points, polylines: one mark program each
+                colored = base.file_colors and geo.node_colors is not None
+                part = Part(0, 0, None, colored)
+                plan = marks_plan(
+                    geo.kind,
+                    part_material(geo, part, base, frame.materials is not None),
+                    frame.lights,
+                    loaded.scene.ambient,
+                    has_node_colors=colored,
+                    has_normals=geo.file_normals is not None,
+                    orthographic=frame.view.projection == "orthographic",
+                    terms=frame.terms,
+                    srgb=srgb,
+                    debug_nonfinite=r.debug_nonfinite,
+                )
+                material = part_material(geo, part, base, frame.materials is not None)
+                out.append(DrawItem(i, 0, part, material, plan))
+                continue
             for j, part in enumerate(geo.draw_parts):
                 material = part_material(geo, part, base, frame.materials is not None)
                 fm = part.material
@@ -365,6 +383,8 @@ class Renderer:
             for item in items:
                 values = self._uniform_values(item.plan, item.material, frame, loaded)
                 values["u_mvp"] = mvp_b
+                if item.plan.key.method == "marks":
+                    values.update(self._mark_values(item, frame, loaded))
                 fm = item.part.material
                 if fm is not None and "ALPHA_MASK" in dict(item.plan.key.defines):
                     # T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)
@@ -386,10 +406,16 @@ class Renderer:
                 self._texture(geo, origin, item, loaded.scene).use(location=0)
             write_uniforms(prog, values, self._names(key, prog))  # compiled-in: not uniforms
             t0 = time.perf_counter()
-            self.programs.warm(vao)  # the driver's deferred code generation counts as compile
+            self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
             self.timings["compile"] = self.timings.get("compile", 0.0) + t_compile
-            if whole[item.mesh]:
+            if geo.kind == "points":
+                ctx.enable(moderngl.PROGRAM_POINT_SIZE)
+                vao.render(moderngl.POINTS)
+                ctx.disable(moderngl.PROGRAM_POINT_SIZE)
+            elif geo.kind == "lines":
+                vao.render(moderngl.LINES)
+            elif whole[item.mesh]:
                 vao.render(moderngl.TRIANGLES)
             else:
                 vao.render(
@@ -400,6 +426,17 @@ class Renderer:
         ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
         self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
+
+    def _mark_values(self, item: DrawItem, frame: Frame, loaded: Loaded) -> dict:
+        """Points and lines: disc size, the viewer's side for lit points, the unlit colour."""
+        view = frame.view
+        colored = "HAS_NODE_COLOR" in dict(item.plan.key.defines)
+        return {
+            "u_point_size": float(loaded.scene.render.point_size),
+            "u_facing_eye": tuple(view.eye_relative(loaded.origin)),
+            "u_facing_dir": tuple(-view.forward),
+            "u_unlit": (1.0, 1.0, 1.0) if colored else tuple(item.material.diffuse_color),
+        }
 
     def _uniform_values(
         self, plan: MeshPlan, material: Material, frame: Frame, loaded: Loaded
@@ -501,6 +538,8 @@ class Renderer:
             data = np.asarray(geo.node_colors, "f4")
         elif name == "a_uv":
             data = np.asarray(geo.uv, "f4")
+        elif name == "segments":
+            data = np.ascontiguousarray(geo.segments, dtype="u4")
         elif name == "cells":
             data = np.ascontiguousarray(geo.cells, dtype="u4")
         elif name == "edges":
@@ -546,9 +585,11 @@ class Renderer:
                 for a in plan.attributes
                 if a in prog
             ]
-            vao = self.ctx.vertex_array(
-                prog, content, index_buffer=self._buffer(g, "cells"), index_element_size=4
-            )
+            if geo.kind == "points":
+                vao = self.ctx.vertex_array(prog, content)
+            else:
+                index = self._buffer(g, "segments" if geo.kind == "lines" else "cells")
+                vao = self.ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4)
             g.vaos[key] = vao
         return vao
 
@@ -593,6 +634,8 @@ class Renderer:
         prog = self.programs.get(ProgramKey("lines", ()))
         prog["u_mvp"].write(mvp_b)
         for geo in loaded.geometries:
+            if geo.kind != "cells":
+                continue  # points and lines are their own wireframe
             g = self._gpu_mesh(geo, loaded.origin)
             if wire:
                 key = ("wire",)
