@@ -322,7 +322,20 @@ def kept_renderer(backend: str) -> Renderer:
         if have is not None:
             have[1].release()
         _kept.renderer = (backend, Renderer(backend=backend))
+        _kept.items = 0
+    _kept.items += 1
     return _kept.renderer[1]
+
+
+def _worker() -> dict[str, object]:
+    """Where an item ran, for the summary: the worker, and how many items its kept renderer
+    has drawn (1, 2, ... over a worker's share: one context, compiled once)."""
+    import socket
+
+    name = f"{socket.gethostname()}:{os.getpid()}"
+    if threading.current_thread() is not threading.main_thread():
+        name += f":{threading.current_thread().name}"
+    return {"worker": name, "renderer_items": getattr(_kept, "items", 0)}
 
 
 def shoot_item(item: Item, options: argparse.Namespace) -> jobs.Outcome:
@@ -338,7 +351,9 @@ def shoot_item(item: Item, options: argparse.Namespace) -> jobs.Outcome:
     stdout, stderr = io.StringIO(), io.StringIO()
     status = shoot(args, kept_renderer(options.backend), item.scene, stdout, stderr)
     if status == 0:
-        return jobs.Outcome(item.label, item.output)
+        return jobs.Outcome(item.label, item.output, extra=_worker())
     said = (stderr.getvalue() + stdout.getvalue()).strip().splitlines()
     why = said[0].removeprefix("viewer shot: ") if said else "differs from its reference"
-    return jobs.Outcome(item.label, item.output, status="differ", error=describe(why))
+    return jobs.Outcome(
+        item.label, item.output, status="differ", error=describe(why), extra=_worker()
+    )
