@@ -17,26 +17,110 @@ DEGENERATE_AREA = 1e-14
 CANCELLED = 1e-6
 
 
+# Above this many cells, elementwise work and the bincounts run in two threads (numpy
+# releases the GIL in both; the machines this targets have two cores or more). The split
+# never changes a result: elementwise work is split by cells, sums by component.
+PARALLEL_CELLS = 200_000
+
+
+def _in_two(jobs: list) -> None:
+    """Run the callables, half of them in a second thread (in order within each half)."""
+    import threading
+
+    half = (len(jobs) + 1) // 2
+    errors: list[BaseException] = []
+
+    def run_first() -> None:
+        try:
+            for job in jobs[:half]:
+                job()
+        except BaseException as e:  # noqa: BLE001 (re-raised in the caller's thread)
+            errors.append(e)
+
+    t = threading.Thread(target=run_first, name="viewer-normals")
+    t.start()
+    try:
+        for job in jobs[half:]:
+            job()
+    finally:
+        t.join()
+    if errors:
+        raise errors[0]
+
+
+def _run(jobs: list, parallel: bool) -> None:
+    if parallel and len(jobs) > 1:
+        _in_two(jobs)
+    else:
+        for job in jobs:
+            job()
+
+
+def _columns(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return tuple(np.ascontiguousarray(nodes[:, k]) for k in range(3))
+
+
+def _extent(X: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> float:
+    """Largest side of the bounding box (per column: an axis-0 reduction of an (N, 3) array
+    is about 15x slower)."""
+    return float(max(np.ptp(X), np.ptp(Y), np.ptp(Z))) if len(X) else 0.0
+
+
 def _unit_columns(
     nodes: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cell normal components and doubled areas from corner index columns (degenerate -> 0).
 
     Column arrays and np.take: gathers of one coordinate at a time stay in cache, which makes
-    this several times faster than row gathers and np.cross on (M, 3) arrays.
+    this several times faster than row gathers and np.cross on (M, 3) arrays. Written into
+    one buffer, the two halves of the cells in two threads; every value is computed by the
+    same operations in the same order as one pass would (bit-identical).
     """
-    X, Y, Z = (np.ascontiguousarray(nodes[:, k]) for k in range(3))
-    x0, y0, z0 = X.take(a), Y.take(a), Z.take(a)
-    ux, uy, uz = X.take(b) - x0, Y.take(b) - y0, Z.take(b) - z0
-    vx, vy, vz = X.take(c) - x0, Y.take(c) - y0, Z.take(c) - z0
-    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    area2 = np.sqrt((cx * cx + cz * cz) + cy * cy)  # einsum's order: equal-area ties as before
-    ext = float(max(np.ptp(X), np.ptp(Y), np.ptp(Z))) if len(nodes) else 0.0
-    ok = area2 > DEGENERATE_AREA * ext * ext
-    if ok.all():
-        return cx / area2, cy / area2, cz / area2, area2
-    units = [np.divide(v, area2, out=np.zeros_like(v), where=ok) for v in (cx, cy, cz)]
-    return units[0], units[1], units[2], np.where(ok, area2, 0.0)
+    X, Y, Z = _columns(nodes)
+    ext = _extent(X, Y, Z)
+    floor = DEGENERATE_AREA * ext * ext
+    m = len(a)
+    out = np.empty((4, m))
+    def part(lo: int, hi: int) -> None:
+        cx, cy, cz, area2 = out[:, lo:hi]
+        ia, ib, ic = a[lo:hi], b[lo:hi], c[lo:hi]
+        x0, y0, z0 = X.take(ia), Y.take(ia), Z.take(ia)
+        ux, uy, uz = X.take(ib), Y.take(ib), Z.take(ib)
+        ux -= x0
+        uy -= y0
+        uz -= z0
+        vx, vy, vz = X.take(ic), Y.take(ic), Z.take(ic)
+        vx -= x0
+        vy -= y0
+        vz -= z0
+        tmp = np.empty(hi - lo)
+        np.multiply(uy, vz, out=cx)
+        cx -= np.multiply(uz, vy, out=tmp)
+        np.multiply(uz, vx, out=cy)
+        cy -= np.multiply(ux, vz, out=tmp)
+        np.multiply(ux, vy, out=cz)
+        cz -= np.multiply(uy, vx, out=tmp)
+        # einsum's order, (x^2 + z^2) + y^2: equal-area ties as before
+        np.multiply(cx, cx, out=area2)
+        area2 += np.multiply(cz, cz, out=tmp)
+        area2 += np.multiply(cy, cy, out=tmp)
+        np.sqrt(area2, out=area2)
+        ok = area2 > floor
+        if ok.all():
+            cx /= area2
+            cy /= area2
+            cz /= area2
+        else:
+            for v in (cx, cy, cz):
+                v[:] = np.divide(v, area2, out=np.zeros_like(v), where=ok)
+            area2[~ok] = 0.0
+
+    if m >= PARALLEL_CELLS:
+        half = m // 2
+        _in_two([lambda: part(0, half), lambda: part(half, m)])
+    else:
+        part(0, m)
+    return out[0], out[1], out[2], out[3]
 
 
 def _corner_columns(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -61,6 +145,12 @@ def _sorted_ids(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ids, order, np.flatnonzero(first)
 
 
+def _all_distinct(key: np.ndarray) -> bool:
+    """No two equal keys: a sort without its order (4x cheaper than argsort)."""
+    k = np.sort(key)
+    return not (k[1:] == k[:-1]).any()
+
+
 def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
     """Group id per node: nodes within the merge tolerance (extent * 2**-MERGE_BITS) share one.
 
@@ -72,8 +162,9 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
     n = len(nodes)
     if n == 0:
         return np.zeros(0, np.int64), 0
-    lo = nodes.min(axis=0)
-    span = float(np.ptp(nodes, axis=0).max())
+    cols = _columns(nodes)
+    lo = np.array([c.min() for c in cols])
+    span = _extent(*cols)
     if span == 0.0:
         return np.zeros(n, np.int64), 1
     f = (nodes - lo) * (float(1 << MERGE_BITS) / span)  # 0 .. 2**MERGE_BITS
@@ -83,10 +174,11 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
         q = np.floor(f + offset).astype(np.int64)
         return (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
 
-    a, order_a, starts_a = _sorted_ids(grid(0.25))
-    b, order_b, starts_b = _sorted_ids(grid(0.75))
-    if len(starts_a) == n and len(starts_b) == n:
+    ka, kb = grid(0.25), grid(0.75)
+    if _all_distinct(ka) and _all_distinct(kb):
         return np.arange(n, dtype=np.int64), n  # no two nodes share a cell of either grid
+    a, order_a, starts_a = _sorted_ids(ka)
+    b, order_b, starts_b = _sorted_ids(kb)
     label = a
     for _ in range(64):  # connected components of the two partitions; 1-2 rounds in practice
         via_b = np.minimum.reduceat(label[order_b], starts_b)[b]
@@ -119,13 +211,23 @@ def node_normals(
     identity = n_groups == len(groups) and np.array_equal(groups, np.arange(n_groups))
     corner = cols if identity else tuple(groups.take(c) for c in cols)
     acc = np.empty((n_groups, 3))
-    for k, u in enumerate((ux, uy, uz)):
-        acc[:, k] = sum(np.bincount(g, weights=u, minlength=n_groups) for g in corner)
     used = area2 > 0
-    if used.all():
-        count = sum(np.bincount(g, minlength=n_groups) for g in corner)
-    else:
-        count = sum(np.bincount(g[used], minlength=n_groups) for g in corner)
+    every = bool(used.all())
+    got: dict = {}
+
+    def component(k: int, u: np.ndarray) -> None:
+        acc[:, k] = sum(np.bincount(g, weights=u, minlength=n_groups) for g in corner)
+
+    def counts() -> None:
+        if every:
+            got["count"] = sum(np.bincount(g, minlength=n_groups) for g in corner)
+        else:
+            got["count"] = sum(np.bincount(g[used], minlength=n_groups) for g in corner)
+
+    jobs = [lambda: component(0, ux), lambda: component(1, uy)]
+    jobs += [lambda: component(2, uz), counts]
+    _run(jobs, len(cells) >= PARALLEL_CELLS)  # each sum in one thread, in one order
+    count = got["count"]
     length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     bad = length <= CANCELLED * np.maximum(count, 1.0)
     out = np.zeros_like(acc)

@@ -1,0 +1,143 @@
+"""Node normals by the faster method (column gathers and bincounts in two threads) equal the
+plain one-pass implementation they replaced, and are bit-identical run to run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from datapaths import EXAMPLES, MESHES
+
+from viewer.checking.exact import icosphere
+from viewer.errors import ViewerError
+from viewer.geometry import normals as N
+from viewer.geometry.mesh import load_geometry
+from viewer.geometry.readers import read_mesh
+
+
+def _reference_unit_columns(nodes, a, b, c):
+    """The one-pass implementation as it was (viewer 2026-12-14), verbatim but for names."""
+    X, Y, Z = (np.ascontiguousarray(nodes[:, k]) for k in range(3))
+    x0, y0, z0 = X.take(a), Y.take(a), Z.take(a)
+    ux, uy, uz = X.take(b) - x0, Y.take(b) - y0, Z.take(b) - z0
+    vx, vy, vz = X.take(c) - x0, Y.take(c) - y0, Z.take(c) - z0
+    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    area2 = np.sqrt((cx * cx + cz * cz) + cy * cy)
+    ext = float(max(np.ptp(X), np.ptp(Y), np.ptp(Z))) if len(nodes) else 0.0
+    ok = area2 > N.DEGENERATE_AREA * ext * ext
+    if ok.all():
+        return cx / area2, cy / area2, cz / area2, area2
+    units = [np.divide(v, area2, out=np.zeros_like(v), where=ok) for v in (cx, cy, cz)]
+    return units[0], units[1], units[2], np.where(ok, area2, 0.0)
+
+
+def _reference_node_normals(nodes, cells, groups):
+    n_groups = int(groups.max()) + 1 if len(groups) else 0
+    cols = tuple(np.ascontiguousarray(cells[:, k], dtype=np.intp) for k in range(3))
+    ux, uy, uz, area2 = _reference_unit_columns(nodes, *cols)
+    identity = n_groups == len(groups) and np.array_equal(groups, np.arange(n_groups))
+    corner = cols if identity else tuple(groups.take(c) for c in cols)
+    acc = np.empty((n_groups, 3))
+    for k, u in enumerate((ux, uy, uz)):
+        acc[:, k] = sum(np.bincount(g, weights=u, minlength=n_groups) for g in corner)
+    used = area2 > 0
+    if used.all():
+        count = sum(np.bincount(g, minlength=n_groups) for g in corner)
+    else:
+        count = sum(np.bincount(g[used], minlength=n_groups) for g in corner)
+    length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+    bad = length <= N.CANCELLED * np.maximum(count, 1.0)
+    out = np.zeros_like(acc)
+    good = ~bad
+    if good.all():
+        np.divide(acc, length[:, None], out=out)
+    else:
+        out[good] = acc[good] / length[good, None]
+    if bad.any():
+        out[bad] = (0.0, 0.0, 1.0)
+        unit = np.stack([ux, uy, uz], axis=1)
+        corner_group = np.stack(corner, axis=1).reshape(-1)
+        corner_area = np.repeat(area2, 3)
+        sel = np.nonzero(bad[corner_group] & (corner_area > 0))[0]
+        if len(sel):
+            order = np.lexsort((corner_area[sel], corner_group[sel]))
+            sel = sel[order]
+            g = corner_group[sel]
+            last = np.r_[g[1:] != g[:-1], True]
+            out[g[last]] = unit[sel[last] // 3]
+    return out if identity else out[groups]
+
+
+MESH_FILES = sorted(
+    p
+    for folder in (MESHES, EXAMPLES)
+    for p in folder.iterdir()
+    if p.suffix.lower() in (".ply", ".stl", ".obj", ".off", ".glb", ".gltf")
+)
+
+
+def _geometries():
+    for p in MESH_FILES:
+        try:
+            yield p.name, load_geometry(p, normals="node")
+        except ViewerError:
+            continue  # files with no cells: nothing to compare
+
+
+def test_equal_to_the_one_pass_implementation_on_the_repo_meshes():
+    """Same operations in the same order: equal bit for bit (1e-12 is the promise)."""
+    seen = 0
+    for name, geo in _geometries():
+        for groups in (geo.groups, N.position_groups(geo.nodes)[0]):
+            if groups is None:
+                continue
+            ref = _reference_node_normals(geo.nodes, geo.cells, groups)
+            got = N.node_normals(geo.nodes, geo.cells, groups)
+            assert np.abs(got - ref).max(initial=0.0) <= 1e-12, name
+            assert np.array_equal(got, ref), name
+        seen += 1
+    assert seen >= 20
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+def test_threads_do_not_change_a_bit(threaded, monkeypatch):
+    """Above PARALLEL_CELLS the work runs in two threads; below it in one: same bits."""
+    nodes, cells = icosphere(3)
+    nodes = np.asarray(nodes, np.float64)
+    rng = np.random.default_rng(3)
+    nodes = nodes + rng.normal(0.0, 1e-3, nodes.shape)  # unequal cells
+    cells = np.asarray(cells)[rng.permutation(len(cells))]
+    cells[:5, 2] = cells[:5, 1]  # degenerate cells: the where-divide path
+    groups = np.arange(len(nodes))
+    ref = _reference_node_normals(nodes, cells, groups)
+    monkeypatch.setattr(N, "PARALLEL_CELLS", 1 if threaded else 10**12)
+    runs = [N.node_normals(nodes, cells, groups) for _ in range(3)]
+    for got in runs:
+        assert np.array_equal(got, ref)
+    ux, uy, uz, area2 = N._unit_columns(nodes, *N._corner_columns(cells))
+    rx, ry, rz, ra = _reference_unit_columns(nodes, *N._corner_columns(cells))
+    for a, b in ((ux, rx), (uy, ry), (uz, rz), (area2, ra)):
+        assert np.array_equal(a, b)
+
+
+def test_soups_group_and_average_as_before(monkeypatch):
+    """An STL's corners, unmerged: position groups, then normals over the groups."""
+    raw = read_mesh(MESHES / "torus.STL")
+    groups, n = N.position_groups(raw.nodes)
+    assert n < len(raw.nodes)  # it is a soup
+    monkeypatch.setattr(N, "PARALLEL_CELLS", 1)
+    got = N.node_normals(raw.nodes, raw.cells, groups)
+    assert np.array_equal(got, _reference_node_normals(raw.nodes, raw.cells, groups))
+    # nodes at one position share one normal
+    first = np.zeros(n, np.int64)
+    first[groups] = np.arange(len(groups))
+    assert np.array_equal(got, got[first][groups])
+
+
+def test_distinct_nodes_are_their_own_groups_and_near_ones_merge():
+    nodes, _ = icosphere(2)
+    nodes = np.asarray(nodes, np.float64)
+    groups, n = N.position_groups(nodes)
+    assert n == len(nodes) and np.array_equal(groups, np.arange(len(nodes)))
+    twin = np.vstack([nodes, nodes[7] + 1e-9])  # below the merge tolerance
+    groups, n = N.position_groups(twin)
+    assert n == len(nodes) and groups[-1] == groups[7]
