@@ -441,15 +441,31 @@ def gltf_instances(path: Path) -> list[dict]:
                 nrm = _accessor(j, binary, at["NORMAL"]) @ np.linalg.inv(m[:3, :3])
                 nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
                 uv = _accessor(j, binary, at["TEXCOORD_0"]) if "TEXCOORD_0" in at else None
-                out.append(
-                    dict(pos=pos, normal=nrm, uv=uv, material=j["materials"][prim["material"]])
-                )
+                cells = _accessor(j, binary, prim["indices"]).astype(np.int64).reshape(-1, 3)
+                material = j["materials"][prim["material"]]
+                out.append(dict(pos=pos, normal=nrm, uv=uv, cells=cells, material=material))
         for c in node.get("children", ()):
             walk(c, m)
 
     for k in j["scenes"][j.get("scene", 0)]["nodes"]:
         walk(k, np.eye(4))
     return out
+
+
+def glb_texture(path: Path, material: dict) -> np.ndarray | None:
+    """The material's baseColorTexture as (H, W, 4) uint8, row 0 at the top (PIL decodes)."""
+    import io
+
+    from PIL import Image
+
+    ref = material.get("pbrMetallicRoughness", {}).get("baseColorTexture")
+    if ref is None:
+        return None
+    j, binary = glb_json(path)
+    view = j["bufferViews"][j["images"][j["textures"][ref["index"]]["source"]]["bufferView"]]
+    start = view.get("byteOffset", 0)
+    data = binary[start : start + view["byteLength"]]
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGBA"))
 
 
 def test_truck_keeps_its_parts_and_materials():
