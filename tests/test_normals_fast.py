@@ -141,3 +141,32 @@ def test_distinct_nodes_are_their_own_groups_and_near_ones_merge():
     twin = np.vstack([nodes, nodes[7] + 1e-9])  # below the merge tolerance
     groups, n = N.position_groups(twin)
     assert n == len(nodes) and groups[-1] == groups[7]
+
+
+def test_the_clean_mesh_shortcuts_keep_the_canonical_order_and_the_repairs(tmp_path):
+    """build() skips the repair masks on a clean mesh and sorts cells a column at a time: the
+    cells drawn do not depend on the file's cell order, and a damaged copy is still repaired."""
+    from viewer.geometry.mesh import build
+    from viewer.geometry.readers import RawMesh
+
+    nodes, cells = icosphere(3)
+    nodes, cells = np.asarray(nodes, np.float64), np.asarray(cells, np.int64)
+    rng = np.random.default_rng(5)
+
+    def geo(c, n=nodes):
+        raw = RawMesh(nodes=n, cells=c, node_colors=None, cell_colors=None, file_normals=None)
+        return build(raw, tmp_path / "m.ply", normals="node")
+
+    ref = geo(cells)
+    for _ in range(3):
+        shuffled = cells[rng.permutation(len(cells))]
+        rolled = np.roll(shuffled, rng.integers(0, 3), axis=1)  # same cells, other first node
+        got = geo(rolled)
+        assert np.array_equal(np.sort(got.cells, axis=1), np.sort(ref.cells, axis=1))
+        # other first corners round the cross products otherwise; the mean is the same
+        assert np.abs(got.node_normals() - ref.node_normals()).max() < 1e-12
+        assert np.array_equal(geo(shuffled).cells, ref.cells)  # the same cells, same order
+    damaged = np.vstack([cells, [[0, 1, 10**6]], cells[:4]])  # out of range, duplicates
+    bad_nodes = nodes.copy()
+    got = geo(damaged, bad_nodes)
+    assert len(got.cells) == len(cells) and got.duplicates == 4

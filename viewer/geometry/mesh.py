@@ -125,6 +125,14 @@ class Geometry:
 # --------------------------------------------------------------------------- normals
 
 
+def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) per axis, a column at a time: an axis-0 reduction of (N, 3) is 15x slower."""
+    if not len(nodes):
+        return np.zeros(3), np.zeros(3)
+    cols = [nodes[:, k] for k in range(3)]
+    return np.array([c.min() for c in cols]), np.array([c.max() for c in cols])
+
+
 def _distinct(c: np.ndarray) -> np.ndarray:
     return (c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])
 
@@ -142,9 +150,15 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     test keeps whichever is drawn first, so the file order would otherwise decide the pixels.
     (It also draws neighbouring cells together, which the vertex cache likes.)
     """
-    s = np.sort(g, axis=1)
-    if len(s) and int(s[:, 2].max()) < (1 << 21):
-        key = (s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2]
+    # Each cell's nodes in ascending order, a column at a time (3x cheaper than np.sort(axis=1))
+    a, b, c = (np.asarray(g[:, k], np.int64) for k in range(3))
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    mid = a + b + c - lo - hi
+    if len(g) and int(hi.max()) < (1 << 21):
+        key = (lo << 42) | (mid << 21) | hi
+        if (key[1:] > key[:-1]).all():
+            return np.arange(len(key))  # the file's order is the canonical one, no duplicates
         order = np.argsort(key)  # unstable: 4x cheaper than stable, and ties are rare
         ks = key[order]
         same = ks[1:] == ks[:-1]
@@ -154,7 +168,8 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
         ks = key[order]
         dup_sorted = np.r_[False, ks[1:] == ks[:-1]]
     else:
-        order = np.lexsort((s[:, 2], s[:, 1], s[:, 0]))
+        s = np.stack((lo, mid, hi), axis=1)
+        order = np.lexsort((hi, mid, lo))
         ks = s[order]
         dup_sorted = np.r_[False, (ks[1:] == ks[:-1]).all(axis=1)]
     return order[~dup_sorted]
@@ -197,9 +212,13 @@ def build(
             "faces: a point cloud cannot be shaded)"
         )
     # --- repair by index: out-of-range, non-finite
-    in_range = ((cells >= 0) & (cells < n_nodes)).all(axis=1)
-    safe = np.where(in_range[:, None], cells, 0)
-    finite = np.isfinite(nodes).all(axis=1)[safe].all(axis=1) & in_range
+    # --- repair by index: out-of-range, non-finite (one pass says a clean mesh needs none)
+    if cells.min() >= 0 and cells.max() < n_nodes and np.isfinite(nodes).all():
+        in_range = finite = np.ones(n_cells, bool)
+    else:
+        in_range = ((cells >= 0) & (cells < n_nodes)).all(axis=1)
+        safe = np.where(in_range[:, None], cells, 0)
+        finite = np.isfinite(nodes).all(axis=1)[safe].all(axis=1) & in_range
     dropped = {
         "out-of-range": int((~in_range).sum()),
         "non-finite": int((in_range & ~finite).sum()),
@@ -273,14 +292,15 @@ def build(
         raise MeshError(
             f"{name}: node coordinates overflow after the transform; use a smaller scale"
         )
-    extent = float(np.ptp(nodes, axis=0).max()) if len(nodes) else 0.0
+    lo, hi = _column_bounds(nodes)
+    extent = float((hi - lo).max()) if len(nodes) else 0.0
     if 0.0 < extent < EXTENT_RANGE[0] or extent > EXTENT_RANGE[1]:
         raise MeshError(
             f"{name}: the mesh's extent {extent:.3g} is outside "
             f"{EXTENT_RANGE[0]:g} .. {EXTENT_RANGE[1]:g}, where float32 shading "
             "loses its precision; rescale it ([mesh.transform] scale)"
         )
-    far = float(np.abs(nodes).max()) if len(nodes) else 0.0
+    far = float(max(np.abs(lo).max(), np.abs(hi).max())) if len(nodes) else 0.0
     step = float(np.spacing(far))
     if extent > 0.0 and step > 0.5 * extent * 2.0**-MERGE_BITS:
         # Checked before the merge: its "dropped cells" would otherwise be the first line.
@@ -297,7 +317,8 @@ def build(
         nodes = nodes[first]
         cells = groups[cells]
         groups = np.arange(n_groups, dtype=np.int64)
-    g = groups[cells]
+    identity = n_groups == len(nodes) and np.array_equal(groups, np.arange(n_groups))
+    g = cells if identity else groups[cells]
     distinct = _distinct(g)
     dropped["fewer than 3 distinct nodes"] = int((~distinct).sum())
     n_bad = n_cells - int(distinct.sum())
