@@ -211,7 +211,6 @@ def build(
             f"{name}: the mesh has no cells (faces); nothing to draw (export it with "
             "faces: a point cloud cannot be shaded)"
         )
-    # --- repair by index: out-of-range, non-finite
     # --- repair by index: out-of-range, non-finite (one pass says a clean mesh needs none)
     if cells.min() >= 0 and cells.max() < n_nodes and np.isfinite(nodes).all():
         in_range = finite = np.ones(n_cells, bool)
