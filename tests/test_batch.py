@@ -191,6 +191,10 @@ def test_a_failing_item_never_stops_the_others(workers):
         assert len({o.extra["pid"] for o in outs if o.status == "ok"}) == 2
 
 
+def test_nothing_to_do_starts_no_worker():
+    assert jobs.run_all("test_batch:square", [], {}, workers=2) == ([], "pool")
+
+
 def test_a_worker_that_dies_costs_only_its_item():
     options = {"crash": 11, "parent": os.getpid()}
     outs, _ = jobs.run_all("test_batch:square", list(range(24)), options, workers=2)

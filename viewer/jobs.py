@@ -164,7 +164,9 @@ def run_all(
         bar.update(len(outs))
 
     try:
-        if dask:
+        if not items:  # nothing to do (--resume skipped everything): start no worker
+            engine = "dask" if dask else "pool" if workers > 1 else "inline"
+        elif dask:
             engine = "dask"
             _dask_run(func, items, options, workers, dask, arrived)
         elif workers > 1:
