@@ -146,7 +146,8 @@ def edge_pixels(nodes, cells, cell, bary, size=SIZE, view_height=VIEW_HEIGHT, ma
     out = np.ones(cell.shape, bool)
     ok = cell >= 0
     tri = nodes[cells[cell[ok]]][:, :, :2]  # (K, 3, 2)
-    area2 = np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area2 = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     lengths = np.stack(
         [np.linalg.norm(tri[:, (k + 2) % 3] - tri[:, (k + 1) % 3], axis=1) for k in range(3)], 1
     )
