@@ -545,3 +545,41 @@ def test_truck_warns_of_no_base_colour_textures(caplog):
     lines = [m for m in _warnings(caplog, TRUCK) if "texture" in m]
     assert not [m for m in lines if "base colour" in m.split("(")[0] or "baseColor" in m]
     assert len(lines) <= 1
+
+
+@pytest.mark.gpu
+def test_mtl_without_ka_takes_ca_from_kd(renderer, tmp_path):
+    """An MTL with Kd alone: Ca follows Cd (as in glTF), so ka = 1 shows Kd * Ia."""
+    path = two_group_obj(tmp_path)
+    text = "\n".join(ln for ln in MTL.splitlines() if not ln.startswith(("Ka", "Ke")))
+    (tmp_path / "two.mtl").write_text(text + "\n")
+    img = renderer.render(
+        scene([MeshSpec(path, material=AMBIENT_ONLY)], "flat", (150, 50), 2.0, (), "linear")
+    )
+    for name, (x0, x1), _ in GROUPS:
+        want = pixel(MTL_VALUES[name]["Kd"], "linear")
+        assert np.abs(probe(img, (x0 + x1) / 2, 0.0, 2.0) - want).max() <= 1, name
+
+
+def test_maps_not_drawn_are_named_in_one_warning(tmp_path, caplog):
+    """A glTF normal map is not drawn: one warning line says so (and no other texture
+    warning); a material with only a base colour texture gets none."""
+    import trimesh
+    from PIL import Image
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    image = Image.new("RGB", (4, 4), (128, 128, 255))
+    for name, kw, want in (
+        ("normal.glb", dict(normalTexture=image), ["normal"]),
+        ("base.glb", dict(baseColorTexture=image), []),
+    ):
+        b = trimesh.creation.box((1, 1, 1))
+        b.visual = TextureVisuals(uv=np.zeros((len(b.vertices), 2)), material=PBRMaterial(**kw))
+        path = tmp_path / name
+        path.write_bytes(trimesh.Scene(b).export(file_type="glb"))
+        caplog.clear()
+        lines = [m for m in _warnings(caplog, path) if "texture" in m]
+        assert len(lines) == len(want), lines
+        for w, line in zip(want, lines, strict=True):
+            assert f"{w} textures are not drawn" in line and "\n" not in line

@@ -200,11 +200,11 @@ def write_glb(path: Path, tex: np.ndarray, alpha_mode: str = "OPAQUE") -> Path:
 
 
 def render(renderer, path, shading, filt, output="linear", material=AMBIENT_ONLY, lights=(),
-           background=(0.0, 0.0, 0.0), normals="file"):  # fmt: skip
+           background=(0.0, 0.0, 0.0), normals="file", back=False):  # fmt: skip
     s = Scene(
         meshes=(MeshSpec(Path(path), material=material, normals=normals),),
         camera=Camera(
-            eye=(0.0, 0.0, 5.0),
+            eye=(0.0, 0.0, -5.0 if back else 5.0),
             target=(0.0, 0.0, 0.0),
             projection="orthographic",
             height=VIEW_HEIGHT,
@@ -224,11 +224,16 @@ def render(renderer, path, shading, filt, output="linear", material=AMBIENT_ONLY
 
 
 def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, Cs=(0.4,) * 3,
-                  n=8.0):  # fmt: skip
+                  n=8.0, back=False):  # fmt: skip
     """The model per pixel on the grid (Ka = Kd = 1: Ca = Cd = T), and the pixels where it is
-    defined (off cell edges for flat, off texel edges for nearest)."""
+    defined (off cell edges for flat, off texel edges for nearest). `back`: seen from -z
+    (the image mirrored in x), where the side facing the viewer has the normals -N."""
     nodes, cells, uv, nrm = grid()
+    side = -1.0 if back else 1.0
+    nrm = side * nrm
     xy = pixel_centres()
+    if back:
+        xy = xy * [-1.0, 1.0]  # the camera's right is -x
     cell, bary = locate(nodes, cells, xy)
     assert (cell >= 0).all()  # the grid covers the view
     corners = cells[cell]  # (H, W, 3)
@@ -237,7 +242,7 @@ def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, 
         d, Ii = light
         L = -np.asarray(d, float) / np.linalg.norm(d)
         Ii = np.asarray(Ii, float)
-        V = np.array([0.0, 0.0, 1.0])  # orthographic: towards the viewer
+        V = np.array([0.0, 0.0, side])  # orthographic: towards the viewer
 
     def terms(N):
         """(diffuse factor without T, specular) of the light at normals N (..., 3)."""
@@ -252,7 +257,7 @@ def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, 
     if shading == "flat":
         cuv = uv[cells].mean(axis=1)[cell]  # the cell centre's UV
         T = sample(tex, cuv, filt, srgb)[..., :3]
-        diff, spec = terms(np.array([0.0, 0.0, 1.0]))  # planar: the cell normal is +z
+        diff, spec = terms(np.array([0.0, 0.0, side]))  # planar: the cell normal, +-z
         I = mat.ka * T + diff * T + spec
         ok &= ~edge_pixels(nodes, cells, cell, bary)
         if filt == "nearest":
@@ -344,6 +349,20 @@ def test_obj_checker_lit(renderer, tmp_path, shading, filt):
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_obj_checker_lit_from_behind(renderer, tmp_path, shading):
+    """The back side (seen from -z, lit from behind): its own illumination with -N
+    (Gouraud keeps the front's and the back's factor and rest apart)."""
+    tex = checker()
+    mat = Material(ka=0.3, kd=0.8, ks=0.5, n=32.0)
+    light = ((0.3, -0.2, 1.0), (0.9, 0.9, 0.9))
+    img = render(renderer, write_obj(tmp_path, tex), shading, "linear", material=mat,
+                 lights=[Light("directional", *light)], back=True)  # fmt: skip
+    I, ok = expected_grid(tex, shading, "linear", mat=mat, light=light, back=True)
+    check(img, I, ok)
+
+
+@pytest.mark.gpu
 @pytest.mark.parametrize("filt", ["nearest", "linear"])
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_glb_checker_srgb_output_gives_the_texel(renderer, tmp_path, shading, filt):
@@ -425,6 +444,26 @@ def test_alpha_mask_shows_the_background(renderer, tmp_path, shading):
     assert 0.2 < masked[ok].mean() < 0.8
     check(img, I, ok & ~masked, output="srgb", min_share=0.15)
     assert np.array_equal(np.unique(img[ok & masked], axis=0), [[0, 255, 255]])
+
+
+@pytest.mark.gpu
+def test_alpha_mask_cutoff_is_on_texel_alpha_times_the_factors(renderer, tmp_path):
+    """baseColorFactor alpha 128/255 halves the texel's: only alpha 255 reaches the cutoff."""
+    from test_materials import glb_json, write_glb as write_glb_json
+
+    tex = alpha_checker()
+    j, binary = glb_json(write_glb(tmp_path / "mask.glb", tex, "MASK"))
+    j["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [1.0, 1.0, 1.0, 128 / 255]
+    path = write_glb_json(tmp_path / "half.glb", j, binary)
+    img = render(renderer, path, "phong", "nearest", output="srgb", background=(0.0, 1.0, 1.0))
+    I, ok = expected_grid(tex, "phong", "nearest", srgb=True)
+    nodes, cells, uv, _n = grid()
+    cell, bary = locate(nodes, cells, pixel_centres())
+    alpha = sample(tex, (uv[cells[cell]] * bary[..., None]).sum(axis=2), "nearest")[..., 3]
+    kept = alpha * (128 / 255) >= 0.5
+    assert 0.05 < kept[ok].mean() < 0.5
+    check(img, I, ok & kept, output="srgb", min_share=0.05)
+    assert np.array_equal(np.unique(img[ok & ~kept], axis=0), [[0, 255, 255]])
 
 
 @pytest.mark.gpu
