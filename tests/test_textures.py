@@ -179,6 +179,27 @@ def write_obj(folder: Path, tex: np.ndarray, mtl_extra: str = "", normals: bool 
     return path
 
 
+def write_ply(folder: Path, tex: np.ndarray) -> Path:
+    """The grid as an ASCII PLY with s, t per vertex and `comment TextureFile checker.png`."""
+    nodes, cells, uv, _n = grid()
+    Image.fromarray(tex, "RGBA").save(folder / "checker.png")
+    head = [
+        "ply",
+        "format ascii 1.0",
+        "comment TextureFile checker.png",
+        f"element vertex {len(nodes)}",
+        *(f"property float {k}" for k in ("x", "y", "z", "s", "t")),
+        f"element face {len(cells)}",
+        "property list uchar int vertex_indices",
+        "end_header",
+    ]
+    body = [f"{x:.9g} {y:.9g} {z:.9g} {u:.9g} {v:.9g}" for (x, y, z), (u, v) in zip(nodes, uv)]
+    body += [f"3 {a} {b} {c}" for a, b, c in cells]
+    path = folder / "grid.ply"
+    path.write_text("\n".join(head + body) + "\n")
+    return path
+
+
 def write_glb(path: Path, tex: np.ndarray, alpha_mode: str = "OPAQUE") -> Path:
     import trimesh
     from trimesh.visual import TextureVisuals
@@ -394,6 +415,16 @@ def test_glb_checker_linear_output_gives_the_decoded_texel(renderer, tmp_path, f
     img = render(renderer, write_glb(tmp_path / "grid.glb", tex), "phong", filt, output="linear")
     I, ok = expected_grid(tex, "phong", filt, srgb=True)
     check(img, I, ok, output="linear")
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("filt", ["nearest", "linear"])
+def test_ply_texture_file_is_the_texture(renderer, tmp_path, filt):
+    """PLY `comment TextureFile`: the texture alone gives Ca = Cd = T."""
+    tex = checker()
+    img = render(renderer, write_ply(tmp_path, tex), "phong", filt, normals="auto")
+    I, ok = expected_grid(tex, "phong", filt)
+    check(img, I, ok)
 
 
 @pytest.mark.gpu
