@@ -1,0 +1,260 @@
+"""Crease-aware node normals ("auto", geometry/creases.py): planar faces keep their own
+normal, the lecture's coarse smooth objects and scans keep the node normals exactly."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from datapaths import MESHES
+
+from viewer.checking.reference import torus, write_ply
+from viewer.geometry import creases
+from viewer.geometry.creases import split_creases
+from viewer.geometry.mesh import load_geometry
+from viewer.geometry.normals import cell_normals, node_normals, position_groups
+from viewer.scene.spec import DEFAULT_CREASE_ANGLE, Light, load
+
+ANGLE = DEFAULT_CREASE_ANGLE
+
+
+def _mesh(m: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    v = np.asarray(m.vertices, np.float64)
+    f = np.asarray(m.faces, np.uint32)
+    g, _ = position_groups(v)
+    return v, f, g
+
+
+def _corner_dev(v, f, out) -> np.ndarray:
+    """Per corner, the angle (degrees) between the output node normal and its cell normal."""
+    source, cells, normals = out
+    cn, _ = cell_normals(v[source], cells)
+    cos = np.einsum("ijk,ik->ij", normals[cells], cn)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _plain(v, f, g, out) -> bool:
+    source, cells, normals = out
+    return (
+        np.array_equal(source, np.arange(len(v)))
+        and cells is f
+        and np.array_equal(normals, node_normals(v, f, g))
+    )
+
+
+def test_cube_every_node_normal_is_its_face_normal():
+    v, f, g = _mesh(trimesh.creation.box((2.0, 1.0, 0.5)))
+    out = split_creases(v, f, g, ANGLE)
+    source, cells, normals = out
+    assert len(v) == 8 and len(source) == 24  # each corner node split into its 3 faces
+    assert _corner_dev(v, f, out).max() < 1e-9
+    assert np.array_equal(v[source][cells], v[f])  # the same triangles, re-indexed
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["icosahedron", "torus 16x8", "icosphere(3)", "torus.STL"],
+)
+def test_smooth_objects_are_exactly_node(name):
+    if name == "icosahedron":
+        v, f, g = _mesh(trimesh.creation.icosahedron())
+    elif name == "torus 16x8":
+        nodes, cells = torus(1.0, 0.35, 16, 8)  # neighbouring normals 44.2-45.8 degrees apart
+        v, f = nodes, cells.astype(np.uint32)
+        g, _ = position_groups(v)
+    elif name == "icosphere(3)":
+        v, f, g = _mesh(trimesh.creation.icosphere(3))
+    else:
+        geo = load_geometry(MESHES / "torus.STL", normals="node")
+        v, f, g = geo.nodes, geo.cells, geo.groups
+    out = split_creases(v, f, g, ANGLE)
+    assert _plain(v, f, g, out)  # bit for bit: (arange(N), the same cells, node_normals)
+
+
+def test_icosahedron_and_torus_split_below_their_angles():
+    v, f, g = _mesh(trimesh.creation.icosahedron())
+    assert len(split_creases(v, f, g, 40.0)[0]) == 60  # 41.8 > 40: every face by itself
+    nodes, cells = torus(1.0, 0.35, 16, 8)
+    g, _ = position_groups(nodes)
+    assert len(split_creases(nodes, cells.astype(np.uint32), g, 45.0)[0]) > len(nodes)
+
+
+@pytest.mark.parametrize("sides", [16, 32, 64])
+def test_cylinder_sharp_caps_smooth_sides(sides):
+    v, f, g = _mesh(trimesh.creation.cylinder(radius=1.0, height=2.0, sections=sides))
+    out = split_creases(v, f, g, ANGLE)
+    source, cells, normals = out
+    rim = np.abs(np.abs(v[:, 2]) - 1.0) < 1e-9
+    rim &= np.hypot(v[:, 0], v[:, 1]) > 0.5
+    assert len(source) == len(v) + rim.sum()  # each rim node: one cap node, one side node
+    cn, _ = cell_normals(v, f)
+    side = np.abs(cn[:, 2]) < 1e-9
+    # Caps: exactly +-z. Sides: the smooth mean of the side cells alone (horizontal).
+    assert np.allclose(np.abs(normals[cells[~side]][..., 2]), 1.0, atol=1e-12)
+    side_only = node_normals(v, f[side], g)
+    side_nodes = np.unique(cells[side])
+    assert np.allclose(normals[side_nodes], side_only[source[side_nodes]], atol=1e-12)
+    assert np.abs(normals[side_nodes][:, 2]).max() < 1e-12
+
+
+@pytest.mark.parametrize("sides", [6, 8])
+def test_prisms_are_faceted_at_45_and_60_degrees(sides):
+    # The 45-degree conflict: an octagonal prism's walls meet at 45 degrees, as the 16 x 8
+    # torus's cells do; walls are planar facets (coplanar pairs, no gentle neighbour) and stay
+    # crisp while the torus (gently bent the other way) stays smooth.
+    v, f, g = _mesh(trimesh.creation.cylinder(radius=1.0, height=0.5, sections=sides))
+    out = split_creases(v, f, g, ANGLE)
+    assert _corner_dev(v, f, out).max() < 1e-9
+
+
+def test_groups_seams_are_not_edges():
+    # A smooth object with every cell's corners as separate nodes (a colour/UV seam everywhere):
+    # edges are found on position groups, so nothing splits and nodes at one position share
+    # one normal, node_normals' with groups exactly.
+    m = trimesh.creation.icosphere(2)
+    v = np.asarray(m.vertices[m.faces.reshape(-1)], np.float64)
+    f = np.arange(len(v), dtype=np.uint32).reshape(-1, 3)
+    g, _ = position_groups(v)
+    out = split_creases(v, f, g, ANGLE)
+    assert _plain(v, f, g, out)
+    # A cube with its corners unshared: 36 nodes in 8 groups; every node keeps its index (one
+    # fan each) and nodes at one position in one fan (a face's two cells) share one normal.
+    b = trimesh.creation.box()
+    v = np.asarray(b.vertices[b.faces.reshape(-1)], np.float64)
+    f = np.arange(len(v), dtype=np.uint32).reshape(-1, 3)
+    g, _ = position_groups(v)
+    source, cells, normals = out = split_creases(v, f, g, ANGLE)
+    assert np.array_equal(source, np.arange(36)) and np.array_equal(cells, f)
+    assert _corner_dev(v, f, out).max() < 1e-9
+    key = np.round(np.concatenate([v, normals], axis=1), 9)
+    assert len(np.unique(key, axis=0)) == 24  # 8 positions x 3 faces
+
+
+def test_group_split_gives_distinct_nodes_per_fan():
+    # One position group holding several nodes that end in different fans: each (node, fan)
+    # becomes its own output node, copying its input node.
+    v, f, g = _mesh(trimesh.creation.box())
+    g2 = g.copy()
+    source, cells, normals = split_creases(v, f, g2, ANGLE)
+    assert np.array_equal(np.bincount(source, minlength=len(v)), np.full(len(v), 3))
+    assert (np.unique(cells).size == len(source)) and (source[cells] == f).all()
+
+
+def test_deterministic_and_cell_order_kept():
+    v, f, g = _mesh(trimesh.creation.cylinder(radius=1.0, height=2.0, sections=24))
+    a = split_creases(v, f, g, ANGLE)
+    b = split_creases(v.copy(), f.copy(), g.copy(), ANGLE)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+    assert a[1].dtype == f.dtype and a[1].shape == f.shape
+
+
+def test_degenerate_and_cancelling_cells():
+    # A zero-area cell joins nothing and takes no part in any normal; a cube with one sliver
+    # on its top face still gives the face normals.
+    v, f, g = _mesh(trimesh.creation.box())
+    top = np.flatnonzero(np.isclose(v[:, 2], 0.5))[:2]
+    mid = (v[top[0]] + v[top[1]]) / 2.0
+    v2 = np.vstack([v, mid])
+    f2 = np.vstack([f, [[top[0], top[1], len(v)]]]).astype(np.uint32)
+    g2, _ = position_groups(v2)
+    out = split_creases(v2, f2, g2, ANGLE)
+    cn, area2 = cell_normals(v2[out[0]], out[1])
+    cos = np.einsum("ijk,ik->ij", out[2][out[1]], cn)[area2 > 0]
+    assert cos.min() > 1 - 1e-12
+    assert np.isfinite(out[2]).all()
+
+
+def test_fast_path_costs_little():
+    # The sufficient test (every corner within angle/2 of its node normal) skips edge building.
+    v, f, g = _mesh(trimesh.creation.icosphere(5))
+    assert _plain(v, f, g, split_creases(v, f, g, ANGLE))
+    assert 0.0 < creases.FLAT_ANGLE < creases.FACET_ANGLE < 41.8
+
+
+def test_auto_is_the_default_and_splits_cad_files():
+    assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].normals == "auto"  # the default
+    assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].crease_angle == ANGLE
+    geo = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="auto")
+    nn = geo.node_normals()
+    cn = geo.cell_normals()
+    cos = np.einsum("ijk,ik->ij", nn[geo.cells], cn)
+    assert cos.min() > math.cos(math.radians(0.1))  # float32 nodes: planar to ~0.05 degree
+    node = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="node")
+    assert len(geo.nodes) > len(node.nodes)
+    assert np.array_equal(node.node_normals(), node_normals(node.nodes, node.cells, node.groups))
+
+
+# --------------------------------------------------------------------------- pictures
+
+CAD = ["20mm-xyz-cube.stl", "multibody.stl", "ADIS16480.STL"]  # planar faces throughout
+LIGHT = (Light("directional", (-0.4, -0.7, -0.6)),)
+
+
+def _lit(path, **kw):
+    s = load(path)
+    meshes = tuple(
+        dataclasses.replace(m, material=dataclasses.replace(m.material, ks=0.0)) for m in s.meshes
+    )
+    return dataclasses.replace(s, meshes=meshes, lights=LIGHT), kw
+
+
+def face_pixels(flat: np.ndarray) -> np.ndarray:
+    """Pixels inside a face: not background, and every pixel within 2 px (a 5 x 5 window)
+    has the flat picture's colour. Flat shading gives one colour per planar face under a
+    directional light with ks = 0, so this masks the face edges, silhouettes and the MSAA
+    blend along them."""
+    img = flat.astype(np.int16)
+    h, w = img.shape[:2]
+    pad = np.pad(img, ((2, 2), (2, 2), (0, 0)), mode="edge")
+    same = np.ones((h, w), bool)
+    for dy in range(5):
+        for dx in range(5):
+            same &= (pad[dy : dy + h, dx : dx + w] == img).all(axis=2)
+    return same & (img > 0).any(axis=2)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", CAD)
+def test_cad_phong_equals_flat_on_faces(renderer, name):
+    scene, _ = _lit(MESHES / name)
+    # A camera that sees three sides of the part (the framing's default may change).
+    geo = load_geometry(MESHES / name)
+    lo, hi = geo.bounds
+    c, d = (lo + hi) / 2.0, float(np.linalg.norm(hi - lo))
+    eye = tuple(float(x) for x in c + d * np.array([0.8, 0.9, 1.4]))
+    kw = dict(size=(320, 240), eye=eye, target=tuple(map(float, c)))
+    flat = renderer.render(scene, shading="flat", **kw)
+    phong = renderer.render(scene, shading="phong", **kw)  # every other default: auto normals
+    mask = face_pixels(flat)
+    assert mask.sum() > 1000
+    diff = np.abs(phong.astype(int) - flat).max(axis=2)[mask]
+    assert diff.max() <= 2, f"{(diff > 2).sum()} face pixels differ, up to {diff.max()}"
+    node = renderer.render(scene, shading="phong", normals="node", **kw)
+    assert np.abs(node.astype(int) - flat).max(axis=2)[mask].max() > 20  # what auto fixes
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", ["bunny.ply", "torus.STL", "icosahedron", "torus 16x8"])
+@pytest.mark.parametrize("shading", ["phong", "gouraud"])
+def test_smooth_objects_look_as_node(renderer, tmp_path, name, shading):
+    import viewer
+
+    if name == "icosahedron":
+        m = trimesh.creation.icosahedron()
+        path = write_ply(tmp_path / "ico.ply", m.vertices, m.faces)
+    elif name == "torus 16x8":
+        path = write_ply(tmp_path / "torus.ply", *torus(1.0, 0.35, 16, 8))
+    else:
+        path = MESHES / name
+    kw = dict(size=(320, 240), shading=shading, eye=(0.3, 2.0, 3.0))
+    if name in ("bunny.ply", "torus.STL"):
+        kw.pop("eye")
+    auto = renderer.render(path, **kw)
+    node = renderer.render(path, normals="node", **kw)
+    verdict = viewer.compare(node, auto)
+    assert verdict.passed, verdict.reason
