@@ -61,6 +61,15 @@ class DrawItem:
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
 
 
+def _units(geo: Geometry, part: Part) -> int:
+    """Draw units of one item: its part's cells, or the points or segments of marks."""
+    if geo.kind == "points":
+        return len(geo.nodes)
+    if geo.kind == "lines":
+        return 0 if geo.segments is None else len(geo.segments)
+    return part.count
+
+
 class Renderer:
     """Keeps a GL context, its program cache and uploaded meshes; renders many frames.
 
@@ -340,13 +349,35 @@ class Renderer:
                 out.append(DrawItem(i, j, part, material, plan))
         return out
 
-    def draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
-        """Draw the frame into `fbo` (any framebuffer: offscreen target or window)."""
+    def draw(
+        self,
+        loaded: Loaded,
+        frame: Frame,
+        fbo: moderngl.Framebuffer,
+        cells: tuple[int, int] | None = None,
+    ) -> None:
+        """Draw the frame into `fbo` (any framebuffer: offscreen target or window).
+
+        `cells=(lo, hi)`: only that range of the frame's draw units (`draw_units`: cells,
+        points, segments, in draw order over its items), so that a slow frame can be drawn
+        in pieces with input handled between them (the window's full frame). The first
+        piece clears, the last draws the overlays; the pieces drawn in turn give the
+        pixels of one whole draw: the same cells in the same order, the same programs."""
         with self._using():
-            self._draw(loaded, frame, fbo)
+            self._draw(loaded, frame, fbo, cells)
             self._trim_gpu(loaded)  # under the guard: another thread may be next
 
-    def _draw(self, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer) -> None:
+    def draw_units(self, loaded: Loaded, frame: Frame) -> int:
+        """How many units (cells, points, segments) `draw(loaded, frame, ...)` draws."""
+        return sum(_units(loaded.geometries[i.mesh], i.part) for i in self.items(loaded, frame))
+
+    def _draw(
+        self,
+        loaded: Loaded,
+        frame: Frame,
+        fbo: moderngl.Framebuffer,
+        cells: tuple[int, int] | None = None,
+    ) -> None:
         import moderngl
 
         ctx = self._ctx
@@ -358,7 +389,10 @@ class Renderer:
         w, h = fbo.size
         ctx.viewport = (0, 0, w, h)
         bg = r.background
-        if bg is None:
+        first = cells is None or cells[0] <= 0
+        if not first:
+            pass  # a later piece of a frame: draw over the earlier ones
+        elif bg is None:
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         else:
             fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
@@ -393,11 +427,22 @@ class Renderer:
             self._memo = (loaded, frame, mvp_b, items, per_item)
         self.plans = [item.plan for item in items]
         whole = {i: len(g.draw_parts) == 1 for i, g in enumerate(loaded.geometries)}
+        lo, hi = cells if cells is not None else (0, None)
+        at = 0  # draw units before this item
         for item, values in zip(items, per_item, strict=True):
             geo, plan = loaded.geometries[item.mesh], item.plan
+            n = _units(geo, item.part)
+            at, start = at + n, at
+            a, b = max(lo - start, 0), n if hi is None else min(hi - start, n)
+            if cells is not None and a >= b:
+                continue  # outside this piece
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
-            key = self._frozen_key((item.mesh, item.index), plan.key, prog, values)
+            if cells is not None and a > 0:  # a later piece: the program the first one had
+                streak = self._streaks.get((item.mesh, item.index))
+                key = streak[3] if streak and streak[0] == plan.key and streak[3] else plan.key
+            else:
+                key = self._frozen_key((item.mesh, item.index), plan.key, prog, values)
             if key is not plan.key:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
@@ -409,7 +454,18 @@ class Renderer:
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
             self.timings["compile"] = self.timings.get("compile", 0.0) + t_compile
-            if geo.kind == "points":
+            if cells is not None and (a, b) != (0, n):  # part of the item: a range of it
+                per = {"points": 1, "lines": 2}.get(geo.kind, 3)
+                first_unit = item.part.start if geo.kind == "cells" else 0
+                mode = {"points": moderngl.POINTS, "lines": moderngl.LINES}.get(
+                    geo.kind, moderngl.TRIANGLES
+                )
+                if geo.kind == "points":
+                    ctx.enable(moderngl.PROGRAM_POINT_SIZE)
+                vao.render(mode, vertices=per * (b - a), first=per * (first_unit + a))
+                if geo.kind == "points":
+                    ctx.disable(moderngl.PROGRAM_POINT_SIZE)
+            elif geo.kind == "points":
                 ctx.enable(moderngl.PROGRAM_POINT_SIZE)
                 vao.render(moderngl.POINTS)
                 ctx.disable(moderngl.PROGRAM_POINT_SIZE)
@@ -421,7 +477,8 @@ class Renderer:
                 vao.render(
                     moderngl.TRIANGLES, vertices=3 * item.part.count, first=3 * item.part.start
                 )
-        if r.wireframe or r.node_normals:
+        last = cells is None or hi is None or hi >= at
+        if last and (r.wireframe or r.node_normals):
             self._overlays(loaded, mvp_b, r.wireframe, r.node_normals)
         ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before

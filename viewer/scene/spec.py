@@ -133,6 +133,9 @@ class Render:
     output: str = "auto"
     point_size: float = 3.0  # point clouds: disc diameter in framebuffer pixels
     texture_filter: str = "linear"  # "linear" (bilinear) or "nearest"; never mipmapped
+    # The window's frame budget: while the camera moves it draws the level of detail that
+    # fits (rendering/lod.py); 0 = always the full scene. Never changes a still frame.
+    frame_budget_ms: float = 33.0
 
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -268,6 +271,7 @@ _RENDER_KEYS = {
     "output",
     "point_size",
     "texture_filter",
+    "frame_budget_ms",
 }
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 MAX_SIZE = 16384
@@ -416,6 +420,10 @@ def _render(c: _Ctx, t: dict) -> Render:
     if "point_size" in t:
         kw["point_size"] = c.number(
             t["point_size"], "render.point_size", lo=0.0, lo_open=True, hi=256.0
+        )
+    if "frame_budget_ms" in t:
+        kw["frame_budget_ms"] = c.number(
+            t["frame_budget_ms"], "render.frame_budget_ms", lo=0.0, hi=60_000.0
         )
     return Render(**kw)
 

@@ -173,9 +173,16 @@ WINDOW_COMMANDS = ("screenshot", "help", "quit")
 
 
 def describe(
-    state: State, n_lights: int, frame_ms: float | None, projection: str = "perspective"
+    state: State,
+    n_lights: int,
+    frame_ms: float | None,
+    projection: str = "perspective",
+    level: str | None = None,
+    loading: bool = False,
 ) -> str:
-    """The window title: method, terms on, n, ks, lights, toggles, frame time."""
+    """The window title: method, terms on, n, ks, lights, toggles, the level of detail on
+    screen ("full", "proxy 20k": what a moving camera sees), what is still loading, and
+    the frame time."""
     t = state.terms
     terms = "".join(
         c if on else "-"
@@ -199,6 +206,10 @@ def describe(
     ):
         if on:
             parts.append(word)
+    if level:
+        parts.append(level)
+    if loading:
+        parts.append("loading full mesh")
     if frame_ms is not None:
         parts.append(f"{frame_ms:.1f} ms")
     return " | ".join(parts)

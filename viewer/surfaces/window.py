@@ -7,6 +7,14 @@ the pixels `viewer shot` writes. It draws only when something changed (glfw.wait
 every POLL_S it looks at the files' mtimes and reloads in a thread, so neither a slow load
 nor a file change blocks input. Input that arrives during a slow frame is coalesced into
 the next one. `ReloadWatch` decides when to reload (no GL, no threads: unit-tested alone).
+
+Levels of detail (render.frame_budget_ms): while the camera moves (a drag held, or scroll and
+key repeats less than SETTLE_INPUT_S apart) the window draws the finest level whose measured
+cost fits the budget (`Budget`: the full scene, the full scene without MSAA, or a proxy of
+rendering/lod.py, built in the loader thread, coarsest first); when it stops it draws the full
+scene at full quality, in pieces of cells that fit the budget with input handled between
+them, so a drag that starts during a slow full frame abandons it at once. The still frame is
+the one `viewer shot` writes.
 """
 
 from __future__ import annotations
@@ -34,9 +42,14 @@ if TYPE_CHECKING:
 
     import moderngl
 
+    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.lod import Level
+    from viewer.rendering.targets import Target
     from viewer.scene.spec import Scene
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
+SETTLE_INPUT_S = 0.2  # scroll and key repeats this far apart are one interaction
+FIRST_PIECE_UNITS = 100_000  # cells in a full frame's first piece, before its rate is known
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
 NO_DISPLAY = (
     "no display to open a window on{why}; render headless instead: viewer shot SCENE -o out.png"
@@ -169,6 +182,46 @@ class ReloadWatch:
         return True
 
 
+class Budget:
+    """Which level of detail to draw while the camera moves, from what each one cost.
+
+    Pure (no GL, no clock): the window reports each frame's milliseconds (draw, copy and
+    swap) with `measured(key, ms)`; `pick` returns the finest candidate whose cost fits
+    `budget_ms`. A candidate is a (cells, samples) pair: the full scene with and without
+    MSAA and each proxy. An unmeasured one is estimated from the nearest measured coarser
+    one as a fixed part (half its cost) plus the rest in proportion to the cells, a guess
+    the first frame drawn at that level then replaces.
+    """
+
+    def __init__(self, budget_ms: float) -> None:
+        self.budget_ms = budget_ms
+        self.cost: dict[tuple[int, int], float] = {}
+
+    def measured(self, key: tuple[int, int], ms: float) -> None:
+        old = self.cost.get(key)
+        self.cost[key] = ms if old is None else 0.5 * old + 0.5 * ms
+
+    def estimate(self, key: tuple[int, int]) -> float | None:
+        if key in self.cost:
+            return self.cost[key]
+        cells, samples = key
+        below = [(c, s, ms) for (c, s), ms in self.cost.items() if c <= cells and s <= samples]
+        if not below:
+            return None
+        c, s, ms = max(below, key=lambda x: (x[0], x[1]))
+        factor = max(samples, 1) / max(s, 1)
+        return (0.5 * ms + 0.5 * ms * cells / max(c, 1)) * factor
+
+    def pick(self, candidates: Sequence[tuple[int, int]]) -> int:
+        """Index of the finest candidate (they come finest first) that fits; the coarsest
+        when none is known to."""
+        for i, key in enumerate(candidates):
+            est = self.estimate(key)
+            if est is not None and est <= self.budget_ms:
+                return i
+        return len(candidates) - 1
+
+
 def _free_name(folder: Path) -> tuple[Path, Path]:
     for i in range(1, 100000):
         png, toml = folder / f"viewer-{i:04d}.png", folder / f"viewer-{i:04d}.toml"
@@ -181,6 +234,12 @@ def _write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
+
+
+def _prepare(loaded: Loaded) -> None:
+    """Node normals in the loader thread, off the event loop (G and P need them)."""
+    for g in loaded.geometries:
+        g.node_normals()
 
 
 class Window:
@@ -225,8 +284,22 @@ class Window:
         self.dirty, self.shot_pending, self.frame_ms = True, False, None
         self.drag: tuple[str, float, float] | None = None
         self._job: threading.Thread | None = None
-        self._result: tuple | None = None
+        self._results: list[tuple] = []  # what loader threads posted, oldest first
         self._lock = threading.Lock()
+        # Levels of detail: the proxies of the mesh on screen (coarsest first), a preview
+        # (the coarse proxy, before the full mesh is ready), what each level cost, the level
+        # on screen, and whether the screen still owes the full frame.
+        self.proxies: list = []
+        self.preview = None
+        self.budget = Budget(scene.render.frame_budget_ms)
+        self.level = ""  # the label of the level on screen ("full", "proxy 20k")
+        self.owed_full = False
+        self.last_input = -1e9  # the last scroll or key repeat (time.monotonic)
+        self._gen = 0  # loads started; a result names the load it came from
+        self._shown_gen = 0  # the load whose mesh is on screen
+        self._views: dict = {}  # the overhead fix: one Loaded per (mesh, toggles)
+        self._frame: tuple | None = None  # (state, view, Frame): one Frame per view
+        self._proxy_target = None  # the proxies' single-sample target (when MSAA is on)
         toml = self._toml()
         first = before if before is not None and len(before) == len(toml) else _stamp(toml)
         self.reload = ReloadWatch(self._watched(scene), time.monotonic())
@@ -267,12 +340,20 @@ class Window:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
         uploading, happens on the next draw. The loader stamps each file before it reads
         it; the watch compares later stamps with those (`ReloadWatch`)."""
+        from viewer.rendering import lod
         from viewer.rendering.frame import load_scene_geometry
 
         cache = self.renderer.geometry_cache
         old = list(self.reload.paths)
         toml = self._toml()
         self.reload.started()
+        self._gen += 1
+        gen, first = self._gen, self.loaded is None
+
+        def post(result: tuple) -> None:
+            with self._lock:
+                self._results.append((gen, *result))
+            self.glfw.post_empty_event()
 
         def job() -> None:
             before_old = _stamp(old)
@@ -284,25 +365,66 @@ class Window:
                 if paths != old:  # other meshes now: stamp them before reading them
                     before = t_before + _stamp(paths[len(toml) :])
                 loaded = load_scene_geometry(s, cache)
-                for g in loaded.geometries:
-                    g.node_normals()  # here, off the event loop (G and P need them)
+                levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
+                coarse = next(levels, None)  # the first picture of a large file
+                if coarse is not None:
+                    _prepare(coarse.loaded)
+                    if first:
+                        post(("preview", s, coarse))
+                _prepare(loaded)  # node normals here, off the event loop (G and P need them)
                 result = (s, loaded, None, paths, before)
             except Exception as e:  # ViewerError, or a file a loader chokes on
-                result = (None, None, e, old, before)
-            with self._lock:
-                self._result = result
-            self.glfw.post_empty_event()
+                post(("full", None, None, e, old, before))
+                return
+            post(("full", *result))
+            if coarse is not None:
+                post(("level", coarse))
+            for level in levels:  # the finer proxies, each as soon as it is built
+                _prepare(level.loaded)
+                post(("level", level))
 
         self._job = threading.Thread(target=job, daemon=True, name="viewer-load")
         self._job.start()
 
     def _take_result(self) -> None:
         with self._lock:
-            result, self._result = self._result, None
-        if result is None:
-            return
+            results, self._results = self._results, []
+        for gen, kind, *result in results:
+            if kind == "full":
+                self._take_full(gen, *result)
+            elif kind == "level" and gen == self._shown_gen:
+                self.proxies.append(result[0])
+                self.dirty = self.dirty or self.level != "full"
+            elif kind == "preview" and self.loaded is None:
+                self._take_preview(*result)
+
+    def _take_preview(self, scene: Scene, level: Level) -> None:
+        """The coarse proxy of the first load: a picture before the full mesh is ready."""
+        self.scene, self.preview = scene, level
+        self._make_controller(scene, level.loaded)
+        self.dirty = True
+
+    def _make_controller(self, scene: Scene, loaded: Loaded) -> None:
+        from viewer.surfaces.controller import Controller
+
+        fw, fh = self.glfw.get_framebuffer_size(self.win)
+        self.controller = Controller(
+            scene.camera,
+            loaded.centre,
+            loaded.radius,
+            fw / fh if fw and fh else scene.render.width / scene.render.height,
+        )
+
+    def _take_full(
+        self,
+        gen: int,
+        scene: Scene | None,
+        loaded: Loaded | None,
+        err: Exception | None,
+        paths: list[Path],
+        before: tuple,
+    ) -> None:
         self._job = None
-        scene, loaded, err, paths, before = result
         again = self.reload.finished(paths, before, time.monotonic())
         if err is not None:
             if self.loaded is None:
@@ -317,16 +439,14 @@ class Window:
             first = self.loaded is None
             self.scene, self.loaded = scene, loaded
             self.renderer.forget_unused(loaded)
-            fw, fh = self.glfw.get_framebuffer_size(self.win)
-            if first:
-                from viewer.surfaces.controller import Controller
-
-                self.controller = Controller(
-                    scene.camera,
-                    loaded.centre,
-                    loaded.radius,
-                    fw / fh if fw and fh else scene.render.width / scene.render.height,
-                )
+            self.proxies, self._shown_gen, self._views = [], gen, {}
+            self.budget = Budget(scene.render.frame_budget_ms)
+            if first and self.controller is None:
+                self._make_controller(scene, loaded)
+            elif first and self.controller.view is self.controller.home:
+                self._make_controller(scene, loaded)  # the framing itself: shot's pixels
+            elif first:  # the preview's controller has moved: keep its view
+                self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
             else:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
@@ -359,12 +479,18 @@ class Window:
         g = self.glfw
         if action not in (g.PRESS, g.REPEAT):
             return
+        if action == g.REPEAT:
+            self.last_input = time.monotonic()  # a held key: one interaction
         name = {g.KEY_TAB: "Tab", g.KEY_ESCAPE: "Esc", g.KEY_F12: "F12"}.get(key)
         if name:
             self.command(bindings.lookup(name))
 
     def _on_char(self, _w: object, codepoint: int) -> None:
         self.command(bindings.lookup(chr(codepoint)))
+
+    def interacting(self) -> bool:
+        """A drag held, or scroll and key repeats still coming: draw what fits the budget."""
+        return self.drag is not None or time.monotonic() - self.last_input < SETTLE_INPUT_S
 
     def _on_button(self, _w: object, button: int, action: int, mods: int) -> None:
         g = self.glfw
@@ -394,6 +520,7 @@ class Window:
     def _on_scroll(self, _w: object, _dx: float, dy: float) -> None:
         if self.controller is not None:
             self.controller.zoom(dy)
+            self.last_input = time.monotonic()
             self.dirty = True
 
     def _on_resize(self, _w: object, fw: int, fh: int) -> None:
@@ -416,6 +543,7 @@ class Window:
             self.shot_pending = True
         elif name == "help":
             print(bindings.help_text(), flush=True)
+            print(f"state: {self.title().split(' | ', 1)[-1]}", flush=True)
             return
         elif name == "quit":
             self.glfw.set_window_should_close(self.win, True)
@@ -428,37 +556,154 @@ class Window:
 
     # ------------------------------------------------------------------ drawing
 
+    def _view_loaded(self, loaded: Loaded) -> Loaded:
+        """`loaded` with the overlay and culling toggles, one object per (mesh, toggles):
+        the renderer reuses a frame's set-up only for the very same objects."""
+        key = (id(loaded), self.state.wireframe, self.state.node_normals, self.state.cull_back)
+        out = self._views.get(key)
+        if out is None or out[0] is not loaded:
+            scene = st.render_scene(self.state, self.scene)
+            out = self._views[key] = (loaded, dataclasses.replace(loaded, scene=scene))
+        return out[1]
+
+    def _current_frame(self) -> Frame:
+        """The renderer's Frame for the state and view, made again only when they change."""
+        view = self.controller.view
+        f = self._frame
+        if f is None or f[0] is not self.state or f[1] is not view:
+            f = self._frame = (self.state, view, st.frame(self.state, self.scene, view))
+        return f[2]
+
+    def _candidates(self) -> list[tuple]:
+        """(level, samples) finest first: the full scene with and without MSAA, the
+        proxies without."""
+        from viewer.rendering import lod
+
+        if self.loaded is None:
+            return [(self.preview, 0)] if self.preview is not None else []
+        full = lod.full_level(self.loaded)
+        out = [(full, self.samples)]
+        if self.samples:
+            out.append((full, 0))
+        if self.budget.budget_ms > 0:
+            out += [(p, 0) for p in reversed(self.proxies)]
+        return out
+
+    def _proxy_fbo(self, fw: int, fh: int, samples: int) -> Target:
+        if samples == self.samples:
+            return self.renderer.target(fw, fh, self.samples)
+        t = self._proxy_target
+        if t is None or t.size != (fw, fh):
+            from viewer.rendering.targets import Target
+
+            if t is not None:
+                t.release()
+            t = self._proxy_target = Target(self.renderer.ctx, fw, fh, 0)
+        return t
+
     def draw(self) -> None:
+        """One frame: while interacting the level that fits the budget; else the full scene
+        at full quality (in pieces), which is what `viewer shot` writes."""
         g = self.glfw
         fw, fh = g.get_framebuffer_size(self.win)
         if not fw or not fh:
             return  # minimised
         self.dirty = False
         t0 = time.perf_counter()
-        target = self.renderer.target(fw, fh, self.samples)
-        frame = None
-        if self.loaded is None or self.controller is None:
+        if self.controller is None:
+            target = self.renderer.target(fw, fh, self.samples)
             bg = self.scene.render.background or (0.0, 0.0, 0.0)
             target.fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
-        else:
-            self.controller.resize(fw / fh)
-            frame = st.frame(self.state, self.scene, self.controller.view)
-            loaded = dataclasses.replace(self.loaded, scene=st.render_scene(self.state, self.scene))
-            self.renderer.draw(loaded, frame, target.fbo)
+            self._show(target, fw, fh, t0, None)
+            return
+        self.controller.resize(fw / fh)
+        cands = self._candidates()
+        moving = self.interacting()
+        i = self.budget.pick([(lv.cells, smp) for lv, smp in cands]) if moving else 0
+        level, samples = cands[i]
+        if level.full and samples == self.samples:
+            self._draw_full(level, fw, fh, t0)
+            return
+        target = self._proxy_fbo(fw, fh, samples)
+        frame = self._current_frame()
+        self.renderer.draw(self._view_loaded(level.loaded), frame, target.fbo)
+        self.level = f"{level.label} no MSAA" if level.full else level.label
+        self.owed_full = self.loaded is not None  # the preview: the full mesh is on its way
+        self._show(target, fw, fh, t0, (level.cells, samples))
+
+    def _draw_full(self, level: Level, fw: int, fh: int, t0: float) -> None:
+        """The full frame in pieces that fit the budget, input handled between them; new
+        input (a drag, a key) abandons it: the next frame starts from the new state."""
+        target = self.renderer.target(fw, fh, self.samples)
+        frame = self._current_frame()
+        loaded = self._view_loaded(level.loaded)
+        total = self.renderer.draw_units(loaded, frame)
+        budget = self.budget.budget_ms
+        rate = self.budget.cost.get(("full-rate", self.samples))  # ms per unit
+        lo = 0
+        while True:
+            if budget <= 0:
+                hi = total
+            elif rate is None:
+                hi = min(total, lo + FIRST_PIECE_UNITS)
+            else:
+                hi = min(total, lo + max(1000, int(0.8 * budget / max(rate, 1e-9))))
+            t1 = time.perf_counter()
+            self.renderer.draw(
+                loaded, frame, target.fbo, cells=(lo, hi) if lo or hi < total else None
+            )
+            piece_ms = (time.perf_counter() - t1) * 1000.0
+            if hi > lo:
+                r = piece_ms / (hi - lo)
+                rate = r if rate is None else 0.5 * rate + 0.5 * r
+                self.budget.cost[("full-rate", self.samples)] = rate
+            lo = hi
+            if lo >= total:
+                break
+            self.glfw.poll_events()  # input between the pieces
+            if self.dirty or self.glfw.window_should_close(self.win):
+                self.owed_full = True  # abandoned: the new state is drawn next
+                return
+            if (fw, fh) != tuple(self.glfw.get_framebuffer_size(self.win)):
+                self.dirty = True
+                return
+        self.level, self.owed_full = "full", False
+        self._show(target, fw, fh, t0, (level.cells, self.samples), frame)
+
+    def _show(
+        self,
+        target: Target,
+        fw: int,
+        fh: int,
+        t0: float,
+        key: tuple[int, int] | None,
+        frame: Frame | None = None,
+    ) -> None:
+        """Copy the frame onto the window, swap, and say what it cost."""
+        g = self.glfw
         self.surface.present(target.resolve(), fw, fh)
         self.frame_ms = (time.perf_counter() - t0) * 1000.0  # draw and copy, not vsync
         if self.shot_pending and frame is not None:
             self.shot_pending = False
             self._screenshot(fw, fh)
         g.swap_buffers(self.win)
+        if key is not None:
+            self.budget.measured(key, (time.perf_counter() - t0) * 1000.0)
         target.fbo.use()  # hand moderngl back a binding it knows about
         g.set_window_title(self.win, self.title())
 
     def title(self) -> str:
         name = Path(self.args.input).name if self.args.input else "default scene"
-        if self.loaded is None:
+        if self.controller is None:
             return f"viewer: {name} (loading)"
-        d = st.describe(self.state, self.n_lights, self.frame_ms, self.controller.view.projection)
+        d = st.describe(
+            self.state,
+            self.n_lights,
+            self.frame_ms,
+            self.controller.view.projection,
+            level=self.level or None,
+            loading=self.loaded is None,
+        )
         return f"viewer: {name} | {d}"
 
     def _screenshot(self, fw: int, fh: int) -> None:
@@ -479,9 +724,12 @@ class Window:
         g = self.glfw
         while not g.window_should_close(self.win):
             self._take_result()
-            if self.dirty:
+            if self.dirty or (self.owed_full and not self.interacting()):
                 self.draw()
-            g.wait_events_timeout(max(1e-3, min(POLL_S, self._next_poll - time.monotonic())))
+            wait = min(POLL_S, self._next_poll - time.monotonic())
+            if self.owed_full and self.drag is None:  # the settle time of scroll and keys
+                wait = min(wait, self.last_input + SETTLE_INPUT_S - time.monotonic())
+            g.wait_events_timeout(max(1e-3, wait))
             self._poll_files()
 
 

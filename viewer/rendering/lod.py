@@ -1,0 +1,226 @@
+"""Levels of detail: proxies of a loaded scene, drawn while the camera moves (ParaView's
+interactive render, VTK's LOD actors); the full scene is drawn when it stops.
+
+A proxy is built once per mesh by vertex clustering (Rossignac and Borrel; Lindstrom's
+out-of-core simplification without the quadrics): the nodes are binned into a grid of cubic
+voxels, each voxel's nodes become one node at their mean position, and cells whose corners
+fall in three different voxels are kept (once per part). It is numpy only, linear in the
+cells and needs no connectivity, so it takes a 1.3M-cell mesh to 20k cells in about 0.2 s;
+benchmarks/window_lod.py measures it against quadric decimation (fast-simplification).
+
+What a proxy keeps of the look:
+- every part's material and texture: cells are clustered per part and keep their part's
+  `Part` (material, colouredness); texture coordinates are averaged per (part, voxel, UV
+  cell), so a UV seam (the same position, far-apart UVs) stays two nodes;
+- node colours, averaged per output node;
+- silhouettes: a voxel's node is the mean of surface nodes, within a fraction of a voxel of
+  the surface, and the voxel is sized from the screen-size budget of the level;
+- sharp edges: the proxy's normals follow the mesh's own normals mode (`MeshSpec.normals`):
+  "auto" splits the proxy at its creases by the same rule (geometry/creases.py), the file's
+  normals are averaged per output node, "node" gives smooth node normals;
+- point clouds get a subsample (a fixed stride), lines are drawn in full.
+
+Levels come coarsest first (`LEVEL_CELLS`) so that the first picture of a large file can be
+the coarse proxy; a level is built only for meshes at least twice its size (smaller ones are
+drawn in full at that level: their `Geometry` object is shared, and so are its GPU buffers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from viewer.geometry.mesh import Geometry, Part
+from viewer.rendering.frame import Loaded
+from viewer.scene.spec import MeshSpec
+
+# Cells (points for a cloud) of each proxy level, coarsest first.
+LEVEL_CELLS = (20_000, 80_000, 320_000)
+MIN_RATIO = 2  # a mesh gets a level only if it has this many times the level's cells
+TRIAL_RES = 32  # the grid the voxel size is estimated on
+
+
+@dataclass(frozen=True)
+class Level:
+    """One level of detail: the scene drawn with proxies (or in full: `full`)."""
+
+    loaded: Loaded
+    cells: int  # what it draws: cells, points and segments of every mesh
+    full: bool
+    build_s: float = 0.0  # what building its proxies took
+
+    @property
+    def label(self) -> str:
+        return "full" if self.full else f"proxy {_count(self.cells)}"
+
+
+def _count(n: int) -> str:
+    if n >= 1_000_000:
+        return f"{n / 1e6:.1f}M"
+    return f"{n / 1e3:.0f}k" if n >= 1000 else str(n)
+
+
+def units(geo: Geometry) -> int:
+    """What a geometry draws: cells, points or segments (the renderer's draw units)."""
+    if geo.kind == "points":
+        return len(geo.nodes)
+    if geo.kind == "lines":
+        return 0 if geo.segments is None else len(geo.segments)
+    return len(geo.cells)
+
+
+def full_level(loaded: Loaded) -> Level:
+    return Level(loaded, sum(units(g) for g in loaded.geometries), True)
+
+
+def levels(loaded: Loaded, targets: tuple[int, ...] = LEVEL_CELLS) -> Iterator[Level]:
+    """The proxy levels of `loaded`, coarsest first; a level that would decimate nothing
+    (every mesh below MIN_RATIO times its size) and the ones after it are left out."""
+    for target in targets:
+        t0 = time.perf_counter()
+        geos, changed = [], False
+        for spec, geo in zip(loaded.scene.meshes, loaded.geometries, strict=True):
+            p = proxy(geo, target, spec) if units(geo) >= MIN_RATIO * target else geo
+            changed |= p is not geo
+            geos.append(p)
+        if not changed:
+            return
+        lv = dataclasses.replace(loaded, geometries=geos)
+        yield Level(lv, sum(units(g) for g in geos), False, time.perf_counter() - t0)
+
+
+def proxy(geo: Geometry, target: int, spec: MeshSpec | None = None) -> Geometry:
+    """A geometry of about `target` cells (points) that looks like `geo` from afar."""
+    if geo.kind == "points":
+        return _subsample(geo, target)
+    if geo.kind != "cells":
+        return geo
+    return cluster(geo, voxel_size(geo.nodes, target), spec)
+
+
+def _subsample(geo: Geometry, target: int) -> Geometry:
+    step = max(1, -(-len(geo.nodes) // target))
+    take = slice(None, None, step)
+    normals = None if geo.file_normals is None else geo.file_normals[take]
+    out = Geometry(
+        nodes=geo.nodes[take],
+        cells=np.zeros((0, 3), np.uint32),
+        node_colors=None if geo.node_colors is None else geo.node_colors[take],
+        file_normals=normals,
+        name=geo.name,
+        kind="points",
+    )
+    if normals is not None:
+        out._node_normals = normals
+    return out
+
+
+def _voxels(nodes: np.ndarray, lo: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(voxel id of each node, 0..V-1), (V, 3) integer voxel coordinates."""
+    ijk = np.floor((nodes - lo) / h).astype(np.int64)
+    dims = ijk.max(axis=0) + 1
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    uniq, inv = np.unique(key, return_inverse=True)
+    return inv.reshape(-1), uniq
+
+
+def voxel_size(nodes: np.ndarray, target_cells: int) -> float:
+    """The voxel edge that clusters a surface to about `target_cells` cells: a surface
+    crosses a number of voxels that goes as the square of the grid's resolution, and a
+    clustered surface has about two cells per voxel it crosses."""
+    lo, hi = nodes.min(axis=0), nodes.max(axis=0)
+    extent = float((hi - lo).max()) or 1.0
+    h0 = extent / TRIAL_RES
+    sample = nodes[:: max(1, len(nodes) // 200_000)]  # every trial voxel is hit anyway
+    occupied = len(_voxels(sample, lo, h0)[1])
+    return h0 * math.sqrt(2.0 * occupied / max(target_cells, 1))
+
+
+def _mean(ids: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
+    count = np.bincount(ids, minlength=n).astype(np.float64)
+    cols = [np.bincount(ids, values[:, k], minlength=n) for k in range(values.shape[1])]
+    return np.stack(cols, axis=1) / np.maximum(count, 1.0)[:, None]
+
+
+def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
+    """Vertex clustering of `geo` on voxels of edge `h` (see the module's doc)."""
+    nodes = geo.nodes
+    lo = nodes.min(axis=0)
+    vox, _ = _voxels(nodes, lo, h)
+    n_vox = int(vox.max()) + 1
+    position = _mean(vox, n_vox, nodes)  # one position per voxel: parts stay joined
+    # Node keys: the voxel, and where the mesh has texture coordinates, a UV cell of about
+    # the same share of the UV range (a seam's two sides are far apart in UV).
+    node_key = vox
+    if geo.uv is not None:
+        uv = geo.uv.astype(np.float64)
+        u_lo = uv.min(axis=0)
+        u_ext = float((uv.max(axis=0) - u_lo).max()) or 1.0
+        h_uv = u_ext * h / max(float((nodes.max(axis=0) - lo).max()), 1e-300)
+        cell = np.floor((uv - u_lo) / (h_uv * 2.0)).astype(np.int64)
+        cell -= cell.min(axis=0)
+        w = cell.max(axis=0) + 1
+        node_key = (vox * w[0] + cell[:, 0]) * w[1] + cell[:, 1]
+    if node_key is vox:
+        key_ids, n_keys = vox, n_vox
+    else:
+        _, key_ids = np.unique(node_key, return_inverse=True)
+        key_ids = key_ids.reshape(-1)
+        n_keys = int(key_ids.max()) + 1
+    voxel_of = np.zeros(n_keys, np.int64)
+    voxel_of[key_ids] = vox
+    out_parts, corners, start = [], [], 0
+    for i, part in enumerate(geo.draw_parts):
+        c = geo.cells[part.start : part.start + part.count]
+        v = vox[c]
+        keep = (v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])
+        c, v = c[keep], v[keep]
+        # one cell per set of three voxels (either winding), the first in cell order
+        s = np.sort(v, axis=1)
+        if n_vox < 2**21:
+            _, first = np.unique((s[:, 0] * n_vox + s[:, 1]) * n_vox + s[:, 2], return_index=True)
+        else:
+            _, first = np.unique(s, axis=0, return_index=True)
+        c = c[np.sort(first)]
+        # output nodes: one per (part, node key): each part keeps its colours and UVs
+        corners.append(key_ids[c].reshape(-1) + i * n_keys)
+        out_parts.append(Part(start, len(c), part.material, part.colored))
+        start += len(c)
+    uniq, inv = np.unique(np.concatenate(corners), return_inverse=True)
+    cells = inv.reshape(-1, 3).astype(np.uint32)
+    src = uniq % n_keys  # the node key of each output node
+    out_vox = voxel_of[src]
+    out_nodes = position[out_vox]
+
+    def averaged(values: np.ndarray | None) -> np.ndarray | None:
+        if values is None:
+            return None
+        return _mean(key_ids, n_keys, np.asarray(values, np.float64))[src]
+
+    colors = averaged(geo.node_colors)
+    uv_out = averaged(geo.uv)
+    file_normals = averaged(geo.file_normals)
+    if file_normals is not None:
+        ln = np.linalg.norm(file_normals, axis=1)
+        file_normals = file_normals / np.where(ln > 0, ln, 1.0)[:, None]
+    out = Geometry(
+        nodes=out_nodes,
+        cells=cells,
+        node_colors=None if colors is None else colors.astype(np.float32),
+        file_normals=file_normals,
+        groups=np.unique(out_vox, return_inverse=True)[1].reshape(-1),  # one per voxel
+        name=geo.name,
+        uv=None if uv_out is None else uv_out.astype(np.float32),
+        parts=tuple(out_parts) if geo.parts else (),
+    )
+    mode = spec.normals if spec is not None else "node"
+    if file_normals is not None and mode in ("file", "auto"):
+        out._node_normals = file_normals
+    elif mode == "auto":
+        out._crease = spec.crease_angle
+    return out
