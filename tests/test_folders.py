@@ -120,3 +120,15 @@ def test_many_item_flags_with_two_files_are_refused(pair_folders):
     assert r.returncode == 2 and "--workers: only with two folders" in r.stderr
     r = viewer("compare", str(a / "same.png"), str(b / "same.png"), "--html", "r.html")
     assert r.returncode == 2 and "--html: only with two folders" in r.stderr
+
+
+def test_folder_compare_imports_neither_moderngl_nor_trimesh(pair_folders):
+    a, b = pair_folders
+    code = (
+        "import sys; from viewer.cli import main; "
+        f"rc = main(['compare', {str(a)!r}, {str(b)!r}, '--json']); "
+        "bad = [m for m in ('moderngl', 'trimesh', 'glfw') if m in sys.modules]; "
+        "sys.exit(10 + len(bad) if bad else rc)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 1, r.stderr  # differences found, and no GL module imported

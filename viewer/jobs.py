@@ -194,13 +194,16 @@ def _pool_run(
     todo = chunks(items, workers)
     for _round in (1, 2):
         broken: list = []
-        with _pool(min(workers, len(todo))) as pool:
+        pool = _pool(min(workers, len(todo)))
+        try:
             futures = {pool.submit(run_task, Task(func, options, c)): c for c in todo}
             for f in _completed(futures):
                 try:
                     arrived(f.result(), futures[f])
                 except BrokenProcessPool:
                     broken.extend(futures[f])
+        finally:
+            _stop(pool)
         todo = [(item,) for item in broken]
         if not todo:
             return
@@ -212,12 +215,18 @@ def _pool_run(
                 outs = pool.submit(run_task, Task(func, options, chunk)).result()
             except BrokenProcessPool:
                 outs = [_died(chunk[0])]
-                pool.shutdown()
+                _stop(pool)
                 pool = None
             arrived(outs, chunk)
     finally:
         if pool is not None:
-            pool.shutdown()
+            _stop(pool)
+
+
+def _stop(pool: Any) -> None:
+    """Shut a pool down without running what is still queued (Ctrl-C stops at once; after
+    the last result nothing is queued anyway)."""
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _pool(workers: int) -> Any:

@@ -1,0 +1,238 @@
+"""Throughput of many meshes at once (issue #16's targets): a benchmark, not a timed test.
+
+usage: python benchmarks/batch.py [--items 1000] [--per-file 20] [--size 400x300]
+                                  [--repeats 2] [--no-dask] [--keep DIR]
+
+- N meshes of 1,280 cells (icospheres, each scaled a little: N distinct files), rendered at
+  400x300 with PNGs written, by
+  - a Python loop over one kept `Renderer` (read, render, write): the yardstick;
+  - `viewer shot DIR -o OUT` with one worker (target: cost per item <= 1.5x the loop's),
+    with `--workers 2` (>= 1.7x one worker's throughput, and >= 10x that of `viewer shot`
+    run once per file, measured on `--per-file` files and scaled),
+    and with `--dask` on a running LocalCluster of 2 worker processes (>= 0.9x the pool);
+    `--dask local` (the command starts its own cluster) is shown beside it;
+- a folder compare of the N renders against N others, half benign (a sub-pixel change of
+  the field of view) and half regressions (Gouraud instead of Phong), 2 workers (< 30 s).
+
+Each timing is the best of `--repeats` runs (the machine may be shared). Commands run as
+subprocesses, as a user runs them; their wall time includes the interpreter's start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+LOOP = """
+import sys, time
+from pathlib import Path
+from viewer.rendering.renderer import Renderer
+from viewer.surfaces.offscreen import write_png
+files, out = sorted(Path(sys.argv[1]).rglob("*.ply")), Path(sys.argv[2])
+w, h = int(sys.argv[3]), int(sys.argv[4])
+out.mkdir(parents=True, exist_ok=True)
+t0 = time.perf_counter()
+r = Renderer()
+for f in files:
+    write_png(out / (f.stem + ".png"), r.render(str(f), size=(w, h)), compress_level=1)
+print(time.perf_counter() - t0)
+"""
+
+
+def viewer(*args: str) -> tuple[float, subprocess.CompletedProcess]:
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", *args], capture_output=True, text=True, check=False
+    )
+    return time.perf_counter() - t0, r
+
+
+def check(r: subprocess.CompletedProcess, ok: tuple[int, ...] = (0,)) -> None:
+    if r.returncode not in ok:
+        raise SystemExit(f"failed ({r.returncode}): {r.args}\n{r.stderr[-2000:]}")
+
+
+def meshes(folder: Path, n: int) -> None:
+    """n distinct icospheres of 1,280 cells, half under a/ and half under b/."""
+    from viewer.checking.exact import icosphere
+    from viewer.checking.reference import write_ply
+
+    nodes, cells = icosphere(3)
+    assert len(cells) == 1280
+    for i in range(n):
+        sub = folder / ("a" if i < n // 2 else "b")
+        sub.mkdir(parents=True, exist_ok=True)
+        write_ply(sub / f"m{i:04d}.ply", nodes * (1.0 + 1e-4 * i), cells, single=True)
+
+
+def best(runs: int, measure) -> float:
+    return min(measure() for _ in range(runs))
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--items", type=int, default=1000)
+    p.add_argument("--per-file", type=int, default=20, help="files for `viewer shot` per file")
+    p.add_argument("--size", default="400x300")
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--no-dask", action="store_true")
+    p.add_argument("--keep", type=Path, help="work in this folder and keep it")
+    a = p.parse_args()
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)  # timings with compiled bytecode
+    w, h = map(int, a.size.split("x"))
+    n = a.items
+    root = a.keep or Path(tempfile.mkdtemp(prefix="viewer-batch-bench-"))
+    root.mkdir(parents=True, exist_ok=True)
+    src = root / "meshes"
+    if not src.is_dir():
+        meshes(src, n)
+    size = ["--size", a.size]
+    rows: list[tuple[str, str, str, str]] = []
+
+    def fresh(name: str) -> Path:
+        d = root / name
+        shutil.rmtree(d, ignore_errors=True)
+        return d
+
+    def shot(name: str, *extra: str) -> float:
+        t, r = viewer("shot", str(src), "-o", str(fresh(name)), *size, "--json", *extra)
+        check(r)
+        assert json.loads(r.stdout)["counts"]["ok"] == n, r.stdout[:400]
+        return t
+
+    def loop() -> float:
+        r = subprocess.run(
+            [sys.executable, "-c", LOOP, str(src), str(fresh("loop")), str(w), str(h)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        check(r)
+        return float(r.stdout.strip())
+
+    print(f"{n} meshes of 1280 cells at {a.size} in {root}", file=sys.stderr)
+    t_loop = best(a.repeats, loop)
+    t_one = best(a.repeats, lambda: shot("one"))
+    t_two = best(a.repeats, lambda: shot("two", "--workers", "2"))
+    files = sorted(src.rglob("*.ply"))[: a.per_file]
+
+    def per_file() -> float:
+        out = fresh("per-file")
+        out.mkdir()
+        t0 = time.perf_counter()
+        for f in files:
+            check(viewer("shot", str(f), "-o", str(out / (f.stem + ".png")), *size)[1])
+        return (time.perf_counter() - t0) / len(files) * n
+
+    t_each = best(a.repeats, per_file)
+    per = 1000.0 / n
+    rows += [
+        ("Python loop, one kept Renderer", f"{t_loop:.1f} s", f"{t_loop * per:.1f} ms/item", ""),
+        (
+            "viewer shot DIR, 1 worker",
+            f"{t_one:.1f} s",
+            f"{t_one * per:.1f} ms/item = {t_one / t_loop:.2f}x the loop",
+            _target(t_one / t_loop <= 1.5, "<= 1.5x"),
+        ),
+        (
+            "viewer shot DIR --workers 2",
+            f"{t_two:.1f} s",
+            f"{t_one / t_two:.2f}x 1 worker's throughput",
+            _target(t_one / t_two >= 1.7, ">= 1.7x"),
+        ),
+        (
+            f"viewer shot per file ({len(files)} run, scaled to {n})",
+            f"{t_each:.1f} s",
+            f"2 workers: {t_each / t_two:.1f}x its throughput",
+            _target(t_each / t_two >= 10, ">= 10x"),
+        ),
+    ]
+    if not a.no_dask:
+        from distributed import LocalCluster
+
+        with LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
+            address = cluster.scheduler_address
+            t_dask = best(a.repeats, lambda: shot("dask", "--dask", address))
+        t_local = best(a.repeats, lambda: shot("dask-local", "--dask", "local", "--workers", "2"))
+        rows += [
+            (
+                "viewer shot DIR --dask (LocalCluster, 2 workers)",
+                f"{t_dask:.1f} s",
+                f"{t_two / t_dask:.2f}x the pool's throughput",
+                _target(t_two / t_dask >= 0.9, ">= 0.9x"),
+            ),
+            (
+                "viewer shot DIR --dask local (its start included)",
+                f"{t_local:.1f} s",
+                f"{t_two / t_local:.2f}x the pool's throughput",
+                "",
+            ),
+        ]
+    # The folder compare: the 1-worker renders against benign (a/) and regressed (b/) ones.
+    actual = fresh("actual")
+    for sub, extra in (("a", ["--fov", "30.02"]), ("b", ["--shading", "gouraud"])):
+        t, r = viewer("shot", str(src / sub), "-o", str(actual / sub), *size, "--workers", "2",
+                      *extra)  # fmt: skip
+        check(r)
+    expected = root / "one"
+
+    def folder_compare() -> tuple[float, dict]:
+        t, r = viewer("compare", str(expected), str(actual), "--workers", "2", "--json")
+        check(r, (0, 1))
+        return t, json.loads(r.stdout)
+
+    runs = [folder_compare() for _ in range(a.repeats)]
+    t_cmp, doc = min(runs, key=lambda x: x[0])
+    status = {
+        sub: {
+            s: sum(1 for i in doc["items"] if i["path"].startswith(sub + "/") and i["status"] == s)
+            for s in ("ok", "differ")
+        }  # fmt: skip
+        for sub in ("a", "b")
+    }
+    verdicts = (
+        f"benign: {status['a']['ok']} same, {status['a']['differ']} differ; "
+        f"regressions: {status['b']['differ']} differ, {status['b']['ok']} same"
+    )
+    rows.append(
+        (
+            f"viewer compare, {n} pairs, 2 workers",
+            f"{t_cmp:.1f} s",
+            verdicts,
+            _target(t_cmp < 30 * n / 1000, "< 30 s per 1000"),
+        )  # fmt: skip
+    )
+    _table(rows)
+    if not a.keep:
+        shutil.rmtree(root, ignore_errors=True)
+    return 1 if any(r[3].startswith("MISSED") for r in rows) else 0
+
+
+def _target(met: bool, what: str) -> str:
+    return f"met ({what})" if met else f"MISSED ({what})"
+
+
+def _table(rows: list[tuple[str, str, str, str]]) -> None:
+    head = ("measure", "wall", "result", "target")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(4)]
+    line = "| " + " | ".join("-" * x for x in widths) + " |"
+    for k, r in enumerate([head, *rows]):
+        print("| " + " | ".join(c.ljust(x) for c, x in zip(r, widths, strict=True)) + " |")
+        if k == 0:
+            print(line)
+    print(f"(numpy {np.__version__}, {os.cpu_count()} CPUs)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
