@@ -323,6 +323,7 @@ def test_manifest_reference_folder_and_resume(tmp_path):
         (["{d}/a.ply", "-o", "{t}/a.png", "--workers", "2"], "--workers: only with many"),
         (["{d}", "-o", "{t}/o", "--reference", "{t}/r.png"], "--reference"),
         (["{t}/empty", "-o", "{t}/o"], "no mesh or scene files in"),
+        (["-o", "{t}/o/"], "an output folder needs inputs"),
     ],
 )
 def test_bad_invocations_exit_2_in_one_line(tmp_path, args, fragment):

@@ -249,7 +249,12 @@ def run(args: argparse.Namespace) -> int:
             raise ViewerError(f"{flag} {describe(d)}: with many inputs, names a folder")
     if args.dask and args.workers is not None and args.dask != "local":
         raise ViewerError("--workers: with --dask ADDRESS the cluster has its own workers")
-    items = expand(args.input or [], out_dir)
+    if not args.input:
+        raise ViewerError(
+            f"{describe(out_dir)}: an output folder needs inputs to render into it (one shot "
+            "without inputs writes -o OUT.png)"
+        )
+    items = expand(args.input, out_dir)
     items = [_with_checks(it, out_dir, ref_dir, diff_dir) for it in items]
     todo, skipped = [], []
     for it in items:
