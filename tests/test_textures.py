@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from datapaths import MESHES
 from PIL import Image
-from test_materials import encode, glb_texture, gltf_instances
+from test_materials import encode, glb_json, glb_texture, gltf_instances
+from test_materials import write_glb as write_glb_json
 
 from viewer.geometry import materials as file_materials
 from viewer.geometry.mesh import load_geometry
@@ -193,7 +194,8 @@ def write_ply(folder: Path, tex: np.ndarray) -> Path:
         "property list uchar int vertex_indices",
         "end_header",
     ]
-    body = [f"{x:.9g} {y:.9g} {z:.9g} {u:.9g} {v:.9g}" for (x, y, z), (u, v) in zip(nodes, uv)]
+    rows = np.hstack([nodes, uv])
+    body = [" ".join(f"{c:.9g}" for c in row) for row in rows]
     body += [f"3 {a} {b} {c}" for a, b, c in cells]
     path = folder / "grid.ply"
     path.write_text("\n".join(head + body) + "\n")
@@ -221,15 +223,23 @@ def write_glb(path: Path, tex: np.ndarray, alpha_mode: str = "OPAQUE") -> Path:
 
 
 def render(renderer, path, shading, filt, output="linear", material=AMBIENT_ONLY, lights=(),
-           background=(0.0, 0.0, 0.0), normals="file", back=False):  # fmt: skip
-    s = Scene(
-        meshes=(MeshSpec(Path(path), material=material, normals=normals),),
-        camera=Camera(
+           background=(0.0, 0.0, 0.0), normals="file", back=False,
+           distance=None):  # fmt: skip
+    """`distance`: a perspective eye at (0, 0, distance) whose view of the plane z = 0 is
+    the orthographic one's (the plane parallel to the image: UVs still linear in pixels)."""
+    if distance is None:
+        camera = Camera(
             eye=(0.0, 0.0, -5.0 if back else 5.0),
             target=(0.0, 0.0, 0.0),
             projection="orthographic",
             height=VIEW_HEIGHT,
-        ),
+        )
+    else:
+        fov = 2 * np.degrees(np.arctan(VIEW_HEIGHT / 2 / distance))
+        camera = Camera(eye=(0.0, 0.0, distance), target=(0.0, 0.0, 0.0), fov=float(fov))
+    s = Scene(
+        meshes=(MeshSpec(Path(path), material=material, normals=normals),),
+        camera=camera,
         lights=tuple(lights),
         render=Render(
             shading=shading,
@@ -245,10 +255,11 @@ def render(renderer, path, shading, filt, output="linear", material=AMBIENT_ONLY
 
 
 def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, Cs=(0.4,) * 3,
-                  n=8.0, back=False):  # fmt: skip
+                  n=8.0, back=False, eye=None):  # fmt: skip
     """The model per pixel on the grid (Ka = Kd = 1: Ca = Cd = T), and the pixels where it is
     defined (off cell edges for flat, off texel edges for nearest). `back`: seen from -z
-    (the image mirrored in x), where the side facing the viewer has the normals -N."""
+    (the image mirrored in x), where the side facing the viewer has the normals -N. `eye`:
+    a perspective eye on the z axis (V = unit(eye - P) per point), framed like the view."""
     nodes, cells, uv, nrm = grid()
     side = -1.0 if back else 1.0
     nrm = side * nrm
@@ -265,20 +276,25 @@ def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, 
         Ii = np.asarray(Ii, float)
         V = np.array([0.0, 0.0, side])  # orthographic: towards the viewer
 
-    def terms(N):
-        """(diffuse factor without T, specular) of the light at normals N (..., 3)."""
+    def terms(N, P):
+        """(diffuse factor without T, specular) of the light at normals N, points P."""
         if light is None:
             return 0.0, 0.0
         ndl = N @ L
         R = 2 * ndl[..., None] * N - L
-        spec = np.where(ndl > 0, np.maximum(R @ V, 0.0) ** n, 0.0)[..., None]
+        W = V
+        if eye is not None:
+            W = np.asarray(eye, float) - P
+            W = W / np.linalg.norm(W, axis=-1, keepdims=True)
+        spec = np.where(ndl > 0, np.maximum((R * W).sum(axis=-1), 0.0) ** n, 0.0)[..., None]
         return (Ii * mat.kd * np.maximum(ndl, 0.0)[..., None], Ii * mat.ks * np.asarray(Cs) * spec)
 
     ok = np.ones(cell.shape, bool)
     if shading == "flat":
         cuv = uv[cells].mean(axis=1)[cell]  # the cell centre's UV
         T = sample(tex, cuv, filt, srgb)[..., :3]
-        diff, spec = terms(np.array([0.0, 0.0, side]))  # planar: the cell normal, +-z
+        centre = nodes[cells].mean(axis=1)[cell]
+        diff, spec = terms(np.array([0.0, 0.0, side]), centre)  # planar: cell normal +-z
         I = mat.ka * T + diff * T + spec
         ok &= ~edge_pixels(nodes, cells, cell, bary)
         if filt == "nearest":
@@ -289,7 +305,7 @@ def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, 
     if filt == "nearest":
         ok &= ~near_texel_edge(tex, puv)
     if shading == "gouraud":
-        diff, spec = terms(nrm)  # per node
+        diff, spec = terms(nrm, nodes)  # per node
         factor = mat.ka + (diff if light is not None else 0.0)
         factor = np.broadcast_to(factor, (len(nrm), 3))
         rest = np.broadcast_to(spec, (len(nrm), 3))
@@ -298,7 +314,8 @@ def expected_grid(tex, shading, filt, srgb=False, mat=AMBIENT_ONLY, light=None, 
         return f * T + r, ok
     N = (nrm[corners] * bary[..., None]).sum(axis=2)
     N /= np.linalg.norm(N, axis=2, keepdims=True)
-    diff, spec = terms(N)
+    P = (nodes[corners] * bary[..., None]).sum(axis=2)
+    diff, spec = terms(N, P)
     return mat.ka * T + diff * T + spec, ok
 
 
@@ -381,6 +398,90 @@ def test_obj_checker_lit_from_behind(renderer, tmp_path, shading):
                  lights=[Light("directional", *light)], back=True)  # fmt: skip
     I, ok = expected_grid(tex, shading, "linear", mat=mat, light=light, back=True)
     check(img, I, ok)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_obj_checker_lit_in_perspective(renderer, tmp_path, shading):
+    """A perspective eye 3 units in front (V = unit(E - P) per point, node or pixel)."""
+    tex = checker()
+    mat = Material(ka=0.2, kd=0.6, ks=0.8, n=32.0)
+    light = ((-0.2, 0.1, -1.0), (1.0, 1.0, 1.0))
+    img = render(renderer, write_obj(tmp_path, tex), shading, "linear", material=mat,
+                 lights=[Light("directional", *light)], distance=3.0)  # fmt: skip
+    I, ok = expected_grid(tex, shading, "linear", mat=mat, light=light, eye=(0.0, 0.0, 3.0))
+    check(img, I, ok)
+
+
+@pytest.mark.gpu
+def test_each_group_has_its_own_texture(renderer, tmp_path):
+    """Two usemtl groups with different map_Kd images: each part samples its own."""
+    tex_a, tex_b = checker(seed=1), checker(8, 4, seed=2)
+    path = write_obj(tmp_path, tex_a)
+    Image.fromarray(tex_b, "RGBA").save(tmp_path / "other.png")
+    mtl = (tmp_path / "grid.mtl").read_text()
+    (tmp_path / "grid.mtl").write_text(mtl + mtl.replace("checker", "other"))
+    lines = path.read_text().splitlines()
+    faces = [ln for ln in lines if ln.startswith("f ")]
+    rest = [ln for ln in lines if not ln.startswith(("f ", "usemtl"))]
+    half = len(faces) // 2  # cells in row order: the bottom half of the grid first
+    path.write_text("\n".join(rest + ["usemtl checker", *faces[:half], "usemtl other",
+                                       *faces[half:]]) + "\n")  # fmt: skip
+    img = render(renderer, path, "phong", "nearest")
+    nodes, cells, _uv, _n = grid()
+    cell, _b = locate(nodes, cells, pixel_centres())
+    lower = cell < half
+    for tex, where in ((tex_a, lower), (tex_b, ~lower)):
+        I, ok = expected_grid(tex, "phong", "nearest")
+        check(img, I, ok & where, min_share=0.3)
+
+
+@pytest.mark.gpu
+def test_texture_rewritten_on_disk_is_read_again(renderer, tmp_path):
+    """The same renderer, the texture file replaced: the next render shows the new one."""
+    path = write_obj(tmp_path, checker(seed=3))
+    render(renderer, path, "phong", "nearest")
+    tex = checker(seed=4)
+    Image.fromarray(tex, "RGBA").save(tmp_path / "checker.png")
+    import os
+
+    st = os.stat(tmp_path / "checker.png")
+    os.utime(tmp_path / "checker.png", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    img = render(renderer, path, "phong", "nearest")
+    I, ok = expected_grid(tex, "phong", "nearest")
+    check(img, I, ok)
+
+
+def folded_obj(folder: Path, tex: np.ndarray) -> Path:
+    """The grid folded along x = 0 (z = 0.8 |x|: a 77-degree crease), UVs as on the grid,
+    no vn: normals "auto" split its nodes at the crease, and the UVs must follow."""
+    path = write_obj(folder, tex, normals=False)
+    out = []
+    for ln in path.read_text().splitlines():
+        if ln.startswith("v "):
+            _v, x, y, _z = ln.split()
+            ln = f"v {x} {y} {0.8 * abs(float(x)):.9g}"
+        out.append(ln)
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["gouraud", "phong"])
+def test_crease_split_nodes_keep_their_uvs(renderer, tmp_path, shading):
+    """Ambient only, normals "auto" on a folded grid (nodes split at the crease): the pixel
+    is T at the surface point's UV, from a numpy ray cast."""
+    tex = checker()
+    path = folded_obj(tmp_path, tex)
+    geo = load_geometry(path, normals="auto")
+    n_before = len(geo.nodes)
+    geo.node_normals()
+    assert len(geo.nodes) > n_before  # the crease split happened
+    img = render(renderer, path, shading, "nearest", normals="auto")
+    nodes, cells, uv, _n = grid()
+    nodes[:, 2] = 0.8 * np.abs(nodes[:, 0])
+    err = probe_render(img, nodes, cells, uv, tex, False, VIEW_HEIGHT, 3)
+    assert (err <= 2).all(), np.sort(err)[-10:]
 
 
 @pytest.mark.gpu
@@ -480,8 +581,6 @@ def test_alpha_mask_shows_the_background(renderer, tmp_path, shading):
 @pytest.mark.gpu
 def test_alpha_mask_cutoff_is_on_texel_alpha_times_the_factors(renderer, tmp_path):
     """baseColorFactor alpha 128/255 halves the texel's: only alpha 255 reaches the cutoff."""
-    from test_materials import glb_json, write_glb as write_glb_json
-
     tex = alpha_checker()
     j, binary = glb_json(write_glb(tmp_path / "mask.glb", tex, "MASK"))
     j["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [1.0, 1.0, 1.0, 128 / 255]
