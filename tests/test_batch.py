@@ -151,6 +151,22 @@ def test_resume_compares_output_and_input_times(tmp_path):
     assert not batch._newer(str(out), (str(tmp_path / "gone.ply"),))
 
 
+def test_a_scene_files_output_is_stale_when_its_mesh_changes(tmp_path):
+    spheres(tmp_path, ["a.ply"])
+    scene = tmp_path / "s.toml"
+    scene.write_text('[mesh]\npath = "a.ply"\n')
+    (it,) = batch.expand([str(scene)], tmp_path / "out")
+    assert batch._stamps(it) == (str(scene), str((tmp_path / "a.ply").resolve()))
+
+
+def test_items_keep_the_order_of_the_inputs(tmp_path):
+    spheres(tmp_path, ["z.ply", "a.ply"])
+    m = tmp_path / "m.toml"
+    m.write_text('[[shot]]\noutput = "m.png"\nmesh.path = "a.ply"\n')
+    items = batch.expand([str(tmp_path / "z.ply"), str(m), str(tmp_path / "a.ply")], tmp_path)
+    assert [Path(it.output).name for it in items] == ["z.png", "m.png", "a.png"]
+
+
 def test_chunks_keep_every_worker_busy():
     assert [len(c) for c in jobs.chunks(list(range(5)), 2)] == [1] * 5
     sizes = [len(c) for c in jobs.chunks(list(range(1000)), 2)]

@@ -107,7 +107,6 @@ def expand(inputs: list[str], out_dir: Path) -> list[Item]:
     from viewer.geometry.readers import SUPPORTED
 
     found: list[tuple[str, Path]] = []  # (root, file) of the path inputs
-    manifests: list[Item] = []
     for text in inputs:
         p = Path(text)
         if p.is_dir():
@@ -122,13 +121,20 @@ def expand(inputs: list[str], out_dir: Path) -> list[Item]:
                 found += [(root, f) for f in _walk(mp, SUPPORTED)] if mp.is_dir() else [(root, mp)]
         else:
             found.append((str(p.parent), p))
-    mirrored = []
-    for r, f in found:
-        if f.suffix.lower() == ".toml" and _manifest(f) is not None:
-            manifests += _manifest_items(f, out_dir)
-        else:
-            mirrored.append((r, f))
-    items = _mirror(mirrored, out_dir) + manifests
+    is_manifest = [f.suffix.lower() == ".toml" and _manifest(f) is not None for _, f in found]
+    mirrored = {
+        os.path.abspath(it.path): it
+        for it in _mirror([rf for rf, m in zip(found, is_manifest, strict=True) if not m], out_dir)
+    }
+    items: list[Item] = []
+    placed: set[str] = set()
+    for (_, f), manifest in zip(found, is_manifest, strict=True):  # in the order given
+        key = os.path.abspath(f)
+        if manifest:
+            items += _manifest_items(f, out_dir)
+        elif key not in placed:
+            placed.add(key)
+            items.append(mirrored[key])
     if not items:
         raise ViewerError(f"no mesh or scene files in {', '.join(map(describe, inputs))}")
     seen: dict[str, str] = {}
@@ -222,6 +228,20 @@ def _manifest_items(path: Path, out_dir: Path) -> list[Item]:
     return items
 
 
+def _stamps(it: Item) -> tuple[str, ...]:
+    """The files an output is made from: a scene file's meshes too (a scene that does not
+    load has only itself: its output, if any, is then older or made from it alone)."""
+    if it.path is None or Path(it.path).suffix.lower() != ".toml":
+        return it.stamps
+    from viewer.scene import spec as sc
+
+    try:
+        meshes = tuple(str(m.path) for m in sc.load(it.path).meshes)
+    except ViewerError:
+        meshes = ()
+    return (*it.stamps, *meshes)
+
+
 def _newer(output: str, stamps: tuple[str, ...]) -> bool:
     """--resume: the output exists and is newer than every file it was made from."""
     try:
@@ -258,7 +278,7 @@ def run(args: argparse.Namespace) -> int:
     items = [_with_checks(it, out_dir, ref_dir, diff_dir) for it in items]
     todo, skipped = [], []
     for it in items:
-        if args.resume and it.error is None and _newer(it.output, it.stamps):
+        if args.resume and it.error is None and _newer(it.output, _stamps(it)):
             skipped.append(jobs.Outcome(it.label, it.output, status="skipped"))
         else:
             todo.append(it)
