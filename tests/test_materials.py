@@ -442,7 +442,7 @@ def gltf_instances(path: Path) -> list[dict]:
                 nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
                 uv = _accessor(j, binary, at["TEXCOORD_0"]) if "TEXCOORD_0" in at else None
                 cells = _accessor(j, binary, prim["indices"]).astype(np.int64).reshape(-1, 3)
-                material = j["materials"][prim["material"]]
+                material = j["materials"][prim["material"]] if "material" in prim else {}
                 out.append(dict(pos=pos, normal=nrm, uv=uv, cells=cells, material=material))
         for c in node.get("children", ()):
             walk(c, m)
@@ -486,14 +486,13 @@ def test_truck_keeps_its_parts_and_materials():
             assert np.allclose(p.material.diffuse, f, atol=0.5 / 255), p.material.name
 
 
-@pytest.mark.parametrize("normals", ["auto", "file"])
-def test_truck_uses_the_files_normals(normals, caplog):
-    """normals = "auto" and "file": every node carries the file's normal (with the node
-    transforms applied), matched by (position, normal) against a hand-read of the GLB."""
+def assert_file_normals(path: Path, normals: str, caplog) -> None:
+    """Every node carries the file's normal (node transforms applied: n' = M^-T n, unit),
+    matched by (position, normal) against a hand-read of the GLB, and not the computed ones."""
     with caplog.at_level(logging.WARNING, logger="viewer"):
-        geo = load_geometry(TRUCK, normals=normals)
+        geo = load_geometry(path, normals=normals)
     assert not [r for r in caplog.records if "no normals" in r.getMessage()]
-    inst = gltf_instances(TRUCK)
+    inst = gltf_instances(path)
     pos = np.concatenate([i["pos"] for i in inst])
     nrm = np.concatenate([i["normal"] for i in inst])
     assert len(geo.nodes) == len(pos)  # nothing merged away
@@ -507,9 +506,35 @@ def test_truck_uses_the_files_normals(normals, caplog):
     have = [tuple(r) for r in key(geo.nodes, got)]
     missing = sum(r not in want for r in have)
     assert missing <= len(have) // 1000, missing  # rounding at a boundary: a few at most
-    # ... and they are not the computed node normals.
-    node = load_geometry(TRUCK, normals="node").node_normals()
+    node = load_geometry(path, normals="node").node_normals()
     assert np.abs(node - got).max() > 0.1
+
+
+@pytest.mark.parametrize("normals", ["auto", "file"])
+def test_truck_uses_the_files_normals(normals, caplog):
+    """normals = "auto" and "file" on CesiumMilkTruck.glb (rotated, instanced wheels)."""
+    assert_file_normals(TRUCK, normals, caplog)
+
+
+def test_file_normals_under_a_non_uniform_scale_and_a_mirror(tmp_path, caplog):
+    """A box's own normals (not its node normals) at a node scaled (2, 0.5, 1) and
+    at one mirrored in x: n' = M^-T n, normalised."""
+    import trimesh
+
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    rng = np.random.default_rng(0)
+    normals = box.vertices + rng.normal(0, 0.3, box.vertices.shape)  # not the node normals
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    mesh = trimesh.Trimesh(box.vertices, box.faces, vertex_normals=normals, process=False)
+    sc = trimesh.Scene()
+    sc.add_geometry(mesh, geom_name="s", node_name="a", transform=np.diag([2.0, 0.5, 1.0, 1.0]))
+    T = np.diag([-1.0, 1.0, 1.0, 1.0])
+    T[0, 3] = 5.0
+    sc.graph.update(frame_to="b", frame_from=sc.graph.base_frame, matrix=T, geometry="s")
+    path = tmp_path / "scaled.glb"
+    path.write_bytes(sc.export(file_type="glb", include_normals=True))
+    assert len(gltf_instances(path)) == 2
+    assert_file_normals(path, "file", caplog)
 
 
 @pytest.mark.gpu
