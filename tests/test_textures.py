@@ -529,6 +529,39 @@ def test_ply_texture_file_is_the_texture(renderer, tmp_path, filt):
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("name", ["textures/checker.png", "textures/my checker.png"])
+def test_map_kd_in_a_subfolder(renderer, tmp_path, name):
+    """map_Kd naming a file below the mesh's folder (a space in its name too) is drawn."""
+    tex = checker()
+    path = write_obj(tmp_path, tex)
+    (tmp_path / "textures").mkdir()
+    (tmp_path / "checker.png").rename(tmp_path / name)
+    mtl = (tmp_path / "grid.mtl").read_text()
+    (tmp_path / "grid.mtl").write_text(mtl.replace("map_Kd checker.png", f"map_Kd {name}"))
+    img = render(renderer, path, "phong", "nearest")
+    I, ok = expected_grid(tex, "phong", "nearest")
+    check(img, I, ok)
+
+
+@pytest.mark.gpu
+@pytest.mark.xfail(
+    strict=True,
+    reason="BUG: map_Kd options (-s, -o, -bm, -clamp ...) are not stripped: trimesh's "
+    "parse_mtl keeps the rest of the line as the file name, so the side-file resolver is "
+    "asked for '-s 1 1 1 checker.png' and the texture is dropped (with a warning)",
+)
+def test_map_kd_with_options(renderer, tmp_path):
+    """`map_Kd -s 1 1 1 checker.png` (an identity scale, as exporters write it): drawn."""
+    tex = checker()
+    path = write_obj(tmp_path, tex)
+    mtl = (tmp_path / "grid.mtl").read_text()
+    (tmp_path / "grid.mtl").write_text(mtl.replace("map_Kd ", "map_Kd -s 1 1 1 "))
+    img = render(renderer, path, "phong", "nearest")
+    I, ok = expected_grid(tex, "phong", "nearest")
+    check(img, I, ok)
+
+
+@pytest.mark.gpu
 def test_obj_texture_times_its_colours(renderer, tmp_path):
     """map_Kd multiplies Ka (and Kd): Ka = (0.5, 1, 0.25) gives Ka * T."""
     tex = checker()
