@@ -262,7 +262,8 @@ def base_scene(name: str, size: tuple[int, int], folder: Path):
         s = sc.scene_for_mesh(path)
     else:
         raise ValueError(name)
-    s = apply_overrides(s, size=size, samples=0)
+    # The scenes the thresholds were chosen on: the lecture's node normals, linear output.
+    s = apply_overrides(s, size=size, samples=0, normals="node", output="linear")
     loaded = load_scene_geometry(s)
     s = resolved_scene(s, resolve_frame(s, loaded))
     if name == "knot-close":  # the same eye, a narrower view: cells cover dozens of pixels

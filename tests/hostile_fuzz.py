@@ -136,7 +136,12 @@ def run(reader: str, examples: int) -> dict:
             counts["refused"] += 1
             return
         assert np.isfinite(geo.nodes).all() and geo.nodes.ndim == 2
-        assert len(geo.cells) and geo.cells.max() < len(geo.nodes) and geo.cells.min() >= 0
+        if geo.kind == "points":  # nodes without cells: a point cloud, drawn as points
+            assert len(geo.nodes) and not len(geo.cells)
+        elif geo.kind == "lines":
+            assert len(geo.segments) and geo.segments.max() < len(geo.nodes)
+        else:
+            assert len(geo.cells) and geo.cells.max() < len(geo.nodes) and geo.cells.min() >= 0
         counts["loaded"] += 1
 
     import logging

@@ -33,6 +33,11 @@ FUZZ = settings(
 
 def _check_geometry(geo) -> None:
     assert geo.nodes.dtype == np.float64 and np.isfinite(geo.nodes).all()
+    if geo.kind != "cells":  # a point cloud or polylines (a file of nodes, or 'l' records)
+        assert len(geo.nodes) > 0 and len(geo.cells) == 0
+        if geo.kind == "lines":
+            assert len(geo.segments) and int(geo.segments.max()) < len(geo.nodes)
+        return
     assert geo.cells.dtype == np.uint32 and len(geo.cells) > 0
     assert int(geo.cells.max()) < len(geo.nodes)
     c = geo.cells.astype(np.int64)

@@ -402,11 +402,11 @@ def test_tristrip_parity_restarts_and_degenerate_joins():
     assert decode_strips([np.array([1, 2])]).shape == (0, 3)
 
 
-def test_ply_without_strips_or_faces_is_refused(tmp_path):
+def test_ply_without_strips_or_faces_is_a_point_cloud(tmp_path):
     p = write_ply(tmp_path / "points.ply", np.eye(3))
     assert read_tristrips(p) is None
-    with pytest.raises(MeshError, match="no cells.*nothing to draw"):
-        load_geometry(p)
+    geo = load_geometry(p)
+    assert geo.kind == "points" and len(geo.nodes) == 3 and len(geo.cells) == 0
 
 
 def test_truncated_binary_strips_are_refused(tmp_path):
@@ -499,7 +499,7 @@ def test_empty_file_and_empty_mesh_are_refused(tmp_path):
     (tmp_path / "zero.obj").write_bytes(b"")
     _refused(tmp_path / "zero.obj", "empty")
     (tmp_path / "nofaces.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
-    _refused(tmp_path / "nofaces.obj", "no")
+    assert load_geometry(tmp_path / "nofaces.obj").kind == "points"  # a point cloud: drawn
 
 
 @pytest.mark.parametrize(
@@ -521,8 +521,8 @@ def test_truncated_files_are_refused(tmp_path, name, keep):
 
 
 def test_unsupported_missing_and_directory_are_refused(tmp_path):
-    (tmp_path / "m.xyz").write_text("1 2 3\n")
-    _refused(tmp_path / "m.xyz", "unsupported mesh format")
+    (tmp_path / "m.step").write_text("ISO-10303-21;\n")
+    _refused(tmp_path / "m.step", "unsupported mesh format")
     _refused(tmp_path / "none.obj", "no such mesh file")
     d = tmp_path / "dir.obj"
     d.mkdir()
@@ -571,7 +571,7 @@ def test_cli_refuses_with_exit_2_one_line_and_no_png(tmp_path, case):
     src = {
         "empty": MESHES / "empty.stl",
         "truncated": tmp_path / "cut.STL",
-        "unsupported": tmp_path / "m.xyz",
+        "unsupported": tmp_path / "m.step",
         "directory": tmp_path / "d.stl",
     }[case]
     if case == "truncated":

@@ -172,9 +172,9 @@ def test_the_user_may_allow_a_folder_on_purpose(world):
     scene = world["mesh"] / "scene.toml"
     scene.write_text('[mesh]\npath = "cube.obj"\nside_files = "../outside"\n')
     rc, err, opened, out = shot(world, str(scene))
-    assert rc == 0 and err == [
-        f"viewer: warning: {obj}: textures are not drawn (the material colour is used)"
-    ], err
+    # Its map_Kd is read from the allowed folder too, but the cube has no UVs: one true line,
+    # and the material's green Kd is what is drawn.
+    assert rc == 0 and len(err) == 1 and "no texture coordinates" in err[0], err
     r, g, _ = _mean_colour(out)
     assert g > 2 * r  # the allowed folder's green Kd
     assert any(str(world["outside"]) in os.path.realpath(p) for p in opened)

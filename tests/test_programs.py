@@ -263,6 +263,7 @@ MODEL_STAGES = {
     ("flat", "geometry_shader"),
     ("gouraud", "vertex_shader"),
     ("phong", "fragment_shader"),
+    ("marks", "vertex_shader"),  # points with normals: once per point (its #ifdef aside)
 }
 
 

@@ -5,6 +5,7 @@ trimesh fails. No repair here: mesh.py builds the geometric model from what this
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import logging
 import os
@@ -303,6 +304,13 @@ def _joined(parts: list, path: Path, side: SideFiles) -> tuple:
         materials.append(from_visual(getattr(mesh, "visual", None), path, side, cache))
         colored.append(nc is not None or cc is not None)
         offset += len(v)
+    for k, fm in enumerate(materials):
+        if fm is not None and fm.has_texture and uvs[k] is None:
+            warn(
+                f"{describe(path)}: texture {describe(fm.texture_name or 'of a part')} has no "
+                "texture coordinates (UVs) in the file; drawn without it"
+            )
+            materials[k] = dataclasses.replace(fm, texture=None)
     maps = cache.get("not drawn")
     if maps:
         warn(
