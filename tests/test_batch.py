@@ -174,6 +174,11 @@ def test_chunks_keep_every_worker_busy():
     assert [x for c in jobs.chunks(list(range(37)), 1) for x in c] == list(range(37))
 
 
+def test_the_same_item_twice_gets_two_outcomes():
+    outs, _ = jobs.run_all("test_batch:square", [4, 4, 5], {})
+    assert [o.output for o in outs] == ["16", "16", "25"]
+
+
 # --------------------------------------------------------------------------- the runner
 # Items for the runner's own tests: plain Python, importable by a spawned worker.
 

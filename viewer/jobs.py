@@ -118,6 +118,10 @@ def run_task(task: Task) -> list[Outcome]:
     return outs
 
 
+def _task(func: str, options: Any, items: Sequence, chunk: Sequence[int]) -> Task:
+    return Task(func, options, tuple(items[i] for i in chunk))
+
+
 def _names(item: Any) -> tuple[str, str]:
     return str(getattr(item, "label", item)), str(getattr(item, "output", ""))
 
@@ -125,12 +129,12 @@ def _names(item: Any) -> tuple[str, str]:
 # --------------------------------------------------------------------------- engines
 
 
-def chunks(items: Sequence, workers: int) -> list[tuple]:
-    """Enough chunks to keep every worker busy to the end (about 8 each), at most MAX_CHUNK
-    items apiece."""
+def chunks(items: Sequence, workers: int) -> list[range]:
+    """The items' positions in chunks: enough to keep every worker busy to the end (about 8
+    each), at most MAX_CHUNK items apiece."""
     n = len(items)
     size = max(1, min(MAX_CHUNK, n // max(1, 8 * workers)))
-    return [tuple(items[i : i + size]) for i in range(0, n, size)]
+    return [range(i, min(i + size, n)) for i in range(0, n, size)]
 
 
 def run_all(
@@ -154,11 +158,10 @@ def run_all(
     if not isinstance(bar, _NoBar):
         _BAR.append(bar)
     done: dict[int, Outcome] = {}
-    index = {id(item): i for i, item in enumerate(items)}
 
-    def arrived(outs: list[Outcome], chunk: tuple) -> None:
-        for item, out in zip(chunk, outs, strict=True):
-            done[index[id(item)]] = out
+    def arrived(outs: list[Outcome], chunk: Sequence[int]) -> None:
+        for i, out in zip(chunk, outs, strict=True):
+            done[i] = out
             if on_outcome is not None:
                 on_outcome(out)
         bar.update(len(outs))
@@ -175,7 +178,7 @@ def run_all(
         else:
             engine = "inline"
             for chunk in chunks(items, 1):
-                arrived(run_task(Task(func, options, chunk)), chunk)
+                arrived(run_task(_task(func, options, items, chunk)), chunk)
     finally:
         bar.close()
         _BAR.clear()
@@ -196,7 +199,7 @@ def _pool_run(
         broken: list = []
         pool = _pool(min(workers, len(todo)))
         try:
-            futures = {pool.submit(run_task, Task(func, options, c)): c for c in todo}
+            futures = {pool.submit(run_task, _task(func, options, items, c)): c for c in todo}
             for f in _completed(futures):
                 try:
                     arrived(f.result(), futures[f])
@@ -204,7 +207,7 @@ def _pool_run(
                     broken.extend(futures[f])
         finally:
             _stop(pool)
-        todo = [(item,) for item in broken]
+        todo = [(i,) for i in broken]
         if not todo:
             return
     pool = None
@@ -212,9 +215,9 @@ def _pool_run(
         for chunk in todo:  # one at a time: a break now is this item's own
             pool = pool or _pool(1)
             try:
-                outs = pool.submit(run_task, Task(func, options, chunk)).result()
+                outs = pool.submit(run_task, _task(func, options, items, chunk)).result()
             except BrokenProcessPool:
-                outs = [_died(chunk[0])]
+                outs = [_died(items[chunk[0]])]
                 _stop(pool)
                 pool = None
             arrived(outs, chunk)
@@ -278,13 +281,16 @@ def _dask_run(
     try:
         n = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         todo = chunks(items, n)
-        futures = {client.submit(run_task, Task(func, options, c), pure=False): c for c in todo}
+        futures = {
+            client.submit(run_task, _task(func, options, items, c), pure=False): c for c in todo
+        }
         for f in as_completed(futures):
             chunk = futures[f]
             try:
                 outs = f.result()
             except Exception as e:  # noqa: BLE001 (KilledWorker and the like: the chunk failed)
-                outs = [Outcome(*_names(it), status="error", error=one_line(e)) for it in chunk]
+                why = one_line(e)
+                outs = [Outcome(*_names(items[i]), status="error", error=why) for i in chunk]
             arrived(outs, chunk)
     finally:
         client.close()
