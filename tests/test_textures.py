@@ -10,6 +10,7 @@ pixels whose surface point a numpy ray cast finds. Alpha modes; side-file rules.
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -500,6 +501,53 @@ def test_glb_checker_srgb_output_gives_the_texel(renderer, tmp_path, shading, fi
         puv = (uv[cells[cell]] * bary[..., None]).sum(axis=2)
         raw = sample(tex, puv, "nearest")[..., :3] * 255
         assert np.abs(img - raw)[ok].max() <= 1
+
+
+@pytest.mark.gpu
+def test_gltf_with_an_external_image(renderer, tmp_path):
+    """A .gltf with its buffer and PNG beside it: drawn as the GLB is (output "auto" is
+    srgb for .gltf too)."""
+    import trimesh
+
+    tex = checker()
+    glb = trimesh.load(write_glb(tmp_path / "grid.glb", tex), process=False)
+    for name, data in glb.export(file_type="gltf").items():
+        (tmp_path / name).write_bytes(data)
+    path = tmp_path / "model.gltf"
+    j = json.loads(path.read_text())
+    j["images"] = [{"uri": "checker.png"}]  # the image as its own file (trimesh embeds it)
+    path.write_text(json.dumps(j))
+    Image.fromarray(tex, "RGBA").save(tmp_path / "checker.png")
+    (tmp_path / "grid.glb").unlink()
+    img = render(renderer, path, "phong", "nearest", output="auto")
+    I, ok = expected_grid(tex, "phong", "nearest", srgb=True)
+    check(img, I, ok, output="srgb")
+
+
+@pytest.mark.gpu
+def test_gltf_image_outside_its_folder_is_not_read(renderer, tmp_path, caplog):
+    """images[0].uri = "../checker.png": one warning line naming it; the part is drawn with
+    its baseColorFactor (white here), not black."""
+    import trimesh
+
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    tex = checker()
+    glb = trimesh.load(write_glb(tmp_path / "grid.glb", tex), process=False)
+    for name, data in glb.export(file_type="gltf").items():
+        (inner / name).write_bytes(data)
+    path = inner / "model.gltf"
+    j = json.loads(path.read_text())
+    j["images"] = [{"uri": "../checker.png"}]
+    path.write_text(json.dumps(j))
+    Image.fromarray(tex, "RGBA").save(tmp_path / "checker.png")
+    with caplog.at_level(logging.WARNING, logger="viewer"):
+        geo = load_geometry(path)
+    lines = [r.getMessage() for r in caplog.records]
+    assert not geo.textured
+    assert len([m for m in lines if "checker.png" in m]) == 1, lines
+    img = render(renderer, path, "phong", "nearest", output="srgb")
+    assert (img == 255).all()
 
 
 @pytest.mark.gpu
