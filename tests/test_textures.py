@@ -504,6 +504,22 @@ def test_glb_checker_srgb_output_gives_the_texel(renderer, tmp_path, shading, fi
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_glb_factor_times_texture_plus_emission(renderer, tmp_path, shading):
+    """Cd = Ca = baseColorFactor * decode(T), Ie = emissiveFactor: with ka = 1 and no lights
+    the pixel is encode(factor * decode(T) + Ie)."""
+    tex = checker()
+    j, binary = glb_json(write_glb(tmp_path / "grid.glb", tex))
+    factor, emissive = [0.5, 1.0, 0.25], [0.0, 0.02, 0.1]
+    j["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [*factor, 1.0]
+    j["materials"][0]["emissiveFactor"] = emissive
+    path = write_glb_json(tmp_path / "tinted.glb", j, binary)
+    img = render(renderer, path, shading, "nearest", output="srgb")
+    I, ok = expected_grid(tex, shading, "nearest", srgb=True)
+    check(img, I * factor + emissive, ok, output="srgb", min_share=0.4)
+
+
+@pytest.mark.gpu
 def test_gltf_with_an_external_image(renderer, tmp_path):
     """A .gltf with its buffer and PNG beside it: drawn as the GLB is (output "auto" is
     srgb for .gltf too)."""
