@@ -1,15 +1,19 @@
-"""`viewer bench`: cold start, steady frames and node normals, as ratios to bare yardsticks.
+"""`viewer bench`: cold shots against the naive floor and other viewers, steady frames against
+bare yardsticks drawing the same cells in the same order, node normals against trimesh's.
 
-The yardsticks (yardsticks/bare_cold.py, yardsticks/bare_frame.py beside this module, shipped
-in the wheel as data files, not modules) are the fewest lines
-moderngl allows for the same work: the limit of this stack. Ours and theirs are measured
-side by side and interleaved (the machine may be shared), and every figure is a median.
-Benchmarks live here, never as timed asserts in tests.
+The floor (yardsticks/bare_cold.py) is the fastest plain program for the work a screenshot
+needs: trimesh load with process=False, float32 arrays, one bincount pass for the normals,
+one Phong draw, Pillow. The frame yardsticks (yardsticks/bare_frame.py) are the fewest lines
+moderngl allows per method. Both ship in the wheel as data files. Everything is interleaved
+(the machine may be shared): each round runs every program once, in a rotated order, and a
+ratio is the median of the per-round ratios. Each target the issue (#17) sets is judged on
+its line, and a summary line counts them. Benchmarks live here, never as timed asserts.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import importlib.util
 import json
 import os
@@ -26,6 +30,8 @@ import numpy as np
 from viewer.errors import ViewerError
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from viewer.rendering.frame import Frame
     from viewer.rendering.renderer import Renderer
 
@@ -33,7 +39,19 @@ BENCH_DIR = Path(__file__).resolve().parent / "yardsticks"
 CELLS = (1280, 81920, 1310720)
 SIZES = ((800, 600), (1920, 1080))
 METHODS = ("flat", "gouraud", "phong")
-OTHERS = ("pyrender", "pyvista", "f3d")
+PEERS = ("f3d", "pyvista", "pyrender")
+FORMATS = {
+    "ply": "binary PLY as trimesh writes it",
+    "meshlab": "binary PLY with normals and colours as MeshLab writes it",
+    "stl": "binary STL",
+    "obj": "OBJ as trimesh writes it",
+}
+# The issue's targets
+NODE_TARGET = 0.8  # node normals, no MSAA: at most this share of the floor ...
+NODE_TARGET_CELLS = (1280, 1310720)  # ... at these sizes
+DEFAULT_TARGET = 1.1  # every default: at most this share of the floor at 1.3M cells
+FRAME_TARGET = 1.1  # steady frames, read-back included, against the same cell order
+MIN_ROUNDS = 7
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -42,9 +60,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=",".join(map(str, CELLS)),
         help="icosphere cell counts, 20 * 4**k (default 1280,81920,1310720)",
     )
-    p.add_argument("--sizes", default="800x600,1920x1080", help="comma list of WxH")
+    p.add_argument("--sizes", default="800x600,1920x1080", help="frames: comma list of WxH")
+    p.add_argument("--cold-size", default="800x600", help="cold shots: WxH (default 800x600)")
     p.add_argument("--repeats", type=int, default=7, help="timed frames per method (median)")
-    p.add_argument("--cold-repeats", type=int, default=5, help="cold processes each (median)")
+    p.add_argument(
+        "--rounds",
+        "--cold-repeats",
+        dest="rounds",
+        type=int,
+        default=MIN_ROUNDS,
+        help=f"interleaved cold rounds, after one warm-up (default {MIN_ROUNDS})",
+    )
+    p.add_argument(
+        "--formats",
+        default=",".join(FORMATS),
+        help="cold rows beside the PLY icospheres, at the largest --cells: "
+        + ", ".join(f"{k} ({v})" for k, v in FORMATS.items()),
+    )
+    p.add_argument(
+        "--peers-python",
+        default=os.environ.get("VIEWER_BENCH_PEERS_PYTHON", sys.executable),
+        metavar="PYTHON",
+        help="the Python whose f3d, pyvista and pyrender are timed, where installed "
+        "(default: this one; pyrender needs numpy<2, so often another environment)",
+    )
     p.add_argument("--only", default="cold,frame,normals", help="comma list of parts to run")
     p.add_argument("--json", action="store_true", help="stdout holds only the JSON records")
 
@@ -54,23 +93,97 @@ def progress(msg: str) -> None:
 
 
 def _med(xs: list[float]) -> float:
-    return float(statistics.median(xs))
+    return float(statistics.median(xs)) if xs else float("nan")
 
 
 # --------------------------------------------------------------------------- meshes
 
 
-def icosphere_file(folder: Path, cells: int) -> Path:
-    from viewer.checking.exact import icosphere
-    from viewer.checking.reference import write_ply
-
+def _level(cells: int) -> int:
     level = round(np.log(cells / 20) / np.log(4))
     if 20 * 4**level != cells:
         raise ViewerError(f"--cells: {cells} is not 20 * 4**k (an icosphere)")
-    path = folder / f"icosphere-{cells}.ply"
-    if not path.exists():
-        write_ply(path, *icosphere(level), single=True)  # float32 nodes, as files have
+    return level
+
+
+def icosphere_file(folder: Path, cells: int, fmt: str = "ply") -> Path:
+    """The bench's meshes: float32 icospheres without normals in the file (MeshLab's layout
+    carries them, and colours: the node-normal scene recomputes them anyway)."""
+    import trimesh
+
+    from viewer.checking.exact import icosphere
+
+    nodes, faces = icosphere(_level(cells))
+    path = folder / f"icosphere-{cells}-{fmt}.{'ply' if fmt == 'meshlab' else fmt}"
+    if path.exists():
+        return path
+    if fmt == "meshlab":
+        _write_meshlab(path, nodes, faces)
+    else:
+        tm = trimesh.Trimesh(np.asarray(nodes, np.float32), faces, process=False)
+        tm.export(path)
     return path
+
+
+def _write_meshlab(path: Path, nodes: np.ndarray, faces: np.ndarray) -> None:
+    head = (
+        "ply\nformat binary_little_endian 1.0\ncomment VCGLIB generated\n"
+        f"element vertex {len(nodes)}\n"
+        + "".join(f"property float {k}\n" for k in ("x", "y", "z", "nx", "ny", "nz"))
+        + "".join(f"property uchar {k}\n" for k in ("red", "green", "blue", "alpha"))
+        + f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    v = np.zeros(len(nodes), [("p", "<f4", 3), ("n", "<f4", 3), ("c", "u1", 4)])
+    v["p"] = nodes
+    v["n"] = nodes / np.linalg.norm(nodes, axis=1, keepdims=True)
+    v["c"] = (204, 77, 51, 255)
+    f = np.zeros(len(faces), [("k", "u1"), ("i", "<i4", 3)])
+    f["k"], f["i"] = 3, faces
+    path.write_bytes(head.encode() + v.tobytes() + f.tobytes())
+
+
+def node_scene(mesh: Path) -> Path:
+    """The floor's work: node normals, no MSAA, Phong."""
+    path = mesh.with_suffix(".node.toml")
+    path.write_text(
+        f'[mesh]\npath = {json.dumps(str(mesh))}\nnormals = "node"\n\n'
+        '[render]\nsamples = 0\nshading = "phong"\n'
+    )
+    return path
+
+
+# --------------------------------------------------------------------------- packages
+
+
+def packages(peers_python: str) -> dict[str, str | None]:
+    """Versions of what the timings depend on (None: absent); peers from `peers_python`."""
+    out: dict[str, str | None] = {}
+    for name in ("numpy", "trimesh", "moderngl", "Pillow", "scipy", "networkx"):
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    code = (
+        "import importlib.metadata as m, json\n"
+        "out = {}\n"
+        f"for n in {list(PEERS)!r}:\n"
+        "    try: out[n] = m.version(n)\n"
+        "    except m.PackageNotFoundError: out[n] = None\n"
+        "print(json.dumps(out))"
+    )
+    try:
+        p = subprocess.run(
+            [peers_python, "-c", code], capture_output=True, text=True, timeout=60, check=False
+        )
+        peers = json.loads(p.stdout.strip().splitlines()[-1])
+    except (OSError, ValueError, IndexError, subprocess.TimeoutExpired):
+        peers = dict.fromkeys(PEERS)
+    out.update({f"peer {k}": v for k, v in peers.items()})
+    return out
+
+
+def packages_line(pk: dict[str, str | None]) -> str:
+    return "packages: " + ", ".join(f"{k} {v}" if v else f"{k} absent" for k, v in pk.items())
 
 
 # --------------------------------------------------------------------------- cold
@@ -81,7 +194,7 @@ def icosphere_file(folder: Path, cells: int) -> Path:
 LAUNCHER = (
     "import json, resource, subprocess, sys, time\n"
     "t = time.perf_counter()\n"
-    "rc = subprocess.call(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+    "rc = subprocess.call(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)\n"
     "w = time.perf_counter() - t\n"
     "print(json.dumps([rc, w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss]))"
 )
@@ -104,44 +217,61 @@ def run_child(cmd: list[str]) -> tuple[float, float]:
     return float(wall), rss_kib / 1024.0
 
 
-def cold(mesh: Path, size: tuple[int, int], repeats: int, out: Path) -> dict:
+def cold_commands(
+    mesh: Path, size: tuple[int, int], out: Path, peers: list[str], peers_python: str
+) -> dict[str, list[str]]:
     w, h = size
-    ours = [
-        sys.executable,
-        "-m",
-        "viewer",
-        "shot",
-        str(mesh),
-        "-o",
-        str(out / "ours.png"),
-        "--size",
-        f"{w}x{h}",
-        "--samples",
-        "0",
-        "--shading",
-        "phong",
-    ]
-    bare = [
-        sys.executable,
-        str(BENCH_DIR / "bare_cold.py"),
-        str(mesh),
-        str(out / "bare.png"),
-        str(w),
-        str(h),
-    ]
-    res: dict[str, list] = {"ours": [], "bare": []}
-    for i in range(repeats + 1):  # the first round warms the file cache
-        for name, cmd in (("ours", ours), ("bare", bare))[:: 1 if i % 2 else -1]:
-            r = run_child(cmd)
-            if i:
-                res[name].append(r)
-    o, b = res["ours"], res["bare"]
-    return {
-        "ours_s": _med([x[0] for x in o]),
-        "bare_s": _med([x[0] for x in b]),
-        "ours_mib": _med([x[1] for x in o]),
-        "bare_mib": _med([x[1] for x in b]),
+    shot = [sys.executable, "-m", "viewer", "shot"]
+    cmds = {
+        "ours": [*shot, str(node_scene(mesh)), "-o", str(out / "ours.png"), "--size", f"{w}x{h}"],
+        "defaults": [*shot, str(mesh), "-o", str(out / "defaults.png"), "--size", f"{w}x{h}"],
+        "floor": [
+            sys.executable,
+            str(BENCH_DIR / "bare_cold.py"),
+            str(mesh),
+            str(out / "floor.png"),
+            str(w),
+            str(h),
+        ],
     }
+    for name in peers:
+        cmds[name] = [
+            peers_python,
+            str(BENCH_DIR / "peer_cold.py"),
+            name,
+            str(mesh),
+            str(out / f"{name}.png"),
+            str(w),
+            str(h),
+        ]
+    return cmds
+
+
+def cold(cmds: dict[str, list[str]], rounds: int) -> dict:
+    """Every program once per round, the order rotated each round; the first round warms
+    the file cache and is dropped. Ratios: medians of the per-round ratios to the floor."""
+    names = list(cmds)
+    runs: dict[str, list[tuple[float, float]]] = {n: [] for n in names}
+    for i in range(rounds + 1):
+        k = i % len(names)
+        for name in names[k:] + names[:k]:
+            r = run_child(cmds[name])
+            if i:
+                runs[name].append(r)
+    rec: dict = {"rounds": rounds}
+    for name, rs in runs.items():
+        rec[f"{name}_s"] = _med([x[0] for x in rs])
+        rec[f"{name}_mib"] = _med([x[1] for x in rs])
+    floor = runs["floor"]
+    for name, rs in runs.items():
+        if name != "floor":
+            rec[f"{name}/floor"] = _med([a[0] / b[0] for a, b in zip(rs, floor, strict=True)])
+    rec["ours/floor_mib"] = _med([a[1] / b[1] for a, b in zip(runs["ours"], floor, strict=True)])
+    if "f3d" in runs:
+        rec["ours/f3d"] = _med(
+            [a[0] / b[0] for a, b in zip(runs["ours"], runs["f3d"], strict=True)]
+        )
+    return rec
 
 
 # --------------------------------------------------------------------------- frames
@@ -154,51 +284,81 @@ def _bare_frame_module():
     return mod
 
 
+def _orbit(k: int) -> np.ndarray:
+    """The k-th eye direction of an orbit about the vertical axis (12 degrees a frame)."""
+    a = np.radians(12.0 * (k % 30))
+    return np.array([np.sin(a), 0.25, np.cos(a)])
+
+
 def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
-    """Ours (viewer.api.Renderer.draw, the one draw path) and bare, interleaved per frame."""
+    """Ours (the Renderer as used) and bare, interleaved per frame, drawing the same nodes and
+    cells in the same order (ours, canonical): a steady frame (draw, finish), a screenshot's
+    frame (render(), RGB read back), and an orbit (a new eye every frame, read back)."""
+    import dataclasses
+
+    from viewer.rendering import camera as cam
     from viewer.rendering.frame import resolve_frame
+    from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides
-    from viewer.scene.spec import scene_for_mesh
 
     w, h = size
-    scene = apply_overrides(scene_for_mesh(mesh), size=size, samples=0)
+    scene = apply_overrides(sc.load(node_scene(mesh)), size=size, samples=0)
     loaded = r.load(scene)
+    geo = loaded.geometries[0]
     target = r.target(w, h, 0)
     mod = _bare_frame_module()
-    bare = mod.build(str(mesh), w, h, r.ctx)
-    bare_u = mod.build(str(mesh), w, h, r.ctx, uniforms=True)
+    same = (geo.nodes, geo.cells)
+    bare = mod.build(str(mesh), w, h, r.ctx, mesh=same)
+    free = dataclasses.replace(scene.camera, eye=None, target=None)
+    framed = cam.frame(free, loaded.centre, loaded.radius, w / h)
+    dist = float(np.linalg.norm(framed.eye - framed.target))  # the orbit's distance
     out = {}
     for m in METHODS:
         frame = resolve_frame(scene, loaded, m)
+        orbit = [0]
 
         def ours(frame: Frame = frame) -> None:
             r.draw(loaded, frame, target.fbo)
 
-        def ours_uniform(frame: Frame = frame) -> None:
-            # values stay uniforms: as when they change each frame
-            keep, r.freeze_after = r.freeze_after, 0
-            try:
-                r.draw(loaded, frame, target.fbo)
-            finally:
-                r.freeze_after = keep
+        def ours_read(frame: Frame = frame) -> None:
+            r.render(scene, frame=frame)
+
+        def ours_orbit(frame: Frame = frame, orbit: list = orbit) -> None:
+            orbit[0] += 1
+            d = _orbit(orbit[0])
+            eye = loaded.centre + d / np.linalg.norm(d) * dist
+            s = apply_overrides(scene, eye=tuple(eye), target=tuple(loaded.centre))
+            r.render(s, frame=resolve_frame(s, loaded, frame.shading))
+
+        bare_orbit = [0]
+
+        def bare_step(fn: Callable = bare[m], orbit: list = bare_orbit) -> None:
+            orbit[0] += 1
+            fn(eye=_orbit(orbit[0]), read=True)
 
         runs = [
             ("ours", ours),
-            ("ours_uniform", ours_uniform),
             ("bare", bare[m]),
-            ("bare_uniform", bare_u[m]),
+            ("ours_read", ours_read),
+            ("bare_read", lambda fn=bare[m]: fn(read=True)),
+            ("ours_orbit", ours_orbit),
+            ("bare_orbit", bare_step),
         ]
         times: dict[str, list[float]] = {name: [] for name, _ in runs}
         for i in range(repeats + 1):
-            k = i % len(runs)
+            k = 2 * (i % 3)
             for name, fn in runs[k:] + runs[:k]:  # rotate who goes first
+                r.ctx  # noqa: B018 (render() hands the context back: current again, untimed)
                 t0 = time.perf_counter()
                 fn()
                 if i:  # the first round compiles and uploads
                     times[name].append(time.perf_counter() - t0)
-        out[m] = {f"{name}_ms": 1000 * _med(ts) for name, ts in times.items()}
+        rec = {f"{name}_ms": 1000 * _med(ts) for name, ts in times.items()}
+        for kind in ("", "_read", "_orbit"):
+            o, b = times[f"ours{kind}"], times[f"bare{kind}"]
+            rec[f"ratio{kind}"] = _med([x / y for x, y in zip(o, b, strict=True)])
+        out[m] = rec
     bare["fbo"].release()
-    bare_u["fbo"].release()
     r.release_uploads()
     return out
 
@@ -207,135 +367,140 @@ def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict
 
 
 def normals(mesh: Path, repeats: int) -> dict:
-    import logging
-
-    import trimesh
-
+    """Ours (what the renderer calls) against trimesh's vertex_normals, which without scipy
+    takes a fallback that runs for hours at 1.3M cells: then only ours is timed."""
     from viewer.geometry.mesh import load_geometry
     from viewer.geometry.normals import node_normals
 
-    logging.getLogger("trimesh").setLevel(logging.ERROR)  # its no-scipy fallback logs a traceback
-    geo = load_geometry(mesh)
+    geo = load_geometry(mesh, normals="node")
+    have_scipy = importlib.util.find_spec("scipy") is not None
     ours, grouped, theirs = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        node_normals(geo.nodes, geo.cells, geo.groups)  # what the renderer calls
+        node_normals(geo.nodes, geo.cells, geo.groups)
         ours.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         node_normals(geo.nodes, geo.cells)  # position grouping included
         grouped.append(time.perf_counter() - t0)
-        tm = trimesh.Trimesh(vertices=geo.nodes, faces=geo.cells, process=False)
-        t0 = time.perf_counter()
-        tm.vertex_normals  # noqa: B018 (a cached property: fresh mesh each time)
-        theirs.append(time.perf_counter() - t0)
+        if have_scipy:
+            import logging
+
+            import trimesh
+
+            logging.getLogger("trimesh").setLevel(logging.ERROR)
+            tm = trimesh.Trimesh(vertices=geo.nodes, faces=geo.cells, process=False)
+            t0 = time.perf_counter()
+            tm.vertex_normals  # noqa: B018 (a cached property: fresh mesh each time)
+            theirs.append(time.perf_counter() - t0)
     return {
         "ours_ms": 1000 * _med(ours),
         "ours_grouping_ms": 1000 * _med(grouped),
-        "trimesh_ms": 1000 * _med(theirs),
-        "trimesh_scipy": importlib.util.find_spec("scipy") is not None,
+        "trimesh_ms": 1000 * _med(theirs) if theirs else None,
     }
-
-
-def others_available() -> list[str]:
-    """Other viewers to time, if importable (none is a dependency)."""
-    return [n for n in OTHERS if importlib.util.find_spec(n) is not None]
-
-
-def time_other(name: str, mesh: Path, size: tuple[int, int], repeats: int) -> float:
-    """Median render (ms) of an already-loaded mesh in another viewer, offscreen."""
-    import trimesh
-
-    w, h = size
-    tm = trimesh.load(str(mesh), force="mesh", process=False)
-    if name == "pyvista":
-        import pyvista as pv
-
-        pl = pv.Plotter(off_screen=True, window_size=(w, h))
-        pl.add_mesh(pv.wrap(tm), smooth_shading=True)
-        fn = pl.screenshot
-    elif name == "pyrender":
-        import pyrender
-
-        sc = pyrender.Scene()
-        sc.add(pyrender.Mesh.from_trimesh(tm, smooth=True))
-        c, rad = tm.bounding_sphere.primitive.center, tm.bounding_sphere.primitive.radius
-        pose = np.eye(4)
-        pose[:3, 3] = c + (0, 0, 1.05 * rad / np.sin(np.radians(15)))
-        sc.add(pyrender.PerspectiveCamera(yfov=np.radians(30)), pose=pose)
-        sc.add(pyrender.DirectionalLight(), pose=pose)
-        rnd = pyrender.OffscreenRenderer(w, h)
-
-        def fn():
-            return rnd.render(sc)
-    else:
-        import f3d
-
-        eng = f3d.Engine.create(True)
-        eng.scene.add(str(mesh))
-        eng.window.size = (w, h)
-
-        def fn():
-            return eng.window.render_to_image()
-
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1000 * _med(ts)
 
 
 # --------------------------------------------------------------------------- report
 
 
-def _ratio(a: float, b: float) -> str:
-    return f"{a / b:5.2f}x" if b > 0 else "  n/a"
+def _x(a: float) -> str:
+    return f"{a:5.2f}x" if np.isfinite(a) else "  n/a"
 
 
-def report(records: list[dict]) -> str:
+def _judge(ok: bool, what: str, targets: list) -> str:
+    targets.append((ok, what))
+    return f"{what}: {'met' if ok else 'MISSED'}"
+
+
+def report(records: list[dict], targets: list | None = None) -> str:
+    """One line per record, each target judged on its line; `targets` collects them."""
+    targets = [] if targets is None else targets
     lines = []
     for rec in records:
-        n, size = rec["cells"], rec.get("size", "")
-        per_m = 1e6 / n
-        if rec["part"] == "cold":
-            lines.append(
-                f"cold shot   {n:>9,} cells {size:>9}: ours {rec['ours_s']:6.3f} s "
-                f"{rec['ours_mib']:6.0f} MiB | bare {rec['bare_s']:6.3f} s {rec['bare_mib']:6.0f}"
-                f" MiB | time {_ratio(rec['ours_s'], rec['bare_s'])} (target <= 1.25x), RSS "
-                f"{_ratio(rec['ours_mib'], rec['bare_mib'])} (<= 1.2x)"
+        n, size = rec.get("cells", 0), rec.get("size", "")
+        part = rec["part"]
+        if part == "packages":
+            lines.append(packages_line(rec["packages"]))
+        elif part == "cold":
+            peers = [p for p in PEERS if f"{p}_s" in rec]
+            head = (
+                f"cold {rec['format']:<8}{n:>10,} cells {size:>9}: ours {rec['ours_s']:6.3f} s "
+                f"{rec['ours_mib']:5.0f} MiB | defaults {rec['defaults_s']:6.3f} s | floor "
+                f"{rec['floor_s']:6.3f} s {rec['floor_mib']:5.0f} MiB"
+                + "".join(f" | {p} {rec[f'{p}_s']:6.3f} s" for p in peers)
             )
-        elif rec["part"] == "frame":
-            lines.append(
-                f"frame {rec['method']:<7} {n:>9,} cells {size:>9}: ours {rec['ours_ms']:8.2f} ms"
-                f" | bare {rec['bare_ms']:8.2f} ms {_ratio(rec['ours_ms'], rec['bare_ms'])} "
-                f"(<= 1.15x) | bare, material as uniforms {rec['bare_uniform_ms']:8.2f} ms "
-                f"{_ratio(rec['ours_ms'], rec['bare_uniform_ms'])} | ours, values as uniforms "
-                f"{rec['ours_uniform_ms']:8.2f} ms {_ratio(rec['ours_uniform_ms'], rec['bare_ms'])}"
-                f" | {rec['ours_ms'] * per_m:7.1f} ms per M cells"
+            judged = [f"ours/floor {_x(rec['ours/floor'])}"]
+            tag = f"{rec['format']} {n:,}"
+            if n in NODE_TARGET_CELLS:
+                judged.append(
+                    _judge(rec["ours/floor"] <= NODE_TARGET, f"<= {NODE_TARGET}x ({tag})", targets)
+                )
+            if "ours/f3d" in rec:
+                judged.append(
+                    f"ours/f3d {_x(rec['ours/f3d'])} "
+                    + _judge(rec["ours/f3d"] < 1.0, f"ahead of f3d ({tag})", targets)
+                )
+            judged.append(
+                f"RSS {_x(rec['ours/floor_mib'])} "
+                + _judge(rec["ours/floor_mib"] <= 1.0, f"RSS <= floor's ({tag})", targets)
             )
-        elif rec["part"] == "normals":
+            judged.append(f"defaults/floor {_x(rec['defaults/floor'])}")
+            if n >= 1310720:
+                judged.append(
+                    _judge(
+                        rec["defaults/floor"] <= DEFAULT_TARGET,
+                        f"defaults <= {DEFAULT_TARGET}x ({tag})",
+                        targets,
+                    )
+                )
+            judged += [f"{p}/floor {_x(rec[f'{p}/floor'])}" for p in peers]
+            if rec["rounds"] < MIN_ROUNDS:
+                judged.append(f"({rec['rounds']} rounds: fewer than {MIN_ROUNDS})")
+            lines.append(head + "\n    " + " | ".join(judged))
+        elif part == "frame":
+            tag = f"{rec['method']} {n:,} {size}"
+            bits = []
+            for kind, label in (("", "frame"), ("_read", "read back"), ("_orbit", "orbit")):
+                ratio = rec[f"ratio{kind}"]
+                bits.append(
+                    f"{label} {rec[f'ours{kind}_ms']:7.2f}/{rec[f'bare{kind}_ms']:7.2f} ms "
+                    f"{_x(ratio)} "
+                    + _judge(ratio <= FRAME_TARGET, f"<= {FRAME_TARGET}x ({label} {tag})", targets)
+                )
+            lines.append(f"frame {rec['method']:<7} {n:>9,} cells {size:>9}: " + " | ".join(bits))
+        elif part == "normals":
+            per_m = 1e6 / n
+            theirs = rec["trimesh_ms"]
             lines.append(
                 f"normals     {n:>9,} cells          : ours {rec['ours_ms']:8.2f} ms "
-                f"(+grouping {rec['ours_grouping_ms']:.2f}) | trimesh {rec['trimesh_ms']:8.2f} ms"
-                f"{'' if rec['trimesh_scipy'] else ' (no scipy: its slow fallback)'}"
-                f" | {rec['trimesh_ms'] / rec['ours_ms']:5.2f}x faster (>= 3x at 1.3M) | "
-                f"{rec['ours_ms'] * per_m:6.1f} ms per M cells"
+                f"(+grouping {rec['ours_grouping_ms']:.2f}) | "
+                + (
+                    f"trimesh {theirs:8.2f} ms, {theirs / rec['ours_ms']:5.2f}x ours"
+                    if theirs is not None
+                    else "trimesh: skipped (without scipy its vertex_normals take hours at "
+                    "1.3M cells; pip install 'viewer[bench]' to time it)"
+                )
+                + f" | {rec['ours_ms'] * per_m:6.1f} ms per M cells"
             )
-        else:
-            lines.append(f"{rec['part']:<11} {n:>9,} cells {size:>9}: {rec['ms']:8.2f} ms")
-    lines.append(
-        "cold: whole process (python -m viewer shot --samples 0 --shading phong vs "
-        "bare_cold.py, bytecode cache on), peak RSS per child (getrusage); frames: "
-        "ctx.finish() included, interleaved with the bare frames in one context; all medians.\n"
-        "bare: the material and light as GLSL constants (folded by the compiler); "
-        "bare, material as uniforms: the same numbers as uniforms, as any viewer that "
-        "takes a material has them.\n"
-        "ours: the renderer as used (from the second draw with unchanged material and "
-        "lights, those values are compiled in; the camera stays a uniform); ours, values "
-        "as uniforms: freezing off, as when a value changes every frame (ratio to bare)."
-    )
     return "\n".join(lines)
+
+
+def summary(targets: list) -> str:
+    met = sum(1 for ok, _ in targets if ok)
+    missed = [what for ok, what in targets if not ok]
+    return f"targets met: {met} of {len(targets)}" + (
+        f"; missed: {', '.join(missed)}" if missed else ""
+    )
+
+
+LEGEND = (
+    "cold: whole processes, bytecode cache on, peak RSS per child (getrusage); ours = viewer "
+    "shot with node normals, no MSAA, Phong (the floor's work); defaults = viewer shot MESH "
+    "(4x MSAA, 'auto' normals); floor = yardsticks/bare_cold.py; ratios are medians of "
+    "per-round ratios over interleaved rounds.\n"
+    "frames: ours (Renderer.draw; render() with RGB read back; render() with a new eye each "
+    "frame) and bare (yardsticks/bare_frame.py) drawing our nodes and cells in our order, "
+    "interleaved in one context; medians of per-frame ratios."
+)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -344,37 +509,51 @@ def run(args: argparse.Namespace) -> int:
     try:
         cells = [int(c) for c in args.cells.split(",") if c.strip()]
         sizes = [size_flag(s.strip()) for s in args.sizes.split(",") if s.strip()]
+        cold_size = size_flag(args.cold_size.strip())
+        formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+        for c in cells:
+            _level(c)
     except (ValueError, argparse.ArgumentTypeError) as e:
         raise ViewerError(f"--cells/--sizes: {e}") from None
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown:
+        raise ViewerError(f"--formats: unknown {', '.join(unknown)}; use {', '.join(FORMATS)}")
     parts = set(args.only.split(","))
-    records: list[dict] = []
+    pk = packages(args.peers_python)
+    peers = [p for p in PEERS if pk.get(f"peer {p}")]
+    records: list[dict] = [{"part": "packages", "packages": pk}]
+    progress(packages_line(pk))
+    targets: list = []
     with tempfile.TemporaryDirectory(prefix="viewer-bench-") as tmp:
         folder = Path(tmp)
-        meshes = {n: icosphere_file(folder, n) for n in cells}
+        meshes = {n: icosphere_file(folder, n, "ply") for n in cells}
         if "cold" in parts:
-            for n, mesh in meshes.items():
-                for size in sizes:
-                    rec = {
-                        "part": "cold",
-                        "cells": n,
-                        "size": f"{size[0]}x{size[1]}",
-                        **cold(mesh, size, args.cold_repeats, folder),
-                    }
-                    records.append(rec)
-                    progress(report([rec]).splitlines()[0])
+            rows = [("ply", n) for n in cells]
+            rows += [(f, max(cells)) for f in formats if f != "ply"]
+            for fmt, n in rows:
+                mesh = icosphere_file(folder, n, fmt)
+                cmds = cold_commands(mesh, cold_size, folder, peers, args.peers_python)
+                rec = {
+                    "part": "cold",
+                    "format": fmt,
+                    "cells": n,
+                    "size": f"{cold_size[0]}x{cold_size[1]}",
+                    **cold(cmds, args.rounds),
+                }
+                records.append(rec)
+                progress(report([rec], []))
         if "normals" in parts:
             for n, mesh in meshes.items():
                 rec = {"part": "normals", "cells": n, **normals(mesh, 5 if n < 1e6 else 3)}
                 records.append(rec)
-                progress(report([rec]).splitlines()[0])
+                progress(report([rec]))
         if "frame" in parts:
             from viewer.rendering.renderer import Renderer
 
             with Renderer(backend="egl") as r:
                 for n, mesh in meshes.items():
                     for size in sizes:
-                        res = frames(r, mesh, size, args.repeats)
-                        for m, v in res.items():
+                        for m, v in frames(r, mesh, size, args.repeats).items():
                             rec = {
                                 "part": "frame",
                                 "method": m,
@@ -383,13 +562,10 @@ def run(args: argparse.Namespace) -> int:
                                 **v,
                             }
                             records.append(rec)
-                            progress(report([rec]).splitlines()[0])
-        for name in others_available():
-            for n, mesh in meshes.items():
-                for size in sizes:
-                    ms = time_other(name, mesh, size, args.repeats)
-                    records.append(
-                        {"part": name, "cells": n, "size": f"{size[0]}x{size[1]}", "ms": ms}
-                    )
-    print(json.dumps(records, indent=1) if args.json else report(records))
+                            progress(report([rec], []))
+    text = report(records, targets)
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        print(f"{text}\n{summary(targets)}\n{LEGEND}")
     return 0

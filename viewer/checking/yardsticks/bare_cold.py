@@ -1,8 +1,10 @@
-"""Bare cold yardstick: the fewest lines moderngl allows from a mesh file to a Phong PNG.
+"""The naive floor: the fastest plain program from a mesh file to a Phong PNG on this stack.
 
-trimesh load, numpy node normals, EGL context, one Phong draw (the lecture's model per
-pixel, two-sided, one directional light over the eye's shoulder), PNG. No framework: this is
-the limit of the stack that `viewer shot` is measured against.
+trimesh load with process=False (no merge, no repair), float32 arrays from the start (no
+float64 copies), one bincount pass per normal component over the corner columns (area
+weighted: the unnormalised cross products, the cheapest mean), EGL context, one Phong draw
+(the lecture's model per pixel, two-sided, one directional light over the eye's shoulder),
+Pillow PNG at zlib level 1. No framework, no checks: what `viewer shot` is measured against.
 usage: python bare_cold.py MESH OUT.png WIDTH HEIGHT
 """
 
@@ -16,14 +18,19 @@ from PIL import Image
 
 path, out, w, h = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 mesh = trimesh.load(path, force="mesh", process=False)
-v, f = np.asarray(mesh.vertices, "f8"), np.asarray(mesh.faces, "i8")
-cn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-cn /= np.linalg.norm(cn, axis=1, keepdims=True)
-nn = np.stack([np.bincount(f.ravel(), np.repeat(cn[:, k], 3), len(v)) for k in range(3)], 1)
+v, f = np.asarray(mesh.vertices, np.float32), mesh.faces
+X, Y, Z = (np.ascontiguousarray(v[:, k]) for k in range(3))
+f0, f1, f2 = (np.ascontiguousarray(f[:, k]) for k in range(3))
+ux, uy, uz = X[f1] - X[f0], Y[f1] - Y[f0], Z[f1] - Z[f0]
+vx, vy, vz = X[f2] - X[f0], Y[f2] - Y[f0], Z[f2] - Z[f0]
+nn = np.empty_like(v)
+n = len(v)
+for k, cn in enumerate((uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx)):
+    nn[:, k] = np.bincount(f0, cn, n) + np.bincount(f1, cn, n) + np.bincount(f2, cn, n)
 nn /= np.linalg.norm(nn, axis=1, keepdims=True)
-lo, hi = v.min(0), v.max(0)
-c = (lo + hi) / 2
-r = np.sqrt(((v - c) ** 2).sum(1).max())
+lo, hi = np.array([X.min(), Y.min(), Z.min()]), np.array([X.max(), Y.max(), Z.max()])
+c = ((lo + hi) / 2).astype(np.float32)
+r = float(np.sqrt(((v - c) ** 2).sum(1).max()))
 half = math.radians(15.0)
 half = min(half, math.atan(math.tan(half) * w / h))
 d = 1.05 * r / math.sin(half)
@@ -60,7 +67,7 @@ prog["mvp"].write(mvp.T.astype("f4").tobytes())
 prog["eye"].value = (0.0, 0.0, d)
 vao = ctx.vertex_array(
     prog,
-    [(ctx.buffer((v - c).astype("f4")), "3f", "p"), (ctx.buffer(nn.astype("f4")), "3f", "n")],
+    [(ctx.buffer(v - c), "3f", "p"), (ctx.buffer(nn), "3f", "n")],
     index_buffer=ctx.buffer(f.astype("u4")),
     index_element_size=4,
 )
@@ -70,4 +77,4 @@ fbo.clear(0, 0, 0, 1)
 ctx.enable(moderngl.DEPTH_TEST)
 vao.render()
 img = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
-Image.fromarray(img).save(out)
+Image.fromarray(img).save(out, compress_level=1)

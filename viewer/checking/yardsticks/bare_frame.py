@@ -96,10 +96,35 @@ void main() {
 SHADERS = shaders(MODEL)
 
 
-def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
-    """{method: frame()}: each call clears, draws the mesh and waits (ctx.finish())."""
-    mesh = trimesh.load(path, force="mesh", process=False)
-    v, f = np.asarray(mesh.vertices, "f8"), np.asarray(mesh.faces, "i8")
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    f = target - eye
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, up)
+    s = s / np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def build(
+    path: str,
+    w: int,
+    h: int,
+    ctx,
+    uniforms: bool = False,
+    mesh: tuple | None = None,
+) -> dict:
+    """{method: frame(eye=None, read=False)}: each call clears, draws the mesh and waits
+    (ctx.finish()); `eye` (relative to the centre) moves the camera first, as an orbit does;
+    `read` reads the RGB pixels back (rows flipped), as a screenshot does. `mesh`: (nodes,
+    cells) to draw instead of the file's, e.g. in another viewer's cell order."""
+    if mesh is None:
+        tm = trimesh.load(path, force="mesh", process=False)
+        v, f = np.asarray(tm.vertices, "f8"), np.asarray(tm.faces, "i8")
+    else:
+        v, f = np.asarray(mesh[0], "f8"), np.asarray(mesh[1], "i8")
     cn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     cn /= np.linalg.norm(cn, axis=1, keepdims=True)
     nn = np.stack([np.bincount(f.ravel(), np.repeat(cn[:, k], 3), len(v)) for k in range(3)], 1)
@@ -110,7 +135,7 @@ def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
     d = 1.05 * r / math.sin(half)
     near, far = max(0.99 * (d - r), 1e-4 * 1.01 * (d + r)), 1.01 * (d + r)
     t = 1 / math.tan(math.radians(15.0))
-    mvp = np.array(
+    proj = np.array(
         [
             [t * h / w, 0, 0, 0],
             [0, t, 0, 0],
@@ -118,7 +143,7 @@ def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
             [0, 0, -1, 0],
         ]
     )
-    mvp = mvp @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -d], [0, 0, 0, 1.0]])
+    mvp = proj @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -d], [0, 0, 0, 1.0]])
     pos, nor = ctx.buffer((v - c).astype("f4")), ctx.buffer(nn.astype("f4"))
     idx = ctx.buffer(f.astype("u4"))
     fbo = ctx.framebuffer([ctx.renderbuffer((w, h))], ctx.depth_renderbuffer((w, h)))
@@ -133,13 +158,21 @@ def build(path: str, w: int, h: int, ctx, uniforms: bool = False) -> dict:
         attrs = [(pos, "3f", "p")] + ([(nor, "3f", "n")] if method != "flat" else [])
         vao = ctx.vertex_array(prog, attrs, index_buffer=idx, index_element_size=4)
 
-        def frame(vao=vao):
+        def frame(eye=None, read=False, vao=vao, prog=prog):
+            if eye is not None:  # the direction from the centre; the framed distance
+                e = np.asarray(eye, "f8") * (d / np.linalg.norm(eye))
+                m = proj @ look_at(e, np.zeros(3), np.array([0.0, 1.0, 0.0]))
+                prog["mvp"].write(m.T.astype("f4").tobytes())
+                prog["eye"].value = tuple(e)
             fbo.use()
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.disable(moderngl.CULL_FACE)
             fbo.clear(0, 0, 0, 1)
             vao.render()
+            if read:
+                return np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
             ctx.finish()
+            return None
 
         frames[method] = frame
     frames["fbo"] = fbo
