@@ -228,7 +228,9 @@ def scene_toml(name: str, folder: Path) -> tuple[Path, list[ref.Surface]]:
             ref.write_obj(path, nodes, cells)
         else:
             ref.write_ply(path, nodes, cells, *colors)
-        lines += ["[[mesh]]", f"path = {toml_value(path.name)}", "[mesh.material]"]
+        # The lecture's node normals, stated (the default "auto" may split at creases).
+        lines += ["[[mesh]]", f"path = {toml_value(path.name)}", 'normals = "node"']
+        lines += ["[mesh.material]"]
         lines += [f"{key} = {toml_value(v)}" for key, v in mat.items()]
         if tf:
             lines.append("[mesh.transform]")
@@ -248,6 +250,7 @@ def scene_toml(name: str, folder: Path) -> tuple[Path, list[ref.Surface]]:
         f"height = {H}",
         "samples = 0",
         f"background = {toml_value(list(BG))}",
+        'output = "linear"',
     ]
     path = folder / f"{name}.toml"
     path.write_text("\n".join(lines) + "\n")
@@ -386,3 +389,23 @@ def test_backends_give_the_same_pixels(rendered, tmp_path):
     _img, R = rendered("torus-point-zup")["phong"]
     assert R.mask.mean() > 0.1
     assert np.array_equal(a, b), int(np.abs(a.astype(int) - b.astype(int)).max())
+
+
+def test_srgb_output_matches_the_reference_encoding(rendered, tmp_path):
+    """render.output = "srgb": the reference encodes its float I with the sRGB function
+    (viewer.checking.model.encode, float64) and the shot, rendered again with srgb, agrees
+    with it as the linear shot agrees with the linear reference."""
+    name = next(iter(SCENES))
+    path, surfaces = scene_toml(name, tmp_path)
+    path.write_text(path.read_text().replace('output = "linear"', 'output = "srgb"'))
+    img = shot(path, tmp_path / "srgb.png")
+    spec = SCENES[name]
+    view, lights = view_of(spec["camera"]), lights_of(spec)
+    for i, m in enumerate(METHODS):
+        R = ref.render(view, surfaces, W, H, m, lights, background=BG, output="srgb")
+        lin = rendered(name)[m][1]
+        assert np.array_equal(R.I, lin.I)  # the encoding is the last step, nothing else
+        s = ref.error_stats(img[:H, i * W : (i + 1) * W], R)
+        mean_max, share_min = LIMITS[m]
+        # sRGB's slope is up to 12.92 near 0: twice the linear limits
+        assert s["mean"] <= 2 * mean_max and s["within2"] >= share_min - 0.02, (m, s)

@@ -114,7 +114,10 @@ def test_empty_scene_gets_every_documented_default(tmp_path):
     assert mat.ambient_color == (0.8, 0.3, 0.2)
     assert [round(c * 255) for c in mat.diffuse_color] == [0xCC, 0x4D, 0x33]
     assert mat.specular_color == (1.0, 1.0, 1.0) and mat.emission == (0.0, 0.0, 0.0)
-    assert mat.file_colors is True and m.normals == "node"
+    # #14: "auto" normals (the file's, else crease-split node normals) by default
+    assert mat.file_colors is True and m.normals == "auto" and m.crease_angle == 60.0
+    r = s.render
+    assert (r.output, r.point_size, r.texture_filter) == ("auto", 3.0, "linear")
     c = s.camera
     assert (c.eye, c.target, c.near, c.far, c.height) == (None,) * 5  # fitted from the bounds
     assert (c.up, c.fov, c.projection) == ((0.0, 1.0, 0.0), 30.0, "perspective")
@@ -228,7 +231,7 @@ scale = [1, 2, 3]
     assert (a.material.kd, a.material.ks) == (0.3, 0.0)  # top-level [material] is the base
     assert (b.material.kd, b.material.ks) == (0.3, 0.9)  # the mesh's own table overrides it
     assert b.material.diffuse_color == pytest.approx((0.0, 1.0, 0.0))
-    assert b.normals == "file" and a.normals == "node"
+    assert b.normals == "file" and a.normals == "auto"
     assert b.transform == Transform((1.0, 2.0, 3.0), (0.0, 0.0, 90.0), (2.0, 2.0, 2.0))
     assert c.transform.scale == (1.0, 2.0, 3.0) and a.transform.is_identity
 

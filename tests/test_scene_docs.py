@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from viewer.scene import spec as sc_spec
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import Camera, Light, Material, Render, Transform, parse_scene, tomllib
 
@@ -26,7 +27,8 @@ def test_reference_toml_is_the_defaults(tmp_path):
     block = re.search(r"```toml\n(.*?)```", _section(), re.DOTALL).group(1)
     scene = parse_scene(tomllib.loads(block), "docs/scene.md", tmp_path)
     (mesh,) = scene.meshes
-    assert mesh.path == tmp_path / "bunny.ply" and mesh.normals == "node"
+    assert mesh.path == tmp_path / "bunny.ply" and mesh.normals == "auto"
+    assert mesh.crease_angle == sc_spec.DEFAULT_CREASE_ANGLE
     assert mesh.material == Material() and mesh.transform == Transform()
     assert scene.camera == Camera() and scene.render == Render()
     assert scene.ambient == (1.0, 1.0, 1.0)

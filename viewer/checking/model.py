@@ -86,6 +86,15 @@ def illuminate(
     return I
 
 
-def to_pixels(I: np.ndarray) -> np.ndarray:
-    """pixel = round(255 * clamp(I, 0, 1))."""
-    return np.rint(255.0 * np.clip(I, 0.0, 1.0)).astype(np.uint8)
+def encode(c: np.ndarray, output: str = "linear") -> np.ndarray:
+    """The output encoding of values in 0..1 (shaders/output_frag.glsl): the identity, or
+    the sRGB transfer function (IEC 61966-2-1), in float64."""
+    if output != "srgb":
+        return c
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+
+
+def to_pixels(I: np.ndarray, output: str = "linear") -> np.ndarray:
+    """pixel = round(255 * encode(clamp(I, 0, 1)))."""
+    return np.rint(255.0 * encode(np.clip(I, 0.0, 1.0), output)).astype(np.uint8)

@@ -33,11 +33,15 @@ class ReferenceImage:
     mask: np.ndarray  # (H, W) bool
     cell: np.ndarray  # (H, W) int64, -1 where not covered (ids over all meshes, in order)
     mesh: np.ndarray  # (H, W) int64, -1 where not covered
+    output: str = "linear"  # the pixel encoding (render.output, resolved)
 
     @property
     def pixels(self) -> np.ndarray:
-        """pixel = round(255 * clamp(I, 0, 1))."""
-        return to_pixels(self.I)
+        """pixel = round(255 * encode(clamp(I, 0, 1))), the background not encoded."""
+        px = to_pixels(self.I, self.output)
+        if self.output != "linear":  # the background is an output colour already
+            px[~self.mask] = to_pixels(self.I[~self.mask])
+        return px
 
 
 @dataclass
@@ -286,8 +290,10 @@ def render(
     lights: tuple[Light, ...] | list[Light],
     ambient: RGB = (1.0, 1.0, 1.0),
     background: RGB = (0.0, 0.0, 0.0),
+    output: str = "linear",
 ) -> ReferenceImage:
-    """The reference picture of `surfaces` (world space) seen through `view`."""
+    """The reference picture of `surfaces` (world space) seen through `view`; `output`:
+    "linear" or "srgb", the pixel encoding (a scene's `Scene.output`)."""
     if isinstance(surfaces, Surface):
         surfaces = [surfaces]
     offsets = np.cumsum([0] + [len(s.cells) for s in surfaces])
@@ -314,6 +320,7 @@ def render(
         mask=(cell >= 0).reshape(height, width),
         cell=cell.reshape(height, width),
         mesh=mesh.reshape(height, width),
+        output=output,
     )
 
 
