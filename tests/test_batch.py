@@ -223,6 +223,20 @@ def test_a_worker_that_dies_costs_only_its_item():
     assert [o.status for i, o in enumerate(outs) if i != 11] == ["ok"] * 23
 
 
+def test_progress_bar_on_stderr_with_rate_and_eta(capsys):
+    pytest.importorskip("tqdm", reason="the batch extra: pip install 'viewer[batch]'")
+    jobs.run_all("test_batch:square", list(range(5)), {}, progress=True, what="shot",
+                 on_outcome=lambda o: jobs.say(f"done {o.input}"))  # fmt: skip
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "5/5" in err and "shot/s" in err and "<00:00" in err  # count, rate, time left
+    assert [line for line in err.splitlines() if line.startswith("done ")] == [
+        f"done {i}" for i in range(5)
+    ]
+    jobs.run_all("test_batch:square", list(range(5)), {}, progress=False)
+    assert capsys.readouterr().err == ""
+
+
 def test_summary_schema():
     outs = [
         jobs.Outcome("a.ply", "out/a.png", seconds=0.5),
