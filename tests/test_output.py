@@ -184,9 +184,10 @@ def test_lecture_objects_keep_their_pixels_with_every_default(renderer):
     assert np.array_equal(auto, linear)
     lit = linear.max(axis=2) > 0
     assert (srgb[lit].astype(int) >= linear[lit]).all() and (srgb[lit] > linear[lit]).any()
-    # ... and every srgb pixel is the encoding of the linear one (within its rounding).
-    dec = encode(linear[lit] / 255.0) * 255
-    assert np.abs(srgb[lit] - dec).max() <= 2
+    # ... and every srgb pixel is the encoding of a value the linear pixel rounds from.
+    lo = np.round(255 * encode((linear[lit] - 0.5) / 255.0))
+    hi = np.round(255 * encode((linear[lit] + 0.5) / 255.0))
+    assert ((srgb[lit] >= lo - 1) & (srgb[lit] <= hi + 1)).all()
 
 
 @pytest.mark.gpu

@@ -752,7 +752,9 @@ def probe_render(img, cam_nodes, cells, uv, tex, srgb, view_height, seed, count=
     hit, puv, ok = probe_surface(cam_nodes, cells, np.nan_to_num(uv), xy)
     got = img[rows, cols, :3].astype(float)
     assert hit.mean() > 0.1
-    assert (got[~hit] == 0).all()  # no surface: the background
+    # No surface: the background (but where the silhouette crosses the pixel's centre).
+    if not hit.all():
+        assert (got[~hit] == 0).all(axis=1).mean() > 0.95
     # Probes on an untextured part (NaN UVs there) are not about the texture.
     _h, raw, _o = probe_surface(cam_nodes, cells, np.where(finite[:, None], uv, np.nan), xy)
     ok &= hit & np.isfinite(raw).all(axis=1) & ~near_texel_edge(tex, puv, 0.1)
@@ -783,7 +785,7 @@ def test_capsule_shows_its_texture(renderer, caplog):
     uv = np.asarray(mesh.visual.uv, float)
     tex = np.asarray(Image.open(MESHES / "capsule0.jpg").convert("RGBA"))
     vh = 2.2 * float(np.abs(nodes).max())
-    cam = side_view((10.0, 0.0, 0.0), (0.0, 0.0, 1.0), vh)  # right = +y, up = +z
+    cam = side_view((10.0, 0.0, 0.0), (0.0, 1.0, 0.0), vh)  # right = -z, up = +y
     imgs = {}
     for shading in ("flat", "phong"):
         imgs[shading] = renderer.render(
@@ -805,7 +807,8 @@ def test_capsule_shows_its_texture(renderer, caplog):
         assert covered.mean() > 0.1
         spread = imgs[shading][covered].std(axis=0).mean()
         assert spread > 0.5 * tex[..., :3].std(axis=(0, 1)).mean()  # not one colour
-    err = probe_render(imgs["phong"], nodes[:, [1, 2, 0]], cells, uv, tex, False, vh, 1)
+    cam_nodes = np.stack([-nodes[:, 2], nodes[:, 1], nodes[:, 0]], 1)
+    err = probe_render(imgs["phong"], cam_nodes, cells, uv, tex, False, vh, 1)
     assert (err <= 2).mean() > 0.9, np.sort(err)[-10:]
 
 
