@@ -28,6 +28,7 @@ from viewer.rendering.frame import (
     Loaded,
     load_scene_geometry,
     resolve_frame,
+    resolved_scene,
 )
 from viewer.rendering.materials import part_colored, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_plan
@@ -130,6 +131,7 @@ class Renderer:
         self._gpu: dict[int, GpuMesh] = {}  # in insertion order: least recently drawn first
         self._targets: dict[tuple, Target] = {}
         self.timings: dict[str, float] = {}
+        self._last: tuple | None = None  # (loaded, frame, target) of the last render()
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
 
@@ -285,11 +287,27 @@ class Renderer:
                 r = s.render
                 target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
                 self.draw(loaded, frame, target.fbo)
+                self._last = (loaded, frame, target)
             t0 = time.perf_counter()
             img = target.read(alpha=r.background is None)
             spent = time.perf_counter() - t0
             self.timings["read-back"] = self.timings.get("read-back", 0.0) + spent
         return img
+
+    @property
+    def last_scene(self) -> Scene | None:
+        """The scene of the last `render()` with its fitted camera and lights made explicit
+        (it re-renders to the same pixels and round-trips through TOML), or None."""
+        if self._last is None:
+            return None
+        loaded, frame, _ = self._last
+        return resolved_scene(loaded.scene, frame)
+
+    @property
+    def last_frame(self) -> tuple[Loaded, Frame, Target] | None:
+        """(loaded scene, frame, target) of the last `render()`: what extra passes (depth,
+        normals, mask) redraw, in the same context."""
+        return self._last
 
     def __enter__(self) -> Renderer:
         return self
@@ -737,6 +755,7 @@ class Renderer:
             for t in self._targets.values():
                 t.release()
             self._targets.clear()
+            self._last = None
 
     def release(self) -> None:
         """Free the uploads, targets and caches, and the context too if this renderer made
@@ -746,7 +765,7 @@ class Renderer:
         with self._using():
             self.release_uploads()
             self.geometry_cache.clear()
-            self._memo, self.plans = None, []
+            self._memo, self.plans, self._last = None, [], None
             self._streaks.clear()
             self.uploaded.clear()
             owned, self._owns_ctx = self._owns_ctx, False
