@@ -142,8 +142,10 @@ def test_shot_never_imports_glfw(tmp_path):
     )
     assert p.returncode == 0, p.stderr[-2000:]
     mods = imported(p.stderr)
-    assert {"moderngl", "trimesh", "numpy"} <= mods  # the check sees real imports
+    assert {"moderngl", "numpy"} <= mods  # the check sees real imports
     assert "glfw" not in mods
+    # the built-in mesh is a plain file: read without trimesh, written without Pillow (#17)
+    assert "trimesh" not in mods and "PIL" not in mods
 
 
 def test_compare_imports_neither_moderngl_nor_trimesh(tmp_path):

@@ -305,17 +305,17 @@ def test_an_edit_between_the_change_and_the_read_costs_at_most_one_extra_load():
 CHILD = """
 import os, sys, time
 import numpy as np
-from PIL import Image
+from viewer.surfaces import offscreen
 from viewer.surfaces.offscreen import write_png
 
-def slow_save(self, fp, *a, **k):  # the encoder, made slow: bytes out, then a long wait
+def slow_save(fp, *a, **k):  # the encoder, made slow: bytes out, then a long wait
     fp.write(b"x" * 4096)
     fp.flush()
     print("writing", flush=True)
     while True:
         time.sleep(0.05)
 
-Image.Image.save = slow_save
+offscreen.encode_png = slow_save
 write_png(sys.argv[1], np.zeros((64, 64, 3), np.uint8))
 """
 

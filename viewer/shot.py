@@ -104,7 +104,6 @@ def shoot(
     from viewer.rendering.camera import nothing_visible
     from viewer.rendering.frame import resolve_frame, resolved_scene
     from viewer.rendering.plan import check_drawable
-    from viewer.rendering.renderer import Renderer
     from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides, check_meshes, naming
     from viewer.surfaces.offscreen import side_by_side, write_png
@@ -132,10 +131,14 @@ def shoot(
     )
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
-    r = renderer or Renderer(backend=args.backend)
-    r.check_scene(scene, samples_flag=args.samples is not None)
+    if renderer is None:  # a cold shot: the context is made while the mesh is read
+        r, loaded = _renderer_while_loading(scene, args.backend, args.samples is not None)
+    else:
+        r = renderer
+        r.check_scene(scene, samples_flag=args.samples is not None)
+        with naming(scene):
+            loaded = r.load(scene)
     with naming(scene):
-        loaded = r.load(scene)
         check_drawable(loaded.geometries)  # only zero-area cells: one line, no black PNG
     methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
     images = []
@@ -184,3 +187,49 @@ def shoot(
         print(explain(r, loaded, scene, methods), file=stdout)
     print(describe(out), file=stdout)
     return status
+
+def _renderer_while_loading(scene: Scene, backend: str, samples_flag: bool) -> tuple:
+    """(Renderer, Loaded): EGL/llvmpipe start-up in a second thread while this one reads and
+    prepares the meshes (numpy releases the GIL; the machines this targets have two cores).
+    Errors come in the order a sequential shot gives them: the context's, then the samples
+    check, then the mesh's."""
+    import threading
+
+    from viewer.rendering.frame import load_scene_geometry
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.overrides import naming
+
+    made: dict = {}
+
+    def make() -> None:
+        try:
+            made["r"] = Renderer(backend=backend)  # hands its context back when made
+        except BaseException as e:  # noqa: BLE001 (raised in this thread below)
+            made["error"] = e
+
+    t = threading.Thread(target=make, name="viewer-context", daemon=True)
+    t.start()
+    cache: dict = {}
+    timings: dict = {}
+    failed: BaseException | None = None
+    try:
+        with naming(scene):
+            loaded = load_scene_geometry(scene, cache, timings)
+    except BaseException as e:  # noqa: BLE001 (raised after the context's errors)
+        failed = e
+    finally:
+        t.join()
+    if "error" in made:
+        raise made["error"]
+    r = made["r"]
+    try:
+        r.check_scene(scene, samples_flag=samples_flag)
+        if failed is not None:
+            raise failed
+    except BaseException:
+        r.release()
+        raise
+    for key, geo in cache.items():
+        r.geometry_cache[key] = geo  # so that render() finds them
+    r.timings.update(timings)
+    return r, loaded

@@ -154,6 +154,8 @@ def _file_key(spec: MeshSpec) -> tuple:
 
 
 def _side_files_changed(geo: Geometry) -> bool:
+    if not geo.sources:
+        return False  # none read (and sidefiles.py imports trimesh: 0.2 s cold)
     from viewer.geometry.sidefiles import stamp
 
     return any(stamp(Path(path)) != (path, mtime, size) for path, mtime, size in geo.sources)

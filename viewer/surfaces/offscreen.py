@@ -11,6 +11,7 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -86,35 +87,67 @@ def write_png(
     `compress_level` is zlib's (lossless either way): `viewer shot` uses 1, about 2.5x faster
     to encode than the default 6 for some 1.6x the bytes.
     """
-    from PIL import PngImagePlugin
-
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ViewerError(f"{path}: the output folder {folder} does not exist")
     mode = "RGBA" if image.shape[2] == 4 else "RGB"
-    info = PngImagePlugin.PngInfo()
-    for k, v in (text or {}).items():
-        info.add_itxt(k, v)
     with _cleanup_on_signals():
-        _write_atomic(path, folder, image, mode, info, compress_level)
+        _write_atomic(path, folder, image, mode, dict(text or {}), compress_level)
     return path
 
 
-def _write_atomic(
-    path: Path, folder: Path, image: np.ndarray, mode: str, info: object, compress_level: int
-) -> None:
-    from PIL import Image
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    import struct
+    import zlib
 
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def encode_png(f: BinaryIO, image: np.ndarray, text: dict[str, str], compress_level: int) -> None:
+    """8-bit RGB or RGBA -> PNG into `f` (iTXt text chunks, no filter, zlib at `compress_level`).
+
+    Why not Pillow: its import is 25 ms of a cold shot, and at level 1 its encoder took
+    36 ms and 113 KiB for an 800x600 render against 8 ms and 97 KiB here (filter "none"
+    compresses renders' flat backgrounds as well as the adaptive filters at level 1; see
+    docs/benchmarks.md). Lossless either way: the same pixels.
+    """
+    import struct
+    import zlib
+
+    h, w, channels = image.shape
+    rows = np.empty((h, 1 + w * channels), np.uint8)
+    rows[:, 0] = 0  # filter type none, every row
+    rows[:, 1:] = image.reshape(h, w * channels)
+    head = struct.pack(">IIBBBBB", w, h, 8, 6 if channels == 4 else 2, 0, 0, 0)
+    parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", head)]
+    for key, value in text.items():  # as Pillow's add_itxt: uncompressed, no language
+        parts.append(_chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + value.encode()))
+    parts.append(_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)))
+    parts.append(_chunk(b"IEND", b""))
+    f.write(b"".join(parts))
+
+
+def _write_atomic(
+    path: Path, folder: Path, image: np.ndarray, mode: str, text: dict, compress_level: int
+) -> None:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as e:
         raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "wb") as f:
-            Image.fromarray(np.ascontiguousarray(image), mode).save(
-                f, format="PNG", pnginfo=info, compress_level=compress_level
-            )
+            if image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] in (3, 4):
+                encode_png(f, image, text, compress_level)
+            else:
+                from PIL import Image, PngImagePlugin
+
+                info = PngImagePlugin.PngInfo()
+                for k, v in text.items():
+                    info.add_itxt(k, v)
+                Image.fromarray(np.ascontiguousarray(image), mode).save(
+                    f, format="PNG", pnginfo=info, compress_level=compress_level
+                )
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a PNG is as readable as any file
         os.replace(tmp, path)
     except BaseException as e:
