@@ -43,6 +43,8 @@ from viewer.scene.spec import MeshSpec
 LEVEL_CELLS = (20_000, 80_000, 320_000)
 MIN_RATIO = 2  # a mesh gets a level only if it has this many times the level's cells
 TRIAL_RES = 32  # the grid the voxel size is estimated on
+QUADRIC_RANK = 0.02  # a plane direction counts when its weight is this share of the largest
+SMALL_PART = 256  # a part of a several-part mesh with at most this many cells is kept whole
 
 
 @dataclass(frozen=True)
@@ -141,10 +143,65 @@ def voxel_size(nodes: np.ndarray, target_cells: int) -> float:
     return h0 * math.sqrt(2.0 * occupied / max(target_cells, 1))
 
 
+def geo_groups(geo: Geometry) -> np.ndarray:
+    """The position group of each node (each node its own where the geometry has none)."""
+    return geo.groups if geo.groups is not None else np.arange(len(geo.nodes))
+
+
 def _mean(ids: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
     count = np.bincount(ids, minlength=n).astype(np.float64)
     cols = [np.bincount(ids, values[:, k], minlength=n) for k in range(values.shape[1])]
     return np.stack(cols, axis=1) / np.maximum(count, 1.0)[:, None]
+
+
+def _placed(geo: Geometry, vox: np.ndarray, n_vox: int, h: float) -> np.ndarray:
+    """Each voxel's node: the point nearest (least squares) to the planes of the cells in
+    it (Lindstrom's quadric), solved only along the directions those planes pin down, from
+    the mean of its nodes. On a flat region that is the mean moved onto the plane, along
+    an edge onto the edge, at a corner the corner: silhouettes and sharp edges stay where
+    they are; a point that would leave the voxel's neighbourhood keeps the mean."""
+    nodes = geo.nodes
+    mean = _mean(vox, n_vox, nodes)
+    cols = [np.ascontiguousarray(nodes[:, k]) for k in range(3)]
+    corner = [np.ascontiguousarray(geo.cells[:, k]) for k in range(3)]
+    p = [[x.take(ck) for x in cols] for ck in corner]  # p[corner][axis], column gathers
+    e1 = [p[1][k] - p[0][k] for k in range(3)]
+    e2 = [p[2][k] - p[0][k] for k in range(3)]
+    n = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ]
+    ln = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    # the plane's weight is its area: w u u^T = n n^T / |n|, w d u = n (n.p0) / |n|
+    inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
+    nd = (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) * inv
+    weights = [n[i] * n[j] * inv for i in range(3) for j in range(i, 3)] + [
+        n[i] * nd for i in range(3)
+    ]
+    # each cell's plane goes to the voxels of its three corners, the same voxel once
+    v = [vox.take(ck) for ck in corner]
+    # (most cells lie in one voxel: the others are few, gathered apart)
+    other = [np.flatnonzero(v[1] != v[0]), np.flatnonzero((v[2] != v[0]) & (v[2] != v[1]))]
+    sums = []
+    for wt in weights:
+        total = np.bincount(v[0], wt, minlength=n_vox)
+        for k, rows in zip((1, 2), other, strict=True):
+            total += np.bincount(v[k].take(rows), wt.take(rows), minlength=n_vox)
+        sums.append(total)
+    q = np.empty((n_vox, 3, 3))
+    pairs = [(i, j) for i in range(3) for j in range(i, 3)]
+    for (i, j), total in zip(pairs, sums[:6], strict=True):
+        q[:, i, j] = q[:, j, i] = total
+    b = np.stack(sums[6:], axis=1)
+    lam, vec = np.linalg.eigh(q)  # ascending
+    r = b - np.einsum("kij,kj->ki", q, mean)  # the residual at the mean
+    keep = lam > QUADRIC_RANK * lam[:, 2:3]
+    coef = np.einsum("kij,ki->kj", vec, r) / np.where(keep, lam, 1.0)
+    x = mean + np.einsum("kij,kj->ki", vec, np.where(keep, coef, 0.0))
+    far = np.linalg.norm(x - mean, axis=1) > h
+    x[far] = mean[far]
+    return x
 
 
 def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
@@ -153,7 +210,7 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
     lo = nodes.min(axis=0)
     vox, _ = _voxels(nodes, lo, h)
     n_vox = int(vox.max()) + 1
-    position = _mean(vox, n_vox, nodes)  # one position per voxel: parts stay joined
+    position = _placed(geo, vox, n_vox, h)  # one position per voxel: parts stay joined
     # Node keys: the voxel, and where the mesh has texture coordinates, a UV cell of about
     # the same share of the UV range (a seam's two sides are far apart in UV).
     node_key = vox
@@ -174,9 +231,17 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
         n_keys = int(key_ids.max()) + 1
     voxel_of = np.zeros(n_keys, np.int64)
     voxel_of[key_ids] = vox
+    parts = geo.draw_parts
+    exact = len(parts) * n_keys  # keys from here on: a small part's own nodes, kept
     out_parts, corners, start = [], [], 0
-    for i, part in enumerate(geo.draw_parts):
+    for i, part in enumerate(parts):
         c = geo.cells[part.start : part.start + part.count]
+        if part.count <= SMALL_PART and len(parts) > 1:
+            # a small part (a bolt, a label) could vanish in the voxels: kept as it is
+            corners.append(c.reshape(-1).astype(np.int64) + exact)
+            out_parts.append(Part(start, len(c), part.material, part.colored))
+            start += len(c)
+            continue
         v = vox[c]
         keep = (v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])
         c, v = c[keep], v[keep]
@@ -193,14 +258,17 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
         start += len(c)
     uniq, inv = np.unique(np.concatenate(corners), return_inverse=True)
     cells = inv.reshape(-1, 3).astype(np.uint32)
-    src = uniq % n_keys  # the node key of each output node
-    out_vox = voxel_of[src]
-    out_nodes = position[out_vox]
+    kept = uniq >= exact
+    src = np.where(kept, 0, uniq % n_keys)  # the node key of each clustered output node
+    orig = np.where(kept, uniq - exact, 0)  # the source node of each kept one
+    out_vox = np.where(kept, n_vox + geo_groups(geo)[orig], voxel_of[src])
+    out_nodes = np.where(kept[:, None], nodes[orig], position[voxel_of[src]])
 
     def averaged(values: np.ndarray | None) -> np.ndarray | None:
         if values is None:
             return None
-        return _mean(key_ids, n_keys, np.asarray(values, np.float64))[src]
+        v = np.asarray(values, np.float64)
+        return np.where(kept[:, None], v[orig], _mean(key_ids, n_keys, v)[src])
 
     colors = averaged(geo.node_colors)
     uv_out = averaged(geo.uv)

@@ -178,7 +178,7 @@ def describe(
     frame_ms: float | None,
     projection: str = "perspective",
     level: str | None = None,
-    loading: bool = False,
+    loading: str = "",
 ) -> str:
     """The window title: method, terms on, n, ks, lights, toggles, the level of detail on
     screen ("full", "proxy 20k": what a moving camera sees), what is still loading, and
@@ -209,7 +209,7 @@ def describe(
     if level:
         parts.append(level)
     if loading:
-        parts.append("loading full mesh")
+        parts.append(f"loading {loading}")
     if frame_ms is not None:
         parts.append(f"{frame_ms:.1f} ms")
     return " | ".join(parts)

@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_INPUT_S = 0.2  # scroll and key repeats this far apart are one interaction
 FIRST_PIECE_UNITS = 100_000  # cells in a full frame's first piece, before its rate is known
+PIECE_SHARE = 1.5  # a piece of the full frame takes about this share of the budget
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
 NO_DISPLAY = (
     "no display to open a window on{why}; render headless instead: viewer shot SCENE -o out.png"
@@ -61,12 +62,13 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from viewer.scene.overrides import add_mesh_flags, size_flag
+    from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
 
     p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
     p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
+    add_view_flags(p)
     add_mesh_flags(p)
 
 
@@ -185,32 +187,44 @@ class ReloadWatch:
 class Budget:
     """Which level of detail to draw while the camera moves, from what each one cost.
 
-    Pure (no GL, no clock): the window reports each frame's milliseconds (draw, copy and
-    swap) with `measured(key, ms)`; `pick` returns the finest candidate whose cost fits
+    Pure (no GL, no clock): the window reports what drawing each level took with
+    `measured(key, ms)` and what showing a frame took (copy, swap, title) with
+    `presented(ms)`; `pick` returns the finest candidate whose draw and show fit
     `budget_ms`. A candidate is a (cells, samples) pair: the full scene with and without
-    MSAA and each proxy. An unmeasured one is estimated from the nearest measured coarser
-    one as a fixed part (half its cost) plus the rest in proportion to the cells, a guess
-    the first frame drawn at that level then replaces.
+    MSAA and each proxy. The window measures each proxy once when it arrives; an unmeasured
+    one is estimated from the nearest measured coarser one in proportion to the cells
+    (a clear and a resolve make a coarse level's cost per cell the higher: the guess errs
+    on the slow side), or from the same cells with more samples.
     """
 
     def __init__(self, budget_ms: float) -> None:
         self.budget_ms = budget_ms
         self.cost: dict[tuple[int, int], float] = {}
+        self.present_ms = 0.0
+        self.full_rate: float | None = None  # ms per cell of the full frame's pieces
 
     def measured(self, key: tuple[int, int], ms: float) -> None:
         old = self.cost.get(key)
         self.cost[key] = ms if old is None else 0.5 * old + 0.5 * ms
 
+    def presented(self, ms: float) -> None:
+        self.present_ms = ms if not self.present_ms else 0.5 * self.present_ms + 0.5 * ms
+
     def estimate(self, key: tuple[int, int]) -> float | None:
-        if key in self.cost:
-            return self.cost[key]
-        cells, samples = key
-        below = [(c, s, ms) for (c, s), ms in self.cost.items() if c <= cells and s <= samples]
-        if not below:
-            return None
-        c, s, ms = max(below, key=lambda x: (x[0], x[1]))
-        factor = max(samples, 1) / max(s, 1)
-        return (0.5 * ms + 0.5 * ms * cells / max(c, 1)) * factor
+        """Draw and show, in ms; None: nothing to go by."""
+        ms = self.cost.get(key)
+        if ms is None:
+            cells, samples = key
+            below = [(c, s, v) for (c, s), v in self.cost.items() if c <= cells and s <= samples]
+            same = [v for (c, s), v in self.cost.items() if c == cells and s > samples]
+            guesses = same
+            if below:
+                c, s, v = max(below)
+                guesses = [*same, v * max(cells, 1) / max(c, 1) * max(samples, 1) / max(s, 1)]
+            if not guesses:
+                return None
+            ms = min(guesses)
+        return ms + self.present_ms
 
     def pick(self, candidates: Sequence[tuple[int, int]]) -> int:
         """Index of the finest candidate (they come finest first) that fits; the coarsest
@@ -294,12 +308,14 @@ class Window:
         self.budget = Budget(scene.render.frame_budget_ms)
         self.level = ""  # the label of the level on screen ("full", "proxy 20k")
         self.owed_full = False
+        self.building = False  # the loader is still building proxies of the mesh on screen
         self.last_input = -1e9  # the last scroll or key repeat (time.monotonic)
         self._gen = 0  # loads started; a result names the load it came from
         self._shown_gen = 0  # the load whose mesh is on screen
         self._views: dict = {}  # the overhead fix: one Loaded per (mesh, toggles)
         self._frame: tuple | None = None  # (state, view, Frame): one Frame per view
         self._proxy_target = None  # the proxies' single-sample target (when MSAA is on)
+        self._unmeasured: list = []  # proxies not drawn yet: measured when the window idles
         toml = self._toml()
         first = before if before is not None and len(before) == len(toml) else _stamp(toml)
         self.reload = ReloadWatch(self._watched(scene), time.monotonic())
@@ -325,7 +341,7 @@ class Window:
 
     def _scene_from_disk(self):
         from viewer.scene import spec as sc
-        from viewer.scene.overrides import apply_overrides, mesh_overrides
+        from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
 
         a = self.args
         return apply_overrides(
@@ -333,6 +349,7 @@ class Window:
             shading=a.shading,
             size=a.size,
             samples=a.samples,
+            **view_overrides(a),
             **mesh_overrides(a),
         )
 
@@ -382,6 +399,7 @@ class Window:
             for level in levels:  # the finer proxies, each as soon as it is built
                 _prepare(level.loaded)
                 post(("level", level))
+            post(("built",))
 
         self._job = threading.Thread(target=job, daemon=True, name="viewer-load")
         self._job.start()
@@ -394,9 +412,14 @@ class Window:
                 self._take_full(gen, *result)
             elif kind == "level" and gen == self._shown_gen:
                 self.proxies.append(result[0])
+                self._unmeasured.append(result[0])
                 self.dirty = self.dirty or self.level != "full"
             elif kind == "preview" and self.loaded is None:
                 self._take_preview(*result)
+            elif kind == "built" and gen == self._shown_gen:
+                self.building = False
+                if self.controller is not None:
+                    self.glfw.set_window_title(self.win, self.title())
 
     def _take_preview(self, scene: Scene, level: Level) -> None:
         """The coarse proxy of the first load: a picture before the full mesh is ready."""
@@ -440,6 +463,8 @@ class Window:
             self.scene, self.loaded = scene, loaded
             self.renderer.forget_unused(loaded)
             self.proxies, self._shown_gen, self._views = [], gen, {}
+            self.building = scene.render.frame_budget_ms > 0
+            self._unmeasured = []
             self.budget = Budget(scene.render.frame_budget_ms)
             if first and self.controller is None:
                 self._make_controller(scene, loaded)
@@ -614,7 +639,7 @@ class Window:
             target = self.renderer.target(fw, fh, self.samples)
             bg = self.scene.render.background or (0.0, 0.0, 0.0)
             target.fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
-            self._show(target, fw, fh, t0, None)
+            self._show(target, fw, fh, t0)
             return
         self.controller.resize(fw / fh)
         cands = self._candidates()
@@ -625,11 +650,25 @@ class Window:
             self._draw_full(level, fw, fh, t0)
             return
         target = self._proxy_fbo(fw, fh, samples)
-        frame = self._current_frame()
-        self.renderer.draw(self._view_loaded(level.loaded), frame, target.fbo)
+        self.renderer.draw(self._view_loaded(level.loaded), self._current_frame(), target.fbo)
+        self.budget.measured((level.cells, samples), (time.perf_counter() - t0) * 1000.0)
         self.level = f"{level.label} no MSAA" if level.full else level.label
         self.owed_full = self.loaded is not None  # the preview: the full mesh is on its way
-        self._show(target, fw, fh, t0, (level.cells, samples))
+        self._show(target, fw, fh, t0)
+
+    def measure_proxy(self) -> None:
+        """Draw one proxy that has not been drawn yet offscreen, twice (the first uploads
+        it), and keep what the second took: the budget then knows it before a drag."""
+        fw, fh = self.glfw.get_framebuffer_size(self.win)
+        if not self._unmeasured or self.controller is None or not fw or not fh:
+            return
+        level = self._unmeasured.pop(0)
+        target = self._proxy_fbo(fw, fh, 0)
+        loaded, frame = self._view_loaded(level.loaded), self._current_frame()
+        self.renderer.draw(loaded, frame, target.fbo)
+        t0 = time.perf_counter()
+        self.renderer.draw(loaded, frame, target.fbo)
+        self.budget.measured((level.cells, 0), (time.perf_counter() - t0) * 1000.0)
 
     def _draw_full(self, level: Level, fw: int, fh: int, t0: float) -> None:
         """The full frame in pieces that fit the budget, input handled between them; new
@@ -639,24 +678,25 @@ class Window:
         loaded = self._view_loaded(level.loaded)
         total = self.renderer.draw_units(loaded, frame)
         budget = self.budget.budget_ms
-        rate = self.budget.cost.get(("full-rate", self.samples))  # ms per unit
-        lo = 0
+        rate = self.budget.full_rate  # ms per unit of the full frame, once measured
+        lo, spent = 0, 0.0
         while True:
             if budget <= 0:
                 hi = total
             elif rate is None:
                 hi = min(total, lo + FIRST_PIECE_UNITS)
             else:
-                hi = min(total, lo + max(1000, int(0.8 * budget / max(rate, 1e-9))))
+                hi = min(total, lo + max(1000, int(PIECE_SHARE * budget / max(rate, 1e-9))))
             t1 = time.perf_counter()
             self.renderer.draw(
                 loaded, frame, target.fbo, cells=(lo, hi) if lo or hi < total else None
             )
             piece_ms = (time.perf_counter() - t1) * 1000.0
+            spent += piece_ms
             if hi > lo:
                 r = piece_ms / (hi - lo)
                 rate = r if rate is None else 0.5 * rate + 0.5 * r
-                self.budget.cost[("full-rate", self.samples)] = rate
+                self.budget.full_rate = rate
             lo = hi
             if lo >= total:
                 break
@@ -668,7 +708,8 @@ class Window:
                 self.dirty = True
                 return
         self.level, self.owed_full = "full", False
-        self._show(target, fw, fh, t0, (level.cells, self.samples), frame)
+        self.budget.measured((level.cells, self.samples), spent)
+        self._show(target, fw, fh, t0, frame)
 
     def _show(
         self,
@@ -676,21 +717,20 @@ class Window:
         fw: int,
         fh: int,
         t0: float,
-        key: tuple[int, int] | None,
         frame: Frame | None = None,
     ) -> None:
         """Copy the frame onto the window, swap, and say what it cost."""
         g = self.glfw
+        t1 = time.perf_counter()
         self.surface.present(target.resolve(), fw, fh)
         self.frame_ms = (time.perf_counter() - t0) * 1000.0  # draw and copy, not vsync
         if self.shot_pending and frame is not None:
             self.shot_pending = False
             self._screenshot(fw, fh)
         g.swap_buffers(self.win)
-        if key is not None:
-            self.budget.measured(key, (time.perf_counter() - t0) * 1000.0)
         target.fbo.use()  # hand moderngl back a binding it knows about
         g.set_window_title(self.win, self.title())
+        self.budget.presented((time.perf_counter() - t1) * 1000.0)
 
     def title(self) -> str:
         name = Path(self.args.input).name if self.args.input else "default scene"
@@ -702,7 +742,7 @@ class Window:
             self.frame_ms,
             self.controller.view.projection,
             level=self.level or None,
-            loading=self.loaded is None,
+            loading="full mesh" if self.loaded is None else "proxies" if self.building else "",
         )
         return f"viewer: {name} | {d}"
 
@@ -726,7 +766,11 @@ class Window:
             self._take_result()
             if self.dirty or (self.owed_full and not self.interacting()):
                 self.draw()
+            elif self._unmeasured and not self.interacting():
+                self.measure_proxy()
             wait = min(POLL_S, self._next_poll - time.monotonic())
+            if self._unmeasured:
+                wait = 0.0  # the next proxy to measure, after the events
             if self.owed_full and self.drag is None:  # the settle time of scroll and keys
                 wait = min(wait, self.last_input + SETTLE_INPUT_S - time.monotonic())
             g.wait_events_timeout(max(1e-3, wait))
@@ -740,7 +784,7 @@ def _require_display() -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer.scene import spec as sc
-    from viewer.scene.overrides import apply_overrides, mesh_overrides
+    from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
 
     toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
     before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
@@ -749,6 +793,7 @@ def run(args: argparse.Namespace) -> int:
         shading=args.shading,
         size=args.size,
         samples=args.samples,
+        **view_overrides(args),
         **mesh_overrides(args),
     )
     _require_display()
