@@ -260,12 +260,6 @@ def test_file_colors_false_gives_the_scenes_material_everywhere(renderer, tmp_pa
 
 
 @pytest.mark.gpu
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: trimesh keeps baseColorFactor as uint8 (PBRMaterial.baseColorFactor), so a "
-    "linear factor of 0.002 reaches the model as 1/255 (sRGB pixel 13 instead of 7); "
-    "materials.py should read the float factors from the glTF JSON",
-)
 def test_gltf_base_color_factor_is_not_quantised(renderer, tmp_path):
     """A dark linear factor (0.002, in sRGB's linear segment) keeps its value: sRGB output
     pixel round(255 * 12.92 * 0.002) = 7, not the encoding of the nearest 8-bit step."""
@@ -278,6 +272,22 @@ def test_gltf_base_color_factor_is_not_quantised(renderer, tmp_path):
         scene([MeshSpec(path, material=AMBIENT_ONLY)], "flat", (240, 80), output="srgb")
     )
     assert np.abs(probe(img, BOXES[0][0], 0.0, 2.0) - pixel((0.002, 0.05, 0.3), "srgb")).max() <= 1
+
+
+@pytest.mark.gpu
+def test_gltf_mask_on_an_untextured_part_keeps_or_drops_it_whole(renderer, tmp_path):
+    """alphaMode MASK without a texture: a part whose factor alpha is below the cutoff is not
+    drawn at all; at or above it, the whole part is drawn (opaque)."""
+    j, binary = glb_json(boxes_glb(tmp_path / "boxes.glb"))
+    alphas = [0.2, 0.5, 0.9]  # below, at, above the 0.5 cutoff
+    for m, a in zip(j["materials"], alphas, strict=False):
+        m["pbrMetallicRoughness"]["baseColorFactor"][3] = a
+        m["alphaMode"], m["alphaCutoff"] = "MASK", 0.5
+    path = write_glb(tmp_path / "mask.glb", j, binary)
+    img = renderer.render(scene([MeshSpec(path, material=AMBIENT_ONLY)], "flat", (240, 80)))
+    for (x, *_), a in zip(BOXES, alphas, strict=True):
+        drawn = probe(img, x, 0.0, 2.0).max() > 0
+        assert drawn == (a >= 0.5), (x, a)
 
 
 MTL = """\
@@ -478,12 +488,12 @@ def test_truck_keeps_its_parts_and_materials():
     assert names == sorted(i["material"]["name"] for i in inst)
     textured = [p for p in geo.parts if p.material.has_texture]
     assert len(textured) == 3  # the body and both wheels
-    # Untextured parts: their baseColorFactor (within trimesh's 8 bits, see the xfail above)
+    # Untextured parts: their baseColorFactor, as the file's JSON writes it (not trimesh's bytes)
     for p in geo.parts:
         if not p.material.has_texture:
             want = next(i for i in inst if i["material"]["name"] == p.material.name)
             f = want["material"]["pbrMetallicRoughness"]["baseColorFactor"][:3]
-            assert np.allclose(p.material.diffuse, f, atol=0.5 / 255), p.material.name
+            assert np.allclose(p.material.diffuse, f, rtol=0, atol=1e-12), p.material.name
 
 
 def assert_file_normals(path: Path, normals: str, caplog) -> None:

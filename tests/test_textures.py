@@ -568,12 +568,6 @@ def test_gltf_image_outside_its_folder_is_not_read(renderer, tmp_path, caplog):
 
 @pytest.mark.gpu
 @pytest.mark.parametrize("filt", ["nearest", "linear"])
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: with output = linear a glTF base colour texture is uploaded as plain RGBA8 "
-    "(renderer._texture: srgb only with sRGB output), so Cd is the encoded texel, not its "
-    "linear value as glTF defines it (and as baseColorFactor is taken)",
-)
 def test_glb_checker_linear_output_gives_the_decoded_texel(renderer, tmp_path, filt):
     """Output linear: the pixel is the model's value, Cd = decode(texel)."""
     tex = checker()
@@ -608,12 +602,6 @@ def test_map_kd_in_a_subfolder(renderer, tmp_path, name):
 
 
 @pytest.mark.gpu
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: map_Kd options (-s, -o, -bm, -clamp ...) are not stripped: trimesh's "
-    "parse_mtl keeps the rest of the line as the file name, so the side-file resolver is "
-    "asked for '-s 1 1 1 checker.png' and the texture is dropped (with a warning)",
-)
 def test_map_kd_with_options(renderer, tmp_path):
     """`map_Kd -s 1 1 1 checker.png` (an identity scale, as exporters write it): drawn."""
     tex = checker()

@@ -146,6 +146,53 @@ def _texture_name(image: Any) -> str:
     return str(info.get("file_path", "")) if isinstance(info, dict) else ""
 
 
+def gltf_factors(path: Path, side: SideFiles) -> dict[str, tuple]:
+    """material name -> (baseColorFactor, emissiveFactor) as the glTF JSON writes them, in
+    float64: trimesh keeps baseColorFactor as uint8, which turns a linear 0.002 into 1/255.
+    Only names that are unique in the file (others keep trimesh's values)."""
+    import json
+    import struct
+
+    try:
+        data = path.read_bytes() if path.suffix.lower() == ".gltf" else None
+        if data is None:
+            with open(path, "rb") as f:
+                head = f.read(20)
+                if len(head) < 20 or head[:4] != b"glTF":
+                    return {}
+                length, kind = struct.unpack("<II", head[12:20])
+                if kind != 0x4E4F534A or length > 64 * 2**20:  # "JSON", a sane size
+                    return {}
+                data = f.read(length)
+        doc = json.loads(data.decode("utf-8", errors="replace"))
+    except (OSError, ValueError, UnicodeError):
+        return {}
+    mats = doc.get("materials") if isinstance(doc, dict) else None
+    if not isinstance(mats, list):
+        return {}
+    names = [m.get("name") for m in mats if isinstance(m, dict)]
+    out: dict[str, tuple] = {}
+    for m in mats:
+        if not isinstance(m, dict) or not isinstance(m.get("name"), str):
+            continue
+        if names.count(m["name"]) != 1:
+            continue
+        pbr = m.get("pbrMetallicRoughness") or {}
+        out[m["name"]] = (
+            pbr.get("baseColorFactor") if isinstance(pbr, dict) else None,
+            m.get("emissiveFactor"),
+        )
+    return out
+
+
+def _exact(values: Any, n: int) -> np.ndarray | None:
+    try:
+        a = np.asarray(values, np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return a if a.size == n and np.isfinite(a).all() else None
+
+
 def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMaterial | None:
     """The FileMaterial of a trimesh part's visual, or None when the file gives none.
 
@@ -162,7 +209,9 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
     ext = path.suffix.lower()
     where = describe(path)
     if ext in (".glb", ".gltf") or type(mat).__name__ == "PBRMaterial":
-        fm = _from_pbr(mat, where)
+        if ext in (".glb", ".gltf") and "factors" not in cache:
+            cache["factors"] = gltf_factors(path, side)
+        fm = _from_pbr(mat, where, cache.get("factors", {}).get(getattr(mat, "name", None)))
         maps = [k for k, label in _OTHER_MAPS if getattr(mat, k, None) is not None]
         cache.setdefault("not drawn", set()).update(dict(_OTHER_MAPS)[k] for k in maps)
     elif ext == ".obj":
@@ -183,13 +232,22 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
     return fm
 
 
-def _from_pbr(mat: Any, where: str) -> FileMaterial:
+def _from_pbr(mat: Any, where: str, exact: tuple | None = None) -> FileMaterial:
     factor = getattr(mat, "baseColorFactor", None)
     base = np.ones(4)
     if factor is not None:
-        f = np.asarray(factor, np.float64).reshape(-1)
+        f = np.asarray(factor)
         scale = 255.0 if f.dtype.kind in "ui" or (f.size and f.max() > 1.0) else 1.0
+        f = f.astype(np.float64).reshape(-1)
         base[: min(4, f.size)] = f[:4] / scale
+    emissive = _rgb(getattr(mat, "emissiveFactor", None), 1.0)
+    if exact is not None:  # the file's own floats, where trimesh rounded them to bytes
+        b = _exact(exact[0], 4)
+        if b is not None:
+            base = b
+        e = _exact(exact[1], 3)
+        if e is not None:
+            emissive = (float(e[0]), float(e[1]), float(e[2]))
     base = np.where(np.isfinite(base), np.clip(base, 0.0, 1.0), 1.0)
     metallic = min(max(_float(getattr(mat, "metallicFactor", None), 1.0), 0.0), 1.0)
     rough = min(max(_float(getattr(mat, "roughnessFactor", None), 1.0), 0.0), 1.0)
@@ -203,7 +261,7 @@ def _from_pbr(mat: Any, where: str) -> FileMaterial:
         name=str(getattr(mat, "name", "") or ""),
         diffuse=rgb,
         specular=spec,  # type: ignore[arg-type]
-        emission=_rgb(getattr(mat, "emissiveFactor", None), 1.0),
+        emission=emissive,
         ks=(1.0 - rough) ** 2,
         n=n,
         alpha=float(base[3]),

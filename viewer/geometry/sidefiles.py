@@ -35,6 +35,36 @@ def stamp(path: Path) -> tuple[str, int, int]:
         return (str(path), -1, -1)
 
 
+# MTL map options and how many values follow each (`map_Kd -s 1 1 1 a.png`): trimesh passes
+# them on as part of the file name.
+_MTL_OPTIONS = {
+    "-blendu": 1,
+    "-blendv": 1,
+    "-bm": 1,
+    "-boost": 1,
+    "-cc": 1,
+    "-clamp": 1,
+    "-imfchan": 1,
+    "-mm": 2,
+    "-o": 3,
+    "-s": 3,
+    "-t": 3,
+    "-texres": 1,
+    "-type": 1,
+}
+
+
+def _without_mtl_options(name: str) -> str:
+    """`-s 1 1 1 a.png` -> `a.png`; a name not starting with an option is kept as written."""
+    words = name.split()
+    i = 0
+    while i < len(words) and words[i].lower() in _MTL_OPTIONS:
+        i += 1 + _MTL_OPTIONS[words[i].lower()]
+    if i == 0 or i >= len(words):
+        return name
+    return " ".join(words[i:])
+
+
 class SideFiles(Resolver):
     """Side files of one mesh file: `get(name)` returns their bytes or raises `KeyError`."""
 
@@ -52,7 +82,7 @@ class SideFiles(Resolver):
 
     def _candidates(self, name: str) -> tuple[list[Path], str]:
         """Places `name` may mean, inside the allowed folders, and why the literal was refused."""
-        text = name.strip().replace("\\", "/")
+        text = _without_mtl_options(name).strip().replace("\\", "/")
         base = PurePosixPath(text).name
         why = ""
         literal: Path | None = None

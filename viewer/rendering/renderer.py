@@ -351,6 +351,14 @@ class Renderer:
                 material = part_material(geo, part, base, frame.materials is not None)
                 fm = part.material
                 textured = part_textured(part, base)
+                if (
+                    fm is not None
+                    and base.file_colors
+                    and fm.alpha_mode == "MASK"
+                    and not textured
+                    and fm.alpha < fm.alpha_cutoff
+                ):
+                    continue  # glTF MASK: an untextured part below its cutoff is not drawn
                 plan = mesh_plan(
                     frame.shading,
                     material,
@@ -674,7 +682,7 @@ class Renderer:
 
         g = self._gpu_mesh(geo, origin)
         fm = item.part.material
-        srgb = fm.texture_srgb and scene.output == "srgb"
+        srgb = fm.texture_srgb  # glTF's base colour texels are sRGB: decoded to linear
         nearest = scene.render.texture_filter == "nearest"
         key = (item.index, srgb, nearest)
         tex = g.textures.get(key)
