@@ -608,11 +608,11 @@ class Window:
             return [(self.preview, 0)] if self.preview is not None else []
         full = lod.full_level(self.loaded)
         out = [(full, self.samples)]
+        if self.budget.budget_ms <= 0:
+            return out  # no budget: the full scene at full quality, always
         if self.samples:
             out.append((full, 0))
-        if self.budget.budget_ms > 0:
-            out += [(p, 0) for p in reversed(self.proxies)]
-        return out
+        return out + [(p, 0) for p in reversed(self.proxies)]
 
     def _proxy_fbo(self, fw: int, fh: int, samples: int) -> Target:
         if samples == self.samples:
