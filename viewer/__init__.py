@@ -10,10 +10,26 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "Renderer", "render", "load_scene", "load", "compare", "ViewerError"]
+__all__ = [
+    "__version__",
+    "Renderer",
+    "render",
+    "load_scene",
+    "load",
+    "save_scene",
+    "compare",
+    "ViewerError",
+    "Mesh",
+    "Scene",
+    "MeshSpec",
+    "Material",
+    "Light",
+    "Camera",
+]
 
 from viewer.errors import ViewerError
-from viewer.scene.spec import load, load_scene
+from viewer.scene.memory import Mesh
+from viewer.scene.spec import Camera, Light, Material, MeshSpec, Scene, load, load_scene
 
 
 def __getattr__(name: str):
@@ -22,10 +38,10 @@ def __getattr__(name: str):
         from viewer.rendering.renderer import Renderer
 
         return Renderer
-    if name == "render":
-        from viewer.api import render
+    if name in ("render", "save_scene"):
+        from viewer import api
 
-        return render
+        return getattr(api, name)
     if name == "compare":
         from viewer.checking.compare import compare
 

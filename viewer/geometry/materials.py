@@ -226,10 +226,26 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
             if tex is not None
             else None
         )
+    elif ext == "" and type(mat).__name__ == "SimpleMaterial":  # a trimesh object in memory
+        fm = _from_simple(mat, where)
     else:
         fm = None
     cache[id(mat)] = fm
     return fm
+
+
+def _from_simple(mat: Any, where: str) -> FileMaterial:
+    """trimesh's SimpleMaterial of a mesh made in memory: its colours are what it says."""
+    image = getattr(mat, "image", None)
+    return FileMaterial(
+        name=str(getattr(mat, "name", "") or ""),
+        diffuse=_rgb(getattr(mat, "diffuse", None)),
+        ambient=_rgb(getattr(mat, "ambient", None)),
+        specular=_rgb(getattr(mat, "specular", None)),
+        n=_float(getattr(mat, "glossiness", None), None),
+        texture=texture_array(image, where) if image is not None else None,
+        texture_name=_texture_name(image),
+    )
 
 
 def _from_pbr(mat: Any, where: str, exact: tuple | None = None) -> FileMaterial:

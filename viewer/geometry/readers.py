@@ -236,9 +236,16 @@ def _trimesh_load(path: Path, side: SideFiles):
             loaded = trimesh.load(
                 _ascii_text(path), file_type=path.suffix.lower()[1:], process=False, resolver=side
             )
+    return trimesh_parts(loaded)
+
+
+def trimesh_parts(loaded: object) -> object:
+    """A trimesh object as parts: [(Trimesh, world matrix or None)], a non-mesh object as it
+    is (points, lines), or None. A scene's graph is walked as trimesh's dump() does, without
+    its copies (which drop the file's normals); instances are repeated."""
+    import trimesh
+
     if isinstance(loaded, trimesh.Scene):
-        # The scene graph walked as trimesh's dump() does, without its copies (which drop
-        # the file's normals): each instance is (geometry, its node's world matrix).
         parts = []
         for node in loaded.graph.nodes_geometry:
             matrix, name = loaded.graph[node]
@@ -263,7 +270,7 @@ def _file_normals(mesh: trimesh.Trimesh, n_nodes: int) -> np.ndarray | None:
     return None
 
 
-def _joined(parts: list, path: Path, side: SideFiles) -> tuple:
+def joined(parts: list, path: Path, side: SideFiles) -> tuple:
     """Parts -> one indexed mesh: nodes, cells, colours, normals, UVs, and per part its cells'
     range and material (concatenated here: trimesh's own concatenation merges materials)."""
     from viewer.geometry.materials import from_visual
@@ -416,15 +423,15 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             strips = _strip_mesh(path, _point_nodes(mesh))
             if strips is not None:
                 return strips
-        marks = _marks(mesh, path)
-        if marks is not None:
-            return marks
+        got = marks(mesh, path)
+        if got is not None:
+            return got
         raise MeshError(
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
         )
     nodes, faces, node_colors, cell_colors, file_normals, uv, cell_parts, materials, colored = (
-        _joined(mesh, path, side)
+        joined(mesh, path, side)
     )
     if len(faces) == 0 and ext == ".ply":
         strips = _strip_mesh(path, nodes)
@@ -482,7 +489,7 @@ def _obj_segments(path: Path, n_nodes: int) -> np.ndarray | None:
     return seg[ok]
 
 
-def _marks(obj: object, path: Path) -> RawMesh | None:
+def marks(obj: object, path: Path) -> RawMesh | None:
     """A point cloud (PLY, XYZ, an OBJ of nodes) or an OBJ's polylines, or None."""
     nodes = _point_nodes(obj)
     if nodes is None or len(nodes) == 0:

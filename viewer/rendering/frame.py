@@ -135,7 +135,32 @@ class GeometryCache:
             self._entries.clear()
 
 
+class _Same:
+    """An object compared and hashed by identity (trimesh hashes a mesh's whole contents)."""
+
+    __slots__ = ("obj",)
+
+    def __init__(self, obj: object) -> None:
+        self.obj = obj
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Same) and other.obj is self.obj
+
+    def __hash__(self) -> int:
+        return id(self.obj)
+
+
 def _file_key(spec: MeshSpec) -> tuple:
+    if spec.data is not None:  # in memory: the object itself (a Mesh never changes)
+        return (
+            ("memory", id(spec.data)),
+            None,
+            _Same(spec.data),  # held: its id is not reused while the entry lives
+            spec.transform,
+            spec.normals,
+            spec.crease_angle if spec.normals == "auto" else None,
+            spec.material.file_colors,
+        )
     p = Path(spec.path)
     try:
         st = p.stat()
@@ -161,6 +186,23 @@ def _side_files_changed(geo: Geometry) -> bool:
     return any(stamp(Path(path)) != (path, mtime, size) for path, mtime, size in geo.sources)
 
 
+def _memory_geometry(spec: MeshSpec) -> Geometry:
+    """A mesh given in memory, built (and refused) by the same code as a file's."""
+    from viewer.geometry.memory import raw_from_data
+    from viewer.geometry.mesh import build
+
+    name = str(spec.path)
+    m = None if spec.transform.is_identity else spec.transform.matrix()
+    return build(
+        raw_from_data(spec.data, name),
+        Path(name),
+        m,
+        use_file_colors=spec.material.file_colors,
+        normals=spec.normals,
+        crease_angle=spec.crease_angle,
+    )
+
+
 def load_scene_geometry(
     scene: Scene, cache: GeometryCache | dict | None = None, timings: dict | None = None
 ) -> Loaded:
@@ -172,6 +214,10 @@ def load_scene_geometry(
         geo = cache.get(key) if cache is not None else None
         if geo is not None and _side_files_changed(geo):
             geo = None  # its MTL, texture or buffer was rewritten: load again (and replace)
+        if geo is None and spec.data is not None:
+            geo = _memory_geometry(spec)
+            if cache is not None:
+                cache[key] = geo
         if geo is None:
             m = None if spec.transform.is_identity else spec.transform.matrix()
             geo = load_geometry(
@@ -204,9 +250,11 @@ def load_scene_geometry(
 
 
 def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:
-    """The scene's initial frame: its camera framed on the bounds and its lights resolved."""
+    """The scene's initial frame: its camera's up made concrete (the format's, or guessed),
+    framed on the bounding box and its lights resolved."""
     r = scene.render
-    view = cam.frame(scene.camera, loaded.centre, loaded.radius, r.width / r.height)
+    camera = cam.world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
+    view = cam.frame(camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds)
     lights = scene.lights if scene.lights is not None else cam.default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
 

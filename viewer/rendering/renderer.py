@@ -35,7 +35,7 @@ from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_pla
 from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
-from viewer.scene.overrides import apply_overrides, as_scene, check_meshes, naming
+from viewer.scene.overrides import as_scene, check_meshes, keyword_overrides, naming
 from viewer.scene.spec import Material, Scene
 
 if TYPE_CHECKING:
@@ -269,10 +269,13 @@ class Renderer:
         frame: Frame | None = None,
         **overrides: Any,
     ) -> np.ndarray:
-        """Scene, scene file, mesh file or None (the default scene) -> (H, W, 3) uint8, row 0
-        at the top; (H, W, 4) when the background is "none". Keywords override the scene as
-        the CLI's flags do (`size=(w, h)`, `samples`, `eye`, ...)."""
-        s = apply_overrides(as_scene(scene), shading=shading, **overrides)
+        """Scene, scene file, mesh file, a mesh in memory (trimesh object, (vertices, faces),
+        viewer.Mesh, or a list of meshes) or None (the default scene) -> (H, W, 3) uint8, row
+        0 at the top; (H, W, 4) when the background is "none". Keywords override the scene as
+        the CLI's flags do (`size=(w, h)`, `samples`, `eye`, `view`, ...), and set every mesh's
+        material (`color`, `kd`, ...), the lights and the ambient intensity
+        (scene.overrides.keyword_overrides). `last_scene` is the scene just drawn."""
+        s = keyword_overrides(as_scene(scene), dict(overrides, shading=shading))
         with self._using(hand_back=True):
             if self._released:
                 raise ViewerError("Renderer: used after release(); make a new one")

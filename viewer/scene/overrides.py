@@ -15,7 +15,18 @@ from typing import Any
 from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.colors import parse_color
-from viewer.scene.spec import MAX_SIZE, NORMALS, OUTPUTS, PROJECTIONS, SHADINGS, Scene, load
+from viewer.scene.spec import (
+    MAX_SIZE,
+    NORMALS,
+    OUTPUTS,
+    PROJECTIONS,
+    SHADINGS,
+    VIEW_NAMES,
+    Material,
+    MeshSpec,
+    Scene,
+    load,
+)
 
 Vec3 = tuple[float, float, float]
 
@@ -51,7 +62,7 @@ def apply_overrides(
     samples: int | None = None,
     eye: Vec3 | None = None,
     target: Vec3 | None = None,
-    up: Vec3 | None = None,
+    up: Vec3 | str | None = None,
     fov: float | None = None,
     projection: str | None = None,
     background: Any = "keep",
@@ -60,6 +71,7 @@ def apply_overrides(
     normals: str | None = None,
     crease_angle: float | None = None,
     output: str | None = None,
+    view: str | None = None,
 ) -> Scene:
     """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
     render_kw: dict[str, Any] = {}
@@ -91,9 +103,18 @@ def apply_overrides(
     if debug_nonfinite is not None:
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
+    if isinstance(up, str) and up == "auto":  # guessed from the shape (camera.world_up)
+        cam_kw["up_from"] = "shape"
+        up = None
     for k, v in (("eye", eye), ("target", target), ("up", up)):
         if v is not None:
             cam_kw[k] = vec3(k, v)
+    if up is not None:
+        cam_kw["up_from"] = "given"
+    if view is not None:
+        if view not in VIEW_NAMES:
+            raise SceneError(f"view: expected one of {', '.join(VIEW_NAMES)}, got {view!r}")
+        cam_kw["view"] = view
     if fov is not None:
         if isinstance(fov, bool) or not isinstance(fov, numbers.Real):
             raise SceneError(f"fov: expected a number of degrees, got {_shown(fov)}")
@@ -134,8 +155,122 @@ def apply_overrides(
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
 
 
-def as_scene(scene: Scene | str | Path | None) -> Scene:
-    return scene if isinstance(scene, Scene) else load(scene)
+def _spec_of(item: Any, name: str) -> MeshSpec:
+    from viewer.scene.memory import as_data
+
+    data = as_data(item, name)
+    if data is not None:
+        material = getattr(data, "material", None) or Material()
+        return MeshSpec(path=Path(name), data=data, material=material)
+    if isinstance(item, (str, Path)):
+        return MeshSpec(path=Path(item))
+    raise SceneError(
+        f"{name}: cannot draw a {type(item).__name__}; give a path, a trimesh object, "
+        "(vertices, faces) arrays or a viewer.Mesh"
+    )
+
+
+# Keywords of the Python API beyond apply_overrides': every mesh's material, the lights.
+MATERIAL_KEYWORDS = (
+    "color",  # Cd and Ca
+    "ka",
+    "kd",
+    "ks",
+    "n",
+    "ambient_color",
+    "diffuse_color",
+    "specular_color",
+    "emission",
+    "file_colors",
+)
+
+
+def _toml_like(v: Any) -> Any:
+    """Python values as the TOML parser gives them (tuples and arrays -> lists)."""
+    if isinstance(v, (tuple, list)) or hasattr(v, "tolist"):
+        items = v.tolist() if hasattr(v, "tolist") else list(v)
+        return [_toml_like(x) for x in items] if isinstance(items, list) else items
+    return v
+
+
+def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "render") -> Scene:
+    """The Python API's keywords over a scene, checked with the scene file's rules and
+    messages: apply_overrides' flags, material keys for every mesh (`color=` sets Cd and
+    Ca), `lights=[Light or {"type", "direction"|"position", "intensity"}]`, `ambient=`.
+    An unknown keyword is one line naming it and listing the allowed ones."""
+    import inspect
+
+    from viewer.scene import spec as sc
+
+    flags = [p for p in inspect.signature(apply_overrides).parameters if p != "scene"]
+    render_keys = set(sc._RENDER_KEYS) - set(flags)  # wireframe, point_size, ...
+    allowed = set(flags) | set(MATERIAL_KEYWORDS) | {"lights", "ambient"} | render_keys
+    unknown = sorted(set(keywords) - allowed)
+    if unknown:
+        raise SceneError(
+            f"{where}(): unknown keyword {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+        )
+    kw = dict(keywords)
+    mat = {k: kw.pop(k) for k in MATERIAL_KEYWORDS if k in kw}
+    lights = kw.pop("lights", None)
+    ambient = kw.pop("ambient", None)
+    rend = {k: _toml_like(kw.pop(k)) for k in render_keys if k in kw}
+    s = apply_overrides(scene, **kw)
+    c = sc._Ctx(f"{where}()")
+    if rend:  # each checked as the [render] table's key, then set on the scene's render
+        got = sc._render(c, rend)
+        s = s.replace(render=dataclasses.replace(s.render, **{k: getattr(got, k) for k in rend}))
+    if mat:
+        table = {k: _toml_like(v) for k, v in mat.items() if k != "color"}
+        if "color" in mat:
+            table.setdefault("diffuse_color", _toml_like(mat["color"]))
+            table.setdefault("ambient_color", _toml_like(mat["color"]))
+        meshes = tuple(
+            dataclasses.replace(m, material=sc._material(c, table, "material", m.material))
+            for m in s.meshes
+        )
+        s = dataclasses.replace(s, meshes=meshes)
+    if lights is not None:
+        if isinstance(lights, (sc.Light, dict)):
+            lights = [lights]
+        parsed = []
+        for i, light in enumerate(lights):
+            if isinstance(light, sc.Light):
+                light = {
+                    "type": light.type,
+                    ("direction" if light.type == "directional" else "position"): light.vector,
+                    "intensity": light.intensity,
+                }
+            if not isinstance(light, dict):
+                raise SceneError(
+                    f"{where}(): lights[{i}]: expected a viewer Light or a dict, "
+                    f"got {type(light).__name__}"
+                )
+            t = {k: _toml_like(v) for k, v in light.items()}
+            parsed.append(sc._light(c, t, f"lights[{i}]"))
+        s = dataclasses.replace(s, lights=tuple(parsed))
+    if ambient is not None:
+        s = dataclasses.replace(s, ambient=c.color(_toml_like(ambient), "ambient", intensity=True))
+    return s
+
+
+def as_scene(scene: Any) -> Scene:
+    """A Scene; a scene or mesh file path; None (the built-in scene); a mesh in memory
+    (viewer.Mesh, (vertices, faces), a trimesh object); or a list of meshes."""
+    if isinstance(scene, Scene):
+        return scene
+    if scene is None or isinstance(scene, (str, Path)):
+        return load(scene)
+    if isinstance(scene, list):
+        if not scene:
+            raise SceneError("scene: an empty list of meshes; nothing to draw")
+        many = len(scene) > 1
+        return Scene(
+            meshes=tuple(
+                _spec_of(x, f"<mesh {i}>" if many else "<mesh>") for i, x in enumerate(scene)
+            )
+        )
+    return Scene(meshes=(_spec_of(scene, "<mesh>"),))
 
 
 @contextmanager
@@ -153,6 +288,8 @@ def naming(scene: Scene) -> Iterator[None]:
 def check_meshes(scene: Scene) -> None:
     """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
     for i, spec in enumerate(scene.meshes):
+        if spec.data is not None:
+            continue  # in memory: checked when it is built
         p = Path(spec.path)
         problem = None
         try:
@@ -168,6 +305,33 @@ def check_meshes(scene: Scene) -> None:
             key = "mesh.path" if len(scene.meshes) == 1 else f"mesh[{i}].path"
             where = f"{scene.source}: {key}: " if scene.source is not None else ""
             raise SceneError(f"{where}{describe(p)}: {problem}")
+
+
+def up_flag(text: str) -> tuple[float, float, float] | str:
+    """`--up`: X,Y,Z, x, y, z, or auto (guessed from the shape)."""
+    return "auto" if text.lower() == "auto" else vec3_flag(text)
+
+
+def add_view_flags(p: argparse.ArgumentParser) -> None:
+    """`--up` and `--view`, the same for `viewer shot` and `viewer show`."""
+    p.add_argument(
+        "--up",
+        type=up_flag,
+        metavar="X,Y,Z|x|y|z|auto",
+        help="up direction (default: the format's, glTF +Y, 3MF +Z, else +Y); z frames Z-up "
+        "(CAD) meshes upright; auto guesses it from the shape (a flat part lies flat)",
+    )
+    p.add_argument(
+        "--view",
+        choices=VIEW_NAMES,
+        help="where the framed eye looks from, relative to the up axis (default auto: turned "
+        "30 degrees right of the front and raised 20)",
+    )
+
+
+def view_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """apply_overrides' keywords from the flags `add_view_flags` added."""
+    return {"up": getattr(args, "up", None), "view": getattr(args, "view", None)}
 
 
 def vec3_flag(text: str) -> tuple[float, float, float]:

@@ -93,11 +93,14 @@ class MeshSpec:
     # A folder beyond the mesh's own from which its side files (materials, textures,
     # buffers) may be read too; None: only the mesh file's folder and below.
     side_files: Path | None = None
+    # A mesh given in memory (viewer.Mesh, a trimesh object) instead of a file: `path` then
+    # only names it in messages ("<mesh>"). See scene/memory.py.
+    data: object | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
 class Camera:
-    """None means "fitted from the scene's bounding sphere" (see camera.frame)."""
+    """None means "fitted from the scene's bounding box" (see camera.frame)."""
 
     eye: Vec3 | None = None
     target: Vec3 | None = None
@@ -107,6 +110,14 @@ class Camera:
     near: float | None = None
     far: float | None = None
     height: float | None = None  # orthographic view height in world units
+    # Without an eye: where it looks from (VIEWS, relative to the up axis; "auto": turned and
+    # raised, docs/scene.md) and what the frame fits ("box": the bounding box's projection;
+    # "sphere": the bounding sphere, with view "front" the framing before issue 14).
+    view: str = "auto"
+    fit: str = "box"
+    # Where `up` comes from: "given" (the scene or --up), "format" (none given: the format's,
+    # glTF +Y, 3MF +Z, else +Y) or "shape" (up = "auto": guessed from the bounding box).
+    up_from: str = "format"
 
 
 @dataclass(frozen=True)
@@ -256,7 +267,22 @@ _MATERIAL_KEYS = {
     "file_colors",
 }
 _MESH_KEYS = {"path", "normals", "crease_angle", "material", "transform", "side_files"}
-_CAMERA_KEYS = {"eye", "target", "up", "fov", "projection", "near", "far", "height"}
+_CAMERA_KEYS = {
+    "eye",
+    "target",
+    "up",
+    "fov",
+    "projection",
+    "near",
+    "far",
+    "height",
+    "view",
+    "fit",
+    "up_from",
+}
+VIEW_NAMES = ("auto", "front", "back", "left", "right", "top", "bottom", "iso")
+FITS = ("box", "sphere")
+UP_FROM = ("given", "format", "shape")
 _LIGHT_KEYS = {"type", "direction", "position", "intensity"}
 _RENDER_KEYS = {
     "shading",
@@ -353,11 +379,22 @@ def _mesh(
 def _camera(c: _Ctx, t: dict) -> Camera:
     t = c.table(t, "camera", _CAMERA_KEYS)
     kw: dict[str, Any] = {}
-    for k in ("eye", "target", "up"):
+    if t.get("up") == "auto":
+        kw["up_from"] = "shape"
+    elif "up" in t:
+        kw["up"] = c.vec3(t["up"], "camera.up")
+        kw["up_from"] = "given"
+    for k in ("eye", "target"):
         if k in t:
             kw[k] = c.vec3(t[k], f"camera.{k}")
     if "up" in kw and all(x == 0.0 for x in kw["up"]):
         raise c.err("camera.up", "must not be the zero vector")
+    if "view" in t:
+        kw["view"] = c.choice(t["view"], "camera.view", VIEW_NAMES)
+    if "fit" in t:
+        kw["fit"] = c.choice(t["fit"], "camera.fit", FITS)
+    if "up_from" in t:
+        kw["up_from"] = c.choice(t["up_from"], "camera.up_from", UP_FROM)
     if "fov" in t:
         kw["fov"] = c.number(t["fov"], "camera.fov", lo=0.0, lo_open=True, hi=180.0, hi_open=True)
     if "projection" in t:
@@ -574,6 +611,11 @@ def to_toml(scene: Scene) -> str:
     """The whole scene as TOML that load_scene reads back to an equal scene (paths absolute)."""
     out: list[str] = []
     for m in scene.meshes:
+        if m.data is not None:
+            raise SceneError(
+                f"{m.path}: a mesh given in memory has no file to name; save the scene with "
+                "viewer.save_scene(scene, 'scene.toml'), which writes it beside as PLY"
+            )
         out.append("[[mesh]]")
         out.append(f"path = {_fmt(str(Path(m.path).resolve()))}")
         out.append(f"normals = {_fmt(m.normals)}")
