@@ -81,13 +81,32 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
     )
     for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries, strict=True)):
         colours = "node colours" if geo.node_colors is not None else "no node colours"
+        what = (
+            f"{len(geo.cells):,} cells"
+            if geo.kind == "cells"
+            else ("points" if geo.kind == "points" else f"{len(geo.segments):,} line segments")
+        )
+        extra = ""
+        if geo.parts:
+            n_tex = sum(1 for p in geo.parts if p.material is not None and p.material.has_texture)
+            extra = f", {len(geo.parts)} parts with the file's materials, {n_tex} textured"
         lines.append(
-            f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, "
-            f"{len(geo.cells):,} cells, {colours})"
+            f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, {what}, {colours}"
+            f"{extra}); output {scene.output}"
         )
     for m, frame in zip(methods, frames, strict=True):
-        for i, plan in enumerate(renderer.plan(loaded, frame)):
-            lines.append(f"  program {m} (mesh {i}): {_defines(plan.key.defines)}")
+        groups: dict[tuple, list] = {}  # parts of one mesh drawn with one program: one entry
+        for item in renderer.items(loaded, frame):
+            groups.setdefault((item.mesh, item.plan.key), []).append(item)
+        for (mesh, _), items in groups.items():
+            plan = items[0].plan
+            n_parts = len(loaded.geometries[mesh].draw_parts)
+            which = f"mesh {mesh}"
+            if n_parts > 1:
+                ids = [it.index for it in items]
+                shown = ", ".join(map(str, ids[:6])) + (", ..." if len(ids) > 6 else "")
+                which += f", {len(ids)} of its {n_parts} parts: {shown}"
+            lines.append(f"  program {m} ({which}): {_defines(plan.key.defines)}")
             lines.append(f"    attributes: {', '.join(plan.attributes)}")
             prog = renderer.programs.peek(plan.key)
             if prog is not None:
