@@ -179,13 +179,15 @@ def main() -> int:
                 "",
             ),
         ]
-    # The folder compare: the 1-worker renders against benign (a/) and regressed (b/) ones.
+    # The folder compare: fresh renders against benign (a/) and regressed (b/) ones, made
+    # one after the other (so both come from the same code).
+    expected = fresh("expected")
+    check(viewer("shot", str(src), "-o", str(expected), *size, "--workers", "2")[1])
     actual = fresh("actual")
     for sub, extra in (("a", ["--fov", "30.02"]), ("b", ["--shading", "gouraud"])):
         t, r = viewer("shot", str(src / sub), "-o", str(actual / sub), *size, "--workers", "2",
                       *extra)  # fmt: skip
         check(r)
-    expected = root / "one"
 
     def folder_compare() -> tuple[float, dict]:
         t, r = viewer("compare", str(expected), str(actual), "--workers", "2", "--json")

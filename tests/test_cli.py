@@ -169,14 +169,15 @@ def test_flags_override_the_scene(tmp_path):
 
 def test_up_z_frames_a_z_up_mesh_upright(tmp_path, renderer):
     box = tall_box_obj(tmp_path / "box.obj")
-    upright, text = shot(tmp_path, str(box), *SMALL, "--up", "z", name="z.png")
+    # The front view, stated (the default view is turned and raised about the up axis).
+    upright, text = shot(tmp_path, str(box), *SMALL, "--up", "z", "--view", "front", name="z.png")
     hz, wz = covered_bbox(upright)
     assert hz > 3 * wz, (hz, wz)  # the 2-long axis is vertical in the image
     assert "--up z" in text["viewer:command"]
-    same, _ = shot(tmp_path, str(box), *SMALL, "--up", "0,0,1", name="z2.png")
+    same, _ = shot(tmp_path, str(box), *SMALL, "--up", "0,0,1", "--view", "front", name="z2.png")
     assert int(np.abs(upright.astype(int) - same).max()) == 0
-    # Default y-up: the eye looks down the z axis and sees the box's 0.2 x 0.2 end.
-    end_on = renderer.render(box, size=(96, 72), samples=0)
+    # Y-up, from the front: the eye looks down the z axis and sees the box's 0.2 x 0.2 end.
+    end_on = renderer.render(box, size=(96, 72), samples=0, view="front")
     he, we = covered_bbox(end_on)
     assert abs(he - we) <= 2, (he, we)
 

@@ -70,6 +70,8 @@ def _scene(path: Path) -> sc.Scene:
     return sc.Scene(
         # The lecture's node normals and linear output, stated: the goldens guard them.
         meshes=(sc.MeshSpec(path=path, normals="node"),),
+        # Today's framing, stated: the front view fitted to the bounding sphere.
+        camera=sc.Camera(view="front", fit="sphere"),
         lights=LIGHTS,
         render=sc.Render(width=W, height=H, samples=0, output="linear"),
     )

@@ -62,8 +62,9 @@ def scene_dict(mesh: Path, *, camera=None, lights=None, material=None, transform
         "mesh": m,
         "render": {"width": W, "height": H, "samples": 0, "debug_nonfinite": True},
     }
-    if camera:
-        d["camera"] = camera
+    # The framing from before issue 14 unless a camera is given: these tests were measured
+    # with it (the default view now turns and raises the eye and fits the bounding box).
+    d["camera"] = {"view": "front", "fit": "sphere", **(camera or {})}
     if lights:
         d["light"] = lights
     return d

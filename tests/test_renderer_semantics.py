@@ -201,11 +201,13 @@ def _shot(args: list[str]) -> np.ndarray:
 
 @pytest.mark.parametrize("up,travel", [("y", [-1.0, -1.0, -1.0]), ("z", [-1.0, 1.0, -1.0])])
 def test_light_from_the_upper_right_lights_the_upper_right(tmp_path, up, travel):
-    """Default framing looks along -z (y up) or +y (z up); right is +x in both."""
+    """The front view (today's framing, stated: view front, fit sphere) looks along -z (y up)
+    or +y (z up); right is +x in both."""
     ref.write_ply(tmp_path / "sphere.ply", *ref.icosphere(3))
     toml = tmp_path / "s.toml"
     toml.write_text(
         f'[mesh]\npath = "sphere.ply"\n[material]\nks = 0.0\n'
+        '[camera]\nview = "front"\nfit = "sphere"\n'
         f"[[light]]\ndirection = {travel}\n"
         "[render]\nwidth = 160\nheight = 120\nsamples = 0\n"
     )
@@ -222,15 +224,18 @@ def test_light_from_the_upper_right_lights_the_upper_right(tmp_path, up, travel)
 
 @pytest.mark.parametrize("up", ["y", "z"])
 def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
-    """Framing: target = bounding-box centre, eye along +z (y up) or -y (z up) at
-    1.05 r / sin(half the narrower fov); light travels (-1,-1,-1) in eye coordinates."""
+    """The framing before issue 14 (now view = "front", fit = "sphere", stated in the
+    scene): target = bounding-box centre, eye along +z (y up) or -y (z up) at 1.05 r / sin(half
+    the narrower fov); the default light travels (-1,-1,-1) in eye coordinates."""
     w, h = 200, 150
     nodes, cells = ref.icosphere(3, radius=0.7, centre=(0.3, -0.2, 0.5))
     nodes = nodes * np.array([1.0, 1.3, 0.8])  # not a sphere: r is the farthest node
     path = ref.write_ply(tmp_path / "blob.ply", nodes, cells)
+    toml = tmp_path / "blob.toml"
+    toml.write_text(f'[mesh]\npath = "{path.name}"\n[camera]\nview = "front"\nfit = "sphere"\n')
     img = _shot(
         [
-            str(path),
+            str(toml),
             "-o",
             str(tmp_path / "o.png"),
             "--shading",

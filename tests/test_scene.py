@@ -93,6 +93,7 @@ def test_issue_example_parses_to_its_values(tmp_path):
         up=(0.0, 1.0, 0.0),
         fov=30.0,
         projection="perspective",
+        up_from="given",  # the scene states its up
     )
     assert s.lights == (
         Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)),

@@ -11,7 +11,13 @@ from typing import TYPE_CHECKING, TextIO
 
 from viewer.errors import ViewerError
 from viewer.files import describe
-from viewer.scene.overrides import add_mesh_flags, mesh_overrides, size_flag, vec3_flag
+from viewer.scene.overrides import (
+    add_mesh_flags,
+    add_view_flags,
+    mesh_overrides,
+    size_flag,
+    vec3_flag,
+)
 
 if TYPE_CHECKING:
     from viewer.rendering.renderer import Renderer
@@ -37,12 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
     p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
     p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
-    p.add_argument(
-        "--up",
-        type=vec3_flag,
-        metavar="X,Y,Z|x|y|z",
-        help="up direction; z frames Z-up (CAD) meshes upright",
-    )
+    add_view_flags(p)
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     add_mesh_flags(p)
     p.add_argument(
@@ -125,6 +126,7 @@ def shoot(
         eye=args.eye,
         target=args.target,
         up=args.up,
+        view=args.view,
         fov=args.fov,
         debug_nonfinite=True if args.debug_nonfinite else None,
         **mesh_overrides(args),
@@ -187,6 +189,7 @@ def shoot(
         print(explain(r, loaded, scene, methods), file=stdout)
     print(describe(out), file=stdout)
     return status
+
 
 def _renderer_while_loading(scene: Scene, backend: str, samples_flag: bool) -> tuple:
     """(Renderer, Loaded): EGL/llvmpipe start-up in a second thread while this one reads and

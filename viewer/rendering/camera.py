@@ -9,8 +9,11 @@ values float32 depth cannot draw are refused (docs/stiff.md, "Hostile values").
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -18,8 +21,28 @@ from viewer.errors import SceneError, warn
 from viewer.geometry.normals import MERGE_BITS
 from viewer.scene.spec import Camera, Light
 
-# Default framing: the bounding sphere fills the narrower field of view with this margin.
+# Default framing: the bounding box's projection (or, with fit = "sphere", the bounding
+# sphere) fills the field of view with this margin.
 FRAME_MARGIN = 1.05
+# The default view ("auto"): turned this far from the front towards the right and raised
+# this far above the horizon, both about the up axis (docs/scene.md, "camera.view").
+DEFAULT_AZIMUTH = 30.0
+DEFAULT_ELEVATION = 20.0
+# "auto" turns further where the default leaves the box's projection under this share of the
+# frame (a long rod seen from the side fills ~8%): azimuths and elevations, searched in order.
+AUTO_MIN_FILL = 0.25
+AUTO_AZIMUTHS = (30.0, 45.0, 55.0, 65.0, 75.0, -30.0, -45.0, -55.0, -65.0, -75.0)
+AUTO_ELEVATIONS = (20.0, 30.0, 40.0, 50.0, 60.0)
+# Named views: (azimuth, elevation) about the up axis; top and bottom look along it.
+VIEWS = {
+    "front": (0.0, 0.0),
+    "back": (180.0, 0.0),
+    "right": (90.0, 0.0),
+    "left": (-90.0, 0.0),
+    "top": (0.0, 90.0),
+    "bottom": (0.0, -90.0),
+    "iso": (45.0, math.degrees(math.atan(1.0 / math.sqrt(2.0)))),  # along a cube's diagonal
+}
 # Perspective depth: a point at distance D from the eye gets the window depth 1 - near/D
 # (far >> near), which the 24-bit depth buffer (and float32 clip z) rounds to the cleared
 # 1.0 once D > about 2**24 near: it is then not drawn at all (measured on llvmpipe: a sphere
@@ -174,6 +197,163 @@ def default_direction(up: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
+def view_direction(up: np.ndarray, azimuth: float, elevation: float) -> tuple:
+    """(from the target towards the eye, the picture's up), unit, for a view turned `azimuth`
+    degrees from the front (default_direction) towards the right and raised `elevation`
+    degrees towards `up`. Straight above or below, the picture's up is the back (the front
+    of the scene at the bottom of the picture) or the front."""
+    u = up / np.linalg.norm(up)
+    f = default_direction(u)
+    if azimuth == 0.0 and elevation == 0.0:
+        return f, up  # the front, bit for bit today's framed direction
+    r = np.cross(u, f)
+    if abs(elevation) >= 90.0:
+        return (u, -f) if elevation > 0 else (-u, f)
+    a, e = math.radians(azimuth), math.radians(elevation)
+    d = math.cos(e) * (math.cos(a) * f + math.sin(a) * r) + math.sin(e) * u
+    return d / np.linalg.norm(d), u
+
+
+def guess_up(lo: np.ndarray, hi: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """`up = "auto"`: the bounding box's thinnest axis (+) where it is under half the next
+    thinnest (a plate or a tray lies flat), else `fallback` (the format's up)."""
+    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
+    order = np.argsort(ext, kind="stable")
+    if ext[order[0]] < 0.5 * ext[order[1]]:
+        out = np.zeros(3)
+        out[order[0]] = 1.0
+        return out
+    return np.asarray(fallback, np.float64)
+
+
+# The up axis a format's specification fixes (glTF 2.0: +Y up; 3MF: +Z up); others: +Y.
+FORMAT_UP = {".gltf": (0.0, 1.0, 0.0), ".glb": (0.0, 1.0, 0.0), ".3mf": (0.0, 0.0, 1.0)}
+
+
+def world_up(camera: Camera, paths: Iterable[str | Path], bounds: tuple | None = None) -> Camera:
+    """The camera with its up axis made concrete (`up_from` "given"): as given; else the
+    format's (every mesh of one format that fixes one), else +Y; with up_from "shape" (up =
+    "auto") guessed from the bounding box (guess_up), the format's up where no guess holds."""
+    if camera.up_from == "given":
+        return camera
+    ups = {FORMAT_UP.get(Path(p).suffix.lower(), (0.0, 1.0, 0.0)) for p in paths}
+    up = np.array(ups.pop() if len(ups) == 1 else (0.0, 1.0, 0.0))
+    if camera.up_from == "shape" and bounds is not None:
+        up = guess_up(bounds[0], bounds[1], up)
+    return dataclasses.replace(camera, up=tuple(float(x) for x in up), up_from="given")
+
+
+def _corners(lo: np.ndarray, hi: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The bounding box's 8 corners relative to the target (float64)."""
+    a, b = np.asarray(lo, np.float64) - target, np.asarray(hi, np.float64) - target
+    return np.array([[x, y, z] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (a[2], b[2])])
+
+
+def _hull_area(p: np.ndarray) -> float:
+    """Area of the convex hull of a few 2-D points (monotone chain)."""
+    pts = sorted(set(map(tuple, np.round(p, 12))))
+    if len(pts) < 3:
+        return 0.0
+
+    def half(seq: list) -> list:
+        out: list = []
+        for q in seq:
+            while len(out) >= 2:
+                (x1, y1), (x2, y2) = out[-2], out[-1]
+                if (x2 - x1) * (q[1] - y1) - (y2 - y1) * (q[0] - x1) > 0:
+                    break
+                out.pop()
+            out.append(q)
+        return out
+
+    hull = half(pts)[:-1] + half(pts[::-1])[:-1]
+    x, y = np.array(hull).T
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _basis(d: np.ndarray, pic_up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(right, up) of the picture for a view from direction `d` (target towards the eye)."""
+    u = orthonormal_up(d, pic_up) if abs(float(np.dot(d, pic_up))) < 1 - 1e-9 else pic_up
+    return np.cross(u, d), u
+
+
+def box_fit(
+    corners: np.ndarray,
+    d: np.ndarray,
+    pic_up: np.ndarray,
+    half_v: float,
+    aspect: float,
+    free: bool = True,
+) -> tuple[float, np.ndarray, float, float, np.ndarray]:
+    """Fit the view from direction `d` to the box's corners (relative to the target):
+    (eye distance, the target's shift across the view, the orthographic height, the share of
+    the frame the perspective projection covers, the orthographic projection's shift). The
+    distance is the nearest at which every corner lies in the frustum with FRAME_MARGIN: with
+    the target `free` to move, once the
+    projection is centred (per axis D >= (max(x + t z) - min(x - t z)) / 2t, and the shift
+    the middle of what is then allowed); else about the target (D >= z + |x| / t). The
+    orthographic height and its shift likewise centre the orthographic projection."""
+    r, u = _basis(d, pic_up)
+    x, y, z = corners @ r, corners @ u, corners @ d
+    tv = math.tan(half_v) / FRAME_MARGIN
+    th = tv * aspect
+    if free:
+        hi_x, lo_x = float((x + th * z).max()), float((x - th * z).min())
+        hi_y, lo_y = float((y + tv * z).max()), float((y - tv * z).min())
+        dist = max((hi_x - lo_x) / (2.0 * th), (hi_y - lo_y) / (2.0 * tv))
+        a = 0.5 * ((hi_x - th * dist) + (lo_x + th * dist))
+        b = 0.5 * ((hi_y - tv * dist) + (lo_y + tv * dist))
+        ox, oy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+        height = FRAME_MARGIN * max(float(np.ptp(y)), float(np.ptp(x)) / aspect)
+    else:
+        dist = float(np.max(np.maximum(z + np.abs(x) / th, z + np.abs(y) / tv)))
+        a = b = ox = oy = 0.0
+        height = 2.0 * FRAME_MARGIN * max(float(np.abs(y).max()), float(np.abs(x).max()) / aspect)
+    depth = dist - z
+    fill = 0.0
+    if dist > 0 and depth.min() > 0:
+        px, py = (x - a) / depth, (y - b) / depth
+        fill = _hull_area(np.stack([px, py], 1)) / (4.0 * th * tv * FRAME_MARGIN**2)
+    return dist, a * r + b * u, height, fill, ox * r + oy * u
+
+
+def resolve_view(
+    cam: Camera,
+    up: np.ndarray,
+    corners: np.ndarray | None,
+    aspect: float,
+    boxed: bool,
+    half_v: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(from the target towards the eye, the picture's up) for a framed camera: its named view,
+    or "auto": the default turned and raised view, turned further for a box (`corners`) it
+    would leave under AUTO_MIN_FILL of the frame. Without a box at all (`boxed` False: callers
+    that know only the bounding sphere, such as `viewer accuracy`), "auto" is "front"."""
+    name = cam.view
+    if name != "auto":
+        if name not in VIEWS:
+            raise SceneError(f"camera.view: expected auto or one of {', '.join(VIEWS)}")
+        return view_direction(up, *VIEWS[name])
+    if not boxed:
+        return view_direction(up, 0.0, 0.0)
+    best = view_direction(up, DEFAULT_AZIMUTH, DEFAULT_ELEVATION)
+    if corners is None:
+        return best
+    fill = box_fit(corners, *best, half_v, aspect)[3]
+    if fill >= AUTO_MIN_FILL:
+        return best
+    diag = float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
+    for el in AUTO_ELEVATIONS:
+        for az in AUTO_AZIMUTHS:
+            cand = view_direction(up, az, el)
+            dist, shift, _, f = box_fit(corners, *cand, half_v, aspect)[:4]
+            # Not so near that perspective distorts it: the eye at least half the box's
+            # diagonal from its nearest corner.
+            if f > fill + 1e-9 and dist - float((corners @ cand[0]).max()) >= 0.5 * diag:
+                best, fill = cand, f
+    return best
+
+
 def _check_position(centre: np.ndarray, radius: float) -> None:
     """Refuse a scene whose node coordinates float64 cannot hold where it lies."""
     pos = float(np.abs(np.asarray(centre, np.float64)).max()) + radius
@@ -187,13 +367,22 @@ def _check_position(centre: np.ndarray, radius: float) -> None:
         )
 
 
-def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View:
-    """Resolve a Camera against the scene's bounding sphere.
+def frame(
+    cam: Camera,
+    centre: np.ndarray,
+    radius: float,
+    aspect: float,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
+) -> View:
+    """Resolve a Camera against the scene's bounding box (`bounds`, (lo, hi)) and sphere.
 
-    Framing rule: target = sphere centre; the eye looks along the default direction from
-    a distance at which the sphere, enlarged by FRAME_MARGIN, fills the narrower field of view.
-    Near/far bracket the sphere: near = 0.99 (d - r), far = 1.01 (d + r), with near kept at
-    least 1e-4 of far (the eye inside the sphere) so the depth buffer keeps its precision.
+    Framing rule: target = the centre; the eye looks along the camera's view (resolve_view)
+    from the nearest distance at which every corner of the bounding box lies in the view with
+    FRAME_MARGIN (`fit = "box"`), or at which the sphere, enlarged by FRAME_MARGIN, fills the
+    narrower field of view (`fit = "sphere"`, and always without `bounds`: with view "front"
+    today's framing exactly). Near/far bracket the sphere, near = 0.99 (d - r) and far =
+    1.01 (d + r), tightened to the box's corners (0.99 and 1.01 of their nearest and farthest
+    depths), with near kept at least 1e-4 of far so the depth buffer keeps its precision.
 
     Refused (one line naming the key): a scene float64 cannot place (see _check_position);
     with the framed eye, a given far in front of the scene or a given near beyond it (a given
@@ -217,14 +406,38 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
     half_v = math.radians(fov) / 2.0
     half_min = min(half_v, math.atan(math.tan(half_v) * aspect))
     offset = None  # eye - target, exact, for the framed eye
+    corners = None  # the bounding box's corners relative to the target, when fitted to them
+    box_height = 2.0 * FRAME_MARGIN * float(radius) / min(1.0, aspect)  # the sphere's
     if cam.eye is not None:
         eye = np.asarray(cam.eye, np.float64)
         if np.array_equal(eye, target) or not np.linalg.norm(eye - target) > 0:
             raise SceneError("camera: eye equals target; the view direction is undefined")
         rel = eye - target
     else:
-        dist = FRAME_MARGIN * radius / math.sin(half_min)
-        offset = default_direction(up) * dist
+        boxed = bounds is not None and cam.fit == "box"
+        corners = _corners(*bounds, target) if boxed else None
+        direction, up = resolve_view(cam, up, corners, aspect, bounds is not None, half_v)
+        dist = FRAME_MARGIN * radius / math.sin(half_min)  # the sphere's
+        if corners is not None:
+            # The box's fit where it is the tighter (the scene lies in both the box and the
+            # sphere, so either keeps it in view; a sphere's box is looser than the sphere).
+            free = cam.target is None  # a given target stays where it is
+            d_box, shift, h_box, _, o_shift = box_fit(corners, direction, up, half_v, aspect, free)
+            ortho = cam.projection == "orthographic"
+            if ortho:
+                shift = o_shift
+            tighter = h_box < box_height if ortho else 0.0 < d_box < dist
+            if not (tighter and d_box > 1e-9 * radius):
+                corners = None
+            else:
+                if free:
+                    target = target + shift
+                    corners = corners - shift
+                if ortho:
+                    box_height = h_box
+                else:
+                    dist = d_box
+        offset = direction * dist
         eye = target + offset  # rounded far from the origin; the offset stays exact
         lossless = np.array_equal(eye - target, offset)
         rel = eye - target if lossless else offset
@@ -236,6 +449,10 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
     framed = cam.eye is None
     fitted_far = 1.01 * (d + radius)
     fitted_near = 0.99 * (d - radius)
+    if framed and corners is not None:  # the box's corners bracket the scene tighter
+        depth = dist - corners @ direction
+        fitted_far = min(fitted_far, 1.01 * float(depth.max()))
+        fitted_near = max(fitted_near, 0.99 * float(depth.min()))
     if framed and cam.far is not None and cam.far <= d - radius:
         raise SceneError(
             f"camera.far: {cam.far:g} is in front of the scene, which begins {d - radius:.6g} "
@@ -276,11 +493,12 @@ def frame(cam: Camera, centre: np.ndarray, radius: float, aspect: float) -> View
     else:
         # The orthographic framing shows what the perspective framing shows at the target.
         dist_t = float(np.linalg.norm(rel))
-        height = (
-            2.0 * FRAME_MARGIN * radius / min(1.0, aspect)
-            if cam.eye is None
-            else 2.0 * dist_t * math.tan(half_v)
-        )
+        if cam.eye is not None:
+            height = 2.0 * dist_t * math.tan(half_v)
+        elif corners is not None:  # the box's orthographic projection, with the margin
+            height = box_height
+        else:
+            height = 2.0 * FRAME_MARGIN * radius / min(1.0, aspect)
     if cam.projection == "orthographic" and not height >= MIN_HEIGHT_SHARE * radius:
         given = "" if cam.height is not None else " (fitted: 2 |target - eye| tan(fov/2))"
         raise SceneError(

@@ -244,9 +244,7 @@ def load_scene_geometry(
             radius = max(radius, float(np.linalg.norm(c - centre)) + r)
     if timings is not None:
         timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
-    return Loaded(
-        scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys, (lo, hi)
-    )
+    return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys, (lo, hi))
 
 
 def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:
@@ -271,6 +269,7 @@ def resolved_scene(scene: Scene, frame: Frame) -> Scene:
         near=v.near,
         far=v.far,
         height=v.height,
+        up_from="given",  # the resolved up, not the format's again
     )
     meshes = scene.meshes
     if frame.materials:

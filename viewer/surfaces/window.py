@@ -45,7 +45,7 @@ if TYPE_CHECKING:
     from viewer.rendering.frame import Frame, Loaded
     from viewer.rendering.lod import Level
     from viewer.rendering.targets import Target
-    from viewer.scene.spec import Scene
+    from viewer.scene.spec import Camera, Scene
 
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_INPUT_S = 0.2  # scroll and key repeats this far apart are one interaction
@@ -432,10 +432,11 @@ class Window:
 
         fw, fh = self.glfw.get_framebuffer_size(self.win)
         self.controller = Controller(
-            scene.camera,
+            _camera_of(scene, loaded),
             loaded.centre,
             loaded.radius,
             fw / fh if fw and fh else scene.render.width / scene.render.height,
+            loaded.bounds,
         )
 
     def _take_full(
@@ -471,10 +472,14 @@ class Window:
             elif first and self.controller.view is self.controller.home:
                 self._make_controller(scene, loaded)  # the framing itself: shot's pixels
             elif first:  # the preview's controller has moved: keep its view
-                self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
+                self.controller.rebound(
+                    _camera_of(scene, loaded), loaded.centre, loaded.radius, loaded.bounds
+                )
             else:
                 self.state = self.state.reloaded(scene)
-                self.controller.rebound(scene.camera, loaded.centre, loaded.radius)
+                self.controller.rebound(
+                    _camera_of(scene, loaded), loaded.centre, loaded.radius, loaded.bounds
+                )
                 shown = describe(self.watch[0])
                 print(f"viewer show: reloaded {shown}", file=sys.stderr, flush=True)
             self.dirty = True
@@ -775,6 +780,14 @@ class Window:
                 wait = min(wait, self.last_input + SETTLE_INPUT_S - time.monotonic())
             g.wait_events_timeout(max(1e-3, wait))
             self._poll_files()
+
+
+def _camera_of(scene: Scene, loaded: Loaded) -> Camera:
+    """The scene's camera with its up made concrete (the format's, or --up auto's guess), as
+    resolve_frame makes it for `viewer shot`."""
+    from viewer.rendering.camera import world_up
+
+    return world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
 
 
 def _require_display() -> None:
