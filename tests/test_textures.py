@@ -682,12 +682,15 @@ def test_alpha_mask_cutoff_is_on_texel_alpha_times_the_factors(renderer, tmp_pat
 
 
 @pytest.mark.gpu
-def test_alpha_blend_is_drawn_opaque(renderer, tmp_path):
-    """alphaMode BLEND: drawn opaque (documented): every pixel is the texel, whatever its
-    alpha."""
+def test_alpha_blend_is_drawn_opaque(renderer, tmp_path, capfd):
+    """alphaMode BLEND: drawn opaque (documented, and said in one warning line): every pixel
+    is the texel, whatever its alpha."""
     tex = alpha_checker()
     path = write_glb(tmp_path / "blend.glb", tex, "BLEND")
+    capfd.readouterr()
     img = render(renderer, path, "phong", "nearest", output="srgb", background=(0.0, 1.0, 1.0))
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "BLEND parts are drawn opaque" in err[0], err
     I, ok = expected_grid(tex, "phong", "nearest", srgb=True)
     check(img, I, ok, output="srgb")
 
