@@ -20,7 +20,16 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("checking", ("viewer.checking",)),
     (
         "front door",
-        ("viewer", "viewer.api", "viewer.cli", "viewer.shot", "viewer.batch", "viewer.__main__"),
+        (
+            "viewer",
+            "viewer.api",
+            "viewer.cli",
+            "viewer.shot",
+            "viewer.batch",
+            "viewer.__main__",
+            "viewer.snapshots",
+            "viewer.animation",
+        ),
     ),
 ]
 DATA = ("viewer.shaders", "viewer.assets")  # data packages: any layer may read them

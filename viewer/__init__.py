@@ -31,6 +31,8 @@ from viewer.errors import ViewerError
 from viewer.scene.memory import Mesh
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Scene, load, load_scene
 
+__all__ += ["turntable", "snapshot", "widget"]  # lazy: notebooks and animations
+
 
 def __getattr__(name: str):
     # Heavy pieces import on first use: `import viewer` stays cheap and glfw-free.
@@ -42,6 +44,10 @@ def __getattr__(name: str):
         from viewer import api
 
         return getattr(api, name)
+    if name in ("turntable", "snapshot", "widget"):  # notebooks and animations
+        from viewer import snapshots
+
+        return getattr(snapshots, name)
     if name == "compare":
         from viewer.checking.compare import compare
 

@@ -1,0 +1,184 @@
+"""The library's notebook and animation pieces: turntables, snapshots with their passes
+(depth, normals, mask), and the Jupyter widget. Front door, beside api.py's `render`."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from viewer.rendering.renderer import Renderer
+from viewer.scene.spec import Scene
+
+__all__ = ["turntable", "snapshot", "Snapshot", "depth", "normals", "mask", "widget"]
+
+
+def _turn_about(axis: np.ndarray, angle: float, v: np.ndarray) -> np.ndarray:
+    """`v` turned by `angle` (radians, right-handed) about the unit `axis` (Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1.0 - c)
+
+
+def turntable(
+    scene: Any = None,
+    frames: int = 36,
+    *,
+    degrees: float = 360.0,
+    renderer: Renderer | None = None,
+    backend: str = "auto",
+    **overrides: Any,
+) -> Iterator[np.ndarray]:
+    """Yield `frames` images of the eye turning about the scene's up axis through the target.
+
+    Frame 0 is `render(scene, **overrides)`; frame k has the eye turned by k * degrees /
+    frames (right-handed about up, so the model seems to turn the other way) and is
+    `render(scene, eye=..., target=..., up=..., **overrides)` of that eye, near and far fitted
+    again. 360 degrees never repeats frame 0: the animation loops. The scene's lights stay
+    where it puts them; the default light follows the eye. One context for all the frames
+    (`renderer`, or one made and released here).
+    """
+    if isinstance(frames, bool) or int(frames) != frames or frames < 1:
+        from viewer.errors import ViewerError
+
+        raise ViewerError(f"turntable: frames must be an integer >= 1, got {frames!r}")
+    own = renderer is None
+    r = Renderer(backend=backend) if own else renderer
+    try:
+        yield r.render(scene, **overrides)
+        cam = r.last_scene.camera
+        eye, target = np.asarray(cam.eye, np.float64), np.asarray(cam.target, np.float64)
+        up = np.asarray(cam.up, np.float64)
+        up = up / np.linalg.norm(up)
+        for k in range(1, int(frames)):
+            angle = np.radians(degrees) * k / frames
+            turned = target + _turn_about(up, angle, eye - target)
+            kw = {**overrides, "eye": tuple(turned), "target": tuple(target), "up": tuple(up)}
+            kw.pop("view", None)  # an explicit eye: the named view has been applied
+            yield r.render(scene, **kw)
+    finally:
+        if own:
+            r.release()
+
+
+class Snapshot:
+    """One render with the scene it was drawn with; shows itself inline in notebooks.
+
+    `.array`: (H, W, 3) uint8 (4 channels with background "none"); `.scene`: the resolved
+    scene (`Renderer.last_scene`: fitted camera and lights explicit, re-renders the same
+    pixels); `.passes`: depth, normals and mask of the same frame (None if not asked for).
+    """
+
+    def __init__(self, array: np.ndarray, scene: Scene, passes: Any = None) -> None:
+        self.array, self.scene, self.passes = array, scene, passes
+
+    @property
+    def depth(self) -> np.ndarray:
+        return self._passes().depth
+
+    @property
+    def normal(self) -> np.ndarray:
+        return self._passes().normal
+
+    @property
+    def mask(self) -> np.ndarray:
+        return self._passes().mask
+
+    def _passes(self) -> Any:
+        if self.passes is None:
+            from viewer.errors import ViewerError
+
+            raise ViewerError("snapshot: made with passes=False; no depth, normal or mask")
+        return self.passes
+
+    def _repr_png_(self) -> bytes:
+        import io
+
+        from viewer.surfaces.offscreen import encode_png
+
+        f = io.BytesIO()
+        encode_png(f, np.ascontiguousarray(self.array), {"Software": "viewer"}, 1)
+        return f.getvalue()
+
+    def save(
+        self,
+        path: str | Path | None = None,
+        *,
+        depth: str | Path | None = None,
+        normal: str | Path | None = None,
+        mask: str | Path | None = None,
+    ) -> None:
+        """Write the colour PNG (its scene in the text chunks, as `viewer shot` does) and
+        the passes asked for, each to its own path, as `viewer shot --depth ...` writes them."""
+        from viewer.scene.spec import to_toml
+        from viewer.surfaces import maps
+        from viewer.surfaces.offscreen import write_png
+
+        wanted = {"depth": depth, "normal": normal, "mask": mask}
+        for kind, p in wanted.items():
+            if p is not None:
+                maps.check_pass_path(kind, p)
+        passes = self._passes() if any(wanted.values()) else None
+        text = {"viewer:scene": to_toml(self.scene), "Software": "viewer"}
+        if path is not None:
+            if Path(path).suffix.lower() != ".png":
+                from viewer.errors import ViewerError
+
+                raise ViewerError(f"{path}: the output must be a .png file")
+            write_png(path, self.array, text, compress_level=1)
+        for kind, p in wanted.items():
+            if p is not None:
+                maps.WRITERS[kind](p, passes, text)
+
+    def __repr__(self) -> str:
+        h, w = self.array.shape[:2]
+        return f"<viewer.Snapshot {w}x{h} {self.scene.render.shading}>"
+
+
+def snapshot(
+    scene: Any = None,
+    *,
+    passes: bool = True,
+    renderer: Renderer | None = None,
+    backend: str = "auto",
+    **overrides: Any,
+) -> Snapshot:
+    """`render` that keeps what it drew: `.array`, `.scene`, and (unless passes=False) the
+    frame's depth, normals and mask (`.depth`, `.normal`, `.mask`; rendering/passes.py).
+    In a notebook it shows itself as the image."""
+    from viewer.rendering.passes import draw_passes
+
+    own = renderer is None
+    r = Renderer(backend=backend) if own else renderer
+    try:
+        img = r.render(scene, **overrides)
+        loaded, frame, _ = r.last_frame
+        extra = draw_passes(r, loaded, frame) if passes else None
+        return Snapshot(img, r.last_scene, extra)
+    finally:
+        if own:
+            r.release()
+
+
+def depth(scene: Any = None, **kw: Any) -> np.ndarray:
+    """(H, W) float32 distance from the eye along the view axis; inf where nothing is."""
+    return snapshot(scene, **kw).depth
+
+
+def normals(scene: Any = None, **kw: Any) -> np.ndarray:
+    """(H, W, 3) float32 view-space shading normal (flat: cell, else node); 0 where nothing."""
+    return snapshot(scene, **kw).normal
+
+
+def mask(scene: Any = None, **kw: Any) -> np.ndarray:
+    """(H, W) bool: True where a cell covers the pixel."""
+    return snapshot(scene, **kw).mask
+
+
+def widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:
+    """An interactive view in Jupyter (a jupyter_rfb remote-frame-buffer widget): the same
+    Renderer, controller and key bindings as `viewer show`; frames drawn on demand."""
+    from viewer.surfaces.notebook import make_widget
+
+    return make_widget(scene, backend=backend, **overrides)

@@ -1,0 +1,188 @@
+"""The notebook surface: `viewer show` in Jupyter, through a remote-frame-buffer widget.
+
+jupyter_rfb sends the browser's pointer, wheel, key and resize events to the kernel as
+dicts and shows the arrays the kernel returns. `View` is the surface-neutral part (no
+jupyter_rfb, testable without a browser): the window's `State`, its `Controller` and its
+bindings table turn events into a new state and view, and `frame()` draws that with the one
+`Renderer` the window and `viewer shot` use, only when something changed (render on demand).
+`make_widget` wraps a View in a `RemoteFrameBuffer` subclass, made when first asked for, so
+this module imports without jupyter_rfb.
+
+The pixels equal `viewer.render(view.scene_now())`: the state's snapshot scene (terms baked
+into the coefficients, the camera explicit), exactly what the window's `S` key writes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from viewer.errors import ViewerError
+from viewer.rendering.renderer import Renderer
+from viewer.scene.overrides import apply_overrides, as_scene
+from viewer.scene.spec import Scene
+from viewer.surfaces import bindings
+from viewer.surfaces import state as st
+from viewer.surfaces.controller import Controller
+
+WHEEL_PX_PER_STEP = 100.0  # browsers report a wheel notch as deltaY = 100 (pixel mode)
+NAMED = {"Escape": "Esc", "Tab": "Tab", "F12": "F12"}  # DOM key names -> the table's
+INSTALL = "viewer.widget needs jupyter_rfb: pip install 'viewer[notebook]'"
+
+
+class View:
+    """Events in, frames out: the window's input handling without a window.
+
+    `handle_event(event)` takes jupyter_rfb's event dicts (`type` resize, pointer_down,
+    pointer_move, pointer_up, wheel, key_down) and returns True when the picture changed;
+    `frame()` draws the current state and view at the current size (logical size times the
+    pixel ratio) and returns (H, W, 3) uint8, or the last frame again if nothing changed."""
+
+    def __init__(self, scene: Any = None, *, renderer: Renderer | None = None, **overrides: Any):
+        self._own = renderer is None
+        self.renderer = renderer or Renderer(backend=overrides.pop("backend", "auto"))
+        try:
+            self.scene: Scene = apply_overrides(as_scene(scene), **overrides)
+            self.last = self.renderer.render(self.scene)  # the framing; errors raise here
+        except BaseException:
+            self.release()
+            raise
+        loaded, frame, _ = self.renderer.last_frame
+        r = self.scene.render
+        self.size = (r.width, r.height)  # framebuffer pixels
+        self.logical = (float(r.width), float(r.height))
+        # The resolved camera (its up made concrete), with the scene's own near and far: the
+        # controller refits them as the eye moves, as the window's does.
+        fitted = self.renderer.last_scene.camera
+        camera = dataclasses.replace(fitted, near=self.scene.camera.near, far=self.scene.camera.far)
+        self.controller = Controller(camera, loaded.centre, loaded.radius, r.width / r.height)
+        self.controller.home = self.controller.view = frame.view  # viewer shot's framing
+        self.state = st.State.of(self.scene)
+        self.drag: tuple[str, float, float] | None = None
+        self.dirty = False
+        self.frames_drawn = 1
+        self.printed: list[str] = []  # what `H` printed (the widget shows it in its output)
+
+    # ------------------------------------------------------------------ events
+
+    def handle_event(self, event: dict) -> bool:
+        kind = event.get("type") or event.get("event_type")
+        before = (self.state, self.controller.view, self.size)
+        if kind == "resize":
+            ratio = float(event.get("ratio", event.get("pixel_ratio", 1.0)) or 1.0)
+            w, h = float(event["width"]), float(event["height"])
+            fw, fh = max(1, round(w * ratio)), max(1, round(h * ratio))
+            if w > 0 and h > 0:
+                self.logical, self.size = (w, h), (fw, fh)
+                self.controller.resize(fw / fh)
+        elif kind == "pointer_down":
+            shift = "Shift" in tuple(event.get("modifiers", ()))
+            button = event.get("button", 1)
+            if button == 1:
+                self.drag = ("camera pan" if shift else "camera orbit", event["x"], event["y"])
+            elif button == 2:
+                self.drag = ("camera pan", event["x"], event["y"])
+        elif kind == "pointer_move" and self.drag is not None:
+            what, x0, y0 = self.drag
+            x, y = event["x"], event["y"]
+            self.drag = (what, x, y)
+            if what == "camera orbit":
+                self.controller.orbit(x - x0, y - y0)
+            else:
+                self.controller.pan(x - x0, y - y0, self.logical[1])
+        elif kind == "pointer_up":
+            self.drag = None
+        elif kind == "wheel":
+            dy = float(event.get("dy", 0.0))
+            if dy:
+                self.controller.zoom(-dy / WHEEL_PX_PER_STEP)  # wheel forward: deltaY < 0
+        elif kind == "key_down":
+            key = str(event.get("key", ""))
+            mods = "Shift" if "Shift" in tuple(event.get("modifiers", ())) else ""
+            self.command(bindings.lookup(NAMED.get(key, key), mods if len(key) > 1 else ""))
+        changed = (self.state, self.controller.view, self.size) != before
+        self.dirty = self.dirty or changed
+        return changed
+
+    def command(self, name: str | None) -> None:
+        """A command of the bindings table, as the window runs it (no quit, no file here)."""
+        if name is None:
+            return
+        if name in st.COMMANDS:
+            self.state = st.COMMANDS[name](self.state)
+        elif name == "lights cycle":
+            n = len(self.scene.lights) if self.scene.lights is not None else 1
+            self.state = st.cycle_light(self.state, n)
+        elif name == "camera projection":
+            self.controller.toggle_projection()
+        elif name == "camera reset":
+            self.controller.reset()
+        elif name == "help":
+            self.printed.append(bindings.help_text())
+
+    # ------------------------------------------------------------------ frames
+
+    def scene_now(self) -> Scene:
+        """The current state and view as a scene: `viewer.render` of it gives `frame()`."""
+        return st.snapshot(self.state, self.scene, self.controller.view, self.size)
+
+    def frame(self) -> np.ndarray:
+        if not self.dirty:
+            return self.last
+        w, h = self.size
+        self.controller.resize(w / h)
+        view = self.controller.view
+        f = st.frame(self.state, self.scene, view)
+        self.last = self.renderer.render(
+            st.render_scene(self.state, self.scene), frame=f, size=(w, h)
+        )
+        self.dirty = False
+        self.frames_drawn += 1
+        return self.last
+
+    def release(self) -> None:
+        if self._own:
+            self.renderer.release()
+
+
+_CLASS: list[type] = []
+
+
+def widget_class() -> type:
+    """The RemoteFrameBuffer subclass, made on first use (jupyter_rfb is an optional extra)."""
+    if _CLASS:
+        return _CLASS[0]
+    try:
+        from jupyter_rfb import RemoteFrameBuffer
+    except ImportError:
+        raise ViewerError(INSTALL) from None
+
+    class Widget(RemoteFrameBuffer):
+        """viewer's interactive view in a notebook; `.view` holds its state and controller."""
+
+        def __init__(self, view: View, **kw: Any) -> None:
+            w, h = view.size
+            super().__init__(css_width=f"{w}px", css_height=f"{h}px", **kw)
+            self.view = view
+
+        def handle_event(self, event: dict) -> None:
+            if self.view.handle_event(event):
+                self.request_draw()
+            if event.get("type") == "key_down" and self.view.printed:
+                self.print("\n".join(self.view.printed))
+                self.view.printed.clear()
+            if event.get("type") == "close":
+                self.view.release()
+
+        def get_frame(self) -> np.ndarray:
+            return self.view.frame()
+
+    _CLASS.append(Widget)
+    return Widget
+
+
+def make_widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:
+    cls = widget_class()  # before a context is made: a missing extra fails fast
+    return cls(View(scene, backend=backend, **overrides))
