@@ -53,7 +53,9 @@ def test_every_pair_judged_by_the_rule_and_one_summary(pair_folders, workers):
     assert doc["only_in_expected"] == ["gone.png"] and doc["only_in_actual"] == ["sub/new.png"]
     assert doc["counts"] == {"ok": 2, "differ": 2, "error": 4, "skipped": 0}
     by = {it["path"]: it for it in doc["items"]}
-    for rel in ("same.png", "sub/shifted.png", "sub/deep/darker.png", "blob.png"):
+    assert by["same.png"]["identical"] and by["same.png"]["score"] == 0  # ended early
+    assert "numbers" not in by["same.png"]
+    for rel in ("sub/shifted.png", "sub/deep/darker.png", "blob.png"):
         truth = compare(load_image(a / rel), load_image(b / rel))  # the rule, pair by pair
         assert by[rel]["numbers"] == json.loads(json.dumps(truth.to_dict()))
         assert (by[rel]["status"] == "ok") == truth.passed

@@ -18,8 +18,8 @@ from datapaths import MESHES
 
 from viewer.rendering import lod
 from viewer.rendering.frame import resolve_frame
+from viewer.rendering.lod import Budget
 from viewer.scene import spec as sc
-from viewer.surfaces.window import Budget
 
 W, H = 400, 300
 
@@ -236,3 +236,26 @@ def test_budget_picks_the_finest_level_that_fits():
     b.measured((1_000_000, 4), 20.0)  # a small full frame that fits with MSAA
     assert b.estimate((1_000_000, 0)) == pytest.approx(25.0)  # no cheaper than with MSAA
     assert b.pick(cands) == 0
+
+
+@pytest.mark.gpu
+def test_renderer_frame_budget_draws_proxies_once_the_full_frame_is_over_it(tmp_path):
+    """Renderer(frame_budget_ms=...): the first render is the full scene; once that took
+    longer than the budget, repeated renders draw a proxy; without a budget, never."""
+    import trimesh
+
+    from viewer.rendering.renderer import Renderer
+
+    path = tmp_path / "sphere.ply"
+    trimesh.creation.icosphere(subdivisions=6).export(path)
+    with Renderer(backend="egl", frame_budget_ms=1e-6) as r:
+        first = r.render(path, size=(W, H), samples=0)
+        assert r.level == "full"
+        second = r.render(path, size=(W, H), samples=0)
+        assert r.level.startswith("proxy ")
+        fm, pm = first.any(axis=2), second.any(axis=2)
+        assert _within(fm, pm, 1)
+    with Renderer(backend="egl") as r:
+        r.render(path, size=(W, H), samples=0)
+        again = r.render(path, size=(W, H), samples=0)
+        assert r.level == "full" and (again == first).all()

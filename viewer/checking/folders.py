@@ -16,6 +16,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from viewer import jobs
 from viewer.errors import ViewerError
 from viewer.files import describe
@@ -69,12 +71,20 @@ def score(numbers: dict) -> float:
 
 
 def compare_pair(pair: Pair, options: Options) -> jobs.Outcome:
-    """One pair in a worker: the rule, and what the diff picture and the report need."""
+    """One pair in a worker: the rule, and what the diff picture and the report need. Pixels
+    that are identical end early (nothing to judge: `identical`, no numbers)."""
     from viewer.checking.compare import Thresholds, compare, overlay, write_diff
     from viewer.checking.images import load_image
     from viewer.surfaces.offscreen import write_png
 
     e, a = load_image(pair.label), load_image(pair.output)
+    if e.shape == a.shape and np.array_equal(e, a):  # a golden suite is mostly these
+        out = jobs.Outcome(
+            pair.label, pair.output, extra={"path": pair.rel, "score": 0.0, "identical": True}
+        )
+        if options.assets:
+            _copy_both(pair, options.assets)
+        return out
     result = compare(e, a, Thresholds(**options.thresholds))
     numbers = result.to_dict()
     out = jobs.Outcome(
@@ -89,14 +99,18 @@ def compare_pair(pair: Pair, options: Options) -> jobs.Outcome:
         target.parent.mkdir(parents=True, exist_ok=True)
         write_diff(target, e, a, result)
     if options.assets:
-        for kind, src in (("expected", pair.label), ("actual", pair.output)):
-            target = Path(options.assets, kind, pair.rel)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, target)
+        _copy_both(pair, options.assets)
         target = Path(options.assets, "overlay", pair.rel)
         target.parent.mkdir(parents=True, exist_ok=True)
         write_png(target, overlay(e[:, :, :3], result.diff, result), compress_level=1)
     return out
+
+
+def _copy_both(pair: Pair, assets: str) -> None:
+    for kind, src in (("expected", pair.label), ("actual", pair.output)):
+        target = Path(assets, kind, pair.rel)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, target)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -141,6 +141,12 @@ def _section(i: int, o: Outcome, assets: Path) -> str:
     for kind in KINDS:
         local = Path(assets.name, kind, rel)  # relative to the report: the folder moves with it
         caption = {"expected": "expected", "actual": "actual", "overlay": "diff overlay"}[kind]
+        if kind == "overlay" and o.extra.get("identical"):
+            figures.append(
+                '<figure><div class="missing identical">identical pixels</div>'
+                f"<figcaption>{caption}</figcaption></figure>"
+            )
+            continue
         if not rel or not (assets / kind / rel).is_file():
             figures.append(
                 f'<figure><div class="missing">no {caption}</div>'

@@ -12,7 +12,7 @@ import time
 import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -92,6 +92,12 @@ class Renderer:
     buffers. What the frame being drawn uses is never evicted; a file rewritten on disk
     replaces its entry. `release()` empties both.
 
+    `frame_budget_ms` (default 0: off), for turntables and previews: once a scene's full
+    draw has taken longer than this, `render` draws it with the finest proxy whose measured
+    (or estimated) draw fits (rendering/lod.py, built once per mesh at the first frame over
+    budget); `level` says what the last `render` drew ("full", "proxy 20k"). A still picture
+    that must be exact leaves it off.
+
     Threads: a Renderer may pass from thread to thread in turn (`render` makes the context
     current in the calling thread and hands it back when it returns); used from two threads
     at once it raises `ViewerError` ("Renderer is in use by another thread").
@@ -103,6 +109,7 @@ class Renderer:
         backend: str = "auto",
         freeze_after: int = 2,
         cache_bytes: int = DEFAULT_CACHE_BYTES,
+        frame_budget_ms: float = 0.0,
     ) -> None:
         self._owns_ctx = ctx is None  # a context we made is ours to release
         if ctx is None:
@@ -134,6 +141,10 @@ class Renderer:
         self._last: tuple | None = None  # (loaded, frame, target) of the last render()
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
+        self.frame_budget_ms = float(frame_budget_ms)
+        self.level = "full"  # the level of detail the last render() drew
+        self._lod: dict[tuple, tuple] = {}  # geometry ids -> (proxy levels, Budget, geos)
+        self._piece_keys: dict[tuple[int, int], ProgramKey] = {}  # a frame's, by item
 
     # ------------------------------------------------------------------ threads, context
 
@@ -289,7 +300,11 @@ class Renderer:
                 frame = frame or resolve_frame(s, loaded)
                 r = s.render
                 target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-                self.draw(loaded, frame, target.fbo)
+                drawn, key, budget = self._budgeted(loaded)
+                t_draw = time.perf_counter()
+                self.draw(drawn, frame, target.fbo)
+                if budget is not None:
+                    budget.measured(key, (time.perf_counter() - t_draw) * 1000.0)
                 self._last = (loaded, frame, target)
             t0 = time.perf_counter()
             img = target.read(alpha=r.background is None)
@@ -311,6 +326,33 @@ class Renderer:
         """(loaded scene, frame, target) of the last `render()`: what extra passes (depth,
         normals, mask) redraw, in the same context."""
         return self._last
+
+    def _budgeted(self, loaded: Loaded) -> tuple[Loaded, tuple, Any]:
+        """`frame_budget_ms`: the scene in full until a full draw is over budget, then the
+        finest proxy level that fits (`lod.Budget` from the draws measured so far)."""
+        self.level = "full"
+        if self.frame_budget_ms <= 0:
+            return loaded, (), None
+        from viewer.rendering import lod
+
+        ids = tuple(id(g) for g in loaded.geometries)
+        entry = self._lod.get(ids)
+        if entry is None:  # (it holds its geometries: their ids stay theirs)
+            entry = self._lod[ids] = ([], lod.Budget(self.frame_budget_ms), loaded.geometries)
+            while len(self._lod) > 2:  # the two most recent scenes' proxies only
+                del self._lod[next(iter(self._lod))]
+        levels, budget, _ = entry
+        full = lod.full_level(loaded)
+        if budget.cost.get((full.cells, 0), 0.0) <= self.frame_budget_ms:
+            return loaded, (full.cells, 0), budget
+        if not levels:
+            levels.extend(lod.levels(loaded))  # once, at the first frame over budget
+        cands = [full, *reversed(levels)]
+        pick = cands[budget.pick([(lv.cells, 0) for lv in cands])]
+        if pick.full:
+            return loaded, (full.cells, 0), budget
+        self.level = pick.label
+        return replace(loaded, geometries=pick.loaded.geometries), (pick.cells, 0), budget
 
     def __enter__(self) -> Renderer:
         return self
@@ -457,6 +499,8 @@ class Renderer:
         self.plans = [item.plan for item in items]
         whole = {i: len(g.draw_parts) == 1 for i, g in enumerate(loaded.geometries)}
         lo, hi = cells if cells is not None else (0, None)
+        if lo <= 0:
+            self._piece_keys = {}  # the programs of this frame's items, for its pieces
         at = 0  # draw units before this item
         for item, values in zip(items, per_item, strict=True):
             geo, plan = loaded.geometries[item.mesh], item.plan
@@ -468,10 +512,10 @@ class Renderer:
             t0 = time.perf_counter()
             prog = self.programs.get(plan.key)
             if cells is not None and a > 0:  # a later piece: the program the first one had
-                streak = self._streaks.get((item.mesh, item.index))
-                key = streak[3] if streak and streak[0] == plan.key and streak[3] else plan.key
+                key = self._piece_keys.get((item.mesh, item.index), plan.key)
             else:
                 key = self._frozen_key((item.mesh, item.index), plan.key, prog, values)
+                self._piece_keys[(item.mesh, item.index)] = key
             if key is not plan.key:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
@@ -778,6 +822,7 @@ class Renderer:
             self.geometry_cache.clear()
             self._memo, self.plans, self._last = None, [], None
             self._streaks.clear()
+            self._lod.clear()
             self.uploaded.clear()
             owned, self._owns_ctx = self._owns_ctx, False
             self._released = owned  # a context passed in stays usable
