@@ -34,6 +34,7 @@ import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.files import describe
+from viewer.rendering.lod import Budget
 from viewer.surfaces import bindings
 from viewer.surfaces import state as st
 
@@ -182,58 +183,6 @@ class ReloadWatch:
             self.wanted = True
             return False
         return True
-
-
-class Budget:
-    """Which level of detail to draw while the camera moves, from what each one cost.
-
-    Pure (no GL, no clock): the window reports what drawing each level took with
-    `measured(key, ms)` and what showing a frame took (copy, swap, title) with
-    `presented(ms)`; `pick` returns the finest candidate whose draw and show fit
-    `budget_ms`. A candidate is a (cells, samples) pair: the full scene with and without
-    MSAA and each proxy. The window measures each proxy once when it arrives; an unmeasured
-    one is estimated from the nearest measured coarser one in proportion to the cells
-    (a clear and a resolve make a coarse level's cost per cell the higher: the guess errs
-    on the slow side), or from the same cells with more samples.
-    """
-
-    def __init__(self, budget_ms: float) -> None:
-        self.budget_ms = budget_ms
-        self.cost: dict[tuple[int, int], float] = {}
-        self.present_ms = 0.0
-        self.full_rate: float | None = None  # ms per cell of the full frame's pieces
-
-    def measured(self, key: tuple[int, int], ms: float) -> None:
-        old = self.cost.get(key)
-        self.cost[key] = ms if old is None else 0.5 * old + 0.5 * ms
-
-    def presented(self, ms: float) -> None:
-        self.present_ms = ms if not self.present_ms else 0.5 * self.present_ms + 0.5 * ms
-
-    def estimate(self, key: tuple[int, int]) -> float | None:
-        """Draw and show, in ms; None: nothing to go by."""
-        ms = self.cost.get(key)
-        if ms is None:
-            cells, samples = key
-            below = [(c, s, v) for (c, s), v in self.cost.items() if c <= cells and s <= samples]
-            same = [v for (c, s), v in self.cost.items() if c == cells and s > samples]
-            guesses = same
-            if below:
-                c, s, v = max(below)
-                guesses = [*same, v * max(cells, 1) / max(c, 1) * max(samples, 1) / max(s, 1)]
-            if not guesses:
-                return None
-            ms = min(guesses)
-        return ms + self.present_ms
-
-    def pick(self, candidates: Sequence[tuple[int, int]]) -> int:
-        """Index of the finest candidate (they come finest first) that fits; the coarsest
-        when none is known to."""
-        for i, key in enumerate(candidates):
-            est = self.estimate(key)
-            if est is not None and est <= self.budget_ms:
-                return i
-        return len(candidates) - 1
 
 
 def _free_name(folder: Path) -> tuple[Path, Path]:
