@@ -47,9 +47,14 @@ def turntable(
     r = Renderer(backend=backend) if own else renderer
     try:
         yield r.render(scene, **overrides)
-        cam = r.last_scene.camera
+        from viewer.rendering.camera import world_up
+
+        cam = r.last_scene.camera  # its up is the view's (square to the view direction)
+        loaded = r.last_frame[0]
+        spec = loaded.scene.camera
+        axis = world_up(spec, [m.path for m in loaded.scene.meshes], loaded.bounds).up
         eye, target = np.asarray(cam.eye, np.float64), np.asarray(cam.target, np.float64)
-        up = np.asarray(cam.up, np.float64)
+        up = np.asarray(axis, np.float64)
         up = up / np.linalg.norm(up)
         for k in range(1, int(frames)):
             angle = np.radians(degrees) * k / frames

@@ -55,8 +55,12 @@ class View:
         self.logical = (float(r.width), float(r.height))
         # The resolved camera (its up made concrete), with the scene's own near and far: the
         # controller refits them as the eye moves, as the window's does.
-        fitted = self.renderer.last_scene.camera
-        camera = dataclasses.replace(fitted, near=self.scene.camera.near, far=self.scene.camera.far)
+        from viewer.rendering.camera import world_up
+
+        c = self.scene.camera
+        up = world_up(c, [m.path for m in self.scene.meshes], loaded.bounds).up
+        fitted = self.renderer.last_scene.camera  # its up is the view's, not the world's
+        camera = dataclasses.replace(fitted, up=tuple(up), near=c.near, far=c.far)
         self.controller = Controller(camera, loaded.centre, loaded.radius, r.width / r.height)
         self.controller.home = self.controller.view = frame.view  # viewer shot's framing
         self.state = st.State.of(self.scene)
