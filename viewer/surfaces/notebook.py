@@ -106,7 +106,10 @@ class View:
             key = str(event.get("key", ""))
             mods = "Shift" if "Shift" in tuple(event.get("modifiers", ())) else ""
             self.command(bindings.lookup(NAMED.get(key, key), mods if len(key) > 1 else ""))
-        changed = (self.state, self.controller.view, self.size) != before
+        now = (self.state, self.controller.view, self.size)
+        # Each command and gesture makes a new state or view object: identity says "changed"
+        # (a View holds arrays, which == cannot compare).
+        changed = now[0] is not before[0] or now[1] is not before[1] or now[2] != before[2]
         self.dirty = self.dirty or changed
         return changed
 
