@@ -395,19 +395,16 @@ def test_dask_local_cluster_of_two_workers(tmp_path):
     with LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
+        # Relative paths, from a folder that is not the workers' working folder.
+        assert Path.cwd() != tmp_path
         r = viewer(
-            "shot",
-            str(tmp_path / "m"),
-            "-o",
-            str(tmp_path / "dask"),
-            *SMALL,
-            "--dask",
-            cluster.scheduler_address,
-            "--json",
-        )
+            "shot", "m", "-o", "dask", *SMALL, "--dask", cluster.scheduler_address, "--json",
+            cwd=tmp_path,
+        )  # fmt: skip
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["engine"] == "dask" and doc["counts"]["ok"] == 10
+    assert doc["items"][0]["input"] == "m/s00.ply" and doc["items"][0]["output"] == "dask/s00.png"
     _one_renderer_per_worker(doc["items"], 2)
     assert len({it["worker"] for it in doc["items"]}) == 2  # both workers took a share
     for n in names:

@@ -134,3 +134,18 @@ def test_folder_compare_imports_neither_moderngl_nor_trimesh(pair_folders):
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert r.returncode == 1, r.stderr  # differences found, and no GL module imported
+
+
+@pytest.mark.slow
+def test_through_a_dask_local_cluster_the_same_verdicts(pair_folders, tmp_path):
+    pytest.importorskip("distributed", reason="the dask extra: pip install 'viewer[dask]'")
+    a, b = pair_folders
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "compare", "A", "B", "--json", "--dask", "local"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["engine"] == "dask" and doc["workers"] == 2
+    assert {it["path"]: it["status"] for it in doc["items"]} == folder_pairs.EXPECTED
+    assert {it["input"] for it in doc["items"]} >= {"A/same.png", "A/blob.png"}

@@ -276,6 +276,11 @@ def run(args: argparse.Namespace) -> int:
         )
     items = expand(args.input, out_dir)
     items = [_with_checks(it, out_dir, ref_dir, diff_dir) for it in items]
+    given = {it.label: it.output for it in items}  # the summary names outputs as given
+    if args.dask:  # a cluster's workers have their own working folders: absolute paths
+        items = [_absolute(it) for it in items]
+        if args.side_files is not None:
+            args.side_files = Path(os.path.abspath(args.side_files))
     todo, skipped = [], []
     for it in items:
         if args.resume and it.error is None and _newer(it.output, _stamps(it)):
@@ -296,7 +301,7 @@ def run(args: argparse.Namespace) -> int:
         dask=args.dask,
         progress=args.progress,
         what="shot",
-        on_outcome=lambda o: _say(o, args.json),
+        on_outcome=lambda o: _say(o, args.json, given),
     )
     by_label = {o.input: o for o in outcomes + skipped}
     ordered = [by_label[it.label] for it in items]
@@ -320,8 +325,28 @@ def _with_checks(it: Item, out_dir: Path, ref_dir: Path | None, diff_dir: Path |
     )
 
 
-def _say(o: jobs.Outcome, as_json: bool) -> None:
-    """Each outcome as it arrives: warnings and errors on stderr, written paths on stdout."""
+def _absolute(it: Item) -> Item:
+    """The same item with its files named absolutely (its label, as given, stays)."""
+
+    def fix(p: str | None) -> str | None:
+        return None if p is None else os.path.abspath(p)
+
+    return Item(
+        label=it.label,
+        output=fix(it.output) or it.output,
+        path=fix(it.path),
+        scene=it.scene,
+        error=it.error,
+        reference=fix(it.reference),
+        diff=fix(it.diff),
+        stamps=it.stamps,
+    )
+
+
+def _say(o: jobs.Outcome, as_json: bool, given: dict[str, str]) -> None:
+    """Each outcome as it arrives: warnings and errors on stderr, written paths on stdout
+    (named as given, though a cluster was sent absolute ones)."""
+    o.output = given.get(o.input, o.output)
     for w in o.warnings:
         jobs.say(f"viewer: warning: {w}")
     if o.status == "error":

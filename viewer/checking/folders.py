@@ -133,7 +133,9 @@ def run(args: argparse.Namespace) -> int:
     if not in_a and not in_b:
         raise ViewerError(f"no PNG files in {describe(a)} or {describe(b)}")
     both = sorted(in_a & in_b)
-    pairs = [Pair(str(a / rel), str(b / rel), rel) for rel in both]
+    # A cluster's workers have their own working folders: they are sent absolute paths.
+    fix = os.path.abspath if args.dask else str
+    pairs = [Pair(fix(a / rel), fix(b / rel), rel) for rel in both]
     assets = None
     if html is not None:
         from viewer.checking.report import assets_folder
@@ -141,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
         assets = assets_folder(html)
         shutil.rmtree(assets, ignore_errors=True)  # a report of this run only
     thresholds = asdict(Thresholds(**{k: getattr(args, k) for k in asdict(Thresholds())}))
-    options = Options(thresholds, args.diff, str(assets) if assets else None)
+    diff_dir = fix(args.diff) if args.diff else None
+    options = Options(thresholds, diff_dir, fix(assets) if assets else None)
     workers = jobs.workers_of(args, dask=bool(args.dask))
     outcomes, engine = jobs.run_all(
         "viewer.checking.folders:compare_pair",
@@ -153,8 +156,9 @@ def run(args: argparse.Namespace) -> int:
         what="pair",
         on_outcome=_say,
     )
-    for o in outcomes:  # a pair that failed before the rule still names its path
-        o.extra.setdefault("path", os.path.relpath(o.input, a))
+    for o, rel in zip(outcomes, both, strict=True):  # the files named as given
+        o.input, o.output = str(a / rel), str(b / rel)
+        o.extra.setdefault("path", rel)  # a pair that failed before the rule
     one_side = [
         jobs.Outcome(str(a / rel), "", status="error", error=f"only in {a}", extra={"path": rel})
         for rel in sorted(in_a - in_b)
