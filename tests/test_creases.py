@@ -191,7 +191,8 @@ def test_auto_is_the_default_and_splits_cad_files():
 
 # --------------------------------------------------------------------------- pictures
 
-CAD = ["20mm-xyz-cube.stl", "multibody.stl", "ADIS16480.STL"]  # planar faces throughout
+# Planar faces throughout; the counter's curved holes and countersinks fall inside the edge mask.
+CAD = ["20mm-xyz-cube.stl", "multibody.stl", "ADIS16480.STL", "counter.unitsmm.STL"]
 LIGHT = (Light("directional", (-0.4, -0.7, -0.6)),)
 
 
@@ -222,14 +223,9 @@ def face_pixels(flat: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("name", CAD)
 def test_cad_phong_equals_flat_on_faces(renderer, name):
     scene, _ = _lit(MESHES / name)
-    # A camera that sees three sides of the part (the framing's default may change).
-    geo = load_geometry(MESHES / name)
-    lo, hi = geo.bounds
-    c, d = (lo + hi) / 2.0, float(np.linalg.norm(hi - lo))
-    eye = tuple(float(x) for x in c + d * np.array([0.8, 0.9, 1.4]))
-    kw = dict(size=(320, 240), eye=eye, target=tuple(map(float, c)))
+    kw = dict(size=(320, 240))  # every other default: auto normals, the default view
     flat = renderer.render(scene, shading="flat", **kw)
-    phong = renderer.render(scene, shading="phong", **kw)  # every other default: auto normals
+    phong = renderer.render(scene, shading="phong", **kw)
     mask = face_pixels(flat)
     assert mask.sum() > 1000
     diff = np.abs(phong.astype(int) - flat).max(axis=2)[mask]
@@ -251,9 +247,7 @@ def test_smooth_objects_look_as_node(renderer, tmp_path, name, shading):
         path = write_ply(tmp_path / "torus.ply", *torus(1.0, 0.35, 16, 8))
     else:
         path = MESHES / name
-    kw = dict(size=(320, 240), shading=shading, eye=(0.3, 2.0, 3.0))
-    if name in ("bunny.ply", "torus.STL"):
-        kw.pop("eye")
+    kw = dict(size=(320, 240), shading=shading)  # every other default
     auto = renderer.render(path, **kw)
     node = renderer.render(path, normals="node", **kw)
     verdict = viewer.compare(node, auto)
