@@ -31,7 +31,8 @@ SUPPORTED_SAMPLES = (0, 1, 2, 4)  # validated against the context's maximum at r
 NORMALS = ("auto", "node", "file")  # see MeshSpec.normals
 OUTPUTS = ("auto", "linear", "srgb")  # see Render.output
 FILTERS = ("linear", "nearest")  # see Render.texture_filter
-# Dihedral angle (degrees) above which "auto" normals split nodes (geometry/creases.py).
+# Dihedral angle (degrees) above which "auto" normals split nodes (geometry/creases.py);
+# 60 chosen by benchmarks/crease_sweep.py (docs/normals.md, "The default angle").
 DEFAULT_CREASE_ANGLE = 60.0
 
 
