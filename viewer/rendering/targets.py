@@ -80,9 +80,9 @@ class Target:
         """RGBA8 pixels, row 0 at the top of the view."""
         fbo = self.resolve()
         w, h = self.size
-        data = fbo.read(components=4, alignment=1)
-        img = np.frombuffer(data, np.uint8).reshape(h, w, 4)[::-1]
-        return np.ascontiguousarray(img if alpha else img[:, :, :3])
+        c = 4 if alpha else 3  # GL drops alpha as it reads: a 4-to-3 numpy copy was 2 ms
+        data = fbo.read(components=c, alignment=1)
+        return np.frombuffer(data, np.uint8).reshape(h, w, c)[::-1].copy()  # rows flipped
 
     def release(self) -> None:
         """Every GL object this target made: framebuffers first, then their attachments."""
