@@ -142,12 +142,14 @@ def _write_meshlab(path: Path, nodes: np.ndarray, faces: np.ndarray) -> None:
     path.write_bytes(head.encode() + v.tobytes() + f.tobytes())
 
 
-def node_scene(mesh: Path) -> Path:
-    """The floor's work: node normals, no MSAA, Phong."""
-    path = mesh.with_suffix(".node.toml")
+def node_scene(mesh: Path, fixed_light: bool = False) -> Path:
+    """The floor's work: node normals, no MSAA, Phong. `fixed_light`: the yardsticks' light,
+    fixed in the world (the default one follows the eye, which an orbit would change)."""
+    path = mesh.with_suffix(".frames.toml" if fixed_light else ".node.toml")
+    light = '\n[[light]]\ntype = "directional"\ndirection = [-1.0, -1.0, -1.0]\n'
     path.write_text(
         f'[mesh]\npath = {json.dumps(str(mesh))}\nnormals = "node"\n\n'
-        '[render]\nsamples = 0\nshading = "phong"\n'
+        '[render]\nsamples = 0\nshading = "phong"\n' + (light if fixed_light else "")
     )
     return path
 
@@ -302,7 +304,7 @@ def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict
     from viewer.scene.overrides import apply_overrides
 
     w, h = size
-    scene = apply_overrides(sc.load(node_scene(mesh)), size=size, samples=0)
+    scene = apply_overrides(sc.load(node_scene(mesh, fixed_light=True)), size=size, samples=0)
     loaded = r.load(scene)
     geo = loaded.geometries[0]
     target = r.target(w, h, 0)
