@@ -44,6 +44,7 @@ LEVEL_CELLS = (20_000, 80_000, 320_000)
 MIN_RATIO = 2  # a mesh gets a level only if it has this many times the level's cells
 TRIAL_RES = 32  # the grid the voxel size is estimated on
 QUADRIC_RANK = 0.02  # a plane direction counts when its weight is this share of the largest
+CHUNK_CELLS = 1 << 20  # cells per pass: the temporaries stay a few tens of MB
 SMALL_PART = 256  # a part of a several-part mesh with at most this many cells is kept whole
 
 
@@ -102,7 +103,7 @@ def proxy(geo: Geometry, target: int, spec: MeshSpec | None = None) -> Geometry:
         return _subsample(geo, target)
     if geo.kind != "cells":
         return geo
-    return cluster(geo, voxel_size(geo.nodes, target), spec)
+    return cluster(geo, voxel_size(geo.nodes, target, geo.bounds), spec)
 
 
 def _subsample(geo: Geometry, target: int) -> Geometry:
@@ -122,20 +123,24 @@ def _subsample(geo: Geometry, target: int) -> Geometry:
     return out
 
 
-def _voxels(nodes: np.ndarray, lo: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(voxel id of each node, 0..V-1), (V, 3) integer voxel coordinates."""
+def _voxels(
+    nodes: np.ndarray, lo: np.ndarray, h: float, hi: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(voxel id of each node, 0..V-1), the sorted voxel keys."""
     ijk = np.floor((nodes - lo) / h).astype(np.int64)
-    dims = ijk.max(axis=0) + 1
+    dims = np.floor((hi - lo) / h).astype(np.int64) + 1 if hi is not None else ijk.max(axis=0) + 1
     key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
     uniq, inv = np.unique(key, return_inverse=True)
     return inv.reshape(-1), uniq
 
 
-def voxel_size(nodes: np.ndarray, target_cells: int) -> float:
+def voxel_size(
+    nodes: np.ndarray, target_cells: int, bounds: tuple[np.ndarray, np.ndarray] | None = None
+) -> float:
     """The voxel edge that clusters a surface to about `target_cells` cells: a surface
     crosses a number of voxels that goes as the square of the grid's resolution, and a
     clustered surface has about two cells per voxel it crosses."""
-    lo, hi = nodes.min(axis=0), nodes.max(axis=0)
+    lo, hi = bounds if bounds is not None else (nodes.min(axis=0), nodes.max(axis=0))
     extent = float((hi - lo).max()) or 1.0
     h0 = extent / TRIAL_RES
     sample = nodes[:: max(1, len(nodes) // 200_000)]  # every trial voxel is hit anyway
@@ -154,6 +159,37 @@ def _mean(ids: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=1) / np.maximum(count, 1.0)[:, None]
 
 
+def _plane_sums(
+    cells: np.ndarray, cols: list[np.ndarray], vox: np.ndarray, n_vox: int, sums: list
+) -> None:
+    """Add these cells' planes to the voxels' quadric sums (Q's six entries, then b's
+    three), each cell to the voxels of its three corners, the same voxel once."""
+    corner = [np.ascontiguousarray(cells[:, k]) for k in range(3)]
+    p = [[x.take(ck) for x in cols] for ck in corner]  # p[corner][axis], column gathers
+    e1 = [p[1][k] - p[0][k] for k in range(3)]
+    e2 = [p[2][k] - p[0][k] for k in range(3)]
+    n = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ]
+    del e1, e2
+    ln = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    # the plane's weight is its area: w u u^T = n n^T / |n|, w d u = n (n.p0) / |n|
+    inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
+    nd = (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) * inv
+    del p
+    v = [vox.take(ck) for ck in corner]
+    # (most cells lie in one voxel: the others are few, gathered apart)
+    other = [np.flatnonzero(v[1] != v[0]), np.flatnonzero((v[2] != v[0]) & (v[2] != v[1]))]
+    other_vox = [v[k].take(rows) for k, rows in zip((1, 2), other, strict=True)]
+    pairs = [(i, j) for i in range(3) for j in range(i, 3)]
+    for m, wt in enumerate([n[i] * n[j] * inv for i, j in pairs] + [n[i] * nd for i in range(3)]):
+        sums[m] += np.bincount(v[0], wt, minlength=n_vox)
+        for ov, rows in zip(other_vox, other, strict=True):
+            sums[m] += np.bincount(ov, wt.take(rows), minlength=n_vox)
+
+
 def _placed(geo: Geometry, vox: np.ndarray, n_vox: int, h: float) -> np.ndarray:
     """Each voxel's node: the point nearest (least squares) to the planes of the cells in
     it (Lindstrom's quadric), solved only along the directions those planes pin down, from
@@ -163,32 +199,9 @@ def _placed(geo: Geometry, vox: np.ndarray, n_vox: int, h: float) -> np.ndarray:
     nodes = geo.nodes
     mean = _mean(vox, n_vox, nodes)
     cols = [np.ascontiguousarray(nodes[:, k]) for k in range(3)]
-    corner = [np.ascontiguousarray(geo.cells[:, k]) for k in range(3)]
-    p = [[x.take(ck) for x in cols] for ck in corner]  # p[corner][axis], column gathers
-    e1 = [p[1][k] - p[0][k] for k in range(3)]
-    e2 = [p[2][k] - p[0][k] for k in range(3)]
-    n = [
-        e1[1] * e2[2] - e1[2] * e2[1],
-        e1[2] * e2[0] - e1[0] * e2[2],
-        e1[0] * e2[1] - e1[1] * e2[0],
-    ]
-    ln = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-    # the plane's weight is its area: w u u^T = n n^T / |n|, w d u = n (n.p0) / |n|
-    inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
-    nd = (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) * inv
-    weights = [n[i] * n[j] * inv for i in range(3) for j in range(i, 3)] + [
-        n[i] * nd for i in range(3)
-    ]
-    # each cell's plane goes to the voxels of its three corners, the same voxel once
-    v = [vox.take(ck) for ck in corner]
-    # (most cells lie in one voxel: the others are few, gathered apart)
-    other = [np.flatnonzero(v[1] != v[0]), np.flatnonzero((v[2] != v[0]) & (v[2] != v[1]))]
-    sums = []
-    for wt in weights:
-        total = np.bincount(v[0], wt, minlength=n_vox)
-        for k, rows in zip((1, 2), other, strict=True):
-            total += np.bincount(v[k].take(rows), wt.take(rows), minlength=n_vox)
-        sums.append(total)
+    sums = [np.zeros(n_vox) for _ in range(9)]
+    for start in range(0, len(geo.cells), CHUNK_CELLS):  # bounded temporaries
+        _plane_sums(geo.cells[start : start + CHUNK_CELLS], cols, vox, n_vox, sums)
     q = np.empty((n_vox, 3, 3))
     pairs = [(i, j) for i in range(3) for j in range(i, 3)]
     for (i, j), total in zip(pairs, sums[:6], strict=True):
@@ -207,9 +220,9 @@ def _placed(geo: Geometry, vox: np.ndarray, n_vox: int, h: float) -> np.ndarray:
 def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
     """Vertex clustering of `geo` on voxels of edge `h` (see the module's doc)."""
     nodes = geo.nodes
-    lo = nodes.min(axis=0)
-    vox, _ = _voxels(nodes, lo, h)
-    n_vox = int(vox.max()) + 1
+    lo, hi = geo.bounds
+    vox, keys = _voxels(nodes, lo, h, hi)
+    n_vox = len(keys)
     position = _placed(geo, vox, n_vox, h)  # one position per voxel: parts stay joined
     # Node keys: the voxel, and where the mesh has texture coordinates, a UV cell of about
     # the same share of the UV range (a seam's two sides are far apart in UV).
@@ -218,7 +231,7 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
         uv = geo.uv.astype(np.float64)
         u_lo = uv.min(axis=0)
         u_ext = float((uv.max(axis=0) - u_lo).max()) or 1.0
-        h_uv = u_ext * h / max(float((nodes.max(axis=0) - lo).max()), 1e-300)
+        h_uv = u_ext * h / max(float((hi - lo).max()), 1e-300)
         cell = np.floor((uv - u_lo) / (h_uv * 2.0)).astype(np.int64)
         cell -= cell.min(axis=0)
         w = cell.max(axis=0) + 1
@@ -242,9 +255,14 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
             out_parts.append(Part(start, len(c), part.material, part.colored))
             start += len(c)
             continue
+        # cells whose corners lie in three voxels (in chunks: bounded temporaries)
+        kept = []
+        for at in range(0, len(c), CHUNK_CELLS):
+            cc = c[at : at + CHUNK_CELLS]
+            v = vox[cc]
+            kept.append(cc[(v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])])
+        c = np.concatenate(kept)
         v = vox[c]
-        keep = (v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])
-        c, v = c[keep], v[keep]
         # one cell per set of three voxels (either winding), the first in cell order
         s = np.sort(v, axis=1)
         if n_vox < 2**21:
