@@ -32,7 +32,7 @@ from viewer.rendering.frame import (
 )
 from viewer.rendering.materials import part_colored, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_plan
-from viewer.rendering.programs import ProgramCache, ProgramKey, value_items
+from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
 from viewer.scene.overrides import as_scene, check_meshes, keyword_overrides, naming
@@ -139,6 +139,7 @@ class Renderer:
         self._targets: dict[tuple, Target] = {}
         self.timings: dict[str, float] = {}
         self._last: tuple | None = None  # (loaded, frame, target) of the last render()
+        self._n_items = 0  # draw items of the frame being drawn (items())
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
         self.frame_budget_ms = float(frame_budget_ms)
@@ -418,6 +419,7 @@ class Renderer:
                     srgb=srgb,
                 )
                 out.append(DrawItem(i, j, part, material, plan))
+        self._n_items = len(out)
         return out
 
     def draw(
@@ -579,8 +581,10 @@ class Renderer:
         self, i: tuple[int, int], key: ProgramKey, prog: moderngl.Program, values: dict
     ) -> ProgramKey:
         """`key`, or its frozen variant once mesh i has been drawn `freeze_after` times in a
-        row with this program and these material and light values."""
-        if not self.freeze_after:
+        row with this program and these material and light values. Not with more draw items
+        than half the frozen-program cache holds (a glTF of 412 parts would compile, evict and
+        recompile hundreds of programs every frame)."""
+        if not self.freeze_after or self._n_items > FROZEN_LIMIT // 2:
             return key
         seen = value_items(values, self._names(key, prog))
         last = self._streaks.get(i)
