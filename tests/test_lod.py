@@ -259,3 +259,25 @@ def test_renderer_frame_budget_draws_proxies_once_the_full_frame_is_over_it(tmp_
         r.render(path, size=(W, H), samples=0)
         again = r.render(path, size=(W, H), samples=0)
         assert r.level == "full" and (again == first).all()
+
+
+def test_the_title_says_the_level_and_what_is_loading():
+    from viewer.surfaces import state as st
+
+    s = st.State.of(sc.Scene(meshes=(sc.MeshSpec(path=Path("m.ply")),)))
+    t = st.describe(s, 1, 12.34, level="proxy 20k", loading="proxies")
+    assert t.endswith(" | proxy 20k | loading proxies | 12.3 ms")
+    assert " | full | " in st.describe(s, 1, 5.0, level="full")
+
+
+def test_render_frame_budget_ms_is_a_scene_key(tmp_path):
+    from viewer.errors import SceneError
+
+    assert sc.Render().frame_budget_ms == 33.0
+    (tmp_path / "m.ply").write_text("")
+    path = tmp_path / "s.toml"
+    path.write_text('[mesh]\npath = "m.ply"\n[render]\nframe_budget_ms = 0\n')
+    assert sc.load(path).render.frame_budget_ms == 0.0
+    path.write_text('[mesh]\npath = "m.ply"\n[render]\nframe_budget_ms = -1\n')
+    with pytest.raises(SceneError, match="render.frame_budget_ms"):
+        sc.load(path)
