@@ -67,6 +67,55 @@ def _reference_node_normals(nodes, cells, groups):
     return out if identity else out[groups]
 
 
+def _reference_position_groups(nodes):
+    """position_groups as it was: two full argsorts and the union over every node."""
+    n = len(nodes)
+    lo = nodes.min(axis=0)
+    span = float(np.ptp(nodes, axis=0).max())
+    if span == 0.0:
+        return np.zeros(n, np.int64), 1
+    f = (nodes - lo) * (float(1 << N.MERGE_BITS) / span)
+    bits = N.MERGE_BITS + 1
+
+    def grid(offset):
+        q = np.floor(f + offset).astype(np.int64)
+        return (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
+
+    a, order_a, starts_a = N._sorted_ids(grid(0.25))
+    b, order_b, starts_b = N._sorted_ids(grid(0.75))
+    if len(starts_a) == n and len(starts_b) == n:
+        return np.arange(n, dtype=np.int64), n
+    label = a
+    for _ in range(64):
+        via_b = np.minimum.reduceat(label[order_b], starts_b)[b]
+        new = np.minimum.reduceat(via_b[order_a], starts_a)[a]
+        if np.array_equal(new, label):
+            break
+        label = new
+    present = np.zeros(len(starts_a), bool)
+    present[label] = True
+    remap = np.cumsum(present) - 1
+    return remap[label], int(present.sum())
+
+
+def test_position_groups_equal_the_two_argsort_form_on_soups_and_near_copies():
+    """Exact copies (a soup) are grouped through one representative: same ids, same count."""
+    rng = np.random.default_rng(7)
+    soups = [read_mesh(MESHES / name).nodes for name in ("torus.STL", "teapot.stl", "soup.stl")]
+    nodes, cells = icosphere(3)
+    soups.append(np.asarray(nodes, np.float64)[np.asarray(cells).reshape(-1)])
+    for n in list(soups):
+        ext = float(np.ptp(n, axis=0).max())
+        near = n.copy()
+        moved = rng.random(len(n)) < 0.3  # near copies, below and around the tolerance
+        near[moved] += rng.normal(0.0, ext * 2.0**-22, (int(moved.sum()), 3))
+        soups.append(near)
+    for n in soups:
+        got, k = N.position_groups(n)
+        ref, k_ref = _reference_position_groups(n)
+        assert k == k_ref and np.array_equal(got, ref)
+
+
 MESH_FILES = sorted(
     p
     for folder in (MESHES, EXAMPLES)

@@ -81,6 +81,7 @@ def _unit_columns(
     floor = DEGENERATE_AREA * ext * ext
     m = len(a)
     out = np.empty((4, m))
+
     def part(lo: int, hi: int) -> None:
         cx, cy, cz, area2 = out[:, lo:hi]
         ia, ib, ic = a[lo:hi], b[lo:hi], c[lo:hi]
@@ -167,17 +168,48 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
     span = _extent(*cols)
     if span == 0.0:
         return np.zeros(n, np.int64), 1
-    f = (nodes - lo) * (float(1 << MERGE_BITS) / span)  # 0 .. 2**MERGE_BITS
+    scale = float(1 << MERGE_BITS) / span  # coordinates to 0 .. 2**MERGE_BITS
     bits = MERGE_BITS + 1
-
-    def grid(offset: float) -> np.ndarray:
-        q = np.floor(f + offset).astype(np.int64)
-        return (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
-
-    ka, kb = grid(0.25), grid(0.75)
+    # Cell keys (qx << 2 bits) | (qy << bits) | qz of both grids, built a column at a time
+    # (no (N, 3) temporaries: a soup's 4M nodes made those 1.2 s of page faults and strides)
+    ka, kb = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    f, t = np.empty(n), np.empty(n)
+    for k, c in enumerate(cols):
+        np.subtract(c, lo[k], out=f)
+        f *= scale
+        for key, offset in ((ka, 0.25), (kb, 0.75)):
+            np.add(f, offset, out=t)
+            np.floor(t, out=t)
+            key <<= bits
+            key |= t.astype(np.int64)
     if _all_distinct(ka) and _all_distinct(kb):
         return np.arange(n, dtype=np.int64), n  # no two nodes share a cell of either grid
     a, order_a, starts_a = _sorted_ids(ka)
+    # A soup (an STL: every corner its own node) repeats each position exactly a few times.
+    # Such copies share both grids' cells, so one stands for all: the components are found
+    # over the representatives only, with the same A-cell ids (every occupied A cell keeps
+    # its first node), hence the same labels, 6x fewer nodes to sort and sweep.
+    head = order_a[starts_a][a]  # the first node of each node's A cell
+    same = (cols[0] == cols[0][head]) & (cols[1] == cols[1][head]) & (cols[2] == cols[2][head])
+    rep = np.where(same, head, np.arange(n))
+    reps = np.flatnonzero(rep == np.arange(n))
+    if len(reps) < n:
+        at = np.empty(n, np.int64)
+        at[reps] = np.arange(len(reps))
+        a_r, order_ar, starts_ar = _sorted_ids(ka[reps])  # a_r == a[reps]
+        label = _components(a_r, order_ar, starts_ar, kb[reps])[at[rep]]
+    else:
+        label = _components(a, order_a, starts_a, kb)
+    present = np.zeros(len(starts_a), bool)
+    present[label] = True
+    remap = np.cumsum(present) - 1
+    return remap[label], int(present.sum())
+
+
+def _components(
+    a: np.ndarray, order_a: np.ndarray, starts_a: np.ndarray, kb: np.ndarray
+) -> np.ndarray:
+    """Per node, the least A-cell id of its connected component of the two partitions."""
     b, order_b, starts_b = _sorted_ids(kb)
     label = a
     for _ in range(64):  # connected components of the two partitions; 1-2 rounds in practice
@@ -186,10 +218,7 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
         if np.array_equal(new, label):
             break
         label = new
-    present = np.zeros(len(starts_a), bool)
-    present[label] = True
-    remap = np.cumsum(present) - 1
-    return remap[label], int(present.sum())
+    return label
 
 
 def node_normals(
