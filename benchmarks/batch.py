@@ -1,7 +1,8 @@
 """Throughput of many meshes at once (issue #16's targets): a benchmark, not a timed test.
 
 usage: python benchmarks/batch.py [--items 1000] [--per-file 20] [--size 400x300]
-                                  [--repeats 2] [--no-dask] [--keep DIR]
+                                  [--repeats 2] [--no-dask] [--only all|shot|compare]
+                                  [--keep DIR]
 
 - N meshes of 1,280 cells (icospheres, each scaled a little: N distinct files), rendered at
   400x300 with PNGs written, by
@@ -30,8 +31,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 LOOP = """
 import sys, time
 from pathlib import Path
@@ -48,12 +47,24 @@ print(time.perf_counter() - t0)
 """
 
 
+CPU: dict[str, float] = {}  # CPU seconds of the last run of each command name
+
+
 def viewer(*args: str) -> tuple[float, subprocess.CompletedProcess]:
     t0 = time.perf_counter()
+    c0 = _children_cpu()
     r = subprocess.run(
         [sys.executable, "-m", "viewer", *args], capture_output=True, text=True, check=False
     )
+    CPU["last"] = _children_cpu() - c0  # the command and its pool's workers (not Dask's)
     return time.perf_counter() - t0, r
+
+
+def _children_cpu() -> float:
+    import resource
+
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
 
 
 def check(r: subprocess.CompletedProcess, ok: tuple[int, ...] = (0,)) -> None:
@@ -85,6 +96,7 @@ def main() -> int:
     p.add_argument("--size", default="400x300")
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--no-dask", action="store_true")
+    p.add_argument("--only", choices=["all", "shot", "compare"], default="all")
     p.add_argument("--keep", type=Path, help="work in this folder and keep it")
     a = p.parse_args()
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)  # timings with compiled bytecode
@@ -107,6 +119,7 @@ def main() -> int:
         t, r = viewer("shot", str(src), "-o", str(fresh(name)), *size, "--json", *extra)
         check(r)
         assert json.loads(r.stdout)["counts"]["ok"] == n, r.stdout[:400]
+        CPU[name] = min(CPU.get(name, float("inf")), CPU["last"])
         return t
 
     def loop() -> float:
@@ -120,101 +133,113 @@ def main() -> int:
         return float(r.stdout.strip())
 
     print(f"{n} meshes of 1280 cells at {a.size} in {root}", file=sys.stderr)
-    t_loop = best(a.repeats, loop)
-    t_one = best(a.repeats, lambda: shot("one"))
-    t_two = best(a.repeats, lambda: shot("two", "--workers", "2"))
-    files = sorted(src.rglob("*.ply"))[: a.per_file]
+    if a.only in ("all", "shot"):
+        t_loop = best(a.repeats, loop)
+        t_one = best(a.repeats, lambda: shot("one"))
+        t_two = best(a.repeats, lambda: shot("two", "--workers", "2"))
+        files = sorted(src.rglob("*.ply"))[: a.per_file]
 
-    def per_file() -> float:
-        out = fresh("per-file")
-        out.mkdir()
-        t0 = time.perf_counter()
-        for f in files:
-            check(viewer("shot", str(f), "-o", str(out / (f.stem + ".png")), *size)[1])
-        return (time.perf_counter() - t0) / len(files) * n
+        def per_file() -> float:
+            out = fresh("per-file")
+            out.mkdir()
+            t0 = time.perf_counter()
+            for f in files:
+                check(viewer("shot", str(f), "-o", str(out / (f.stem + ".png")), *size)[1])
+            return (time.perf_counter() - t0) / len(files) * n
 
-    t_each = best(a.repeats, per_file)
-    per = 1000.0 / n
-    rows += [
-        ("Python loop, one kept Renderer", f"{t_loop:.1f} s", f"{t_loop * per:.1f} ms/item", ""),
-        (
-            "viewer shot DIR, 1 worker",
-            f"{t_one:.1f} s",
-            f"{t_one * per:.1f} ms/item = {t_one / t_loop:.2f}x the loop",
-            _target(t_one / t_loop <= 1.5, "<= 1.5x"),
-        ),
-        (
-            "viewer shot DIR --workers 2",
-            f"{t_two:.1f} s",
-            f"{t_one / t_two:.2f}x 1 worker's throughput",
-            _target(t_one / t_two >= 1.7, ">= 1.7x"),
-        ),
-        (
-            f"viewer shot per file ({len(files)} run, scaled to {n})",
-            f"{t_each:.1f} s",
-            f"2 workers: {t_each / t_two:.1f}x its throughput",
-            _target(t_each / t_two >= 10, ">= 10x"),
-        ),
-    ]
-    if not a.no_dask:
-        from distributed import LocalCluster
-
-        with LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster:
-            address = cluster.scheduler_address
-            t_dask = best(a.repeats, lambda: shot("dask", "--dask", address))
-        t_local = best(a.repeats, lambda: shot("dask-local", "--dask", "local", "--workers", "2"))
+        t_each = best(a.repeats, per_file)
+        per = 1000.0 / n
         rows += [
             (
-                "viewer shot DIR --dask (LocalCluster, 2 workers)",
-                f"{t_dask:.1f} s",
-                f"{t_two / t_dask:.2f}x the pool's throughput",
-                _target(t_two / t_dask >= 0.9, ">= 0.9x"),
-            ),
-            (
-                "viewer shot DIR --dask local (its start included)",
-                f"{t_local:.1f} s",
-                f"{t_two / t_local:.2f}x the pool's throughput",
+                "Python loop, one kept Renderer",
+                f"{t_loop:.1f} s",
+                f"{t_loop * per:.1f} ms/item",
                 "",
             ),
+            (
+                "viewer shot DIR, 1 worker",
+                f"{t_one:.1f} s",
+                f"{t_one * per:.1f} ms/item = {t_one / t_loop:.2f}x the loop "
+                f"(CPU {CPU['one'] * per:.1f} ms/item)",
+                _target(t_one / t_loop <= 1.5, "<= 1.5x"),
+            ),
+            (
+                "viewer shot DIR --workers 2",
+                f"{t_two:.1f} s",
+                f"{t_one / t_two:.2f}x 1 worker's throughput (CPU {CPU['two'] * per:.1f} ms/item)",
+                _target(t_one / t_two >= 1.7, ">= 1.7x"),
+            ),
+            (
+                f"viewer shot per file ({len(files)} run, scaled to {n})",
+                f"{t_each:.1f} s",
+                f"2 workers: {t_each / t_two:.1f}x its throughput",
+                _target(t_each / t_two >= 10, ">= 10x"),
+            ),
         ]
-    # The folder compare: fresh renders against benign (a/) and regressed (b/) ones, made
-    # one after the other (so both come from the same code).
-    expected = fresh("expected")
-    check(viewer("shot", str(src), "-o", str(expected), *size, "--workers", "2")[1])
-    actual = fresh("actual")
-    for sub, extra in (("a", ["--fov", "30.02"]), ("b", ["--shading", "gouraud"])):
-        t, r = viewer("shot", str(src / sub), "-o", str(actual / sub), *size, "--workers", "2",
-                      *extra)  # fmt: skip
-        check(r)
+        if not a.no_dask:
+            from distributed import LocalCluster
 
-    def folder_compare() -> tuple[float, dict]:
-        t, r = viewer("compare", str(expected), str(actual), "--workers", "2", "--json")
-        check(r, (0, 1))
-        return t, json.loads(r.stdout)
+            with LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster:
+                address = cluster.scheduler_address
+                t_dask = best(a.repeats, lambda: shot("dask", "--dask", address))
+            t_local = best(
+                a.repeats, lambda: shot("dask-local", "--dask", "local", "--workers", "2")
+            )
+            rows += [
+                (
+                    "viewer shot DIR --dask (LocalCluster, 2 workers)",
+                    f"{t_dask:.1f} s",
+                    f"{t_two / t_dask:.2f}x the pool's throughput",
+                    _target(t_two / t_dask >= 0.9, ">= 0.9x"),
+                ),
+                (
+                    "viewer shot DIR --dask local (its start included)",
+                    f"{t_local:.1f} s",
+                    f"{t_two / t_local:.2f}x the pool's throughput",
+                    "",
+                ),
+            ]
+    if a.only in ("all", "compare"):
+        # The folder compare: fresh renders against benign (a/) and regressed (b/) ones, made
+        # one after the other (so both come from the same code).
+        expected = fresh("expected")
+        check(viewer("shot", str(src), "-o", str(expected), *size, "--workers", "2")[1])
+        actual = fresh("actual")
+        for sub, extra in (("a", ["--fov", "30.02"]), ("b", ["--shading", "gouraud"])):
+            t, r = viewer("shot", str(src / sub), "-o", str(actual / sub), *size, "--workers", "2",
+                          *extra)  # fmt: skip
+            check(r)
 
-    runs = [folder_compare() for _ in range(a.repeats)]
-    t_cmp, doc = min(runs, key=lambda x: x[0])
-    status = {
-        sub: {
-            s: sum(1 for i in doc["items"] if i["path"].startswith(sub + "/") and i["status"] == s)
-            for s in ("ok", "differ")
-        }  # fmt: skip
-        for sub in ("a", "b")
-    }
-    verdicts = (
-        f"benign: {status['a']['ok']} same, {status['a']['differ']} differ; "
-        f"regressions: {status['b']['differ']} differ, {status['b']['ok']} same"
-    )
-    rows.append(
-        (
-            f"viewer compare, {n} pairs, 2 workers",
-            f"{t_cmp:.1f} s",
-            verdicts,
-            _target(t_cmp < 30 * n / 1000, "< 30 s per 1000"),
-        )  # fmt: skip
-    )
+        def folder_compare() -> tuple[float, dict]:
+            t, r = viewer("compare", str(expected), str(actual), "--workers", "2", "--json")
+            check(r, (0, 1))
+            return t, json.loads(r.stdout)
+
+        runs = [folder_compare() for _ in range(a.repeats)]
+        t_cmp, doc = min(runs, key=lambda x: x[0])
+        status = {
+            sub: {
+                s: sum(
+                    1 for i in doc["items"] if i["path"].startswith(sub + "/") and i["status"] == s
+                )
+                for s in ("ok", "differ")
+            }  # fmt: skip
+            for sub in ("a", "b")
+        }
+        verdicts = (
+            f"benign: {status['a']['ok']} same, {status['a']['differ']} differ; "
+            f"regressions: {status['b']['differ']} differ, {status['b']['ok']} same"
+        )
+        rows.append(
+            (
+                f"viewer compare, {n} pairs, 2 workers",
+                f"{t_cmp:.1f} s",
+                verdicts,
+                _target(t_cmp < 30 * n / 1000, "< 30 s per 1000"),
+            )  # fmt: skip
+        )
     _table(rows)
     if not a.keep:
         shutil.rmtree(root, ignore_errors=True)
@@ -233,7 +258,10 @@ def _table(rows: list[tuple[str, str, str, str]]) -> None:
         print("| " + " | ".join(c.ljust(x) for c, x in zip(r, widths, strict=True)) + " |")
         if k == 0:
             print(line)
-    print(f"(numpy {np.__version__}, {os.cpu_count()} CPUs)")
+    print(
+        f"({os.cpu_count()} CPUs; load average now {os.getloadavg()[0]:.1f}: other processes "
+        "share the CPUs when it is above the workers' count)"
+    )
 
 
 if __name__ == "__main__":
