@@ -441,8 +441,29 @@ class Renderer:
             self._trim_gpu(loaded)  # under the guard: another thread may be next
 
     def draw_units(self, loaded: Loaded, frame: Frame) -> int:
-        """How many units (cells, points, segments) `draw(loaded, frame, ...)` draws."""
-        return sum(_units(loaded.geometries[i.mesh], i.part) for i in self.items(loaded, frame))
+        """How many units `draw(loaded, frame, ...)` draws: cells, points and segments, then
+        the overlays' lines (wireframe edges, node normals), in that order."""
+        with self._using():
+            geos = loaded.geometries
+            items = sum(_units(geos[i.mesh], i.part) for i in self.items(loaded, frame))
+            r = loaded.scene.render
+            lines = self._overlay_runs(loaded, r.wireframe, r.node_normals)
+        return items + sum(n for *_, n in lines)
+
+    def _overlay_runs(self, loaded: Loaded, wire: bool, normals: bool) -> list[tuple]:
+        """(geometry, "wire" or "normals", lines) of each overlay, in drawing order."""
+        out = []
+        for geo in loaded.geometries:
+            if geo.kind != "cells":
+                continue  # points and lines are their own wireframe
+            g = self._gpu_mesh(geo, loaded.origin)
+            if wire:
+                self._buffer(g, "edges")
+                out.append((geo, "wire", g.counts["edges"] // 2))
+            if normals:
+                self._buffer(g, "normal_lines")
+                out.append((geo, "normals", g.counts["normal_lines"] // 6))
+        return out
 
     def _draw(
         self,
@@ -552,9 +573,9 @@ class Renderer:
                 vao.render(
                     moderngl.TRIANGLES, vertices=3 * item.part.count, first=3 * item.part.start
                 )
-        last = cells is None or hi is None or hi >= at
-        if last and (r.wireframe or r.node_normals):
-            self._overlays(loaded, mvp_b, r.wireframe, r.node_normals)
+        if (r.wireframe or r.node_normals) and (cells is None or hi > at):
+            span = None if cells is None else (max(lo - at, 0), hi - at)
+            self._overlays(loaded, mvp_b, r.wireframe, r.node_normals, span)
         ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
         self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
@@ -762,11 +783,35 @@ class Renderer:
             self.timings["upload"] = self.timings.get("upload", 0.0) + time.perf_counter() - t0
         return tex
 
-    def _overlays(self, loaded: Loaded, mvp_b: bytes, wire: bool, normals: bool) -> None:
+    def _overlays(
+        self,
+        loaded: Loaded,
+        mvp_b: bytes,
+        wire: bool,
+        normals: bool,
+        span: tuple[int, int] | None = None,
+    ) -> None:
+        """The wireframe and normals overlays; `span`: only that range of their lines (a
+        piece of a frame drawn in pieces, `draw(cells=...)`)."""
         import moderngl
 
         prog = self.programs.get(ProgramKey("lines", ()))
         prog["u_mvp"].write(mvp_b)
+        ranges: dict[tuple[int, str], tuple[int, int]] = {}
+        if span is not None:
+            at = 0
+            for geo, kind, n in self._overlay_runs(loaded, wire, normals):
+                a, b = max(span[0] - at, 0), min(span[1] - at, n)
+                ranges[(id(geo), kind)] = (a, b) if a < b else (0, 0)
+                at += n
+
+        def render(vao: moderngl.VertexArray, geo: Geometry, kind: str) -> None:
+            a, b = ranges.get((id(geo), kind), (0, -1))
+            if b < 0:
+                vao.render(moderngl.LINES)
+            elif b > a:
+                vao.render(moderngl.LINES, vertices=2 * (b - a), first=2 * a)
+
         for geo in loaded.geometries:
             if geo.kind != "cells":
                 continue  # points and lines are their own wireframe
@@ -783,7 +828,7 @@ class Renderer:
                     )
                 prog["u_color"].value = WIRE_COLOR
                 prog["u_depth_bias"].value = 2e-4
-                vao.render(moderngl.LINES)
+                render(vao, geo, "wire")
             if normals:
                 key = ("normals",)
                 vao = g.vaos.get(key)
@@ -793,7 +838,7 @@ class Renderer:
                     )
                 prog["u_color"].value = NORMAL_COLOR
                 prog["u_depth_bias"].value = 0.0
-                vao.render(moderngl.LINES)
+                render(vao, geo, "normals")
 
     def forget_unused(self, loaded: Loaded) -> None:
         """After a reload: free the buffers and cached geometry `loaded` no longer uses."""
