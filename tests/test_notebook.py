@@ -7,6 +7,11 @@ nothing is drawn when nothing changed."""
 from __future__ import annotations
 
 import math
+import shutil
+import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -140,7 +145,7 @@ def test_the_jupyter_rfb_widget_routes_its_messages(capsys):
     pytest.importorskip("jupyter_rfb")
     w = viewer.widget(BUNNY, **SMALL)
     try:
-        assert w.css_width == "64px" and w.css_height == "48px"
+        assert w.css_width == "66px" and w.css_height == "50px"  # with the 1 px border
         first = w.get_frame()
         assert np.array_equal(first, viewer.render(BUNNY, **SMALL))
         # as the browser sends them: through jupyter_rfb's own message handler
@@ -153,3 +158,141 @@ def test_the_jupyter_rfb_widget_routes_its_messages(capsys):
         assert np.array_equal(w.get_frame(), viewer.render(w.view.scene_now()))
     finally:
         w.close()
+
+
+# ------------------------------------------------------------------ in a real browser
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+PIXELS_JS = """img => {
+    const c = document.createElement('canvas');
+    c.width = img.naturalWidth; c.height = img.naturalHeight;
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    return [c.width, c.height, Array.from(g.getImageData(0, 0, c.width, c.height).data)];
+}"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def shown(page) -> np.ndarray:
+    """The picture the widget's <img> shows, decoded by the browser, as (H, W, 3)."""
+    img = page.locator("img.renderview-view").element_handle()
+    w, h, data = page.evaluate(PIXELS_JS, img)
+    return np.array(data, np.uint8).reshape(h, w, 4)[:, :, :3]
+
+
+def wait_for(page, want: np.ndarray, seconds: float = 60.0) -> np.ndarray:
+    """Poll until the widget shows `want` exactly: frames arrive as JPEG while they change
+    and as a lossless PNG once they settle (jupyter_rfb), so the last one must match."""
+    got = None
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        got = shown(page)
+        if got.shape == want.shape and np.array_equal(got, want):
+            return got
+        page.wait_for_timeout(200)
+    diff = (
+        "shape " + str(got.shape)
+        if got is None or got.shape != want.shape
+        else (f"mean |diff| {np.abs(got.astype(int) - want.astype(int)).mean():.2f}")
+    )
+    raise AssertionError(f"the widget did not show the expected frame: {diff}")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
+def test_in_voila_in_headless_chromium(tmp_path):
+    """The widget in a real page: Voila runs a notebook that makes it, headless Chromium
+    (driven by Playwright) shows it; the first frame, a key and a drag each show exactly
+    the frame `viewer.render` gives for that state."""
+    pytest.importorskip("voila", reason="the test extra: pip install 'viewer[test]'")
+    pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
+    import nbformat
+    from playwright.sync_api import sync_playwright
+
+    size = dict(size=(160, 120), samples=0)
+    code = f"import viewer\nw = viewer.widget({BUNNY!r}, size=(160, 120), samples=0)\nw"
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code)])
+    nb.metadata["kernelspec"] = {
+        "name": "python3",
+        "display_name": "Python 3",
+        "language": "python",
+    }
+    nbformat.write(nb, tmp_path / "widget.ipynb")
+    port = free_port()
+    log = open(tmp_path / "voila.log", "w")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "voila", "widget.ipynb", "--no-browser", f"--port={port}",
+         "--Voila.ip=127.0.0.1", "--show_tracebacks=True"],
+        cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert server.poll() is None, (tmp_path / "voila.log").read_text()
+                assert time.monotonic() < deadline, "voila did not start in 60 s"
+                time.sleep(0.3)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+            try:
+                page = browser.new_page(viewport={"width": 800, "height": 600})
+                page.goto(f"http://127.0.0.1:{port}/", timeout=120_000)
+                page.wait_for_selector("img.renderview-view", timeout=120_000)
+                wait_for(page, viewer.render(BUNNY, **size))
+                box = page.locator("img.renderview-view").bounding_box()
+                x, y = box["x"] + 40, box["y"] + 60
+                page.mouse.click(x, y)  # focus; a click moves nothing
+                page.keyboard.press("g")
+                wait_for(page, viewer.render(BUNNY, shading="gouraud", **size))
+                page.keyboard.press("f")
+                flat = wait_for(page, viewer.render(BUNNY, shading="flat", **size))
+                page.mouse.move(x, y)
+                page.mouse.down()
+                page.mouse.move(x + 25, y, steps=5)
+                page.mouse.up()
+                # 25 px right: the eye turned by -10 degrees about +Y (several moves, each
+                # turned alone: the same view to rounding, so compared within a pixel value)
+                _, scene = viewer.render(BUNNY, return_scene=True, **size)
+                eye, target = np.array(scene.camera.eye), np.array(scene.camera.target)
+                a = np.radians(-10.0)
+                m = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+                turned = viewer.render(
+                    BUNNY, shading="flat", eye=tuple(target + m @ (eye - target)),
+                    target=tuple(target), up=(0, 1, 0), **size,
+                )  # fmt: skip
+                deadline = time.monotonic() + 60
+                while True:
+                    got = shown(page)
+                    near = np.abs(got.astype(int) - turned.astype(int))
+                    if got.shape == turned.shape and (near > 1).mean() < 0.002:
+                        break
+                    assert time.monotonic() < deadline, f"drag: mean |diff| {near.mean():.2f}"
+                    page.wait_for_timeout(200)
+                assert np.abs(got.astype(int) - flat.astype(int)).mean() > 2.0
+            finally:
+                browser.close()
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+        log.close()
+
+
+def test_the_release_position_ends_a_throttled_drag(renderer):
+    v = fresh(renderer)
+    a0 = azimuth(v)
+    v.handle_event(down(0, 0))
+    v.handle_event(move(10, 0))  # jupyter_rfb sends moves at most every 20 ms
+    assert v.handle_event({"type": "pointer_up", "x": 25, "y": 0, "button": 1, "modifiers": ()})
+    assert azimuth(v) - a0 == pytest.approx(-10.0, abs=1e-9)
+    assert v.drag is None

@@ -89,14 +89,12 @@ class View:
             elif button == 2:
                 self.drag = ("camera pan", event["x"], event["y"])
         elif kind == "pointer_move" and self.drag is not None:
-            what, x0, y0 = self.drag
-            x, y = event["x"], event["y"]
-            self.drag = (what, x, y)
-            if what == "camera orbit":
-                self.controller.orbit(x - x0, y - y0)
-            else:
-                self.controller.pan(x - x0, y - y0, self.logical[1])
+            self._drag_to(event["x"], event["y"])
         elif kind == "pointer_up":
+            # jupyter_rfb throttles moves (20 ms): the release's position ends the drag, so
+            # the last stretch of a quick drag is not lost.
+            if self.drag is not None and "x" in event and "y" in event:
+                self._drag_to(event["x"], event["y"])
             self.drag = None
         elif kind == "wheel":
             dy = float(event.get("dy", 0.0))
@@ -112,6 +110,16 @@ class View:
         changed = now[0] is not before[0] or now[1] is not before[1] or now[2] != before[2]
         self.dirty = self.dirty or changed
         return changed
+
+    def _drag_to(self, x: float, y: float) -> None:
+        what, x0, y0 = self.drag
+        self.drag = (what, x, y)
+        if (x, y) == (x0, y0):
+            return
+        if what == "camera orbit":
+            self.controller.orbit(x - x0, y - y0)
+        else:
+            self.controller.pan(x - x0, y - y0, self.logical[1])
 
     def command(self, name: str | None) -> None:
         """A command of the bindings table, as the window runs it (no quit, no file here)."""
@@ -171,7 +179,9 @@ def widget_class() -> type:
 
         def __init__(self, view: View, **kw: Any) -> None:
             w, h = view.size
-            super().__init__(css_width=f"{w}px", css_height=f"{h}px", **kw)
+            # The picture's 1 px border (jupyter_rfb's renderview.css, border-box) is inside
+            # the CSS size: 2 px more, and the browser asks for frames of the scene's size.
+            super().__init__(css_width=f"{w + 2}px", css_height=f"{h + 2}px", **kw)
             self.view = view
 
         def handle_event(self, event: dict) -> None:
