@@ -33,8 +33,6 @@ from viewer.scene.spec import Camera, Light, Material, MeshSpec, Scene, load, lo
 
 __all__ += ["turntable", "snapshot", "widget"]  # lazy: notebooks and animations
 
-__all__ += ["turntable", "snapshot", "widget"]  # lazy: notebooks and animations
-
 
 def __getattr__(name: str):
     # Heavy pieces import on first use: `import viewer` stays cheap and glfw-free.
@@ -46,10 +44,6 @@ def __getattr__(name: str):
         from viewer import api
 
         return getattr(api, name)
-    if name in ("turntable", "snapshot", "widget"):  # notebooks and animations
-        from viewer import snapshots
-
-        return getattr(snapshots, name)
     if name in ("turntable", "snapshot", "widget"):  # notebooks and animations
         from viewer import snapshots
 

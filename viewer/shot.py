@@ -87,25 +87,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fps", type=float, metavar="F", help="--turntable: frames per second (default 12)"
     )
-    p.add_argument(
-        "--depth",
-        metavar="D.png|D.npy",
-        help="also write the depth: 16-bit PNG linear between the fitted near and far (both "
-        "in its text chunks), or float32 .npy distances",
-    )
-    p.add_argument(
-        "--normal", metavar="N.png", help="also write the view-space shading normals, (n + 1) / 2"
-    )
-    p.add_argument("--mask", metavar="M.png", help="also write the coverage mask, 0 or 255")
-    p.add_argument(
-        "--turntable",
-        type=int,
-        metavar="N",
-        help="N frames of the eye turning about the up axis, written as -o spin.gif or .mp4",
-    )
-    p.add_argument(
-        "--fps", type=float, metavar="F", help="--turntable: frames per second (default 12)"
-    )
     from viewer.jobs import add_flags
 
     add_flags(p)
@@ -180,8 +161,6 @@ def shoot(
     t_parse = time.perf_counter() - t0
     if getattr(args, "turntable", None) is not None:
         return _shoot_turntable(args, scene, renderer, stdout)
-    if getattr(args, "turntable", None) is not None:
-        return _shoot_turntable(args, scene, renderer, stdout)
     if renderer is None:  # a cold shot: the context is made while the mesh is read
         r, loaded = _renderer_while_loading(scene, args.backend, args.samples is not None)
     else:
@@ -204,10 +183,6 @@ def shoot(
                 warn(why)  # exit 0 with an empty picture never goes unsaid
         images.append(r.render(scene, frame=frame))
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
-    if passes:  # drawn before anything is written: a failure leaves no file behind
-        from viewer.rendering.passes import draw_passes
-
-        drawn = draw_passes(r, *r.last_frame[:2])
     if passes:  # drawn before anything is written: a failure leaves no file behind
         from viewer.rendering.passes import draw_passes
 
@@ -242,11 +217,6 @@ def shoot(
 
         for kind, path in passes.items():
             WRITERS[kind](path, drawn, text)
-    if passes:
-        from viewer.surfaces.maps import WRITERS
-
-        for kind, path in passes.items():
-            WRITERS[kind](path, drawn, text)
     r.timings["encode"] = time.perf_counter() - t0
     if args.explain:
         from viewer.rendering.explain import explain
@@ -256,48 +226,6 @@ def shoot(
         print(explain(r, loaded, scene, methods), file=stdout)
     print(describe(out), file=stdout)
     return status
-
-
-def _pass_outputs(args: argparse.Namespace) -> dict[str, Path]:
-    """{"depth": path, ...} of the passes asked for, each checked (suffix, folder)."""
-    from viewer.surfaces.maps import check_pass_path
-
-    wanted = {k: getattr(args, k, None) for k in ("depth", "normal", "mask")}
-    out = {k: check_pass_path(k, v, f"--{k}") for k, v in wanted.items() if v}
-    if out and getattr(args, "turntable", None) is not None:
-        raise ViewerError(f"--{next(iter(out))}: not with --turntable (one picture's passes)")
-    if "normal" in out and args.shading == "all":
-        raise ViewerError("--normal: give one shading method, not all (the normal is its own)")
-    return out
-
-
-def _shoot_turntable(
-    args: argparse.Namespace, scene: Scene, renderer: Renderer | None, stdout: TextIO | None
-) -> int:
-    """`--turntable N`: N frames of `viewer.turntable`, written as a GIF or MP4."""
-    from viewer.animation import DEFAULT_FPS, write_animation
-    from viewer.rendering.renderer import Renderer
-    from viewer.snapshots import turntable
-
-    n = args.turntable
-    if n < 1:
-        raise ViewerError(f"--turntable: the number of frames must be >= 1, got {n}")
-    for flag in ("reference", "diff"):
-        if getattr(args, flag, None):
-            raise ViewerError(f"--{flag}: not with --turntable (compare PNG shots)")
-    if args.shading == "all":
-        raise ViewerError("--shading all: not with --turntable (one method per animation)")
-    fps = args.fps if args.fps is not None else DEFAULT_FPS
-    if not fps > 0:
-        raise ViewerError(f"--fps: must be > 0, got {fps:g}")
-    r = renderer or Renderer(backend=args.backend)
-    try:
-        write_animation(args.output, list(turntable(scene, n, renderer=r)), fps)
-    finally:
-        if renderer is None:
-            r.release()
-    print(describe(Path(args.output)), file=stdout or sys.stdout)
-    return 0
 
 
 def _pass_outputs(args: argparse.Namespace) -> dict[str, Path]:
