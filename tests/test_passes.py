@@ -270,3 +270,29 @@ def test_bad_pass_outputs_are_one_line_and_write_nothing(tmp_path, box, args, fr
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and fragment in r.stderr, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["box.ply"]
+
+
+def test_passes_and_turntables_take_one_input(tmp_path, box):
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "viewer",
+            "shot",
+            str(box),
+            str(box),
+            "-o",
+            "out/",
+            "--mask",
+            "m.png",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().endswith(
+        "--mask: one input only (each pass or animation names one file)"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["box.ply"]

@@ -101,6 +101,11 @@ def run(args: argparse.Namespace) -> int:
     from viewer import batch
 
     if batch.is_batch(args.input, args.output):  # several inputs, a folder, a glob or a manifest
+        for flag in ("depth", "normal", "mask", "turntable"):  # one path each: one input
+            if getattr(args, flag, None) is not None:
+                raise ViewerError(
+                    f"--{flag}: one input only (each pass or animation names one file)"
+                )
         return batch.run(args)
     args.input = args.input[0] if args.input else None
     batch.refuse_batch_flags(args)
