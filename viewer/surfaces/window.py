@@ -634,6 +634,7 @@ class Window:
         budget = self.budget.budget_ms
         rate = self.budget.full_rate  # ms per unit of the full frame, once measured
         lo, spent = 0, 0.0
+        shown = self._shown_state()
         while True:
             if budget <= 0:
                 hi = total
@@ -655,15 +656,23 @@ class Window:
             if lo >= total:
                 break
             self.glfw.poll_events()  # input between the pieces
-            if self.dirty or self.glfw.window_should_close(self.win):
-                self.owed_full = True  # abandoned: the new state is drawn next
+            now = self._shown_state()
+            changed = any(a is not b for a, b in zip(now[:2], shown[:2], strict=True))
+            if changed or now[2:] != shown[2:] or self.glfw.window_should_close(self.win):
+                self.owed_full = self.dirty = True  # abandoned: the new state is drawn next
                 return
+            self.dirty = False  # a refresh asked for no more than this frame
             if (fw, fh) != tuple(self.glfw.get_framebuffer_size(self.win)):
                 self.dirty = True
                 return
         self.level, self.owed_full = "full", False
         self.budget.measured((level.cells, self.samples), spent)
         self._show(target, fw, fh, t0, frame)
+
+    def _shown_state(self) -> tuple:
+        """What a frame shows: the state and view (replaced when they change), a screenshot
+        asked for, a drag."""
+        return (self.state, self.controller.view, self.shot_pending, self.drag is None)
 
     def _show(
         self,
