@@ -301,12 +301,14 @@ class Renderer:
                 frame = frame or resolve_frame(s, loaded)
                 r = s.render
                 target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+                # Set first: the previous frame's scene is then let go before the draw
+                # trims the GPU buffers of geometries that are gone.
+                self._last = (loaded, frame, target)
                 drawn, key, budget = self._budgeted(loaded)
                 t_draw = time.perf_counter()
                 self.draw(drawn, frame, target.fbo)
                 if budget is not None:
                     budget.measured(key, (time.perf_counter() - t_draw) * 1000.0)
-                self._last = (loaded, frame, target)
             t0 = time.perf_counter()
             img = target.read(alpha=r.background is None)
             spent = time.perf_counter() - t0
