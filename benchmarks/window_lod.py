@@ -107,6 +107,18 @@ class Client:
             time.sleep(0.005)
         raise SystemExit(f"title never matched {pattern!r}: {self.title()!r}")
 
+    def next_frame(self, pattern: str, timeout: float = 60.0) -> float:
+        """The local time of the first title change from now on that matches pattern."""
+        end = time.perf_counter() + timeout
+        while time.perf_counter() < end:
+            got = self.drain()
+            if got and os.environ.get("LOD_DEBUG"):
+                print(" ", round(got[-1][1] - (end - timeout), 3), self.title()[-40:])
+            if got and re.search(pattern, self.title()):
+                return got[-1][1]
+            time.sleep(0.001)
+        raise SystemExit(f"no new frame matched {pattern!r}: {self.title()!r}")
+
     def drain(self) -> list[tuple[int, float]]:
         """(server ms, local time) of each title change since the last drain."""
         out = []
@@ -217,6 +229,26 @@ def run_window(env: dict, folder: Path, a: argparse.Namespace, budget: float) ->
     d = drag(c, a.drag_s, a.rate, w, h)
     out.update(d)
     out["still_s"] = c.wait_title(r"\| full \|", timeout=60) - d["t_release"]
+    out["interrupt_s"] = float("nan")
+    if budget > 0:  # a drag that starts 50 ms into a full frame: its first proxy frame
+        c.drain()
+        t = time.perf_counter()
+        c.button(True)
+        c.motion(5, 0)
+        time.sleep(0.1)
+        c.button(False)
+        time.sleep(0.05)
+        if os.environ.get("LOD_DEBUG"):
+            print("short drag frames:", [round(x[1] - t, 3) for x in c.drain()])
+        c.drain()
+        t = time.perf_counter()
+        c.button(True)
+        c.motion(5, 0)
+        out["interrupt_s"] = c.next_frame(r"\| proxy ", timeout=30) - t
+        if os.environ.get("LOD_DEBUG"):
+            print("interrupt titles:", c.title())
+        c.button(False)
+        c.wait_title(r"\| full \|", timeout=60)
     out["rss_mb"] = peak_rss_mb(p.pid)
     c.key("s")
     png = Path(p.stdout.readline().strip())
@@ -385,14 +417,17 @@ def main() -> int:
             print(
                 f"{cells:>9,} cells at {a.w}x{a.h} samples={a.samples}: first picture "
                 f"{r['first_picture_s']:.2f} s ({r['first_title'].split(' | ')[-3:]}), full "
-                f"{r['full_s']:.2f} s, proxies built {r['proxies_s']:.2f} s; idle CPU {100 * r['idle_cpu']:.2f} %\n"
+                f"{r['full_s']:.2f} s, proxies built {r['proxies_s']:.2f} s; "
+                f"idle CPU {100 * r['idle_cpu']:.2f} %\n"
                 f"  drag {a.drag_s:g} s, {r['moves']} XTEST moves ({a.rate:g} Hz): "
                 f"{r['frames']} frames presented, {r['fps']:.1f} fps; gap p50 "
                 f"{r['gap_p50']:.0f} ms, p95 {r['gap_p95']:.0f} ms, max {r['gap_max']:.0f} ms; "
                 f"frame time p50 {r['ms_p50']:.1f} ms, p95 {r['ms_p95']:.1f} ms; "
                 f"levels {r['levels']}\n"
                 f"  still frame {1000 * r['still_s']:.0f} ms after release, max diff to "
-                f"viewer shot {r['still_vs_shot']}; peak RSS {r['rss_mb']:.0f} MB"
+                f"viewer shot {r['still_vs_shot']}; a drag 50 ms into a full frame: first "
+                f"proxy frame after {1000 * r['interrupt_s']:.0f} ms; peak RSS "
+                f"{r['rss_mb']:.0f} MB"
             )
             if a.no_proxies_run:
                 r0 = run_window(env, folder, a, budget=0)

@@ -51,7 +51,7 @@ if TYPE_CHECKING:
 POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_INPUT_S = 0.2  # scroll and key repeats this far apart are one interaction
 FIRST_PIECE_UNITS = 100_000  # cells in a full frame's first piece, before its rate is known
-PIECE_SHARE = 1.5  # a piece of the full frame takes about this share of the budget
+PIECE_SHARE = 1.0  # a piece of the full frame takes about this share of the budget
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
 NO_DISPLAY = (
     "no display to open a window on{why}; render headless instead: viewer shot SCENE -o out.png"
@@ -238,7 +238,9 @@ class Window:
             ww, wh = glfw.get_window_size(self.win)
             glfw.set_window_size(self.win, round(r.width * ww / fw), round(r.height * wh / fh))
         glfw.swap_interval(1)
-        self.renderer = Renderer(ctx=contexts.from_window())
+        # No programs frozen mid-interaction: a compile (hundreds of ms on llvmpipe) would
+        # land in a drag or in the first piece of a full frame and hold input.
+        self.renderer = Renderer(ctx=contexts.from_window(), freeze_after=0)
         self.surface = _Surface(glfw)
         self.samples = r.samples if r.samples > 1 else 0
         self.renderer.check_samples(self.samples)
@@ -732,8 +734,8 @@ class Window:
             elif self._unmeasured and not self.interacting():
                 self.measure_proxy()
             wait = min(POLL_S, self._next_poll - time.monotonic())
-            if self._unmeasured:
-                wait = 0.0  # the next proxy to measure, after the events
+            if self._unmeasured or self.dirty:
+                wait = 0.0  # an abandoned full frame, or a proxy to measure: after the events
             if self.owed_full and self.drag is None:  # the settle time of scroll and keys
                 wait = min(wait, self.last_input + SETTLE_INPUT_S - time.monotonic())
             g.wait_events_timeout(max(1e-3, wait))
