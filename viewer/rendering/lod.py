@@ -1,23 +1,26 @@
 """Levels of detail: proxies of a loaded scene, drawn while the camera moves (ParaView's
 interactive render, VTK's LOD actors); the full scene is drawn when it stops.
 
-A proxy is built once per mesh by vertex clustering (Rossignac and Borrel; Lindstrom's
-out-of-core simplification without the quadrics): the nodes are binned into a grid of cubic
-voxels, each voxel's nodes become one node at their mean position, and cells whose corners
-fall in three different voxels are kept (once per part). It is numpy only, linear in the
-cells and needs no connectivity, so it takes a 1.3M-cell mesh to 20k cells in about 0.2 s;
-benchmarks/window_lod.py measures it against quadric decimation (fast-simplification).
+A proxy is built once per mesh by vertex clustering (Rossignac and Borrel, with Lindstrom's
+quadric placement): the nodes are binned into a grid of cubic voxels, each voxel's nodes
+become one node placed on the planes of the cells in the voxel (`_placed`), and cells whose
+corners fall in three different voxels are kept (once per part). It is numpy only, linear in
+the cells, needs no connectivity and runs in chunks of CHUNK_CELLS (no peak-memory cost), so
+it takes a 1.3M-cell mesh to 20k cells in about 0.3 s. benchmarks/window_lod.py measures it
+against quadric decimation (fast-simplification): as good a picture, 4-10x faster to build.
 
 What a proxy keeps of the look:
 - every part's material and texture: cells are clustered per part and keep their part's
   `Part` (material, colouredness); texture coordinates are averaged per (part, voxel, UV
-  cell), so a UV seam (the same position, far-apart UVs) stays two nodes;
+  cell), so a UV seam (the same position, far-apart UVs) stays two nodes; a part of at most
+  SMALL_PART cells (a bolt, a label) is kept whole rather than lost in the voxels;
 - node colours, averaged per output node;
-- silhouettes: a voxel's node is the mean of surface nodes, within a fraction of a voxel of
-  the surface, and the voxel is sized from the screen-size budget of the level;
-- sharp edges: the proxy's normals follow the mesh's own normals mode (`MeshSpec.normals`):
-  "auto" splits the proxy at its creases by the same rule (geometry/creases.py), the file's
-  normals are averaged per output node, "node" gives smooth node normals;
+- silhouettes and sharp edges: a voxel's node lies on its cells' planes (on a flat region the
+  plane, on an edge the edge, at a corner the corner), so a sphere's outline stays within a
+  pixel and a cube's edges stay put; the proxy's normals follow the mesh's own normals mode
+  (`MeshSpec.normals`): "auto" splits the proxy at its creases by the same rule
+  (geometry/creases.py), the file's normals are averaged per output node, "node" gives
+  smooth node normals;
 - point clouds get a subsample (a fixed stride), lines are drawn in full.
 
 Levels come coarsest first (`LEVEL_CELLS`) so that the first picture of a large file can be
