@@ -6,6 +6,7 @@ nothing is drawn when nothing changed."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
 import socket
@@ -203,18 +204,12 @@ def wait_for(page, want: np.ndarray, seconds: float = 60.0) -> np.ndarray:
     raise AssertionError(f"the widget did not show the expected frame: {diff}")
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
-def test_in_voila_in_headless_chromium(tmp_path):
-    """The widget in a real page: Voila runs a notebook that makes it, headless Chromium
-    (driven by Playwright) shows it; the first frame, a key and a drag each show exactly
-    the frame `viewer.render` gives for that state."""
-    pytest.importorskip("voila", reason="the test extra: pip install 'viewer[test]'")
-    pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
-    import nbformat
-    from playwright.sync_api import sync_playwright
+SIZE = dict(size=(160, 120), samples=0)
 
-    size = dict(size=(160, 120), samples=0)
+
+def write_notebook(folder) -> None:
+    import nbformat
+
     code = f"import viewer\nw = viewer.widget({BUNNY!r}, size=(160, 120), samples=0)\nw"
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code)])
     nb.metadata["kernelspec"] = {
@@ -222,13 +217,17 @@ def test_in_voila_in_headless_chromium(tmp_path):
         "display_name": "Python 3",
         "language": "python",
     }
-    nbformat.write(nb, tmp_path / "widget.ipynb")
+    nbformat.write(nb, folder / "widget.ipynb")
+
+
+@contextlib.contextmanager
+def served(folder, *argv: str):
+    """A Jupyter server (`python -m voila|jupyterlab ...`) on a free port, stopped after."""
     port = free_port()
-    log = open(tmp_path / "voila.log", "w")
+    log = open(folder / "server.log", "w")
     server = subprocess.Popen(
-        [sys.executable, "-m", "voila", "widget.ipynb", "--no-browser", f"--port={port}",
-         "--Voila.ip=127.0.0.1", "--show_tracebacks=True"],
-        cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
+        [sys.executable, "-m", *argv, "--no-browser", f"--port={port}"],
+        cwd=folder, stdout=log, stderr=subprocess.STDOUT,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 60
@@ -237,48 +236,10 @@ def test_in_voila_in_headless_chromium(tmp_path):
                 socket.create_connection(("127.0.0.1", port), timeout=1).close()
                 break
             except OSError:
-                assert server.poll() is None, (tmp_path / "voila.log").read_text()
-                assert time.monotonic() < deadline, "voila did not start in 60 s"
+                assert server.poll() is None, (folder / "server.log").read_text()
+                assert time.monotonic() < deadline, "the server did not start in 60 s"
                 time.sleep(0.3)
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-            try:
-                page = browser.new_page(viewport={"width": 800, "height": 600})
-                page.goto(f"http://127.0.0.1:{port}/", timeout=120_000)
-                page.wait_for_selector("img.renderview-view", timeout=120_000)
-                wait_for(page, viewer.render(BUNNY, **size))
-                box = page.locator("img.renderview-view").bounding_box()
-                x, y = box["x"] + 40, box["y"] + 60
-                page.mouse.click(x, y)  # focus; a click moves nothing
-                page.keyboard.press("g")
-                wait_for(page, viewer.render(BUNNY, shading="gouraud", **size))
-                page.keyboard.press("f")
-                flat = wait_for(page, viewer.render(BUNNY, shading="flat", **size))
-                page.mouse.move(x, y)
-                page.mouse.down()
-                page.mouse.move(x + 25, y, steps=5)
-                page.mouse.up()
-                # 25 px right: the eye turned by -10 degrees about +Y (several moves, each
-                # turned alone: the same view to rounding, so compared within a pixel value)
-                _, scene = viewer.render(BUNNY, return_scene=True, **size)
-                eye, target = np.array(scene.camera.eye), np.array(scene.camera.target)
-                a = np.radians(-10.0)
-                m = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-                turned = viewer.render(
-                    BUNNY, shading="flat", eye=tuple(target + m @ (eye - target)),
-                    target=tuple(target), up=(0, 1, 0), **size,
-                )  # fmt: skip
-                deadline = time.monotonic() + 60
-                while True:
-                    got = shown(page)
-                    near = np.abs(got.astype(int) - turned.astype(int))
-                    if got.shape == turned.shape and (near > 1).mean() < 0.002:
-                        break
-                    assert time.monotonic() < deadline, f"drag: mean |diff| {near.mean():.2f}"
-                    page.wait_for_timeout(200)
-                assert np.abs(got.astype(int) - flat.astype(int)).mean() > 2.0
-            finally:
-                browser.close()
+        yield port
     finally:
         server.terminate()
         try:
@@ -286,6 +247,98 @@ def test_in_voila_in_headless_chromium(tmp_path):
         except subprocess.TimeoutExpired:
             server.kill()
         log.close()
+
+
+def drive(page) -> None:
+    """The first frame, the keys g and f, and a 25 px drag, each checked on the page."""
+    page.wait_for_selector("img.renderview-view", timeout=120_000)
+    wait_for(page, viewer.render(BUNNY, **SIZE))
+    box = page.locator("img.renderview-view").bounding_box()
+    x, y = box["x"] + 40, box["y"] + 60
+    page.mouse.click(x, y)  # focus; a click moves nothing
+    page.keyboard.press("g")
+    wait_for(page, viewer.render(BUNNY, shading="gouraud", **SIZE))
+    page.keyboard.press("f")
+    flat = wait_for(page, viewer.render(BUNNY, shading="flat", **SIZE))
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 25, y, steps=5)
+    page.mouse.up()
+    # 25 px right: the eye turned by -10 degrees about +Y (several moves, each turned
+    # alone: the same view to rounding, so compared within a pixel value)
+    _, scene = viewer.render(BUNNY, return_scene=True, **SIZE)
+    eye, target = np.array(scene.camera.eye), np.array(scene.camera.target)
+    a = np.radians(-10.0)
+    m = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    turned = viewer.render(
+        BUNNY, shading="flat", eye=tuple(target + m @ (eye - target)), target=tuple(target),
+        up=(0, 1, 0), **SIZE,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while True:
+        got = shown(page)
+        near = np.abs(got.astype(int) - turned.astype(int))
+        if got.shape == turned.shape and (near > 1).mean() < 0.002:
+            break
+        assert time.monotonic() < deadline, f"drag: mean |diff| {near.mean():.2f}"
+        page.wait_for_timeout(200)
+    assert np.abs(got.astype(int) - flat.astype(int)).mean() > 2.0
+
+
+def browser_test_needs(server: str) -> None:
+    if CHROMIUM is None:
+        pytest.skip("no chromium on PATH (apt-get install chromium)")
+    pytest.importorskip(server, reason="pip install 'viewer[test]'")
+    pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
+
+
+@pytest.mark.slow
+def test_in_voila_in_headless_chromium(tmp_path):
+    """The widget in a real page, in CI: Voila runs a notebook that makes it, headless
+    Chromium (driven by Playwright) shows it; the first frame and the keys show exactly the
+    frame `viewer.render` gives for that state, a drag the turned view. About 20 s."""
+    browser_test_needs("voila")
+    from playwright.sync_api import sync_playwright
+
+    write_notebook(tmp_path)
+    with served(tmp_path, "voila", "widget.ipynb", "--Voila.ip=127.0.0.1") as port:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+            try:
+                page = browser.new_page(viewport={"width": 800, "height": 600})
+                page.goto(f"http://127.0.0.1:{port}/", timeout=120_000)
+                drive(page)
+            finally:
+                browser.close()
+
+
+@pytest.mark.slow
+def test_in_jupyterlab_in_headless_chromium(tmp_path):
+    """The same in JupyterLab (not in the test extra: runs where jupyterlab is installed):
+    the notebook opened, its cell run once the kernel is idle. About 30 s."""
+    browser_test_needs("jupyterlab")
+    from playwright.sync_api import sync_playwright
+
+    write_notebook(tmp_path)
+    argv = ["jupyterlab", "--ServerApp.ip=127.0.0.1", "--IdentityProvider.token=",
+            "--ServerApp.password=", "--allow-root", "--LabApp.news_url=",
+            "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"]  # fmt: skip
+    with served(tmp_path, *argv) as port:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+            try:
+                page = browser.new_page(viewport={"width": 1200, "height": 900})
+                page.goto(f"http://127.0.0.1:{port}/lab/tree/widget.ipynb", timeout=120_000)
+                # a cell run before the kernel's connection is up is dropped: wait for it
+                page.wait_for_function(
+                    "() => document.body.innerText.includes('(ipykernel) | Idle')",
+                    timeout=120_000,
+                )
+                page.locator(".jp-Cell .jp-InputArea-editor").first.click()
+                page.keyboard.press("Shift+Enter")
+                drive(page)
+            finally:
+                browser.close()
 
 
 def test_the_release_position_ends_a_throttled_drag(renderer):
