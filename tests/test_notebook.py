@@ -27,13 +27,6 @@ BUNNY = str(ROOT / "examples" / "bunny.ply")
 SMALL = dict(size=(64, 48), samples=0)
 
 
-@pytest.fixture(scope="module")
-def view():
-    v = View(BUNNY, **SMALL)
-    yield v
-    v.release()
-
-
 def fresh(renderer) -> View:
     return View(BUNNY, renderer=renderer, **SMALL)
 

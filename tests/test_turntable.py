@@ -129,6 +129,7 @@ def test_mp4_holds_the_frames(tmp_path):
         (["-o", "spin.gif", "--turntable", "2", "--depth", "d.png"], "", "not with --turntable"),
         (["-o", "spin.gif", "--turntable", "2", "--fps", "0"], "", "--fps: must be > 0"),
         (["-o", "spin.gif", "--turntable", "2", "--shading", "all"], "", "--shading all"),
+        (["-o", "still.png", "--fps", "10"], "", "--fps: only with --turntable N"),
     ],
 )
 def test_refusals_are_one_line_and_write_nothing(tmp_path, args, pre, fragment):

@@ -241,6 +241,8 @@ def _pass_outputs(args: argparse.Namespace) -> dict[str, Path]:
     out = {k: check_pass_path(k, v, f"--{k}") for k, v in wanted.items() if v}
     if out and getattr(args, "turntable", None) is not None:
         raise ViewerError(f"--{next(iter(out))}: not with --turntable (one picture's passes)")
+    if getattr(args, "fps", None) is not None and getattr(args, "turntable", None) is None:
+        raise ViewerError("--fps: only with --turntable N (the frames of an animation)")
     if "normal" in out and args.shading == "all":
         raise ViewerError("--normal: give one shading method, not all (the normal is its own)")
     return out
