@@ -235,10 +235,12 @@ def shoot(
 
 def _pass_outputs(args: argparse.Namespace) -> dict[str, Path]:
     """{"depth": path, ...} of the passes asked for, each checked (suffix, folder)."""
-    from viewer.surfaces.maps import check_pass_path
-
     wanted = {k: getattr(args, k, None) for k in ("depth", "normal", "mask")}
-    out = {k: check_pass_path(k, v, f"--{k}") for k, v in wanted.items() if v}
+    out = {}
+    if any(wanted.values()):  # imported only then: a plain shot's start stays as it was
+        from viewer.surfaces.maps import check_pass_path
+
+        out = {k: check_pass_path(k, v, f"--{k}") for k, v in wanted.items() if v}
     if out and getattr(args, "turntable", None) is not None:
         raise ViewerError(f"--{next(iter(out))}: not with --turntable (one picture's passes)")
     if getattr(args, "fps", None) is not None and getattr(args, "turntable", None) is None:
