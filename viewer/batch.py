@@ -85,7 +85,7 @@ def _manifest(path: Path) -> list | None:
 
     try:
         data = tomllib.loads(read_regular(path, "scene").decode("utf-8"))
-    except (ViewerError, OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+    except (ViewerError, OSError, UnicodeDecodeError, RecursionError, tomllib.TOMLDecodeError):
         return None
     if "shot" not in data:
         return None
@@ -261,6 +261,11 @@ def run(args: argparse.Namespace) -> int:
         raise ViewerError("--explain: only with one input (it explains one render)")
     out_dir = Path(args.output)
     if out_dir.suffix.lower() == ".png" or (out_dir.exists() and not out_dir.is_dir()):
+        if args.input and len(args.input) == 1 and Path(args.input[0]).is_dir():
+            raise ViewerError(  # most likely a mesh path that is a folder, not a batch
+                f"{describe(args.input[0])}: is a directory, not a mesh file; to render the "
+                "meshes in it (with many inputs, -o names a folder) give -o DIR"
+            )
         raise ViewerError(f"{describe(out_dir)}: with many inputs, -o names a folder")
     ref_dir = Path(args.reference) if args.reference else None
     diff_dir = Path(args.diff) if args.diff else None

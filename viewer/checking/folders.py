@@ -120,8 +120,11 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     a, b = Path(args.expected), Path(args.actual)
     if not (a.is_dir() and b.is_dir()):
-        file = b if a.is_dir() else a
-        raise ViewerError(f"{describe(file)}: compare takes two files or two folders, not one each")
+        folder, file = (a, b) if a.is_dir() else (b, a)
+        raise ViewerError(
+            f"{describe(folder)}: is a directory and {describe(file)} is not: compare takes two "
+            "files or two folders, not one each"
+        )
     if args.diff and Path(args.diff).suffix.lower() == ".png":
         raise ViewerError(f"--diff {describe(args.diff)}: with two folders, names a folder")
     html = Path(args.html) if args.html else None
