@@ -112,8 +112,6 @@ class Client:
         end = time.perf_counter() + timeout
         while time.perf_counter() < end:
             got = self.drain()
-            if got and os.environ.get("LOD_DEBUG"):
-                print(" ", round(got[-1][1] - (end - timeout), 3), self.title()[-40:])
             if got and re.search(pattern, self.title()):
                 return got[-1][1]
             time.sleep(0.001)
@@ -231,22 +229,16 @@ def run_window(env: dict, folder: Path, a: argparse.Namespace, budget: float) ->
     out["still_s"] = c.wait_title(r"\| full \|", timeout=60) - d["t_release"]
     out["interrupt_s"] = float("nan")
     if budget > 0:  # a drag that starts 50 ms into a full frame: its first proxy frame
-        c.drain()
-        t = time.perf_counter()
         c.button(True)
         c.motion(5, 0)
         time.sleep(0.1)
         c.button(False)
         time.sleep(0.05)
-        if os.environ.get("LOD_DEBUG"):
-            print("short drag frames:", [round(x[1] - t, 3) for x in c.drain()])
         c.drain()
         t = time.perf_counter()
         c.button(True)
         c.motion(5, 0)
         out["interrupt_s"] = c.next_frame(r"\| proxy ", timeout=30) - t
-        if os.environ.get("LOD_DEBUG"):
-            print("interrupt titles:", c.title())
         c.button(False)
         c.wait_title(r"\| full \|", timeout=60)
     out["rss_mb"] = peak_rss_mb(p.pid)
