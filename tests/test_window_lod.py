@@ -65,8 +65,9 @@ def test_a_drag_draws_a_proxy_and_the_still_frame_is_viewer_shots(display, tmp_p
     v = _start(display, tmp_path, budget=0.01)
     try:
         _drag_and_hold(v)
-        during = _title(v, r"\| proxy \d+k \|", timeout=20)
+        during = _title(v, r"\| proxy \d+k (half res )?\|", timeout=20)
         assert "full" not in during
+        assert "half res" in during  # nothing fits: the coarsest proxy at half resolution
         v.xdo("mouseup", "1")
         _title(v, r"\| full \|", timeout=60)
         img, toml = v.shot()

@@ -58,7 +58,8 @@ NO_DISPLAY = (
 )
 
 _GL_READ_FRAMEBUFFER, _GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
-_GL_COLOR_BUFFER_BIT, _GL_NEAREST, _GL_BACK = 0x4000, 0x2600, 0x0405
+_GL_COLOR_BUFFER_BIT, _GL_NEAREST, _GL_LINEAR, _GL_BACK = 0x4000, 0x2600, 0x2601, 0x0405
+HALF = -1  # a candidate's "samples" for the coarsest level at half resolution, scaled up
 _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x1908, 0x1401
 
 
@@ -91,11 +92,16 @@ class _Surface:
         self._pixel_store = fn("glPixelStorei", u, i)
         self._read_pixels = fn("glReadPixels", i, i, i, i, u, u, ctypes.c_void_p)
 
-    def present(self, src_fbo: moderngl.Framebuffer, w: int, h: int) -> None:
-        """Copy the resolved target onto the window's back buffer, pixel for pixel."""
+    def present(
+        self, src_fbo: moderngl.Framebuffer, w: int, h: int, src: tuple[int, int] | None = None
+    ) -> None:
+        """Copy the resolved target onto the window's back buffer, pixel for pixel; a
+        smaller one (`src`: its size, a proxy at a lower resolution) scaled up, filtered."""
         self._bind(_GL_READ_FRAMEBUFFER, src_fbo.glo)
         self._bind(_GL_DRAW_FRAMEBUFFER, 0)
-        self._blit(0, 0, w, h, 0, 0, w, h, _GL_COLOR_BUFFER_BIT, _GL_NEAREST)
+        sw, sh = src or (w, h)
+        f = _GL_NEAREST if (sw, sh) == (w, h) else _GL_LINEAR
+        self._blit(0, 0, sw, sh, 0, 0, w, h, _GL_COLOR_BUFFER_BIT, f)
 
     def read(self, w: int, h: int, alpha: bool) -> np.ndarray:
         """The window's back buffer (what the next swap shows), row 0 at the top."""
@@ -265,7 +271,7 @@ class Window:
         self._shown_gen = 0  # the load whose mesh is on screen
         self._views: dict = {}  # the overhead fix: one Loaded per (mesh, toggles)
         self._frame: tuple | None = None  # (state, view, Frame): one Frame per view
-        self._proxy_target = None  # the proxies' single-sample target (when MSAA is on)
+        self._proxy_targets: dict = {}  # single-sample targets by size: full and half
         self._unmeasured: list = []  # proxies not drawn yet: measured when the window idles
         toml = self._toml()
         first = before if before is not None and len(before) == len(toml) else _stamp(toml)
@@ -568,18 +574,23 @@ class Window:
             return out  # no budget: the full scene at full quality, always
         if self.samples:
             out.append((full, 0))
-        return out + [(p, 0) for p in reversed(self.proxies)]
+        out += [(p, 0) for p in reversed(self.proxies)]
+        return [*out, (out[-1][0], HALF)]  # the last resort: half the pixels
 
     def _proxy_fbo(self, fw: int, fh: int, samples: int) -> Target:
-        if samples == self.samples:
+        if samples == HALF:
+            fw, fh = max(1, (fw + 1) // 2), max(1, (fh + 1) // 2)
+        elif samples == self.samples:
             return self.renderer.target(fw, fh, self.samples)
-        t = self._proxy_target
-        if t is None or t.size != (fw, fh):
+        t = self._proxy_targets.get((fw, fh))
+        if t is None:
             from viewer.rendering.targets import Target
 
-            if t is not None:
-                t.release()
-            t = self._proxy_target = Target(self.renderer.ctx, fw, fh, 0)
+            if len(self._proxy_targets) >= 2:  # a resize: the full and half sizes only
+                for old in self._proxy_targets.values():
+                    old.release()
+                self._proxy_targets = {}
+            t = self._proxy_targets[(fw, fh)] = Target(self.renderer.ctx, fw, fh, 0)
         return t
 
     def draw(self) -> None:
@@ -609,6 +620,8 @@ class Window:
         self.renderer.draw(self._view_loaded(level.loaded), self._current_frame(), target.fbo)
         self.budget.measured((level.cells, samples), (time.perf_counter() - t0) * 1000.0)
         self.level = f"{level.label} no MSAA" if level.full else level.label
+        if samples == HALF:
+            self.level += " half res"
         self.owed_full = self.loaded is not None  # the preview: the full mesh is on its way
         self._show(target, fw, fh, t0)
 
@@ -687,7 +700,7 @@ class Window:
         """Copy the frame onto the window, swap, and say what it cost."""
         g = self.glfw
         t1 = time.perf_counter()
-        self.surface.present(target.resolve(), fw, fh)
+        self.surface.present(target.resolve(), fw, fh, target.size)
         self.frame_ms = (time.perf_counter() - t0) * 1000.0  # draw and copy, not vsync
         if self.shot_pending and frame is not None:
             self.shot_pending = False
