@@ -16,7 +16,26 @@ usage: python benchmarks/batch.py [--items 1000] [--per-file 20] [--size 400x300
   the field of view) and half regressions (Gouraud instead of Phong), 2 workers (< 30 s).
 
 Each timing is the best of `--repeats` runs (the machine may be shared). Commands run as
-subprocesses, as a user runs them; their wall time includes the interpreter's start.
+subprocesses, as a user runs them; their wall time includes the interpreter's start. The CPU
+time of a command and its pool's workers is shown too: it does not depend on what else runs.
+
+Measured 2026-12-15 on the 2-core development machine, which other jobs shared the whole
+time (load average 3 to 10, so the parallel rows are understated and vary run to run):
+
+- a Python loop over one kept Renderer: 15.0 ms/item (1000 items, load ~3);
+- `viewer shot DIR`, 1 worker: 15.5 ms/item = 1.03x the loop (load ~3), 1.13x at load ~9:
+  met (<= 1.5x);
+- `--workers 2`: 1.45x one worker (load ~3); interleaved at load ~6, 1.16-1.98x (best of
+  three each: 1.44x): missed under load (>= 1.7x; the CPU time per item is the same, what
+  is missing are free cores);
+- `viewer shot` once per file: 0.37-0.94 s a file, so 2 workers give 34-73x its
+  throughput: met (>= 10x);
+- `--dask` on a running LocalCluster of 2: 0.90x the pool (1000 items, load ~3), 1.03x
+  interleaved with the pool (400 items, load ~7): met (>= 0.9x); `--dask local`, its
+  cluster's start included: 0.69x;
+- `viewer compare`, 1000 pairs, 2 workers: the 500 benign pairs the same, the 500
+  regressions different; 43-97 s wall at load 8-10, for 21.4 s of CPU in all (about 11 s
+  on two free cores): missed under load (< 30 s).
 """
 
 from __future__ import annotations
