@@ -26,7 +26,7 @@ time (load average 3 to 10, so the parallel rows are understated and vary run to
 - `viewer shot DIR`, 1 worker: 15.5 ms/item = 1.03x the loop (load ~3), 1.13x at load ~9:
   met (<= 1.5x);
 - `--workers 2`: 1.45x one worker (load ~3); interleaved at load ~6, 1.16-1.98x (best of
-  three each: 1.44x): missed under load (>= 1.7x; the CPU time per item is the same, what
+  three each: 1.44x): missed under load (>= 1.7x; the CPU time per item is no larger, what
   is missing are free cores);
 - `viewer shot` once per file: 0.37-0.94 s a file, so 2 workers give 34-73x its
   throughput: met (>= 10x);
