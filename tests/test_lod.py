@@ -281,3 +281,17 @@ def test_render_frame_budget_ms_is_a_scene_key(tmp_path):
     path.write_text('[mesh]\npath = "m.ply"\n[render]\nframe_budget_ms = -1\n')
     with pytest.raises(SceneError, match="render.frame_budget_ms"):
         sc.load(path)
+
+
+def test_budget_tries_a_finer_level_again_when_the_machine_gets_faster():
+    b = Budget(33.0)
+    cands = [(80_000, 0), (20_000, 0)]
+    b.measured((80_000, 0), 50.0)  # did not fit (a loaded machine)
+    b.measured((20_000, 0), 10.0)
+    picks = [b.pick(cands) for _ in range(lod.PROBE_FRAMES + 1)]
+    assert picks == [1] * lod.PROBE_FRAMES + [0]  # one probe, PROBE_FRAMES on
+    b.measured((80_000, 0), 25.0)  # it fits now
+    assert b.pick(cands) == 0
+    b.measured((80_000, 0), 200.0)  # far over: never probed again
+    b.measured((80_000, 0), 200.0)
+    assert all(b.pick(cands) == 1 for _ in range(3 * lod.PROBE_FRAMES))

@@ -48,6 +48,7 @@ MIN_RATIO = 2  # a mesh gets a level only if it has this many times the level's 
 TRIAL_RES = 32  # the grid the voxel size is estimated on
 QUADRIC_RANK = 0.02  # a plane direction counts when its weight is this share of the largest
 CHUNK_CELLS = 1 << 20  # cells per pass: the temporaries stay a few tens of MB
+PROBE_FRAMES = 30  # Budget: how often a finer level that did not fit is tried again
 SMALL_PART = 256  # a part of a several-part mesh with at most this many cells is kept whole
 
 
@@ -333,10 +334,13 @@ class Budget:
         self.cost: dict[tuple[int, int], float] = {}
         self.present_ms = 0.0
         self.full_rate: float | None = None  # ms per cell of the full frame's pieces
+        self.picks = 0  # frames picked so far
+        self.when: dict[tuple[int, int], int] = {}  # the pick count at each measurement
 
     def measured(self, key: tuple[int, int], ms: float) -> None:
         old = self.cost.get(key)
         self.cost[key] = ms if old is None else 0.5 * old + 0.5 * ms
+        self.when[key] = self.picks
 
     def presented(self, ms: float) -> None:
         self.present_ms = ms if not self.present_ms else 0.5 * self.present_ms + 0.5 * ms
@@ -359,9 +363,28 @@ class Budget:
 
     def pick(self, candidates: Sequence[tuple[int, int]]) -> int:
         """Index of the finest candidate (they come finest first) that fits; the coarsest
-        when none is known to."""
+        when none is known to. The machine's load changes what fits: when the pick costs
+        under half the budget, the next finer one is drawn again once its measurement is
+        PROBE_FRAMES old (if that measurement was under twice the budget: one slow frame)."""
+        self.picks += 1
+        pick = len(candidates) - 1
         for i, key in enumerate(candidates):
             est = self.estimate(key)
             if est is not None and est <= self.budget_ms:
-                return i
-        return len(candidates) - 1
+                pick = i
+                break
+        if pick > 0:
+            finer, est = candidates[pick - 1], self.estimate(candidates[pick])
+            old = self.picks - self.when.get(finer, self.picks)
+            stale = self.cost.get(finer)
+            if (
+                est is not None
+                and est < 0.5 * self.budget_ms
+                and stale is not None
+                and stale < 2.0 * self.budget_ms
+                and old > PROBE_FRAMES
+            ):
+                self.when[finer] = self.picks  # probed now: not again for a while
+                del self.cost[finer]  # the probe's measurement replaces the stale one
+                return pick - 1
+        return pick
