@@ -297,6 +297,20 @@ class Renderer:
                 check_meshes(s)
                 self.check_scene(s, samples_flag="samples" in overrides)
                 loaded = self.load(s)
+                last = self._last
+                if (
+                    last is not None
+                    and len(last[0].geometries) == len(loaded.geometries)
+                    and all(
+                        a is b for a, b in zip(last[0].geometries, loaded.geometries, strict=True)
+                    )
+                    and last[0].scene == s
+                ):
+                    # The same scene again (an orbit's frames, a loop of shots): the same
+                    # Loaded and fitted Frame, so the draw's set-up memo holds too.
+                    loaded = last[0]
+                    frame = frame or last[1]
+                del last  # not held through the draw (it trims geometries that are gone)
                 check_drawable(loaded.geometries)
                 frame = frame or resolve_frame(s, loaded)
                 r = s.render
@@ -732,8 +746,11 @@ class Renderer:
         key: ProgramKey,
     ) -> moderngl.VertexArray:
         """The vertex array of `geo` for the program of `key` (plan.key or its frozen one)."""
-        if plan.needs_node_normals:
-            geo.node_normals()  # first: "auto" normals may split the nodes at creases
+        if plan.needs_node_normals and geo._node_normals is None:
+            # First: "auto" normals may split the nodes at creases (and re-index them).
+            t0 = time.perf_counter()
+            geo.node_normals()
+            self.timings["normals"] = self.timings.get("normals", 0.0) + time.perf_counter() - t0
         g = self._gpu_mesh(geo, origin)
         vao = g.vaos.get(key)
         if vao is None:

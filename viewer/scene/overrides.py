@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import numbers
 from collections.abc import Iterator
@@ -193,18 +194,27 @@ def _toml_like(v: Any) -> Any:
     return v
 
 
+@functools.cache
+def _keywords() -> tuple[frozenset, frozenset, frozenset]:
+    """apply_overrides' flags, the [render] keys beyond them, and every keyword allowed."""
+    import inspect
+
+    from viewer.scene import spec as sc
+
+    flags = frozenset(p for p in inspect.signature(apply_overrides).parameters if p != "scene")
+    render_keys = frozenset(sc._RENDER_KEYS) - flags  # wireframe, point_size, ...
+    allowed = flags | frozenset(MATERIAL_KEYWORDS) | {"lights", "ambient"} | render_keys
+    return flags, render_keys, allowed
+
+
 def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "render") -> Scene:
     """The Python API's keywords over a scene, checked with the scene file's rules and
     messages: apply_overrides' flags, material keys for every mesh (`color=` sets Cd and
     Ca), `lights=[Light or {"type", "direction"|"position", "intensity"}]`, `ambient=`.
     An unknown keyword is one line naming it and listing the allowed ones."""
-    import inspect
-
     from viewer.scene import spec as sc
 
-    flags = [p for p in inspect.signature(apply_overrides).parameters if p != "scene"]
-    render_keys = set(sc._RENDER_KEYS) - set(flags)  # wireframe, point_size, ...
-    allowed = set(flags) | set(MATERIAL_KEYWORDS) | {"lights", "ambient"} | render_keys
+    flags, render_keys, allowed = _keywords()
     unknown = sorted(set(keywords) - allowed)
     if unknown:
         raise SceneError(
