@@ -20,7 +20,8 @@ Then, in this process: each proxy level's cells and build time by vertex cluster
 (rendering/lod.py) and by quadric decimation (fast-simplification, if installed), with
 their silhouette and interior errors against the full frame; the offscreen frame time
 beside the window's full frame (`--overhead` sizes, budget 0, the same drag).
-A benchmark, not a test: it prints numbers and asserts nothing.
+A benchmark, not a test: it prints numbers and asserts nothing. Needs Xvfb and the `bench`
+extra (python-xlib); fast-simplification is compared when it is installed.
 """
 
 from __future__ import annotations
