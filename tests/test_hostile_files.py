@@ -168,7 +168,7 @@ def test_an_oversized_side_file_is_refused_without_reading_it(world):
 
 
 def test_the_user_may_allow_a_folder_on_purpose(world):
-    obj = _obj(world, "cube.obj", "../outside/secret.mtl")
+    _obj(world, "cube.obj", "../outside/secret.mtl")
     scene = world["mesh"] / "scene.toml"
     scene.write_text('[mesh]\npath = "cube.obj"\nside_files = "../outside"\n')
     rc, err, opened, out = shot(world, str(scene))
