@@ -28,7 +28,12 @@ SMALL = dict(size=(64, 48), samples=0)
 
 
 def fresh(renderer) -> View:
-    return View(BUNNY, renderer=renderer, **SMALL)
+    # The session's context, with values never compiled in (as the View's own renderer):
+    # the shared renderer's streaks from earlier tests would freeze programs here, whose
+    # pixels may differ from a single viewer.render by a level.
+    from viewer.rendering.renderer import Renderer
+
+    return View(BUNNY, renderer=Renderer(ctx=renderer.ctx, freeze_after=0), **SMALL)
 
 
 def down(x, y, button=1, modifiers=()):

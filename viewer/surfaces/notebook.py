@@ -42,7 +42,12 @@ class View:
 
     def __init__(self, scene: Any = None, *, renderer: Renderer | None = None, **overrides: Any):
         self._own = renderer is None
-        self.renderer = renderer or Renderer(backend=overrides.pop("backend", "auto"))
+        # freeze_after=0, as the window: a compile with the values built in takes hundreds
+        # of ms on llvmpipe (inside a drag) and its pixels may differ from viewer.render's
+        # by a level; every frame then equals viewer.render of the same scene exactly.
+        self.renderer = renderer or Renderer(
+            backend=overrides.pop("backend", "auto"), freeze_after=0
+        )
         try:
             self.scene: Scene = apply_overrides(as_scene(scene), **overrides)
             self.last = self.renderer.render(self.scene)  # the framing; errors raise here
