@@ -232,11 +232,13 @@ def load_scene_geometry(
                 cache[key] = geo
         geos.append(geo)
         keys.append(key)
-    lo = np.min([g.bounds[0] for g in geos], axis=0)
-    hi = np.max([g.bounds[1] for g in geos], axis=0)
     if len(geos) == 1:  # the general case below, without a second pass over the nodes
+        lo, hi = geos[0].bounds
         centre, radius = geos[0].bounding_sphere()
     else:
+        bounds = [g.bounds for g in geos]
+        lo = np.min([b[0] for b in bounds], axis=0)
+        hi = np.max([b[1] for b in bounds], axis=0)
         centre = (lo + hi) * 0.5
         radius = 0.0
         for g in geos:
