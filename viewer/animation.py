@@ -9,15 +9,13 @@ partial file. Each missing extra is one line naming it.
 from __future__ import annotations
 
 import importlib.util
-import os
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from viewer.errors import ViewerError
-from viewer.surfaces.offscreen import _umask
+from viewer.surfaces.offscreen import atomic_file
 
 SUFFIXES = (".gif", ".mp4")
 DEFAULT_FPS = 12.0
@@ -52,10 +50,7 @@ def write_animation(
     import imageio.v3 as iio
 
     stack = [np.ascontiguousarray(f[:, :, :3]) for f in frames]
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
-    os.close(fd)
-    try:
+    with atomic_file(path, suffix=path.suffix) as tmp:  # imageio picks the format by name
         if path.suffix.lower() == ".gif":
             # Pillow's GIF writer: duration in ms per frame, loop 0 = for ever.
             iio.imwrite(tmp, np.stack(stack), extension=".gif", duration=1000.0 / fps, loop=0)
@@ -73,14 +68,4 @@ def write_animation(
                 macro_block_size=1,
                 codec="libx264",
             )
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
-        raise
     return path

@@ -8,10 +8,7 @@ through mode strings that its recent releases deprecate, and a grey PNG is a few
 
 from __future__ import annotations
 
-import os
 import struct
-import tempfile
-import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
@@ -20,7 +17,7 @@ import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.rendering.passes import DEPTH_LEVELS, Passes
-from viewer.surfaces.offscreen import _chunk, _umask, encode_png
+from viewer.surfaces.offscreen import atomic_file, encode_png, png_bytes
 
 PASS_SUFFIXES = {"depth": (".png", ".npy"), "normal": (".png",), "mask": (".png",)}
 
@@ -45,12 +42,7 @@ def encode_grey(f: BinaryIO, image: np.ndarray, text: dict[str, str], compress_l
     samples = image.astype(">u2" if bits == 16 else np.uint8).view(np.uint8).reshape(h, -1)
     rows = np.zeros((h, 1 + samples.shape[1]), np.uint8)  # filter type none, every row
     rows[:, 1:] = samples
-    parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0))]
-    for key, value in text.items():
-        parts.append(_chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + value.encode()))
-    parts.append(_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)))
-    parts.append(_chunk(b"IEND", b""))
-    f.write(b"".join(parts))
+    f.write(png_bytes(struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0), rows, text, compress_level))
 
 
 def write_atomic(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
@@ -59,23 +51,8 @@ def write_atomic(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ViewerError(f"{path}: the output folder {folder} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as e:
-        raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
-        raise
+    with atomic_file(path) as tmp, open(tmp, "wb") as f:
+        write(f)
     return path
 
 

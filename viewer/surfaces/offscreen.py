@@ -113,42 +113,41 @@ def encode_png(f: BinaryIO, image: np.ndarray, text: dict[str, str], compress_le
     docs/benchmarks.md). Lossless either way: the same pixels.
     """
     import struct
-    import zlib
 
     h, w, channels = image.shape
     rows = np.empty((h, 1 + w * channels), np.uint8)
     rows[:, 0] = 0  # filter type none, every row
     rows[:, 1:] = image.reshape(h, w * channels)
     head = struct.pack(">IIBBBBB", w, h, 8, 6 if channels == 4 else 2, 0, 0, 0)
+    f.write(png_bytes(head, rows, text, compress_level))
+
+
+def png_bytes(head: bytes, rows: np.ndarray, text: dict[str, str], compress_level: int) -> bytes:
+    """A PNG from its IHDR fields and its filtered rows (a 0 filter byte leading each), with
+    iTXt text chunks as Pillow's add_itxt writes them (uncompressed, no language)."""
+    import zlib
+
     parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", head)]
-    for key, value in text.items():  # as Pillow's add_itxt: uncompressed, no language
+    for key, value in text.items():
         parts.append(_chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + value.encode()))
     parts.append(_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)))
     parts.append(_chunk(b"IEND", b""))
-    f.write(b"".join(parts))
+    return b"".join(parts)
 
 
-def _write_atomic(
-    path: Path, folder: Path, image: np.ndarray, mode: str, text: dict, compress_level: int
-) -> None:
+@contextmanager
+def atomic_file(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temp file beside `path` to write, renamed over `path` when the block completes and
+    removed when it does not, so a reader never sees a partial file; OSError -> one line."""
+    folder = path.parent if str(path.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=folder)
+        os.close(fd)
     except OSError as e:
         raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
     try:
-        with os.fdopen(fd, "wb") as f:
-            if image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] in (3, 4):
-                encode_png(f, image, text, compress_level)
-            else:
-                from PIL import Image, PngImagePlugin
-
-                info = PngImagePlugin.PngInfo()
-                for k, v in text.items():
-                    info.add_itxt(k, v)
-                Image.fromarray(np.ascontiguousarray(image), mode).save(
-                    f, format="PNG", pnginfo=info, compress_level=compress_level
-                )
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a PNG is as readable as any file
+        yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; as readable as any file
         os.replace(tmp, path)
     except BaseException as e:
         try:
@@ -158,6 +157,23 @@ def _write_atomic(
         if isinstance(e, OSError):
             raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
         raise
+
+
+def _write_atomic(
+    path: Path, folder: Path, image: np.ndarray, mode: str, text: dict, compress_level: int
+) -> None:
+    with atomic_file(path) as tmp, open(tmp, "wb") as f:
+        if image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] in (3, 4):
+            encode_png(f, image, text, compress_level)
+        else:
+            from PIL import Image, PngImagePlugin
+
+            info = PngImagePlugin.PngInfo()
+            for k, v in text.items():
+                info.add_itxt(k, v)
+            Image.fromarray(np.ascontiguousarray(image), mode).save(
+                f, format="PNG", pnginfo=info, compress_level=compress_level
+            )
 
 
 def _font(size: int):
