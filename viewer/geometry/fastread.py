@@ -16,26 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from viewer.errors import MeshError
+from viewer.geometry.plystrips import PLY_TYPES
 from viewer.geometry.readers import RawMesh
 
-_PLY_TYPES = {
-    "char": "i1",
-    "int8": "i1",
-    "uchar": "u1",
-    "uint8": "u1",
-    "short": "i2",
-    "int16": "i2",
-    "ushort": "u2",
-    "uint16": "u2",
-    "int": "i4",
-    "int32": "i4",
-    "uint": "u4",
-    "uint32": "u4",
-    "float": "f4",
-    "float32": "f4",
-    "double": "f8",
-    "float64": "f8",
-}
 _XYZ = ("x", "y", "z")
 _NORMALS = ("nx", "ny", "nz")
 _RGB = ("red", "green", "blue")
@@ -87,17 +70,17 @@ def _ply_header(head: bytes) -> tuple[str, list, int] | None:
                 return None
         elif w[0] == "element" and len(w) == 3 and w[2].isdigit():
             elements.append((w[1], int(w[2]), []))
-        elif w[0] == "property" and elements and len(w) == 3 and w[1] in _PLY_TYPES:
-            elements[-1][2].append((w[2], _PLY_TYPES[w[1]]))
+        elif w[0] == "property" and elements and len(w) == 3 and w[1] in PLY_TYPES:
+            elements[-1][2].append((w[2], PLY_TYPES[w[1]]))
         elif (
             w[0] == "property"
             and elements
             and len(w) == 5
             and w[1] == "list"
-            and w[2] in _PLY_TYPES
-            and w[3] in _PLY_TYPES
+            and w[2] in PLY_TYPES
+            and w[3] in PLY_TYPES
         ):
-            elements[-1][2].append((w[4], (_PLY_TYPES[w[2]], _PLY_TYPES[w[3]])))
+            elements[-1][2].append((w[4], (PLY_TYPES[w[2]], PLY_TYPES[w[3]])))
         else:
             return None
     if order is None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from viewer.errors import MeshError
 
-_TYPES = {
+PLY_TYPES = {  # PLY's scalar type names -> numpy dtype codes
     "char": "i1",
     "int8": "i1",
     "uchar": "u1",
@@ -76,9 +76,9 @@ def _parse_header(data: bytes, path: Path) -> tuple[str | None, list[_Element], 
                 elements.append(_Element(words[1], int(words[2]), []))
             elif words[0] == "property":
                 if words[1] == "list":
-                    prop = _Property(words[4], _TYPES[words[3]], _TYPES[words[2]])
+                    prop = _Property(words[4], PLY_TYPES[words[3]], PLY_TYPES[words[2]])
                 else:
-                    prop = _Property(words[2], _TYPES[words[1]])
+                    prop = _Property(words[2], PLY_TYPES[words[1]])
                 elements[-1].properties.append(prop)
         except (IndexError, KeyError, ValueError):
             raise MeshError(f"{path}: malformed PLY header line {raw.strip()!r}") from None
