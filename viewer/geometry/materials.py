@@ -215,7 +215,9 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
         maps = [k for k, label in _OTHER_MAPS if getattr(mat, k, None) is not None]
         cache.setdefault("not drawn", set()).update(dict(_OTHER_MAPS)[k] for k in maps)
     elif ext == ".obj":
-        fm = _from_mtl(mat, where, _mtl_entries(side), side)
+        if "mtl" not in cache:  # the MTL files parsed once per mesh, not once per material
+            cache["mtl"] = _mtl_entries(side)
+        fm = _from_mtl(mat, where, cache["mtl"], side)
     elif ext == ".ply":
         image = getattr(mat, "image", None)
         # trimesh puts a 2 x 2 placeholder where the named texture was not read.

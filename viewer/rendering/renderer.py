@@ -394,9 +394,10 @@ class Renderer:
             if geo.kind != "cells":  # points, polylines: one mark program each
                 colored = base.file_colors and geo.node_colors is not None
                 part = Part(0, 0, None, colored)
+                material = part_material(geo, part, base, frame.materials is not None)
                 plan = marks_plan(
                     geo.kind,
-                    part_material(geo, part, base, frame.materials is not None),
+                    material,
                     frame.lights,
                     loaded.scene.ambient,
                     has_node_colors=colored,
@@ -406,7 +407,6 @@ class Renderer:
                     srgb=srgb,
                     debug_nonfinite=r.debug_nonfinite,
                 )
-                material = part_material(geo, part, base, frame.materials is not None)
                 out.append(DrawItem(i, 0, part, material, plan))
                 continue
             for j, part in enumerate(geo.draw_parts):
