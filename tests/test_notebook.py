@@ -286,7 +286,9 @@ def drive(page) -> None:
 def browser_test_needs(server: str) -> None:
     if CHROMIUM is None:
         pytest.skip("no chromium on PATH (apt-get install chromium)")
-    pytest.importorskip(server, reason="pip install 'viewer[test]'")
+    extra = "pip install jupyterlab (not in the test extra: it keeps CI lean)"
+    why = extra if server == "jupyterlab" else "pip install 'viewer[test]'"
+    pytest.importorskip(server, reason=why)
     pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
 
 
