@@ -247,3 +247,22 @@ def test_camera_relative_view_matrix():
         warnings.simplefilter("ignore")
         b = view.view_matrix() @ [*p, 1]
     np.testing.assert_allclose(a, b, atol=1e-8)
+
+
+def test_cross3_is_np_cross_bit_for_bit():
+    """look_at's cross product: the same float64 operations as np.cross, so every view
+    matrix (and pixel) is what it was; tiny, huge, signed-zero and non-finite inputs too."""
+    from viewer.rendering.camera import cross3
+
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, 1e-310, -1e-200, 1e200, -1e308, np.inf, -np.inf, np.nan, 1.0]
+    vecs = list(rng.standard_normal((300, 3)) * 10.0 ** rng.integers(-300, 300, (300, 1)))
+    vecs += [np.array(rng.choice(special, 3)) for _ in range(300)]
+    with np.errstate(all="ignore"):
+        for a, b in zip(vecs, vecs[::-1], strict=True):
+            want, got = np.cross(a, b), cross3(a, b)
+            assert got.dtype == want.dtype and got.shape == (3,)
+            assert np.array_equal(got.view(np.int64), want.view(np.int64)) or (
+                np.array_equal(np.isnan(got), np.isnan(want))
+                and np.array_equal(got[~np.isnan(got)], want[~np.isnan(want)])
+            )

@@ -390,7 +390,7 @@ def test_a_renderer_passes_from_thread_to_thread_in_turn():
 def test_a_renderer_used_by_two_threads_at_once_refuses():
     renderer = Renderer(backend="egl")
     entered, leave = threading.Event(), threading.Event()
-    draw = renderer.draw
+    draw = renderer._draw  # what render() draws with
     result: list = []
 
     def slow_draw(*a: object, **k: object) -> None:
@@ -401,7 +401,7 @@ def test_a_renderer_used_by_two_threads_at_once_refuses():
     def work() -> None:
         result.append(renderer.render(None, **SMALL))
 
-    renderer.draw = slow_draw
+    renderer._draw = slow_draw
     t = threading.Thread(target=work)
     try:
         t.start()
@@ -413,7 +413,7 @@ def test_a_renderer_used_by_two_threads_at_once_refuses():
     finally:
         leave.set()
         t.join(30)
-        del renderer.draw
+        del renderer._draw
     try:
         assert len(result) == 1 and result[0].shape == (36, 48, 3)
         assert renderer.render(None, **SMALL).shape == (36, 48, 3)  # free again
@@ -481,3 +481,55 @@ def test_the_python_api_gives_the_rule_not_an_index_error():
     for kw in (dict(up=(0, 1)), dict(eye=(0, 0, 3, 1))):
         with pytest.raises(ViewerError, match="expected 3 numbers"):
             viewer.render(None, **kw)
+
+
+# ------------------------------------------------------------ the same Scene object again
+
+
+def test_the_same_scene_object_again_sees_its_file_rewritten(tmp_path, renderer):
+    """render(scene) with the Scene it drew before skips the checks and the load only while
+    the file is the one it read (inode, mtime, size): a rewrite is drawn, a removal refused."""
+    import trimesh
+
+    p = tmp_path / "edited.ply"
+    trimesh.creation.icosphere(subdivisions=1).export(p)
+    s = apply_overrides(as_scene(p), **SMALL)
+    r = Renderer(ctx=renderer.ctx)
+    try:
+        first = r.render(s)
+        assert np.array_equal(r.render(s), first)  # again: the same pixels
+        trimesh.creation.box(extents=(1.0, 0.5, 0.25)).export(p)
+        os.utime(p, ns=(10**18, 10**18))
+        box = r.render(s)
+        fresh = Renderer(ctx=renderer.ctx)
+        try:
+            assert np.array_equal(box, fresh.render(s))
+        finally:
+            fresh.release()
+        assert not np.array_equal(box, first)
+        p.unlink()
+        with pytest.raises(ViewerError, match="no such mesh file"):
+            r.render(s)
+    finally:
+        r.release()
+
+
+def test_scenes_of_two_sizes_in_turn_and_keywords_between(tmp_path, renderer):
+    """Two Scenes of one mesh at two sizes drawn in turn (each size replaces the other's
+    target), and the same Scene with a keyword in between: each is drawn as it is."""
+    (p,) = spheres(tmp_path, 1)
+    a = apply_overrides(as_scene(p), **SMALL)
+    b = apply_overrides(a, size=(64, 40))
+    r = Renderer(ctx=renderer.ctx)
+    try:
+        img_a, img_b = r.render(a), r.render(b)
+        assert img_a.shape == (36, 48, 3) and img_b.shape == (40, 64, 3)
+        for _ in range(2):
+            assert np.array_equal(r.render(a), img_a)
+            assert np.array_equal(r.render(b), img_b)
+        assert r.render(a, size=(64, 40)).shape == (40, 64, 3)
+        assert np.array_equal(r.render(a), img_a)  # the keyword was for that call only
+        flat = r.render(a, shading="flat")
+        assert not np.array_equal(flat, img_a) and np.array_equal(r.render(a), img_a)
+    finally:
+        r.release()

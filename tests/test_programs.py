@@ -471,7 +471,9 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
         ]
         mp.setattr(renderer, "items", lambda loaded, frame: items)
         mp.setattr(renderer, "_uniform_values", general_uniforms)
-        mp.setattr(renderer, "_memo", None)
+        mp.setattr(renderer, "_memos", {})
+        mp.setattr(renderer, "_seen", {})
+        mp.setattr(renderer, "_looks", None)
         mp.setattr(renderer, "_streaks", {})
         mp.setattr(renderer, "_active", {})
         try:

@@ -173,20 +173,24 @@ def shoot(
         r.check_scene(scene, samples_flag=args.samples is not None)
         with naming(scene):
             loaded = r.load(scene)
+    sync, r.sync_draw = r.sync_draw, bool(args.explain)  # --explain times the GPU's draw
     with naming(scene):
         check_drawable(loaded.geometries)  # only zero-area cells: one line, no black PNG
     methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
     images = []
     frame = None
-    for m in methods:
-        with naming(scene):
-            frame = resolve_frame(scene, loaded, m)
-        if m == methods[0]:
-            spheres = [g.bounding_sphere() for g in loaded.geometries]
-            why = nothing_visible(frame.view, spheres, scene.render.height)
-            if why is not None:
-                warn(why)  # exit 0 with an empty picture never goes unsaid
-        images.append(r.render(scene, frame=frame))
+    try:
+        for m in methods:
+            with naming(scene):
+                frame = resolve_frame(scene, loaded, m)
+            if m == methods[0]:
+                spheres = [g.bounding_sphere() for g in loaded.geometries]
+                why = nothing_visible(frame.view, spheres, scene.render.height)
+                if why is not None:
+                    warn(why)  # exit 0 with an empty picture never goes unsaid
+            images.append(r.render(scene, frame=frame))
+    finally:
+        r.sync_draw = sync  # a kept renderer (a batch) goes on as it was
     img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     if passes:  # drawn before anything is written: a failure leaves no file behind
         from viewer.rendering.passes import draw_passes

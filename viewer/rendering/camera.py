@@ -155,10 +155,19 @@ def orthonormal_up(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     return u / np.linalg.norm(u)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of two 3-vectors, bit for bit (the same products and differences in
+    float64), without its general-shape machinery: 6 us against 30 us a call, once per
+    frame on an orbit."""
+    a0, a1, a2 = (float(x) for x in a)
+    b0, b1, b2 = (float(x) for x in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     f = _unit(np.asarray(target, np.float64) - eye, "the view direction (target - eye)")
     u = orthonormal_up(f, np.asarray(up, np.float64))
-    r = np.cross(f, u)
+    r = cross3(f, u)
     m = np.eye(4)
     m[0, :3], m[1, :3], m[2, :3] = r, u, -f
     m[:3, 3] = -m[:3, :3] @ eye

@@ -24,7 +24,7 @@ TIMED_STAGES = (
     ("normals", "node normals (Gouraud and Phong only)"),
     ("upload", "vertex and index buffers to the GPU"),
     ("compile", "GLSL compile + link + the driver's code generation"),
-    ("draw", "clear, uniforms, draw calls, until ctx.finish()"),
+    ("draw", "clear, uniforms, draw calls, until ctx.finish() (--explain waits for it)"),
     ("read-back", "MSAA resolve + glReadPixels + row flip"),
     ("encode", "PNG encode and atomic write"),
 )

@@ -178,7 +178,7 @@ def _file_key(spec: MeshSpec) -> tuple:
     )
 
 
-def _side_files_changed(geo: Geometry) -> bool:
+def side_files_changed(geo: Geometry) -> bool:
     if not geo.sources:
         return False  # none read (and sidefiles.py imports trimesh: 0.2 s cold)
     from viewer.geometry.sidefiles import stamp
@@ -212,7 +212,7 @@ def load_scene_geometry(
     for spec in scene.meshes:
         key = _file_key(spec)
         geo = cache.get(key) if cache is not None else None
-        if geo is not None and _side_files_changed(geo):
+        if geo is not None and side_files_changed(geo):
             geo = None  # its MTL, texture or buffer was rewritten: load again (and replace)
         if geo is None and spec.data is not None:
             geo = _memory_geometry(spec)

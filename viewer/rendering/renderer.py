@@ -7,6 +7,7 @@ the cache keyed by their defines (see plan.py).
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 import weakref
@@ -29,6 +30,7 @@ from viewer.rendering.frame import (
     load_scene_geometry,
     resolve_frame,
     resolved_scene,
+    side_files_changed,
 )
 from viewer.rendering.materials import part_colored, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_plan
@@ -45,6 +47,7 @@ WIRE_COLOR = (0.05, 0.05, 0.05)
 NORMAL_COLOR = (1.0, 0.85, 0.0)
 NORMAL_LENGTH = 0.03  # of the scene's bounding radius
 UPLOADED_NAMES = 1024  # `Renderer.uploaded` keeps the most recent this many buffer names
+MEMO_FRAMES = 4  # frames whose set-up is kept (a draw and a render() of one frame alternate)
 IN_USE = "Renderer is in use by another thread; use one Renderer per thread, or take turns"
 
 
@@ -60,6 +63,22 @@ class DrawItem:
 
 
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
+
+
+def _stamps(scene: Scene) -> tuple:
+    """Each mesh file's identity and state (inode, device, mtime, size; None if it cannot
+    be read): equal stamps mean the files render() loaded are the files there now."""
+    out = []
+    for m in scene.meshes:
+        if m.data is not None:
+            out.append(None)  # in memory: the object is its own key
+            continue
+        try:
+            st = os.stat(m.path)
+        except (OSError, ValueError):
+            return (False,)  # never equal to a stamp taken: checked again in full
+        out.append((st.st_ino, st.st_dev, st.st_mtime_ns, st.st_size))
+    return tuple(out)
 
 
 def _units(geo: Geometry, part: Part) -> int:
@@ -133,17 +152,28 @@ class Renderer:
         # (mesh, part) -> (key, values, draws in a row, frozen key)
         self._streaks: dict[tuple[int, int], tuple] = {}
         self._active: dict[ProgramKey, frozenset[str]] = {}  # names a program keeps
-        self._memo: tuple | None = None  # the last draw's set-up, reused for the same frame
+        # Recent frames' set-ups, reused while the same frame is drawn again: (loaded, frame) ids
+        # -> (loaded, frame, mvp, items, uniform values[, settled calls, their program keys]).
+        # Only frames of the geometries drawn last: a scene let go of is not held here.
+        self._memos: dict[tuple[int, int], tuple] = {}
+        self._written: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # prog -> values
         self.geometry_cache = GeometryCache(cache_bytes)
         self._gpu: dict[int, GpuMesh] = {}  # in insertion order: least recently drawn first
         self._targets: dict[tuple, Target] = {}
         self.timings: dict[str, float] = {}
         self._last: tuple | None = None  # (loaded, frame, target) of the last render()
+        # Scenes render() drew lately: id -> (scene, its files' stamps, loaded, fitted frame);
+        # the same Scene again skips the checks and the load.
+        self._seen: dict[int, tuple] = {}
+        self._looks: tuple | None = None  # the last frame's items and view-free values
         self._n_items = 0  # draw items of the frame being drawn (items())
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
         self.frame_budget_ms = float(frame_budget_ms)
         self.level = "full"  # the level of detail the last render() drew
+        # render(): wait for the draw before the read-back, so that timings["draw"] holds
+        # the GPU's time (--explain); otherwise the read-back's own wait covers it.
+        self.sync_draw = False
         self._lod: dict[tuple, tuple] = {}  # geometry ids -> (proxy levels, Budget, geos)
         self._piece_keys: dict[tuple[int, int], ProgramKey] = {}  # a frame's, by item
 
@@ -287,46 +317,95 @@ class Renderer:
         the CLI's flags do (`size=(w, h)`, `samples`, `eye`, `view`, ...), and set every mesh's
         material (`color`, `kd`, ...), the lights and the ambient intensity
         (scene.overrides.keyword_overrides). `last_scene` is the scene just drawn."""
-        s = keyword_overrides(as_scene(scene), dict(overrides, shading=shading))
+        plain = not overrides and shading is None and isinstance(scene, Scene)
+        seen = self._seen.get(id(scene)) if plain else None
+        if seen is not None and seen[0] is scene and not self._changed(seen):
+            s = scene  # the very Scene drawn before (an orbit's, a loop's next frame)
+        else:
+            seen = None
+            kw = {**overrides, "shading": shading}
+            s = scene if plain else keyword_overrides(as_scene(scene), kw)
         with self._using(hand_back=True):
             if self._released:
                 raise ViewerError("Renderer: used after release(); make a new one")
             if not self._owns_ctx:
                 self.make_current()  # a shared context: another renderer may have drawn
-            with naming(s):
-                check_meshes(s)
-                self.check_scene(s, samples_flag="samples" in overrides)
-                loaded = self.load(s)
-                last = self._last
+            if seen is None:
+                seen = self._prepare(s, samples_flag="samples" in overrides)
+            loaded, fitted = seen[2:]
+            if frame is None:
+                if fitted is None:  # fitted once per scene, when first drawn without a frame
+                    with naming(s):
+                        fitted = resolve_frame(s, loaded)
+                    seen = (*seen[:3], fitted)
+                frame = fitted
+            r = s.render  # (a target of another size may have replaced this one's since)
+            target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+            self._remember(seen)
+            # Set first: the previous frame's scene is then let go before the draw trims
+            # the GPU buffers of geometries that are gone.
+            self._last = (loaded, frame, target)
+            drawn, key, budget = self._budgeted(loaded)
+            return self._draw_and_read(drawn, frame, target, key, budget)
+
+    def _prepare(self, s: Scene, samples_flag: bool) -> tuple:
+        """(scene, stamps, loaded, fitted frame or None) for a scene not drawn
+        as it is: checked and loaded, or its meshes taken from a recent render() of the same
+        meshes whose files are unchanged (a new eye, light or size: nothing to read)."""
+        stamps = _stamps(s)
+        with naming(s):
+            self.check_scene(s, samples_flag=samples_flag)
+            loaded = None
+            for old in reversed(self._seen.values()):
+                o = old[2]
                 if (
-                    last is not None
-                    and len(last[0].geometries) == len(loaded.geometries)
-                    and all(
-                        a is b for a, b in zip(last[0].geometries, loaded.geometries, strict=True)
-                    )
-                    and last[0].scene == s
+                    old[1] == stamps
+                    and o.scene.meshes == s.meshes
+                    and not any(side_files_changed(g) for g in o.geometries)
                 ):
-                    # The same scene again (an orbit's frames, a loop of shots): the same
-                    # Loaded and fitted Frame, so the draw's set-up memo holds too.
-                    loaded = last[0]
-                    frame = frame or last[1]
-                del last  # not held through the draw (it trims geometries that are gone)
+                    loaded = o if o.scene == s else replace(o, scene=s)
+                    fitted = old[3] if o.scene == s else None
+                    break
+            if loaded is None:
+                check_meshes(s)
+                loaded = self.load(s)
                 check_drawable(loaded.geometries)
-                frame = frame or resolve_frame(s, loaded)
-                r = s.render
-                target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-                # Set first: the previous frame's scene is then let go before the draw
-                # trims the GPU buffers of geometries that are gone.
-                self._last = (loaded, frame, target)
-                drawn, key, budget = self._budgeted(loaded)
-                t_draw = time.perf_counter()
-                self.draw(drawn, frame, target.fbo)
-                if budget is not None:
-                    budget.measured(key, (time.perf_counter() - t_draw) * 1000.0)
-            t0 = time.perf_counter()
-            img = target.read(alpha=r.background is None)
-            spent = time.perf_counter() - t0
-            self.timings["read-back"] = self.timings.get("read-back", 0.0) + spent
+                fitted = None
+        return (s, stamps, loaded, fitted)
+
+    def _changed(self, seen: tuple) -> bool:
+        """Have the files of a scene drawn before changed since (mesh or side files)?"""
+        return _stamps(seen[0]) != seen[1] or any(side_files_changed(g) for g in seen[2].geometries)
+
+    def _remember(self, seen: tuple) -> None:
+        """Keep the scenes drawn lately, of the geometries drawn now only (a scene let go
+        of is not held here: its GPU buffers go at the next draw)."""
+        geos = [id(g) for g in seen[2].geometries]
+        kept = {
+            k: v
+            for k, v in self._seen.items()
+            if v[0] is not seen[0] and [id(g) for g in v[2].geometries] == geos
+        }
+        kept[id(seen[0])] = seen
+        while len(kept) > MEMO_FRAMES:
+            del kept[next(iter(kept))]
+        self._seen = kept
+
+    def _draw_and_read(
+        self, drawn: Loaded, frame: Frame, target: Target, key: tuple, budget: Any
+    ) -> np.ndarray:
+        t_draw = time.perf_counter()
+        # No ctx.finish() before the read-back unless the draw is timed on its own (a
+        # budget, --explain): glReadPixels waits for the draw anyway, and a finish first
+        # costs llvmpipe a second sync (0.5 ms a frame at 800x600).
+        self._draw(drawn, frame, target.fbo, finish=budget is not None or self.sync_draw)
+        self._trim_gpu(drawn)
+        if budget is not None:
+            budget.measured(key, (time.perf_counter() - t_draw) * 1000.0)
+        t0 = time.perf_counter()
+        img = target.read(alpha=drawn.scene.render.background is None)
+        spent = time.perf_counter() - t0
+        self.timings["read-back"] = self.timings.get("read-back", 0.0) + spent
         return img
 
     @property
@@ -487,6 +566,7 @@ class Renderer:
         frame: Frame,
         fbo: moderngl.Framebuffer,
         cells: tuple[int, int] | None = None,
+        finish: bool = True,
     ) -> None:
         import moderngl
 
@@ -514,32 +594,128 @@ class Renderer:
             ctx.cull_face = "back"
         else:
             ctx.disable(moderngl.CULL_FACE)
-        origin = loaded.origin
-        memo = self._memo
+        memo = self._memos.pop((id(loaded), id(frame)), None)
         if memo is not None and memo[0] is loaded and memo[1] is frame:
             # The same frame again (both are frozen dataclasses): skip the Python set-up.
-            mvp_b, items, per_item = memo[2:]
+            self._memos[(id(loaded), id(frame))] = memo  # the most recent now
+            mvp_b, items, per_item = memo[2:5]
+            calls = self._settled(memo) if cells is None else None
         else:
-            view = frame.view
-            mvp_b = mat_bytes(view.projection_matrix() @ view.view_matrix(origin))
-            items = self.items(loaded, frame)
-            per_item = []
-            for item in items:
-                values = self._uniform_values(item.plan, item.material, frame, loaded)
-                values["u_mvp"] = mvp_b
-                if item.plan.key.method == "marks":
-                    values.update(self._mark_values(item, frame, loaded))
-                fm = item.part.material
-                if fm is not None and "ALPHA_MASK" in dict(item.plan.key.defines):
-                    # T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)
-                    values["u_alpha_cutoff"] = fm.alpha_cutoff / fm.alpha if fm.alpha else 2.0
-                per_item.append(values)
-            self._memo = (loaded, frame, mvp_b, items, per_item)
+            memo, calls = self._frame_setup(loaded, frame), None
+            mvp_b, items, per_item = memo[2:5]
         self.plans = [item.plan for item in items]
-        whole = {i: len(g.draw_parts) == 1 for i, g in enumerate(loaded.geometries)}
+        lo, hi = cells if cells is not None else (0, None)
+        at = sum(_units(loaded.geometries[i.mesh], i.part) for i in items)
+        if calls is None:  # the set-up of each item's draw: program, vertex array, range
+            calls = self._calls(loaded, items, per_item, cells)
+            if cells is None:
+                keys = tuple(c[6] for c in calls)
+                # Settled once two whole draws of this frame chose the same programs (the
+                # frozen ones are chosen by then): later draws replay the calls.
+                settled = len(memo) > 6 and memo[6] == keys
+                memo = (*memo[:5], calls if settled else None, keys)
+                self._memos[(id(loaded), id(frame))] = memo
+        self._run_calls(calls)
+        if (r.wireframe or r.node_normals) and (cells is None or hi > at):
+            span = None if cells is None else (max(lo - at, 0), hi - at)
+            self._overlays(loaded, mvp_b, r.wireframe, r.node_normals, span)
+        if finish:  # GL is asynchronous: drawing is done when the driver says so
+            ctx.finish()
+        spent = sum(self.timings.get(k, 0.0) for k in setup) - before
+        self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
+
+    def _frame_setup(self, loaded: Loaded, frame: Frame) -> tuple:
+        """(loaded, frame, mvp bytes, items, per-item uniform values): what a frame's draws
+        share, computed once per frame."""
+        view = frame.view
+        mvp_b = mat_bytes(view.projection_matrix() @ view.view_matrix(loaded.origin))
+        items, base = self._look(loaded, frame)
+        eye = tuple(view.eye_relative(loaded.origin))
+        to_viewer = tuple(-view.forward)
+        per_item = []
+        for item, values in zip(items, base, strict=True):
+            values = {**values, "u_eye": eye, "u_to_viewer": to_viewer, "u_mvp": mvp_b}
+            if item.plan.key.method == "marks":
+                values.update(self._mark_values(item, frame, loaded))
+            per_item.append(values)
+        memo = (loaded, frame, mvp_b, items, per_item)
+        geos = [id(g) for g in loaded.geometries]
+        memos = {k: m for k, m in self._memos.items() if [id(g) for g in m[0].geometries] == geos}
+        memos[(id(loaded), id(frame))] = memo
+        while len(memos) > MEMO_FRAMES:
+            del memos[next(iter(memos))]  # the oldest
+        self._memos = memos
+        return memo
+
+    def _look(self, loaded: Loaded, frame: Frame) -> tuple[list[DrawItem], list[dict]]:
+        """The items of a frame and their uniform values but for the view's (u_eye,
+        u_to_viewer, u_mvp, the marks' facing): the same while only the camera moves (an
+        orbit's frames), so computed once for them."""
+        sc = loaded.scene
+        key = (
+            [(id(g), g.version) for g in loaded.geometries],
+            sc.meshes,
+            sc.render,
+            sc.ambient,
+            frame.lights,
+            frame.shading,
+            frame.terms,
+            frame.materials,
+            frame.view.projection,
+            tuple(loaded.origin),
+            loaded.radius,
+        )
+        last = self._looks
+        if last is not None and last[0] == key:
+            self._n_items = len(last[2])
+            return last[2], last[3]
+        items = self.items(loaded, frame)
+        base = []
+        for item in items:
+            values = self._uniform_values(item.plan, item.material, frame, loaded)
+            for name in ("u_eye", "u_to_viewer"):  # the view's: set per frame
+                values.pop(name, None)
+            fm = item.part.material
+            if fm is not None and "ALPHA_MASK" in dict(item.plan.key.defines):
+                # T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)
+                values["u_alpha_cutoff"] = fm.alpha_cutoff / fm.alpha if fm.alpha else 2.0
+            base.append(values)
+        # (the geometries held: their ids in the key stay theirs while it lives)
+        self._looks = (key, list(loaded.geometries), items, base)
+        return items, base
+
+    def _settled(self, memo: tuple) -> list | None:
+        """The calls of a settled frame (see `_draw`), if every GL object they use is still
+        the one drawn with: none was released, re-made or evicted since."""
+        calls = memo[5] if len(memo) > 5 else None
+        if calls is None:
+            return None
+        gpu = self._gpu
+        for c in calls:
+            geo, g, key, vao, tex = c[7]
+            if gpu.get(id(geo)) is not g or g.vaos.get(key) is not vao:
+                return None
+            if g.version != geo.version or (
+                tex is not None and tex[1] is not g.textures.get(tex[0])
+            ):
+                return None
+        return calls
+
+    def _calls(
+        self, loaded: Loaded, items: list, per_item: list, cells: tuple[int, int] | None
+    ) -> list[tuple]:
+        """Each item's draw (or its share of the piece `cells`): (program, vertex array,
+        texture, uniform values, their names, (mode, vertices, first, points), key, what
+        the call depends on)."""
+        import moderngl
+
+        origin = loaded.origin
         lo, hi = cells if cells is not None else (0, None)
         if lo <= 0:
             self._piece_keys = {}  # the programs of this frame's items, for its pieces
+        whole = {i: len(g.draw_parts) == 1 for i, g in enumerate(loaded.geometries)}
+        modes = {"points": moderngl.POINTS, "lines": moderngl.LINES}
+        calls = []
         at = 0  # draw units before this item
         for item, values in zip(items, per_item, strict=True):
             geo, plan = loaded.geometries[item.mesh], item.plan
@@ -559,42 +735,44 @@ class Renderer:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
             vao = self._vao(geo, origin, plan, prog, key)
+            tex = None
             if "HAS_TEXTURE" in dict(plan.key.defines):
-                self._texture(geo, origin, item, loaded.scene).use(location=0)
-            write_uniforms(prog, values, self._names(key, prog))  # compiled-in: not uniforms
+                t = self._texture(geo, origin, item, loaded.scene)
+                tex = (self._texture_key(item, loaded.scene), t)
             t0 = time.perf_counter()
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
             self.timings["compile"] = self.timings.get("compile", 0.0) + t_compile
+            mode = modes.get(geo.kind, moderngl.TRIANGLES)
             if cells is not None and (a, b) != (0, n):  # part of the item: a range of it
                 per = {"points": 1, "lines": 2}.get(geo.kind, 3)
                 first_unit = item.part.start if geo.kind == "cells" else 0
-                mode = {"points": moderngl.POINTS, "lines": moderngl.LINES}.get(
-                    geo.kind, moderngl.TRIANGLES
-                )
-                if geo.kind == "points":
-                    ctx.enable(moderngl.PROGRAM_POINT_SIZE)
-                vao.render(mode, vertices=per * (b - a), first=per * (first_unit + a))
-                if geo.kind == "points":
-                    ctx.disable(moderngl.PROGRAM_POINT_SIZE)
-            elif geo.kind == "points":
-                ctx.enable(moderngl.PROGRAM_POINT_SIZE)
-                vao.render(moderngl.POINTS)
-                ctx.disable(moderngl.PROGRAM_POINT_SIZE)
-            elif geo.kind == "lines":
-                vao.render(moderngl.LINES)
-            elif whole[item.mesh]:
-                vao.render(moderngl.TRIANGLES)
+                call = (mode, per * (b - a), per * (first_unit + a))
+            elif geo.kind != "cells" or whole[item.mesh]:
+                call = (mode, -1, 0)
             else:
-                vao.render(
-                    moderngl.TRIANGLES, vertices=3 * item.part.count, first=3 * item.part.start
-                )
-        if (r.wireframe or r.node_normals) and (cells is None or hi > at):
-            span = None if cells is None else (max(lo - at, 0), hi - at)
-            self._overlays(loaded, mvp_b, r.wireframe, r.node_normals, span)
-        ctx.finish()  # GL is asynchronous: drawing is done when the driver says so
-        spent = sum(self.timings.get(k, 0.0) for k in setup) - before
-        self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
+                call = (mode, 3 * item.part.count, 3 * item.part.start)
+            deps = (geo, self._gpu[id(geo)], key, vao, tex)
+            names = self._names(key, prog)  # compiled-in values are not uniforms
+            calls.append((prog, vao, tex, values, names, (*call, geo.kind == "points"), key, deps))
+        return calls
+
+    def _run_calls(self, calls: list[tuple]) -> None:
+        """Issue the draws: uniforms a program does not hold already, texture, draw call."""
+        import moderngl
+
+        ctx, written = self._ctx, self._written
+        for prog, vao, tex, values, names, (mode, count, first, points), _, _ in calls:
+            if written.get(prog) is not values:  # a program keeps its uniforms' values
+                write_uniforms(prog, values, names)
+                written[prog] = values
+            if tex is not None:
+                tex[1].use(location=0)
+            if points:
+                ctx.enable(moderngl.PROGRAM_POINT_SIZE)
+            vao.render(mode, vertices=count, first=first)
+            if points:
+                ctx.disable(moderngl.PROGRAM_POINT_SIZE)
 
     def _mark_values(self, item: DrawItem, frame: Frame, loaded: Loaded) -> dict:
         """Points and lines: disc size, the viewer's side for lit points, the unlit colour."""
@@ -767,15 +945,23 @@ class Renderer:
             g.vaos[key] = vao
         return vao
 
+    @staticmethod
+    def _texture_key(item: DrawItem, scene: Scene) -> tuple:
+        """(part, sRGB, nearest): glTF's base colour texels are sRGB, decoded to linear."""
+        return (
+            item.index,
+            item.part.material.texture_srgb,
+            scene.render.texture_filter == "nearest",
+        )
+
     def _texture(self, geo: Geometry, origin: np.ndarray, item: DrawItem, scene: Scene):
         """The part's texture on the GPU (made once per part, encoding and filter)."""
         import moderngl
 
         g = self._gpu_mesh(geo, origin)
         fm = item.part.material
-        srgb = fm.texture_srgb  # glTF's base colour texels are sRGB: decoded to linear
-        nearest = scene.render.texture_filter == "nearest"
-        key = (item.index, srgb, nearest)
+        key = self._texture_key(item, scene)
+        srgb, nearest = key[1:]
         tex = g.textures.get(key)
         if tex is None:
             t0 = time.perf_counter()
@@ -878,7 +1064,7 @@ class Renderer:
             for t in self._targets.values():
                 t.release()
             self._targets.clear()
-            self._last = None
+            self._last, self._seen, self._memos, self._looks = None, {}, {}, None
 
     def release(self) -> None:
         """Free the uploads, targets and caches, and the context too if this renderer made
@@ -888,7 +1074,8 @@ class Renderer:
         with self._using():
             self.release_uploads()
             self.geometry_cache.clear()
-            self._memo, self.plans, self._last = None, [], None
+            self._memos, self._seen, self.plans, self._last = {}, {}, [], None
+            self._looks = None
             self._streaks.clear()
             self._lod.clear()
             self.uploaded.clear()

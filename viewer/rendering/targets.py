@@ -58,6 +58,7 @@ class Target:
 
     def __init__(self, ctx: moderngl.Context, width: int, height: int, samples: int = 0) -> None:
         self.ctx, self.size, self.samples = ctx, (width, height), samples
+        self._readback = bytearray()
         if samples > 1:
             color = ctx.renderbuffer((width, height), 4, samples=samples)
             depth = ctx.depth_renderbuffer((width, height), samples=samples)
@@ -81,8 +82,15 @@ class Target:
         fbo = self.resolve()
         w, h = self.size
         c = 4 if alpha else 3  # GL drops alpha as it reads: a 4-to-3 numpy copy was 2 ms
-        data = fbo.read(components=c, alignment=1)
-        return np.frombuffer(data, np.uint8).reshape(h, w, c)[::-1].copy()  # rows flipped
+        # Read into a buffer kept for this size: a fresh 1.4 MB `bytes` each frame, freed
+        # right after the flip, costs its page faults every time (1.24 ms against 0.47 ms
+        # at 800x600).
+        n = w * h * c
+        if len(self._readback) != n:
+            self._readback = bytearray(n)
+        fbo.read_into(self._readback, components=c, alignment=1)
+        # rows flipped into a new array: the caller owns it, the buffer is ours
+        return np.frombuffer(self._readback, np.uint8).reshape(h, w, c)[::-1].copy()
 
     def release(self) -> None:
         """Every GL object this target made: framebuffers first, then their attachments."""
