@@ -10,7 +10,8 @@ usage: python benchmarks/batch.py [--items 1000] [--per-file 20] [--size 400x300
   - `viewer shot DIR -o OUT` with one worker (target: cost per item <= 1.5x the loop's),
     with `--workers 2` (>= 1.7x one worker's throughput, and >= 10x that of `viewer shot`
     run once per file, measured on `--per-file` files and scaled),
-    and with `--dask` on a running LocalCluster of 2 worker processes (>= 0.9x the pool);
+    and with `--dask` on a running LocalCluster of 2 worker processes (>= 0.9x the pool: the
+    median of per-round ratios, pool and cluster interleaved);
     `--dask local` (the command starts its own cluster) is shown beside it;
 - a folder compare of the N renders against N others, half benign (a sub-pixel change of
   the field of view) and half regressions (Gouraud instead of Phong), 2 workers (< 30 s).
@@ -44,6 +45,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -202,7 +204,18 @@ def main() -> int:
                 n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
             ) as cluster:
                 address = cluster.scheduler_address
-                t_dask = best(a.repeats, lambda: shot("dask", "--dask", address))
+                shot("dask", "--dask", address)  # the workers' first task makes their Renderer
+                # Interleaved with the pool, round by round, order alternating: this machine's
+                # speed drifts by 1.3x over minutes, so runs apart compare the drift.
+                ratios, t_pool, t_dasks = [], [], []
+                for k in range(max(3, a.repeats)):
+                    runs = [("two", ("--workers", "2")), ("dask", ("--dask", address))]
+                    got = {name: shot(name, *extra) for name, extra in runs[:: 1 - 2 * (k % 2)]}
+                    ratios.append(got["two"] / got["dask"])
+                    t_pool.append(got["two"])
+                    t_dasks.append(got["dask"])
+                t_dask = statistics.median(t_dasks)
+                ratio = statistics.median(ratios)
             t_local = best(
                 a.repeats, lambda: shot("dask-local", "--dask", "local", "--workers", "2")
             )
@@ -210,8 +223,10 @@ def main() -> int:
                 (
                     "viewer shot DIR --dask (LocalCluster, 2 workers)",
                     f"{t_dask:.1f} s",
-                    f"{t_two / t_dask:.2f}x the pool's throughput",
-                    _target(t_two / t_dask >= 0.9, ">= 0.9x"),
+                    f"{ratio:.2f}x the pool's throughput (median of {len(ratios)} interleaved "
+                    f"rounds: {', '.join(f'{x:.2f}' for x in ratios)}; the pool "
+                    f"{statistics.median(t_pool):.1f} s)",
+                    _target(ratio >= 0.9, ">= 0.9x"),
                 ),
                 (
                     "viewer shot DIR --dask local (its start included)",

@@ -101,11 +101,21 @@ class Client:
         return p.value.decode() if p is not None else ""
 
     def wait_title(self, pattern: str, timeout: float = 120.0) -> float:
+        """The local time the title first matches pattern. It waits on the X connection for
+        the title's PropertyNotify (no polling: a client asking 200 times a second takes CPU
+        from the window it measures, and its answer is up to 5 ms late)."""
+        import select
+
         end = time.perf_counter() + timeout
+        if re.search(pattern, self.title()):
+            return time.perf_counter()
         while time.perf_counter() < end:
-            if re.search(pattern, self.title()):
-                return time.perf_counter()
-            time.sleep(0.005)
+            got = self.drain()
+            for _server, t in got:
+                if re.search(pattern, self.title()):
+                    return t
+            if not got:  # (the title's round trips may have read more events: drain first)
+                select.select([self.d.fileno()], [], [], min(0.5, end - time.perf_counter()))
         raise SystemExit(f"title never matched {pattern!r}: {self.title()!r}")
 
     def next_frame(self, pattern: str, timeout: float = 60.0) -> float:
@@ -242,6 +252,12 @@ def run_window(env: dict, folder: Path, a: argparse.Namespace, budget: float) ->
         out["interrupt_s"] = c.next_frame(r"\| proxy ", timeout=30) - t
         c.button(False)
         c.wait_title(r"\| full \|", timeout=60)
+    stills = [out["still_s"]]
+    for _ in range(a.releases - 1):  # more releases: one is one sample of a noisy machine
+        time.sleep(0.5)
+        dd = drag(c, 1.0, a.rate, w, h)
+        stills.append(c.wait_title(r"\| full \|", timeout=60) - dd["t_release"])
+    out["stills_s"] = stills
     out["rss_mb"] = peak_rss_mb(p.pid)
     c.key("s")
     png = Path(p.stdout.readline().strip())
@@ -345,6 +361,29 @@ def silhouette_px(a: np.ndarray, b: np.ndarray) -> int:
     return 50
 
 
+def wireframe_ratio(path: Path, a: argparse.Namespace, rounds: int = 7) -> tuple:
+    """The full-quality frame (the window's still frame, `viewer shot`'s draw) with the
+    wireframe overlay against without: (median of per-round ratios, shaded ms, wire ms),
+    interleaved rounds, render() with the read-back."""
+    import dataclasses
+
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.overrides import apply_overrides, as_scene
+
+    s = apply_overrides(as_scene(path), size=(a.w, a.h), samples=a.samples)
+    wire = s.replace(render=dataclasses.replace(s.render, wireframe=True))
+    with Renderer(backend="egl", freeze_after=0) as r:  # the window's renderer
+        r.render(s), r.render(wire)  # uploads, compiles
+        shaded, wired = [], []
+        for _ in range(rounds):
+            for scene, out in ((s, shaded), (wire, wired)):
+                t = time.perf_counter()
+                r.render(scene)
+                out.append(1000 * (time.perf_counter() - t))
+    ratio = statistics.median(w / x for w, x in zip(wired, shaded, strict=True))
+    return ratio, statistics.median(shaded), statistics.median(wired)
+
+
 def offscreen_ms(path: Path, a: argparse.Namespace, samples: int, n: int = 12) -> float:
     """The same orbit drawn offscreen (no window): median ms of draw and resolve."""
     from viewer.rendering.frame import resolve_frame
@@ -385,6 +424,7 @@ def main() -> int:
     ap.add_argument("--drag-s", type=float, default=4.0)
     ap.add_argument("--rate", type=float, default=60.0)
     ap.add_argument("--no-proxies-run", action="store_true", help="also budget 0 (RSS)")
+    ap.add_argument("--releases", type=int, default=5, help="drags whose still frame is timed")
     a = ap.parse_args()
     a.w, a.h = (int(x) for x in a.size.split("x"))
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
@@ -407,6 +447,14 @@ def main() -> int:
             if s not in a.subdivisions:
                 continue
             r = run_window(env, folder, a, budget=33)
+            still = statistics.median(r["stills_s"])
+            met = {
+                "first picture <= 1.5 s": r["first_picture_s"] <= 1.5,
+                ">= 30 fps while dragging": r["fps"] >= 30,
+                "gap p95 < 50 ms": r["gap_p95"] < 50,
+                "still frame <= 600 ms (median)": still <= 0.6,
+                "still frame = viewer shot": r["still_vs_shot"] == 0,
+            }
             print(
                 f"{cells:>9,} cells at {a.w}x{a.h} samples={a.samples}: first picture "
                 f"{r['first_picture_s']:.2f} s ({r['first_title'].split(' | ')[-3:]}), full "
@@ -417,10 +465,14 @@ def main() -> int:
                 f"{r['gap_p50']:.0f} ms, p95 {r['gap_p95']:.0f} ms, max {r['gap_max']:.0f} ms; "
                 f"frame time p50 {r['ms_p50']:.1f} ms, p95 {r['ms_p95']:.1f} ms; "
                 f"levels {r['levels']}\n"
-                f"  still frame {1000 * r['still_s']:.0f} ms after release, max diff to "
+                f"  still frame after release: median {1000 * still:.0f}"
+                f" ms of {len(r['stills_s'])} releases (each: "
+                f"{', '.join(f'{1000 * x:.0f}' for x in r['stills_s'])} ms), max diff to "
                 f"viewer shot {r['still_vs_shot']}; a drag 50 ms into a full frame: first "
                 f"proxy frame after {1000 * r['interrupt_s']:.0f} ms; peak RSS "
-                f"{r['rss_mb']:.0f} MB"
+                f"{r['rss_mb']:.0f} MB\n"
+                "  targets: "
+                + "; ".join(k + (": met" if v else ": MISSED") for k, v in met.items())
             )
             if a.no_proxies_run:
                 r0 = run_window(env, folder, a, budget=0)
@@ -429,6 +481,12 @@ def main() -> int:
                     f"(+{100 * (r['rss_mb'] / r0['rss_mb'] - 1):.0f} % with them); drag "
                     f"{r0['fps']:.1f} fps, gap p95 {r0['gap_p95']:.0f} ms"
                 )
+            ratio, shaded, wired = wireframe_ratio(folder / "sphere.ply", a)
+            print(
+                f"  wireframe on, full quality (offscreen, {a.samples}x MSAA): {wired:.0f} ms "
+                f"against {shaded:.0f} ms shaded, {ratio:.2f}x (median of 7 interleaved "
+                f"rounds; target <= 2x: {'met' if ratio <= 2.0 else 'MISSED'})"
+            )
             proxies(folder / "sphere.ply", a)
     return 0
 

@@ -295,3 +295,31 @@ def test_budget_tries_a_finer_level_again_when_the_machine_gets_faster():
     b.measured((80_000, 0), 200.0)  # far over: never probed again
     b.measured((80_000, 0), 200.0)
     assert all(b.pick(cands) == 1 for _ in range(3 * lod.PROBE_FRAMES))
+
+
+def test_the_window_head_start_loads_what_the_loader_would(tmp_path):
+    """`viewer show` reads the first scene while the window opens (HeadStart): the same
+    geometry and coarse level as the loader's own load, stamps taken before the read, and a
+    file that cannot be read fails there as it would in the loader (raised by take())."""
+    import trimesh
+
+    from viewer.errors import ViewerError
+    from viewer.rendering.frame import load_scene_geometry
+    from viewer.scene.overrides import as_scene
+    from viewer.surfaces.window import HeadStart, _stamp
+
+    p = tmp_path / "s.ply"
+    trimesh.creation.icosphere(subdivisions=6).export(p)  # 81,920 cells: a coarse level
+    scene = as_scene(p)
+    stamps, loaded, levels, coarse = HeadStart(scene).take()
+    assert stamps == _stamp([p])
+    want = load_scene_geometry(scene)
+    assert np.array_equal(loaded.geometries[0].nodes, want.geometries[0].nodes)
+    assert np.array_equal(loaded.geometries[0].cells, want.geometries[0].cells)
+    first = next(lod.levels(want))
+    assert coarse is not None and coarse.cells == first.cells
+    assert coarse.loaded.geometries[0]._node_normals is not None  # prepared off the loop
+    assert [lv.cells for lv in levels] == [lv.cells for lv in lod.levels(want)][1:]
+    (tmp_path / "bad.ply").write_bytes(b"ply\nformat nonsense\nend_header\n")
+    with pytest.raises(ViewerError):
+        HeadStart(as_scene(tmp_path / "bad.ply")).take()

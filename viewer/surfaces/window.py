@@ -211,6 +211,43 @@ def _prepare(loaded: Loaded) -> None:
         g.node_normals()
 
 
+class HeadStart:
+    """The first load, started before the window exists: glfw's start and the window's
+    context (about 0.2 s) overlap the read and the coarse proxy, so the first picture comes
+    that much sooner. The loader thread takes up where it ends (`take`)."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self._out: tuple | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, daemon=True, name="viewer-head")
+        self._thread.start()
+
+    def _run(self) -> None:
+        from viewer.rendering import lod
+        from viewer.rendering.frame import GeometryCache, load_scene_geometry
+
+        try:
+            s = self.scene
+            stamps = _stamp([Path(m.path) for m in s.meshes])  # before the files are read
+            loaded = load_scene_geometry(s, GeometryCache())
+            levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
+            coarse = next(levels, None)
+            if coarse is not None:
+                _prepare(coarse.loaded)
+            self._out = (stamps, loaded, levels, coarse)
+        except BaseException as e:  # noqa: BLE001 (raised again in the loader, as its own)
+            self._error = e
+
+    def take(self) -> tuple:
+        """(mesh stamps before the read, loaded, the levels still to build, the coarse
+        level or None); the head start's error is raised here."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._out
+
+
 class Window:
     def __init__(
         self,
@@ -218,8 +255,10 @@ class Window:
         scene: Scene,
         args: argparse.Namespace,
         before: tuple | None = None,
+        head: HeadStart | None = None,
     ) -> None:
-        """`before`: the scene file's stamp taken before `scene` was read from it."""
+        """`before`: the scene file's stamp taken before `scene` was read from it; `head`:
+        the first load of `scene`, started before the window."""
         from viewer.rendering import contexts
         from viewer.rendering.renderer import Renderer
 
@@ -277,7 +316,7 @@ class Window:
         first = before if before is not None and len(before) == len(toml) else _stamp(toml)
         self.reload = ReloadWatch(self._watched(scene), time.monotonic())
         self._install_callbacks()
-        self._start_load(scene, first)
+        self._start_load(scene, first, head if head is not None and head.scene is scene else None)
 
     @property
     def watch(self) -> list[Path]:
@@ -310,7 +349,12 @@ class Window:
             **mesh_overrides(a),
         )
 
-    def _start_load(self, scene: Scene | None = None, toml_before: tuple | None = None) -> None:
+    def _start_load(
+        self,
+        scene: Scene | None = None,
+        toml_before: tuple | None = None,
+        head: HeadStart | None = None,
+    ) -> None:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
         uploading, happens on the next draw. The loader stamps each file before it reads
         it; the watch compares later stamps with those (`ReloadWatch`)."""
@@ -336,15 +380,21 @@ class Window:
             try:
                 s = scene if scene is not None else self._scene_from_disk()
                 paths = self._watched(s)
-                if paths != old:  # other meshes now: stamp them before reading them
-                    before = t_before + _stamp(paths[len(toml) :])
-                loaded = load_scene_geometry(s, cache)
-                levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
-                coarse = next(levels, None)  # the first picture of a large file
-                if coarse is not None:
-                    _prepare(coarse.loaded)
-                    if first:
-                        post(("preview", s, coarse))
+                if head is not None:  # read before the window was made: the same scene
+                    stamps, loaded, levels, coarse = head.take()
+                    before = t_before + stamps
+                    for key, geo in zip(loaded.keys, loaded.geometries, strict=True):
+                        cache[key] = geo  # a reload of unchanged files finds them
+                else:
+                    if paths != old:  # other meshes now: stamp them before reading them
+                        before = t_before + _stamp(paths[len(toml) :])
+                    loaded = load_scene_geometry(s, cache)
+                    levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
+                    coarse = next(levels, None)  # the first picture of a large file
+                    if coarse is not None:
+                        _prepare(coarse.loaded)
+                if coarse is not None and first:
+                    post(("preview", s, coarse))
                 _prepare(loaded)  # node normals here, off the event loop (G and P need them)
                 result = (s, loaded, None, paths, before)
             except Exception as e:  # ViewerError, or a file a loader chokes on
@@ -783,6 +833,7 @@ def run(args: argparse.Namespace) -> int:
         **mesh_overrides(args),
     )
     _require_display()
+    head = HeadStart(scene)  # the file is read while glfw starts and the window opens
     try:
         import glfw
     except ImportError as e:  # the glfw package is there but not its shared library
@@ -791,7 +842,7 @@ def run(args: argparse.Namespace) -> int:
     if not glfw.init():
         raise ViewerError(NO_DISPLAY.format(why=" (glfw cannot connect to it)"))
     try:
-        Window(glfw, scene, args, before).loop()
+        Window(glfw, scene, args, before, head).loop()
     finally:
         glfw.terminate()
     return 0
