@@ -998,10 +998,24 @@ class Renderer:
     ) -> None:
         """The wireframe and normals overlays; `span`: only that range of their lines (a
         piece of a frame drawn in pieces, `draw(cells=...)`)."""
-        import moderngl
 
         prog = self.programs.get(ProgramKey("lines", ()))
         prog["u_mvp"].write(mvp_b)
+        # Lines without multisampling, in an MSAA target too: each line pixel's samples all
+        # take the line's colour (a crisp 1-px line, exactly WIRE_COLOR), and llvmpipe draws
+        # them 2.3x faster (1.3M cells with 4x MSAA: the wireframe frame 1.26x the shaded one,
+        # against 1.9x with multisampled lines).
+        self._ctx.multisample = False
+        try:
+            self._overlay_lines(loaded, prog, wire, normals, span)
+        finally:
+            self._ctx.multisample = True
+
+    def _overlay_lines(
+        self, loaded: Loaded, prog: moderngl.Program, wire: bool, normals: bool, span: tuple | None
+    ) -> None:
+        import moderngl
+
         ranges: dict[tuple[int, str], tuple[int, int]] = {}
         if span is not None:
             at = 0
