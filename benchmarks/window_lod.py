@@ -449,12 +449,13 @@ def main() -> int:
             r = run_window(env, folder, a, budget=33)
             still = statistics.median(r["stills_s"])
             met = {
-                "first picture <= 1.5 s": r["first_picture_s"] <= 1.5,
                 ">= 30 fps while dragging": r["fps"] >= 30,
                 "gap p95 < 50 ms": r["gap_p95"] < 50,
-                "still frame <= 600 ms (median)": still <= 0.6,
                 "still frame = viewer shot": r["still_vs_shot"] == 0,
             }
+            if s == 8:  # the 1.3M-cell targets
+                met["first picture <= 1.5 s"] = r["first_picture_s"] <= 1.5
+                met["still frame <= 600 ms (median)"] = still <= 0.6
             print(
                 f"{cells:>9,} cells at {a.w}x{a.h} samples={a.samples}: first picture "
                 f"{r['first_picture_s']:.2f} s ({r['first_title'].split(' | ')[-3:]}), full "

@@ -23,7 +23,7 @@ CANCELLED = 1e-6
 PARALLEL_CELLS = 200_000
 
 
-def _in_two(jobs: list) -> None:
+def in_two(jobs: list) -> None:
     """Run the callables, half of them in a second thread (in order within each half)."""
     import threading
 
@@ -48,9 +48,9 @@ def _in_two(jobs: list) -> None:
         raise errors[0]
 
 
-def _run(jobs: list, parallel: bool) -> None:
+def run_jobs(jobs: list, parallel: bool) -> None:
     if parallel and len(jobs) > 1:
-        _in_two(jobs)
+        in_two(jobs)
     else:
         for job in jobs:
             job()
@@ -118,7 +118,7 @@ def _unit_columns(
 
     if m >= PARALLEL_CELLS:
         half = m // 2
-        _in_two([lambda: part(0, half), lambda: part(half, m)])
+        in_two([lambda: part(0, half), lambda: part(half, m)])
     else:
         part(0, m)
     return out[0], out[1], out[2], out[3]
@@ -255,7 +255,7 @@ def node_normals(
 
     jobs = [lambda: component(0, ux), lambda: component(1, uy)]
     jobs += [lambda: component(2, uz), counts]
-    _run(jobs, len(cells) >= PARALLEL_CELLS)  # each sum in one thread, in one order
+    run_jobs(jobs, len(cells) >= PARALLEL_CELLS)  # each sum in one thread, in one order
     count = got["count"]
     length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     bad = length <= CANCELLED * np.maximum(count, 1.0)

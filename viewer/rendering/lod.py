@@ -168,8 +168,18 @@ def _plane_sums(
 ) -> None:
     """Add these cells' planes to the voxels' quadric sums (Q's six entries, then b's
     three), each cell to the voxels of its three corners, the same voxel once."""
+    from viewer.geometry.normals import PARALLEL_CELLS, run_jobs
+
+    # Above PARALLEL_CELLS the gathers and the nine sums run in two threads (numpy releases
+    # the GIL in both): each job makes its own arrays, so no result depends on the split.
+    parallel = len(cells) > PARALLEL_CELLS
     corner = [np.ascontiguousarray(cells[:, k]) for k in range(3)]
-    p = [[x.take(ck) for x in cols] for ck in corner]  # p[corner][axis], column gathers
+    p = [[None] * 3 for _ in range(3)]  # p[corner][axis], column gathers
+
+    def gather(c: int, k: int) -> None:
+        p[c][k] = cols[k].take(corner[c])
+
+    run_jobs([lambda c=c, k=k: gather(c, k) for c in range(3) for k in range(3)], parallel)
     e1 = [p[1][k] - p[0][k] for k in range(3)]
     e2 = [p[2][k] - p[0][k] for k in range(3)]
     n = [
@@ -182,16 +192,22 @@ def _plane_sums(
     # the plane's weight is its area: w u u^T = n n^T / |n|, w d u = n (n.p0) / |n|
     inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
     nd = (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) * inv
-    del p
+    p = None  # (its gathers freed)
     v = [vox.take(ck) for ck in corner]
     # (most cells lie in one voxel: the others are few, gathered apart)
     other = [np.flatnonzero(v[1] != v[0]), np.flatnonzero((v[2] != v[0]) & (v[2] != v[1]))]
     other_vox = [v[k].take(rows) for k, rows in zip((1, 2), other, strict=True)]
     pairs = [(i, j) for i in range(3) for j in range(i, 3)]
-    for m, wt in enumerate([n[i] * n[j] * inv for i, j in pairs] + [n[i] * nd for i in range(3)]):
+    weights = [(n[i], n[j], inv) for i, j in pairs] + [(n[i], nd, None) for i in range(3)]
+
+    def add(m: int) -> None:
+        a, b, c = weights[m]
+        wt = a * b * c if c is not None else a * b
         sums[m] += np.bincount(v[0], wt, minlength=n_vox)
         for ov, rows in zip(other_vox, other, strict=True):
             sums[m] += np.bincount(ov, wt.take(rows), minlength=n_vox)
+
+    run_jobs([lambda m=m: add(m) for m in range(len(weights))], parallel)
 
 
 def _placed(geo: Geometry, vox: np.ndarray, n_vox: int, h: float) -> np.ndarray:
