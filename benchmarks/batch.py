@@ -32,8 +32,17 @@ time (load average 3 to 10, so the parallel rows are understated and vary run to
 - `viewer shot` once per file: 0.37-0.94 s a file, so 2 workers give 34-73x its
   throughput: met (>= 10x);
 - `--dask` on a running LocalCluster of 2: 0.90x the pool (1000 items, load ~3), 1.03x
-  interleaved with the pool (400 items, load ~7): met (>= 0.9x); `--dask local`, its
-  cluster's start included: 0.69x;
+  interleaved with the pool (400 items, load ~7); `--dask local`, its cluster's start
+  included: 0.69x;
+- re-measured idle (load ~1), the pool and the cluster interleaved round by round: 0.87, 0.80
+  and 0.74x (median 0.80x, missed); in other sessions of three rounds 1.04, 1.10, 0.90x and
+  0.78, 0.89, 0.85x. What a dask run pays beyond the pool, from the processes' CPU times: the
+  client's `import distributed` and connection (0.8-1.0 s of CPU on the critical path,
+  against the pool's two spawned workers starting in parallel), the scheduler and nannies
+  (0.3 s more than idle), and idle workers' heartbeats; the per-item work inside a worker is
+  the pool's (300 items in a worker thread: 4.2-4.9 s against 4.8-5.0 s in a plain process).
+  On 9-10 s of work that is 5-10 %, and the machine's speed drifts more than that between
+  rounds;
 - `viewer compare`, 1000 pairs, 2 workers: the 500 benign pairs the same, the 500
   regressions different; 43-97 s wall at load 8-10, for 21.4 s of CPU in all (about 11 s
   on two free cores): missed under load (< 30 s).
