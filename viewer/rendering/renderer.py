@@ -11,7 +11,7 @@ import os
 import threading
 import time
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -79,6 +79,22 @@ def _stamps(scene: Scene) -> tuple:
             return (False,)  # never equal to a stamp taken: checked again in full
         out.append((st.st_ino, st.st_dev, st.st_mtime_ns, st.st_size))
     return tuple(out)
+
+
+def _recent(entries: dict, key: object, value: tuple, loaded_of: Callable) -> dict:
+    """`entries` with `value` stored last under `key`, keeping only those of the same
+    geometries as it (a scene let go of is not held: its GPU buffers go at the next draw),
+    at most MEMO_FRAMES, the oldest dropped first."""
+    geos = [id(g) for g in loaded_of(value).geometries]
+    kept = {
+        k: v
+        for k, v in entries.items()
+        if k != key and [id(g) for g in loaded_of(v).geometries] == geos
+    }
+    kept[key] = value
+    while len(kept) > MEMO_FRAMES:
+        del kept[next(iter(kept))]
+    return kept
 
 
 def _units(geo: Geometry, part: Part) -> int:
@@ -380,16 +396,7 @@ class Renderer:
     def _remember(self, seen: tuple) -> None:
         """Keep the scenes drawn lately, of the geometries drawn now only (a scene let go
         of is not held here: its GPU buffers go at the next draw)."""
-        geos = [id(g) for g in seen[2].geometries]
-        kept = {
-            k: v
-            for k, v in self._seen.items()
-            if v[0] is not seen[0] and [id(g) for g in v[2].geometries] == geos
-        }
-        kept[id(seen[0])] = seen
-        while len(kept) > MEMO_FRAMES:
-            del kept[next(iter(kept))]
-        self._seen = kept
+        self._seen = _recent(self._seen, id(seen[0]), seen, lambda v: v[2])
 
     def _draw_and_read(
         self, drawn: Loaded, frame: Frame, target: Target, key: tuple, budget: Any
@@ -604,8 +611,6 @@ class Renderer:
             memo, calls = self._frame_setup(loaded, frame), None
             mvp_b, items, per_item = memo[2:5]
         self.plans = [item.plan for item in items]
-        lo, hi = cells if cells is not None else (0, None)
-        at = sum(_units(loaded.geometries[i.mesh], i.part) for i in items)
         if calls is None:  # the set-up of each item's draw: program, vertex array, range
             calls = self._calls(loaded, items, per_item, cells)
             if cells is None:
@@ -616,9 +621,12 @@ class Renderer:
                 memo = (*memo[:5], calls if settled else None, keys)
                 self._memos[(id(loaded), id(frame))] = memo
         self._run_calls(calls)
-        if (r.wireframe or r.node_normals) and (cells is None or hi > at):
-            span = None if cells is None else (max(lo - at, 0), hi - at)
-            self._overlays(loaded, mvp_b, r.wireframe, r.node_normals, span)
+        if r.wireframe or r.node_normals:
+            at = sum(_units(loaded.geometries[i.mesh], i.part) for i in items)  # before them
+            lo, hi = cells if cells is not None else (0, None)
+            if cells is None or hi > at:
+                span = None if cells is None else (max(lo - at, 0), hi - at)
+                self._overlays(loaded, mvp_b, r.wireframe, r.node_normals, span)
         if finish:  # GL is asynchronous: drawing is done when the driver says so
             ctx.finish()
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
@@ -639,12 +647,7 @@ class Renderer:
                 values.update(self._mark_values(item, frame, loaded))
             per_item.append(values)
         memo = (loaded, frame, mvp_b, items, per_item)
-        geos = [id(g) for g in loaded.geometries]
-        memos = {k: m for k, m in self._memos.items() if [id(g) for g in m[0].geometries] == geos}
-        memos[(id(loaded), id(frame))] = memo
-        while len(memos) > MEMO_FRAMES:
-            del memos[next(iter(memos))]  # the oldest
-        self._memos = memos
+        self._memos = _recent(self._memos, (id(loaded), id(frame)), memo, lambda m: m[0])
         return memo
 
     def _look(self, loaded: Loaded, frame: Frame) -> tuple[list[DrawItem], list[dict]]:

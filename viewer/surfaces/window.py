@@ -43,7 +43,7 @@ if TYPE_CHECKING:
 
     import moderngl
 
-    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.frame import Frame, GeometryCache, Loaded
     from viewer.rendering.lod import Level
     from viewer.rendering.targets import Target
     from viewer.scene.spec import Camera, Scene
@@ -211,6 +211,20 @@ def _prepare(loaded: Loaded) -> None:
         g.node_normals()
 
 
+def _load_coarse(scene: Scene, cache: GeometryCache) -> tuple:
+    """A load's first part, before the first picture: (loaded, the proxy levels still to
+    build, the coarse level with its normals computed, or None)."""
+    from viewer.rendering import lod
+    from viewer.rendering.frame import load_scene_geometry
+
+    loaded = load_scene_geometry(scene, cache)
+    levels = lod.levels(loaded) if scene.render.frame_budget_ms > 0 else iter(())
+    coarse = next(levels, None)  # the first picture of a large file
+    if coarse is not None:
+        _prepare(coarse.loaded)
+    return loaded, levels, coarse
+
+
 class HeadStart:
     """The first load, started before the window exists: glfw's start and the window's
     context (about 0.2 s) overlap the read and the coarse proxy, so the first picture comes
@@ -224,18 +238,11 @@ class HeadStart:
         self._thread.start()
 
     def _run(self) -> None:
-        from viewer.rendering import lod
-        from viewer.rendering.frame import GeometryCache, load_scene_geometry
+        from viewer.rendering.frame import GeometryCache
 
         try:
-            s = self.scene
-            stamps = _stamp([Path(m.path) for m in s.meshes])  # before the files are read
-            loaded = load_scene_geometry(s, GeometryCache())
-            levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
-            coarse = next(levels, None)
-            if coarse is not None:
-                _prepare(coarse.loaded)
-            self._out = (stamps, loaded, levels, coarse)
+            stamps = _stamp([Path(m.path) for m in self.scene.meshes])  # before the read
+            self._out = (stamps, *_load_coarse(self.scene, GeometryCache()))
         except BaseException as e:  # noqa: BLE001 (raised again in the loader, as its own)
             self._error = e
 
@@ -358,8 +365,6 @@ class Window:
         """Parse and load in a thread (numpy and trimesh release the GIL); the GL part,
         uploading, happens on the next draw. The loader stamps each file before it reads
         it; the watch compares later stamps with those (`ReloadWatch`)."""
-        from viewer.rendering import lod
-        from viewer.rendering.frame import load_scene_geometry
 
         cache = self.renderer.geometry_cache
         old = list(self.reload.paths)
@@ -388,11 +393,7 @@ class Window:
                 else:
                     if paths != old:  # other meshes now: stamp them before reading them
                         before = t_before + _stamp(paths[len(toml) :])
-                    loaded = load_scene_geometry(s, cache)
-                    levels = lod.levels(loaded) if s.render.frame_budget_ms > 0 else iter(())
-                    coarse = next(levels, None)  # the first picture of a large file
-                    if coarse is not None:
-                        _prepare(coarse.loaded)
+                    loaded, levels, coarse = _load_coarse(s, cache)
                 if coarse is not None and first:
                     post(("preview", s, coarse))
                 _prepare(loaded)  # node normals here, off the event loop (G and P need them)
