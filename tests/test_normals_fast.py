@@ -98,8 +98,11 @@ def _reference_position_groups(nodes):
     return remap[label], int(present.sum())
 
 
-def test_position_groups_equal_the_two_argsort_form_on_soups_and_near_copies():
-    """Exact copies (a soup) are grouped through one representative: same ids, same count."""
+@pytest.mark.parametrize("threaded", [False, True])
+def test_position_groups_equal_the_two_argsort_form_on_soups_and_near_copies(threaded, monkeypatch):
+    """Exact copies (a soup) are grouped through one representative: same ids, same count,
+    in one thread or two."""
+    monkeypatch.setattr(N, "PARALLEL_CELLS", 1 if threaded else 10**12)
     rng = np.random.default_rng(7)
     soups = [read_mesh(MESHES / name).nodes for name in ("torus.STL", "teapot.stl", "soup.stl")]
     nodes, cells = icosphere(3)
@@ -111,9 +114,25 @@ def test_position_groups_equal_the_two_argsort_form_on_soups_and_near_copies():
         near[moved] += rng.normal(0.0, ext * 2.0**-22, (int(moved.sum()), 3))
         soups.append(near)
     for n in soups:
-        got, k = N.position_groups(n)
         ref, k_ref = _reference_position_groups(n)
-        assert k == k_ref and np.array_equal(got, ref)
+        for copies in (False, True):  # the hint changes which test runs first, not the result
+            got, k = N.position_groups(n, copies=copies)
+            assert k == k_ref and np.array_equal(got, ref)
+
+
+def test_exact_copies_stay_exact_when_every_hash_collides(monkeypatch):
+    """A zero multiplier hashes every position alike: the check against each run's first node
+    keeps the grouping exact (only slower)."""
+    nodes, cells = icosphere(2)
+    soup = np.asarray(nodes, np.float64)[np.asarray(cells).reshape(-1)]
+    ref = N.position_groups(soup, copies=True)
+    heads = N._exact_heads(N._columns(soup))
+    same = (soup == soup[heads]).all(axis=1)
+    assert same.all() and (heads <= np.arange(len(soup))).all()
+    monkeypatch.setattr(N, "_MIX", np.uint64(0))
+    assert (N._exact_heads(N._columns(soup)) == np.arange(len(soup))).sum() > len(nodes)
+    got = N.position_groups(soup, copies=True)
+    assert got[1] == ref[1] and np.array_equal(got[0], ref[0])
 
 
 MESH_FILES = sorted(

@@ -189,10 +189,15 @@ def _read_stl(path: Path) -> RawMesh | None:
         count = int.from_bytes(head[80:84], "little")
         if count == 0 or 84 + 50 * count != size:
             return None  # ASCII (readers.check_file has refused anything else)
-        blob = np.fromfile(f, _STL_DTYPE, count)
-    if len(blob) != count:
-        return None
-    nodes = blob["nodes"].reshape(-1, 3).astype(np.float64)
+        blob = np.empty(count, _STL_DTYPE)  # readinto: 10 ms at 65 MB, np.fromfile 16-60
+        if f.readinto(memoryview(blob).cast("B")) != blob.nbytes:
+            return None
+    # Column-major: position_groups, the bounds and the cell normals read columns, which are
+    # then contiguous (build returns C order); one strided pass per coordinate, no temporary.
+    corners = blob["nodes"]
+    nodes = np.empty((3 * count, 3), order="F")
+    for k in range(3):
+        nodes[:, k].reshape(count, 3)[:] = corners[:, :, k]
     cells = np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
     return RawMesh(nodes=nodes, cells=cells, node_colors=None, cell_colors=None, file_normals=None)
 

@@ -125,6 +125,14 @@ class Geometry:
 # --------------------------------------------------------------------------- normals
 
 
+def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """a[index] over the first axis: np.take / np.compress, 3-4x faster than numpy's fancy
+    indexing of (N, 3) arrays (1.3M rows: 24 against 84 ms, a mask 5 against 20 ms)."""
+    if index.dtype == bool:
+        return np.compress(index, a, axis=0)
+    return np.take(a, index, axis=0)
+
+
 def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) per axis, a column at a time: an axis-0 reduction of (N, 3) is 15x slower."""
     if not len(nodes):
@@ -245,9 +253,9 @@ def build(
     if part is not None and len(part) != n_cells:
         part = None
     if not finite.all():
-        cells = cells[finite]
+        cells = rows(cells, finite)
         if cell_colors is not None:
-            cell_colors = cell_colors[finite]
+            cell_colors = rows(cell_colors, finite)
         if part is not None:
             part = part[finite]
     # --- a non-convex polygon face fanned by the reader folds over itself: ear-clip it
@@ -264,21 +272,21 @@ def build(
     used[cells.reshape(-1)] = True
     if not used.all():
         remap = np.cumsum(used) - 1
-        nodes = nodes[used]
+        nodes = rows(nodes, used)
         cells = remap[cells]
         if node_colors is not None:
-            node_colors = node_colors[used]
+            node_colors = rows(node_colors, used)
         if fnormals is not None:
-            fnormals = fnormals[used]
+            fnormals = rows(fnormals, used)
         if uv is not None:
-            uv = uv[used]
+            uv = rows(uv, used)
     # --- per-cell colours become per-node colours by splitting nodes at cell corners
     if cell_colors is not None:
         corner = cells.reshape(-1)
-        nodes = nodes[corner]
+        nodes = rows(nodes, corner)
         node_colors = np.repeat(cell_colors, 3, axis=0)
-        fnormals = fnormals[corner] if fnormals is not None else None
-        uv = uv[corner] if uv is not None else None
+        fnormals = rows(fnormals, corner) if fnormals is not None else None
+        uv = rows(uv, corner) if uv is not None else None
         cells = np.arange(len(corner), dtype=np.int64).reshape(-1, 3)
     # --- to world space in float64
     if matrix is not None and len(nodes):
@@ -309,11 +317,11 @@ def build(
             "shape is lost; move it nearer the origin ([mesh.transform] translate)"
         )
     # --- merge by position (relative tolerance); colour seams and file normals keep nodes
-    groups, n_groups = position_groups(nodes)
+    groups, n_groups = position_groups(nodes, copies=len(nodes) > len(cells))
     if node_colors is None and fnormals is None and uv is None and n_groups < len(nodes):
         first = np.full(n_groups, len(nodes), np.int64)
         np.minimum.at(first, groups, np.arange(len(nodes)))
-        nodes = nodes[first]
+        nodes = rows(nodes, first)
         cells = groups[cells]
         groups = np.arange(n_groups, dtype=np.int64)
     identity = n_groups == len(nodes) and np.array_equal(groups, np.arange(n_groups))
@@ -329,21 +337,21 @@ def build(
                 "draw (repair the mesh in a modeller)"
             )
         warn(f"{name}: dropped {n_bad} of {n_cells} cells ({parts})")
-        cells, g = cells[distinct], g[distinct]
+        cells, g = rows(cells, distinct), rows(g, distinct)
         if part is not None:
             part = part[distinct]
     keep = _canonical_unique(g)
     duplicates = len(cells) - len(keep)
     if part is not None:  # parts drawn in runs: grouped by part, canonical within each
         keep = keep[np.argsort(part[keep], kind="stable")]
-    cells = cells[keep]
+    cells = rows(cells, keep)
     draw_parts = _parts(raw, part[keep] if part is not None else None, len(cells), use_file_colors)
     if fnormals is not None:
         ln = np.sqrt(np.einsum("ij,ij->i", fnormals, fnormals))
         ok = np.isfinite(ln) & (ln > 0)
         fnormals = np.divide(fnormals, ln[:, None], out=np.zeros_like(fnormals), where=ok[:, None])
     geo = Geometry(
-        nodes=nodes,
+        nodes=np.ascontiguousarray(nodes),  # a reader may give columns (fastread's STL)
         cells=cells.astype(np.uint32),
         node_colors=node_colors,
         file_normals=fnormals,
@@ -396,9 +404,9 @@ def _build_marks(
             seg = seg[finite[seg].all(axis=1)]
             remap = np.cumsum(finite) - 1
             seg = remap[seg]
-        nodes = nodes[finite]
-        colors = colors[finite] if colors is not None else None
-        normals = normals[finite] if normals is not None else None
+        nodes = rows(nodes, finite)
+        colors = rows(colors, finite) if colors is not None else None
+        normals = rows(normals, finite) if normals is not None else None
     if len(nodes) == 0 or (seg is not None and len(seg) == 0):
         raise MeshError(f"{name}: no finite {raw.kind} left; nothing to draw (re-export it)")
     if matrix is not None:

@@ -6,6 +6,8 @@ largest adjacent cell's normal.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 # Positions closer than about extent * 2**-20 (1e-6 of the extent, below float32's step
@@ -141,9 +143,10 @@ def _sorted_ids(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     first = np.empty(len(k), bool)
     first[0] = True
     np.not_equal(k[1:], k[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
     ids = np.empty(len(k), np.int64)
-    ids[order] = np.cumsum(first) - 1
-    return ids, order, np.flatnonzero(first)
+    ids[order] = np.repeat(np.arange(len(starts)), np.diff(starts, append=len(k)))
+    return ids, order, starts
 
 
 def _all_distinct(key: np.ndarray) -> bool:
@@ -152,8 +155,11 @@ def _all_distinct(key: np.ndarray) -> bool:
     return not (k[1:] == k[:-1]).any()
 
 
-def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
+def position_groups(nodes: np.ndarray, copies: bool = False) -> tuple[np.ndarray, int]:
     """Group id per node: nodes within the merge tolerance (extent * 2**-MERGE_BITS) share one.
+
+    `copies` says exact copies are likely (a soup: more nodes than cells); it only changes
+    which test runs first, never the result.
 
     Two grids, offset by a quarter and three quarters of a cell, are united: a single grid
     splits near-equal nodes that straddle a cell boundary (symmetric meshes put whole planes
@@ -169,48 +175,132 @@ def position_groups(nodes: np.ndarray) -> tuple[np.ndarray, int]:
     if span == 0.0:
         return np.zeros(n, np.int64), 1
     scale = float(1 << MERGE_BITS) / span  # coordinates to 0 .. 2**MERGE_BITS
-    bits = MERGE_BITS + 1
-    # Cell keys (qx << 2 bits) | (qy << bits) | qz of both grids, built a column at a time
-    # (no (N, 3) temporaries: a soup's 4M nodes made those 1.2 s of page faults and strides)
-    ka, kb = np.zeros(n, np.int64), np.zeros(n, np.int64)
-    f, t = np.empty(n), np.empty(n)
-    for k, c in enumerate(cols):
-        np.subtract(c, lo[k], out=f)
-        f *= scale
-        for key, offset in ((ka, 0.25), (kb, 0.75)):
-            np.add(f, offset, out=t)
-            np.floor(t, out=t)
-            key <<= bits
-            key |= t.astype(np.int64)
-    if _all_distinct(ka) and _all_distinct(kb):
-        return np.arange(n, dtype=np.int64), n  # no two nodes share a cell of either grid
-    a, order_a, starts_a = _sorted_ids(ka)
     # A soup (an STL: every corner its own node) repeats each position exactly a few times.
-    # Such copies share both grids' cells, so one stands for all: the components are found
-    # over the representatives only, with the same A-cell ids (every occupied A cell keeps
-    # its first node), hence the same labels, 6x fewer nodes to sort and sweep.
-    head = order_a[starts_a][a]  # the first node of each node's A cell
-    same = (cols[0] == cols[0][head]) & (cols[1] == cols[1][head]) & (cols[2] == cols[2][head])
-    rep = np.where(same, head, np.arange(n))
-    reps = np.flatnonzero(rep == np.arange(n))
+    # Exact copies share both grids' cells, so one stands for all: the components are found
+    # over the first node at each position only (every occupied A cell holds one, so the
+    # A-cell ids and the labels are the ones all nodes would give), 6x fewer to sort.
+    head = _exact_heads(cols) if copies else None
+    if head is None or (head == np.arange(n)).all():
+        ka = _grid_key(cols, lo, scale, 0.25)
+        kb = None
+        if _all_distinct(ka):
+            kb = _grid_key(cols, lo, scale, 0.75)
+            if _all_distinct(kb):
+                return np.arange(n, dtype=np.int64), n  # no two nodes share a grid cell
+        if head is None:
+            head = _exact_heads(cols)
+    reps = np.flatnonzero(head == np.arange(n))
     if len(reps) < n:
-        at = np.empty(n, np.int64)
-        at[reps] = np.arange(len(reps))
-        a_r, order_ar, starts_ar = _sorted_ids(ka[reps])  # a_r == a[reps]
-        label = _components(a_r, order_ar, starts_ar, kb[reps])[at[rep]]
+        sub = tuple(c[reps] for c in cols)
+        ka = _grid_key(sub, lo, scale, 0.25)
+        kb = None
     else:
-        label = _components(a, order_a, starts_a, kb)
-    present = np.zeros(len(starts_a), bool)
+        sub = cols
+    if kb is None:
+        kb = _grid_key(sub, lo, scale, 0.75)
+    # The two grids' sorts are independent: one thread each (numpy sorts without the GIL).
+    ids: list = [None, None]
+    jobs = [
+        lambda k=k, key=key: ids.__setitem__(k, _sorted_ids(key)) for k, key in enumerate((ka, kb))
+    ]
+    run_jobs(jobs, len(ka) >= PARALLEL_CELLS)
+    label = _components(*ids)
+    present = np.zeros(len(ids[0][2]), bool)
     present[label] = True
     remap = np.cumsum(present) - 1
-    return remap[label], int(present.sum())
+    if len(reps) == n:
+        return remap[label], int(present.sum())
+    at = np.empty(n, np.int64)  # a rep's place among the reps
+    at[reps] = np.arange(len(reps))
+    return remap[label][at[head]], int(present.sum())
 
 
-def _components(
-    a: np.ndarray, order_a: np.ndarray, starts_a: np.ndarray, kb: np.ndarray
-) -> np.ndarray:
-    """Per node, the least A-cell id of its connected component of the two partitions."""
-    b, order_b, starts_b = _sorted_ids(kb)
+def _grid_key(cols: tuple, lo: np.ndarray, scale: float, offset: float) -> np.ndarray:
+    """Cell key (qx << 2 bits) | (qy << bits) | qz of the grid shifted by `offset` cells,
+    built a column at a time (no (N, 3) temporaries: a soup's 4M nodes made those 1.2 s of
+    page faults and strides)."""
+    bits = MERGE_BITS + 1
+    n = len(cols[0])
+    key, t = np.zeros(n, np.int64), np.empty(n)
+    for k, c in enumerate(cols):
+        np.subtract(c, lo[k], out=t)
+        t *= scale
+        t += offset
+        np.floor(t, out=t)
+        key <<= bits
+        key |= t.astype(np.int64)
+    return key
+
+
+# The golden-ratio multiplier: the product carries every input bit into the top bits the
+# hash keeps, the shift folds them back for the next column (float32 data in float64 has 29
+# zero low bits, which a plain sum of products would leave to collide). Collisions only cost
+# time: they are checked.
+_MIX = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _exact_heads(cols: tuple) -> np.ndarray:
+    """Per node, the first node at exactly its position (by one sort of a hash; a node whose
+    hash collides with another position's is its own head, so the result is always exact).
+
+    Packing the index into the hash's low bits makes the sort a plain value sort, 5x cheaper
+    than an argsort of 4M keys; the elementwise passes run on the two halves in two threads
+    (each value computed as one pass would), in place where they can (fresh pages cost).
+    """
+    n = len(cols[0])
+    b = max(1, (n - 1).bit_length())
+    low = np.uint64((1 << b) - 1)
+    index = np.arange(n, dtype=np.intp)
+    h = np.zeros(n, np.uint64)
+
+    def hash_part(lo: int, hi: int) -> None:
+        g, t = h[lo:hi], np.empty(hi - lo, np.uint64)
+        with np.errstate(over="ignore"):
+            for c in cols:  # multiply-xorshift over (h ^ coordinate bits), per column
+                g ^= np.ascontiguousarray(c[lo:hi], np.float64).view(np.uint64)
+                g *= _MIX
+                g ^= np.right_shift(g, np.uint64(32), out=t)
+        g &= ~low
+        g |= index[lo:hi].view(np.uint64)
+
+    _halves(hash_part, n)
+    h.sort()
+    order = np.bitwise_and(h, low).view(np.intp)
+    h >>= np.uint64(b)
+    first = np.empty(n, bool)
+    first[0] = True
+    np.not_equal(h[1:], h[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    # the least index of each hash run, per slot (np.repeat: 3x cheaper than cumsum + take)
+    lead = np.repeat(order[starts], np.diff(starts, append=n))
+    head = np.empty(n, np.intp)
+    head[order] = lead
+    del lead, order
+
+    def check_part(lo: int, hi: int) -> None:
+        hd = head[lo:hi]
+        same = np.ones(hi - lo, bool)
+        for c in cols:
+            same &= c[lo:hi] == c.take(hd)
+        np.copyto(hd, index[lo:hi], where=~same)
+
+    _halves(check_part, n)
+    return head
+
+
+def _halves(part: Callable[[int, int], None], n: int) -> None:
+    """part(0, n), or part(0, n/2) and part(n/2, n) in two threads above PARALLEL_CELLS."""
+    if n >= PARALLEL_CELLS:
+        in_two([lambda: part(0, n // 2), lambda: part(n // 2, n)])
+    else:
+        part(0, n)
+
+
+def _components(a_ids: tuple, b_ids: tuple) -> np.ndarray:
+    """Per node, the least A-cell id of its connected component of the two partitions
+    (each given as _sorted_ids's ids, order and run starts)."""
+    a, order_a, starts_a = a_ids
+    b, order_b, starts_b = b_ids
     label = a
     for _ in range(64):  # connected components of the two partitions; 1-2 rounds in practice
         via_b = np.minimum.reduceat(label[order_b], starts_b)[b]
