@@ -286,3 +286,42 @@ def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
         mean_max, share = (0.6, 0.98) if method == "flat" else (0.25, 0.995)
         assert s["pixels"] > 0.2 * w * h
         assert s["mean"] <= mean_max and s["within2"] >= share, (method, s)
+
+
+def test_moving_only_the_camera_of_a_scene_drawn_before_is_the_remade_scene(monkeypatch):
+    """render(scene, eye=, target=, up=) of a Scene drawn before frames the new eye without
+    remaking the scene: the same pixels and last_scene as the scene remade with those keys
+    (keyword_overrides, then a fresh renderer), and the same refusals."""
+    from datapaths import EXAMPLES
+
+    from viewer.errors import SceneError
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.overrides import apply_overrides, as_scene
+
+    scene = apply_overrides(as_scene(str(EXAMPLES / "bunny.ply")), size=(64, 48), samples=0)
+    moves = [
+        {"eye": (0.3, 0.2, 0.4)},
+        {"eye": (0.1, 0.3, -0.3), "target": (0.0, 0.1, 0.0)},
+        {"eye": (0.3, 0.0, 0.3), "up": (0.0, 0.0, 1.0)},
+        {"target": (0.01, 0.1, 0.0)},
+        {"eye": (0.2, 0.25, 0.3), "up": "auto"},
+    ]
+    with Renderer() as r, Renderer() as fresh:
+        r.render(scene)
+        prepared = []
+        real = r._prepare
+        monkeypatch.setattr(r, "_prepare", lambda *a, **k: prepared.append(a) or real(*a, **k))
+        for kw in moves:
+            got = r.render(scene, **kw)
+            want = fresh.render(apply_overrides(scene, **kw))
+            assert np.array_equal(got, want), kw
+            assert r.last_scene == fresh.last_scene, kw
+        assert prepared == []  # neither checked nor looked up again: only framed
+        for kw, fragment in (
+            ({"eye": (0.0, 0.1, 0.0), "target": (0.0, 0.1, 0.0)}, "eye equals target"),
+            ({"eye": (1.0, float("nan"), 0.0)}, "eye: expected 3 finite numbers"),
+            ({"up": (0.0, 0.0, 0.0)}, "up: must not be the zero vector"),
+        ):
+            with pytest.raises(SceneError, match=fragment):
+                r.render(scene, **kw)
+        assert np.array_equal(r.render(scene), fresh.render(scene))  # the scene is as it was

@@ -46,7 +46,12 @@ def turntable(
     own = renderer is None
     r = Renderer(backend=backend) if own else renderer
     try:
-        yield r.render(scene, **overrides)
+        from viewer.scene.overrides import as_scene, keyword_overrides
+
+        # One Scene for every frame: the turned ones then only move its camera (render()
+        # frames them without remaking the scene).
+        scene = keyword_overrides(as_scene(scene), dict(overrides), "turntable")
+        yield r.render(scene)
         from viewer.rendering.camera import world_up
 
         cam = r.last_scene.camera  # its up is the view's (square to the view direction)
@@ -59,9 +64,7 @@ def turntable(
         for k in range(1, int(frames)):
             angle = np.radians(degrees) * k / frames
             turned = target + _turn_about(up, angle, eye - target)
-            kw = {**overrides, "eye": tuple(turned), "target": tuple(target), "up": tuple(up)}
-            kw.pop("view", None)  # an explicit eye: the named view has been applied
-            yield r.render(scene, **kw)
+            yield r.render(scene, eye=tuple(turned), target=tuple(target), up=tuple(up))
     finally:
         if own:
             r.release()

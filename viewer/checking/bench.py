@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
     from viewer.rendering.frame import Frame
     from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import Scene
 
 BENCH_DIR = Path(__file__).resolve().parent / "yardsticks"
 CELLS = (1280, 81920, 1310720)
@@ -315,22 +316,25 @@ def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict
     framed = cam.frame(free, loaded.centre, loaded.radius, w / h)
     dist = float(np.linalg.norm(framed.eye - framed.target))  # the orbit's distance
     out = {}
+    centre = tuple(loaded.centre)
     for m in METHODS:
         frame = resolve_frame(scene, loaded, m)
         orbit = [0]
+        # What a script calls: render() of one Scene, then of it with a new eye each frame
+        # (as viewer.turntable does).
+        scene_m = apply_overrides(scene, shading=m)
 
         def ours(frame: Frame = frame) -> None:
             r.draw(loaded, frame, target.fbo)
 
-        def ours_read(frame: Frame = frame) -> None:
-            r.render(scene, frame=frame)
+        def ours_read(scene_m: Scene = scene_m) -> None:
+            r.render(scene_m)
 
-        def ours_orbit(frame: Frame = frame, orbit: list = orbit) -> None:
+        def ours_orbit(scene_m: Scene = scene_m, orbit: list = orbit) -> None:
             orbit[0] += 1
             d = _orbit(orbit[0])
             eye = loaded.centre + d / np.linalg.norm(d) * dist
-            s = apply_overrides(scene, eye=tuple(eye), target=tuple(loaded.centre))
-            r.render(s, frame=resolve_frame(s, loaded, frame.shading))
+            r.render(scene_m, eye=tuple(eye), target=centre)
 
         bare_orbit = [0]
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,9 +95,9 @@ class View:
         o = self.offset
         if o is None:
             return None
-        if not np.array_equal(self.target + o, self.eye):
+        if not _same(self.target + o, self.eye):
             return None  # eye or target replaced since: the offset is stale
-        if np.array_equal(self.eye - self.target, o):
+        if _same(self.eye - self.target, o):
             return None  # lossless: the plain difference is the same number
         return o
 
@@ -113,7 +114,7 @@ class View:
     def forward(self) -> np.ndarray:
         o = self._exact_offset()
         f = -o if o is not None else self.target - self.eye
-        return f / np.linalg.norm(f)
+        return f / norm3(f)
 
     def view_matrix(self, origin: np.ndarray | None = None) -> np.ndarray:
         """World (relative to `origin`) -> eye space, float64."""
@@ -129,8 +130,19 @@ class View:
         return perspective(self.fov, self.aspect, self.near, self.far)
 
 
+def norm3(v: np.ndarray) -> float:
+    """np.linalg.norm of a vector, bit for bit (it is sqrt(v.dot(v))), without its general
+    machinery: 0.4 against 1.7 us, a dozen times a frame on an orbit."""
+    return math.sqrt(v.dot(v))
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """np.array_equal of two 3-vectors (1 against 4 us)."""
+    return bool((a == b).all())
+
+
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
-    n = float(np.linalg.norm(v))
+    n = norm3(v)
     if not math.isfinite(n) or n == 0.0:
         raise SceneError(f"camera: {what} is zero or not finite")
     return v / n
@@ -139,36 +151,39 @@ def _unit(v: np.ndarray, what: str) -> np.ndarray:
 def orthonormal_up(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """`up` made perpendicular to `forward`; if they are parallel, a fallback axis is used."""
     u = up - forward * float(np.dot(up, forward))
-    if np.linalg.norm(u) <= 1e-9 * np.linalg.norm(up):
+    if norm3(u) <= 1e-9 * norm3(up):
         for axis in (
             np.array([0.0, 1.0, 0.0]),
             np.array([0.0, 0.0, 1.0]),
             np.array([1.0, 0.0, 0.0]),
         ):
             u = axis - forward * float(np.dot(axis, forward))
-            if np.linalg.norm(u) > 0.5:
+            if norm3(u) > 0.5:
                 warn(
                     "camera: up is parallel to the view direction; using "
                     f"[{axis[0]:g}, {axis[1]:g}, {axis[2]:g}] instead"
                 )
                 break
-    return u / np.linalg.norm(u)
+    return u / norm3(u)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """np.cross of two 3-vectors, bit for bit (the same products and differences in
-    float64), without its general-shape machinery: 6 us against 30 us a call, once per
+    float64), without its general-shape machinery: 2 us against 30 us a call, once per
     frame on an orbit."""
-    a0, a1, a2 = (float(x) for x in a)
-    b0, b1, b2 = (float(x) for x in b)
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+_IDENTITY4 = np.eye(4)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     f = _unit(np.asarray(target, np.float64) - eye, "the view direction (target - eye)")
     u = orthonormal_up(f, np.asarray(up, np.float64))
     r = cross3(f, u)
-    m = np.eye(4)
+    m = _IDENTITY4.copy()  # np.eye(4) is 4 us, a copy 0.5
     m[0, :3], m[1, :3], m[2, :3] = r, u, -f
     m[:3, 3] = -m[:3, :3] @ eye
     return m
@@ -245,7 +260,8 @@ def world_up(camera: Camera, paths: Iterable[str | Path], bounds: tuple | None =
     "auto") guessed from the bounding box (guess_up), the format's up where no guess holds."""
     if camera.up_from == "given":
         return camera
-    ups = {FORMAT_UP.get(Path(p).suffix.lower(), (0.0, 1.0, 0.0)) for p in paths}
+    # os.path.splitext: Path(p).suffix is 7 us a mesh, per frame on an orbit
+    ups = {FORMAT_UP.get(os.path.splitext(p)[1].lower(), (0.0, 1.0, 0.0)) for p in paths}
     up = np.array(ups.pop() if len(ups) == 1 else (0.0, 1.0, 0.0))
     if camera.up_from == "shape" and bounds is not None:
         up = guess_up(bounds[0], bounds[1], up)
@@ -363,10 +379,16 @@ def resolve_view(
     return best
 
 
+_PLACED: list = [None]  # the (centre, radius) last found placeable: an orbit asks each frame
+
+
 def _check_position(centre: np.ndarray, radius: float) -> None:
     """Refuse a scene whose node coordinates float64 cannot hold where it lies."""
+    key = (np.asarray(centre, np.float64).tobytes(), radius)
+    if _PLACED[0] == key:
+        return
     pos = float(np.abs(np.asarray(centre, np.float64)).max()) + radius
-    step = float(np.spacing(pos))
+    step = math.ulp(pos) if math.isfinite(pos) else float(np.spacing(pos))  # 0.2 us, not 3
     if step > radius * 2.0**-MERGE_BITS:
         raise SceneError(
             f"mesh.transform.translate: the scene (radius {radius:.3g}) lies {pos:.3g} from "
@@ -374,6 +396,7 @@ def _check_position(centre: np.ndarray, radius: float) -> None:
             f"2^-{MERGE_BITS} of its radius): its nodes were rounded in the mesh file or the "
             "transform and its shape is lost; move it nearer the origin"
         )
+    _PLACED[0] = key
 
 
 def frame(
@@ -419,7 +442,7 @@ def frame(
     box_height = 2.0 * FRAME_MARGIN * float(radius) / min(1.0, aspect)  # the sphere's
     if cam.eye is not None:
         eye = np.asarray(cam.eye, np.float64)
-        if np.array_equal(eye, target) or not np.linalg.norm(eye - target) > 0:
+        if _same(eye, target) or not norm3(eye - target) > 0:
             raise SceneError("camera: eye equals target; the view direction is undefined")
         rel = eye - target
     else:
@@ -448,9 +471,9 @@ def frame(
                     dist = d_box
         offset = direction * dist
         eye = target + offset  # rounded far from the origin; the offset stays exact
-        lossless = np.array_equal(eye - target, offset)
+        lossless = _same(eye - target, offset)
         rel = eye - target if lossless else offset
-    forward = -rel / np.linalg.norm(rel)
+    forward = -rel / norm3(rel)
     up = orthonormal_up(forward, up)
     c = np.asarray(centre, np.float64)
     to_centre = c - eye if cam.eye is not None or lossless else (c - target) - offset
@@ -501,7 +524,7 @@ def frame(
         height = float(cam.height)
     else:
         # The orthographic framing shows what the perspective framing shows at the target.
-        dist_t = float(np.linalg.norm(rel))
+        dist_t = norm3(rel)
         if cam.eye is not None:
             height = 2.0 * dist_t * math.tan(half_v)
         elif corners is not None:  # the box's orthographic projection, with the margin

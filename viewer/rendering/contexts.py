@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from viewer.errors import BackendError
@@ -23,13 +24,57 @@ def egl() -> moderngl.Context:
     import moderngl
 
     try:
-        return moderngl.create_context(standalone=True, backend="egl", require=GL_REQUIRE)
+        try:  # the sonames: glcontext's own lookup runs `ldconfig -p` twice (5-10 ms)
+            ctx = moderngl.create_context(
+                standalone=True,
+                backend="egl",
+                require=GL_REQUIRE,
+                libgl="libGL.so.1",
+                libegl="libEGL.so.1",
+            )
+        except Exception:
+            ctx = moderngl.create_context(standalone=True, backend="egl", require=GL_REQUIRE)
     except Exception as e:
         raise BackendError(
             f"EGL: cannot create an OpenGL {GL_REQUIRE // 100}.{GL_REQUIRE % 100 // 10} context "
             f"({str(e).strip().splitlines()[0] if str(e) else type(e).__name__}); "
             "install libegl1 and libgl1-mesa-dri, or use --backend osmesa"
         ) from None
+    ctx.extra = {"proc_address": _egl_proc_address}
+    return ctx
+
+
+def _egl_proc_address(name: str) -> int:
+    lib = ctypes.CDLL("libEGL.so.1")
+    lib.eglGetProcAddress.restype = ctypes.c_void_p
+    lib.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    return lib.eglGetProcAddress(name.encode()) or 0
+
+
+GL_PACK_INVERT_MESA = 0x8758
+
+
+def pack_invert(ctx: moderngl.Context) -> Callable[[bool], None] | None:
+    """A switch for GL_MESA_pack_invert (glReadPixels then returns the rows top first, so the
+    read-back needs no flip copy: 0.3 ms a frame at 800x600), or None where the driver has no
+    such extension or the context's function loader is not ours to ask."""
+    extra = getattr(ctx, "extra", None)
+    if not isinstance(extra, dict) or "proc_address" not in extra:
+        return None  # not a context made here
+    if "pack_invert" in extra:
+        return extra["pack_invert"]
+    switch = None
+    proc = extra["proc_address"]
+    if "GL_MESA_pack_invert" in ctx.extensions:
+        address = proc("glPixelStorei")
+        if address:
+            store = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int)(address)
+
+            def switch(on: bool) -> None:
+                store(GL_PACK_INVERT_MESA, 1 if on else 0)
+
+    extra["pack_invert"] = switch
+    return switch
 
 
 class _OSMesaLoader:
@@ -117,7 +162,7 @@ def osmesa() -> moderngl.Context:
         raise BackendError(
             f"OSMesa: moderngl cannot use the context ({first}); install libosmesa6 (Debian/Ubuntu)"
         ) from None
-    ctx.extra = {"osmesa_loader": loader}
+    ctx.extra = {"osmesa_loader": loader, "proc_address": loader.load_opengl_function}
     return ctx
 
 
@@ -148,9 +193,12 @@ def _reason(e: BackendError) -> str:
 
 def from_window() -> moderngl.Context:
     """The context of the current window (glfw made it current)."""
+    import glfw
     import moderngl
 
-    return moderngl.create_context(require=GL_REQUIRE)
+    ctx = moderngl.create_context(require=GL_REQUIRE)
+    ctx.extra = {"proc_address": lambda name: glfw.get_proc_address(name) or 0}
+    return ctx
 
 
 def describe(ctx: moderngl.Context) -> str:

@@ -249,11 +249,14 @@ def load_scene_geometry(
     return Loaded(scene, geos, centre, radius if radius > 0 else 1.0, centre.copy(), keys, (lo, hi))
 
 
-def resolve_frame(scene: Scene, loaded: Loaded, shading: str | None = None) -> Frame:
+def resolve_frame(
+    scene: Scene, loaded: Loaded, shading: str | None = None, camera: Camera | None = None
+) -> Frame:
     """The scene's initial frame: its camera's up made concrete (the format's, or guessed),
-    framed on the bounding box and its lights resolved."""
+    framed on the bounding box and its lights resolved. `camera`: instead of the scene's
+    (the scene with it, without making that scene)."""
     r = scene.render
-    camera = cam.world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
+    camera = cam.world_up(camera or scene.camera, [m.path for m in scene.meshes], loaded.bounds)
     view = cam.frame(camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds)
     lights = scene.lights if scene.lights is not None else cam.default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)

@@ -21,6 +21,7 @@ import numpy as np
 
 from viewer.errors import SceneError, ViewerError
 from viewer.geometry.mesh import Geometry, Part
+from viewer.rendering.camera import world_up
 from viewer.rendering.contexts import target_problem
 from viewer.rendering.frame import (
     DEFAULT_CACHE_BYTES,
@@ -37,8 +38,14 @@ from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_pla
 from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
 from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
-from viewer.scene.overrides import as_scene, check_meshes, keyword_overrides, naming
-from viewer.scene.spec import Material, Scene
+from viewer.scene.overrides import (
+    as_scene,
+    check_meshes,
+    keyword_overrides,
+    moved_camera,
+    naming,
+)
+from viewer.scene.spec import Camera, Material, Scene
 
 if TYPE_CHECKING:
     import moderngl
@@ -61,6 +68,9 @@ class DrawItem:
     material: Material
     plan: MeshPlan
 
+
+# The keywords of a render() that only moves the camera of a Scene drawn before.
+CAMERA_MOVES = ("eye", "target", "up")
 
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
 
@@ -85,12 +95,14 @@ def _recent(entries: dict, key: object, value: tuple, loaded_of: Callable) -> di
     """`entries` with `value` stored last under `key`, keeping only those of the same
     geometries as it (a scene let go of is not held: its GPU buffers go at the next draw),
     at most MEMO_FRAMES, the oldest dropped first."""
-    geos = [id(g) for g in loaded_of(value).geometries]
-    kept = {
-        k: v
-        for k, v in entries.items()
-        if k != key and [id(g) for g in loaded_of(v).geometries] == geos
-    }
+    geos = loaded_of(value).geometries
+    kept = {}
+    for k, v in entries.items():
+        g = loaded_of(v).geometries
+        if k != key and (
+            g is geos or (len(g) == len(geos) and all(a is b for a, b in zip(g, geos, strict=True)))
+        ):
+            kept[k] = v
     kept[key] = value
     while len(kept) > MEMO_FRAMES:
         del kept[next(iter(kept))]
@@ -182,6 +194,9 @@ class Renderer:
         # the same Scene again skips the checks and the load.
         self._seen: dict[int, tuple] = {}
         self._looks: tuple | None = None  # the last frame's items and view-free values
+        # (items, their calls, settled) of the last whole draw that set its calls up
+        self._moved: tuple | None = None
+        self._uprights: tuple | None = None  # (scene, loaded, its camera with up concrete)
         self._n_items = 0  # draw items of the frame being drawn (items())
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
@@ -333,11 +348,20 @@ class Renderer:
         the CLI's flags do (`size=(w, h)`, `samples`, `eye`, `view`, ...), and set every mesh's
         material (`color`, `kd`, ...), the lights and the ambient intensity
         (scene.overrides.keyword_overrides). `last_scene` is the scene just drawn."""
-        plain = not overrides and shading is None and isinstance(scene, Scene)
+        moving = frame is None and shading is None and overrides.keys() <= set(CAMERA_MOVES)
+        plain = (moving or not overrides) and shading is None and isinstance(scene, Scene)
         seen = self._seen.get(id(scene)) if plain else None
         if seen is not None and seen[0] is scene and not self._changed(seen):
             s = scene  # the very Scene drawn before (an orbit's, a loop's next frame)
+            if overrides:
+                # Only the camera moves (an orbit, a turntable): framed from the new eye as
+                # keyword_overrides' scene would be, without making that scene.
+                with naming(scene):
+                    moved = moved_camera(self._upright(seen), *map(overrides.get, CAMERA_MOVES))
+                    frame = resolve_frame(scene, seen[2], camera=moved)
+                overrides = {}
         else:
+            plain = plain and not overrides
             seen = None
             kw = {**overrides, "shading": shading}
             s = scene if plain else keyword_overrides(as_scene(scene), kw)
@@ -363,6 +387,17 @@ class Renderer:
             self._last = (loaded, frame, target)
             drawn, key, budget = self._budgeted(loaded)
             return self._draw_and_read(drawn, frame, target, key, budget)
+
+    def _upright(self, seen: tuple) -> Camera:
+        """The camera of a scene drawn before with its up made concrete (world_up), kept
+        for the scene: a new eye or target leaves the up axis as it is (a new up is given,
+        or "auto", which world_up then guesses again)."""
+        s, loaded = seen[0], seen[2]
+        last = self._uprights
+        if last is None or last[0] is not s or last[1] is not loaded:
+            camera = world_up(s.camera, [m.path for m in s.meshes], loaded.bounds)
+            self._uprights = last = (s, loaded, camera)
+        return last[2]
 
     def _prepare(self, s: Scene, samples_flag: bool) -> tuple:
         """(scene, stamps, loaded, fitted frame or None) for a scene not drawn
@@ -396,6 +431,8 @@ class Renderer:
     def _remember(self, seen: tuple) -> None:
         """Keep the scenes drawn lately, of the geometries drawn now only (a scene let go
         of is not held here: its GPU buffers go at the next draw)."""
+        if self._seen and next(reversed(self._seen.values())) is seen:
+            return  # the most recent already (a steady frame, an orbit's next)
         self._seen = _recent(self._seen, id(seen[0]), seen, lambda v: v[2])
 
     def _draw_and_read(
@@ -610,6 +647,13 @@ class Renderer:
         else:
             memo, calls = self._frame_setup(loaded, frame), None
             mvp_b, items, per_item = memo[2:5]
+            moved = self._moved
+            if cells is None and moved is not None and moved[0] is items and moved[2]:
+                # Only the camera moved since a settled whole draw of these items (an orbit):
+                # its calls with this frame's uniform values (the view's are all that differ).
+                calls = self._valid_calls(moved[1])
+                if calls is not None:
+                    calls = [(*c[:3], v, *c[4:]) for c, v in zip(calls, per_item, strict=True)]
         self.plans = [item.plan for item in items]
         if calls is None:  # the set-up of each item's draw: program, vertex array, range
             calls = self._calls(loaded, items, per_item, cells)
@@ -620,6 +664,11 @@ class Renderer:
                 settled = len(memo) > 6 and memo[6] == keys
                 memo = (*memo[:5], calls if settled else None, keys)
                 self._memos[(id(loaded), id(frame))] = memo
+                # Two whole draws of these items in a row with the same programs, whatever
+                # the camera: a later frame that only moves it may reuse these calls.
+                moved = self._moved
+                same = moved is not None and moved[0] is items
+                self._moved = (items, calls, same and tuple(c[6] for c in moved[1]) == keys)
         self._run_calls(calls)
         if r.wireframe or r.node_normals:
             at = sum(_units(loaded.geometries[i.mesh], i.part) for i in items)  # before them
@@ -690,7 +739,10 @@ class Renderer:
     def _settled(self, memo: tuple) -> list | None:
         """The calls of a settled frame (see `_draw`), if every GL object they use is still
         the one drawn with: none was released, re-made or evicted since."""
-        calls = memo[5] if len(memo) > 5 else None
+        return self._valid_calls(memo[5] if len(memo) > 5 else None)
+
+    def _valid_calls(self, calls: list | None) -> list | None:
+        """`calls`, if every GL object they use is still the one drawn with."""
         if calls is None:
             return None
         gpu = self._gpu
@@ -766,8 +818,13 @@ class Renderer:
 
         ctx, written = self._ctx, self._written
         for prog, vao, tex, values, names, (mode, count, first, points), _, _ in calls:
-            if written.get(prog) is not values:  # a program keeps its uniforms' values
-                write_uniforms(prog, values, names)
+            before = written.get(prog)
+            if before is not values:  # a program keeps its uniforms' values
+                if before is not None:  # only those that are other objects (a new view's)
+                    changed = {k: v for k, v in values.items() if before.get(k) is not v}
+                    write_uniforms(prog, changed, names)
+                else:
+                    write_uniforms(prog, values, names)
                 written[prog] = values
             if tex is not None:
                 tex[1].use(location=0)
@@ -1082,6 +1139,7 @@ class Renderer:
                 t.release()
             self._targets.clear()
             self._last, self._seen, self._memos, self._looks = None, {}, {}, None
+            self._moved = self._uprights = None
 
     def release(self) -> None:
         """Free the uploads, targets and caches, and the context too if this renderer made
@@ -1092,7 +1150,7 @@ class Renderer:
             self.release_uploads()
             self.geometry_cache.clear()
             self._memos, self._seen, self.plans, self._last = {}, {}, [], None
-            self._looks = None
+            self._looks = self._moved = self._uprights = None
             self._streaks.clear()
             self._lod.clear()
             self.uploaded.clear()

@@ -57,8 +57,11 @@ class Target:
     """An offscreen framebuffer (multisampled if asked) with its single-sample resolve."""
 
     def __init__(self, ctx: moderngl.Context, width: int, height: int, samples: int = 0) -> None:
+        from viewer.rendering.contexts import pack_invert
+
         self.ctx, self.size, self.samples = ctx, (width, height), samples
         self._readback = bytearray()
+        self._invert = pack_invert(ctx)  # None: rows flipped by a copy
         if samples > 1:
             color = ctx.renderbuffer((width, height), 4, samples=samples)
             depth = ctx.depth_renderbuffer((width, height), samples=samples)
@@ -82,7 +85,16 @@ class Target:
         fbo = self.resolve()
         w, h = self.size
         c = 4 if alpha else 3  # GL drops alpha as it reads: a 4-to-3 numpy copy was 2 ms
-        # Read into a buffer kept for this size: a fresh 1.4 MB `bytes` each frame, freed
+        if self._invert is not None:
+            # Mesa reads the rows top first into the caller's own array: no copy at all.
+            out = np.empty((h, w, c), np.uint8)
+            self._invert(True)  # for this read only (texture reads would turn too)
+            try:
+                fbo.read_into(out, components=c, alignment=1)
+            finally:
+                self._invert(False)
+            return out
+        # Else into a buffer kept for this size: a fresh 1.4 MB `bytes` each frame, freed
         # right after the flip, costs its page faults every time (1.24 ms against 0.47 ms
         # at 800x600).
         n = w * h * c

@@ -23,6 +23,7 @@ from viewer.scene.spec import (
     PROJECTIONS,
     SHADINGS,
     VIEW_NAMES,
+    Camera,
     Material,
     MeshSpec,
     Scene,
@@ -39,6 +40,8 @@ def _shown(v: Any) -> str:
 
 def vec3(name: str, v: Any) -> Vec3:
     """A keyword's vector: exactly 3 finite real numbers (a tuple, list or numpy array)."""
+    if type(v) is tuple and len(v) == 3 and all(type(x) is float and math.isfinite(x) for x in v):
+        return v  # already three finite floats (an orbit's eye, every frame)
     if isinstance(v, (str, bytes, dict, set)) or not hasattr(v, "__len__"):
         raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
     items = list(v)
@@ -104,14 +107,6 @@ def apply_overrides(
     if debug_nonfinite is not None:
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
-    if isinstance(up, str) and up == "auto":  # guessed from the shape (camera.world_up)
-        cam_kw["up_from"] = "shape"
-        up = None
-    for k, v in (("eye", eye), ("target", target), ("up", up)):
-        if v is not None:
-            cam_kw[k] = vec3(k, v)
-    if up is not None:
-        cam_kw["up_from"] = "given"
     if view is not None:
         if view not in VIEW_NAMES:
             raise SceneError(f"view: expected one of {', '.join(VIEW_NAMES)}, got {view!r}")
@@ -124,11 +119,11 @@ def apply_overrides(
         cam_kw["fov"] = float(fov)
     if projection is not None:
         cam_kw["projection"] = projection
-    if up is not None and not any(cam_kw["up"]):
-        raise SceneError("up: must not be the zero vector")
-    camera = dataclasses.replace(scene.camera, **cam_kw) if cam_kw else scene.camera
-    if camera.eye is not None and camera.target is not None and camera.eye == camera.target:
-        raise SceneError("camera: eye equals target; the view direction is undefined")
+    camera = scene.camera
+    if eye is not None or target is not None or up is not None:
+        camera = moved_camera(camera, eye, target, up)
+    if cam_kw:
+        camera = dataclasses.replace(camera, **cam_kw)
     rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
     meshes = scene.meshes
     if side_files is not None:  # one more folder every mesh's side files may come from
@@ -154,6 +149,27 @@ def apply_overrides(
     if mesh_kw:
         meshes = tuple(dataclasses.replace(m, **mesh_kw) for m in meshes)
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
+
+
+def moved_camera(
+    camera: Camera, eye: Vec3 | None, target: Vec3 | None, up: Vec3 | str | None = None
+) -> Camera:
+    """The camera with a new eye, target and/or up, checked as apply_overrides checks them
+    (an orbit's frame: render(scene, eye=..., target=...) without remaking the scene)."""
+    kw: dict[str, Any] = {}
+    if isinstance(up, str) and up == "auto":
+        kw["up_from"], up = "shape", None
+    for k, v in (("eye", eye), ("target", target), ("up", up)):
+        if v is not None:
+            kw[k] = vec3(k, v)
+    if up is not None:  # "auto": guessed from the shape (camera.world_up)
+        if not any(kw["up"]):
+            raise SceneError("up: must not be the zero vector")
+        kw["up_from"] = "given"
+    camera = dataclasses.replace(camera, **kw)
+    if camera.eye is not None and camera.target is not None and camera.eye == camera.target:
+        raise SceneError("camera: eye equals target; the view direction is undefined")
+    return camera
 
 
 def _spec_of(item: Any, name: str) -> MeshSpec:
