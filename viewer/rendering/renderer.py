@@ -913,6 +913,8 @@ class Renderer:
         beyond `cache_bytes`; never those of the frame just drawn."""
         keep = {id(g) for g in loaded.geometries}
         dead = [k for k, g in self._gpu.items() if g.geometry is None]
+        if not dead and keep.issuperset(self._gpu):
+            return  # every upload is this frame's: nothing may go (a steady frame's case)
         total = self.gpu_bytes
         if not dead and total <= self.cache_bytes:
             return
