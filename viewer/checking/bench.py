@@ -37,6 +37,10 @@ if TYPE_CHECKING:
     from viewer.scene.spec import Scene
 
 BENCH_DIR = Path(__file__).resolve().parent / "yardsticks"
+# Untimed rounds before a method's frames are timed, on both sides alike: the first compiles
+# and uploads, the next freeze our programs' values (freeze_after) and let the machine settle
+# after the part before (1.3M-cell loads and normals).
+FRAME_WARMUP = 5
 CELLS = (1280, 81920, 1310720)
 SIZES = ((800, 600), (1920, 1080))
 METHODS = ("flat", "gouraud", "phong")
@@ -351,13 +355,13 @@ def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict
             ("bare_orbit", bare_step),
         ]
         times: dict[str, list[float]] = {name: [] for name, _ in runs}
-        for i in range(repeats + 1):
+        for i in range(repeats + FRAME_WARMUP):
             k = 2 * (i % 3)
             for name, fn in runs[k:] + runs[:k]:  # rotate who goes first
                 r.ctx  # noqa: B018 (render() hands the context back: current again, untimed)
                 t0 = time.perf_counter()
                 fn()
-                if i:  # the first round compiles and uploads
+                if i >= FRAME_WARMUP:
                     times[name].append(time.perf_counter() - t0)
         rec = {f"{name}_ms": 1000 * _med(ts) for name, ts in times.items()}
         for kind in ("", "_read", "_orbit"):
