@@ -33,13 +33,20 @@ for background in ((0.2, 0.3, 0.4), None):  # RGB and RGBA reads
         r._last[2]._invert = None  # the fallback: rows flipped by a copy
         c = r.render(scene)
     assert np.array_equal(b, c) and c.shape == (41, 67, 4 if background is None else 3)
+if backend == "egl":  # a context passed in without our loader (a user's): the copy
+    import moderngl
+
+    raw = moderngl.create_context(standalone=True, backend="egl", require=330)
+    assert contexts.pack_invert(raw) is None
+    raw.release()
 print("ok")
 """
 
 
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
 def test_inverted_read_is_the_flipped_one(backend):
-    """In a process of its own: EGL and OSMesa share Mesa's dispatch (one per process)."""
+    """In a process of its own: EGL and OSMesa share Mesa's dispatch (one per process), and a
+    raw context made current here would be current under the session renderer's feet."""
     got = subprocess.run(
         [sys.executable, "-c", CHECK, backend, str(EXAMPLES / "bunny.ply")],
         capture_output=True,
@@ -47,14 +54,3 @@ def test_inverted_read_is_the_flipped_one(backend):
         timeout=120,
     )
     assert got.returncode == 0 and got.stdout.strip() == "ok", got.stderr[-2000:]
-
-
-def test_a_context_not_made_here_reads_by_the_copy():
-    """A context passed in without our loader (a user's): no pack-invert switch, the copy."""
-    import moderngl
-
-    from viewer.rendering import contexts
-
-    ctx = moderngl.create_context(standalone=True, backend="egl", require=330)
-    assert contexts.pack_invert(ctx) is None
-    ctx.release()

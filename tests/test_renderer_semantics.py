@@ -325,3 +325,28 @@ def test_moving_only_the_camera_of_a_scene_drawn_before_is_the_remade_scene(monk
             with pytest.raises(SceneError, match=fragment):
                 r.render(scene, **kw)
         assert np.array_equal(r.render(scene), fresh.render(scene))  # the scene is as it was
+
+
+def test_an_orbited_scene_let_go_of_is_not_held():
+    """After an orbit of scene A and a render of scene B, dropping A frees A's geometry (the
+    renderer keeps recent scenes of the geometries drawn now only)."""
+    import gc
+    import weakref
+
+    from datapaths import EXAMPLES
+
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.overrides import apply_overrides, as_scene
+
+    small = {"size": (32, 24), "samples": 0}
+    with Renderer() as r:
+        a = apply_overrides(as_scene(str(EXAMPLES / "bunny.ply")), **small)
+        r.render(a)
+        r.render(a, eye=(0.3, 0.2, 0.4))
+        geo = weakref.ref(r.last_frame[0].geometries[0])
+        r.geometry_cache.clear()
+        b = apply_overrides(as_scene(str(EXAMPLES / "xyz-cube.stl")), **small)
+        r.render(b)
+        del a
+        gc.collect()
+        assert geo() is None

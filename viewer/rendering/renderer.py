@@ -434,6 +434,9 @@ class Renderer:
         if self._seen and next(reversed(self._seen.values())) is seen:
             return  # the most recent already (a steady frame, an orbit's next)
         self._seen = _recent(self._seen, id(seen[0]), seen, lambda v: v[2])
+        up = self._uprights
+        if up is not None and self._seen.get(id(up[0]), (None,))[0] is not up[0]:
+            self._uprights = None  # a scene let go of is not held here either
 
     def _draw_and_read(
         self, drawn: Loaded, frame: Frame, target: Target, key: tuple, budget: Any
