@@ -20,6 +20,21 @@ Each timing is the best of `--repeats` runs (the machine may be shared). Command
 subprocesses, as a user runs them; their wall time includes the interpreter's start. The CPU
 time of a command and its pool's workers is shown too: it does not depend on what else runs.
 
+Measured 2026-12-23 from a clean clone (the one `.ci/run` had just passed in), the machine
+otherwise idle, `--only shot --repeats 5` and `--only compare --repeats 2`:
+
+- a Python loop over one kept Renderer: 16.6 ms/item;
+- `viewer shot DIR`, 1 worker: 19.3 ms/item = 1.17x the loop: met (<= 1.5x);
+- `--workers 2`: 9.0 s, 2.13x one worker: met (>= 1.7x);
+- `viewer shot` once per file: 2 workers give 33.2x its throughput: met (>= 10x);
+- `--dask` on a running LocalCluster of 2: 0.96x the pool (rounds 0.93, 0.79, 0.96, 1.01,
+  1.01): met (>= 0.9x); `--dask local`, its cluster's start included: 0.79x;
+- `viewer compare`, 1000 pairs, 2 workers: 7.7 s, every benign pair the same and every
+  regression different: met (< 30 s).
+
+Over every interleaved Dask round measured so far (19, in three sessions' runs) single rounds
+range over 0.65-1.11x; their median is 0.93x.
+
 Measured 2026-12-15 on the 2-core development machine, which other jobs shared the whole
 time (load average 3 to 10, so the parallel rows are understated and vary run to run):
 
