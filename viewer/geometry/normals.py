@@ -118,11 +118,7 @@ def _unit_columns(
                 v[:] = np.divide(v, area2, out=np.zeros_like(v), where=ok)
             area2[~ok] = 0.0
 
-    if m >= PARALLEL_CELLS:
-        half = m // 2
-        in_two([lambda: part(0, half), lambda: part(half, m)])
-    else:
-        part(0, m)
+    _halves(part, m)
     return out[0], out[1], out[2], out[3]
 
 
@@ -179,8 +175,9 @@ def position_groups(nodes: np.ndarray, copies: bool = False) -> tuple[np.ndarray
     # Exact copies share both grids' cells, so one stands for all: the components are found
     # over the first node at each position only (every occupied A cell holds one, so the
     # A-cell ids and the labels are the ones all nodes would give), 6x fewer to sort.
+    index = np.arange(n)
     head = _exact_heads(cols) if copies else None
-    if head is None or (head == np.arange(n)).all():
+    if head is None or np.array_equal(head, index):
         ka = _grid_key(cols, lo, scale, 0.25)
         kb = None
         if _all_distinct(ka):
@@ -189,7 +186,7 @@ def position_groups(nodes: np.ndarray, copies: bool = False) -> tuple[np.ndarray
                 return np.arange(n, dtype=np.int64), n  # no two nodes share a grid cell
         if head is None:
             head = _exact_heads(cols)
-    reps = np.flatnonzero(head == np.arange(n))
+    reps = np.flatnonzero(head == index)
     if len(reps) < n:
         sub = tuple(c[reps] for c in cols)
         ka = _grid_key(sub, lo, scale, 0.25)

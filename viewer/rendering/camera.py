@@ -379,14 +379,8 @@ def resolve_view(
     return best
 
 
-_PLACED: list = [None]  # the (centre, radius) last found placeable: an orbit asks each frame
-
-
 def _check_position(centre: np.ndarray, radius: float) -> None:
     """Refuse a scene whose node coordinates float64 cannot hold where it lies."""
-    key = (np.asarray(centre, np.float64).tobytes(), radius)
-    if _PLACED[0] == key:
-        return
     pos = float(np.abs(np.asarray(centre, np.float64)).max()) + radius
     step = math.ulp(pos) if math.isfinite(pos) else float(np.spacing(pos))  # 0.2 us, not 3
     if step > radius * 2.0**-MERGE_BITS:
@@ -396,7 +390,6 @@ def _check_position(centre: np.ndarray, radius: float) -> None:
             f"2^-{MERGE_BITS} of its radius): its nodes were rounded in the mesh file or the "
             "transform and its shape is lost; move it nearer the origin"
         )
-    _PLACED[0] = key
 
 
 def frame(

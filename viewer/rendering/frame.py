@@ -256,7 +256,8 @@ def resolve_frame(
     framed on the bounding box and its lights resolved. `camera`: instead of the scene's
     (the scene with it, without making that scene)."""
     r = scene.render
-    camera = cam.world_up(camera or scene.camera, [m.path for m in scene.meshes], loaded.bounds)
+    camera = scene.camera if camera is None else camera
+    camera = cam.world_up(camera, [m.path for m in scene.meshes], loaded.bounds)
     view = cam.frame(camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds)
     lights = scene.lights if scene.lights is not None else cam.default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
