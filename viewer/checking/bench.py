@@ -297,6 +297,18 @@ def _orbit(k: int) -> np.ndarray:
     return np.array([np.sin(a), 0.25, np.cos(a)])
 
 
+def _rotated(runs: list, i: int) -> list:
+    """Round i's order of `runs` (pairs: ours, then bare, of each kind): the pairs rotate, and
+    every other cycle of three rounds each pair's bare goes first. Without the swap the side
+    that always goes first paid 1-2% (two identical bare yardsticks in these places measured
+    1.01-1.02x; with it 1.00x; benchmarks/frame_order.py)."""
+    k = 2 * (i % 3)
+    order = runs[k:] + runs[:k]
+    if (i // 3) % 2:
+        order = [order[j ^ 1] for j in range(len(order))]
+    return order
+
+
 def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict:
     """Ours (the Renderer as used) and bare, interleaved per frame, drawing the same nodes and
     cells in the same order (ours, canonical): a steady frame (draw, finish), a screenshot's
@@ -356,8 +368,7 @@ def frames(r: Renderer, mesh: Path, size: tuple[int, int], repeats: int) -> dict
         ]
         times: dict[str, list[float]] = {name: [] for name, _ in runs}
         for i in range(repeats + FRAME_WARMUP):
-            k = 2 * (i % 3)
-            for name, fn in runs[k:] + runs[:k]:  # rotate who goes first
+            for name, fn in _rotated(runs, i):
                 r.ctx  # noqa: B018 (render() hands the context back: current again, untimed)
                 t0 = time.perf_counter()
                 fn()

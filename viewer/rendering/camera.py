@@ -137,8 +137,9 @@ def norm3(v: np.ndarray) -> float:
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    """np.array_equal of two 3-vectors (1 against 4 us)."""
-    return bool((a == b).all())
+    """np.array_equal of two 3-vectors, as Python floats compare them (the same IEEE
+    equality: -0.0 equals 0.0, NaN nothing): 0.6 against 2.5 us, several a frame."""
+    return a.tolist() == b.tolist()
 
 
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
@@ -381,7 +382,7 @@ def resolve_view(
 
 def _check_position(centre: np.ndarray, radius: float) -> None:
     """Refuse a scene whose node coordinates float64 cannot hold where it lies."""
-    pos = float(np.abs(np.asarray(centre, np.float64)).max()) + radius
+    pos = max(abs(x) for x in np.asarray(centre, np.float64).tolist()) + radius
     step = math.ulp(pos) if math.isfinite(pos) else float(np.spacing(pos))  # 0.2 us, not 3
     if step > radius * 2.0**-MERGE_BITS:
         raise SceneError(

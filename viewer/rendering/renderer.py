@@ -71,6 +71,27 @@ class DrawItem:
 
 # The keywords of a render() that only moves the camera of a Scene drawn before.
 CAMERA_MOVES = ("eye", "target", "up")
+_MOVES = frozenset(CAMERA_MOVES)
+
+
+@dataclass(frozen=True)
+class _Replay:
+    """The settled draw of the last render() (`Renderer._replayable`): a Scene drawn again
+    as it was (`last`: its (loaded, frame, target); None if it was drawn with a moved
+    camera) or with its camera moved (`base`: the items' view-free uniform values; None
+    where a moved camera changes them)."""
+
+    scene: Scene
+    seen: tuple  # its _seen entry: (scene, stamps, loaded, fitted frame)
+    target: Target
+    key: tuple  # the target's (width, height, samples)
+    calls: list
+    items: list
+    base: list | None
+    plans: list
+    alpha: bool
+    last: tuple | None
+
 
 _bound = threading.local()  # .ctx: the moderngl context this module last made current here
 
@@ -197,6 +218,8 @@ class Renderer:
         # (items, their calls, settled) of the last whole draw that set its calls up
         self._moved: tuple | None = None
         self._uprights: tuple | None = None  # (scene, loaded, its camera with up concrete)
+        self._drawn: tuple | None = None  # (loaded, frame, items, calls) of a settled draw
+        self._fast: _Replay | None = None  # the last render()'s, to draw it again (_replay)
         self._n_items = 0  # draw items of the frame being drawn (items())
         self.plans: list[MeshPlan] = []
         self.uploaded: dict[str, int] = {}
@@ -247,9 +270,8 @@ class Renderer:
         with self._using(hand_back=True):
             pass
 
-    @contextmanager
-    def _using(self, hand_back: bool = False) -> Iterator[None]:
-        """One thread at a time; the context current in it for the duration."""
+    def _enter(self) -> None:
+        """Take the renderer for this thread (nested uses by it count), its context current."""
         me = threading.get_ident()
         if self._user != me:
             if not self._guard.acquire(blocking=False):
@@ -258,16 +280,29 @@ class Renderer:
         self._depth += 1
         try:
             self._bind()
+        except BaseException:
+            self._leave()
+            raise
+
+    def _leave(self, hand_back: bool = False) -> None:
+        """Undo one `_enter`; the last one lets the renderer go (and the context, if asked)."""
+        self._depth -= 1
+        if self._depth == 0:
+            try:
+                if hand_back:
+                    self._hand_back()
+            finally:
+                self._user = None
+                self._guard.release()
+
+    @contextmanager
+    def _using(self, hand_back: bool = False) -> Iterator[None]:
+        """One thread at a time; the context current in it for the duration."""
+        self._enter()
+        try:
             yield
         finally:
-            self._depth -= 1
-            if self._depth == 0:
-                try:
-                    if hand_back:
-                        self._hand_back()
-                finally:
-                    self._user = None
-                    self._guard.release()
+            self._leave(hand_back)
 
     # ------------------------------------------------------------------ scene level
 
@@ -348,23 +383,25 @@ class Renderer:
         the CLI's flags do (`size=(w, h)`, `samples`, `eye`, `view`, ...), and set every mesh's
         material (`color`, `kd`, ...), the lights and the ambient intensity
         (scene.overrides.keyword_overrides). `last_scene` is the scene just drawn."""
-        moving = frame is None and shading is None and overrides.keys() <= set(CAMERA_MOVES)
-        plain = (moving or not overrides) and shading is None and isinstance(scene, Scene)
-        seen = self._seen.get(id(scene)) if plain else None
-        if seen is not None and seen[0] is scene and not self._changed(seen):
-            s = scene  # the very Scene drawn before (an orbit's, a loop's next frame)
-            if overrides:
-                # Only the camera moves (an orbit, a turntable): framed from the new eye as
-                # keyword_overrides' scene would be, without making that scene.
-                with naming(scene):
-                    moved = moved_camera(self._upright(seen), *map(overrides.get, CAMERA_MOVES))
-                    frame = resolve_frame(scene, seen[2], camera=moved)
-                overrides = {}
+        fast = self._fast
+        if fast is not None and fast.scene is scene and frame is None and shading is None:
+            img = self._replay(fast, overrides)
+            if img is not None:
+                return img
+        self._fast = None
+        # A Scene as it is, or with only its camera moved (an orbit, a turntable): the Scene
+        # itself is checked and loaded (once: later frames find it in _seen), and the new
+        # eye framed as keyword_overrides' scene would be, without making that scene.
+        plain = isinstance(scene, Scene) and shading is None
+        plain = plain and (not overrides or (frame is None and overrides.keys() <= _MOVES))
+        seen, moves = None, overrides if plain else {}
+        if plain:
+            s = scene
+            seen = self._seen.get(id(scene))
+            if seen is not None and (seen[0] is not scene or self._changed(seen)):
+                seen = None  # another Scene at a freed one's id, or its files changed
         else:
-            plain = plain and not overrides
-            seen = None
-            kw = {**overrides, "shading": shading}
-            s = scene if plain else keyword_overrides(as_scene(scene), kw)
+            s = keyword_overrides(as_scene(scene), {**overrides, "shading": shading})
         with self._using(hand_back=True):
             if self._released:
                 raise ViewerError("Renderer: used after release(); make a new one")
@@ -373,7 +410,10 @@ class Renderer:
             if seen is None:
                 seen = self._prepare(s, samples_flag="samples" in overrides)
             loaded, fitted = seen[2:]
-            if frame is None:
+            fits = frame is None and not moves  # drawn with its own fitted frame
+            if moves:
+                frame = self._moved_frame(seen, moves)
+            elif frame is None:
                 if fitted is None:  # fitted once per scene, when first drawn without a frame
                     with naming(s):
                         fitted = resolve_frame(s, loaded)
@@ -386,7 +426,86 @@ class Renderer:
             # the GPU buffers of geometries that are gone.
             self._last = (loaded, frame, target)
             drawn, key, budget = self._budgeted(loaded)
-            return self._draw_and_read(drawn, frame, target, key, budget)
+            img = self._draw_and_read(drawn, frame, target, key, budget)
+            if plain and budget is None and (fits or moves):
+                self._fast = self._replayable(seen, target, fits)
+            return img
+
+    def _moved_frame(self, seen: tuple, moves: dict) -> Frame:
+        """The frame of a scene drawn before with only its camera moved (CAMERA_MOVES)."""
+        try:  # (naming's `with`, without its generator: an orbit's every frame)
+            moved = moved_camera(self._upright(seen), *map(moves.get, CAMERA_MOVES))
+            return resolve_frame(seen[0], seen[2], camera=moved)
+        except SceneError:
+            with naming(seen[0]):
+                raise
+
+    def _replayable(self, seen: tuple, target: Target, fits: bool) -> _Replay | None:
+        """What `_replay` needs to draw this scene again, if the draw just made settled (its
+        programs are the ones later draws choose: `_draw`) and nothing but its cells is
+        drawn; for a camera moved, only where the lights stay fixed in the world (the
+        default light follows the eye: its values change with the view)."""
+        loaded, frame, _ = self._last
+        drew = self._drawn
+        r = seen[0].render
+        if drew is None or drew[0] is not loaded or drew[1] is not frame or self.sync_draw:
+            return None
+        if not self._owns_ctx or r.wireframe or r.node_normals:
+            return None
+        looks = self._looks
+        fixed = seen[0].lights is not None and looks is not None and looks[2] is drew[2]
+        return _Replay(
+            scene=seen[0],
+            seen=seen,
+            target=target,
+            key=(r.width, r.height, r.samples if r.samples > 1 else 0),
+            calls=drew[3],
+            items=drew[2],
+            base=looks[3] if fixed else None,
+            plans=self.plans,
+            alpha=r.background is None,
+            last=self._last if fits else None,
+        )
+
+    def _replay(self, f: _Replay, moves: dict) -> np.ndarray | None:
+        """render() of the Scene the last render() drew, as it was or with only its camera
+        moved: the settled draw calls again, without the set-up that found them (steady
+        frames and orbits at small sizes spent a tenth of their time in it). None where the
+        record no longer holds (files changed, a target or buffer remade, a budget set):
+        render() then takes its full path, which makes a new record."""
+        if moves:
+            if f.base is None or not moves.keys() <= _MOVES:
+                return None
+        elif f.last is None:
+            return None
+        if self.frame_budget_ms > 0 or self.sync_draw or self._changed(f.seen):
+            return None
+        loaded = f.seen[2]
+        self._enter()
+        try:
+            calls = self._valid_calls(f.calls)
+            if calls is None or self._targets.get(f.key) is not f.target:
+                return None
+            if moves:
+                frame = self._moved_frame(f.seen, moves)
+                per_item = self._view_values(loaded, frame, f.items, f.base)[1]
+                calls = [(*c[:3], v, *c[4:]) for c, v in zip(calls, per_item, strict=True)]
+                self._last = (loaded, frame, f.target)
+            else:
+                self._last = f.last
+            self.plans, self.level = f.plans, "full"
+            t0 = time.perf_counter()
+            self._begin(f.target.fbo, loaded.scene.render)
+            self._run_calls(calls)
+            self._trim_gpu(loaded)
+            t1 = time.perf_counter()
+            img = f.target.read(alpha=f.alpha)
+            timings = self.timings
+            timings["draw"] = timings.get("draw", 0.0) + t1 - t0
+            timings["read-back"] = timings.get("read-back", 0.0) + time.perf_counter() - t1
+            return img
+        finally:
+            self._leave(hand_back=True)
 
     def _upright(self, seen: tuple) -> Camera:
         """The camera of a scene drawn before with its up made concrete (world_up), kept
@@ -578,9 +697,12 @@ class Renderer:
         in pieces with input handled between them (the window's full frame). The first
         piece clears, the last draws the overlays; the pieces drawn in turn give the
         pixels of one whole draw: the same cells in the same order, the same programs."""
-        with self._using():
+        self._enter()  # (not _using's generator: the window's every frame)
+        try:
             self._draw(loaded, frame, fbo, cells)
             self._trim_gpu(loaded)  # under the guard: another thread may be next
+        finally:
+            self._leave()
 
     def draw_units(self, loaded: Loaded, frame: Frame) -> int:
         """How many units `draw(loaded, frame, ...)` draws: cells, points and segments, then
@@ -615,32 +737,13 @@ class Renderer:
         cells: tuple[int, int] | None = None,
         finish: bool = True,
     ) -> None:
-        import moderngl
 
         ctx = self._ctx
         t_start = time.perf_counter()
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
         before = sum(self.timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
-        fbo.use()
-        w, h = fbo.size
-        ctx.viewport = (0, 0, w, h)
-        bg = r.background
-        first = cells is None or cells[0] <= 0
-        if not first:
-            pass  # a later piece of a frame: draw over the earlier ones
-        elif bg is None:
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        else:
-            fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.front_face = "ccw"
-        if r.cull_back:
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "back"
-        else:
-            ctx.disable(moderngl.CULL_FACE)
+        self._begin(fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece draws over
         memo = self._memos.pop((id(loaded), id(frame)), None)
         if memo is not None and memo[0] is loaded and memo[1] is frame:
             # The same frame again (both are frozen dataclasses): skip the Python set-up.
@@ -658,6 +761,7 @@ class Renderer:
                 if calls is not None:
                     calls = [(*c[:3], v, *c[4:]) for c, v in zip(calls, per_item, strict=True)]
         self.plans = [item.plan for item in items]
+        settled = calls is not None  # replayed: chosen by the draws before
         if calls is None:  # the set-up of each item's draw: program, vertex array, range
             calls = self._calls(loaded, items, per_item, cells)
             if cells is None:
@@ -672,6 +776,8 @@ class Renderer:
                 moved = self._moved
                 same = moved is not None and moved[0] is items
                 self._moved = (items, calls, same and tuple(c[6] for c in moved[1]) == keys)
+                settled = settled or self._moved[2]
+        self._drawn = (loaded, frame, items, calls) if settled and cells is None else None
         self._run_calls(calls)
         if r.wireframe or r.node_normals:
             at = sum(_units(loaded.geometries[i.mesh], i.part) for i in items)  # before them
@@ -684,12 +790,37 @@ class Renderer:
         spent = sum(self.timings.get(k, 0.0) for k in setup) - before
         self.timings["draw"] = self.timings.get("draw", 0.0) + time.perf_counter() - t_start - spent
 
-    def _frame_setup(self, loaded: Loaded, frame: Frame) -> tuple:
-        """(loaded, frame, mvp bytes, items, per-item uniform values): what a frame's draws
-        share, computed once per frame."""
+    def _begin(self, fbo: moderngl.Framebuffer, r: Any, clear: bool = True) -> None:
+        """Bind `fbo`, clear it (to the background `r.background`, None: transparent) and
+        set the depth test and culling every draw of the scene's render settings `r` uses."""
+        import moderngl
+
+        ctx = self._ctx
+        fbo.use()
+        w, h = fbo.size
+        ctx.viewport = (0, 0, w, h)
+        bg = r.background
+        if not clear:
+            pass
+        elif bg is None:
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        ctx.front_face = "ccw"
+        if r.cull_back:
+            ctx.enable(moderngl.CULL_FACE)
+            ctx.cull_face = "back"
+        else:
+            ctx.disable(moderngl.CULL_FACE)
+
+    def _view_values(
+        self, loaded: Loaded, frame: Frame, items: list, base: list
+    ) -> tuple[bytes, list[dict]]:
+        """(mvp bytes, each item's uniform values): the view-free `base` with the view's."""
         view = frame.view
         mvp_b = mat_bytes(view.projection_matrix() @ view.view_matrix(loaded.origin))
-        items, base = self._look(loaded, frame)
         eye = tuple(view.eye_relative(loaded.origin))
         to_viewer = tuple(-view.forward)
         per_item = []
@@ -698,6 +829,13 @@ class Renderer:
             if item.plan.key.method == "marks":
                 values.update(self._mark_values(item, frame, loaded))
             per_item.append(values)
+        return mvp_b, per_item
+
+    def _frame_setup(self, loaded: Loaded, frame: Frame) -> tuple:
+        """(loaded, frame, mvp bytes, items, per-item uniform values): what a frame's draws
+        share, computed once per frame."""
+        items, base = self._look(loaded, frame)
+        mvp_b, per_item = self._view_values(loaded, frame, items, base)
         memo = (loaded, frame, mvp_b, items, per_item)
         self._memos = _recent(self._memos, (id(loaded), id(frame)), memo, lambda m: m[0])
         return memo
@@ -1127,6 +1265,7 @@ class Renderer:
     def forget_unused(self, loaded: Loaded) -> None:
         """After a reload: free the buffers and cached geometry `loaded` no longer uses."""
         keep = {id(g): g for g in loaded.geometries}
+        self._fast = None
         with self._using():
             for k in [k for k, g in self._gpu.items() if keep.get(k) is not g.geometry]:
                 self._gpu.pop(k).release()
@@ -1144,7 +1283,7 @@ class Renderer:
                 t.release()
             self._targets.clear()
             self._last, self._seen, self._memos, self._looks = None, {}, {}, None
-            self._moved = self._uprights = None
+            self._moved = self._uprights = self._drawn = self._fast = None
 
     def release(self) -> None:
         """Free the uploads, targets and caches, and the context too if this renderer made
@@ -1155,7 +1294,7 @@ class Renderer:
             self.release_uploads()
             self.geometry_cache.clear()
             self._memos, self._seen, self.plans, self._last = {}, {}, [], None
-            self._looks = self._moved = self._uprights = None
+            self._looks = self._moved = self._uprights = self._drawn = self._fast = None
             self._streaks.clear()
             self._lod.clear()
             self.uploaded.clear()

@@ -40,8 +40,11 @@ def _shown(v: Any) -> str:
 
 def vec3(name: str, v: Any) -> Vec3:
     """A keyword's vector: exactly 3 finite real numbers (a tuple, list or numpy array)."""
-    if type(v) is tuple and len(v) == 3 and all(type(x) is float and math.isfinite(x) for x in v):
-        return v  # already three finite floats (an orbit's eye, every frame)
+    if type(v) is tuple and len(v) == 3:  # an orbit's eye, every frame: only floats?
+        a, b, c = v  # (numpy's float64 is a float: tuple(array) gives them)
+        if isinstance(a, float) and isinstance(b, float) and isinstance(c, float):
+            if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+                return (float(a), float(b), float(c))
     if isinstance(v, (str, bytes, dict, set)) or not hasattr(v, "__len__"):
         raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
     items = list(v)
