@@ -166,6 +166,10 @@ class Renderer:
     budget); `level` says what the last `render` drew ("full", "proxy 20k"). A still picture
     that must be exact leaves it off.
 
+    The same Scene object again (a loop's next frame, or with only `eye`, `target`, `up`
+    moved where its lights are fixed in the world: an orbit) replays the last render()'s
+    settled draw calls, without the set-up that found them (`_replay`).
+
     Threads: a Renderer may pass from thread to thread in turn (`render` makes the context
     current in the calling thread and hands it back when it returns); used from two threads
     at once it raises `ViewerError` ("Renderer is in use by another thread").

@@ -4,7 +4,10 @@ asked, with its single-sample resolve). Each releases every GL object it made.""
 
 from __future__ import annotations
 
+import os
+import threading
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -14,6 +17,73 @@ if TYPE_CHECKING:
     import moderngl
 
     from viewer.geometry.mesh import Geometry
+
+
+# Below this many pixels an RGB read copies its channels in one thread (the hand-over to the
+# helper costs more than half the copy: 0.061 against 0.066 ms at 256x256).
+SPLIT_PIXELS = 256 * 256
+
+
+def _channels(out: np.ndarray, rgba: np.ndarray, lo: int, hi: int) -> None:
+    """Rows lo..hi of `rgba`'s red, green and blue into `out` (numpy copies without the GIL)."""
+    for c in range(3):
+        out[lo:hi, :, c] = rgba[lo:hi, :, c]
+
+
+class Helper:
+    """One worker thread of this process, for the second of two independent halves of a
+    job. Plain locks, not concurrent.futures (whose import costs a cold shot 10 ms); a
+    thread that finds it busy (another renderer's read) runs both halves itself."""
+
+    def __init__(self) -> None:
+        self._free = threading.Lock()  # held while a caller uses the worker
+        self._go, self._done = threading.Lock(), threading.Lock()
+        self._go.acquire()
+        self._done.acquire()
+        self._job: Callable[[], None] | None = None
+        self._error: BaseException | None = None
+        threading.Thread(target=self._serve, name="viewer-helper", daemon=True).start()
+
+    def _serve(self) -> None:
+        while True:
+            self._go.acquire()
+            try:
+                self._job()
+            except BaseException as e:  # noqa: BLE001 (re-raised in the caller's thread)
+                self._error = e
+            self._done.release()
+
+    def run_pair(self, first: Callable[[], None], second: Callable[[], None]) -> None:
+        """first() in the worker and second() here, both done when this returns."""
+        if not self._free.acquire(blocking=False):
+            first()
+            second()
+            return
+        try:
+            self._job, self._error = first, None
+            self._go.release()
+            try:
+                second()
+            finally:
+                self._done.acquire()
+            if self._error is not None:
+                raise self._error
+        finally:
+            self._job = None
+            self._free.release()
+
+
+_helper: tuple[int, Helper] | None = None
+
+
+def helper() -> Helper:
+    """This process's Helper, made at first use (a forked child makes its own: the parent's
+    thread is not in it)."""
+    global _helper
+    pid = os.getpid()
+    if _helper is None or _helper[0] != pid:
+        _helper = (pid, Helper())
+    return _helper[1]
 
 
 @dataclass
@@ -60,7 +130,7 @@ class Target:
         from viewer.rendering.contexts import pack_invert
 
         self.ctx, self.size, self.samples = ctx, (width, height), samples
-        self._readback = bytearray()
+        self._readback = np.empty((0, 0, 4), np.uint8)  # RGB reads' RGBA, kept for the size
         self._invert = pack_invert(ctx)  # None: rows flipped by a copy
         if samples > 1:
             color = ctx.renderbuffer((width, height), 4, samples=samples)
@@ -81,28 +151,45 @@ class Target:
         return self.resolved
 
     def read(self, alpha: bool) -> np.ndarray:
-        """RGBA8 pixels, row 0 at the top of the view."""
+        """RGBA8 pixels (RGB8 unless `alpha`), row 0 at the top of the view: a new
+        C-contiguous array the caller owns.
+
+        RGB is read as RGBA into a buffer kept for this target, then copied channel by
+        channel into the caller's array, the two halves of the rows in two threads:
+        llvmpipe packs GL_RGB from its RGBA buffer a pixel at a time (0.75-0.83 ms at 800x600,
+        3.4-3.6 ms at 1920x1080), while GL_RGBA is a plain copy (0.08 and 0.77 ms) and the
+        channels' strided copies take 0.38 and 1.04 ms in two threads (numpy's one 3-of-4
+        copy, `rgba[..., :3].copy()`, takes 3.3 ms). Every byte is the same (tested)."""
         fbo = self.resolve()
         w, h = self.size
-        c = 4 if alpha else 3  # GL drops alpha as it reads: a 4-to-3 numpy copy was 2 ms
-        if self._invert is not None:
-            # Mesa reads the rows top first into the caller's own array: no copy at all.
-            out = np.empty((h, w, c), np.uint8)
-            self._invert(True)  # for this read only (texture reads would turn too)
-            try:
-                fbo.read_into(out, components=c, alignment=1)
-            finally:
-                self._invert(False)
-            return out
-        # Else into a buffer kept for this size: a fresh 1.4 MB `bytes` each frame, freed
-        # right after the flip, costs its page faults every time (1.24 ms against 0.47 ms
-        # at 800x600).
-        n = w * h * c
-        if len(self._readback) != n:
-            self._readback = bytearray(n)
-        fbo.read_into(self._readback, components=c, alignment=1)
-        # rows flipped into a new array: the caller owns it, the buffer is ours
-        return np.frombuffer(self._readback, np.uint8).reshape(h, w, c)[::-1].copy()
+        if alpha:
+            out = np.empty((h, w, 4), np.uint8)
+            if self._read_rgba(fbo, out):
+                return out
+            return out[::-1].copy()  # rows bottom first: flipped by a (row-wise) copy
+        buf = self._readback
+        if buf.shape != (h, w, 4):
+            buf = self._readback = np.empty((h, w, 4), np.uint8)
+        src = buf if self._read_rgba(fbo, buf) else buf[::-1]
+        out = np.empty((h, w, 3), np.uint8)
+        if w * h < SPLIT_PIXELS:
+            _channels(out, src, 0, h)
+        else:
+            m = h // 2
+            helper().run_pair(lambda: _channels(out, src, 0, m), lambda: _channels(out, src, m, h))
+        return out
+
+    def _read_rgba(self, fbo: moderngl.Framebuffer, out: np.ndarray) -> bool:
+        """RGBA into `out`; True if its rows came top first (GL_MESA_pack_invert)."""
+        if self._invert is None:
+            fbo.read_into(out, components=4, alignment=1)
+            return False
+        self._invert(True)  # for this read only (texture reads would turn too)
+        try:
+            fbo.read_into(out, components=4, alignment=1)
+        finally:
+            self._invert(False)
+        return True
 
     def release(self) -> None:
         """Every GL object this target made: framebuffers first, then their attachments."""
