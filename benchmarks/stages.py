@@ -2,7 +2,7 @@
 two checkouts, interleaved (a benchmark, not a timed test).
 
 usage: python benchmarks/stages.py BEFORE_DIR [--cells 1310720] [--size 800x600]
-                                   [--rounds 5] [--samples 0] [--format ply]
+                                   [--rounds 5] [--samples 0] [--format ply] [--defaults]
 
 BEFORE_DIR is another checkout of this repository (`git worktree add /tmp/before cbcf96d`);
 both run with this interpreter, each from its own tree (PYTHONPATH), on the bench's icosphere
@@ -48,11 +48,14 @@ def node_flags(tree: Path) -> list[str]:
 
 
 def shot(
-    tree: Path, mesh: Path, out: Path, size: str, samples: str, extra: list[str]
+    tree: Path, mesh: Path, out: Path, size: str, samples: str | None, extra: list[str]
 ) -> tuple[dict, float]:
+    """samples None: every default (`viewer shot MESH`: MSAA, "auto" normals, Phong)."""
     env = _env(tree)
     cmd = [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--explain"]
-    cmd += ["--size", size, "--samples", samples, "--shading", "phong", *extra]
+    cmd += ["--size", size]
+    if samples is not None:
+        cmd += ["--samples", samples, "--shading", "phong", *extra]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tree)
     wall = time.perf_counter() - t0
@@ -71,7 +74,11 @@ def main() -> int:
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--samples", default="0")
     p.add_argument("--format", default="ply", help="ply, meshlab, stl or obj (viewer bench's)")
+    p.add_argument(
+        "--defaults", action="store_true", help="every default instead (viewer shot MESH)"
+    )
     a = p.parse_args()
+    samples = None if a.defaults else a.samples
     sys.path.insert(0, str(HERE))
     from viewer.checking.bench import icosphere_file
 
@@ -84,11 +91,12 @@ def main() -> int:
             order = list(trees) if i % 2 else list(trees)[::-1]
             for name in order:
                 out = Path(tmp) / f"{name}.png"
-                r = shot(trees[name], mesh, out, a.size, a.samples, extra[name])
+                r = shot(trees[name], mesh, out, a.size, samples, extra[name])
                 if i:
                     got[name].append(r)
     stages = list(dict.fromkeys(k for runs in got.values() for s, _ in runs for k in s))
-    print(f"{a.cells:,} cells, {a.format}, {a.size}, samples {a.samples}: medians of {a.rounds}")
+    what = "every default" if a.defaults else f"samples {a.samples}, node normals, Phong"
+    print(f"{a.cells:,} cells, {a.format}, {a.size}, {what}: medians of {a.rounds}")
     print("| stage | before | after |\n| --- | --- | --- |")
     for k in stages:
         cells = [f"{statistics.median(s.get(k, 0.0) for s, _ in got[n]):.0f}" for n in trees]

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from viewer.geometry.normals import CANCELLED, _corner_columns, _unit_columns, node_normals
+from viewer.geometry.normals import CANCELLED, _halves, node_normals_and_cells
 
 # Below this angle (degrees) two adjacent cells lie in one plane: float32 CAD nodes put a
 # planar face's cells up to ~0.05 degree apart, while a scan's neighbours are rarely this
@@ -70,23 +70,31 @@ def split_creases(
     cells re-indexed to the output nodes, and the unit normal of each output node (float64).
     Without a crease sharper than `angle_deg`: (arange(N), cells, node_normals(...)) exactly."""
     n, m = len(nodes), len(cells)
-    nn = node_normals(nodes, cells, groups)
-    plain = (np.arange(n, dtype=np.int64), cells, nn)
     if m == 0 or n == 0:
-        return plain
+        return np.arange(n, dtype=np.int64), cells, node_normals_and_cells(nodes, cells, groups)[0]
+    nn, cols, (ux, uy, uz, area2) = node_normals_and_cells(nodes, cells, groups)
+    plain = (np.arange(n, dtype=np.int64), cells, nn)
     angle = float(angle_deg)
     lowest = min(angle, FACET_ANGLE)  # no edge below this angle can be sharp
-    cols = _corner_columns(cells)
-    ux, uy, uz, area2 = _unit_columns(nodes, *cols)
     ok_cell = area2 > 0
     # Sufficient test: if every corner's cell normal is within lowest/2 of its node normal,
     # two cells at a node are at most `lowest` apart and no edge is sharp.
     cos_half = math.cos(math.radians(lowest) / 2.0)
     nx, ny, nz = (np.ascontiguousarray(nn[:, j]) for j in range(3))
     odd = np.empty((m, 3), bool)
-    for j, c in enumerate(cols):  # column gathers, as normals.py does: row gathers are slow
-        odd[:, j] = (nx.take(c) * ux + ny.take(c) * uy + nz.take(c) * uz) < cos_half
-    odd &= ok_cell[:, None]
+
+    def odd_part(lo: int, hi: int) -> None:  # column gathers, as normals.py's: rows are slow
+        x, y, z = ux[lo:hi], uy[lo:hi], uz[lo:hi]
+        for j, c in enumerate(cols):
+            cj = c[lo:hi]
+            d = nx.take(cj)
+            d *= x
+            d += ny.take(cj) * y
+            d += nz.take(cj) * z
+            np.less(d, cos_half, out=odd[lo:hi, j])
+        odd[lo:hi] &= ok_cell[lo:hi, None]
+
+    _halves(odd_part, m)
     if not odd.any():
         return plain
     odd = odd.reshape(-1)

@@ -16,7 +16,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from viewer.errors import MeshError, warn
-from viewer.geometry.normals import MERGE_BITS, cell_normals, node_normals, position_groups
+from viewer.geometry.normals import (
+    MERGE_BITS,
+    PARALLEL_CELLS,
+    cell_normals,
+    in_two,
+    node_normals,
+    position_groups,
+)
 from viewer.geometry.polygons import MAX_CORNERS, refan
 from viewer.geometry.readers import RawMesh, read_mesh
 from viewer.scene.spec import DEFAULT_CREASE_ANGLE
@@ -145,6 +152,25 @@ def _distinct(c: np.ndarray) -> np.ndarray:
     return (c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])
 
 
+def _argsort_unique(key: np.ndarray) -> np.ndarray:
+    """np.argsort(key) (unstable), the keys split at a sampled median and each half sorted
+    in its own thread above PARALLEL_CELLS (numpy sorts without the GIL: 31 against 44 ms at
+    1.3M). Where the keys are distinct the order is the only sorted one either way; ties
+    (duplicate cells) are sorted again, stably, by the caller."""
+    if len(key) < PARALLEL_CELLS:
+        return np.argsort(key)
+    pivot = np.median(key[:: max(1, len(key) // 1024)])
+    low = key < pivot
+    halves = [np.flatnonzero(low), np.flatnonzero(~low)]
+
+    def sort(i: int) -> None:
+        idx = halves[i]
+        halves[i] = idx[np.argsort(key[idx])]
+
+    in_two([lambda: sort(0), lambda: sort(1)])
+    return np.concatenate(halves)
+
+
 def _canonical_unique(g: np.ndarray) -> np.ndarray:
     """Indices of the cells to draw, in a canonical order: one cell per set of (position-group)
     nodes, whatever its winding, sorted by that set.
@@ -167,7 +193,7 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
         key = (lo << 42) | (mid << 21) | hi
         if (key[1:] > key[:-1]).all():
             return np.arange(len(key))  # the file's order is the canonical one, no duplicates
-        order = np.argsort(key)  # unstable: 4x cheaper than stable, and ties are rare
+        order = _argsort_unique(key)  # unstable: 4x cheaper than stable, and ties are rare
         ks = key[order]
         same = ks[1:] == ks[:-1]
         if not same.any():

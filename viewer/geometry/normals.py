@@ -317,6 +317,15 @@ def node_normals(
     duplicates) the largest adjacent cell's normal is used; a node with no usable cell gets
     +z (it is only reached by degenerate cells, which cover no pixels).
     """
+    return node_normals_and_cells(nodes, cells, groups)[0]
+
+
+def node_normals_and_cells(
+    nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None
+) -> tuple[np.ndarray, tuple, tuple]:
+    """(node_normals(...), the corner index columns, (ux, uy, uz, doubled area) of the unit
+    cell normals it averaged): for callers that need the cell normals too (creases.py),
+    which then need not compute them again (47 ms at 1.3M cells)."""
     if groups is None:
         groups, n_groups = position_groups(nodes)
     else:
@@ -365,7 +374,7 @@ def node_normals(
             g = corner_group[sel]
             last = np.r_[g[1:] != g[:-1], True]
             out[g[last]] = unit[sel[last] // 3]
-    return out if identity else out[groups]
+    return (out if identity else out[groups]), cols, (ux, uy, uz, area2)
 
 
 # --------------------------------------------------------------------------- loading
