@@ -5,16 +5,21 @@ float64 copies), one bincount pass per normal component over the corner columns 
 weighted: the unnormalised cross products, the cheapest mean), EGL context, one Phong draw
 (the lecture's model per pixel, two-sided, one directional light over the eye's shoulder),
 Pillow PNG at zlib level 1. No framework, no checks: what `viewer shot` is measured against.
+`import trimesh` also imports networkx and scipy where they are installed (its graph and
+sparse helpers, which a load with process=False never uses: 0.2 s more each); they are hidden
+here, so that the floor is the same program whatever else the environment holds.
 usage: python bare_cold.py MESH OUT.png WIDTH HEIGHT
 """
 
 import math
 import sys
 
-import moderngl
-import numpy as np
-import trimesh
-from PIL import Image
+sys.modules.update(dict.fromkeys(("networkx", "scipy"), None))  # import them: ImportError
+
+import moderngl  # noqa: E402
+import numpy as np  # noqa: E402
+import trimesh  # noqa: E402
+from PIL import Image  # noqa: E402
 
 path, out, w, h = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 mesh = trimesh.load(path, force="mesh", process=False)
