@@ -268,7 +268,10 @@ def _dask_run(
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            # CRITICAL: a worker whose heartbeat races the cluster's close logs an ERROR with
+            # a traceback (distributed's CommClosedError); task failures come back through
+            # their futures, not these logs.
+            silence_logs=logging.CRITICAL,
         )
         client = Client(cluster)
     else:
