@@ -70,10 +70,10 @@ def split_creases(
     cells re-indexed to the output nodes, and the unit normal of each output node (float64).
     Without a crease sharper than `angle_deg`: (arange(N), cells, node_normals(...)) exactly."""
     n, m = len(nodes), len(cells)
-    if m == 0 or n == 0:
-        return np.arange(n, dtype=np.int64), cells, node_normals_and_cells(nodes, cells, groups)[0]
     nn, cols, (ux, uy, uz, area2) = node_normals_and_cells(nodes, cells, groups)
     plain = (np.arange(n, dtype=np.int64), cells, nn)
+    if m == 0 or n == 0:
+        return plain
     angle = float(angle_deg)
     lowest = min(angle, FACET_ANGLE)  # no edge below this angle can be sharp
     ok_cell = area2 > 0

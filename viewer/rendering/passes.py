@@ -90,17 +90,8 @@ def _draw(renderer: Renderer, loaded: Loaded, frame: Frame) -> Passes:
     depth = ctx.depth_renderbuffer((w, h))
     fbo = ctx.framebuffer([tex], depth)
     try:
-        fbo.use()
-        ctx.viewport = (0, 0, w, h)
+        renderer._begin(fbo, r, clear=False)  # the draw's own depth test and culling
         fbo.clear(0.0, 0.0, 0.0, NO_SURFACE, depth=1.0)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.front_face = "ccw"
-        if r.cull_back:
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "back"
-        else:
-            ctx.disable(moderngl.CULL_FACE)
         for geo in loaded.geometries:
             if geo.kind != "cells":
                 continue  # points and polylines: no surface to measure

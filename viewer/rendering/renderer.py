@@ -84,7 +84,6 @@ class _Replay:
     scene: Scene
     seen: tuple  # its _seen entry: (scene, stamps, loaded, fitted frame)
     target: Target
-    key: tuple  # the target's (width, height, samples)
     calls: list
     items: list
     base: list | None
@@ -462,7 +461,6 @@ class Renderer:
             scene=seen[0],
             seen=seen,
             target=target,
-            key=(r.width, r.height, r.samples if r.samples > 1 else 0),
             calls=drew[3],
             items=drew[2],
             base=looks[3] if fixed else None,
@@ -488,7 +486,8 @@ class Renderer:
         self._enter()
         try:
             calls = self._valid_calls(f.calls)
-            if calls is None or self._targets.get(f.key) is not f.target:
+            t = f.target  # still the one render() would take for this size?
+            if calls is None or self._targets.get((*t.size, t.samples)) is not t:
                 return None
             if moves:
                 frame = self._moved_frame(f.seen, moves)
@@ -741,7 +740,6 @@ class Renderer:
         cells: tuple[int, int] | None = None,
         finish: bool = True,
     ) -> None:
-
         ctx = self._ctx
         t_start = time.perf_counter()
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
@@ -804,12 +802,9 @@ class Renderer:
         w, h = fbo.size
         ctx.viewport = (0, 0, w, h)
         bg = r.background
-        if not clear:
-            pass
-        elif bg is None:
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        else:
-            fbo.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
+        if clear:
+            a = (0.0, 0.0, 0.0, 0.0) if bg is None else (bg[0], bg[1], bg[2], 1.0)
+            fbo.clear(*a, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         ctx.front_face = "ccw"
