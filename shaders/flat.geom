@@ -10,7 +10,7 @@ in vec3 g_pos[];
 #ifdef HAS_NODE_COLOR
 in vec3 g_color[];
 #endif
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 g_uv[];
 #endif
 flat out vec3 f_I;
@@ -42,6 +42,9 @@ void main() {
     C *= T.rgb;
 #endif
     vec3 I = illuminate(centre, N, C);
+#ifdef HAS_EMISSIVE_TEXTURE
+    I += emission_at((g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);  // Ie at the centre's UV too
+#endif
     for (int i = 0; i < 3; ++i) {
         f_I = I;
         gl_Position = gl_in[i].gl_Position;

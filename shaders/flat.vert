@@ -4,7 +4,7 @@ in vec3 a_pos;
 in vec3 a_color;
 out vec3 g_color;
 #endif
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 a_uv;
 out vec2 g_uv;
 #endif
@@ -16,7 +16,7 @@ void main() {
 #ifdef HAS_NODE_COLOR
     g_color = a_color;
 #endif
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
     g_uv = a_uv;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);

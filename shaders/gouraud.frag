@@ -2,8 +2,10 @@
 // texture: factor * T(uv) + rest, from the interpolated parts, clamped last.
 #include "texture.glsl"
 #include "output_frag.glsl"
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 v_uv;
+#endif
+#ifdef HAS_TEXTURE
 in vec3 v_factor_front;
 in vec3 v_factor_back;
 in vec3 v_rest_front;
@@ -19,9 +21,13 @@ void main() {
 #ifdef ALPHA_MASK
     if (T.a < u_alpha_cutoff) discard;
 #endif
-    write_pixel(gl_FrontFacing ? v_factor_front * T.rgb + v_rest_front
-                               : v_factor_back * T.rgb + v_rest_back);
+    vec3 I = gl_FrontFacing ? v_factor_front * T.rgb + v_rest_front
+                            : v_factor_back * T.rgb + v_rest_back;
 #else
-    write_pixel(gl_FrontFacing ? v_I_front : v_I_back);
+    vec3 I = gl_FrontFacing ? v_I_front : v_I_back;
 #endif
+#ifdef HAS_EMISSIVE_TEXTURE
+    I += emission_at(v_uv);
+#endif
+    write_pixel(I);
 }

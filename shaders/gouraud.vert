@@ -1,6 +1,8 @@
 // Gouraud: the model evaluated once per node with its node normal, for the front and the
 // back side; the fragment takes its cell's side. Values are interpolated unclamped. With a
 // texture the model is split at it (lighting.glsl illuminate_split): both parts interpolated.
+// With an emissive map Ie is left out of the nodes' values: the fragment adds Ie * E(uv), the
+// factor Ie (constant over the part, so its interpolation is itself) times the texel.
 #include "lighting.glsl"
 in vec3 a_pos;
 in vec3 a_normal;
@@ -8,9 +10,11 @@ in vec3 a_normal;
 in vec3 a_color;
 #endif
 uniform mat4 u_mvp;
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 a_uv;
 out vec2 v_uv;
+#endif
+#ifdef HAS_TEXTURE
 out vec3 v_factor_front;
 out vec3 v_factor_back;
 out vec3 v_rest_front;
@@ -27,8 +31,10 @@ void main() {
 #else
     vec3 C = vec3(1.0);
 #endif
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
     v_uv = a_uv;
+#endif
+#ifdef HAS_TEXTURE
     illuminate_split(a_pos, N, C, v_factor_front, v_rest_front);
     illuminate_split(a_pos, -N, C, v_factor_back, v_rest_back);
 #else

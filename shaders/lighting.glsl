@@ -4,11 +4,12 @@
 // with R = 2(N.L)N - L, the specular term zero where N.L <= 0, no attenuation, no gamma.
 // Terms absent from the scene are compiled out by the defines the program cache adds:
 // HAS_EMISSION, HAS_AMBIENT, HAS_DIFFUSE, HAS_SPECULAR, NUM_DIR_LIGHTS, NUM_POINT_LIGHTS,
-// HAS_NODE_COLOR, HAS_TEXTURE, ORTHOGRAPHIC. All positions are relative to the scene origin
-// (camera-relative rendering).
+// HAS_NODE_COLOR, HAS_TEXTURE, HAS_EMISSIVE_TEXTURE, ORTHOGRAPHIC. All positions are
+// relative to the scene origin (camera-relative rendering).
 //
 // Products of constants are formed once per draw on the CPU (in float64), not per pixel:
-//   u_base             = Ie + ka*Ca*Ia          (Ie alone with node colours)
+//   u_base             = Ie + ka*Ca*Ia          (Ie alone with node colours; without Ie
+//                                               where an emissive map gives it per point)
 //   u_ka_Ia            = ka*Ia                  (with node colours: times the node colour)
 //   u_*_diffuse[i]     = Ii*kd*Cd               (Ii*kd with node colours)
 //   u_*_specular[i]    = Ii*ks*Cs
@@ -17,7 +18,8 @@
 // multiplies Ca and Cd per point; the uniforms then hold the part's Ca, Cd as factors.
 #include "common.glsl"
 
-#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
+// Ie is in u_base unless an emissive map gives it per point (texture.glsl's emission_at).
+#if (defined(HAS_EMISSION) && !defined(HAS_EMISSIVE_TEXTURE)) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
 uniform vec3 u_base;
 #endif
 #if defined(HAS_AMBIENT) && (defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE))
@@ -82,7 +84,7 @@ vec3 light_term(vec3 N, vec3 L, vec3 V, vec3 kd_I, vec3 ks_I) {
 // The model at surface point P (scene-relative) with unit normal N facing the viewer's side;
 // C is the node colour (Ca = Cd = C), read only with HAS_NODE_COLOR or HAS_TEXTURE.
 vec3 illuminate(vec3 P, vec3 N, vec3 C) {
-#if defined(HAS_EMISSION) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
+#if (defined(HAS_EMISSION) && !defined(HAS_EMISSIVE_TEXTURE)) || (defined(HAS_AMBIENT) && !(defined(HAS_NODE_COLOR) || defined(HAS_TEXTURE)))
     vec3 I = u_base;
 #else
     vec3 I = vec3(0.0);
@@ -154,7 +156,7 @@ vec3 illuminate(vec3 P, vec3 N, vec3 C) {
 //   rest   = Ie + sum_i Ii*ks*Cs*max(V.R_i,0)^n
 // both evaluated per node and interpolated; the fragment multiplies by T(uv) and adds.
 void illuminate_split(vec3 P, vec3 N, vec3 C, out vec3 factor, out vec3 rest) {
-#if defined(HAS_EMISSION)
+#if (defined(HAS_EMISSION) && !defined(HAS_EMISSIVE_TEXTURE))
     rest = u_base;
 #else
     rest = vec3(0.0);

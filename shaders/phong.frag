@@ -14,7 +14,7 @@ in vec3 v_normal;
 #ifdef HAS_NODE_COLOR
 in vec3 v_color;
 #endif
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 v_uv;
 #endif
 
@@ -48,5 +48,9 @@ void main() {
 #endif
     C *= T.rgb;
 #endif
+#ifdef HAS_EMISSIVE_TEXTURE
+    write_pixel(illuminate(P, N, C) + emission_at(v_uv));  // Ie at the fragment's UV
+#else
     write_pixel(illuminate(P, N, C));
+#endif
 }

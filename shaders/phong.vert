@@ -16,7 +16,7 @@ uniform vec3 u_eye;
 out vec3 v_to_eye;
 #endif
 out vec3 v_normal;
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 a_uv;
 out vec2 v_uv;
 #endif
@@ -29,7 +29,7 @@ void main() {
     v_to_eye = u_eye - a_pos;
 #endif
     v_normal = a_normal;
-#ifdef HAS_TEXTURE
+#if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
     v_uv = a_uv;
 #endif
 #ifdef HAS_NODE_COLOR

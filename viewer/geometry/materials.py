@@ -6,14 +6,17 @@ material fills in) and its diffuse texture. The mapping (docs/materials.md):
 
 - glTF: Cd = Ca = baseColorFactor (linear, as the glTF spec defines it), Ie = emissiveFactor,
   Cs = mix(white, baseColor, metallic), ks = (1 - roughness)^2, n = 2 / roughness^4 - 2
-  (clamped to 1..1024); the diffuse texture multiplies Cd and Ca; alphaMode kept.
-- OBJ/MTL: Cd = Kd, Ca = Ka, Cs = Ks, n = Ns, Ie = Ke; map_Kd multiplies Cd and Ca.
+  (clamped to 1..1024); the diffuse texture multiplies Cd and Ca; alphaMode kept; Ie is
+  emissiveFactor (times KHR_materials_emissive_strength) times emissiveTexture, and
+  KHR_texture_transform sits on either texture (gltfextras.py).
+- OBJ/MTL: Cd = Kd, Ca = Ka, Cs = Ks, n = Ns, Ie = Ke; map_Kd multiplies Cd and Ca, map_Ke Ie.
 - PLY `TextureFile`: the texture alone (Cd = Ca = T).
 ka, kd (and ks, outside glTF) stay the scene's coefficients.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -37,7 +40,6 @@ ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 _OTHER_MAPS = (
     ("normalTexture", "normal"),
     ("occlusionTexture", "occlusion"),
-    ("emissiveTexture", "emissive"),
     ("metallicRoughnessTexture", "metallic-roughness"),
 )
 
@@ -60,10 +62,20 @@ class FileMaterial:
     texture: np.ndarray | None = field(default=None, repr=False)
     texture_name: str = ""
     texture_srgb: bool = False  # its values are sRGB-encoded (glTF says so of base colour)
+    # The emissive map: (H, W, 4) uint8 as `texture`; it multiplies Ie per point.
+    emissive_texture: np.ndarray | None = field(default=None, repr=False)
+    emissive_srgb: bool = False  # glTF's emissiveTexture is sRGB-encoded
+    # KHR_texture_transform on each map: rows of the 2 x 3 matrix on the UVs (v up); None: none.
+    texture_transform: tuple[float, ...] | None = None
+    emissive_transform: tuple[float, ...] | None = None
 
     @property
     def has_texture(self) -> bool:
         return self.texture is not None
+
+    @property
+    def has_emissive_texture(self) -> bool:
+        return self.emissive_texture is not None
 
 
 def _rgb(value: Any, scale: float | None = None) -> RGB | None:
@@ -212,6 +224,8 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
         if ext in (".glb", ".gltf") and "factors" not in cache:
             cache["factors"] = gltf_factors(path, side)
         fm = _from_pbr(mat, where, cache.get("factors", {}).get(getattr(mat, "name", None)))
+        if ext in (".glb", ".gltf"):
+            fm = _gltf_extras(fm, mat, path, where, cache)
         maps = [k for k, label in _OTHER_MAPS if getattr(mat, k, None) is not None]
         cache.setdefault("not drawn", set()).update(dict(_OTHER_MAPS)[k] for k in maps)
     elif ext == ".obj":
@@ -234,6 +248,37 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
         fm = None
     cache[id(mat)] = fm
     return fm
+
+
+def _gltf_extras(fm: FileMaterial, mat: Any, path: Path, where: str, cache: dict) -> FileMaterial:
+    """The material's emissive strength and texture transforms, from its JSON; a texture
+    at a texCoord other than 0 is left out (one warning): only TEXCOORD_0 is read."""
+    from viewer.geometry import gltfextras
+
+    if "json materials" not in cache:
+        cache["json materials"] = gltfextras.gltf_document(path).get("materials")
+    jm = gltfextras.json_material(mat, cache["json materials"])
+    if jm is None:
+        return fm
+    kw: dict[str, Any] = {}
+    strength = gltfextras.emissive_strength(jm)
+    if strength != 1.0 and fm.emission is not None:
+        kw["emission"] = tuple(strength * c for c in fm.emission)
+    for key, image, matrix in (
+        ("baseColorTexture", "texture", "texture_transform"),
+        ("emissiveTexture", "emissive_texture", "emissive_transform"),
+    ):
+        affine, coord = gltfextras.texture_info(jm, key)
+        if getattr(fm, image) is None:
+            continue
+        if coord != 0:
+            warn(
+                f"{where}: {key} reads TEXCOORD_{coord} (only TEXCOORD_0 is read); drawn without it"
+            )
+            kw[image] = None
+        elif affine is not None:
+            kw[matrix] = affine
+    return dataclasses.replace(fm, **kw) if kw else fm
 
 
 def _from_simple(mat: Any, where: str) -> FileMaterial:
@@ -275,6 +320,7 @@ def _from_pbr(mat: Any, where: str, exact: tuple | None = None) -> FileMaterial:
     n = float(min(max(2.0 / r4 - 2.0, 1.0), 1024.0))
     mode = str(getattr(mat, "alphaMode", None) or "OPAQUE").upper()
     image = getattr(mat, "baseColorTexture", None)
+    glow = getattr(mat, "emissiveTexture", None)
     return FileMaterial(
         name=str(getattr(mat, "name", "") or ""),
         diffuse=rgb,
@@ -288,6 +334,8 @@ def _from_pbr(mat: Any, where: str, exact: tuple | None = None) -> FileMaterial:
         texture=texture_array(image, where),
         texture_name=_texture_name(image),
         texture_srgb=True,
+        emissive_texture=texture_array(glow, where) if glow is not None else None,
+        emissive_srgb=True,
     )
 
 
@@ -314,13 +362,40 @@ def _from_mtl(
         return _rgb(v, 1.0) if v is not None else None
 
     ns = entry.get("ns", entry.get("glossiness"))
+    glow = _mtl_map(entry.get("map_ke"), side, where)
+    emission = color("ke")
+    if glow is not None and emission is None:
+        emission = (1.0, 1.0, 1.0)  # map_Ke without Ke: the map is Ie
     return FileMaterial(
         name=name,
         diffuse=color("kd"),
         ambient=color("ka"),
         specular=color("ks"),
-        emission=color("ke"),
+        emission=emission,
         n=max(_float(ns, 0.0) or 0.0, 0.0) if ns is not None else None,
         texture=tex,
         texture_name=_texture_name(image),
+        emissive_texture=glow,
     )
+
+
+def _mtl_map(words: Any, side: SideFiles, where: str) -> np.ndarray | None:
+    """An MTL map trimesh leaves unparsed (`map_Ke`, its words): the image, or None where it
+    is not read (the side-file rules: what was refused is one warning line)."""
+    if not isinstance(words, list) or not words:
+        return None
+    try:
+        data = side.get(" ".join(str(w) for w in words))
+    except KeyError:
+        return None
+    import io
+
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        image = Image.open(io.BytesIO(data))
+        image.load()
+    except (OSError, ValueError, SyntaxError, UnidentifiedImageError) as e:
+        warn(f"{where}: texture could not be decoded ({e}); drawn without it")
+        return None
+    return texture_array(image, where)

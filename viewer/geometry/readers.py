@@ -312,18 +312,19 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
         colored.append(nc is not None or cc is not None)
         offset += len(v)
     for k, fm in enumerate(materials):
-        if fm is not None and fm.has_texture and uvs[k] is None:
+        if fm is not None and (fm.has_texture or fm.has_emissive_texture) and uvs[k] is None:
             warn(
                 f"{describe(path)}: texture {describe(fm.texture_name or 'of a part')} has no "
                 "texture coordinates (UVs) in the file; drawn without it"
             )
-            materials[k] = dataclasses.replace(fm, texture=None)
+            materials[k] = dataclasses.replace(fm, texture=None, emissive_texture=None)
     if any(fm is not None and fm.alpha_mode == "BLEND" for fm in materials):
         warn(f"{describe(path)}: alphaMode BLEND parts are drawn opaque (no blending)")
     maps = cache.get("not drawn")
     if maps:
         warn(
-            f"{describe(path)}: {', '.join(sorted(maps))} textures are not drawn (base colour only)"
+            f"{describe(path)}: {', '.join(sorted(maps))} textures are not drawn "
+            "(base colour and emissive only)"
         )
     n = offset
     all_nodes = np.concatenate(nodes) if len(nodes) > 1 else nodes[0]

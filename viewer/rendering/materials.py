@@ -26,6 +26,12 @@ def part_textured(part: Part, base: Material) -> bool:
     return base.file_colors and part.material is not None and part.material.has_texture
 
 
+def part_emissive(part: Part, base: Material) -> bool:
+    """The part's emissive map is drawn (the file's, when they are used): Ie * E(uv)."""
+    fm = part.material
+    return base.file_colors and fm is not None and fm.has_emissive_texture
+
+
 def part_material(geo: Geometry, part: Part, base: Material, coefficients_set: bool) -> Material:
     """`base` (the scene's, or the window's) with the part's file colours; the file's ks and
     n (glTF roughness) too, unless `coefficients_set` (the window changed them)."""

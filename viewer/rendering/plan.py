@@ -77,12 +77,15 @@ def mesh_plan(
     has_texture: bool = False,
     alpha_mask: bool = False,
     srgb: bool = False,
+    has_emissive_texture: bool = False,
+    transforms: tuple[bool, bool] = (False, False),
 ) -> MeshPlan:
     """Decide the defines and attributes for one mesh (or part) drawn with `method`.
 
     `has_texture`: the part's diffuse texture multiplies Cd and Ca (rendering/materials.py);
     `alpha_mask`: its texels below the glTF alpha cutoff are not drawn; `srgb`: the pixel is
-    sRGB-encoded (render.output)."""
+    sRGB-encoded (render.output); `has_emissive_texture`: its emissive map multiplies Ie;
+    `transforms`: the diffuse and the emissive map have a UV transform (glTF)."""
     left: list[str] = []
     colors = has_node_colors and material.file_colors
     textured = has_texture and material.file_colors
@@ -166,6 +169,16 @@ def mesh_plan(
             defines.append(("ALPHA_MASK", ""))
     elif textured:
         left.append("texture: no ambient or diffuse term reads it")
+    if "HAS_TEXTURE" in dict(defines) and transforms[0]:
+        defines.append(("TEXTURE_TRANSFORM", ""))
+    if has_emissive_texture and material.file_colors and emission:
+        defines.append(("HAS_EMISSIVE_TEXTURE", ""))
+        if "a_uv" not in attributes:
+            attributes.append("a_uv")
+        if transforms[1]:
+            defines.append(("EMISSIVE_TRANSFORM", ""))
+    elif has_emissive_texture and material.file_colors:
+        left.append("emissive texture: no emission term reads it")
     if srgb:
         defines.append(("OUTPUT_SRGB", ""))
     if debug_nonfinite:

@@ -33,11 +33,16 @@ from viewer.rendering.frame import (
     resolved_scene,
     side_files_changed,
 )
-from viewer.rendering.materials import part_colored, part_material, part_textured
+from viewer.rendering.materials import part_colored, part_emissive, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, check_drawable, marks_plan, mesh_plan
 from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
 from viewer.rendering.targets import GpuMesh, Target
-from viewer.rendering.uniforms import mat_bytes, uniform_values, write_uniforms
+from viewer.rendering.uniforms import (
+    mat_bytes,
+    texture_transform_values,
+    uniform_values,
+    write_uniforms,
+)
 from viewer.scene.overrides import (
     as_scene,
     check_meshes,
@@ -681,6 +686,11 @@ class Renderer:
                     has_texture=textured,
                     alpha_mask=textured and fm is not None and fm.alpha_mode == "MASK",
                     srgb=srgb,
+                    has_emissive_texture=part_emissive(part, base),
+                    transforms=(
+                        fm is not None and fm.texture_transform is not None,
+                        fm is not None and fm.emissive_transform is not None,
+                    ),
                 )
                 out.append(DrawItem(i, j, part, material, plan))
         self._n_items = len(out)
@@ -871,6 +881,12 @@ class Renderer:
             if fm is not None and "ALPHA_MASK" in dict(item.plan.key.defines):
                 # T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)
                 values["u_alpha_cutoff"] = fm.alpha_cutoff / fm.alpha if fm.alpha else 2.0
+            if fm is not None:  # glTF's UV transforms, where the program has them
+                values.update(
+                    texture_transform_values(
+                        item.plan.key.defines, fm.texture_transform, fm.emissive_transform
+                    )
+                )
             base.append(values)
         # (the geometries held: their ids in the key stay theirs while it lives)
         self._looks = (key, list(loaded.geometries), items, base)
@@ -890,9 +906,7 @@ class Renderer:
             geo, g, key, vao, tex = c[7]
             if gpu.get(id(geo)) is not g or g.vaos.get(key) is not vao:
                 return None
-            if g.version != geo.version or (
-                tex is not None and tex[1] is not g.textures.get(tex[0])
-            ):
+            if g.version != geo.version or any(t is not g.textures.get(k) for k, t in tex):
                 return None
         return calls
 
@@ -930,10 +944,13 @@ class Renderer:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
             vao = self._vao(geo, origin, plan, prog, key)
-            tex = None
-            if "HAS_TEXTURE" in dict(plan.key.defines):
-                t = self._texture(geo, origin, item, loaded.scene)
-                tex = (self._texture_key(item, loaded.scene), t)
+            tex = []  # (key, texture) at units 0 (diffuse) and 1 (emissive)
+            defines = dict(plan.key.defines)
+            for which, define in (("diffuse", "HAS_TEXTURE"), ("emissive", "HAS_EMISSIVE_TEXTURE")):
+                if define in defines:
+                    t = self._texture(geo, origin, item, loaded.scene, which)
+                    tex.append((self._texture_key(item, loaded.scene, which), t))
+            tex = tuple(tex)
             t0 = time.perf_counter()
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
@@ -966,8 +983,8 @@ class Renderer:
                 else:
                     write_uniforms(prog, values, names)
                 written[prog] = values
-            if tex is not None:
-                tex[1].use(location=0)
+            for key, t in tex:
+                t.use(location=1 if key[-1] == "emissive" else 0)
             if points:
                 ctx.enable(moderngl.PROGRAM_POINT_SIZE)
             vao.render(mode, vertices=count, first=first)
@@ -1148,26 +1165,30 @@ class Renderer:
         return vao
 
     @staticmethod
-    def _texture_key(item: DrawItem, scene: Scene) -> tuple:
-        """(part, sRGB, nearest): glTF's base colour texels are sRGB, decoded to linear."""
+    def _texture_key(item: DrawItem, scene: Scene, which: str = "diffuse") -> tuple:
+        """(part, sRGB, nearest, which map): glTF's base colour and emissive texels are
+        sRGB, decoded to linear."""
+        fm = item.part.material
         return (
             item.index,
-            item.part.material.texture_srgb,
+            fm.emissive_srgb if which == "emissive" else fm.texture_srgb,
             scene.render.texture_filter == "nearest",
+            which,
         )
 
-    def _texture(self, geo: Geometry, origin: np.ndarray, item: DrawItem, scene: Scene):
-        """The part's texture on the GPU (made once per part, encoding and filter)."""
+    def _texture(self, geo: Geometry, origin: np.ndarray, item: DrawItem, scene: Scene, which: str):
+        """The part's texture `which` on the GPU (made once per part, encoding and filter)."""
         import moderngl
 
         g = self._gpu_mesh(geo, origin)
         fm = item.part.material
-        key = self._texture_key(item, scene)
-        srgb, nearest = key[1:]
+        key = self._texture_key(item, scene, which)
+        srgb, nearest = key[1:3]
         tex = g.textures.get(key)
         if tex is None:
             t0 = time.perf_counter()
-            image = fm.texture[::-1]  # row 0 at the bottom: GL's t = 0 is v = 0 (OBJ's UVs)
+            source = fm.emissive_texture if which == "emissive" else fm.texture
+            image = source[::-1]  # row 0 at the bottom: GL's t = 0 is v = 0 (OBJ's UVs)
             h, w = image.shape[:2]
             limit = self._ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384)
             if max(w, h) > limit:
@@ -1185,7 +1206,8 @@ class Renderer:
             tex.filter = (f, f)
             tex.repeat_x = tex.repeat_y = True
             g.textures[key] = tex
-            label = f"{Path(geo.name).name}:texture[{item.index}]"
+            kind = "emissive" if which == "emissive" else "texture"
+            label = f"{Path(geo.name).name}:{kind}[{item.index}]"
             self.uploaded[label] = image.nbytes
             self.timings["upload"] = self.timings.get("upload", 0.0) + time.perf_counter() - t0
         return tex

@@ -99,7 +99,7 @@ class GpuMesh:
     buffers: dict = field(default_factory=dict)
     vaos: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)
-    textures: dict = field(default_factory=dict)  # (part, sRGB, nearest) -> texture
+    textures: dict = field(default_factory=dict)  # (part, sRGB, nearest, map) -> texture
 
     @property
     def geometry(self) -> Geometry | None:

@@ -62,7 +62,7 @@ def uniform_values(
     Cd = np.asarray(material.diffuse_color, np.float64)
     base = np.zeros(3)
     with np.errstate(over="ignore"):  # inf products are limited below
-        if "HAS_EMISSION" in d:
+        if "HAS_EMISSION" in d and "HAS_EMISSIVE_TEXTURE" not in d:  # else per point
             base += np.asarray(material.emission, np.float64)
         if "HAS_AMBIENT" in d and not node_color:
             base += material.ka * Ca * Ia
@@ -78,6 +78,8 @@ def uniform_values(
         "u_to_viewer": tuple(-view.forward),
         "u_tiny2": (1e-7 * extent) ** 2,
         "u_texture": 0,  # texture unit 0 (the renderer binds the part's texture there)
+        "u_emissive": 1,  # unit 1: the emissive map
+        "u_emission": tuple(_limited(np.asarray(material.emission, np.float64))),
     }
     if lights is None:  # the plan compiles in only lights of non-zero intensity, in order
         lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
@@ -125,3 +127,22 @@ def write_uniforms(
                 prog[name].write(v)
             else:
                 prog[name].value = v
+
+
+def texture_transform_values(
+    defines: tuple[tuple[str, str], ...],
+    texture: tuple[float, ...] | None,
+    emissive: tuple[float, ...] | None,
+) -> dict[str, object]:
+    """The rows of each map's UV transform (glTF KHR_texture_transform, on v-up UVs:
+    geometry/gltfextras.py) for the programs that compile it in."""
+    d = dict(defines)
+    out: dict[str, object] = {}
+    for define, prefix, m in (
+        ("TEXTURE_TRANSFORM", "u_texture", texture),
+        ("EMISSIVE_TRANSFORM", "u_emissive", emissive),
+    ):
+        if define in d and m is not None:
+            out[f"{prefix}_u"] = tuple(float(x) for x in m[:3])
+            out[f"{prefix}_v"] = tuple(float(x) for x in m[3:6])
+    return out
