@@ -380,12 +380,17 @@ def _from_mtl(
 
 
 def _mtl_map(words: Any, side: SideFiles, where: str) -> np.ndarray | None:
-    """An MTL map trimesh leaves unparsed (`map_Ke`, its words): the image, or None where it
-    is not read (the side-file rules: what was refused is one warning line)."""
+    """An MTL map trimesh leaves unparsed (`map_Ke`, its words): the image, or None."""
     if not isinstance(words, list) or not words:
         return None
+    return side_image(" ".join(str(w) for w in words), side, where)
+
+
+def side_image(name: str, side: SideFiles, where: str) -> np.ndarray | None:
+    """The texture a side file `name` holds, as texture_array gives it, or None where it is
+    not read (the side-file rules: what was refused is one warning line) or not decoded."""
     try:
-        data = side.get(" ".join(str(w) for w in words))
+        data = side.get(name)
     except KeyError:
         return None
     import io

@@ -440,6 +440,12 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         strips = _strip_mesh(path, nodes)
         if strips is not None:
             return strips
+    if ext == ".ply" and len(mesh) == 1:  # MeshLab's several TextureFiles (plytextures.py)
+        from viewer.geometry.plytextures import texture_parts
+
+        split = texture_parts(path, side, mesh[0][0], len(faces), colored[0])
+        if split is not None:
+            cell_parts, materials, colored = split
     if side.refused:
         warn(f"{describe(path)}: side files not read: {side.summary()}")
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(

@@ -83,6 +83,8 @@ class SideFiles(Resolver):
     def _candidates(self, name: str) -> tuple[list[Path], str]:
         """Places `name` may mean, inside the allowed folders, and why the literal was refused."""
         text = _without_mtl_options(name).strip().replace("\\", "/")
+        if self.mesh.suffix.lower() == ".ply":  # MeshLab: `TextureFile <this>_A.png`
+            text = text.replace("<this>", self.mesh.stem)
         base = PurePosixPath(text).name
         why = ""
         literal: Path | None = None
