@@ -366,3 +366,27 @@ def test_unnamed_material_keeps_its_transform(tmp_path):
     assert np.allclose(uv @ M[:, :2].T + M[:, 2], transformed(uv, TRANSFORM_A))
     j = json.loads(path.read_bytes()[20 : 20 + struct.unpack_from("<I", path.read_bytes(), 12)[0]])
     assert "name" not in j["materials"][0]
+
+
+def test_json_material_by_name_or_by_content():
+    """The JSON material of a trimesh material: by its unique name, else by what it has;
+    materials alike in that but not in their transforms match none."""
+    from types import SimpleNamespace
+
+    from viewer.geometry.gltfextras import has_extras, json_material
+
+    ext = {"extensions": {"KHR_texture_transform": TRANSFORM_A}}
+    a = {"name": "a", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, **ext}}}
+    b = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveFactor": [1, 0, 0]}
+    c = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 1, **ext}}}
+    mats = [a, b, c]
+    tex = object()
+    as_trimesh = SimpleNamespace  # what json_material reads of trimesh's PBRMaterial
+    assert json_material(as_trimesh(name="a"), mats) is a
+    plain = as_trimesh(name=None, baseColorTexture=tex, emissiveFactor=None)
+    assert json_material(plain, mats) is c  # b has another emissiveFactor
+    red = as_trimesh(name=None, baseColorTexture=tex, emissiveFactor=np.array([1.0, 0, 0]))
+    assert json_material(red, mats) is b
+    d = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 2}}}  # like c, untransformed
+    assert json_material(plain, [*mats, d]) is None and has_extras(mats)
+    assert not has_extras([b, d])

@@ -153,3 +153,11 @@ def gltf_document(path: Path) -> dict:
     except (OSError, ValueError, UnicodeError, RecursionError):
         return {}
     return doc if isinstance(doc, dict) else {}
+
+
+def has_extras(materials: Any) -> bool:
+    """Some material has what this module reads: a transform, a texCoord, a strength."""
+    if not isinstance(materials, list):
+        return False
+    plain = (((None, 0), (None, 0)), 1.0)
+    return any(isinstance(m, dict) and _extras(m) != plain for m in materials)

@@ -259,6 +259,12 @@ def _gltf_extras(fm: FileMaterial, mat: Any, path: Path, where: str, cache: dict
         cache["json materials"] = gltfextras.gltf_document(path).get("materials")
     jm = gltfextras.json_material(mat, cache["json materials"])
     if jm is None:
+        if gltfextras.has_extras(cache["json materials"]) and "unmatched" not in cache:
+            cache["unmatched"] = True
+            warn(
+                f"{where}: texture transforms or emissive strengths of some materials could "
+                "not be matched to them (alike in name, maps and factors); drawn without those"
+            )
         return fm
     kw: dict[str, Any] = {}
     strength = gltfextras.emissive_strength(jm)

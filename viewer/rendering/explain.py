@@ -90,6 +90,8 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         if geo.parts:
             n_tex = sum(1 for p in geo.parts if p.material is not None and p.material.has_texture)
             extra = f", {len(geo.parts)} parts with the file's materials, {n_tex} textured"
+            n_glow = sum(1 for p in geo.parts if p.material and p.material.has_emissive_texture)
+            extra += f", {n_glow} with an emissive map" if n_glow else ""
         lines.append(
             f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, {what}, {colours}"
             f"{extra}); output {scene.output}"
