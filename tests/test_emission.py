@@ -390,3 +390,21 @@ def test_json_material_by_name_or_by_content():
     d = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 2}}}  # like c, untransformed
     assert json_material(plain, [*mats, d]) is None and has_extras(mats)
     assert not has_extras([b, d])
+
+
+def test_malformed_extras_are_ignored():
+    """Wrong types and absurd values in the extensions: no transform, strength 1, no error."""
+    from viewer.geometry.gltfextras import emissive_strength, texture_info
+
+    bad = [
+        {"emissiveTexture": {"index": 0, "extensions": []}, "extensions": 5},
+        {"emissiveTexture": {"index": 0, "texCoord": True, "extensions": {
+            "KHR_texture_transform": {"offset": "x", "scale": [1e300, 1], "rotation": None}}}},
+        {"emissiveTexture": 3, "extensions": {"KHR_materials_emissive_strength": {
+            "emissiveStrength": float("nan")}}},
+        {"pbrMetallicRoughness": 7},
+    ]  # fmt: skip
+    for m in bad:
+        assert texture_info(m, "emissiveTexture") == (None, 0)
+        assert texture_info(m, "baseColorTexture") == (None, 0)
+        assert emissive_strength(m) == 1.0

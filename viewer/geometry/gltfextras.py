@@ -22,6 +22,8 @@ if TYPE_CHECKING:
 
 # (our FileMaterial's map, the glTF textureInfo key, where it sits in the material JSON)
 TEXTURE_KEYS = ("baseColorTexture", "emissiveTexture")
+# Transform values beyond this are not a texture placement (float32 UVs lose every texel).
+LIMIT = 1e6
 Affine = tuple[float, float, float, float, float, float]  # rows of a 2 x 3 matrix
 # v' = 1 - v: glTF's UVs (origin top left) to the project's (v up) and back; an involution.
 _FLIP = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
@@ -32,7 +34,14 @@ def _numbers(value: Any, n: int, default: tuple[float, ...]) -> tuple[float, ...
         a = np.asarray(value, np.float64).reshape(-1)
     except (TypeError, ValueError):
         return default
-    return tuple(float(x) for x in a) if a.size == n and np.isfinite(a).all() else default
+    ok = a.size == n and np.isfinite(a).all() and np.abs(a).max(initial=0.0) <= LIMIT
+    return tuple(float(x) for x in a) if ok else default
+
+
+def _extension(holder: dict, name: str) -> dict | None:
+    exts = holder.get("extensions")
+    ext = exts.get(name) if isinstance(exts, dict) else None
+    return ext if isinstance(ext, dict) else None
 
 
 def transform_matrix(ext: dict) -> np.ndarray:
@@ -59,23 +68,24 @@ def texture_info(material: dict | None, key: str) -> tuple[Affine | None, int]:
     if not isinstance(info, dict):
         return None, 0
     coord = info.get("texCoord", 0)
-    ext = (info.get("extensions") or {}).get("KHR_texture_transform")
-    if not isinstance(ext, dict):
-        return None, coord if isinstance(coord, int) else 0
-    if isinstance(ext.get("texCoord"), int):  # the extension's texCoord overrides
+    coord = coord if type(coord) is int else 0
+    ext = _extension(info, "KHR_texture_transform")
+    if ext is None:
+        return None, coord
+    if type(ext.get("texCoord")) is int:  # the extension's texCoord overrides
         coord = ext["texCoord"]
     m = _FLIP @ transform_matrix(ext) @ _FLIP
     affine = tuple(float(x) for x in m[:2].reshape(-1))
     identity = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-    return (None if affine == identity else affine), coord if isinstance(coord, int) else 0
+    return (None if affine == identity else affine), coord
 
 
 def emissive_strength(material: dict | None) -> float:
     """KHR_materials_emissive_strength's factor on emissiveFactor (1 without it)."""
     if not isinstance(material, dict):
         return 1.0
-    ext = (material.get("extensions") or {}).get("KHR_materials_emissive_strength")
-    if not isinstance(ext, dict):
+    ext = _extension(material, "KHR_materials_emissive_strength")
+    if ext is None:
         return 1.0
     (s,) = _numbers(ext.get("emissiveStrength"), 1, (1.0,))
     return max(s, 0.0)
