@@ -206,8 +206,9 @@ FALLBACKS = {
         "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
     ),
     "uv": lambda p, n, c: _ply(p, XYZ + [("s", "float"), ("t", "float")], _uv(n), c),
-    "float colours": lambda p, n, c: _ply(
-        p, XYZ + [("red", "float"), ("green", "float"), ("blue", "float")], _vdata(n), c
+    # signed colours (float, uchar and ushort ones are read: tests/test_file_colors.py)
+    "short colours": lambda p, n, c: _ply(
+        p, XYZ + [("red", "short"), ("green", "short"), ("blue", "short")], _vdata(n), c
     ),
     "extra vertex property": lambda p, n, c: _ply(p, XYZ + [("quality", "float")], _q(n), c),
     "texture comment": lambda p, n, c: _ply(p, XYZ, _vdata(n), c, comments=("TextureFile a.png",)),

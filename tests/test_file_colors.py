@@ -130,3 +130,185 @@ def test_color_0_times_the_factor_without_a_texture(renderer, tmp_path):
     img = render(renderer, path, "phong", "nearest", output="linear")
     want = np.broadcast_to(np.array([0.5, 1.0, 0.25]), img.shape)
     check(img, want * color_field(colors, "phong"), np.ones(img.shape[:2], bool))
+
+
+# --------------------------------------------------------------------------- PLY colours
+
+PLY_NAMES = {
+    "red": ("red", "green", "blue", "alpha"),
+    "diffuse": ("diffuse_red", "diffuse_green", "diffuse_blue", "diffuse_alpha"),
+    "r": ("r", "g", "b", "a"),
+}
+PLY_TYPES = {"uchar": ("u1", 255), "ushort": ("u2", 65535), "float": ("f4", 1.0)}
+# A square of two cells (four nodes), the colours' values as stored and as 0..1.
+SQUARE = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+SQUARE_CELLS = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def stored_colors(n: int, ptype: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) values as the file stores them (distinct, random) and the same in 0..1."""
+    code, top = PLY_TYPES[ptype]
+    rng = np.random.default_rng(seed)
+    if code == "f4":
+        raw = rng.random((n, 3)).astype(np.float32)
+        return raw, raw.astype(np.float64)
+    raw = rng.integers(0, top + 1, (n, 3)).astype(code)
+    return raw, raw.astype(np.float64) / top
+
+
+def write_color_ply(path: Path, nodes, cells, names, ptype, where, colors, alpha=True,
+                    binary=False, normals=None) -> Path:  # fmt: skip
+    """A PLY with the colour properties `names` of `ptype` on its vertices or faces."""
+    code = PLY_TYPES[ptype][0]
+    cols = list(names[:3]) + ([names[3]] if alpha else [])
+    head = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0"]
+    head += [f"element vertex {len(nodes)}"]
+    head += [f"property float {k}" for k in "xyz"]
+    if normals is not None:
+        head += [f"property float {k}" for k in ("nx", "ny", "nz")]
+    if where == "vertex":
+        head += [f"property {ptype} {k}" for k in cols]
+    if cells is not None:
+        head += [f"element face {len(cells)}", "property list uchar int vertex_indices"]
+        if where == "face":
+            head += [f"property {ptype} {k}" for k in cols]
+    head.append("end_header")
+    top = PLY_TYPES[ptype][1]
+    full = np.concatenate([colors, np.full((len(colors), 1), top, colors.dtype)], 1)
+    full = full if alpha else full[:, :3]
+    vdt = [(k, "<f4") for k in "xyz"] + (
+        [(k, "<f4") for k in ("nx", "ny", "nz")] if normals is not None else []
+    )
+    vdt += [(k, "<" + code) for k in cols] if where == "vertex" else []
+    vert = np.zeros(len(nodes), vdt)
+    for k, axis in enumerate("xyz"):
+        vert[axis] = nodes[:, k]
+    if normals is not None:
+        for k, axis in enumerate(("nx", "ny", "nz")):
+            vert[axis] = normals[:, k]
+    if where == "vertex":
+        for k, name in enumerate(cols):
+            vert[name] = full[:, k]
+    face = None
+    if cells is not None:
+        fdt = [("n", "u1"), ("i", "<i4", 3)] + (
+            [(k, "<" + code) for k in cols] if where == "face" else []
+        )
+        face = np.zeros(len(cells), fdt)
+        face["n"], face["i"] = 3, cells
+        if where == "face":
+            for k, name in enumerate(cols):
+                face[name] = full[:, k]
+    text = "\n".join(head) + "\n"
+    if binary:
+        data = text.encode() + vert.tobytes() + (face.tobytes() if face is not None else b"")
+        path.write_bytes(data)
+        return path
+
+    def row(rec) -> str:
+        out = []
+        for name in rec.dtype.names:
+            v = rec[name]
+            out += [str(x) for x in np.ravel(v)] if np.ndim(v) else [repr(v.item())]
+        return " ".join(out)
+
+    lines = [row(r) for r in vert] + ([row(r) for r in face] if face is not None else [])
+    path.write_text(text + "\n".join(lines) + "\n")
+    return path
+
+
+def read_both(path: Path, monkeypatch) -> list:
+    """The RawMesh of the fast reader (None where it hands over) and of the trimesh path."""
+    from viewer.geometry import fastread, readers
+
+    fast = fastread.read_fast(path)
+    with monkeypatch.context() as m:
+        m.setattr(fastread, "read_fast", lambda p: None)
+        slow = readers.read_mesh(path)
+    return [r for r in (fast, slow) if r is not None]
+
+
+@pytest.mark.parametrize("binary", [False, True])
+@pytest.mark.parametrize("where", ["vertex", "face"])
+@pytest.mark.parametrize("ptype", sorted(PLY_TYPES))
+@pytest.mark.parametrize("name", sorted(PLY_NAMES))
+def test_ply_colour_names_and_types(tmp_path, monkeypatch, name, ptype, where, binary):
+    """Each name, type, element and encoding: both readers give the stored values scaled
+    (integers by their type's maximum, floats as they are), at full precision."""
+    n = len(SQUARE) if where == "vertex" else len(SQUARE_CELLS)
+    raw, want = stored_colors(n, ptype, seed=len(name) + 3 * len(ptype))
+    path = write_color_ply(tmp_path / "c.ply", SQUARE, SQUARE_CELLS, PLY_NAMES[name], ptype,
+                           where, raw, alpha=(name != "r"), binary=binary)  # fmt: skip
+    got = read_both(path, monkeypatch)
+    assert len(got) == (2 if binary else 1)  # the fast reader reads every binary one
+    for mesh in got:
+        colors = mesh.node_colors if where == "vertex" else mesh.cell_colors
+        other = mesh.cell_colors if where == "vertex" else mesh.node_colors
+        assert colors is not None and other is None
+        assert np.abs(colors - want).max() < 1e-6
+        assert mesh.part_colored == (True,)
+
+
+def test_ply_float_colours_in_0_255(tmp_path, monkeypatch):
+    """Float colours written as 0..255 (some exporters): scaled by 255."""
+    raw = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [51, 102, 204]], np.float32)
+    path = write_color_ply(tmp_path / "c.ply", SQUARE, SQUARE_CELLS, PLY_NAMES["diffuse"],
+                           "float", "vertex", raw, alpha=False, binary=True)  # fmt: skip
+    for mesh in read_both(path, monkeypatch):
+        assert np.abs(mesh.node_colors - raw / 255.0).max() < 1e-6
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", sorted(PLY_NAMES))
+def test_ply_face_colours_drawn(renderer, tmp_path, name):
+    """A square of two cells with ushort face colours, ka = 1 and no lights: each cell's
+    pixels are its colour (round(255 * value / 65535))."""
+    from viewer.scene.spec import Camera, Material, MeshSpec, Render, Scene
+
+    raw = np.array([[65535, 13107, 0], [0, 32768, 52428]], np.uint16)
+    path = write_color_ply(tmp_path / "c.ply", SQUARE, SQUARE_CELLS, PLY_NAMES[name],
+                           "ushort", "face", raw, binary=(name == "red"))  # fmt: skip
+    scene = Scene(
+        meshes=(MeshSpec(path, material=Material(ka=1.0, kd=0.0, ks=0.0)),),
+        camera=Camera(eye=(0, 0, 5.0), target=(0, 0, 0), projection="orthographic", height=2.0),
+        lights=(),
+        render=Render(shading="flat", width=64, height=64, samples=0, output="linear"),
+    )
+    img = renderer.render(scene).astype(int)
+    want = np.round(255 * raw.astype(np.float64) / 65535).astype(int)
+    # cell 0 is below the diagonal (x > y), cell 1 above it: probe away from the diagonal
+    assert (img[60, 40:60] == want[0]).all() and (img[3, 4:24] == want[1]).all()
+
+
+# --------------------------------------------------------------------------- lit points
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", ["diffuse", "red"])
+def test_coloured_cloud_with_normals_is_lit_in_its_colours(renderer, tmp_path, name):
+    """A 20 x 20 cloud with nx/ny/nz = +z and 400 distinct uchar colours, one directional
+    light with N.L = 0.6, kd = 1, ka = ks = 0: each point's centre pixel is
+    round(255 * 0.6 * C), and the picture holds hundreds of distinct colours."""
+    from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
+
+    k = np.arange(20)
+    gx, gy = np.meshgrid(k, k)
+    nodes = np.stack([gx.ravel() - 9.5, gy.ravel() - 9.5, np.zeros(400)], 1)
+    normals = np.tile([0.0, 0.0, 1.0], (400, 1))
+    rng = np.random.default_rng(24)
+    raw = rng.permutation(np.stack(np.meshgrid(np.arange(8), np.arange(8), np.arange(8)), -1)
+                          .reshape(-1, 3))[:400].astype(np.uint8) * 32 + 16  # fmt: skip
+    path = write_color_ply(tmp_path / "cloud.ply", nodes, None, PLY_NAMES[name], "uchar",
+                           "vertex", raw, normals=normals, binary=True)  # fmt: skip
+    scene = Scene(
+        meshes=(MeshSpec(path, material=Material(ka=0.0, kd=1.0, ks=0.0)),),
+        camera=Camera(eye=(0, 0, 50.0), target=(0, 0, 0), projection="orthographic", height=20.0),
+        lights=(Light(type="directional", vector=(0.0, -0.8, -0.6), intensity=(1.0, 1.0, 1.0)),),
+        render=Render(width=200, height=200, samples=0, output="linear", point_size=5.0),
+    )
+    img = renderer.render(scene).astype(int)
+    col = np.round((nodes[:, 0] + 10) * 10 - 0.5).astype(int)  # 10 pixels per unit
+    row = np.round((10 - nodes[:, 1]) * 10 - 0.5).astype(int)
+    want = np.round(255 * 0.6 * raw / 255.0).astype(int)
+    assert np.abs(img[row, col] - want).max() <= 1
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) >= 300

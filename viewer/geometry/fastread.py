@@ -16,13 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from viewer.errors import MeshError
+from viewer.geometry.plycolors import ALL_NAMES as _COLOR_NAMES
+from viewer.geometry.plycolors import TYPES as _COLOR_TYPES
+from viewer.geometry.plycolors import color_names, scaled
 from viewer.geometry.plystrips import PLY_TYPES
 from viewer.geometry.readers import RawMesh
 
 _XYZ = ("x", "y", "z")
 _NORMALS = ("nx", "ny", "nz")
-_RGB = ("red", "green", "blue")
-_VERTEX_NAMES = frozenset(_XYZ + _NORMALS + _RGB + ("alpha",))
+_VERTEX_NAMES = frozenset(_XYZ + _NORMALS) | _COLOR_NAMES
 _HEADER_MAX = 1 << 16  # a header longer than this is not one we know
 
 
@@ -113,23 +115,19 @@ def _read_ply(path: Path) -> RawMesh | None:
         has_normals = any(k in types for k in _NORMALS)
         if has_normals and any(types.get(k) not in ("f4", "f8") for k in _NORMALS):
             return None
-        has_colors = any(k in types for k in (*_RGB, "alpha"))
-        if has_colors and any(types.get(k, "none") != "u1" for k in _RGB):
+        rgb = _color_props(types)
+        if rgb is False:
             return None
-        if has_colors and types.get("alpha", "u1") != "u1":
-            return None
+        has_colors = rgb is not None
         if not fprops or fprops[0][0] not in ("vertex_indices", "vertex_index"):
             return None
         ftype = fprops[0][1]
         if not isinstance(ftype, tuple) or ftype[0][0] not in "iu" or ftype[1][0] not in "iu":
             return None
-        # MeshLab may give cells colours too (uchar RGB, optional alpha)
+        # MeshLab may give cells colours too (RGB by a common name, optional alpha)
         fcolors = dict(fprops[1:])
-        if fcolors and (
-            len(fcolors) != len(fprops) - 1
-            or set(fcolors) not in (set(_RGB), {*_RGB, "alpha"})
-            or any(t != "u1" for t in fcolors.values())
-        ):
+        frgb = _color_props(fcolors) if fcolors else None
+        if fcolors and (len(fcolors) != len(fprops) - 1 or not frgb or len(fcolors) > 4):
             return None
         vdtype = np.dtype([(n, order + t) for n, t in vprops])
         fdtype = np.dtype(
@@ -153,8 +151,8 @@ def _read_ply(path: Path) -> RawMesh | None:
         for k, name in enumerate(_NORMALS):
             normals[:, k] = vertex[name]
     # trimesh's choice where both are given: node colours
-    colors = _colors(vertex) if has_colors else None
-    cell_colors = _colors(face) if colors is None and fcolors else None
+    colors = _colors(vertex, rgb, types) if has_colors else None
+    cell_colors = _colors(face, frgb, fcolors) if colors is None and frgb else None
     raw = RawMesh(
         nodes=nodes,
         cells=face["i"].astype(np.int64),
@@ -167,11 +165,21 @@ def _read_ply(path: Path) -> RawMesh | None:
     return raw
 
 
-def _colors(element: np.ndarray) -> np.ndarray:
-    rgb = np.empty((len(element), 3), np.float32)
-    for k, name in enumerate(_RGB):
-        rgb[:, k] = element[name]
-    return rgb / 255.0  # as readers._file_colors divides trimesh's uint8 colours
+def _color_props(types: dict) -> tuple[str, str, str] | None | bool:
+    """The element's (red, green, blue) names; None without colours; False for colour
+    properties the trimesh path must read (an incomplete set, another type)."""
+    present = [k for k in types if k in _COLOR_NAMES]
+    if not present:
+        return None
+    rgb = color_names(present)
+    if rgb is None or any(types[k] not in _COLOR_TYPES for k in present):
+        return False
+    return rgb
+
+
+def _colors(element: np.ndarray, names: tuple[str, str, str], types: dict) -> np.ndarray:
+    """The colours as plycolors.py scales them (the trimesh path's rule too)."""
+    return scaled([element[n] for n in names], [types[n] for n in names])
 
 
 # --------------------------------------------------------------------------- STL

@@ -455,6 +455,10 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         strips = _strip_mesh(path, nodes)
         if strips is not None:
             return strips
+    if ext == ".ply" and len(mesh) == 1:  # colours by every common name (plycolors.py)
+        node_colors, cell_colors, colored = _ply_named_colors(
+            mesh[0][0], len(nodes), len(faces), node_colors, cell_colors, colored
+        )
     if side.refused:
         warn(f"{describe(path)}: side files not read: {side.summary()}")
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
@@ -473,6 +477,26 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         part_materials=materials,
         part_colored=colored,
     )
+
+
+def _ply_named_colors(
+    mesh: object,
+    n_nodes: int,
+    n_cells: int,
+    node_colors: np.ndarray | None,
+    cell_colors: np.ndarray | None,
+    colored: tuple,
+) -> tuple:
+    """The PLY's node or cell colours as plycolors.py reads them (node colours first, as
+    trimesh and fastread.py choose), in place of trimesh's; trimesh's where it has none."""
+    from viewer.geometry.plycolors import ply_colors
+
+    vc, fc = ply_colors((getattr(mesh, "metadata", None) or {}).get("_ply_raw"))
+    if vc is not None and len(vc) == n_nodes:
+        return vc, None, (True,)
+    if fc is not None and len(fc) == n_cells:
+        return None, fc, (True,)
+    return node_colors, cell_colors, colored
 
 
 def _obj_segments(path: Path, n_nodes: int) -> np.ndarray | None:
@@ -512,9 +536,14 @@ def marks(obj: object, path: Path) -> RawMesh | None:
     nodes = _point_nodes(obj)
     if nodes is None or len(nodes) == 0:
         return None
+    from viewer.geometry.plycolors import ply_colors
+
     colors = None
     raw_colors = getattr(obj, "colors", None)
-    if raw_colors is not None and len(raw_colors) == len(nodes):
+    named = ply_colors((getattr(obj, "metadata", None) or {}).get("_ply_raw"))[0]
+    if named is not None and len(named) == len(nodes):
+        colors = named  # a PLY's colours by any common name and type (plycolors.py)
+    elif raw_colors is not None and len(raw_colors) == len(nodes):
         c = np.asarray(raw_colors)
         if c.ndim == 2 and c.shape[1] >= 3:
             scale = 255.0 if c.dtype.kind in "ui" or c[:, :3].max() > 1.0 else 1.0
@@ -522,7 +551,10 @@ def marks(obj: object, path: Path) -> RawMesh | None:
     normals = None
     raw = (getattr(obj, "metadata", None) or {}).get("_ply_raw") or {}
     vertex = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
-    if isinstance(vertex, dict) and all(k in vertex for k in ("nx", "ny", "nz")):
+    # ASCII: a dict of columns; binary: a structured array (its fields)
+    fields = vertex if isinstance(vertex, dict) else getattr(vertex, "dtype", None)
+    fields = getattr(fields, "names", fields) or ()
+    if all(k in fields for k in ("nx", "ny", "nz")):
         normals = np.column_stack(
             [np.asarray(vertex[k], np.float64).reshape(-1) for k in ("nx", "ny", "nz")]
         )
