@@ -5,6 +5,7 @@ file is generated here; every expected pixel is a numpy evaluation of the model.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -312,3 +313,168 @@ def test_coloured_cloud_with_normals_is_lit_in_its_colours(renderer, tmp_path, n
     want = np.round(255 * 0.6 * raw / 255.0).astype(int)
     assert np.abs(img[row, col] - want).max() <= 1
     assert len(np.unique(img.reshape(-1, 3), axis=0)) >= 300
+
+
+# --------------------------------------------------------------------------- precedence
+
+
+def quad_glb(path: Path, material: dict | None = None) -> Path:
+    """A square (-1..1, z = 0, facing +z) as a GLB written by hand: one primitive, with
+    `material` as its only material, or none (glTF's default material then)."""
+    pos = SQUARE.astype("<f4").tobytes()
+    idx = SQUARE_CELLS.astype("<u2").tobytes() + b"\0\0"
+    j = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"byteLength": len(pos) + len(idx)}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": len(pos)},
+            {"buffer": 0, "byteOffset": len(pos), "byteLength": 12},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+             "min": [-1, -1, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"},
+        ],
+    }  # fmt: skip
+    if material is not None:
+        j["materials"] = [material]
+        j["meshes"][0]["primitives"][0]["material"] = 0
+    return write_glb(path, j, pos + idx)
+
+
+D = (0.3, -0.4, -1.0)  # the light's direction of travel
+II = (0.9, 0.9, 0.9)
+
+
+def quad_scene_toml(folder: Path, mesh: Path, material: str = "") -> Path:
+    """A scene file: the square seen from +z (orthographic), one directional light,
+    ambient 1, linear output, with `material` as its [material] table's lines."""
+    text = f"""
+[mesh]
+path = "{mesh.name}"
+
+[material]
+{material}
+
+[ambient]
+intensity = [1.0, 1.0, 1.0]
+
+[[light]]
+type = "directional"
+direction = {list(D)}
+intensity = {list(II)}
+
+[camera]
+eye = [0.0, 0.0, 5.0]
+target = [0.0, 0.0, 0.0]
+projection = "orthographic"
+height = 2.0
+
+[render]
+shading = "flat"
+output = "linear"
+width = 32
+height = 32
+samples = 0
+"""
+    path = folder / "scene.toml"
+    path.write_text(text)
+    return path
+
+
+def lit_quad(ka, Ca, kd, Cd, ks, Cs, n, Ie=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The lecture's model on the square (N = +z, V = +z, Ia = 1), as the pixel."""
+    L = -np.asarray(D) / np.linalg.norm(D)
+    N = V = np.array([0.0, 0.0, 1.0])
+    ndl = float(N @ L)
+    R = 2 * ndl * N - L
+    spec = max(float(R @ V), 0.0) ** n if ndl > 0 else 0.0
+    I = np.asarray(Ie) + ka * np.asarray(Ca)
+    I = I + np.asarray(II) * (kd * np.asarray(Cd) * max(ndl, 0) + ks * np.asarray(Cs) * spec)
+    return np.round(255 * np.clip(I, 0, 1))
+
+
+def shot(renderer, scene) -> np.ndarray:
+    img = renderer.render(scene).astype(int)
+    centre = img[8:24, 8:24].reshape(-1, 3)
+    assert (centre == centre[0]).all()  # flat, one cell normal, one value
+    return centre[0]
+
+
+TERRACOTTA = (0.8, 77 / 255, 0.2)
+
+
+def test_gltf_default_material_is_read(tmp_path):
+    """A primitive without a material gets glTF's default material: white, metallic 1,
+    roughness 1, mapped as any glTF material is (Cs = white, ks = 0, n = 1, Ie = 0)."""
+    (part,) = load_geometry(quad_glb(tmp_path / "q.glb")).draw_parts
+    fm = part.material
+    assert fm is not None and fm.diffuse == (1.0, 1.0, 1.0) and fm.specular == (1.0, 1.0, 1.0)
+    assert fm.ks == 0.0 and fm.n == 1.0 and fm.emission == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.gpu
+def test_precedence_defaults_file_user(renderer, tmp_path):
+    """built-in defaults < the file's materials (glTF's default material included) < what
+    the user gave (scene keys, keywords, a Material made in Python), each pixel from the
+    model with the coefficients the precedence picks."""
+    from viewer.scene.overrides import keyword_overrides
+    from viewer.scene.spec import Material, load_scene
+
+    plain = quad_glb(tmp_path / "plain.glb")
+    # 1. no material in the file: glTF's default (white, ks = 0), not the scene's terracotta
+    s = load_scene(quad_scene_toml(tmp_path, plain))
+    got = shot(renderer, s)
+    white = (1.0, 1.0, 1.0)
+    assert (got == lit_quad(0.1, white, 0.7, white, 0.0, white, 1.0)).all(), got
+    # 2. the same file beside a PLY without colours: the PLY keeps the built-in terracotta
+    ply = write_color_ply(tmp_path / "p.ply", SQUARE, SQUARE_CELLS, PLY_NAMES["red"], "uchar",
+                          "vertex", np.zeros((4, 3), np.uint8))  # fmt: skip
+    ply.write_text(ply.read_text().replace("property uchar red\n", "").replace(
+        "property uchar green\n", "").replace("property uchar blue\n", "").replace(
+        "property uchar alpha\n", "").replace(" 0 0 0 255\n", "\n"))  # fmt: skip
+    s_ply = s.replace(meshes=(dataclasses.replace(s.meshes[0], path=ply),))
+    want = lit_quad(0.1, (0.8, 0.3, 0.2), 0.7, TERRACOTTA, 0.5, white, 32.0)
+    assert (shot(renderer, s_ply) == want).all()
+    # 3. the file's material: its base colour, metallic 0 (Cs white), roughness 0.5
+    mat = {"pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.6, 0.4, 1.0],
+                                    "metallicFactor": 0.0, "roughnessFactor": 0.5}}  # fmt: skip
+    own = quad_glb(tmp_path / "own.glb", mat)
+    s = load_scene(quad_scene_toml(tmp_path, own))
+    base = (0.2, 0.6, 0.4)
+    ks, n = 0.25, 2 / 0.5**4 - 2
+    assert (shot(renderer, s) == lit_quad(0.1, base, 0.7, base, ks, white, n)).all()
+    # 4. scene keys win over it, key by key (even one set to its built-in value: ks = 0.5)
+    s = load_scene(quad_scene_toml(tmp_path, own, "diffuse_color = [0.9, 0.1, 0.1]\nks = 0.5"))
+    want = lit_quad(0.1, base, 0.7, (0.9, 0.1, 0.1), 0.5, white, n)
+    assert (shot(renderer, s) == want).all()
+    # 5. keywords (the Python API's color=) set Cd and Ca, over the file's
+    s = keyword_overrides(load_scene(quad_scene_toml(tmp_path, own)), {"color": (0.1, 0.2, 0.9)})
+    want = lit_quad(0.1, (0.1, 0.2, 0.9), 0.7, (0.1, 0.2, 0.9), ks, white, n)
+    assert (shot(renderer, s) == want).all()
+    # 6. a Material made in Python: its values that differ from the built-in ones
+    s = s.replace(meshes=(dataclasses.replace(s.meshes[0], material=Material(n=4.0)),))
+    assert (shot(renderer, s) == lit_quad(0.1, base, 0.7, base, ks, white, 4.0)).all()
+
+
+def test_saved_scene_keeps_what_the_user_gave(tmp_path):
+    """to_toml writes the keys the user gave (and only those): read back, the same keys
+    win over the file, and the rest stay the file's."""
+    from viewer.scene.spec import load_scene, to_toml
+
+    own = quad_glb(tmp_path / "own.glb")
+    s = load_scene(quad_scene_toml(tmp_path, own, "ks = 0.5\nambient_color = [0.1, 0.2, 0.3]"))
+    assert s.meshes[0].material.given == {"ks", "ambient_color"}
+    text = to_toml(s)
+    block = text.split("[mesh.material]")[1].split("[")[0]
+    assert sorted(line.split(" =")[0] for line in block.split("\n") if line) == [
+        "ambient_color",
+        "ks",
+    ]
+    again = tmp_path / "again.toml"
+    again.write_text(text)
+    assert load_scene(again).meshes == s.meshes

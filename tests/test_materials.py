@@ -214,7 +214,7 @@ def test_glb_specular_from_metallic_roughness(renderer, tmp_path, shading):
     """Under a light: Cd from baseColorFactor with the scene's ka, kd (kd not scaled by
     metallic); Cs, ks, n from metallic and roughness."""
     path = boxes_glb(tmp_path / "boxes.glb")
-    mat = Material(ka=0.2, kd=0.6, ks=0.0, n=1.0)  # ks, n: the file's (roughness)
+    mat = Material(ka=0.2, kd=0.6)  # ks, n: the file's (roughness); the user gave neither
     d = np.array([-0.15, -0.1, -1.0])  # travel direction: L = -d, near V for a highlight
     Ii = (0.9, 0.9, 0.9)
     img = renderer.render(
@@ -366,8 +366,8 @@ def test_obj_groups_ambient_probe(renderer, tmp_path, output):
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_obj_groups_lit(renderer, tmp_path, shading):
     """The whole model per group: Ke + ka Ka Ia + Ii (kd Kd N.L + ks Ks max(V.R, 0)^Ns),
-    with ka, kd, ks the scene's."""
-    mat = Material(ka=0.3, kd=0.6, ks=0.7, n=64.0)
+    with ka, kd, ks the scene's (n is the file's Ns: the user did not give it)."""
+    mat = Material(ka=0.3, kd=0.6, ks=0.7)
     d = np.array([0.2, -0.3, -1.0])
     Ii = (1.0, 0.9, 0.8)
     img = renderer.render(

@@ -4,6 +4,7 @@ default scene."""
 from __future__ import annotations
 
 import colorsys
+import dataclasses
 import re
 from pathlib import Path
 
@@ -29,7 +30,11 @@ def test_reference_toml_is_the_defaults(tmp_path):
     (mesh,) = scene.meshes
     assert mesh.path == tmp_path / "bunny.ply" and mesh.normals == "auto"
     assert mesh.crease_angle == sc_spec.DEFAULT_CREASE_ANGLE
-    assert mesh.material == Material() and mesh.transform == Transform()
+    # every key is written: each one the user gave (they win over the file's materials)
+    keys = {f.name for f in dataclasses.fields(Material)} - {"given"}
+    assert mesh.material.given == keys
+    assert dataclasses.replace(mesh.material, given=frozenset()) == Material()
+    assert mesh.transform == Transform()
     assert scene.camera == Camera() and scene.render == Render()
     assert scene.ambient == (1.0, 1.0, 1.0)
     assert scene.lights[0] == Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))

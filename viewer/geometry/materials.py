@@ -14,6 +14,7 @@ ka, kd (and ks, outside glTF) stay the scene's coefficients.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -234,6 +235,15 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
         fm = None
     cache[id(mat)] = fm
     return fm
+
+
+def gltf_default(where: str) -> FileMaterial:
+    """glTF's default material, for a primitive without one (the spec: base colour white,
+    metallic 1, roughness 1), mapped as every glTF material is: Cd = Ca = Cs = white, ks = 0,
+    n = 1, Ie = 0. Not the scene's colour: the file says what it is."""
+    return dataclasses.replace(
+        _from_pbr(None, where), name="glTF default", emission=(0.0, 0.0, 0.0), texture_srgb=False
+    )
 
 
 def _from_simple(mat: Any, where: str) -> FileMaterial:

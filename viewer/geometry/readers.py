@@ -289,7 +289,7 @@ def _file_normals(mesh: trimesh.Trimesh, n_nodes: int) -> np.ndarray | None:
 def joined(parts: list, path: Path, side: SideFiles) -> tuple:
     """Parts -> one indexed mesh: nodes, cells, colours, normals, UVs, and per part its cells'
     range and material (concatenated here: trimesh's own concatenation merges materials)."""
-    from viewer.geometry.materials import from_visual
+    from viewer.geometry.materials import from_visual, gltf_default
 
     nodes, cells, node_cols, cell_cols, normals, uvs = [], [], [], [], [], []
     part_of_cell, materials, colored = [], [], []
@@ -324,7 +324,10 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
         normals.append(nrm)
         uvs.append(_file_uv(mesh))
         part_of_cell.append(np.full(len(f), k, np.int32))
-        materials.append(from_visual(getattr(mesh, "visual", None), path, side, cache))
+        fm = from_visual(getattr(mesh, "visual", None), path, side, cache)
+        if fm is None and path.suffix.lower() in (".glb", ".gltf"):  # no material: glTF's
+            fm = cache.setdefault("gltf default", gltf_default(describe(path)))
+        materials.append(fm)
         colored.append(nc is not None or cc is not None)
         offset += len(v)
     for k, fm in enumerate(materials):

@@ -1,4 +1,6 @@
-"""The material each part is drawn with: the scene's, with what the file says on top.
+"""The material each part is drawn with. Precedence (docs/materials.md): the built-in
+defaults, then the file's material (glTF's default material included), then what the user
+gave (Material.user_keys: scene keys, flags, keywords, the window's keys).
 
 Where a part's colour varies over it (the file's node colours, a texture), the shaders read
 that colour C per point and the material's Ca and Cd become factors on it:
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from viewer.geometry.materials import FileMaterial
 from viewer.geometry.mesh import Geometry, Part
 from viewer.scene.spec import Material
 
@@ -34,9 +37,16 @@ def part_material(geo: Geometry, part: Part, base: Material, coefficients_set: b
     fm = part.material
     colored = part_colored(geo, part, base)
     if fm is None:
-        if colored:  # C alone: Ca = Cd = C, as the lecture defines node colours
+        if colored:  # C alone: Ca = Cd = C, the lecture's point colour (the reference's)
             return dataclasses.replace(base, diffuse_color=WHITE, ambient_color=WHITE)
         return base
+    user = base.user_keys()  # what the user gave wins over the file's material
+    kw = {k: v for k, v in _file_keys(fm, colored, coefficients_set).items() if k not in user}
+    return dataclasses.replace(base, **kw) if kw else base
+
+
+def _file_keys(fm: FileMaterial, colored: bool, coefficients_set: bool) -> dict:
+    """The Material keys the file's material gives (rendering's names)."""
     kw: dict = {}
     diffuse = fm.diffuse
     if diffuse is None and (fm.has_texture or colored):
@@ -55,4 +65,4 @@ def part_material(geo: Geometry, part: Part, base: Material, coefficients_set: b
             kw["ks"] = fm.ks
         if fm.n is not None:
             kw["n"] = fm.n
-    return dataclasses.replace(base, **kw) if kw else base
+    return kw

@@ -49,6 +49,22 @@ class Material:
     specular_color: RGB = (1.0, 1.0, 1.0)
     emission: RGB = (0.0, 0.0, 0.0)
     file_colors: bool = True
+    # The keys the user set (scene keys, keywords, flags), even to a default value: what the
+    # user gives wins over the file's materials (docs/materials.md, "Precedence").
+    given: frozenset[str] = field(default=frozenset(), repr=False)
+
+    def user_keys(self) -> frozenset[str]:
+        """The keys the user gave: those set, and those whose value is not the built-in
+        default (a Material made in Python, the window's keys)."""
+        default = _DEFAULT_MATERIAL
+        return self.given | frozenset(
+            f.name
+            for f in dataclasses.fields(self)
+            if f.name != "given" and getattr(self, f.name) != getattr(default, f.name)
+        )
+
+
+_DEFAULT_MATERIAL = Material()
 
 
 @dataclass(frozen=True)
@@ -320,7 +336,7 @@ def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
             kw[k] = c.color(t[k], f"{key}.{k}", intensity=(k == "emission"))
     if "file_colors" in t:
         kw["file_colors"] = c.boolean(t["file_colors"], f"{key}.file_colors")
-    return dataclasses.replace(base, **kw)
+    return dataclasses.replace(base, **kw, given=base.given | frozenset(kw))
 
 
 def _transform(c: _Ctx, t: dict, key: str) -> Transform:
@@ -623,9 +639,11 @@ def to_toml(scene: Scene) -> str:
         out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
-        out.append("[mesh.material]")
+        out.append("[mesh.material]")  # the keys the user gave: the file's fill the rest
+        given = m.material.user_keys()
         for f in dataclasses.fields(Material):
-            out.append(f"{f.name} = {_fmt(getattr(m.material, f.name))}")
+            if f.name in given:
+                out.append(f"{f.name} = {_fmt(getattr(m.material, f.name))}")
         if not m.transform.is_identity:
             out.append("[mesh.transform]")
             for f in dataclasses.fields(Transform):
