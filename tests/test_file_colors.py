@@ -478,3 +478,129 @@ def test_saved_scene_keeps_what_the_user_gave(tmp_path):
     again = tmp_path / "again.toml"
     again.write_text(text)
     assert load_scene(again).meshes == s.meshes
+
+
+# --------------------------------------------------------------------------- 3MF colours
+
+CORE = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"
+MATX = "http://schemas.microsoft.com/3dmanufacturing/material/2015/02"
+RELS = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n<Relationships xmlns="http://schemas.openxmlformats'
+    '.org/package/2006/relationships"><Relationship Target="/3D/3dmodel.model" Id="rel0" '
+    'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/></Relationships>'
+)
+TYPES = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n<Types xmlns="http://schemas.openxmlformats.org/'
+    'package/2006/content-types"><Default Extension="rels" ContentType="application/vnd.'
+    'openxmlformats-package.relationships+xml"/><Default Extension="model" ContentType='
+    '"application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/></Types>'
+)
+
+
+def write_3mf(path: Path, resources: str, objects: list[tuple[str, np.ndarray, list[str]]]) -> Path:
+    """A 3MF (a zip of XML written here): `resources` (colour groups, base materials) and
+    objects (attributes, nodes, one attribute string per triangle of SQUARE_CELLS-like
+    cells), each a build item."""
+    import zipfile
+
+    body = [f'<model unit="millimeter" xmlns="{CORE}" xmlns:m="{MATX}"><resources>', resources]
+    for k, (attrs, nodes, tris) in enumerate(objects, start=100):
+        body.append(f'<object id="{k}" type="model" {attrs}><mesh><vertices>')
+        body += [f'<vertex x="{x}" y="{y}" z="{z}"/>' for x, y, z in nodes]
+        body.append("</vertices><triangles>")
+        body += [f'<triangle v1="{a}" v2="{b}" v3="{c}" {t}/>' for (a, b, c), t in
+                 zip(SQUARE_CELLS, tris, strict=True)]  # fmt: skip
+        body.append("</triangles></mesh></object>")
+    body.append("</resources><build>")
+    body += [f'<item objectid="{k}"/>' for k in range(100, 100 + len(objects))]
+    body.append("</build></model>")
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("[Content_Types].xml", TYPES)
+        z.writestr("_rels/.rels", RELS)
+        z.writestr("3D/3dmodel.model", '<?xml version="1.0" encoding="UTF-8"?>\n' + "".join(body))
+    return path
+
+
+def render_3mf(renderer, path: Path, shading: str = "flat") -> np.ndarray:
+    from viewer.scene.spec import Camera, Material, MeshSpec, Render, Scene
+
+    scene = Scene(
+        meshes=(MeshSpec(path, material=Material(ka=1.0, kd=0.0, ks=0.0)),),
+        camera=Camera(
+            eye=(0, 0, 5.0), target=(0, 0, 0), up=(0, 1, 0), projection="orthographic", height=2.0
+        ),  # fmt: skip
+        lights=(),
+        render=Render(shading=shading, width=64, height=64, samples=0, output="linear"),
+    )
+    return renderer.render(scene).astype(int)
+
+
+GROUP = (
+    '<m:colorgroup id="1"><m:color color="#FF0000"/><m:color color="#00FF80"/>'
+    '<m:color color="#2040C0FF"/></m:colorgroup>'
+    '<basematerials id="2"><base name="grey" displaycolor="#808080"/>'
+    '<base name="amber" displaycolor="#FFB000"/></basematerials>'
+)
+LOW, HIGH = (60, slice(40, 60)), (3, slice(4, 24))  # cell 0 (below the diagonal), cell 1
+
+
+@pytest.mark.gpu
+def test_3mf_colour_group_per_triangle(renderer, tmp_path):
+    """pid + p1 per triangle from a colorgroup; each cell's pixels are its colour."""
+    path = write_3mf(tmp_path / "g.3mf", GROUP,
+                     [("", SQUARE, ['pid="1" p1="0"', 'pid="1" p1="2"'])])  # fmt: skip
+    img = render_3mf(renderer, path)
+    assert (img[LOW] == [255, 0, 0]).all() and (img[HIGH] == [32, 64, 192]).all()
+
+
+@pytest.mark.gpu
+def test_3mf_object_default_and_base_materials(renderer, tmp_path):
+    """An object's pid/pindex is its triangles' default (here base materials); a triangle's
+    p1 alone takes the object's pid. Two objects side by side, each a build item."""
+    left, right = SQUARE * [0.5, 1, 1] - [0.5, 0, 0], SQUARE * [0.5, 1, 1] + [0.5, 0, 0]
+    path = write_3mf(tmp_path / "b.3mf", GROUP, [
+        ('pid="2" pindex="1"', left, ["", ""]),
+        ('pid="2" pindex="0"', right, ['p1="1"', ""]),
+    ])  # fmt: skip
+    img = render_3mf(renderer, path)
+    amber, grey = [255, 176, 0], [128, 128, 128]
+    assert (img[60, 2:14] == amber).all() and (img[3, 2:14] == amber).all()
+    assert (img[60, 50:62] == amber).all() and (img[3, 34:44] == grey).all()
+
+
+@pytest.mark.gpu
+def test_3mf_corner_colours_interpolated(renderer, tmp_path):
+    """p1, p2, p3 per corner: Gouraud (ka = 1, no lights) interpolates the corners' colours:
+    each pixel against the barycentric blend in numpy."""
+    path = write_3mf(tmp_path / "c.3mf", GROUP,
+                     [("", SQUARE, ['pid="1" p1="0" p2="1" p3="2"',
+                                    'pid="1" p1="0" p2="2" p3="1"'])])  # fmt: skip
+    img = render_3mf(renderer, path, "gouraud")
+    group = np.array([[255, 0, 0], [0, 255, 128], [32, 64, 192]]) / 255.0
+    corner = np.array([[group[0], group[1], group[2]], [group[0], group[2], group[1]]])
+    px = (np.arange(64) + 0.5) / 32 - 1
+    xy = np.stack(np.meshgrid(px, -px), 2)
+    cell, bary = locate(SQUARE, SQUARE_CELLS, xy)
+    want = np.round(255 * (corner[cell] * bary[..., None]).sum(axis=2))
+    inner = np.abs(np.abs(xy[..., 0]) - 1) > 0.05  # off the square's border
+    inner &= np.abs(xy[..., 0] - xy[..., 1]) > 0.05  # and off the diagonal
+    assert np.abs(img - want)[inner].max() <= 2
+
+
+def test_3mf_colours_read_and_textures_said(tmp_path, caplog):
+    """The colours as read (per cell, exactly the stored bytes / 255); a texture group is
+    one warning line."""
+    import logging
+
+    from viewer.geometry.readers import read_mesh
+
+    tex = '<m:texture2dgroup id="3" texid="9"><m:tex2coord u="0" v="0"/></m:texture2dgroup>'
+    path = write_3mf(tmp_path / "t.3mf", GROUP + tex,
+                     [("", SQUARE, ['pid="1" p1="1"', 'pid="3" p1="0"'])])  # fmt: skip
+    with caplog.at_level(logging.WARNING, logger="viewer"):
+        raw = read_mesh(path)
+    assert np.abs(raw.cell_colors - [[0, 1, 128 / 255], [1, 1, 1]]).max() < 1e-6
+    said = [r.getMessage() for r in caplog.records if "texture" in r.getMessage()]
+    assert len(said) == 1 and said[0].endswith(
+        "t.3mf: 3MF texture groups are not drawn (display colours only)"
+    ), said

@@ -451,6 +451,10 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
         )
+    if ext == ".3mf":  # colour groups and base materials, which trimesh does not read
+        from viewer.geometry.colors3mf import colored_parts
+
+        mesh = colored_parts(path, mesh)
     nodes, faces, node_colors, cell_colors, file_normals, uv, cell_parts, materials, colored = (
         joined(mesh, path, side)
     )

@@ -1,0 +1,202 @@
+"""3MF colours: `<basematerials>` display colours and the materials extension's
+`<m:colorgroup>`, per triangle (pid, p1) or per corner (p1, p2, p3), with an object's
+pid/pindex as its triangles' default (3MF core specification 1.3, section 4.1.4.1; materials
+extension 1.2, chapter 2). trimesh reads no 3MF colour; this module reads them from the
+model part and puts them on trimesh's parts as face or vertex colours, which the rest of the
+reader takes as any format's.
+
+Colours are taken as stored (#RRGGBB[AA], sRGB values, alpha read past), as PLY's and OBJ's
+are: with linear output (the default for 3MF) the pixel of an unlit part is the colour
+written. Texture groups (`<m:texture2dgroup>`) are not drawn (trimesh exposes no 3MF
+texture): one warning line, and those triangles take their object's colour, or white.
+Only objects of the root model part are coloured (its <mesh> matched to trimesh's part by
+its triangles).
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from viewer.errors import warn
+from viewer.files import describe
+
+_MODEL = "3d/3dmodel.model"
+# A model part beyond this is not searched for colours (the geometry reader has its own
+# limits): parsing it twice would double the load of a huge file for its colours.
+MAX_MODEL_BYTES = 512 * 2**20
+_XML = {"resolve_entities": False, "no_network": True, "huge_tree": False, "load_dtd": False}
+WHITE = (1.0, 1.0, 1.0)
+
+
+def _hex(text: str | None) -> tuple[float, float, float] | None:
+    """#RRGGBB or #RRGGBBAA -> 0..1 floats (the stored values), or None."""
+    s = (text or "").strip().lstrip("#")
+    if len(s) not in (6, 8):
+        return None
+    try:
+        r, g, b = (int(s[k : k + 2], 16) for k in (0, 2, 4))
+    except ValueError:
+        return None
+    return (r / 255.0, g / 255.0, b / 255.0)
+
+
+def _local(tag: object) -> str:
+    return str(tag).rsplit("}", 1)[-1] if isinstance(tag, str) else ""
+
+
+def _model_bytes(path: Path) -> bytes | None:
+    """The root model part, if the file's colours may be in it; None otherwise."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = {n.lower(): n for n in z.namelist()}
+            name = names.get(_MODEL) or next(
+                (names[n] for n in names if n.endswith(".model")), None
+            )
+            if name is None or z.getinfo(name).file_size > MAX_MODEL_BYTES:
+                return None
+            data = z.read(name)
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError, RuntimeError):
+        return None
+    if b"colorgroup" not in data and b"basematerials" not in data:
+        return None
+    return data
+
+
+def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], bool]:
+    """[(nodes (n, 3), triangles (m, 3), corner colours (m, 3, 3), NaN where none)] per
+    object with a mesh and some colour, and whether the file has texture groups."""
+    data = _model_bytes(path)
+    if data is None:
+        return [], False
+    import io
+
+    from lxml import etree
+
+    groups: dict[str, list] = {}
+    textured: set[str] = set()
+    objects = []
+    for _event, el in etree.iterparse(io.BytesIO(data), events=("end",), **_XML):
+        tag = _local(el.tag)
+        if tag == "basematerials":
+            groups[el.get("id", "")] = [
+                _hex(b.get("displaycolor")) for b in el if _local(b.tag) == "base"
+            ]
+            el.clear()
+        elif tag == "colorgroup":
+            groups[el.get("id", "")] = [
+                _hex(c.get("color")) for c in el if _local(c.tag) == "color"
+            ]
+            el.clear()
+        elif tag == "texture2dgroup":
+            textured.add(el.get("id", ""))
+            el.clear()
+        elif tag == "object":
+            mesh = next((c for c in el if _local(c.tag) == "mesh"), None)
+            if mesh is not None:
+                objects.append(_object_colors(el, mesh, groups))
+            el.clear()
+    out = [o for o in objects if o is not None]
+    return out, bool(textured)
+
+
+def _object_colors(
+    obj: Any, mesh: Any, groups: dict
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    verts = next((c for c in mesh if _local(c.tag) == "vertices"), None)
+    tris = next((c for c in mesh if _local(c.tag) == "triangles"), None)
+    if verts is None or tris is None:
+        return None
+    try:
+        nodes = np.array(
+            [[float(v.get(k)) for k in "xyz"] for v in verts if _local(v.tag) == "vertex"]
+        ).reshape(-1, 3)
+    except (TypeError, ValueError):
+        return None
+    rows = [t for t in tris if _local(t.tag) == "triangle"]
+    faces = np.empty((len(rows), 3), np.int64)
+    colors = np.full((len(rows), 3, 3), np.nan)
+    obj_pid, obj_index = obj.get("pid"), obj.get("pindex")
+
+    def color(pid: str | None, index: str | None) -> tuple[float, float, float] | None:
+        group = groups.get(pid or "")
+        try:
+            k = int(index) if index is not None else -1
+        except ValueError:
+            return None
+        return group[k] if group is not None and 0 <= k < len(group) else None
+
+    default = color(obj_pid, obj_index)
+    found = default is not None
+    for i, t in enumerate(rows):
+        try:
+            faces[i] = (int(t.get("v1")), int(t.get("v2")), int(t.get("v3")))
+        except (TypeError, ValueError):
+            return None
+        pid, p1 = t.get("pid"), t.get("p1")
+        if pid is None and p1 is None:
+            c = default
+            if c is not None:
+                colors[i] = c
+            continue
+        pid = pid or obj_pid
+        p1 = p1 if p1 is not None else obj_index  # a pid alone: the object's pindex
+        corners = (p1, t.get("p2") or p1, t.get("p3") or p1)
+        for k, p in enumerate(corners):
+            c = color(pid, p) or default
+            if c is not None:
+                colors[i, k] = c
+                found = True
+    return (nodes, faces, colors) if found else None
+
+
+def colored_parts(path: Path, parts: list) -> list:
+    """trimesh's parts of a 3MF, with the file's colours as face colours (one colour per
+    triangle) or, where some triangle's corners differ, as the colours of nodes unmerged
+    at every corner (the reader merges them again where colours agree)."""
+    import trimesh
+
+    objects, textured = read_colors(path)
+    if textured:
+        warn(f"{describe(path)}: 3MF texture groups are not drawn (display colours only)")
+    if not objects:
+        return parts
+    found = []
+    for mesh, _matrix in parts:
+        f, v = np.asarray(mesh.faces), np.asarray(mesh.vertices)
+        match = next(
+            (c for n, tri, c in objects if np.array_equal(tri, f) and np.array_equal(n, v)),
+            None,
+        )
+        found.append(match)
+    if all(c is None for c in found):
+        return parts
+    corners = any(
+        c is not None
+        and not np.array_equal(c[:, 0], c[:, 1], equal_nan=True)
+        or (c is not None and not np.array_equal(c[:, 0], c[:, 2], equal_nan=True))
+        for c in found
+    )
+    out = []
+    for (mesh, matrix), c in zip(parts, found, strict=True):
+        if c is None:
+            out.append((mesh, matrix))
+            continue
+        c = np.where(np.isnan(c), 1.0, c)  # triangles without a colour: white
+        rgba = np.concatenate([np.round(c * 255), np.full(c.shape[:2] + (1,), 255)], 2)
+        rgba = rgba.astype(np.uint8)
+        if corners:
+            f = np.asarray(mesh.faces)
+            new = trimesh.Trimesh(
+                np.asarray(mesh.vertices)[f].reshape(-1, 3),
+                np.arange(3 * len(f)).reshape(-1, 3),
+                vertex_colors=rgba.reshape(-1, 4),
+                process=False,
+            )
+        else:
+            new = trimesh.Trimesh(mesh.vertices, mesh.faces, face_colors=rgba[:, 0], process=False)
+        out.append((new, matrix))
+    return out
