@@ -79,7 +79,8 @@ def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarr
     groups: dict[str, list] = {}
     textured: set[str] = set()
     objects = []
-    for _event, el in etree.iterparse(io.BytesIO(data), events=("end",), **_XML):
+    tags = ("{*}basematerials", "{*}colorgroup", "{*}texture2dgroup", "{*}object")
+    for _event, el in etree.iterparse(io.BytesIO(data), events=("end",), tag=tags, **_XML):
         tag = _local(el.tag)
         if tag == "basematerials":
             groups[el.get("id", "")] = [
@@ -106,19 +107,25 @@ def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarr
 def _object_colors(
     obj: Any, mesh: Any, groups: dict
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """One object's nodes, triangles and corner colours; None without any colour. Each
+    distinct (pid, index) is resolved once: the loop over triangles only reads strings."""
     verts = next((c for c in mesh if _local(c.tag) == "vertices"), None)
     tris = next((c for c in mesh if _local(c.tag) == "triangles"), None)
     if verts is None or tris is None:
         return None
     try:
         nodes = np.array(
-            [[float(v.get(k)) for k in "xyz"] for v in verts if _local(v.tag) == "vertex"]
-        ).reshape(-1, 3)
+            [(v.get("x"), v.get("y"), v.get("z")) for v in verts.iterchildren("{*}vertex")]
+        ).astype(np.float64)
+        rows = [
+            (t.get("v1"), t.get("v2"), t.get("v3"), t.get("pid"), t.get("p1"), t.get("p2"),
+             t.get("p3"))
+            for t in tris.iterchildren("{*}triangle")
+        ]  # fmt: skip
+        faces = np.array([r[:3] for r in rows]).astype(np.int64).reshape(-1, 3)
     except (TypeError, ValueError):
         return None
-    rows = [t for t in tris if _local(t.tag) == "triangle"]
-    faces = np.empty((len(rows), 3), np.int64)
-    colors = np.full((len(rows), 3, 3), np.nan)
+    nodes = nodes.reshape(-1, 3)
     obj_pid, obj_index = obj.get("pid"), obj.get("pindex")
 
     def color(pid: str | None, index: str | None) -> tuple[float, float, float] | None:
@@ -130,27 +137,26 @@ def _object_colors(
         return group[k] if group is not None and 0 <= k < len(group) else None
 
     default = color(obj_pid, obj_index)
-    found = default is not None
-    for i, t in enumerate(rows):
-        try:
-            faces[i] = (int(t.get("v1")), int(t.get("v2")), int(t.get("v3")))
-        except (TypeError, ValueError):
-            return None
-        pid, p1 = t.get("pid"), t.get("p1")
-        if pid is None and p1 is None:
-            c = default
-            if c is not None:
-                colors[i] = c
-            continue
-        pid = pid or obj_pid
-        p1 = p1 if p1 is not None else obj_index  # a pid alone: the object's pindex
-        corners = (p1, t.get("p2") or p1, t.get("p3") or p1)
-        for k, p in enumerate(corners):
-            c = color(pid, p) or default
-            if c is not None:
-                colors[i, k] = c
-                found = True
-    return (nodes, faces, colors) if found else None
+    nan3 = (np.nan, np.nan, np.nan)
+    resolved: dict[tuple, tuple] = {}
+
+    def corners(pid: str | None, p1: str | None, p2: str | None, p3: str | None) -> tuple:
+        key = (pid, p1, p2, p3)
+        got = resolved.get(key)
+        if got is None:
+            if pid is None and p1 is None:  # the object's property
+                got = (default or nan3,) * 3
+            else:
+                pid = pid or obj_pid
+                p1 = p1 if p1 is not None else obj_index  # a pid alone: the object's pindex
+                got = tuple(color(pid, p) or default or nan3 for p in (p1, p2 or p1, p3 or p1))
+            resolved[key] = got
+        return got
+
+    colors = np.array([corners(*r[3:]) for r in rows], np.float64).reshape(-1, 3, 3)
+    if np.isnan(colors).all():
+        return None
+    return nodes, faces, colors
 
 
 def colored_parts(path: Path, parts: list) -> list:
