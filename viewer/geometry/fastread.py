@@ -127,7 +127,9 @@ def _read_ply(path: Path) -> RawMesh | None:
         # MeshLab may give cells colours too (RGB by a common name, optional alpha)
         fcolors = dict(fprops[1:])
         frgb = _color_props(fcolors) if fcolors else None
-        if fcolors and (len(fcolors) != len(fprops) - 1 or not frgb or len(fcolors) > 4):
+        if fcolors and (
+            len(fcolors) != len(fprops) - 1 or not frgb or not set(fcolors) <= _COLOR_NAMES
+        ):
             return None
         vdtype = np.dtype([(n, order + t) for n, t in vprops])
         fdtype = np.dtype(
