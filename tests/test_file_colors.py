@@ -506,7 +506,8 @@ def write_3mf(path: Path, resources: str, objects: list[tuple[str, np.ndarray, l
     body = [f'<model unit="millimeter" xmlns="{CORE}" xmlns:m="{MATX}"><resources>', resources]
     for k, (attrs, nodes, tris) in enumerate(objects, start=100):
         body.append(f'<object id="{k}" type="model" {attrs}><mesh><vertices>')
-        body += [f'<vertex x="{x}" y="{y}" z="{z}"/>' for x, y, z in nodes]
+        # the square stood up in x-z (3MF is Z up): seen from -y, x is right and z is up
+        body += [f'<vertex x="{x}" y="{z}" z="{y}"/>' for x, y, z in nodes]
         body.append("</vertices><triangles>")
         body += [f'<triangle v1="{a}" v2="{b}" v3="{c}" {t}/>' for (a, b, c), t in
                  zip(SQUARE_CELLS, tris, strict=True)]  # fmt: skip
@@ -527,8 +528,8 @@ def render_3mf(renderer, path: Path, shading: str = "flat") -> np.ndarray:
     scene = Scene(
         meshes=(MeshSpec(path, material=Material(ka=1.0, kd=0.0, ks=0.0)),),
         camera=Camera(
-            eye=(0, 0, 5.0), target=(0, 0, 0), up=(0, 1, 0), projection="orthographic", height=2.0
-        ),  # fmt: skip
+            eye=(0, -5.0, 0), target=(0, 0, 0), up=(0, 0, 1), projection="orthographic", height=2.0
+        ),
         lights=(),
         render=Render(shading=shading, width=64, height=64, samples=0, output="linear"),
     )
