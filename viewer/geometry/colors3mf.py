@@ -48,60 +48,75 @@ def _local(tag: object) -> str:
     return str(tag).rsplit("}", 1)[-1] if isinstance(tag, str) else ""
 
 
-def _model_bytes(path: Path) -> bytes | None:
-    """The root model part, if the file's colours may be in it; None otherwise."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            names = {n.lower(): n for n in z.namelist()}
-            name = names.get(_MODEL) or next(
-                (names[n] for n in names if n.endswith(".model")), None
-            )
-            if name is None or z.getinfo(name).file_size > MAX_MODEL_BYTES:
-                return None
-            data = z.read(name)
-    except (OSError, zipfile.BadZipFile, KeyError, ValueError, RuntimeError):
+_WORDS = (b"colorgroup", b"basematerials", b"texture2dgroup")
+
+
+def _model_name(z: zipfile.ZipFile) -> str | None:
+    names = {n.lower(): n for n in z.namelist()}
+    name = names.get(_MODEL) or next((names[n] for n in names if n.endswith(".model")), None)
+    if name is None or z.getinfo(name).file_size > MAX_MODEL_BYTES:
         return None
-    if b"colorgroup" not in data and b"basematerials" not in data:
-        return None
-    return data
+    return name
+
+
+def _mentions_colors(f: Any) -> bool:
+    """Whether the part names a colour or texture group: read in chunks, never whole."""
+    tail = b""
+    while True:
+        chunk = f.read(1 << 20)
+        if not chunk:
+            return False
+        block = tail + chunk
+        if any(w in block for w in _WORDS):
+            return True
+        tail = block[-16:]
 
 
 def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], bool]:
     """[(nodes (n, 3), triangles (m, 3), corner colours (m, 3, 3), NaN where none)] per
-    object with a mesh and some colour, and whether the file has texture groups."""
-    data = _model_bytes(path)
-    if data is None:
-        return [], False
-    import io
-
+    object with a mesh and some colour, and whether the file has texture groups. Nothing
+    (and no error) for a part it cannot read: the geometry reader has said what is wrong."""
     from lxml import etree
 
+    try:
+        with zipfile.ZipFile(path) as z:
+            name = _model_name(z)
+            if name is None:
+                return [], False
+            with z.open(name) as f:
+                if not _mentions_colors(f):
+                    return [], False
+            with z.open(name) as f:
+                return _parse(etree.iterparse(f, events=("end",), tag=_TAGS, **_XML))
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError, RuntimeError, etree.Error):
+        return [], False
+
+
+_TAGS = ("{*}basematerials", "{*}colorgroup", "{*}texture2dgroup", "{*}object")
+
+
+def _parse(events: Any) -> tuple[list, bool]:
     groups: dict[str, list] = {}
     textured: set[str] = set()
     objects = []
-    tags = ("{*}basematerials", "{*}colorgroup", "{*}texture2dgroup", "{*}object")
-    for _event, el in etree.iterparse(io.BytesIO(data), events=("end",), tag=tags, **_XML):
+    for _event, el in events:
         tag = _local(el.tag)
         if tag == "basematerials":
             groups[el.get("id", "")] = [
                 _hex(b.get("displaycolor")) for b in el if _local(b.tag) == "base"
             ]
-            el.clear()
         elif tag == "colorgroup":
             groups[el.get("id", "")] = [
                 _hex(c.get("color")) for c in el if _local(c.tag) == "color"
             ]
-            el.clear()
         elif tag == "texture2dgroup":
             textured.add(el.get("id", ""))
-            el.clear()
         elif tag == "object":
             mesh = next((c for c in el if _local(c.tag) == "mesh"), None)
             if mesh is not None:
                 objects.append(_object_colors(el, mesh, groups))
-            el.clear()
-    out = [o for o in objects if o is not None]
-    return out, bool(textured)
+        el.clear()
+    return [o for o in objects if o is not None], bool(textured)
 
 
 def _object_colors(
