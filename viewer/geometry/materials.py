@@ -287,6 +287,15 @@ def _gltf_extras(fm: FileMaterial, mat: Any, path: Path, where: str, cache: dict
     return dataclasses.replace(fm, **kw) if kw else fm
 
 
+def gltf_default(where: str) -> FileMaterial:
+    """glTF's default material, for a primitive without one (the spec: base colour white,
+    metallic 1, roughness 1), mapped as every glTF material is: Cd = Ca = Cs = white, ks = 0,
+    n = 1, Ie = 0. Not the scene's colour: the file says what it is."""
+    return dataclasses.replace(
+        _from_pbr(None, where), name="glTF default", emission=(0.0, 0.0, 0.0), texture_srgb=False
+    )
+
+
 def _from_simple(mat: Any, where: str) -> FileMaterial:
     """trimesh's SimpleMaterial of a mesh made in memory: its colours are what it says."""
     image = getattr(mat, "image", None)

@@ -141,7 +141,23 @@ def _file_colors(mesh: trimesh.Trimesh) -> tuple[np.ndarray | None, np.ndarray |
         return np.asarray(visual.vertex_colors[:, :3], np.float32) / 255.0, None
     if kind == "face":
         return None, np.asarray(visual.face_colors[:, :3], np.float32) / 255.0
+    if kind == "texture":  # glTF COLOR_0 beside a material: trimesh keeps it aside
+        return _attribute_colors(visual, len(getattr(mesh, "vertices", ()))), None
     return None, None
+
+
+def _attribute_colors(visual: object, n: int) -> np.ndarray | None:
+    """A textured visual's node colours (trimesh's vertex_attributes["color"], glTF COLOR_0
+    as its accessor stores it: float, or normalized unsigned byte or short) in 0..1."""
+    attrs = getattr(visual, "vertex_attributes", None) or {}
+    raw = attrs.get("color") if hasattr(attrs, "get") else None
+    if raw is None:
+        return None
+    c = np.asarray(raw)
+    if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 3 or c.dtype.kind not in "uif":
+        return None
+    scale = float(np.iinfo(c.dtype).max) if c.dtype.kind in "ui" else 1.0
+    return np.clip(c[:, :3].astype(np.float32) / np.float32(scale), 0.0, 1.0)
 
 
 def _file_uv(mesh: trimesh.Trimesh) -> np.ndarray | None:
@@ -273,7 +289,7 @@ def _file_normals(mesh: trimesh.Trimesh, n_nodes: int) -> np.ndarray | None:
 def joined(parts: list, path: Path, side: SideFiles) -> tuple:
     """Parts -> one indexed mesh: nodes, cells, colours, normals, UVs, and per part its cells'
     range and material (concatenated here: trimesh's own concatenation merges materials)."""
-    from viewer.geometry.materials import from_visual
+    from viewer.geometry.materials import from_visual, gltf_default
 
     nodes, cells, node_cols, cell_cols, normals, uvs = [], [], [], [], [], []
     part_of_cell, materials, colored = [], [], []
@@ -308,7 +324,10 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
         normals.append(nrm)
         uvs.append(_file_uv(mesh))
         part_of_cell.append(np.full(len(f), k, np.int32))
-        materials.append(from_visual(getattr(mesh, "visual", None), path, side, cache))
+        fm = from_visual(getattr(mesh, "visual", None), path, side, cache)
+        if fm is None and path.suffix.lower() in (".glb", ".gltf"):  # no material: glTF's
+            fm = cache.setdefault("gltf default", gltf_default(describe(path)))
+        materials.append(fm)
         colored.append(nc is not None or cc is not None)
         offset += len(v)
     for k, fm in enumerate(materials):
@@ -433,6 +452,10 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{path}: holds no cells (faces), only points or lines; nothing to "
             "draw (export it with faces)"
         )
+    if ext == ".3mf":  # colour groups and base materials, which trimesh does not read
+        from viewer.geometry.colors3mf import colored_parts
+
+        mesh = colored_parts(path, mesh)
     nodes, faces, node_colors, cell_colors, file_normals, uv, cell_parts, materials, colored = (
         joined(mesh, path, side)
     )
@@ -440,6 +463,10 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         strips = _strip_mesh(path, nodes)
         if strips is not None:
             return strips
+    if ext == ".ply" and len(mesh) == 1:  # colours by every common name (plycolors.py)
+        node_colors, cell_colors, colored = _ply_named_colors(
+            mesh[0][0], len(nodes), len(faces), node_colors, cell_colors, colored
+        )
     if ext == ".ply" and len(mesh) == 1:  # MeshLab's several TextureFiles (plytextures.py)
         from viewer.geometry.plytextures import texture_parts
 
@@ -464,6 +491,26 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         part_materials=materials,
         part_colored=colored,
     )
+
+
+def _ply_named_colors(
+    mesh: object,
+    n_nodes: int,
+    n_cells: int,
+    node_colors: np.ndarray | None,
+    cell_colors: np.ndarray | None,
+    colored: tuple,
+) -> tuple:
+    """The PLY's node or cell colours as plycolors.py reads them (node colours first, as
+    trimesh and fastread.py choose), in place of trimesh's; trimesh's where it has none."""
+    from viewer.geometry.plycolors import ply_colors
+
+    vc, fc = ply_colors((getattr(mesh, "metadata", None) or {}).get("_ply_raw"))
+    if vc is not None and len(vc) == n_nodes:
+        return vc, None, (True,)
+    if fc is not None and len(fc) == n_cells:
+        return None, fc, (True,)
+    return node_colors, cell_colors, colored
 
 
 def _obj_segments(path: Path, n_nodes: int) -> np.ndarray | None:
@@ -503,9 +550,14 @@ def marks(obj: object, path: Path) -> RawMesh | None:
     nodes = _point_nodes(obj)
     if nodes is None or len(nodes) == 0:
         return None
+    from viewer.geometry.plycolors import ply_colors
+
     colors = None
     raw_colors = getattr(obj, "colors", None)
-    if raw_colors is not None and len(raw_colors) == len(nodes):
+    named = ply_colors((getattr(obj, "metadata", None) or {}).get("_ply_raw"))[0]
+    if named is not None and len(named) == len(nodes):
+        colors = named  # a PLY's colours by any common name and type (plycolors.py)
+    elif raw_colors is not None and len(raw_colors) == len(nodes):
         c = np.asarray(raw_colors)
         if c.ndim == 2 and c.shape[1] >= 3:
             scale = 255.0 if c.dtype.kind in "ui" or c[:, :3].max() > 1.0 else 1.0
@@ -513,7 +565,10 @@ def marks(obj: object, path: Path) -> RawMesh | None:
     normals = None
     raw = (getattr(obj, "metadata", None) or {}).get("_ply_raw") or {}
     vertex = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
-    if isinstance(vertex, dict) and all(k in vertex for k in ("nx", "ny", "nz")):
+    # ASCII: a dict of columns; binary: a structured array (its fields)
+    fields = vertex if isinstance(vertex, dict) else getattr(vertex, "dtype", None)
+    fields = getattr(fields, "names", fields) or ()
+    if all(k in fields for k in ("nx", "ny", "nz")):
         normals = np.column_stack(
             [np.asarray(vertex[k], np.float64).reshape(-1) for k in ("nx", "ny", "nz")]
         )
