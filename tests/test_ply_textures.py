@@ -55,9 +55,16 @@ def write_meshlab_ply(
     return path
 
 
-def expected(texes: list[np.ndarray], texnumber: np.ndarray, filt: str, none=(0.0, 0.0, 0.0)):
-    """Phong, ka = 1, no lights: each pixel is the texture its face names at its UV (faces
-    naming none: the scene's Ca), and where that is defined (off texel edges for nearest)."""
+def expected(
+    texes: list[np.ndarray],
+    texnumber: np.ndarray,
+    filt: str,
+    none=(0.0, 0.0, 0.0),
+    factor=(1, 1, 1),
+):
+    """Phong, ka = 1, no lights: each pixel is the texture its face names at its UV times the
+    user's Ca `factor` (the user's key is a factor on the file's colour; docs/materials.md), faces
+    naming none the scene's Ca; and where that is defined (off texel edges for nearest)."""
     nodes, cells, uv, _n = grid()
     cell, bary = locate(nodes, cells, pixel_centres())
     puv = (uv[cells[cell]] * bary[..., None]).sum(axis=2)
@@ -66,7 +73,7 @@ def expected(texes: list[np.ndarray], texnumber: np.ndarray, filt: str, none=(0.
     ok = np.ones(cell.shape, bool)
     for k, tex in enumerate(texes):
         here = which == k
-        I[here] = sample_texture(tex, puv, filt)[..., :3][here]
+        I[here] = (sample_texture(tex, puv, filt)[..., :3] * np.asarray(factor, float))[here]
         if filt == "nearest":
             ok &= ~(here & near_texel_edge(tex, puv))
     return I, ok
@@ -110,7 +117,7 @@ def test_several_texture_files_with_texnumber(renderer, tmp_path, binary, filt):
     assert sorted(p.material.texture_name for p in geo.parts if p.material) == sorted(names)
     mat = Material(ka=1.0, kd=0.0, ks=0.0, ambient_color=(0.2, 0.4, 0.6))
     img = render(renderer, path, "phong", filt, material=mat, normals="auto")
-    I, ok = expected(texes, texnumber, filt, none=(0.2, 0.4, 0.6))
+    I, ok = expected(texes, texnumber, filt, none=(0.2, 0.4, 0.6), factor=(0.2, 0.4, 0.6))
     check(img, I, ok)
     cell, _ = locate(*grid()[:2], pixel_centres())
     for k in range(3):  # every texture is seen
