@@ -225,9 +225,17 @@ def _trimesh_load(path: Path, side: SideFiles):
     without faces. Every side file is read through `side` (sidefiles.py)."""
     import trimesh
 
+    source: str | io.BytesIO = str(path)
+    kind: dict = {}
+    if path.suffix.lower() in (".gltf", ".glb"):
+        from viewer.geometry.gltf_pose import prepare  # skins, morphs; Draco's refusal
+
+        posed = prepare(path, side)
+        if posed is not None:
+            source, kind = io.BytesIO(posed), {"file_type": path.suffix.lower()[1:]}
     with _quiet_trimesh():
         try:
-            loaded = trimesh.load(str(path), process=False, resolver=side)
+            loaded = trimesh.load(source, process=False, resolver=side, **kind)
         except (UnicodeDecodeError, ModuleNotFoundError) as e:
             if isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer":
                 raise

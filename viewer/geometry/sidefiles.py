@@ -5,7 +5,9 @@ A side file is read only from the mesh file's own folder or below, or from the o
 user allows on purpose (`mesh.side_files`, `--side-files`), after resolving symlinks; never
 through an absolute path, a `..` escape, a URL or a device or special file, and never more
 than the side-file size limit (viewer/files.py). Names are normalised as real files write
-them: `..\\textures\\a.png` and `C:\\work\\a.png` are tried as written (both refused) and
+them: glTF's URIs are URI references, percent-decoded first (`my%20tex.png`, `a%2Fb.png`; what
+decodes to `..` or an absolute path is refused like the same name written plainly);
+`..\\textures\\a.png` and `C:\\work\\a.png` are tried as written (both refused) and
 then as `a.png` beside the mesh, where exporters' users usually keep it. trimesh reads every
 side file through `get`, so our own probes and trimesh's loaders obey the same rule; what was
 refused is recorded, for one warning line (or one error, when the geometry needed it).
@@ -16,6 +18,7 @@ from __future__ import annotations
 import re
 import stat
 from pathlib import Path, PurePosixPath
+from urllib.parse import unquote
 
 from trimesh.resolvers import Resolver
 
@@ -79,9 +82,15 @@ class SideFiles(Resolver):
         self.read: dict[str, bytes] = {}  # name as written -> its bytes (read once)
         self.paths: dict[str, Path] = {}  # name as written -> the file it was read from
         self.file_name = self.mesh.name  # trimesh asks for it
+        # glTF names its side files by URI references (RFC 3986): percent-encoded names.
+        self.uri_names = self.mesh.suffix.lower() in (".gltf", ".glb")
 
     def _candidates(self, name: str) -> tuple[list[Path], str]:
         """Places `name` may mean, inside the allowed folders, and why the literal was refused."""
+        if self.uri_names:
+            name = unquote(name)  # before the rules below: `%2E%2E%2F` is `../`
+        if "\0" in name:  # `%00` (or a JSON \u0000): no file has such a name
+            return [], "a NUL byte in the name"
         text = _without_mtl_options(name).strip().replace("\\", "/")
         base = PurePosixPath(text).name
         why = ""
