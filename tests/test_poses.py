@@ -9,6 +9,7 @@ import base64
 import json
 import math
 import struct
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -324,3 +325,72 @@ def test_percent_encoded_escape_is_still_refused(tmp_path, uri):
     with pytest.raises(MeshError, match="needs side files that were not read") as e:
         read_mesh(path)
     assert "\n" not in str(e.value)
+
+
+# --------------------------------------------------------------------------- Draco
+
+
+def _draco_glb(tmp_path: Path, nodes: np.ndarray, cells: np.ndarray) -> Path:
+    """A GLB whose one primitive is Draco-compressed (KHR_draco_mesh_compression), as
+    exporters write it: placeholder accessors without a bufferView, the blob in a view."""
+    import DracoPy
+
+    blob = DracoPy.encode(nodes, cells, preserve_order=True, quantization_bits=16)
+    g = Gltf()
+    view = g.view(blob)
+    lo, hi = nodes.min(0).tolist(), nodes.max(0).tolist()
+    g.tree["accessors"] = [
+        {"componentType": 5126, "count": len(nodes), "type": "VEC3", "min": lo, "max": hi},
+        {"componentType": 5125, "count": cells.size, "type": "SCALAR"},
+    ]
+    ext = {"KHR_draco_mesh_compression": {"bufferView": view, "attributes": {"POSITION": 0}}}
+    g.tree.update(
+        extensionsUsed=["KHR_draco_mesh_compression"],
+        extensionsRequired=["KHR_draco_mesh_compression"],
+        meshes=[{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "extensions": ext}]}],
+        nodes=[{"mesh": 0}],
+        scenes=[{"nodes": [0]}],
+    )
+    return g.write(tmp_path / "draco.glb")
+
+
+def _draco_box() -> tuple[np.ndarray, np.ndarray]:
+    nodes, _, cells = _box((-1.0, 0.0, -0.5), (1.0, 3.0, 0.5))
+    return nodes.astype(np.float32), cells.astype(np.uint32)
+
+
+def test_draco_round_trip(tmp_path):
+    pytest.importorskip("DracoPy", reason="the draco extra (pip install 'viewer[draco]')")
+    nodes, cells = _draco_box()
+    raw = read_mesh(_draco_glb(tmp_path, nodes, cells))
+    step = float((nodes.max(0) - nodes.min(0)).max()) / (2**16 - 1)  # 16-bit quantization
+    np.testing.assert_allclose(raw.nodes, nodes, atol=step)
+    np.testing.assert_array_equal(raw.cells, cells)
+
+
+def test_draco_without_dracopy_is_one_line(tmp_path, monkeypatch):
+    pytest.importorskip("DracoPy", reason="writing the file needs it")
+    nodes, cells = _draco_box()
+    path = _draco_glb(tmp_path, nodes, cells)
+    monkeypatch.setitem(sys.modules, "DracoPy", None)  # import DracoPy raises ImportError
+    with pytest.raises(MeshError) as e:
+        read_mesh(path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(str(path))
+    assert "Draco" in msg and "pip install 'viewer[draco]'" in msg
+
+
+def test_draco_without_dracopy_exits_2_without_a_png(tmp_path):
+    pytest.importorskip("DracoPy", reason="writing the file needs it")
+    import subprocess
+
+    path = _draco_glb(tmp_path, *_draco_box())
+    out = tmp_path / "d.png"
+    code = (
+        "import sys; sys.modules['DracoPy'] = None; from viewer.cli import main; "
+        f"sys.exit(main(['shot', {str(path)!r}, '-o', {str(out)!r}]))"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and "viewer[draco]" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not out.exists()
