@@ -17,6 +17,8 @@ import pytest
 
 from viewer.errors import MeshError
 from viewer.geometry.readers import read_mesh
+from viewer.rendering import camera as cam
+from viewer.scene import spec as sc
 
 # --------------------------------------------------------------------------- a glTF writer
 
@@ -394,3 +396,132 @@ def test_draco_without_dracopy_exits_2_without_a_png(tmp_path):
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr and "viewer[draco]" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+# --------------------------------------------------------------------------- COLLADA
+
+_DAE_GEOMETRY = """<geometry id="box-mesh"><mesh>
+<source id="box-pos"><float_array id="box-pos-a" count="{n3}">{pos}</float_array>
+<technique_common><accessor source="#box-pos-a" count="{n}" stride="3">
+<param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+</accessor></technique_common></source>
+<vertices id="box-v"><input semantic="POSITION" source="#box-pos"/></vertices>
+<triangles count="{m}"><input semantic="VERTEX" source="#box-v" offset="0"/><p>{tri}</p>
+</triangles></mesh></geometry>"""
+
+
+def _dae(
+    path: Path, nodes: np.ndarray, cells: np.ndarray, up: str | None, instance: str, extra=""
+) -> Path:
+    geometry = _DAE_GEOMETRY.format(
+        n3=nodes.size,
+        n=len(nodes),
+        m=len(cells),
+        pos=" ".join(f"{x:.9g}" for x in nodes.reshape(-1)),
+        tri=" ".join(str(int(i)) for i in cells.reshape(-1)),
+    )
+    up_axis = f"<up_axis>{up}</up_axis>" if up else ""
+    path.write_text(
+        '<?xml version="1.0" encoding="utf-8"?>\n'
+        '<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">\n'
+        f'<asset><unit name="meter" meter="1"/>{up_axis}</asset>\n'
+        f"<library_geometries>{geometry}</library_geometries>\n{extra}"
+        '<library_visual_scenes><visual_scene id="s">'
+        f"{instance}</visual_scene></library_visual_scenes>"
+        '<scene><instance_visual_scene url="#s"/></scene></COLLADA>\n'
+    )
+    return path
+
+
+_PLAIN = '<node id="n"><instance_geometry url="#box-mesh"/></node>'
+
+
+@pytest.mark.parametrize(
+    "up, want", [("Z_UP", (0.0, 0.0, 1.0)), ("X_UP", (1.0, 0.0, 0.0)), ("Y_UP", (0.0, 1.0, 0.0))]
+)
+def test_collada_up_axis_is_the_default_up(tmp_path, up, want):
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    path = _dae(tmp_path / "a.dae", nodes, cells, up, _PLAIN)
+    assert cam.world_up(sc.Camera(), [path]).up == want
+    # A user's up wins; a file without an up_axis is Y up (COLLADA's default).
+    given = sc.Camera(up=(0.0, 1.0, 0.0), up_from="given")
+    assert cam.world_up(given, [path]).up == (0.0, 1.0, 0.0)
+    plain = _dae(tmp_path / "b.dae", nodes, cells, None, _PLAIN)
+    assert cam.world_up(sc.Camera(), [plain]).up == (0.0, 1.0, 0.0)
+    # Rewritten with another axis: the file's new up (the cache keys on mtime and size).
+    _dae(tmp_path / "a.dae", nodes, cells, "X_UP" if up != "X_UP" else "Z_UP", _PLAIN)
+    assert cam.world_up(sc.Camera(), [path]).up != want
+
+
+def test_collada_nested_asset_is_not_the_root_up(tmp_path):
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    inner = '<node id="n"><asset><up_axis>X_UP</up_axis></asset>'
+    inner += '<instance_geometry url="#box-mesh"/></node>'
+    path = _dae(tmp_path / "a.dae", nodes, cells, "Z_UP", inner)
+    assert cam.world_up(sc.Camera(), [path]).up == (0.0, 0.0, 1.0)
+
+
+@pytest.mark.gpu
+def test_z_up_collada_default_render_is_up_z(tmp_path):
+    import viewer
+
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    path = _dae(tmp_path / "z.dae", nodes, cells, "Z_UP", _PLAIN)
+    kw = {"size": (120, 90), "samples": 0}
+    default = np.asarray(viewer.render(path, **kw))
+    np.testing.assert_array_equal(
+        default, np.asarray(viewer.render(path, up=(0.0, 0.0, 1.0), **kw))
+    )
+    assert not np.array_equal(default, np.asarray(viewer.render(path, up=(0.0, 1.0, 0.0), **kw)))
+
+
+def _controller(bsm: np.ndarray, skin: bool = True) -> str:
+    """A controller (a skin with one joint, or a morph) whose source is the box mesh."""
+    rows = " ".join(f"{x:.9g}" for x in bsm.reshape(-1))  # COLLADA matrices are row-major
+    if not skin:
+        return (
+            '<library_controllers><controller id="c"><morph source="#box-mesh" method="NORMALIZED">'
+            "</morph></controller></library_controllers>\n"
+        )
+    return (
+        '<library_controllers><controller id="c"><skin source="#box-mesh">'
+        f"<bind_shape_matrix>{rows}</bind_shape_matrix>"
+        '<source id="j"><Name_array id="j-a" count="1">bone</Name_array></source>'
+        "</skin></controller></library_controllers>\n"
+    )
+
+
+def _instance_controller(node_matrix: np.ndarray) -> str:
+    rows = " ".join(f"{x:.9g}" for x in node_matrix.reshape(-1))
+    return (
+        '<node id="bone" sid="bone" type="JOINT"/>'
+        f'<node id="body"><matrix>{rows}</matrix><instance_controller url="#c">'
+        "<skeleton>#bone</skeleton></instance_controller></node>"
+    )
+
+
+def test_skinned_collada_is_its_bind_shape(tmp_path):
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    bsm = _trans((0.5, -1.0, 2.0)) @ _rot((0, 0, 1), 90) @ np.diag([2.0, 1.0, 0.5, 1.0])
+    place = _trans((10.0, 0.0, 0.0))
+    path = _dae(
+        tmp_path / "skin.dae", nodes, cells, None, _instance_controller(place), _controller(bsm)
+    )
+    raw = read_mesh(path)
+    want = np.c_[nodes, np.ones(len(nodes))] @ (place @ bsm).T
+    # trimesh gives each cell its own three nodes: compare the cells' corner positions.
+    np.testing.assert_allclose(raw.nodes[raw.cells], want[cells][:, :, :3], atol=1e-6)
+
+
+def test_morph_controller_draws_its_base_mesh(tmp_path):
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    path = _dae(
+        tmp_path / "m.dae",
+        nodes,
+        cells,
+        None,
+        _instance_controller(np.eye(4)),
+        _controller(np.eye(4), skin=False),
+    )
+    raw = read_mesh(path)
+    np.testing.assert_allclose(raw.nodes[raw.cells], nodes[cells], atol=1e-6)

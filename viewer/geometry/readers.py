@@ -233,6 +233,12 @@ def _trimesh_load(path: Path, side: SideFiles):
         posed = prepare(path, side)
         if posed is not None:
             source, kind = io.BytesIO(posed), {"file_type": path.suffix.lower()[1:]}
+    elif path.suffix.lower() == ".dae":
+        from viewer.geometry.collada_pose import bind_shape  # skinned: its bind shape
+
+        posed = bind_shape(path)
+        if posed is not None:
+            source, kind = io.BytesIO(posed), {"file_type": "dae"}
     with _quiet_trimesh():
         try:
             loaded = trimesh.load(source, process=False, resolver=side, **kind)
