@@ -64,7 +64,7 @@ def test_default_view_is_turned_and_raised_about_up():
     ],
 )
 def test_named_views_relative_to_up(tmp_path, name, expected):
-    path = _box_file(tmp_path, (1.0, 2.0, 3.0), "b.stl")
+    path = _box_file(tmp_path, (1.0, 2.0, 3.0), "b.ply")  # +Y up (an STL is +Z)
     f, _ = _frame(path, view=name)
     assert np.allclose(_dir(f.view), expected, atol=1e-12)
     # Relative to the up axis: with Z up the front is -y and the top +z.
@@ -78,7 +78,7 @@ def test_named_views_relative_to_up(tmp_path, name, expected):
 
 
 def test_iso_view_along_the_diagonal(tmp_path):
-    f, _ = _frame(_box_file(tmp_path, (1.0, 1.0, 1.0), "c.stl"), view="iso")
+    f, _ = _frame(_box_file(tmp_path, (1.0, 1.0, 1.0), "c.ply"), view="iso")
     assert np.allclose(_dir(f.view), np.ones(3) / math.sqrt(3.0), atol=1e-12)
 
 
@@ -90,13 +90,15 @@ def test_front_sphere_is_todays_framing(tmp_path):
         s = dataclasses.replace(s, camera=sc.Camera(view="front", fit="sphere"))
         loaded = load_scene_geometry(s)
         v = resolve_frame(s, loaded).view
-        old = cam.frame(sc.Camera(), loaded.centre, loaded.radius, 800 / 600)  # no box: today's
+        up = cam.world_up(sc.Camera(), [path])  # the format's: +Y for PLY, +Z for STL
+        old = cam.frame(up, loaded.centre, loaded.radius, 800 / 600)  # no box: today's
         for k in ("eye", "target", "up"):
             assert np.array_equal(getattr(v, k), getattr(old, k)), k
         assert (v.near, v.far, v.height) == (old.near, old.far, old.height)
         half = math.radians(15.0)  # the narrower half field of view at 4:3 is the vertical
         dist = cam.FRAME_MARGIN * loaded.radius / math.sin(half)
-        assert np.allclose(old.eye - old.target, [0.0, 0.0, dist], rtol=1e-12)
+        front = [0.0, 0.0, dist] if path.suffix == ".ply" else [0.0, -dist, 0.0]
+        assert np.allclose(old.eye - old.target, front, rtol=1e-12)
 
 
 def test_box_fit_keeps_every_corner_in_view(tmp_path):
@@ -123,7 +125,9 @@ def test_up_from_format_and_shape(tmp_path):
     assert ups[".glb"] == ups[".gltf"] == (0.0, 1.0, 0.0) and ups[".3mf"] == (0.0, 0.0, 1.0)
     c = cam.world_up(sc.Camera(), ["a.3mf"])
     assert c.up == (0.0, 0.0, 1.0) and c.up_from == "given"
-    assert cam.world_up(sc.Camera(), ["a.stl"]).up == (0.0, 1.0, 0.0)
+    assert cam.world_up(sc.Camera(), ["a.stl"]).up == (0.0, 0.0, 1.0)  # slicers' +Z
+    assert cam.world_up(sc.Camera(), ["a.STL", "b.3mf"]).up == (0.0, 0.0, 1.0)
+    assert cam.world_up(sc.Camera(), ["a.ply"]).up == (0.0, 1.0, 0.0)
     assert cam.world_up(sc.Camera(), ["a.3mf", "b.glb"]).up == (0.0, 1.0, 0.0)  # no one format
     given = sc.Camera(up=(1.0, 0.0, 0.0), up_from="given")
     assert cam.world_up(given, ["a.3mf"]) is given
@@ -133,7 +137,7 @@ def test_up_from_format_and_shape(tmp_path):
     assert cam.world_up(shape, ["t.stl"], bounds).up == (0.0, 0.0, 1.0)
     bounds = (np.zeros(3), np.array([10.0, 12.0, 11.0]))
     assert cam.world_up(shape, ["t.3mf"], bounds).up == (0.0, 0.0, 1.0)
-    assert cam.world_up(shape, ["t.stl"], bounds).up == (0.0, 1.0, 0.0)
+    assert cam.world_up(shape, ["t.ply"], bounds).up == (0.0, 1.0, 0.0)
     f, _ = _frame(_box_file(tmp_path, (100.0, 4.0, 60.0), "y.stl"), up="auto")
     assert f.view.up[1] > 0.5  # +y, the plate's thin axis, is up (raised 20-60 degrees)
 
@@ -177,7 +181,9 @@ def _coverage(img: np.ndarray) -> float:
 @pytest.mark.gpu
 @pytest.mark.parametrize(
     "name, extents",
-    [("tray", FLAT_PART), ("rod", LONG_PART), ("rod along z", (10.0, 10.0, 200.0))],
+    # An STL is +Z up: the rod along y lies along the front view's depth (one along z stands
+    # upright, a column a 4:3 frame cannot fill).
+    [("tray", FLAT_PART), ("rod", LONG_PART), ("rod along y", (10.0, 200.0, 10.0))],
 )
 @pytest.mark.parametrize("up", [None, "auto"])
 def test_flat_and_long_parts_fill_the_view(renderer, tmp_path, name, extents, up):

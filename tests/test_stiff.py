@@ -632,12 +632,13 @@ def test_stl_soup_gouraud_matches_its_indexed_version(renderer, tmp_path):
     stl = tmp_path / "ball.stl"
     s.export(stl)
     obj = write_obj(tmp_path / "ball.obj", s.vertices, s.faces)
+    up = {"up": [0, 0, 1]}  # the same view of both (an STL's default up is +Z, an OBJ's +Y)
     for m in ("gouraud", "phong"):
         a = render(renderer, scene(stl), m)
-        b = render(renderer, scene(obj), m)
+        b = render(renderer, scene(obj, camera=up), m)
         _same(a, b, share=0.998, tol=2)
     flat = render(renderer, scene(stl), "flat")
-    d = np.abs(flat.astype(int) - render(renderer, scene(obj), "gouraud")).max(axis=2)
+    d = np.abs(flat.astype(int) - render(renderer, scene(obj, camera=up), "gouraud")).max(axis=2)
     assert (d > 4).mean() > 0.05  # the control: an unmerged soup would look like this
 
 

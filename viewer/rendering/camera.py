@@ -251,12 +251,15 @@ def guess_up(lo: np.ndarray, hi: np.ndarray, fallback: np.ndarray) -> np.ndarray
     return np.asarray(fallback, np.float64)
 
 
-# The up axis a format's specification fixes (glTF 2.0: +Y up; 3MF: +Z up); COLLADA states its own
-# (<asset><up_axis>, geometry/upaxis.py; Y_UP where it states none); others: +Y.
+# The up axis a format's specification fixes (glTF 2.0: +Y up; 3MF: +Z up) or its files'
+# convention (STL: +Z, as slicers and most CAD exports write it; `--up y` for the rest);
+# COLLADA states its own (<asset><up_axis>, geometry/upaxis.py; Y_UP where it states none);
+# others: +Y.
 FORMAT_UP = {
     ".gltf": (0.0, 1.0, 0.0),
     ".glb": (0.0, 1.0, 0.0),
     ".3mf": (0.0, 0.0, 1.0),
+    ".stl": (0.0, 0.0, 1.0),
 }
 
 

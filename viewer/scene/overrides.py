@@ -347,8 +347,9 @@ def add_view_flags(p: argparse.ArgumentParser) -> None:
         "--up",
         type=up_flag,
         metavar="X,Y,Z|x|y|z|auto",
-        help="up direction (default: the format's, glTF +Y, 3MF +Z, else +Y); z frames Z-up "
-        "(CAD) meshes upright; auto guesses it from the shape (a flat part lies flat)",
+        help="up direction (default: the format's, glTF +Y, 3MF and STL +Z, COLLADA its "
+        "up_axis, else +Y); y frames Y-up STL upright, z Z-up (CAD) meshes; auto guesses it "
+        "from the shape (a flat part lies flat)",
     )
     p.add_argument(
         "--view",

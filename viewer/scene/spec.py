@@ -117,7 +117,8 @@ class Camera:
     view: str = "auto"
     fit: str = "box"
     # Where `up` comes from: "given" (the scene or --up), "format" (none given: the format's,
-    # glTF +Y, 3MF +Z, else +Y) or "shape" (up = "auto": guessed from the bounding box).
+    # glTF +Y, 3MF and STL +Z, COLLADA its up_axis, else +Y) or "shape" (up = "auto":
+    # guessed from the bounding box).
     up_from: str = "format"
 
 
