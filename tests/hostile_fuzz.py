@@ -43,6 +43,39 @@ def _gltf_embedded(folder: Path) -> bytes:
     return files["model.gltf"]
 
 
+def _gltf_skinned(folder: Path) -> bytes:
+    from test_poses import _skinned_figure  # a skinned figure, its buffer a data: URI
+
+    return _skinned_figure(folder)[0].read_bytes()
+
+
+def _glb_morph(folder: Path) -> bytes:
+    from test_poses import _morph_file
+
+    from viewer.geometry.gltf_pose import _join_glb
+
+    path, _ = _morph_file(folder)  # morph targets, one sparse; one GLB, so that the
+    # mutations reach its buffer too
+    tree = json.loads(path.read_text())
+    tree["buffers"] = [{"byteLength": (folder / "morph.bin").stat().st_size}]
+    return _join_glb(tree, (folder / "morph.bin").read_bytes())
+
+
+def _dae_skinned(folder: Path) -> bytes:
+    from test_poses import _box, _controller, _dae, _instance_controller
+
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    path = _dae(
+        folder / "s.dae",
+        nodes,
+        cells,
+        "Z_UP",
+        _instance_controller(np.eye(4)),
+        _controller(np.eye(4)),
+    )
+    return path.read_bytes()
+
+
 SEEDS = {  # reader -> (suffix, the bytes of a real file, made in a scratch folder if need be)
     "obj": (".obj", lambda folder: (MESHES / "wallhole.obj").read_bytes()),
     "obj-polygons": (".obj", lambda folder: (MESHES / "polygonfaces.obj").read_bytes()),
@@ -53,6 +86,9 @@ SEEDS = {  # reader -> (suffix, the bytes of a real file, made in a scratch fold
     "off": (".off", _off),
     "glb": (".glb", lambda folder: (MESHES / "cubevc.glb").read_bytes()),
     "gltf": (".gltf", _gltf_embedded),
+    "gltf-skinned": (".gltf", _gltf_skinned),
+    "glb-morph": (".glb", _glb_morph),
+    "dae-skinned": (".dae", _dae_skinned),
 }
 HUGE = [
     b"99999999999999999999999",

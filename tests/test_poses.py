@@ -525,3 +525,31 @@ def test_morph_controller_draws_its_base_mesh(tmp_path):
     )
     raw = read_mesh(path)
     np.testing.assert_allclose(raw.nodes[raw.cells], nodes[cells], atol=1e-6)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("uri", ["..%2Foutside%2Fsecret.bin", "%2E%2E/outside/secret.bin"])
+def test_percent_encoded_escape_opens_nothing_outside(tmp_path, uri):
+    """The hostile suite's watch (an audit hook and strace in a child `viewer shot`): a glTF
+    whose buffer URI decodes to `../outside/secret.bin` is refused, one line, no PNG, and
+    nothing under outside/ is opened."""
+    from test_hostile_files import _assert_nothing_outside, shot
+
+    world = {"outside": tmp_path / "outside", "mesh": tmp_path / "mesh", "root": tmp_path}
+    world["outside"].mkdir()
+    world["mesh"].mkdir()
+    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
+    g = Gltf()
+    attrs = {"POSITION": g.add(nodes.astype(np.float32))}
+    ind = g.add(cells.astype(np.uint32).reshape(-1))
+    g.tree.update(
+        meshes=[{"primitives": [{"attributes": attrs, "indices": ind}]}],
+        nodes=[{"mesh": 0}],
+        scenes=[{"nodes": [0]}],
+    )
+    path = g.write(world["mesh"] / "esc.gltf", uri)
+    (world["outside"] / "secret.bin").write_bytes(bytes(g.blob))
+    rc, err, opened, out = shot(world, str(path))
+    assert rc == 2 and len(err) == 1 and "needs side files" in err[0], err
+    assert not out.exists()
+    _assert_nothing_outside(world, opened)

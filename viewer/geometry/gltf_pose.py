@@ -39,6 +39,10 @@ _TYPES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "M
 _COMPONENTS = {5120: "i1", 5121: "u1", 5122: "i2", 5123: "u2", 5125: "u4", 5126: "f4"}
 # normalized integers -> [0, 1] or [-1, 1] (glTF 2.0, 3.11 "Animations", the same rule)
 _NORMALIZE = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+_BLOCK = 1 << 15  # vertices skinned at a time
+# An accessor without a bufferView (zeros, or sparse) holds no bytes of its own: its size is
+# bounded here, not by a buffer: 1 << 24 components (128 MiB as float64; 5.6M VEC3 nodes).
+_MAX_BUFFERLESS = 1 << 24
 
 
 def split_glb(data: bytes) -> tuple[dict, bytes | None]:
@@ -157,7 +161,7 @@ def accessor(tree: dict, bufs: _Buffers, index: int) -> np.ndarray:
     [-1, 1], sparse substitutions applied; bounds checked against its bufferView."""
     a = tree["accessors"][index]
     ct, n, count = int(a["componentType"]), _TYPES[a["type"]], int(a["count"])
-    if count < 0 or count > 1 << 28:
+    if count < 0 or (count * n > _MAX_BUFFERLESS and "bufferView" not in a):
         raise ValueError(f"accessor {index} has {count} elements")
     dt = np.dtype(_COMPONENTS[ct]).newbyteorder("<")
     if "bufferView" in a:
@@ -296,25 +300,31 @@ def skinned(
     pos: np.ndarray, nrm: np.ndarray | None, sets: list, mats: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Linear blend skinning: each vertex by sum_k w_k * mats[j_k] (weights as the file gives
-    them; the specification has them sum to 1); normals by the blend's inverse transpose."""
-    blend = np.zeros((len(pos), 4, 4))
+    them; the specification has them sum to 1); normals by the blend's inverse transpose.
+    In blocks of vertices, so the per-vertex matrices stay a few MiB."""
     for j, w in sets:
-        if len(j) != len(pos) or len(w) != len(pos):
+        if len(j) != len(pos) or len(w) != len(pos) or j.shape != w.shape:
             raise ValueError("JOINTS/WEIGHTS do not match POSITION")
         if j.size and (j.min() < 0 or j.max() >= len(mats)):
             raise ValueError("a joint index is out of range of the skin")
-        for c in range(j.shape[1]):
-            blend += w[:, c, None, None] * mats[j[:, c]]
-    out = np.einsum("nij,nj->ni", blend[:, :3, :3], pos) + blend[:, :3, 3]
-    if nrm is None:
-        return out, None
-    lin = blend[:, :3, :3]
-    ok = np.abs(np.linalg.det(lin)) > 1e-300
-    inv_t = np.zeros_like(lin)
-    inv_t[ok] = np.linalg.inv(lin[ok]).transpose(0, 2, 1)
-    n = np.einsum("nij,nj->ni", inv_t, nrm)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return out, np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    out = np.empty_like(pos)
+    normals = None if nrm is None else np.empty_like(nrm)
+    for a in range(0, len(pos), _BLOCK):
+        b = min(a + _BLOCK, len(pos))
+        blend = np.zeros((b - a, 3, 4))
+        for j, w in sets:
+            for c in range(j.shape[1]):
+                blend += w[a:b, c, None, None] * mats[j[a:b, c], :3, :]
+        out[a:b] = np.einsum("nij,nj->ni", blend[:, :, :3], pos[a:b]) + blend[:, :, 3]
+        if normals is not None:
+            lin = blend[:, :, :3]
+            ok = np.abs(np.linalg.det(lin)) > 1e-300
+            inv_t = np.zeros_like(lin)
+            inv_t[ok] = np.linalg.inv(lin[ok]).transpose(0, 2, 1)
+            n = np.einsum("nij,nj->ni", inv_t, nrm[a:b])
+            length = np.linalg.norm(n, axis=1, keepdims=True)
+            normals[a:b] = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    return out, normals
 
 
 def _needs_pose(tree: dict) -> bool:
