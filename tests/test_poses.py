@@ -309,6 +309,36 @@ def test_percent_encoded_buffer_uri_is_decoded(tmp_path, uri, on_disk):
     np.testing.assert_allclose(raw.nodes, nodes)
 
 
+@pytest.mark.parametrize(
+    "uri, on_disk", [("textures%2Fgrass.png", "textures/grass.png"), ("my%20tex.png", "my tex.png")]
+)
+def test_percent_encoded_image_uri_is_the_texture(tmp_path, uri, on_disk):
+    from PIL import Image
+
+    texels = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 0]]], np.uint8)
+    (tmp_path / on_disk).parent.mkdir(exist_ok=True)
+    Image.fromarray(texels).save(tmp_path / on_disk)
+    nodes = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)
+    g = Gltf()
+    attrs = {"POSITION": g.add(nodes), "TEXCOORD_0": g.add(uv)}
+    ind = g.add(np.array([0, 1, 2, 0, 2, 3], np.uint32))
+    g.tree.update(
+        meshes=[{"primitives": [{"attributes": attrs, "indices": ind, "material": 0}]}],
+        materials=[{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+        textures=[{"source": 0}],
+        images=[{"uri": uri}],
+        nodes=[{"mesh": 0}],
+        scenes=[{"nodes": [0]}],
+    )
+    raw = read_mesh(g.write(tmp_path / "tex.gltf"))
+    tex = raw.part_materials[0].texture
+    assert tex is not None
+    got = np.asarray(tex)[..., :3].reshape(-1, 3).round().astype(int)
+    # The texels as written, whatever row order the material keeps them in.
+    assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, texels.reshape(-1, 3).tolist()))
+
+
 @pytest.mark.parametrize("uri", ["..%2Fg.bin", "%2E%2E/g.bin", "%2Ftmp%2Fg.bin", "g%00.bin"])
 def test_percent_encoded_escape_is_still_refused(tmp_path, uri):
     nodes, _, cells = _box((0, 0, 0), (1, 2, 3))

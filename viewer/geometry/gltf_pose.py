@@ -33,6 +33,9 @@ if TYPE_CHECKING:
     from viewer.geometry.sidefiles import SideFiles
 
 DRACO = "KHR_draco_mesh_compression"
+# A tree that has none of these names has nothing to pose or refuse (JSON escapes aside:
+# exporters write keys plainly).
+_KEYS = (b'"skin"', b'"targets"', DRACO.encode())
 _GLB_MAGIC = 0x46546C67
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _TYPES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -443,6 +446,8 @@ def _head_tree(path: Path) -> tuple[dict | None, bool]:
                 text = f.read(length) if kind == _JSON else b""
             else:
                 text = head + f.read()
+            if not any(k in text for k in _KEYS):
+                return None, glb  # the common file: nothing to pose, no second JSON parse
             tree = json.loads(text)
         except (ValueError, UnicodeDecodeError, struct.error, RecursionError):
             return None, glb
