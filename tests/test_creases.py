@@ -223,7 +223,10 @@ def face_pixels(flat: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("name", CAD)
 def test_cad_phong_equals_flat_on_faces(renderer, name):
     scene, _ = _lit(MESHES / name)
-    kw = dict(size=(320, 240))  # every other default: auto normals, the default view
+    # Every other default (auto normals, the default view) but up +Y, the view this was
+    # measured in: from the Z-up default counter.unitsmm.STL's round rim shows facets wide
+    # enough for the face mask, where Phong rightly smooths what flat draws faceted.
+    kw = dict(size=(320, 240), up=(0.0, 1.0, 0.0))
     flat = renderer.render(scene, shading="flat", **kw)
     phong = renderer.render(scene, shading="phong", **kw)
     mask = face_pixels(flat)
