@@ -14,7 +14,8 @@ import re
 # COLLADA 1.4/1.5 <asset>: "X_UP: up is +X; Y_UP: +Y (the default); Z_UP: +Z".
 _AXES = {b"X_UP": (1.0, 0.0, 0.0), b"Y_UP": (0.0, 1.0, 0.0), b"Z_UP": (0.0, 0.0, 1.0)}
 _HEAD = 1 << 16  # the root <asset> comes first; its up_axis is well inside 64 KiB
-_ASSET = re.compile(rb"<(?:[A-Za-z_][\w.-]*:)?asset[\s>].*?</(?:[A-Za-z_][\w.-]*:)?asset\s*>", re.S)
+_OPEN = re.compile(rb"<(?:[A-Za-z_][\w.-]*:)?asset[\s>]")
+_CLOSE = re.compile(rb"</(?:[A-Za-z_][\w.-]*:)?asset\s*>")
 _UP = re.compile(rb"<(?:[A-Za-z_][\w.-]*:)?up_axis\s*>\s*([XYZ]_UP)\s*<", re.S)
 
 
@@ -38,9 +39,11 @@ def _collada_up(path: str, mtime_ns: int, size: int) -> tuple[float, float, floa
             head = f.read(_HEAD)
     except OSError:
         return None
-    asset = _ASSET.search(head)
-    if asset is None:
+    # The first <asset> is the root's (a node's own comes after it); one pass each way, so a
+    # head of many unclosed <asset tags costs no more than one.
+    start = _OPEN.search(head)
+    if start is None:
         return None
-    # A nested <asset> (a node's own) comes after the root's; the first block is the root's.
-    up = _UP.search(asset.group(0))
+    end = _CLOSE.search(head, start.end())
+    up = _UP.search(head, start.end(), end.start() if end else len(head))
     return _AXES.get(up.group(1)) if up else None
