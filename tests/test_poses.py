@@ -503,6 +503,20 @@ def test_z_up_collada_default_render_is_up_z(tmp_path):
         default, np.asarray(viewer.render(path, up=(0.0, 0.0, 1.0), **kw))
     )
     assert not np.array_equal(default, np.asarray(viewer.render(path, up=(0.0, 1.0, 0.0), **kw)))
+    # The same through the command line: `viewer shot z.dae` and `viewer shot z.dae --up z`.
+    import subprocess
+
+    from PIL import Image
+
+    pictures = []
+    for extra in ([], ["--up", "z"], ["--up", "y"]):
+        out = tmp_path / f"z{len(pictures)}.png"
+        cmd = [sys.executable, "-m", "viewer", "shot", str(path), "-o", str(out)]
+        cmd += ["--size", "120x90", "--samples", "0", *extra]
+        subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+        pictures.append(np.asarray(Image.open(out))[..., :3])
+    np.testing.assert_array_equal(pictures[0], pictures[1])
+    assert not np.array_equal(pictures[0], pictures[2])
 
 
 def _controller(bsm: np.ndarray, skin: bool = True) -> str:
@@ -583,3 +597,24 @@ def test_percent_encoded_escape_opens_nothing_outside(tmp_path, uri):
     assert rc == 2 and len(err) == 1 and "needs side files" in err[0], err
     assert not out.exists()
     _assert_nothing_outside(world, opened)
+
+
+@pytest.mark.gpu
+def test_stl_default_is_z_up(tmp_path):
+    """An STL is drawn Z-up by default (slicers' and CAD exports' convention); --up y for the
+    rest."""
+    import trimesh
+
+    import viewer
+
+    path = tmp_path / "part.stl"
+    trimesh.creation.box((1.0, 2.0, 3.0)).export(path)
+    kw = {"size": (120, 90), "samples": 0}
+    default = np.asarray(viewer.render(path, **kw))
+    np.testing.assert_array_equal(
+        default, np.asarray(viewer.render(path, up=(0.0, 0.0, 1.0), **kw))
+    )
+    assert not np.array_equal(default, np.asarray(viewer.render(path, up=(0.0, 1.0, 0.0), **kw)))
+    # Standing on its bed: the 3-unit z extent is the picture's height.
+    rows, cols = np.nonzero(default.max(axis=2) > 0)
+    assert np.ptp(rows) > 1.5 * np.ptp(cols)  # measured 85 by 47 px (Y up: 85 by 71)
