@@ -618,3 +618,13 @@ def test_stl_default_is_z_up(tmp_path):
     # Standing on its bed: the 3-unit z extent is the picture's height.
     rows, cols = np.nonzero(default.max(axis=2) > 0)
     assert np.ptp(rows) > 1.5 * np.ptp(cols)  # measured 85 by 47 px (Y up: 85 by 71)
+
+
+def test_draco_with_a_trimesh_that_cannot_decode_it(tmp_path, monkeypatch):
+    pytest.importorskip("DracoPy", reason="writing the file needs it")
+    from trimesh.exchange.gltf import extensions
+
+    path = _draco_glb(tmp_path, *_draco_box())
+    monkeypatch.delattr(extensions, "draco_decode")  # an older trimesh: no Draco handler
+    with pytest.raises(MeshError, match="Draco-compressed.*a trimesh that decodes Draco"):
+        read_mesh(path)

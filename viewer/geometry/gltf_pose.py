@@ -98,10 +98,14 @@ def check_draco(tree: dict, path: Path) -> None:
         if not hasattr(extensions, "draco_decode"):
             raise ImportError("trimesh")
     except ImportError as e:
-        need = "a newer trimesh (>= 5.2)" if str(e) == "trimesh" else "DracoPy"
+        how = (
+            "a trimesh that decodes Draco: pip install -U trimesh"
+            if str(e) == "trimesh"
+            else "DracoPy: pip install 'viewer[draco]'"
+        )
         raise MeshError(
             f"{describe(path)}: its meshes are Draco-compressed (KHR_draco_mesh_compression); "
-            f"decoding them needs {need}: pip install 'viewer[draco]'"
+            f"decoding them needs {how}"
         ) from None
 
 
