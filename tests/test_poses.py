@@ -628,3 +628,49 @@ def test_draco_with_a_trimesh_that_cannot_decode_it(tmp_path, monkeypatch):
     monkeypatch.delattr(extensions, "draco_decode")  # an older trimesh: no Draco handler
     with pytest.raises(MeshError, match="Draco-compressed.*a trimesh that decodes Draco"):
         read_mesh(path)
+
+
+def test_draco_compressed_skinned_figure_is_posed(tmp_path):
+    """POSITION and NORMAL in a Draco blob, JOINTS_0/WEIGHTS_0 as plain accessors (the
+    extension allows both): decoded, skinned, and drawn as the numpy model says."""
+    DracoPy = pytest.importorskip("DracoPy", reason="the draco extra")
+    path, want = _skinned_figure(tmp_path, ".gltf")
+    tree = json.loads(path.read_text())
+    prim = tree["meshes"][0]["primitives"][0]
+    nodes, normals, cells = _box((-0.25, 0.0, -0.25), (0.25, 2.0, 0.25))  # the figure's
+    blob = DracoPy.encode(
+        nodes.astype(np.float32),
+        cells.astype(np.uint32),
+        preserve_order=True,
+        quantization_bits=16,
+        normals=normals.astype(np.float64),
+        normal_quantization_bits=16,
+    )
+    ids = {a["attribute_type"]: a["unique_id"] for a in DracoPy.decode(blob).attributes}
+    raw = base64.b64decode(tree["buffers"][0]["uri"].split(",", 1)[1])
+    offset = len(raw) + (-len(raw) % 4)
+    raw = raw + b"\0" * (offset - len(raw)) + blob
+    tree["buffers"][0] = {
+        "byteLength": len(raw),
+        "uri": "data:application/octet-stream;base64," + base64.b64encode(raw).decode(),
+    }
+    tree["bufferViews"].append({"buffer": 0, "byteOffset": offset, "byteLength": len(blob)})
+    for name in ("POSITION", "NORMAL"):
+        tree["accessors"][prim["attributes"][name]].pop("bufferView")
+    tree["accessors"][prim["indices"]].pop("bufferView")
+    prim["extensions"] = {
+        "KHR_draco_mesh_compression": {
+            "bufferView": len(tree["bufferViews"]) - 1,
+            "attributes": {
+                "POSITION": ids[DracoPy.AttributeType.POSITION],
+                "NORMAL": ids[DracoPy.AttributeType.NORMAL],
+            },
+        }
+    }
+    tree["extensionsUsed"] = tree["extensionsRequired"] = ["KHR_draco_mesh_compression"]
+    path.write_text(json.dumps(tree))
+    got = read_mesh(path)
+    np.testing.assert_allclose(got.nodes, want["nodes"], atol=1e-3)  # 16-bit quantized
+    np.testing.assert_array_equal(got.cells, cells)
+    n = got.file_normals / np.linalg.norm(got.file_normals, axis=1, keepdims=True)
+    np.testing.assert_allclose(n, want["normals"], atol=1e-3)

@@ -9,7 +9,8 @@ glTF that draws as the specification says the file looks.
   by the inverse transpose of the same blended matrix. The skinned mesh node's own transform
   is ignored, as the specification requires: the posed mesh is placed at the scene's root.
 - Draco (`KHR_draco_mesh_compression`): trimesh decodes it through DracoPy (the `draco` extra);
-  without DracoPy trimesh leaves zeros, so a file that uses it is refused in one line here.
+  without DracoPy trimesh leaves zeros, so a file that uses it is refused in one line here. A
+  Draco primitive that needs posing is decoded here (DracoPy) and written back uncompressed.
 
 The file is rewritten only where it needs it (new accessors in one more buffer, a `data:`
 URI); every other byte, material and texture stays as trimesh would read it. Buffers are read
@@ -26,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from viewer.errors import MeshError, warn
+from viewer.errors import MeshError
 from viewer.files import describe
 
 if TYPE_CHECKING:
@@ -115,6 +116,8 @@ class _Buffers:
     def __init__(self, tree: dict, binary: bytes | None, side: SideFiles) -> None:
         self.tree, self.binary, self.side = tree, binary, side
         self.cache: dict[int, bytes] = {}
+        # accessor index -> its values as Draco decoded them (placeholders have no bytes)
+        self.decoded: dict[int, np.ndarray] = {}
 
     def __getitem__(self, i: int) -> bytes:
         if i not in self.cache:
@@ -171,14 +174,18 @@ def accessor(tree: dict, bufs: _Buffers, index: int) -> np.ndarray:
     if count < 0 or (count * n > _MAX_BUFFERLESS and "bufferView" not in a):
         raise ValueError(f"accessor {index} has {count} elements")
     dt = np.dtype(_COMPONENTS[ct]).newbyteorder("<")
-    if "bufferView" in a:
+    if index in bufs.decoded:
+        out = bufs.decoded[index].astype(np.float64).reshape(len(bufs.decoded[index]), -1)
+        if out.shape != (count, n):
+            raise ValueError(f"accessor {index}: Draco decoded {out.shape}, not {(count, n)}")
+    elif "bufferView" in a:
         data, start, stride = _view_bytes(tree, bufs, int(a["bufferView"]))
         view_end = start + int(tree["bufferViews"][int(a["bufferView"])]["byteLength"])
         out = _strided(data, start + int(a.get("byteOffset", 0)), view_end, stride, count, dt, n)
         out = out.astype(np.float64)
     else:
         out = np.zeros((count, n))
-    sparse = a.get("sparse")
+    sparse = a.get("sparse") if index not in bufs.decoded else None
     if sparse:
         k = int(sparse["count"])
         ix, vals = sparse["indices"], sparse["values"]
@@ -353,6 +360,29 @@ def _needs_pose(tree: dict) -> bool:
     return False
 
 
+def _decode_draco(tree: dict, bufs: _Buffers, prim: dict) -> None:
+    """A Draco primitive's attributes and indices decoded (DracoPy; check_draco made sure it
+    is there) into `bufs.decoded`, by the accessors that stand for them."""
+    import DracoPy
+
+    ext = prim["extensions"][DRACO]
+    data, start, _ = _view_bytes(tree, bufs, int(ext["bufferView"]))
+    length = int(tree["bufferViews"][int(ext["bufferView"])]["byteLength"])
+    try:
+        mesh = DracoPy.decode(bytes(data[start : start + length]))
+    except Exception as e:  # noqa: BLE001 (DracoPy raises its own kinds for a bad blob)
+        raise ValueError(f"Draco could not decode the primitive ({type(e).__name__})") from None
+    ids = {int(i): name for name, i in (ext.get("attributes") or {}).items()}
+    attrs = prim.get("attributes") or {}
+    for attr in getattr(mesh, "attributes", None) or []:
+        name = ids.get(int(attr["unique_id"]))
+        if name in attrs:
+            bufs.decoded[int(attrs[name])] = np.asarray(attr["data"])
+    faces = getattr(mesh, "faces", None)
+    if "indices" in prim and faces is not None:
+        bufs.decoded[int(prim["indices"])] = np.asarray(faces).reshape(-1, 1)
+
+
 class _Writer:
     """New float32 accessors, in one new buffer (a data: URI) appended to the tree."""
 
@@ -360,16 +390,24 @@ class _Writer:
         self.tree, self.blob = tree, bytearray()
         self.buffer = len(tree.setdefault("buffers", []))
 
-    def add(self, values: np.ndarray) -> int:
-        a = np.ascontiguousarray(values, np.float32)
+    def add(self, values: np.ndarray, indices: bool = False) -> int:
+        """A float32 VEC2/3/4 accessor (or, `indices`, a uint32 SCALAR one)."""
+        a = np.ascontiguousarray(values, "<u4" if indices else "<f4")
+        a = a.reshape(-1) if indices else a.reshape(len(a), -1)
         view = len(self.tree.setdefault("bufferViews", []))
         self.tree["bufferViews"].append(
             {"buffer": self.buffer, "byteOffset": len(self.blob), "byteLength": a.nbytes}
         )
-        self.blob += a.astype("<f4").tobytes()
+        self.blob += a.tobytes()
         acc = len(self.tree.setdefault("accessors", []))
-        entry = {"bufferView": view, "componentType": 5126, "count": len(a), "type": "VEC3"}
-        if len(a):
+        kind = "SCALAR" if indices else {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}[a.shape[1]]
+        entry = {
+            "bufferView": view,
+            "componentType": 5125 if indices else 5126,
+            "count": len(a),
+            "type": kind,
+        }
+        if len(a) and not indices:
             entry["min"], entry["max"] = a.min(0).tolist(), a.max(0).tolist()
         self.tree["accessors"].append(entry)
         return acc
@@ -404,14 +442,22 @@ def pose(tree: dict, bufs: _Buffers, path: Path) -> bool:
         for p in mesh.get("primitives") or []:
             p = dict(p)
             attrs = dict(p.get("attributes") or {})
-            if "POSITION" not in attrs or DRACO in (p.get("extensions") or {}):
-                if DRACO in (p.get("extensions") or {}):
-                    warn(f"{describe(path)}: a Draco-compressed primitive is drawn unposed")
+            if "POSITION" not in attrs:
                 prims.append(p)
                 continue
+            draco = DRACO in (p.get("extensions") or {})
+            if draco:  # decoded here, written back plain (posed where it needs it)
+                _decode_draco(tree, bufs, p)
             pos, nrm = _morphed(tree, bufs, p, weights)
             if mats is not None:
                 pos, nrm = skinned(pos, nrm, _joint_sets(tree, bufs, attrs), mats)
+            if draco:
+                for name, k in attrs.items():
+                    if name not in ("POSITION", "NORMAL"):
+                        attrs[name] = writer.add(accessor(tree, bufs, int(k)))
+                if "indices" in p:
+                    p["indices"] = writer.add(accessor(tree, bufs, int(p["indices"])), True)
+                p["extensions"] = {k: v for k, v in p["extensions"].items() if k != DRACO}
             attrs["POSITION"] = writer.add(pos)
             if nrm is not None:
                 attrs["NORMAL"] = writer.add(nrm)
