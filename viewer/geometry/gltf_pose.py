@@ -384,7 +384,8 @@ def _decode_draco(tree: dict, bufs: _Buffers, prim: dict) -> None:
 
 
 class _Writer:
-    """New float32 accessors, in one new buffer (a data: URI) appended to the tree."""
+    """New accessors (float32, uint32 indices), in one new buffer (a data: URI) appended to
+    the tree."""
 
     def __init__(self, tree: dict) -> None:
         self.tree, self.blob = tree, bytearray()
@@ -421,8 +422,8 @@ def pose(tree: dict, bufs: _Buffers, path: Path) -> bool:
     """Rewrite `tree` in place: every drawn node with morph weights or a skin gets a mesh of
     its own whose POSITION/NORMAL are posed; a skinned one moves to the scene's root without a
     transform. False where nothing needed it."""
-    if not _needs_pose(tree):
-        return False
+    if not _needs_pose(tree) or not tree.get("scenes"):
+        return False  # no scene: trimesh draws nothing of it either
     nodes, meshes = tree["nodes"], tree["meshes"]
     world = world_matrices(tree)
     writer = _Writer(tree)
@@ -451,6 +452,8 @@ def pose(tree: dict, bufs: _Buffers, path: Path) -> bool:
             pos, nrm = _morphed(tree, bufs, p, weights)
             if mats is not None:
                 pos, nrm = skinned(pos, nrm, _joint_sets(tree, bufs, attrs), mats)
+            # The skin is applied: its joints and weights are not needed any more.
+            attrs = {k: v for k, v in attrs.items() if not k.startswith(("JOINTS_", "WEIGHTS_"))}
             if draco:
                 for name, k in attrs.items():
                     if name not in ("POSITION", "NORMAL"):
