@@ -222,14 +222,24 @@ def _trimesh_load(path: Path, side: SideFiles):
     """trimesh's meshes, unprocessed: a list of parts (a scene's geometries with their node
     transforms applied, instances repeated), or a single non-mesh object (points, lines), or
     None. Not force="mesh": that drops the file's node normals and the nodes of a PLY
-    without faces. Every side file is read through `side` (sidefiles.py)."""
+    without faces. Every side file is read through `side` (sidefiles.py); a 3MF or COLLADA
+    file through archives.py (only the members and XML it needs, checked first)."""
     import trimesh
 
+    from viewer.geometry.archives import prepare
+
+    prepared = prepare(path)
     with _quiet_trimesh():
         try:
-            loaded = trimesh.load(str(path), process=False, resolver=side)
+            if prepared is not None:
+                kind = path.suffix.lower()[1:]
+                loaded = trimesh.load(prepared, file_type=kind, process=False, resolver=side)
+            else:
+                loaded = trimesh.load(str(path), process=False, resolver=side)
         except (UnicodeDecodeError, ModuleNotFoundError) as e:
-            if isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer":
+            if prepared is not None or (
+                isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer"
+            ):
                 raise
             # A comment or name in another encoding (Latin-1, say): text formats hold such
             # bytes only there, so they become "?" and the numbers are read as written.
@@ -403,6 +413,8 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{describe(path)}: reading {ext.lstrip('.').upper()} files needs {what}; "
             "install them with: pip install 'viewer[formats]'"
         ) from None
+    except MeshError:
+        raise  # refused before parsing (archives.py, gltfcheck.py): already one line
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
         if side.refused and ext in (".gltf", ".glb"):  # its buffers hold the geometry
             raise MeshError(

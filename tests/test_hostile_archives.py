@@ -1,0 +1,364 @@
+"""Hostile XML and archives: COLLADA and 3MF documents with a DTD (billion laughs, XXE) are
+refused unread whatever libxml2 the process holds, zip members are read within budgets from
+their headers (and held while inflating), and a 3MF's build is bounded. The refusals run in a
+child process where a Renderer (an EGL context) exists first, as in the report that found
+them, within the hostile suite's limits: 10 s and less than 1 GiB of RSS growth each."""
+
+from __future__ import annotations
+
+import json
+import struct
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from datapaths import MESHES
+
+from viewer.errors import MeshError
+
+CHILD = r"""
+import json, sys, time
+import viewer
+
+def rss_kib(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1])
+
+r = viewer.Renderer()
+r.render(None, size=(32, 24), samples=0)  # a GL context made first, libLLVM loaded
+import lxml.etree  # bound after the context, as in the report
+out = []
+for p in sys.argv[1:]:
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")  # resets VmHWM to the current RSS
+    except OSError:
+        pass
+    before = rss_kib("VmRSS:")
+    t = time.perf_counter()
+    try:
+        img = viewer.render(p, size=(32, 24), samples=0)
+        got = "rendered %d lit pixels" % int((img.max(axis=2) > 0).sum())
+    except viewer.ViewerError as e:
+        got = "refused: " + str(e)
+    out.append({"file": p, "result": got, "s": time.perf_counter() - t,
+                "growth_mib": (rss_kib("VmHWM:") - before) / 1024})
+r.release()
+print(json.dumps(out))
+"""
+
+
+def _children(*paths: Path) -> list[dict]:
+    r = subprocess.run(
+        [sys.executable, "-c", CHILD, *map(str, paths)],
+        capture_output=True,
+        text=True,
+        timeout=120,  # a hang guard; each file's own time is checked below
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _within_limits(got: dict) -> None:
+    assert got["s"] < 10 and got["growth_mib"] < 1024, got
+
+
+def _dae() -> bytes:
+    """A valid COLLADA box, as trimesh writes it (UTF-8, with an XML declaration)."""
+    import trimesh
+
+    doc = trimesh.creation.box().export(file_type="dae")
+    return b'<?xml version="1.0" encoding="utf-8"?>\n' + doc.split(b"?>", 1)[-1].lstrip()
+
+
+def _with_dtd(doc: bytes, dtd: str, ref: str) -> bytes:
+    """`doc` with a DOCTYPE after its declaration and `ref` as the text of <author>."""
+    head, sep, body = doc.partition(b"?>")
+    assert sep, doc[:80]
+    body = body.replace(
+        b"<asset>", b"<asset><contributor><author>" + ref.encode() + b"</author></contributor>", 1
+    )
+    return head + sep + b"\n<!DOCTYPE COLLADA [" + dtd.encode() + b"]>" + body
+
+
+def _laughs(levels: int = 9) -> str:
+    """Nested internal entities: 10**levels copies of "lol" (9 levels: 3 GB expanded)."""
+    dtd = '<!ENTITY lol0 "lol">'
+    for k in range(1, levels + 1):
+        dtd += f'<!ENTITY lol{k} "' + f"&lol{k - 1};" * 10 + '">'
+    return dtd
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_collada_with_a_dtd_is_refused_unread_after_a_context_exists(tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("0 0 0 1 1 1")
+    bomb = tmp_path / "laughs.dae"
+    bomb.write_bytes(_with_dtd(_dae(), _laughs(), "&lol9;"))
+    assert len(bomb.read_bytes()) < 8192  # 5 KB that would expand to 3 GB
+    xxe = tmp_path / "xxe.dae"
+    xxe.write_bytes(_with_dtd(_dae(), f'<!ENTITY x SYSTEM "file://{secret}">', "&x;"))
+    param = tmp_path / "param.dae"  # an external parameter entity: fetched by the DTD itself
+    param.write_bytes(_with_dtd(_dae(), f'<!ENTITY % p SYSTEM "file://{secret}"> %p;', "a"))
+    utf16 = tmp_path / "utf16.dae"  # the same bomb in UTF-16 with a BOM: the bytes hide it
+    utf16.write_bytes(
+        _with_dtd(_dae(), _laughs(), "&lol9;").decode().replace("utf-8", "UTF-16").encode("utf-16")
+    )
+    results = _children(bomb, xxe, param, utf16, MESHES / "blue_cube.dae")
+    for got in results[:4]:
+        assert got["result"].startswith("refused: "), got
+        assert "DOCTYPE or ENTITY declaration" in got["result"], got
+        assert Path(got["file"]).name in got["result"] and "\n" not in got["result"]
+        _within_limits(got)
+    assert "0 0 0 1 1 1" not in json.dumps(results)
+    assert results[4]["result"].startswith("rendered"), results[4]  # a file without a DTD
+    assert int(results[4]["result"].split()[1]) > 50, results[4]
+
+
+@pytest.mark.parametrize(
+    "encode",
+    [
+        lambda t: t.encode("utf-16-le"),  # no BOM: found by its "<\0?\0" signature
+        lambda t: t.encode("utf-16-be"),
+        lambda t: t.encode("utf-32"),
+        lambda t: b"\xef\xbb\xbf" + t.encode(),  # a UTF-8 BOM
+        lambda t: t.replace("utf-8", "cp500").encode("cp500"),  # EBCDIC, as declared
+        # UTF-7, where "<!" may be written "+ADwAIQ-"
+        lambda t: t.replace("utf-8", "UTF-7").encode("utf-7").replace(b"<!", b"+ADwAIQ-"),
+    ],
+)
+def test_a_dtd_is_found_in_every_encoding(encode):
+    from viewer.geometry.xmlsafe import safe_xml
+
+    doc = _with_dtd(_dae(), _laughs(2), "&lol2;").decode()
+    data = encode(doc)
+    assert b"<!DOCTYPE" not in data or data.startswith(b"\xef\xbb\xbf")
+    with pytest.raises(MeshError, match="DOCTYPE or ENTITY declaration"):
+        safe_xml(data, "m.dae")
+    # Without the DTD the same encoding is handed on as UTF-8 that lxml reads as the original.
+    from lxml import etree
+
+    clean = encode(_dae().decode())
+    got = safe_xml(clean, "m.dae")
+    assert etree.fromstring(got).tag == etree.fromstring(_dae()).tag
+
+
+def test_a_utf16_collada_without_a_dtd_still_loads(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    p = tmp_path / "box16.dae"
+    p.write_bytes(_dae().decode().replace("utf-8", "UTF-16").encode("utf-16"))
+    m = read_mesh(p)
+    assert m.nodes.shape[1] == 3 and len(m.cells) == 12
+
+
+# --------------------------------------------------------------------------- 3MF archives
+
+MODEL_NS = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"
+RELS = (
+    '<?xml version="1.0" encoding="UTF-8"?><Relationships xmlns="http://schemas.openxmlformats'
+    '.org/package/2006/relationships"><Relationship Target="/3D/3dmodel.model" Id="rel0" '
+    'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/></Relationships>'
+)
+
+
+def _model(items: int = 1, dtd: str = "", shift: bool = True) -> str:
+    """A tetrahedron and `items` build items of it, shifted along x (or all in one place)."""
+    v = "".join(
+        f'<vertex x="{x}" y="{y}" z="{z}"/>'
+        for x, y, z in [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    )
+    t = "".join(
+        f'<triangle v1="{a}" v2="{b}" v3="{c}"/>'
+        for a, b, c in [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    )
+    build = "".join(
+        f'<item objectid="1" transform="1 0 0 0 1 0 0 0 1 {2 * i} 0 0"/>'
+        if shift
+        else '<item objectid="1"/>'
+        for i in range(items)
+    )
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>' + dtd + f'<model unit="millimeter" '
+        f'xmlns="{MODEL_NS}"><resources><object id="1" type="model"><mesh><vertices>{v}'
+        f"</vertices><triangles>{t}</triangles></mesh></object></resources><build>{build}"
+        "</build></model>"
+    )
+
+
+def _3mf(path: Path, model: str, extra: dict[str, bytes] | None = None) -> Path:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("_rels/.rels", RELS)
+        z.writestr("3D/3dmodel.model", model)
+        for name, data in (extra or {}).items():
+            z.writestr(name, data)
+    return path
+
+
+def _big_member(z: zipfile.ZipFile, name: str, size: int) -> None:
+    """`size` zero bytes written in chunks (a GiB deflates to about 1 MB)."""
+    info = zipfile.ZipInfo(name)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info._compresslevel = 1  # fast; 3.13 keeps this name as an alias of compress_level
+    with z.open(info, "w", force_zip64=True) as f:
+        chunk = bytes(64 << 20)
+        for _ in range(size // len(chunk)):
+            f.write(chunk)
+
+
+def _lie_about_size(data: bytes, member: str, size: int) -> bytes:
+    """The archive with `member`'s declared size (local and central headers) set to `size`."""
+    b = bytearray(data)
+    name = member.encode()
+    for sig, off in ((b"PK\x03\x04", 22), (b"PK\x01\x02", 24)):
+        at = 0
+        while (at := b.find(sig, at)) >= 0:
+            n = 30 if sig == b"PK\x03\x04" else 46
+            nlen = struct.unpack_from("<H", b, at + (26 if n == 30 else 28))[0]
+            if bytes(b[at + n : at + n + nlen]) == name:
+                struct.pack_into("<I", b, at + off, size)
+            at += 4
+    return bytes(b)
+
+
+def test_an_unused_huge_member_is_never_inflated(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    p = _3mf(tmp_path / "bomb.3mf", _model())
+    with zipfile.ZipFile(p, "a", zipfile.ZIP_DEFLATED) as z:
+        _big_member(z, "Metadata/junk.bin", 1 << 30)
+    assert p.stat().st_size < 8 << 20  # a few MB on disk, 1 GiB inflated
+    m = _child_read(p)
+    assert m == {"nodes": 4, "cells": 4}, m
+    # A model part too large for its budget is refused from its header, before inflating.
+    big = tmp_path / "bigmodel.3mf"
+    with zipfile.ZipFile(big, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("_rels/.rels", RELS)
+        _big_member(z, "3D/3dmodel.model", 1 << 30)
+    got = _child_read(big)
+    assert "refused before inflating" in got["error"] and "1024 MiB" in got["error"], got
+    with pytest.raises(MeshError, match="more than the 256 MiB limit per member"):
+        read_mesh(big)
+
+
+def test_a_member_whose_header_lies_is_held_to_it(tmp_path):
+    # The model part deflates to 64 MiB of padding but its headers say 2 KB.
+    model = _model().replace("<build>", "<build>" + " " * (64 << 20))
+    p = _3mf(tmp_path / "liar.3mf", model)
+    p.write_bytes(_lie_about_size(p.read_bytes(), "3D/3dmodel.model", 2048))
+    with zipfile.ZipFile(p) as z:
+        assert z.getinfo("3D/3dmodel.model").file_size == 2048  # the lie is what zipfile sees
+    got = _child_read(p)
+    assert "error" in got and "3dmodel.model" in got["error"] and "\n" not in got["error"], got
+    assert got["growth_mib"] < 64, got  # never inflated past the 2 KB it declared
+
+
+def test_a_3mf_with_a_dtd_is_refused(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    p = _3mf(tmp_path / "laughs.3mf", _model(dtd="<!DOCTYPE model [" + _laughs() + "]>"))
+    with pytest.raises(MeshError, match="3dmodel.model: XML with a DOCTYPE or ENTITY"):
+        read_mesh(p)
+    rels = tmp_path / "rels.3mf"
+    with zipfile.ZipFile(rels, "w") as z:
+        z.writestr("_rels/.rels", RELS.replace("?>", '?><!DOCTYPE r SYSTEM "file:///etc/x">'))
+        z.writestr("3D/3dmodel.model", _model())
+    with pytest.raises(MeshError, match=r"\.rels: XML with a DOCTYPE"):
+        read_mesh(rels)
+
+
+def test_build_items_are_bounded(tmp_path):
+    from viewer.geometry.archives import MAX_INSTANCES
+    from viewer.geometry.readers import read_mesh
+
+    many = _3mf(tmp_path / "many.3mf", _model(100_000, shift=False))
+    assert many.stat().st_size < 32 << 10  # the report's was 17 KB
+    got = _child_read(many)
+    assert f"more than {MAX_INSTANCES} meshes" in got["error"], got
+    assert got["s"] < 10, got
+    # At the limit it reads, each item where its transform puts it.
+    ok = read_mesh(_3mf(tmp_path / "ok.3mf", _model(MAX_INSTANCES)))
+    assert len(ok.cells) == 4 * MAX_INSTANCES
+    assert ok.nodes[:, 0].max() == pytest.approx(2 * (MAX_INSTANCES - 1) + 1)
+
+
+def test_nested_components_count_every_path():
+    from viewer.geometry.archives import count_instances
+
+    # Object 3 holds 10 of object 2, which holds 10 of object 1: each item places 100 meshes.
+    model = (
+        b'<model><resources><object id="1"><mesh/></object><object id="2"><components>'
+        + b'<component objectid="1"/>' * 10
+        + b'</components></object><object id="3"><components>'
+        + b'<component objectid="2"/>' * 10
+        + b'</components></object></resources><build><item objectid="3"/>'
+        b'<item objectid="1"/></build></model>'
+    )
+    assert count_instances(model) == 101
+    cycle = b'<object id="1"><components><component objectid="1"/></components></object>'
+    assert count_instances(cycle + b'<item objectid="1"/>') > 2000
+
+
+def test_a_zipped_collada_is_read_within_the_budgets(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    p = tmp_path / "zipped.dae"
+    with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("box.dae", _dae())
+        _big_member(z, "junk.bin", 1 << 30)
+    got = _child_read(p)
+    assert got == {"nodes": 8, "cells": 12}, got  # trimesh.creation.box()
+    bomb = tmp_path / "zbomb.dae"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
+        _big_member(z, "a.dae", 1 << 30)
+    with pytest.raises(MeshError, match="refused before inflating"):
+        read_mesh(bomb)
+    dtd = tmp_path / "zdtd.dae"
+    with zipfile.ZipFile(dtd, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("a.dae", _with_dtd(_dae(), _laughs(), "&lol9;"))
+    with pytest.raises(MeshError, match="a.dae: XML with a DOCTYPE"):
+        read_mesh(dtd)
+
+
+READ = r"""
+import json, sys, time
+from viewer.errors import ViewerError
+from viewer.geometry.readers import read_mesh
+import collada, lxml.etree, networkx, trimesh  # imported before the baseline
+
+def kib(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1])
+
+before = kib("VmRSS:")
+t = time.perf_counter()
+try:
+    m = read_mesh(sys.argv[1])
+    out = {"nodes": len(m.nodes), "cells": len(m.cells)}
+except ViewerError as e:
+    growth = (kib("VmHWM:") - before) / 1024
+    out = {"error": str(e), "s": time.perf_counter() - t, "growth_mib": growth}
+print(json.dumps(out))
+"""
+
+
+def _child_read(path: Path) -> dict:
+    """read_mesh in a child process (its memory its own), within 10 s and 1 GiB."""
+    r = subprocess.run(
+        [sys.executable, "-c", READ, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    if "error" in got:
+        _within_limits(got)
+    return got

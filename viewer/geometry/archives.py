@@ -1,0 +1,194 @@
+"""Zip archives (3MF, a zipped COLLADA) and the XML inside them, read within budgets.
+
+Only the members the format needs are read (3MF: `_rels/.rels` and the `.model` parts; a
+zipped `.dae`: its one COLLADA document), each within a size budget and all of them within a
+total, checked against the zip's own headers before inflating and held again while inflating
+(headers can lie), as the PNG limit is. What trimesh gets is a new archive in memory holding
+only those members, their XML checked by `xmlsafe.safe_xml`; a 3MF's build is bounded too
+(trimesh's scene building is quadratic in the instances of one object: 4,000 take 1.2 s,
+100,000 minutes).
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import zipfile
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+
+from viewer.errors import MeshError
+from viewer.files import LIMITS, MiB, describe
+from viewer.geometry.xmlsafe import safe_parser, safe_xml
+
+MEMBER_BYTES = LIMITS["side file"]  # one member, inflated: 256 MiB, as a side file
+TOTAL_BYTES = 512 * MiB  # every member read, inflated, together
+MAX_INSTANCES = 2000  # 3MF build items, each counted once per nested component it reaches
+_CHUNK = 4 * MiB
+
+
+def read_members(path: Path, wanted: Callable[[str], bool], what: str) -> dict[str, bytes]:
+    """{member name: bytes} of the members `wanted` accepts, within the budgets above."""
+    where = describe(path)
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, zlib.error, ValueError, EOFError) as e:
+        raise MeshError(f"{where}: not a readable zip archive ({e}); a {what} is one") from None
+    with zf:
+        infos = [i for i in zf.infolist() if not i.is_dir() and wanted(i.filename)]
+        total = sum(i.file_size for i in infos)
+        for i in infos:  # the headers' word first: nothing is inflated past a budget
+            if i.file_size > MEMBER_BYTES:
+                raise _too_large(where, i.filename, i.file_size, MEMBER_BYTES, "per member")
+        if total > TOTAL_BYTES:
+            raise _too_large(where, "its members", total, TOTAL_BYTES, "in total")
+        out: dict[str, bytes] = {}
+        for i in infos:
+            out[i.filename] = _inflate(zf, i, where)
+    return out
+
+
+def _inflate(zf: zipfile.ZipFile, info: zipfile.ZipInfo, where: str) -> bytes:
+    """One member's bytes, refused the moment they pass its declared size or the budget."""
+    limit = min(info.file_size, MEMBER_BYTES)
+    chunks, got = [], 0
+    try:
+        with zf.open(info) as f:
+            while chunk := f.read(min(_CHUNK, limit + 1 - got)):
+                got += len(chunk)
+                if got > limit:
+                    raise MeshError(
+                        f"{where}: member {describe(info.filename)} inflates beyond the "
+                        f"{info.file_size} bytes its header declares; a damaged or hostile "
+                        "archive (re-export it)"
+                    )
+                chunks.append(chunk)
+                if got == limit:
+                    break
+    except (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError) as e:
+        raise MeshError(
+            f"{where}: member {describe(info.filename)} cannot be read ({e}); re-export it"
+        ) from None
+    return b"".join(chunks)
+
+
+def _too_large(where: str, member: str, size: int, limit: int, kind: str) -> MeshError:
+    return MeshError(
+        f"{where}: {describe(member)} would inflate to {size / MiB:.0f} MiB, more than the "
+        f"{limit / MiB:.0f} MiB limit {kind}; refused before inflating"
+    )
+
+
+def _is_3mf_part(name: str) -> bool:
+    low = name.lower()
+    return low == "_rels/.rels" or low.endswith(".model")
+
+
+# Elements of a 3MF model part, as bytes patterns (the text is UTF-8 after safe_xml).
+_OBJECT = re.compile(rb"<(?:[\w.-]+:)?object\b[^>]*?\bid\s*=\s*[\"']([^\"']*)[\"']")
+_COMPONENT = re.compile(rb"<(?:[\w.-]+:)?component\b[^>]*?\bobjectid\s*=\s*[\"']([^\"']*)[\"']")
+_ITEM = re.compile(rb"<(?:[\w.-]+:)?item\b[^>]*?\bobjectid\s*=\s*[\"']([^\"']*)[\"']")
+
+
+def count_instances(model: bytes) -> int:
+    """How many meshes a 3MF model part's build places: each build item once per path
+    through nested components (a cycle counts as unbounded), in one linear scan."""
+    children: dict[bytes, list[bytes]] = {}
+    current: bytes | None = None
+    for m in re.finditer(_OBJECT.pattern + b"|" + _COMPONENT.pattern, model):
+        if m.group(1) is not None:
+            current = m.group(1)
+            children.setdefault(current, [])
+        elif current is not None:
+            children[current].append(m.group(2))
+    memo: dict[bytes, int] = {}
+
+    def paths(obj: bytes, depth: int) -> int:
+        if obj in memo:
+            return memo[obj]
+        if depth > min(len(children), 100):  # a cycle, or nesting no exporter writes
+            return MAX_INSTANCES + 1
+        kids = children.get(obj) or []
+        n = 1 if not kids else 0
+        for k in kids:
+            n += paths(k, depth + 1)
+            if n > MAX_INSTANCES:
+                break
+        memo[obj] = min(n, MAX_INSTANCES + 1)
+        return memo[obj]
+
+    total = 0
+    for m in _ITEM.finditer(model):
+        total += paths(m.group(1), 0)
+        if total > MAX_INSTANCES:
+            break
+    return total
+
+
+def prepared_3mf(path: Path) -> io.BytesIO:
+    """The 3MF as a new archive of only its relationships and model parts, each checked."""
+    where = describe(path)
+    members = read_members(path, _is_3mf_part, "3MF")
+    if not any(n.lower().endswith(".model") for n in members):
+        raise MeshError(f"{where}: no 3D model part (.model) in the archive; not a 3MF file")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as out:
+        instances = 0
+        for name, data in members.items():
+            data = safe_xml(data, f"{where}: {describe(name)}")
+            if name.lower().endswith(".model"):
+                instances += count_instances(data)
+                if instances > MAX_INSTANCES:
+                    raise MeshError(
+                        f"{where}: its build places more than {MAX_INSTANCES} meshes (build "
+                        "items times nested components); refused, as reading them would "
+                        "take minutes (split the plate or merge the copies)"
+                    )
+            out.writestr(name, data)
+    buf.seek(0)
+    return buf
+
+
+def prepared_dae(path: Path) -> io.BytesIO:
+    """The COLLADA document (from a zipped `.dae` too), its XML checked."""
+    where = describe(path)
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if head.startswith(b"PK"):  # pycollada opens a zip and reads its first .dae member
+        members = read_members(path, lambda n: n.upper().endswith(".DAE"), "zipped COLLADA")
+        names = sorted(members, key=lambda n: ("MACOSX" in n, n))
+        if not names:
+            raise MeshError(f"{where}: a zip archive with no .dae document inside")
+        data = members[names[0]]
+        where = f"{where}: {describe(names[0])}"
+    else:
+        data = path.read_bytes()
+    _guard_pycollada()
+    return io.BytesIO(safe_xml(data, where))
+
+
+def _guard_pycollada() -> None:
+    """pycollada parses with its own `XMLParser(huge_tree=True)`: have it use one that
+    resolves no entity and fetches nothing, behind the DOCTYPE refusal (set each time, so it
+    holds whichever module imported pycollada first)."""
+    import collada
+
+    def tree(file):  # noqa: ANN001, ANN202 (pycollada's own signature)
+        from lxml import etree
+
+        return etree.parse(file, parser=safe_parser())
+
+    for module in (collada, getattr(collada, "xmlutil", None)):
+        if module is not None and hasattr(module, "createElementTree"):
+            module.createElementTree = tree
+
+
+def prepare(path: Path) -> io.BytesIO | None:
+    """What trimesh should read instead of the file (3MF, COLLADA), or None: the file."""
+    ext = path.suffix.lower()
+    if ext == ".3mf":
+        return prepared_3mf(path)
+    if ext == ".dae":
+        return prepared_dae(path)
+    return None

@@ -1,0 +1,106 @@
+"""The XML of COLLADA and 3MF files, checked before any parser sees it.
+
+Neither format needs a DTD, so a document with a DOCTYPE or ENTITY declaration is refused
+outright: with no declaration there is no entity to expand (billion laughs) and no external
+entity or DTD to fetch (XXE), whatever libxml2 the process holds (Mesa's libLLVM loads the
+system's into the global symbol scope, and lxml imported after an EGL context binds to it)
+and whatever options the reader (pycollada: `huge_tree=True`) parses with. The check runs on
+the text as decoded from its encoding (BOM, UTF-16/32 without BOM, the declaration's
+`encoding=`), and a document not in UTF-8 is handed on re-encoded as UTF-8, so the parser
+reads exactly the characters that were checked.
+"""
+
+from __future__ import annotations
+
+import codecs
+import re
+
+from viewer.errors import MeshError
+
+# "<!DOCTYPE" or "<!ENTITY" anywhere (a comment or CDATA holding one is refused too: no real
+# COLLADA or 3MF file writes one, and the rule is simplest to hold when it has no exception).
+_DECLARATION = re.compile(r"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
+_DECLARATION_BYTES = re.compile(rb"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
+_XML_DECL = re.compile(r"^\ufeff?<\?xml[^>]*\?>")
+_ENCODING = re.compile(rb"^<\?xml[^>]*?\bencoding\s*=\s*[\"']([A-Za-z0-9._:-]+)[\"']")
+# Byte order marks, longest first (UTF-32 LE starts as UTF-16 LE does).
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "utf-32-le"),
+    (codecs.BOM_UTF32_BE, "utf-32-be"),
+    (codecs.BOM_UTF8, "utf-8"),
+    (codecs.BOM_UTF16_LE, "utf-16-le"),
+    (codecs.BOM_UTF16_BE, "utf-16-be"),
+)
+# "<?" or "<" as the XML spec's appendix F detects them without a BOM.
+_SIGNATURES = (
+    (b"\x00\x00\x00\x3c", "utf-32-be"),
+    (b"\x3c\x00\x00\x00", "utf-32-le"),
+    (b"\x00\x3c\x00\x3f", "utf-16-be"),
+    (b"\x3c\x00\x3f\x00", "utf-16-le"),
+    (b"\x4c\x6f\xa7\x94", "cp500"),  # EBCDIC "<?xm"
+)
+_UTF8 = {"utf-8", "utf8", "utf_8"}
+
+
+def _encoding(data: bytes, where: str) -> tuple[str, int]:
+    """The document's encoding and the length of its BOM (0 without one)."""
+    for bom, name in _BOMS:
+        if data.startswith(bom):
+            return name, len(bom)
+    for sig, name in _SIGNATURES:
+        if data.startswith(sig):
+            return name, 0
+    m = _ENCODING.match(data[:1024])
+    if m is None:
+        return "utf-8", 0
+    declared = m.group(1).decode("ascii")
+    try:
+        return codecs.lookup(declared).name, 0
+    except LookupError:
+        raise MeshError(
+            f"{where}: XML in an unknown encoding {declared!r}; re-export it as UTF-8"
+        ) from None
+
+
+def safe_xml(data: bytes, where: str) -> bytes:
+    """`data` as UTF-8 XML bytes with no DTD; MeshError (one line) if it declares one.
+
+    UTF-8 documents come back as they are (no copy); others decoded, checked and re-encoded."""
+    name, skip = _encoding(data, where)
+    if name in _UTF8 and skip == 0:
+        if _DECLARATION_BYTES.search(data):
+            raise _refused(where)
+        return data
+    try:
+        text = data[skip:].decode(name)
+    except (UnicodeDecodeError, LookupError) as e:
+        reason = getattr(e, "reason", str(e))
+        raise MeshError(
+            f"{where}: XML that is not valid {name.upper()} ({reason}); re-export it"
+        ) from None
+    if _DECLARATION.search(text):
+        raise _refused(where)
+    text = _XML_DECL.sub("", text, count=1).lstrip("\ufeff")
+    return b'<?xml version="1.0" encoding="UTF-8"?>' + text.encode("utf-8", "surrogatepass")
+
+
+def _refused(where: str) -> MeshError:
+    return MeshError(
+        f"{where}: XML with a DOCTYPE or ENTITY declaration (a DTD, which COLLADA and 3MF "
+        "never need); refused unread, so no entity is expanded and nothing external is fetched"
+    )
+
+
+def safe_parser():  # noqa: ANN201 (lxml is optional: its type is not imported here)
+    """An lxml parser that resolves no entity, loads no DTD and fetches nothing (a second
+    guard behind `safe_xml`); `huge_tree` stays on, as COLLADA's float arrays need it."""
+    from lxml import etree
+
+    return etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        dtd_validation=False,
+        attribute_defaults=False,
+        huge_tree=True,
+    )
