@@ -227,8 +227,11 @@ def _trimesh_load(path: Path, side: SideFiles):
     import trimesh
 
     from viewer.geometry.archives import prepare
+    from viewer.geometry.gltfcheck import check_layout
 
     prepared = prepare(path)
+    if path.suffix.lower() in (".gltf", ".glb"):
+        check_layout(path, side)  # every allocation bounded by the bytes the file holds
     with _quiet_trimesh():
         try:
             if prepared is not None:

@@ -1,16 +1,20 @@
-"""Hostile XML and archives: COLLADA and 3MF documents with a DTD (billion laughs, XXE) are
+"""Hostile readers, round two: COLLADA and 3MF documents with a DTD (billion laughs, XXE) are
 refused unread whatever libxml2 the process holds, zip members are read within budgets from
-their headers (and held while inflating), and a 3MF's build is bounded. The refusals run in a
-child process where a Renderer (an EGL context) exists first, as in the report that found
-them, within the hostile suite's limits: 10 s and less than 1 GiB of RSS growth each."""
+their headers (and held while inflating), a 3MF's build is bounded, a glTF's accessors are
+held to the bytes the file holds, and every texture dropped says so in one line. The
+refusals run in a child process (the XML ones where a Renderer, an EGL context, exists
+first, as in the report that found them), within the hostile suite's limits: 10 s and less
+than 1 GiB of RSS growth each."""
 
 from __future__ import annotations
 
+import base64
 import json
 import struct
 import subprocess
 import sys
 import zipfile
+import zlib
 from pathlib import Path
 
 import pytest
@@ -362,3 +366,141 @@ def _child_read(path: Path) -> dict:
     if "error" in got:
         _within_limits(got)
     return got
+
+
+# --------------------------------------------------------------------------- glTF
+
+
+def _gltf_doc(textured: bool = False) -> dict:
+    """A box as trimesh writes it, buffers embedded as data URIs (a textured one with UVs)."""
+    import numpy as np
+    import trimesh
+    from PIL import Image
+
+    box = trimesh.creation.box()
+    if textured:
+        uv = np.c_[box.vertices[:, 0] + 0.5, box.vertices[:, 1] + 0.5]
+        img = Image.new("RGB", (4, 4), (0, 255, 0))
+        box.visual = trimesh.visual.TextureVisuals(uv=uv, image=img)
+    files = box.export(file_type="gltf", embed_buffers=True)
+    return json.loads(files["model.gltf"])
+
+
+def _write(path: Path, doc: dict) -> Path:
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _position(doc: dict) -> int:
+    return doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+
+
+def _hostile_gltfs(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    """name -> (file, a fragment of the refusal it must get)."""
+    out = {}
+    doc = _gltf_doc()
+    doc["accessors"].append({"count": 50_000_000, "componentType": 5126, "type": "VEC3"})
+    doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = len(doc["accessors"]) - 1
+    out["bufferless"] = (_write(tmp_path / "bufferless.gltf", doc), "50000000 elements (572 MiB)")
+    doc = _gltf_doc()
+    doc["accessors"][_position(doc)]["count"] = 50_000_000
+    out["count"] = (_write(tmp_path / "count.gltf", doc), "needs 600000000 bytes")
+    doc = _gltf_doc()
+    doc["accessors"][_position(doc)]["sparse"] = {"count": 1}
+    out["sparse"] = (_write(tmp_path / "sparse.gltf", doc), "sparse accessors are not supported")
+    doc = _gltf_doc()
+    doc["bufferViews"][0]["byteLength"] = 10**9
+    out["view"] = (_write(tmp_path / "view.gltf", doc), "ends at byte 1000000000 of buffer 0")
+    doc = _gltf_doc()
+    view = doc["accessors"][_position(doc)]["bufferView"]
+    doc["bufferViews"][view]["byteStride"] = 1
+    out["stride"] = (_write(tmp_path / "stride.gltf", doc), "smaller than one element (12 bytes)")
+    doc = _gltf_doc()  # a 1 MiB buffer, 2000 views of all of it: trimesh copied each, 2 GiB
+    blob = base64.b64encode(bytes(1 << 20)).decode()
+    doc["buffers"].append(
+        {"byteLength": 1 << 20, "uri": "data:application/octet-stream;base64," + blob}
+    )
+    big = len(doc["buffers"]) - 1
+    doc["bufferViews"] += [{"buffer": big, "byteLength": 1 << 20}] * 2000
+    out["views"] = (_write(tmp_path / "views.gltf", doc), "more than 16 times the")
+    return out
+
+
+def test_gltf_accessors_are_held_to_the_bytes_the_file_holds(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    hostile = _hostile_gltfs(tmp_path)
+    for name, (path, fragment) in hostile.items():
+        got = _child_read(path)
+        assert "error" in got, (name, got)
+        assert fragment in got["error"] and path.name in got["error"], (name, got)
+        assert "\n" not in got["error"] and got["growth_mib"] < 64, (name, got)
+    plain = read_mesh(_write(tmp_path / "plain.gltf", _gltf_doc()))
+    assert len(plain.nodes) == 8 and len(plain.cells) == 12  # trimesh.creation.box()
+
+
+def _png_header(w: int, h: int) -> bytes:
+    """A PNG that declares w x h pixels: Pillow opens it from its header alone."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", zlib.compress(b""))
+        + chunk(b"IEND", b"")
+    )
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize(
+    "image,fragment",
+    [
+        (_png_header(60000, 60000), "of 3600000000 pixels is larger than 67108864 pixels"),
+        (_png_header(13000, 13000), "13000 x 13000 pixels is larger than 67108864 pixels"),
+        (b"this is not an image", "is not an image Pillow can read"),
+        (b"", "is not an image Pillow can read"),
+    ],
+)
+def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
+    doc = _gltf_doc(textured=True)
+    assert doc["images"] and doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+    doc["images"][0] = {"uri": "data:image/png;base64," + base64.b64encode(image).decode()}
+    mesh = _write(tmp_path / "tex.gltf", doc)
+    out = tmp_path / "o.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--size", "32x24"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert r.returncode == 0 and out.exists(), r.stderr
+    assert len(lines) == 1 and fragment in lines[0] and "tex.gltf" in lines[0], lines
+    assert "drawn without it" in lines[0]
+
+
+def test_a_readable_texture_draws_and_warns_nothing(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    warned = []
+    import logging
+
+    class Keep(logging.Handler):
+        def emit(self, record):
+            warned.append(record.getMessage())
+
+    log = logging.getLogger("viewer")
+    log.addHandler(keep := Keep())
+    try:
+        m = read_mesh(_write(tmp_path / "tex.gltf", _gltf_doc(textured=True)))
+    finally:
+        log.removeHandler(keep)
+    assert warned == []
+    tex = m.part_materials[0].texture
+    assert tex is not None and tex.shape == (4, 4, 4) and (tex[..., 1] == 255).all()
