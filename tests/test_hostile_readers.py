@@ -322,6 +322,11 @@ def test_a_zipped_collada_is_read_within_the_budgets(tmp_path):
         _big_member(z, "a.dae", 1 << 30)
     with pytest.raises(MeshError, match="refused before inflating"):
         read_mesh(bomb)
+    # zipfile (and so pycollada) finds an archive behind any prefix: the budgets hold there too
+    prefixed = tmp_path / "prefixed.dae"
+    prefixed.write_bytes(b"<COLLADA/>\n" * 100 + bomb.read_bytes())
+    with pytest.raises(MeshError, match="a.dae would inflate to 1024 MiB"):
+        read_mesh(prefixed)
     dtd = tmp_path / "zdtd.dae"
     with zipfile.ZipFile(dtd, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("a.dae", _with_dtd(_dae(), _laughs(), "&lol9;"))

@@ -135,8 +135,8 @@ def prepared_3mf(path: Path) -> io.BytesIO:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as out:
         instances = 0
-        for name, data in members.items():
-            data = safe_xml(data, f"{where}: {describe(name)}")
+        for name in list(members):
+            data = safe_xml(members.pop(name), f"{where}: {describe(name)}")
             if name.lower().endswith(".model"):
                 instances += count_instances(data)
                 if instances > MAX_INSTANCES:
@@ -153,19 +153,26 @@ def prepared_3mf(path: Path) -> io.BytesIO:
 def prepared_dae(path: Path) -> io.BytesIO:
     """The COLLADA document (from a zipped `.dae` too), its XML checked."""
     where = describe(path)
-    with open(path, "rb") as f:
-        head = f.read(4)
-    if head.startswith(b"PK"):  # pycollada opens a zip and reads its first .dae member
-        members = read_members(path, lambda n: n.upper().endswith(".DAE"), "zipped COLLADA")
-        names = sorted(members, key=lambda n: ("MACOSX" in n, n))
+    if zipfile.is_zipfile(path):  # pycollada opens any zip (a prefix allowed) and reads
+        # its first .dae member: read it here, within the budgets, instead
+        try:
+            with zipfile.ZipFile(path) as zf:
+                names = [n for n in zf.namelist() if n.upper().endswith(".DAE")]
+        except (zipfile.BadZipFile, ValueError, EOFError) as e:
+            raise MeshError(f"{where}: not a readable zip archive ({e})") from None
+        names = [n for n in names if "MACOSX" not in n] or names  # pycollada's choice
         if not names:
             raise MeshError(f"{where}: a zip archive with no .dae document inside")
-        data = members[names[0]]
-        where = f"{where}: {describe(names[0])}"
+        member = names[0]
+        data = read_members(path, lambda n: n == member, "zipped COLLADA")[member]
+        where = f"{where}: {describe(member)}"
     else:
         data = path.read_bytes()
+    data = safe_xml(data, where)
+    if zipfile.is_zipfile(io.BytesIO(data)):  # a zip inside the checked text: never opened
+        raise MeshError(f"{where}: XML that holds a zip archive; not a COLLADA document")
     _guard_pycollada()
-    return io.BytesIO(safe_xml(data, where))
+    return io.BytesIO(data)
 
 
 def _guard_pycollada() -> None:
