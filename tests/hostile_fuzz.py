@@ -53,6 +53,8 @@ SEEDS = {  # reader -> (suffix, the bytes of a real file, made in a scratch fold
     "off": (".off", _off),
     "glb": (".glb", lambda folder: (MESHES / "cubevc.glb").read_bytes()),
     "gltf": (".gltf", _gltf_embedded),
+    "dae": (".dae", lambda folder: (MESHES / "blue_cube.dae").read_bytes()),
+    "3mf": (".3mf", lambda folder: (MESHES / "pyramids.3mf").read_bytes()),
 }
 HUGE = [
     b"99999999999999999999999",
