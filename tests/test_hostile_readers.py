@@ -490,6 +490,44 @@ def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
     assert "drawn without it" in lines[0]
 
 
+OBJ_TEX = (
+    "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n"
+)
+PLY_TEX = (
+    "ply\nformat ascii 1.0\ncomment TextureFile tex.png\nelement vertex 3\nproperty float x\n"
+    "property float y\nproperty float z\nproperty float s\nproperty float t\nelement face 1\n"
+    "property list uchar int vertex_indices\nend_header\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n"
+)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("kind", ["obj", "ply"])
+@pytest.mark.parametrize(
+    "image,fragment",
+    [
+        (_png_header(60000, 60000), "tex.png of 3600000000 pixels is larger than 67108864"),
+        (b"this is not an image", "tex.png is not an image Pillow can read (cannot identify"),
+    ],
+)
+def test_side_file_textures_that_cannot_be_opened_say_so(tmp_path, kind, image, fragment):
+    (tmp_path / "tex.png").write_bytes(image)
+    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd tex.png\n")
+    mesh = tmp_path / f"t.{kind}"
+    mesh.write_text(OBJ_TEX if kind == "obj" else PLY_TEX)
+    out = tmp_path / "o.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--size", "32x24"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert r.returncode == 0 and out.exists(), r.stderr
+    assert len(lines) == 1 and fragment in lines[0] and mesh.name in lines[0], lines
+    assert "object at 0x" not in lines[0]
+
+
 def test_a_readable_texture_draws_and_warns_nothing(tmp_path):
     from viewer.geometry.readers import read_mesh
 

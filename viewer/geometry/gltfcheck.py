@@ -6,24 +6,22 @@ bytes, every accessor inside its bufferView (with a stride of at least one eleme
 all of them describe together stays within `AMPLIFICATION` times the bytes the file and its
 buffers hold; sparse accessors are refused (trimesh reads them as their zeros, not their
 values). The base-colour textures trimesh would drop without a word (Pillow cannot open
-them: not an image, a decompression bomb, KTX2) get one warning line each.
+them: not an image, a decompression bomb, KTX2) get one warning line each (texturecheck.py).
 """
 
 from __future__ import annotations
 
 import base64
 import binascii
-import io
 import json
 import re
 import struct
-import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from viewer.errors import MeshError, warn
 from viewer.files import MiB, describe
-from viewer.geometry.materials import MAX_TEXTURE_PIXELS
+from viewer.geometry.texturecheck import problem
 
 if TYPE_CHECKING:
     from viewer.geometry.sidefiles import SideFiles
@@ -251,8 +249,6 @@ def _image_bytes(doc: dict, img: dict, path: Path, bin_len: int | None, side: Si
 
 
 def _warn_dropped_textures(path: Path, doc: dict, bin_len: int | None, side: SideFiles) -> None:
-    from PIL import Image
-
     images = _list(doc, "images")
     where = describe(path)
     for i, material in sorted(_used_base_images(doc).items()):
@@ -272,19 +268,6 @@ def _warn_dropped_textures(path: Path, doc: dict, bin_len: int | None, side: Sid
             warn(f"{head} is KTX2, which is not supported; drawn without it")
             continue
         data = _image_bytes(doc, img, path, bin_len, side)
-        if data is None:
-            continue
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-                Image.open(io.BytesIO(data)).close()
-        except Image.DecompressionBombError as e:
-            pixels = re.search(r"\((\d+) pixels\)", str(e))
-            size = f" of {pixels.group(1)} pixels" if pixels else ""
-            warn(
-                f"{head}{size} is larger than {MAX_TEXTURE_PIXELS} pixels; drawn without it "
-                "(scale it down)"
-            )
-        except Exception as e:  # noqa: BLE001 (Pillow raises many kinds for non-images)
-            why = str(e).splitlines()[0] if str(e) else type(e).__name__
-            warn(f"{head} is not an image Pillow can read ({why}); drawn without it")
+        why = problem(data) if data is not None else None
+        if why is not None:
+            warn(head + why)

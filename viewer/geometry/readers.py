@@ -456,6 +456,9 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             return strips
     if side.refused:
         warn(f"{describe(path)}: side files not read: {side.summary()}")
+    from viewer.geometry.texturecheck import warn_unreadable_side_textures
+
+    warn_unreadable_side_textures(path, side)  # what trimesh dropped at debug level
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
         mesh[0][0], path
     )
