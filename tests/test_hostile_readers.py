@@ -500,8 +500,28 @@ PLY_TEX = (
 )
 
 
+def _textured_dae() -> str:
+    """blue_cube.dae with its diffuse colour replaced by the texture tex.png."""
+    s = (MESHES / "blue_cube.dae").read_text()
+    s = s.replace(
+        "<library_images/>",
+        '<library_images><image id="tex"><init_from>tex.png</init_from></image></library_images>',
+    )
+    s = s.replace(
+        "<profile_COMMON>",
+        '<profile_COMMON><newparam sid="s-surface"><surface type="2D"><init_from>tex'
+        '</init_from></surface></newparam><newparam sid="s-sampler"><sampler2D><source>'
+        "s-surface</source></sampler2D></newparam>",
+        1,
+    )
+    return s.replace(
+        '<color sid="diffuse">0 0.05155162 0.3791305 1</color>',
+        '<texture texture="s-sampler" texcoord="UVMap"/>',
+    )
+
+
 @pytest.mark.gpu
-@pytest.mark.parametrize("kind", ["obj", "ply"])
+@pytest.mark.parametrize("kind", ["obj", "ply", "dae"])
 @pytest.mark.parametrize(
     "image,fragment",
     [
@@ -513,7 +533,7 @@ def test_side_file_textures_that_cannot_be_opened_say_so(tmp_path, kind, image, 
     (tmp_path / "tex.png").write_bytes(image)
     (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd tex.png\n")
     mesh = tmp_path / f"t.{kind}"
-    mesh.write_text(OBJ_TEX if kind == "obj" else PLY_TEX)
+    mesh.write_text({"obj": OBJ_TEX, "ply": PLY_TEX, "dae": _textured_dae()}[kind])
     out = tmp_path / "o.png"
     r = subprocess.run(
         [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--size", "32x24"],
