@@ -262,6 +262,19 @@ def test_a_member_whose_header_lies_is_held_to_it(tmp_path):
     assert got["growth_mib"] < 64, got  # never inflated past the 2 KB it declared
 
 
+def test_a_directory_of_many_entries_is_refused_before_listing(tmp_path):
+    from viewer.geometry.archives import MAX_MEMBERS
+
+    for name in ("many.3mf", "many.dae"):
+        p = tmp_path / name
+        with zipfile.ZipFile(p, "w") as z:
+            z.writestr("3D/3dmodel.model" if name.endswith("3mf") else "a.dae", _model())
+            for i in range(MAX_MEMBERS + 1):
+                z.writestr(str(i), b"")
+        got = _child_read(p)
+        assert f"{MAX_MEMBERS + 2} entries, more than the {MAX_MEMBERS} limit" in got["error"]
+
+
 def test_a_3mf_with_a_dtd_is_refused(tmp_path):
     from viewer.geometry.readers import read_mesh
 

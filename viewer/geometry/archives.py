@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import re
+import struct
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -24,13 +25,32 @@ from viewer.geometry.xmlsafe import safe_parser, safe_xml
 
 MEMBER_BYTES = LIMITS["side file"]  # one member, inflated: 256 MiB, as a side file
 TOTAL_BYTES = 512 * MiB  # every member read, inflated, together
+MAX_MEMBERS = 10_000  # entries in the central directory (300,000: 1.2 s, 250 MB to list)
 MAX_INSTANCES = 2000  # 3MF build items, each counted once per nested component it reaches
 _CHUNK = 4 * MiB
+
+
+def _check_directory(path: Path, where: str) -> None:
+    """The central directory's entry count from the end record, before zipfile lists it
+    (a million empty entries are a few tens of MB on disk and GBs as ZipInfo objects)."""
+    try:
+        with open(path, "rb") as f:
+            end = zipfile._EndRecData(f)  # the end record zipfile itself reads
+        entries = end[zipfile._ECD_ENTRIES_TOTAL] if end else 0
+        directory = end[zipfile._ECD_SIZE] if end else 0
+    except (AttributeError, IndexError, TypeError, OSError, struct.error):
+        return  # another zipfile than CPython's: its own reading decides
+    if entries > MAX_MEMBERS or directory > MAX_MEMBERS * 1024:
+        raise MeshError(
+            f"{where}: a zip archive of {entries} entries, more than the {MAX_MEMBERS} "
+            "limit; refused before listing them"
+        )
 
 
 def read_members(path: Path, wanted: Callable[[str], bool], what: str) -> dict[str, bytes]:
     """{member name: bytes} of the members `wanted` accepts, within the budgets above."""
     where = describe(path)
+    _check_directory(path, where)
     try:
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, zlib.error, ValueError, EOFError) as e:
@@ -155,6 +175,7 @@ def prepared_dae(path: Path) -> io.BytesIO:
     where = describe(path)
     if zipfile.is_zipfile(path):  # pycollada opens any zip (a prefix allowed) and reads
         # its first .dae member: read it here, within the budgets, instead
+        _check_directory(path, where)
         try:
             with zipfile.ZipFile(path) as zf:
                 names = [n for n in zf.namelist() if n.upper().endswith(".DAE")]
