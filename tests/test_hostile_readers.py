@@ -135,6 +135,7 @@ def test_collada_with_a_dtd_is_refused_unread_after_a_context_exists(tmp_path):
         # UTF-7, where "<!" may be written "+ADwAIQ-"
         lambda t: t.replace("utf-8", "UTF-7").encode("utf-7").replace(b"<!", b"+ADwAIQ-"),
     ],
+    ids=["utf-16-le", "utf-16-be", "utf-32", "utf-8-bom", "ebcdic", "utf-7"],
 )
 def test_a_dtd_is_found_in_every_encoding(encode):
     from viewer.geometry.xmlsafe import safe_xml
@@ -483,6 +484,7 @@ def _png_header(w: int, h: int) -> bytes:
         (b"this is not an image", "is not an image Pillow can read"),
         (b"", "is not an image Pillow can read"),
     ],
+    ids=["60000px", "13000px", "not-an-image", "empty"],
 )
 def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
     doc = _gltf_doc(textured=True)
@@ -541,6 +543,7 @@ def _textured_dae() -> str:
         (_png_header(60000, 60000), "tex.png of 3600000000 pixels is larger than 67108864"),
         (b"this is not an image", "tex.png is not an image Pillow can read (cannot identify"),
     ],
+    ids=["60000px", "not-an-image"],
 )
 def test_side_file_textures_that_cannot_be_opened_say_so(tmp_path, kind, image, fragment):
     (tmp_path / "tex.png").write_bytes(image)
