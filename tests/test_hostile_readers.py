@@ -134,8 +134,15 @@ def test_collada_with_a_dtd_is_refused_unread_after_a_context_exists(tmp_path):
         lambda t: t.replace("utf-8", "cp500").encode("cp500"),  # EBCDIC, as declared
         # UTF-7, where "<!" may be written "+ADwAIQ-"
         lambda t: t.replace("utf-8", "UTF-7").encode("utf-7").replace(b"<!", b"+ADwAIQ-"),
+        # a declaration padded past any fixed window before its encoding (then UTF-16 LE)
+        lambda t: (
+            b'<?xml version="1.0"'
+            + b" " * 5000
+            + b'encoding="UTF-16LE"?>'
+            + t.split("?>", 1)[1].encode("utf-16-le")
+        ),
     ],
-    ids=["utf-16-le", "utf-16-be", "utf-32", "utf-8-bom", "ebcdic", "utf-7"],
+    ids=["utf-16-le", "utf-16-be", "utf-32", "utf-8-bom", "ebcdic", "utf-7", "long-declaration"],
 )
 def test_a_dtd_is_found_in_every_encoding(encode):
     from viewer.geometry.xmlsafe import safe_xml

@@ -22,7 +22,7 @@ from viewer.errors import MeshError
 _DECLARATION = re.compile(r"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
 _DECLARATION_BYTES = re.compile(rb"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
 _XML_DECL = re.compile(r"^\ufeff?<\?xml[^>]*\?>")
-_ENCODING = re.compile(rb"^<\?xml[^>]*?\bencoding\s*=\s*[\"']([A-Za-z0-9._:-]+)[\"']")
+_ENCODING = re.compile(rb"\bencoding\s*=\s*(?:\"([^\"]*)\"|'([^']*)')")
 # Byte order marks, longest first (UTF-32 LE starts as UTF-16 LE does).
 _BOMS = (
     (codecs.BOM_UTF32_LE, "utf-32-le"),
@@ -43,23 +43,32 @@ _UTF8 = {"utf-8", "utf8", "utf_8"}
 
 
 def _encoding(data: bytes, where: str) -> tuple[str, int]:
-    """The document's encoding and the length of its BOM (0 without one)."""
+    """The document's encoding and how many bytes precede the text in it (a BOM, or an
+    ASCII declaration of another encoding); 0 for UTF-8 without a BOM."""
     for bom, name in _BOMS:
         if data.startswith(bom):
             return name, len(bom)
     for sig, name in _SIGNATURES:
         if data.startswith(sig):
             return name, 0
-    m = _ENCODING.match(data[:1024])
-    if m is None:
+    if not data.startswith(b"<?xml"):
         return "utf-8", 0
-    declared = m.group(1).decode("ascii")
+    decl = data[: data.find(b">") + 1] or data  # the whole declaration, however long
+    m = _ENCODING.search(decl)
+    if m is None:
+        if b"encoding" in decl:  # written some way the parser may still read: not guessed
+            raise MeshError(f"{where}: XML whose declared encoding cannot be read; re-export it")
+        return "utf-8", 0
+    declared = (m.group(1) or m.group(2) or b"").decode("latin-1")
     try:
-        return codecs.lookup(declared).name, 0
+        name = codecs.lookup(declared).name
     except LookupError:
         raise MeshError(
             f"{where}: XML in an unknown encoding {declared!r}; re-export it as UTF-8"
         ) from None
+    # The declaration was read as ASCII bytes: the declared encoding applies after it, as
+    # the parser switches there (the declaration itself is replaced by ours).
+    return (name, 0) if name in _UTF8 else (name, len(decl))
 
 
 def safe_xml(data: bytes, where: str) -> bytes:
