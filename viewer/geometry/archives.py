@@ -146,26 +146,35 @@ def count_instances(model: bytes) -> int:
     return total
 
 
-def prepared_3mf(path: Path) -> io.BytesIO:
-    """The 3MF as a new archive of only its relationships and model parts, each checked."""
+def checked_3mf_parts(path: Path) -> dict[str, bytes]:
+    """{member name: UTF-8 XML} of a 3MF's relationships and model parts, within the
+    budgets, each without a DTD, the build bounded: what any reader of a 3MF's XML (trimesh
+    here, a colour reader beside it) should parse, never the archive itself."""
     where = describe(path)
     members = read_members(path, _is_3mf_part, "3MF")
     if not any(n.lower().endswith(".model") for n in members):
         raise MeshError(f"{where}: no 3D model part (.model) in the archive; not a 3MF file")
+    instances = 0
+    for name in members:
+        members[name] = data = safe_xml(members[name], f"{where}: {describe(name)}")
+        if name.lower().endswith(".model"):
+            instances += count_instances(data)
+            if instances > MAX_INSTANCES:
+                raise MeshError(
+                    f"{where}: its build places more than {MAX_INSTANCES} meshes (build "
+                    "items times nested components); refused, as reading them would "
+                    "take minutes (split the plate or merge the copies)"
+                )
+    return members
+
+
+def prepared_3mf(path: Path) -> io.BytesIO:
+    """The 3MF as a new archive of only its relationships and model parts, each checked."""
+    members = checked_3mf_parts(path)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as out:
-        instances = 0
         for name in list(members):
-            data = safe_xml(members.pop(name), f"{where}: {describe(name)}")
-            if name.lower().endswith(".model"):
-                instances += count_instances(data)
-                if instances > MAX_INSTANCES:
-                    raise MeshError(
-                        f"{where}: its build places more than {MAX_INSTANCES} meshes (build "
-                        "items times nested components); refused, as reading them would "
-                        "take minutes (split the plate or merge the copies)"
-                    )
-            out.writestr(name, data)
+            out.writestr(name, members.pop(name))  # each copy let go once written
     buf.seek(0)
     return buf
 
