@@ -465,6 +465,68 @@ def test_gltf_accessors_are_held_to_the_bytes_the_file_holds(tmp_path):
     assert len(plain.nodes) == 8 and len(plain.cells) == 12  # trimesh.creation.box()
 
 
+def _glb(textured: bool = False) -> tuple[dict, bytearray]:
+    """A box as trimesh writes a GLB: (its JSON, its BIN chunk)."""
+    import numpy as np
+    import trimesh
+    from PIL import Image
+
+    box = trimesh.creation.box()
+    if textured:
+        uv = np.c_[box.vertices[:, 0] + 0.5, box.vertices[:, 1] + 0.5]
+        box.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.new("RGB", (4, 4), "lime"))
+    data = box.export(file_type="glb")
+    n = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20 : 20 + n])
+    m = struct.unpack_from("<I", data, 20 + n)[0]
+    return doc, bytearray(data[28 + n : 28 + n + m])
+
+
+def _write_glb(path: Path, doc: dict, binary: bytes) -> Path:
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    binary = bytes(binary) + b"\0" * (-len(binary) % 4)
+    body = (
+        struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0")
+    )
+    body += binary
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return path
+
+
+def test_a_glb_is_held_to_its_bin_chunk(tmp_path):
+    from viewer.geometry.readers import read_mesh
+
+    doc, binary = _glb()
+    assert len(read_mesh(_write_glb(tmp_path / "ok.glb", doc, binary)).cells) == 12
+    doc["accessors"][_position(doc)]["count"] = 50_000_000
+    got = _child_read(_write_glb(tmp_path / "count.glb", doc, binary))
+    assert "needs 600000000 bytes" in got["error"], got
+    doc, binary = _glb()
+    doc["bufferViews"][0]["byteLength"] = len(binary) + 4096  # past the BIN chunk's end
+    got = _child_read(_write_glb(tmp_path / "view.glb", doc, binary))
+    assert f"which holds {len(binary) + (-len(binary) % 4)} bytes" in got["error"], got
+
+
+@pytest.mark.gpu
+def test_a_glb_texture_that_is_not_an_image_says_so(tmp_path):
+    doc, binary = _glb(textured=True)
+    view = doc["bufferViews"][doc["images"][0]["bufferView"]]
+    start = view.get("byteOffset", 0)
+    binary[start : start + view["byteLength"]] = bytes(view["byteLength"])  # PNG -> zeros
+    mesh = _write_glb(tmp_path / "tex.glb", doc, binary)
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(tmp_path / "o.png")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert r.returncode == 0 and len(lines) == 1, r.stderr
+    assert "tex.glb: texture image 0 of" in lines[0] and "is not an image" in lines[0], lines
+
+
 def _png_header(w: int, h: int) -> bytes:
     """A PNG that declares w x h pixels: Pillow opens it from its header alone."""
 
