@@ -552,13 +552,16 @@ def _png_header(w: int, h: int) -> bytes:
         (_png_header(13000, 13000), "13000 x 13000 pixels is larger than 67108864 pixels"),
         (b"this is not an image", "is not an image Pillow can read"),
         (b"", "is not an image Pillow can read"),
+        (b"KTX2", "is KTX2, which is not supported"),
     ],
-    ids=["60000px", "13000px", "not-an-image", "empty"],
+    ids=["60000px", "13000px", "not-an-image", "empty", "ktx2"],
 )
 def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
     doc = _gltf_doc(textured=True)
     assert doc["images"] and doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
     doc["images"][0] = {"uri": "data:image/png;base64," + base64.b64encode(image).decode()}
+    if image == b"KTX2":
+        doc["images"][0]["mimeType"] = "image/ktx2"  # trimesh skips these at debug level
     mesh = _write(tmp_path / "tex.gltf", doc)
     out = tmp_path / "o.png"
     r = subprocess.run(
