@@ -461,6 +461,12 @@ def test_gltf_accessors_are_held_to_the_bytes_the_file_holds(tmp_path):
         assert "error" in got, (name, got)
         assert fragment in got["error"] and path.name in got["error"], (name, got)
         assert "\n" not in got["error"] and got["growth_mib"] < 64, (name, got)
+    # A Draco file gets 64 times: the same bufferless accessor is refused there too (5e7
+    # elements are 572 MiB, the file a few KB), by the larger factor.
+    doc = json.loads(hostile["bufferless"][0].read_text())
+    doc["extensionsUsed"] = ["KHR_draco_mesh_compression"]
+    got = _child_read(_write(tmp_path / "draco.gltf", doc))
+    assert "more than 64 times the" in got["error"], got
     plain = read_mesh(_write(tmp_path / "plain.gltf", _gltf_doc()))
     assert len(plain.nodes) == 8 and len(plain.cells) == 12  # trimesh.creation.box()
 

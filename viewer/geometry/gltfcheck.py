@@ -32,6 +32,9 @@ TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT
 # the accessors inside them count twice in a plain file; compressed geometry decodes larger),
 # plus a floor for small files.
 AMPLIFICATION = 16
+# Draco-compressed primitives decode from a few bytes per vertex into bufferless accessors
+# that trimesh allocates from their `count` first: their files get more room.
+DRACO_AMPLIFICATION = 64
 FLOOR_BYTES = 16 * MiB
 _DATA_URI = re.compile(r"^data:[^,]*?;base64,", re.IGNORECASE)
 
@@ -108,7 +111,10 @@ def _check(path: Path, side: SideFiles) -> None:
     where = describe(path)
     sizes = _buffer_sizes(doc, bin_len, side)
     held = path.stat().st_size + sum(s for s in sizes if s is not None)
-    budget = AMPLIFICATION * held + FLOOR_BYTES
+    used = doc.get("extensionsUsed")
+    draco = isinstance(used, list) and "KHR_draco_mesh_compression" in used
+    ratio = DRACO_AMPLIFICATION if draco else AMPLIFICATION
+    budget = ratio * held + FLOOR_BYTES
     described = 0
     views = _list(doc, "bufferViews")
     for k, v in enumerate(views):
@@ -147,7 +153,7 @@ def _check(path: Path, side: SideFiles) -> None:
             if count * elem > budget:
                 raise MeshError(
                     f"{where}: accessor {k} declares {count} elements ({count * elem / MiB:.0f}"
-                    f" MiB) with no bufferView, more than {AMPLIFICATION} times the {held} "
+                    f" MiB) with no bufferView, more than {ratio} times the {held} "
                     "bytes the file and its buffers hold; a damaged or hostile glTF"
                 )
         else:
@@ -175,7 +181,7 @@ def _check(path: Path, side: SideFiles) -> None:
     if described > budget:
         raise MeshError(
             f"{where}: its accessors and bufferViews describe {described / MiB:.0f} MiB, more "
-            f"than {AMPLIFICATION} times the {held} bytes the file and its buffers hold; a "
+            f"than {ratio} times the {held} bytes the file and its buffers hold; a "
             "damaged or hostile glTF"
         )
     try:
