@@ -89,6 +89,8 @@ SEEDS = {  # reader -> (suffix, the bytes of a real file, made in a scratch fold
     "gltf-skinned": (".gltf", _gltf_skinned),
     "glb-morph": (".glb", _glb_morph),
     "dae-skinned": (".dae", _dae_skinned),
+    "dae": (".dae", lambda folder: (MESHES / "blue_cube.dae").read_bytes()),
+    "3mf": (".3mf", lambda folder: (MESHES / "pyramids.3mf").read_bytes()),
 }
 HUGE = [
     b"99999999999999999999999",

@@ -17,7 +17,6 @@ from __future__ import annotations
 import io
 import re
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 _DECLARATIONS = re.compile(rb"<!\s*(?:DOCTYPE|ENTITY)", re.I)
 
@@ -52,10 +51,10 @@ def _source_geometry(controllers: dict, url: str) -> tuple[str | None, str | Non
     return None, None
 
 
-def bind_shape(path: Path) -> bytes | None:
-    """The COLLADA file with every instance_controller as its bind-shape geometry, or None
-    where there is none (or the file is not one this may parse; trimesh then reads it)."""
-    data = path.read_bytes()
+def bind_shape(data: bytes) -> bytes | None:
+    """The COLLADA document (archives.prepared_dae's: checked, without a DTD) with every
+    instance_controller as its bind-shape geometry, or None where there is none (or the
+    document is not one this may parse; trimesh then reads it)."""
     if b"instance_controller" not in data or _DECLARATIONS.search(data):
         return None
     try:

@@ -15,7 +15,7 @@ its triangles).
 
 from __future__ import annotations
 
-import zipfile
+import io
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +25,6 @@ from viewer.errors import warn
 from viewer.files import describe
 
 _MODEL = "3d/3dmodel.model"
-# A model part beyond this is not searched for colours (the geometry reader has its own
-# limits): parsing it twice would double the load of a huge file for its colours.
-MAX_MODEL_BYTES = 512 * 2**20
 _XML = {"resolve_entities": False, "no_network": True, "huge_tree": False, "load_dtd": False}
 WHITE = (1.0, 1.0, 1.0)
 
@@ -51,44 +48,23 @@ def _local(tag: object) -> str:
 _WORDS = (b"colorgroup", b"basematerials", b"texture2dgroup")
 
 
-def _model_name(z: zipfile.ZipFile) -> str | None:
-    names = {n.lower(): n for n in z.namelist()}
-    name = names.get(_MODEL) or next((names[n] for n in names if n.endswith(".model")), None)
-    if name is None or z.getinfo(name).file_size > MAX_MODEL_BYTES:
-        return None
-    return name
-
-
-def _mentions_colors(f: Any) -> bool:
-    """Whether the part names a colour or texture group: read in chunks, never whole."""
-    tail = b""
-    while True:
-        chunk = f.read(1 << 20)
-        if not chunk:
-            return False
-        block = tail + chunk
-        if any(w in block for w in _WORDS):
-            return True
-        tail = block[-16:]
-
-
 def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], bool]:
     """[(nodes (n, 3), triangles (m, 3), corner colours (m, 3, 3), NaN where none)] per
     object with a mesh and some colour, and whether the file has texture groups. Nothing
     (and no error) for a part it cannot read: the geometry reader has said what is wrong."""
     from lxml import etree
 
+    from viewer.geometry.archives import checked_3mf_parts
+
+    parts = checked_3mf_parts(path)  # within the budgets, without a DTD, as trimesh reads
+    names = {n.lower(): n for n in parts}
+    name = names.get(_MODEL) or next((names[n] for n in names if n.endswith(".model")), None)
+    if name is None or not any(w in parts[name] for w in _WORDS):
+        return [], False
     try:
-        with zipfile.ZipFile(path) as z:
-            name = _model_name(z)
-            if name is None:
-                return [], False
-            with z.open(name) as f:
-                if not _mentions_colors(f):
-                    return [], False
-            with z.open(name) as f:
-                return _parse(etree.iterparse(f, events=("end",), tag=_TAGS, **_XML))
-    except (OSError, zipfile.BadZipFile, KeyError, ValueError, RuntimeError, etree.Error):
+        events = etree.iterparse(io.BytesIO(parts[name]), events=("end",), tag=_TAGS, **_XML)
+        return _parse(events)
+    except (ValueError, RuntimeError, etree.Error):
         return [], False
 
 

@@ -238,28 +238,39 @@ def _trimesh_load(path: Path, side: SideFiles):
     """trimesh's meshes, unprocessed: a list of parts (a scene's geometries with their node
     transforms applied, instances repeated), or a single non-mesh object (points, lines), or
     None. Not force="mesh": that drops the file's node normals and the nodes of a PLY
-    without faces. Every side file is read through `side` (sidefiles.py)."""
+    without faces. Every side file is read through `side` (sidefiles.py); a 3MF or COLLADA
+    file through archives.py (only the members and XML it needs, checked first)."""
     import trimesh
 
+    from viewer.geometry.archives import prepare
+    from viewer.geometry.gltfcheck import check_layout
+
+    ext = path.suffix.lower()
     source: str | io.BytesIO = str(path)
     kind: dict = {}
-    if path.suffix.lower() in (".gltf", ".glb"):
-        from viewer.geometry.gltf_pose import prepare  # skins, morphs; Draco's refusal
+    prepared = prepare(path)  # 3MF, COLLADA: only the members needed, budgeted, no DTD
+    if prepared is not None:
+        source, kind = prepared, {"file_type": ext[1:]}
+    if ext in (".gltf", ".glb"):
+        from viewer.geometry.gltf_pose import prepare as pose  # skins, morphs; Draco
 
-        posed = prepare(path, side)
+        check_layout(path, side)  # every allocation bounded by the bytes the file holds
+        posed = pose(path, side)
         if posed is not None:
-            source, kind = io.BytesIO(posed), {"file_type": path.suffix.lower()[1:]}
-    elif path.suffix.lower() == ".dae":
+            source, kind = io.BytesIO(posed), {"file_type": ext[1:]}
+    elif ext == ".dae" and prepared is not None:
         from viewer.geometry.collada_pose import bind_shape  # skinned: its bind shape
 
-        posed = bind_shape(path)
+        posed = bind_shape(prepared.getvalue())  # the checked document, never the file
         if posed is not None:
-            source, kind = io.BytesIO(posed), {"file_type": "dae"}
+            source = io.BytesIO(posed)
     with _quiet_trimesh():
         try:
             loaded = trimesh.load(source, process=False, resolver=side, **kind)
         except (UnicodeDecodeError, ModuleNotFoundError) as e:
-            if isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer":
+            if prepared is not None or (
+                isinstance(e, ModuleNotFoundError) and e.name != "charset_normalizer"
+            ):
                 raise
             # A comment or name in another encoding (Latin-1, say): text formats hold such
             # bytes only there, so they become "?" and the numbers are read as written.
@@ -437,6 +448,8 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             f"{describe(path)}: reading {ext.lstrip('.').upper()} files needs {what}; "
             "install them with: pip install 'viewer[formats]'"
         ) from None
+    except MeshError:
+        raise  # refused before parsing (archives.py, gltfcheck.py): already one line
     except Exception as e:  # noqa: BLE001 (trimesh raises many kinds for malformed files)
         if side.refused and ext in (".gltf", ".glb"):  # its buffers hold the geometry
             raise MeshError(
@@ -489,6 +502,9 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
             cell_parts, materials, colored = split
     if side.refused:
         warn(f"{describe(path)}: side files not read: {side.summary()}")
+    from viewer.geometry.texturecheck import warn_unreadable_side_textures
+
+    warn_unreadable_side_textures(path, side)  # what trimesh dropped at debug level
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
         mesh[0][0], path
     )
