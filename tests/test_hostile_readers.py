@@ -433,7 +433,7 @@ def _hostile_gltfs(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     out["count"] = (_write(tmp_path / "count.gltf", doc), "needs 600000000 bytes")
     doc = _gltf_doc()
     doc["accessors"][_position(doc)]["sparse"] = {"count": 1}
-    out["sparse"] = (_write(tmp_path / "sparse.gltf", doc), "sparse accessors are not supported")
+    out["sparse"] = (_write(tmp_path / "sparse.gltf", doc), "applied in morph targets only")
     doc = _gltf_doc()
     doc["bufferViews"][0]["byteLength"] = 10**9
     out["view"] = (_write(tmp_path / "view.gltf", doc), "ends at byte 1000000000 of buffer 0")
