@@ -352,7 +352,7 @@ def test_manifest_reference_folder_and_resume(tmp_path):
     "args, fragment",
     [
         (["{d}", "-o", "{t}/x.png"], "with many inputs, -o names a folder"),
-        (["{t}/nothing/*.ply", "-o", "{t}/o"], "no file matches this pattern"),
+        (["{t}/nothing/*.ply", "-o", "{t}/o"], "no file matches it as a pattern"),
         (["{d}", "-o", "{t}/o", "--explain"], "--explain: only with one input"),
         (["{d}/a.ply", "-o", "{t}/a.png", "--json"], "--json: only with many inputs"),
         (["{d}/a.ply", "-o", "{t}/a.png", "--workers", "2"], "--workers: only with many"),

@@ -134,10 +134,21 @@ def test_empty_scene_gets_every_documented_default(tmp_path):
     )
 
 
-def test_mesh_table_without_path_draws_the_default_mesh(tmp_path):
-    s = load_text(tmp_path, '[mesh]\nnormals = "file"\n')
-    assert Path(s.meshes[0].path).resolve() == DEFAULT_PLY.resolve()
-    assert s.meshes[0].normals == "file"
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('[mesh]\nnormals = "file"\n', "mesh.path"),
+        ("[mesh]\n", "mesh.path"),
+        ('[[mesh]]\npath = "a.ply"\n[[mesh]]\nnormals = "node"\n', "mesh[1].path"),
+    ],
+)
+def test_mesh_table_without_path_is_refused(tmp_path, text, key):
+    # docs/scene.md: `path` is required; a table without it never draws the built-in mesh
+    with pytest.raises(SceneError) as e:
+        load_text(tmp_path, text)
+    msg = str(e.value)
+    assert "\n" not in msg and f"scene.toml: {key}: missing" in msg
+    assert "default.ply" not in msg
 
 
 def test_builtin_default_scene_loads():

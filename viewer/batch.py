@@ -62,7 +62,9 @@ def is_batch(inputs: list[str] | None, output: str | None = None) -> bool:
     p = Path(inputs[0])
     if p.is_dir():
         return True
-    if not p.exists() and GLOB_CHARS & set(inputs[0]):
+    if not p.exists() and GLOB_CHARS & set(inputs[0]):  # a pattern where it matches or -o
+        if output is not None and output.lower().endswith(".png"):  # is no PNG; else the
+            return bool(glob.glob(inputs[0], recursive=True))  # shot says `a[1].ply` is missing
         return True
     return p.suffix.lower() == ".toml" and _manifest(p) is not None
 
@@ -115,7 +117,9 @@ def expand(inputs: list[str], out_dir: Path) -> list[Item]:
             root = _glob_root(text)
             matches = sorted(glob.glob(text, recursive=True))
             if not matches:
-                raise ViewerError(f"{describe(text)}: no file matches this pattern")
+                raise ViewerError(
+                    f"{describe(text)}: no such file, and no file matches it as a pattern"
+                )
             for m in matches:
                 mp = Path(m)
                 found += [(root, f) for f in _walk(mp, SUPPORTED)] if mp.is_dir() else [(root, mp)]

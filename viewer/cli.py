@@ -32,6 +32,36 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
+    def parse_known_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201
+        return super().parse_known_args(self._joined(args), namespace)
+
+    def _joined(self, args: list[str] | None) -> list[str] | None:
+        """`--eye -0.3,0.2,4` and `--up -z` as `--eye=-0.3,0.2,4`: argparse takes a value
+        with a leading minus for an option and says "expected one argument", so a vector
+        flag (its type marked `takes_negative`) gets its next word whatever it starts with."""
+        if args is None:
+            return None
+        flags = {
+            o
+            for a in self._actions
+            if getattr(a.type, "takes_negative", False)
+            for o in a.option_strings
+        }
+        out: list[str] = []
+        it = iter(args)
+        for word in it:
+            if word == "--":
+                out += [word, *it]
+                break
+            if word in flags:
+                value = next(it, None)
+                if value is None:
+                    out.append(word)
+                    break
+                word = f"{word}={value}"
+            out.append(word)
+        return out
+
 
 def _top_parser() -> argparse.ArgumentParser:
     p = _Parser(

@@ -20,7 +20,7 @@ import numpy as np
 
 from viewer.errors import SceneError, warn
 from viewer.geometry.normals import MERGE_BITS
-from viewer.scene.spec import Camera, Light
+from viewer.scene.spec import FOV_RANGE, Camera, Light
 
 # Default framing: the bounding box's projection (or, with fit = "sphere", the bounding
 # sphere) fills the field of view with this margin.
@@ -427,8 +427,10 @@ def frame(
         else np.asarray(centre, np.float64)
     )
     fov = float(cam.fov)
-    if not 0.0 < fov < 180.0:
-        raise SceneError(f"camera: fov must be in (0, 180) degrees, got {fov:g}")
+    if not FOV_RANGE[0] <= fov <= FOV_RANGE[1]:
+        raise SceneError(
+            f"camera: fov must be in {FOV_RANGE[0]:g}..{FOV_RANGE[1]:g} degrees, got {fov:g}"
+        )
     half_v = math.radians(fov) / 2.0
     half_min = min(half_v, math.atan(math.tan(half_v) * aspect))
     offset = None  # eye - target, exact, for the framed eye

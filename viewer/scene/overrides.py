@@ -17,6 +17,7 @@ from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import (
+    FOV_RANGE,
     MAX_SIZE,
     NORMALS,
     OUTPUTS,
@@ -117,8 +118,10 @@ def apply_overrides(
     if fov is not None:
         if isinstance(fov, bool) or not isinstance(fov, numbers.Real):
             raise SceneError(f"fov: expected a number of degrees, got {_shown(fov)}")
-        if not 0.0 < float(fov) < 180.0:  # NaN fails this too
-            raise SceneError(f"fov: must be in (0, 180) degrees, got {float(fov):g}")
+        if not FOV_RANGE[0] <= float(fov) <= FOV_RANGE[1]:  # NaN fails this too
+            raise SceneError(
+                f"fov: must be in {FOV_RANGE[0]:g}..{FOV_RANGE[1]:g} degrees, got {float(fov):g}"
+            )
         cam_kw["fov"] = float(fov)
     if projection is not None:
         cam_kw["projection"] = projection
@@ -337,8 +340,11 @@ def check_meshes(scene: Scene) -> None:
 
 
 def up_flag(text: str) -> tuple[float, float, float] | str:
-    """`--up`: X,Y,Z, x, y, z, or auto (guessed from the shape)."""
+    """`--up`: X,Y,Z, x, y, z (or +z, -z), or auto (guessed from the shape)."""
     return "auto" if text.lower() == "auto" else vec3_flag(text)
+
+
+up_flag.takes_negative = True  # type: ignore[attr-defined]  # cli: `--up -z` is its value
 
 
 def add_view_flags(p: argparse.ArgumentParser) -> None:
@@ -347,8 +353,9 @@ def add_view_flags(p: argparse.ArgumentParser) -> None:
         "--up",
         type=up_flag,
         metavar="X,Y,Z|x|y|z|auto",
-        help="up direction (default: the format's, glTF +Y, 3MF +Z, else +Y); z frames Z-up "
-        "(CAD) meshes upright; auto guesses it from the shape (a flat part lies flat)",
+        help="up direction (default: the format's, glTF +Y, 3MF +Z, else +Y); z (+z) frames "
+        "Z-up (CAD) meshes upright, -z upside down; auto guesses it from the shape (a flat "
+        "part lies flat)",
     )
     p.add_argument(
         "--view",
@@ -364,9 +371,13 @@ def view_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def vec3_flag(text: str) -> tuple[float, float, float]:
+    """X,Y,Z, or an axis: x, y, z, with an optional sign (f3d's `--up +z`, `--up -z`)."""
     axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-    if text.lower() in axes:
-        return axes[text.lower()]
+    axis = text.lower().removeprefix("+")
+    sign = -1.0 if axis.startswith("-") else 1.0
+    axis = axis.removeprefix("-")
+    if axis in axes and len(text) <= 2:
+        return tuple(sign * c + 0.0 for c in axes[axis])  # type: ignore[return-value]
     parts = text.split(",")
     try:
         v = tuple(float(p) for p in parts)
@@ -375,6 +386,9 @@ def vec3_flag(text: str) -> tuple[float, float, float]:
     if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
         raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
     return v  # type: ignore[return-value]
+
+
+vec3_flag.takes_negative = True  # type: ignore[attr-defined]  # cli: `--eye -1,0,2` too
 
 
 def size_flag(text: str) -> tuple[int, int]:

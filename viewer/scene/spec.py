@@ -305,6 +305,9 @@ MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
 # within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
 CAMERA_RANGE = (1e-30, 1e30)
+# camera.fov, degrees: nearer 0 or 180, tan(fov/2) underflows or overflows in the framing
+# (fov = 1e-300 was a ZeroDivisionError); a closed range, the same for flags and keywords.
+FOV_RANGE = (1e-3, 179.999)
 
 
 def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
@@ -347,11 +350,8 @@ def _mesh(
     c: _Ctx, t: dict, key: str, base_dir: Path, material: Material, default_mesh: Path | None
 ) -> MeshSpec:
     t = c.table(t, key, _MESH_KEYS)
-    if "path" not in t:
-        if default_mesh is None:
-            raise c.err(f"{key}.path", "missing (the mesh file to load)")
-        path = default_mesh  # every key is optional: no path draws the built-in mesh
-    else:
+    path = None  # required: a table without it is refused below, never the built-in mesh
+    if "path" in t:
         p = t["path"]
         if not isinstance(p, str) or not p:
             raise c.err(f"{key}.path", f"expected a file path string, got {p!r}")
@@ -374,6 +374,8 @@ def _mesh(
     )
     if "transform" in t:
         kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
+    if path is None:
+        raise c.err(f"{key}.path", "missing: a [mesh] table must name its mesh file")
     return MeshSpec(**kw)
 
 
@@ -397,7 +399,7 @@ def _camera(c: _Ctx, t: dict) -> Camera:
     if "up_from" in t:
         kw["up_from"] = c.choice(t["up_from"], "camera.up_from", UP_FROM)
     if "fov" in t:
-        kw["fov"] = c.number(t["fov"], "camera.fov", lo=0.0, lo_open=True, hi=180.0, hi_open=True)
+        kw["fov"] = c.number(t["fov"], "camera.fov", lo=FOV_RANGE[0], hi=FOV_RANGE[1])
     if "projection" in t:
         kw["projection"] = c.choice(t["projection"], "camera.projection", PROJECTIONS)
     for k in ("near", "far", "height"):

@@ -1,0 +1,144 @@
+"""Issue 29 section 2: the traps a newcomer and a script writer fell into, each written from
+the issue's description. The command line runs in subprocesses (one GL context each)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from viewer.scene.spec import tomllib
+
+SMALL = ["--size", "64x48", "--samples", "0"]
+
+
+def viewer(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "viewer", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+    )
+
+
+def one_line_error(r: subprocess.CompletedProcess, *fragments: str) -> str:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    return lines[0]
+
+
+def box_obj(path: Path, size: tuple[float, float, float] = (0.4, 0.2, 2.0)) -> Path:
+    """An axis-aligned box with its centre at the origin, written here (no data file)."""
+    sx, sy, sz = (s / 2 for s in size)
+    v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = [f"v {x} {y} {z}" for x, y, z in v]
+    lines += [f"f {a + 1} {b + 1} {c + 1}\nf {a + 1} {c + 1} {d + 1}" for a, b, c, d in quads]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def png(path: Path) -> tuple[np.ndarray, dict]:
+    with Image.open(path) as im:
+        return np.asarray(im), dict(im.text)
+
+
+# --------------------------------------------------------------------------- [mesh] path
+
+
+@pytest.mark.gpu  # `viewer shot` (refused before a context is made)
+def test_mesh_table_without_path_is_refused_by_the_cli(tmp_path):
+    box = box_obj(tmp_path / "box.obj")
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'[[mesh]]\npath = "{box}"\n[[mesh]]\nnormals = "node"\n')
+    r = viewer("shot", str(scene), "-o", str(tmp_path / "o.png"), *SMALL)
+    one_line_error(r, "s.toml", "mesh[1].path", "missing")
+    assert not (tmp_path / "o.png").exists()
+
+
+# --------------------------------------------------------------------------- vector flags
+
+
+@pytest.mark.gpu
+def test_vector_flags_take_a_leading_minus_without_equals(tmp_path):
+    box = str(box_obj(tmp_path / "box.obj"))
+    out = tmp_path / "neg.png"
+    r = viewer("shot", box, "-o", str(out), *SMALL, "--eye", "-3,0.2,0.5", "--up", "-z")
+    assert r.returncode == 0, r.stderr
+    cam = tomllib.loads(png(out)[1]["viewer:scene"])["camera"]
+    assert cam["eye"] == [-3.0, 0.2, 0.5]
+    assert cam["up"][2] < -0.98  # -z, made perpendicular to the view (the scene drawn)
+    r = viewer("shot", box, "-o", str(tmp_path / "t.png"), *SMALL, "--target", "-0.1,0,0")
+    assert r.returncode == 0, r.stderr
+    assert tomllib.loads(png(tmp_path / "t.png")[1]["viewer:scene"])["camera"]["target"] == [
+        -0.1,
+        0.0,
+        0.0,
+    ]
+
+
+@pytest.mark.gpu
+def test_up_plus_and_minus_z_are_a_half_turn_apart(tmp_path):
+    """f3d's `--up +z` is `--up z`; `--up -z` turns the picture half a turn about the view
+    axis: the same pixels rotated by 180 degrees (but for a few edge pixels)."""
+    box = str(box_obj(tmp_path / "box.obj", (0.4, 1.0, 2.0)))
+    view = [*SMALL, "--eye", "4,0,0.7", "--target", "0,0,0.3"]
+    imgs = {}
+    for up in ("+z", "0,0,1", "-z"):
+        out = tmp_path / f"{up}.png"
+        r = viewer("shot", box, "-o", str(out), *view, "--up", up)
+        assert r.returncode == 0, r.stderr
+        imgs[up] = png(out)[0].astype(int)
+    assert np.array_equal(imgs["+z"], imgs["0,0,1"])
+    lit_up = imgs["+z"].sum(2) > 0
+    lit_down = imgs["-z"].sum(2) > 0
+    assert lit_up.sum() > 200  # the box covers a good part of the frame
+    assert lit_up[:24].sum() != lit_up[24:].sum()  # not symmetric about the middle row
+    differ = lit_down != lit_up[::-1, ::-1]
+    assert differ.sum() <= 0.03 * lit_up.sum(), differ.sum()
+
+
+# --------------------------------------------------------------------------- missing names
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", ["part[1].ply", "a*.stl", "scene[2].toml"])
+def test_missing_file_with_pattern_characters_says_it_does_not_exist(tmp_path, name):
+    r = viewer("shot", name, "-o", "out.png", *SMALL, cwd=tmp_path)
+    line = one_line_error(r, name, "no such")
+    assert "-o names a folder" not in line
+    r = viewer("shot", name, "-o", "outdir/", *SMALL, cwd=tmp_path)  # a folder: a batch
+    one_line_error(r, name, "no such file")
+    assert not (tmp_path / "out.png").exists() and not (tmp_path / "outdir").exists()
+
+
+# --------------------------------------------------------------------------- fov
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("fov", ["1e-300", "1e-4", "179.9999", "5e-324"])
+def test_fov_out_of_its_range_is_one_line(tmp_path, fov):
+    box = box_obj(tmp_path / "box.obj")
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'[mesh]\npath = "{box}"\n[camera]\nfov = {fov}\n')
+    r = viewer("shot", str(scene), "-o", str(tmp_path / "o.png"), *SMALL)
+    one_line_error(r, "camera.fov", "must be")
+    r = viewer("shot", str(box), "-o", str(tmp_path / "o.png"), *SMALL, "--fov", fov)
+    one_line_error(r, "fov", "0.001..179.999")
+    assert not (tmp_path / "o.png").exists()
+
+
+@pytest.mark.gpu
+def test_fov_at_the_ends_of_its_range_renders(tmp_path):
+    box = str(box_obj(tmp_path / "box.obj"))
+    for fov in ("0.001", "179.999"):
+        r = viewer("shot", box, "-o", str(tmp_path / "o.png"), *SMALL, "--fov", fov)
+        assert r.returncode == 0, r.stderr
