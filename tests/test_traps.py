@@ -142,3 +142,33 @@ def test_fov_at_the_ends_of_its_range_renders(tmp_path):
     for fov in ("0.001", "179.999"):
         r = viewer("shot", box, "-o", str(tmp_path / "o.png"), *SMALL, "--fov", fov)
         assert r.returncode == 0, r.stderr
+
+
+# --------------------------------------------------------------------------- Snapshot.save
+
+
+@pytest.mark.gpu
+def test_snapshot_of_an_in_memory_mesh_saves_and_re_renders(tmp_path, renderer):
+    import trimesh
+
+    import viewer
+
+    nodes = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [0.2, 0.9, 0.0], [0.7, 0.8, -0.3]])
+    cells = np.array([[0, 1, 2], [1, 3, 2]])
+    snap = viewer.snapshot((nodes, cells), size=(40, 30), samples=0, renderer=renderer)
+    out = tmp_path / "tri.png"
+    snap.save(out, mask=tmp_path / "tri-mask.png")
+    ply = tmp_path / "tri-mesh-0.ply"
+    back = trimesh.load(ply, process=False)
+    assert np.array_equal(np.asarray(back.vertices), nodes)  # float64: the same nodes
+    assert np.array_equal(np.asarray(back.faces), cells)
+    img, text = png(out)
+    assert np.array_equal(img, snap.array)
+    scene = tomllib.loads(text["viewer:scene"])
+    assert [Path(m["path"]) for m in scene["mesh"]] == [ply.resolve()]
+    toml = tmp_path / "again.toml"
+    toml.write_text(text["viewer:scene"])
+    again = renderer.render(str(toml))
+    assert np.array_equal(again, snap.array)  # the PNG's scene draws the same pixels
+    covered = png(tmp_path / "tri-mask.png")[0] > 0
+    assert 50 < covered.sum() < 40 * 30  # the two cells, not the whole frame

@@ -10,7 +10,7 @@ import numpy as np
 from viewer.rendering.renderer import Renderer
 from viewer.scene.spec import Scene
 
-__all__ = ["Renderer", "render", "save_scene"]
+__all__ = ["Renderer", "render", "save_scene"]  # and with_mesh_files, for snapshots
 
 
 def render(
@@ -31,13 +31,28 @@ def render(
 def save_scene(scene: Scene, path: str | Path) -> Path:
     """Write `scene` as TOML at `path`; meshes given in memory are written beside it as PLY
     (`<stem>-mesh-<i>.ply`), so the file re-renders to the same pixels."""
-    import dataclasses
-
     from viewer.files import describe
-    from viewer.rendering.frame import load_scene_geometry
     from viewer.scene.spec import to_toml
 
     path = Path(path)
+    text = to_toml(with_mesh_files(scene, path))
+    try:
+        path.write_text(text)
+    except OSError as e:
+        from viewer.errors import ViewerError
+
+        raise ViewerError(f"{describe(path)}: cannot write the scene ({e.strerror})") from None
+    return path
+
+
+def with_mesh_files(scene: Scene, path: Path) -> Scene:
+    """`scene` with each mesh given in memory written beside `path` as PLY
+    (`<stem>-mesh-<i>.ply`, float64 nodes: the same pixels) and named by it, so that the
+    scene has a TOML text (save_scene's file, Snapshot.save's PNG text chunk)."""
+    import dataclasses
+
+    from viewer.rendering.frame import load_scene_geometry
+
     meshes = []
     for i, spec in enumerate(scene.meshes):
         if spec.data is None:
@@ -50,14 +65,7 @@ def save_scene(scene: Scene, path: str | Path) -> Path:
         ply = path.with_name(f"{path.stem}-mesh-{i}.ply")
         _write_ply(ply, geo)
         meshes.append(dataclasses.replace(spec, path=ply.resolve(), data=None))
-    text = to_toml(dataclasses.replace(scene, meshes=tuple(meshes)))
-    try:
-        path.write_text(text)
-    except OSError as e:
-        from viewer.errors import ViewerError
-
-        raise ViewerError(f"{describe(path)}: cannot write the scene ({e.strerror})") from None
-    return path
+    return dataclasses.replace(scene, meshes=tuple(meshes))
 
 
 def _write_ply(path: Path, geo: Any) -> None:

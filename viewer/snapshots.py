@@ -118,7 +118,10 @@ class Snapshot:
         mask: str | Path | None = None,
     ) -> None:
         """Write the colour PNG (its scene in the text chunks, as `viewer shot` does) and
-        the passes asked for, each to its own path, as `viewer shot --depth ...` writes them."""
+        the passes asked for, each to its own path, as `viewer shot --depth ...` writes them.
+        Meshes given in memory are written beside the first path as PLY
+        (`<stem>-mesh-<i>.ply`, as `viewer.save_scene` does), so the PNG's scene names them."""
+        from viewer.api import with_mesh_files
         from viewer.scene.spec import to_toml
         from viewer.surfaces import maps
         from viewer.surfaces.offscreen import write_png
@@ -127,13 +130,19 @@ class Snapshot:
         for kind, p in wanted.items():
             if p is not None:
                 maps.check_pass_path(kind, p)
-        passes = self._passes() if any(wanted.values()) else None
-        text = {"viewer:scene": to_toml(self.scene), "Software": "viewer"}
-        if path is not None:
-            if Path(path).suffix.lower() != ".png":
-                from viewer.errors import ViewerError
+        if path is not None and Path(path).suffix.lower() != ".png":
+            from viewer.errors import ViewerError
 
-                raise ViewerError(f"{path}: the output must be a .png file")
+            raise ViewerError(f"{path}: the output must be a .png file")
+        passes = self._passes() if any(wanted.values()) else None
+        first = next((Path(p) for p in (path, depth, normal, mask) if p is not None), None)
+        if first is None:
+            return
+        scene = self.scene
+        if any(m.data is not None for m in scene.meshes):
+            scene = with_mesh_files(scene, first)
+        text = {"viewer:scene": to_toml(scene), "Software": "viewer"}
+        if path is not None:
             write_png(path, self.array, text, compress_level=1)
         for kind, p in wanted.items():
             if p is not None:
