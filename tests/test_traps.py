@@ -172,3 +172,78 @@ def test_snapshot_of_an_in_memory_mesh_saves_and_re_renders(tmp_path, renderer):
     assert np.array_equal(again, snap.array)  # the PNG's scene draws the same pixels
     covered = png(tmp_path / "tri-mask.png")[0] > 0
     assert 50 < covered.sum() < 40 * 30  # the two cells, not the whole frame
+
+
+# --------------------------------------------------------------------------- keywords
+
+TRIANGLES = (
+    np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [0.2, 0.9, 0.0], [0.7, 0.8, -0.3]]),
+    np.array([[0, 1, 2], [1, 3, 2]]),
+)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize(
+    "keywords, fragment",
+    [
+        ({"size": 64}, "size: expected (width, height)"),
+        ({"size": (32, 24, 3)}, "size: expected (width, height)"),
+        ({"size": (32.5, 24)}, "got (32.5, 24)"),  # never truncated to 32
+        ({"size": (True, 24)}, "size: expected"),
+        ({"size": "64by48"}, "size: expected WxH"),
+        ({"size": "0x48"}, "size: width and height must be in 1..16384"),
+        ({"samples": "4"}, "samples: must be an integer"),
+        ({"samples": float("nan")}, "samples: must be an integer"),
+        ({"samples": [4]}, "samples: must be an integer"),
+        ({"side_files": 3}, "side_files: expected a folder path"),
+        ({"lights": 3}, "lights: expected a Light"),
+        ({"debug_nonfinite": "yes"}, "debug_nonfinite: expected True or False"),
+        ({"up": "sideways"}, "up: expected X,Y,Z"),
+        ({"eye": "1,2"}, "eye: expected three finite numbers"),
+        ({"sise": (32, 24)}, "unknown keyword 'sise' (did you mean 'size'?"),
+        ({"shadng": "flat"}, "did you mean 'shading'?"),
+        ({"qqqq": 1}, "unknown keyword 'qqqq' (allowed: "),
+    ],
+)
+def test_bad_keywords_are_one_viewer_error(renderer, keywords, fragment):
+    import viewer
+
+    with pytest.raises(viewer.ViewerError) as e:
+        renderer.render(TRIANGLES, **{"samples": 0, "size": (16, 12), **keywords})
+    assert "\n" not in str(e.value) and fragment in str(e.value), str(e.value)
+
+
+@pytest.mark.gpu
+def test_size_keyword_takes_the_flags_forms(renderer):
+    shapes = [
+        renderer.render(TRIANGLES, samples=0, size=s).shape
+        for s in ("64x48", "64X48", (64.0, 48), [64, 48], np.array([64, 48]))
+    ]
+    assert shapes == [(48, 64, 3)] * 5
+    a = renderer.render(TRIANGLES, samples=0, size=(40, 30), up="z")
+    b = renderer.render(TRIANGLES, samples=0, size=(40, 30), up=(0, 0, 1))
+    assert np.array_equal(a, b)  # up="z" is --up z
+
+
+def test_widget_keywords_are_checked_with_a_near_miss_named():
+    pytest.importorskip("jupyter_rfb")
+    import viewer
+
+    with pytest.raises(viewer.ViewerError, match=r"widget\(\): unknown keyword 'sise' \(did you"):
+        viewer.widget(TRIANGLES, sise=(32, 24))  # refused before a context is made
+
+
+@pytest.mark.gpu
+def test_trimesh_scene_with_a_cycle_is_one_line(renderer):
+    import trimesh
+
+    import viewer
+
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.box(), node_name="a", geom_name="g")
+    scene.graph.update(frame_from="x", frame_to="y", matrix=np.eye(4), geometry="g")
+    scene.graph.update(frame_from="y", frame_to="x", matrix=np.eye(4), geometry="g")
+    with pytest.raises(viewer.ViewerError) as e:
+        renderer.render(scene, size=(16, 12), samples=0)
+    assert "\n" not in str(e.value)
+    assert "<mesh>: scene graph: no path from 'world' to node" in str(e.value)

@@ -29,7 +29,7 @@ def raw_from_data(data: object, name: str) -> RawMesh:
     if isinstance(data, Mesh):
         return _from_mesh(data)
     if is_trimesh(data):
-        parts = trimesh_parts(data)
+        parts = trimesh_parts(data, name)
         if isinstance(parts, list):
             fields = joined(parts, path, _NoSideFiles())  # type: ignore[arg-type]
             nodes, cells, node_colors, cell_colors, normals, uv, cell_parts, mats, colored = fields

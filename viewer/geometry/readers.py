@@ -239,16 +239,23 @@ def _trimesh_load(path: Path, side: SideFiles):
     return trimesh_parts(loaded)
 
 
-def trimesh_parts(loaded: object) -> object:
+def trimesh_parts(loaded: object, label: str = "<mesh>") -> object:
     """A trimesh object as parts: [(Trimesh, world matrix or None)], a non-mesh object as it
     is (points, lines), or None. A scene's graph is walked as trimesh's dump() does, without
-    its copies (which drop the file's normals); instances are repeated."""
+    its copies (which drop the file's normals); instances are repeated. A node the graph
+    does not reach from its base frame (a cycle) is one line naming `label` and the node."""
     import trimesh
 
     if isinstance(loaded, trimesh.Scene):
         parts = []
         for node in loaded.graph.nodes_geometry:
-            matrix, name = loaded.graph[node]
+            try:
+                matrix, name = loaded.graph[node]
+            except (ValueError, KeyError, RecursionError) as e:  # "Iteration limit exceeded!"
+                raise MeshError(
+                    f"{label}: scene graph: no path from {loaded.graph.base_frame!r} to node "
+                    f"{node!r} (a cycle or a detached node: {e})"
+                ) from None
             g = loaded.geometry.get(name)
             if isinstance(g, trimesh.Trimesh):
                 m = np.asarray(matrix, np.float64)

@@ -8,6 +8,7 @@ import dataclasses
 import functools
 import math
 import numbers
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -92,13 +93,10 @@ def apply_overrides(
             raise SceneError(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
         render_kw["shading"] = shading
     if size is not None:
-        w, h = size
-        if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
-            raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
-        render_kw["width"], render_kw["height"] = int(w), int(h)
+        render_kw["width"], render_kw["height"] = size_value(size)
     if samples is not None:
-        if isinstance(samples, bool) or int(samples) != samples or samples < 0:
-            raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
+        if not _whole(samples) or samples < 0:
+            raise SceneError(f"samples: must be an integer >= 0, got {_shown(samples)}")
         render_kw["samples"] = int(samples)
     if background != "keep":
         render_kw["background"] = (
@@ -109,6 +107,10 @@ def apply_overrides(
             f"projection: expected one of {', '.join(PROJECTIONS)}, got {projection!r}"
         )
     if debug_nonfinite is not None:
+        if not isinstance(debug_nonfinite, bool):
+            raise SceneError(
+                f"debug_nonfinite: expected True or False, got {_shown(debug_nonfinite)}"
+            )
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
     if view is not None:
@@ -133,6 +135,8 @@ def apply_overrides(
     rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
     meshes = scene.meshes
     if side_files is not None:  # one more folder every mesh's side files may come from
+        if not isinstance(side_files, (str, os.PathLike)):
+            raise SceneError(f"side_files: expected a folder path, got {_shown(side_files)}")
         folder = Path(side_files)
         if not folder.is_dir():
             raise SceneError(f"side_files: {describe(folder)}: not a folder")
@@ -157,6 +161,45 @@ def apply_overrides(
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
 
 
+def _whole(v: Any) -> bool:
+    """An integer given as a number: 3 or 3.0, not True, 3.5, NaN or "3"."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        return False
+    f = float(v)
+    return math.isfinite(f) and f.is_integer()
+
+
+def size_value(size: Any) -> tuple[int, int]:
+    """The `size` keyword as `--size` takes it: (width, height) of two whole numbers, or the
+    flag's text "WxH"; each in 1..MAX_SIZE. Anything else (64, (32, 24, 3), (32.5, 24)) is
+    one line, never truncated."""
+    if isinstance(size, str):
+        try:
+            return size_flag(size)
+        except argparse.ArgumentTypeError as e:
+            raise SceneError(f"size: {e}") from None
+    wrong = f"size: expected (width, height) of two integers or 'WxH', got {_shown(size)}"
+    if isinstance(size, (bytes, dict, set)) or not hasattr(size, "__len__"):
+        raise SceneError(wrong)
+    items = list(size)
+    if len(items) != 2 or not all(_whole(x) for x in items):
+        raise SceneError(wrong)
+    w, h = int(items[0]), int(items[1])
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+        raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
+    return w, h
+
+
+def _vector_text(name: str, v: Any) -> Any:
+    """A keyword's vector given as the flag's text ("0,0,1", "z", "-z") -> its numbers."""
+    if not isinstance(v, str):
+        return v
+    try:
+        return vec3_flag(v)
+    except argparse.ArgumentTypeError as e:
+        raise SceneError(f"{name}: {e}") from None
+
+
 def moved_camera(
     camera: Camera, eye: Vec3 | None, target: Vec3 | None, up: Vec3 | str | None = None
 ) -> Camera:
@@ -167,7 +210,7 @@ def moved_camera(
         kw["up_from"], up = "shape", None
     for k, v in (("eye", eye), ("target", target), ("up", up)):
         if v is not None:
-            kw[k] = vec3(k, v)
+            kw[k] = vec3(k, _vector_text(k, v))
     if up is not None:  # "auto": guessed from the shape (camera.world_up)
         if not any(kw["up"]):
             raise SceneError("up: must not be the zero vector")
@@ -239,8 +282,13 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     flags, render_keys, allowed = _keywords()
     unknown = sorted(set(keywords) - allowed)
     if unknown:
+        import difflib
+
+        near = difflib.get_close_matches(str(unknown[0]), sorted(allowed), n=1)
+        hint = f"did you mean {near[0]!r}? " if near else ""
         raise SceneError(
-            f"{where}(): unknown keyword {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+            f"{where}(): unknown keyword {unknown[0]!r} ({hint}allowed: "
+            f"{', '.join(sorted(allowed))})"
         )
     kw = dict(keywords)
     mat = {k: kw.pop(k) for k in MATERIAL_KEYWORDS if k in kw}
@@ -265,6 +313,11 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     if lights is not None:
         if isinstance(lights, (sc.Light, dict)):
             lights = [lights]
+        if not isinstance(lights, (list, tuple)):
+            raise SceneError(
+                f"{where}(): lights: expected a Light, a dict or a list of them, "
+                f"got {type(lights).__name__}"
+            )
         parsed = []
         for i, light in enumerate(lights):
             if isinstance(light, sc.Light):

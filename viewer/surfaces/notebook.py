@@ -21,7 +21,7 @@ import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.rendering.renderer import Renderer
-from viewer.scene.overrides import apply_overrides, as_scene
+from viewer.scene.overrides import as_scene, keyword_overrides
 from viewer.scene.spec import Scene
 from viewer.surfaces import bindings
 from viewer.surfaces import state as st
@@ -42,14 +42,14 @@ class View:
 
     def __init__(self, scene: Any = None, *, renderer: Renderer | None = None, **overrides: Any):
         self._own = renderer is None
+        backend = overrides.pop("backend", "auto")
+        # Keywords checked as the CLI's flags are, before a context is made (a typo is one line)
+        self.scene: Scene = keyword_overrides(as_scene(scene), overrides, "widget")
         # freeze_after=0, as the window: a compile with the values built in takes hundreds
         # of ms on llvmpipe (inside a drag) and its pixels may differ from viewer.render's
         # by a level; every frame then equals viewer.render of the same scene exactly.
-        self.renderer = renderer or Renderer(
-            backend=overrides.pop("backend", "auto"), freeze_after=0
-        )
+        self.renderer = renderer or Renderer(backend=backend, freeze_after=0)
         try:
-            self.scene: Scene = apply_overrides(as_scene(scene), **overrides)
             self.last = self.renderer.render(self.scene)  # the framing; errors raise here
         except BaseException:
             self.release()
