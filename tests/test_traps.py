@@ -247,3 +247,60 @@ def test_trimesh_scene_with_a_cycle_is_one_line(renderer):
         renderer.render(scene, size=(16, 12), samples=0)
     assert "\n" not in str(e.value)
     assert "<mesh>: scene graph: no path from 'world' to node" in str(e.value)
+
+
+# --------------------------------------------------------------------------- accuracy, bench
+
+
+def test_accuracy_plot_without_matplotlib_is_refused_before_the_sweep(tmp_path):
+    """matplotlib hidden (an import hook): one line at once, no context made, no sweep run."""
+    code = (
+        "import sys\n"
+        "class Hide:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] == 'matplotlib':\n"
+        "            raise ImportError('hidden')\n"
+        "sys.meta_path.insert(0, Hide())\n"
+        "from viewer.cli import main\n"
+        "rc = main(['accuracy', '--levels', '9', '--plot', sys.argv[1]])\n"
+        "assert 'moderngl' not in sys.modules, 'a context was made'\n"
+        "sys.exit(rc)\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "a.png")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    one_line_error(r, "--plot needs matplotlib")
+    assert not (tmp_path / "a.png").exists()
+
+
+@pytest.mark.gpu
+def test_bench_on_a_terminal_prints_each_line_once(tmp_path):
+    import os
+    import pty
+
+    main, child = pty.openpty()
+    cmd = [sys.executable, "-m", "viewer", "bench", "--only", "normals", "--cells", "1280"]
+    cmd += ["--rounds", "1", "--repeats", "1", "--peers-python", str(tmp_path / "no-python")]
+    p = subprocess.Popen(cmd, stdin=child, stdout=child, stderr=child, close_fds=True)
+    os.close(child)
+    said = b""
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        said += chunk
+    assert p.wait(timeout=120) == 0, said[-2000:]
+    os.close(main)
+    lines = said.decode().splitlines()
+    assert sum(line.startswith("normals ") for line in lines) == 1, said.decode()
+    assert sum("targets met:" in line for line in lines) == 1, said.decode()
+    # redirected, stdout still holds every line (the report), stderr the progress
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert sum(x.startswith("normals ") for x in r.stdout.splitlines()) == 1, r.stdout
+    assert sum(x.startswith("normals ") for x in r.stderr.splitlines()) == 1, r.stderr

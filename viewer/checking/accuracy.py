@@ -406,13 +406,7 @@ def _short(n: int) -> str:
 
 def plot(path: str, records: list[dict]) -> None:
     """RMSE against wall time, log-log: one panel per surface, one curve per method."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise ViewerError("--plot needs matplotlib: pip install 'viewer[plot]'") from None
+    plt = _pyplot()
     surfaces = list(dict.fromkeys(x["surface"] for x in records))
     fig, axes = plt.subplots(1, len(surfaces), figsize=(6.2 * len(surfaces), 4.8), squeeze=False)
     colors = {"flat": "tab:blue", "gouraud": "tab:orange", "phong": "tab:green"}
@@ -442,6 +436,19 @@ def plot(path: str, records: list[dict]) -> None:
     plt.close(fig)
 
 
+def _pyplot():  # noqa: ANN202 (matplotlib.pyplot, imported only for --plot)
+    """matplotlib's pyplot on the Agg backend; `run` asks for it before the sweep, so a
+    missing matplotlib is refused at once, not after minutes of rendering."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ViewerError("--plot needs matplotlib: pip install 'viewer[plot]'") from None
+    return plt
+
+
 def _check_out(path: str | None, what: str) -> None:
     if path is None:
         return
@@ -455,6 +462,8 @@ def run(args: argparse.Namespace) -> int:
 
     _check_out(args.csv, "--csv")
     _check_out(args.plot, "--plot")
+    if args.plot:
+        _pyplot()  # before the sweep: no matplotlib is one line at once
     if args.levels < 1 or args.levels > 9:
         raise ViewerError(f"--levels: expected 1..9, got {args.levels}")
     names = [s.strip() for s in args.surfaces.split(",") if s.strip()]

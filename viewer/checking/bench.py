@@ -587,6 +587,18 @@ def run(args: argparse.Namespace) -> int:
     text = report(records, targets)
     if args.json:
         print(json.dumps(records, indent=1))
+    elif _one_terminal():  # each line is on the screen already, from progress()
+        print(f"{summary(targets)}\n{LEGEND}")
     else:
         print(f"{text}\n{summary(targets)}\n{LEGEND}")
     return 0
+
+
+def _one_terminal() -> bool:
+    """stdout and stderr the same terminal: progress() has shown every record's line there,
+    so the report would print each a second time. Redirected, stdout gets them all."""
+    try:
+        out, err = sys.stdout.fileno(), sys.stderr.fileno()
+        return os.isatty(out) and os.isatty(err) and os.path.samestat(os.fstat(out), os.fstat(err))
+    except (OSError, ValueError, AttributeError):
+        return False
