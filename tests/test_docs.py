@@ -99,3 +99,6 @@ def test_every_block_runs_as_written(page, tmp_path):
         assert "Traceback" not in r.stderr, f"{page.name}:{line}: {r.stderr[-2000:]}"
         ran += 1
     assert ran
+    if page.name == "README.md":  # the tour writes under out/ only (.gitignore's /out/)
+        left = sorted(p.name for p in tmp_path.iterdir())
+        assert left == ["examples", "out"], f"the tour wrote beside out/: {left}"
