@@ -198,8 +198,7 @@ TRIANGLES = (
         ({"side_files": 3}, "side_files: expected a folder path"),
         ({"lights": 3}, "lights: expected a Light"),
         ({"debug_nonfinite": "yes"}, "debug_nonfinite: expected True or False"),
-        ({"up": "sideways"}, "up: expected X,Y,Z"),
-        ({"eye": "1,2"}, "eye: expected three finite numbers"),
+        ({"up": "0,0,1"}, "up: expected 3 numbers, got '0,0,1'"),
         ({"sise": (32, 24)}, "unknown keyword 'sise' (did you mean 'size'?"),
         ({"shadng": "flat"}, "did you mean 'shading'?"),
         ({"qqqq": 1}, "unknown keyword 'qqqq' (allowed: "),
@@ -220,9 +219,6 @@ def test_size_keyword_takes_the_flags_forms(renderer):
         for s in ("64x48", "64X48", (64.0, 48), [64, 48], np.array([64, 48]))
     ]
     assert shapes == [(48, 64, 3)] * 5
-    a = renderer.render(TRIANGLES, samples=0, size=(40, 30), up="z")
-    b = renderer.render(TRIANGLES, samples=0, size=(40, 30), up=(0, 0, 1))
-    assert np.array_equal(a, b)  # up="z" is --up z
 
 
 def test_widget_keywords_are_checked_with_a_near_miss_named():
@@ -304,3 +300,43 @@ def test_bench_on_a_terminal_prints_each_line_once(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert sum(x.startswith("normals ") for x in r.stdout.splitlines()) == 1, r.stdout
     assert sum(x.startswith("normals ") for x in r.stderr.splitlines()) == 1, r.stderr
+
+
+# --------------------------------------------------------------------------- flags named
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize(
+    "flags, start",
+    [
+        (["--crease-angle", "200"], "--crease-angle: must be in 0..180 degrees, got 200"),
+        (["--side-files", "no-such-folder"], "--side-files: no-such-folder: not a folder"),
+        (["--up", "0,0,0"], "--up: must not be the zero vector"),
+        (["--fov", "1e-300"], "--fov: must be in 0.001..179.999 degrees"),
+    ],
+)
+def test_a_flag_error_names_the_flag_not_the_scene_key(tmp_path, flags, start):
+    box = str(box_obj(tmp_path / "box.obj"))
+    r = viewer("shot", box, "-o", "o.png", *SMALL, *flags, cwd=tmp_path)
+    line = one_line_error(r)
+    assert line.startswith(f"viewer shot: error: {start}"), line
+
+
+@pytest.mark.gpu
+def test_a_scene_file_error_still_names_the_scene_key(tmp_path):
+    box = box_obj(tmp_path / "box.obj")
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'[mesh]\npath = "{box}"\ncrease_angle = 200\n')
+    r = viewer("shot", str(scene), "-o", "o.png", *SMALL, cwd=tmp_path)
+    one_line_error(r, "s.toml: mesh.crease_angle: must be <= 180")
+
+
+@pytest.mark.gpu
+def test_a_reference_of_another_size_is_named(tmp_path):
+    box = str(box_obj(tmp_path / "box.obj"))
+    ref = tmp_path / "refs" / "the-ref.png"
+    ref.parent.mkdir()
+    Image.fromarray(np.zeros((24, 32, 3), np.uint8)).save(ref)  # 32x24, written here
+    r = viewer("shot", box, "-o", "o.png", *SMALL, "--reference", str(ref), cwd=tmp_path)
+    one_line_error(r, f"--reference {ref}", "32x24", "64x48", "--size 32x24")
+    assert not (tmp_path / "o.png").exists()

@@ -130,7 +130,7 @@ def shoot(
     from viewer.rendering.frame import resolve_frame, resolved_scene
     from viewer.rendering.plan import check_drawable
     from viewer.scene import spec as sc
-    from viewer.scene.overrides import apply_overrides, check_meshes, naming
+    from viewer.scene.overrides import apply_overrides, as_flags, check_meshes, naming
     from viewer.surfaces.offscreen import side_by_side, write_png
 
     out = Path(args.output)
@@ -149,19 +149,20 @@ def shoot(
     t0 = time.perf_counter()
     base = scene if scene is not None else sc.load(args.input)
     shading = args.shading
-    scene = apply_overrides(
-        base,
-        shading=None if shading in (None, "all") else shading,
-        size=args.size,
-        samples=args.samples,
-        eye=args.eye,
-        target=args.target,
-        up=args.up,
-        view=args.view,
-        fov=args.fov,
-        debug_nonfinite=True if args.debug_nonfinite else None,
-        **mesh_overrides(args),
-    )
+    with as_flags():  # an error names the flag: --crease-angle, not crease_angle
+        scene = apply_overrides(
+            base,
+            shading=None if shading in (None, "all") else shading,
+            size=args.size,
+            samples=args.samples,
+            eye=args.eye,
+            target=args.target,
+            up=args.up,
+            view=args.view,
+            fov=args.fov,
+            debug_nonfinite=True if args.debug_nonfinite else None,
+            **mesh_overrides(args),
+        )
     check_meshes(scene)  # before a context is made: a missing mesh fails fast
     t_parse = time.perf_counter() - t0
     if getattr(args, "turntable", None) is not None:

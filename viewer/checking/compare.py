@@ -68,6 +68,7 @@ from viewer.checking.masks import (
     erode,
 )
 from viewer.errors import ViewerError
+from viewer.files import describe
 
 
 @dataclass(frozen=True)
@@ -424,6 +425,12 @@ def report_against(
     """`viewer shot --reference`: compare a fresh render with REF; 0 same, 1 different."""
     out = out or sys.stdout
     ref = load_image(ref_path)
+    if ref.shape[:2] != image.shape[:2]:  # name the file: the user gave no "expected"
+        (h, w), (ih, iw) = ref.shape[:2], image.shape[:2]
+        raise ViewerError(
+            f"--reference {describe(ref_path)}: the reference is {w}x{h}, this render "
+            f"{iw}x{ih}; render at --size {w}x{h}, or remove the reference to write it anew"
+        )
     result = compare(ref, image)
     print(f"reference {ref_path}: {result.summary()}", file=out)
     if diff:

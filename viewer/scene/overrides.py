@@ -190,16 +190,6 @@ def size_value(size: Any) -> tuple[int, int]:
     return w, h
 
 
-def _vector_text(name: str, v: Any) -> Any:
-    """A keyword's vector given as the flag's text ("0,0,1", "z", "-z") -> its numbers."""
-    if not isinstance(v, str):
-        return v
-    try:
-        return vec3_flag(v)
-    except argparse.ArgumentTypeError as e:
-        raise SceneError(f"{name}: {e}") from None
-
-
 def moved_camera(
     camera: Camera, eye: Vec3 | None, target: Vec3 | None, up: Vec3 | str | None = None
 ) -> Camera:
@@ -210,7 +200,7 @@ def moved_camera(
         kw["up_from"], up = "shape", None
     for k, v in (("eye", eye), ("target", target), ("up", up)):
         if v is not None:
-            kw[k] = vec3(k, _vector_text(k, v))
+            kw[k] = vec3(k, v)
     if up is not None:  # "auto": guessed from the shape (camera.world_up)
         if not any(kw["up"]):
             raise SceneError("up: must not be the zero vector")
@@ -368,6 +358,39 @@ def naming(scene: Scene) -> Iterator[None]:
         if src is None or str(e).startswith(f"{src}:"):
             raise
         raise SceneError(f"{src}: {e}") from None
+
+
+# apply_overrides' keywords -> the flags of `viewer shot` and `viewer show` that give them
+FLAG_NAMES = {
+    "shading": "--shading",
+    "size": "--size",
+    "samples": "--samples",
+    "eye": "--eye",
+    "target": "--target",
+    "up": "--up",
+    "view": "--view",
+    "fov": "--fov",
+    "normals": "--normals",
+    "crease_angle": "--crease-angle",
+    "side_files": "--side-files",
+    "output": "--encoding",
+    "debug_nonfinite": "--debug-nonfinite",
+}
+
+
+@contextmanager
+def as_flags() -> Iterator[None]:
+    """apply_overrides called with the command line's flags: its errors name the flag the
+    user typed (`--crease-angle: must be in 0..180 degrees`), not the keyword
+    (`crease_angle:`), which is the Python API's and the scene file's name."""
+    try:
+        yield
+    except SceneError as e:
+        msg = str(e)
+        key = msg.split(":", 1)[0]
+        if key not in FLAG_NAMES:
+            raise
+        raise SceneError(FLAG_NAMES[key] + msg[len(key) :]) from None
 
 
 def check_meshes(scene: Scene) -> None:

@@ -344,17 +344,24 @@ class Window:
 
     def _scene_from_disk(self):
         from viewer.scene import spec as sc
-        from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
+        from viewer.scene.overrides import (
+            apply_overrides,
+            as_flags,
+            mesh_overrides,
+            view_overrides,
+        )
 
         a = self.args
-        return apply_overrides(
-            sc.load(a.input),
-            shading=a.shading,
-            size=a.size,
-            samples=a.samples,
-            **view_overrides(a),
-            **mesh_overrides(a),
-        )
+        base = sc.load(a.input)
+        with as_flags():
+            return apply_overrides(
+                base,
+                shading=a.shading,
+                size=a.size,
+                samples=a.samples,
+                **view_overrides(a),
+                **mesh_overrides(a),
+            )
 
     def _start_load(
         self,
@@ -821,18 +828,20 @@ def _require_display() -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer.scene import spec as sc
-    from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
+    from viewer.scene.overrides import apply_overrides, as_flags, mesh_overrides, view_overrides
 
     toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
     before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
-    scene = apply_overrides(
-        sc.load(args.input),
-        shading=args.shading,
-        size=args.size,
-        samples=args.samples,
-        **view_overrides(args),
-        **mesh_overrides(args),
-    )
+    base = sc.load(args.input)
+    with as_flags():  # an error names the flag the user typed
+        scene = apply_overrides(
+            base,
+            shading=args.shading,
+            size=args.size,
+            samples=args.samples,
+            **view_overrides(args),
+            **mesh_overrides(args),
+        )
     _require_display()
     head = HeadStart(scene)  # the file is read while glfw starts and the window opens
     try:
