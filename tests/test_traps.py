@@ -340,3 +340,23 @@ def test_a_reference_of_another_size_is_named(tmp_path):
     r = viewer("shot", box, "-o", "o.png", *SMALL, "--reference", str(ref), cwd=tmp_path)
     one_line_error(r, f"--reference {ref}", "32x24", "64x48", "--size 32x24")
     assert not (tmp_path / "o.png").exists()
+
+
+# --------------------------------------------------------------------------- help texts
+
+
+def test_compare_help_gives_the_folder_form():
+    r = viewer("compare", "--help")
+    assert r.returncode == 0
+    usage = r.stdout.split("\n\n")[0]
+    assert "EXPECTED.png ACTUAL.png" in usage and "DIR_A DIR_B [--html REPORT.html]" in usage
+    assert "same relative path" in r.stdout
+
+
+@pytest.mark.gpu  # conftest counts any `viewer show` as one that may make a context
+def test_show_help_says_what_shading_does_and_that_it_takes_one_file():
+    r = viewer("show", "--help")
+    assert r.returncode == 0
+    text = " ".join(r.stdout.split())
+    assert "--shading {flat,gouraud,phong} shading method" in text
+    assert "for a folder, a glob or a manifest, 'viewer shot ... -o DIR'" in text

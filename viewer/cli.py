@@ -20,7 +20,10 @@ from viewer.files import describe
 COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
     "show": ("viewer.surfaces.window", "open a window with keyboard toggles for the model's terms"),
-    "compare": ("viewer.checking.compare", "compare two images: benign differences vs regressions"),
+    "compare": (
+        "viewer.checking.compare",
+        "compare two images, or two folders of them: benign differences vs regressions",
+    ),
     "accuracy": ("viewer.checking.accuracy", "error against run time of flat, Gouraud and Phong"),
     "bench": ("viewer.checking.bench", "benchmarks: cold start, frame time, node normals"),
 }

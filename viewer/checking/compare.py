@@ -440,8 +440,18 @@ def report_against(
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     t = Thresholds()
-    p.add_argument("expected", metavar="EXPECTED.png", help="an image, or a folder of them")
-    p.add_argument("actual", metavar="ACTUAL.png", help="an image, or a folder of them")
+    p.usage = (
+        "viewer compare EXPECTED.png ACTUAL.png [--diff DIFF.png] [--json] [flags]\n"
+        "       viewer compare DIR_A DIR_B [--html REPORT.html] [--json] [--workers N] [flags]"
+    )
+    p.epilog = (
+        "Two images: exit 0 the same picture, 1 a regression. Two folders: every PNG below "
+        "DIR_A paired with the file of the same relative path below DIR_B (docs/batch.md)."
+    )
+    p.add_argument("expected", metavar="EXPECTED", help="a PNG, or a folder of them (DIR_A)")
+    p.add_argument(
+        "actual", metavar="ACTUAL", help="a PNG, or a folder paired by relative path (DIR_B)"
+    )
     p.add_argument(
         "--diff",
         metavar="DIFF.png",

@@ -66,8 +66,17 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
 
-    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
-    p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
+    p.add_argument(
+        "input",
+        nargs="?",
+        help="scene .toml or mesh file (default: built-in scene); one file: for a folder, a "
+        "glob or a manifest, 'viewer shot ... -o DIR' renders each",
+    )
+    p.add_argument(
+        "--shading",
+        choices=["flat", "gouraud", "phong"],
+        help="shading method to start with (F, G, P switch it in the window)",
+    )
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
     add_view_flags(p)
