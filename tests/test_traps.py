@@ -3,6 +3,8 @@ the issue's description. The command line runs in subprocesses (one GL context e
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -360,3 +362,81 @@ def test_show_help_says_what_shading_does_and_that_it_takes_one_file():
     text = " ".join(r.stdout.split())
     assert "--shading {flat,gouraud,phong} shading method" in text
     assert "for a folder, a glob or a manifest, 'viewer shot ... -o DIR'" in text
+
+
+# --------------------------------------------------------------------------- --resume
+
+
+def _ply_sphere(path: Path, level: int = 1) -> Path:
+    from viewer.checking.exact import icosphere
+    from viewer.checking.reference import write_ply
+
+    nodes, cells = icosphere(level)
+    write_ply(path, nodes, cells)
+    return path
+
+
+@pytest.mark.gpu
+def test_resume_draws_again_what_another_size_or_flag_would_change(tmp_path):
+    import json
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("a.ply", "b.ply"):
+        _ply_sphere(src / name)
+    out = tmp_path / "out"
+
+    def run(*flags: str) -> dict:
+        r = viewer("shot", str(src), "-o", str(out), "--samples", "0", "--json", *flags)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)["counts"]
+
+    def sizes() -> set:
+        return {Image.open(out / n).size for n in ("a.png", "b.png")}
+
+    assert run("--size", "32x24")["ok"] == 2 and sizes() == {(32, 24)}
+    assert run("--size", "32x24", "--resume")["skipped"] == 2  # nothing changed
+    # another size: both drawn again at it (it used to skip both and keep 32x24)
+    assert run("--size", "40x30", "--resume")["ok"] == 2 and sizes() == {(40, 30)}
+    assert run("--size", "40x30", "--resume")["skipped"] == 2
+    flat = run("--size", "40x30", "--resume", "--shading", "flat")
+    assert flat["ok"] == 2 and flat["skipped"] == 0
+    assert (
+        run("--size", "40x30", "--resume", "--shading", "flat", "--workers", "2")["skipped"] == 2
+    )  # how the run goes is no pixel flag
+    # an output without the record (an older version's, or another tool's): drawn again
+    Image.fromarray(np.zeros((30, 40, 3), np.uint8)).save(out / "a.png")
+    again = run("--size", "40x30", "--resume", "--shading", "flat")
+    assert again["ok"] == 1 and again["skipped"] == 1
+    assert np.asarray(Image.open(out / "a.png")).max() > 0  # the sphere, not the black PNG
+    # an input rewritten with other contents (size differs, any time stamp): drawn again
+    _ply_sphere(src / "b.ply", level=2)
+    later = os.stat(out / "b.png").st_mtime - 100
+    os.utime(src / "b.ply", (later, later))  # older than the output: times alone would skip
+    again = run("--size", "40x30", "--resume", "--shading", "flat")
+    assert again["ok"] == 1 and again["skipped"] == 1
+
+
+def test_the_record_is_read_back_from_the_png_chunks(tmp_path):
+    from viewer import resume
+    from viewer.surfaces.offscreen import write_png
+
+    mesh = tmp_path / "m.ply"
+    mesh.write_bytes(b"ply")
+    import argparse
+
+    opts = argparse.Namespace(size=(32, 24), shading="flat", workers=2, output="o")
+    record = resume.made_from(opts, (str(mesh),))
+    doc = json.loads(record)
+    assert doc["flags"] == {"shading": "flat", "size": [32, 24]}  # workers, output left out
+    assert doc["files"] == [[str(mesh), 3, os.stat(mesh).st_mtime_ns]]
+    png = tmp_path / "o.png"
+    write_png(png, np.zeros((2, 2, 3), np.uint8), {"viewer:scene": "x", resume.KEY: record})
+    assert resume.recorded(str(png)) == record
+    with Image.open(png) as im:  # Pillow reads the same text
+        assert im.text[resume.KEY] == record
+    assert resume.up_to_date(str(png), opts, (str(mesh),))
+    opts.size = (40, 30)
+    assert not resume.up_to_date(str(png), opts, (str(mesh),))
+    (tmp_path / "junk.png").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xff")
+    assert resume.recorded(str(tmp_path / "junk.png")) is None

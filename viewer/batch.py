@@ -255,6 +255,15 @@ def _newer(output: str, stamps: tuple[str, ...]) -> bool:
         return False
 
 
+def _resumable(it: Item, args: argparse.Namespace) -> bool:
+    """--resume: the output is newer than its files and its PNG records these files and the
+    flags that shape its pixels (viewer/resume.py: another --size draws it again)."""
+    from viewer.resume import up_to_date
+
+    stamps = _stamps(it)
+    return _newer(it.output, stamps) and up_to_date(it.output, args, stamps)
+
+
 # --------------------------------------------------------------------------- the run
 
 
@@ -292,7 +301,7 @@ def run(args: argparse.Namespace) -> int:
             args.side_files = Path(os.path.abspath(args.side_files))
     todo, skipped = [], []
     for it in items:
-        if args.resume and it.error is None and _newer(it.output, _stamps(it)):
+        if args.resume and it.error is None and _resumable(it, args):
             skipped.append(jobs.Outcome(it.label, it.output, status="skipped"))
         else:
             todo.append(it)
@@ -404,9 +413,12 @@ def shoot_item(item: Item, options: argparse.Namespace) -> jobs.Outcome:
 
     if item.error is not None:
         return jobs.Outcome(item.label, item.output, status="error", error=describe(item.error))
+    from viewer.resume import made_from
+
     args = argparse.Namespace(**vars(options))
     args.input, args.output = item.path, item.output
     args.reference, args.diff = item.reference, item.diff
+    args.made_from = made_from(options, _stamps(item))  # for a later --resume
     stdout, stderr = io.StringIO(), io.StringIO()
     status = shoot(args, kept_renderer(options.backend), item.scene, stdout, stderr)
     if status == 0:

@@ -204,6 +204,8 @@ def shoot(
         "viewer:command": shlex.join(args.argv),
         "Software": "viewer",
     }
+    if getattr(args, "made_from", None):  # a batch item: what --resume compares
+        text["viewer:made-from"] = args.made_from
     # PNG text is UTF-8: a file name that is not (bytes undecodable on this system) is kept
     # escaped, so the chunk is written; its TOML then names the file as escaped text.
     text = {k: v.encode("utf-8", "backslashreplace").decode("utf-8") for k, v in text.items()}
