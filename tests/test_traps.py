@@ -440,3 +440,59 @@ def test_the_record_is_read_back_from_the_png_chunks(tmp_path):
     assert not resume.up_to_date(str(png), opts, (str(mesh),))
     (tmp_path / "junk.png").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xff")
     assert resume.recorded(str(tmp_path / "junk.png")) is None
+
+
+# --------------------------------------------------------------------------- the widget's PNG
+
+BUNNY = str(Path(__file__).resolve().parents[1] / "examples" / "bunny.ply")
+
+
+def _decoded(b64_or_bytes: str | bytes) -> np.ndarray:
+    import base64
+    import io
+
+    raw = base64.b64decode(b64_or_bytes) if isinstance(b64_or_bytes, str) else b64_or_bytes
+    with Image.open(io.BytesIO(raw)) as im:
+        return np.asarray(im)
+
+
+@pytest.mark.gpu
+def test_the_widget_displays_a_png_of_its_last_view():
+    pytest.importorskip("jupyter_rfb")
+    from IPython.core.interactiveshell import InteractiveShell
+
+    import viewer
+
+    small = dict(size=(64, 48), samples=0)
+    w = viewer.widget(BUNNY, **small)
+    try:
+        fmt = InteractiveShell.instance().display_formatter
+        data, _ = fmt.format(w)
+        assert "application/vnd.jupyter.widget-view+json" in data  # still the live widget
+        assert np.array_equal(_decoded(data["image/png"]), viewer.render(BUNNY, **small))
+        w._rfb_handle_msg(w, {"type": "key_down", "key": "f", "modifiers": []}, [])
+        w.get_frame()  # the browser asks for the frame
+        data, _ = fmt.format(w)
+        flat = viewer.render(BUNNY, shading="flat", **small)
+        assert np.array_equal(_decoded(data["image/png"]), flat)  # the last view, not the first
+    finally:
+        w.close()
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_a_saved_notebook_keeps_the_widgets_picture(tmp_path):
+    pytest.importorskip("jupyter_rfb")
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    import viewer
+
+    code = f"import viewer\nw = viewer.widget({BUNNY!r}, size=(80, 60), samples=0)\nw"
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code)])
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute(cwd=str(tmp_path))
+    nbformat.write(nb, tmp_path / "saved.ipynb")
+    saved = nbformat.read(tmp_path / "saved.ipynb", as_version=4)
+    shown = [o for o in saved.cells[0].outputs if "image/png" in o.get("data", {})]
+    assert len(shown) == 1, saved.cells[0].outputs
+    picture = _decoded(shown[0]["data"]["image/png"])
+    assert np.array_equal(picture, viewer.render(BUNNY, size=(80, 60), samples=0))

@@ -201,8 +201,24 @@ def widget_class() -> type:
         def get_frame(self) -> np.ndarray:
             return self.view.frame()
 
+        def _repr_png_(self) -> bytes:
+            """The last view as a PNG, beside the widget's own output: a saved notebook (and
+            a viewer without the widget's JavaScript, nbviewer, GitHub) shows the picture."""
+            return png_of(self.view.last)
+
     _CLASS.append(Widget)
     return Widget
+
+
+def png_of(image: np.ndarray) -> bytes:
+    """An (H, W, 3|4) uint8 frame as PNG bytes (the widget's fallback picture)."""
+    import io
+
+    from viewer.surfaces.offscreen import encode_png
+
+    f = io.BytesIO()
+    encode_png(f, np.ascontiguousarray(image), {"Software": "viewer"}, 6)
+    return f.getvalue()
 
 
 def make_widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:
