@@ -459,7 +459,7 @@ def test_a_context_taken_outside_render_is_handed_back_with_release_thread(rende
         (dict(up=(True, 1, 0)), "up: expected 3 numbers, got (True, 1, 0)"),
         (dict(eye=None, up=(0, 0, 0)), "up: must not be the zero vector"),
         (dict(fov="wide"), "fov: expected a number of degrees, got 'wide'"),
-        (dict(fov=float("nan")), "fov: must be in 0.001..179.999 degrees, got nan"),
+        (dict(fov=float("nan")), "fov: must be in 1e-06..179.999 degrees, got nan"),
     ],
 )
 def test_vector_keywords_are_three_finite_numbers(kw, message):

@@ -126,7 +126,7 @@ def test_missing_file_with_pattern_characters_says_it_does_not_exist(tmp_path, n
 
 
 @pytest.mark.gpu
-@pytest.mark.parametrize("fov", ["1e-300", "1e-4", "179.9999", "5e-324"])
+@pytest.mark.parametrize("fov", ["1e-300", "1e-7", "179.9999", "5e-324"])
 def test_fov_out_of_its_range_is_one_line(tmp_path, fov):
     box = box_obj(tmp_path / "box.obj")
     scene = tmp_path / "s.toml"
@@ -134,14 +134,14 @@ def test_fov_out_of_its_range_is_one_line(tmp_path, fov):
     r = viewer("shot", str(scene), "-o", str(tmp_path / "o.png"), *SMALL)
     one_line_error(r, "camera.fov", "must be")
     r = viewer("shot", str(box), "-o", str(tmp_path / "o.png"), *SMALL, "--fov", fov)
-    one_line_error(r, "fov", "0.001..179.999")
+    one_line_error(r, "fov", "1e-06..179.999")
     assert not (tmp_path / "o.png").exists()
 
 
 @pytest.mark.gpu
 def test_fov_at_the_ends_of_its_range_renders(tmp_path):
     box = str(box_obj(tmp_path / "box.obj"))
-    for fov in ("0.001", "179.999"):
+    for fov in ("1e-6", "179.999"):
         r = viewer("shot", box, "-o", str(tmp_path / "o.png"), *SMALL, "--fov", fov)
         assert r.returncode == 0, r.stderr
 
@@ -314,7 +314,7 @@ def test_bench_on_a_terminal_prints_each_line_once(tmp_path):
         (["--crease-angle", "200"], "--crease-angle: must be in 0..180 degrees, got 200"),
         (["--side-files", "no-such-folder"], "--side-files: no-such-folder: not a folder"),
         (["--up", "0,0,0"], "--up: must not be the zero vector"),
-        (["--fov", "1e-300"], "--fov: must be in 0.001..179.999 degrees"),
+        (["--fov", "1e-300"], "--fov: must be in 1e-06..179.999 degrees"),
     ],
 )
 def test_a_flag_error_names_the_flag_not_the_scene_key(tmp_path, flags, start):

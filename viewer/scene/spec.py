@@ -306,8 +306,9 @@ MAX_SIZE = 16384
 # within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
 CAMERA_RANGE = (1e-30, 1e30)
 # camera.fov, degrees: nearer 0 or 180, tan(fov/2) underflows or overflows in the framing
-# (fov = 1e-300 was a ZeroDivisionError); a closed range, the same for flags and keywords.
-FOV_RANGE = (1e-3, 179.999)
+# (1e-200 was a ZeroDivisionError; 1e-100 still drew); tests/test_stiff.py frames a unit mesh
+# at 1e5 with 8e-4. A closed range, the same for the scene, the flags and the keywords.
+FOV_RANGE = (1e-6, 179.999)
 
 
 def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
