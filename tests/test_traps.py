@@ -324,6 +324,21 @@ def test_a_flag_error_names_the_flag_not_the_scene_key(tmp_path, flags, start):
     assert line.startswith(f"viewer shot: error: {start}"), line
 
 
+@pytest.mark.gpu  # conftest counts any `viewer show` as one that may make a context
+def test_viewer_show_names_the_flag_too(tmp_path):
+    box = str(box_obj(tmp_path / "box.obj"))
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run(
+        [sys.executable, "-m", "viewer", "show", box, "--up", "-z", "--crease-angle", "200"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )  # refused before a display is looked for; `--up -z` parses
+    line = one_line_error(r)
+    assert line.startswith("viewer show: error: --crease-angle: must be in 0..180"), line
+
+
 @pytest.mark.gpu
 def test_a_scene_file_error_still_names_the_scene_key(tmp_path):
     box = box_obj(tmp_path / "box.obj")
