@@ -192,6 +192,8 @@ TRIANGLES = (
         ({"size": (32, 24, 3)}, "size: expected (width, height)"),
         ({"size": (32.5, 24)}, "got (32.5, 24)"),  # never truncated to 32
         ({"size": (True, 24)}, "size: expected"),
+        ({"size": (10**400, 24)}, "size: width and height must be in 1..16384"),
+        ({"samples": 10**400}, "samples: must be an integer in 0..64, got 1000"),
         ({"size": "64by48"}, "size: expected WxH"),
         ({"size": "0x48"}, "size: width and height must be in 1..16384"),
         ({"samples": "4"}, "samples: must be an integer"),

@@ -95,8 +95,8 @@ def apply_overrides(
     if size is not None:
         render_kw["width"], render_kw["height"] = size_value(size)
     if samples is not None:
-        if not _whole(samples) or samples < 0:
-            raise SceneError(f"samples: must be an integer >= 0, got {_shown(samples)}")
+        if not _whole(samples) or not 0 <= samples <= 64:  # render.samples' range
+            raise SceneError(f"samples: must be an integer in 0..64, got {_shown(samples)}")
         render_kw["samples"] = int(samples)
     if background != "keep":
         render_kw["background"] = (
@@ -165,7 +165,12 @@ def _whole(v: Any) -> bool:
     """An integer given as a number: 3 or 3.0, not True, 3.5, NaN or "3"."""
     if isinstance(v, bool) or not isinstance(v, numbers.Real):
         return False
-    f = float(v)
+    if isinstance(v, numbers.Integral):  # 10**400 too: the range check names it
+        return True
+    try:
+        f = float(v)
+    except (OverflowError, ValueError):
+        return False
     return math.isfinite(f) and f.is_integer()
 
 
@@ -186,7 +191,9 @@ def size_value(size: Any) -> tuple[int, int]:
         raise SceneError(wrong)
     w, h = int(items[0]), int(items[1])
     if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
-        raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
+        raise SceneError(
+            f"size: width and height must be in 1..{MAX_SIZE}, got {_shown(w)}x{_shown(h)}"
+        )
     return w, h
 
 
