@@ -192,8 +192,12 @@ TRIANGLES = (
         ({"size": (32, 24, 3)}, "size: expected (width, height)"),
         ({"size": (32.5, 24)}, "got (32.5, 24)"),  # never truncated to 32
         ({"size": (True, 24)}, "size: expected"),
-        ({"size": (10**400, 24)}, "size: width and height must be in 1..16384"),
-        ({"samples": 10**400}, "samples: must be an integer in 0..64, got 1000"),
+        ({"size": (10**400, 24)}, "size: a number beyond 64 bits, got (1000"),
+        ({"size": (2**62, 24)}, "size: width and height must be in 1..16384"),
+        ({"samples": 2**62}, "samples: must be an integer in 0..64, got 4611"),
+        ({"fov": 10**400}, "fov: a number beyond 64 bits"),
+        ({"ka": -(10**400)}, "ka: a number beyond 64 bits"),
+        ({"lights": [{"direction": [10**400, 0, 0]}]}, "lights: a number beyond 64 bits"),
         ({"size": "64by48"}, "size: expected WxH"),
         ({"size": "0x48"}, "size: width and height must be in 1..16384"),
         ({"samples": "4"}, "samples: must be an integer"),
@@ -214,6 +218,17 @@ def test_bad_keywords_are_one_viewer_error(renderer, keywords, fragment):
     with pytest.raises(viewer.ViewerError) as e:
         renderer.render(TRIANGLES, **{"samples": 0, "size": (16, 12), **keywords})
     assert "\n" not in str(e.value) and fragment in str(e.value), str(e.value)
+
+
+@pytest.mark.gpu
+def test_a_moved_camera_with_a_huge_int_is_one_line(renderer):
+    import viewer
+
+    scene = viewer.load_scene(str(Path(__file__).resolve().parents[1] / "examples/scene.toml"))
+    with pytest.raises(
+        viewer.ViewerError, match=r"scene.toml: eye: expected 3 finite numbers, got \(1000"
+    ):
+        renderer.render(scene, eye=(10**400, 0, 1))  # the orbit's path: only the camera moves
 
 
 @pytest.mark.gpu

@@ -56,7 +56,10 @@ def vec3(name: str, v: Any) -> Vec3:
     for x in items:
         if isinstance(x, bool) or not isinstance(x, numbers.Real):
             raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
-        f = float(x)
+        try:
+            f = float(x)
+        except OverflowError:  # an int beyond every float
+            f = math.inf
         if not math.isfinite(f):
             raise SceneError(f"{name}: expected 3 finite numbers, got {_shown(v)}")
         out.append(f)
@@ -287,6 +290,9 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
             f"{where}(): unknown keyword {unknown[0]!r} ({hint}allowed: "
             f"{', '.join(sorted(allowed))})"
         )
+    for k, v in keywords.items():
+        if _huge(v):  # float() of it is an OverflowError in every check below
+            raise SceneError(f"{k}: a number beyond 64 bits, got {_shown(v)}")
     kw = dict(keywords)
     mat = {k: kw.pop(k) for k in MATERIAL_KEYWORDS if k in kw}
     lights = kw.pop("lights", None)
@@ -334,6 +340,18 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     if ambient is not None:
         s = dataclasses.replace(s, ambient=c.color(_toml_like(ambient), "ambient", intensity=True))
     return s
+
+
+def _huge(v: Any, depth: int = 0) -> bool:
+    """An int no float holds (as TOML, which stops at 64 bits, never gives), in `v` or the
+    lists, tuples and dicts in it."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        return not -(2**63) <= v < 2**63
+    if depth < 4 and isinstance(v, (list, tuple)):
+        return any(_huge(x, depth + 1) for x in v)
+    if depth < 4 and isinstance(v, dict):
+        return any(_huge(x, depth + 1) for x in v.values())
+    return False
 
 
 def as_scene(scene: Any) -> Scene:
