@@ -62,9 +62,11 @@ def is_batch(inputs: list[str] | None, output: str | None = None) -> bool:
     p = Path(inputs[0])
     if p.is_dir():
         return True
-    if not p.exists() and GLOB_CHARS & set(inputs[0]):  # a pattern where it matches or -o
-        if output is not None and output.lower().endswith(".png"):  # is no PNG; else the
-            return bool(glob.glob(inputs[0], recursive=True))  # shot says `a[1].ply` is missing
+    if not p.exists() and GLOB_CHARS & set(inputs[0]):
+        # A pattern, unless nothing matches it and -o names a PNG: then `a[1].ply` is a
+        # missing file, and the single shot says so (not "-o names a folder").
+        if output is not None and output.lower().endswith(".png"):
+            return bool(glob.glob(inputs[0], recursive=True))
         return True
     return p.suffix.lower() == ".toml" and _manifest(p) is not None
 
