@@ -63,6 +63,10 @@ def is_batch(inputs: list[str] | None, output: str | None = None) -> bool:
     if p.is_dir():
         return True
     if not p.exists() and GLOB_CHARS & set(inputs[0]):
+        # A pattern, unless nothing matches it and -o names a PNG: then `a[1].ply` is a
+        # missing file, and the single shot says so (not "-o names a folder").
+        if output is not None and output.lower().endswith(".png"):
+            return bool(glob.glob(inputs[0], recursive=True))
         return True
     return p.suffix.lower() == ".toml" and _manifest(p) is not None
 
@@ -115,7 +119,9 @@ def expand(inputs: list[str], out_dir: Path) -> list[Item]:
             root = _glob_root(text)
             matches = sorted(glob.glob(text, recursive=True))
             if not matches:
-                raise ViewerError(f"{describe(text)}: no file matches this pattern")
+                raise ViewerError(
+                    f"{describe(text)}: no such file, and no file matches it as a pattern"
+                )
             for m in matches:
                 mp = Path(m)
                 found += [(root, f) for f in _walk(mp, SUPPORTED)] if mp.is_dir() else [(root, mp)]
@@ -251,6 +257,15 @@ def _newer(output: str, stamps: tuple[str, ...]) -> bool:
         return False
 
 
+def _resumable(it: Item, args: argparse.Namespace) -> bool:
+    """--resume: the output is newer than its files and its PNG records these files and the
+    flags that shape its pixels (viewer/resume.py: another --size draws it again)."""
+    from viewer.resume import up_to_date
+
+    stamps = _stamps(it)
+    return _newer(it.output, stamps) and up_to_date(it.output, args, stamps)
+
+
 # --------------------------------------------------------------------------- the run
 
 
@@ -288,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
             args.side_files = Path(os.path.abspath(args.side_files))
     todo, skipped = [], []
     for it in items:
-        if args.resume and it.error is None and _newer(it.output, _stamps(it)):
+        if args.resume and it.error is None and _resumable(it, args):
             skipped.append(jobs.Outcome(it.label, it.output, status="skipped"))
         else:
             todo.append(it)
@@ -400,9 +415,12 @@ def shoot_item(item: Item, options: argparse.Namespace) -> jobs.Outcome:
 
     if item.error is not None:
         return jobs.Outcome(item.label, item.output, status="error", error=describe(item.error))
+    from viewer.resume import made_from
+
     args = argparse.Namespace(**vars(options))
     args.input, args.output = item.path, item.output
     args.reference, args.diff = item.reference, item.diff
+    args.made_from = made_from(options, _stamps(item))  # for a later --resume
     stdout, stderr = io.StringIO(), io.StringIO()
     status = shoot(args, kept_renderer(options.backend), item.scene, stdout, stderr)
     if status == 0:

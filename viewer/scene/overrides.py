@@ -8,6 +8,7 @@ import dataclasses
 import functools
 import math
 import numbers
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,6 +18,7 @@ from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import (
+    FOV_RANGE,
     MAX_SIZE,
     NORMALS,
     OUTPUTS,
@@ -54,7 +56,10 @@ def vec3(name: str, v: Any) -> Vec3:
     for x in items:
         if isinstance(x, bool) or not isinstance(x, numbers.Real):
             raise SceneError(f"{name}: expected 3 numbers, got {_shown(v)}")
-        f = float(x)
+        try:
+            f = float(x)
+        except OverflowError:  # an int beyond every float
+            f = math.inf
         if not math.isfinite(f):
             raise SceneError(f"{name}: expected 3 finite numbers, got {_shown(v)}")
         out.append(f)
@@ -91,13 +96,10 @@ def apply_overrides(
             raise SceneError(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
         render_kw["shading"] = shading
     if size is not None:
-        w, h = size
-        if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
-            raise SceneError(f"size: width and height must be in 1..{MAX_SIZE}, got {w}x{h}")
-        render_kw["width"], render_kw["height"] = int(w), int(h)
+        render_kw["width"], render_kw["height"] = size_value(size)
     if samples is not None:
-        if isinstance(samples, bool) or int(samples) != samples or samples < 0:
-            raise SceneError(f"samples: must be an integer >= 0, got {samples!r}")
+        if not _whole(samples) or not 0 <= samples <= 64:  # render.samples' range
+            raise SceneError(f"samples: must be an integer in 0..64, got {_shown(samples)}")
         render_kw["samples"] = int(samples)
     if background != "keep":
         render_kw["background"] = (
@@ -108,6 +110,10 @@ def apply_overrides(
             f"projection: expected one of {', '.join(PROJECTIONS)}, got {projection!r}"
         )
     if debug_nonfinite is not None:
+        if not isinstance(debug_nonfinite, bool):
+            raise SceneError(
+                f"debug_nonfinite: expected True or False, got {_shown(debug_nonfinite)}"
+            )
         render_kw["debug_nonfinite"] = debug_nonfinite
     cam_kw: dict[str, Any] = {}
     if view is not None:
@@ -117,8 +123,10 @@ def apply_overrides(
     if fov is not None:
         if isinstance(fov, bool) or not isinstance(fov, numbers.Real):
             raise SceneError(f"fov: expected a number of degrees, got {_shown(fov)}")
-        if not 0.0 < float(fov) < 180.0:  # NaN fails this too
-            raise SceneError(f"fov: must be in (0, 180) degrees, got {float(fov):g}")
+        if not FOV_RANGE[0] <= float(fov) <= FOV_RANGE[1]:  # NaN fails this too
+            raise SceneError(
+                f"fov: must be in {FOV_RANGE[0]:g}..{FOV_RANGE[1]:g} degrees, got {float(fov):g}"
+            )
         cam_kw["fov"] = float(fov)
     if projection is not None:
         cam_kw["projection"] = projection
@@ -130,6 +138,8 @@ def apply_overrides(
     rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
     meshes = scene.meshes
     if side_files is not None:  # one more folder every mesh's side files may come from
+        if not isinstance(side_files, (str, os.PathLike)):
+            raise SceneError(f"side_files: expected a folder path, got {_shown(side_files)}")
         folder = Path(side_files)
         if not folder.is_dir():
             raise SceneError(f"side_files: {describe(folder)}: not a folder")
@@ -152,6 +162,42 @@ def apply_overrides(
     if mesh_kw:
         meshes = tuple(dataclasses.replace(m, **mesh_kw) for m in meshes)
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
+
+
+def _whole(v: Any) -> bool:
+    """An integer given as a number: 3 or 3.0, not True, 3.5, NaN or "3"."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        return False
+    if isinstance(v, numbers.Integral):  # 10**400 too: the range check names it
+        return True
+    try:
+        f = float(v)
+    except (OverflowError, ValueError):
+        return False
+    return math.isfinite(f) and f.is_integer()
+
+
+def size_value(size: Any) -> tuple[int, int]:
+    """The `size` keyword as `--size` takes it: (width, height) of two whole numbers, or the
+    flag's text "WxH"; each in 1..MAX_SIZE. Anything else (64, (32, 24, 3), (32.5, 24)) is
+    one line, never truncated."""
+    if isinstance(size, str):
+        try:
+            return size_flag(size)
+        except argparse.ArgumentTypeError as e:
+            raise SceneError(f"size: {e}") from None
+    wrong = f"size: expected (width, height) of two integers or 'WxH', got {_shown(size)}"
+    if isinstance(size, (bytes, dict, set)) or not hasattr(size, "__len__"):
+        raise SceneError(wrong)
+    items = list(size)
+    if len(items) != 2 or not all(_whole(x) for x in items):
+        raise SceneError(wrong)
+    w, h = int(items[0]), int(items[1])
+    if not (1 <= w <= MAX_SIZE and 1 <= h <= MAX_SIZE):
+        raise SceneError(
+            f"size: width and height must be in 1..{MAX_SIZE}, got {_shown(w)}x{_shown(h)}"
+        )
+    return w, h
 
 
 def moved_camera(
@@ -236,9 +282,17 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     flags, render_keys, allowed = _keywords()
     unknown = sorted(set(keywords) - allowed)
     if unknown:
+        import difflib
+
+        near = difflib.get_close_matches(str(unknown[0]), sorted(allowed), n=1)
+        hint = f"did you mean {near[0]!r}? " if near else ""
         raise SceneError(
-            f"{where}(): unknown keyword {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+            f"{where}(): unknown keyword {unknown[0]!r} ({hint}allowed: "
+            f"{', '.join(sorted(allowed))})"
         )
+    for k, v in keywords.items():
+        if _huge(v):  # float() of it is an OverflowError in every check below
+            raise SceneError(f"{k}: a number beyond 64 bits, got {_shown(v)}")
     kw = dict(keywords)
     mat = {k: kw.pop(k) for k in MATERIAL_KEYWORDS if k in kw}
     lights = kw.pop("lights", None)
@@ -262,6 +316,11 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     if lights is not None:
         if isinstance(lights, (sc.Light, dict)):
             lights = [lights]
+        if not isinstance(lights, (list, tuple)):
+            raise SceneError(
+                f"{where}(): lights: expected a Light, a dict or a list of them, "
+                f"got {type(lights).__name__}"
+            )
         parsed = []
         for i, light in enumerate(lights):
             if isinstance(light, sc.Light):
@@ -281,6 +340,18 @@ def keyword_overrides(scene: Scene, keywords: dict[str, Any], where: str = "rend
     if ambient is not None:
         s = dataclasses.replace(s, ambient=c.color(_toml_like(ambient), "ambient", intensity=True))
     return s
+
+
+def _huge(v: Any, depth: int = 0) -> bool:
+    """An int no float holds (as TOML, which stops at 64 bits, never gives), in `v` or the
+    lists, tuples and dicts in it."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        return not -(2**63) <= v < 2**63
+    if depth < 4 and isinstance(v, (list, tuple)):
+        return any(_huge(x, depth + 1) for x in v)
+    if depth < 4 and isinstance(v, dict):
+        return any(_huge(x, depth + 1) for x in v.values())
+    return False
 
 
 def as_scene(scene: Any) -> Scene:
@@ -314,6 +385,39 @@ def naming(scene: Scene) -> Iterator[None]:
         raise SceneError(f"{src}: {e}") from None
 
 
+# apply_overrides' keywords -> the flags of `viewer shot` and `viewer show` that give them
+FLAG_NAMES = {
+    "shading": "--shading",
+    "size": "--size",
+    "samples": "--samples",
+    "eye": "--eye",
+    "target": "--target",
+    "up": "--up",
+    "view": "--view",
+    "fov": "--fov",
+    "normals": "--normals",
+    "crease_angle": "--crease-angle",
+    "side_files": "--side-files",
+    "output": "--encoding",
+    "debug_nonfinite": "--debug-nonfinite",
+}
+
+
+@contextmanager
+def as_flags() -> Iterator[None]:
+    """apply_overrides called with the command line's flags: its errors name the flag the
+    user typed (`--crease-angle: must be in 0..180 degrees`), not the keyword
+    (`crease_angle:`), which is the Python API's and the scene file's name."""
+    try:
+        yield
+    except SceneError as e:
+        msg = str(e)
+        key = msg.split(":", 1)[0]
+        if key not in FLAG_NAMES:
+            raise
+        raise SceneError(FLAG_NAMES[key] + msg[len(key) :]) from None
+
+
 def check_meshes(scene: Scene) -> None:
     """A missing mesh is a scene error: name the scene file, the key and the mesh path."""
     for i, spec in enumerate(scene.meshes):
@@ -337,8 +441,11 @@ def check_meshes(scene: Scene) -> None:
 
 
 def up_flag(text: str) -> tuple[float, float, float] | str:
-    """`--up`: X,Y,Z, x, y, z, or auto (guessed from the shape)."""
+    """`--up`: X,Y,Z, x, y, z (or +z, -z), or auto (guessed from the shape)."""
     return "auto" if text.lower() == "auto" else vec3_flag(text)
+
+
+up_flag.takes_negative = True  # type: ignore[attr-defined]  # cli: `--up -z` is its value
 
 
 def add_view_flags(p: argparse.ArgumentParser) -> None:
@@ -348,8 +455,8 @@ def add_view_flags(p: argparse.ArgumentParser) -> None:
         type=up_flag,
         metavar="X,Y,Z|x|y|z|auto",
         help="up direction (default: the format's, glTF +Y, 3MF and STL +Z, COLLADA its "
-        "up_axis, else +Y); y frames Y-up STL upright, z Z-up (CAD) meshes; auto guesses it "
-        "from the shape (a flat part lies flat)",
+        "up_axis, else +Y); y frames Y-up STL upright, z (+z) Z-up (CAD) meshes, -z upside "
+        "down; auto guesses it from the shape (a flat part lies flat)",
     )
     p.add_argument(
         "--view",
@@ -365,9 +472,13 @@ def view_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def vec3_flag(text: str) -> tuple[float, float, float]:
+    """X,Y,Z, or an axis: x, y, z, with an optional sign (f3d's `--up +z`, `--up -z`)."""
     axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-    if text.lower() in axes:
-        return axes[text.lower()]
+    axis = text.lower().removeprefix("+")
+    sign = -1.0 if axis.startswith("-") else 1.0
+    axis = axis.removeprefix("-")
+    if axis in axes and len(text) <= 2:
+        return tuple(sign * c + 0.0 for c in axes[axis])  # type: ignore[return-value]
     parts = text.split(",")
     try:
         v = tuple(float(p) for p in parts)
@@ -376,6 +487,9 @@ def vec3_flag(text: str) -> tuple[float, float, float]:
     if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
         raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
     return v  # type: ignore[return-value]
+
+
+vec3_flag.takes_negative = True  # type: ignore[attr-defined]  # cli: `--eye -1,0,2` too
 
 
 def size_flag(text: str) -> tuple[int, int]:

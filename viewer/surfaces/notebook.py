@@ -21,7 +21,7 @@ import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.rendering.renderer import Renderer
-from viewer.scene.overrides import apply_overrides, as_scene
+from viewer.scene.overrides import as_scene, keyword_overrides
 from viewer.scene.spec import Scene
 from viewer.surfaces import bindings
 from viewer.surfaces import state as st
@@ -42,14 +42,14 @@ class View:
 
     def __init__(self, scene: Any = None, *, renderer: Renderer | None = None, **overrides: Any):
         self._own = renderer is None
+        backend = overrides.pop("backend", "auto")
+        # Keywords checked as the CLI's flags are, before a context is made (a typo is one line)
+        self.scene: Scene = keyword_overrides(as_scene(scene), overrides, "widget")
         # freeze_after=0, as the window: a compile with the values built in takes hundreds
         # of ms on llvmpipe (inside a drag) and its pixels may differ from viewer.render's
         # by a level; every frame then equals viewer.render of the same scene exactly.
-        self.renderer = renderer or Renderer(
-            backend=overrides.pop("backend", "auto"), freeze_after=0
-        )
+        self.renderer = renderer or Renderer(backend=backend, freeze_after=0)
         try:
-            self.scene: Scene = apply_overrides(as_scene(scene), **overrides)
             self.last = self.renderer.render(self.scene)  # the framing; errors raise here
         except BaseException:
             self.release()
@@ -201,8 +201,24 @@ def widget_class() -> type:
         def get_frame(self) -> np.ndarray:
             return self.view.frame()
 
+        def _repr_png_(self) -> bytes:
+            """The last view as a PNG, beside the widget's own output: a saved notebook (and
+            a viewer without the widget's JavaScript, nbviewer, GitHub) shows the picture."""
+            return png_of(self.view.last)
+
     _CLASS.append(Widget)
     return Widget
+
+
+def png_of(image: np.ndarray) -> bytes:
+    """An (H, W, 3|4) uint8 frame as PNG bytes (the widget's fallback picture)."""
+    import io
+
+    from viewer.surfaces.offscreen import encode_png
+
+    f = io.BytesIO()
+    encode_png(f, np.ascontiguousarray(image), {"Software": "viewer"}, 6)
+    return f.getvalue()
 
 
 def make_widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:

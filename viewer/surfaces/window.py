@@ -66,8 +66,17 @@ _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x190
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
 
-    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
-    p.add_argument("--shading", choices=["flat", "gouraud", "phong"])
+    p.add_argument(
+        "input",
+        nargs="?",
+        help="scene .toml or mesh file (default: built-in scene); one file: for a folder, a "
+        "glob or a manifest, 'viewer shot ... -o DIR' renders each",
+    )
+    p.add_argument(
+        "--shading",
+        choices=["flat", "gouraud", "phong"],
+        help="shading method to start with (F, G, P switch it in the window)",
+    )
     p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
     add_view_flags(p)
@@ -344,17 +353,24 @@ class Window:
 
     def _scene_from_disk(self):
         from viewer.scene import spec as sc
-        from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
+        from viewer.scene.overrides import (
+            apply_overrides,
+            as_flags,
+            mesh_overrides,
+            view_overrides,
+        )
 
         a = self.args
-        return apply_overrides(
-            sc.load(a.input),
-            shading=a.shading,
-            size=a.size,
-            samples=a.samples,
-            **view_overrides(a),
-            **mesh_overrides(a),
-        )
+        base = sc.load(a.input)
+        with as_flags():
+            return apply_overrides(
+                base,
+                shading=a.shading,
+                size=a.size,
+                samples=a.samples,
+                **view_overrides(a),
+                **mesh_overrides(a),
+            )
 
     def _start_load(
         self,
@@ -821,18 +837,20 @@ def _require_display() -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer.scene import spec as sc
-    from viewer.scene.overrides import apply_overrides, mesh_overrides, view_overrides
+    from viewer.scene.overrides import apply_overrides, as_flags, mesh_overrides, view_overrides
 
     toml = [Path(args.input)] if args.input and Path(args.input).suffix.lower() == ".toml" else []
     before = _stamp(toml)  # before the scene file is read: an edit from now on reloads
-    scene = apply_overrides(
-        sc.load(args.input),
-        shading=args.shading,
-        size=args.size,
-        samples=args.samples,
-        **view_overrides(args),
-        **mesh_overrides(args),
-    )
+    base = sc.load(args.input)
+    with as_flags():  # an error names the flag the user typed
+        scene = apply_overrides(
+            base,
+            shading=args.shading,
+            size=args.size,
+            samples=args.samples,
+            **view_overrides(args),
+            **mesh_overrides(args),
+        )
     _require_display()
     head = HeadStart(scene)  # the file is read while glfw starts and the window opens
     try:
