@@ -131,7 +131,7 @@ def shoot(
     from viewer.rendering.plan import check_drawable
     from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides, check_meshes, naming
-    from viewer.surfaces.offscreen import side_by_side, write_png
+    from viewer.surfaces.offscreen import side_by_side, write_all_or_none, write_png
 
     out = Path(args.output)
     passes = _pass_outputs(args)  # --depth, --normal, --mask: refused before rendering
@@ -207,25 +207,31 @@ def shoot(
     # escaped, so the chunk is written; its TOML then names the file as escaped text.
     text = {k: v.encode("utf-8", "backslashreplace").decode("utf-8") for k, v in text.items()}
     status = 0
+    outputs = []  # (path, write(path)): one shot writes all of them or none
+    new_reference = None
     if args.reference:
         from viewer.checking import compare
 
         ref = Path(args.reference)
         if not ref.exists():
-            write_png(ref, img, text)
-            print(
-                f"viewer shot: reference {ref} did not exist; wrote this render there",
-                file=stderr,
-            )
+            new_reference = ref
+            outputs.append((ref, lambda p: write_png(p, img, text)))
             status = 1
         else:
             status = compare.report_against(ref, img, diff=args.diff, out=stdout)
-    write_png(out, img, text, compress_level=1)  # speed over bytes (lossless either way)
+    # speed over bytes (lossless either way)
+    outputs.append((out, lambda p: write_png(p, img, text, compress_level=1)))
     if passes:
         from viewer.surfaces.maps import WRITERS
 
         for kind, path in passes.items():
-            WRITERS[kind](path, drawn, text)
+            outputs.append((path, lambda p, kind=kind: WRITERS[kind](p, drawn, text)))
+    write_all_or_none(outputs)
+    if new_reference is not None:
+        print(
+            f"viewer shot: reference {new_reference} did not exist; wrote this render there",
+            file=stderr,
+        )
     r.timings["encode"] = time.perf_counter() - t0
     if args.explain:
         from viewer.rendering.explain import explain
@@ -258,24 +264,20 @@ def _shoot_turntable(
     args: argparse.Namespace, scene: Scene, renderer: Renderer | None, stdout: TextIO | None
 ) -> int:
     """`--turntable N`: N frames of `viewer.turntable`, written as a GIF or MP4."""
-    from viewer.animation import DEFAULT_FPS, write_animation
+    from viewer.animation import DEFAULT_FPS, check_fps, check_frames, write_animation
     from viewer.rendering.renderer import Renderer
     from viewer.snapshots import turntable
 
-    n = args.turntable
-    if n < 1:
-        raise ViewerError(f"--turntable: the number of frames must be >= 1, got {n}")
+    n = check_frames(args.turntable, args.output, scene.render.width, scene.render.height)
     for flag in ("reference", "diff"):
         if getattr(args, flag, None):
             raise ViewerError(f"--{flag}: not with --turntable (compare PNG shots)")
     if args.shading == "all":
         raise ViewerError("--shading all: not with --turntable (one method per animation)")
-    fps = args.fps if args.fps is not None else DEFAULT_FPS
-    if not fps > 0:
-        raise ViewerError(f"--fps: must be > 0, got {fps:g}")
+    fps = check_fps(args.fps if args.fps is not None else DEFAULT_FPS)
     r = renderer or Renderer(backend=args.backend)
-    try:
-        write_animation(args.output, list(turntable(scene, n, renderer=r)), fps)
+    try:  # the frames go to the writer as they are drawn (a generator, never a list)
+        write_animation(args.output, turntable(scene, n, renderer=r), fps)
     finally:
         if renderer is None:
             r.release()

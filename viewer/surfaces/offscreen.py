@@ -8,7 +8,7 @@ import os
 import signal
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -156,6 +156,40 @@ def atomic_file(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
             pass
         if isinstance(e, OSError):
             raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
+        raise
+
+
+def write_all_or_none(outputs: list[tuple[Path, Callable[[Path], object]]]) -> None:
+    """Each `write(staged)` into a temp name beside its path (same suffix, so the writers'
+    checks hold), then every one renamed into place: a failure of any (a full disk at the
+    third pass) removes the staged files and leaves every target as it was."""
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, write in outputs:
+            folder = path.parent if str(path.parent) else Path(".")
+            try:
+                fd, tmp = tempfile.mkstemp(
+                    prefix=f".{path.name}.", suffix=f".part{path.suffix}", dir=folder
+                )
+                os.close(fd)
+            except OSError as e:
+                raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
+            staged.append((tmp, path))
+            try:
+                write(Path(tmp))
+            except ViewerError as e:  # the line names the file asked for, not the temp
+                raise type(e)(str(e).replace(tmp, str(path))) from None
+        for tmp, path in staged:
+            try:
+                os.replace(tmp, path)
+            except OSError as e:
+                raise ViewerError(f"{path}: cannot write: {e.strerror or e}") from None
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass  # renamed already, or never made
         raise
 
 
