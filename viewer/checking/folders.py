@@ -107,10 +107,13 @@ def compare_pair(pair: Pair, options: Options) -> jobs.Outcome:
 
 
 def _copy_both(pair: Pair, assets: str) -> None:
+    """Both images into the report, by the rules of every input (report.copy_input): a
+    file that breaks them is shown as missing."""
+    from viewer.checking.report import copy_input
+
     for kind, src in (("expected", pair.label), ("actual", pair.output)):
-        target = Path(assets, kind, pair.rel)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src, target)
+        root = src[: len(src) - len(pair.rel)] or "."  # the folder the pair was found in
+        copy_input(src, Path(assets, kind, pair.rel), root)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import datetime
 import html
 import os
-import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -55,6 +54,34 @@ def assets_folder(report: str | Path) -> Path:
     return report.with_name(report.stem + "_files")
 
 
+def copy_input(src: str | os.PathLike, target: Path, root: str | os.PathLike) -> str | None:
+    """Copy one input PNG into the report by the rules of every input: a regular file
+    (`read_regular`: no FIFO or device, at most files.LIMITS["image"] bytes, read once, so
+    a 3 GiB sparse file is refused from its size), inside its folder after resolving symlinks
+    (a link to /etc/shadow stays out, as a side file does), a PNG by its signature. Returns
+    None when copied, else why not (the report then shows it as missing)."""
+    from viewer.errors import ViewerError
+    from viewer.files import describe, read_regular
+
+    real, top = os.path.realpath(src), os.path.realpath(root)
+    if os.path.commonpath([real, top]) != top:
+        return f"{describe(src)} is a link to outside {describe(root)}"
+    try:
+        data = read_regular(src, "image")
+    except ViewerError as e:
+        return str(e)
+    if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+        return f"{describe(src)}: not a PNG image"
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, target)
+    except OSError as e:
+        return f"{describe(target)}: cannot write: {e.strerror or e}"
+    return None
+
+
 def worst_first(outcomes: Sequence[Outcome]) -> list[Outcome]:
     """Errors (one-sided files, unreadable pairs), then differing pairs, then the same; each
     by score, highest first; ties by path."""
@@ -71,16 +98,15 @@ def write_report(
     there (the workers copied them); the one-sided files are copied here."""
     path = Path(path)
     assets = assets_folder(path)
+    roots = {"expected": about.get("expected", ""), "actual": about.get("actual", "")}
     for o in outcomes:  # a file on one side only: show the side that exists
         rel = o.extra.get("path", "")
         for kind, src in (("expected", o.input), ("actual", o.output)):
             target = assets / kind / rel
-            if src and rel and not target.exists() and os.path.isfile(src):
-                target.parent.mkdir(parents=True, exist_ok=True)
-                try:
-                    shutil.copyfile(src, target)
-                except OSError:
-                    pass  # shown as missing
+            if src and rel and not target.exists() and roots[kind]:
+                why = copy_input(src, target, roots[kind])
+                if why and o.error and "not copied" not in o.error:
+                    o.error = f"{o.error}; not shown: {why}"
     ordered = worst_first(outcomes)
     c = counts(outcomes)
     title = (
@@ -153,7 +179,7 @@ def _section(i: int, o: Outcome, assets: Path) -> str:
                 f"<figcaption>{caption}</figcaption></figure>"
             )
             continue
-        src = quote(local.as_posix())
+        src = quote(os.fsencode(local.as_posix()))  # a name's own bytes, UTF-8 or not
         figures.append(
             f'<figure><img src="{src}" alt="{caption} of {_e(rel)}" loading="lazy" '
             f'class="{kind}"><figcaption>{caption}</figcaption></figure>'
@@ -211,4 +237,7 @@ def _short(text: str, n: int = 120) -> str:
 
 
 def _e(text: object) -> str:
-    return html.escape(str(text), quote=True)
+    """Escaped for HTML, and printable UTF-8 (a name's undecodable bytes as `\\udcXX`)."""
+    from viewer.files import describe
+
+    return html.escape(describe(str(text)), quote=True)
