@@ -7,8 +7,9 @@ programs) is some 0.3 s, drawing a small mesh a few milliseconds. Here each work
 `viewer.shot.shoot`, the very code a single shot runs, so a batch writes the same PNGs.
 
 Outputs mirror the inputs' paths relative to their common folder, with `.png` for the
-suffix (`models/a/b.ply` -> `OUT/a/b.png`); two inputs that would share a name (`b.ply` and
-`b.stl`) keep their suffix (`b.ply.png`, `b.stl.png`). A manifest names each output itself.
+suffix (`models/a/b.ply` -> `OUT/a/b.png`); an input whose name another's output would take
+keeps its whole name (`b.ply.png`, `b.stl.png`; `unique_names`). A manifest names each output
+itself.
 """
 
 from __future__ import annotations
@@ -177,16 +178,32 @@ def _mirror(found: list[tuple[str, Path]], out_dir: Path) -> list[Item]:
         unique.setdefault(os.path.abspath(f), (root, f))
     common = os.path.commonpath([os.path.abspath(r) for r, _ in unique.values()])
     rels = {a: os.path.relpath(a, common) for a in unique}
-    plain: dict[str, list[str]] = {}
-    for a, rel in rels.items():
-        plain.setdefault(str(Path(rel).with_suffix(".png")), []).append(a)
-    items = []
-    for a, (_, f) in unique.items():
-        rel = str(Path(rels[a]).with_suffix(".png"))
-        if len(plain[rel]) > 1:  # b.ply and b.stl: both keep their suffix
-            rel = rels[a] + ".png"
-        items.append(Item(label=str(f), output=str(out_dir / rel), path=str(f), stamps=(str(f),)))
-    return items
+    names = unique_names(rels)
+    return [
+        Item(label=str(f), output=str(out_dir / names[a]), path=str(f), stamps=(str(f),))
+        for a, (_, f) in unique.items()
+    ]
+
+
+def unique_names(rels: dict[str, str]) -> dict[str, str]:
+    """Each input's output name (docs/batch.md "Names"): its relative path with the suffix
+    replaced by .png (`b.ply` -> `b.png`), unless another input's output would have that name;
+    then it keeps its whole name and adds .png (`b.ply.png`). Repeated until no two share one:
+    a.ply, a.stl and a.ply.stl give a.ply.png, a.stl.png and a.ply.stl.png. Whole names are
+    distinct paths, so this ends and never collides."""
+    names = {a: str(Path(rel).with_suffix(".png")) for a, rel in rels.items()}
+    while True:
+        users: dict[str, list[str]] = {}
+        for a, n in names.items():
+            users.setdefault(os.path.normpath(n), []).append(a)
+        moved = False
+        for group in users.values():
+            for a in group if len(group) > 1 else ():
+                whole = rels[a] + ".png"
+                if names[a] != whole:
+                    names[a], moved = whole, True
+        if not moved:
+            return names
 
 
 def _manifest_items(path: Path, out_dir: Path) -> list[Item]:
