@@ -170,6 +170,15 @@ def create(backend: str = "auto") -> moderngl.Context:
     """A headless context: EGL, or OSMesa when EGL is unavailable or asked for."""
     if backend not in BACKENDS:
         raise BackendError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
+    from viewer.rendering import lifetime
+
+    lifetime.check_not_forked()  # a child forked after a context was made would hang
+    ctx = _create(backend)
+    lifetime.made_context()
+    return ctx
+
+
+def _create(backend: str) -> moderngl.Context:
     if backend == "egl":
         return egl()
     if backend == "osmesa":

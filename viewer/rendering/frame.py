@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+import weakref
 from collections import OrderedDict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -84,7 +85,14 @@ class GeometryCache:
 
     def __setitem__(self, key: tuple, geo: Geometry) -> None:
         with self._lock:
-            stale = [k for k in self._entries if k[0] == key[0] and k[1] != key[1]]
+            stale = [
+                k
+                for k in self._entries
+                if (k[0] == key[0] and k[1] != key[1])
+                or (
+                    len(k) > 2 and isinstance(k[2], _Same) and k[2].dead
+                )  # an in-memory mesh let go of
+            ]
             for k in stale:  # the same file, rewritten since: its old geometry is gone
                 del self._entries[k]
             self._entries[key] = geo
@@ -136,18 +144,38 @@ class GeometryCache:
 
 
 class _Same:
-    """An object compared and hashed by identity (trimesh hashes a mesh's whole contents)."""
+    """An object compared and hashed by identity (trimesh hashes a mesh's whole contents),
+    held weakly: a cache entry never keeps the caller's mesh alive (a kept Renderer used to
+    hold every in-memory input, 23 MB a render of a 1M-node array, while it counted only the
+    built geometry). Once the object is gone the key equals nothing (a new object at its id
+    is another key) and the cache drops it at its next store. An object that cannot be
+    referenced weakly is held, as before."""
 
-    __slots__ = ("obj",)
+    __slots__ = ("_ref", "_id")
 
     def __init__(self, obj: object) -> None:
-        self.obj = obj
+        self._id = id(obj)
+        try:
+            self._ref = weakref.ref(obj)
+        except TypeError:
+            self._ref = lambda obj=obj: obj
+
+    @property
+    def obj(self) -> object | None:
+        return self._ref()
+
+    @property
+    def dead(self) -> bool:
+        return self._ref() is None
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, _Same) and other.obj is self.obj
+        if not isinstance(other, _Same):
+            return False
+        a = self._ref()
+        return a is not None and a is other._ref()
 
     def __hash__(self) -> int:
-        return id(self.obj)
+        return self._id
 
 
 def _file_key(spec: MeshSpec) -> tuple:

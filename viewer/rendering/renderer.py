@@ -21,6 +21,7 @@ import numpy as np
 
 from viewer.errors import SceneError, ViewerError
 from viewer.geometry.mesh import Geometry, Part
+from viewer.rendering import lifetime
 from viewer.rendering.camera import world_up
 from viewer.rendering.contexts import target_problem
 from viewer.rendering.frame import (
@@ -183,23 +184,29 @@ class Renderer:
         frame_budget_ms: float = 0.0,
     ) -> None:
         self._owns_ctx = ctx is None  # a context we made is ours to release
+        self._life = lifetime.Life()  # what the finalizer may release (lifetime.py)
         if ctx is None:
             from viewer.rendering import contexts
 
+            lifetime.retry_orphans()
             ctx = contexts.create(backend)
+            self._life.ctx = ctx
+            lifetime.watch(self, self._life)  # dropped without release(): released then
         self._ctx = ctx
         self._released = False
         self._guard = threading.Lock()  # held while a thread uses this renderer
         self._user: int | None = None  # that thread's ident
         self._depth = 0  # nested uses by that thread
-        self._current_in: int | None = None  # the thread our own context is current in
         if self._owns_ctx:
             _bound.ctx = ctx  # creation made it current here
             self._current_in = threading.get_ident()
             self._hand_back()  # so that any thread may take it first
         self.cache_bytes = int(cache_bytes)
         self.programs = ProgramCache(ctx)
-        self.programs.on_evict = self._forget_vaos
+        # Weakly: the cache must not keep its renderer alive (a dropped one is then freed,
+        # and finalized, at once rather than at the next cyclic collection).
+        forget = weakref.WeakMethod(self._forget_vaos)
+        self.programs.on_evict = lambda key: (f := forget()) is not None and f(key)
         self.freeze_after = freeze_after
         # (mesh, part) -> (key, values, draws in a row, frozen key)
         self._streaks: dict[tuple[int, int], tuple] = {}
@@ -235,6 +242,15 @@ class Renderer:
         self._piece_keys: dict[tuple[int, int], ProgramKey] = {}  # a frame's, by item
 
     # ------------------------------------------------------------------ threads, context
+
+    @property
+    def _current_in(self) -> int | None:
+        """The thread our own context is current in (kept where the finalizer sees it)."""
+        return self._life.current_in
+
+    @_current_in.setter
+    def _current_in(self, ident: int | None) -> None:
+        self._life.current_in = ident
 
     @property
     def ctx(self) -> moderngl.Context:
@@ -275,6 +291,12 @@ class Renderer:
 
     def _enter(self) -> None:
         """Take the renderer for this thread (nested uses by it count), its context current."""
+        if self._life.pid != os.getpid():
+            raise ViewerError(
+                f"Renderer: made in process {self._life.pid}, used in {os.getpid()} forked "
+                "from it; its GL context cannot cross a fork: make the Renderer in the child "
+                "process, with the 'spawn' or 'forkserver' start method"
+            )
         me = threading.get_ident()
         if self._user != me:
             if not self._guard.acquire(blocking=False):
@@ -1289,6 +1311,9 @@ class Renderer:
         it. What it uploaded is released; so are the programs of a context it made."""
         if self._released:
             return
+        if self._life.pid != os.getpid():  # a forked child's copy: the parent's to release
+            self._released = self._life.released = True
+            return
         with self._using():
             self.release_uploads()
             self.geometry_cache.clear()
@@ -1299,6 +1324,7 @@ class Renderer:
             self.uploaded.clear()
             owned, self._owns_ctx = self._owns_ctx, False
             self._released = owned  # a context passed in stays usable
+            self._life.released, self._life.ctx = True, None  # nothing left to finalize
             if owned:
                 ctx = self._ctx
                 loader = (getattr(ctx, "extra", None) or {}).get("osmesa_loader")
