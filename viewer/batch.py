@@ -324,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
         progress=args.progress,
         what="shot",
         on_outcome=lambda o: _say(o, args.json, given),
+        timeout=jobs.timeout_of(args),
     )
     by_label = {o.input: o for o in outcomes + skipped}
     ordered = [by_label[it.label] for it in items]

@@ -62,6 +62,7 @@ class Task:
     func: str
     options: Any
     items: tuple
+    timeout: float | None = None  # seconds an item may take (--timeout), None: no limit
 
 
 def one_line(e: BaseException) -> str:
@@ -97,19 +98,57 @@ def _captured_warnings(into: list[str]) -> Iterator[None]:
         log.handlers[:] = saved
 
 
-def run_task(task: Task) -> list[Outcome]:
-    """Run one chunk in this process: each item caught on its own."""
+class ItemTimeout(BaseException):
+    """An item ran past --timeout. A BaseException, so that no `except Exception` in the
+    item's own code swallows it; `finally` blocks (temp files, the renderer's guard) run."""
+
+
+@contextmanager
+def _time_limit(seconds: float | None) -> Iterator[None]:
+    """SIGALRM after `seconds` raises ItemTimeout in the item (in this process's main
+    thread: the inline run and a pool worker; a Dask worker's threads get no limit)."""
+    import signal
+    import threading
+
+    if not seconds or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expired(_signum: int, _frame: object) -> None:
+        raise ItemTimeout()
+
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def run_task(task: Task, stop: Callable[[], bool] | None = None) -> list[Outcome]:
+    """Run one chunk in this process: each item caught on its own, each within the task's
+    time limit. `stop` (the inline run's first Ctrl-C): no further item is started."""
     import warnings
 
     func = _resolve(task.func)
     outs = []
     for item in task.items:
+        if stop is not None and stop():
+            break
         t0 = time.perf_counter()
         caught: list[str] = []
         try:
             with _captured_warnings(caught), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # numpy's RuntimeWarnings: handled or refused
-                out = func(item, task.options)
+                with _time_limit(task.timeout):
+                    out = func(item, task.options)
+        except ItemTimeout:
+            why = describe(
+                f"{_names(item)[0]}: stopped after {task.timeout:g} s, the per-item time "
+                "limit (--timeout)"
+            )
+            out = Outcome(*_names(item), status="error", error=why)
         except Exception as e:  # noqa: BLE001 (an item's failure is its outcome, never the run's)
             out = Outcome(*_names(item), status="error", error=one_line(e))
         out.seconds = round(time.perf_counter() - t0, 6)
@@ -119,7 +158,7 @@ def run_task(task: Task) -> list[Outcome]:
 
 
 def _task(func: str, options: Any, items: Sequence, chunk: Sequence[int]) -> Task:
-    return Task(func, options, tuple(items[i] for i in chunk))
+    return Task(func, options, tuple(items[i] for i in chunk), _RUN.get("timeout"))
 
 
 def _names(item: Any) -> tuple[str, str]:
@@ -146,47 +185,199 @@ def run_all(
     progress: bool | None = None,
     what: str = "item",
     on_outcome: Callable[[Outcome], None] | None = None,
+    timeout: float | None = None,
 ) -> tuple[list[Outcome], str]:
     """Every item's outcome, in the items' order, and the engine's name.
 
     `workers` 1 without `dask` runs here (no process to start: the cost per item is that of
     a loop); more starts a pool of that many processes; `dask` is a scheduler address or
     "local" (a LocalCluster of `workers` processes). `on_outcome` sees each outcome as it
-    arrives (in completion order): the caller prints, the bar counts.
+    arrives (in completion order): the caller prints, the bar counts. `timeout`: seconds
+    an item may take. The first Ctrl-C starts no further item and lets those in flight
+    finish (the rest come back `skipped`, `interrupted()` is then true); the second kills
+    the workers and exits 130 at once (docs/batch.md "Interrupts").
     """
     bar = _bar(len(items), progress, what)
     if not isinstance(bar, _NoBar):
         _BAR.append(bar)
     done: dict[int, Outcome] = {}
+    t_start = time.time()
+    _RUN.clear()
+    _RUN.update(timeout=timeout or None, interrupted=False)
 
     def arrived(outs: list[Outcome], chunk: Sequence[int]) -> None:
-        for i, out in zip(chunk, outs, strict=True):
+        for i, out in zip(chunk, outs, strict=False):  # a stopped chunk: its first ones
             done[i] = out
             if on_outcome is not None:
                 on_outcome(out)
         bar.update(len(outs))
 
+    def stopped() -> bool:
+        return bool(_RUN.get("interrupted"))
+
     try:
-        if not items:  # nothing to do (--resume skipped everything): start no worker
-            engine = "dask" if dask else "pool" if workers > 1 else "inline"
-        elif dask:
-            engine = "dask"
-            _dask_run(func, items, options, workers, dask, arrived)
-        elif workers > 1:
-            engine = "pool"
-            _pool_run(func, items, options, workers, arrived)
-        else:
-            engine = "inline"
-            for chunk in chunks(items, 1):
-                arrived(run_task(_task(func, options, items, chunk)), chunk)
+        with _interrupts(lambda: _pressed(done, len(items))):
+            if not items:  # nothing to do (--resume skipped everything): start no worker
+                engine = "dask" if dask else "pool" if workers > 1 else "inline"
+            elif dask:
+                engine = "dask"
+                _dask_run(func, items, options, workers, dask, arrived, stopped)
+            elif workers > 1:
+                engine = "pool"
+                _pool_run(func, items, options, workers, arrived, stopped)
+            else:
+                engine = "inline"
+                for chunk in chunks(items, 1):
+                    if stopped():
+                        break
+                    arrived(run_task(_task(func, options, items, chunk), stopped), chunk)
+    except _Abort:
+        _abort_now([items[i] for i in range(len(items)) if i not in done], t_start, bar)
     finally:
         bar.close()
         _BAR.clear()
-    return [done[i] for i in range(len(items))], engine
+    left = Outcome("", "", status="skipped", error=LEFT)
+    return [
+        done.get(i) or replace(left, input=_names(items[i])[0], output=_names(items[i])[1])
+        for i in range(len(items))
+    ], engine
+
+
+# --------------------------------------------------------------------------- Ctrl-C
+
+LEFT = "not run: interrupted (Ctrl-C)"
+DEFAULT_TIMEOUT = 600.0  # seconds an item may take (--timeout; 0: no limit)
+_RUN: dict[str, Any] = {}  # the run in progress: its time limit, whether Ctrl-C stopped it
+
+
+class _Abort(KeyboardInterrupt):
+    """The second Ctrl-C: stop at once."""
+
+
+def interrupted() -> bool:
+    """Did Ctrl-C stop the last run (the summary then counts what is left as skipped)?"""
+    return bool(_RUN.get("interrupted"))
+
+
+def _pressed(done: dict[int, Outcome], total: int) -> str:
+    c = counts(list(done.values()))
+    return (
+        f"viewer: interrupted: {c['ok'] + c['differ'] + c['skipped']} done, {c['error']} "
+        f"failed, {total - len(done)} left; finishing the items in flight (Ctrl-C again "
+        "stops at once)"
+    )
+
+
+@contextmanager
+def _interrupts(line: Callable[[], str]) -> Iterator[None]:
+    """For a run in the main thread: the first SIGINT stops starting items (one line with
+    the counts, written straight to fd 2: a signal handler must not re-enter a buffered
+    stream), the second raises _Abort. Elsewhere (a thread, a notebook's kernel) nothing."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(_signum: int, _frame: object) -> None:
+        if not _RUN.get("interrupted"):
+            _RUN["interrupted"] = True
+            os.write(2, (describe(line()) + "\n").encode())
+            return
+        raise _Abort()
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Worker processes started in this block inherit SIGINT ignored (Python keeps an
+    ignored SIGINT at start-up): a terminal's Ctrl-C, sent to the whole process group, then
+    reaches the parent alone, which decides (finish, or kill the workers)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _abort_now(left: Sequence, since: float, bar: Any) -> None:
+    """The second Ctrl-C: kill every worker process, remove the temp files of the items
+    that were in flight (`.NAME.*` beside their outputs, made during this run), say so in
+    one line, and exit 130 without the interpreter's exit handlers (concurrent.futures'
+    and multiprocessing's joins wait for workers: the hang this replaces)."""
+    import multiprocessing
+
+    children = multiprocessing.active_children()
+    for p in children:
+        try:
+            p.kill()
+        except OSError:
+            pass
+    for p in multiprocessing.active_children():
+        p.join(timeout=2)
+    for item in left:
+        for attr in ("output", "reference", "diff"):
+            _sweep(getattr(item, attr, None), since)
+    try:  # the pool's named semaphores, unlinked as the skipped exit handlers would
+        from multiprocessing import synchronize, util
+
+        for f in list(getattr(util, "_finalizer_registry", {}).values()):
+            if getattr(f, "_callback", None) is synchronize.SemLock._cleanup:
+                f()
+    except Exception:  # noqa: BLE001 (exiting anyway; the resource tracker unlinks them)
+        pass
+    try:
+        bar.close()
+    except Exception:  # noqa: BLE001 (exiting anyway)
+        pass
+    n = len(left)
+    print(
+        f"viewer: stopped at once{': workers killed' if children else ''}, {n} "
+        f"item{'' if n == 1 else 's'} not done",
+        file=sys.stderr,
+    )
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(130)
+
+
+def _sweep(output: str | None, since: float) -> None:
+    if not output:
+        return
+    folder, name = os.path.split(output)
+    try:
+        names = os.listdir(folder or ".")
+    except OSError:
+        return
+    for n in names:
+        if n.startswith(f".{name}."):
+            path = os.path.join(folder, n)
+            try:
+                if os.lstat(path).st_mtime >= since - 1:
+                    os.unlink(path)
+            except OSError:
+                pass
 
 
 def _pool_run(
-    func: str, items: Sequence, options: Any, workers: int, arrived: Callable[..., None]
+    func: str,
+    items: Sequence,
+    options: Any,
+    workers: int,
+    arrived: Callable[..., None],
+    stopped: Callable[[], bool] = lambda: False,
 ) -> None:
     """A spawn-started process pool (no GL state crosses a fork). A worker that dies breaks
     the pool for every item in flight or queued: those run again in a fresh pool one item a
@@ -199,23 +390,51 @@ def _pool_run(
         broken: list = []
         pool = _pool(min(workers, len(todo)))
         try:
-            futures = {pool.submit(run_task, _task(func, options, items, c)): c for c in todo}
-            for f in _completed(futures):
+            futures: dict = {}
+            queue = list(todo)
+
+            def refill(
+                running: int,
+                futures: dict = futures,
+                queue: list = queue,
+                pool: Any = pool,
+                workers_now: int = min(workers, len(todo)),
+            ) -> list:
+                """Chunks go out as workers free up (one each), so that the first Ctrl-C
+                finds in flight only the chunks being drawn."""
+                new = []
+                with _children_ignore_sigint():  # submit() starts the processes
+                    while queue and running + len(new) < workers_now:
+                        try:
+                            f = pool.submit(run_task, _task(func, options, items, queue[0]))
+                        except BrokenProcessPool:
+                            break  # the queue goes to the next round
+                        futures[f] = queue.pop(0)
+                        new.append(f)
+                return new
+
+            for f in _completed(futures, stopped, refill):
                 try:
                     arrived(f.result(), futures[f])
                 except BrokenProcessPool:
                     broken.extend(futures[f])
+            if not stopped():  # a broken pool leaves its queue undrawn: the next round
+                broken.extend(i for c in queue for i in c)
         finally:
             _stop(pool)
         todo = [(i,) for i in broken]
-        if not todo:
+        if not todo or stopped():
             return
     pool = None
     try:
         for chunk in todo:  # one at a time: a break now is this item's own
+            if stopped():
+                return
             pool = pool or _pool(1)
             try:
-                outs = pool.submit(run_task, _task(func, options, items, chunk)).result()
+                with _children_ignore_sigint():
+                    future = pool.submit(run_task, _task(func, options, items, chunk))
+                outs = next(iter(_completed({future: chunk}, stopped))).result()
             except BrokenProcessPool:
                 outs = [_died(items[chunk[0]])]
                 _stop(pool)
@@ -227,8 +446,12 @@ def _pool_run(
 
 
 def _stop(pool: Any) -> None:
-    """Shut a pool down without running what is still queued (Ctrl-C stops at once; after
-    the last result nothing is queued anyway)."""
+    """Shut a pool down without running what is still queued (after the last result nothing
+    is queued anyway); on the second Ctrl-C (_Abort) the workers are killed instead."""
+    import sys as _sys
+
+    if isinstance(_sys.exc_info()[1], _Abort):
+        return  # _abort_now kills them: waiting here is the hang it replaces
     pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -239,10 +462,32 @@ def _pool(workers: int) -> Any:
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def _completed(futures: dict) -> Iterator[Any]:
-    from concurrent.futures import as_completed
+def _completed(
+    futures: dict,
+    stopped: Callable[[], bool] = lambda: False,
+    refill: Callable[[int], list] | None = None,
+) -> Iterator[Any]:
+    """The futures as they complete, looking at `stopped` every 0.2 s: once it is true the
+    queued ones are cancelled and only those already running are waited for. `refill(n)`
+    (while not stopped) submits more when n are pending and returns the new futures."""
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    return as_completed(futures)
+    pending = set(futures)
+    cancelled = False
+    while True:
+        if refill is not None and not stopped():
+            pending |= set(refill(len(pending)))
+        if not pending:
+            return
+        ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        for f in ready:
+            if not f.cancelled():
+                yield f
+        if stopped() and not cancelled:
+            cancelled = True
+            for f in pending:
+                f.cancel()  # False for a running one: it finishes
+            pending = {f for f in pending if not f.cancelled()}
 
 
 def _died(item: Any) -> Outcome:
@@ -256,23 +501,16 @@ def _dask_run(
     workers: int,
     address: str,
     arrived: Callable[..., None],
+    stopped: Callable[[], bool] = lambda: False,
 ) -> None:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
     except ImportError:
         raise ViewerError("--dask needs dask.distributed: pip install 'viewer[dask]'") from None
     cluster = None
     if address == "local":
-        cluster = LocalCluster(
-            n_workers=max(1, workers),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            # CRITICAL: a worker whose heartbeat races the cluster's close logs an ERROR with
-            # a traceback (distributed's CommClosedError); task failures come back through
-            # their futures, not these logs.
-            silence_logs=logging.CRITICAL,
-        )
+        with _children_ignore_sigint():  # its worker processes: Ctrl-C is the parent's
+            cluster = _local_cluster(LocalCluster, workers)
         client = Client(cluster)
     else:
         try:
@@ -287,18 +525,77 @@ def _dask_run(
         futures = {
             client.submit(run_task, _task(func, options, items, c), pure=False): c for c in todo
         }
-        for f in as_completed(futures):
-            chunk = futures[f]
-            try:
-                outs = f.result()
-            except Exception as e:  # noqa: BLE001 (KilledWorker and the like: the chunk failed)
-                why = one_line(e)
-                outs = [Outcome(*_names(items[i]), status="error", error=why) for i in chunk]
-            arrived(outs, chunk)
+        pending = set(futures)
+        cancelled = False
+        while pending:
+            ready = [f for f in pending if f.done()]
+            if not ready:
+                if stopped() and not cancelled:  # the queued ones go; the running finish
+                    cancelled = True
+                    busy = _processing(client)
+                    queued = [f for f in pending if f.key not in busy]
+                    client.cancel(queued)
+                    pending -= set(queued)
+                    continue
+                time.sleep(0.05)
+                continue
+            for f in ready:
+                pending.discard(f)
+                chunk = futures[f]
+                try:
+                    outs = f.result()
+                except Exception as e:  # noqa: BLE001 (KilledWorker and the like)
+                    why = one_line(e)
+                    outs = [Outcome(*_names(items[i]), status="error", error=why) for i in chunk]
+                arrived(outs, chunk)
     finally:
-        client.close()
+        _quietly(client.close)
         if cluster is not None:
-            cluster.close()
+            _quietly(cluster.close)
+
+
+def _processing(client: Any) -> set:
+    """The keys the cluster's workers are running now (none known: every one queued)."""
+
+    def executing(dask_worker: Any) -> list:
+        return [ts.key for ts in dask_worker.state.executing]
+
+    try:  # the workers' own view: the scheduler's "processing" counts their queues too
+        return {k for keys in client.run(executing).values() for k in keys}
+    except Exception:  # noqa: BLE001 (a worker that will not say: the scheduler's view)
+        try:
+            return {k for keys in client.processing().values() for k in keys}
+        except Exception:  # noqa: BLE001
+            return set()
+
+
+def _quietly(close: Callable[[], Any]) -> None:
+    """Close a Dask client or cluster with distributed's own loggers silent (a worker whose
+    heartbeat races the close logs a CommClosedError traceback; an interrupted close more)."""
+    names = ["distributed", "tornado", "asyncio"]
+    levels = {n: logging.getLogger(n).level for n in names}
+    for n in names:
+        logging.getLogger(n).setLevel(logging.CRITICAL + 1)
+    try:
+        close()
+    except Exception:  # noqa: BLE001 (closing: nothing more to report)
+        pass
+    finally:
+        for n, lv in levels.items():
+            logging.getLogger(n).setLevel(lv)
+
+
+def _local_cluster(LocalCluster: Any, workers: int) -> Any:  # noqa: N803 (the class)
+    return LocalCluster(
+        n_workers=max(1, workers),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        # CRITICAL: a worker whose heartbeat races the cluster's close logs an ERROR with
+        # a traceback (distributed's CommClosedError); task failures come back through
+        # their futures, not these logs.
+        silence_logs=logging.CRITICAL,
+    )
 
 
 # --------------------------------------------------------------------------- progress
@@ -367,6 +664,13 @@ def add_flags(p: argparse.ArgumentParser, json_flag: bool = True) -> None:
             help="print the summary as JSON on stdout (many items: docs/batch.md has the schema)",
         )
     p.add_argument(
+        "--timeout",
+        type=_timeout_flag,
+        metavar="S",
+        help=f"many items: stop an item after S seconds and go on (default {DEFAULT_TIMEOUT:g}; "
+        "0 = no limit)",
+    )
+    p.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -382,6 +686,23 @@ def _workers_flag(text: str) -> int:
     if not 0 <= n <= 1024:
         raise argparse.ArgumentTypeError(f"must be an integer in 0..1024, got {text!r}")
     return n
+
+
+def _timeout_flag(text: str) -> float:
+    try:
+        t = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not (t >= 0 and t < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text!r}")
+    return t
+
+
+def timeout_of(args: argparse.Namespace) -> float | None:
+    """--timeout in seconds: unset is DEFAULT_TIMEOUT, 0 is no limit (None)."""
+    t = getattr(args, "timeout", None)
+    t = DEFAULT_TIMEOUT if t is None else t
+    return t or None
 
 
 def workers_of(args: argparse.Namespace, dask: bool = False) -> int:
@@ -405,6 +726,7 @@ def common_flags(args: argparse.Namespace) -> dict[str, bool]:
         "--workers": getattr(args, "workers", None) is not None,
         "--dask": getattr(args, "dask", None) is not None,
         "--progress": getattr(args, "progress", None) is not None,
+        "--timeout": getattr(args, "timeout", None) is not None,
     }
 
 
@@ -416,7 +738,10 @@ def counts(outcomes: Sequence[Outcome]) -> dict[str, int]:
 
 
 def exit_status(outcomes: Sequence[Outcome]) -> int:
-    """0 when every item is ok (or skipped by --resume), 1 when any differs or failed."""
+    """0 when every item is ok (or skipped by --resume), 1 when any differs or failed, 130
+    when Ctrl-C stopped the run."""
+    if interrupted():
+        return 130
     return 1 if any(o.status in ("differ", "error") for o in outcomes) else 0
 
 

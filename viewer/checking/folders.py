@@ -161,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         progress=args.progress,
         what="pair",
         on_outcome=_say,
+        timeout=jobs.timeout_of(args),
     )
     for o, rel in zip(outcomes, both, strict=True):  # the files named as given
         o.input, o.output = str(a / rel), str(b / rel)
