@@ -30,6 +30,11 @@ def _patch():
     real = R.read_mesh
     def read_mesh(path, *a, **k):
         name = os.path.basename(str(path))
+        if name.startswith("stuck"):
+            import ctypes, signal
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+            while True:  # a native call that never returns to Python: no SIGALRM helps
+                ctypes.CDLL(None).pause()
         if name.startswith("hang"):
             while True:  # a reader that never returns
                 time.sleep(0.05)
@@ -161,6 +166,26 @@ def test_a_hanging_item_is_stopped_by_the_time_limit(batch, flags):
     assert 3 <= items["hang.stl"]["seconds"] < 10
     assert [items[n]["status"] for n in ("slow0.stl", "slow1.stl")] == ["ok", "ok"]
     assert no_partial_files(batch / "out") == ["slow0.png", "slow1.png"]
+
+
+def test_a_native_hang_in_the_pool_is_stopped_by_the_watchdog(batch):
+    """SIGALRM cannot reach it; the parent kills the pool once the chunk is past its limit,
+    runs the rest again, and the stuck item alone is reported."""
+    shutil.copy(ROOT / "examples" / "xyz-cube.stl", batch / "in" / "stuck.stl")
+    for n in ("slow2", "slow3", "slow4", "slow5"):
+        (batch / "in" / f"{n}.stl").unlink()
+    t0 = time.monotonic()
+    p = start(batch, "--workers", "2", "--timeout", "1", "--json", slow=0.0)
+    out, err = p.communicate(timeout=90)
+    assert p.returncode == 1, err
+    assert time.monotonic() - t0 < 60
+    items = {Path(i["input"]).name: i for i in json.loads(out)["items"]}
+    assert items["stuck.stl"]["error"] == (
+        "in/stuck.stl: stopped after 1 s, the per-item time limit (--timeout)"
+    )
+    assert [items[n]["status"] for n in ("slow0.stl", "slow1.stl")] == ["ok", "ok"]
+    assert no_partial_files(batch / "out") == ["slow0.png", "slow1.png"]
+    assert live_in_group(p.pid) == []
 
 
 def test_timeout_flag_is_checked():

@@ -413,7 +413,7 @@ def _pool_run(
                         new.append(f)
                 return new
 
-            for f in _completed(futures, stopped, refill):
+            for f in _completed(futures, stopped, refill, _Watchdog(pool, futures)):
                 try:
                     arrived(f.result(), futures[f])
                 except BrokenProcessPool:
@@ -431,18 +431,55 @@ def _pool_run(
             if stopped():
                 return
             pool = pool or _pool(1)
+            dog = None
             try:
                 with _children_ignore_sigint():
                     future = pool.submit(run_task, _task(func, options, items, chunk))
-                outs = next(iter(_completed({future: chunk}, stopped))).result()
+                dog = _Watchdog(pool, {future: chunk})
+                outs = next(iter(_completed({future: chunk}, stopped, None, dog))).result()
             except BrokenProcessPool:
-                outs = [_died(items[chunk[0]])]
+                item = items[chunk[0]]
+                outs = [_overdue(item) if dog is not None and dog.fired else _died(item)]
                 _stop(pool)
                 pool = None
             arrived(outs, chunk)
     finally:
         if pool is not None:
             _stop(pool)
+
+
+class _Watchdog:
+    """The pool's backstop for --timeout: an item stuck where SIGALRM cannot reach it (a
+    native call that never returns) holds its chunk past every item's limit; then the pool's
+    processes are killed, its chunks run again one item a task, and the one that hangs alone
+    is reported as stopped by the limit."""
+
+    def __init__(self, pool: Any, futures: dict) -> None:
+        self.pool, self.futures = pool, futures
+        self.started: dict = {}
+        self.fired = False
+
+    def __call__(self, pending: set) -> None:
+        limit = _RUN.get("timeout")
+        if not limit or self.fired:
+            return
+        now = time.monotonic()
+        for f in pending:
+            t = self.started.setdefault(f, now)
+            if now - t > limit * len(self.futures[f]) + min(10.0, limit):
+                self.fired = True
+                for p in list((getattr(self.pool, "_processes", None) or {}).values()):
+                    try:
+                        p.kill()
+                    except OSError:
+                        pass
+                return
+
+
+def _overdue(item: Any) -> Outcome:
+    limit = _RUN.get("timeout") or 0
+    why = f"{_names(item)[0]}: stopped after {limit:g} s, the per-item time limit (--timeout)"
+    return Outcome(*_names(item), status="error", error=describe(why))
 
 
 def _stop(pool: Any) -> None:
@@ -466,6 +503,7 @@ def _completed(
     futures: dict,
     stopped: Callable[[], bool] = lambda: False,
     refill: Callable[[int], list] | None = None,
+    watch: Callable[[set], None] | None = None,
 ) -> Iterator[Any]:
     """The futures as they complete, looking at `stopped` every 0.2 s: once it is true the
     queued ones are cancelled and only those already running are waited for. `refill(n)`
@@ -480,6 +518,8 @@ def _completed(
         if not pending:
             return
         ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        if watch is not None:
+            watch(pending)
         for f in ready:
             if not f.cancelled():
                 yield f
