@@ -178,7 +178,8 @@ def write_all_or_none(outputs: list[tuple[Path, Callable[[Path], object]]]) -> N
             try:
                 write(Path(tmp))
             except ViewerError as e:  # the line names the file asked for, not the temp
-                raise type(e)(str(e).replace(tmp, str(path))) from None
+                line = str(e).replace(tmp, str(path)).replace(str(Path(tmp)), str(path))
+                raise type(e)(line) from None
         for tmp, path in staged:
             try:
                 os.replace(tmp, path)
