@@ -18,14 +18,26 @@ RED = np.zeros((8, 8, 3), np.uint8)
 RED[2:5, 2:5] = (200, 0, 0)
 
 
+# The hostile suite's limits: each run within 10 s and 1 GiB of peak RSS (measured by a probe
+# process around it: ru_maxrss of its only child).
+PROBE = (
+    "import resource, subprocess, sys\n"
+    "r = subprocess.run([sys.executable, '-m', 'viewer', 'compare', *sys.argv[1:]])\n"
+    "sys.stderr.buffer.write(b'RSS_KIB %d\\n' % "
+    "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+    "sys.exit(r.returncode)\n"
+)
+
+
 def compare(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    code = "import sys; from viewer.cli import main; sys.exit(main(sys.argv[1:]))"
-    return subprocess.run(
-        [sys.executable, "-c", code, "compare", *args],
-        capture_output=True,
-        timeout=60,
-        cwd=cwd,
+    r = subprocess.run(
+        [sys.executable, "-c", PROBE, *args], capture_output=True, timeout=10, cwd=cwd
     )
+    err = r.stderr.splitlines()
+    assert err and err[-1].startswith(b"RSS_KIB "), r.stderr
+    assert int(err[-1].split()[1]) * 1024 < 1 << 30, "over 1 GiB"
+    r.stderr = b"\n".join(err[:-1])
+    return r
 
 
 @pytest.fixture()
