@@ -316,7 +316,8 @@ def _abort_now(left: Sequence, since: float, bar: Any) -> None:
     """The second Ctrl-C: kill every worker process, remove the temp files of the items
     that were in flight (`.NAME.*` beside their outputs, made during this run), say so in
     one line, and exit 130 without the interpreter's exit handlers (concurrent.futures'
-    and multiprocessing's joins wait for workers: the hang this replaces)."""
+    and multiprocessing's joins wait for workers: the hang this replaces); in an interactive
+    session (a notebook's kernel, the REPL) KeyboardInterrupt instead, so it goes on."""
     import multiprocessing
 
     children = multiprocessing.active_children()
@@ -350,6 +351,8 @@ def _abort_now(left: Sequence, since: float, bar: Any) -> None:
     )
     sys.stdout.flush()
     sys.stderr.flush()
+    if "ipykernel" in sys.modules or hasattr(sys, "ps1"):
+        raise KeyboardInterrupt  # an interactive session goes on (its workers are gone)
     os._exit(130)
 
 
