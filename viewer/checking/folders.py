@@ -107,10 +107,13 @@ def compare_pair(pair: Pair, options: Options) -> jobs.Outcome:
 
 
 def _copy_both(pair: Pair, assets: str) -> None:
+    """Both images into the report, by the rules of every input (report.copy_input): a
+    file that breaks them is shown as missing."""
+    from viewer.checking.report import copy_input
+
     for kind, src in (("expected", pair.label), ("actual", pair.output)):
-        target = Path(assets, kind, pair.rel)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src, target)
+        root = src[: len(src) - len(pair.rel)] or "."  # the folder the pair was found in
+        copy_input(src, Path(assets, kind, pair.rel), root)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -158,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         progress=args.progress,
         what="pair",
         on_outcome=_say,
+        timeout=jobs.timeout_of(args),
     )
     for o, rel in zip(outcomes, both, strict=True):  # the files named as given
         o.input, o.output = str(a / rel), str(b / rel)
