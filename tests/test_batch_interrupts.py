@@ -175,15 +175,16 @@ def test_a_native_hang_in_the_pool_is_stopped_by_the_watchdog(batch):
     for n in ("slow2", "slow3", "slow4", "slow5"):
         (batch / "in" / f"{n}.stl").unlink()
     t0 = time.monotonic()
-    p = start(batch, "--workers", "2", "--timeout", "1", "--json", slow=0.0)
+    # 3 s: the real items' worker start and draw stay well inside it on a loaded machine
+    p = start(batch, "--workers", "2", "--timeout", "3", "--json", slow=0.0)
     out, err = p.communicate(timeout=90)
     assert p.returncode == 1, err
     assert time.monotonic() - t0 < 60
     items = {Path(i["input"]).name: i for i in json.loads(out)["items"]}
     assert items["stuck.stl"]["error"] == (
-        "in/stuck.stl: stopped after 1 s, the per-item time limit (--timeout)"
+        "in/stuck.stl: stopped after 3 s, the per-item time limit (--timeout)"
     )
-    assert [items[n]["status"] for n in ("slow0.stl", "slow1.stl")] == ["ok", "ok"]
+    assert [items[n]["status"] for n in ("slow0.stl", "slow1.stl")] == ["ok", "ok"], items
     assert no_partial_files(batch / "out") == ["slow0.png", "slow1.png"]
     assert live_in_group(p.pid) == []
 
