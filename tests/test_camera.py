@@ -229,12 +229,53 @@ def test_bad_aspect_is_an_error():
 
 
 @pytest.mark.parametrize("c", [Camera(), Camera(eye=(3.0, 1.0, -2.0), up=(0.0, 0.0, 1.0))])
-def test_default_light_travels_minus_one_in_eye_space(c):
+def test_default_lights_are_the_kit_in_eye_space(c):
+    """Key over the shoulder (-1,-1,-1) at 1, fill (2,1,-1) at 1/3, in eye coordinates."""
     view = cam.frame(c, np.zeros(3), 1.0, 4 / 3)
-    (light,) = cam.default_lights(view)
-    assert light.type == "directional" and light.intensity == (1.0, 1.0, 1.0)
-    d_eye = view.view_matrix()[:3, :3] @ np.asarray(light.vector)
-    np.testing.assert_allclose(d_eye, np.array([-1.0, -1.0, -1.0]) / math.sqrt(3), atol=1e-12)
+    key, fill = cam.default_lights(view)
+    assert key.type == fill.type == "directional"
+    assert key.intensity == (1.0, 1.0, 1.0) and fill.intensity == (1 / 3, 1 / 3, 1 / 3)
+    rot = view.view_matrix()[:3, :3]
+    np.testing.assert_allclose(rot @ key.vector, -np.ones(3) / math.sqrt(3), atol=1e-12)
+    np.testing.assert_allclose(rot @ fill.vector, np.array([2, 1, -1]) / math.sqrt(6), atol=1e-12)
+    # The key is the single default light of earlier versions, bit for bit.
+    f = view.forward
+    r = np.cross(f, view.up)
+    old = -r - view.up + f
+    assert key.vector == tuple(float(x) for x in old / np.linalg.norm(old))
+
+
+def _fibonacci_sphere(n: int) -> np.ndarray:
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    s = np.sqrt(1.0 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], 1)
+
+
+def test_default_kit_diffuse_sum_never_exceeds_one():
+    """sum_i Ii max(N.L_i, 0) <= 1 for every unit normal: 200,000 normals on a sphere, plus
+    the exact bound (the largest |sum of Ii L_i| over the subsets of lights, attained at N
+    along that sum)."""
+    view = cam.frame(Camera(), np.zeros(3), 1.0, 4 / 3)
+    kit = cam.default_lights(view)
+    L = -np.array([k.vector for k in kit])
+    intensity = np.array([k.intensity[0] for k in kit])
+    N = _fibonacci_sphere(200_000)
+    total = (np.maximum(N @ L.T, 0.0) * intensity).sum(axis=1)
+    assert total.max() <= 1.0 + 1e-12
+    assert total.max() > 0.999  # attained at the key's own direction: the bound is tight
+    subsets = [intensity[:1] @ L[:1], intensity[1:] @ L[1:], intensity @ L]
+    bound = max(float(np.linalg.norm(v)) for v in subsets)
+    assert bound == pytest.approx(1.0)
+    assert float(np.linalg.norm(intensity @ L)) == pytest.approx(
+        math.sqrt(10 - 2 * math.sqrt(2)) / 3
+    )
+    # Every normal within 60 degrees of the view faces the key or the fill: none of it is
+    # left to the ambient term alone.
+    to_eye = -view.forward
+    front = N[N @ to_eye > 0.5]
+    assert (front @ L.T).max(axis=1).min() > 0.0
 
 
 def test_camera_relative_view_matrix():

@@ -226,7 +226,8 @@ def test_light_from_the_upper_right_lights_the_upper_right(tmp_path, up, travel)
 def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
     """The framing before issue 14 (now view = "front", fit = "sphere", stated in the
     scene): target = bounding-box centre, eye along +z (y up) or -y (z up) at 1.05 r / sin(half
-    the narrower fov); the default light travels (-1,-1,-1) in eye coordinates."""
+    the narrower fov); the default kit's key travels (-1,-1,-1) in eye coordinates, its fill
+    (2,1,-1) at a third of the key."""
     w, h = 200, 150
     nodes, cells = ref.icosphere(3, radius=0.7, centre=(0.3, -0.2, 0.5))
     nodes = nodes * np.array([1.0, 1.3, 0.8])  # not a sphere: r is the farthest node
@@ -268,8 +269,12 @@ def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
         aspect=w / h,
     )
     right = np.cross(-back, upv)
-    travel = -right - upv - back
-    lights = [Light("directional", tuple(travel / np.linalg.norm(travel)), (1.0, 1.0, 1.0))]
+    travel = -right - upv - back  # the key: (-1, -1, -1) in eye coordinates
+    fill = 2 * right + upv - back  # the fill: (2, 1, -1) in eye coordinates, at 1/3
+    lights = [
+        Light("directional", tuple(travel / np.linalg.norm(travel)), (1.0, 1.0, 1.0)),
+        Light("directional", tuple(fill / np.linalg.norm(fill)), (1 / 3, 1 / 3, 1 / 3)),
+    ]
     mat = Material(
         ka=0.1,
         kd=0.7,

@@ -71,7 +71,7 @@ def test_headlight_travels_along_the_view(sphere):
     s = run(st.State.of(sphere), "headlight")
     view = cam.frame(sphere.camera, np.zeros(3), 1.0, 4 / 3)
     lights = st.frame(s, sphere, view).lights
-    assert len(lights) == 2  # the default light and the headlight
+    assert len(lights) == 3  # the default kit (key, fill) and the headlight
     np.testing.assert_allclose(lights[-1].vector, view.forward, atol=1e-15)
 
 

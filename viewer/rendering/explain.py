@@ -59,7 +59,7 @@ def _shown(path: str | Path) -> str:
 def _lights(scene: Scene, lights: tuple[Light, ...]) -> str:
     n_dir = sum(1 for light in lights if light.type == "directional")
     kinds = f"{n_dir} directional, {len(lights) - n_dir} point"
-    return kinds + (" (the default light over the eye's shoulder)" if scene.lights is None else "")
+    return kinds + (" (the default light kit: key and fill)" if scene.lights is None else "")
 
 
 def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]) -> str:

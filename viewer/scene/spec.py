@@ -158,7 +158,7 @@ class Scene:
     meshes: tuple[MeshSpec, ...]
     camera: Camera = field(default_factory=Camera)
     ambient: RGB = (1.0, 1.0, 1.0)
-    lights: tuple[Light, ...] | None = None  # None: the default light over the eye's shoulder
+    lights: tuple[Light, ...] | None = None  # None: the default light kit (key and fill)
     render: Render = field(default_factory=Render)
     source: Path | None = None
 
