@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +44,9 @@ VIEWS = {
     "bottom": (0.0, -90.0),
     "iso": (45.0, math.degrees(math.atan(1.0 / math.sqrt(2.0)))),  # along a cube's diagonal
 }
+# The node fit keeps the farthest node within this multiple of the nearest's distance from
+# the eye (a cube in the default view: 1.6; a cone seen apex-on would put the eye on it).
+DEPTH_SPREAD = 3.0
 # Perspective depth: a point at distance D from the eye gets the window depth 1 - near/D
 # (far >> near), which the 24-bit depth buffer (and float32 clip z) rounds to the cleared
 # 1.0 once D > about 2**24 near: it is then not drawn at all (measured on llvmpipe: a sphere
@@ -343,6 +346,108 @@ def box_fit(
     return dist, a * r + b * u, height, fill, ox * r + oy * u
 
 
+def support_nodes(
+    points: Sequence[np.ndarray],
+    d: np.ndarray,
+    pic_up: np.ndarray,
+    half_v: float,
+    aspect: float,
+    free: bool = True,
+    ortho: bool = False,
+) -> np.ndarray:
+    """The few nodes (at most 6 a mesh, float64 world) that fix what frame() takes from
+    box_fit for the view from direction `d` exactly as all of `points` would: it reads only
+    the largest or smallest values of linear functions of the points, each attained at a node:
+    the depth z always; perspective with the target `free` to move x + t z (max), x - t z
+    (min), y + t z (max), y - t z (min); about a given target z +- x/t, z +- y/t (max);
+    orthographic x and y (max and min). One (k, 3) x (3, N) product and the arg-extremes of
+    its rows (docs/scene.md, "Framing", gives the cost)."""
+    r, u = _basis(d, pic_up)
+    tv = math.tan(half_v) / FRAME_MARGIN
+    th = tv * aspect
+    if ortho:
+        rows, top, low = [d, r, u], [0, 1, 2], [0, 1, 2]
+    elif free:
+        rows, top, low = [d, r + th * d, r - th * d, u + tv * d, u - tv * d], [0, 1, 3], [0, 2, 4]
+    else:
+        rows = [d, d + r / th, d - r / th, d + u / tv, d - u / tv]
+        top, low = [0, 1, 2, 3, 4], [0]
+    g = np.stack(rows)
+    picked = []
+    for p in points:
+        p = np.asarray(p, np.float64)
+        if len(p) == 0:
+            continue
+        f = g @ p.T  # (k, N), rows contiguous: their arg-extremes are plain scans
+        ids = {int(f[k].argmax()) for k in top} | {int(f[k].argmin()) for k in low}
+        picked.append(p[sorted(ids)])
+    return np.concatenate(picked) if picked else np.zeros((0, 3))
+
+
+def centred_shift(
+    points: Sequence[np.ndarray],
+    support: np.ndarray,
+    target: np.ndarray,
+    d: np.ndarray,
+    pic_up: np.ndarray,
+    dist: float,
+    shift: np.ndarray,
+) -> np.ndarray:
+    """The shift across the view (from `target`, the eye `dist` along `d`) that centres the
+    perspective projection of every node: per picture axis e, the root a of
+    max_i p_i(a) + min_i p_i(a) = 0 with p_i(a) = (x_i - a) / (dist - z_i). box_fit's shift
+    (the middle of the shifts that keep every node in view) is that root only on the axis the
+    fit is tight on; on the other, nodes at different depths leave the projection off-centre
+    (a leaning mast: 13% of the frame). The root lies between box_fit's allowed shifts, where
+    every node stays in view. Solved on `support` (bisection), then checked against every node:
+    a node beyond the projected extremes found (the largest of x + s z for the extreme's
+    slope s) joins the support and the root is solved again (one or two passes of two
+    functions over the nodes)."""
+    r, u = _basis(d, pic_up)
+    rel = support - target
+    a = [float(shift @ r), float(shift @ u)]
+    for _ in range(8):
+        depth = dist - rel @ d
+        slopes = []
+        for k, e in enumerate((r, u)):
+            xs = rel @ e
+            # F(a) = max + min decreases in a: F >= 0 at the smallest x (every p_i >= 0),
+            # F <= 0 at the largest.
+            lo, hi = float(xs.min()), float(xs.max())
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                if mid in (lo, hi):
+                    break
+                p = (xs - mid) / depth
+                if p.max() + p.min() > 0:
+                    lo = mid
+                else:
+                    hi = mid
+            a[k] = 0.5 * (lo + hi)
+            p = (xs - a[k]) / depth
+            slopes += [float(p.max()), float(p.min())]
+        # Every node's p_i is within [s_lo, s_hi] iff x + s_hi z <= a + s_hi dist and
+        # x + s_lo z >= a + s_lo dist: one pass of four functions over the nodes.
+        g = np.stack([e + s * d for e, s in zip((r, r, u, u), slopes, strict=True)])
+        bound = [a[k // 2] + slopes[k] * dist for k in range(4)]
+        found = []
+        for pts in points:
+            pts = np.asarray(pts, np.float64)
+            if len(pts) == 0:
+                continue
+            f = g @ pts.T
+            for k in range(4):
+                q = pts[int(f[k].argmax() if k % 2 == 0 else f[k].argmin())] - target
+                val = float(q @ g[k])
+                beyond = val - bound[k] if k % 2 == 0 else bound[k] - val
+                if beyond > 1e-12 * (abs(bound[k]) + dist):
+                    found.append(q)
+        if not found:
+            break
+        rel = np.concatenate([rel, found])
+    return a[0] * r + a[1] * u
+
+
 def resolve_view(
     cam: Camera,
     up: np.ndarray,
@@ -399,16 +504,20 @@ def frame(
     radius: float,
     aspect: float,
     bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    points: Sequence[np.ndarray] | None = None,
 ) -> View:
-    """Resolve a Camera against the scene's bounding box (`bounds`, (lo, hi)) and sphere.
+    """Resolve a Camera against the scene's bounding box (`bounds`, (lo, hi)) and sphere,
+    and with `points` (the meshes' nodes, float64 world) against what is drawn.
 
     Framing rule: target = the centre; the eye looks along the camera's view (resolve_view)
-    from the nearest distance at which every corner of the bounding box lies in the view with
-    FRAME_MARGIN (`fit = "box"`), or at which the sphere, enlarged by FRAME_MARGIN, fills the
-    narrower field of view (`fit = "sphere"`, and always without `bounds`: with view "front"
-    today's framing exactly). Near/far bracket the sphere, near = 0.99 (d - r) and far =
-    1.01 (d + r), tightened to the box's corners (0.99 and 1.01 of their nearest and farthest
-    depths), with near kept at least 1e-4 of far so the depth buffer keeps its precision.
+    from the nearest distance at which every node (`points`; without them every corner of the
+    bounding box) lies in the view with FRAME_MARGIN (`fit = "box"`), the target moved across
+    the view so that their projection is centred, or at which the sphere, enlarged by
+    FRAME_MARGIN, fills the narrower field of view (`fit = "sphere"`, and always without
+    `bounds`: with view "front" today's framing exactly). Near/far bracket the sphere, near =
+    0.99 (d - r) and far = 1.01 (d + r), tightened to the fitted nodes or the box's corners
+    (0.99 and 1.01 of their nearest and farthest depths), with near kept at least 1e-4 of far
+    so the depth buffer keeps its precision.
 
     Refused (one line naming the key): a scene float64 cannot place (see _check_position);
     with the framed eye, a given far in front of the scene or a given near beyond it (a given
@@ -444,12 +553,31 @@ def frame(
         corners = _corners(*bounds, target) if boxed else None
         direction, up = resolve_view(cam, up, corners, aspect, bounds is not None, half_v)
         dist = FRAME_MARGIN * radius / math.sin(half_min)  # the sphere's
+        fitted_nodes = False
+        if corners is not None and points is not None:
+            # Fit what is drawn, not its box: a cone's or an L's projected box is not
+            # centred where the box's corners' projection is.
+            free, ortho = cam.target is None, cam.projection == "orthographic"
+            support = support_nodes(points, direction, up, half_v, aspect, free, ortho)
+            if len(support):
+                corners, fitted_nodes = support - target, True
         if corners is not None:
             # The box's fit where it is the tighter (the scene lies in both the box and the
             # sphere, so either keeps it in view; a sphere's box is looser than the sphere).
             free = cam.target is None  # a given target stays where it is
             d_box, shift, h_box, _, o_shift = box_fit(corners, direction, up, half_v, aspect, free)
             ortho = cam.projection == "orthographic"
+            if fitted_nodes and not ortho:
+                # Nodes on the view's axis fit at any depth in front of the eye (a cone's
+                # apex turned to it would put the eye on the apex): the farthest node stays
+                # within DEPTH_SPREAD times the nearest node's distance from the eye.
+                z = corners @ direction
+                z_near, z_far = float(z.max()), float(z.min())
+                d_box = max(d_box, (DEPTH_SPREAD * z_near - z_far) / (DEPTH_SPREAD - 1.0))
+                if free and 0.0 < d_box < dist:
+                    shift = centred_shift(
+                        points, corners + target, target, direction, up, d_box, shift
+                    )
             if ortho:
                 shift = o_shift
             tighter = h_box < box_height if ortho else 0.0 < d_box < dist

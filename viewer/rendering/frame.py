@@ -38,6 +38,11 @@ class Loaded:
     def extent(self) -> float:
         return 2.0 * self.radius
 
+    @property
+    def points(self) -> list[np.ndarray]:
+        """The meshes' nodes (float64 world): the default framing fits their projection."""
+        return [g.nodes for g in self.geometries]
+
 
 @dataclass(frozen=True)
 class Frame:
@@ -258,7 +263,9 @@ def resolve_frame(
     r = scene.render
     camera = scene.camera if camera is None else camera
     camera = cam.world_up(camera, [m.path for m in scene.meshes], loaded.bounds)
-    view = cam.frame(camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds)
+    view = cam.frame(
+        camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds, loaded.points
+    )
     lights = scene.lights if scene.lights is not None else cam.default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
 

@@ -39,12 +39,14 @@ class Controller:
         radius: float,
         aspect: float,
         bounds: tuple | None = None,
+        points: list | None = None,
     ) -> None:
         self.camera = camera
         self.centre = np.asarray(centre, np.float64)
         self.radius = float(radius) if radius > 0 else 1.0
         self.bounds = bounds  # the scene's (lo, hi): the home view fits it as shot's does
-        self.home = cam.frame(camera, self.centre, self.radius, aspect, bounds)
+        self.points = points  # its nodes: the home view fits their projection as shot's does
+        self.home = cam.frame(camera, self.centre, self.radius, aspect, bounds, points)
         self.view = self.home
 
     @property
@@ -125,18 +127,25 @@ class Controller:
         """A new window shape: same eye and vertical extent; the framing is redone for it."""
         if aspect != self.view.aspect:
             at_home = self.view is self.home
-            self.home = cam.frame(self.camera, self.centre, self.radius, aspect, self.bounds)
+            self.home = cam.frame(
+                self.camera, self.centre, self.radius, aspect, self.bounds, self.points
+            )
             self.view = self.home if at_home else dataclasses.replace(self.view, aspect=aspect)
         return self.view
 
     def rebound(
-        self, camera: Camera, centre: np.ndarray, radius: float, bounds: tuple | None = None
+        self,
+        camera: Camera,
+        centre: np.ndarray,
+        radius: float,
+        bounds: tuple | None = None,
+        points: list | None = None,
     ) -> cam.View:
         """The scene was reloaded: keep the view, refit near/far, reframe the home view."""
         self.camera, self.centre = camera, np.asarray(centre, np.float64)
         self.radius = float(radius) if radius > 0 else 1.0
-        self.bounds = bounds
-        self.home = cam.frame(camera, self.centre, self.radius, self.view.aspect, bounds)
+        self.bounds, self.points = bounds, points
+        self.home = cam.frame(camera, self.centre, self.radius, self.view.aspect, bounds, points)
         return self._make(self.view.eye, self.view.target)
 
     def reset(self) -> cam.View:

@@ -445,6 +445,7 @@ class Window:
             loaded.radius,
             fw / fh if fw and fh else scene.render.width / scene.render.height,
             loaded.bounds,
+            loaded.points,
         )
 
     def _take_full(
@@ -481,12 +482,20 @@ class Window:
                 self._make_controller(scene, loaded)  # the framing itself: shot's pixels
             elif first:  # the preview's controller has moved: keep its view
                 self.controller.rebound(
-                    _camera_of(scene, loaded), loaded.centre, loaded.radius, loaded.bounds
+                    _camera_of(scene, loaded),
+                    loaded.centre,
+                    loaded.radius,
+                    loaded.bounds,
+                    loaded.points,
                 )
             else:
                 self.state = self.state.reloaded(scene)
                 self.controller.rebound(
-                    _camera_of(scene, loaded), loaded.centre, loaded.radius, loaded.bounds
+                    _camera_of(scene, loaded),
+                    loaded.centre,
+                    loaded.radius,
+                    loaded.bounds,
+                    loaded.points,
                 )
                 shown = describe(self.watch[0])
                 print(f"viewer show: reloaded {shown}", file=sys.stderr, flush=True)
