@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from datapaths import MESHES
 
+from viewer.rendering import camera as cam
 from viewer.rendering import lod
 from viewer.rendering.frame import resolve_frame
 from viewer.rendering.lod import Budget
@@ -88,6 +89,10 @@ def test_a_cube_proxy_keeps_its_sharp_edges(renderer, tmp_path):
         camera=sc.Camera(eye=(2.0, 1.6, 2.4), target=(0.0, 0.0, 0.0))
     )
     loaded = renderer.load(s)
+    frame = resolve_frame(s, loaded)
+    # One light, the default kit's key: the fill's faint highlight tail would vary a face by a
+    # level or two (8 colours on three faces), which is not what this test is about.
+    s = s.replace(lights=cam.default_lights(frame.view)[:1])
     frame = resolve_frame(s, loaded)
     p = lod.proxy(loaded.geometries[0], 1500, s.meshes[0])
     assert len(p.cells) < 3000
@@ -211,6 +216,9 @@ def test_a_frame_drawn_in_pieces_equals_one_draw(renderer, name, render):
     s = _scene(MESHES / name, **render)
     loaded = renderer.load(s)
     frame = resolve_frame(s, loaded)
+    # The second draw: the first draws with uniforms, the later ones with the values frozen
+    # in (test_freeze: within 1 level of it; the bunny's default frame has one such pixel).
+    _draw(renderer, loaded, frame)
     whole = _draw(renderer, loaded, frame)
     n = renderer.draw_units(loaded, frame)
     assert n > 0
