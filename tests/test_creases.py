@@ -45,6 +45,36 @@ def _plain(v, f, g, out) -> bool:
     )
 
 
+def _intended(v: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Per node, the intended "auto" mean without creases, written from the rule (issue 24):
+    the normalised sum over the node's position group of w * unit cell normal, w = corner
+    angle / 60 degrees (at most 1) on cells whose smallest angle is under 10 degrees, 1
+    elsewhere; the plain mean where that sum points away from it. Angles by arccos of unit
+    edge vectors (the code uses atan2 of area and dot)."""
+    p = v[f].astype(np.float64)  # (M, 3 corners, 3)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    ang = np.empty((len(f), 3))
+    for k in range(3):
+        e1 = p[:, (k + 1) % 3] - p[:, k]
+        e2 = p[:, (k + 2) % 3] - p[:, k]
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 /= np.linalg.norm(e2, axis=1, keepdims=True)
+        ang[:, k] = np.arccos(np.clip(np.einsum("ij,ij->i", e1, e2), -1, 1))
+    sliver = ang.min(axis=1) < math.radians(10.0)
+    w = np.where(sliver[:, None], np.minimum(ang / (math.pi / 3), 1.0), 1.0)
+    acc = np.zeros((int(g.max()) + 1, 3))
+    mean = np.zeros_like(acc)
+    for k in range(3):
+        np.add.at(acc, g[f[:, k]], w[:, k : k + 1] * n)
+        np.add.at(mean, g[f[:, k]], n)
+    fold = np.einsum("ij,ij->i", acc, mean) <= 0  # turned over by the weights: the plain mean
+    acc[fold] = mean[fold]
+    with np.errstate(invalid="ignore"):  # nodes with no cell here: NaN, never compared
+        acc /= np.linalg.norm(acc, axis=1, keepdims=True)
+    return acc[g]
+
+
 def test_cube_every_node_normal_is_its_face_normal():
     v, f, g = _mesh(trimesh.creation.box((2.0, 1.0, 0.5)))
     out = split_creases(v, f, g, ANGLE)
@@ -93,9 +123,10 @@ def test_cylinder_sharp_caps_smooth_sides(sides):
     assert len(source) == len(v) + rim.sum()  # each rim node: one cap node, one side node
     cn, _ = cell_normals(v, f)
     side = np.abs(cn[:, 2]) < 1e-9
-    # Caps: exactly +-z. Sides: the smooth mean of the side cells alone (horizontal).
+    # Caps: exactly +-z. Sides: the smooth mean of the side cells alone (horizontal), the
+    # slivers among them (the 32- and 64-gon's, 5.6 and 2.8 degrees) by their corner angles.
     assert np.allclose(np.abs(normals[cells[~side]][..., 2]), 1.0, atol=1e-12)
-    side_only = node_normals(v, f[side], g)
+    side_only = _intended(v, f[side], g)
     side_nodes = np.unique(cells[side])
     assert np.allclose(normals[side_nodes], side_only[source[side_nodes]], atol=1e-12)
     assert np.abs(normals[side_nodes][:, 2]).max() < 1e-12
@@ -250,5 +281,78 @@ def test_smooth_objects_look_as_node(renderer, tmp_path, name, shading):
     kw = dict(size=(320, 240), shading=shading)  # every other default
     auto = renderer.render(path, **kw)
     node = renderer.render(path, normals="node", **kw)
+    if name == "bunny.ply":
+        # Its 95 sliver cells (of 16,214) count by their corner angles under "auto": within
+        # 2/255 of "node" on at least 97% of the object's pixels (measured 98.9-99.0%), not
+        # identical (angle-weighting every cell moves 11% by more).
+        obj = (auto.max(axis=2) > 0) | (node.max(axis=2) > 0)
+        d = np.abs(auto.astype(int) - node).max(axis=2)[obj]
+        assert obj.sum() > 10_000
+        assert (d <= 2).mean() >= 0.97, (d <= 2).mean()
+        assert d.max() > 2
+        return
     verdict = viewer.compare(node, auto)
     assert verdict.passed, verdict.reason
+
+
+def _polar_dome(seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth dome z = 0.3 (1 - r^2) on a polar grid whose spokes crowd on one side: the
+    pole's fan and the inner rings are slivers (1-4 degree corners) on that side only."""
+    rng = np.random.default_rng(seed)
+    crowded = np.linspace(0.0, 0.6 * math.pi, 60, endpoint=False)
+    sparse = np.linspace(0.6 * math.pi, 2.0 * math.pi, 14, endpoint=False)
+    phi = np.sort(np.r_[crowded, sparse] + rng.uniform(-0.002, 0.002, 74))
+    rings = np.array([0.15, 0.3, 0.45, 0.6, 0.75, 0.9])
+    k = len(phi)
+    pts = [(0.0, 0.0)] + [(r * math.cos(a), r * math.sin(a)) for r in rings for a in phi]
+    xy = np.array(pts)
+    nodes = np.c_[xy, 0.3 * (1.0 - (xy**2).sum(axis=1))]
+    cells = [(0, 1 + j, 1 + (j + 1) % k) for j in range(k)]
+    for i in range(len(rings) - 1):
+        for j in range(k):
+            a, b = 1 + i * k + j, 1 + i * k + (j + 1) % k
+            cells += [(a, a + k, b + k), (a, b + k, b)]
+    return nodes, np.array(cells, np.uint32)
+
+
+def test_sliver_cells_count_by_their_corner_angles(tmp_path):
+    """ "auto" on a smooth mesh with slivers (no crease): every node normal is the intended
+    weighting computed here in numpy, the slivers no longer pull the pole's normal towards
+    their side, and "node" stays the lecture's plain mean bit for bit."""
+    v, f = _polar_dome()
+    g, _ = position_groups(v)
+    cn, _ = cell_normals(v, f)
+    p = v[f]
+    ang = np.stack(
+        [
+            np.arccos(
+                np.einsum(
+                    "ij,ij->i",
+                    *(
+                        (e := p[:, (c + d) % 3] - p[:, c]) / np.linalg.norm(e, axis=1)[:, None]
+                        for d in (1, 2)
+                    ),
+                )
+            )
+            for c in range(3)
+        ],
+        1,
+    )
+    assert (ang.min(axis=1) < math.radians(10)).sum() > 60  # slivers there are
+    source, cells, normals = split_creases(v, f, g, ANGLE)
+    assert np.array_equal(source, np.arange(len(v))) and cells is f  # no crease: no split
+    want = _intended(v, f, g)
+    np.testing.assert_allclose(normals, want, atol=1e-12)
+    plain = node_normals(v, f, g)
+    assert np.degrees(np.arccos(np.clip((plain * normals).sum(1), -1, 1))).max() > 1.0
+    # The pole: the true normal is +z. The plain mean leans towards the 60 crowded slivers
+    # (each counts as much as one of the 14 wide cells on the other side).
+    err_plain = math.degrees(math.acos(plain[0, 2]))
+    err_auto = math.degrees(math.acos(normals[0, 2]))
+    assert err_auto < 0.5 * err_plain, (err_auto, err_plain)  # measured 0.60 against 1.61
+    # "node" is the lecture's plain mean, bit for bit; "auto" is not.
+    path = write_ply(tmp_path / "dome.ply", v, f)
+    node = load_geometry(path, normals="node")
+    assert np.array_equal(node.node_normals(), node_normals(node.nodes, node.cells, node.groups))
+    auto = load_geometry(path, normals="auto")
+    assert not np.array_equal(auto.node_normals(), node.node_normals())

@@ -17,9 +17,10 @@ keeps the node normals. Boundary edges and degenerate cells join nothing.
 
 The corners around each node are split into fans connected across edges that are not sharp;
 each fan is one output node whose normal is the normalised mean of its cells' unit normals
-(normals.node_normals' rules, its cancellation fallback included). Nodes whose corners form
-one fan keep node_normals' value bit for bit; without any sharp edge the result is exactly
-(arange(N), cells, node_normals(...)).
+(normals.node_normals' rules, its cancellation fallback included), sliver cells' corners
+weighted by their angles (slivers.py). Nodes whose corners form one fan and touch no sliver
+keep node_normals' value bit for bit; without any sharp edge and any sliver the result is
+exactly (arange(N), cells, node_normals(...)).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import math
 import numpy as np
 
 from viewer.geometry.normals import CANCELLED, _halves, node_normals_and_cells
+from viewer.geometry.slivers import corner_weights
 
 # Below this angle (degrees) two adjacent cells lie in one plane: float32 CAD nodes put a
 # planar face's cells up to ~0.05 degree apart, while a scan's neighbours are rarely this
@@ -63,14 +65,47 @@ def _propagate(n: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return label
 
 
+def _sliver_weighted(
+    nn: np.ndarray, cols: tuple, groups: np.ndarray, u: tuple, cw: np.ndarray
+) -> np.ndarray:
+    """Node normals with corners weighted by `cw` (slivers.corner_weights), on position groups
+    as node_normals' mean: the normalised weighted sum of the adjacent unit cell normals. Only
+    nodes at a sliver's corner change; where the weighted sum cancels, or points away from the
+    plain mean (a scan's fold, where a flipped cell would outweigh its sliver neighbours),
+    the plain mean stays."""
+    n_groups = int(groups.max()) + 1
+    corner = [groups.take(c) for c in cols]
+    acc = np.zeros((n_groups, 3))
+    total = np.zeros(n_groups)
+    touched = np.zeros(n_groups, bool)
+    for k, g in enumerate(corner):
+        wk = cw[:, k]
+        for j in range(3):
+            acc[:, j] += np.bincount(g, weights=u[j] * wk, minlength=n_groups)
+        total += np.bincount(g, weights=wk, minlength=n_groups)
+        touched[g[wk != 1.0]] = True
+    length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+    use = touched & (length > CANCELLED * np.maximum(total, 1.0))
+    at = use[groups]
+    at[at] = np.einsum("ij,ij->i", acc[groups[at]], nn[at]) > 0.0  # a fold: not turned over
+    out = nn.copy()
+    out[at] = acc[groups[at]] / length[groups[at], None]
+    return out
+
+
 def split_creases(
     nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray, angle_deg: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(source, cells, normals): for each output node the input node it copies (int64), the
     cells re-indexed to the output nodes, and the unit normal of each output node (float64).
-    Without a crease sharper than `angle_deg`: (arange(N), cells, node_normals(...)) exactly."""
+    Without a crease sharper than `angle_deg` and without a sliver cell: (arange(N), cells,
+    node_normals(...)) exactly."""
     n, m = len(nodes), len(cells)
     nn, cols, (ux, uy, uz, area2) = node_normals_and_cells(nodes, cells, groups)
+    # Sliver cells count by their corner angles (slivers.py): None where there are none.
+    cw = corner_weights(nodes, cols, area2) if m and n else None
+    if cw is not None:
+        nn = _sliver_weighted(nn, cols, groups, (ux, uy, uz), cw)
     plain = (np.arange(n, dtype=np.int64), cells, nn)
     if m == 0 or n == 0:
         return plain
@@ -207,10 +242,25 @@ def split_creases(
     # --- fan normals: the normalised mean of the fan's non-degenerate unit cell normals
     cell = corners // 3
     w = ok_cell[cell]
-    acc = np.stack(
-        [np.bincount(f_inv, weights=u.take(cell), minlength=nf) for u in (ux, uy, uz)], 1
-    )
-    count = np.bincount(f_inv[w], minlength=nf)
+    if cw is None:
+        acc = np.stack(
+            [np.bincount(f_inv, weights=u.take(cell), minlength=nf) for u in (ux, uy, uz)], 1
+        )
+        count = np.bincount(f_inv[w], minlength=nf)
+    else:  # slivers' corners by their angles, every other corner 1; folds as the plain mean
+        wc = cw.reshape(-1)[corners]
+        acc = np.stack(
+            [np.bincount(f_inv, weights=u.take(cell) * wc, minlength=nf) for u in (ux, uy, uz)],
+            1,
+        )
+        count = np.bincount(f_inv[w], weights=wc[w], minlength=nf)
+        mean = np.stack(
+            [np.bincount(f_inv, weights=u.take(cell), minlength=nf) for u in (ux, uy, uz)], 1
+        )
+        fold = np.einsum("ij,ij->i", acc, mean) <= 0.0
+        if fold.any():
+            acc[fold] = mean[fold]
+            count[fold] = np.bincount(f_inv[w], minlength=nf)[fold]
     ln = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     bad = ln <= CANCELLED * np.maximum(count, 1.0)
     fnorm = np.zeros_like(acc)
