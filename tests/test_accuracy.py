@@ -89,8 +89,8 @@ def test_tessellations_have_80_times_4_to_the_k_cells_with_nodes_on_the_surface(
 
 
 def test_exact_image_centre_pixel_is_the_model_by_hand():
-    """Centre pixel of the sphere: N = V = +z; the default kit's key L = (1,1,1)/sqrt(3) at 1
-    and fill L = (-2,-1,1)/sqrt(6) at 1/3."""
+    """Centre pixel of the sphere: N = V = +z, L = (1,1,1)/sqrt(3) (accuracy's one light: the
+    default kit's key)."""
     s = exact.Sphere()
     scene = accuracy._scene(65, 49)
     view, lights, _ = accuracy._frames(scene, *s.bounds)
@@ -98,9 +98,8 @@ def test_exact_image_centre_pixel_is_the_model_by_hand():
     m = Material()
     ndl = 1 / math.sqrt(3)
     rv = ndl  # R = 2(N.L)N - L = (-1, -1, 1)/sqrt(3); R.V = 1/sqrt(3)
-    fill = 1 / math.sqrt(6)  # N.L of the fill; R = (2, 1, 1)/sqrt(6), R.V = 1/sqrt(6)
     want = [
-        m.ka * ca + m.kd * cd * ndl + m.ks * rv**m.n + (m.kd * cd * fill + m.ks * fill**m.n) / 3
+        m.ka * ca + m.kd * cd * ndl + m.ks * rv**m.n
         for ca, cd in zip(m.ambient_color, m.diffuse_color, strict=True)
     ]
     assert mask[24, 32]

@@ -264,7 +264,9 @@ def _frames(scene: Scene, centre: np.ndarray, radius: float):
     from viewer.rendering.frame import Frame
 
     view = camera.frame(scene.camera, centre, radius, scene.render.width / scene.render.height)
-    lights = scene.lights if scene.lights is not None else camera.default_lights(view)
+    # One light, stated: the default kit's key (the default light before issue 24, with which
+    # docs/accuracy.md's measurements were made); the fill would only add a second term.
+    lights = scene.lights if scene.lights is not None else camera.default_lights(view)[:1]
     return (
         view,
         tuple(lights),

@@ -112,7 +112,7 @@ class Camera:
     far: float | None = None
     height: float | None = None  # orthographic view height in world units
     # Without an eye: where it looks from (VIEWS, relative to the up axis; "auto": turned and
-    # raised, docs/scene.md) and what the frame fits ("box": the bounding box's projection;
+    # raised, docs/scene.md) and what the frame fits ("box": the nodes' projection, centred;
     # "sphere": the bounding sphere, with view "front" the framing before issue 14).
     view: str = "auto"
     fit: str = "box"
