@@ -36,7 +36,7 @@ def turntable(
     frames (right-handed about up, so the model seems to turn the other way) and is
     `render(scene, eye=..., target=..., up=..., **overrides)` of that eye, near and far fitted
     again. 360 degrees never repeats frame 0: the animation loops. The scene's lights stay
-    where it puts them; the default light follows the eye. One context for all the frames
+    where it puts them; the default lights follow the eye. One context for all the frames
     (`renderer`, or one made and released here).
     """
     if isinstance(frames, bool) or int(frames) != frames or frames < 1:

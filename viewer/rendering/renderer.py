@@ -447,7 +447,7 @@ class Renderer:
         """What `_replay` needs to draw this scene again, if the draw just made settled (its
         programs are the ones later draws choose: `_draw`) and nothing but its cells is
         drawn; for a camera moved, only where the lights stay fixed in the world (the
-        default light follows the eye: its values change with the view)."""
+        default lights follow the eye: their values change with the view)."""
         loaded, frame, _ = self._last
         drew = self._drawn
         r = seen[0].render

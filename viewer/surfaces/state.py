@@ -56,7 +56,7 @@ class State:
 
 
 def scene_lights(scene: Scene, view: cam.View) -> tuple[Light, ...]:
-    """The scene's lights; the default light stays over the shoulder of the moving eye."""
+    """The scene's lights; the default kit (key and fill) turns with the moving eye."""
     return tuple(scene.lights) if scene.lights is not None else cam.default_lights(view)
 
 
