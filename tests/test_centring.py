@@ -143,3 +143,24 @@ def test_support_nodes_give_the_fit_of_all_nodes():
                     np.testing.assert_allclose(few[1], full[1], rtol=1e-12, atol=1e-12)
                 depth = (s - target) @ d, (nodes - target) @ d
                 assert depth[0].max() == depth[1].max() and depth[0].min() == depth[1].min()
+
+
+def test_the_windows_home_view_is_shots_framing(tmp_path):
+    """The window's controller frames its home view (and a resize or reload) on the nodes
+    as `viewer shot` does: the same eye and target as resolve_frame's."""
+    from viewer.surfaces.controller import Controller
+
+    path = _cone(tmp_path / "cone.ply")
+    s = _scene(path)
+    loaded = load_scene_geometry(s)
+    shot = resolve_frame(s, loaded).view
+    camera = cam.world_up(s.camera, [m.path for m in s.meshes], loaded.bounds)
+    c = Controller(camera, loaded.centre, loaded.radius, W / H, loaded.bounds, loaded.points)
+    assert np.array_equal(c.home.eye, shot.eye) and np.array_equal(c.home.target, shot.target)
+    c.rebound(camera, loaded.centre, loaded.radius, loaded.bounds, loaded.points)
+    assert np.array_equal(c.home.eye, shot.eye)
+    c.resize(2.0)  # a wider window: framed again, centred again
+    wide = cam.frame(camera, loaded.centre, loaded.radius, 2.0, loaded.bounds, loaded.points)
+    assert np.array_equal(c.home.eye, wide.eye)
+    boxed = cam.frame(camera, loaded.centre, loaded.radius, W / H, loaded.bounds)
+    assert not np.array_equal(boxed.target, shot.target)  # the box's framing is another
