@@ -402,15 +402,25 @@ def centred_shift(
     every node stays in view. Solved on `support` (bisection), then checked against every node:
     a node beyond the projected extremes found (the largest of x + s z for the extreme's
     slope s) joins the support and the root is solved again (one or two passes of two
-    functions over the nodes)."""
+    functions over the nodes for the loose side; the tight side is left as it is)."""
     r, u = _basis(d, pic_up)
+    axes = (r, u)
     rel = support - target
-    a = [float(shift @ r), float(shift @ u)]
+    a = [float(shift @ e) for e in axes]
+    # On the side the fit is tight on, box_fit's shift centres already: the support holds
+    # that side's extremes (every node within them), at exactly -t and +t. Only the others.
+    active = []
+    for k, e in enumerate(axes):
+        p = (rel @ e - a[k]) / (dist - rel @ d)
+        if abs(float(p.max() + p.min())) > 1e-12 * float(p.max() - p.min()):
+            active.append(k)
     for _ in range(8):
+        if not active:
+            break
         depth = dist - rel @ d
-        slopes = []
-        for k, e in enumerate((r, u)):
-            xs = rel @ e
+        rows, bound = [], []
+        for k in active:
+            xs = rel @ axes[k]
             # F(a) = max + min decreases in a: F >= 0 at the smallest x (every p_i >= 0),
             # F <= 0 at the largest.
             lo, hi = float(xs.min()), float(xs.max())
@@ -425,22 +435,23 @@ def centred_shift(
                     hi = mid
             a[k] = 0.5 * (lo + hi)
             p = (xs - a[k]) / depth
-            slopes += [float(p.max()), float(p.min())]
-        # Every node's p_i is within [s_lo, s_hi] iff x + s_hi z <= a + s_hi dist and
-        # x + s_lo z >= a + s_lo dist: one pass of four functions over the nodes.
-        g = np.stack([e + s * d for e, s in zip((r, r, u, u), slopes, strict=True)])
-        bound = [a[k // 2] + slopes[k] * dist for k in range(4)]
+            # Every node's p_i is within [s_lo, s_hi] iff x + s_hi z <= a + s_hi dist and
+            # x + s_lo z >= a + s_lo dist.
+            for s_ in (float(p.max()), float(p.min())):
+                rows.append(axes[k] + s_ * d)
+                bound.append(a[k] + s_ * dist)
+        g = np.stack(rows)  # one pass of two functions an axis over the nodes
         found = []
         for pts in points:
             pts = np.asarray(pts, np.float64)
             if len(pts) == 0:
                 continue
             f = g @ pts.T
-            for k in range(4):
-                q = pts[int(f[k].argmax() if k % 2 == 0 else f[k].argmin())] - target
-                val = float(q @ g[k])
-                beyond = val - bound[k] if k % 2 == 0 else bound[k] - val
-                if beyond > 1e-12 * (abs(bound[k]) + dist):
+            for j in range(len(rows)):
+                q = pts[int(f[j].argmax() if j % 2 == 0 else f[j].argmin())] - target
+                val = float(q @ g[j])
+                beyond = val - bound[j] if j % 2 == 0 else bound[j] - val
+                if beyond > 1e-12 * (abs(bound[j]) + dist):
                     found.append(q)
         if not found:
             break
