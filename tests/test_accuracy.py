@@ -89,7 +89,8 @@ def test_tessellations_have_80_times_4_to_the_k_cells_with_nodes_on_the_surface(
 
 
 def test_exact_image_centre_pixel_is_the_model_by_hand():
-    """Centre pixel of the sphere: N = V = +z, L = (1,1,1)/sqrt(3) (default light)."""
+    """Centre pixel of the sphere: N = V = +z, L = (1,1,1)/sqrt(3) (accuracy's one light: the
+    default kit's key)."""
     s = exact.Sphere()
     scene = accuracy._scene(65, 49)
     view, lights, _ = accuracy._frames(scene, *s.bounds)

@@ -128,7 +128,7 @@ class Camera:
     far: float | None = None
     height: float | None = None  # orthographic view height in world units
     # Without an eye: where it looks from (VIEWS, relative to the up axis; "auto": turned and
-    # raised, docs/scene.md) and what the frame fits ("box": the bounding box's projection;
+    # raised, docs/scene.md) and what the frame fits ("box": the nodes' projection, centred;
     # "sphere": the bounding sphere, with view "front" the framing before issue 14).
     view: str = "auto"
     fit: str = "box"
@@ -175,7 +175,7 @@ class Scene:
     meshes: tuple[MeshSpec, ...]
     camera: Camera = field(default_factory=Camera)
     ambient: RGB = (1.0, 1.0, 1.0)
-    lights: tuple[Light, ...] | None = None  # None: the default light over the eye's shoulder
+    lights: tuple[Light, ...] | None = None  # None: the default light kit (key and fill)
     render: Render = field(default_factory=Render)
     source: Path | None = None
 
