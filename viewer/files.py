@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import os
 import stat
+from typing import NamedTuple
 
 from viewer.errors import ViewerError
 
@@ -29,6 +30,32 @@ def describe(path: str | os.PathLike) -> str:
     text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
     text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # lone surrogates
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+class Stamp(NamedTuple):
+    """A file's identity for caches and up-to-date checks: a file rewritten (mtime, size) or
+    replaced (inode, device) is another file. The one place a file's stamp is read."""
+
+    path: str
+    ino: int
+    dev: int
+    mtime_ns: int
+    size: int
+
+    @property
+    def exists(self) -> bool:
+        return self.size >= 0
+
+
+def stamp(path: str | os.PathLike) -> Stamp:
+    """The file's stamp, following links; every number -1 where it cannot be read (missing,
+    not allowed): a cache then misses, it never fails."""
+    name = os.fspath(path)
+    try:
+        st = os.stat(name)
+    except (OSError, ValueError):
+        return Stamp(str(name), -1, -1, -1, -1)
+    return Stamp(str(name), st.st_ino, st.st_dev, st.st_mtime_ns, st.st_size)
 
 
 def _size(n: int) -> str:
