@@ -127,7 +127,8 @@ def mat(**kw) -> Material:
 
 
 def mat_toml(m: Material) -> dict:
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in m.__dict__.items()}
+    keys = m.__dict__.items()  # `given` records which keys a scene set: not a key itself
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in keys if k != "given"}
 
 
 def lights_of(toml_lights: list[dict]) -> list[Light]:
