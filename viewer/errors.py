@@ -4,6 +4,7 @@ and one way to warn: the `viewer` logger, which prints `viewer: warning: ...` on
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 
@@ -25,13 +26,19 @@ class BackendError(ViewerError):
     """No OpenGL context could be created."""
 
 
+def describe(path: str | os.PathLike) -> str:
+    """A path or message as one printable line: control characters and undecodable bytes
+    escaped (a file name with a newline or escape codes in it stays on its line)."""
+    text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # lone surrogates
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class _OneLine(logging.Handler):
     """`viewer: warning: MESSAGE`, one line on the current stderr (so scripts can grep it)."""
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            from viewer.files import describe
-
             sys.stderr.write(
                 f"viewer: {record.levelname.lower()}: {describe(record.getMessage())}\n"
             )

@@ -13,7 +13,9 @@ import os
 import stat
 from typing import NamedTuple
 
-from viewer.errors import ViewerError
+from viewer.errors import ViewerError, describe
+
+__all__ = ["LIMITS", "MiB", "Stamp", "describe", "read_regular", "stamp"]
 
 MiB = 1 << 20
 # The limits, by what is read (docs/cli.md lists them).
@@ -22,14 +24,6 @@ LIMITS = {
     "image": 1024 * MiB,  # a PNG: the largest `viewer shot` writes is 16384 x 16384 RGBA
     "side file": 256 * MiB,  # a material, texture or buffer a mesh file names
 }
-
-
-def describe(path: str | os.PathLike) -> str:
-    """A path or message as one printable line: control characters and undecodable bytes
-    escaped (a file name with a newline or escape codes in it stays on its line)."""
-    text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
-    text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # lone surrogates
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class Stamp(NamedTuple):

@@ -20,7 +20,7 @@ from viewer.geometry.plycolors import ALL_NAMES as _COLOR_NAMES
 from viewer.geometry.plycolors import TYPES as _COLOR_TYPES
 from viewer.geometry.plycolors import color_names, scaled
 from viewer.geometry.plystrips import PLY_TYPES
-from viewer.geometry.readers import RawMesh
+from viewer.geometry.raw import RawMesh
 
 _XYZ = ("x", "y", "z")
 _NORMALS = ("nx", "ny", "nz")

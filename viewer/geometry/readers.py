@@ -12,7 +12,6 @@ import os
 import re
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,38 +19,16 @@ import numpy as np
 
 from viewer.errors import MeshError, warn
 from viewer.files import describe
+from viewer.geometry.raw import RawMesh
 
 if TYPE_CHECKING:
     import trimesh
 
-    from viewer.geometry.materials import FileMaterial
     from viewer.geometry.sidefiles import SideFiles
 
 SUPPORTED = {".obj", ".stl", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae", ".xyz"}
 # Formats trimesh reads through optional packages (the `formats` extra of pyproject.toml).
 NEEDS = {".3mf": "networkx and lxml", ".dae": "pycollada"}
-
-
-@dataclass
-class RawMesh:
-    nodes: np.ndarray
-    cells: np.ndarray
-    node_colors: np.ndarray | None
-    cell_colors: np.ndarray | None
-    file_normals: np.ndarray | None
-    colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
-    sources: tuple = ()  # (path, mtime_ns, size) of each side file read, for cache checks
-    uv: np.ndarray | None = None  # (N, 2) float64 texture coordinates, v up (OBJ convention)
-    # Parts (glTF primitives, OBJ material groups): the part of each cell (None: one part)
-    # and each part's material as the file gives it (materials.py; None: the scene's).
-    cell_parts: np.ndarray | None = None
-    part_materials: tuple[FileMaterial | None, ...] = (None,)
-    # Which parts carry their own node or cell colours (the file's COLOR_0, PLY colours).
-    part_colored: tuple[bool, ...] = (False,)
-    # "cells" (a surface), "points" (a point cloud: no cells) or "lines" (polylines:
-    # `segments`, (E, 2) node index pairs).
-    kind: str = "cells"
-    segments: np.ndarray | None = None
 
 
 def available_memory() -> int:
