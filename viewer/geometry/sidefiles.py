@@ -18,24 +18,34 @@ from __future__ import annotations
 import re
 import stat
 from pathlib import Path, PurePosixPath
+from typing import NamedTuple
 from urllib.parse import unquote
 
 from trimesh.resolvers import Resolver
 
 from viewer.errors import ViewerError
 from viewer.files import describe, read_regular
+from viewer.files import stamp as file_stamp
 
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")  # http://, file://, ...
 _DRIVE = re.compile(r"^[A-Za-z]:/")  # C:\... or C:/... (after the separators are normalised)
 
 
-def stamp(path: Path) -> tuple[str, int, int]:
-    """A file's identity for caches: a rewritten file (new mtime or size) is another file."""
-    try:
-        st = path.stat()
-        return (str(path), st.st_mtime_ns, st.st_size)
-    except OSError:
-        return (str(path), -1, -1)
+class SourceStamp(NamedTuple):
+    """A side file's identity as a mesh's cache keeps it (Geometry.sources): a rewritten file
+    (new mtime or size) is another file. Equal to the plain (path, mtime_ns, size) tuple."""
+
+    path: str
+    mtime_ns: int
+    size: int
+
+
+def stamp(path: Path) -> SourceStamp:
+    """A file's identity for caches, from viewer.files.stamp (-1, -1 where it cannot be read)."""
+    st = file_stamp(path)
+    if not st.exists:
+        return SourceStamp(str(path), -1, -1)
+    return SourceStamp(str(path), st.mtime_ns, st.size)
 
 
 # MTL map options and how many values follow each (`map_Kd -s 1 1 1 a.png`): trimesh passes
@@ -162,7 +172,7 @@ class SideFiles(Resolver):
     def write(self, name: str, data: bytes) -> None:
         raise ViewerError(f"{describe(name)}: side files are read only")
 
-    def sources(self) -> tuple[tuple[str, int, int], ...]:
+    def sources(self) -> tuple[SourceStamp, ...]:
         """(path, mtime_ns, size) of every side file read: a cache of the mesh checks them."""
         return tuple(stamp(p) for p in self.paths.values())
 

@@ -11,6 +11,8 @@ import functools
 import os
 import re
 
+from viewer.files import stamp
+
 # COLLADA 1.4/1.5 <asset>: "X_UP: up is +X; Y_UP: +Y (the default); Z_UP: +Z".
 _AXES = {b"X_UP": (1.0, 0.0, 0.0), b"Y_UP": (0.0, 1.0, 0.0), b"Z_UP": (0.0, 0.0, 1.0)}
 _HEAD = 1 << 16  # the root <asset> comes first; its up_axis is well inside 64 KiB
@@ -25,11 +27,10 @@ def file_up(path: str | os.PathLike) -> tuple[float, float, float] | None:
     p = os.fspath(path)
     if os.path.splitext(p)[1].lower() != ".dae":
         return None
-    try:
-        st = os.stat(p)
-    except (OSError, ValueError):
+    st = stamp(p)
+    if not st.exists:
         return None
-    return _collada_up(p, st.st_mtime_ns, st.st_size)
+    return _collada_up(p, st.mtime_ns, st.size)
 
 
 @functools.lru_cache(maxsize=256)
