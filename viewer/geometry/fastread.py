@@ -19,13 +19,13 @@ from viewer.errors import MeshError
 from viewer.geometry.plycolors import ALL_NAMES as _COLOR_NAMES
 from viewer.geometry.plycolors import TYPES as _COLOR_TYPES
 from viewer.geometry.plycolors import color_names, scaled
-from viewer.geometry.plystrips import PLY_TYPES
+from viewer.geometry.plyheader import MAX_HEADER, PlyHeaderError, parse_header
 from viewer.geometry.raw import RawMesh
 
 _XYZ = ("x", "y", "z")
 _NORMALS = ("nx", "ny", "nz")
 _VERTEX_NAMES = frozenset(_XYZ + _NORMALS) | _COLOR_NAMES
-_HEADER_MAX = 1 << 16  # a header longer than this is not one we know
+_HEADER_MAX = MAX_HEADER  # a header longer than this is not one we know
 
 
 def read_fast(path: Path) -> RawMesh | None:
@@ -51,43 +51,25 @@ def read_fast(path: Path) -> RawMesh | None:
 
 def _ply_header(head: bytes) -> tuple[str, list, int] | None:
     """(byte order, [(element, count, [(name, type or (count type, index type))])], data
-    start) of a binary PLY header, or None."""
-    end = head.find(b"end_header")
-    if not head.startswith(b"ply") or end < 0:
+    start) of a plain binary PLY header (plyheader.py's parse), or None."""
+    try:
+        h = parse_header(head)
+    except PlyHeaderError:
         return None
-    stop = head.find(b"\n", end)
-    if stop < 0 or head[end + 10 : stop].strip():
-        return None
-    order = None
-    elements: list = []
-    for raw in head[:end].decode("latin-1").splitlines()[1:]:
-        w = raw.split()
-        if not w or w[0] in ("comment", "obj_info"):
-            if len(w) > 1 and w[0] == "comment" and "texturefile" in w[1].lower():
-                return None  # a texture: the trimesh path reads it through the side files
-            continue
-        if w[0] == "format" and len(w) == 3 and order is None:
-            order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(w[1])
-            if order is None or w[2] != "1.0":
-                return None
-        elif w[0] == "element" and len(w) == 3 and w[2].isdigit():
-            elements.append((w[1], int(w[2]), []))
-        elif w[0] == "property" and elements and len(w) == 3 and w[1] in PLY_TYPES:
-            elements[-1][2].append((w[2], PLY_TYPES[w[1]]))
-        elif (
-            w[0] == "property"
-            and elements
-            and len(w) == 5
-            and w[1] == "list"
-            and w[2] in PLY_TYPES
-            and w[3] in PLY_TYPES
-        ):
-            elements[-1][2].append((w[4], (PLY_TYPES[w[2]], PLY_TYPES[w[3]])))
-        else:
-            return None
-    if order is None:
-        return None
-    return order, elements, stop + 1
+    if not h.regular or h.textured or h.trailing or h.order is None or h.version != "1.0":
+        return None  # a texture: the trimesh path reads it through the side files
+    elements = [
+        (
+            e.name,
+            e.count,
+            [
+                (p.name, p.dtype if p.count_dtype is None else (p.count_dtype, p.dtype))
+                for p in e.properties
+            ],
+        )
+        for e in h.elements
+    ]
+    return h.order, elements, h.body
 
 
 def _read_ply(path: Path) -> RawMesh | None:

@@ -10,79 +10,23 @@ here without a warning. Decoding is vectorised; only list rows are walked one by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from viewer.errors import MeshError
+from viewer.geometry.plyheader import PlyElement, PlyHeaderError, parse_header
 
-PLY_TYPES = {  # PLY's scalar type names -> numpy dtype codes
-    "char": "i1",
-    "int8": "i1",
-    "uchar": "u1",
-    "uint8": "u1",
-    "short": "i2",
-    "int16": "i2",
-    "ushort": "u2",
-    "uint16": "u2",
-    "int": "i4",
-    "int32": "i4",
-    "uint": "u4",
-    "uint32": "u4",
-    "float": "f4",
-    "float32": "f4",
-    "double": "f8",
-    "float64": "f8",
-}
-_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 STRIP_ELEMENT = "tristrips"
-MAX_HEADER = 1 << 16
 
 
-@dataclass
-class _Property:
-    name: str
-    dtype: str  # numpy type code without byte order
-    count_dtype: str | None = None  # set for list properties
-
-
-@dataclass
-class _Element:
-    name: str
-    count: int
-    properties: list[_Property]
-
-
-def _parse_header(data: bytes, path: Path) -> tuple[str | None, list[_Element], int]:
-    """(byte order or None for ascii, elements, offset of the body)."""
-    end = data.find(b"end_header", 0, MAX_HEADER)
-    if not data.startswith(b"ply") or end < 0:
-        raise MeshError(f"{path}: not a PLY file (no 'ply' ... 'end_header' header)")
-    nl = data.find(b"\n", end)
-    body = len(data) if nl < 0 else nl + 1
-    order: str | None = None
-    elements: list[_Element] = []
-    for raw in data[:end].decode("ascii", "replace").splitlines()[1:]:
-        words = raw.split()
-        if not words or words[0] in ("comment", "obj_info"):
-            continue
-        try:
-            if words[0] == "format":
-                if words[1] not in _FORMATS:
-                    raise MeshError(f"{path}: unknown PLY format {words[1]!r}")
-                order = _FORMATS[words[1]]
-            elif words[0] == "element":
-                elements.append(_Element(words[1], int(words[2]), []))
-            elif words[0] == "property":
-                if words[1] == "list":
-                    prop = _Property(words[4], PLY_TYPES[words[3]], PLY_TYPES[words[2]])
-                else:
-                    prop = _Property(words[2], PLY_TYPES[words[1]])
-                elements[-1].properties.append(prop)
-        except (IndexError, KeyError, ValueError):
-            raise MeshError(f"{path}: malformed PLY header line {raw.strip()!r}") from None
-    return order, elements, body
+def _parse_header(data: bytes, path: Path) -> tuple[str | None, list[PlyElement], int]:
+    """(byte order or None for ascii, elements, offset of the body): plyheader.py's parse."""
+    try:
+        header = parse_header(data, "ascii")
+    except PlyHeaderError as e:
+        raise MeshError(f"{path}: {e}") from None
+    return header.order, header.elements, header.body
 
 
 def _xyz(columns: dict[str, np.ndarray], path: Path) -> np.ndarray:
@@ -93,7 +37,7 @@ def _xyz(columns: dict[str, np.ndarray], path: Path) -> np.ndarray:
 
 
 def _strips_binary(
-    data: bytes, order: str, elements: list[_Element], offset: int, path: Path
+    data: bytes, order: str, elements: list[PlyElement], offset: int, path: Path
 ) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
     """Walk the body: fixed-size elements are read or skipped in one step, list rows one by
     one. Returns the vertex positions (if fixed-size) and the strips (None: no strips)."""
@@ -134,7 +78,7 @@ def _strips_binary(
 
 
 def _strips_ascii(
-    data: bytes, elements: list[_Element], offset: int, path: Path
+    data: bytes, elements: list[PlyElement], offset: int, path: Path
 ) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
     tokens = data[offset:].split()
     pos = 0
