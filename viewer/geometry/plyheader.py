@@ -1,9 +1,9 @@
-"""A PLY header, parsed in one place for fastread.py (plain binary PLY) and plystrips.py
-(triangle strips).
+"""A PLY header, parsed in one place for fastread.py (plain binary PLY), plystrips.py
+(triangle strips) and plytextures.py (MeshLab's TextureFile comments).
 
 The parse is lenient the way plystrips needs it (unknown keywords and extra words skipped, a
 missing `format` read as ASCII) and records what the strict fast path refuses (`regular`: a
-line outside the plain grammar; `texture_files`; text after `end_header`), so both read one
+line outside the plain grammar; `textured`; text after `end_header`), so both read one
 grammar and neither its own copy of it.
 """
 
@@ -112,3 +112,17 @@ def parse_header(data: bytes, encoding: str = "latin-1") -> PlyHeader:
         except (IndexError, KeyError, ValueError):
             raise PlyHeaderError(f"malformed PLY header line {raw.strip()!r}") from None
     return PlyHeader(order, version, elements, body, regular, textured, trailing)
+
+
+def texture_file_names(head: bytes) -> list[str]:
+    """The names of a PLY header's `comment TextureFile` lines, in their order (MeshLab's
+    several textures, plytextures.py): lines up to `end_header`, UTF-8."""
+    names: list[str] = []
+    for raw in head.split(b"\n"):
+        line = raw.decode("utf-8", errors="replace").strip()
+        if line == "end_header":
+            break
+        words = line.split(None, 2)
+        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
+            names.append(words[2].strip())
+    return names

@@ -14,6 +14,7 @@ import numpy as np
 
 from viewer.errors import warn
 from viewer.files import describe
+from viewer.geometry.plyheader import texture_file_names
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -32,14 +33,7 @@ def texture_files(path: Path) -> list[str]:
             head = f.read(HEADER_LIMIT)
     except OSError:
         return names
-    for raw in head.split(b"\n"):
-        line = raw.decode("utf-8", errors="replace").strip()
-        if line == "end_header":
-            break
-        words = line.split(None, 2)
-        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
-            names.append(words[2].strip())
-    return names
+    return texture_file_names(head)
 
 
 def _texnumber(mesh: Any) -> np.ndarray | None:
