@@ -19,10 +19,12 @@ from viewer.files import describe
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import (
     FOV_RANGE,
+    MATERIAL_KEYS,
     MAX_SIZE,
     NORMALS,
     OUTPUTS,
     PROJECTIONS,
+    RENDER_KEYS,
     SHADINGS,
     VIEW_NAMES,
     Camera,
@@ -237,18 +239,7 @@ def _spec_of(item: Any, name: str) -> MeshSpec:
 
 
 # Keywords of the Python API beyond apply_overrides': every mesh's material, the lights.
-MATERIAL_KEYWORDS = (
-    "color",  # Cd and Ca
-    "ka",
-    "kd",
-    "ks",
-    "n",
-    "ambient_color",
-    "diffuse_color",
-    "specular_color",
-    "emission",
-    "file_colors",
-)
+MATERIAL_KEYWORDS = ("color", *MATERIAL_KEYS)  # color: Cd and Ca
 
 
 def _toml_like(v: Any) -> Any:
@@ -264,10 +255,8 @@ def _keywords() -> tuple[frozenset, frozenset, frozenset]:
     """apply_overrides' flags, the [render] keys beyond them, and every keyword allowed."""
     import inspect
 
-    from viewer.scene import spec as sc
-
     flags = frozenset(p for p in inspect.signature(apply_overrides).parameters if p != "scene")
-    render_keys = frozenset(sc._RENDER_KEYS) - flags  # wireframe, point_size, ...
+    render_keys = frozenset(RENDER_KEYS) - flags  # wireframe, point_size, ...
     allowed = flags | frozenset(MATERIAL_KEYWORDS) | {"lights", "ambient"} | render_keys
     return flags, render_keys, allowed
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -205,10 +206,10 @@ class _Ctx:
         msg = f"{self.file}: {key}: {problem}"  # one line even for a key with a newline
         return SceneError(msg.replace("\n", "\\n").replace("\r", "\\r"))
 
-    def table(self, value: Any, key: str, allowed: set[str]) -> dict:
+    def table(self, value: Any, key: str, allowed: Collection[str]) -> dict:
         if not isinstance(value, dict):
             raise self.err(key, f"expected a table, got {type(value).__name__}")
-        unknown = sorted(set(value) - allowed)
+        unknown = sorted(set(value) - set(allowed))
         if unknown:
             raise self.err(
                 f"{key}.{unknown[0]}" if key else unknown[0],
@@ -273,50 +274,20 @@ class _Ctx:
             raise SceneError(f"{self.file}: {e}") from None
 
 
-_MATERIAL_KEYS = {
-    "ka",
-    "kd",
-    "ks",
-    "n",
-    "ambient_color",
-    "diffuse_color",
-    "specular_color",
-    "emission",
-    "file_colors",
-}
-_MESH_KEYS = {"path", "normals", "crease_angle", "material", "transform", "side_files"}
-_CAMERA_KEYS = {
-    "eye",
-    "target",
-    "up",
-    "fov",
-    "projection",
-    "near",
-    "far",
-    "height",
-    "view",
-    "fit",
-    "up_from",
-}
+def field_names(cls: type, *leave_out: str) -> tuple[str, ...]:
+    """A scene dataclass's field names in order: the keys of its table and keywords, so the
+    class is the one list of them (`leave_out`: fields no table sets)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.name not in leave_out)
+
+
+MATERIAL_KEYS = field_names(Material, "given")  # given: which keys the user set
+_MESH_KEYS = field_names(MeshSpec, "data")  # data: a mesh given in memory
+_CAMERA_KEYS = field_names(Camera)
 VIEW_NAMES = ("auto", "front", "back", "left", "right", "top", "bottom", "iso")
 FITS = ("box", "sphere")
 UP_FROM = ("given", "format", "shape")
-_LIGHT_KEYS = {"type", "direction", "position", "intensity"}
-_RENDER_KEYS = {
-    "shading",
-    "width",
-    "height",
-    "background",
-    "samples",
-    "wireframe",
-    "node_normals",
-    "cull_back",
-    "debug_nonfinite",
-    "output",
-    "point_size",
-    "texture_filter",
-    "frame_budget_ms",
-}
+_LIGHT_KEYS = (*field_names(Light, "vector"), "direction", "position")  # vector: by type
+RENDER_KEYS = field_names(Render)
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
@@ -329,7 +300,7 @@ FOV_RANGE = (1e-6, 179.999)
 
 
 def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
-    t = c.table(t, key, _MATERIAL_KEYS)
+    t = c.table(t, key, MATERIAL_KEYS)
     kw: dict[str, Any] = {}
     for k in ("ka", "kd", "ks"):
         if k in t:
@@ -456,7 +427,7 @@ def _light(c: _Ctx, t: dict, key: str) -> Light:
 
 
 def _render(c: _Ctx, t: dict) -> Render:
-    t = c.table(t, "render", _RENDER_KEYS)
+    t = c.table(t, "render", RENDER_KEYS)
     kw: dict[str, Any] = {}
     if "shading" in t:
         kw["shading"] = c.choice(t["shading"], "render.shading", SHADINGS)
