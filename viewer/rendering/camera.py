@@ -20,7 +20,8 @@ import numpy as np
 
 from viewer.errors import SceneError, warn
 from viewer.geometry.normals import MERGE_BITS
-from viewer.scene.spec import FOV_RANGE, Camera, Light
+from viewer.scene.cameracheck import EYE_ON_TARGET, fov_problem, same_point
+from viewer.scene.spec import Camera, Light
 
 # Default framing: the bounding box's projection (or, with fit = "sphere", the bounding
 # sphere) fills the field of view with this margin.
@@ -566,10 +567,9 @@ def frame(
         else np.asarray(centre, np.float64)
     )
     fov = float(cam.fov)
-    if not FOV_RANGE[0] <= fov <= FOV_RANGE[1]:
-        raise SceneError(
-            f"camera: fov must be in {FOV_RANGE[0]:g}..{FOV_RANGE[1]:g} degrees, got {fov:g}"
-        )
+    problem = fov_problem(fov)
+    if problem:
+        raise SceneError(f"camera: fov {problem}")
     half_v = math.radians(fov) / 2.0
     half_min = min(half_v, math.atan(math.tan(half_v) * aspect))
     offset = None  # eye - target, exact, for the framed eye
@@ -577,8 +577,8 @@ def frame(
     box_height = 2.0 * FRAME_MARGIN * float(radius) / min(1.0, aspect)  # the sphere's
     if cam.eye is not None:
         eye = np.asarray(cam.eye, np.float64)
-        if _same(eye, target) or not norm3(eye - target) > 0:
-            raise SceneError("camera: eye equals target; the view direction is undefined")
+        if same_point(eye.tolist(), target.tolist()) or not norm3(eye - target) > 0:
+            raise SceneError(EYE_ON_TARGET)
         rel = eye - target
     else:
         boxed = bounds is not None and cam.fit == "box"

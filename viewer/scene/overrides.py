@@ -16,9 +16,9 @@ from typing import Any
 
 from viewer.errors import SceneError
 from viewer.files import describe
+from viewer.scene.cameracheck import EYE_ON_TARGET, UP_ZERO, fov_problem, same_point, up_is_zero
 from viewer.scene.colors import parse_color
 from viewer.scene.spec import (
-    FOV_RANGE,
     MATERIAL_KEYS,
     MAX_SIZE,
     NORMALS,
@@ -125,10 +125,9 @@ def apply_overrides(
     if fov is not None:
         if isinstance(fov, bool) or not isinstance(fov, numbers.Real):
             raise SceneError(f"fov: expected a number of degrees, got {_shown(fov)}")
-        if not FOV_RANGE[0] <= float(fov) <= FOV_RANGE[1]:  # NaN fails this too
-            raise SceneError(
-                f"fov: must be in {FOV_RANGE[0]:g}..{FOV_RANGE[1]:g} degrees, got {float(fov):g}"
-            )
+        problem = fov_problem(float(fov))  # NaN fails too
+        if problem:
+            raise SceneError(f"fov: {problem}")
         cam_kw["fov"] = float(fov)
     if projection is not None:
         cam_kw["projection"] = projection
@@ -214,12 +213,13 @@ def moved_camera(
         if v is not None:
             kw[k] = vec3(k, v)
     if up is not None:  # "auto": guessed from the shape (camera.world_up)
-        if not any(kw["up"]):
-            raise SceneError("up: must not be the zero vector")
+        if up_is_zero(kw["up"]):
+            raise SceneError(f"up: {UP_ZERO}")
         kw["up_from"] = "given"
     camera = dataclasses.replace(camera, **kw)
-    if camera.eye is not None and camera.target is not None and camera.eye == camera.target:
-        raise SceneError("camera: eye equals target; the view direction is undefined")
+    if camera.eye is not None and camera.target is not None:
+        if same_point(camera.eye, camera.target):
+            raise SceneError(EYE_ON_TARGET)
     return camera
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from viewer.errors import SceneError, ViewerError
+from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
 
 if sys.version_info >= (3, 11):
@@ -293,10 +294,6 @@ MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
 # within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
 CAMERA_RANGE = (1e-30, 1e30)
-# camera.fov, degrees: nearer 0 or 180, tan(fov/2) underflows or overflows in the framing
-# (1e-200 was a ZeroDivisionError; 1e-100 still drew); tests/test_stiff.py frames a unit mesh
-# at 1e5 with 8e-4. A closed range, the same for the scene, the flags and the keywords.
-FOV_RANGE = (1e-6, 179.999)
 
 
 def _material(c: _Ctx, t: dict, key: str, base: Material) -> Material:
@@ -379,8 +376,8 @@ def _camera(c: _Ctx, t: dict) -> Camera:
     for k in ("eye", "target"):
         if k in t:
             kw[k] = c.vec3(t[k], f"camera.{k}")
-    if "up" in kw and all(x == 0.0 for x in kw["up"]):
-        raise c.err("camera.up", "must not be the zero vector")
+    if "up" in kw and up_is_zero(kw["up"]):
+        raise c.err("camera.up", UP_ZERO)
     if "view" in t:
         kw["view"] = c.choice(t["view"], "camera.view", VIEW_NAMES)
     if "fit" in t:
@@ -403,8 +400,8 @@ def _camera(c: _Ctx, t: dict) -> Camera:
             kw[k] = v
     if "near" in kw and "far" in kw and kw["far"] <= kw["near"]:
         raise c.err("camera.far", f"must be greater than near ({kw['near']:g}), got {kw['far']:g}")
-    if "eye" in kw and "target" in kw and kw["eye"] == kw["target"]:
-        raise c.err("camera.eye", "equals camera.target: the view direction is undefined")
+    if "eye" in kw and "target" in kw and same_point(kw["eye"], kw["target"]):
+        raise c.err("camera.eye", f"equals camera.target: {VIEW_UNDEFINED}")
     return Camera(**kw)
 
 
