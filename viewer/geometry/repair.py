@@ -99,9 +99,8 @@ def check_colors(m: Repair, nonfinite: bool) -> Repair:
             "split into triangles); file colours dropped"
         )
         cell_colors = None
-    if (node_colors is not None or cell_colors is not None) and (
-        nonfinite or not np.isfinite(node_colors if node_colors is not None else cell_colors).all()
-    ):
+    colors = node_colors if node_colors is not None else cell_colors
+    if colors is not None and (nonfinite or not np.isfinite(colors).all()):
         warn(f"{name}: colours contain NaN or inf; file colours dropped")
         node_colors = cell_colors = None
     return replace(m, node_colors=node_colors, cell_colors=cell_colors)
@@ -111,10 +110,12 @@ def drop_unusable(m: Repair) -> Repair:
     """Cells with out-of-range or non-finite nodes dropped (counted for the one warning line;
     one pass says a clean mesh needs none)."""
     nodes, cells, n_cells = m.nodes, m.cells, m.n_cells
+    in_range: np.ndarray
+    finite: np.ndarray
     if cells.min() >= 0 and cells.max() < len(nodes) and np.isfinite(nodes).all():
         in_range = finite = np.ones(n_cells, bool)
     else:
-        in_range = ((cells >= 0) & (cells < len(nodes))).all(axis=1)
+        in_range = np.asarray(((cells >= 0) & (cells < len(nodes))).all(axis=1))
         safe = np.where(in_range[:, None], cells, 0)
         finite = np.isfinite(nodes).all(axis=1)[safe].all(axis=1) & in_range
     m = replace(m, out_of_range=int((~in_range).sum()), non_finite=int((in_range & ~finite).sum()))
