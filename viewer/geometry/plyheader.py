@@ -37,18 +37,18 @@ class PlyHeaderError(Exception):
     """A header that cannot be read; its message names the problem (not the file)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlyProperty:
     name: str
     dtype: str  # numpy type code without byte order (a list's items)
     count_dtype: str | None = None  # a list property's count type; None: a scalar
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlyElement:
     name: str
     count: int
-    properties: list[PlyProperty]
+    properties: list[PlyProperty]  # filled in header order while the header is read
 
 
 @dataclass(frozen=True)
