@@ -13,6 +13,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from viewer.geometry.materials import FileMaterial
+    from viewer.geometry.sidefiles import SourceStamp
 
 
 @dataclass
@@ -25,7 +26,7 @@ class RawMesh:
     cell_colors: np.ndarray | None
     file_normals: np.ndarray | None
     colors_nonfinite: bool = False  # the file's colours had NaN/inf (trimesh casts them to 0)
-    sources: tuple = ()  # (path, mtime_ns, size) of each side file read, for cache checks
+    sources: tuple[SourceStamp, ...] = ()  # each side file read, for cache checks
     uv: np.ndarray | None = None  # (N, 2) float64 texture coordinates, v up (OBJ convention)
     # Parts (glTF primitives, OBJ material groups): the part of each cell (None: one part)
     # and each part's material as the file gives it (materials.py; None: the scene's).
