@@ -18,32 +18,39 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.errors import SceneError, warn
+from viewer.errors import SceneError
 from viewer.geometry.normals import MERGE_BITS
+
+# The framing and the matrices live in their own modules; their names stay importable here.
+from viewer.rendering.framing import (  # noqa: F401 (re-exported)
+    AUTO_AZIMUTHS,
+    AUTO_ELEVATIONS,
+    AUTO_MIN_FILL,
+    DEFAULT_AZIMUTH,
+    DEFAULT_ELEVATION,
+    FRAME_MARGIN,
+    VIEWS,
+    box_fit,
+    centred_shift,
+    corners_of,
+    default_direction,
+    resolve_view,
+    support_nodes,
+    view_direction,
+)
+from viewer.rendering.matrices import (  # noqa: F401 (re-exported)
+    cross3,
+    look_at,
+    norm3,
+    orthographic,
+    orthonormal_up,
+    perspective,
+    unit_rows,
+)
+from viewer.rendering.matrices import same3 as _same
+from viewer.rendering.matrices import unit3 as _unit
 from viewer.scene.spec import FOV_RANGE, Camera, Light
 
-# Default framing: the bounding box's projection (or, with fit = "sphere", the bounding
-# sphere) fills the field of view with this margin.
-FRAME_MARGIN = 1.05
-# The default view ("auto"): turned this far from the front towards the right and raised
-# this far above the horizon, both about the up axis (docs/scene.md, "camera.view").
-DEFAULT_AZIMUTH = 30.0
-DEFAULT_ELEVATION = 20.0
-# "auto" turns further where the default leaves the box's projection under this share of the
-# frame (a long rod seen from the side fills ~8%): azimuths and elevations, searched in order.
-AUTO_MIN_FILL = 0.25
-AUTO_AZIMUTHS = (30.0, 45.0, 55.0, 65.0, 75.0, -30.0, -45.0, -55.0, -65.0, -75.0)
-AUTO_ELEVATIONS = (20.0, 30.0, 40.0, 50.0, 60.0)
-# Named views: (azimuth, elevation) about the up axis; top and bottom look along it.
-VIEWS = {
-    "front": (0.0, 0.0),
-    "back": (180.0, 0.0),
-    "right": (90.0, 0.0),
-    "left": (-90.0, 0.0),
-    "top": (0.0, 90.0),
-    "bottom": (0.0, -90.0),
-    "iso": (45.0, math.degrees(math.atan(1.0 / math.sqrt(2.0)))),  # along a cube's diagonal
-}
 # The node fit keeps the farthest node within this multiple of the nearest's distance from
 # the eye (a cube in the default view: 1.6; a cone seen apex-on would put the eye on it).
 DEPTH_SPREAD = 3.0
@@ -55,24 +62,6 @@ DEPTH_RATIO = 2.0**24
 # An orthographic view height below this share of the scene radius is smaller than what
 # float32 node positions (relative error 2**-24) can place: 2**-8 of the view.
 MIN_HEIGHT_SHARE = 2.0**-16
-
-
-def unit_rows(v: np.ndarray) -> np.ndarray:
-    """v / |v| along the last axis in float64, for any finite non-zero rows: where |v| would
-    under- or overflow (components of 1e-200 or 1e200) the row is divided by its largest
-    |component| first, so the direction survives; elsewhere it is the plain v / |v|,
-    bit-identical to it. Zero rows give NaN (callers refuse them before)."""
-    v = np.asarray(v, np.float64)
-    with np.errstate(over="ignore", under="ignore"):
-        n = np.linalg.norm(v, axis=-1, keepdims=True)
-    ok = (n > 1e-150) & (n < 1e150)
-    out = v / np.where(ok, n, 1.0)
-    if not ok.all():
-        with np.errstate(invalid="ignore", divide="ignore"):
-            m = np.abs(v).max(axis=-1, keepdims=True)
-            s = v / m
-            out = np.where(ok, out, s / np.linalg.norm(s, axis=-1, keepdims=True))
-    return out
 
 
 @dataclass(frozen=True)
@@ -133,115 +122,6 @@ class View:
         return perspective(self.fov, self.aspect, self.near, self.far)
 
 
-def norm3(v: np.ndarray) -> float:
-    """np.linalg.norm of a vector, bit for bit (it is sqrt(v.dot(v))), without its general
-    machinery: 0.4 against 1.7 us, a dozen times a frame on an orbit."""
-    return math.sqrt(v.dot(v))
-
-
-def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    """np.array_equal of two 3-vectors, as Python floats compare them (the same IEEE
-    equality: -0.0 equals 0.0, NaN nothing): 0.6 against 2.5 us, several a frame."""
-    return a.tolist() == b.tolist()
-
-
-def _unit(v: np.ndarray, what: str) -> np.ndarray:
-    n = norm3(v)
-    if not math.isfinite(n) or n == 0.0:
-        raise SceneError(f"camera: {what} is zero or not finite")
-    return v / n
-
-
-def orthonormal_up(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """`up` made perpendicular to `forward`; if they are parallel, a fallback axis is used."""
-    u = up - forward * float(np.dot(up, forward))
-    if norm3(u) <= 1e-9 * norm3(up):
-        for axis in (
-            np.array([0.0, 1.0, 0.0]),
-            np.array([0.0, 0.0, 1.0]),
-            np.array([1.0, 0.0, 0.0]),
-        ):
-            u = axis - forward * float(np.dot(axis, forward))
-            if norm3(u) > 0.5:
-                warn(
-                    "camera: up is parallel to the view direction; using "
-                    f"[{axis[0]:g}, {axis[1]:g}, {axis[2]:g}] instead"
-                )
-                break
-    return u / norm3(u)
-
-
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.cross of two 3-vectors, bit for bit (the same products and differences in
-    float64), without its general-shape machinery: 2 us against 30 us a call, once per
-    frame on an orbit."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-_IDENTITY4 = np.eye(4)
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
-    f = _unit(np.asarray(target, np.float64) - eye, "the view direction (target - eye)")
-    u = orthonormal_up(f, np.asarray(up, np.float64))
-    r = cross3(f, u)
-    m = _IDENTITY4.copy()  # np.eye(4) is 4 us, a copy 0.5
-    m[0, :3], m[1, :3], m[2, :3] = r, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
-
-
-def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
-    t = 1.0 / math.tan(math.radians(fov_deg) / 2.0)
-    m = np.zeros((4, 4))
-    m[0, 0] = t / aspect
-    m[1, 1] = t
-    m[2, 2] = (far + near) / (near - far)
-    m[2, 3] = 2.0 * far * near / (near - far)
-    m[3, 2] = -1.0
-    return m
-
-
-def orthographic(height: float, aspect: float, near: float, far: float) -> np.ndarray:
-    m = np.eye(4)
-    m[0, 0] = 2.0 / (height * aspect)
-    m[1, 1] = 2.0 / height
-    m[2, 2] = -2.0 / (far - near)
-    m[2, 3] = -(far + near) / (far - near)
-    return m
-
-
-def default_direction(up: np.ndarray) -> np.ndarray:
-    """From the target towards the eye: +z for y-up scenes, -y (a front view) for z-up."""
-    up = up / np.linalg.norm(up)
-    if abs(up[2]) > 0.9:
-        return np.array([0.0, -1.0, 0.0]) * (1.0 if up[2] > 0 else -1.0)
-    d = np.array([0.0, 0.0, 1.0])
-    d = d - up * float(np.dot(d, up))
-    if np.linalg.norm(d) < 1e-6:
-        d = np.array([1.0, 0.0, 0.0]) - up * float(up[0])
-    return d / np.linalg.norm(d)
-
-
-def view_direction(up: np.ndarray, azimuth: float, elevation: float) -> tuple:
-    """(from the target towards the eye, the picture's up), unit, for a view turned `azimuth`
-    degrees from the front (default_direction) towards the right and raised `elevation`
-    degrees towards `up`. Straight above or below, the picture's up is the back (the front
-    of the scene at the bottom of the picture) or the front."""
-    u = up / np.linalg.norm(up)
-    f = default_direction(u)
-    if azimuth == 0.0 and elevation == 0.0:
-        return f, up  # the front, bit for bit today's framed direction
-    r = np.cross(u, f)
-    if abs(elevation) >= 90.0:
-        return (u, -f) if elevation > 0 else (-u, f)
-    a, e = math.radians(azimuth), math.radians(elevation)
-    d = math.cos(e) * (math.cos(a) * f + math.sin(a) * r) + math.sin(e) * u
-    return d / np.linalg.norm(d), u
-
-
 def guess_up(lo: np.ndarray, hi: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """`up = "auto"`: the bounding box's thinnest axis (+) where it is under half the next
     thinnest (a plate or a tray lies flat), else `fallback` (the format's up)."""
@@ -288,231 +168,8 @@ def world_up(camera: Camera, paths: Iterable[str | Path], bounds: tuple | None =
     up = np.array(ups.pop() if len(ups) == 1 else (0.0, 1.0, 0.0))
     if camera.up_from == "shape" and bounds is not None:
         up = guess_up(bounds[0], bounds[1], up)
-    return dataclasses.replace(camera, up=tuple(float(x) for x in up), up_from="given")
-
-
-def _corners(lo: np.ndarray, hi: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The bounding box's 8 corners relative to the target (float64)."""
-    a, b = np.asarray(lo, np.float64) - target, np.asarray(hi, np.float64) - target
-    return np.array([[x, y, z] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (a[2], b[2])])
-
-
-def _hull_area(p: np.ndarray) -> float:
-    """Area of the convex hull of a few 2-D points (monotone chain)."""
-    pts = sorted(set(map(tuple, np.round(p, 12))))
-    if len(pts) < 3:
-        return 0.0
-
-    def half(seq: list) -> list:
-        out: list = []
-        for q in seq:
-            while len(out) >= 2:
-                (x1, y1), (x2, y2) = out[-2], out[-1]
-                if (x2 - x1) * (q[1] - y1) - (y2 - y1) * (q[0] - x1) > 0:
-                    break
-                out.pop()
-            out.append(q)
-        return out
-
-    hull = half(pts)[:-1] + half(pts[::-1])[:-1]
-    x, y = np.array(hull).T
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
-def _basis(d: np.ndarray, pic_up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(right, up) of the picture for a view from direction `d` (target towards the eye)."""
-    u = orthonormal_up(d, pic_up) if abs(float(np.dot(d, pic_up))) < 1 - 1e-9 else pic_up
-    return np.cross(u, d), u
-
-
-def box_fit(
-    corners: np.ndarray,
-    d: np.ndarray,
-    pic_up: np.ndarray,
-    half_v: float,
-    aspect: float,
-    free: bool = True,
-) -> tuple[float, np.ndarray, float, float, np.ndarray]:
-    """Fit the view from direction `d` to the box's corners (relative to the target):
-    (eye distance, the target's shift across the view, the orthographic height, the share of
-    the frame the perspective projection covers, the orthographic projection's shift). The
-    distance is the nearest at which every corner lies in the frustum with FRAME_MARGIN: with
-    the target `free` to move, once the
-    projection is centred (per axis D >= (max(x + t z) - min(x - t z)) / 2t, and the shift
-    the middle of what is then allowed); else about the target (D >= z + |x| / t). The
-    orthographic height and its shift likewise centre the orthographic projection."""
-    r, u = _basis(d, pic_up)
-    x, y, z = corners @ r, corners @ u, corners @ d
-    tv = math.tan(half_v) / FRAME_MARGIN
-    th = tv * aspect
-    if free:
-        hi_x, lo_x = float((x + th * z).max()), float((x - th * z).min())
-        hi_y, lo_y = float((y + tv * z).max()), float((y - tv * z).min())
-        dist = max((hi_x - lo_x) / (2.0 * th), (hi_y - lo_y) / (2.0 * tv))
-        a = 0.5 * ((hi_x - th * dist) + (lo_x + th * dist))
-        b = 0.5 * ((hi_y - tv * dist) + (lo_y + tv * dist))
-        ox, oy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
-        height = FRAME_MARGIN * max(float(np.ptp(y)), float(np.ptp(x)) / aspect)
-    else:
-        dist = float(np.max(np.maximum(z + np.abs(x) / th, z + np.abs(y) / tv)))
-        a = b = ox = oy = 0.0
-        height = 2.0 * FRAME_MARGIN * max(float(np.abs(y).max()), float(np.abs(x).max()) / aspect)
-    depth = dist - z
-    fill = 0.0
-    if dist > 0 and depth.min() > 0:
-        px, py = (x - a) / depth, (y - b) / depth
-        fill = _hull_area(np.stack([px, py], 1)) / (4.0 * th * tv * FRAME_MARGIN**2)
-    return dist, a * r + b * u, height, fill, ox * r + oy * u
-
-
-def support_nodes(
-    points: Sequence[np.ndarray],
-    d: np.ndarray,
-    pic_up: np.ndarray,
-    half_v: float,
-    aspect: float,
-    free: bool = True,
-    ortho: bool = False,
-) -> np.ndarray:
-    """The few nodes (at most 6 a mesh, float64 world) that fix what frame() takes from
-    box_fit for the view from direction `d` exactly as all of `points` would: it reads only
-    the largest or smallest values of linear functions of the points, each attained at a node:
-    the depth z always; perspective with the target `free` to move x + t z (max), x - t z
-    (min), y + t z (max), y - t z (min); about a given target z +- x/t, z +- y/t (max);
-    orthographic x and y (max and min). One (k, 3) x (3, N) product and the arg-extremes of
-    its rows (docs/scene.md, "Framing", gives the cost)."""
-    r, u = _basis(d, pic_up)
-    tv = math.tan(half_v) / FRAME_MARGIN
-    th = tv * aspect
-    if ortho:
-        rows, top, low = [d, r, u], [0, 1, 2], [0, 1, 2]
-    elif free:
-        rows, top, low = [d, r + th * d, r - th * d, u + tv * d, u - tv * d], [0, 1, 3], [0, 2, 4]
-    else:
-        rows = [d, d + r / th, d - r / th, d + u / tv, d - u / tv]
-        top, low = [0, 1, 2, 3, 4], [0]
-    g = np.stack(rows)
-    picked = []
-    for p in points:
-        p = np.asarray(p, np.float64)
-        if len(p) == 0:
-            continue
-        f = g @ p.T  # (k, N), rows contiguous: their arg-extremes are plain scans
-        ids = {int(f[k].argmax()) for k in top} | {int(f[k].argmin()) for k in low}
-        picked.append(p[sorted(ids)])
-    return np.concatenate(picked) if picked else np.zeros((0, 3))
-
-
-def centred_shift(
-    points: Sequence[np.ndarray],
-    support: np.ndarray,
-    target: np.ndarray,
-    d: np.ndarray,
-    pic_up: np.ndarray,
-    dist: float,
-    shift: np.ndarray,
-) -> np.ndarray:
-    """The shift across the view (from `target`, the eye `dist` along `d`) that centres the
-    perspective projection of every node: per picture axis e, the root a of
-    max_i p_i(a) + min_i p_i(a) = 0 with p_i(a) = (x_i - a) / (dist - z_i). box_fit's shift
-    (the middle of the shifts that keep every node in view) is that root only on the axis the
-    fit is tight on; on the other, nodes at different depths leave the projection off-centre
-    (a leaning mast: 13% of the frame). The root lies between box_fit's allowed shifts, where
-    every node stays in view. Solved on `support` (bisection), then checked against every node:
-    a node beyond the projected extremes found (the largest of x + s z for the extreme's
-    slope s) joins the support and the root is solved again (one or two passes of two
-    functions over the nodes for the loose side; the tight side is left as it is)."""
-    r, u = _basis(d, pic_up)
-    axes = (r, u)
-    rel = support - target
-    a = [float(shift @ e) for e in axes]
-    # On the side the fit is tight on, box_fit's shift centres already: the support holds
-    # that side's extremes (every node within them), at exactly -t and +t. Only the others.
-    active = []
-    for k, e in enumerate(axes):
-        p = (rel @ e - a[k]) / (dist - rel @ d)
-        if abs(float(p.max() + p.min())) > 1e-12 * float(p.max() - p.min()):
-            active.append(k)
-    for _ in range(8):
-        if not active:
-            break
-        depth = dist - rel @ d
-        rows, bound = [], []
-        for k in active:
-            xs = rel @ axes[k]
-            # F(a) = max + min decreases in a: F >= 0 at the smallest x (every p_i >= 0),
-            # F <= 0 at the largest.
-            lo, hi = float(xs.min()), float(xs.max())
-            for _ in range(200):
-                mid = 0.5 * (lo + hi)
-                if mid in (lo, hi):
-                    break
-                p = (xs - mid) / depth
-                if p.max() + p.min() > 0:
-                    lo = mid
-                else:
-                    hi = mid
-            a[k] = 0.5 * (lo + hi)
-            p = (xs - a[k]) / depth
-            # Every node's p_i is within [s_lo, s_hi] iff x + s_hi z <= a + s_hi dist and
-            # x + s_lo z >= a + s_lo dist.
-            for s_ in (float(p.max()), float(p.min())):
-                rows.append(axes[k] + s_ * d)
-                bound.append(a[k] + s_ * dist)
-        g = np.stack(rows)  # one pass of two functions an axis over the nodes
-        found = []
-        for pts in points:
-            pts = np.asarray(pts, np.float64)
-            if len(pts) == 0:
-                continue
-            f = g @ pts.T
-            for j in range(len(rows)):
-                q = pts[int(f[j].argmax() if j % 2 == 0 else f[j].argmin())] - target
-                val = float(q @ g[j])
-                beyond = val - bound[j] if j % 2 == 0 else bound[j] - val
-                if beyond > 1e-12 * (abs(bound[j]) + dist):
-                    found.append(q)
-        if not found:
-            break
-        rel = np.concatenate([rel, found])
-    return a[0] * r + a[1] * u
-
-
-def resolve_view(
-    cam: Camera,
-    up: np.ndarray,
-    corners: np.ndarray | None,
-    aspect: float,
-    boxed: bool,
-    half_v: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(from the target towards the eye, the picture's up) for a framed camera: its named view,
-    or "auto": the default turned and raised view, turned further for a box (`corners`) it
-    would leave under AUTO_MIN_FILL of the frame. Without a box at all (`boxed` False: callers
-    that know only the bounding sphere, such as `viewer accuracy`), "auto" is "front"."""
-    name = cam.view
-    if name != "auto":
-        if name not in VIEWS:
-            raise SceneError(f"camera.view: expected auto or one of {', '.join(VIEWS)}")
-        return view_direction(up, *VIEWS[name])
-    if not boxed:
-        return view_direction(up, 0.0, 0.0)
-    best = view_direction(up, DEFAULT_AZIMUTH, DEFAULT_ELEVATION)
-    if corners is None:
-        return best
-    fill = box_fit(corners, *best, half_v, aspect)[3]
-    if fill >= AUTO_MIN_FILL:
-        return best
-    diag = float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
-    for el in AUTO_ELEVATIONS:
-        for az in AUTO_AZIMUTHS:
-            cand = view_direction(up, az, el)
-            dist, shift, _, f = box_fit(corners, *cand, half_v, aspect)[:4]
-            # Not so near that perspective distorts it: the eye at least half the box's
-            # diagonal from its nearest corner.
-            if f > fill + 1e-9 and dist - float((corners @ cand[0]).max()) >= 0.5 * diag:
-                best, fill = cand, f
-    return best
+    x, y, z = (float(c) for c in up)
+    return dataclasses.replace(camera, up=(x, y, z), up_from="given")
 
 
 def _check_position(centre: np.ndarray, radius: float) -> None:
@@ -582,7 +239,7 @@ def frame(
         rel = eye - target
     else:
         boxed = bounds is not None and cam.fit == "box"
-        corners = _corners(*bounds, target) if boxed else None
+        corners = corners_of(*bounds, target) if boxed else None
         direction, up = resolve_view(cam, up, corners, aspect, bounds is not None, half_v)
         dist = FRAME_MARGIN * radius / math.sin(half_min)  # the sphere's
         fitted_nodes = False
@@ -728,7 +385,8 @@ def default_lights(view: View) -> tuple[Light, ...]:
     for (x, y, z), i in (KEY_LIGHT, FILL_LIGHT):
         d = x * r + y * view.up - z * f  # eye z points towards the viewer: -forward
         d = d / np.linalg.norm(d)
-        out.append(Light("directional", tuple(float(c) for c in d), (i, i, i)))
+        dx, dy, dz = (float(c) for c in d)
+        out.append(Light("directional", (dx, dy, dz), (i, i, i)))
     return tuple(out)
 
 
