@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 from viewer import jobs
 from viewer.errors import SceneError, ViewerError
-from viewer.files import describe
+from viewer.files import describe, stamp
 
 if TYPE_CHECKING:
     from viewer.rendering.renderer import Renderer
@@ -267,11 +267,14 @@ def _stamps(it: Item) -> tuple[str, ...]:
 
 def _newer(output: str, stamps: tuple[str, ...]) -> bool:
     """--resume: the output exists and is newer than every file it was made from."""
-    try:
-        made = os.stat(output).st_mtime_ns
-        return all(os.stat(s).st_mtime_ns < made for s in stamps)
-    except OSError:
+    made = stamp(output)
+    if not made.exists:
         return False
+    for s in stamps:
+        st = stamp(s)
+        if not st.exists or st.mtime_ns >= made.mtime_ns:
+            return False
+    return True
 
 
 def _resumable(it: Item, args: argparse.Namespace) -> bool:

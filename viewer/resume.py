@@ -15,6 +15,8 @@ import os
 import struct
 from typing import Any
 
+from viewer.files import stamp
+
 KEY = "viewer:made-from"
 # Flags that say where things go or how the run goes, not what the pixels are. Every other
 # flag counts, so a flag added later re-renders rather than skips.
@@ -45,10 +47,10 @@ def made_from(options: argparse.Namespace, stamps: tuple[str, ...]) -> str:
     flags = {k: v for k, v in sorted(vars(options).items()) if k not in NOT_PIXELS}
     files = []
     for s in stamps:
-        try:
-            st = os.stat(s)
-            files.append([os.path.abspath(s), st.st_size, st.st_mtime_ns])
-        except OSError:
+        st = stamp(s)
+        if st.exists:
+            files.append([os.path.abspath(s), st.size, st.mtime_ns])
+        else:
             files.append([os.path.abspath(s), None, None])
     doc = {"flags": flags, "files": files}
     return json.dumps(doc, sort_keys=True, default=_plain, separators=(",", ":"))
