@@ -21,7 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
     "show": ("viewer.surfaces.window", "open a window with keyboard toggles for the model's terms"),
     "compare": (
-        "viewer.checking.compare",
+        "viewer.checking.compare_cli",
         "compare two images, or two folders of them: benign differences vs regressions",
     ),
     "accuracy": ("viewer.checking.accuracy", "error against run time of flat, Gouraud and Phong"),
