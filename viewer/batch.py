@@ -4,7 +4,7 @@ of `[[shot]]` tables), into an output folder. docs/batch.md is the user's page.
 Why one process per file is not the way: its cold start (imports, a GL context, compiling
 programs) is some 0.3 s, drawing a small mesh a few milliseconds. Here each worker keeps one
 `Renderer` (one context, compiled programs) for its whole share, and every item goes through
-`viewer.shot.shoot`, the very code a single shot runs, so a batch writes the same PNGs.
+`viewer.oneshot.shoot`, the very code a single shot runs, so a batch writes the same PNGs.
 
 Outputs mirror the inputs' paths relative to their common folder, with `.png` for the
 suffix (`models/a/b.ply` -> `OUT/a/b.png`); an input whose name another's output would take
@@ -430,9 +430,9 @@ def _worker() -> dict[str, object]:
 
 
 def shoot_item(item: Item, options: argparse.Namespace) -> jobs.Outcome:
-    """One item in a worker: `viewer.shot.shoot` with the kept renderer, its printing caught
+    """One item in a worker: `viewer.oneshot.shoot` with the kept renderer, its printing caught
     (a differing reference's reason becomes the outcome's line)."""
-    from viewer.shot import shoot
+    from viewer.oneshot import shoot
 
     if item.error is not None:
         return jobs.Outcome(item.label, item.output, status="error", error=describe(item.error))
