@@ -23,7 +23,7 @@ from viewer.errors import ViewerError
 from viewer.rendering.renderer import Renderer
 from viewer.scene.overrides import as_scene, keyword_overrides
 from viewer.scene.spec import Scene
-from viewer.surfaces import bindings
+from viewer.surfaces import bindings, commands
 from viewer.surfaces import state as st
 from viewer.surfaces.controller import Controller
 
@@ -127,20 +127,23 @@ class View:
             self.controller.pan(x - x0, y - y0, self.logical[1])
 
     def command(self, name: str | None) -> None:
-        """A command of the bindings table, as the window runs it (no quit, no file here)."""
-        if name is None:
-            return
-        if name in st.COMMANDS:
-            self.state = st.COMMANDS[name](self.state)
-        elif name == "lights cycle":
-            n = len(self.scene.lights) if self.scene.lights is not None else 1
-            self.state = st.cycle_light(self.state, n)
-        elif name == "camera projection":
-            self.controller.toggle_projection()
-        elif name == "camera reset":
-            self.controller.reset()
-        elif name == "help":
-            self.printed.append(bindings.help_text())
+        """A command of the bindings table, as the window runs it (surfaces/commands.py);
+        no screenshot file and no quit here."""
+        if name is not None:
+            commands.run(self, name)
+
+    @property
+    def n_lights(self) -> int:
+        return commands.n_lights(self.scene)
+
+    def screenshot(self) -> None:
+        """No file from a widget: `scene_now()` is the scene a screenshot would write."""
+
+    def help(self) -> None:
+        self.printed.append(bindings.help_text())
+
+    def quit(self) -> None:
+        """A widget is closed by its notebook, not by a key."""
 
     # ------------------------------------------------------------------ frames
 
