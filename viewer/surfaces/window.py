@@ -44,6 +44,7 @@ from viewer.surfaces.reload import stamps as _stamp
 if TYPE_CHECKING:
     from types import ModuleType
 
+    from viewer.rendering.camera import View
     from viewer.rendering.frame import Frame, Loaded
     from viewer.rendering.lod import Level
     from viewer.rendering.targets import Target
@@ -401,7 +402,7 @@ class Window:
         if target is not None:
             self._show(target, fw, fh, t0, frame)
 
-    def _shown_state(self) -> tuple[st.State, object, bool, bool]:
+    def _shown_state(self) -> tuple[st.State, View, bool, bool]:
         """What a frame shows: the state and view (replaced when they change), a screenshot
         asked for, a drag."""
         assert self.controller is not None
