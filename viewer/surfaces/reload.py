@@ -12,6 +12,8 @@ POLL_S = 0.5  # how often the files are checked for changes while idle
 SETTLE_S = 0.15  # a changed file must keep its stamp this long (an editor mid-write)
 
 Stamps = tuple[Stamp, ...]
+# What the watch compares: `stamps`' result, or a test's own stand-in (equality is all it uses)
+Seen = tuple[object, ...]
 
 
 def stamps(paths: Sequence[Path]) -> Stamps:
@@ -34,8 +36,8 @@ class ReloadWatch:
         self,
         paths: Sequence[Path],
         now: float,
-        stamp: Callable[[list[Path]], tuple] | None = None,
-        before: tuple | None = None,
+        stamp: Callable[[list[Path]], Seen] | None = None,
+        before: Seen | None = None,
         poll_s: float = POLL_S,
         settle_s: float = SETTLE_S,
     ) -> None:
@@ -46,12 +48,12 @@ class ReloadWatch:
         self.next_poll = now + poll_s
         self.loading = False  # a load is running
         self.wanted = False  # a change settled while it ran: load again when it ends
-        self._changed: tuple | None = None  # stamps seen changed, waiting to settle
+        self._changed: Seen | None = None  # stamps seen changed, waiting to settle
 
     def started(self) -> None:
         self.loading, self.wanted = True, False
 
-    def finished(self, paths: Sequence[Path], before: tuple, now: float) -> bool:
+    def finished(self, paths: Sequence[Path], before: Seen, now: float) -> bool:
         """A load ended (read or failed); `before`: the stamps of `paths` its loader took
         before reading them. True: load again now (a change settled while it ran)."""
         self.loading = False
