@@ -25,10 +25,13 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from viewer.errors import ViewerError
 from viewer.files import describe
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
 
 STATUSES = ("ok", "differ", "error", "skipped")
 SCHEMA = "viewer-batch/1"
@@ -335,7 +338,8 @@ def _abort_now(left: Sequence, since: float, bar: Any) -> None:
         from multiprocessing import synchronize, util
 
         for f in list(getattr(util, "_finalizer_registry", {}).values()):
-            if getattr(f, "_callback", None) is synchronize.SemLock._cleanup:
+            # a private CPython name, not in typeshed (a missing one lands in the except)
+            if getattr(f, "_callback", None) is synchronize.SemLock._cleanup:  # type: ignore[attr-defined]
                 f()
     except Exception:  # noqa: BLE001 (exiting anyway; the resource tracker unlinks them)
         pass
@@ -388,9 +392,9 @@ def _pool_run(
     is named and the others are drawn."""
     from concurrent.futures.process import BrokenProcessPool
 
-    todo = chunks(items, workers)
+    todo: list[Sequence[int]] = list(chunks(items, workers))
     for _round in (1, 2):
-        broken: list = []
+        broken: list[int] = []
         pool = _pool(min(workers, len(todo)))
         try:
             futures: dict = {}
@@ -405,7 +409,7 @@ def _pool_run(
             ) -> list:
                 """Chunks go out as workers free up (one each), so that the first Ctrl-C
                 finds in flight only the chunks being drawn."""
-                new = []
+                new: list[Future] = []
                 with _children_ignore_sigint():  # submit() starts the processes
                     while queue and running + len(new) < workers_now:
                         try:

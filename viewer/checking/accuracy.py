@@ -315,7 +315,7 @@ def exact_report(
     return records
 
 
-def subdivide(geo: Geometry) -> tuple[object, str]:
+def subdivide(geo: Geometry) -> tuple[Geometry, str]:
     """One Loop subdivision (4x cells, smoothed nodes); midpoint split where Loop fails."""
     from viewer.geometry.mesh import Geometry
 

@@ -292,7 +292,7 @@ def _polyval(coef: np.ndarray, t: np.ndarray) -> np.ndarray:
     return acc
 
 
-SURFACES = {"sphere": Sphere(), "torus": Torus()}
+SURFACES: dict[str, Sphere | Torus] = {"sphere": Sphere(), "torus": Torus()}
 
 
 def periodic_grid_cells(nu: int, nv: int) -> np.ndarray:

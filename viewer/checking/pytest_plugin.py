@@ -20,6 +20,8 @@ import pytest
 if TYPE_CHECKING:
     import numpy as np
 
+    from viewer.checking.compare import CompareResult
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     g = parser.getgroup("viewer golden images")
@@ -64,7 +66,7 @@ class GoldenChecker:
         self.artifacts.mkdir(parents=True, exist_ok=True)
         return write_png(self.artifacts / name, image)
 
-    def __call__(self, image: np.ndarray, name: str, **thresholds):
+    def __call__(self, image: np.ndarray, name: str, **thresholds) -> CompareResult | None:
         """Pass if `image` matches any baseline of `name`; return the matching CompareResult."""
         import numpy as np
 
@@ -86,7 +88,8 @@ class GoldenChecker:
                 "run pytest --update-goldens to write it",
                 pytrace=False,
             )
-        tried = []
+        # (baseline, its pixels, the comparison or None where sizes differ, why not)
+        tried: list[tuple[Path, np.ndarray, CompareResult | None, str]] = []
         for path in found:
             try:
                 ref = load_image(path)
@@ -104,17 +107,17 @@ class GoldenChecker:
             write_png(found[0], image)
             return None
         # Report against the closest baseline (fewest failing interior pixels).
-        comparable = [x for x in tried if x[2] is not None]
-        path, ref, result, _ = (
-            min(comparable, key=lambda x: x[2].interior_failing + x[2].largest_blob)
-            if comparable
-            else tried[0]
-        )
+        scored = [
+            (r.interior_failing + r.largest_blob, i)
+            for i, (_, _, r, _) in enumerate(tried)
+            if r is not None
+        ]
+        _, ref, closest, _ = tried[min(scored)[1]] if scored else tried[0]
         self._artifact(f"{name}-actual.png", image)
         self._artifact(f"{name}-expected.png", ref)
-        if result is not None:
+        if closest is not None:
             self.artifacts.mkdir(parents=True, exist_ok=True)
-            write_diff(self.artifacts / f"{name}-diff.png", ref, image, result)
+            write_diff(self.artifacts / f"{name}-diff.png", ref, image, closest)
         others = "".join(f"\n  {p.name}: {w}" for p, _, _, w in tried)
         pytest.fail(
             f"{name}: matches none of {len(found)} golden(s) in {self.folder}{others}\n"
