@@ -211,13 +211,15 @@ def test_auto_is_the_default_and_splits_cad_files():
     assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].normals == "auto"  # the default
     assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].crease_angle == ANGLE
     geo = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="auto")
-    nn = geo.node_normals()
+    nn = geo.split_and_node_normals()
     cn = geo.cell_normals()
     cos = np.einsum("ijk,ik->ij", nn[geo.cells], cn)
     assert cos.min() > math.cos(math.radians(0.1))  # float32 nodes: planar to ~0.05 degree
     node = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="node")
     assert len(geo.nodes) > len(node.nodes)
-    assert np.array_equal(node.node_normals(), node_normals(node.nodes, node.cells, node.groups))
+    assert np.array_equal(
+        node.split_and_node_normals(), node_normals(node.nodes, node.cells, node.groups)
+    )
 
 
 # --------------------------------------------------------------------------- pictures
@@ -356,6 +358,8 @@ def test_sliver_cells_count_by_their_corner_angles(tmp_path):
     # "node" is the lecture's plain mean, bit for bit; "auto" is not.
     path = write_ply(tmp_path / "dome.ply", v, f)
     node = load_geometry(path, normals="node")
-    assert np.array_equal(node.node_normals(), node_normals(node.nodes, node.cells, node.groups))
+    assert np.array_equal(
+        node.split_and_node_normals(), node_normals(node.nodes, node.cells, node.groups)
+    )
     auto = load_geometry(path, normals="auto")
-    assert not np.array_equal(auto.node_normals(), node.node_normals())
+    assert not np.array_equal(auto.split_and_node_normals(), node.split_and_node_normals())

@@ -42,7 +42,7 @@ def _check_geometry(geo) -> None:
     assert int(geo.cells.max()) < len(geo.nodes)
     c = geo.cells.astype(np.int64)
     assert ((c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])).all()
-    n = geo.node_normals()
+    n = geo.split_and_node_normals()
     assert np.isfinite(n).all()
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-6)
     assert np.isfinite(geo.cell_normals()).all()

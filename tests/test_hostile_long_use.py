@@ -91,7 +91,7 @@ def test_one_renderer_through_100_sizes_and_sample_counts_keeps_its_memory():
         gc.collect()
         grown = rss_mb() - before
         assert grown < 40, f"RSS grew {grown:.1f} MB over 100 sizes"
-        assert len(r._targets) == 1
+        assert len(r.targets.held) == 1
     finally:
         r.release()
     assert invalid(r.ctx)
@@ -103,7 +103,7 @@ def test_one_renderer_through_100_sizes_and_sample_counts_keeps_its_memory():
 def test_geometry_cache_is_bounded_by_bytes_least_recently_used_first(tmp_path, renderer):
     paths = spheres(tmp_path, 12)
     geo = renderer.load(as_scene(paths[0])).geometries[0]
-    geo.node_normals()  # what a Gouraud frame computes, whatever ran before this test
+    geo.split_and_node_normals()  # what a Gouraud frame computes, whatever ran before this test
     geo.cell_normals()
     one = geometry_bytes(geo)
     bound = int(3.5 * one)
@@ -114,15 +114,15 @@ def test_geometry_cache_is_bounded_by_bytes_least_recently_used_first(tmp_path, 
             assert r.geometry_cache.bytes <= bound + one  # normals computed after storing
             assert r.gpu_bytes <= bound
         assert 2 <= len(r.geometry_cache) <= 4, len(r.geometry_cache)
-        assert len(r._gpu) <= len(r.geometry_cache) + 1
+        assert len(r.gpu) <= len(r.geometry_cache) + 1
         # the last ones stayed: drawing the newest again loads nothing
         n, gpu = len(r.geometry_cache), r.gpu_bytes
         r.render(paths[-1], shading="gouraud", **SMALL)
         assert (len(r.geometry_cache), r.gpu_bytes) == (n, gpu)
-        buffers = [b for g in r._gpu.values() for b in g.buffers.values()]
+        buffers = [b for g in r.gpu.meshes.values() for b in g.buffers.values()]
         r.release()
         assert len(r.geometry_cache) == 0 and r.geometry_cache.bytes == 0
-        assert r.gpu_bytes == 0 and len(r._gpu) == 0 and not r._targets
+        assert r.gpu_bytes == 0 and len(r.gpu) == 0 and not r.targets.held
         assert buffers and all(invalid(b) for b in buffers)
     finally:
         r.release()
@@ -134,10 +134,10 @@ def test_evicted_geometry_frees_its_gpu_buffers(tmp_path, renderer):
     r = Renderer(ctx=renderer.ctx, cache_bytes=1)  # keeps only what the frame draws
     try:
         r.render(paths[0], **SMALL)
-        first = [b for g in r._gpu.values() for b in g.buffers.values()]
+        first = [b for g in r.gpu.meshes.values() for b in g.buffers.values()]
         for p in paths[1:]:
             r.render(p, **SMALL)
-            assert len(r.geometry_cache) == 1 and len(r._gpu) == 1
+            assert len(r.geometry_cache) == 1 and len(r.gpu) == 1
         gc.collect()
         r.render(paths[-1], **SMALL)
         assert first and all(invalid(b) for b in first)
@@ -156,7 +156,7 @@ def test_a_rewritten_file_replaces_its_entry(tmp_path, renderer):
             os.utime(p, ns=(10**18 + i, 10**18 + i))  # a new stamp even on a coarse clock
             r.render(p, **SMALL)
             assert len(r.geometry_cache) == 1
-        assert len(r._gpu) == 1
+        assert len(r.gpu) == 1
     finally:
         r.release()
 

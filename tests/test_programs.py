@@ -462,25 +462,27 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
 
     with monkeypatch.context() as mp:
         # test-only program cache and buffers: nothing general stays in the renderer
-        mp.setattr(renderer, "programs", ProgramCache(renderer.ctx))
-        mp.setattr(renderer, "_gpu", {})
-        mp.setattr(renderer, "uploaded", {})
+        programs = ProgramCache(renderer.ctx)
+        mp.setattr(renderer, "programs", programs)
+        mp.setattr(renderer.draws, "programs", programs)
+        mp.setattr(renderer.gpu, "meshes", {})
+        mp.setattr(renderer.gpu, "uploaded", {})
         items = [
             DrawItem(i, 0, geo.draw_parts[0], part_material(geo, geo.draw_parts[0], m, True), plan)
             for i, (m, geo, plan) in enumerate(zip(mats, loaded.geometries, plans, strict=True))
         ]
-        mp.setattr(renderer, "items", lambda loaded, frame: items)
-        mp.setattr(renderer, "_uniform_values", general_uniforms)
-        mp.setattr(renderer, "_memos", {})
+        mp.setattr(renderer.draws, "items", lambda loaded, frame: items)
+        mp.setattr(renderer.draws, "uniform_values", general_uniforms)
+        mp.setattr(renderer.record, "memos", {})
         mp.setattr(renderer, "_seen", {})
-        mp.setattr(renderer, "_looks", None)
-        mp.setattr(renderer, "_streaks", {})
-        mp.setattr(renderer, "_active", {})
+        mp.setattr(renderer.draws, "looks", None)
+        mp.setattr(renderer.draws, "streaks", {})
+        mp.setattr(renderer.draws, "active", {})
         try:
             img = renderer.render(scene, frame=gframe)
             assert renderer.programs.compiled == [p.key for p in plans]
         finally:
-            for g in renderer._gpu.values():
+            for g in renderer.gpu.meshes.values():
                 g.release()
             for prog in renderer.programs._programs.values():
                 prog.release()

@@ -72,8 +72,8 @@ class Geometry:
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
     _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)
-    # "auto" normals without the file's: the crease angle, until node_normals() splits the
-    # nodes at creases (only when a program reads normals: flat never pays for it).
+    # "auto" normals without the file's: the crease angle, until split_and_node_normals()
+    # splits the nodes at creases (only when a program reads normals: flat never pays).
     _crease: float | None = field(default=None, repr=False)
     # Bumped when the nodes are replaced (the crease split): uploaded buffers are stale.
     version: int = 0
@@ -120,7 +120,17 @@ class Geometry:
             self._cell_normals, _ = cell_normals(self.nodes, self.cells)
         return self._cell_normals
 
-    def node_normals(self) -> np.ndarray:
+    @property
+    def has_node_normals(self) -> bool:
+        """Are the node normals known (the file's, or computed), the crease split done?"""
+        return self._node_normals is not None
+
+    def split_and_node_normals(self) -> np.ndarray:
+        """The node normals (float64, unit), computed once. It mutates: with "auto" normals
+        and none from the file, its first call splits the nodes at creases in place
+        (creases.py: nodes, cells, colours and UVs re-indexed, `version` bumped, so buffers
+        uploaded before are stale). Call it before reading `nodes` or `cells` for anything
+        that must match the normals; flat shading never calls it, and never pays for it."""
         if self._node_normals is None:
             if self._crease is not None:
                 _split_creases(self, self._crease)
@@ -405,7 +415,7 @@ def build(
             bad = ~np.isfinite(fnormals).all(axis=1) | (np.abs(fnormals).sum(axis=1) == 0)
             if bad.any():
                 # File normals that are zero (many STLs) fall back to computed ones there.
-                computed = geo.node_normals()
+                computed = geo.split_and_node_normals()
                 fnormals = np.where(bad[:, None], computed, fnormals)
             geo._node_normals = fnormals
     return geo

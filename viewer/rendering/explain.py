@@ -122,7 +122,7 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         total += nbytes
     lines.append(f"    {'total':<40} {total:>13,}")
     for i, geo in enumerate(loaded.geometries):
-        if geo._node_normals is None:  # the geometry computes them only when asked
+        if not geo.has_node_normals:  # the geometry computes them only when asked
             lines.append(f"  data left out: mesh {i}: node normals never computed")
     n = len(renderer.programs.compiled)
     lines.append(f"  programs compiled: {n} ({len(set(renderer.programs.compiled))} distinct)")

@@ -119,10 +119,9 @@ def release_here(life: Life) -> bool:
     finally:
         _egl_restore(saved)
     life.released, life.ctx = True, None
-    from viewer.rendering import renderer
+    from viewer.rendering.guard import forget_bound
 
-    if getattr(renderer._bound, "ctx", None) is ctx:
-        renderer._bound.ctx = None
+    forget_bound(ctx)
     return True
 
 

@@ -35,11 +35,12 @@ import math
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from viewer.geometry.loading import Loaded
 from viewer.geometry.mesh import Geometry, Part
-from viewer.rendering.frame import Loaded
 from viewer.scene.spec import MeshSpec
 
 # Cells (points for a cloud) of each proxy level, coarsest first.
@@ -404,3 +405,39 @@ class Budget:
                 del self.cost[finer]  # the probe's measurement replaces the stale one
                 return pick - 1
         return pick
+
+
+class Entry(NamedTuple):
+    """A scene's proxies for `budgeted`: its levels (built at the first frame over budget),
+    its Budget, and its geometries (held: their ids, the entry's key, stay theirs)."""
+
+    levels: list[Level]
+    budget: Budget
+    geometries: list[Geometry]
+
+
+def budgeted(
+    entries: dict[tuple[int, ...], Entry], loaded: Loaded, budget_ms: float
+) -> tuple[Loaded, tuple[int, int], Budget, str]:
+    """(what to draw, its cost key, the Budget to measure it into, its level's label):
+    the scene in full until a full draw is over `budget_ms`, then the finest proxy level
+    that fits (from the draws measured so far). `entries`: the renderer's, the two most
+    recent scenes' only."""
+    ids = tuple(id(g) for g in loaded.geometries)
+    entry = entries.get(ids)
+    if entry is None:
+        entry = entries[ids] = Entry([], Budget(budget_ms), loaded.geometries)
+        while len(entries) > 2:
+            del entries[next(iter(entries))]
+    built, budget = entry.levels, entry.budget
+    full = full_level(loaded)
+    if budget.cost.get((full.cells, 0), 0.0) <= budget_ms:
+        return loaded, (full.cells, 0), budget, "full"
+    if not built:
+        built.extend(levels(loaded))  # once, at the first frame over budget
+    cands = [full, *reversed(built)]
+    pick = cands[budget.pick([(lv.cells, 0) for lv in cands])]
+    if pick.full:
+        return loaded, (full.cells, 0), budget, "full"
+    drawn = dataclasses.replace(loaded, geometries=pick.loaded.geometries)
+    return drawn, (pick.cells, 0), budget, pick.label

@@ -20,10 +20,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from viewer.rendering.programs import ProgramKey
-from viewer.rendering.uniforms import mat_bytes
+from viewer.rendering.uniforms import pass_values, write_uniforms
 
 if TYPE_CHECKING:
-    from viewer.rendering.frame import Frame, Loaded
+    from viewer.geometry.loading import Loaded
+    from viewer.rendering.frame import Frame
     from viewer.rendering.renderer import Renderer
 
 NO_SURFACE = -1.0  # the clear value of the depth channel: no cell covers the pixel
@@ -69,7 +70,7 @@ class Passes:
 def draw_passes(renderer: Renderer, loaded: Loaded, frame: Frame) -> Passes:
     """Draw `loaded` under `frame` once more into a float target of the scene's size (the
     renderer's own context and uploaded buffers) and read the three passes back."""
-    with renderer._using(hand_back=True):
+    with renderer.using(hand_back=True):
         return _draw(renderer, loaded, frame)
 
 
@@ -83,30 +84,29 @@ def _draw(renderer: Renderer, loaded: Loaded, frame: Frame) -> Passes:
     key = ProgramKey("passes", (("NODE_NORMALS", ""),) if node else ())
     prog = renderer.programs.get(key)
     view = frame.view
-    vm = view.view_matrix(loaded.origin)
-    prog["u_mvp"].write(mat_bytes(view.projection_matrix() @ vm))
-    prog["u_view"].write(mat_bytes(vm))
+    write_uniforms(prog, pass_values(view, loaded.origin))
     tex = ctx.texture((w, h), 4, dtype="f4")
     depth = ctx.depth_renderbuffer((w, h))
     fbo = ctx.framebuffer([tex], depth)
     try:
-        renderer._begin(fbo, r, clear=False)  # the draw's own depth test and culling
+        renderer.begin(fbo, r, clear=False)  # the draw's own depth test and culling
         fbo.clear(0.0, 0.0, 0.0, NO_SURFACE, depth=1.0)
         for geo in loaded.geometries:
             if geo.kind != "cells":
                 continue  # points and polylines: no surface to measure
             if node:
-                geo.node_normals()  # first: "auto" normals may split the nodes at creases
-            g = renderer._gpu_mesh(geo, loaded.origin)
+                geo.split_and_node_normals()  # first: "auto" normals may split the nodes at creases
+            gpu = renderer.gpu
+            g = gpu.mesh(geo, loaded.origin)
             vao = g.vaos.get(key)
             if vao is None:
-                content = [(renderer._buffer(g, "a_pos"), "3f", "a_pos")]
+                content = [(gpu.buffer(g, "a_pos"), "3f", "a_pos")]
                 if node:
-                    content.append((renderer._buffer(g, "a_normal"), "3f", "a_normal"))
+                    content.append((gpu.buffer(g, "a_normal"), "3f", "a_normal"))
                 vao = g.vaos[key] = ctx.vertex_array(
                     prog,
                     content,
-                    index_buffer=renderer._buffer(g, "cells"),
+                    index_buffer=gpu.buffer(g, "cells"),
                     index_element_size=4,
                 )
             for part in geo.draw_parts:

@@ -21,6 +21,56 @@ if TYPE_CHECKING:
 
 RGB = tuple[float, float, float]
 
+# The defines' names, written here only: mesh_plan writes them, `Features` reads them back
+# (uniforms.py and the renderer read its typed fields, never the names).
+HAS_EMISSION = "HAS_EMISSION"
+HAS_AMBIENT = "HAS_AMBIENT"
+HAS_DIFFUSE = "HAS_DIFFUSE"
+HAS_SPECULAR = "HAS_SPECULAR"
+HAS_NODE_COLOR = "HAS_NODE_COLOR"
+HAS_TEXTURE = "HAS_TEXTURE"
+HAS_EMISSIVE_TEXTURE = "HAS_EMISSIVE_TEXTURE"
+ALPHA_MASK = "ALPHA_MASK"
+TEXTURE_TRANSFORM = "TEXTURE_TRANSFORM"
+EMISSIVE_TRANSFORM = "EMISSIVE_TRANSFORM"
+NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
+NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
+_TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
+_TERMS.update(DIFFUSE=HAS_DIFFUSE, SPECULAR=HAS_SPECULAR)
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a program's defines switch on, as typed fields (`features(defines)`)."""
+
+    emission: bool = False
+    ambient: bool = False
+    node_colored: bool = False
+    textured: bool = False
+    emissive_textured: bool = False
+    alpha_mask: bool = False
+    texture_transform: bool = False
+    emissive_transform: bool = False
+    dir_lights: int = 0
+    point_lights: int = 0
+
+
+def features(defines: tuple[tuple[str, str], ...]) -> Features:
+    """The typed reading of a program's defines (the one place their names are read)."""
+    d = dict(defines)
+    return Features(
+        emission=HAS_EMISSION in d,
+        ambient=HAS_AMBIENT in d,
+        node_colored=HAS_NODE_COLOR in d,
+        textured=HAS_TEXTURE in d,
+        emissive_textured=HAS_EMISSIVE_TEXTURE in d,
+        alpha_mask=ALPHA_MASK in d,
+        texture_transform=TEXTURE_TRANSFORM in d,
+        emissive_transform=EMISSIVE_TRANSFORM in d,
+        dir_lights=int(d.get(NUM_DIR_LIGHTS, 0)),
+        point_lights=int(d.get(NUM_POINT_LIGHTS, 0)),
+    )
+
 
 @dataclass(frozen=True)
 class Terms:
@@ -37,10 +87,33 @@ class MeshPlan:
     key: ProgramKey
     attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv
     left_out: tuple[str, ...] = field(default=())  # one sentence per feature left out
+    # The defines read back once, as typed fields (not part of the plan's identity).
+    features: Features = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "features", features(self.key.defines))
 
     @property
     def needs_node_normals(self) -> bool:
         return "a_normal" in self.attributes
+
+    @property
+    def textured(self) -> bool:
+        """The part's diffuse texture is sampled (unit 0)."""
+        return self.features.textured
+
+    @property
+    def emissive_textured(self) -> bool:
+        """The part's emissive map is sampled (unit 1)."""
+        return self.features.emissive_textured
+
+    @property
+    def node_colored(self) -> bool:
+        return self.features.node_colored
+
+    @property
+    def alpha_mask(self) -> bool:
+        return self.features.alpha_mask
 
 
 def _nonzero(c: RGB) -> bool:
@@ -132,14 +205,14 @@ def mesh_plan(
         ("SPECULAR", specular, why_specular),
     ):
         if on:
-            defines.append((f"HAS_{name}", ""))
+            defines.append((_TERMS[name], ""))
             k = _squarings(material.n) if name == "SPECULAR" else None
             if k is not None:
                 defines.append(("SPECULAR_SQUARINGS", str(k)))
         else:
             left.append(f"{name.lower()}: {why}")
-    defines.append(("NUM_DIR_LIGHTS", str(n_dir)))
-    defines.append(("NUM_POINT_LIGHTS", str(n_point)))
+    defines.append((NUM_DIR_LIGHTS, str(n_dir)))
+    defines.append((NUM_POINT_LIGHTS, str(n_point)))
     if n_point == 0:
         left.append("point-light code: no point lights")
     if n_dir == 0:
@@ -154,7 +227,7 @@ def mesh_plan(
     else:
         left.append("node normals: no light term reads a normal (not computed, not uploaded)")
     if colors and (ambient_on or diffuse):
-        defines.append(("HAS_NODE_COLOR", ""))
+        defines.append((HAS_NODE_COLOR, ""))
         attributes.append("a_color")
     elif has_node_colors and not material.file_colors:
         left.append("node colours: material.file_colors = false")
@@ -162,21 +235,22 @@ def mesh_plan(
         left.append("node colours: no ambient or diffuse term reads them")
     else:
         left.append("colour attribute: the mesh has no colours")
-    if textured and (ambient_on or diffuse or alpha_mask):
-        defines.append(("HAS_TEXTURE", ""))
+    sampled = textured and (ambient_on or diffuse or alpha_mask)
+    if sampled:
+        defines.append((HAS_TEXTURE, ""))
         attributes.append("a_uv")
         if alpha_mask:
-            defines.append(("ALPHA_MASK", ""))
+            defines.append((ALPHA_MASK, ""))
     elif textured:
         left.append("texture: no ambient or diffuse term reads it")
-    if "HAS_TEXTURE" in dict(defines) and transforms[0]:
-        defines.append(("TEXTURE_TRANSFORM", ""))
+    if sampled and transforms[0]:
+        defines.append((TEXTURE_TRANSFORM, ""))
     if has_emissive_texture and material.file_colors and emission:
-        defines.append(("HAS_EMISSIVE_TEXTURE", ""))
+        defines.append((HAS_EMISSIVE_TEXTURE, ""))
         if "a_uv" not in attributes:
             attributes.append("a_uv")
         if transforms[1]:
-            defines.append(("EMISSIVE_TRANSFORM", ""))
+            defines.append((EMISSIVE_TRANSFORM, ""))
     elif has_emissive_texture and material.file_colors:
         left.append("emissive texture: no emission term reads it")
     if srgb:
@@ -223,7 +297,7 @@ def marks_plan(
     attrs = ["a_pos"]
     left = ["lighting: " + ("lines are drawn unlit" if kind == "lines" else "no point normals")]
     if has_node_colors and material.file_colors:
-        defines.append(("HAS_NODE_COLOR", ""))
+        defines.append((HAS_NODE_COLOR, ""))
         attrs.append("a_color")
     return MeshPlan(ProgramKey("marks", tuple(defines + extra)), tuple(attrs), tuple(left))
 

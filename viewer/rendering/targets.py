@@ -13,10 +13,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from viewer.errors import SceneError
+
 if TYPE_CHECKING:
     import moderngl
 
     from viewer.geometry.mesh import Geometry
+    from viewer.rendering.guard import ContextGuard
 
 
 # Below this many pixels an RGB read copies its channels in one thread (the hand-over to the
@@ -200,3 +203,67 @@ class Target:
         for o in sorted(self._objects, key=lambda o: not hasattr(o, "color_attachments")):
             o.release()
         self._objects = []
+
+
+class Targets:
+    """A renderer's offscreen target: one kept, of the size drawn last (a new size
+    replaces it), checked against what the context can allocate."""
+
+    def __init__(self, guard: ContextGuard) -> None:
+        self.guard = guard
+        self.held: dict[tuple[int, int, int], Target] = {}
+
+    @property
+    def ctx(self) -> moderngl.Context:
+        self.guard.bind()
+        return self.guard.ctx
+
+    def check_samples(self, samples: int) -> None:
+        mx = int(self.guard.ctx.max_samples)  # read at creation: no need to make it current
+        if samples > 1 and (samples > mx or samples & (samples - 1)):
+            raise SceneError(
+                f"render.samples: {samples} is not supported by this context "
+                f"(powers of two up to {mx}; 0 = off)"
+            )
+
+    def get(self, width: int, height: int, samples: int) -> Target:
+        """The target of this size and sample count, made (and the one before released)
+        if it is not the one kept."""
+        key = (width, height, samples)
+        t = self.held.get(key)
+        if t is None:
+            with self.guard.using():
+                t = self._new(key)
+        return t
+
+    def _new(self, key: tuple[int, int, int]) -> Target:
+        from viewer.rendering.contexts import target_problem
+
+        width, height, samples = key
+        t = self.held.get(key)
+        if t is None:
+            self.check_samples(samples)
+            problem = target_problem(self.ctx, width, height, samples)
+            if problem is not None:
+                raise SceneError(f"render: {problem}; use a smaller size or fewer samples")
+            # Create before releasing: moderngl rebinds the framebuffer bound before a
+            # creation, and rebinding a released one is GL_INVALID_OPERATION.
+            try:
+                t = Target(self.ctx, width, height, samples)
+            except Exception as e:  # noqa: BLE001 (moderngl.Error: the driver's own limit)
+                if "framebuffer is not complete" not in str(e):
+                    raise
+                raise SceneError(
+                    f"render: {width}x{height} at {max(samples, 1)} sample(s) is more than "
+                    "this OpenGL context can allocate (its framebuffer is incomplete); use a "
+                    "smaller size or fewer samples"
+                ) from None
+            for old in self.held.values():
+                old.release()
+            self.held = {key: t}
+        return t
+
+    def release(self) -> None:
+        for t in self.held.values():
+            t.release()
+        self.held.clear()

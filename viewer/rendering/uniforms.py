@@ -18,11 +18,20 @@ import numpy as np
 
 from viewer.rendering.camera import unit_rows
 from viewer.rendering.frame import Frame
+from viewer.rendering.plan import Features, features
 from viewer.scene.colors import RGB
 from viewer.scene.spec import Light, Material
 
 if TYPE_CHECKING:
     import moderngl
+
+    from viewer.rendering.camera import View
+
+Defines = tuple[tuple[str, str], ...]
+
+WIRE_COLOR = (0.05, 0.05, 0.05)
+NORMAL_COLOR = (1.0, 0.85, 0.0)
+WIRE_DEPTH_BIAS = 2e-4  # the wireframe drawn just in front of its cells
 
 
 # A large finite float32: products above it are uploaded as it (the pixel clamps at 1, and
@@ -40,8 +49,12 @@ def mat_bytes(m: np.ndarray) -> bytes:
     return np.ascontiguousarray(m.T, dtype="f4").tobytes()
 
 
+def _features(defines: Features | Defines) -> Features:
+    return defines if isinstance(defines, Features) else features(defines)
+
+
 def uniform_values(
-    defines: tuple[tuple[str, str], ...],
+    defines: Features | Defines,
     material: Material,
     frame: Frame,
     ambient: RGB,
@@ -52,19 +65,20 @@ def uniform_values(
     """The program's uniforms for one mesh (`lights` in the order of the light arrays).
 
     Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
-    Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry."""
-    d = dict(defines)
+    Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry.
+    `defines`: the plan's `features` (or the defines they are read from)."""
+    f = _features(defines)
     # The colour varies over the mesh (node colours, a texture): the shader multiplies by
     # it per point, and Ca, Cd are factors on it (1 for the lecture's node colours).
-    node_color = "HAS_NODE_COLOR" in d or "HAS_TEXTURE" in d
+    node_color = f.node_colored or f.textured
     Ia = np.asarray(ambient, np.float64)
     Ca = np.asarray(material.ambient_color, np.float64)
     Cd = np.asarray(material.diffuse_color, np.float64)
     base = np.zeros(3)
     with np.errstate(over="ignore"):  # inf products are limited below
-        if "HAS_EMISSION" in d and "HAS_EMISSIVE_TEXTURE" not in d:  # else per point
+        if f.emission and not f.emissive_textured:  # else per point
             base += np.asarray(material.emission, np.float64)
-        if "HAS_AMBIENT" in d and not node_color:
+        if f.ambient and not node_color:
             base += material.ka * Ca * Ia
         kd_C = material.kd * Cd
         ks_C = material.ks * np.asarray(material.specular_color, np.float64)
@@ -85,9 +99,7 @@ def uniform_values(
         lights = [light for light in frame.lights if any(x != 0 for x in light.intensity)]
     for kind, prefix in (("directional", "u_dir"), ("point", "u_point")):
         ls = [light for light in lights if light.type == kind]
-        if not ls or not int(
-            d.get("NUM_DIR_LIGHTS" if kind == "directional" else "NUM_POINT_LIGHTS", 0)
-        ):
+        if not ls or not (f.dir_lights if kind == "directional" else f.point_lights):
             continue
         I = np.asarray([light.intensity for light in ls], np.float64)
         with np.errstate(over="ignore"):
@@ -130,19 +142,61 @@ def write_uniforms(
 
 
 def texture_transform_values(
-    defines: tuple[tuple[str, str], ...],
+    defines: Features | Defines,
     texture: tuple[float, ...] | None,
     emissive: tuple[float, ...] | None,
 ) -> dict[str, object]:
     """The rows of each map's UV transform (glTF KHR_texture_transform, on v-up UVs:
     geometry/gltfextras.py) for the programs that compile it in."""
-    d = dict(defines)
+    f = _features(defines)
     out: dict[str, object] = {}
-    for define, prefix, m in (
-        ("TEXTURE_TRANSFORM", "u_texture", texture),
-        ("EMISSIVE_TRANSFORM", "u_emissive", emissive),
+    for on, prefix, m in (
+        (f.texture_transform, "u_texture", texture),
+        (f.emissive_transform, "u_emissive", emissive),
     ):
-        if define in d and m is not None:
+        if on and m is not None:
             out[f"{prefix}_u"] = tuple(float(x) for x in m[:3])
             out[f"{prefix}_v"] = tuple(float(x) for x in m[3:6])
     return out
+
+
+def alpha_cutoff(cutoff: float, alpha: float) -> dict[str, object]:
+    """glTF MASK: T.a * alpha < cutoff, as T.a < cutoff / alpha (alpha 0: nothing drawn)."""
+    return {"u_alpha_cutoff": cutoff / alpha if alpha else 2.0}
+
+
+def mark_values(
+    node_colored: bool, diffuse: RGB, point_size: float, view: View, origin: np.ndarray
+) -> dict[str, object]:
+    """Points and lines: disc size, the viewer's side for lit points, the unlit colour."""
+    return {
+        "u_point_size": float(point_size),
+        "u_facing_eye": tuple(view.eye_relative(origin)),
+        "u_facing_dir": tuple(-view.forward),
+        "u_unlit": (1.0, 1.0, 1.0) if node_colored else tuple(diffuse),
+    }
+
+
+def view_values(view: View, origin: np.ndarray, mvp_b: bytes) -> dict[str, object]:
+    """The view's own uniforms, set per frame over the view-free ones."""
+    return {
+        "u_eye": tuple(view.eye_relative(origin)),
+        "u_to_viewer": tuple(-view.forward),
+        "u_mvp": mvp_b,
+    }
+
+
+VIEW_NAMES = ("u_eye", "u_to_viewer")  # the view's uniforms in uniform_values' values
+
+
+def overlay_values(kind: str) -> dict[str, object]:
+    """The lines program's colour and depth bias for an overlay ("wire" or "normals")."""
+    if kind == "wire":
+        return {"u_color": WIRE_COLOR, "u_depth_bias": WIRE_DEPTH_BIAS}
+    return {"u_color": NORMAL_COLOR, "u_depth_bias": 0.0}
+
+
+def pass_values(view: View, origin: np.ndarray) -> dict[str, object]:
+    """The passes program's matrices (rendering/passes.py): mvp and the view matrix."""
+    vm = view.view_matrix(origin)
+    return {"u_mvp": mat_bytes(view.projection_matrix() @ vm), "u_view": mat_bytes(vm)}

@@ -217,7 +217,7 @@ def _write_text(path: Path, text: str) -> None:
 def _prepare(loaded: Loaded) -> None:
     """Node normals in the loader thread, off the event loop (G and P need them)."""
     for g in loaded.geometries:
-        g.node_normals()
+        g.split_and_node_normals()
 
 
 def _load_coarse(scene: Scene, cache: GeometryCache) -> tuple:
