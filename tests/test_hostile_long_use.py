@@ -27,7 +27,8 @@ import pytest
 import viewer
 from viewer.errors import ViewerError
 from viewer.rendering.frame import GeometryCache, geometry_bytes
-from viewer.rendering.renderer import IN_USE, Renderer
+from viewer.rendering.guard import IN_USE
+from viewer.rendering.renderer import Renderer
 from viewer.scene.overrides import apply_overrides, as_scene
 from viewer.surfaces.window import ReloadWatch
 

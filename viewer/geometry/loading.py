@@ -9,7 +9,7 @@ import threading
 import time
 import weakref
 from collections import OrderedDict
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,10 +147,15 @@ class _Same:
 
     def __init__(self, obj: object) -> None:
         self._id = id(obj)
+        self._ref: Callable[[], object | None]
         try:
             self._ref = weakref.ref(obj)
         except TypeError:
-            self._ref = lambda obj=obj: obj
+
+            def held() -> object:
+                return obj
+
+            self._ref = held
 
     @property
     def obj(self) -> object | None:

@@ -9,18 +9,20 @@ values float32 depth cannot draw are refused (docs/stiff.md, "Hostile values").
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from viewer.errors import SceneError, warn
 from viewer.geometry.normals import MERGE_BITS
-from viewer.scene.spec import FOV_RANGE, Camera, Light
+
+# Named here too: callers outside rendering/ (and tests) read them as camera's.
+from viewer.rendering.lights import FILL_LIGHT, KEY_LIGHT, default_lights  # noqa: F401
+from viewer.rendering.upright import FORMAT_UP, guess_up, world_up  # noqa: F401
+from viewer.rendering.visible import nothing_visible  # noqa: F401
+from viewer.scene.spec import FOV_RANGE, Camera
 
 # Default framing: the bounding box's projection (or, with fit = "sphere", the bounding
 # sphere) fills the field of view with this margin.
@@ -240,55 +242,6 @@ def view_direction(up: np.ndarray, azimuth: float, elevation: float) -> tuple:
     a, e = math.radians(azimuth), math.radians(elevation)
     d = math.cos(e) * (math.cos(a) * f + math.sin(a) * r) + math.sin(e) * u
     return d / np.linalg.norm(d), u
-
-
-def guess_up(lo: np.ndarray, hi: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """`up = "auto"`: the bounding box's thinnest axis (+) where it is under half the next
-    thinnest (a plate or a tray lies flat), else `fallback` (the format's up)."""
-    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
-    order = np.argsort(ext, kind="stable")
-    if ext[order[0]] < 0.5 * ext[order[1]]:
-        out = np.zeros(3)
-        out[order[0]] = 1.0
-        return out
-    return np.asarray(fallback, np.float64)
-
-
-# The up axis a format's specification fixes (glTF 2.0: +Y up; 3MF: +Z up) or its files'
-# convention (STL: +Z, as slicers and most CAD exports write it; `--up y` for the rest);
-# COLLADA states its own (<asset><up_axis>, geometry/upaxis.py; Y_UP where it states none);
-# others: +Y.
-FORMAT_UP = {
-    ".gltf": (0.0, 1.0, 0.0),
-    ".glb": (0.0, 1.0, 0.0),
-    ".3mf": (0.0, 0.0, 1.0),
-    ".stl": (0.0, 0.0, 1.0),
-}
-
-
-def _format_up(path: str | Path) -> tuple[float, float, float]:
-    """The up axis of one mesh file: the one it states (COLLADA), else its format's, else +Y."""
-    ext = os.path.splitext(path)[1].lower()
-    if ext == ".dae":
-        from viewer.geometry.upaxis import file_up
-
-        return file_up(path) or (0.0, 1.0, 0.0)
-    return FORMAT_UP.get(ext, (0.0, 1.0, 0.0))
-
-
-def world_up(camera: Camera, paths: Iterable[str | Path], bounds: tuple | None = None) -> Camera:
-    """The camera with its up axis made concrete (`up_from` "given"): as given; else the
-    format's or the file's own (COLLADA's up_axis), where every mesh has the same, else +Y;
-    with up_from "shape" (up = "auto") guessed from the bounding box (guess_up), the format's
-    up where no guess holds."""
-    if camera.up_from == "given":
-        return camera
-    # os.path.splitext: Path(p).suffix is 7 us a mesh, per frame on an orbit
-    ups = {_format_up(p) for p in paths}
-    up = np.array(ups.pop() if len(ups) == 1 else (0.0, 1.0, 0.0))
-    if camera.up_from == "shape" and bounds is not None:
-        up = guess_up(bounds[0], bounds[1], up)
-    return dataclasses.replace(camera, up=tuple(float(x) for x in up), up_from="given")
 
 
 def _corners(lo: np.ndarray, hi: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -704,82 +657,3 @@ def frame(
         aspect=aspect,
         offset=offset,
     )
-
-
-# The default light kit (docs/scene.md, "The default lights"): white directional lights
-# fixed to the eye, as (direction of travel in eye coordinates: x right, y up, z towards the
-# viewer; intensity). The key is the one default light of earlier versions, over the eye's
-# right shoulder; the fill comes from the other side and below at a third of it (VTK's
-# LightKit's key-to-fill ratio), so the faces the key leaves at grazing angles are lit.
-# The two are 118 degrees apart (L_key . L_fill = -sqrt(2)/3): no normal faces both by more
-# than |L_key + L_fill/3| = 0.893, so sum(Ii max(N.Li, 0)) <= 1 for every normal N.
-KEY_LIGHT = ((-1.0, -1.0, -1.0), 1.0)
-FILL_LIGHT = ((2.0, 1.0, -1.0), 1.0 / 3.0)
-
-
-def default_lights(view: View) -> tuple[Light, ...]:
-    """The default light kit, turned with the eye: the key light over the eye's shoulder (it
-    travels along (-1,-1,-1) in eye coordinates: from the upper right, behind the viewer,
-    towards the scene) and the fill light from the lower left (travelling (2,1,-1)) at a
-    third of its intensity; both white and directional."""
-    f = view.forward
-    r = np.cross(f, view.up)
-    out = []
-    for (x, y, z), i in (KEY_LIGHT, FILL_LIGHT):
-        d = x * r + y * view.up - z * f  # eye z points towards the viewer: -forward
-        d = d / np.linalg.norm(d)
-        out.append(Light("directional", tuple(float(c) for c in d), (i, i, i)))
-    return tuple(out)
-
-
-def nothing_visible(
-    view: View,
-    spheres: list[tuple[np.ndarray, float]],
-    pixels_high: int | None = None,
-) -> str | None:
-    """Why no pixel can show the scene, or None: every bounding sphere (centre, radius) lies
-    wholly behind the eye, in front of near, beyond far or outside a side plane, or (with
-    `pixels_high`, the image height) projects to less than a pixel. One line, for a warning
-    ("nothing visible: ..."); None says only that something may be visible."""
-    reasons = []
-    for centre, radius in spheres:
-        r = float(radius)
-        c = np.asarray(centre, np.float64)
-        x, y, z = view.view_matrix(c)[:3, 3]  # the centre in eye space (camera-relative)
-        depth = -float(z)
-        why = None
-        if depth + r <= 0:
-            why = f"the scene is behind the eye ({-depth:.3g} behind it, radius {r:.3g})"
-        elif depth + r <= view.near:
-            why = f"the scene ends {depth + r:.3g} from the eye, before near ({view.near:g})"
-        elif depth - r >= view.far:
-            why = f"the scene begins {depth - r:.3g} from the eye, beyond far ({view.far:g})"
-        elif view.projection == "orthographic":
-            hh, hw = view.height / 2.0, view.height * view.aspect / 2.0
-            if abs(x) - hw >= r or abs(y) - hh >= r:
-                why = "the scene is outside the view (orthographic sides)"
-            elif pixels_high and 2.0 * r / view.height * pixels_high < 1.0:
-                px = 2.0 * r / view.height * pixels_high
-                why = f"the scene is {px:.3g} pixels across (height {view.height:g})"
-        else:
-            hv = math.radians(view.fov) / 2.0
-            hh = math.atan(math.tan(hv) * view.aspect)
-            zz = float(z)
-            outside = (
-                float(y) * math.cos(hv) + zz * math.sin(hv) >= r
-                or -float(y) * math.cos(hv) + zz * math.sin(hv) >= r
-                or float(x) * math.cos(hh) + zz * math.sin(hh) >= r
-                or -float(x) * math.cos(hh) + zz * math.sin(hh) >= r
-            )
-            if outside:
-                why = "the scene is outside the field of view"
-            elif pixels_high and depth > r:
-                px = math.tan(math.asin(r / depth)) / math.tan(hv) * pixels_high
-                if px < 1.0:
-                    why = f"the scene is {px:.3g} pixels across ({depth:.3g} from the eye)"
-        if why is None:
-            return None
-        reasons.append(why)
-    if not reasons:
-        return None
-    return "nothing visible: " + reasons[0] + ("" if len(reasons) == 1 else " (every mesh)")

@@ -87,7 +87,7 @@ class Streak(NamedTuple):
 
     key: ProgramKey
     values: tuple
-    count: int
+    draws: int
     frozen: ProgramKey | None
 
 
@@ -346,12 +346,12 @@ class Draws:
                 prog = self.programs.get(key)
             t_compile = time.perf_counter() - t0
             vao = gpu.vertex_array(geo, origin, plan, prog, key)
-            tex = []  # (key, texture) at units 0 (diffuse) and 1 (emissive)
+            maps = []  # (key, texture) at units 0 (diffuse) and 1 (emissive)
             for which, on in (("diffuse", plan.textured), ("emissive", plan.emissive_textured)):
                 if on:
                     k = gpu.texture_key(item.index, item.part, loaded.scene, which)
-                    tex.append((k, gpu.texture(geo, origin, k, item.part)))
-            tex = tuple(tex)
+                    maps.append((k, gpu.texture(geo, origin, k, item.part)))
+            tex = tuple(maps)
             t0 = time.perf_counter()
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
             t_compile += time.perf_counter() - t0
@@ -405,7 +405,7 @@ class Draws:
         seen = value_items(values, self.names(key, prog))
         last = self.streaks.get(i)
         if last is not None and last.key == key and last.values == seen:
-            count, frozen = last.count + 1, last.frozen
+            count, frozen = last.draws + 1, last.frozen
         else:
             count, frozen = 1, None
         if count >= self.freeze_after and seen and frozen is None:

@@ -96,7 +96,7 @@ class GpuMeshes:
             return buf
         t0 = time.perf_counter()
         t_normals = 0.0  # node normals are their own stage, not part of the upload
-        geo = g.geometry
+        geo = _alive(g)
         if name in ("a_normal", "normal_lines"):
             t1 = time.perf_counter()
             normals = geo.split_and_node_normals()
@@ -153,6 +153,8 @@ class GpuMeshes:
     def texture_key(index: int, part: Part, scene: Scene, which: str = "diffuse") -> TextureKey:
         """The key of part `index`'s map `which` (sRGB or linear, nearest or linear filter)."""
         fm = part.material
+        if fm is None:  # pragma: no cover (plans sample maps of file materials only)
+            raise KeyError(index)
         return TextureKey(
             index,
             fm.emissive_srgb if which == "emissive" else fm.texture_srgb,
@@ -171,7 +173,11 @@ class GpuMeshes:
         if tex is None:
             t0 = time.perf_counter()
             fm = part.material
+            if fm is None:  # pragma: no cover (plans sample maps of file materials only)
+                raise KeyError(key)
             source = fm.emissive_texture if key.which == "emissive" else fm.texture
+            if source is None:  # pragma: no cover
+                raise KeyError(key)
             image = source[::-1]  # row 0 at the bottom: GL's t = 0 is v = 0 (OBJ's UVs)
             h, w = image.shape[:2]
             ctx = self.guard.ctx
@@ -241,6 +247,14 @@ class GpuMeshes:
         self.meshes.clear()
 
 
+def _alive(g: GpuMesh) -> Geometry:
+    """The geometry of `g` (being drawn: held by the caller, so never freed here)."""
+    geo = g.geometry
+    if geo is None:  # pragma: no cover
+        raise ReferenceError("a GpuMesh's geometry was freed while it was drawn")
+    return geo
+
+
 def _buffer_data(
     geo: Geometry, name: str, origin: np.ndarray, normals: np.ndarray | None
 ) -> np.ndarray:
@@ -248,8 +262,14 @@ def _buffer_data(
     them)."""
     if name == "a_pos":
         return (geo.nodes - origin).astype("f4")
-    if name == "a_normal":
-        return normals.astype("f4")
+    if name in ("a_normal", "normal_lines"):
+        if normals is None:  # pragma: no cover
+            raise ValueError(f"{name}: the node normals are needed")
+        if name == "a_normal":
+            return normals.astype("f4")
+        p = geo.nodes - origin
+        length = NORMAL_LENGTH * max(geo.bounding_sphere()[1], 1e-300)
+        return np.stack([p, p + normals * length], axis=1).astype("f4")
     if name == "a_color":
         return np.asarray(geo.node_colors, "f4")
     if name == "a_uv":
@@ -262,8 +282,4 @@ def _buffer_data(
         e = np.sort(geo.cells[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1).astype(np.int64)
         key = np.unique(e[:, 0] << 32 | e[:, 1])
         return np.stack([key >> 32, key & 0xFFFFFFFF], axis=1).astype("u4")
-    if name == "normal_lines":
-        p = geo.nodes - origin
-        length = NORMAL_LENGTH * max(geo.bounding_sphere()[1], 1e-300)
-        return np.stack([p, p + normals * length], axis=1).astype("f4")
     raise KeyError(name)  # pragma: no cover

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import re
 from collections import OrderedDict
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, replace
 from functools import cache
 from importlib.resources import files
@@ -231,7 +231,8 @@ class ProgramCache:
         self._frozen: OrderedDict[ProgramKey, moderngl.Program] = OrderedDict()
         self.compiled: list[ProgramKey] = []
         self.frozen_compiled: list[ProgramKey] = []
-        self.on_evict = None  # called with a frozen key whose program was released
+        # called with a frozen key whose program was released
+        self.on_evict: Callable[[ProgramKey], object] | None = None
 
     def __contains__(self, key: ProgramKey) -> bool:
         return key in self._programs or key in self._frozen

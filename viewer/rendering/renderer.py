@@ -215,7 +215,7 @@ class Renderer:
         plain = isinstance(scene, Scene) and shading is None
         plain = plain and (not overrides or (frame is None and overrides.keys() <= MOVES))
         seen, moves = None, overrides if plain else {}
-        if plain:
+        if plain and isinstance(scene, Scene):
             s = scene
             seen = self._seen.get(id(scene))
             if seen is not None and (seen.scene is not scene or replay.changed(seen)):
@@ -234,9 +234,11 @@ class Renderer:
             if moves:
                 frame = self._moved_frame(seen, moves)
             elif frame is None:
-                if seen.fitted is None:  # fitted once per scene, when first drawn without one
-                    seen = seen._replace(fitted=replay.fitted_frame(seen))
-                frame = seen.fitted
+                fitted = seen.fitted
+                if fitted is None:  # fitted once per scene, when first drawn without one
+                    fitted = replay.fitted_frame(seen)
+                    seen = seen._replace(fitted=fitted)
+                frame = fitted
             r = s.render  # (a target of another size may have replaced this one's since)
             target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
             self._remember(seen)
@@ -256,9 +258,10 @@ class Renderer:
 
     def _replayable(self, seen: Seen, target: Target, fits: bool) -> Replay | None:
         """What `_replay` needs to draw this scene again (replay.Recorder.replayable)."""
-        if self.sync_draw or not self.guard.owns:
+        last = self._last
+        if last is None or self.sync_draw or not self.guard.owns:
             return None
-        return self.record.replayable(seen, self._last, fits, self.plans)
+        return self.record.replayable(seen, last, fits, self.plans)
 
     def _replay(self, f: Replay, moves: dict[str, Any]) -> np.ndarray | None:
         """render() of the Scene the last render() drew, as it was or with only its camera
@@ -266,8 +269,9 @@ class Renderer:
         frames and orbits at small sizes spent a tenth of their time in it). None where the
         record no longer holds (files changed, a target or buffer remade, a budget set):
         render() then takes its full path, which makes a new record."""
+        base = f.base
         if moves:
-            if f.base is None or not moves.keys() <= MOVES:
+            if base is None or not moves.keys() <= MOVES:
                 return None
         elif f.last is None:
             return None
@@ -280,9 +284,9 @@ class Renderer:
             t = f.target  # still the one render() would take for this size?
             if calls is None or self.targets.held.get((*t.size, t.samples)) is not t:
                 return None
-            if moves:
+            if moves and base is not None:
                 frame = self._moved_frame(f.seen, moves)
-                per_item = self.draws.view_values(loaded, frame, f.items, f.base)[1]
+                _, per_item = self.draws.view_values(loaded, frame, f.items, base)
                 calls = with_values(calls, per_item)
                 self._last = LastFrame(loaded, frame, f.target)
             else:
@@ -368,7 +372,7 @@ class Renderer:
         finest proxy level that fits (lod.budgeted)."""
         self.level = "full"
         if self.frame_budget_ms <= 0:
-            return loaded, (), None
+            return loaded, (0, 0), None  # (no budget: the key is not used)
         from viewer.rendering import lod
 
         drawn, key, budget, self.level = lod.budgeted(self._lod, loaded, self.frame_budget_ms)
@@ -441,9 +445,8 @@ class Renderer:
         draws.run(calls)
         if r.wireframe or r.node_normals:
             at = sum(units(loaded.geometries[i.mesh], i.part) for i in memo.items)  # before
-            lo, hi = cells if cells is not None else (0, None)
-            if cells is None or hi > at:
-                span = None if cells is None else (max(lo - at, 0), hi - at)
+            span = None if cells is None else (max(cells[0] - at, 0), cells[1] - at)
+            if span is None or span[1] > 0:
                 wire, normals = r.wireframe, r.node_normals
                 draw_overlays(
                     self._ctx, self.programs, self.gpu, loaded, memo.mvp, wire, normals, span

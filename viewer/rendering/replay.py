@@ -264,8 +264,11 @@ class Recorder:
                 # Two whole draws of these items in a row with the same programs, whatever
                 # the camera: a later frame that only moves it may reuse these calls.
                 moved = self.moved
-                same = moved is not None and moved.items is items
-                again = same and tuple(c.key for c in moved.calls) == keys
+                again = (
+                    moved is not None
+                    and moved.items is items
+                    and tuple(c.key for c in moved.calls) == keys
+                )
                 self.moved = Moved(items, calls, again)
                 settled = settled or again
         self.drawn = Drawn(loaded, frame, items, calls) if settled and cells is None else None
@@ -285,14 +288,16 @@ class Recorder:
         if r.wireframe or r.node_normals:
             return None
         looks = self.draws.looks
-        fixed = seen.scene.lights is not None and looks is not None and looks.items is drew.items
+        base = None  # view-free values, where the lights are fixed in the world
+        if seen.scene.lights is not None and looks is not None and looks.items is drew.items:
+            base = looks.base
         return Replay(
             scene=seen.scene,
             seen=seen,
             target=last.target,
             calls=drew.calls,
             items=drew.items,
-            base=looks.base if fixed else None,
+            base=base,
             plans=plans,
             alpha=r.background is None,
             last=last if fits else None,
