@@ -101,10 +101,14 @@ class Look(NamedTuple):
     base: list[Values]
 
 
+_new = tuple.__new__  # a NamedTuple made without its Python-level __new__ (hot loops)
+
+
 def with_values(calls: list[DrawCall], per_item: list[Values]) -> list[DrawCall]:
-    """`calls` with each item's values replaced (only the camera moved since)."""
+    """`calls` with each item's values replaced (only the camera moved since: an orbit's
+    every frame, so each DrawCall is made by tuple.__new__, in the fields' order)."""
     return [
-        DrawCall(c.program, c.vao, c.textures, v, c.names, c.range, c.key, c.deps)
+        _new(DrawCall, (c.program, c.vao, c.textures, v, c.names, c.range, c.key, c.deps))
         for c, v in zip(calls, per_item, strict=True)
     ]
 
@@ -260,7 +264,7 @@ class Draws:
             for name in VIEW_NAMES:  # the view's: set per frame
                 values.pop(name, None)
             fm = item.part.material
-            if fm is not None and item.plan.alpha_mask:
+            if fm is not None and item.plan.features.alpha_mask:
                 values.update(alpha_cutoff(fm.alpha_cutoff, fm.alpha))
             if fm is not None:  # glTF's UV transforms, where the program has them
                 values.update(
@@ -285,7 +289,7 @@ class Draws:
             if item.plan.key.method == "marks":
                 values.update(
                     mark_values(
-                        item.plan.node_colored,
+                        item.plan.features.node_colored,
                         item.material.diffuse_color,
                         loaded.scene.render.point_size,
                         view,
@@ -347,7 +351,8 @@ class Draws:
             t_compile = time.perf_counter() - t0
             vao = gpu.vertex_array(geo, origin, plan, prog, key)
             maps = []  # (key, texture) at units 0 (diffuse) and 1 (emissive)
-            for which, on in (("diffuse", plan.textured), ("emissive", plan.emissive_textured)):
+            f = plan.features
+            for which, on in (("diffuse", f.textured), ("emissive", f.emissive_textured)):
                 if on:
                     k = gpu.texture_key(item.index, item.part, loaded.scene, which)
                     maps.append((k, gpu.texture(geo, origin, k, item.part)))

@@ -83,7 +83,8 @@ class ContextGuard:
         if self.owns and not self.released and self.current_in == threading.get_ident():
             self.ctx.__exit__(None, None, None)
             self.current_in = None
-            forget_bound(self.ctx)
+            if getattr(_bound, "ctx", None) is self.ctx:  # (forget_bound, inline: per render)
+                _bound.ctx = None
 
     def enter(self) -> None:
         """Take the renderer for this thread (nested uses by it count), its context current."""

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from viewer.errors import SceneError
 from viewer.files import stamp
 from viewer.geometry.loading import Loaded, side_files_changed
-from viewer.rendering.camera import world_up
 from viewer.rendering.draws import with_values
 from viewer.rendering.frame import Frame, resolve_frame
+from viewer.rendering.upright import world_up
 from viewer.scene import overrides
 from viewer.scene.spec import Camera, Scene
 
@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from viewer.rendering.programs import ProgramKey
     from viewer.rendering.targets import Target
 
+_new = tuple.__new__  # a NamedTuple made without its Python-level __new__ (per frame)
 MEMO_FRAMES = 4  # frames whose set-up is kept (a draw and a render() of one frame alternate)
 # The keywords of a render() that only moves the camera of a Scene drawn before.
 CAMERA_MOVES = ("eye", "target", "up")
@@ -118,7 +119,7 @@ def stamps(scene: Scene) -> tuple[FileStamp, ...]:
             out.append(None)  # in memory: the object is its own key
             continue
         s = stamp(m.path)
-        if not s.exists:
+        if s.size < 0:  # (not s.exists: a property call, per mesh per frame)
             return UNREADABLE  # never equal to a stamp taken: checked again in full
         out.append((s.ino, s.dev, s.mtime_ns, s.size))
     return tuple(out)
@@ -259,7 +260,9 @@ class Recorder:
             if cells is None:
                 keys = tuple(c.key for c in calls)
                 settled = memo.keys == keys
-                memo = memo._replace(settled=calls if settled else None, keys=keys)
+                done = calls if settled else None  # (memo._replace, without its 1.5 us)
+                m = memo
+                memo = _new(FrameSetup, (m.loaded, m.frame, m.mvp, m.items, m.per_item, done, keys))
                 self.memos[at_key] = memo
                 # Two whole draws of these items in a row with the same programs, whatever
                 # the camera: a later frame that only moves it may reuse these calls.
