@@ -241,14 +241,14 @@ class Renderer:
                 frame = fitted
             r = s.render  # (a target of another size may have replaced this one's since)
             target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-            self._remember(seen)
+            self._seen, self._uprights = replay.remember(self._seen, seen, self._uprights)
             # Set first: the previous frame's scene is then let go before the draw trims
             # the GPU buffers of geometries that are gone.
             self._last = LastFrame(loaded, frame, target)
             drawn, key, budget = self._budgeted(loaded)
             img = self._draw_and_read(drawn, frame, target, key, budget)
             if plain and budget is None and (fits or moves):
-                self._fast = self._replayable(seen, target, fits)
+                self._fast = self._replayable(seen, fits)
             return img
 
     def _moved_frame(self, seen: Seen, moves: dict[str, Any]) -> Frame:
@@ -256,7 +256,7 @@ class Renderer:
         frame, self._uprights = replay.moved_frame(seen, moves, self._uprights)
         return frame
 
-    def _replayable(self, seen: Seen, target: Target, fits: bool) -> Replay | None:
+    def _replayable(self, seen: Seen, fits: bool) -> Replay | None:
         """What `_replay` needs to draw this scene again (replay.Recorder.replayable)."""
         last = self._last
         if last is None or self.sync_draw or not self.guard.owns:
@@ -318,18 +318,6 @@ class Renderer:
                 check_drawable(loaded.geometries)
                 seen = Seen(s, stamps, loaded, None)
         return seen
-
-    def _remember(self, seen: Seen) -> None:
-        """Keep the scenes drawn lately, of the geometries drawn now only (a scene let go
-        of is not held here: its GPU buffers go at the next draw)."""
-        if self._seen and next(reversed(self._seen.values())) is seen:
-            return  # the most recent already (a steady frame, an orbit's next)
-        self._seen = replay.recent(self._seen, id(seen.scene), seen, lambda v: v.loaded)
-        up = self._uprights
-        if up is not None:
-            kept = self._seen.get(id(up.scene))
-            if kept is None or kept.scene is not up.scene:
-                self._uprights = None  # a scene let go of is not held here either
 
     def _draw_and_read(
         self,
@@ -494,7 +482,6 @@ class Renderer:
         with self.guard.using():
             self.release_uploads()
             self.geometry_cache.clear()
-            self._forget_frames()
             self.plans = []
             self.draws.streaks.clear()
             self._lod.clear()

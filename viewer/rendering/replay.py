@@ -150,6 +150,22 @@ def recent(entries: dict, key: object, value: Any, loaded_of: Callable[[Any], Lo
     return kept
 
 
+def remember(
+    seen: dict[int, Seen], entry: Seen, up: Upright | None
+) -> tuple[dict[int, Seen], Upright | None]:
+    """The scenes drawn lately with `entry` the most recent, of the geometries drawn now
+    only (a scene let go of is not held: its GPU buffers go at the next draw), and the
+    kept upright camera, if its scene is still among them."""
+    if seen and next(reversed(seen.values())) is entry:
+        return seen, up  # the most recent already (a steady frame, an orbit's next)
+    seen = recent(seen, id(entry.scene), entry, lambda v: v.loaded)
+    if up is not None:
+        kept = seen.get(id(up.scene))
+        if kept is None or kept.scene is not up.scene:
+            up = None  # a scene let go of is not held here either
+    return seen, up
+
+
 def scene_of(scene: object, shading: str | None, moves: dict[str, Any]) -> Scene:
     """The Scene a render() draws: `scene` as the CLI's flags and keywords make it."""
     return overrides.keyword_overrides(overrides.as_scene(scene), {**moves, "shading": shading})
