@@ -296,3 +296,21 @@ def test_passes_and_turntables_take_one_input(tmp_path, box):
         "--mask: one input only (each pass or animation names one file)"
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["box.ply"]
+
+
+def test_passes_draw_from_the_renderers_own_uploads(renderer, box):
+    """The passes take their buffers from the renderer's GpuMeshes: the colour draw's
+    a_pos and cells buffers are the very objects the pass draws with, none uploaded
+    again (the upload log names each buffer once), and Gouraud's pass adds a_normal."""
+    renderer.render(str(box), shading="gouraud", size=(W, H), samples=0, **CAMERA)
+    loaded, frame, _ = renderer.last_frame
+    geo = loaded.geometries[0]
+    g = renderer.gpu.meshes[id(geo)]
+    before = dict(g.buffers)
+    assert {"a_pos", "a_normal", "cells"} <= before.keys()
+    uploads = dict(renderer.uploaded)
+    p = draw_passes(renderer, loaded, frame)
+    assert renderer.gpu.meshes[id(geo)] is g
+    assert all(g.buffers[k] is b for k, b in before.items())  # the same GL objects
+    assert renderer.uploaded == uploads  # nothing uploaded for the pass
+    assert p.mask.sum() > 500 and p.normals == "node"

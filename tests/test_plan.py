@@ -173,3 +173,32 @@ def test_method_in_key():
     keys = {plan(m).key for m in ("flat", "gouraud", "phong")}
     assert len(keys) == 3
     assert dataclasses.replace(plan("flat").key, method="phong") != plan("phong").key
+
+
+def test_features_are_the_defines_read_back():
+    """plan.features (what uniforms.py and the renderer read) says exactly what the
+    defines say, for a textured, masked, node-coloured, emissive part and a plain one."""
+    lit = mesh_plan(
+        "phong",
+        Material(emission=(0.2, 0.0, 0.0)),
+        (DIR, POINT, POINT),
+        WHITE,
+        has_node_colors=True,
+        orthographic=False,
+        has_texture=True,
+        alpha_mask=True,
+        has_emissive_texture=True,
+        transforms=(True, False),
+    )
+    d = dict(lit.key.defines)
+    f = lit.features
+    assert {"HAS_TEXTURE", "ALPHA_MASK", "HAS_EMISSIVE_TEXTURE", "TEXTURE_TRANSFORM"} <= d.keys()
+    assert lit.textured and lit.alpha_mask and lit.emissive_textured and f.texture_transform
+    assert not f.emissive_transform and "EMISSIVE_TRANSFORM" not in d
+    assert f.node_colored and "HAS_NODE_COLOR" in d and f.emission and f.ambient
+    assert (f.dir_lights, f.point_lights) == (1, 2)
+    plain = plan(material=Material(ka=0.0), lights=(DIR,))
+    g = plain.features
+    assert not (plain.textured or plain.alpha_mask or plain.emissive_textured or g.ambient)
+    assert (g.dir_lights, g.point_lights) == (1, 0)
+    assert lit != plain and lit == dataclasses.replace(lit)  # features: not the plan's identity
