@@ -77,7 +77,7 @@ def soak_renderer(n: int, cache_mib: float) -> None:
                 print(
                     f"  {i + 1:4d} meshes: RSS {rss_mb():6.0f} MB, geometry cache "
                     f"{len(r.geometry_cache)} entries {r.geometry_cache.bytes / 2**20:.1f} MiB, "
-                    f"GPU buffers {len(r._gpu)} meshes {r.gpu_bytes / 2**20:.1f} MiB"
+                    f"GPU buffers {len(r.gpu)} meshes {r.gpu_bytes / 2**20:.1f} MiB"
                 )
         end = rss_mb()
         print(
