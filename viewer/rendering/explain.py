@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import moderngl
 
-    from viewer.rendering.frame import Loaded
+    from viewer.geometry.loading import Loaded
     from viewer.rendering.renderer import Renderer
     from viewer.scene.spec import Light, Scene
 
