@@ -9,12 +9,9 @@ values float32 depth cannot draw are refused (docs/stiff.md, "Hostile values").
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -38,6 +35,9 @@ from viewer.rendering.framing import (  # noqa: F401 (re-exported)
     support_nodes,
     view_direction,
 )
+
+# Named here too: callers outside rendering/ (and tests) read them as camera's.
+from viewer.rendering.lights import FILL_LIGHT, KEY_LIGHT, default_lights  # noqa: F401
 from viewer.rendering.matrices import (  # noqa: F401 (re-exported)
     cross3,
     look_at,
@@ -49,8 +49,10 @@ from viewer.rendering.matrices import (  # noqa: F401 (re-exported)
 )
 from viewer.rendering.matrices import same3 as _same
 from viewer.rendering.matrices import unit3 as _unit
+from viewer.rendering.upright import FORMAT_UP, guess_up, world_up  # noqa: F401
+from viewer.rendering.visible import nothing_visible  # noqa: F401
 from viewer.scene.cameracheck import EYE_ON_TARGET, fov_problem, same_point
-from viewer.scene.spec import Camera, Light
+from viewer.scene.spec import Camera
 
 # The node fit keeps the farthest node within this multiple of the nearest's distance from
 # the eye (a cube in the default view: 1.6; a cone seen apex-on would put the eye on it).
@@ -121,56 +123,6 @@ class View:
         if self.projection == "orthographic":
             return orthographic(self.height, self.aspect, self.near, self.far)
         return perspective(self.fov, self.aspect, self.near, self.far)
-
-
-def guess_up(lo: np.ndarray, hi: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """`up = "auto"`: the bounding box's thinnest axis (+) where it is under half the next
-    thinnest (a plate or a tray lies flat), else `fallback` (the format's up)."""
-    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
-    order = np.argsort(ext, kind="stable")
-    if ext[order[0]] < 0.5 * ext[order[1]]:
-        out = np.zeros(3)
-        out[order[0]] = 1.0
-        return out
-    return np.asarray(fallback, np.float64)
-
-
-# The up axis a format's specification fixes (glTF 2.0: +Y up; 3MF: +Z up) or its files'
-# convention (STL: +Z, as slicers and most CAD exports write it; `--up y` for the rest);
-# COLLADA states its own (<asset><up_axis>, geometry/upaxis.py; Y_UP where it states none);
-# others: +Y.
-FORMAT_UP = {
-    ".gltf": (0.0, 1.0, 0.0),
-    ".glb": (0.0, 1.0, 0.0),
-    ".3mf": (0.0, 0.0, 1.0),
-    ".stl": (0.0, 0.0, 1.0),
-}
-
-
-def _format_up(path: str | Path) -> tuple[float, float, float]:
-    """The up axis of one mesh file: the one it states (COLLADA), else its format's, else +Y."""
-    ext = os.path.splitext(path)[1].lower()
-    if ext == ".dae":
-        from viewer.geometry.upaxis import file_up
-
-        return file_up(path) or (0.0, 1.0, 0.0)
-    return FORMAT_UP.get(ext, (0.0, 1.0, 0.0))
-
-
-def world_up(camera: Camera, paths: Iterable[str | Path], bounds: tuple | None = None) -> Camera:
-    """The camera with its up axis made concrete (`up_from` "given"): as given; else the
-    format's or the file's own (COLLADA's up_axis), where every mesh has the same, else +Y;
-    with up_from "shape" (up = "auto") guessed from the bounding box (guess_up), the format's
-    up where no guess holds."""
-    if camera.up_from == "given":
-        return camera
-    # os.path.splitext: Path(p).suffix is 7 us a mesh, per frame on an orbit
-    ups = {_format_up(p) for p in paths}
-    up = np.array(ups.pop() if len(ups) == 1 else (0.0, 1.0, 0.0))
-    if camera.up_from == "shape" and bounds is not None:
-        up = guess_up(bounds[0], bounds[1], up)
-    x, y, z = (float(c) for c in up)
-    return dataclasses.replace(camera, up=(x, y, z), up_from="given")
 
 
 def _check_position(centre: np.ndarray, radius: float) -> None:
@@ -361,83 +313,3 @@ def frame(
         aspect=aspect,
         offset=offset,
     )
-
-
-# The default light kit (docs/scene.md, "The default lights"): white directional lights
-# fixed to the eye, as (direction of travel in eye coordinates: x right, y up, z towards the
-# viewer; intensity). The key is the one default light of earlier versions, over the eye's
-# right shoulder; the fill comes from the other side and below at a third of it (VTK's
-# LightKit's key-to-fill ratio), so the faces the key leaves at grazing angles are lit.
-# The two are 118 degrees apart (L_key . L_fill = -sqrt(2)/3): no normal faces both by more
-# than |L_key + L_fill/3| = 0.893, so sum(Ii max(N.Li, 0)) <= 1 for every normal N.
-KEY_LIGHT = ((-1.0, -1.0, -1.0), 1.0)
-FILL_LIGHT = ((2.0, 1.0, -1.0), 1.0 / 3.0)
-
-
-def default_lights(view: View) -> tuple[Light, ...]:
-    """The default light kit, turned with the eye: the key light over the eye's shoulder (it
-    travels along (-1,-1,-1) in eye coordinates: from the upper right, behind the viewer,
-    towards the scene) and the fill light from the lower left (travelling (2,1,-1)) at a
-    third of its intensity; both white and directional."""
-    f = view.forward
-    r = np.cross(f, view.up)
-    out = []
-    for (x, y, z), i in (KEY_LIGHT, FILL_LIGHT):
-        d = x * r + y * view.up - z * f  # eye z points towards the viewer: -forward
-        d = d / np.linalg.norm(d)
-        dx, dy, dz = (float(c) for c in d)
-        out.append(Light("directional", (dx, dy, dz), (i, i, i)))
-    return tuple(out)
-
-
-def nothing_visible(
-    view: View,
-    spheres: list[tuple[np.ndarray, float]],
-    pixels_high: int | None = None,
-) -> str | None:
-    """Why no pixel can show the scene, or None: every bounding sphere (centre, radius) lies
-    wholly behind the eye, in front of near, beyond far or outside a side plane, or (with
-    `pixels_high`, the image height) projects to less than a pixel. One line, for a warning
-    ("nothing visible: ..."); None says only that something may be visible."""
-    reasons = []
-    for centre, radius in spheres:
-        r = float(radius)
-        c = np.asarray(centre, np.float64)
-        x, y, z = view.view_matrix(c)[:3, 3]  # the centre in eye space (camera-relative)
-        depth = -float(z)
-        why = None
-        if depth + r <= 0:
-            why = f"the scene is behind the eye ({-depth:.3g} behind it, radius {r:.3g})"
-        elif depth + r <= view.near:
-            why = f"the scene ends {depth + r:.3g} from the eye, before near ({view.near:g})"
-        elif depth - r >= view.far:
-            why = f"the scene begins {depth - r:.3g} from the eye, beyond far ({view.far:g})"
-        elif view.projection == "orthographic":
-            hh, hw = view.height / 2.0, view.height * view.aspect / 2.0
-            if abs(x) - hw >= r or abs(y) - hh >= r:
-                why = "the scene is outside the view (orthographic sides)"
-            elif pixels_high and 2.0 * r / view.height * pixels_high < 1.0:
-                px = 2.0 * r / view.height * pixels_high
-                why = f"the scene is {px:.3g} pixels across (height {view.height:g})"
-        else:
-            hv = math.radians(view.fov) / 2.0
-            hh = math.atan(math.tan(hv) * view.aspect)
-            zz = float(z)
-            outside = (
-                float(y) * math.cos(hv) + zz * math.sin(hv) >= r
-                or -float(y) * math.cos(hv) + zz * math.sin(hv) >= r
-                or float(x) * math.cos(hh) + zz * math.sin(hh) >= r
-                or -float(x) * math.cos(hh) + zz * math.sin(hh) >= r
-            )
-            if outside:
-                why = "the scene is outside the field of view"
-            elif pixels_high and depth > r:
-                px = math.tan(math.asin(r / depth)) / math.tan(hv) * pixels_high
-                if px < 1.0:
-                    why = f"the scene is {px:.3g} pixels across ({depth:.3g} from the eye)"
-        if why is None:
-            return None
-        reasons.append(why)
-    if not reasons:
-        return None
-    return "nothing visible: " + reasons[0] + ("" if len(reasons) == 1 else " (every mesh)")
