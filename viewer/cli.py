@@ -12,6 +12,7 @@ import argparse
 import importlib
 import sys
 import warnings
+from typing import NoReturn
 
 from viewer import __version__
 from viewer.errors import ViewerError
@@ -32,7 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 class _Parser(argparse.ArgumentParser):
     """Usage errors are one line too (exit 2), pointing at --help instead of dumping usage."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
     def parse_known_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201

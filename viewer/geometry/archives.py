@@ -35,9 +35,10 @@ def _check_directory(path: Path, where: str) -> None:
     (a million empty entries are a few tens of MB on disk and GBs as ZipInfo objects)."""
     try:
         with open(path, "rb") as f:
-            end = zipfile._EndRecData(f)  # the end record zipfile itself reads
-        entries = end[zipfile._ECD_ENTRIES_TOTAL] if end else 0
-        directory = end[zipfile._ECD_SIZE] if end else 0
+            # CPython's private helpers, absent from typeshed; AttributeError is caught below
+            end = zipfile._EndRecData(f)  # type: ignore[attr-defined]  # the end record zipfile reads
+        entries = end[zipfile._ECD_ENTRIES_TOTAL] if end else 0  # type: ignore[attr-defined]
+        directory = end[zipfile._ECD_SIZE] if end else 0  # type: ignore[attr-defined]
     except (AttributeError, IndexError, TypeError, OSError, struct.error):
         return  # another zipfile than CPython's: its own reading decides
     if entries > MAX_MEMBERS or directory > MAX_MEMBERS * 1024:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import struct
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -75,7 +75,7 @@ def texture_info(material: dict | None, key: str) -> tuple[Affine | None, int]:
     if type(ext.get("texCoord")) is int:  # the extension's texCoord overrides
         coord = ext["texCoord"]
     m = _FLIP @ transform_matrix(ext) @ _FLIP
-    affine = tuple(float(x) for x in m[:2].reshape(-1))
+    affine = cast(Affine, tuple(float(x) for x in m[:2].reshape(-1)))  # m[:2] is 2x3: six
     identity = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
     return (None if affine == identity else affine), coord
 
@@ -123,8 +123,13 @@ def json_material(mat: Any, materials: list) -> dict | None:
     maps = {k for k in TEXTURE_KEYS if getattr(mat, k, None) is not None}
 
     def alike(m: dict) -> bool:
-        pbr = (
-            m.get("pbrMetallicRoughness") if isinstance(m.get("pbrMetallicRoughness"), dict) else {}
+        pbr = cast(  # the isinstance below makes it a dict
+            dict,
+            (
+                m.get("pbrMetallicRoughness")
+                if isinstance(m.get("pbrMetallicRoughness"), dict)
+                else {}
+            ),
         )
         has = {
             k

@@ -29,7 +29,7 @@ class Loaded:
     centre: np.ndarray
     radius: float
     origin: np.ndarray
-    keys: list[tuple]
+    keys: list[tuple | None]  # per mesh its file's key; None for a geometry given in memory
     # The scene's axis-aligned bounds (lo, hi), float64 world space: framing fits these.
     bounds: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -229,7 +229,8 @@ def load_scene_geometry(
 ) -> Loaded:
     """Load (or reuse) each mesh of the scene in world space."""
     t0 = time.perf_counter()
-    geos, keys = [], []
+    geos: list[Geometry] = []
+    keys: list[tuple | None] = []
     for spec in scene.meshes:
         key = _file_key(spec)
         geo = cache.get(key) if cache is not None else None

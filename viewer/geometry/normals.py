@@ -59,7 +59,11 @@ def run_jobs(jobs: list, parallel: bool) -> None:
 
 
 def _columns(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return tuple(np.ascontiguousarray(nodes[:, k]) for k in range(3))
+    return (
+        np.ascontiguousarray(nodes[:, 0]),
+        np.ascontiguousarray(nodes[:, 1]),
+        np.ascontiguousarray(nodes[:, 2]),
+    )
 
 
 def _extent(X: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> float:
@@ -123,7 +127,11 @@ def _unit_columns(
 
 
 def _corner_columns(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return tuple(np.ascontiguousarray(cells[:, k], dtype=np.intp) for k in range(3))
+    return (
+        np.ascontiguousarray(cells[:, 0], dtype=np.intp),
+        np.ascontiguousarray(cells[:, 1], dtype=np.intp),
+        np.ascontiguousarray(cells[:, 2], dtype=np.intp),
+    )
 
 
 def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

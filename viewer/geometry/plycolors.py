@@ -52,7 +52,7 @@ def element_colors(element: Any) -> np.ndarray | None:
     give the declared types, its "data" a dict of columns or a structured array)."""
     if not isinstance(element, dict):
         return None
-    data = element.get("data")
+    data: Any = element.get("data")  # trimesh's: a dict of columns or a structured array
     if isinstance(data, dict):
         props = list(data)
     elif getattr(data, "dtype", None) is not None and data.dtype.names:

@@ -52,6 +52,7 @@ def _strips_binary(
                 if pos + el.count * row.itemsize > len(data):
                     raise MeshError(f"{path}: truncated PLY: the vertex element ends early")
                 rec = np.frombuffer(data, row, el.count, pos)
+                assert row.names is not None  # a dtype made from a field list has names
                 nodes = _xyz({n: rec[n] for n in row.names}, path)
             pos += el.count * row.itemsize
             continue

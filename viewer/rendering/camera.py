@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -191,7 +192,7 @@ def frame(
         rel = eye - target
     else:
         boxed = bounds is not None and cam.fit == "box"
-        corners = corners_of(*bounds, target) if boxed else None
+        corners = corners_of(*bounds, target) if boxed and bounds is not None else None
         direction, up = resolve_view(cam, up, corners, aspect, bounds is not None, half_v)
         dist = FRAME_MARGIN * radius / math.sin(half_min)  # the sphere's
         fitted_nodes = False
@@ -216,6 +217,7 @@ def frame(
                 z_near, z_far = float(z.max()), float(z.min())
                 d_box = max(d_box, (DEPTH_SPREAD * z_near - z_far) / (DEPTH_SPREAD - 1.0))
                 if free and 0.0 < d_box < dist:
+                    assert points is not None  # fitted_nodes is set only with points
                     shift = centred_shift(
                         points, corners + target, target, direction, up, d_box, shift
                     )
@@ -239,7 +241,10 @@ def frame(
     forward = -rel / norm3(rel)
     up = orthonormal_up(forward, up)
     c = np.asarray(centre, np.float64)
-    to_centre = c - eye if cam.eye is not None or lossless else (c - target) - offset
+    # offset is set in the framed branch (cam.eye None), the only one that reads it
+    to_centre = (
+        c - eye if cam.eye is not None or lossless else (c - target) - cast(np.ndarray, offset)
+    )
     d = float(np.dot(to_centre, forward))  # sphere centre depth
     framed = cam.eye is None
     fitted_far = 1.01 * (d + radius)

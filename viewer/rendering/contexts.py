@@ -24,16 +24,21 @@ def egl() -> moderngl.Context:
     import moderngl
 
     try:
+        # moderngl's stub types its **settings as dicts; glcontext takes these strings
         try:  # the sonames: glcontext's own lookup runs `ldconfig -p` twice (5-10 ms)
             ctx = moderngl.create_context(
                 standalone=True,
-                backend="egl",
+                backend="egl",  # type: ignore[arg-type]
                 require=GL_REQUIRE,
-                libgl="libGL.so.1",
-                libegl="libEGL.so.1",
+                libgl="libGL.so.1",  # type: ignore[arg-type]
+                libegl="libEGL.so.1",  # type: ignore[arg-type]
             )
         except Exception:
-            ctx = moderngl.create_context(standalone=True, backend="egl", require=GL_REQUIRE)
+            ctx = moderngl.create_context(
+                standalone=True,
+                backend="egl",  # type: ignore[arg-type]
+                require=GL_REQUIRE,
+            )
     except Exception as e:
         raise BackendError(
             f"EGL: cannot create an OpenGL {GL_REQUIRE // 100}.{GL_REQUIRE % 100 // 10} context "

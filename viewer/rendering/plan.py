@@ -290,9 +290,9 @@ def marks_plan(
             srgb=srgb,
             debug_nonfinite=debug_nonfinite,
         )
-        defines = (p.key.defines[0], mark, ("MARKS_LIT", "")) + p.key.defines[1:]
-        attrs = p.attributes if "a_normal" in p.attributes else p.attributes + ("a_normal",)
-        return MeshPlan(ProgramKey("marks", defines), attrs, p.left_out)
+        lit_defines = (p.key.defines[0], mark, ("MARKS_LIT", "")) + p.key.defines[1:]
+        lit_attrs = p.attributes if "a_normal" in p.attributes else p.attributes + ("a_normal",)
+        return MeshPlan(ProgramKey("marks", lit_defines), lit_attrs, p.left_out)
     defines = [("SHADING_MARKS", ""), mark]
     attrs = ["a_pos"]
     left = ["lighting: " + ("lines are drawn unlit" if kind == "lines" else "no point normals")]

@@ -19,7 +19,7 @@ from collections.abc import Callable, Collection
 from dataclasses import dataclass, replace
 from functools import cache
 from importlib.resources import files
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -147,7 +147,10 @@ def glsl_float(x: float) -> str:
     return repr(v)
 
 
-def glsl_value(v: float | tuple[float, ...] | bytes) -> str:
+UniformValue = float | tuple[float, ...] | bytes  # a value uniform's value, as written
+
+
+def glsl_value(v: UniformValue) -> str:
     """A uniform's value (float, 3-tuple, or float32 bytes of vec3s) as GLSL constructors:
     'vec3(a, b, c)', or for arrays the comma list of the elements' constructors."""
     if isinstance(v, bytes):
@@ -189,7 +192,8 @@ class ProgramKey:
     constants: tuple[tuple[str, str], ...] = ()
 
     def sources(self) -> dict[str, Source]:
-        out, found = {}, set()
+        out: dict[str, Source] = {}
+        found: set[str] = set()
         for stage in PROGRAM_STAGES[self.method]:
             src = expand(f"{self.method}.{STAGE_SUFFIX[stage]}", self.defines)
             if self.constants:
@@ -203,7 +207,9 @@ class ProgramKey:
 
     def frozen(self, items: tuple[tuple[str, object], ...]) -> ProgramKey:
         """This key with the given (uniform, value) pairs (from value_items) compiled in."""
-        return replace(self, constants=tuple((name, glsl_value(v)) for name, v in items))
+        # items hold VALUE_UNIFORMS only: floats, vec3 tuples or float32 vec3 bytes
+        glsl = tuple((name, glsl_value(cast(UniformValue, v))) for name, v in items)
+        return replace(self, constants=glsl)
 
 
 def value_items(
@@ -253,7 +259,8 @@ class ProgramCache:
                 return prog
         srcs = key.sources()
         try:
-            prog = self.ctx.program(**{k: s.text for k, s in srcs.items()})
+            # moderngl's stub types each stage keyword apart; srcs holds only stage names
+            prog = self.ctx.program(**{k: s.text for k, s in srcs.items()})  # type: ignore[arg-type]
         except Exception as e:  # moderngl raises a plain Error with the driver's log
             lines = translate_log(str(e), srcs) or [str(e).strip() or type(e).__name__]
             head = "link" if "Linker" in str(e) else "compile"

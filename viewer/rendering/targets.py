@@ -51,6 +51,7 @@ class Helper:
         while True:
             self._go.acquire()
             try:
+                assert self._job is not None  # run_pair sets it before releasing _go
                 self._job()
             except BaseException as e:  # noqa: BLE001 (re-raised in the caller's thread)
                 self._error = e
@@ -141,7 +142,13 @@ class Target:
             self.fbo = ctx.framebuffer([color], depth)
             resolved = ctx.renderbuffer((width, height), 4)
             self.resolved = ctx.framebuffer([resolved])
-            self._objects = [color, depth, self.fbo, resolved, self.resolved]
+            self._objects: list[moderngl.Renderbuffer | moderngl.Framebuffer] = [
+                color,
+                depth,
+                self.fbo,
+                resolved,
+                self.resolved,
+            ]
         else:
             color = ctx.renderbuffer((width, height), 4)
             depth = ctx.depth_renderbuffer((width, height))

@@ -475,7 +475,7 @@ def vec3_flag(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
     if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
         raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
-    return v  # type: ignore[return-value]
+    return v
 
 
 vec3_flag.takes_negative = True  # type: ignore[attr-defined]  # cli: `--eye -1,0,2` too

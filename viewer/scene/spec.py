@@ -471,7 +471,7 @@ def parse_scene(
     if raw is None:
         if default_mesh is None:
             raise c.err("mesh", "missing: give a [mesh] table with a path")
-        meshes = (MeshSpec(path=default_mesh, material=material),)
+        meshes: tuple[MeshSpec, ...] = (MeshSpec(path=default_mesh, material=material),)
     elif isinstance(raw, dict):
         meshes = (_mesh(c, raw, "mesh", base_dir, material, default_mesh),)
     elif isinstance(raw, list) and raw:

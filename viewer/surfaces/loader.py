@@ -211,6 +211,7 @@ class Loader:
                 loaded, levels, coarse = head.loaded, head.levels, head.coarse
                 before = t_before + head.stamps
                 for key, geo in zip(loaded.keys, loaded.geometries, strict=True):
+                    assert key is not None  # load_scene_geometry keys each mesh by its file
                     self.cache[key] = geo  # a reload of unchanged files finds them
             else:
                 if paths != old:  # other meshes now: stamp them before reading them
