@@ -25,7 +25,11 @@ def render(
     """
     with Renderer(backend=backend) as r:
         img = r.render(scene, **overrides)
-        return (img, r.last_scene) if return_scene else img
+        if not return_scene:
+            return img
+        drawn = r.last_scene
+        assert drawn is not None  # render() just set it
+        return img, drawn
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:

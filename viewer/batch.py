@@ -22,7 +22,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from viewer import jobs
 from viewer.errors import SceneError, ViewerError
@@ -130,7 +130,7 @@ def expand(inputs: list[str], out_dir: Path) -> list[Item]:
             found.append((str(p.parent), p))
     is_manifest = [f.suffix.lower() == ".toml" and _manifest(f) is not None for _, f in found]
     mirrored = {
-        os.path.abspath(it.path): it
+        os.path.abspath(cast(str, it.path)): it  # _mirror gives every item its path
         for it in _mirror([rf for rf, m in zip(found, is_manifest, strict=True) if not m], out_dir)
     }
     items: list[Item] = []

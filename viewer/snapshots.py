@@ -5,12 +5,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from viewer.rendering.renderer import Renderer
 from viewer.scene.spec import Scene
+
+if TYPE_CHECKING:
+    from viewer.rendering.passes import Passes
 
 __all__ = ["turntable", "snapshot", "Snapshot", "depth", "normals", "mask", "widget"]
 
@@ -44,7 +47,7 @@ def turntable(
 
         raise ViewerError(f"turntable: frames must be an integer >= 1, got {frames!r}")
     own = renderer is None
-    r = Renderer(backend=backend) if own else renderer
+    r = Renderer(backend=backend) if renderer is None else renderer
     try:
         from viewer.scene.overrides import as_scene, keyword_overrides
 
@@ -54,8 +57,10 @@ def turntable(
         yield r.render(scene)
         from viewer.rendering.camera import world_up
 
-        cam = r.last_scene.camera  # its up is the view's (square to the view direction)
-        loaded = r.last_frame[0]
+        last_scene, last_frame = r.last_scene, r.last_frame
+        assert last_scene is not None and last_frame is not None  # render() just set them
+        cam = last_scene.camera  # its up is the view's (square to the view direction)
+        loaded = last_frame[0]
         spec = loaded.scene.camera
         axis = world_up(spec, [m.path for m in loaded.scene.meshes], loaded.bounds).up
         eye, target = np.asarray(cam.eye, np.float64), np.asarray(cam.target, np.float64)
@@ -78,7 +83,7 @@ class Snapshot:
     pixels); `.passes`: depth, normals and mask of the same frame (None if not asked for).
     """
 
-    def __init__(self, array: np.ndarray, scene: Scene, passes: Any = None) -> None:
+    def __init__(self, array: np.ndarray, scene: Scene, passes: Passes | None = None) -> None:
         self.array, self.scene, self.passes = array, scene, passes
 
     @property
@@ -93,7 +98,7 @@ class Snapshot:
     def mask(self) -> np.ndarray:
         return self._passes().mask
 
-    def _passes(self) -> Any:
+    def _passes(self) -> Passes:
         if self.passes is None:
             from viewer.errors import ViewerError
 
@@ -146,6 +151,7 @@ class Snapshot:
             write_png(path, self.array, text, compress_level=1)
         for kind, p in wanted.items():
             if p is not None:
+                assert passes is not None  # read above when any pass path is given
                 maps.WRITERS[kind](p, passes, text)
 
     def __repr__(self) -> str:
@@ -167,12 +173,16 @@ def snapshot(
     from viewer.rendering.passes import draw_passes
 
     own = renderer is None
-    r = Renderer(backend=backend) if own else renderer
+    r = Renderer(backend=backend) if renderer is None else renderer
     try:
         img = r.render(scene, **overrides)
-        loaded, frame, _ = r.last_frame
+        last_frame = r.last_frame
+        assert last_frame is not None  # render() just set it
+        loaded, frame, _ = last_frame
         extra = draw_passes(r, loaded, frame) if passes else None
-        return Snapshot(img, r.last_scene, extra)
+        last_scene = r.last_scene
+        assert last_scene is not None  # render() just set it
+        return Snapshot(img, last_scene, extra)
     finally:
         if own:
             r.release()

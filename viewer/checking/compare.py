@@ -44,7 +44,7 @@ from __future__ import annotations
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, cast
 
 import numpy as np
 
@@ -193,9 +193,10 @@ def _allowed(name: str) -> str:
 def _check_threshold(name: str, value: object) -> None:
     kind, lo, hi = LIMITS[name]
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    num = cast(float, value)  # read as a number only where ok says it is one
     if ok and kind is int:
-        ok = float(value).is_integer()
-    if not ok or not lo <= value <= hi:  # NaN fails the range test
+        ok = float(num).is_integer()
+    if not ok or not lo <= num <= hi:  # NaN fails the range test
         raise ViewerError(f"{name} must be {_allowed(name)}, got {value!r}")
 
 
@@ -294,7 +295,7 @@ def compare(
     area, area_mask = 0, None
     for i in (0, 1):
         n_area, m_area = _largest(areas[i])
-        areas[i] = None  # free it
+        areas[i] = None  # type: ignore[call-overload]  # free it: not read again
         if n_area > area:
             area, area_mask = n_area, m_area
         del m_area
@@ -382,6 +383,7 @@ def diff_panels(expected: np.ndarray, actual: np.ndarray, result: CompareResult)
     e = _as_image(expected, "expected")[:, :, :3]
     a = _as_image(actual, "actual")[:, :, :3]
     d = result.diff if result.diff is not None else compare(e, a, result.thresholds).diff
+    assert d is not None  # compare() always fills its maps
     amp = np.clip(d.astype(np.int32) * DIFF_GAIN, 0, 255).astype(np.uint8)
     amp = np.repeat(amp[:, :, None], 3, axis=2)
     return side_by_side(
@@ -396,7 +398,8 @@ def overlay(expected: np.ndarray, diff: np.ndarray, result: CompareResult) -> np
     grey = (expected[:, :, :3].astype(np.float32).mean(axis=2) * 0.35).astype(np.uint8)
     out = np.repeat(grey[:, :, None], 3, axis=2)
     over = diff > result.thresholds.interior_level
-    out[result.edges & over] = EDGE_COLOR
+    # edges is None only in a CompareResult that compare() did not make: numpy's TypeError
+    out[result.edges & over] = EDGE_COLOR  # type: ignore[operator]
     out[result.failing] = FAIL_COLOR
     out[result.blob] = BLOB_COLOR
     return out

@@ -102,6 +102,7 @@ def compare_pair(pair: Pair, options: Options) -> jobs.Outcome:
         _copy_both(pair, options.assets)
         target = Path(options.assets, "overlay", pair.rel)
         target.parent.mkdir(parents=True, exist_ok=True)
+        assert result.diff is not None  # compare() always fills its maps
         write_png(target, overlay(e[:, :, :3], result.diff, result), compress_level=1)
     return out
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import cast
 
 from viewer.geometry.loading import (  # noqa: F401 (named here for callers outside rendering/)
     DEFAULT_CACHE_BYTES,
@@ -21,7 +22,7 @@ from viewer.geometry.loading import (  # noqa: F401 (named here for callers outs
 )
 from viewer.rendering import camera as cam
 from viewer.rendering.plan import Terms
-from viewer.scene.spec import Camera, Light, Scene
+from viewer.scene.spec import Camera, Light, Scene, Vec3
 
 
 @dataclass(frozen=True)
@@ -54,10 +55,10 @@ def resolve_frame(
 def resolved_scene(scene: Scene, frame: Frame) -> Scene:
     """The scene with its camera and lights made explicit: re-renders to the same pixels."""
     v = frame.view
-    camera = Camera(
-        eye=tuple(map(float, v.eye)),
-        target=tuple(map(float, v.target)),
-        up=tuple(map(float, v.up)),
+    camera = Camera(  # the view's eye, target and up are 3-vectors
+        eye=cast(Vec3, tuple(map(float, v.eye))),
+        target=cast(Vec3, tuple(map(float, v.target))),
+        up=cast(Vec3, tuple(map(float, v.up))),
         fov=v.fov,
         projection=v.projection,
         near=v.near,

@@ -15,14 +15,14 @@ into the coefficients, the camera explicit), exactly what the window's `S` key w
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from viewer.errors import ViewerError
 from viewer.rendering.renderer import Renderer
 from viewer.scene.overrides import as_scene, keyword_overrides
-from viewer.scene.spec import Scene
+from viewer.scene.spec import Scene, Vec3
 from viewer.surfaces import bindings, commands
 from viewer.surfaces import state as st
 from viewer.surfaces.controller import Controller
@@ -54,7 +54,9 @@ class View:
         except BaseException:
             self.release()
             raise
-        loaded, frame, _ = self.renderer.last_frame
+        last_frame = self.renderer.last_frame
+        assert last_frame is not None  # render() just set it
+        loaded, frame, _ = last_frame
         r = self.scene.render
         self.size = (r.width, r.height)  # framebuffer pixels
         self.logical = (float(r.width), float(r.height))
@@ -64,8 +66,11 @@ class View:
 
         c = self.scene.camera
         up = world_up(c, [m.path for m in self.scene.meshes], loaded.bounds).up
-        fitted = self.renderer.last_scene.camera  # its up is the view's, not the world's
-        camera = dataclasses.replace(fitted, up=tuple(up), near=c.near, far=c.far)
+        last_scene = self.renderer.last_scene
+        assert last_scene is not None  # render() above set it
+        fitted = last_scene.camera  # its up is the view's, not the world's
+        up3 = cast(Vec3, tuple(up))  # world_up's up is a 3-vector
+        camera = dataclasses.replace(fitted, up=up3, near=c.near, far=c.far)
         self.controller = Controller(camera, loaded.centre, loaded.radius, r.width / r.height)
         self.controller.home = self.controller.view = frame.view  # viewer shot's framing
         self.state = st.State.of(self.scene)
@@ -117,6 +122,7 @@ class View:
         return changed
 
     def _drag_to(self, x: float, y: float) -> None:
+        assert self.drag is not None  # both callers check it first
         what, x0, y0 = self.drag
         self.drag = (what, x, y)
         if (x, y) == (x0, y0):

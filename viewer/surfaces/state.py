@@ -11,11 +11,12 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 from viewer.rendering import camera as cam
 from viewer.rendering.frame import Frame
 from viewer.rendering.plan import Terms
-from viewer.scene.spec import SHADINGS, Light, Material, Scene
+from viewer.scene.spec import SHADINGS, Light, Material, Scene, Vec3
 
 TERM_NAMES = ("ambient", "diffuse", "specular", "emission")
 HEADLIGHT = (1.0, 1.0, 1.0)
@@ -65,7 +66,8 @@ def frame(state: State, scene: Scene, view: cam.View) -> Frame:
     if state.light >= 0:
         lights = lights[state.light : state.light + 1]
     if state.headlight:
-        lights = (*lights, Light("directional", tuple(float(x) for x in view.forward), HEADLIGHT))
+        forward = cast(Vec3, tuple(float(x) for x in view.forward))  # a 3-vector
+        lights = (*lights, Light("directional", forward, HEADLIGHT))
     return Frame(
         view=view,
         lights=lights,
@@ -142,7 +144,8 @@ def _materials(fn: Callable[[Material], dict]) -> Callable[[State], State]:
 
 
 def _flag(name: str) -> Callable[[State], State]:
-    return lambda s: dataclasses.replace(s, **{name: not getattr(s, name)})
+    # mypy checks each field's type against the dict's; name is one of State's bool fields
+    return lambda s: dataclasses.replace(s, **{name: not getattr(s, name)})  # type: ignore[arg-type]
 
 
 def cycle_light(s: State, n_lights: int) -> State:
