@@ -116,7 +116,7 @@ def split_creases(
     # two cells at a node are at most `lowest` apart and no edge is sharp.
     cos_half = math.cos(math.radians(lowest) / 2.0)
     nx, ny, nz = (np.ascontiguousarray(nn[:, j]) for j in range(3))
-    odd = np.empty((m, 3), bool)
+    odd: np.ndarray = np.empty((m, 3), bool)  # (m, 3), then flat
 
     def odd_part(lo: int, hi: int) -> None:  # column gathers, as normals.py's: rows are slow
         x, y, z = ux[lo:hi], uy[lo:hi], uz[lo:hi]

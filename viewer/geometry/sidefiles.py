@@ -106,7 +106,7 @@ class SideFiles(Resolver):
             text = text.replace("<this>", self.mesh.stem)
         base = PurePosixPath(text).name
         why = ""
-        literal: Path | None = None
+        literal: PurePosixPath | None = None
         if _SCHEME.match(text):
             why = "a URL"
         elif text.startswith(("/", "~/")) or text == "~" or _DRIVE.match(text):

@@ -8,10 +8,11 @@ upload log, and the timings from its stage clocks.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
     import moderngl
+    import numpy as np
 
     from viewer.geometry.loading import Loaded
     from viewer.rendering.renderer import Renderer
@@ -84,7 +85,12 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         what = (
             f"{len(geo.cells):,} cells"
             if geo.kind == "cells"
-            else ("points" if geo.kind == "points" else f"{len(geo.segments):,} line segments")
+            # lines always have segments (mesh.build)
+            else (
+                "points"
+                if geo.kind == "points"
+                else f"{len(cast('np.ndarray', geo.segments)):,} line segments"
+            )
         )
         extra = ""
         if geo.parts:

@@ -12,7 +12,7 @@ float32 |L|^2 would overflow; from there its direction differs by less than exte
 from __future__ import annotations
 
 from collections.abc import Collection
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -135,10 +135,11 @@ def write_uniforms(
         active = frozenset(prog)
     for name, v in values.items():
         if name in active:
+            uniform = cast("moderngl.Uniform", prog[name])  # values name uniforms only
             if isinstance(v, bytes):
-                prog[name].write(v)
+                uniform.write(v)
             else:
-                prog[name].value = v
+                uniform.value = v
 
 
 def texture_transform_values(
