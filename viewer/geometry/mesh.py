@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -125,6 +125,7 @@ class Geometry:
                 _split_creases(self, self._crease)
             else:
                 self._node_normals = node_normals(self.nodes, self.cells, self.groups)
+        assert self._node_normals is not None  # either branch above sets it
         return self._node_normals
 
 
@@ -199,7 +200,7 @@ def _build_marks(
     if colors is not None and not np.isfinite(colors).all():
         warn(f"{name}: colours contain NaN or inf; file colours dropped")
         colors = None
-    finite = np.isfinite(nodes).all(axis=1)
+    finite = cast(np.ndarray, np.isfinite(nodes).all(axis=1))  # (N, 3) -> (N,): an array
     seg = raw.segments
     if not finite.all():
         warn(f"{name}: dropped {int((~finite).sum())} of {len(nodes)} nodes (non-finite)")
@@ -267,6 +268,7 @@ def _split_creases(geo: Geometry, angle: float) -> None:
     """ "auto" normals without the file's: split nodes at creases (creases.py), in place."""
     from viewer.geometry.creases import split_creases
 
+    assert geo.groups is not None  # build's repair (merge) sets groups wherever _crease is set
     source, cells, normals = split_creases(geo.nodes, geo.cells, geo.groups, angle)
     if len(source) != len(geo.nodes) or not np.array_equal(source, np.arange(len(geo.nodes))):
         geo.nodes = geo.nodes[source]

@@ -35,7 +35,7 @@ import math
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -175,7 +175,8 @@ def _plane_sums(
     # the GIL in both): each job makes its own arrays, so no result depends on the split.
     parallel = len(cells) > PARALLEL_CELLS
     corner = [np.ascontiguousarray(cells[:, k]) for k in range(3)]
-    p = [[None] * 3 for _ in range(3)]  # p[corner][axis], column gathers
+    # p[corner][axis], column gathers (None until gathered)
+    p: list[list[Any]] = [[None] * 3 for _ in range(3)]
 
     def gather(c: int, k: int) -> None:
         p[c][k] = cols[k].take(corner[c])
@@ -193,7 +194,7 @@ def _plane_sums(
     # the plane's weight is its area: w u u^T = n n^T / |n|, w d u = n (n.p0) / |n|
     inv = np.divide(1.0, ln, out=np.zeros_like(ln), where=ln > 0)
     nd = (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) * inv
-    p = None  # (its gathers freed)
+    p = None  # type: ignore[assignment]  # (its gathers freed; p is not read again)
     v = [vox.take(ck) for ck in corner]
     # (most cells lie in one voxel: the others are few, gathered apart)
     other = [np.flatnonzero(v[1] != v[0]), np.flatnonzero((v[2] != v[0]) & (v[2] != v[1]))]
@@ -277,12 +278,13 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
             start += len(c)
             continue
         # cells whose corners lie in three voxels (in chunks: bounded temporaries)
-        kept = []
+        kept_cells = []
         for at in range(0, len(c), CHUNK_CELLS):
             cc = c[at : at + CHUNK_CELLS]
             v = vox[cc]
-            kept.append(cc[(v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])])
-        c = np.concatenate(kept)
+            three = (v[:, 0] != v[:, 1]) & (v[:, 1] != v[:, 2]) & (v[:, 0] != v[:, 2])
+            kept_cells.append(cc[three])
+        c = np.concatenate(kept_cells)
         v = vox[c]
         # one cell per set of three voxels (either winding), the first in cell order
         s = np.sort(v, axis=1)
@@ -329,6 +331,7 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
     if file_normals is not None and mode in ("file", "auto"):
         out._node_normals = file_normals
     elif mode == "auto":
+        assert spec is not None  # mode is "node" without a spec
         out._crease = spec.crease_angle
     return out
 
