@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
@@ -92,6 +92,10 @@ def _rgb(value: Any, scale: float | None = None) -> RGB | None:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
+@overload
+def _float(value: Any, default: float) -> float: ...
+@overload
+def _float(value: Any, default: None) -> float | None: ...
 def _float(value: Any, default: float | None) -> float | None:
     try:
         v = float(np.asarray(value, np.float64).reshape(-1)[0])
@@ -220,6 +224,7 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
         return got
     ext = path.suffix.lower()
     where = describe(path)
+    fm: FileMaterial | None
     if ext in (".glb", ".gltf") or type(mat).__name__ == "PBRMaterial":
         if ext in (".glb", ".gltf") and "factors" not in cache:
             cache["factors"] = gltf_factors(path, side)

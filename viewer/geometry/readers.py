@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -112,7 +112,7 @@ def _check_binary_stl(path: Path, size: int) -> None:
 
 def _file_colors(mesh: trimesh.Trimesh) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Per-node or per-cell colours the file really carries (not trimesh's defaults)."""
-    visual = getattr(mesh, "visual", None)
+    visual: Any = getattr(mesh, "visual", None)  # trimesh's visuals are untyped
     kind = getattr(visual, "kind", None)
     if kind == "vertex":
         return np.asarray(visual.vertex_colors[:, :3], np.float32) / 255.0, None
@@ -166,7 +166,8 @@ def _raw_colors_nonfinite(mesh: trimesh.Trimesh, path: Path) -> bool:
     if ext == ".ply":
         raw = getattr(mesh, "metadata", {}).get("_ply_raw") or {}
         for element in raw.values():
-            data = element.get("data") if isinstance(element, dict) else None
+            # trimesh's: a dict of columns or a structured array
+            data: Any = element.get("data") if isinstance(element, dict) else None
             items = (
                 data.items()
                 if isinstance(data, dict)
@@ -362,7 +363,7 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
         if len(parts) == 1:
             node_colors, cell_colors = node_cols[0], cell_cols[0]
         else:  # per-cell colours for all (white where a part has none: its material says)
-            per_cell = []
+            per_cell: list[np.ndarray | None] = []
             for f, nc, cc in zip(cells, node_cols, cell_cols, strict=True):
                 if cc is not None:
                     per_cell.append(cc)
@@ -371,7 +372,7 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
                 else:
                     per_cell.append(np.ones((len(f), 3), np.float32))
             if all(c is not None for c in per_cell):
-                cell_colors = np.concatenate(per_cell)
+                cell_colors = np.concatenate(cast(list[np.ndarray], per_cell))  # none is None
             else:  # some parts colour their nodes: colours per node for all
                 cols = []
                 for v, nc, cc in zip(nodes, node_cols, cell_cols, strict=True):
@@ -381,7 +382,10 @@ def joined(parts: list, path: Path, side: SideFiles) -> tuple:
                 node_colors = np.concatenate(cols)
     file_normals = None
     if all(x is not None for x in normals):
-        file_normals = np.concatenate(normals) if len(normals) > 1 else normals[0]
+        # none is None (checked just above)
+        file_normals = (
+            np.concatenate(cast(list[np.ndarray], normals)) if len(normals) > 1 else normals[0]
+        )
     uv = None
     if any(u is not None for u in uvs):
         uv = np.concatenate(
@@ -578,7 +582,7 @@ def marks(obj: object, path: Path) -> RawMesh | None:
             colors = (c[:, :3].astype(np.float32) / scale).astype(np.float32)
     normals = None
     raw = (getattr(obj, "metadata", None) or {}).get("_ply_raw") or {}
-    vertex = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
+    vertex: Any = raw.get("vertex", {}).get("data") if isinstance(raw, dict) else None
     # ASCII: a dict of columns; binary: a structured array (its fields)
     fields = vertex if isinstance(vertex, dict) else getattr(vertex, "dtype", None)
     fields = getattr(fields, "names", fields) or ()
