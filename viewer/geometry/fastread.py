@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -100,7 +101,6 @@ def _read_ply(path: Path) -> RawMesh | None:
         rgb = _color_props(types)
         if rgb is False:
             return None
-        has_colors = rgb is not None
         if not fprops or fprops[0][0] not in ("vertex_indices", "vertex_index"):
             return None
         ftype = fprops[0][1]
@@ -135,7 +135,7 @@ def _read_ply(path: Path) -> RawMesh | None:
         for k, name in enumerate(_NORMALS):
             normals[:, k] = vertex[name]
     # trimesh's choice where both are given: node colours
-    colors = _colors(vertex, rgb, types) if has_colors else None
+    colors = _colors(vertex, rgb, types) if rgb is not None else None
     cell_colors = _colors(face, frgb, fcolors) if colors is None and frgb else None
     raw = RawMesh(
         nodes=nodes,
@@ -149,7 +149,7 @@ def _read_ply(path: Path) -> RawMesh | None:
     return raw
 
 
-def _color_props(types: dict) -> tuple[str, str, str] | None | bool:
+def _color_props(types: dict) -> tuple[str, str, str] | None | Literal[False]:
     """The element's (red, green, blue) names; None without colours; False for colour
     properties the trimesh path must read (an incomplete set, another type)."""
     present = [k for k in types if k in _COLOR_NAMES]
@@ -182,7 +182,8 @@ def _read_stl(path: Path) -> RawMesh | None:
         if count == 0 or 84 + 50 * count != size:
             return None  # ASCII (readers.check_file has refused anything else)
         blob = np.empty(count, _STL_DTYPE)  # readinto: 10 ms at 65 MB, np.fromfile 16-60
-        if f.readinto(memoryview(blob).cast("B")) != blob.nbytes:
+        # an ndarray is a buffer; numpy's stubs leave it out for structured dtypes
+        if f.readinto(memoryview(blob).cast("B")) != blob.nbytes:  # type: ignore[arg-type]
             return None
     # Column-major: position_groups, the bounds and the cell normals read columns, which are
     # then contiguous (build returns C order); one strided pass per coordinate, no temporary.
@@ -223,6 +224,7 @@ def _plain_lines(block: bytes, key: bytes, allowed: bytes) -> int | None:
 
 
 def _read_obj(path: Path) -> RawMesh | None:
+    data: bytes | None
     data = path.read_bytes()
     if b"\r" in data:
         data = data.replace(b"\r\n", b"\n")
@@ -262,7 +264,8 @@ def _read_obj(path: Path) -> RawMesh | None:
 def _without_comments(data: bytes) -> bytes | None:
     """The text without its whole-line comments; None for a comment after data on a line
     or more than a few comments (trimesh's path)."""
-    parts, at = [], 0
+    parts: list[bytes] = []
+    at = 0
     while True:
         k = data.find(b"#", at)
         if k < 0:

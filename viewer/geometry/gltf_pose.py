@@ -237,7 +237,8 @@ def world_matrices(tree: dict) -> list[np.ndarray]:
             parent[c] = i
     out: list[np.ndarray | None] = [None] * len(nodes)
     for i in range(len(nodes)):
-        chain, j = [], i
+        chain: list[int] = []
+        j: int | None = i
         while j is not None and out[j] is None:
             chain.append(j)
             if len(chain) > len(nodes):
@@ -331,6 +332,7 @@ def skinned(
                 blend += w[a:b, c, None, None] * mats[j[a:b, c], :3, :]
         out[a:b] = np.einsum("nij,nj->ni", blend[:, :, :3], pos[a:b]) + blend[:, :, 3]
         if normals is not None:
+            assert nrm is not None  # normals is made only from nrm
             lin = blend[:, :, :3]
             ok = np.abs(np.linalg.det(lin)) > 1e-300
             inv_t = np.zeros_like(lin)
@@ -401,7 +403,8 @@ class _Writer:
         )
         self.blob += a.tobytes()
         acc = len(self.tree.setdefault("accessors", []))
-        kind = "SCALAR" if indices else {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}[a.shape[1]]
+        # a is 2-D where it is not indices (numpy's stubs type it from the 1-D branch)
+        kind = "SCALAR" if indices else {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}[a.shape[1]]  # type: ignore[misc]
         entry = {
             "bufferView": view,
             "componentType": 5125 if indices else 5126,

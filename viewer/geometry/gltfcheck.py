@@ -17,7 +17,7 @@ import json
 import re
 import struct
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from viewer.errors import MeshError, warn
 from viewer.files import MiB, describe
@@ -81,7 +81,9 @@ def _buffer_sizes(doc: dict, bin_len: int | None, side: SideFiles) -> list[int |
         if uri is None:
             sizes.append(bin_len if k == 0 else None)
         elif isinstance(uri, str) and _DATA_URI.match(uri):
-            payload = len(uri) - _DATA_URI.match(uri).end()
+            head = _DATA_URI.match(uri)
+            assert head is not None  # it matched just above
+            payload = len(uri) - head.end()
             sizes.append(payload * 3 // 4)
         elif isinstance(uri, str):
             found = side.find(uri)
@@ -140,7 +142,8 @@ def _check(path: Path, side: SideFiles) -> None:
                 f"{where}: bufferView {k} names no valid buffer, offset and length; a "
                 "malformed glTF (re-export it)"
             )
-        if sizes[buf] is not None and off + n > sizes[buf]:
+        size = sizes[buf]
+        if size is not None and off + n > size:
             raise MeshError(
                 f"{where}: bufferView {k} ends at byte {off + n} of buffer {buf}, which holds "
                 f"{sizes[buf]} bytes; a truncated or damaged glTF (re-export it)"
@@ -156,7 +159,8 @@ def _check(path: Path, side: SideFiles) -> None:
             )
         count = _int(a.get("count"))
         comp = COMPONENT_BYTES.get(_int(a.get("componentType")) or 0)
-        per = TYPE_COMPONENTS.get(a.get("type")) if isinstance(a.get("type"), str) else None
+        kind = cast(str, a.get("type"))  # looked up only where the isinstance says str
+        per = TYPE_COMPONENTS.get(kind) if isinstance(a.get("type"), str) else None
         if count is None or count < 0 or comp is None or per is None:
             raise MeshError(
                 f"{where}: accessor {k} has no valid count, componentType and type; a "
@@ -212,7 +216,8 @@ def _used_base_images(doc: dict) -> dict[int, str]:
             idx = _int(p.get("material")) if isinstance(p, dict) else None
             if idx is not None:
                 used.add(idx)
-    textures, out = _list(doc, "textures"), {}
+    textures = _list(doc, "textures")
+    out: dict[int, str] = {}
     for i, mat in enumerate(_list(doc, "materials")):
         if i not in used or not isinstance(mat, dict):
             continue
