@@ -239,7 +239,8 @@ HOLE_LEVEL = 24  # ... each changed by more than this
 
 def base_scene(name: str, size: tuple[int, int], folder: Path):
     """The scene with MSAA off and its camera and lights resolved (so variants can move them)."""
-    from viewer.rendering.frame import load_scene_geometry, resolve_frame, resolved_scene
+    from viewer.geometry.loading import load_scene_geometry
+    from viewer.rendering.frame import resolve_frame, resolved_scene
     from viewer.scene import spec as sc
     from viewer.scene.overrides import apply_overrides
 

@@ -13,6 +13,9 @@ from pyrr import matrix44
 
 from viewer.errors import SceneError
 from viewer.rendering import camera as cam
+from viewer.rendering.framing import FRAME_MARGIN
+from viewer.rendering.lights import default_lights
+from viewer.rendering.matrices import look_at, orthographic, perspective
 from viewer.scene.spec import Camera
 
 RNG = np.random.default_rng(7)
@@ -46,7 +49,7 @@ def to_ndc(view: cam.View, pts: np.ndarray) -> np.ndarray:
 def test_look_at_matches_pyrr(eye, target, up):
     eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
     expected = matrix44.create_look_at(eye, target, up, dtype=np.float64).T
-    got = cam.look_at(eye, target, up)
+    got = look_at(eye, target, up)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9 * np.abs(eye).max())
     # And by definition: the eye goes to the origin, the target onto -z.
     np.testing.assert_allclose(got @ [*eye, 1], [0, 0, 0, 1], atol=1e-9 * np.abs(eye).max())
@@ -60,7 +63,7 @@ def test_look_at_matches_pyrr(eye, target, up):
 )
 def test_perspective_matches_pyrr(fov, aspect, near, far):
     expected = matrix44.create_perspective_projection(fov, aspect, near, far, dtype=np.float64).T
-    np.testing.assert_allclose(cam.perspective(fov, aspect, near, far), expected, rtol=1e-12)
+    np.testing.assert_allclose(perspective(fov, aspect, near, far), expected, rtol=1e-12)
 
 
 @pytest.mark.parametrize("height, aspect, near, far", [(2, 4 / 3, 0.5, 10), (0.01, 0.5, 1, 2)])
@@ -70,7 +73,7 @@ def test_orthographic_matches_pyrr(height, aspect, near, far):
         -w / 2, w / 2, -height / 2, height / 2, near, far, dtype=np.float64
     ).T
     np.testing.assert_allclose(
-        cam.orthographic(height, aspect, near, far), expected, rtol=1e-12, atol=1e-15
+        orthographic(height, aspect, near, far), expected, rtol=1e-12, atol=1e-15
     )
 
 
@@ -87,7 +90,7 @@ def test_framing_sphere_fills_narrower_fov_with_margin(aspect, fov):
     d = view.eye - centre
     assert d[0] == 0 and d[1] == 0 and d[2] > 0
     # The sphere enlarged by the margin is tangent to the narrower pair of frustum planes.
-    ndc = to_ndc(view, sphere_points(centre, r * cam.FRAME_MARGIN))
+    ndc = to_ndc(view, sphere_points(centre, r * FRAME_MARGIN))
     narrow = 1 if aspect >= 1 else 0
     assert np.abs(ndc[:, narrow]).max() == pytest.approx(1.0, abs=2e-3)
     assert np.abs(ndc[:, 1 - narrow]).max() <= 1.0 + 1e-9
@@ -97,7 +100,7 @@ def test_framing_sphere_fills_narrower_fov_with_margin(aspect, fov):
     # Independent distance: tangent cone half angle = the narrower half fov.
     half_v = math.radians(fov) / 2
     half = min(half_v, math.atan(math.tan(half_v) * aspect))
-    assert np.linalg.norm(d) == pytest.approx(cam.FRAME_MARGIN * r / math.sin(half), rel=1e-12)
+    assert np.linalg.norm(d) == pytest.approx(FRAME_MARGIN * r / math.sin(half), rel=1e-12)
 
 
 def test_fitted_near_far_bracket_the_sphere():
@@ -146,8 +149,8 @@ def test_z_up_frames_a_front_view_upright():
 def test_orthographic_default_height_frames_the_sphere():
     for aspect in (4 / 3, 0.5):
         view = cam.frame(Camera(projection="orthographic"), np.zeros(3), 2.0, aspect)
-        assert view.height == pytest.approx(2 * cam.FRAME_MARGIN * 2.0 / min(1.0, aspect))
-        ndc = to_ndc(view, sphere_points(np.zeros(3), 2.0 * cam.FRAME_MARGIN))
+        assert view.height == pytest.approx(2 * FRAME_MARGIN * 2.0 / min(1.0, aspect))
+        ndc = to_ndc(view, sphere_points(np.zeros(3), 2.0 * FRAME_MARGIN))
         narrow = 1 if aspect >= 1 else 0
         assert np.abs(ndc[:, narrow]).max() == pytest.approx(1.0, abs=1e-3)
     view = cam.frame(Camera(projection="orthographic", height=3.0), np.zeros(3), 2.0, 2.0)
@@ -165,7 +168,7 @@ def test_eye_equal_target_is_an_error():
     with pytest.raises(SceneError, match="eye equals target"):
         cam.frame(Camera(eye=(0.0, 0.0, 0.0)), np.zeros(3), 1.0, 1.0)
     with pytest.raises(SceneError):
-        cam.look_at(np.ones(3), np.ones(3), np.array([0.0, 1.0, 0.0]))
+        look_at(np.ones(3), np.ones(3), np.array([0.0, 1.0, 0.0]))
 
 
 @pytest.mark.parametrize("up", [(0.0, 1.0, 0.0), (0.0, -3.0, 0.0)])
@@ -232,7 +235,7 @@ def test_bad_aspect_is_an_error():
 def test_default_lights_are_the_kit_in_eye_space(c):
     """Key over the shoulder (-1,-1,-1) at 1, fill (2,1,-1) at 1/3, in eye coordinates."""
     view = cam.frame(c, np.zeros(3), 1.0, 4 / 3)
-    key, fill = cam.default_lights(view)
+    key, fill = default_lights(view)
     assert key.type == fill.type == "directional"
     assert key.intensity == (1.0, 1.0, 1.0) and fill.intensity == (1 / 3, 1 / 3, 1 / 3)
     rot = view.view_matrix()[:3, :3]
@@ -258,7 +261,7 @@ def test_default_kit_diffuse_sum_never_exceeds_one():
     the exact bound (the largest |sum of Ii L_i| over the subsets of lights, attained at N
     along that sum)."""
     view = cam.frame(Camera(), np.zeros(3), 1.0, 4 / 3)
-    kit = cam.default_lights(view)
+    kit = default_lights(view)
     L = -np.array([k.vector for k in kit])
     intensity = np.array([k.intensity[0] for k in kit])
     N = _fibonacci_sphere(200_000)
@@ -293,7 +296,7 @@ def test_camera_relative_view_matrix():
 def test_cross3_is_np_cross_bit_for_bit():
     """look_at's cross product: the same float64 operations as np.cross, so every view
     matrix (and pixel) is what it was; tiny, huge, signed-zero and non-finite inputs too."""
-    from viewer.rendering.camera import cross3
+    from viewer.rendering.matrices import cross3
 
     rng = np.random.default_rng(7)
     special = [0.0, -0.0, 1e-310, -1e-200, 1e200, -1e308, np.inf, -np.inf, np.nan, 1.0]

@@ -15,8 +15,11 @@ import pytest
 import trimesh
 
 from viewer.checking import reference as ref
+from viewer.geometry.loading import load_scene_geometry
 from viewer.rendering import camera as cam
-from viewer.rendering.frame import load_scene_geometry, resolve_frame
+from viewer.rendering.frame import resolve_frame
+from viewer.rendering.framing import box_fit, support_nodes, view_direction
+from viewer.rendering.upright import world_up
 from viewer.scene import spec as sc
 
 W, H = 200, 150
@@ -125,16 +128,14 @@ def test_support_nodes_give_the_fit_of_all_nodes():
     half_v = math.radians(15.0)
     for k in range(20):
         nodes = rng.standard_normal((5000, 3)) * rng.uniform(0.1, 3.0, 3) + rng.normal(size=3)
-        d, up = cam.view_direction(np.array([0.0, 1.0, 0.0]), 30.0 * k, 20.0 - 5 * k)
+        d, up = view_direction(np.array([0.0, 1.0, 0.0]), 30.0 * k, 20.0 - 5 * k)
         for free in (True, False):
             for ortho in (False, True):
                 target = nodes.mean(axis=0)
-                s = cam.support_nodes(
-                    [nodes[:2000], nodes[2000:]], d, up, half_v, 4 / 3, free, ortho
-                )
+                s = support_nodes([nodes[:2000], nodes[2000:]], d, up, half_v, 4 / 3, free, ortho)
                 assert len(s) <= 12
-                full = cam.box_fit(nodes - target, d, up, half_v, 4 / 3, free)
-                few = cam.box_fit(s - target, d, up, half_v, 4 / 3, free)
+                full = box_fit(nodes - target, d, up, half_v, 4 / 3, free)
+                few = box_fit(s - target, d, up, half_v, 4 / 3, free)
                 if ortho:
                     np.testing.assert_allclose(few[2], full[2], rtol=1e-12)
                     np.testing.assert_allclose(few[4], full[4], rtol=1e-12, atol=1e-12)
@@ -154,7 +155,7 @@ def test_the_windows_home_view_is_shots_framing(tmp_path):
     s = _scene(path)
     loaded = load_scene_geometry(s)
     shot = resolve_frame(s, loaded).view
-    camera = cam.world_up(s.camera, [m.path for m in s.meshes], loaded.bounds)
+    camera = world_up(s.camera, [m.path for m in s.meshes], loaded.bounds)
     c = Controller(camera, loaded.centre, loaded.radius, W / H, loaded.bounds, loaded.points)
     assert np.array_equal(c.home.eye, shot.eye) and np.array_equal(c.home.target, shot.target)
     c.rebound(camera, loaded.centre, loaded.radius, loaded.bounds, loaded.points)

@@ -1,5 +1,5 @@
 """The default light kit (issue 24, section 1): a key light over the eye's shoulder and a fill
-light from the other side, white, directional, fixed to the eye (camera.default_lights).
+light from the other side, white, directional, fixed to the eye (lights.default_lights).
 
 Every number here is measured from rendered pixels and checked against values computed in
 this file: the cube's faces are segmented by projecting its known corners with numpy, the
@@ -21,8 +21,10 @@ from datapaths import EXAMPLES
 from PIL import Image
 
 from viewer.checking import reference as ref
+from viewer.geometry.loading import load_scene_geometry
 from viewer.rendering import camera as cam
-from viewer.rendering.frame import load_scene_geometry, resolve_frame
+from viewer.rendering.frame import resolve_frame
+from viewer.rendering.framing import VIEWS
 from viewer.scene import spec as sc
 
 pytestmark = pytest.mark.gpu  # every test here renders
@@ -129,7 +131,7 @@ def test_cube_faces_in_the_default_view_are_within_045_of_each_other(tmp_path, o
         assert min(lum) > 0.1, (method, output, lum)  # lit, not merely even
 
 
-@pytest.mark.parametrize("view", ["auto", *cam.VIEWS])
+@pytest.mark.parametrize("view", ["auto", *VIEWS])
 def test_no_face_seen_from_a_view_preset_is_ambient_only(renderer, tmp_path, view):
     """Every face of the cube that a --view preset shows gets diffuse light: its mean red is
     above the ambient term ka*Ca_r*Ia (20.4 of 255) by at least a tenth of kd*Cd_r."""

@@ -13,8 +13,11 @@ import trimesh
 from datapaths import MESHES
 
 from viewer.errors import SceneError
+from viewer.geometry.loading import load_scene_geometry
 from viewer.rendering import camera as cam
-from viewer.rendering.frame import load_scene_geometry, resolve_frame
+from viewer.rendering.frame import resolve_frame
+from viewer.rendering.framing import FRAME_MARGIN, view_direction
+from viewer.rendering.upright import FORMAT_UP, world_up
 from viewer.scene import spec as sc
 from viewer.scene.overrides import apply_overrides
 
@@ -44,11 +47,11 @@ def _dir(view: cam.View) -> np.ndarray:
 def test_default_view_is_turned_and_raised_about_up():
     c = sc.Camera()
     assert (c.view, c.fit, c.up_from) == ("auto", "box", "format")
-    d, pic_up = cam.view_direction(np.array([0.0, 1.0, 0.0]), 30.0, 20.0)
+    d, pic_up = view_direction(np.array([0.0, 1.0, 0.0]), 30.0, 20.0)
     assert math.isclose(math.degrees(math.asin(d[1])), 20.0)  # raised 20 degrees
     assert math.isclose(math.degrees(math.atan2(d[0], d[2])), 30.0)  # turned 30 to the right
     # Z up (CAD): the front is -y, the right +x, raised towards +z.
-    d, _ = cam.view_direction(np.array([0.0, 0.0, 1.0]), 30.0, 20.0)
+    d, _ = view_direction(np.array([0.0, 0.0, 1.0]), 30.0, 20.0)
     assert d[2] > 0 and d[0] > 0 and d[1] < 0
 
 
@@ -90,13 +93,13 @@ def test_front_sphere_is_todays_framing(tmp_path):
         s = dataclasses.replace(s, camera=sc.Camera(view="front", fit="sphere"))
         loaded = load_scene_geometry(s)
         v = resolve_frame(s, loaded).view
-        up = cam.world_up(sc.Camera(), [path])  # the format's: +Y for PLY, +Z for STL
+        up = world_up(sc.Camera(), [path])  # the format's: +Y for PLY, +Z for STL
         old = cam.frame(up, loaded.centre, loaded.radius, 800 / 600)  # no box: today's
         for k in ("eye", "target", "up"):
             assert np.array_equal(getattr(v, k), getattr(old, k)), k
         assert (v.near, v.far, v.height) == (old.near, old.far, old.height)
         half = math.radians(15.0)  # the narrower half field of view at 4:3 is the vertical
-        dist = cam.FRAME_MARGIN * loaded.radius / math.sin(half)
+        dist = FRAME_MARGIN * loaded.radius / math.sin(half)
         front = [0.0, 0.0, dist] if path.suffix == ".ply" else [0.0, -dist, 0.0]
         assert np.allclose(old.eye - old.target, front, rtol=1e-12)
 
@@ -115,29 +118,29 @@ def test_box_fit_keeps_every_corner_in_view(tmp_path):
             m = v.projection_matrix() @ v.view_matrix()
             clip = np.c_[corners, np.ones(8)] @ m.T
             ndc = clip[:, :3] / clip[:, 3:]
-            assert np.abs(ndc[:, :2]).max() <= 1.0 / cam.FRAME_MARGIN + 1e-9
-            assert np.abs(ndc[:, :2]).max() >= 1.0 / cam.FRAME_MARGIN - 1e-6  # fills it
+            assert np.abs(ndc[:, :2]).max() <= 1.0 / FRAME_MARGIN + 1e-9
+            assert np.abs(ndc[:, :2]).max() >= 1.0 / FRAME_MARGIN - 1e-6  # fills it
             assert (ndc[:, 2] > -1).all() and (ndc[:, 2] < 1).all()  # within near and far
 
 
 def test_up_from_format_and_shape(tmp_path):
-    ups = cam.FORMAT_UP
+    ups = FORMAT_UP
     assert ups[".glb"] == ups[".gltf"] == (0.0, 1.0, 0.0) and ups[".3mf"] == (0.0, 0.0, 1.0)
-    c = cam.world_up(sc.Camera(), ["a.3mf"])
+    c = world_up(sc.Camera(), ["a.3mf"])
     assert c.up == (0.0, 0.0, 1.0) and c.up_from == "given"
-    assert cam.world_up(sc.Camera(), ["a.stl"]).up == (0.0, 0.0, 1.0)  # slicers' +Z
-    assert cam.world_up(sc.Camera(), ["a.STL", "b.3mf"]).up == (0.0, 0.0, 1.0)
-    assert cam.world_up(sc.Camera(), ["a.ply"]).up == (0.0, 1.0, 0.0)
-    assert cam.world_up(sc.Camera(), ["a.3mf", "b.glb"]).up == (0.0, 1.0, 0.0)  # no one format
+    assert world_up(sc.Camera(), ["a.stl"]).up == (0.0, 0.0, 1.0)  # slicers' +Z
+    assert world_up(sc.Camera(), ["a.STL", "b.3mf"]).up == (0.0, 0.0, 1.0)
+    assert world_up(sc.Camera(), ["a.ply"]).up == (0.0, 1.0, 0.0)
+    assert world_up(sc.Camera(), ["a.3mf", "b.glb"]).up == (0.0, 1.0, 0.0)  # no one format
     given = sc.Camera(up=(1.0, 0.0, 0.0), up_from="given")
-    assert cam.world_up(given, ["a.3mf"]) is given
+    assert world_up(given, ["a.3mf"]) is given
     # up = "auto": the thinnest axis of a flat part; a part that is not flat keeps the format's.
     shape = sc.Camera(up_from="shape")
     bounds = (np.zeros(3), np.array(FLAT_PART))
-    assert cam.world_up(shape, ["t.stl"], bounds).up == (0.0, 0.0, 1.0)
+    assert world_up(shape, ["t.stl"], bounds).up == (0.0, 0.0, 1.0)
     bounds = (np.zeros(3), np.array([10.0, 12.0, 11.0]))
-    assert cam.world_up(shape, ["t.3mf"], bounds).up == (0.0, 0.0, 1.0)
-    assert cam.world_up(shape, ["t.ply"], bounds).up == (0.0, 1.0, 0.0)
+    assert world_up(shape, ["t.3mf"], bounds).up == (0.0, 0.0, 1.0)
+    assert world_up(shape, ["t.ply"], bounds).up == (0.0, 1.0, 0.0)
     f, _ = _frame(_box_file(tmp_path, (100.0, 4.0, 60.0), "y.stl"), up="auto")
     assert f.view.up[1] > 0.5  # +y, the plate's thin axis, is up (raised 20-60 degrees)
 

@@ -26,7 +26,8 @@ from PIL import Image
 
 from viewer.checking import reference as ref
 from viewer.checking.model import illuminate, to_pixels
-from viewer.rendering.frame import load_scene_geometry, resolve_frame
+from viewer.geometry.loading import load_scene_geometry
+from viewer.rendering.frame import resolve_frame
 from viewer.scene import spec as sc
 
 pytestmark = pytest.mark.gpu  # every test here renders

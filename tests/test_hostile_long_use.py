@@ -26,7 +26,7 @@ import pytest
 
 import viewer
 from viewer.errors import ViewerError
-from viewer.rendering.frame import GeometryCache, geometry_bytes
+from viewer.geometry.loading import GeometryCache, geometry_bytes
 from viewer.rendering.guard import IN_USE
 from viewer.rendering.renderer import Renderer
 from viewer.scene.overrides import apply_overrides, as_scene

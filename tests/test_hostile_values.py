@@ -24,7 +24,11 @@ from viewer.geometry.mesh import load_geometry
 from viewer.rendering import camera as cam
 from viewer.rendering import uniforms
 from viewer.rendering.frame import Frame, resolve_frame
+from viewer.rendering.framing import FRAME_MARGIN
+from viewer.rendering.lights import default_lights
+from viewer.rendering.matrices import look_at
 from viewer.rendering.plan import check_drawable, nothing_to_draw
+from viewer.rendering.visible import nothing_visible
 from viewer.scene.spec import Camera, Light, Material, parse_scene
 
 W, H = 96, 72
@@ -137,7 +141,7 @@ def render(renderer, d: dict, method: str = "phong") -> np.ndarray:
 def reference_of(renderer, d: dict, method: str) -> ref.ReferenceImage:
     sc = parsed(d)
     view = resolve_frame(sc, renderer.load(sc)).view
-    lights = sc.lights if sc.lights is not None else cam.default_lights(view)
+    lights = sc.lights if sc.lights is not None else default_lights(view)
     return ref.render(view, ref.surfaces_for_scene(sc), W, H, method, lights)
 
 
@@ -155,7 +159,7 @@ def assert_matches_reference(
 
 def test_only_far_in_front_of_the_framed_scene_is_refused_with_the_numbers(sphere):
     sc = parsed(scene_dict(sphere, camera={"far": 2.0}))
-    d = cam.FRAME_MARGIN / math.sin(math.radians(15.0))  # framed distance (r = 1, fov 30)
+    d = FRAME_MARGIN / math.sin(math.radians(15.0))  # framed distance (r = 1, fov 30)
     with pytest.raises(SceneError, match="camera.far") as e:
         cam.frame(sc.camera, np.zeros(3), 1.0, W / H)
     msg = str(e.value)
@@ -167,7 +171,7 @@ def test_only_far_in_front_of_the_framed_scene_is_refused_with_the_numbers(spher
 
 
 def test_only_near_beyond_the_framed_scene_is_refused_with_the_numbers():
-    d = cam.FRAME_MARGIN / math.sin(math.radians(15.0))
+    d = FRAME_MARGIN / math.sin(math.radians(15.0))
     with pytest.raises(SceneError, match="camera.near") as e:
         cam.frame(Camera(near=10.0), np.zeros(3), 1.0, W / H)
     assert f"{d + 1.0:.6g}" in str(e.value) and f"{1.01 * (d + 1.0):.6g}" in str(e.value)
@@ -272,11 +276,11 @@ def test_framed_eye_is_target_plus_an_exact_offset():
     float64, so the camera-relative view matrix is the one of the exact offset."""
     centre, radius = np.array([0.0, 0.0, 1e20]), 2.0**36
     view = cam.frame(Camera(), centre, radius, 4 / 3)
-    dist = cam.FRAME_MARGIN * radius / math.sin(math.radians(15.0))
+    dist = FRAME_MARGIN * radius / math.sin(math.radians(15.0))
     assert view.offset is not None and view.offset[2] == dist
     assert view.eye[2] - view.target[2] != dist  # the eye itself was rounded
     np.testing.assert_array_equal(view.eye_relative(centre), [0.0, 0.0, dist])
-    expected = cam.look_at(np.array([0.0, 0.0, dist]), np.zeros(3), view.up)
+    expected = look_at(np.array([0.0, 0.0, dist]), np.zeros(3), view.up)
     np.testing.assert_array_equal(view.view_matrix(centre), expected)
     np.testing.assert_array_equal(view.forward, [0.0, 0.0, -1.0])
     # A view whose eye was replaced (the window's orbit) drops the stale offset.
@@ -506,12 +510,12 @@ def test_nothing_visible_says_why_and_is_right(renderer, sphere, case):
     loaded = renderer.load(sc)
     frame = resolve_frame(sc, loaded)
     spheres = [g.bounding_sphere() for g in loaded.geometries]
-    why = cam.nothing_visible(frame.view, spheres, H)
+    why = nothing_visible(frame.view, spheres, H)
     assert why is not None and why.startswith("nothing visible: ") and "\n" not in why, why
     img = renderer.render(sc, frame=frame)
     assert not covered(img).any(), case
     framed = resolve_frame(parsed(scene_dict(sphere)), loaded)
-    assert cam.nothing_visible(framed.view, spheres, H) is None
+    assert nothing_visible(framed.view, spheres, H) is None
 
 
 @pytest.mark.gpu
@@ -524,7 +528,7 @@ def test_cli_warns_when_nothing_is_visible(tmp_path, sphere):
 
 
 def test_framed_eye_with_both_planes_outside_the_scene_is_refused():
-    d = cam.FRAME_MARGIN / math.sin(math.radians(15.0))
+    d = FRAME_MARGIN / math.sin(math.radians(15.0))
     with pytest.raises(SceneError, match="camera.far: 2 is in front of the scene"):
         cam.frame(Camera(near=1.0, far=2.0), np.zeros(3), 1.0, W / H)
     with pytest.raises(SceneError, match="camera.near: 10 is beyond the scene"):

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from datapaths import MESHES
 
-from viewer.rendering import camera as cam
 from viewer.rendering import lod
 from viewer.rendering.frame import resolve_frame
+from viewer.rendering.lights import default_lights
 from viewer.rendering.lod import Budget
 from viewer.scene import spec as sc
 
@@ -92,7 +92,7 @@ def test_a_cube_proxy_keeps_its_sharp_edges(renderer, tmp_path):
     frame = resolve_frame(s, loaded)
     # One light, the default kit's key: the fill's faint highlight tail would vary a face by a
     # level or two (8 colours on three faces), which is not what this test is about.
-    s = s.replace(lights=cam.default_lights(frame.view)[:1])
+    s = s.replace(lights=default_lights(frame.view)[:1])
     frame = resolve_frame(s, loaded)
     p = lod.proxy(loaded.geometries[0], 1500, s.meshes[0])
     assert len(p.cells) < 3000
@@ -185,7 +185,7 @@ def test_a_point_cloud_is_subsampled_with_its_colours():
 def test_levels_come_coarsest_first_and_small_meshes_are_shared(tmp_path):
     import trimesh
 
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
 
     trimesh.creation.icosphere(subdivisions=6).export(tmp_path / "big.ply")  # 81,920
     trimesh.creation.icosphere(subdivisions=2).export(tmp_path / "small.ply")  # 320
@@ -312,7 +312,7 @@ def test_the_window_head_start_loads_what_the_loader_would(tmp_path):
     import trimesh
 
     from viewer.errors import ViewerError
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
     from viewer.scene.overrides import as_scene
     from viewer.surfaces.window import HeadStart, _stamp
 

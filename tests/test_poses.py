@@ -17,7 +17,7 @@ import pytest
 
 from viewer.errors import MeshError
 from viewer.geometry.readers import read_mesh
-from viewer.rendering import camera as cam
+from viewer.rendering.upright import world_up
 from viewer.scene import spec as sc
 
 # --------------------------------------------------------------------------- a glTF writer
@@ -472,15 +472,15 @@ _PLAIN = '<node id="n"><instance_geometry url="#box-mesh"/></node>'
 def test_collada_up_axis_is_the_default_up(tmp_path, up, want):
     nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
     path = _dae(tmp_path / "a.dae", nodes, cells, up, _PLAIN)
-    assert cam.world_up(sc.Camera(), [path]).up == want
+    assert world_up(sc.Camera(), [path]).up == want
     # A user's up wins; a file without an up_axis is Y up (COLLADA's default).
     given = sc.Camera(up=(0.0, 1.0, 0.0), up_from="given")
-    assert cam.world_up(given, [path]).up == (0.0, 1.0, 0.0)
+    assert world_up(given, [path]).up == (0.0, 1.0, 0.0)
     plain = _dae(tmp_path / "b.dae", nodes, cells, None, _PLAIN)
-    assert cam.world_up(sc.Camera(), [plain]).up == (0.0, 1.0, 0.0)
+    assert world_up(sc.Camera(), [plain]).up == (0.0, 1.0, 0.0)
     # Rewritten with another axis: the file's new up (the cache keys on mtime and size).
     _dae(tmp_path / "a.dae", nodes, cells, "X_UP" if up != "X_UP" else "Z_UP", _PLAIN)
-    assert cam.world_up(sc.Camera(), [path]).up != want
+    assert world_up(sc.Camera(), [path]).up != want
 
 
 def test_collada_nested_asset_is_not_the_root_up(tmp_path):
@@ -488,7 +488,7 @@ def test_collada_nested_asset_is_not_the_root_up(tmp_path):
     inner = '<node id="n"><asset><up_axis>X_UP</up_axis></asset>'
     inner += '<instance_geometry url="#box-mesh"/></node>'
     path = _dae(tmp_path / "a.dae", nodes, cells, "Z_UP", inner)
-    assert cam.world_up(sc.Camera(), [path]).up == (0.0, 0.0, 1.0)
+    assert world_up(sc.Camera(), [path]).up == (0.0, 0.0, 1.0)
 
 
 @pytest.mark.gpu

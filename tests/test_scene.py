@@ -294,7 +294,7 @@ def test_transform_order_on_known_points():
 
 
 def test_transform_reaches_the_world_space_nodes(tmp_path):
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
 
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     s = load_text(
@@ -309,7 +309,7 @@ def test_transform_reaches_the_world_space_nodes(tmp_path):
 
 
 def test_file_colors_false_drops_the_files_colours(tmp_path):
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
 
     glb = MESHES / "cubevc.glb"  # per-node colours
     on = load_text(tmp_path, f'[mesh]\npath = "{glb}"\n')

@@ -10,6 +10,7 @@ import pytest
 
 from viewer.checking import model
 from viewer.rendering import camera as cam
+from viewer.rendering.lights import default_lights
 from viewer.rendering.plan import Terms
 from viewer.scene.spec import Light, MeshSpec, Render, Scene
 from viewer.surfaces import state as st
@@ -84,7 +85,7 @@ def test_default_light_follows_the_eye(sphere):
         1.0,
     )
     la, lb = (st.frame(st.State.of(sphere), sphere, v).lights[0] for v in (a, b))
-    assert la == cam.default_lights(a)[0] and lb == cam.default_lights(b)[0] and la != lb
+    assert la == default_lights(a)[0] and lb == default_lights(b)[0] and la != lb
 
 
 def test_title_shows_the_state(sphere):

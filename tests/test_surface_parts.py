@@ -120,7 +120,7 @@ def test_scene_from_args_lays_the_flags_over_the_scene(tmp_path):
 def test_the_loader_posts_typed_results_in_order(tmp_path):
     import trimesh
 
-    from viewer.rendering.frame import GeometryCache
+    from viewer.geometry.loading import GeometryCache
     from viewer.surfaces.loader import Built, Failed, Full, Loader, Proxy, Request
 
     p = tmp_path / "s.ply"

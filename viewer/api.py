@@ -55,7 +55,7 @@ def with_mesh_files(scene: Scene, path: Path) -> Scene:
     scene has a TOML text (save_scene's file, Snapshot.save's PNG text chunk)."""
     import dataclasses
 
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
 
     meshes = []
     for i, spec in enumerate(scene.meshes):

@@ -21,7 +21,7 @@ from viewer.errors import ViewerError
 from viewer.files import describe
 
 if TYPE_CHECKING:
-    from viewer.rendering.frame import Loaded
+    from viewer.geometry.loading import Loaded
     from viewer.rendering.renderer import Renderer
     from viewer.scene.spec import Scene
 
@@ -40,9 +40,9 @@ def shoot(
     stderr = stderr or sys.stderr
     t_start = time.perf_counter()
     from viewer.errors import warn
-    from viewer.rendering.camera import nothing_visible
     from viewer.rendering.frame import resolve_frame, resolved_scene
     from viewer.rendering.plan import check_drawable
+    from viewer.rendering.visible import nothing_visible
     from viewer.scene import spec as sc
     from viewer.scene.overrides import check_meshes, naming
     from viewer.surfaces.arguments import scene_from_args
@@ -204,7 +204,7 @@ def _renderer_while_loading(
     check, then the mesh's."""
     import threading
 
-    from viewer.rendering.frame import load_scene_geometry
+    from viewer.geometry.loading import load_scene_geometry
     from viewer.rendering.renderer import Renderer
     from viewer.scene.overrides import naming
 

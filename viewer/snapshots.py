@@ -55,7 +55,7 @@ def turntable(
         # frames them without remaking the scene).
         scene = keyword_overrides(as_scene(scene), dict(overrides), "turntable")
         yield r.render(scene)
-        from viewer.rendering.camera import world_up
+        from viewer.rendering.upright import world_up
 
         last_scene, last_frame = r.last_scene, r.last_frame
         assert last_scene is not None and last_frame is not None  # render() just set them

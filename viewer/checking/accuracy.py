@@ -27,9 +27,10 @@ from viewer.errors import ViewerError
 
 if TYPE_CHECKING:
     from viewer.checking.exact import Sphere, Torus
+    from viewer.geometry.loading import Loaded
     from viewer.geometry.mesh import Geometry
     from viewer.rendering.camera import View
-    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.frame import Frame
     from viewer.rendering.renderer import Renderer
     from viewer.scene.spec import Light, Scene
 
@@ -195,7 +196,7 @@ def time_frames(
 
 
 def _loaded(scene: Scene, geo: Geometry, centre: np.ndarray, radius: float):
-    from viewer.rendering.frame import Loaded
+    from viewer.geometry.loading import Loaded
 
     return Loaded(
         scene,
@@ -262,11 +263,12 @@ def _scene(width: int, height: int, mesh: str | None = None):
 def _frames(scene: Scene, centre: np.ndarray, radius: float):
     from viewer.rendering import camera
     from viewer.rendering.frame import Frame
+    from viewer.rendering.lights import default_lights
 
     view = camera.frame(scene.camera, centre, radius, scene.render.width / scene.render.height)
     # One light, stated: the default kit's key (the default light before issue 24, with which
     # docs/accuracy.md's measurements were made); the fill would only add a second term.
-    lights = scene.lights if scene.lights is not None else camera.default_lights(view)[:1]
+    lights = scene.lights if scene.lights is not None else default_lights(view)[:1]
     return (
         view,
         tuple(lights),

@@ -18,40 +18,23 @@ import numpy as np
 
 from viewer.errors import SceneError
 from viewer.geometry.normals import MERGE_BITS
-
-# The framing and the matrices live in their own modules; their names stay importable here.
-from viewer.rendering.framing import (  # noqa: F401 (re-exported)
-    AUTO_AZIMUTHS,
-    AUTO_ELEVATIONS,
-    AUTO_MIN_FILL,
-    DEFAULT_AZIMUTH,
-    DEFAULT_ELEVATION,
+from viewer.rendering.framing import (
     FRAME_MARGIN,
-    VIEWS,
     box_fit,
     centred_shift,
     corners_of,
-    default_direction,
     resolve_view,
     support_nodes,
-    view_direction,
 )
-
-# Named here too: callers outside rendering/ (and tests) read them as camera's.
-from viewer.rendering.lights import FILL_LIGHT, KEY_LIGHT, default_lights  # noqa: F401
-from viewer.rendering.matrices import (  # noqa: F401 (re-exported)
-    cross3,
+from viewer.rendering.matrices import (
     look_at,
     norm3,
     orthographic,
     orthonormal_up,
     perspective,
-    unit_rows,
 )
 from viewer.rendering.matrices import same3 as _same
 from viewer.rendering.matrices import unit3 as _unit
-from viewer.rendering.upright import FORMAT_UP, guess_up, world_up  # noqa: F401
-from viewer.rendering.visible import nothing_visible  # noqa: F401
 from viewer.scene.cameracheck import EYE_ON_TARGET, fov_problem, same_point
 from viewer.scene.spec import Camera
 

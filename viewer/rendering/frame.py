@@ -1,28 +1,23 @@
 """Frame state: what may change from frame to frame (`Frame`: view, lights, shading,
 toggled terms), resolved from a scene and its loaded meshes. No GL: the window, the
 screenshot and the checking tools resolve frames here and hand them to the renderer.
-
-`Loaded`, `GeometryCache` and `load_scene_geometry` live in viewer/geometry/loading.py;
-they are named here too for the callers outside rendering/ that import them from here.
+The meshes a frame is resolved from (`Loaded`) come from viewer/geometry/loading.py.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
-from viewer.geometry.loading import (  # noqa: F401 (named here for callers outside rendering/)
-    DEFAULT_CACHE_BYTES,
-    GeometryCache,
-    Loaded,
-    geometry_bytes,
-    load_scene_geometry,
-    side_files_changed,
-)
 from viewer.rendering import camera as cam
+from viewer.rendering.lights import default_lights
 from viewer.rendering.plan import Terms
+from viewer.rendering.upright import world_up
 from viewer.scene.spec import Camera, Light, Scene, Vec3
+
+if TYPE_CHECKING:
+    from viewer.geometry.loading import Loaded
 
 
 @dataclass(frozen=True)
@@ -44,11 +39,11 @@ def resolve_frame(
     (the scene with it, without making that scene)."""
     r = scene.render
     camera = scene.camera if camera is None else camera
-    camera = cam.world_up(camera, [m.path for m in scene.meshes], loaded.bounds)
+    camera = world_up(camera, [m.path for m in scene.meshes], loaded.bounds)
     view = cam.frame(
         camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds, loaded.points
     )
-    lights = scene.lights if scene.lights is not None else cam.default_lights(view)
+    lights = scene.lights if scene.lights is not None else default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
 
 

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from viewer.rendering.camera import unit_rows
 from viewer.rendering.frame import Frame
+from viewer.rendering.matrices import unit_rows
 from viewer.rendering.plan import Features, features
 from viewer.scene.colors import RGB
 from viewer.scene.spec import Light, Material

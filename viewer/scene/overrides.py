@@ -212,7 +212,7 @@ def moved_camera(
     for k, v in (("eye", eye), ("target", target), ("up", up)):
         if v is not None:
             kw[k] = vec3(k, v)
-    if up is not None:  # "auto": guessed from the shape (camera.world_up)
+    if up is not None:  # "auto": guessed from the shape (upright.world_up)
         if up_is_zero(kw["up"]):
             raise SceneError(f"up: {UP_ZERO}")
         kw["up_from"] = "given"

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from viewer.surfaces.reload import Stamps, stamps
 
 if TYPE_CHECKING:
-    from viewer.rendering.frame import GeometryCache, Loaded
+    from viewer.geometry.loading import GeometryCache, Loaded
     from viewer.rendering.lod import Level
     from viewer.scene.spec import Scene
 
@@ -102,8 +102,8 @@ def prepare(loaded: Loaded) -> None:
 
 def load_coarse(scene: Scene, cache: GeometryCache) -> Coarse:
     """Read the scene's meshes and build its coarsest level of detail (with a frame budget)."""
+    from viewer.geometry.loading import load_scene_geometry
     from viewer.rendering import lod
-    from viewer.rendering.frame import load_scene_geometry
 
     loaded = load_scene_geometry(scene, cache)
     levels = lod.levels(loaded) if scene.render.frame_budget_ms > 0 else iter(())
@@ -126,7 +126,7 @@ class HeadStart:
         self._thread.start()
 
     def _run(self) -> None:
-        from viewer.rendering.frame import GeometryCache
+        from viewer.geometry.loading import GeometryCache
 
         try:
             before = stamps([Path(m.path) for m in self.scene.meshes])  # before the read

@@ -62,7 +62,7 @@ class View:
         self.logical = (float(r.width), float(r.height))
         # The resolved camera (its up made concrete), with the scene's own near and far: the
         # controller refits them as the eye moves, as the window's does.
-        from viewer.rendering.camera import world_up
+        from viewer.rendering.upright import world_up
 
         c = self.scene.camera
         up = world_up(c, [m.path for m in self.scene.meshes], loaded.bounds).up

@@ -21,8 +21,9 @@ from viewer.rendering.lod import Budget
 from viewer.surfaces import state as st
 
 if TYPE_CHECKING:
+    from viewer.geometry.loading import Loaded
     from viewer.rendering.camera import View
-    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.frame import Frame
     from viewer.rendering.lod import Level
     from viewer.rendering.renderer import Renderer
     from viewer.rendering.targets import Target

@@ -15,6 +15,7 @@ from typing import cast
 
 from viewer.rendering import camera as cam
 from viewer.rendering.frame import Frame
+from viewer.rendering.lights import default_lights
 from viewer.rendering.plan import Terms
 from viewer.scene.spec import SHADINGS, Light, Material, Scene, Vec3
 
@@ -58,7 +59,7 @@ class State:
 
 def scene_lights(scene: Scene, view: cam.View) -> tuple[Light, ...]:
     """The scene's lights; the default kit (key and fill) turns with the moving eye."""
-    return tuple(scene.lights) if scene.lights is not None else cam.default_lights(view)
+    return tuple(scene.lights) if scene.lights is not None else default_lights(view)
 
 
 def frame(state: State, scene: Scene, view: cam.View) -> Frame:

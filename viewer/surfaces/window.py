@@ -44,8 +44,9 @@ from viewer.surfaces.reload import stamps as _stamp
 if TYPE_CHECKING:
     from types import ModuleType
 
+    from viewer.geometry.loading import Loaded
     from viewer.rendering.camera import View
-    from viewer.rendering.frame import Frame, Loaded
+    from viewer.rendering.frame import Frame
     from viewer.rendering.lod import Level
     from viewer.rendering.targets import Target
     from viewer.scene.spec import Camera, Scene
@@ -473,7 +474,7 @@ class Window:
 def _camera_of(scene: Scene, loaded: Loaded) -> Camera:
     """The scene's camera with its up made concrete (the format's, or --up auto's guess), as
     resolve_frame makes it for `viewer shot`."""
-    from viewer.rendering.camera import world_up
+    from viewer.rendering.upright import world_up
 
     return world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
 
