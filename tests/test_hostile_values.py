@@ -27,7 +27,7 @@ from viewer.rendering.frame import Frame, resolve_frame
 from viewer.rendering.framing import FRAME_MARGIN
 from viewer.rendering.lights import default_lights
 from viewer.rendering.matrices import look_at
-from viewer.rendering.plan import check_drawable, nothing_to_draw
+from viewer.rendering.plan import check_drawable, features, nothing_to_draw
 from viewer.rendering.visible import nothing_visible
 from viewer.scene.spec import Camera, Light, Material, parse_scene
 
@@ -373,7 +373,7 @@ def _dir_uniform(vector) -> np.ndarray:
     light = Light("directional", tuple(vector), (1.0, 1.0, 1.0))
     view = cam.frame(Camera(), np.zeros(3), 1.0, 1.0)
     values = uniforms.uniform_values(
-        (("SHADING_PHONG", ""), ("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1")),
+        features((("SHADING_PHONG", ""), ("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1"))),
         Material(),
         Frame(view, (light,), "phong"),
         (1.0, 1.0, 1.0),
@@ -464,7 +464,7 @@ def test_limited_uniforms_are_finite_float32():
     )
     m = Material(ka=1e308, ks=1e39, emission=(1e300, 0.0, 0.0))
     values = uniforms.uniform_values(
-        defines, m, Frame(view, (light,), "phong"), (1e300,) * 3, np.zeros(3), 2.0
+        features(defines), m, Frame(view, (light,), "phong"), (1e300,) * 3, np.zeros(3), 2.0
     )
     for name in ("u_dir_diffuse", "u_dir_specular"):
         v = np.frombuffer(values[name], np.float32)

@@ -193,12 +193,12 @@ def test_features_are_the_defines_read_back():
     d = dict(lit.key.defines)
     f = lit.features
     assert {"HAS_TEXTURE", "ALPHA_MASK", "HAS_EMISSIVE_TEXTURE", "TEXTURE_TRANSFORM"} <= d.keys()
-    assert lit.textured and lit.alpha_mask and lit.emissive_textured and f.texture_transform
+    assert f.textured and f.alpha_mask and f.emissive_textured and f.texture_transform
     assert not f.emissive_transform and "EMISSIVE_TRANSFORM" not in d
     assert f.node_colored and "HAS_NODE_COLOR" in d and f.emission and f.ambient
     assert (f.dir_lights, f.point_lights) == (1, 2)
     plain = plan(material=Material(ka=0.0), lights=(DIR,))
     g = plain.features
-    assert not (plain.textured or plain.alpha_mask or plain.emissive_textured or g.ambient)
+    assert not (g.textured or g.alpha_mask or g.emissive_textured or g.ambient)
     assert (g.dir_lights, g.point_lights) == (1, 0)
     assert lit != plain and lit == dataclasses.replace(lit)  # features: not the plan's identity

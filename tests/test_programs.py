@@ -451,7 +451,7 @@ def render_general(renderer, scene, frame, monkeypatch) -> np.ndarray:
     def general_uniforms(plan, material, fr, ld):
         # every light slot, zero-intensity padding included, in the order of the arrays
         return uniform_values(
-            plan.key.defines,
+            plan.features,
             material,
             fr,
             ld.scene.ambient,

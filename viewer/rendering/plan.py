@@ -97,24 +97,6 @@ class MeshPlan:
     def needs_node_normals(self) -> bool:
         return "a_normal" in self.attributes
 
-    @property
-    def textured(self) -> bool:
-        """The part's diffuse texture is sampled (unit 0)."""
-        return self.features.textured
-
-    @property
-    def emissive_textured(self) -> bool:
-        """The part's emissive map is sampled (unit 1)."""
-        return self.features.emissive_textured
-
-    @property
-    def node_colored(self) -> bool:
-        return self.features.node_colored
-
-    @property
-    def alpha_mask(self) -> bool:
-        return self.features.alpha_mask
-
 
 def _nonzero(c: RGB) -> bool:
     return any(x != 0.0 for x in c)

@@ -18,7 +18,7 @@ import numpy as np
 
 from viewer.rendering.frame import Frame
 from viewer.rendering.matrices import unit_rows
-from viewer.rendering.plan import Features, features
+from viewer.rendering.plan import Features
 from viewer.scene.colors import RGB
 from viewer.scene.spec import Light, Material
 
@@ -26,8 +26,6 @@ if TYPE_CHECKING:
     import moderngl
 
     from viewer.rendering.camera import View
-
-Defines = tuple[tuple[str, str], ...]
 
 WIRE_COLOR = (0.05, 0.05, 0.05)
 NORMAL_COLOR = (1.0, 0.85, 0.0)
@@ -49,12 +47,8 @@ def mat_bytes(m: np.ndarray) -> bytes:
     return np.ascontiguousarray(m.T, dtype="f4").tobytes()
 
 
-def _features(defines: Features | Defines) -> Features:
-    return defines if isinstance(defines, Features) else features(defines)
-
-
 def uniform_values(
-    defines: Features | Defines,
+    features: Features,
     material: Material,
     frame: Frame,
     ambient: RGB,
@@ -66,8 +60,8 @@ def uniform_values(
 
     Products of constants (Ie + ka*Ca*Ia, Ii*kd*Cd,
     Ii*ks*Cs) are formed here once, in float64, so shaders spend their time on geometry.
-    `defines`: the plan's `features` (or the defines they are read from)."""
-    f = _features(defines)
+    `features`: the plan's `features` (what its defines switch on)."""
+    f = features
     # The colour varies over the mesh (node colours, a texture): the shader multiplies by
     # it per point, and Ca, Cd are factors on it (1 for the lecture's node colours).
     node_color = f.node_colored or f.textured
@@ -143,13 +137,13 @@ def write_uniforms(
 
 
 def texture_transform_values(
-    defines: Features | Defines,
+    features: Features,
     texture: tuple[float, ...] | None,
     emissive: tuple[float, ...] | None,
 ) -> dict[str, object]:
     """The rows of each map's UV transform (glTF KHR_texture_transform, on v-up UVs:
     geometry/gltfextras.py) for the programs that compile it in."""
-    f = _features(defines)
+    f = features
     out: dict[str, object] = {}
     for on, prefix, m in (
         (f.texture_transform, "u_texture", texture),
