@@ -62,6 +62,7 @@ def copy_input(src: str | os.PathLike, target: Path, root: str | os.PathLike) ->
     None when copied, else why not (the report then shows it as missing)."""
     from viewer.errors import ViewerError
     from viewer.files import describe, read_regular
+    from viewer.surfaces.offscreen import atomic_file
 
     real, top = os.path.realpath(src), os.path.realpath(root)
     if os.path.commonpath([real, top]) != top:
@@ -74,11 +75,12 @@ def copy_input(src: str | os.PathLike, target: Path, root: str | os.PathLike) ->
         return f"{describe(src)}: not a PNG image"
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_name(f".{target.name}.tmp")
-        tmp.write_bytes(data)
-        os.replace(tmp, target)
+        with atomic_file(target) as tmp:
+            tmp.write_bytes(data)
     except OSError as e:
         return f"{describe(target)}: cannot write: {e.strerror or e}"
+    except ViewerError as e:  # atomic_file's OSError, as one line
+        return str(e)
     return None
 
 
@@ -146,9 +148,10 @@ def write_report(
     for i, o in enumerate(ordered):
         parts.append(_section(i, o, assets))
     parts.append("</main></body></html>\n")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text("\n".join(parts), encoding="utf-8")
-    os.replace(tmp, path)
+    from viewer.surfaces.offscreen import atomic_file
+
+    with atomic_file(path) as tmp:  # a reader never sees half a report; none left on failure
+        tmp.write_text("\n".join(parts), encoding="utf-8")
     return path
 
 

@@ -7,7 +7,6 @@ written atomically, the TOML first, under the first number free for both names.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -31,9 +30,11 @@ def free_name(folder: Path) -> tuple[Path, Path]:
 
 
 def write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    """`text` as `path`, atomically (offscreen.atomic_file: no partial file, none left)."""
+    from viewer.surfaces.offscreen import atomic_file
+
+    with atomic_file(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def save(
