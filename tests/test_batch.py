@@ -1,4 +1,4 @@
-"""`viewer shot` over many inputs (viewer/batch.py) and the item runner (viewer/jobs.py): which
+"""`viewer shot` over many inputs (viewer/batch.py) and the item runner (viewer/jobs/): which
 inputs make a batch, outputs mirroring inputs, manifests, --resume, the JSON summary, exit
 codes, a failing or crashing item never stopping the others, pixels identical to a single
 shot, each worker keeping one Renderer, and the same work through a Dask LocalCluster."""
