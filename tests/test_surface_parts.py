@@ -146,3 +146,21 @@ def test_the_loader_posts_typed_results_in_order(tmp_path):
     loader.job.join(30)
     (failed,) = loader.take()
     assert isinstance(failed, Failed) and failed.gen == 2 and failed.paths == [p]
+
+
+def test_a_frame_in_pieces_is_abandoned_on_new_input():
+    """Window's Shown.changed_since: the state or view replaced (an equal copy too: they are
+    compared by identity), a screenshot asked for, a drag begun or ended; the same again is
+    no change."""
+    from viewer.surfaces.window import Shown
+
+    state, view = [1], [2]  # stand-ins (tests are not type-checked): only identity matters
+    shown = Shown(state, view, False, True)
+    assert not Shown(state, view, False, True).changed_since(shown)
+    for now in (
+        Shown([1], view, False, True),
+        Shown(state, [2], False, True),
+        Shown(state, view, True, True),
+        Shown(state, view, False, False),
+    ):
+        assert now.changed_since(shown)

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.errors import ViewerError
 from viewer.files import describe
@@ -58,6 +58,23 @@ SETTLE_INPUT_S = 0.2  # scroll and key repeats this far apart are one interactio
 NO_DISPLAY = (
     "no display to open a window on{why}; render headless instead: viewer shot SCENE -o out.png"
 )
+
+
+class Shown(NamedTuple):
+    """What a frame in pieces shows: new input (any field changed) abandons the frame."""
+
+    state: st.State  # replaced, never mutated, when it changes: compared by identity
+    view: View  # likewise
+    shot_pending: bool  # a screenshot asked for
+    no_drag: bool  # no drag under way (`Window.drag is None`)
+
+    def changed_since(self, before: Shown) -> bool:
+        """The state or view replaced, a screenshot asked for, or a drag begun or ended."""
+        return (
+            self.state is not before.state
+            or self.view is not before.view
+            or (self.shot_pending, self.no_drag) != (before.shot_pending, before.no_drag)
+        )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -388,9 +405,7 @@ class Window:
 
         def between() -> bool:
             self.glfw.poll_events()  # input between the pieces
-            now = self._shown_state()
-            changed = any(a is not b for a, b in zip(now[:2], shown[:2], strict=True))
-            if changed or now[2:] != shown[2:] or self.glfw.window_should_close(self.win):
+            if self._shown_state().changed_since(shown) or self.glfw.window_should_close(self.win):
                 self.lod.owed_full = self.dirty = True  # abandoned: the new state is next
                 return True
             self.dirty = False  # a refresh asked for no more than this frame
@@ -403,11 +418,11 @@ class Window:
         if target is not None:
             self._show(target, fw, fh, t0, frame)
 
-    def _shown_state(self) -> tuple[st.State, View, bool, bool]:
-        """What a frame shows: the state and view (replaced when they change), a screenshot
-        asked for, a drag."""
+    def _shown_state(self) -> Shown:
+        """What a frame shows now (`Shown`: the state, the view, a screenshot asked for,
+        whether no drag is under way)."""
         assert self.controller is not None
-        return (self.state, self.controller.view, self.shot_pending, self.drag is None)
+        return Shown(self.state, self.controller.view, self.shot_pending, self.drag is None)
 
     def _show(
         self,
