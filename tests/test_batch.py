@@ -7,31 +7,18 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import SMALL, viewer
 from PIL import Image
 
 from viewer import batch, jobs
 from viewer.checking.exact import icosphere
 from viewer.checking.reference import write_ply
 from viewer.errors import ViewerError
-
-SMALL = ["--size", "64x48", "--samples", "0"]
-
-
-def viewer(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "viewer", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def spheres(folder: Path, names: list[str], level: int = 2) -> list[Path]:

@@ -11,21 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import SMALL, viewer
 from PIL import Image
 
 from viewer.scene.spec import tomllib
-
-SMALL = ["--size", "64x48", "--samples", "0"]
-
-
-def viewer(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "viewer", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=120,
-    )
 
 
 def one_line_error(r: subprocess.CompletedProcess, *fragments: str) -> str:
