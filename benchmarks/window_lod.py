@@ -291,7 +291,7 @@ def proxies(path: Path, a: argparse.Namespace) -> None:
     s = s.replace(render=sc.Render(width=a.w, height=a.h, samples=0))
     with Renderer(backend="egl") as r:
         loaded = r.load(s)
-        loaded.geometries[0].split_and_node_normals()
+        loaded.geometries[0].with_node_normals()
         frame = resolve_frame(s, loaded)
         target = r.target(a.w, a.h, 0)
 
@@ -330,7 +330,7 @@ def proxies(path: Path, a: argparse.Namespace) -> None:
                 del dataclasses
                 row.append(("fast-simplification", q, t_fs))
             for name, g, secs in row:
-                g.split_and_node_normals()
+                g.with_node_normals()
                 import dataclasses
 
                 img = image(dataclasses.replace(loaded, geometries=[g]))
@@ -396,7 +396,7 @@ def offscreen_ms(path: Path, a: argparse.Namespace, samples: int, n: int = 12) -
     s = s.replace(render=sc.Render(width=a.w, height=a.h, samples=samples))
     with Renderer(backend="egl") as r:
         loaded = r.load(s)
-        loaded.geometries[0].split_and_node_normals()
+        loaded.geometries[0].with_node_normals()
         resolve_frame(s, loaded)
         target = r.target(a.w, a.h, samples)
         c = Controller(s.camera, loaded.centre, loaded.radius, a.w / a.h)

@@ -196,7 +196,8 @@ def test_node_normals_of_stiff_files_are_unit_and_finite(name):
     """These files give trimesh NaN or zero node normals (tests/data/meshes/README.md); ours
     are all unit."""
     geo = load_geometry(MESHES / name)
-    n = geo.split_and_node_normals()
+    geo = geo.with_node_normals()
+    n = geo.normals()
     assert np.isfinite(n).all()
     assert np.abs(np.linalg.norm(n, axis=1) - 1.0).max() < 1e-9
     used = np.unique(geo.cells)

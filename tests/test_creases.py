@@ -75,6 +75,21 @@ def _intended(v: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
     return acc[g]
 
 
+def _plain_mean(v: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Per node, the lecture's plain mean written from its rule: the normalised sum of the
+    unit normals of the cells around the node's position group (cross products of the
+    corners, no weights). Used only where no sum cancels, so no fallback is needed."""
+    p = v[f].astype(np.float64)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    acc = np.zeros((int(g.max()) + 1, 3))
+    for k in range(3):
+        np.add.at(acc, g[f[:, k]], n)
+    with np.errstate(invalid="ignore"):  # groups with no cell: NaN, never compared
+        acc /= np.linalg.norm(acc, axis=1, keepdims=True)
+    return acc[g]
+
+
 def test_cube_every_node_normal_is_its_face_normal():
     v, f, g = _mesh(trimesh.creation.box((2.0, 1.0, 0.5)))
     out = split_creases(v, f, g, ANGLE)
@@ -210,16 +225,19 @@ def test_fast_path_costs_little():
 def test_auto_is_the_default_and_splits_cad_files():
     assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].normals == "auto"  # the default
     assert load(MESHES / "20mm-xyz-cube.stl").meshes[0].crease_angle == ANGLE
-    geo = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="auto")
-    nn = geo.split_and_node_normals()
+    unsplit = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="auto")
+    geo = unsplit.with_node_normals()  # a new geometry: the nodes split at the creases
+    assert geo is not unsplit and geo is unsplit.with_node_normals()  # made once
+    assert len(unsplit.nodes) < len(geo.nodes) and unsplit.drawn() is geo
+    nn = geo.normals()
     cn = geo.cell_normals()
     cos = np.einsum("ijk,ik->ij", nn[geo.cells], cn)
     assert cos.min() > math.cos(math.radians(0.1))  # float32 nodes: planar to ~0.05 degree
     node = load_geometry(MESHES / "20mm-xyz-cube.stl", normals="node")
-    assert len(geo.nodes) > len(node.nodes)
-    assert np.array_equal(
-        node.split_and_node_normals(), node_normals(node.nodes, node.cells, node.groups)
-    )
+    assert len(geo.nodes) > len(node.nodes) and len(unsplit.nodes) == len(node.nodes)
+    assert node.with_node_normals() is node  # "node" never splits
+    want = _plain_mean(node.nodes, node.cells.astype(np.int64), node.groups)
+    np.testing.assert_allclose(node.normals(), want, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- pictures
@@ -348,7 +366,7 @@ def test_sliver_cells_count_by_their_corner_angles(tmp_path):
     assert np.array_equal(source, np.arange(len(v))) and cells is f  # no crease: no split
     want = _intended(v, f, g)
     np.testing.assert_allclose(normals, want, atol=1e-12)
-    plain = node_normals(v, f, g)
+    plain = _plain_mean(v, f, g)
     assert np.degrees(np.arccos(np.clip((plain * normals).sum(1), -1, 1))).max() > 1.0
     # The pole: the true normal is +z. The plain mean leans towards the 60 crowded slivers
     # (each counts as much as one of the 14 wide cells on the other side).
@@ -358,8 +376,10 @@ def test_sliver_cells_count_by_their_corner_angles(tmp_path):
     # "node" is the lecture's plain mean, bit for bit; "auto" is not.
     path = write_ply(tmp_path / "dome.ply", v, f)
     node = load_geometry(path, normals="node")
-    assert np.array_equal(
-        node.split_and_node_normals(), node_normals(node.nodes, node.cells, node.groups)
+    np.testing.assert_allclose(
+        node.normals(),
+        _plain_mean(node.nodes, node.cells.astype(np.int64), node.groups),
+        atol=1e-12,
     )
     auto = load_geometry(path, normals="auto")
-    assert not np.array_equal(auto.split_and_node_normals(), node.split_and_node_normals())
+    assert not np.array_equal(auto.with_node_normals().normals(), node.normals())

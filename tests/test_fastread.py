@@ -329,7 +329,7 @@ def test_the_fast_path_imports_no_trimesh(tmp_path):
     path = _ply(tmp_path / "m.ply", XYZ + NXYZ + RGBA, _vdata(nodes), cells)
     code = (
         "import sys; from viewer.geometry.mesh import load_geometry; "
-        f"g = load_geometry({str(path)!r}); g.split_and_node_normals(); "
+        f"g = load_geometry({str(path)!r}); g = g.with_node_normals(); "
         "print(len(g.cells), 'trimesh' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

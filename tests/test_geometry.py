@@ -137,7 +137,7 @@ def test_duplicate_cells_are_dropped_and_do_not_tilt_node_normals():
     assert angle_deg(once, tilted).max() > 1.0  # counted twice, they would tilt
     geo = build(RawMesh(s.vertices.copy(), faces, None, None, None), Path("dup.obj"))
     assert len(geo.cells) == len(s.faces) and geo.duplicates == 150
-    assert angle_deg(once, geo.split_and_node_normals()).max() < 1e-9
+    assert angle_deg(once, geo.with_node_normals().normals()).max() < 1e-9
 
 
 def test_opposite_wound_duplicates_fall_back_to_a_cell_normal():
@@ -161,7 +161,9 @@ def test_opposite_wound_duplicates_fall_back_to_a_cell_normal():
     assert np.allclose(np.abs(n[:, 2]), 1.0)  # +-z: the sheet's normal, one side or the other
     geo = build(RawMesh(nodes, cells, None, None, None), Path("sheet.obj"))
     assert len(geo.cells) == len(q)  # one cell per sheet triangle: two-sided lighting does
-    assert np.allclose(geo.split_and_node_normals(), [0.0, 0.0, 1.0])  # the rest, no cancelling
+    assert np.allclose(
+        geo.with_node_normals().normals(), [0.0, 0.0, 1.0]
+    )  # the rest, no cancelling
 
 
 @pytest.mark.parametrize("name, pairs", [("bunny.ply", 81), ("chair_model.obj", 3690)])
@@ -174,7 +176,7 @@ def test_real_files_with_cancelling_normals(name, pairs):
     zero_in_trimesh = int((np.linalg.norm(tm.vertex_normals, axis=1) < 0.5).sum())
     assert zero_in_trimesh > 0  # trimesh leaves zero node normals here
     geo = load_geometry(MESHES / name)
-    assert_unit_finite(geo.split_and_node_normals())
+    assert_unit_finite(geo.with_node_normals().normals())
     g = geo.groups[geo.cells.astype(np.int64)]
     assert opposite_duplicates(g) == 0  # each sheet drawn once, lit from both sides
 
@@ -208,7 +210,7 @@ def test_stl_soup_is_merged_before_averaging(tmp_path):
     j = match_nodes(geo.nodes, s.vertices)
     assert len(set(j.tolist())) == len(s.vertices)
     assert np.abs(geo.nodes - s.vertices[j]).max() < 1e-6  # float32 STL rounding
-    assert angle_deg(geo.split_and_node_normals(), ref[j]).max() < 1e-3
+    assert angle_deg(geo.with_node_normals().normals(), ref[j]).max() < 1e-3
 
 
 @pytest.mark.parametrize("scale", [1e-6, 1.0, 1e4])
@@ -223,7 +225,7 @@ def test_merge_tolerance_is_relative(tmp_path, scale):
     geo = load_geometry(p)
     assert len(geo.nodes) == len(s.vertices)
     assert len(geo.cells) == len(s.faces)
-    assert_unit_finite(geo.split_and_node_normals())
+    assert_unit_finite(geo.with_node_normals().normals())
 
 
 def test_corpus_soup_merges(tmp_path):
@@ -264,7 +266,8 @@ def test_negative_scale_flips_winding_to_keep_normals_outward():
     centres = geo.nodes[geo.cells.astype(np.int64)].mean(axis=1)
     outward = np.einsum("ij,ij->i", geo.cell_normals(), centres)
     assert (outward > 0).all()
-    assert (np.einsum("ij,ij->i", geo.split_and_node_normals(), geo.nodes) > 0).all()
+    drawn = geo.with_node_normals()
+    assert (np.einsum("ij,ij->i", drawn.normals(), drawn.nodes) > 0).all()
 
 
 def test_non_uniform_scale_uses_the_inverse_transpose_for_file_normals(tmp_path):
@@ -275,11 +278,11 @@ def test_non_uniform_scale_uses_the_inverse_transpose_for_file_normals(tmp_path)
     m = np.diag([*scale, 1.0])
     geo = load_geometry(p, m, file_normals=True)
     exact = geo.nodes / scale**2  # gradient of x^2/a^2 + y^2/b^2 + z^2/c^2
-    err = angle_deg(geo.split_and_node_normals(), exact)
+    err = angle_deg(geo.with_node_normals().normals(), exact)
     naive = angle_deg(s.vertices * scale, exact)  # M n instead of M^-T n
     assert err.max() < 1e-4, err.max()
     assert naive.max() > 45.0  # the error the inverse-transpose avoids (53 degrees at worst)
-    computed = load_geometry(p, m).split_and_node_normals()  # from world-space cells
+    computed = load_geometry(p, m).with_node_normals().normals()  # from world-space cells
     assert angle_deg(computed, exact).max() < 3.0
 
 
@@ -293,7 +296,7 @@ def test_file_normals_zero_or_denormal_fall_back(tmp_path):
     normals[40:50] = np.inf
     p = write_ply(tmp_path / "n.ply", s.vertices, faces=s.faces, normals=normals)
     geo = load_geometry(p, file_normals=True)
-    n = geo.split_and_node_normals()
+    n = geo.with_node_normals().normals()
     assert_unit_finite(n)
     assert angle_deg(n[10:30], s.vertices[10:30]).max() < 0.01  # renormalised in float64
     assert angle_deg(n, s.vertices).max() < 5.0  # the rest: computed normals

@@ -104,7 +104,7 @@ def test_one_renderer_through_100_sizes_and_sample_counts_keeps_its_memory():
 def test_geometry_cache_is_bounded_by_bytes_least_recently_used_first(tmp_path, renderer):
     paths = spheres(tmp_path, 12)
     geo = renderer.load(as_scene(paths[0])).geometries[0]
-    geo.split_and_node_normals()  # what a Gouraud frame computes, whatever ran before this test
+    geo.with_node_normals()  # what a Gouraud frame computes, whatever ran before this test
     geo.cell_normals()
     one = geometry_bytes(geo)
     bound = int(3.5 * one)

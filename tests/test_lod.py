@@ -326,7 +326,7 @@ def test_the_window_head_start_loads_what_the_loader_would(tmp_path):
     assert np.array_equal(loaded.geometries[0].cells, want.geometries[0].cells)
     first = next(lod.levels(want))
     assert coarse is not None and coarse.cells == first.cells
-    assert coarse.loaded.geometries[0]._node_normals is not None  # prepared off the loop
+    assert coarse.loaded.geometries[0].has_node_normals  # prepared off the loop
     assert [lv.cells for lv in levels] == [lv.cells for lv in lod.levels(want)][1:]
     (tmp_path / "bad.ply").write_bytes(b"ply\nformat nonsense\nend_header\n")
     with pytest.raises(ViewerError):

@@ -506,7 +506,8 @@ def assert_file_normals(path: Path, normals: str, caplog) -> None:
     pos = np.concatenate([i["pos"] for i in inst])
     nrm = np.concatenate([i["normal"] for i in inst])
     assert len(geo.nodes) == len(pos)  # nothing merged away
-    got = geo.split_and_node_normals()
+    assert geo.with_node_normals() is geo  # the file's normals: nothing split
+    got = geo.normals()
     assert geo._node_normals is got
 
     def key(p, n):
@@ -516,7 +517,7 @@ def assert_file_normals(path: Path, normals: str, caplog) -> None:
     have = [tuple(r) for r in key(geo.nodes, got)]
     missing = sum(r not in want for r in have)
     assert missing <= len(have) // 1000, missing  # rounding at a boundary: a few at most
-    node = load_geometry(path, normals="node").split_and_node_normals()
+    node = load_geometry(path, normals="node").normals()
     assert np.abs(node - got).max() > 0.1
 
 

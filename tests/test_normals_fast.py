@@ -232,7 +232,10 @@ def test_the_clean_mesh_shortcuts_keep_the_canonical_order_and_the_repairs(tmp_p
         got = geo(rolled)
         assert np.array_equal(np.sort(got.cells, axis=1), np.sort(ref.cells, axis=1))
         # other first corners round the cross products otherwise; the mean is the same
-        assert np.abs(got.split_and_node_normals() - ref.split_and_node_normals()).max() < 1e-12
+        assert (
+            np.abs(got.with_node_normals().normals() - ref.with_node_normals().normals()).max()
+            < 1e-12
+        )
         assert np.array_equal(geo(shuffled).cells, ref.cells)  # the same cells, same order
     damaged = np.vstack([cells, [[0, 1, 10**6]], cells[:4]])  # out of range, duplicates
     bad_nodes = nodes.copy()

@@ -304,7 +304,8 @@ def test_passes_draw_from_the_renderers_own_uploads(renderer, box):
     again (the upload log names each buffer once), and Gouraud's pass adds a_normal."""
     renderer.render(str(box), shading="gouraud", size=(W, H), samples=0, **CAMERA)
     loaded, frame, _ = renderer.last_frame
-    geo = loaded.geometries[0]
+    geo = loaded.geometries[0].with_node_normals()  # the box split at its creases: drawn
+    assert geo is not loaded.geometries[0]
     g = renderer.gpu.meshes[id(geo)]
     before = dict(g.buffers)
     assert {"a_pos", "a_normal", "cells"} <= before.keys()

@@ -615,11 +615,11 @@ def test_flat_render_computes_and_uploads_no_node_normals(renderer, tmp_path):
     scene = dataclasses.replace(scene, lights=(DIR,))
     renderer.render(scene, shading="flat")
     geo = renderer.load(scene).geometries[0]
-    assert geo._node_normals is None
+    assert not geo.has_node_normals
     n, m = len(geo.nodes), len(geo.cells)
     assert uploads_for(renderer, path) == {"a_pos": 12 * n, "cells": 12 * m}
     renderer.render(scene, shading="phong")  # the same mesh drawn with Phong needs them
-    assert geo._node_normals is not None
+    assert geo.has_node_normals
     assert uploads_for(renderer, path) == {"a_pos": 12 * n, "cells": 12 * m, "a_normal": 12 * n}
 
 

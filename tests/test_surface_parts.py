@@ -137,7 +137,7 @@ def test_the_loader_posts_typed_results_in_order(tmp_path):
     assert full.before == (stamp(p),)  # stamped before the read
     nodes = np.asarray(trimesh.load(p).vertices)
     assert len(full.loaded.geometries[0].nodes) == len(nodes)
-    assert full.loaded.geometries[0]._node_normals is not None  # prepared off the loop
+    assert full.loaded.geometries[0].has_node_normals  # prepared off the loop
     assert len(woken) == len(results) and loader.take() == []
     assert not any(isinstance(r, Proxy) for r in results)
     (tmp_path / "bad.ply").write_bytes(b"ply\nformat nonsense\nend_header\n")

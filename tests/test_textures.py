@@ -476,8 +476,7 @@ def test_crease_split_nodes_keep_their_uvs(renderer, tmp_path, shading):
     path = folded_obj(tmp_path, tex)
     geo = load_geometry(path, normals="auto")
     n_before = len(geo.nodes)
-    geo.split_and_node_normals()
-    assert len(geo.nodes) > n_before  # the crease split happened
+    assert len(geo.with_node_normals().nodes) > n_before  # the crease split happened
     img = render(renderer, path, shading, "nearest", normals="auto")
     nodes, cells, uv, _n = grid()
     nodes[:, 2] = 0.8 * np.abs(nodes[:, 0])

@@ -47,8 +47,11 @@ DEFAULT_CACHE_BYTES = 512 * 2**20  # Renderer(cache_bytes=...): host geometry, a
 
 
 def geometry_bytes(geo: Geometry) -> int:
-    """The bytes of a geometry's arrays, the normals it has computed so far included."""
-    return sum(v.nbytes for v in vars(geo).values() if isinstance(v, np.ndarray))
+    """The bytes of a geometry's arrays, the normals it has computed so far and its crease
+    split (Geometry.with_node_normals) included."""
+    own = sum(v.nbytes for v in vars(geo).values() if isinstance(v, np.ndarray))
+    split = geo.drawn()
+    return own if split is geo else own + geometry_bytes(split)
 
 
 class GeometryCache:

@@ -9,6 +9,7 @@ corners of folded polygon faces, and only those, in Python).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
@@ -61,11 +62,11 @@ class Geometry:
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
     _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)
-    # "auto" normals without the file's: the crease angle, until split_and_node_normals()
-    # splits the nodes at creases (only when a program reads normals: flat never pays).
+    # "auto" normals without the file's: the crease angle. with_node_normals() then makes
+    # the geometry split at creases (only when a program reads normals: flat never pays).
     _crease: float | None = field(default=None, repr=False)
-    # Bumped when the nodes are replaced (the crease split): uploaded buffers are stale.
-    version: int = 0
+    # That split geometry, made once by with_node_normals() (None: not made, or no split).
+    _split: Geometry | None = field(default=None, repr=False)
 
     @property
     def extent(self) -> float:
@@ -111,21 +112,41 @@ class Geometry:
 
     @property
     def has_node_normals(self) -> bool:
-        """Are the node normals known (the file's, or computed), the crease split done?"""
-        return self._node_normals is not None
+        """Are the node normals known (the file's, or computed, the crease split made)?"""
+        return self._node_normals is not None or self._split is not None
 
-    def split_and_node_normals(self) -> np.ndarray:
-        """The node normals (float64, unit), computed once. It mutates: with "auto" normals
-        and none from the file, its first call splits the nodes at creases in place
-        (creases.py: nodes, cells, colours and UVs re-indexed, `version` bumped, so buffers
-        uploaded before are stale). Call it before reading `nodes` or `cells` for anything
-        that must match the normals; flat shading never calls it, and never pays for it."""
+    def with_node_normals(self) -> Geometry:
+        """This geometry with its node normals known: itself (the normals computed once), or,
+        with "auto" normals and none from the file, a new Geometry split at creases
+        (creases.py: nodes, cells, colours and UVs re-indexed, its normals set), made once
+        and kept here. `self`'s nodes and cells never change, so buffers uploaded from it
+        stay valid; draw the geometry this returns wherever a program reads normals. Flat
+        shading never calls it, and never pays for it."""
+        if self._split is not None:
+            return self._split
         if self._node_normals is None:
             if self._crease is not None:
-                _split_creases(self, self._crease)
+                split = _split_creases(self, self._crease)
+                if split is not self:
+                    self._split = split
+                    return split
             else:
                 self._node_normals = node_normals(self.nodes, self.cells, self.groups)
-        assert self._node_normals is not None  # either branch above sets it
+        return self
+
+    def drawn(self) -> Geometry:
+        """The geometry to draw without normals: the crease split if with_node_normals()
+        made one (one set of buffers, whatever the shading), else `self`. Both have the
+        same cells at the same positions, in the same order."""
+        split = self._split
+        return self if split is None else split
+
+    def normals(self) -> np.ndarray:
+        """The node normals of these nodes (float64, unit). ValueError where "auto" normals
+        split the nodes at creases: those belong to with_node_normals()' geometry."""
+        if self.with_node_normals() is not self:
+            raise ValueError(f"{self.name}: nodes split at creases; use with_node_normals()")
+        assert self._node_normals is not None  # with_node_normals() set it
         return self._node_normals
 
 
@@ -183,7 +204,7 @@ def build(
             bad = ~np.isfinite(fnormals).all(axis=1) | (np.abs(fnormals).sum(axis=1) == 0)
             if bad.any():
                 # File normals that are zero (many STLs) fall back to computed ones there.
-                computed = geo.split_and_node_normals()
+                computed = node_normals(geo.nodes, geo.cells, geo.groups)
                 fnormals = np.where(bad[:, None], computed, fnormals)
             geo._node_normals = fnormals
     return geo
@@ -264,24 +285,29 @@ def _parts(
     return tuple(out)
 
 
-def _split_creases(geo: Geometry, angle: float) -> None:
-    """ "auto" normals without the file's: split nodes at creases (creases.py), in place."""
+def _split_creases(geo: Geometry, angle: float) -> Geometry:
+    """ "auto" normals without the file's: `geo` split at creases (creases.py), a new
+    Geometry with its normals; `geo` itself, its normals set, where nothing splits."""
     from viewer.geometry.creases import split_creases
 
     assert geo.groups is not None  # build's repair (merge) sets groups wherever _crease is set
     source, cells, normals = split_creases(geo.nodes, geo.cells, geo.groups, angle)
-    if len(source) != len(geo.nodes) or not np.array_equal(source, np.arange(len(geo.nodes))):
-        geo.nodes = geo.nodes[source]
-        if geo.node_colors is not None:
-            geo.node_colors = geo.node_colors[source]
-        if geo.uv is not None:
-            geo.uv = geo.uv[source]
-        geo.groups = geo.groups[source]
-        geo.cells = np.ascontiguousarray(cells, dtype=np.uint32)
-        geo._cell_normals = None
-        geo.version += 1
-    geo._crease = None
-    geo._node_normals = normals
+    if len(source) == len(geo.nodes) and np.array_equal(source, np.arange(len(geo.nodes))):
+        geo._node_normals = normals
+        return geo
+    return dataclasses.replace(
+        geo,
+        nodes=geo.nodes[source],
+        cells=np.ascontiguousarray(cells, dtype=np.uint32),
+        node_colors=None if geo.node_colors is None else geo.node_colors[source],
+        uv=None if geo.uv is None else geo.uv[source],
+        groups=geo.groups[source],
+        _cell_normals=None,
+        _node_normals=normals,
+        _sphere=None,
+        _crease=None,
+        _split=None,
+    )
 
 
 def load_geometry(

@@ -241,7 +241,7 @@ class Draws:
         orbit's frames), so computed once for them."""
         sc = loaded.scene
         key = (
-            [(id(g), g.version) for g in loaded.geometries],
+            [id(g) for g in loaded.geometries],
             sc.meshes,
             sc.render,
             sc.ambient,
@@ -309,7 +309,7 @@ class Draws:
             geo, g, key, vao, tex = c.deps
             if gpu.get(id(geo)) is not g or g.vaos.get(key) is not vao:
                 return None
-            if g.version != geo.version or any(t is not g.textures.get(k) for k, t in tex):
+            if any(t is not g.textures.get(k) for k, t in tex):
                 return None
         return calls
 
@@ -333,7 +333,8 @@ class Draws:
         calls = []
         at = 0  # draw units before this item
         for item, values in zip(items, per_item, strict=True):
-            geo, plan = loaded.geometries[item.mesh], item.plan
+            plan = item.plan
+            geo = gpu.drawn(loaded.geometries[item.mesh], plan.needs_node_normals)
             n = units(geo, item.part)
             at, start = at + n, at
             a, b = max(lo - start, 0), n if hi is None else min(hi - start, n)

@@ -99,7 +99,7 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
             n_glow = sum(1 for p in geo.parts if p.material and p.material.has_emissive_texture)
             extra += f", {n_glow} with an emissive map" if n_glow else ""
         lines.append(
-            f"  mesh {i}: {_shown(spec.path)} ({len(geo.nodes):,} nodes, {what}, {colours}"
+            f"  mesh {i}: {_shown(spec.path)} ({len(geo.drawn().nodes):,} nodes, {what}, {colours}"
             f"{extra}); output {scene.output}"
         )
     for m, frame in zip(methods, frames, strict=True):

@@ -75,18 +75,25 @@ class GpuMeshes:
         """The GPU side of `geo` uploaded relative to `origin` (remade if either changed)."""
         meshes = self.meshes
         g = meshes.get(id(geo))
-        if (
-            g is None
-            or g.geometry is not geo
-            or g.version != geo.version  # its nodes were split at creases since
-            or not np.array_equal(g.origin, origin)
-        ):
+        if g is None or g.geometry is not geo or not np.array_equal(g.origin, origin):
             if g is not None:
                 g.release()
-            g = meshes[id(geo)] = GpuMesh(weakref.ref(geo), origin.copy(), geo.version)
+            g = meshes[id(geo)] = GpuMesh(weakref.ref(geo), origin.copy())
         else:
             meshes[id(geo)] = meshes.pop(id(geo))  # the most recently drawn: last
         return g
+
+    def drawn(self, geo: Geometry, normals: bool) -> Geometry:
+        """The geometry `geo` is drawn as: with_node_normals() where a program reads
+        `normals` (computed at first, timed as "normals"), else geo.drawn()."""
+        if not normals:
+            return geo.drawn()
+        if geo.has_node_normals:
+            return geo.with_node_normals()
+        t0 = time.perf_counter()
+        out = geo.with_node_normals()
+        _add(self.timings, "normals", time.perf_counter() - t0)
+        return out
 
     def buffer(self, g: GpuMesh, name: str) -> moderngl.Buffer:
         """The buffer `name` of `g` (a_pos, a_normal, a_color, a_uv, cells, segments, edges,
@@ -99,7 +106,7 @@ class GpuMeshes:
         geo = _alive(g)
         if name in ("a_normal", "normal_lines"):
             t1 = time.perf_counter()
-            normals = geo.split_and_node_normals()
+            normals = geo.normals()  # `geo` is drawn with its normals: with_node_normals()'
             t_normals = time.perf_counter() - t1
             if name == "a_normal":
                 _add(self.timings, "normals", t_normals)
@@ -127,12 +134,8 @@ class GpuMeshes:
         prog: moderngl.Program,
         key: ProgramKey,
     ) -> moderngl.VertexArray:
-        """The vertex array of `geo` for the program of `key` (plan.key or its frozen one)."""
-        if plan.needs_node_normals and not geo.has_node_normals:
-            # First: "auto" normals may split the nodes at creases (and re-index them).
-            t0 = time.perf_counter()
-            geo.split_and_node_normals()
-            _add(self.timings, "normals", time.perf_counter() - t0)
+        """The vertex array of `geo` (as drawn(): `geo` or its crease split) for the program
+        of `key` (plan.key or its frozen one)."""
         g = self.mesh(geo, origin)
         vao = g.vaos.get(key)
         if vao is None:
@@ -207,7 +210,7 @@ class GpuMeshes:
         """Free the buffers of geometries that are gone, then the least recently drawn ones
         beyond `cache_bytes`; never those of the frame just drawn."""
         meshes = self.meshes
-        keep = {id(g) for g in loaded.geometries}
+        keep = {id(g) for g in loaded.geometries} | {id(g.drawn()) for g in loaded.geometries}
         dead = [k for k, g in meshes.items() if g.geometry is None]
         if not dead and keep.issuperset(meshes):
             return  # every upload is this frame's: nothing may go (a steady frame's case)
@@ -235,7 +238,7 @@ class GpuMeshes:
 
     def forget_unused(self, loaded: Loaded) -> None:
         """Free the buffers of geometries `loaded` does not use (after a reload)."""
-        keep = {id(g): g for g in loaded.geometries}
+        keep = {id(d): d for g in loaded.geometries for d in (g, g.drawn())}
         with self.guard.using():
             for k in [k for k, g in self.meshes.items() if keep.get(k) is not g.geometry]:
                 self.meshes.pop(k).release()

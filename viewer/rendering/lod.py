@@ -93,7 +93,8 @@ def levels(loaded: Loaded, targets: tuple[int, ...] = LEVEL_CELLS) -> Iterator[L
         t0 = time.perf_counter()
         geos, changed = [], False
         for spec, geo in zip(loaded.scene.meshes, loaded.geometries, strict=True):
-            p = proxy(geo, target, spec) if units(geo) >= MIN_RATIO * target else geo
+            src = geo.drawn()  # its crease split, where one was made (prepared for drawing)
+            p = proxy(src, target, spec) if units(src) >= MIN_RATIO * target else geo
             changed |= p is not geo
             geos.append(p)
         if not changed:

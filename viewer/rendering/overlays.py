@@ -35,6 +35,7 @@ def overlay_runs(gpu: GpuMeshes, loaded: Loaded, wire: bool, normals: bool) -> l
     for geo in loaded.geometries:
         if geo.kind != "cells":
             continue  # points and lines are their own wireframe
+        geo = gpu.drawn(geo, normals)  # the normals' lines: maybe the crease split
         g = gpu.mesh(geo, loaded.origin)
         if wire:
             gpu.buffer(g, "edges")
@@ -99,6 +100,7 @@ def _lines(
     for geo in loaded.geometries:
         if geo.kind != "cells":
             continue  # points and lines are their own wireframe
+        geo = gpu.drawn(geo, normals)  # as overlay_runs counted it
         g = gpu.mesh(geo, loaded.origin)
         if wire:
             key = ("wire",)

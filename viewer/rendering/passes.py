@@ -94,9 +94,8 @@ def _draw(renderer: Renderer, loaded: Loaded, frame: Frame) -> Passes:
         for geo in loaded.geometries:
             if geo.kind != "cells":
                 continue  # points and polylines: no surface to measure
-            if node:
-                geo.split_and_node_normals()  # first: "auto" normals may split the nodes at creases
             gpu = renderer.gpu
+            geo = gpu.drawn(geo, node)  # "auto" normals: maybe the geometry split at creases
             g = gpu.mesh(geo, loaded.origin)
             vao = g.vaos.get(key)
             if vao is None:

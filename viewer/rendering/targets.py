@@ -99,7 +99,6 @@ class GpuMesh:
 
     ref: weakref.ref
     origin: np.ndarray
-    version: int = 0  # the geometry's version its buffers were made from
     buffers: dict = field(default_factory=dict)
     vaos: dict = field(default_factory=dict)
     counts: dict = field(default_factory=dict)

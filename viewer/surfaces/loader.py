@@ -97,7 +97,7 @@ LoadResult = Preview | Full | Failed | Proxy | Built
 def prepare(loaded: Loaded) -> None:
     """Node normals in the loader thread, off the event loop (G and P need them)."""
     for g in loaded.geometries:
-        g.split_and_node_normals()
+        g.with_node_normals()  # made once, kept by `g`: the draws find it
 
 
 def load_coarse(scene: Scene, cache: GeometryCache) -> Coarse:
