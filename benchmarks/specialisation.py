@@ -5,7 +5,9 @@ The scene leaves features out: one directional light, ks = 0, no emission (flat 
 every feature compiled in (emission, ambient, diffuse, specular; one directional and one
 point-light slot, the point light of zero intensity) and the absent terms fed as zero
 uniforms: the program a viewer without specialisation would run. Both draw through
-`Renderer.draw`, the one draw path, and give the same pixels (tests/test_programs.py).
+`Renderer.draw`, the one draw path (the general one with `Draws.plan_hook` =
+`general_plan`; the script stops if it drew the specialised key), and give the same pixels
+(tests/test_programs.py).
 
 Frame time: median of interleaved frames (draw until ctx.finish(), no read-back) in one
 process. Cold start: fresh processes, alternating, from interpreter start to the first
@@ -32,72 +34,72 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.rendering.frame import resolve_frame
-from viewer.rendering.plan import MeshPlan
+from viewer.rendering.frame import Frame, resolve_frame
+from viewer.rendering.plan import (
+    HAS_AMBIENT,
+    HAS_DIFFUSE,
+    HAS_EMISSION,
+    HAS_NODE_COLOR,
+    HAS_SPECULAR,
+    NUM_DIR_LIGHTS,
+    NUM_POINT_LIGHTS,
+    MeshPlan,
+)
 from viewer.rendering.programs import ProgramKey
 from viewer.rendering.renderer import Renderer
-from viewer.rendering.uniforms import uniform_values, write_uniforms
 from viewer.scene import spec as sc
 
 DIR = sc.Light("directional", (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
 
 
-class GeneralRenderer(Renderer):
-    """The same renderer drawing every mesh with the all-features program.
+def general_plan(plan: MeshPlan, frame: Frame) -> MeshPlan:
+    """The all-features plan in place of plan.py's (Draws.plan_hook): every term and one
+    light slot of each kind compiled in. The slots the scene has no light for get no
+    uniform values (uniforms.py writes only the scene's lights), so GL's zeros: a light of
+    zero intensity, as a viewer without specialisation would feed it."""
+    d = dict(plan.key.defines)
+    defines = [
+        (f"SHADING_{frame.shading.upper()}", ""),
+        (HAS_EMISSION, ""),
+        (HAS_AMBIENT, ""),
+        (HAS_DIFFUSE, ""),
+        (HAS_SPECULAR, ""),
+        (NUM_DIR_LIGHTS, str(max(1, int(d.get(NUM_DIR_LIGHTS, 0))))),
+        (NUM_POINT_LIGHTS, str(max(1, int(d.get(NUM_POINT_LIGHTS, 0))))),
+    ]
+    defines += [(k, v) for k, v in plan.key.defines if k in ("ORTHOGRAPHIC", HAS_NODE_COLOR)]
+    return MeshPlan(ProgramKey(plan.key.method, tuple(defines)), plan.attributes)
 
-    With `all_data`, it also prepares what a viewer that leaves nothing out prepares: node
-    normals computed and uploaded for every mesh, whether the method reads them or not.
-    """
 
-    def __init__(self, ctx=None, backend: str = "auto", all_data: bool = False) -> None:
-        super().__init__(ctx, backend)
-        self.all_data = all_data
+def general_renderer(ctx=None, backend: str = "auto") -> Renderer:
+    """The same renderer drawing every mesh part with the all-features program."""
+    rr = Renderer(ctx, backend)
+    rr.draws.plan_hook = general_plan
+    return rr
 
-    def _vao(self, geo, origin, plan, prog):
-        if self.all_data:
-            self._buffer(self._gpu_mesh(geo, origin), "a_normal")
-        return super()._vao(geo, origin, plan, prog)
 
-    def plan(self, loaded, frame):
-        plans = []
-        for p in super().plan(loaded, frame):
-            d = dict(p.key.defines)
-            defines = [
-                (f"SHADING_{frame.shading.upper()}", ""),
-                ("HAS_EMISSION", ""),
-                ("HAS_AMBIENT", ""),
-                ("HAS_DIFFUSE", ""),
-                ("HAS_SPECULAR", ""),
-                ("NUM_DIR_LIGHTS", str(max(1, int(d["NUM_DIR_LIGHTS"])))),
-                ("NUM_POINT_LIGHTS", str(max(1, int(d["NUM_POINT_LIGHTS"])))),
-            ]
-            defines += [(k, v) for k, v in p.key.defines if k in ("ORTHOGRAPHIC", "HAS_NODE_COLOR")]
-            attrs = ("a_pos",) if frame.shading == "flat" else ("a_pos", "a_normal")
-            plans.append(MeshPlan(ProgramKey(frame.shading, tuple(defines)), attrs))
-        return plans
+def upload_all_data(rr: Renderer, scene: sc.Scene) -> None:
+    """What a viewer that leaves nothing out prepares: node normals computed and uploaded
+    for every mesh, whether the method reads them or not (timed as "normals", "upload")."""
+    loaded = rr.load(scene)
+    gpu = rr.gpu
+    with rr.guard.using():
+        for geo in loaded.geometries:
+            gpu.buffer(gpu.mesh(gpu.drawn(geo, True), loaded.origin), "a_normal")
 
-    def _set_uniforms(self, prog, plan, material, frame, loaded, mvp_b):
-        # Every light slot of the general program: an empty one (no light of that kind in
-        # the scene) gets a zero-intensity light.
-        d = dict(plan.key.defines)
-        lights = []
-        for kind, slots, vec in (
-            ("directional", "NUM_DIR_LIGHTS", (0.0, 0.0, -1.0)),
-            ("point", "NUM_POINT_LIGHTS", (0.0, 0.0, 0.0)),
-        ):
-            present = [x for x in frame.lights if x.type == kind]
-            lights += present or [sc.Light(kind, vec, (0.0, 0.0, 0.0))] * int(d[slots])
-        values = uniform_values(
-            plan.key.defines,
-            material,
-            frame,
-            loaded.scene.ambient,
-            loaded.origin,
-            loaded.extent,
-            lights=lights,
+
+def key_text(plan: MeshPlan) -> str:
+    return " ".join(k if not v else f"{k}={v}" for k, v in plan.key.defines)
+
+
+def check_general(spec_key: ProgramKey | None, general: Renderer, where: str) -> None:
+    """Fail loudly unless the general renderer really drew the all-features program."""
+    got = general.plans[0].key if general.plans else None
+    if got is None or got == spec_key or HAS_SPECULAR not in dict(got.defines):
+        raise SystemExit(
+            f"specialisation.py: {where}: the general renderer drew {got} "
+            f"(the specialised key: {spec_key}); Draws.plan_hook is not applied"
         )
-        values["u_mvp"] = mvp_b
-        write_uniforms(prog, values)
 
 
 def sphere_scene(path: Path, shading: str, size: tuple[int, int]) -> sc.Scene:
@@ -119,8 +121,8 @@ def write_sphere(folder: Path) -> Path:
 
 def frame_times(path: Path, size, n_frames: int) -> dict:
     out = {}
-    spec, gen = Renderer(backend="egl"), None
-    gen = GeneralRenderer(ctx=spec.ctx)
+    spec = Renderer(backend="egl")
+    gen = general_renderer(ctx=spec.ctx)
     for shading in ("flat", "phong"):
         scene = sphere_scene(path, shading, size)
         r = scene.render
@@ -132,6 +134,7 @@ def frame_times(path: Path, size, n_frames: int) -> dict:
         for name, rr in renderers.items():  # compile, upload, warm
             images[name] = rr.render(scene, frame=frame)
         diff = int(np.abs(images["specialised"].astype(int) - images["general"]).max())
+        check_general(spec.plans[0].key, gen, shading)
         for _ in range(n_frames):
             for name, rr in renderers.items():
                 target = rr.target(r.width, r.height, r.samples if r.samples > 1 else 0)
@@ -144,12 +147,8 @@ def frame_times(path: Path, size, n_frames: int) -> dict:
             "specialised_min_ms": 1000 * min(times["specialised"]),
             "general_min_ms": 1000 * min(times["general"]),
             "max_pixel_difference": diff,
-            "specialised_key": " ".join(
-                k if not v else f"{k}={v}" for k, v in spec.plans[0].key.defines
-            ),
-            "general_key": " ".join(
-                k if not v else f"{k}={v}" for k, v in gen.plans[0].key.defines
-            ),
+            "specialised_key": key_text(spec.plans[0]),
+            "general_key": key_text(gen.plans[0]),
         }
     spec.release()
     return out
@@ -161,10 +160,14 @@ def cold_child(path: Path, variant: str, shading: str, size) -> None:
     if variant == "specialised":
         rr = Renderer(backend="egl")
     else:
-        rr = GeneralRenderer(backend="egl", all_data=(variant == "general+data"))
+        rr = general_renderer(backend="egl")
     t_ctx = time.perf_counter() - t0
     scene = sphere_scene(path, shading, size)
+    if variant == "general+data":
+        upload_all_data(rr, scene)
     rr.render(scene)
+    if variant != "specialised":
+        check_general(None, rr, f"{variant} {shading} cold start")
     total = time.perf_counter() - T_START
     print(json.dumps({"total": total, "context": t_ctx, **rr.timings}))
 

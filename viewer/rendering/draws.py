@@ -28,6 +28,8 @@ from viewer.rendering.uniforms import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import moderngl
 
     from viewer.geometry.loading import Loaded
@@ -167,6 +169,9 @@ class Draws:
         self.piece_keys: dict[tuple[int, int], ProgramKey] = {}  # a frame's, by item
         self.looks: Look | None = None  # the last frame's items and view-free values
         self.n_items = 0  # draw items of the frame being drawn (items())
+        # Replaces each mesh part's plan (None: plan.py's, as drawn). viewer never sets it:
+        # benchmarks/specialisation.py draws its general, all-features program through it.
+        self.plan_hook: Callable[[MeshPlan, Frame], MeshPlan] | None = None
 
     def items(self, loaded: Loaded, frame: Frame) -> list[DrawItem]:
         """What one frame draws: each part of each mesh, with the material it is drawn with
@@ -224,6 +229,8 @@ class Draws:
                         fm is not None and fm.emissive_transform is not None,
                     ),
                 )
+                if self.plan_hook is not None:
+                    plan = self.plan_hook(plan, frame)
                 out.append(DrawItem(i, j, part, material, plan))
         self.n_items = len(out)
         return out
