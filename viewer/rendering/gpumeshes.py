@@ -106,7 +106,7 @@ class GpuMeshes:
         geo = _alive(g)
         if name in ("a_normal", "normal_lines"):
             t1 = time.perf_counter()
-            normals = geo.normals()  # `geo` is drawn with its normals: with_node_normals()'
+            normals = geo.normals()  # geo: as GpuMeshes.drawn(geo, True) gave it
             t_normals = time.perf_counter() - t1
             if name == "a_normal":
                 _add(self.timings, "normals", t_normals)
