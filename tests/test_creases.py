@@ -383,3 +383,25 @@ def test_sliver_cells_count_by_their_corner_angles(tmp_path):
     )
     auto = load_geometry(path, normals="auto")
     assert not np.array_equal(auto.with_node_normals().normals(), node.normals())
+
+
+@pytest.mark.gpu
+def test_drawing_normals_leaves_the_loaded_geometry_as_read(renderer, tmp_path):
+    """Issue 25: the crease split is a new geometry. A Phong frame after a flat one draws
+    the split (its own buffers), while the loaded geometry keeps the arrays it was read
+    with, so buffers uploaded from it stay valid."""
+    path = str(tmp_path / "cube.stl")  # a new file: no earlier test has drawn it
+    (tmp_path / "cube.stl").write_bytes((MESHES / "20mm-xyz-cube.stl").read_bytes())
+    renderer.render(path, shading="flat", size=(64, 48), samples=0)
+    geo = renderer.last_frame[0].geometries[0]
+    nodes, cells = geo.nodes, geo.cells
+    assert not geo.has_node_normals and geo.drawn() is geo  # flat never splits
+    renderer.render(path, shading="phong", size=(64, 48), samples=0)
+    assert renderer.last_frame[0].geometries[0] is geo  # the geometry cache's, reused
+    assert geo.nodes is nodes and geo.cells is cells  # not mutated
+    split = geo.drawn()
+    assert split is not geo and split is geo.with_node_normals() and geo.has_node_normals
+    assert len(split.nodes) > len(nodes) and np.array_equal(split.cells.shape, cells.shape)
+    # the same cells at the same positions, in the same order: only the node ids differ
+    np.testing.assert_array_equal(split.nodes[split.cells], nodes[cells])
+    assert id(geo) in renderer.gpu.meshes and id(split) in renderer.gpu.meshes
