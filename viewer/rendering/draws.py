@@ -28,6 +28,8 @@ from viewer.rendering.uniforms import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import moderngl
 
     from viewer.geometry.loading import Loaded
@@ -167,6 +169,9 @@ class Draws:
         self.piece_keys: dict[tuple[int, int], ProgramKey] = {}  # a frame's, by item
         self.looks: Look | None = None  # the last frame's items and view-free values
         self.n_items = 0  # draw items of the frame being drawn (items())
+        # Replaces each mesh part's plan (None: plan.py's, as drawn). viewer never sets it:
+        # benchmarks/specialisation.py draws its general, all-features program through it.
+        self.plan_hook: Callable[[MeshPlan, Frame], MeshPlan] | None = None
 
     def items(self, loaded: Loaded, frame: Frame) -> list[DrawItem]:
         """What one frame draws: each part of each mesh, with the material it is drawn with
@@ -224,6 +229,8 @@ class Draws:
                         fm is not None and fm.emissive_transform is not None,
                     ),
                 )
+                if self.plan_hook is not None:
+                    plan = self.plan_hook(plan, frame)
                 out.append(DrawItem(i, j, part, material, plan))
         self.n_items = len(out)
         return out
@@ -241,7 +248,7 @@ class Draws:
         orbit's frames), so computed once for them."""
         sc = loaded.scene
         key = (
-            [(id(g), g.version) for g in loaded.geometries],
+            [id(g) for g in loaded.geometries],
             sc.meshes,
             sc.render,
             sc.ambient,
@@ -309,7 +316,7 @@ class Draws:
             geo, g, key, vao, tex = c.deps
             if gpu.get(id(geo)) is not g or g.vaos.get(key) is not vao:
                 return None
-            if g.version != geo.version or any(t is not g.textures.get(k) for k, t in tex):
+            if any(t is not g.textures.get(k) for k, t in tex):
                 return None
         return calls
 
@@ -333,7 +340,8 @@ class Draws:
         calls = []
         at = 0  # draw units before this item
         for item, values in zip(items, per_item, strict=True):
-            geo, plan = loaded.geometries[item.mesh], item.plan
+            plan = item.plan
+            geo = gpu.drawn(loaded.geometries[item.mesh], plan.needs_node_normals)
             n = units(geo, item.part)
             at, start = at + n, at
             a, b = max(lo - start, 0), n if hi is None else min(hi - start, n)
