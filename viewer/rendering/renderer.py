@@ -374,10 +374,6 @@ class Renderer:
 
     # ------------------------------------------------------------------ the draw path
 
-    def plan(self, loaded: Loaded, frame: Frame) -> list[MeshPlan]:
-        """One plan per draw item: each part of each mesh (see `items`)."""
-        return [item.plan for item in self.items(loaded, frame)]
-
     def items(self, loaded: Loaded, frame: Frame) -> list[DrawItem]:
         """What one frame draws: each part of each mesh, with the material it is drawn with
         (rendering/materials.py) and its program plan."""
