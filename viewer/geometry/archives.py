@@ -169,15 +169,20 @@ def checked_3mf_parts(path: Path) -> dict[str, bytes]:
     return members
 
 
-def prepared_3mf(path: Path) -> io.BytesIO:
-    """The 3MF as a new archive of only its relationships and model parts, each checked."""
+def prepared_3mf(path: Path) -> tuple[io.BytesIO, bytes | None]:
+    """The 3MF as a new archive of only its relationships and model parts, each checked,
+    and the checked model part colors3mf.py reads colours from (None without colours): the
+    archive unzipped and checked once."""
+    from viewer.geometry.colors3mf import colour_part
+
     members = checked_3mf_parts(path)
+    colours = colour_part(members)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as out:
         for name in list(members):
             out.writestr(name, members.pop(name))  # each copy let go once written
     buf.seek(0)
-    return buf
+    return buf, colours
 
 
 def prepared_dae(path: Path) -> io.BytesIO:
@@ -222,11 +227,12 @@ def _guard_pycollada() -> None:
             module.createElementTree = tree
 
 
-def prepare(path: Path) -> io.BytesIO | None:
-    """What trimesh should read instead of the file (3MF, COLLADA), or None: the file."""
+def prepare(path: Path) -> tuple[io.BytesIO, bytes | None] | None:
+    """What trimesh should read instead of the file (3MF, COLLADA), with a 3MF's checked
+    colour part (prepared_3mf; None for COLLADA); None: the file."""
     ext = path.suffix.lower()
     if ext == ".3mf":
         return prepared_3mf(path)
     if ext == ".dae":
-        return prepared_dae(path)
+        return prepared_dae(path), None
     return None

@@ -15,10 +15,9 @@ then expands nothing.
 from __future__ import annotations
 
 import io
-import re
 import xml.etree.ElementTree as ET
 
-_DECLARATIONS = re.compile(rb"<!\s*(?:DOCTYPE|ENTITY)", re.I)
+from viewer.geometry.xmlsafe import DECLARATION_BYTES
 
 
 def _local(tag: str) -> str:
@@ -55,7 +54,7 @@ def bind_shape(data: bytes) -> bytes | None:
     """The COLLADA document (archives.prepared_dae's: checked, without a DTD) with every
     instance_controller as its bind-shape geometry, or None where there is none (or the
     document is not one this may parse; trimesh then reads it)."""
-    if b"instance_controller" not in data or _DECLARATIONS.search(data):
+    if b"instance_controller" not in data or DECLARATION_BYTES.search(data):
         return None
     try:
         root = ET.fromstring(data)

@@ -25,7 +25,6 @@ from viewer.errors import warn
 from viewer.files import describe
 
 _MODEL = "3d/3dmodel.model"
-_XML = {"resolve_entities": False, "no_network": True, "huge_tree": False, "load_dtd": False}
 WHITE = (1.0, 1.0, 1.0)
 
 
@@ -48,21 +47,33 @@ def _local(tag: object) -> str:
 _WORDS = (b"colorgroup", b"basematerials", b"texture2dgroup")
 
 
-def read_colors(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], bool]:
-    """[(nodes (n, 3), triangles (m, 3), corner colours (m, 3, 3), NaN where none)] per
-    object with a mesh and some colour, and whether the file has texture groups. Nothing
-    (and no error) for a part it cannot read: the geometry reader has said what is wrong."""
-    from lxml import etree
-
-    from viewer.geometry.archives import checked_3mf_parts
-
-    parts = checked_3mf_parts(path)  # within the budgets, without a DTD, as trimesh reads
+def colour_part(parts: dict[str, bytes]) -> bytes | None:
+    """Of a 3MF's checked parts (archives.checked_3mf_parts), the model part colours are read
+    from (the root model, else the first), where it holds a colour or texture group."""
     names = {n.lower(): n for n in parts}
     name = names.get(_MODEL) or next((names[n] for n in names if n.endswith(".model")), None)
     if name is None or not any(w in parts[name] for w in _WORDS):
+        return None
+    return parts[name]
+
+
+def read_colors(
+    model: bytes | None,
+) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], bool]:
+    """[(nodes (n, 3), triangles (m, 3), corner colours (m, 3, 3), NaN where none)] per
+    object with a mesh and some colour, and whether the file has texture groups, of the
+    `model` part (colour_part's, checked). Nothing (and no error) for a part it cannot
+    read: the geometry reader has said what is wrong."""
+    from lxml import etree
+
+    from viewer.geometry.xmlsafe import parser_options
+
+    if model is None:
         return [], False
     try:
-        events = etree.iterparse(io.BytesIO(parts[name]), events=("end",), tag=_TAGS, **_XML)
+        events = etree.iterparse(
+            io.BytesIO(model), events=("end",), tag=_TAGS, **parser_options(huge_tree=False)
+        )
         return _parse(events)
     except (ValueError, RuntimeError, etree.Error):
         return [], False
@@ -150,13 +161,14 @@ def _object_colors(
     return nodes, faces, colors
 
 
-def colored_parts(path: Path, parts: list) -> list:
-    """trimesh's parts of a 3MF, with the file's colours as face colours (one colour per
-    triangle) or, where some triangle's corners differ, as the colours of nodes unmerged
-    at every corner (the reader merges them again where colours agree)."""
+def colored_parts(path: Path, parts: list, model: bytes | None) -> list:
+    """trimesh's parts of a 3MF, with the colours of its `model` part (colour_part's) as face
+    colours (one colour per triangle) or, where some triangle's corners differ, as the
+    colours of nodes unmerged at every corner (the reader merges them again where colours
+    agree)."""
     import trimesh
 
-    objects, textured = read_colors(path)
+    objects, textured = read_colors(model)
     if textured:
         warn(f"{describe(path)}: 3MF texture groups are not drawn (display colours only)")
     if not objects:

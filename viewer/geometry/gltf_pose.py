@@ -20,10 +20,11 @@ through the one side-file resolver (sidefiles.py).
 from __future__ import annotations
 
 import base64
+import copy
 import json
 import struct
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,9 +35,8 @@ if TYPE_CHECKING:
     from viewer.geometry.sidefiles import SideFiles
 
 DRACO = "KHR_draco_mesh_compression"
-# A tree that has none of these names has nothing to pose or refuse (JSON escapes aside:
-# exporters write keys plainly).
-_KEYS = (b'"skin"', b'"targets"', DRACO.encode())
+# A tree that has none of these names has nothing to pose or refuse (_mentions).
+_WORDS = ("skin", "targets")
 _GLB_MAGIC = 0x46546C67
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _TYPES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -49,21 +49,20 @@ _BLOCK = 1 << 15  # vertices skinned at a time
 _MAX_BUFFERLESS = 1 << 24
 
 
-def split_glb(data: bytes) -> tuple[dict, bytes | None]:
-    """A GLB's JSON tree and its BIN chunk (None if it has none)."""
+def glb_binary(data: bytes) -> bytes | None:
+    """A GLB's BIN chunk (None if it has none); its JSON is gltfcheck.gltf_json's."""
     if len(data) < 20 or struct.unpack_from("<I", data, 0)[0] != _GLB_MAGIC:
         raise ValueError("not a GLB (bad magic)")
     length, kind = struct.unpack_from("<II", data, 12)
     if kind != _JSON or 20 + length > len(data):
         raise ValueError("the GLB's first chunk is not its JSON")
-    tree = json.loads(data[20 : 20 + length])
     at = 20 + length
     binary = None
     if at + 8 <= len(data):
         blen, bkind = struct.unpack_from("<II", data, at)
         if bkind == _BIN:
             binary = data[at + 8 : at + 8 + blen]
-    return tree, binary
+    return binary
 
 
 def _join_glb(tree: dict, binary: bytes | None) -> bytes:
@@ -490,40 +489,37 @@ def pose(tree: dict, bufs: _Buffers, path: Path) -> bool:
     return changed
 
 
-def _head_tree(path: Path) -> tuple[dict | None, bool]:
-    """The file's JSON tree without reading a GLB's binary chunk, and whether it is a GLB;
-    (None, ...) where it is not readable JSON (trimesh says what is wrong with it)."""
-    with open(path, "rb") as f:
-        head = f.read(20)
-        glb = head[:4] == b"glTF"
-        try:
-            if glb:
-                length, kind = struct.unpack_from("<II", head, 12)
-                text = f.read(length) if kind == _JSON else b""
-            else:
-                text = head + f.read()
-            if not any(k in text for k in _KEYS):
-                return None, glb  # the common file: nothing to pose, no second JSON parse
-            tree = json.loads(text)
-        except (ValueError, UnicodeDecodeError, struct.error, RecursionError):
-            return None, glb
-    return (tree if isinstance(tree, dict) else None), glb
+def _mentions(tree: Any) -> bool:
+    """Whether "skin" or "targets" is a key or string of the tree, or Draco is named anywhere
+    (the words a text scan found before; JSON escapes aside): a tree without them has nothing
+    to pose or refuse, and is left to trimesh's own messages."""
+    stack = [tree]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, dict):
+            stack.extend(x.values())
+            stack.extend(x.keys())
+        elif isinstance(x, list):
+            stack.extend(x)
+        elif isinstance(x, str) and (x in _WORDS or DRACO in x):
+            return True
+    return False
 
 
-def prepare(path: Path, side: SideFiles) -> bytes | None:
+def prepare(path: Path, side: SideFiles, doc: dict | None) -> bytes | None:
     """The glTF/GLB file as trimesh should read it: None where it needs nothing (read the file
-    itself), else its bytes with morph targets and skins posed. Refuses a Draco file that cannot
-    be decoded here, and a malformed skin or morph, each in one line."""
-    tree, glb = _head_tree(path)
-    if tree is None:
-        return None
-    check_draco(tree, path)
+    itself), else its bytes with morph targets and skins posed (`doc`: the file's JSON, from
+    gltfcheck.gltf_json, left as it is). Refuses a Draco file that cannot be decoded here,
+    and a malformed skin or morph, each in one line."""
+    if doc is None or not _mentions(doc):
+        return None  # the common file: nothing to pose
+    check_draco(doc, path)
+    glb = path.suffix.lower() == ".glb"
     try:
-        if not _needs_pose(tree):
+        if not _needs_pose(doc):
             return None
-        binary = None
-        if glb:
-            tree, binary = split_glb(path.read_bytes())
+        tree = copy.deepcopy(doc)  # posing rewrites it; the materials read the file's
+        binary = glb_binary(path.read_bytes()) if glb else None
         if not pose(tree, _Buffers(tree, binary, side), path):
             return None
     except MeshError:

@@ -43,8 +43,10 @@ def _int(value: Any) -> int | None:
     return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
-def _document(path: Path) -> tuple[dict, int | None] | None:
-    """(the JSON, the GLB BIN chunk's length or None); None when trimesh should say why."""
+def gltf_json(path: Path) -> tuple[dict, int | None] | None:
+    """(the JSON, the GLB BIN chunk's length or None) of a .gltf or .glb; None when trimesh
+    should say why. Read once per load (readers.py) and handed to the layout check, the
+    poses (gltf_pose.py) and the materials (gltfextras.py)."""
     try:
         with open(path, "rb") as f:
             if path.suffix.lower() == ".glb":
@@ -62,7 +64,7 @@ def _document(path: Path) -> tuple[dict, int | None] | None:
             else:
                 data, bin_len = f.read(), None
         doc = json.loads(data.decode("utf-8", errors="replace"))
-    except (OSError, ValueError, RecursionError):
+    except (OSError, ValueError, UnicodeError, RecursionError):
         return None
     return (doc, bin_len) if isinstance(doc, dict) else None
 
@@ -93,13 +95,13 @@ def _buffer_sizes(doc: dict, bin_len: int | None, side: SideFiles) -> list[int |
     return sizes
 
 
-def check_layout(path: Path, side: SideFiles) -> None:
-    """MeshError (one line) for a layout the file's bytes cannot back; then one warning per
-    texture trimesh would drop silently. Side files looked up here leave no refusal behind:
-    trimesh's own reads record those."""
+def check_layout(path: Path, side: SideFiles, got: tuple[dict, int | None] | None) -> None:
+    """MeshError (one line) for a layout the file's bytes cannot back (`got`: gltf_json's
+    answer); then one warning per texture trimesh would drop silently. Side files looked up
+    here leave no refusal behind: trimesh's own reads record those."""
     refused = dict(side.refused)
     try:
-        _check(path, side)
+        _check(path, side, got)
     finally:
         side.refused.clear()
         side.refused.update(refused)
@@ -118,8 +120,7 @@ def _morph_accessors(doc: dict) -> set[int]:
     return out
 
 
-def _check(path: Path, side: SideFiles) -> None:
-    got = _document(path)
+def _check(path: Path, side: SideFiles, got: tuple[dict, int | None] | None) -> None:
     if got is None:
         return
     doc, bin_len = got

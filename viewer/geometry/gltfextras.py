@@ -3,22 +3,18 @@ each texture (offset, rotation, scale, texCoord), the texture's own `texCoord`, 
 `KHR_materials_emissive_strength`.
 
 trimesh loads a material's images but not its textureInfo objects, so the material's JSON is
-found again (`json_material`) and read here. Texture transforms are returned as the 2 x 3
+found again (`json_material`: the one matching of JSON materials to trimesh's) and read
+here, its exact colour factors too (`factors`). Texture transforms are returned as the 2 x 3
 affine matrix acting on the project's UVs (v up, as readers.py turns glTF's top-left origin
 into), so that the shaders apply it to the UVs they already have (docs/materials.md).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import struct
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from pathlib import Path
 
 # (our FileMaterial's map, the glTF textureInfo key, where it sits in the material JSON)
 TEXTURE_KEYS = ("baseColorTexture", "emissiveTexture")
@@ -109,7 +105,7 @@ def _extras(m: dict) -> tuple:
     )
 
 
-def json_material(mat: Any, materials: list) -> dict | None:
+def json_material(mat: Any, materials: Any) -> dict | None:
     """The JSON material trimesh made `mat` from: the one of its name, else the ones alike
     in name, textures and factors when they agree in what this module reads (trimesh keeps
     no index)."""
@@ -151,23 +147,16 @@ def json_material(mat: Any, materials: list) -> dict | None:
     return None
 
 
-def gltf_document(path: Path) -> dict:
-    """The JSON of a .gltf or .glb ({} where it cannot be read: trimesh reports that)."""
-    try:
-        data = path.read_bytes() if path.suffix.lower() == ".gltf" else None
-        if data is None:
-            with open(path, "rb") as f:
-                head = f.read(20)
-                if len(head) < 20 or head[:4] != b"glTF":
-                    return {}
-                length, kind = struct.unpack("<II", head[12:20])
-                if kind != 0x4E4F534A or length > 64 * 2**20:  # "JSON", a sane size
-                    return {}
-                data = f.read(length)
-        doc = json.loads(data.decode("utf-8", errors="replace"))
-    except (OSError, ValueError, UnicodeError, RecursionError):
-        return {}
-    return doc if isinstance(doc, dict) else {}
+def factors(material: dict | None) -> tuple | None:
+    """(baseColorFactor, emissiveFactor) as the material's JSON writes them, for float64
+    colours: trimesh keeps baseColorFactor as uint8, which turns a linear 0.002 into 1/255.
+    None without a material (trimesh's values stand)."""
+    if not isinstance(material, dict):
+        return None
+    pbr = material.get("pbrMetallicRoughness") or {}
+    return (pbr.get("baseColorFactor") if isinstance(pbr, dict) else None), material.get(
+        "emissiveFactor"
+    )
 
 
 def has_extras(materials: Any) -> bool:

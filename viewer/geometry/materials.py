@@ -162,45 +162,6 @@ def _texture_name(image: Any) -> str:
     return str(info.get("file_path", "")) if isinstance(info, dict) else ""
 
 
-def gltf_factors(path: Path, side: SideFiles) -> dict[str, tuple]:
-    """material name -> (baseColorFactor, emissiveFactor) as the glTF JSON writes them, in
-    float64: trimesh keeps baseColorFactor as uint8, which turns a linear 0.002 into 1/255.
-    Only names that are unique in the file (others keep trimesh's values)."""
-    import json
-    import struct
-
-    try:
-        data = path.read_bytes() if path.suffix.lower() == ".gltf" else None
-        if data is None:
-            with open(path, "rb") as f:
-                head = f.read(20)
-                if len(head) < 20 or head[:4] != b"glTF":
-                    return {}
-                length, kind = struct.unpack("<II", head[12:20])
-                if kind != 0x4E4F534A or length > 64 * 2**20:  # "JSON", a sane size
-                    return {}
-                data = f.read(length)
-        doc = json.loads(data.decode("utf-8", errors="replace"))
-    except (OSError, ValueError, UnicodeError):
-        return {}
-    mats = doc.get("materials") if isinstance(doc, dict) else None
-    if not isinstance(mats, list):
-        return {}
-    names = [m.get("name") for m in mats if isinstance(m, dict)]
-    out: dict[str, tuple] = {}
-    for m in mats:
-        if not isinstance(m, dict) or not isinstance(m.get("name"), str):
-            continue
-        if names.count(m["name"]) != 1:
-            continue
-        pbr = m.get("pbrMetallicRoughness") or {}
-        out[m["name"]] = (
-            pbr.get("baseColorFactor") if isinstance(pbr, dict) else None,
-            m.get("emissiveFactor"),
-        )
-    return out
-
-
 def _exact(values: Any, n: int) -> np.ndarray | None:
     try:
         a = np.asarray(values, np.float64).reshape(-1)
@@ -226,11 +187,13 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
     where = describe(path)
     fm: FileMaterial | None
     if ext in (".glb", ".gltf") or type(mat).__name__ == "PBRMaterial":
-        if ext in (".glb", ".gltf") and "factors" not in cache:
-            cache["factors"] = gltf_factors(path, side)
-        fm = _from_pbr(mat, where, cache.get("factors", {}).get(getattr(mat, "name", None)))
+        from viewer.geometry import gltfextras
+
+        # the JSON material (readers.py put the file's JSON materials in the cache)
+        jm = gltfextras.json_material(mat, cache.get("json materials"))
+        fm = _from_pbr(mat, where, gltfextras.factors(jm))
         if ext in (".glb", ".gltf"):
-            fm = _gltf_extras(fm, mat, path, where, cache)
+            fm = _gltf_extras(fm, jm, where, cache)
         maps = [k for k, label in _OTHER_MAPS if getattr(mat, k, None) is not None]
         cache.setdefault("not drawn", set()).update(dict(_OTHER_MAPS)[k] for k in maps)
     elif ext == ".obj":
@@ -255,16 +218,13 @@ def from_visual(visual: Any, path: Path, side: SideFiles, cache: dict) -> FileMa
     return fm
 
 
-def _gltf_extras(fm: FileMaterial, mat: Any, path: Path, where: str, cache: dict) -> FileMaterial:
-    """The material's emissive strength and texture transforms, from its JSON; a texture
+def _gltf_extras(fm: FileMaterial, jm: dict | None, where: str, cache: dict) -> FileMaterial:
+    """The material's emissive strength and texture transforms, from its JSON `jm`; a texture
     at a texCoord other than 0 is left out (one warning): only TEXCOORD_0 is read."""
     from viewer.geometry import gltfextras
 
-    if "json materials" not in cache:
-        cache["json materials"] = gltfextras.gltf_document(path).get("materials")
-    jm = gltfextras.json_material(mat, cache["json materials"])
     if jm is None:
-        if gltfextras.has_extras(cache["json materials"]) and "unmatched" not in cache:
+        if gltfextras.has_extras(cache.get("json materials")) and "unmatched" not in cache:
             cache["unmatched"] = True
             warn(
                 f"{where}: texture transforms or emissive strengths of some materials could "

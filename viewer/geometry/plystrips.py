@@ -16,6 +16,7 @@ import numpy as np
 
 from viewer.errors import MeshError
 from viewer.geometry.plyheader import PlyElement, PlyHeaderError, parse_header
+from viewer.geometry.raw import RawMesh
 
 STRIP_ELEMENT = "tristrips"
 
@@ -170,3 +171,17 @@ def read_tristrips(path: str | Path) -> np.ndarray | None:
     """Cells (M, 3) int64 from a PLY's `tristrips` element, or None if it has none."""
     got = read_strip_mesh(path)
     return None if got is None else got[1]
+
+
+def strip_raw_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:
+    """A triangle-strip PLY as a RawMesh (`nodes`: trimesh's, where this file's cannot be
+    read here), or None if the file has no strips."""
+    got = read_strip_mesh(path)
+    if got is None:
+        return None
+    strip_nodes, cells = got
+    if strip_nodes is None:
+        strip_nodes = nodes
+    if strip_nodes is None:
+        return RawMesh(None, cells, None, None, None)  # type: ignore[arg-type]
+    return RawMesh(strip_nodes, cells, None, None, None)

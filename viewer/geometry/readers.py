@@ -212,34 +212,38 @@ def _ascii_text(path: Path) -> io.BytesIO:
     return io.BytesIO(data.translate(_NON_ASCII))
 
 
-def _trimesh_load(path: Path, side: SideFiles):
+def _trimesh_load(path: Path, side: SideFiles, fed: dict):
     """trimesh's meshes, unprocessed: a list of parts (a scene's geometries with their node
     transforms applied, instances repeated), or a single non-mesh object (points, lines), or
     None. Not force="mesh": that drops the file's node normals and the nodes of a PLY
     without faces. Every side file is read through `side` (sidefiles.py); a 3MF or COLLADA
-    file through archives.py (only the members and XML it needs, checked first)."""
+    file through archives.py (only the members and XML it needs, checked first). `fed`
+    gets what the readers beside trimesh's need: a glTF's JSON materials (read once, also
+    for the layout check and the poses), a 3MF's checked colour parts."""
     import trimesh
 
     from viewer.geometry.archives import prepare
-    from viewer.geometry.gltfcheck import check_layout
 
     ext = path.suffix.lower()
     source: str | io.BytesIO = str(path)
     kind: dict = {}
     prepared = prepare(path)  # 3MF, COLLADA: only the members needed, budgeted, no DTD
     if prepared is not None:
-        source, kind = prepared, {"file_type": ext[1:]}
+        (source, fed["3mf colours"]), kind = prepared, {"file_type": ext[1:]}
     if ext in (".gltf", ".glb"):
         from viewer.geometry.gltf_pose import prepare as pose  # skins, morphs; Draco
+        from viewer.geometry.gltfcheck import check_layout, gltf_json
 
-        check_layout(path, side)  # every allocation bounded by the bytes the file holds
-        posed = pose(path, side)
+        got = gltf_json(path)  # the JSON's one parse
+        fed["json materials"] = got[0].get("materials") if got is not None else None
+        check_layout(path, side, got)  # every allocation bounded by the bytes the file holds
+        posed = pose(path, side, got[0] if got is not None else None)
         if posed is not None:
             source, kind = io.BytesIO(posed), {"file_type": ext[1:]}
     elif ext == ".dae" and prepared is not None:
         from viewer.geometry.collada_pose import bind_shape  # skinned: its bind shape
 
-        posed = bind_shape(prepared.getvalue())  # the checked document, never the file
+        posed = bind_shape(prepared[0].getvalue())  # the checked document, never the file
         if posed is not None:
             source = io.BytesIO(posed)
     with _quiet_trimesh():
@@ -296,14 +300,15 @@ def _file_normals(mesh: trimesh.Trimesh, n_nodes: int) -> np.ndarray | None:
     return None
 
 
-def joined(parts: list, path: Path, side: SideFiles) -> tuple:
+def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) -> tuple:
     """Parts -> one indexed mesh: nodes, cells, colours, normals, UVs, and per part its cells'
-    range and material (concatenated here: trimesh's own concatenation merges materials)."""
+    range and material (concatenated here: trimesh's own concatenation merges materials);
+    `fed`: what _trimesh_load read for the materials (a glTF's JSON materials)."""
     from viewer.geometry.materials import from_visual, gltf_default
 
     nodes, cells, node_cols, cell_cols, normals, uvs = [], [], [], [], [], []
     part_of_cell, materials, colored = [], [], []
-    cache: dict = {}
+    cache: dict = {"json materials": (fed or {}).get("json materials")}
     offset = 0
     for k, (mesh, matrix) in enumerate(parts):
         v = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
@@ -418,12 +423,14 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
     fast = read_fast(path)
     if fast is not None:
         return fast  # the same RawMesh as below, without trimesh's import and copies
+    from viewer.geometry.plystrips import strip_raw_mesh
     from viewer.geometry.sidefiles import SideFiles
 
     ext = path.suffix.lower()
     side = SideFiles(path, side_files)
+    fed: dict = {}
     try:
-        mesh = _trimesh_load(path, side)
+        mesh = _trimesh_load(path, side, fed)
     except MemoryError:
         raise MeshError(f"{path}: too large to load into memory; decimate it first") from None
     except OSError as e:  # unreadable after all (permissions changed, I/O error)
@@ -447,7 +454,7 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         if ext == ".obj":
             # trimesh gives up on a whole OBJ for one face with a bad index; we repair.
             return _read_obj_plain(path)
-        strips = _strip_mesh(path) if ext == ".ply" else None
+        strips = strip_raw_mesh(path) if ext == ".ply" else None
         if strips is not None and strips.nodes is not None:
             return strips  # trimesh cannot size a binary `tristrips` element
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
@@ -457,7 +464,7 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         ) from None
     if mesh is None or not isinstance(mesh, list):
         if ext == ".ply":
-            strips = _strip_mesh(path, _point_nodes(mesh))
+            strips = strip_raw_mesh(path, _point_nodes(mesh))
             if strips is not None:
                 return strips
         got = marks(mesh, path)
@@ -470,12 +477,12 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
     if ext == ".3mf":  # colour groups and base materials, which trimesh does not read
         from viewer.geometry.colors3mf import colored_parts
 
-        mesh = colored_parts(path, mesh)
+        mesh = colored_parts(path, mesh, fed.get("3mf colours"))
     nodes, faces, node_colors, cell_colors, file_normals, uv, cell_parts, materials, colored = (
-        joined(mesh, path, side)
+        joined(mesh, path, side, fed)
     )
     if len(faces) == 0 and ext == ".ply":
-        strips = _strip_mesh(path, nodes)
+        strips = strip_raw_mesh(path, nodes)
         if strips is not None:
             return strips
     if ext == ".ply" and len(mesh) == 1:  # colours by every common name (plycolors.py)
@@ -609,21 +616,6 @@ def _point_nodes(obj: object) -> np.ndarray | None:
         return None
     v = np.asarray(v, np.float64)
     return v.reshape(-1, 3) if v.ndim == 2 and v.shape[1:] == (3,) else None
-
-
-def _strip_mesh(path: Path, nodes: np.ndarray | None = None) -> RawMesh | None:
-    """A triangle-strip PLY (see plystrips.py), or None if the file has no strips."""
-    from viewer.geometry.plystrips import read_strip_mesh
-
-    got = read_strip_mesh(path)
-    if got is None:
-        return None
-    strip_nodes, cells = got
-    if strip_nodes is None:
-        strip_nodes = nodes
-    if strip_nodes is None:
-        return RawMesh(None, cells, None, None, None)  # type: ignore[arg-type]
-    return RawMesh(strip_nodes, cells, None, None, None)
 
 
 def _read_obj_plain(path: Path) -> RawMesh:

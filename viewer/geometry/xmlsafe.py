@@ -19,8 +19,9 @@ from viewer.errors import MeshError
 
 # "<!DOCTYPE" or "<!ENTITY" anywhere (a comment or CDATA holding one is refused too: no real
 # COLLADA or 3MF file writes one, and the rule is simplest to hold when it has no exception).
-_DECLARATION = re.compile(r"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
-_DECLARATION_BYTES = re.compile(rb"<!\s*(?:DOCTYPE|ENTITY)", re.IGNORECASE)
+_PATTERN = r"<!\s*(?:DOCTYPE|ENTITY)"
+_DECLARATION = re.compile(_PATTERN, re.IGNORECASE)
+DECLARATION_BYTES = re.compile(_PATTERN.encode(), re.IGNORECASE)  # collada_pose.py's too
 _XML_DECL = re.compile(r"^\ufeff?<\?xml[^>]*\?>")
 _ENCODING = re.compile(rb"\bencoding\s*=\s*(?:\"([^\"]*)\"|'([^']*)')")
 # Byte order marks, longest first (UTF-32 LE starts as UTF-16 LE does).
@@ -77,7 +78,7 @@ def safe_xml(data: bytes, where: str) -> bytes:
     UTF-8 documents come back as they are (no copy); others decoded, checked and re-encoded."""
     name, skip = _encoding(data, where)
     if name in _UTF8 and skip == 0:
-        if _DECLARATION_BYTES.search(data):
+        if DECLARATION_BYTES.search(data):
             raise _refused(where)
         return data
     try:
@@ -100,16 +101,22 @@ def _refused(where: str) -> MeshError:
     )
 
 
+def parser_options(huge_tree: bool) -> dict[str, bool]:
+    """lxml's options (XMLParser, iterparse) that resolve no entity, load no DTD and fetch
+    nothing: a second guard behind `safe_xml`, the one source of them."""
+    return {
+        "resolve_entities": False,
+        "no_network": True,
+        "load_dtd": False,
+        "dtd_validation": False,
+        "attribute_defaults": False,
+        "huge_tree": huge_tree,
+    }
+
+
 def safe_parser():  # noqa: ANN201 (lxml is optional: its type is not imported here)
-    """An lxml parser that resolves no entity, loads no DTD and fetches nothing (a second
-    guard behind `safe_xml`); `huge_tree` stays on, as COLLADA's float arrays need it."""
+    """An lxml parser with `parser_options`; `huge_tree` stays on, as COLLADA's float arrays
+    need it."""
     from lxml import etree
 
-    return etree.XMLParser(
-        resolve_entities=False,
-        no_network=True,
-        load_dtd=False,
-        dtd_validation=False,
-        attribute_defaults=False,
-        huge_tree=True,
-    )
+    return etree.XMLParser(**parser_options(huge_tree=True))
