@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from viewer.geometry.plyheader import PlyHeaderError, parse_header, texture_file_names
+from viewer.geometry.plyheader import PlyHeaderError, parse_header
 
 PLAIN = (
     b"ply\nformat binary_little_endian 1.0\ncomment made here\nelement vertex 3\n"
@@ -69,4 +69,15 @@ def test_malformed_headers_name_the_problem(data, message):
 
 def test_texture_file_names_in_their_order():
     head = b"ply\ncomment TextureFile a b.png\ncomment texturefile c.png\nend_header\n"
-    assert texture_file_names(head + b"comment TextureFile late.png\n") == ["a b.png", "c.png"]
+    after = parse_header(head + b"comment TextureFile late.png\n")
+    assert after.texture_files == ("a b.png", "c.png") and after.textured
+    assert parse_header(PLAIN).texture_files == ()
+
+
+def test_texture_file_names_are_utf8_whatever_the_header_encoding():
+    """A name's own bytes as UTF-8 (\xc3\x85 is "\u00c5"; as Latin-1, \x85 would end a line),
+    also where the header is read as ASCII (plystrips.py)."""
+    head = PLAIN.replace(b"comment made here", "comment TextureFile \u00c5 x.png".encode())
+    for encoding in ("latin-1", "ascii"):
+        h = parse_header(head, encoding)
+        assert h.texture_files == ("\u00c5 x.png",)

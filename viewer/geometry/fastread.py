@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -20,13 +20,12 @@ from viewer.errors import MeshError
 from viewer.geometry.plycolors import ALL_NAMES as _COLOR_NAMES
 from viewer.geometry.plycolors import TYPES as _COLOR_TYPES
 from viewer.geometry.plycolors import color_names, scaled
-from viewer.geometry.plyheader import MAX_HEADER, PlyHeaderError, parse_header
+from viewer.geometry.plyheader import MAX_HEADER, PlyHeader, PlyHeaderError, parse_header
 from viewer.geometry.raw import RawMesh
 
 _XYZ = ("x", "y", "z")
 _NORMALS = ("nx", "ny", "nz")
 _VERTEX_NAMES = frozenset(_XYZ + _NORMALS) | _COLOR_NAMES
-_HEADER_MAX = MAX_HEADER  # a header longer than this is not one we know
 
 
 def read_fast(path: Path) -> RawMesh | None:
@@ -50,49 +49,36 @@ def read_fast(path: Path) -> RawMesh | None:
 # --------------------------------------------------------------------------- PLY
 
 
-def _ply_header(head: bytes) -> tuple[str, list, int] | None:
-    """(byte order, [(element, count, [(name, type or (count type, index type))])], data
-    start) of a plain binary PLY header (plyheader.py's parse), or None."""
+def _ply_header(head: bytes) -> PlyHeader | None:
+    """The header of a plain binary PLY (plyheader.py's parse), or None."""
     try:
         h = parse_header(head)
     except PlyHeaderError:
         return None
     if not h.regular or h.textured or h.trailing or h.order is None or h.version != "1.0":
         return None  # a texture: the trimesh path reads it through the side files
-    elements = [
-        (
-            e.name,
-            e.count,
-            [
-                (p.name, p.dtype if p.count_dtype is None else (p.count_dtype, p.dtype))
-                for p in e.properties
-            ],
-        )
-        for e in h.elements
-    ]
-    return h.order, elements, h.body
+    return h
 
 
 def _read_ply(path: Path) -> RawMesh | None:
     with open(path, "rb") as f:
-        head = f.read(_HEADER_MAX)
-        got = _ply_header(head)
-        if got is None:
+        h = _ply_header(f.read(MAX_HEADER))
+        if h is None or [e.name for e in h.elements] != ["vertex", "face"]:
             return None
-        order, elements, start = got
-        if [e[0] for e in elements] != ["vertex", "face"]:
-            return None
-        (_, n_nodes, vprops), (_, n_cells, fprops) = elements
-        names = [p[0] for p in vprops]
+        order, start = cast(str, h.order), h.body  # binary: _ply_header checked
+        (vertex_el, face_el) = h.elements
+        n_nodes, n_cells = vertex_el.count, face_el.count
+        vprops, fprops = vertex_el.properties, face_el.properties
+        names = [p.name for p in vprops]
         if (
             n_nodes == 0
             or n_cells == 0
             or len(set(names)) != len(names)
             or not set(names) <= _VERTEX_NAMES
-            or any(isinstance(t, tuple) for _, t in vprops)
+            or any(p.count_dtype is not None for p in vprops)
         ):
             return None
-        types = dict(vprops)
+        types = {p.name: p.dtype for p in vprops}
         if any(types.get(k) not in ("f4", "f8") for k in _XYZ):
             return None
         has_normals = any(k in types for k in _NORMALS)
@@ -101,22 +87,29 @@ def _read_ply(path: Path) -> RawMesh | None:
         rgb = _color_props(types)
         if rgb is False:
             return None
-        if not fprops or fprops[0][0] not in ("vertex_indices", "vertex_index"):
+        if not fprops or fprops[0].name not in ("vertex_indices", "vertex_index"):
             return None
-        ftype = fprops[0][1]
-        if not isinstance(ftype, tuple) or ftype[0][0] not in "iu" or ftype[1][0] not in "iu":
-            return None
-        # MeshLab may give cells colours too (RGB by a common name, optional alpha)
-        fcolors = dict(fprops[1:])
-        frgb = _color_props(fcolors) if fcolors else None
-        if fcolors and (
-            len(fcolors) != len(fprops) - 1 or not frgb or not set(fcolors) <= _COLOR_NAMES
+        index = fprops[0]
+        if (
+            index.count_dtype is None
+            or index.count_dtype[0] not in "iu"
+            or index.dtype[0] not in "iu"
         ):
             return None
-        vdtype = np.dtype([(n, order + t) for n, t in vprops])
+        # MeshLab may give cells colours too (RGB by a common name, optional alpha)
+        fcolors = {p.name: p.dtype for p in fprops[1:]}
+        frgb = _color_props(fcolors) if fcolors else None
+        if fcolors and (
+            len(fcolors) != len(fprops) - 1
+            or not frgb
+            or not set(fcolors) <= _COLOR_NAMES
+            or any(p.count_dtype is not None for p in fprops[1:])
+        ):
+            return None
+        vdtype = np.dtype([(p.name, order + p.dtype) for p in vprops])
         fdtype = np.dtype(
-            [("n", order + ftype[0]), ("i", order + ftype[1], 3)]
-            + [(n, order + t) for n, t in fprops[1:]]
+            [("n", order + index.count_dtype), ("i", order + index.dtype, 3)]
+            + [(p.name, order + p.dtype) for p in fprops[1:]]
         )
         size = path.stat().st_size
         if start + n_nodes * vdtype.itemsize + n_cells * fdtype.itemsize != size:

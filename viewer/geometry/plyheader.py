@@ -1,5 +1,6 @@
 """A PLY header, parsed in one place for fastread.py (plain binary PLY), plystrips.py
-(triangle strips) and plytextures.py (MeshLab's TextureFile comments).
+(triangle strips) and plytextures.py (MeshLab's TextureFile comments), each reading at most
+`MAX_HEADER` bytes of it.
 
 The parse is lenient the way plystrips needs it (unknown keywords and extra words skipped, a
 missing `format` read as ASCII) and records what the strict fast path refuses (`regular`: a
@@ -64,6 +65,9 @@ class PlyHeader:
     regular: bool
     textured: bool  # a `comment TextureFile` line (MeshLab's textures)
     trailing: bool  # text after `end_header` on its line, or no newline ending it
+    # The names of the `comment TextureFile NAME` lines in their order (UTF-8, spaces kept):
+    # MeshLab's several textures (plytextures.py).
+    texture_files: tuple[str, ...] = ()
 
 
 def parse_header(data: bytes, encoding: str = "latin-1") -> PlyHeader:
@@ -81,7 +85,15 @@ def parse_header(data: bytes, encoding: str = "latin-1") -> PlyHeader:
     regular = True
     textured = False
     elements: list[PlyElement] = []
-    for raw in data[:end].decode(encoding, "replace").splitlines()[1:]:
+    names: list[str] = []
+    text: list[str] = []
+    for line in data[:end].split(b"\n"):  # single-byte `encoding`: the same lines as
+        # decoding the header whole; a texture's name decoded as UTF-8 from its own bytes
+        words_b = line.decode("utf-8", errors="replace").strip().split(None, 2)
+        if len(words_b) == 3 and words_b[0] == "comment" and words_b[1].lower() == "texturefile":
+            names.append(words_b[2].strip())
+        text += line.decode(encoding, "replace").splitlines()
+    for raw in text[1:]:
         words = raw.split()
         if not words or words[0] in ("comment", "obj_info"):
             if len(words) > 1 and words[0] == "comment" and "texturefile" in words[1].lower():
@@ -111,18 +123,4 @@ def parse_header(data: bytes, encoding: str = "latin-1") -> PlyHeader:
                 regular = False
         except (IndexError, KeyError, ValueError):
             raise PlyHeaderError(f"malformed PLY header line {raw.strip()!r}") from None
-    return PlyHeader(order, version, elements, body, regular, textured, trailing)
-
-
-def texture_file_names(head: bytes) -> list[str]:
-    """The names of a PLY header's `comment TextureFile` lines, in their order (MeshLab's
-    several textures, plytextures.py): lines up to `end_header`, UTF-8."""
-    names: list[str] = []
-    for raw in head.split(b"\n"):
-        line = raw.decode("utf-8", errors="replace").strip()
-        if line == "end_header":
-            break
-        words = line.split(None, 2)
-        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
-            names.append(words[2].strip())
-    return names
+    return PlyHeader(order, version, elements, body, regular, textured, trailing, tuple(names))

@@ -14,7 +14,7 @@ import numpy as np
 
 from viewer.errors import warn
 from viewer.files import describe
-from viewer.geometry.plyheader import texture_file_names
+from viewer.geometry.plyheader import MAX_HEADER, PlyHeaderError, parse_header
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -22,18 +22,15 @@ if TYPE_CHECKING:
     from viewer.geometry.materials import FileMaterial
     from viewer.geometry.sidefiles import SideFiles
 
-HEADER_LIMIT = 1 << 20  # bytes of header read at most (a PLY header is a few hundred)
-
 
 def texture_files(path: Path) -> list[str]:
-    """The names of the PLY header's `comment TextureFile` lines, in their order."""
-    names: list[str] = []
+    """The names of the PLY header's `comment TextureFile` lines, in their order (plyheader's
+    parse; none where the header cannot be read: trimesh's one texture stands)."""
     try:
         with open(path, "rb") as f:
-            head = f.read(HEADER_LIMIT)
-    except OSError:
-        return names
-    return texture_file_names(head)
+            return list(parse_header(f.read(MAX_HEADER)).texture_files)
+    except (OSError, PlyHeaderError):
+        return []
 
 
 def _texnumber(mesh: Any) -> np.ndarray | None:
