@@ -24,7 +24,7 @@ import copy
 import json
 import struct
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,11 +32,10 @@ from viewer.errors import MeshError
 from viewer.files import describe
 
 if TYPE_CHECKING:
+    from viewer.geometry.gltfcheck import GltfJson
     from viewer.geometry.sidefiles import SideFiles
 
 DRACO = "KHR_draco_mesh_compression"
-# A tree that has none of these names has nothing to pose or refuse (_mentions).
-_WORDS = ("skin", "targets")
 _GLB_MAGIC = 0x46546C67
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _TYPES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -489,30 +488,14 @@ def pose(tree: dict, bufs: _Buffers, path: Path) -> bool:
     return changed
 
 
-def _mentions(tree: Any) -> bool:
-    """Whether "skin" or "targets" is a key or string of the tree, or Draco is named anywhere
-    (the words a text scan found before; JSON escapes aside): a tree without them has nothing
-    to pose or refuse, and is left to trimesh's own messages."""
-    stack = [tree]
-    while stack:
-        x = stack.pop()
-        if isinstance(x, dict):
-            stack.extend(x.values())
-            stack.extend(x.keys())
-        elif isinstance(x, list):
-            stack.extend(x)
-        elif isinstance(x, str) and (x in _WORDS or DRACO in x):
-            return True
-    return False
-
-
-def prepare(path: Path, side: SideFiles, doc: dict | None) -> bytes | None:
+def prepare(path: Path, side: SideFiles, got: GltfJson | None) -> bytes | None:
     """The glTF/GLB file as trimesh should read it: None where it needs nothing (read the file
-    itself), else its bytes with morph targets and skins posed (`doc`: the file's JSON, from
+    itself), else its bytes with morph targets and skins posed (`got`: the file's JSON, from
     gltfcheck.gltf_json, left as it is). Refuses a Draco file that cannot be decoded here,
     and a malformed skin or morph, each in one line."""
-    if doc is None or not _mentions(doc):
-        return None  # the common file: nothing to pose
+    if got is None or not got.poses:
+        return None  # the common file: nothing to pose, no second look at the tree
+    doc = got.doc
     check_draco(doc, path)
     glb = path.suffix.lower() == ".glb"
     try:

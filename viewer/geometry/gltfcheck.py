@@ -17,7 +17,7 @@ import json
 import re
 import struct
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 from viewer.errors import MeshError, warn
 from viewer.files import MiB, describe
@@ -43,10 +43,23 @@ def _int(value: Any) -> int | None:
     return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
-def gltf_json(path: Path) -> tuple[dict, int | None] | None:
-    """(the JSON, the GLB BIN chunk's length or None) of a .gltf or .glb; None when trimesh
-    should say why. Read once per load (readers.py) and handed to the layout check, the
-    poses (gltf_pose.py) and the materials (gltfextras.py)."""
+class GltfJson(NamedTuple):
+    """A glTF's JSON as gltf_json read it, once per load (readers.py), for the layout check,
+    the poses (gltf_pose.py) and the materials (gltfextras.py)."""
+
+    doc: dict
+    bin_len: int | None  # the GLB BIN chunk's length; None: no chunk (a .gltf)
+    # The text names a skin, morph targets or Draco (POSE_WORDS); without them gltf_pose.py
+    # has nothing to pose or refuse, and leaves the tree to trimesh's own messages.
+    poses: bool
+
+
+# JSON escapes aside (exporters write keys plainly); a byte scan, far cheaper than a walk.
+POSE_WORDS = (b'"skin"', b'"targets"', b"KHR_draco_mesh_compression")
+
+
+def gltf_json(path: Path) -> GltfJson | None:
+    """The JSON of a .gltf or .glb; None when trimesh should say why."""
     try:
         with open(path, "rb") as f:
             if path.suffix.lower() == ".glb":
@@ -66,7 +79,9 @@ def gltf_json(path: Path) -> tuple[dict, int | None] | None:
         doc = json.loads(data.decode("utf-8", errors="replace"))
     except (OSError, ValueError, UnicodeError, RecursionError):
         return None
-    return (doc, bin_len) if isinstance(doc, dict) else None
+    if not isinstance(doc, dict):
+        return None
+    return GltfJson(doc, bin_len, any(w in data for w in POSE_WORDS))
 
 
 def _list(doc: dict, key: str) -> list:
@@ -95,7 +110,7 @@ def _buffer_sizes(doc: dict, bin_len: int | None, side: SideFiles) -> list[int |
     return sizes
 
 
-def check_layout(path: Path, side: SideFiles, got: tuple[dict, int | None] | None) -> None:
+def check_layout(path: Path, side: SideFiles, got: GltfJson | None) -> None:
     """MeshError (one line) for a layout the file's bytes cannot back (`got`: gltf_json's
     answer); then one warning per texture trimesh would drop silently. Side files looked up
     here leave no refusal behind: trimesh's own reads record those."""
@@ -120,10 +135,10 @@ def _morph_accessors(doc: dict) -> set[int]:
     return out
 
 
-def _check(path: Path, side: SideFiles, got: tuple[dict, int | None] | None) -> None:
+def _check(path: Path, side: SideFiles, got: GltfJson | None) -> None:
     if got is None:
         return
-    doc, bin_len = got
+    doc, bin_len = got.doc, got.bin_len
     where = describe(path)
     sizes = _buffer_sizes(doc, bin_len, side)
     held = path.stat().st_size + sum(s for s in sizes if s is not None)

@@ -235,9 +235,9 @@ def _trimesh_load(path: Path, side: SideFiles, fed: dict):
         from viewer.geometry.gltfcheck import check_layout, gltf_json
 
         got = gltf_json(path)  # the JSON's one parse
-        fed["json materials"] = got[0].get("materials") if got is not None else None
+        fed["json materials"] = got.doc.get("materials") if got is not None else None
         check_layout(path, side, got)  # every allocation bounded by the bytes the file holds
-        posed = pose(path, side, got[0] if got is not None else None)
+        posed = pose(path, side, got)
         if posed is not None:
             source, kind = io.BytesIO(posed), {"file_type": ext[1:]}
     elif ext == ".dae" and prepared is not None:
