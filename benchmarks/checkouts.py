@@ -2,7 +2,7 @@
 per-frame cost? A benchmark, not a timed test.
 
 usage: python benchmarks/checkouts.py BEFORE_DIR [--cells 1280,1310720] [--size 800x600]
-                                      [--rounds 7] [--frames 40]
+                                      [--rounds 7] [--frames 40] [--methods flat,gouraud,phong]
 
 BEFORE_DIR is another checkout of this repository (`git worktree add /tmp/before REV`). Each
 round starts one child process per checkout (the order alternating round by round), each
@@ -38,10 +38,11 @@ from viewer.scene import spec as sc
 from viewer.scene.overrides import apply_overrides
 
 mesh, w, h, frames = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+methods = sys.argv[5].split(",")
 r = viewer.Renderer()
 base = apply_overrides(sc.load(node_scene(mesh, fixed_light=True)), size=(w, h), samples=0)
 out = {}
-for method in ("flat", "gouraud", "phong"):
+for method in methods:
     scene = apply_overrides(base, shading=method)
     r.render(scene)
     steady = []
@@ -71,8 +72,9 @@ def _env(tree: Path) -> dict:
     return env
 
 
-def child(tree: Path, mesh: Path, size: tuple[int, int], frames: int) -> dict:
+def child(tree: Path, mesh: Path, size: tuple[int, int], frames: int, methods: str) -> dict:
     cmd = [sys.executable, "-c", CHILD, str(mesh), str(size[0]), str(size[1]), str(frames)]
+    cmd.append(methods)
     r = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree), cwd=tree)
     if r.returncode != 0:
         sys.exit(f"{tree}: the frame child failed: {r.stderr.strip()[-800:]}")
@@ -86,6 +88,7 @@ def main() -> int:
     p.add_argument("--size", default="800x600")
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--methods", default="flat,gouraud,phong")
     a = p.parse_args()
     w, h = (int(v) for v in a.size.lower().split("x"))
     sys.path.insert(0, str(HERE))
@@ -99,12 +102,12 @@ def main() -> int:
             for i in range(a.rounds):
                 order = list(trees) if i % 2 else list(trees)[::-1]
                 for name in order:
-                    got[name].append(child(trees[name], mesh, (w, h), a.frames))
+                    got[name].append(child(trees[name], mesh, (w, h), a.frames, a.methods))
                 print(f"  {cells:,} cells: round {i + 1} of {a.rounds}", file=sys.stderr)
             print(f"\n{cells:,} cells, {a.size}, samples 0, medians of {a.rounds} rounds (ms)")
             print("| method, frame | before | after | after / before |")
             print("| --- | --- | --- | --- |")
-            for m in ("flat", "gouraud", "phong"):
+            for m in a.methods.split(","):
                 for kind in ("steady", "orbit"):
                     b = [run[m][kind] for run in got["before"]]
                     f = [run[m][kind] for run in got["after"]]
