@@ -289,10 +289,8 @@ def test_morph_targets_at_their_default_weights(tmp_path):
 # --------------------------------------------------------------------------- URIs
 
 
-@pytest.mark.parametrize(
-    "uri, on_disk", [("my%20data.bin", "my data.bin"), ("bufs%2Fg.bin", "bufs/g.bin")]
-)
-def test_percent_encoded_buffer_uri_is_decoded(tmp_path, uri, on_disk):
+def _box_gltf() -> tuple[Gltf, np.ndarray]:
+    """A 1 x 2 x 3 box as one glTF primitive, one node, one scene; and its nodes."""
     nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
     g = Gltf()
     attrs = {"POSITION": g.add(nodes.astype(np.float32))}
@@ -302,6 +300,14 @@ def test_percent_encoded_buffer_uri_is_decoded(tmp_path, uri, on_disk):
         nodes=[{"mesh": 0}],
         scenes=[{"nodes": [0]}],
     )
+    return g, nodes
+
+
+@pytest.mark.parametrize(
+    "uri, on_disk", [("my%20data.bin", "my data.bin"), ("bufs%2Fg.bin", "bufs/g.bin")]
+)
+def test_percent_encoded_buffer_uri_is_decoded(tmp_path, uri, on_disk):
+    g, nodes = _box_gltf()
     path = g.write(tmp_path / "enc.gltf", uri)
     (tmp_path / on_disk).parent.mkdir(exist_ok=True)
     (tmp_path / on_disk).write_bytes(bytes(g.blob))
@@ -341,15 +347,7 @@ def test_percent_encoded_image_uri_is_the_texture(tmp_path, uri, on_disk):
 
 @pytest.mark.parametrize("uri", ["..%2Fg.bin", "%2E%2E/g.bin", "%2Ftmp%2Fg.bin", "g%00.bin"])
 def test_percent_encoded_escape_is_still_refused(tmp_path, uri):
-    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
-    g = Gltf()
-    attrs = {"POSITION": g.add(nodes.astype(np.float32))}
-    ind = g.add(cells.astype(np.uint32).reshape(-1))
-    g.tree.update(
-        meshes=[{"primitives": [{"attributes": attrs, "indices": ind}]}],
-        nodes=[{"mesh": 0}],
-        scenes=[{"nodes": [0]}],
-    )
+    g, nodes = _box_gltf()
     inner = tmp_path / "in"
     inner.mkdir()
     path = g.write(inner / "esc.gltf", uri)
@@ -582,15 +580,7 @@ def test_percent_encoded_escape_opens_nothing_outside(tmp_path, uri):
     world = {"outside": tmp_path / "outside", "mesh": tmp_path / "mesh", "root": tmp_path}
     world["outside"].mkdir()
     world["mesh"].mkdir()
-    nodes, _, cells = _box((0, 0, 0), (1, 2, 3))
-    g = Gltf()
-    attrs = {"POSITION": g.add(nodes.astype(np.float32))}
-    ind = g.add(cells.astype(np.uint32).reshape(-1))
-    g.tree.update(
-        meshes=[{"primitives": [{"attributes": attrs, "indices": ind}]}],
-        nodes=[{"mesh": 0}],
-        scenes=[{"nodes": [0]}],
-    )
+    g, nodes = _box_gltf()
     path = g.write(world["mesh"] / "esc.gltf", uri)
     (world["outside"] / "secret.bin").write_bytes(bytes(g.blob))
     rc, err, opened, out = shot(world, str(path))
