@@ -102,6 +102,20 @@ def test_default_scene_png_carries_scene_and_command(tmp_path):
         ["--shading", "gouraud"],
         ["--shading", "flat", "--eye", "1.5,2,3.5", "--up", "0.2,1,0"],
         ["--samples", "4", "--fov", "22"],
+        # the camera helpers, made concrete in the saved camera
+        [
+            "--view",
+            "front",
+            "--azimuth",
+            "40",
+            "--elevation",
+            "-15",
+            "--roll",
+            "25",
+            "--zoom",
+            "1.5",
+        ],
+        ["--azimuth", "-30", "--elevation", "50", "--zoom", "0.7"],
     ],
 )
 def test_rerendering_the_embedded_scene_gives_identical_pixels(tmp_path, flags):

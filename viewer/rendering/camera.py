@@ -35,6 +35,7 @@ from viewer.rendering.matrices import (
 )
 from viewer.rendering.matrices import same3 as _same
 from viewer.rendering.matrices import unit3 as _unit
+from viewer.rendering.orbit import turned
 from viewer.scene.cameracheck import EYE_ON_TARGET, fov_problem, same_point
 from viewer.scene.spec import Camera
 
@@ -177,6 +178,7 @@ def frame(
         boxed = bounds is not None and cam.fit == "box"
         corners = corners_of(*bounds, target) if boxed and bounds is not None else None
         direction, up = resolve_view(cam, up, corners, aspect, bounds is not None, half_v)
+        direction, up = turned(cam, direction, up, np.asarray(cam.up, np.float64))
         dist = FRAME_MARGIN * radius / math.sin(half_min)  # the sphere's
         fitted_nodes = False
         if corners is not None and points is not None:
@@ -217,6 +219,8 @@ def frame(
                     box_height = h_box
                 else:
                     dist = d_box
+        dist /= cam.zoom  # 1.0: exact
+        box_height /= cam.zoom
         offset = direction * dist
         eye = target + offset  # rounded far from the origin; the offset stays exact
         lossless = _same(eye - target, offset)
@@ -281,7 +285,7 @@ def frame(
         elif corners is not None:  # the box's orthographic projection, with the margin
             height = box_height
         else:
-            height = 2.0 * FRAME_MARGIN * radius / min(1.0, aspect)
+            height = 2.0 * FRAME_MARGIN * radius / min(1.0, aspect) / cam.zoom
     if cam.projection == "orthographic" and not height >= MIN_HEIGHT_SHARE * radius:
         given = "" if cam.height is not None else " (fitted: 2 |target - eye| tan(fov/2))"
         raise SceneError(

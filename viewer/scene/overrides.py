@@ -18,6 +18,13 @@ from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.cameracheck import EYE_ON_TARGET, UP_ZERO, fov_problem, same_point, up_is_zero
 from viewer.scene.colors import parse_color
+from viewer.scene.orbit import (
+    HELPERS,
+    add_orbit_flags,
+    helper_value,
+    orbit_overrides,
+    placed_with_helpers,
+)
 from viewer.scene.spec import (
     MATERIAL_KEYS,
     MAX_SIZE,
@@ -86,6 +93,10 @@ def apply_overrides(
     crease_angle: float | None = None,
     output: str | None = None,
     view: str | None = None,
+    azimuth: float | None = None,
+    elevation: float | None = None,
+    roll: float | None = None,
+    zoom: float | None = None,
 ) -> Scene:
     """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
     render_kw: dict[str, Any] = {}
@@ -131,11 +142,15 @@ def apply_overrides(
         cam_kw["fov"] = float(fov)
     if projection is not None:
         cam_kw["projection"] = projection
+    for k, v in (("azimuth", azimuth), ("elevation", elevation), ("roll", roll), ("zoom", zoom)):
+        if v is not None:
+            cam_kw[k] = helper_value(k, v)
     camera = scene.camera
     if eye is not None or target is not None or up is not None:
         camera = moved_camera(camera, eye, target, up)
     if cam_kw:
         camera = dataclasses.replace(camera, **cam_kw)
+    placed_with_helpers(camera)
     rend = dataclasses.replace(scene.render, **render_kw) if render_kw else scene.render
     meshes = scene.meshes
     if side_files is not None:  # one more folder every mesh's side files may come from
@@ -216,6 +231,8 @@ def moved_camera(
         if up_is_zero(kw["up"]):
             raise SceneError(f"up: {UP_ZERO}")
         kw["up_from"] = "given"
+    if eye is not None:  # a placed eye: the helpers of the fitted view no longer apply
+        kw.update(HELPERS)
     camera = dataclasses.replace(camera, **kw)
     if camera.eye is not None and camera.target is not None:
         if same_point(camera.eye, camera.target):
@@ -384,6 +401,10 @@ FLAG_NAMES = {
     "up": "--up",
     "view": "--view",
     "fov": "--fov",
+    "azimuth": "--azimuth",
+    "elevation": "--elevation",
+    "roll": "--roll",
+    "zoom": "--zoom",
     "normals": "--normals",
     "crease_angle": "--crease-angle",
     "side_files": "--side-files",
@@ -453,11 +474,14 @@ def add_view_flags(p: argparse.ArgumentParser) -> None:
         help="where the framed eye looks from, relative to the up axis (default auto: turned "
         "30 degrees right of the front and raised 20)",
     )
+    add_orbit_flags(p)
 
 
 def view_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """apply_overrides' keywords from the flags `add_view_flags` added."""
-    return {"up": getattr(args, "up", None), "view": getattr(args, "view", None)}
+    return {"up": getattr(args, "up", None), "view": getattr(args, "view", None)} | (
+        orbit_overrides(args)
+    )
 
 
 def vec3_flag(text: str) -> tuple[float, float, float]:

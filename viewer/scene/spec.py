@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from viewer.errors import SceneError, ViewerError
 from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
+from viewer.scene.orbit import HELPERS, helper_value, placed_with_helpers
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -138,6 +139,11 @@ class Camera:
     # glTF +Y, 3MF and STL +Z, COLLADA its up_axis, else +Y) or "shape" (up = "auto":
     # guessed from the bounding box).
     up_from: str = "format"
+    # Helpers relative to the fitted view (scene/orbit.py): degrees, and a factor.
+    azimuth: float = 0.0
+    elevation: float = 0.0
+    roll: float = 0.0
+    zoom: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -388,6 +394,18 @@ def _camera(c: _Ctx, t: dict) -> Camera:
         kw["fov"] = c.number(t["fov"], "camera.fov", lo=FOV_RANGE[0], hi=FOV_RANGE[1])
     if "projection" in t:
         kw["projection"] = c.choice(t["projection"], "camera.projection", PROJECTIONS)
+    for k in HELPERS:  # azimuth, elevation, roll, zoom: checked as the flags are
+        if k in t:
+            try:
+                kw[k] = helper_value(k, t[k])
+            except SceneError as e:
+                raise c.err(f"camera.{k}", str(e).split(": ", 1)[1]) from None
+    if "eye" in kw:
+        try:
+            placed_with_helpers(Camera(**kw))
+        except SceneError as e:
+            key, problem = str(e).split(": ", 1)
+            raise c.err(f"camera.{key}", problem) from None
     for k in ("near", "far", "height"):
         if k in t:
             v = c.number(t[k], f"camera.{k}", lo=0.0, lo_open=True)
