@@ -76,7 +76,7 @@ def test_intensities_may_exceed_one_colours_may_not():
     [
         ("#cc4d3", "is not"),
         ("#cc4d33ff", "is not"),
-        ("red", "is not"),
+        ("reddish", "is not a CSS colour name"),  # "red" is one (issue 26)
         ("hsv(0, 2, 1)", "s and v in 0..1"),
         ("hsv(0, 0.5, -0.1)", "s and v in 0..1"),
         ("hsv(a, 0.5, 1)", "three numbers"),

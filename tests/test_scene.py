@@ -399,7 +399,7 @@ def test_unknown_keys_name_key_and_file(tmp_path, text, key):
         ("[camera]\nheight = true\n", "camera.height"),
         ("[material]\nka = '0.1'\n", "material.ka"),
         ("[material]\nn = [32]\n", "material.n"),
-        ("[material]\ndiffuse_color = 'red'\n", "material.diffuse_color"),
+        ("[material]\ndiffuse_color = 'reddish'\n", "material.diffuse_color"),
         ("[material]\nemission = [0, 0]\n", "material.emission"),
         ("[material]\nfile_colors = 'no'\n", "material.file_colors"),
         ("[ambient]\nintensity = 'bright'\n", "ambient.intensity"),

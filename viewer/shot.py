@@ -10,6 +10,7 @@ import argparse
 
 from viewer.errors import ViewerError
 from viewer.oneshot import shoot
+from viewer.scene.colorflags import add_color_flags
 from viewer.scene.overrides import (
     add_mesh_flags,
     add_view_flags,
@@ -40,6 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_view_flags(p)
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     add_mesh_flags(p)
+    add_color_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],

@@ -1,4 +1,5 @@
-"""Colours: the lecture's two colour systems (RGB and HSV) to linear RGB floats in 0..1.
+"""Colours: the lecture's two colour systems (RGB and HSV), and CSS colour names, to linear RGB
+floats in 0..1.
 
 No gamma is applied anywhere: "#rrggbb" is each byte / 255, as the illumination model takes it.
 """
@@ -14,6 +15,7 @@ from viewer.errors import SceneError
 RGB = tuple[float, float, float]
 
 _HEX = re.compile(r"^#([0-9a-fA-F]{6})$")
+_NAME = re.compile(r"^[a-zA-Z]+$")
 _HSV = re.compile(r"^hsv\(\s*([^,\s]+)\s*,\s*([^,\s]+)\s*,\s*([^,\s)]+)\s*\)$", re.IGNORECASE)
 
 
@@ -27,6 +29,18 @@ def hsv_to_rgb(h: float, s: float, v: float) -> RGB:
     r, g, b = [(c, x, 0.0), (x, c, 0.0), (0.0, c, x), (0.0, x, c), (x, 0.0, c), (c, 0.0, x)][sector]
     m = v - c
     return (r + m, g + m, b + m)
+
+
+def css_color(name: str, where: str) -> RGB:
+    """A CSS3 colour name ("steelblue", any case) as its sRGB bytes / 255, as "#rrggbb" is
+    read (no gamma: the model takes the bytes' values); unknown: one line naming `where`."""
+    import webcolors  # the CSS table, read only when a name is given
+
+    try:
+        rgb = webcolors.name_to_rgb(name.lower())
+    except ValueError:
+        raise SceneError(f"{where}: {name!r} is not a CSS colour name") from None
+    return (rgb.red / 255.0, rgb.green / 255.0, rgb.blue / 255.0)
 
 
 def _finite(x: Any) -> bool:
@@ -51,11 +65,14 @@ def parse_color(value: Any, where: str, *, allow_above_one: bool = False) -> RGB
         if m:
             h = m.group(1)
             rgb = tuple(int(h[i : i + 2], 16) / 255.0 for i in (0, 2, 4))
+        elif _NAME.match(text):
+            rgb = css_color(text, where)
         else:
             m = _HSV.match(text)
             if not m:
                 raise SceneError(
-                    f'{where}: colour {value!r} is not [r, g, b], "#rrggbb" or "hsv(h, s, v)"'
+                    f'{where}: colour {value!r} is not [r, g, b], "#rrggbb", "hsv(h, s, v)" '
+                    "or a CSS colour name"
                 )
             try:
                 h, s, v = (float(g) for g in m.groups())

@@ -31,8 +31,10 @@ def scene_from_args(args: argparse.Namespace, base: Scene | None = None) -> Scen
     if base is None:
         base = sc.load(args.input)
     shading = args.shading
+    from viewer.scene.colorflags import color_overrides
+
     with as_flags():  # an error names the flag: --crease-angle, not crease_angle
-        return apply_overrides(
+        scene = apply_overrides(
             base,
             shading=None if shading in (None, "all") else shading,
             size=args.size,
@@ -44,3 +46,4 @@ def scene_from_args(args: argparse.Namespace, base: Scene | None = None) -> Scen
             **view_overrides(args),
             **mesh_overrides(args),
         )
+    return color_overrides(scene, args)

@@ -78,6 +78,7 @@ class Shown(NamedTuple):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from viewer.scene.colorflags import add_color_flags
     from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
 
     p.add_argument(
@@ -95,6 +96,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
     add_view_flags(p)
     add_mesh_flags(p)
+    add_color_flags(p)
 
 
 class Window:
