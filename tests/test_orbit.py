@@ -192,3 +192,12 @@ def test_the_flags_are_the_keywords_and_name_the_flag(tmp_path, renderer):
     )
     assert r.returncode == 2 and "--zoom: must be > 0" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "b.png").exists()
+
+
+@pytest.mark.gpu
+def test_turntable_starts_from_the_turned_view(renderer):
+    kw = {"size": (48, 36), "samples": 0}
+    frames = list(viewer.turntable(None, 2, renderer=renderer, view="front", azimuth=90, **kw))
+    right = renderer.render(None, view="right", **kw)
+    assert int(np.abs(frames[0].astype(int) - right).max()) == 0
+    assert int(np.abs(frames[1].astype(int) - frames[0]).max()) > 0  # it turns on from there
