@@ -201,3 +201,35 @@ def test_turntable_starts_from_the_turned_view(renderer):
     right = renderer.render(None, view="right", **kw)
     assert int(np.abs(frames[0].astype(int) - right).max()) == 0
     assert int(np.abs(frames[1].astype(int) - frames[0]).max()) > 0  # it turns on from there
+
+
+@pytest.mark.gpu
+def test_an_orthographic_scene_with_helpers_rerenders_from_its_png(tmp_path):
+    import subprocess
+    import sys
+
+    from PIL import Image
+
+    def shot(*args: str) -> tuple[np.ndarray, dict]:
+        out = tmp_path / f"{len(list(tmp_path.iterdir()))}.png"
+        r = subprocess.run(
+            [sys.executable, "-m", "viewer", "shot", *args, "--size", "80x60", "-o", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 0, r.stderr
+        im = Image.open(out)
+        return np.asarray(im.convert("RGB")), dict(im.text)  # type: ignore[attr-defined]
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(
+        '[camera]\nprojection = "orthographic"\nview = "iso"\nazimuth = 20\nroll = 30\nzoom = 1.7\n'
+    )
+    a, text = shot(str(scene))
+    assert "zoom = 1.0" in text["viewer:scene"] and "roll = 0.0" in text["viewer:scene"]
+    again = tmp_path / "again.toml"
+    again.write_text(text["viewer:scene"])
+    b, _ = shot(str(again))
+    assert (a.max(axis=2) > 0).mean() > 0.1
+    assert int(np.abs(a.astype(int) - b).max()) == 0
