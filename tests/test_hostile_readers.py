@@ -569,7 +569,13 @@ def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
     if image == b"KTX2":
         doc["images"][0]["mimeType"] = "image/ktx2"  # trimesh skips these at debug level
     mesh = _write(tmp_path / "tex.gltf", doc)
-    out = tmp_path / "o.png"
+    lines = _shot_warnings(mesh, tmp_path / "o.png")
+    assert len(lines) == 1 and fragment in lines[0] and "tex.gltf" in lines[0], lines
+    assert "drawn without it" in lines[0]
+
+
+def _shot_warnings(mesh: Path, out: Path) -> list[str]:
+    """`viewer shot MESH -o OUT` in a child process: it writes OUT, exit 0; its stderr lines."""
     r = subprocess.run(
         [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--size", "32x24"],
         capture_output=True,
@@ -577,10 +583,8 @@ def test_every_dropped_texture_says_so_in_one_line(tmp_path, image, fragment):
         timeout=60,
         check=False,
     )
-    lines = [x for x in r.stderr.splitlines() if x.strip()]
     assert r.returncode == 0 and out.exists(), r.stderr
-    assert len(lines) == 1 and fragment in lines[0] and "tex.gltf" in lines[0], lines
-    assert "drawn without it" in lines[0]
+    return [x for x in r.stderr.splitlines() if x.strip()]
 
 
 OBJ_TEX = (
@@ -628,16 +632,7 @@ def test_side_file_textures_that_cannot_be_opened_say_so(tmp_path, kind, image, 
     (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd tex.png\n")
     mesh = tmp_path / f"t.{kind}"
     mesh.write_text({"obj": OBJ_TEX, "ply": PLY_TEX, "dae": _textured_dae()}[kind])
-    out = tmp_path / "o.png"
-    r = subprocess.run(
-        [sys.executable, "-m", "viewer", "shot", str(mesh), "-o", str(out), "--size", "32x24"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
-    lines = [x for x in r.stderr.splitlines() if x.strip()]
-    assert r.returncode == 0 and out.exists(), r.stderr
+    lines = _shot_warnings(mesh, tmp_path / "o.png")
     assert len(lines) == 1 and fragment in lines[0] and mesh.name in lines[0], lines
     assert "object at 0x" not in lines[0]
 
