@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -62,7 +63,9 @@ def batch(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def start(root: Path, *flags: str, slow: float = 1.2) -> subprocess.Popen:
+def start(
+    root: Path, *flags: str, slow: float = 1.2, stderr: Any = subprocess.PIPE
+) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(root / "site"), SLOW=str(slow))
     code = "import sys; from viewer.cli import main; sys.exit(main(sys.argv[1:]))"
     return subprocess.Popen(
@@ -70,7 +73,7 @@ def start(root: Path, *flags: str, slow: float = 1.2) -> subprocess.Popen:
         cwd=root,
         env=env,
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=stderr,
         text=True,
         start_new_session=True,  # its own group: killpg is the terminal's Ctrl-C
     )
@@ -121,19 +124,42 @@ def test_first_ctrl_c_finishes_what_is_in_flight_and_prints_the_summary(batch, f
 
 
 def test_second_ctrl_c_stops_at_once(batch):
-    p = start(batch, "--workers", "2", slow=3.0)
-    wait_for_first_png(batch, p)
-    os.killpg(p.pid, signal.SIGINT)
-    time.sleep(0.3)
-    t0 = time.monotonic()
-    os.killpg(p.pid, signal.SIGINT)
-    out, err = p.communicate(timeout=20)
+    errfile = batch / "stderr.txt"
+    with errfile.open("w") as errs:  # a file, not a pipe: read while it runs
+        p = start(batch, "--workers", "2", slow=3.0, stderr=errs)
+        wait_for_first_png(batch, p)
+        os.killpg(p.pid, signal.SIGINT)
+        t0 = time.monotonic()  # the second press comes once the first is acknowledged
+        while "interrupted" not in errfile.read_text() and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        assert "interrupted" in errfile.read_text(), "the first Ctrl-C was not acknowledged"
+        t0 = time.monotonic()
+        os.killpg(p.pid, signal.SIGINT)
+        p.communicate(timeout=20)
+    err = errfile.read_text()
     assert time.monotonic() - t0 < 5, "the second Ctrl-C did not stop at once"
     assert p.returncode == 130, err
     assert "stopped at once: workers killed" in err and "Traceback" not in err, err
     time.sleep(0.3)
     assert live_in_group(p.pid) == []
     no_partial_files(batch / "out")
+
+
+def test_a_ctrl_c_while_workers_start_is_not_lost():
+    """The first Ctrl-C can land while the pool starts a worker (SIGINT is held from the
+    children then): it is held (or taken by a thread that does not block it), never discarded."""
+    from viewer.jobs.interrupts import RUN, children_block_sigint, interrupts
+
+    RUN.clear()
+    try:
+        with interrupts(lambda: "pressed"):
+            with children_block_sigint():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # held, or taken by another thread: not discarded
+            time.sleep(0.05)
+            assert RUN.get("interrupted")
+    finally:
+        RUN.clear()
 
 
 def test_ctrl_c_under_dask_local_is_quiet(batch):

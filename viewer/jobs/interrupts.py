@@ -62,10 +62,30 @@ def interrupts(line: Callable[[], str]) -> Iterator[None]:
 
 
 @contextmanager
+def children_block_sigint() -> Iterator[None]:
+    """Processes and threads started in this block inherit SIGINT blocked: a terminal's
+    Ctrl-C, sent to the whole process group, then reaches the parent alone, which decides
+    (finish, or kill the workers). Blocked in this thread, not ignored: a Ctrl-C pressed
+    while a worker starts waits for the block's end instead of being thrown away (an
+    ignored SIGINT is discarded, so the user's first Ctrl-C counted for nothing)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
 def children_ignore_sigint() -> Iterator[None]:
-    """Worker processes started in this block inherit SIGINT ignored (Python keeps an
-    ignored SIGINT at start-up): a terminal's Ctrl-C, sent to the whole process group, then
-    reaches the parent alone, which decides (finish, or kill the workers)."""
+    """For a local Dask cluster, started before the run: its nanny processes unblock
+    signals, so they start with SIGINT ignored instead (Python keeps an ignored SIGINT at
+    start-up); a Ctrl-C during the cluster's start-up is then not counted."""
     import signal
     import threading
 

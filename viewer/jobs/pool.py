@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 from viewer.files import describe
-from viewer.jobs.interrupts import RUN, Abort, children_ignore_sigint
+from viewer.jobs.interrupts import RUN, Abort, children_block_sigint
 from viewer.jobs.outcomes import Outcome, died, names
 from viewer.jobs.tasks import chunks, run_task, task_of
 
@@ -49,7 +49,7 @@ def pool_run(
                 """Chunks go out as workers free up (one each), so that the first Ctrl-C
                 finds in flight only the chunks being drawn."""
                 new: list[Future[list[Outcome]]] = []
-                with children_ignore_sigint():  # submit() starts the processes
+                with children_block_sigint():  # submit() starts the processes
                     while queue and running + len(new) < workers_now:
                         try:
                             f = pool.submit(run_task, task_of(func, options, items, queue[0]))
@@ -79,7 +79,7 @@ def pool_run(
             pool = pool or new_pool(1)
             dog = None
             try:
-                with children_ignore_sigint():
+                with children_block_sigint():
                     future = pool.submit(run_task, task_of(func, options, items, chunk))
                 dog = Watchdog(pool, {future: chunk})
                 outs = next(iter(completed({future: chunk}, stopped, None, dog))).result()
