@@ -14,15 +14,33 @@ __all__ = ["Renderer", "render", "save_scene"]  # and with_mesh_files, for snaps
 
 
 def render(
-    scene: Any = None, *, backend: str = "auto", return_scene: bool = False, **overrides: Any
-) -> np.ndarray | tuple[np.ndarray, Scene]:
+    scene: Any = None,
+    *,
+    backend: str = "auto",
+    return_scene: bool = False,
+    grid: tuple[int, int] | None = None,
+    views: list[str] | None = None,
+    labels: bool = False,
+    **overrides: Any,
+) -> np.ndarray | tuple[np.ndarray, Any]:
     """Scene, scene file, mesh file, or a mesh in memory (a trimesh object, (vertices, faces)
     arrays, a viewer.Mesh, or a list of these) -> (H, W, 3) uint8 pixels, row 0 at the top.
     Keywords as Renderer.render's (`size`, `shading`, `view`, `color`, `lights`, ...).
     `return_scene=True`: (pixels, the scene drawn with its fitted camera and lights explicit).
 
     Creates and releases a context per call; keep a `Renderer` for many frames.
+
+    A figure (docs/figures.md): `grid=(cols, rows)` with a list of scenes (one panel each),
+    or `views=["front", "top"]` of one scene; `size=` is then the whole figure's, `labels=`
+    adds each panel's label below it, and `return_scene=True` gives the drawn `Figure`.
     """
+    if grid is not None or views is not None:
+        from viewer.figure import api_figure, render_figure
+
+        fig_img, drawn_figure = render_figure(
+            api_figure(scene, grid, views, labels, overrides), backend=backend
+        )
+        return (fig_img, drawn_figure) if return_scene else fig_img
     with Renderer(backend=backend) as r:
         img = r.render(scene, **overrides)
         if not return_scene:

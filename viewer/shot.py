@@ -17,6 +17,7 @@ from viewer.scene.overrides import (
     size_flag,
     vec3_flag,
 )
+from viewer.scene.panels import add_figure_flags
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -42,6 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     add_mesh_flags(p)
     add_color_flags(p)
+    add_figure_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],
@@ -95,7 +97,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer import batch
+    from viewer.figure import shoot_figure, wants_figure
 
+    if wants_figure(args):  # --grid, --views or [[panel]]: several inputs make one figure
+        batch.refuse_batch_flags(args)
+        return shoot_figure(args)
     if batch.is_batch(args.input, args.output):  # several inputs, a folder, a glob or a manifest
         for flag in ("depth", "normal", "mask", "turntable"):  # one path each: one input
             if getattr(args, flag, None) is not None:

@@ -296,6 +296,9 @@ UP_FROM = ("given", "format", "shape")
 _LIGHT_KEYS = (*field_names(Light, "vector"), "direction", "position")  # vector: by type
 RENDER_KEYS = field_names(Render)
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
+FIGURE_ONLY = (
+    "a figure of panels: `viewer shot` draws it (`viewer show` and a batch draw one scene)"
+)
 MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
 # within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
@@ -481,6 +484,9 @@ def parse_scene(
     """Validate a TOML document (already parsed) into a Scene."""
     c = _Ctx(file)
     base_dir = base_dir or Path.cwd()
+    for k in ("panel", "grid"):  # a figure file (scene/panels.py): `viewer shot` draws it
+        if k in data:
+            raise c.err(k, FIGURE_ONLY)
     c.table(data, "", _TOP_KEYS)
     material = (
         _material(c, data["material"], "material", Material()) if "material" in data else Material()
@@ -555,9 +561,20 @@ def _nesting(text: str) -> int:
 
 def load_scene(path: str | Path) -> Scene:
     """Read a scene TOML file. Errors name the file (and the line, where TOML gives one)."""
+    p = Path(path)
+    data = read_toml(p)
+    from importlib.resources import files
+
+    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
+    return parse_scene(data, str(p), p.resolve().parent, default_mesh)
+
+
+def read_toml(p: Path) -> dict:
+    """A scene file's TOML document, read within the limits (regular file, size, nesting);
+    each failure one line naming the file. Scene files and figure files (scene/panels.py)
+    are read by this one function."""
     from viewer.files import describe, read_regular
 
-    p = Path(path)
     name = describe(p)
     if not p.exists() and not p.is_symlink():
         raise SceneError(f"{name}: no such scene file")
@@ -576,10 +593,7 @@ def load_scene(path: str | Path) -> Scene:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{name}: invalid TOML: {e}") from None
-    from importlib.resources import files
-
-    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
-    return parse_scene(data, str(p), p.resolve().parent, default_mesh)
+    return data
 
 
 def scene_for_mesh(path: str | Path) -> Scene:

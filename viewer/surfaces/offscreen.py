@@ -16,8 +16,7 @@ from typing import BinaryIO
 import numpy as np
 
 from viewer.errors import ViewerError
-
-LABEL_HEIGHT = 28
+from viewer.scene.panels import LABEL_HEIGHT  # the strip under each labelled panel
 
 
 def _umask() -> int:
@@ -220,27 +219,47 @@ def _font(size: int):
 
 
 def side_by_side(images: list[np.ndarray], labels: list[str]) -> np.ndarray:
-    """Panels left to right, each with its label centred in a strip below it."""
+    """Panels left to right, each with its label centred in a strip below it: the grid's
+    one row (`grid_image`)."""
+    return grid_image(images, len(images), 1, labels)
+
+
+def grid_image(
+    images: list[np.ndarray], cols: int, rows: int, labels: list[str] | None = None
+) -> np.ndarray:
+    """Equal-sized panels laid out `cols` x `rows`, row by row from the top left, each with
+    its label centred in a LABEL_HEIGHT strip below it when `labels` is given. Cells without
+    a panel are black; RGB panels beside RGBA ones get alpha 255, as the strips do."""
     from PIL import Image, ImageDraw
 
-    h, w, c = images[0].shape
-    out = np.zeros((h + LABEL_HEIGHT, w * len(images), c), np.uint8)
+    h, w = images[0].shape[:2]
+    c = max(img.shape[2] for img in images)
+    strip = LABEL_HEIGHT if labels is not None else 0
+    out = np.zeros((rows * (h + strip), cols * w, c), np.uint8)
     if c == 4:
-        out[h:, :, 3] = 255
+        out[..., 3] = 255
     for i, img in enumerate(images):
-        out[:h, i * w : (i + 1) * w] = img
-    strip = Image.fromarray(out[h:, :, :3].copy(), "RGB")
-    draw = ImageDraw.Draw(strip)
+        y, x = (i // cols) * (h + strip), (i % cols) * w
+        out[y : y + h, x : x + w, : img.shape[2]] = img
+        if c == 4 and img.shape[2] == 3:
+            out[y : y + h, x : x + w, 3] = 255
+    if labels is None:
+        return out
     font = _font(16)
-    for i, label in enumerate(labels):
-        x0, y0, x1, y1 = draw.textbbox((0, 0), label, font=font)
-        draw.text(
-            (i * w + (w - (x1 - x0)) / 2 - x0, (LABEL_HEIGHT - (y1 - y0)) / 2 - y0),
-            label,
-            font=font,
-            fill=(255, 255, 255),
-        )
-    out[h:, :, :3] = np.asarray(strip)
+    for r in range(rows):
+        y = r * (h + strip) + h
+        band = Image.fromarray(out[y : y + strip, :, :3].copy(), "RGB")
+        draw = ImageDraw.Draw(band)
+        for i in range(r * cols, min((r + 1) * cols, len(labels))):
+            label = labels[i]
+            x0, y0, x1, y1 = draw.textbbox((0, 0), label, font=font)
+            draw.text(
+                ((i % cols) * w + (w - (x1 - x0)) / 2 - x0, (strip - (y1 - y0)) / 2 - y0),
+                label,
+                font=font,
+                fill=(255, 255, 255),
+            )
+        out[y : y + strip, :, :3] = np.asarray(band)
     return out
 
 
