@@ -1,0 +1,271 @@
+"""Figures of several panels (viewer/scene/panels.py, viewer/figure.py): the grid's
+arithmetic, figure files and their errors, and the pixels: each panel cropped from a figure
+is the image its scene renders to on its own, the layout puts known background colours
+where the test's own arithmetic says, and a grid PNG's scene shoots the same pixels."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import viewer
+from viewer.errors import SceneError
+from viewer.scene import spec as sc
+from viewer.scene.panels import (
+    LABEL_HEIGHT,
+    figure_of_scenes,
+    figure_to_toml,
+    load_figure,
+    panel_size,
+    parse_grid,
+)
+
+
+def box_obj(path: Path, half: tuple[float, float, float] = (0.3, 0.2, 0.1)) -> Path:
+    """An axis-aligned box, written here (12 triangles)."""
+    hx, hy, hz = half
+    v = [(x, y, z) for x in (-hx, hx) for y in (-hy, hy) for z in (-hz, hz)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = [f"v {x} {y} {z}" for x, y, z in v]
+    lines += [f"f {a + 1} {b + 1} {c + 1}\nf {a + 1} {c + 1} {d + 1}" for a, b, c, d in quads]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "viewer", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=120)
+
+
+def read(path: Path) -> tuple[np.ndarray, dict]:
+    with Image.open(path) as im:
+        return np.asarray(im), dict(im.text)
+
+
+# --------------------------------------------------------------------------- arithmetic
+
+
+@pytest.mark.parametrize(
+    ("size", "grid", "labels"),
+    [((161, 60), (2, 1), False), ((600, 400), (3, 2), True), ((7, 5), (7, 5), False)],
+)
+def test_panel_size_is_integer_division_less_the_strip(size, grid, labels):
+    (width, height), (cols, rows) = size, grid
+    w, h = panel_size(width, height, cols, rows, labels)
+    assert w == width // cols
+    assert h == height // rows - (28 if labels else 0)
+    assert 0 <= width - cols * w < cols and 0 <= height - rows * (h + (28 if labels else 0)) < rows
+
+
+def test_panel_too_small_is_one_line():
+    with pytest.raises(SceneError, match=r"too small for a 2x1 grid and a 28-pixel label strip"):
+        panel_size(100, 28, 2, 1, True)
+    with pytest.raises(SceneError, match="too small for a 3x1 grid"):
+        panel_size(2, 30, 3, 1, False)
+
+
+@pytest.mark.parametrize(
+    ("text", "problem"),
+    [("0x2", "columns must be an integer in 1..64, got 0"), ("2x0", "rows must be"),
+     ("2", "expected COLSxROWS"), ("ax1", "expected COLSxROWS"), ("65x1", "in 1..64")],
+)  # fmt: skip
+def test_bad_grid_is_one_line(text, problem):
+    with pytest.raises(SceneError, match=problem):
+        parse_grid(text)
+    assert parse_grid(" 3X2 ") == (3, 2)
+
+
+def test_figure_of_scenes_refuses_a_grid_too_small():
+    s = sc.Scene(meshes=(sc.MeshSpec(path=Path("a.ply")),))
+    with pytest.raises(SceneError, match="a 1x1 grid holds 1 panels, not 2"):
+        figure_of_scenes([s, s], (1, 1))
+
+
+# --------------------------------------------------------------------------- figure files
+
+
+FIGURE = """
+[render]
+width = 200
+height = 100
+background = [0.0, 0.0, 1.0]
+[camera]
+fov = 40.0
+[material]
+kd = 0.25
+[[mesh]]
+path = "box.obj"
+[grid]
+columns = 2
+rows = 1
+[[panel]]
+view = "top"
+label = "from above"
+[[panel]]
+shading = "flat"
+[panel.render]
+background = [1.0, 0.0, 0.0]
+[[panel.mesh]]
+path = "other.obj"
+"""
+
+
+def test_figure_file_panels_inherit_and_override(tmp_path):
+    box_obj(tmp_path / "box.obj")
+    box_obj(tmp_path / "other.obj")
+    (tmp_path / "fig.toml").write_text(FIGURE)
+    fig = load_figure(tmp_path / "fig.toml")
+    assert (fig.columns, fig.rows, fig.width, fig.height, fig.labels) == (2, 1, 200, 100, False)
+    a, b = (p.scene for p in fig.panels)
+    assert [p.label for p in fig.panels] == ["from above", "other.obj"]
+    assert (a.render.width, a.render.height) == (100, 100) == (b.render.width, b.render.height)
+    assert a.camera.view == "top" and a.camera.fov == 40.0 and b.camera.fov == 40.0
+    assert a.render.background == (0.0, 0.0, 1.0) and b.render.background == (1.0, 0.0, 0.0)
+    assert a.render.shading == "phong" and b.render.shading == "flat"
+    assert a.meshes[0].path == tmp_path / "box.obj" and b.meshes[0].path == tmp_path / "other.obj"
+    assert a.meshes[0].material.kd == 0.25 == b.meshes[0].material.kd
+    # the writer's text reads back to the same figure
+    (tmp_path / "again.toml").write_text(figure_to_toml(fig))
+    again = load_figure(tmp_path / "again.toml")
+    for p, q in zip(fig.panels, again.panels, strict=True):
+        assert p.label == q.label
+        assert dataclasses.replace(q.scene, source=p.scene.source) == p.scene
+    assert dataclasses.replace(again, panels=fig.panels) == fig
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        (("[[panel]]\nview", "[[panel]]\ncolour = 1\nview"), "panel[0].colour: unknown key"),
+        (("columns = 2\nrows = 1", "columns = 1\nrows = 1"), "grid: a 1x1 grid holds 1 panels"),
+        (("columns = 2", "columns = 0"), "grid: columns must be an integer in 1..64, got 0"),
+        (('view = "top"', 'view = "up"'), "panel[0]: camera.view: expected one of"),
+        (("[panel.render]\n", "[panel.render]\nwidth = 50\n"), "panel[1].render.width: the"),
+        (("width = 200", "width = 1"), "render: 1x100 is too small for a 2x1 grid"),
+    ],
+)
+def test_figure_file_errors_name_the_file_and_panel(tmp_path, change, problem):
+    box_obj(tmp_path / "box.obj")
+    path = tmp_path / "fig.toml"
+    path.write_text(FIGURE.replace(*change))
+    with pytest.raises(SceneError) as e:
+        load_figure(path)
+    line = str(e.value)
+    assert line.startswith(f"{path}: ") and problem in line and "\n" not in line
+
+
+def test_a_figure_file_is_no_plain_scene(tmp_path):
+    """`viewer show` and a batch read one scene: a figure file is one line, not panel 1."""
+    path = tmp_path / "fig.toml"
+    path.write_text(FIGURE)
+    with pytest.raises(SceneError, match=r"fig.toml: panel: a figure of panels: `viewer shot`"):
+        sc.load(path)
+
+
+# --------------------------------------------------------------------------- pixels
+
+
+def _lit_box(path: Path, background: tuple[float, float, float]) -> sc.Scene:
+    scene = sc.load(box_obj(path))
+    return scene.replace(render=dataclasses.replace(scene.render, background=background))
+
+
+@pytest.mark.gpu
+def test_each_panel_is_its_scene_rendered_alone(tmp_path):
+    """Crop panel i of the figure == viewer.render(panel i's scene) at the panel's size,
+    exactly; the figure's shape and each panel's background corner come from this test's
+    own arithmetic and colours."""
+    colors = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
+    scenes = [_lit_box(tmp_path / f"b{i}.obj", c) for i, c in enumerate(colors)]
+    img, fig = viewer.render(scenes, grid=(2, 2), size=(101, 91), return_scene=True)
+    w, h = 101 // 2, 91 // 2
+    assert img.shape == (2 * h, 2 * w, 3)
+    for i, c in enumerate(colors):
+        y, x = (i // 2) * h, (i % 2) * w
+        crop = img[y : y + h, x : x + w]
+        alone = viewer.render(scenes[i], size=(w, h))
+        np.testing.assert_array_equal(crop, alone)
+        assert tuple(crop[0, 0]) == tuple(round(255 * v) for v in c)  # linear output
+        assert crop.reshape(-1, 3).std(axis=0).max() > 0  # the box is drawn, not only sky
+        np.testing.assert_array_equal(viewer.render(fig.panels[i].scene), alone)
+    assert not img[h:, w:].any()  # the fourth cell has no panel: black
+
+
+@pytest.mark.gpu
+def test_views_are_one_row_labelled_with_their_names(tmp_path):
+    scene = _lit_box(tmp_path / "b.obj", (0.0, 0.0, 0.0))
+    views = ["front", "top", "iso"]
+    img = viewer.render(scene, views=views, size=(240, 100), labels=True)
+    w, h = 80, 100 - LABEL_HEIGHT
+    assert img.shape == (100, 240, 3)
+    for i, v in enumerate(views):
+        alone = viewer.render(scene, view=v, size=(w, h))
+        np.testing.assert_array_equal(img[:h, i * w : (i + 1) * w], alone)
+        strip = img[h:, i * w : (i + 1) * w]
+        assert strip.max() == 255 and strip.min() == 0  # white text on black
+    with pytest.raises(SceneError, match="views: not with view="):
+        viewer.render(scene, views=views, view="top")
+
+
+@pytest.mark.gpu
+def test_cli_grid_is_one_figure_and_its_png_scene_shoots_the_same(tmp_path):
+    a, b = box_obj(tmp_path / "a.obj"), box_obj(tmp_path / "b.obj", (0.1, 0.3, 0.2))
+    out = tmp_path / "fig.png"
+    r = run("shot", str(a), str(b), "--grid", "2x1", "--size", "161x60", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    img, text = read(out)
+    assert img.shape == (60, 160, 3)
+    for i, mesh in enumerate((a, b)):
+        alone = viewer.render(mesh, size=(80, 60))
+        np.testing.assert_array_equal(img[:, 80 * i : 80 * (i + 1)], alone)
+    (tmp_path / "again.toml").write_text(text["viewer:scene"])
+    assert "[[panel]]" in text["viewer:scene"] and "[grid]" in text["viewer:scene"]
+    r = run("shot", str(tmp_path / "again.toml"), "-o", str(tmp_path / "again.png"))
+    assert r.returncode == 0, r.stderr
+    np.testing.assert_array_equal(read(tmp_path / "again.png")[0], img)
+
+
+@pytest.mark.gpu
+def test_triptych_is_the_grid_of_the_three_methods(tmp_path):
+    """--shading all: each of its three panels is that method's render alone."""
+    a = box_obj(tmp_path / "a.obj")
+    out = tmp_path / "all.png"
+    r = run("shot", str(a), "--shading", "all", "--size", "64x48", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    img = read(out)[0]
+    assert img.shape == (48 + LABEL_HEIGHT, 3 * 64, 3)
+    for i, m in enumerate(("flat", "gouraud", "phong")):
+        alone = viewer.render(a, shading=m, size=(64, 48))
+        np.testing.assert_array_equal(img[:48, 64 * i : 64 * (i + 1)], alone)
+
+
+@pytest.mark.gpu  # runs `viewer shot` (conftest counts its subprocesses as contexts)
+@pytest.mark.parametrize(
+    ("args", "problem"),
+    [
+        (["B", "B", "--grid", "1x1"], "--grid: a 1x1 grid holds 1 panels, not 2"),
+        (["B", "--grid", "0x2"], "--grid: columns must be an integer in 1..64, got 0"),
+        (["B", "--grid", "2x1", "--turntable", "3"], "--turntable: not with a figure"),
+        (["B", "--views", "front,up"], "--views: expected names from"),
+        (["B", "--views", "front", "--view", "top"], "--views: not with --view"),
+        (["B", "--grid", "2x1", "--size", "1x50"], "--size: 1x50 is too small for a 2x1 grid"),
+        (["F"], "panel[0].colour: unknown key"),
+    ],
+)
+def test_cli_figure_errors_are_one_line_and_no_file(tmp_path, args, problem):
+    box = box_obj(tmp_path / "b.obj")
+    fig = tmp_path / "f.toml"
+    fig.write_text(FIGURE.replace("[[panel]]\nview", "[[panel]]\ncolour = 1\nview"))
+    args = [str(box) if x == "B" else str(fig) if x == "F" else x for x in args]
+    out = tmp_path / "out.png"
+    r = run("shot", *args, "-o", str(out))
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert problem in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.obj", "f.toml"]
