@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import queue
+import re
 import shutil
 import subprocess
 import sys
@@ -262,6 +263,26 @@ def test_orbit_changes_the_view_and_r_restores_it(viewer):
     viewer.keys("r")
     back, _ = viewer.shot()
     assert np.array_equal(back, home)
+
+
+def test_a_click_prints_the_node_under_it_and_i_turns_it_off(viewer):
+    """The unit icosphere fills the centre: the click's node lies on the sphere (radius 1,
+    as every icosphere node), the hit on a flat cell just inside it, facing the eye."""
+    viewer.keys("r")
+    viewer.xdo("mousemove", "--window", viewer.wid, str(W // 2), str(H // 2))
+    viewer.xdo("click", "1")
+    line = viewer.line(viewer.out)
+    m = re.fullmatch(r"pick: mesh 0 node \d+ at \((.*)\) \(cell \d+, hit (.*)\)", line)
+    assert m, line
+    node = np.array([float(c) for c in m.group(1).split(", ")])
+    hit = np.array([float(c) for c in m.group(2).split(", ")])
+    assert abs(np.linalg.norm(node) - 1) < 1e-5 and 0.95 < np.linalg.norm(hit) <= 1 + 1e-5
+    viewer.keys("i")
+    viewer.xdo("click", "1")  # off: prints nothing
+    viewer.keys("i")
+    viewer.xdo("mousemove", "--window", viewer.wid, "2", "2")
+    viewer.xdo("click", "1")  # on again, on the background: the next line is this click's
+    assert viewer.line(viewer.out) == "pick: no surface under the cursor"
 
 
 def test_screenshot_scene_reproduces_the_whole_state(viewer):

@@ -27,7 +27,7 @@ class Binding:
 
 
 NAMED_KEYS = ("Tab", "Esc", "F12")
-MOUSE = ("Left drag", "Right drag", "Shift+Left drag", "Scroll")
+MOUSE = ("Left drag", "Right drag", "Shift+Left drag", "Scroll", "Left click")
 
 BINDINGS: tuple[Binding, ...] = (
     Binding("F", "", "shading flat", "shading", "flat: the model once per cell, at its centre"),
@@ -55,6 +55,14 @@ BINDINGS: tuple[Binding, ...] = (
     Binding("Right drag", "", "camera pan", "camera", "pan"),
     Binding("Left drag", "Shift", "camera pan", "camera", "pan"),
     Binding("Scroll", "", "camera zoom", "camera", "zoom towards the target"),
+    Binding(
+        "Left click",
+        "",
+        "pick",
+        "window",
+        "print the node under the cursor: index, position, field value (no drag)",
+    ),
+    Binding("I", "", "picking", "window", "toggle picking on a click (on at start)"),
     Binding(
         "S",
         "",

@@ -35,6 +35,7 @@ class State:
     wireframe: bool = False
     node_normals: bool = False
     cull_back: bool = False
+    picking: bool = True  # a click without drag prints the point under it (`I` toggles)
 
     @classmethod
     def of(cls, scene: Scene) -> State:
@@ -169,11 +170,12 @@ COMMANDS: dict[str, Callable[[State], State]] = {
     "wireframe": _flag("wireframe"),
     "node normals": _flag("node_normals"),
     "cull back": _flag("cull_back"),
+    "picking": _flag("picking"),
 }
 # Commands that need more than the state: the light count, the controller, the window.
 LIGHT_COMMANDS = ("lights cycle",)
 CAMERA_COMMANDS = ("camera projection", "camera reset", "camera orbit", "camera pan", "camera zoom")
-WINDOW_COMMANDS = ("screenshot", "help", "quit")
+WINDOW_COMMANDS = ("screenshot", "help", "quit", "pick")  # pick: the window's click
 
 
 def describe(

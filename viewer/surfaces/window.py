@@ -148,6 +148,7 @@ class Window:
         self.dirty, self.shot_pending = True, False
         self.frame_ms: float | None = None
         self.drag: tuple[str, float, float] | None = None
+        self.pressed = (0.0, 0.0)  # where the last button went down: a click or a drag
         self.last_input = -1e9  # the last scroll or key repeat (time.monotonic)
         self.lod = Progressive(self.renderer, self.samples, r.frame_budget_ms)
         self.loader = Loader(
@@ -302,10 +303,14 @@ class Window:
 
     def _on_button(self, _w: object, button: int, action: int, mods: int) -> None:
         g = self.glfw
-        if action == g.RELEASE:
-            self.drag = None
-            return
         x, y = g.get_cursor_pos(self.win)
+        if action == g.RELEASE:
+            press, self.drag = self.drag, None
+            if press is not None and press[0] == "camera orbit" and self.state.picking:
+                if abs(x - self.pressed[0]) + abs(y - self.pressed[1]) < 3:  # a click
+                    self._pick(x, y)
+            return
+        self.pressed = (x, y)
         if button == g.MOUSE_BUTTON_LEFT:
             kind = "camera pan" if mods & g.MOD_SHIFT else "camera orbit"
         elif button == g.MOUSE_BUTTON_RIGHT:
@@ -313,6 +318,16 @@ class Window:
         else:
             return
         self.drag = (kind, x, y)
+
+    def _pick(self, x: float, y: float) -> None:
+        """A click without drag: the node under the cursor, printed (rendering/picking.py)."""
+        if self.loaded is None or self.controller is None:
+            return
+        from viewer.rendering.picking import pick
+
+        ww, wh = self.glfw.get_window_size(self.win)
+        got = pick(self.loaded.geometries, self.controller.view, x, y, ww or 1, wh or 1)
+        print(got.line() if got else "pick: no surface under the cursor", flush=True)
 
     def _on_cursor(self, _w: object, x: float, y: float) -> None:
         if self.drag is None or self.controller is None:
