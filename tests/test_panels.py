@@ -269,3 +269,18 @@ def test_cli_figure_errors_are_one_line_and_no_file(tmp_path, args, problem):
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert problem in r.stderr, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.obj", "f.toml"]
+
+
+def test_the_figure_file_of_docs_figures_md_parses(tmp_path):
+    """The page's figure file (a `toml` block, shown only) reads as the page says."""
+    import re
+
+    from datapaths import ROOT
+
+    page = (ROOT / "docs" / "figures.md").read_text(encoding="utf-8")
+    block = [b for b in re.findall(r"```toml\n(.*?)```", page, re.DOTALL) if "[[panel]]" in b]
+    (tmp_path / "fig.toml").write_text(block[0])
+    fig = load_figure(tmp_path / "fig.toml")
+    assert [p.label for p in fig.panels] == ["front", "Phong", "teapot.stl"]
+    assert [p.scene.render.shading for p in fig.panels] == ["flat", "phong", "phong"]
+    assert fig.panel_size() == (266, 300 - LABEL_HEIGHT)

@@ -6,7 +6,8 @@ inverse projection, so perspective and orthographic alike), the nearest cell it 
 front of the near plane (both faces: what is drawn without culling), that cell's nearest
 node, and the field value there (`field_value`). A CPU ray cast rather than a read of the
 depth pass: it names the cell and the node, needs no GL context, and costs one vectorized
-pass over the cells (about 40 ms for a million cells).
+pass over the cells (7 ms for bunny.ply's 16k cells; 0.25 s for the test of a million random
+cells, plus 0.15-0.5 s gathering their corners, on this project's 2-core machine).
 """
 
 from __future__ import annotations
