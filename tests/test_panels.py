@@ -256,6 +256,8 @@ def test_triptych_is_the_grid_of_the_three_methods(tmp_path):
         (["B", "--views", "front", "--view", "top"], "--views: not with --view"),
         (["B", "--grid", "2x1", "--size", "1x50"], "--size: 1x50 is too small for a 2x1 grid"),
         (["F"], "panel[0].colour: unknown key"),
+        (["B", "--panel-labels"], "--panel-labels: only with a figure"),
+        (["B", "--grid", "2x1", "--shading", "all"], "--shading all: not with a figure"),
     ],
 )
 def test_cli_figure_errors_are_one_line_and_no_file(tmp_path, args, problem):

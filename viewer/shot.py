@@ -102,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     if wants_figure(args):  # --grid, --views or [[panel]]: several inputs make one figure
         batch.refuse_batch_flags(args)
         return shoot_figure(args)
+    if args.panel_labels:
+        raise ViewerError("--panel-labels: only with a figure (--grid, --views or [[panel]])")
     if batch.is_batch(args.input, args.output):  # several inputs, a folder, a glob or a manifest
         for flag in ("depth", "normal", "mask", "turntable"):  # one path each: one input
             if getattr(args, flag, None) is not None:
