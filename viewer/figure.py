@@ -83,16 +83,6 @@ def api_figure(
 # --------------------------------------------------------------------------- viewer shot
 
 
-def wants_figure(args: argparse.Namespace) -> bool:
-    """`viewer shot` draws one figure: --grid, --views, or a figure file ([[panel]])."""
-    from viewer.scene.panels import has_panels
-
-    if getattr(args, "grid", None) or getattr(args, "views", None):
-        return True
-    inputs = list(args.input or [])
-    return len(inputs) == 1 and has_panels(inputs[0])
-
-
 REFUSED = ("depth", "normal", "mask", "turntable", "reference", "diff", "explain", "fps")
 
 

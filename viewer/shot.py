@@ -11,13 +11,13 @@ import argparse
 from viewer.errors import ViewerError
 from viewer.oneshot import shoot
 from viewer.scene.colorflags import add_color_flags
+from viewer.scene.figureflags import add_figure_flags
 from viewer.scene.overrides import (
     add_mesh_flags,
     add_view_flags,
     size_flag,
     vec3_flag,
 )
-from viewer.scene.panels import add_figure_flags
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -97,9 +97,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer import batch
-    from viewer.figure import shoot_figure, wants_figure
+    from viewer.scene.figureflags import wants_figure
 
     if wants_figure(args):  # --grid, --views or [[panel]]: several inputs make one figure
+        from viewer.figure import shoot_figure
+
         batch.refuse_batch_flags(args)
         return shoot_figure(args)
     if args.panel_labels:

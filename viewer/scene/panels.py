@@ -18,8 +18,9 @@ from typing import Any
 
 from viewer.errors import SceneError
 from viewer.scene import spec as sc
+from viewer.scene.figureflags import LABEL_HEIGHT, has_panels
 
-LABEL_HEIGHT = 28  # the label strip under each panel, as the --shading all triptych's
+__all__ = ["LABEL_HEIGHT", "Figure", "Panel", "has_panels", "load_figure", "figure_to_toml"]
 PANEL_KEYS = (
     "mesh",
     "camera",
@@ -154,15 +155,6 @@ def figure_of_views(
 # --------------------------------------------------------------------------- figure files
 
 
-def has_panels(path: str | Path) -> bool:
-    """Whether a .toml file is a figure file (a [[panel]] or [grid] table)."""
-    p = Path(path)
-    if p.suffix.lower() != ".toml" or not p.is_file():
-        return False
-    data = sc.read_toml(p)
-    return "panel" in data or "grid" in data
-
-
 def load_figure(path: str | Path) -> Figure:
     """A figure file: the scene file's tables (the panels' defaults; [render] width and
     height the figure's size), a [grid] table (columns, rows, labels) and [[panel]] tables,
@@ -251,27 +243,3 @@ def figure_to_toml(figure: Figure) -> str:
             out.append(line)
         out.append("")
     return "\n".join(out)
-
-
-# --------------------------------------------------------------------------- flags
-
-
-def add_figure_flags(p: Any) -> None:
-    """`--grid`, `--views` and `--panel-labels` of `viewer shot`."""
-    p.add_argument(
-        "--grid",
-        metavar="COLSxROWS",
-        help="one figure of panels: several inputs (one panel each, not a batch), --views, "
-        "or a figure file's [[panel]] tables; --size is the whole figure's",
-    )
-    p.add_argument(
-        "--views",
-        metavar="V1,V2,...",
-        help="one panel per named view of the one input (front,top,iso,...); alone: one row",
-    )
-    p.add_argument(
-        "--panel-labels",
-        action="store_true",
-        default=None,
-        help="a figure: each panel's label (its view, file name or label key) in a strip below",
-    )

@@ -16,7 +16,7 @@ from typing import BinaryIO
 import numpy as np
 
 from viewer.errors import ViewerError
-from viewer.scene.panels import LABEL_HEIGHT  # the strip under each labelled panel
+from viewer.scene.figureflags import LABEL_HEIGHT  # the strip under each labelled panel
 
 
 def _umask() -> int:
