@@ -211,6 +211,10 @@ def test_views_are_one_row_labelled_with_their_names(tmp_path):
         assert strip.max() == 255 and strip.min() == 0  # white text on black
     with pytest.raises(SceneError, match="views: not with view="):
         viewer.render(scene, views=views, view="top")
+    with pytest.raises(SceneError, match="labels: only with grid= or views="):
+        viewer.render(scene, labels=True)
+    with pytest.raises(SceneError, match=r"grid: expected \(columns, rows\), got 3"):
+        viewer.render([scene], grid=3)
 
 
 @pytest.mark.gpu

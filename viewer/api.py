@@ -34,6 +34,10 @@ def render(
     or `views=["front", "top"]` of one scene; `size=` is then the whole figure's, `labels=`
     adds each panel's label below it, and `return_scene=True` gives the drawn `Figure`.
     """
+    if labels and grid is None and views is None:
+        from viewer.errors import SceneError
+
+        raise SceneError("render(): labels: only with grid= or views= (a figure's panels)")
     if grid is not None or views is not None:
         from viewer.figure import api_figure, render_figure
 
