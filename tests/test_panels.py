@@ -290,3 +290,17 @@ def test_the_figure_file_of_docs_figures_md_parses(tmp_path):
     assert [p.label for p in fig.panels] == ["front", "Phong", "teapot.stl"]
     assert [p.scene.render.shading for p in fig.panels] == ["flat", "phong", "phong"]
     assert fig.panel_size() == (266, 300 - LABEL_HEIGHT)
+
+
+@pytest.mark.gpu
+def test_a_panel_that_shows_nothing_is_said(tmp_path):
+    """As for one scene: exit 0 with an empty panel never goes unsaid, the panel named."""
+    a, b = box_obj(tmp_path / "a.obj"), box_obj(tmp_path / "b.obj")
+    fig = tmp_path / "fig.toml"
+    fig.write_text(
+        f'[[mesh]]\npath = "{a.name}"\n[[panel]]\n[[panel]]\n[[panel.mesh]]\npath = "{b.name}"\n'
+        "[panel.camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 9.0]\n"
+    )
+    r = run("shot", str(fig), "--size", "64x32", "-o", str(tmp_path / "f.png"))
+    assert r.returncode == 0, r.stderr
+    assert "panel 1: nothing visible" in r.stderr and "panel 0" not in r.stderr, r.stderr

@@ -25,10 +25,12 @@ if TYPE_CHECKING:
 
 
 def render_figure(
-    figure: Figure, renderer: Renderer | None = None, backend: str = "auto"
+    figure: Figure, renderer: Renderer | None = None, backend: str = "auto", say_empty: bool = False
 ) -> tuple[np.ndarray, Figure]:
     """(pixels, the figure drawn: each panel's scene with its fitted camera and lights
-    explicit, so it re-renders to the same pixels). One context for every panel."""
+    explicit, so it re-renders to the same pixels). One context for every panel.
+    `say_empty`: a warning line for each panel in which nothing can show (as `viewer shot`
+    gives for one scene)."""
     from viewer.rendering.renderer import Renderer
     from viewer.scene.overrides import naming
     from viewer.scene.panels import Panel
@@ -41,15 +43,27 @@ def render_figure(
         for panel in figure.panels:
             with naming(panel.scene):
                 images.append(r.render(panel.scene))
-            last = r.last_scene
-            assert last is not None  # render() just set it
+            last, last_frame = r.last_scene, r.last_frame
+            assert last is not None and last_frame is not None  # render() just set them
             drawn.append(Panel(last, panel.label))
+            if say_empty:
+                _say_if_empty(len(drawn) - 1, last_frame[0], last_frame[1], last)
     finally:
         if own:
             r.release()
     labels = [p.label for p in figure.panels] if figure.labels else None
     img = grid_image(images, figure.columns, figure.rows, labels)
     return img, dataclasses.replace(figure, panels=tuple(drawn))
+
+
+def _say_if_empty(i: int, loaded: Any, frame: Any, scene: Any) -> None:
+    from viewer.errors import warn
+    from viewer.rendering.visible import nothing_visible
+
+    spheres = [g.bounding_sphere() for g in loaded.geometries]
+    why = nothing_visible(frame.view, spheres, scene.render.height)
+    if why is not None:
+        warn(f"panel {i}: {why}")
 
 
 def api_figure(
@@ -162,7 +176,7 @@ def shoot_figure(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     figure = figure_from_args(args)
     for panel in figure.panels:
         check_meshes(panel.scene)  # before a context is made: a missing mesh fails fast
-    img, drawn = render_figure(figure, backend=args.backend)
+    img, drawn = render_figure(figure, backend=args.backend, say_empty=True)
     text = {
         "viewer:scene": figure_to_toml(drawn),
         "viewer:command": shlex.join(getattr(args, "argv", []) or []),
