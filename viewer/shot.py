@@ -11,6 +11,7 @@ import argparse
 from viewer.errors import ViewerError
 from viewer.oneshot import shoot
 from viewer.scene.colorflags import add_color_flags
+from viewer.scene.figureflags import add_figure_flags
 from viewer.scene.overrides import (
     add_mesh_flags,
     add_view_flags,
@@ -42,6 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     add_mesh_flags(p)
     add_color_flags(p)
+    add_figure_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],
@@ -95,7 +97,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from viewer import batch
+    from viewer.scene.figureflags import wants_figure
 
+    if wants_figure(args):  # --grid, --views or [[panel]]: several inputs make one figure
+        from viewer.figure import shoot_figure
+
+        batch.refuse_batch_flags(args)
+        return shoot_figure(args)
+    if args.panel_labels:
+        raise ViewerError("--panel-labels: only with a figure (--grid, --views or [[panel]])")
     if batch.is_batch(args.input, args.output):  # several inputs, a folder, a glob or a manifest
         for flag in ("depth", "normal", "mask", "turntable"):  # one path each: one input
             if getattr(args, flag, None) is not None:
