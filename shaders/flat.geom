@@ -5,9 +5,12 @@ layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 #include "lighting.glsl"
 #include "texture.glsl"
+#include "field.glsl"
 
 in vec3 g_pos[];
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+in float g_field[];
+#elif defined(HAS_NODE_COLOR)
 in vec3 g_color[];
 #endif
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
@@ -28,7 +31,10 @@ void main() {
     vec4 c0 = gl_in[0].gl_Position, c1 = gl_in[1].gl_Position, c2 = gl_in[2].gl_Position;
     float facing = determinant(mat3(c0.xyw, c1.xyw, c2.xyw));
     if (facing < 0.0) N = -N;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+    // The cell's value (its own, on every corner, or the mean of its nodes), mapped.
+    vec3 C = field_color((g_field[0] + g_field[1] + g_field[2]) / 3.0);
+#elif defined(HAS_NODE_COLOR)
     vec3 C = (g_color[0] + g_color[1] + g_color[2]) / 3.0;  // the mean of the cell's nodes
 #else
     vec3 C = vec3(1.0);

@@ -1,6 +1,9 @@
 // Flat: nodes pass through; the geometry stage evaluates the model once per cell.
 in vec3 a_pos;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+in float a_field;  // the node's scalar (field.glsl)
+out float g_field;
+#elif defined(HAS_NODE_COLOR)
 in vec3 a_color;
 out vec3 g_color;
 #endif
@@ -13,7 +16,9 @@ uniform mat4 u_mvp;
 
 void main() {
     g_pos = a_pos;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+    g_field = a_field;
+#elif defined(HAS_NODE_COLOR)
     g_color = a_color;
 #endif
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)

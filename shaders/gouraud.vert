@@ -4,9 +4,12 @@
 // With an emissive map Ie is left out of the nodes' values: the fragment adds Ie * E(uv), the
 // factor Ie (constant over the part, so its interpolation is itself) times the texel.
 #include "lighting.glsl"
+#include "field.glsl"
 in vec3 a_pos;
 in vec3 a_normal;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+in float a_field;  // mapped here, per node: the colours are interpolated (field.glsl)
+#elif defined(HAS_NODE_COLOR)
 in vec3 a_color;
 #endif
 uniform mat4 u_mvp;
@@ -26,7 +29,9 @@ out vec3 v_I_back;
 
 void main() {
     vec3 N = safe_normalize(a_normal, vec3(0.0, 0.0, 1.0));
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+    vec3 C = field_color(a_field);
+#elif defined(HAS_NODE_COLOR)
     vec3 C = a_color;
 #else
     vec3 C = vec3(1.0);

@@ -7,11 +7,14 @@ in vec3 v_to_eye;  // read by illuminate() for V
 #include "lighting.glsl"
 #include "texture.glsl"
 #include "output_frag.glsl"
+#include "field.glsl"
 #ifdef PHONG_POSITION
 in vec3 v_pos;
 #endif
 in vec3 v_normal;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+in float v_field;
+#elif defined(HAS_NODE_COLOR)
 in vec3 v_color;
 #endif
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
@@ -36,7 +39,9 @@ void main() {
     float len2 = dot(n, n);
     vec3 N = n * inversesqrt(len2);
     if (!(len2 > 1e-24 && len2 < 1e38)) N = safe_normalize(cell_n, vec3(0.0, 0.0, 1.0));
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+    vec3 C = field_color(v_field);  // the interpolated scalar, mapped per fragment
+#elif defined(HAS_NODE_COLOR)
     vec3 C = v_color;
 #else
     vec3 C = vec3(1.0);

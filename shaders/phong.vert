@@ -3,7 +3,10 @@
 #include "phong_varyings.glsl"
 in vec3 a_pos;
 in vec3 a_normal;
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+in float a_field;  // interpolated, then mapped per fragment (field.glsl)
+out float v_field;
+#elif defined(HAS_NODE_COLOR)
 in vec3 a_color;
 out vec3 v_color;
 #endif
@@ -32,7 +35,9 @@ void main() {
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
     v_uv = a_uv;
 #endif
-#ifdef HAS_NODE_COLOR
+#ifdef HAS_FIELD
+    v_field = a_field;
+#elif defined(HAS_NODE_COLOR)
     v_color = a_color;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);

@@ -188,6 +188,7 @@ def _file_key(spec: MeshSpec) -> tuple:
             spec.normals,
             spec.crease_angle if spec.normals == "auto" else None,
             spec.material.file_colors,
+            spec.scalars,
         )
     p = Path(spec.path)
     s = files.stamp(p)
@@ -199,6 +200,7 @@ def _file_key(spec: MeshSpec) -> tuple:
         spec.crease_angle if spec.normals == "auto" else None,
         spec.material.file_colors,
         spec.side_files,
+        spec.scalars,
     )
 
 
@@ -224,6 +226,7 @@ def _memory_geometry(spec: MeshSpec) -> Geometry:
         use_file_colors=spec.material.file_colors,
         normals=spec.normals,
         crease_angle=spec.crease_angle,
+        scalars=spec.scalars,
     )
 
 
@@ -252,6 +255,7 @@ def load_scene_geometry(
                 normals=spec.normals,
                 crease_angle=spec.crease_angle,
                 side_files=spec.side_files,
+                scalars=spec.scalars,
             )
             if cache is not None:
                 cache[key] = geo

@@ -80,7 +80,7 @@ def _from_mesh(m: Mesh) -> RawMesh:
         tex = texture_array(np.asarray(m.texture), m.name)
         if tex is not None:
             material = FileMaterial(name=m.name, texture=tex, texture_name="texture")
-    return RawMesh(
+    raw = RawMesh(
         np.asarray(m.vertices, np.float64),
         np.asarray(m.faces, np.int64),
         colors,
@@ -90,3 +90,8 @@ def _from_mesh(m: Mesh) -> RawMesh:
         part_materials=(material,),
         part_colored=(colors is not None,),
     )
+    if m.fields:  # per vertex where the length is the vertex count (docs/fields.md)
+        n = len(raw.nodes)
+        raw.node_fields = {k: a for k, a in m.fields.items() if len(a) == n}
+        raw.cell_fields = {k: a for k, a in m.fields.items() if len(a) != n}
+    return raw

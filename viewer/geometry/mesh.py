@@ -59,6 +59,11 @@ class Geometry:
     # "cells" (a surface), "points" (a point cloud: no cells) or "lines" (polylines)
     kind: str = "cells"
     segments: np.ndarray | None = None  # lines: (E, 2) uint32 node pairs
+    # The drawn scalar field (geometry/fields.py): (N,) float32 per node (a cell field on
+    # its cells' split corners), its name as asked, and whether the file gave it per cell.
+    field_values: np.ndarray | None = None
+    field_name: str | None = None
+    field_cells: bool = False
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
     _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)
@@ -159,6 +164,7 @@ def build(
     file_normals: bool = False,
     normals: str | None = None,
     crease_angle: float = DEFAULT_CREASE_ANGLE,
+    scalars: str | None = None,
 ) -> Geometry:
     """Repair, transform to world space (float64), merge by position, fix winding: the
     stages of repair.py over one record, then the Geometry and its normals.
@@ -168,12 +174,21 @@ def build(
 
     Cells with out-of-range or non-finite nodes, or fewer than 3 distinct nodes (after merging
     within the tolerance), are dropped with one warning line; duplicate cells silently.
+    `scalars`: the field drawn through a colour map (geometry/fields.py), carried through.
     """
     name = str(path)
     mode = normals or ("file" if file_normals else "node")
     if raw.kind != "cells":
+        if scalars is not None:
+            raise MeshError(f"{name}: scalar fields are drawn on cells; the file has {raw.kind}")
         return _build_marks(raw, name, matrix, use_file_colors)
-    m = repair(raw, name, matrix, mode, use_file_colors)
+    chosen = None
+    if scalars is not None:
+        from viewer.geometry.fields import choose
+
+        chosen = choose(raw, scalars, name)
+    field = None if chosen is None else (chosen.values, chosen.per_cell)
+    m = repair(raw, name, matrix, mode, use_file_colors, field)
     fnormals = m.file_normals
     geo = Geometry(
         nodes=np.ascontiguousarray(m.nodes),  # a reader may give columns (fastread's STL)
@@ -187,6 +202,9 @@ def build(
         sources=raw.sources,
         uv=None if m.uv is None else m.uv.astype(np.float32),
         parts=_parts(raw, m.part, len(m.cells), use_file_colors),
+        field_values=None if m.node_field is None else m.node_field.astype(np.float32),
+        field_name=scalars,
+        field_cells=chosen is not None and chosen.per_cell,
     )
     if mode == "auto":
         usable = fnormals is not None and (
@@ -301,6 +319,7 @@ def _split_creases(geo: Geometry, angle: float) -> Geometry:
         cells=np.ascontiguousarray(cells, dtype=np.uint32),
         node_colors=None if geo.node_colors is None else geo.node_colors[source],
         uv=None if geo.uv is None else geo.uv[source],
+        field_values=None if geo.field_values is None else geo.field_values[source],
         groups=geo.groups[source],
         _cell_normals=None,
         _node_normals=normals,
@@ -319,16 +338,24 @@ def load_geometry(
     side_files: Path | None = None,
     normals: str | None = None,
     crease_angle: float = DEFAULT_CREASE_ANGLE,
+    scalars: str | None = None,
 ) -> Geometry:
     """Read, repair and prepare a mesh for rendering (`side_files`: a folder its materials,
-    textures and buffers may also come from, beyond the mesh file's own)."""
+    textures and buffers may also come from, beyond the mesh file's own; `scalars`: the
+    field to draw, read from the file only when asked for)."""
     path = Path(path)
+    raw = read_mesh(path, side_files)
+    if scalars is not None:
+        from viewer.geometry.fields import read_file_fields
+
+        read_file_fields(path, raw)
     return build(
-        read_mesh(path, side_files),
+        raw,
         path,
         matrix,
         use_file_colors=use_file_colors,
         file_normals=file_normals,
         normals=normals,
         crease_angle=crease_angle,
+        scalars=scalars,
     )

@@ -38,3 +38,7 @@ class RawMesh:
     # `segments`, (E, 2) node index pairs).
     kind: str = "cells"
     segments: np.ndarray | None = None
+    # Scalar and vector fields by name (geometry/fields.py): per node (N,) or (N, K), per
+    # cell (M,) or (M, K); and the one a scene draws, chosen by mesh.build.
+    node_fields: dict[str, np.ndarray] | None = None
+    cell_fields: dict[str, np.ndarray] | None = None

@@ -46,6 +46,8 @@ class Repair:
     groups: np.ndarray | None = None  # (N,) position group of each node (after merge)
     group_cells: np.ndarray | None = None  # cells by position group (after merge)
     duplicates: int = 0  # duplicate cells dropped (either winding)
+    node_field: np.ndarray | None = None  # (N,) the drawn scalar per node (fields.py)
+    cell_field: np.ndarray | None = None  # (M,) per cell, until split_corners
 
 
 def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -56,9 +58,16 @@ def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(a, index, axis=0)
 
 
-def start(raw: RawMesh, name: str, mode: str, use_file_colors: bool) -> Repair:
+def start(
+    raw: RawMesh,
+    name: str,
+    mode: str,
+    use_file_colors: bool,
+    field: tuple[np.ndarray, bool] | None = None,
+) -> Repair:
     """The file's arrays, refused where there is nothing to draw; what the mode and
-    `use_file_colors` leave out is None from here on."""
+    `use_file_colors` leave out is None from here on. `field`: the drawn scalar's values
+    and whether they are per cell."""
     nodes, cells = raw.nodes, raw.cells
     if nodes is None or len(nodes) == 0:
         if len(cells):
@@ -84,6 +93,8 @@ def start(raw: RawMesh, name: str, mode: str, use_file_colors: bool) -> Repair:
         file_normals=raw.file_normals if mode in ("file", "auto") else None,
         uv=raw.uv if use_file_colors else None,
         part=part if part is not None and len(part) == n_cells else None,
+        node_field=None if field is None or field[1] else field[0],
+        cell_field=None if field is None or not field[1] else field[0],
     )
 
 
@@ -126,6 +137,7 @@ def drop_unusable(m: Repair) -> Repair:
         cells=rows(cells, finite),
         cell_colors=None if m.cell_colors is None else rows(m.cell_colors, finite),
         part=None if m.part is None else m.part[finite],
+        cell_field=None if m.cell_field is None else m.cell_field[finite],
     )
 
 
@@ -156,22 +168,36 @@ def drop_unused(m: Repair) -> Repair:
         node_colors=None if m.node_colors is None else rows(m.node_colors, used),
         file_normals=None if m.file_normals is None else rows(m.file_normals, used),
         uv=None if m.uv is None else rows(m.uv, used),
+        node_field=None if m.node_field is None else m.node_field[used],
     )
 
 
 def split_corners(m: Repair) -> Repair:
-    """Per-cell colours become per-node colours by splitting nodes at cell corners."""
-    if m.cell_colors is None:
+    """Per-cell colours (and a per-cell field) become per-node ones by splitting nodes at
+    cell corners."""
+    if m.cell_colors is None and m.cell_field is None:
         return m
     corner = m.cells.reshape(-1)
+    if m.cell_colors is not None:
+        colors = np.repeat(m.cell_colors, 3, axis=0)
+    else:
+        colors = _at(m.node_colors, corner)
     return replace(
         m,
         nodes=rows(m.nodes, corner),
-        node_colors=np.repeat(m.cell_colors, 3, axis=0),
+        node_colors=colors,
+        node_field=(
+            np.repeat(m.cell_field, 3) if m.cell_field is not None else _at(m.node_field, corner)
+        ),
+        cell_field=None,
         file_normals=None if m.file_normals is None else rows(m.file_normals, corner),
         uv=None if m.uv is None else rows(m.uv, corner),
         cells=np.arange(len(corner), dtype=np.int64).reshape(-1, 3),
     )
+
+
+def _at(a: np.ndarray | None, index: np.ndarray) -> np.ndarray | None:
+    return None if a is None else np.take(a, index, axis=0)
 
 
 def to_world(m: Repair, matrix: np.ndarray | None) -> Repair:
@@ -228,7 +254,8 @@ def merge(m: Repair) -> Repair:
     theirs apart, in one position group. Sets `groups` and `group_cells`."""
     nodes, cells = m.nodes, m.cells
     groups, n_groups = position_groups(nodes, copies=len(nodes) > len(cells))
-    if m.node_colors is None and m.file_normals is None and m.uv is None and n_groups < len(nodes):
+    plain = m.node_colors is None and m.file_normals is None and m.uv is None
+    if plain and m.node_field is None and n_groups < len(nodes):
         first = np.full(n_groups, len(nodes), np.int64)
         np.minimum.at(first, groups, np.arange(len(nodes)))
         nodes = rows(nodes, first)
@@ -359,10 +386,15 @@ def unit_normals(m: Repair) -> Repair:
 
 
 def repair(
-    raw: RawMesh, name: str, matrix: np.ndarray | None, mode: str, use_file_colors: bool
+    raw: RawMesh,
+    name: str,
+    matrix: np.ndarray | None,
+    mode: str,
+    use_file_colors: bool,
+    field: tuple[np.ndarray, bool] | None = None,
 ) -> Repair:
     """Every stage, in order: a RawMesh's cells -> drawable world-space cells."""
-    m = start(raw, name, mode, use_file_colors)
+    m = start(raw, name, mode, use_file_colors, field)
     m = check_colors(m, raw.colors_nonfinite)
     m = drop_unusable(m)
     m = ear_clip(m)

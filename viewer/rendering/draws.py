@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import time
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.geometry.mesh import Geometry, Part
+from viewer.rendering.legend import Legend, field_values, mesh_legend
 from viewer.rendering.materials import part_colored, part_emissive, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, marks_plan, mesh_plan
 from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
@@ -39,6 +40,8 @@ if TYPE_CHECKING:
     from viewer.scene.spec import Material, Render
 
 Values = dict[str, object]
+WHITE = (1.0, 1.0, 1.0)
+TEXTURE_UNITS = {"diffuse": 0, "emissive": 1, "cmap": 2}  # field.glsl's u_cmap: unit 2
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,7 @@ class DrawItem:
     part: Part
     material: Material
     plan: MeshPlan
+    legend: Legend | None = None  # the scalar field's map (colormaps.py), if one is drawn
 
 
 class DrawRange(NamedTuple):
@@ -199,8 +203,12 @@ class Draws:
                 )
                 out.append(DrawItem(i, 0, part, material, plan))
                 continue
+            legend = mesh_legend(spec, geo)
+            field = None if legend is None else (legend.log, legend.bands > 0)
             for j, part in enumerate(geo.draw_parts):
                 material = part_material(geo, part, base, frame.materials is not None)
+                if legend is not None:  # the mapped colour is Ca and Cd (as color= sets)
+                    material = replace(material, ambient_color=WHITE, diffuse_color=WHITE)
                 fm = part.material
                 textured = part_textured(part, base)
                 if (
@@ -228,10 +236,11 @@ class Draws:
                         fm is not None and fm.texture_transform is not None,
                         fm is not None and fm.emissive_transform is not None,
                     ),
+                    field=field,
                 )
                 if self.plan_hook is not None:
                     plan = self.plan_hook(plan, frame)
-                out.append(DrawItem(i, j, part, material, plan))
+                out.append(DrawItem(i, j, part, material, plan, legend))
         self.n_items = len(out)
         return out
 
@@ -279,6 +288,8 @@ class Draws:
                         item.plan.features, fm.texture_transform, fm.emissive_transform
                     )
                 )
+            if item.legend is not None and item.plan.features.field:
+                values.update(field_values(item.legend))
             base.append(values)
         self.looks = Look(key, list(loaded.geometries), items, base)
         return items, base
@@ -364,6 +375,8 @@ class Draws:
                 if on:
                     k = gpu.texture_key(item.index, item.part, loaded.scene, which)
                     maps.append((k, gpu.texture(geo, origin, k, item.part)))
+            if f.field and item.legend is not None:
+                maps.append(gpu.colormap(geo, origin, item.legend))  # unit 2
             tex = tuple(maps)
             t0 = time.perf_counter()
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
@@ -399,7 +412,7 @@ class Draws:
                     write_uniforms(prog, values, names)
                 written[prog] = values
             for key, t in tex:
-                t.use(location=1 if key.which == "emissive" else 0)
+                t.use(location=TEXTURE_UNITS.get(key.which, 0))
             if points:
                 ctx.enable(moderngl.PROGRAM_POINT_SIZE)
             vao.render(mode, vertices=count, first=first)

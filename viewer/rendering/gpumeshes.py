@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.geometry.mesh import Geometry, Part
     from viewer.rendering.guard import ContextGuard
+    from viewer.rendering.legend import Legend
     from viewer.rendering.plan import MeshPlan
     from viewer.rendering.programs import ProgramKey
     from viewer.scene.spec import Scene
@@ -28,6 +29,15 @@ if TYPE_CHECKING:
 NORMAL_LENGTH = 0.03  # of the scene's bounding radius
 UPLOADED_NAMES = 1024  # `uploaded` keeps the most recent this many buffer names
 SRGB8_ALPHA8 = 0x8C43  # GL_SRGB8_ALPHA8: texels decoded to linear by GL
+
+
+class CmapKey(NamedTuple):
+    """A colour map's table on the GPU (unit 2): made once per map, size and filter."""
+
+    name: str
+    size: int
+    nearest: bool  # bands: nearest entries; else linear between them
+    which: str = "cmap"
 
 
 class TextureKey(NamedTuple):
@@ -140,7 +150,7 @@ class GpuMeshes:
         vao = g.vaos.get(key)
         if vao is None:
             content = [
-                (self.buffer(g, a), "2f" if a == "a_uv" else "3f", a)
+                (self.buffer(g, a), {"a_uv": "2f", "a_field": "1f"}.get(a, "3f"), a)
                 for a in plan.attributes
                 if a in prog
             ]
@@ -205,6 +215,25 @@ class GpuMeshes:
             self.uploaded[label] = image.nbytes
             _add(self.timings, "upload", time.perf_counter() - t0)
         return tex
+
+    def colormap(self, geo: Geometry, origin: np.ndarray, legend: Legend) -> tuple:
+        """(key, texture) of `legend`'s table: K x 1 RGB float texels at unit 2, linear
+        filtering (nearest for bands), clamped at the ends (shaders/field.glsl)."""
+        import moderngl
+
+        g = self.mesh(geo, origin)
+        table = legend.table
+        key = CmapKey(legend.cmap, len(table), bool(legend.bands))
+        tex = g.textures.get(key)
+        if tex is None:
+            tex = self.guard.ctx.texture(
+                (len(table), 1), 3, np.ascontiguousarray(table), dtype="f4"
+            )
+            f = moderngl.NEAREST if key.nearest else moderngl.LINEAR
+            tex.filter = (f, f)
+            tex.repeat_x = tex.repeat_y = False
+            g.textures[key] = tex
+        return key, tex
 
     def trim(self, loaded: Loaded) -> None:
         """Free the buffers of geometries that are gone, then the least recently drawn ones
@@ -277,6 +306,8 @@ def _buffer_data(
         return np.asarray(geo.node_colors, "f4")
     if name == "a_uv":
         return np.asarray(geo.uv, "f4")
+    if name == "a_field":
+        return np.asarray(geo.field_values, "f4")
     if name == "segments":
         return np.ascontiguousarray(geo.segments, dtype="u4")
     if name == "cells":

@@ -33,6 +33,9 @@ HAS_EMISSIVE_TEXTURE = "HAS_EMISSIVE_TEXTURE"
 ALPHA_MASK = "ALPHA_MASK"
 TEXTURE_TRANSFORM = "TEXTURE_TRANSFORM"
 EMISSIVE_TRANSFORM = "EMISSIVE_TRANSFORM"
+HAS_FIELD = "HAS_FIELD"  # a scalar field through a colour map is Cd and Ca (field.glsl)
+FIELD_LOG = "FIELD_LOG"
+FIELD_BANDS = "FIELD_BANDS"
 NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
 NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
 _TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
@@ -53,6 +56,9 @@ class Features:
     emissive_transform: bool = False
     dir_lights: int = 0
     point_lights: int = 0
+    field: bool = False
+    field_log: bool = False
+    field_bands: bool = False
 
 
 def features(defines: tuple[tuple[str, str], ...]) -> Features:
@@ -69,6 +75,9 @@ def features(defines: tuple[tuple[str, str], ...]) -> Features:
         emissive_transform=EMISSIVE_TRANSFORM in d,
         dir_lights=int(d.get(NUM_DIR_LIGHTS, 0)),
         point_lights=int(d.get(NUM_POINT_LIGHTS, 0)),
+        field=HAS_FIELD in d,
+        field_log=FIELD_LOG in d,
+        field_bands=FIELD_BANDS in d,
     )
 
 
@@ -85,7 +94,7 @@ class Terms:
 @dataclass(frozen=True)
 class MeshPlan:
     key: ProgramKey
-    attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv
+    attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv, a_field
     left_out: tuple[str, ...] = field(default=())  # one sentence per feature left out
     # The defines read back once, as typed fields (not part of the plan's identity).
     features: Features = field(init=False, compare=False, repr=False)
@@ -134,15 +143,20 @@ def mesh_plan(
     srgb: bool = False,
     has_emissive_texture: bool = False,
     transforms: tuple[bool, bool] = (False, False),
+    field: tuple[bool, bool] | None = None,
 ) -> MeshPlan:
     """Decide the defines and attributes for one mesh (or part) drawn with `method`.
 
     `has_texture`: the part's diffuse texture multiplies Cd and Ca (rendering/materials.py);
     `alpha_mask`: its texels below the glTF alpha cutoff are not drawn; `srgb`: the pixel is
     sRGB-encoded (render.output); `has_emissive_texture`: its emissive map multiplies Ie;
-    `transforms`: the diffuse and the emissive map have a UV transform (glTF)."""
+    `transforms`: the diffuse and the emissive map have a UV transform (glTF); `field`: a
+    scalar field's (log scale, bands) where one is drawn: its mapped colour is the node's
+    (or cell's) Cd and Ca, in place of file colours and textures."""
     left: list[str] = []
-    colors = has_node_colors and material.file_colors
+    colors = (has_node_colors and material.file_colors) or field is not None
+    if field is not None:
+        has_texture = has_emissive_texture = False
     textured = has_texture and material.file_colors
     Ca_nz = colors or _nonzero(material.ambient_color)
     Cd_nz = colors or _nonzero(material.diffuse_color)
@@ -208,7 +222,15 @@ def mesh_plan(
         attributes.append("a_normal")
     else:
         left.append("node normals: no light term reads a normal (not computed, not uploaded)")
-    if colors and (ambient_on or diffuse):
+    if field is not None and (ambient_on or diffuse):
+        defines.append((HAS_NODE_COLOR, ""))
+        defines.append((HAS_FIELD, ""))
+        defines += [(FIELD_LOG, "")] if field[0] else []
+        defines += [(FIELD_BANDS, "")] if field[1] else []
+        attributes.append("a_field")
+    elif field is not None:
+        left.append("scalar field: no ambient or diffuse term reads its colour")
+    elif colors and (ambient_on or diffuse):
         defines.append((HAS_NODE_COLOR, ""))
         attributes.append("a_color")
     elif has_node_colors and not material.file_colors:

@@ -38,7 +38,9 @@ class Mesh:
     vertices (N, 3); faces (M, 3) node indices (None: points); normals (N, 3) node normals
     (used with normals "auto" or "file"); colors (N, 3) or (N, 4) node colours, 0..1 floats
     or 0..255 integers; uv (N, 2) texture coordinates (v up) with `texture` an (H, W, 3|4)
-    image array (row 0 at the top); `material` the scene material it is drawn with.
+    image array (row 0 at the top); `material` the scene material it is drawn with; `fields`
+    {name: array} scalar (N,) or vector (N, K) fields per vertex, or (M,) / (M, K) per face
+    (a length equal to both counts is per vertex), drawn with `scalars=` (docs/fields.md).
     Arrays are copied and frozen: a Mesh never changes, so renderers may keep its upload."""
 
     vertices: Any
@@ -49,6 +51,7 @@ class Mesh:
     texture: Any = None
     material: Material | None = None
     name: str = "<mesh>"
+    fields: Any = None
     _checked: bool = field(default=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -81,7 +84,35 @@ class Mesh:
             raise MeshError(
                 f"{name}: material must be a viewer Material, got {type(self.material).__name__}"
             )
+        if self.fields is not None:
+            put(self, "fields", _fields(self.fields, name, len(v), _rows(self.faces)))
         put(self, "_checked", True)
+
+
+def _rows(faces: Any) -> int:
+    return 0 if faces is None else len(faces)
+
+
+def _fields(value: Any, name: str, n_nodes: int, n_cells: int) -> dict[str, np.ndarray]:
+    """`fields=` checked: names to (N,) or (N, K) number arrays of a vertex or face count."""
+    if not isinstance(value, dict):
+        raise MeshError(f"{name}: fields must be a dict of name -> array, got {type(value)}")
+    out = {}
+    for key, arr in value.items():
+        if not isinstance(key, str) or not key:
+            raise MeshError(f"{name}: a field's name must be a non-empty string, got {key!r}")
+        try:
+            a = np.array(arr, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as e:
+            raise MeshError(f"{name}: field {key!r} is not an array of numbers ({e})") from None
+        if a.ndim not in (1, 2) or len(a) not in (n_nodes, n_cells) or len(a) == 0:
+            raise MeshError(
+                f"{name}: field {key!r} has shape {a.shape}; give (N,) or (N, K) with N the "
+                f"{n_nodes} vertices or the {n_cells} faces"
+            )
+        a.setflags(write=False)
+        out[key] = a
+    return out
 
 
 def is_trimesh(obj: object) -> bool:

@@ -18,6 +18,7 @@ from viewer.errors import SceneError
 from viewer.files import describe
 from viewer.scene.cameracheck import EYE_ON_TARGET, UP_ZERO, fov_problem, same_point, up_is_zero
 from viewer.scene.colors import parse_color
+from viewer.scene.fieldflags import FIELD_FLAGS, add_field_flags, field_flag_values, field_overrides
 from viewer.scene.orbit import (
     HELPERS,
     add_orbit_flags,
@@ -97,8 +98,15 @@ def apply_overrides(
     elevation: float | None = None,
     roll: float | None = None,
     zoom: float | None = None,
+    scalars: Any = None,
+    cmap: str | None = None,
+    clim: Any = None,
+    log: bool | None = None,
+    bands: int | None = None,
+    nan_color: Any = None,
 ) -> Scene:
-    """Flags override the scene (the CLI's --shading, --size, ... in Python)."""
+    """Flags override the scene (the CLI's --shading, --size, ... in Python; the field's,
+    scene/fieldflags.py)."""
     render_kw: dict[str, Any] = {}
     if output is not None:
         if output not in OUTPUTS:
@@ -177,7 +185,9 @@ def apply_overrides(
         mesh_kw["crease_angle"] = float(crease_angle)
     if mesh_kw:
         meshes = tuple(dataclasses.replace(m, **mesh_kw) for m in meshes)
-    return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
+    out = dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
+    field = {"scalars": scalars, "cmap": cmap, "clim": clim, "log": log, "bands": bands}
+    return field_overrides(out, {**field, "nan_color": nan_color})
 
 
 def _whole(v: Any) -> bool:
@@ -410,6 +420,7 @@ FLAG_NAMES = {
     "side_files": "--side-files",
     "output": "--encoding",
     "debug_nonfinite": "--debug-nonfinite",
+    **FIELD_FLAGS,
 }
 
 
@@ -542,6 +553,7 @@ def add_mesh_flags(p: argparse.ArgumentParser) -> None:
         help="a folder the meshes' materials, textures and buffers may also come from "
         "(default: only each mesh file's own folder and below)",
     )
+    add_field_flags(p)
 
 
 def mesh_overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -551,4 +563,5 @@ def mesh_overrides(args: argparse.Namespace) -> dict[str, Any]:
         "normals": args.normals,
         "crease_angle": args.crease_angle,
         "output": args.encoding,
+        **field_flag_values(args),
     }

@@ -113,6 +113,15 @@ class MeshSpec:
     # A folder beyond the mesh's own from which its side files (materials, textures,
     # buffers) may be read too; None: only the mesh file's folder and below.
     side_files: Path | None = None
+    # A scalar field drawn through a colour map (docs/fields.md): its name ("NAME",
+    # "NAME:x|y|z|magnitude|K"), the map, the range (None: the data's finite range), log
+    # scale, discrete bands (0: continuous) and the colour of NaN values.
+    scalars: str | None = None
+    cmap: str = "viridis"
+    clim: tuple[float, float] | None = None
+    log: bool = False
+    bands: int = 0
+    nan_color: RGB = (0.5, 0.5, 0.5)
     # A mesh given in memory (viewer.Mesh, a trimesh object) instead of a file: `path` then
     # only names it in messages ("<mesh>"). See scene/memory.py.
     data: object | None = field(default=None, repr=False)
@@ -366,9 +375,38 @@ def _mesh(
     )
     if "transform" in t:
         kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
+    kw.update(_field_keys(c, t, key))
     if path is None:
         raise c.err(f"{key}.path", "missing: a [mesh] table must name its mesh file")
     return MeshSpec(**kw)
+
+
+def _field_keys(c: _Ctx, t: dict, key: str) -> dict[str, Any]:
+    """A [[mesh]] table's field keys (scalars, cmap, clim, log, bands, nan_color)."""
+    kw: dict[str, Any] = {}
+    for k in ("scalars", "cmap"):
+        if k in t:
+            v = t[k]
+            if not isinstance(v, str) or not v:
+                raise c.err(f"{key}.{k}", f"expected a name string, got {v!r}")
+            kw[k] = v
+    if "clim" in t:
+        v = t["clim"]
+        if not isinstance(v, list) or len(v) != 2:
+            raise c.err(f"{key}.clim", f"expected [lo, hi] of two numbers, got {v!r}")
+        lo, hi = (c.number(x, f"{key}.clim") for x in v)
+        if not lo < hi:
+            raise c.err(f"{key}.clim", f"lo must be below hi, got {v!r}")
+        kw["clim"] = (lo, hi)
+    if "log" in t:
+        kw["log"] = c.boolean(t["log"], f"{key}.log")
+    if "bands" in t:
+        kw["bands"] = c.integer(t["bands"], f"{key}.bands", 0, 256)
+    if "nan_color" in t:
+        kw["nan_color"] = c.color(t["nan_color"], f"{key}.nan_color")
+    if kw.get("log") and "clim" in kw and kw["clim"][0] <= 0:
+        raise c.err(f"{key}.clim", f"log scale needs positive limits, got {list(kw['clim'])}")
+    return kw
 
 
 def _camera(c: _Ctx, t: dict) -> Camera:
@@ -629,6 +667,10 @@ def to_toml(scene: Scene) -> str:
         out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
+        if m.scalars is not None:
+            for k in ("scalars", "cmap", "clim", "log", "bands", "nan_color"):
+                if getattr(m, k) is not None:
+                    out.append(f"{k} = {_fmt(getattr(m, k))}")
         out.append("[mesh.material]")  # the keys the user gave: the file's fill the rest
         given = m.material.user_keys()
         for f in dataclasses.fields(Material):
