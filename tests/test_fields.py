@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from test_textures import locate, pixel_centres
 
-from viewer.geometry.mesh import build, load_geometry
 from viewer.geometry.memory import raw_from_data
+from viewer.geometry.mesh import build, load_geometry
 from viewer.scene.memory import Mesh
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
@@ -195,7 +195,9 @@ def test_api_scalars_array_and_keywords():
     m = Mesh(NODES, CELLS)
     kw = dict(size=SIZE, samples=0, ka=1.0, kd=0.0, ks=0.0, ambient=(1, 1, 1), lights=[])
     cam = dict(eye=(0, 0, 5), target=(0, 0, 0), projection="orthographic", output="linear")
-    img = viewer.render(m, shading="gouraud", scalars=VALUES, cmap="magma", clim=(1, 9), **kw, **cam)
+    img = viewer.render(
+        m, shading="gouraud", scalars=VALUES, cmap="magma", clim=(1, 9), **kw, **cam
+    )
     # the API's orthographic height is fitted: compare only where the numpy model agrees,
     # a cell's own colour under flat below instead.
     assert img.shape == (SIZE[1], SIZE[0], 3)
@@ -293,7 +295,14 @@ def write_gltf(path: Path) -> Path:
         ],
         "bufferViews": views,
         "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 6, "type": "VEC3", "min": lo, "max": hi},
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "count": 6,
+                "type": "VEC3",
+                "min": lo,
+                "max": hi,
+            },
             {"bufferView": 1, "componentType": 5126, "count": 6, "type": "SCALAR"},
             {"bufferView": 2, "componentType": 5125, "count": 12, "type": "SCALAR"},
         ],
@@ -363,7 +372,7 @@ def test_ply_fields_read(tmp_path):
     for binary in (False, True):
         path = write_ply(tmp_path / f"s{binary}.ply", binary)
         geo = load_geometry(path, scalars="temperature", normals="node")
-        idx = [int(np.flatnonzero((geo.nodes == p).all(axis=1))[0]) for p in NODES]
+        idx = [int(np.argmin(np.abs(geo.nodes - p).sum(axis=1))) for p in NODES]
         assert geo.field_values[idx].tolist() == VALUES.tolist()
 
 
@@ -378,7 +387,12 @@ def test_plan_adds_only_the_field_defines():
     plain = mesh_plan(*args, has_node_colors=False, orthographic=False)
     field = mesh_plan(*args, has_node_colors=False, orthographic=False, field=(True, True))
     added = set(field.key.defines) - set(plain.key.defines)
-    assert added == {("HAS_NODE_COLOR", ""), ("HAS_FIELD", ""), ("FIELD_LOG", ""), ("FIELD_BANDS", "")}
+    assert added == {
+        ("HAS_NODE_COLOR", ""),
+        ("HAS_FIELD", ""),
+        ("FIELD_LOG", ""),
+        ("FIELD_BANDS", ""),
+    }
     assert set(field.attributes) - set(plain.attributes) == {"a_field"}
     assert not any("field" in k.lower() for k, _ in plain.key.defines)
     assert not any("field" in line for line in plain.left_out)
@@ -395,7 +409,13 @@ def test_scene_keys_round_trip(tmp_path):
     (tmp_path / "a.toml").write_text(text)
     s = load_scene(tmp_path / "a.toml")
     m = s.meshes[0]
-    assert (m.scalars, m.cmap, m.clim, m.log, m.bands) == ("temperature", "plasma", (1.0, 8.0), True, 6)
+    assert (m.scalars, m.cmap, m.clim, m.log, m.bands) == (
+        "temperature",
+        "plasma",
+        (1.0, 8.0),
+        True,
+        6,
+    )
     assert m.nan_color == (1.0, 0.0, 1.0)
     (tmp_path / "b.toml").write_text(to_toml(s))
     assert load_scene(tmp_path / "b.toml").meshes == s.meshes
@@ -427,7 +447,10 @@ def run_cli(*args, cwd):
 @pytest.mark.parametrize(
     "flags, words",
     [
-        (["--scalars", "nope"], "no field 'nope' (the mesh's fields: temperature (node), pressure (cell))"),
+        (
+            ["--scalars", "nope"],
+            "no field 'nope' (the mesh's fields: temperature (node), pressure (cell))",
+        ),
         (["--scalars", "temperature", "--cmap", "viridiss"], "did you mean viridis"),
         (["--scalars", "temperature", "--log", "--clim", "-1,2"], "log scale needs positive"),
         (["--scalars", "temperature:x"], "is a scalar; it has no component"),

@@ -96,6 +96,30 @@ def field_value(geo: Geometry, node: int) -> float | None:
 # --------------------------------------------------------------------------- files
 
 
+def attribute_fields(parts: list) -> dict[str, np.ndarray] | None:
+    """glTF's custom `_NAME` vertex attributes of trimesh's parts, joined in part order
+    (NaN where a part lacks one); None where no part has any."""
+    names: list[str] = []
+    for p in parts:
+        for k in getattr(p, "vertex_attributes", None) or {}:
+            if k.startswith("_") and k not in names:
+                names.append(k)
+    if not names:
+        return None
+    out = {}
+    for name in names:
+        cols = []
+        for p in parts:
+            n = len(getattr(p, "vertices", ()))
+            a = (getattr(p, "vertex_attributes", None) or {}).get(name)
+            a = None if a is None else np.asarray(a, np.float64)
+            cols.append(a if a is not None and len(a) == n else np.full(n, np.nan))
+        widths = {c.shape[1:] for c in cols}
+        if len(widths) == 1:
+            out[name] = np.concatenate(cols) if len(cols) > 1 else cols[0]
+    return out
+
+
 def read_file_fields(path: Path, raw: RawMesh) -> None:
     """Fill `raw`'s node and cell fields from the file (PLY properties beyond positions,
     glTF `_NAME` attributes that the reader left in `raw`), in place."""
@@ -153,7 +177,7 @@ def _ply_binary(elements: list, order: str, body: bytes, out: dict, path: Path) 
             if first is None or el.properties[0].count_dtype is None:
                 raise MeshError(f"{path}: {el.name}: fields need the list property first")
             n = int(np.frombuffer(body, first, 1, at)[0]) if el.count else 0
-            fields = []
+            fields: list[tuple] = []
             for p in el.properties:
                 if p.count_dtype is None:
                     fields.append((p.name, order + p.dtype))

@@ -503,7 +503,7 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
     bad_colors = (node_colors is not None or cell_colors is not None) and _raw_colors_nonfinite(
         mesh[0][0], path
     )
-    return RawMesh(
+    raw = RawMesh(
         nodes,
         faces,
         node_colors,
@@ -516,6 +516,11 @@ def read_mesh(path: str | Path, side_files: Path | None = None) -> RawMesh:
         part_materials=materials,
         part_colored=colored,
     )
+    if ext in (".gltf", ".glb"):  # custom `_NAME` attributes: scalar fields (fields.py)
+        from viewer.geometry.fields import attribute_fields
+
+        raw.node_fields = attribute_fields([part for part, _ in mesh])
+    return raw
 
 
 def _ply_named_colors(

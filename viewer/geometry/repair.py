@@ -178,6 +178,7 @@ def split_corners(m: Repair) -> Repair:
     if m.cell_colors is None and m.cell_field is None:
         return m
     corner = m.cells.reshape(-1)
+    colors: np.ndarray | None
     if m.cell_colors is not None:
         colors = np.repeat(m.cell_colors, 3, axis=0)
     else:

@@ -14,6 +14,7 @@ the N entries of an N-entry table, each over 1/N of the range.
 from __future__ import annotations
 
 import difflib
+import importlib
 from functools import lru_cache
 
 import numpy as np
@@ -35,7 +36,7 @@ def _registry() -> object:
             "colour maps need matplotlib; install it with: pip install 'viewer[fields]'"
         ) from None
     try:  # colorcet registers its maps ("cet_fire", ...) with matplotlib on import
-        import colorcet  # noqa: F401
+        importlib.import_module("colorcet")
     except ImportError:
         pass
     return matplotlib.colormaps

@@ -10,9 +10,8 @@ import argparse
 import dataclasses
 from typing import Any
 
-import numpy as np
-
 from viewer.errors import SceneError
+from viewer.scene.fieldkeys import field_keys
 from viewer.scene.spec import Scene
 
 FIELD_FLAGS = {
@@ -28,20 +27,14 @@ ARRAY_FIELD = "scalars"  # the name of a field given as scalars=array
 
 def field_overrides(scene: Scene, given: dict[str, Any]) -> Scene:
     """`given` (the keys of FIELD_FLAGS that are not None) over every mesh of `scene`."""
-    from viewer.scene import spec as sc
-
     given = {k: v for k, v in given.items() if v is not None}
     if not given:
         return scene
     array = given.get("scalars")
     if array is not None and not isinstance(array, str):
         return _array_scalars(scene, given)
-    table = {k: list(v) if isinstance(v, (tuple, list)) else v for k, v in given.items()}
-    if "clim" in table:
-        table["clim"] = [float(x) if not isinstance(x, bool) else x for x in table["clim"]]
-    if isinstance(table.get("bands"), (np.integer,)):
-        table["bands"] = int(table["bands"])
-    kw = sc._field_keys(_Plain(), table, "")
+    table = {k: _plain(v) for k, v in given.items()}
+    kw = field_keys(_Plain(), table, "")
     if "cmap" in kw:
         from viewer.scene.colormaps import check_cmap
 
@@ -56,6 +49,13 @@ def field_overrides(scene: Scene, given: dict[str, Any]) -> Scene:
             raise SceneError(f"clim: log scale needs positive limits, got {list(m.clim)}")
         meshes.append(m)
     return dataclasses.replace(scene, meshes=tuple(meshes))
+
+
+def _plain(v: Any) -> Any:
+    """Python values as the TOML parser gives them (numpy scalars, tuples, arrays)."""
+    if hasattr(v, "tolist"):
+        v = v.tolist()
+    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
 
 
 class _Plain:

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from viewer.errors import SceneError, ViewerError
 from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
+from viewer.scene.fieldkeys import field_keys
 from viewer.scene.orbit import HELPERS, helper_value, placed_with_helpers
 
 if sys.version_info >= (3, 11):
@@ -375,38 +376,10 @@ def _mesh(
     )
     if "transform" in t:
         kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
-    kw.update(_field_keys(c, t, key))
+    kw.update(field_keys(c, t, key))  # scalars, cmap, clim, log, bands, nan_color
     if path is None:
         raise c.err(f"{key}.path", "missing: a [mesh] table must name its mesh file")
     return MeshSpec(**kw)
-
-
-def _field_keys(c: _Ctx, t: dict, key: str) -> dict[str, Any]:
-    """A [[mesh]] table's field keys (scalars, cmap, clim, log, bands, nan_color)."""
-    kw: dict[str, Any] = {}
-    for k in ("scalars", "cmap"):
-        if k in t:
-            v = t[k]
-            if not isinstance(v, str) or not v:
-                raise c.err(f"{key}.{k}", f"expected a name string, got {v!r}")
-            kw[k] = v
-    if "clim" in t:
-        v = t["clim"]
-        if not isinstance(v, list) or len(v) != 2:
-            raise c.err(f"{key}.clim", f"expected [lo, hi] of two numbers, got {v!r}")
-        lo, hi = (c.number(x, f"{key}.clim") for x in v)
-        if not lo < hi:
-            raise c.err(f"{key}.clim", f"lo must be below hi, got {v!r}")
-        kw["clim"] = (lo, hi)
-    if "log" in t:
-        kw["log"] = c.boolean(t["log"], f"{key}.log")
-    if "bands" in t:
-        kw["bands"] = c.integer(t["bands"], f"{key}.bands", 0, 256)
-    if "nan_color" in t:
-        kw["nan_color"] = c.color(t["nan_color"], f"{key}.nan_color")
-    if kw.get("log") and "clim" in kw and kw["clim"][0] <= 0:
-        raise c.err(f"{key}.clim", f"log scale needs positive limits, got {list(kw['clim'])}")
-    return kw
 
 
 def _camera(c: _Ctx, t: dict) -> Camera:
