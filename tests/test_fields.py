@@ -479,3 +479,46 @@ def test_cli_draws_the_field(tmp_path):
     # lit by the default light kit, grey map: every pixel of the mesh is grey (R = G = B)
     fg = img.sum(axis=2) > 0
     assert fg.sum() > 100 and (img[fg, 0] == img[fg, 1]).all()
+
+
+@pytest.mark.gpu
+def test_the_docs_picture_is_the_docs_command(tmp_path):
+    """docs/fields.png is what the first command of docs/fields.md draws (run again here)."""
+    from datapaths import ROOT
+    from PIL import Image
+
+    page = (ROOT / "docs" / "fields.md").read_text()
+    line = next(x for x in page.splitlines() if "-o out/fields.png" in x)
+    args = line.split()[1:]  # after `viewer`
+    args[args.index("out/fields.png")] = str(tmp_path / "fields.png")
+    r = run_cli(*args, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    new = np.asarray(Image.open(tmp_path / "fields.png").convert("RGB"), np.int16)
+    kept = np.asarray(Image.open(ROOT / "docs" / "fields.png").convert("RGB"), np.int16)
+    assert new.shape == kept.shape
+    assert (np.abs(new - kept).max(axis=2) > 2).mean() < 1e-3
+
+
+@pytest.mark.gpu
+def test_explain_names_the_field_and_only_then(tmp_path):
+    mesh = write_ply(tmp_path / "s.ply", True)
+    with_field = run_cli("shot", mesh, "-o", tmp_path / "a.png", "--scalars", "temperature",
+                         "--explain", "--size", "32x32", cwd=tmp_path)  # fmt: skip
+    assert with_field.returncode == 0, with_field.stderr
+    assert "field temperature (node field): viridis over 0 .. 10" in with_field.stdout
+    assert "HAS_FIELD" in with_field.stdout and "a_field" in with_field.stdout
+    plain = run_cli("shot", mesh, "-o", tmp_path / "b.png", "--explain", "--size", "32x32",
+                    cwd=tmp_path)  # fmt: skip
+    assert plain.returncode == 0, plain.stderr
+    text = plain.stdout.replace(str(tmp_path), "DIR")  # the folder's name holds "field"
+    assert "field" not in text.lower() and "HAS_FIELD" not in text
+    assert "s.ply:a_color" not in plain.stdout and "cmap" not in plain.stdout
+
+
+@pytest.mark.gpu
+def test_frozen_programs_keep_the_field(renderer):
+    """After a streak of equal frames the renderer compiles values in: the field stays."""
+    s = scene(strip(), "phong", scalars="s")
+    want, inside = expected("phong", VALUES, 0.0, 10.0)
+    for _ in range(4):
+        check(renderer.render(s), want, inside)

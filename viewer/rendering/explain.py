@@ -15,8 +15,9 @@ if TYPE_CHECKING:
     import numpy as np
 
     from viewer.geometry.loading import Loaded
+    from viewer.geometry.mesh import Geometry
     from viewer.rendering.renderer import Renderer
-    from viewer.scene.spec import Light, Scene
+    from viewer.scene.spec import Light, MeshSpec, Scene
 
 # Each stage of a shot and what its clock covers (renderer.timings, shot.py).
 TIMED_STAGES = (
@@ -29,6 +30,23 @@ TIMED_STAGES = (
     ("read-back", "MSAA resolve + glReadPixels + row flip"),
     ("encode", "PNG encode and atomic write"),
 )
+
+
+def field_line(spec: MeshSpec, geo: Geometry) -> str | None:
+    """What a drawn scalar field adds to the plan, or None without one."""
+    from viewer.rendering.legend import mesh_legend
+
+    legend = mesh_legend(spec, geo)
+    if legend is None or geo.field_values is None:
+        return None
+    kind = "cell field, on its cells' corners" if geo.field_cells else "node field"
+    how = f"{legend.bands} bands" if legend.bands else f"{len(legend.table)}-entry table"
+    log = ", log scale" if legend.log else ""
+    return (
+        f"    field {legend.title} ({kind}): {legend.cmap} over {legend.lo:g} .. "
+        f"{legend.hi:g}{log}, {how} (unit 2); adds HAS_FIELD and the a_field buffer "
+        f"({geo.field_values.nbytes:,} bytes)"
+    )
 
 
 def _defines(defines: tuple[tuple[str, str], ...]) -> str:
@@ -102,6 +120,9 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
             f"  mesh {i}: {_shown(spec.path)} ({len(geo.drawn().nodes):,} nodes, {what}, {colours}"
             f"{extra}); output {scene.output}"
         )
+        field = field_line(spec, geo)
+        if field:  # a mesh without a field: no line, no define, no buffer, no table
+            lines.append(field)
     for m, frame in zip(methods, frames, strict=True):
         groups: dict[tuple, list] = {}  # parts of one mesh drawn with one program: one entry
         for item in renderer.items(loaded, frame):
