@@ -522,3 +522,63 @@ def test_frozen_programs_keep_the_field(renderer):
     want, inside = expected("phong", VALUES, 0.0, 10.0)
     for _ in range(4):
         check(renderer.render(s), want, inside)
+
+
+HOSTILE_CHILD = r"""
+import json, sys, time
+import numpy as np
+import viewer
+
+def rss_kib(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1])
+
+out = []
+for p in sys.argv[1:]:
+    before = rss_kib("VmRSS:")
+    t = time.perf_counter()
+    try:
+        img = viewer.render(p, size=(32, 24), samples=0, scalars="temperature")
+        got = "rendered %d lit pixels" % int((img.max(axis=2) > 0).sum())
+    except viewer.ViewerError as e:
+        got = "refused: " + str(e)
+    out.append({"file": p, "result": got, "s": time.perf_counter() - t,
+                "growth_mib": (rss_kib("VmHWM:") - before) / 1024})
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.gpu
+@pytest.mark.hostile
+def test_hostile_field_files(tmp_path):
+    """Field properties that lie (counts beyond the bytes, polygons, NaN and inf values):
+    each is drawn or refused in one line, within the hostile suite's limits (10 s, < 1 GiB
+    of RSS growth), in a child process."""
+    import json
+
+    good = write_ply(tmp_path / "good.ply", True).read_bytes()
+    head, body = good.split(b"end_header\n", 1)
+    huge = tmp_path / "huge.ply"  # claims a billion vertices with a field
+    huge.write_bytes(
+        head.replace(b"element vertex 6", b"element vertex 1000000000") + b"end_header\n" + body
+    )
+    text = write_ply(tmp_path / "t.ply", False).read_text()
+    short = tmp_path / "short.ply"  # the ASCII body ends early
+    short.write_text(text.rsplit("\n", 4)[0] + "\n")
+    poly = tmp_path / "poly.ply"  # a quad among the faces: cell fields need triangles
+    poly.write_text(text.replace("3 0 2 1 5.0", "4 0 2 3 1 5.0"))
+    nonfinite = tmp_path / "nonfinite.ply"
+    nonfinite.write_text(text.replace(" 3.0\n", " nan\n", 1).replace(" 10.0\n", " inf\n", 1))
+    r = subprocess.run(
+        [sys.executable, "-c", HOSTILE_CHILD, *map(str, (huge, short, poly, nonfinite))],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    results = json.loads(r.stdout.strip().splitlines()[-1])
+    for got in results:
+        assert got["s"] < 10 and got["growth_mib"] < 1024, got
+        assert "\n" not in got["result"]
+        if got["result"].startswith("refused"):
+            assert Path(got["file"]).name in got["result"], got
+    assert results[-1]["result"].startswith("rendered"), results[-1]  # NaN, inf: drawn

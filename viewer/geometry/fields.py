@@ -75,8 +75,9 @@ def choose(raw: RawMesh, scalars: str, where: str) -> Chosen:
             values = _component(table[name], comp, name, where)
             if len(values) != n:
                 what = "cells" if per_cell else "nodes"
+                why = " (polygon faces split into triangles: give triangles)" if per_cell else ""
                 raise MeshError(
-                    f"{where}: field {name!r} has {len(values)} values for {n} {what}; "
+                    f"{where}: field {name!r} has {len(values)} values for {n} {what}{why}; "
                     f"give one per {what[:-1]}"
                 )
             return Chosen(scalars, values, per_cell)
@@ -124,12 +125,7 @@ def read_file_fields(path: Path, raw: RawMesh) -> None:
     """Fill `raw`'s node and cell fields from the file (PLY properties beyond positions,
     glTF `_NAME` attributes that the reader left in `raw`), in place."""
     if path.suffix.lower() == ".ply":
-        nodes, cells = ply_fields(path)
-        if cells and any(len(v) != len(raw.cells) for v in cells.values()):
-            raise MeshError(
-                f"{path}: face properties are given per polygon but the faces were split "
-                "into triangles; cell fields need triangle faces"
-            )
+        nodes, cells = ply_fields(path)  # per polygon: refused only if drawn (choose)
         raw.node_fields = {**(raw.node_fields or {}), **nodes}
         raw.cell_fields = {**(raw.cell_fields or {}), **cells}
 
