@@ -582,3 +582,19 @@ def test_hostile_field_files(tmp_path):
         if got["result"].startswith("refused"):
             assert Path(got["file"]).name in got["result"], got
     assert results[-1]["result"].startswith("rendered"), results[-1]  # NaN, inf: drawn
+
+
+@pytest.mark.gpu
+def test_saved_scene_keeps_the_field(renderer, tmp_path):
+    """save_scene writes an in-memory mesh as PLY with its drawn field: the same pixels."""
+    import viewer
+    from viewer.scene.spec import load_scene
+
+    vec = np.stack([VALUES, 2 * VALUES, np.zeros(6)], axis=1)
+    for name in ("s", "vel:y", "c"):
+        m = strip(vel=vec, c=np.array([4.0, 8.0, 1.0, 6.0]))
+        s = scene(m, "phong", scalars=name, cmap="plasma")
+        path = viewer.save_scene(s, tmp_path / f"{name.replace(':', '-')}.toml")
+        again = load_scene(path)
+        assert again.meshes[0].scalars == name
+        assert np.array_equal(renderer.render(again), renderer.render(s))

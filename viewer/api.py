@@ -74,14 +74,20 @@ def with_mesh_files(scene: Scene, path: Path) -> Scene:
 
 def _write_ply(path: Path, geo: Any) -> None:
     """A geometry as binary PLY in float64 (float32 would move the nodes: not the same pixels),
-    with its 8-bit colours and the file's normals where it had them; points without faces."""
+    with its 8-bit colours, the file's normals where it had them and the drawn scalar field
+    (a vertex property of its name); points without faces."""
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
     normals = geo.file_normals
     if normals is not None:
         fields += [("nx", "<f8"), ("ny", "<f8"), ("nz", "<f8")]
     if geo.node_colors is not None:
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    field = getattr(geo, "field_values", None)  # the drawn field, by the name it is drawn by
+    if field is not None and geo.field_name:
+        fields.append((geo.field_name, "<f8"))
     rows = np.zeros(len(geo.nodes), dtype=fields)
+    if field is not None and geo.field_name:
+        rows[geo.field_name] = field
     for k, name in enumerate("xyz"):
         rows[name] = geo.nodes[:, k]
         if normals is not None:
