@@ -598,3 +598,27 @@ def test_saved_scene_keeps_the_field(renderer, tmp_path):
         again = load_scene(path)
         assert again.meshes[0].scalars == name
         assert np.array_equal(renderer.render(again), renderer.render(s))
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("extra", ["", "#define FIELD_LOG\n", "#define FIELD_BANDS\n"])
+def test_field_glsl_compiles_as_glsl_es_300(renderer, extra):
+    """shaders/field.glsl as GLSL ES 3.00 (Mesa takes `#version 300 es` in a desktop
+    context: ARB_ES3_compatibility), in a vertex stage (Gouraud) and a fragment stage
+    (Phong), so a browser surface can take it unchanged."""
+    from datapaths import ROOT
+
+    field = (ROOT / "shaders" / "field.glsl").read_text()
+    head = "#version 300 es\n#define HAS_FIELD\n" + extra + "precision highp float;\n" + field
+    vs = head + (
+        "in vec2 a_pos; in float a_field; out vec3 v_c; out float v_s;\n"
+        "void main() { v_c = field_color(a_field); v_s = a_field;"
+        " gl_Position = vec4(a_pos, 0.0, 1.0); }\n"
+    )
+    fs = head + (
+        "in vec3 v_c; in float v_s; out vec4 f_color;\n"
+        "void main() { f_color = vec4(field_color(v_s) + v_c, 1.0); }\n"
+    )
+    prog = renderer.ctx.program(vertex_shader=vs, fragment_shader=fs)
+    assert {"u_cmap", "u_field_map", "u_nan_color", "a_field"} <= set(prog)
+    prog.release()

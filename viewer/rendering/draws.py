@@ -13,7 +13,6 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.geometry.mesh import Geometry, Part
-from viewer.rendering.legend import Legend, field_values, mesh_legend
 from viewer.rendering.materials import part_colored, part_emissive, part_material, part_textured
 from viewer.rendering.plan import MeshPlan, marks_plan, mesh_plan
 from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
@@ -36,6 +35,7 @@ if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.rendering.frame import Frame
     from viewer.rendering.gpumeshes import GpuMeshes, TextureKey
+    from viewer.rendering.legend import Legend
     from viewer.rendering.targets import GpuMesh
     from viewer.scene.spec import Material, Render
 
@@ -203,7 +203,11 @@ class Draws:
                 )
                 out.append(DrawItem(i, 0, part, material, plan))
                 continue
-            legend = mesh_legend(spec, geo)
+            legend = None
+            if geo.field_values is not None:  # else the field code is never imported
+                from viewer.rendering.legend import mesh_legend
+
+                legend = mesh_legend(spec, geo)
             field = None if legend is None else (legend.log, legend.bands > 0)
             for j, part in enumerate(geo.draw_parts):
                 material = part_material(geo, part, base, frame.materials is not None)
@@ -289,6 +293,8 @@ class Draws:
                     )
                 )
             if item.legend is not None and item.plan.features.field:
+                from viewer.rendering.legend import field_values
+
                 values.update(field_values(item.legend))
             base.append(values)
         self.looks = Look(key, list(loaded.geometries), items, base)

@@ -34,6 +34,8 @@ TIMED_STAGES = (
 
 def field_line(spec: MeshSpec, geo: Geometry) -> str | None:
     """What a drawn scalar field adds to the plan, or None without one."""
+    if geo.field_values is None:
+        return None
     from viewer.rendering.legend import mesh_legend
 
     legend = mesh_legend(spec, geo)

@@ -13,7 +13,6 @@ the N entries of an N-entry table, each over 1/N of the range.
 
 from __future__ import annotations
 
-import difflib
 import importlib
 from functools import lru_cache
 
@@ -48,6 +47,8 @@ def check_cmap(name: str) -> str:
     names = list(reg)  # type: ignore[call-overload]
     if name in names:
         return name
+    import difflib
+
     near = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
     hint = f"; did you mean {', '.join(near)}?" if near else " (see matplotlib's colormaps)"
     raise SceneError(f"unknown colour map {name!r}{hint}")
