@@ -118,7 +118,7 @@ def test_three_methods_differ(renderer):
 
 
 @pytest.mark.gpu
-@pytest.mark.parametrize("method", ["gouraud", "phong"])
+@pytest.mark.parametrize("method", ["flat", "gouraud", "phong"])
 def test_lit(renderer, method):
     """Lit: the mapped colour is Cd and Ca. The light travels along -z (N.L = 1)."""
     mat = Material(ka=0.3, kd=0.6, ks=0.0)
@@ -622,3 +622,33 @@ def test_field_glsl_compiles_as_glsl_es_300(renderer, extra):
     prog = renderer.ctx.program(vertex_shader=vs, fragment_shader=fs)
     assert {"u_cmap", "u_field_map", "u_nan_color", "a_field"} <= set(prog)
     prog.release()
+
+
+@pytest.mark.gpu
+def test_log_scale_of_no_positive_value_is_one_line(renderer):
+    from viewer.errors import ViewerError
+
+    with pytest.raises(ViewerError, match="log scale needs positive values") as e:
+        renderer.render(scene(strip(-VALUES - 1), "phong", scalars="s", log=True))
+    assert "\n" not in str(e.value) and "<strip>" in str(e.value)
+
+
+def test_keyword_values_are_checked_as_the_scene_keys():
+    """Keywords are checked as the [[mesh]] keys are, one line naming the keyword."""
+    import re
+
+    from viewer.errors import ViewerError
+    from viewer.scene.overrides import keyword_overrides
+
+    s = scene(strip(), "phong")
+    for kw, words in (
+        ({"scalars": "s", "bands": -1}, "bands: must be in 0..256"),
+        ({"scalars": "s", "clim": (1, "a")}, "clim: expected a number"),
+        ({"scalars": "s", "cmap": "jett"}, "cmap: unknown colour map 'jett'; did you mean jet"),
+        ({"scalars": "s", "nan_color": "nocolour"}, "nan_color"),
+        ({"scalars": np.zeros(5)}, "has shape (5,)"),
+    ):
+        with pytest.raises(ViewerError, match=re.escape(words)) as e:
+            keyword_overrides(s, kw)
+        assert "\n" not in str(e.value)
+    assert keyword_overrides(s, {"scalars": "s", "cmap": "jet"}).meshes[0].cmap == "jet"

@@ -30,6 +30,14 @@ def test_reference_toml_is_the_defaults(tmp_path):
     (mesh,) = scene.meshes
     assert mesh.path == tmp_path / "bunny.ply" and mesh.normals == "auto"
     assert mesh.crease_angle == sc_spec.DEFAULT_CREASE_ANGLE
+    assert (mesh.scalars, mesh.cmap, mesh.clim, mesh.log, mesh.bands) == (
+        None,
+        "viridis",
+        None,
+        False,
+        0,
+    )
+    assert mesh.nan_color == (0.5, 0.5, 0.5)
     # every key is written: each one the user gave (they win over the file's materials)
     keys = {f.name for f in dataclasses.fields(Material)} - {"given"}
     assert mesh.material.given == keys

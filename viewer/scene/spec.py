@@ -608,6 +608,9 @@ def load(path: str | Path | None = None) -> Scene:
     return scene_for_mesh(p)
 
 
+_DEFAULT_FIELDS = MeshSpec(Path())
+
+
 # --------------------------------------------------------------------------- writing
 
 
@@ -640,10 +643,9 @@ def to_toml(scene: Scene) -> str:
         out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
-        if m.scalars is not None:
-            for k in ("scalars", "cmap", "clim", "log", "bands", "nan_color"):
-                if getattr(m, k) is not None:
-                    out.append(f"{k} = {_fmt(getattr(m, k))}")
+        for k in ("scalars", "cmap", "clim", "log", "bands", "nan_color"):  # docs/fields.md
+            if getattr(m, k) != getattr(_DEFAULT_FIELDS, k):
+                out.append(f"{k} = {_fmt(getattr(m, k))}")
         out.append("[mesh.material]")  # the keys the user gave: the file's fill the rest
         given = m.material.user_keys()
         for f in dataclasses.fields(Material):
