@@ -652,3 +652,24 @@ def test_keyword_values_are_checked_as_the_scene_keys():
             keyword_overrides(s, kw)
         assert "\n" not in str(e.value)
     assert keyword_overrides(s, {"scalars": "s", "cmap": "jet"}).meshes[0].cmap == "jet"
+
+
+def test_level_of_detail_proxies_keep_the_field_and_its_range():
+    """The window's proxies (rendering/lod.py) average the field with the nodes they merge
+    and map it over the full mesh's range, so moving frames keep the still frame's colours."""
+    import trimesh
+
+    from viewer.rendering.legend import mesh_legend
+    from viewer.rendering.lod import proxy
+
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    v = np.asarray(sphere.vertices)
+    m = Mesh(v, sphere.faces, fields={"h": v[:, 2] * 10})
+    geo = build(raw_from_data(m, "<m>"), Path("<m>"), scalars="h", normals="node")
+    small = proxy(geo, 200)
+    assert 0 < len(small.cells) < len(geo.cells) / 4
+    assert small.field_values is not None and len(small.field_values) == len(small.nodes)
+    assert small.field_values.min() >= -10 - 1e-4 and small.field_values.max() <= 10 + 1e-4
+    spec = MeshSpec(Path("<m>"), scalars="h")
+    full, approx = mesh_legend(spec, geo), mesh_legend(spec, small)
+    assert (approx.lo, approx.hi) == (full.lo, full.hi) == (-10.0, 10.0)

@@ -64,6 +64,7 @@ class Geometry:
     field_values: np.ndarray | None = None
     field_name: str | None = None
     field_cells: bool = False
+    field_range_of: np.ndarray | None = None  # a proxy's: its mesh's values, for the range
     _cell_normals: np.ndarray | None = field(default=None, repr=False)
     _node_normals: np.ndarray | None = field(default=None, repr=False)
     _sphere: tuple | None = field(default=None, repr=False)  # (nodes, bounds, sphere)

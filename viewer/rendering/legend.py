@@ -114,7 +114,7 @@ def mesh_legend(spec: MeshSpec, geo: Geometry) -> Legend | None:
         return None
     try:
         return make_legend(
-            geo.field_values,
+            geo.field_values if geo.field_range_of is None else geo.field_range_of,
             cmap=spec.cmap,
             clim=spec.clim,
             log=spec.log,

@@ -315,6 +315,7 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
     colors = averaged(geo.node_colors)
     uv_out = averaged(geo.uv)
     file_normals = averaged(geo.file_normals)
+    field = None if geo.field_values is None else averaged(geo.field_values[:, None])
     if file_normals is not None:
         ln = np.linalg.norm(file_normals, axis=1)
         file_normals = file_normals / np.where(ln > 0, ln, 1.0)[:, None]
@@ -327,6 +328,10 @@ def cluster(geo: Geometry, h: float, spec: MeshSpec | None = None) -> Geometry:
         name=geo.name,
         uv=None if uv_out is None else uv_out.astype(np.float32),
         parts=tuple(out_parts) if geo.parts else (),
+        field_values=None if field is None else field[:, 0].astype(np.float32),
+        field_name=geo.field_name,
+        field_cells=geo.field_cells,
+        field_range_of=geo.field_values,  # the full mesh's range: the same colours
     )
     mode = spec.normals if spec is not None else "node"
     if file_normals is not None and mode in ("file", "auto"):
