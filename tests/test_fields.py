@@ -673,3 +673,23 @@ def test_level_of_detail_proxies_keep_the_field_and_its_range():
     spec = MeshSpec(Path("<m>"), scalars="h")
     full, approx = mesh_legend(spec, geo), mesh_legend(spec, small)
     assert (approx.lo, approx.hi) == (full.lo, full.hi) == (-10.0, 10.0)
+
+
+def test_viewer_show_takes_the_field_flags(tmp_path):
+    """`viewer show` shares `viewer shot`'s field flags: the window's scene maps the field."""
+    import argparse
+
+    from viewer.surfaces.arguments import scene_from_args
+    from viewer.surfaces.window import add_arguments
+
+    mesh = write_ply(tmp_path / "s.ply", False)
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(
+        [str(mesh), "--scalars", "temperature", "--cmap", "plasma", "--clim=-1,5", "--bands",
+         "4", "--nan-color", "red"]
+    )  # fmt: skip
+    m = scene_from_args(args).meshes[0]
+    assert (m.scalars, m.cmap, m.clim, m.bands, m.nan_color) == (
+        "temperature", "plasma", (-1.0, 5.0), 4, (1.0, 0.0, 0.0)
+    )  # fmt: skip
