@@ -693,3 +693,30 @@ def test_viewer_show_takes_the_field_flags(tmp_path):
     assert (m.scalars, m.cmap, m.clim, m.bands, m.nan_color) == (
         "temperature", "plasma", (-1.0, 5.0), 4, (1.0, 0.0, 0.0)
     )  # fmt: skip
+
+
+@pytest.mark.gpu
+def test_notebook_view_and_snapshot_draw_the_field(renderer, tmp_path):
+    """The widget's View draws what viewer.render draws with the same keywords, and a
+    snapshot saved as PNG holds a scene (the field keys, the mesh written beside it) that
+    re-renders to its pixels."""
+    from datapaths import ROOT
+
+    import viewer
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import parse_scene, tomllib
+    from viewer.surfaces.notebook import View
+    from viewer.surfaces.offscreen import read_png_text
+
+    bunny = str(ROOT / "examples" / "bunny.ply")
+    kw = dict(size=(64, 48), samples=0, scalars="confidence", cmap="magma")
+    v = View(bunny, renderer=Renderer(ctx=renderer.ctx, freeze_after=0), **kw)
+    assert np.array_equal(v.frame(), viewer.render(bunny, **kw))
+    mine = {**kw, "scalars": "s"}
+    snap = viewer.snapshot(strip(), passes=False, shading="phong", **mine)
+    png = tmp_path / "snap.png"
+    snap.save(png)
+    text = read_png_text(png)["viewer:scene"]
+    assert 'scalars = "s"' in text and 'cmap = "magma"' in text
+    again = parse_scene(tomllib.loads(text), "snap.png", tmp_path)
+    assert np.array_equal(renderer.render(again), snap.array)
