@@ -720,3 +720,35 @@ def test_notebook_view_and_snapshot_draw_the_field(renderer, tmp_path):
     assert 'scalars = "s"' in text and 'cmap = "magma"' in text
     again = parse_scene(tomllib.loads(text), "snap.png", tmp_path)
     assert np.array_equal(renderer.render(again), snap.array)
+
+
+def test_ply_polygons_keep_node_fields_and_refuse_cell_fields(tmp_path):
+    """A quad among the faces (ASCII: trimesh reads no binary PLY of mixed list lengths
+    with a face property): the node field still draws; the cell field asked for is one
+    line saying why."""
+    from viewer.errors import MeshError
+
+    text = write_ply(tmp_path / "t.ply", False).read_text()
+    poly = tmp_path / "poly.ply"
+    poly.write_text(text.replace("3 0 2 1 5.0", "4 0 2 3 1 5.0"))
+    for path in (poly,):
+        geo = load_geometry(path, scalars="temperature", normals="node")
+        assert sorted(set(geo.field_values.tolist())) == sorted(set(VALUES.tolist()))
+        with pytest.raises(MeshError, match="triangle faces") as e:
+            load_geometry(path, scalars="pressure")
+        assert path.name in str(e.value) and "\n" not in str(e.value)
+
+
+def test_binary_ply_of_mixed_list_lengths(tmp_path):
+    """fields.ply_fields itself on a binary quad: vertex fields read, the face's refused."""
+    from viewer.errors import MeshError
+    from viewer.geometry.fields import ply_fields
+
+    head, body = write_ply(tmp_path / "b.ply", True).read_bytes().split(b"end_header\n", 1)
+    quad = struct.pack("<B4if", 4, 0, 2, 3, 1, 5.0)  # 6 vertices of 20 bytes, faces of 17
+    path = tmp_path / "bpoly.ply"
+    path.write_bytes(head + b"end_header\n" + body[:120] + quad + body[137:])
+    nodes, cells = ply_fields(path, "temperature")
+    assert nodes["temperature"].tolist() == VALUES.tolist() and cells == {}
+    with pytest.raises(MeshError, match="the face element: lists of varying length"):
+        ply_fields(path, "pressure")

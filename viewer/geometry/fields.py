@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from viewer.errors import MeshError
-from viewer.geometry.plyheader import MAX_HEADER, PlyHeaderError, parse_header
+from viewer.geometry.plyheader import MAX_HEADER, PlyElement, PlyHeaderError, parse_header
 
 if TYPE_CHECKING:
     from viewer.geometry.mesh import Geometry
@@ -121,18 +121,22 @@ def attribute_fields(parts: list) -> dict[str, np.ndarray] | None:
     return out
 
 
-def read_file_fields(path: Path, raw: RawMesh) -> None:
+def read_file_fields(path: Path, raw: RawMesh, scalars: str | None = None) -> None:
     """Fill `raw`'s node and cell fields from the file (PLY properties beyond positions,
-    glTF `_NAME` attributes that the reader left in `raw`), in place."""
+    glTF `_NAME` attributes that the reader left in `raw`), in place. `scalars`: the field
+    asked for; an element that cannot be read is an error only where it holds that one."""
     if path.suffix.lower() == ".ply":
-        nodes, cells = ply_fields(path)  # per polygon: refused only if drawn (choose)
+        nodes, cells = ply_fields(path, scalars)  # per polygon: refused only if drawn
         raw.node_fields = {**(raw.node_fields or {}), **nodes}
         raw.cell_fields = {**(raw.cell_fields or {}), **cells}
 
 
-def ply_fields(path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def ply_fields(
+    path: Path, scalars: str | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """The numeric scalar properties of a PLY's vertex and face elements (positions and the
-    face index list aside), by name, float64."""
+    face index list aside), by name, float64. Elements are read in order; one that cannot
+    be read ends the reading, an error (one line) where it holds the field `scalars`."""
     with open(path, "rb") as f:
         head = f.read(MAX_HEADER)
         try:
@@ -142,13 +146,20 @@ def ply_fields(path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]
         f.seek(h.body)
         body = f.read()
     out: dict[str, dict[str, np.ndarray]] = {"vertex": {}, "face": {}}
-    try:
-        if h.order is None:
-            _ply_ascii(h.elements, body.decode("latin-1").split("\n"), out, path)
-        else:
-            _ply_binary(h.elements, h.order, body, out, path)
-    except (ValueError, IndexError) as e:
-        raise MeshError(f"{path}: cannot read its properties as fields ({e})") from None
+    asked = {scalars, split_name(scalars)[0]} if scalars else set()
+    lines = body.decode("latin-1").split("\n") if h.order is None else []
+    at = 0
+    for el in h.elements:
+        try:
+            if h.order is None:
+                at = _ascii_element(el, lines, at, out)
+            else:
+                at = _binary_element(el, h.order, body, at, out)
+        except (MeshError, ValueError, IndexError) as e:
+            if asked & {p.name for p in el.properties}:
+                why = str(e) if isinstance(e, MeshError) else f"unreadable ({e})"
+                raise MeshError(f"{path}: the {el.name} element: {why}") from None
+            break  # what follows cannot be located; nothing asked for is lost
     return out["vertex"], out["face"]
 
 
@@ -156,77 +167,71 @@ def _wanted(el_name: str, prop_name: str, is_list: bool) -> bool:
     return el_name in ("vertex", "face") and not is_list and prop_name not in _PLY_SKIP
 
 
-def _ply_binary(elements: list, order: str, body: bytes, out: dict, path: Path) -> None:
-    at = 0
-    for el in elements:
-        lists = [p for p in el.properties if p.count_dtype is not None]
-        if not lists:
-            dt = np.dtype([(p.name, order + p.dtype) for p in el.properties])
-            need = el.count * dt.itemsize
-            if at + need > len(body):
-                raise MeshError(f"{path}: the {el.name} element is truncated")
-            a = np.frombuffer(body, dt, el.count, at)
-            at += need
+def _keep(el: PlyElement, a: np.ndarray, out: dict) -> None:
+    for p in el.properties:
+        if _wanted(el.name, p.name, p.count_dtype is not None):
+            out[el.name][p.name] = np.asarray(a[p.name], np.float64)
+
+
+VARYING = "lists of varying length; fields are read from triangle faces only"
+
+
+def _binary_element(el: PlyElement, order: str, body: bytes, at: int, out: dict) -> int:
+    """Element `el` of a binary body from byte `at`, its fields into `out`; the next byte.
+    List properties must have one count throughout (triangles): one structured read."""
+    lists = [p for p in el.properties if p.count_dtype is not None]
+    n = 0
+    if lists:
+        first = el.properties[0].count_dtype
+        if first is None:
+            raise MeshError("fields need its list property first")
+        n = int(np.frombuffer(body, order + first, 1, at)[0]) if el.count else 0
+    fields: list[tuple] = []
+    for p in el.properties:
+        if p.count_dtype is None:
+            fields.append((p.name, order + p.dtype))
         else:
-            # Lists with a constant count (triangles): one structured read, checked.
-            first = np.dtype(order + el.properties[0].count_dtype) if el.properties else None
-            if first is None or el.properties[0].count_dtype is None:
-                raise MeshError(f"{path}: {el.name}: fields need the list property first")
-            n = int(np.frombuffer(body, first, 1, at)[0]) if el.count else 0
-            fields: list[tuple] = []
-            for p in el.properties:
-                if p.count_dtype is None:
-                    fields.append((p.name, order + p.dtype))
-                else:
-                    fields.append((p.name + "#n", order + p.count_dtype))
-                    fields.append((p.name, order + p.dtype, (n,)))
-            dt = np.dtype(fields)
-            need = el.count * dt.itemsize
-            if at + need > len(body):
-                raise MeshError(
-                    f"{path}: the {el.name} element holds lists of varying length; fields "
-                    "are read from triangle faces only"
-                )
-            a = np.frombuffer(body, dt, el.count, at)
-            if any((a[p.name + "#n"] != n).any() for p in lists):
-                raise MeshError(
-                    f"{path}: the {el.name} element holds lists of varying length; fields "
-                    "are read from triangle faces only"
-                )
-            at += need
-        for p in el.properties:
-            if _wanted(el.name, p.name, p.count_dtype is not None):
-                out[el.name][p.name] = np.asarray(a[p.name], np.float64)
+            fields.append((p.name + "#n", order + p.count_dtype))
+            fields.append((p.name, order + p.dtype, (n,)))
+    dt = np.dtype(fields)
+    need = el.count * dt.itemsize
+    if at + need > len(body):
+        raise MeshError(VARYING if lists else "truncated")
+    a = np.frombuffer(body, dt, el.count, at)
+    if any((a[p.name + "#n"] != n).any() for p in lists):
+        raise MeshError(VARYING)
+    _keep(el, a, out)
+    return at + need
 
 
-def _ply_ascii(elements: list, lines: list[str], out: dict, path: Path) -> None:
-    at = 0
-    for el in elements:
-        rows = lines[at : at + el.count]
-        at += el.count
-        if len(rows) < el.count:
-            raise MeshError(f"{path}: the {el.name} element is truncated")
-        wanted = [
-            (k, p.name)
-            for k, p in enumerate(el.properties)
-            if _wanted(el.name, p.name, p.count_dtype is not None)
-        ]
-        if not wanted:
-            continue
-        cols: dict[str, list[float]] = {name: [] for _, name in wanted}
-        for row in rows:
-            words = row.split()
-            values: list[float] = []
-            w = 0
-            for p in el.properties:
-                if p.count_dtype is not None:
-                    n = int(words[w])
-                    w += 1 + n
-                    values.append(float("nan"))
-                else:
-                    values.append(float(words[w]))
-                    w += 1
-            for k, name in wanted:
-                cols[name].append(values[k])
-        for name, v in cols.items():
-            out[el.name][name] = np.asarray(v, np.float64)
+def _ascii_element(el: PlyElement, lines: list[str], at: int, out: dict) -> int:
+    """Element `el` of an ASCII body from line `at`, its fields into `out`; the next line.
+    Rows of one width (triangles) are parsed at once by numpy."""
+    rows = lines[at : at + el.count]
+    if len(rows) < el.count:
+        raise MeshError("truncated")
+    if not el.count or not any(
+        _wanted(el.name, p.name, p.count_dtype is not None) for p in el.properties
+    ):
+        return at + el.count  # one line a row: nothing to parse for what is not kept
+    words = " ".join(rows).split()
+    lists = [p for p in el.properties if p.count_dtype is not None]
+    if len(words) % el.count:
+        raise MeshError(VARYING if lists else "rows of different lengths")
+    width = len(words) // el.count
+    table = np.array(words, np.float64).reshape(el.count, width)
+    cols: dict[str, np.ndarray] = {}
+    k = 0
+    for p in el.properties:
+        if p.count_dtype is None:
+            cols[p.name] = table[:, k]
+            k += 1
+        else:
+            n = table[:, k]
+            if not (n == n[0]).all():
+                raise MeshError(VARYING)
+            k += 1 + int(n[0])
+    if k != width:
+        raise MeshError("rows longer than the header says")
+    _keep(el, cols, out)  # type: ignore[arg-type]
+    return at + el.count

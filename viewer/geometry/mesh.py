@@ -349,7 +349,7 @@ def load_geometry(
     if scalars is not None:
         from viewer.geometry.fields import read_file_fields
 
-        read_file_fields(path, raw)
+        read_file_fields(path, raw, scalars)
     return build(
         raw,
         path,
