@@ -138,7 +138,7 @@ def test_srgb_encodes_the_final_pixel(renderer):
 
 
 @pytest.mark.gpu
-@pytest.mark.parametrize("method", ["flat", "gouraud"])
+@pytest.mark.parametrize("method", ["flat", "gouraud", "phong"])
 def test_nan_color(renderer, method):
     v = VALUES.copy()
     v[5] = np.nan  # the last cell's corner
@@ -752,3 +752,25 @@ def test_binary_ply_of_mixed_list_lengths(tmp_path):
     assert nodes["temperature"].tolist() == VALUES.tolist() and cells == {}
     with pytest.raises(MeshError, match="the face element: lists of varying length"):
         ply_fields(path, "pressure")
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"bands": 7}, {"log": True}, {"cmap": "coolwarm", "clim": (2.0, 6.0)}],
+)
+def test_legend_colours_are_the_definition(kw):
+    """The Legend the scalar bar reads maps values as the definition does (NaN included)."""
+    from viewer.rendering.legend import make_legend
+
+    v = np.array([0.5, 1.0, 2.5, 4.0, 7.75, 10.5, np.nan, 12.0])
+    name = kw.get("cmap", "viridis")
+    lo, hi = kw.get("clim", (0.5, 12.0))
+    legend = make_legend(
+        v, cmap=name, clim=kw.get("clim"), log=kw.get("log", False), bands=kw.get("bands", 0),
+        title="t", nan_color=(1.0, 0.0, 1.0),
+    )  # fmt: skip
+    assert (legend.lo, legend.hi) == (lo, hi)
+    want = mapped(v, lo, hi, name=name, bands=kw.get("bands", 0), log=kw.get("log", False),
+                  nan=(1.0, 0.0, 1.0))  # fmt: skip
+    np.testing.assert_allclose(legend.colors(v), want, atol=1e-6)
+    assert legend.table.shape == (kw.get("bands") or 256, 3)
