@@ -652,6 +652,9 @@ def test_keyword_values_are_checked_as_the_scene_keys():
             keyword_overrides(s, kw)
         assert "\n" not in str(e.value)
     assert keyword_overrides(s, {"scalars": "s", "cmap": "jet"}).meshes[0].cmap == "jet"
+    on_file = file_scene("mesh.ply", "phong")
+    with pytest.raises(ViewerError, match="an array needs one mesh given in memory"):
+        keyword_overrides(on_file, {"scalars": np.zeros(6)})
 
 
 def test_level_of_detail_proxies_keep_the_field_and_its_range():
