@@ -128,7 +128,33 @@ def test_the_line_names_node_position_and_value():
     assert p.line() == "pick: mesh 0 node 5 at (1.5, 2, 3.25) (cell 7, hit 1, 2, 3)"
     with_value = Pick(0, 7, (1.0, 2.0, 3.0), 5, (1.5, 2.0, 3.25), 2.0, 0.125)
     assert "at (1.5, 2, 3.25), value 0.125 (cell 7" in with_value.line()
-    assert field_value(object(), 0) is None  # no field is drawn yet: the hook says so
+
+
+def test_a_pick_on_a_field_reports_the_picked_nodes_value():
+    """The field drawn is x + 10 y at each node: the line's value is that of its node."""
+    from viewer.geometry.memory import raw_from_data
+    from viewer.geometry.mesh import build
+    from viewer.scene.memory import Mesh
+
+    nodes = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+    mesh = Mesh(nodes, [[0, 1, 2], [0, 2, 3]], fields={"s": nodes[:, 0] + 10 * nodes[:, 1]})
+    geo = build(raw_from_data(mesh, "<m>"), Path("<m>"), scalars="s")
+    v = View(
+        eye=np.array([0.0, 0.0, 4.0]),
+        target=np.zeros(3),
+        up=np.array([0.0, 1.0, 0.0]),
+        fov=40.0,
+        projection="perspective",
+        near=0.5,
+        far=10.0,
+        height=1.6,
+        aspect=1.0,
+    )
+    hit = pick([geo], v, 60.5, 20.5, 80, 80)  # near the (1, 1) corner
+    assert hit is not None
+    x, y, _ = hit.position
+    assert hit.value == pytest.approx(x + 10 * y) and hit.value == pytest.approx(11.0)
+    assert field_value(build(raw_from_data(mesh, "<m>"), Path("<m>")), 0) is None
 
 
 def test_i_toggles_picking():

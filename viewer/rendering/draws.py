@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.geometry.mesh import Geometry, Part
@@ -35,10 +35,13 @@ if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.rendering.frame import Frame
     from viewer.rendering.gpumeshes import GpuMeshes, TextureKey
+    from viewer.rendering.legend import Legend
     from viewer.rendering.targets import GpuMesh
     from viewer.scene.spec import Material, Render
 
 Values = dict[str, object]
+WHITE = (1.0, 1.0, 1.0)
+TEXTURE_UNITS = {"diffuse": 0, "emissive": 1, "cmap": 2}  # field.glsl's u_cmap: unit 2
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,7 @@ class DrawItem:
     part: Part
     material: Material
     plan: MeshPlan
+    legend: Legend | None = None  # the scalar field's map (colormaps.py), if one is drawn
 
 
 class DrawRange(NamedTuple):
@@ -199,8 +203,16 @@ class Draws:
                 )
                 out.append(DrawItem(i, 0, part, material, plan))
                 continue
+            legend = None
+            if geo.field_values is not None:  # else the field code is never imported
+                from viewer.rendering.legend import mesh_legend
+
+                legend = mesh_legend(spec, geo)
+            field = None if legend is None else (legend.log, legend.bands > 0)
             for j, part in enumerate(geo.draw_parts):
                 material = part_material(geo, part, base, frame.materials is not None)
+                if legend is not None:  # the mapped colour is Ca and Cd (as color= sets)
+                    material = replace(material, ambient_color=WHITE, diffuse_color=WHITE)
                 fm = part.material
                 textured = part_textured(part, base)
                 if (
@@ -228,10 +240,11 @@ class Draws:
                         fm is not None and fm.texture_transform is not None,
                         fm is not None and fm.emissive_transform is not None,
                     ),
+                    field=field,
                 )
                 if self.plan_hook is not None:
                     plan = self.plan_hook(plan, frame)
-                out.append(DrawItem(i, j, part, material, plan))
+                out.append(DrawItem(i, j, part, material, plan, legend))
         self.n_items = len(out)
         return out
 
@@ -279,6 +292,10 @@ class Draws:
                         item.plan.features, fm.texture_transform, fm.emissive_transform
                     )
                 )
+            if item.legend is not None and item.plan.features.field:
+                from viewer.rendering.legend import field_values
+
+                values.update(field_values(item.legend))
             base.append(values)
         self.looks = Look(key, list(loaded.geometries), items, base)
         return items, base
@@ -364,6 +381,8 @@ class Draws:
                 if on:
                     k = gpu.texture_key(item.index, item.part, loaded.scene, which)
                     maps.append((k, gpu.texture(geo, origin, k, item.part)))
+            if f.field and item.legend is not None:
+                maps.append(gpu.colormap(geo, origin, item.legend))  # unit 2
             tex = tuple(maps)
             t0 = time.perf_counter()
             self.programs.warm(vao, geo.kind)  # deferred code generation counts as compile
@@ -399,7 +418,7 @@ class Draws:
                     write_uniforms(prog, values, names)
                 written[prog] = values
             for key, t in tex:
-                t.use(location=1 if key.which == "emissive" else 0)
+                t.use(location=TEXTURE_UNITS.get(key.which, 0))
             if points:
                 ctx.enable(moderngl.PROGRAM_POINT_SIZE)
             vao.render(mode, vertices=count, first=first)

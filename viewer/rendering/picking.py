@@ -43,9 +43,11 @@ class Pick:
 
 
 def field_value(geometry: Any, node: int) -> float | None:
-    """The scalar field's value drawn at `node`, or None while no field is drawn. The hook
-    where the scalar fields (issue 26, part 1) give the picked node's value; today None."""
-    return None
+    """The scalar field's value drawn at `node` (a cell field's on its cell's corners), or
+    None while no field is drawn."""
+    from viewer.geometry.fields import field_value as drawn_value
+
+    return drawn_value(geometry, node)
 
 
 def pixel_ray(view: View, x: float, y: float, width: int, height: int) -> tuple[np.ndarray, ...]:

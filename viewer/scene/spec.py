@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from viewer.errors import SceneError, ViewerError
 from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
+from viewer.scene.fieldkeys import field_keys
 from viewer.scene.orbit import HELPERS, helper_value, placed_with_helpers
 
 if sys.version_info >= (3, 11):
@@ -113,6 +114,15 @@ class MeshSpec:
     # A folder beyond the mesh's own from which its side files (materials, textures,
     # buffers) may be read too; None: only the mesh file's folder and below.
     side_files: Path | None = None
+    # A scalar field drawn through a colour map (docs/fields.md): its name ("NAME",
+    # "NAME:x|y|z|magnitude|K"), the map, the range (None: the data's finite range), log
+    # scale, discrete bands (0: continuous) and the colour of NaN values.
+    scalars: str | None = None
+    cmap: str = "viridis"
+    clim: tuple[float, float] | None = None
+    log: bool = False
+    bands: int = 0
+    nan_color: RGB = (0.5, 0.5, 0.5)
     # A mesh given in memory (viewer.Mesh, a trimesh object) instead of a file: `path` then
     # only names it in messages ("<mesh>"). See scene/memory.py.
     data: object | None = field(default=None, repr=False)
@@ -369,6 +379,7 @@ def _mesh(
     )
     if "transform" in t:
         kw["transform"] = _transform(c, t["transform"], f"{key}.transform")
+    kw.update(field_keys(c, t, key))  # scalars, cmap, clim, log, bands, nan_color
     if path is None:
         raise c.err(f"{key}.path", "missing: a [mesh] table must name its mesh file")
     return MeshSpec(**kw)
@@ -611,6 +622,9 @@ def load(path: str | Path | None = None) -> Scene:
     return scene_for_mesh(p)
 
 
+_DEFAULT_FIELDS = MeshSpec(Path())
+
+
 # --------------------------------------------------------------------------- writing
 
 
@@ -643,6 +657,9 @@ def to_toml(scene: Scene) -> str:
         out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
+        for k in ("scalars", "cmap", "clim", "log", "bands", "nan_color"):  # docs/fields.md
+            if getattr(m, k) != getattr(_DEFAULT_FIELDS, k):
+                out.append(f"{k} = {_fmt(getattr(m, k))}")
         out.append("[mesh.material]")  # the keys the user gave: the file's fill the rest
         given = m.material.user_keys()
         for f in dataclasses.fields(Material):
