@@ -11,6 +11,7 @@ import argparse
 from viewer.errors import ViewerError
 from viewer.oneshot import shoot
 from viewer.scene.colorflags import add_color_flags
+from viewer.scene.figureflags import add_figure_flags
 from viewer.scene.overrides import (
     add_mesh_flags,
     add_view_flags,
@@ -42,6 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
     add_mesh_flags(p)
     add_color_flags(p)
+    add_figure_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],

@@ -306,3 +306,9 @@ def check_drawable(geometries: list[Geometry]) -> None:
         why = nothing_to_draw(geo)
         if why is not None:
             raise MeshError(why)
+
+
+def figures_key(srgb: bool) -> ProgramKey:
+    """The figures' program (rendering/figuredraw.py): only its output encoding varies.
+    A scene without figures never asks for it (figures.wanted)."""
+    return ProgramKey("text", (("OUTPUT_SRGB", ""),) if srgb else ())

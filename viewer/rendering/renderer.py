@@ -21,8 +21,9 @@ import numpy as np
 
 from viewer.errors import SceneError, ViewerError
 from viewer.geometry.loading import DEFAULT_CACHE_BYTES, GeometryCache, Loaded, load_scene_geometry
-from viewer.rendering import lifetime, replay
+from viewer.rendering import figures, lifetime, replay
 from viewer.rendering.draws import DrawItem, Draws, begin, units, with_values
+from viewer.rendering.figuredraw import figures_over
 from viewer.rendering.frame import Frame, resolved_scene
 from viewer.rendering.gpumeshes import GpuMeshes
 from viewer.rendering.guard import ContextGuard
@@ -126,6 +127,10 @@ class Renderer:
         # the GPU's time (--explain); otherwise the read-back's own wait covers it.
         self.sync_draw = False
         self._lod: dict[tuple[int, ...], lod.Entry] = {}  # geometry ids -> proxies, budget
+        # The scalar bar a frame with render.scalar_bar draws (figures.scalar_bar(...)); the
+        # figures the last frame drew (None: none asked, nothing compiled or drawn).
+        self.legend: figures.ScalarBar | None = None
+        self.figure: figures.Figure | None = None
 
     # ------------------------------------------------------------------ threads, context
 
@@ -435,6 +440,9 @@ class Renderer:
                 draw_overlays(
                     self._ctx, self.programs, self.gpu, loaded, memo.mvp, wire, normals, span
                 )
+        self.figure = figures_over(  # axes, bounds, title, labels, scalar bar (or None)
+            self._ctx, self.programs, self.gpu, loaded, frame, fbo, cells, memo.items, self.legend
+        )
         if finish:  # GL is asynchronous: drawing is done when the driver says so
             self._ctx.finish()
         spent = sum(timings.get(k, 0.0) for k in setup) - before

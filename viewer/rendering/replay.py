@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from viewer.errors import SceneError
 from viewer.files import stamp
 from viewer.geometry.loading import Loaded, side_files_changed
+from viewer.rendering import figures
 from viewer.rendering.draws import with_values
 from viewer.rendering.frame import Frame, resolve_frame
 from viewer.rendering.upright import world_up
@@ -304,8 +305,8 @@ class Recorder:
         r = seen.scene.render
         if drew is None or drew.loaded is not last.loaded or drew.frame is not last.frame:
             return None
-        if r.wireframe or r.node_normals:
-            return None
+        if r.wireframe or r.node_normals or figures.wanted(seen.scene):
+            return None  # (the replay draws cells only)
         looks = self.draws.looks
         base = None  # view-free values, where the lights are fixed in the world
         if seen.scene.lights is not None and looks is not None and looks.items is drew.items:

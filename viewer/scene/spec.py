@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from viewer.errors import SceneError, ViewerError
 from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
+from viewer.scene.labels import Label, parse_labels, text_value
 from viewer.scene.orbit import HELPERS, helper_value, placed_with_helpers
 
 if sys.version_info >= (3, 11):
@@ -173,6 +174,12 @@ class Render:
     # The window's frame budget: while the camera moves it draws the level of detail that
     # fits (rendering/lod.py); 0 = always the full scene. Never changes a still frame.
     frame_budget_ms: float = 33.0
+    # Figures drawn over the scene (rendering/figures.py, docs/figures.md): the axes triad,
+    # the bounding box with ticks, a title at the top centre, the scalar bar of a field.
+    axes: bool = False
+    bounds: bool = False
+    title: str = ""
+    scalar_bar: bool = False
 
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -186,6 +193,7 @@ class Scene:
     lights: tuple[Light, ...] | None = None  # None: the default light kit (key and fill)
     render: Render = field(default_factory=Render)
     source: Path | None = None
+    labels: tuple[Label, ...] = ()  # [[label]] tables
 
     def replace(self, **changes: Any) -> Scene:
         return dataclasses.replace(self, **changes)
@@ -295,7 +303,7 @@ FITS = ("box", "sphere")
 UP_FROM = ("given", "format", "shape")
 _LIGHT_KEYS = (*field_names(Light, "vector"), "direction", "position")  # vector: by type
 RENDER_KEYS = field_names(Render)
-_TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
+_TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render", "label"}
 MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);
 # within, camera.frame refuses what the depth buffer cannot draw relative to the scene.
@@ -454,9 +462,13 @@ def _render(c: _Ctx, t: dict) -> Render:
         kw["background"] = None if bg == "none" else c.color(bg, "render.background")
     if "samples" in t:
         kw["samples"] = c.integer(t["samples"], "render.samples", 0, 64)
-    for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite"):
+    for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite", "axes", "bounds"):
         if k in t:
             kw[k] = c.boolean(t[k], f"render.{k}")
+    if "scalar_bar" in t:
+        kw["scalar_bar"] = c.boolean(t["scalar_bar"], "render.scalar_bar")
+    if "title" in t:
+        kw["title"] = text_value(c, t["title"], "render.title")
     if "output" in t:
         kw["output"] = c.choice(t["output"], "render.output", OUTPUTS)
     if "texture_filter" in t:
@@ -513,6 +525,8 @@ def parse_scene(
         kw["lights"] = tuple(_light(c, t, f"light[{i}]") for i, t in enumerate(lights))
     if "render" in data:
         kw["render"] = _render(c, data["render"])
+    if "label" in data:
+        kw["labels"] = parse_labels(c, data["label"])
     return Scene(**kw)
 
 
@@ -657,4 +671,7 @@ def to_toml(scene: Scene) -> str:
     for f in dataclasses.fields(Render):
         v = getattr(scene.render, f.name)
         out.append(f"{f.name} = {_fmt(v) if v is not None else _fmt('none')}")
+    for label in scene.labels:
+        out += ["", "[[label]]", f"text = {_fmt(label.text)}"]
+        out += [f"position = {_fmt(label.position)}", f"color = {_fmt(label.color)}"]
     return "\n".join(out) + "\n"

@@ -46,4 +46,6 @@ def scene_from_args(args: argparse.Namespace, base: Scene | None = None) -> Scen
             **view_overrides(args),
             **mesh_overrides(args),
         )
-    return color_overrides(scene, args)
+    from viewer.scene.figureflags import figure_overrides
+
+    return figure_overrides(color_overrides(scene, args), args)

@@ -79,6 +79,7 @@ class Shown(NamedTuple):
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from viewer.scene.colorflags import add_color_flags
+    from viewer.scene.figureflags import add_figure_flags
     from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
 
     p.add_argument(
@@ -97,6 +98,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_view_flags(p)
     add_mesh_flags(p)
     add_color_flags(p)
+    add_figure_flags(p, window=True)
 
 
 class Window:
