@@ -130,6 +130,7 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
     for i, geo in enumerate(loaded.geometries):
         if not geo.has_node_normals:  # the geometry computes them only when asked
             lines.append(f"  data left out: mesh {i}: node normals never computed")
+    lines.append(_figures_line(renderer, scene))
     n = len(renderer.programs.compiled)
     lines.append(f"  programs compiled: {n} ({len(set(renderer.programs.compiled))} distinct)")
     if renderer.freeze_after:
@@ -154,6 +155,20 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         )
         lines.append(f"    {'total':<10} {1000 * t['total']:9.2f}")
     return "\n".join(lines)
+
+
+def _figures_line(renderer: Renderer, scene: Scene) -> str:
+    """What the figures drew (rendering/figures.py), or that they were left out."""
+    r = scene.render
+    asked = [n for n, on in (("axes", r.axes), ("bounds", r.bounds), ("title", r.title)) if on]
+    asked += [f"{len(scene.labels)} label(s)"] if scene.labels else []
+    if r.scalar_bar:
+        asked.append("scalar bar" if renderer.legend is not None else "scalar bar (no field)")
+    if not asked:
+        return "  figures: left out (none asked): no text program, no overlay draws"
+    fig = renderer.figure
+    notes = "; ".join(fig.notes) if fig is not None and fig.notes else ""
+    return f"  figures: {', '.join(asked)}; program text" + (f"; {notes}" if notes else "")
 
 
 __all__ = ["TIMED_STAGES", "active_uniforms", "explain"]

@@ -35,6 +35,9 @@ class State:
     wireframe: bool = False
     node_normals: bool = False
     cull_back: bool = False
+    axes: bool = False
+    bounds: bool = False
+    scalar_bar: bool = True  # on in the window: drawn where a field is shown (a legend)
 
     @classmethod
     def of(cls, scene: Scene) -> State:
@@ -45,6 +48,8 @@ class State:
             wireframe=r.wireframe,
             node_normals=r.node_normals,
             cull_back=r.cull_back,
+            axes=r.axes,
+            bounds=r.bounds,
         )
 
     def reloaded(self, scene: Scene) -> State:
@@ -85,6 +90,9 @@ def render_scene(state: State, scene: Scene) -> Scene:
         wireframe=state.wireframe,
         node_normals=state.node_normals,
         cull_back=state.cull_back,
+        axes=state.axes,
+        bounds=state.bounds,
+        scalar_bar=state.scalar_bar,
     )
     return dataclasses.replace(scene, render=r)
 
@@ -169,6 +177,9 @@ COMMANDS: dict[str, Callable[[State], State]] = {
     "wireframe": _flag("wireframe"),
     "node normals": _flag("node_normals"),
     "cull back": _flag("cull_back"),
+    "axes": _flag("axes"),
+    "bounds": _flag("bounds"),
+    "scalar bar": _flag("scalar_bar"),
 }
 # Commands that need more than the state: the light count, the controller, the window.
 LIGHT_COMMANDS = ("lights cycle",)
@@ -206,6 +217,8 @@ def describe(
         (state.wireframe, "wire"),
         (state.node_normals, "normals"),
         (state.cull_back, "cull"),
+        (state.axes, "axes"),
+        (state.bounds, "bounds"),
         (projection == "orthographic", "ortho"),
     ):
         if on:
