@@ -135,7 +135,7 @@ def scalar_bar(
 # --------------------------------------------------------------------------- numbers
 
 
-def nice_step(span: float, target: int = 5) -> float:
+def nice_step(span: float, target: int = 6) -> float:
     """The 1-2-5 step (1, 2 or 5 times a power of ten) nearest above span / target."""
     if not span > 0.0 or not math.isfinite(span):
         return 1.0
@@ -147,7 +147,7 @@ def nice_step(span: float, target: int = 5) -> float:
     return 10.0 * mag
 
 
-def nice_ticks(lo: float, hi: float, target: int = 5) -> tuple[np.ndarray, float]:
+def nice_ticks(lo: float, hi: float, target: int = 6) -> tuple[np.ndarray, float]:
     """The multiples of nice_step(hi - lo) within [lo, hi] (ends included within 1e-9 of
     the span), and the step."""
     step = nice_step(hi - lo, target)
