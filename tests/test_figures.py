@@ -108,10 +108,10 @@ position = [0, 0, 0]
 @pytest.mark.parametrize(
     ("body", "says"),
     [
-        ('[[label]]\nposition = [0, 0, 0]\n', "label[0].text: missing"),
+        ("[[label]]\nposition = [0, 0, 0]\n", "label[0].text: missing"),
         ('[[label]]\ntext = "a"\n', "label[0].position: missing"),
         ('[[label]]\ntext = "a"\nposition = [0, 0]\n', "label[0].position: expected [x, y, z]"),
-        ('[[label]]\ntext = 3\nposition = [0, 0, 0]\n', "label[0].text: expected a string"),
+        ("[[label]]\ntext = 3\nposition = [0, 0, 0]\n", "label[0].text: expected a string"),
         ('[[label]]\ntext = "a"\nposition = [0,0,0]\nsize = 3\n', "label[0]"),
         ('[render]\ntitle = "a\\nb"\n', "render.title: expected one line"),
         ("[render]\ntitle = '" + "x" * 201 + "'\n", "at most 200 characters"),

@@ -68,6 +68,9 @@ class View:
     # eye - target, exact in float64, where the eye was framed: far from the world origin
     # `eye` itself is rounded (at 1e20 doubles are 16384 apart) and may even equal target.
     offset: np.ndarray | None = None
+    # (scale, dx, dy): the projected image scaled and moved in NDC, x' = scale x + dx,
+    # y' = scale y + dy, to leave room for a figure (rendering/figures.py: the scalar bar)
+    shrink: tuple[float, float, float] | None = None
 
     def _exact_offset(self) -> np.ndarray | None:
         """The offset, where it says more than eye - target (and is not stale: a
@@ -106,8 +109,14 @@ class View:
 
     def projection_matrix(self) -> np.ndarray:
         if self.projection == "orthographic":
-            return orthographic(self.height, self.aspect, self.near, self.far)
-        return perspective(self.fov, self.aspect, self.near, self.far)
+            m = orthographic(self.height, self.aspect, self.near, self.far)
+        else:
+            m = perspective(self.fov, self.aspect, self.near, self.far)
+        if self.shrink is not None:
+            s, dx, dy = self.shrink
+            post = np.array([[s, 0, 0, dx], [0, s, 0, dy], [0, 0, 1, 0], [0, 0, 0, 1]], float)
+            m = post @ m
+        return m
 
 
 def _check_position(centre: np.ndarray, radius: float) -> None:

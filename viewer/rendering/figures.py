@@ -11,6 +11,7 @@ covering [i, i + 1) x [j, j + 1), as the PNG's rows run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -22,6 +23,7 @@ from viewer.rendering.text import TEXT_PX, glyphs
 
 if TYPE_CHECKING:
     from viewer.rendering.camera import View
+    from viewer.rendering.frame import Frame
     from viewer.scene.spec import RGB, Scene
 
 TITLE_PX = 18  # the title's text height
@@ -281,6 +283,20 @@ def layout(
     if r.scalar_bar and legend is not None:
         _scalar_bar(fig, legend, bounds, sc, color)
     return fig
+
+
+def with_room(scene: Scene, frame: Frame, size: tuple[int, int], legend: ScalarBar | None) -> Frame:
+    """The frame with room for the scalar bar: where one is drawn, the scene's image is
+    scaled by (W - strip) / W about the image's left-middle point (View.shrink), so what
+    the framing fitted in the image fits left of the bar's strip (its block and two
+    margins) and the bar never covers it. The same for every view: orbits do not jump."""
+    if not (scene.render.scalar_bar and legend is not None):
+        return frame
+    w, h = size
+    block, _, _ = bar_block(legend, h)
+    s = max(w - block - 2 * MARGIN_PX, 1) / w
+    view = dataclasses.replace(frame.view, shrink=(s, s - 1.0, 0.0))
+    return dataclasses.replace(frame, view=view)
 
 
 def box_edges(lo: np.ndarray, hi: np.ndarray, axis: int) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -428,6 +428,7 @@ class Renderer:
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
         before = sum(timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
+        frame = figures.with_room(loaded.scene, frame, fbo.size, self.legend)  # scalar bar
         begin(self._ctx, fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece: over
         memo, calls = self.record.calls(loaded, frame, cells)
         self.plans = [item.plan for item in memo.items]
