@@ -286,3 +286,36 @@ def test_cli_flags_draw_and_a_bad_title_is_one_line(tmp_path):
     r = viewer("shot", str(path), "-o", str(bad), *SMALL, "--title", "x" * 300)
     assert r.returncode == 2 and not bad.exists()
     assert r.stderr.strip().count("\n") == 0 and "--title" in r.stderr, r.stderr
+
+
+def test_a_frame_drawn_in_pieces_draws_its_figures_once_at_the_end(renderer, tmp_path):
+    from viewer.rendering.frame import resolve_frame
+
+    s = front_scene(box_ply(tmp_path / "b.ply"), axes=True, bounds=True, title="T")
+    s = s.replace(labels=(Label("p", (0.2, 0.5, 0.5), (0.0, 1.0, 0.0)),))
+    loaded = renderer.load(s)
+    frame = resolve_frame(s, loaded)
+    target = renderer.target(W, H, 0)
+    total = renderer.draw_units(loaded, frame)
+    renderer.draw(loaded, frame, target.fbo)
+    whole = target.read(alpha=False)
+    assert is_ink(whole).sum() > 100
+    for lo, hi in ((0, 5), (5, total - 1)):
+        renderer.draw(loaded, frame, target.fbo, cells=(lo, hi))
+        assert renderer.figure is None  # not the last piece: no figures yet
+    renderer.draw(loaded, frame, target.fbo, cells=(total - 1, total))
+    assert renderer.figure is not None
+    assert np.array_equal(target.read(alpha=False), whole)  # blended once, over the finished scene
+
+
+def test_window_toggles_reach_the_render_keys():
+    from viewer.surfaces import bindings
+    from viewer.surfaces import state as st
+
+    s0 = st.State.of(Scene(meshes=(MeshSpec(path="m.ply"),), render=Render(axes=True)))
+    assert s0.axes and not s0.bounds and s0.scalar_bar  # the bar: on in the window
+    keys = {bindings.lookup(k): k for k in ("a", "x", "c")}
+    assert set(keys) == {"axes", "bounds", "scalar bar"}
+    s1 = st.COMMANDS["bounds"](st.COMMANDS["axes"](st.COMMANDS["scalar bar"](s0)))
+    r = st.render_scene(s1, Scene(meshes=(MeshSpec(path="m.ply"),))).render
+    assert (r.axes, r.bounds, r.scalar_bar) == (False, True, False)

@@ -290,8 +290,8 @@ def with_room(scene: Scene, frame: Frame, size: tuple[int, int], legend: ScalarB
     scaled by (W - strip) / W about the image's left-middle point (View.shrink), so what
     the framing fitted in the image fits left of the bar's strip (its block and two
     margins) and the bar never covers it. The same for every view: orbits do not jump."""
-    if not (scene.render.scalar_bar and legend is not None):
-        return frame
+    if not (scene.render.scalar_bar and legend is not None) or frame.view.shrink is not None:
+        return frame  # (a frame given room already keeps it)
     w, h = size
     block, _, _ = bar_block(legend, h)
     s = max(w - block - 2 * MARGIN_PX, 1) / w

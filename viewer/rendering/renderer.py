@@ -246,6 +246,7 @@ class Renderer:
                 frame = fitted
             r = s.render  # (a target of another size may have replaced this one's since)
             target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+            frame = figures.with_room(s, frame, (r.width, r.height), self.legend)  # passes too
             self._seen, self._uprights = replay.remember(self._seen, seen, self._uprights)
             # Set first: the previous frame's scene is then let go before the draw trims
             # the GPU buffers of geometries that are gone.
