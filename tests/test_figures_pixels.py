@@ -286,6 +286,12 @@ def test_cli_flags_draw_and_a_bad_title_is_one_line(tmp_path):
     r = viewer("shot", str(path), "-o", str(bad), *SMALL, "--title", "x" * 300)
     assert r.returncode == 2 and not bad.exists()
     assert r.stderr.strip().count("\n") == 0 and "--title" in r.stderr, r.stderr
+    plain = viewer("shot", str(path), "-o", str(out), *SMALL, "--explain")
+    assert "figures: left out (none asked): no text program" in plain.stdout, plain.stdout
+    assert "program text" not in plain.stdout and "programs compiled: 1 " in plain.stdout
+    asked = viewer("shot", str(path), "-o", str(out), *SMALL, "--explain", "--axes")
+    assert "figures: axes; program text" in asked.stdout, asked.stdout
+    assert "programs compiled: 2 " in asked.stdout
 
 
 def test_a_frame_drawn_in_pieces_draws_its_figures_once_at_the_end(renderer, tmp_path):
