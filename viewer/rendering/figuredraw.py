@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from viewer.rendering import figures
 from viewer.rendering.draws import units
 from viewer.rendering.overlays import overlay_runs
 from viewer.rendering.plan import figures_key
@@ -26,10 +25,27 @@ if TYPE_CHECKING:
 
     from viewer.geometry.loading import Loaded
     from viewer.rendering.draws import DrawItem
-    from viewer.rendering.figures import Figure
+    from viewer.rendering.figures import Figure, ScalarBar
     from viewer.rendering.frame import Frame
     from viewer.rendering.gpumeshes import GpuMeshes
     from viewer.rendering.programs import ProgramCache
+    from viewer.scene.spec import Scene
+
+
+def wanted(scene: Scene) -> bool:
+    """Whether the scene asks for any figure: without one, nothing extra is compiled or
+    drawn (and a frame may be replayed from its settled draw calls)."""
+    r = scene.render
+    return bool(r.axes or r.bounds or r.title or r.scalar_bar or scene.labels)
+
+
+def with_room(scene: Scene, frame: Frame, size: tuple[int, int], legend: ScalarBar | None) -> Frame:
+    """figures.with_room: the frame with room for the scalar bar, where one is drawn."""
+    if not (scene.render.scalar_bar and legend is not None):
+        return frame
+    from viewer.rendering import figures
+
+    return figures.with_room(scene, frame, size, legend)
 
 
 def figures_over(
@@ -41,13 +57,15 @@ def figures_over(
     fbo: moderngl.Framebuffer,
     cells: tuple[int, int] | None,
     items: list[DrawItem],
-    legend: figures.ScalarBar | None,
+    legend: ScalarBar | None,
 ) -> Figure | None:
     """The figures the scene asks for, laid out and drawn over the frame just drawn into
     `fbo` (by the last piece of a frame drawn in pieces, `cells`); None where none is
     asked: then nothing is compiled, laid out or drawn."""
-    if not figures.wanted(loaded.scene):
+    if not wanted(loaded.scene):
         return None
+    from viewer.rendering import figures  # (only for a scene with figures: 3 ms of import)
+
     r = loaded.scene.render
     if cells is not None:  # a piece: only the one that ends the frame's units draws them
         total = sum(units(loaded.geometries[i.mesh], i.part) for i in items)

@@ -225,13 +225,6 @@ def _text(fig: Figure, s: str, x: float, y: float, color: RGB, px: int, anchor: 
 # --------------------------------------------------------------------------- the figures
 
 
-def wanted(scene: Scene) -> bool:
-    """Whether the scene asks for any figure: without one, nothing extra is compiled or
-    drawn (and a frame may be replayed from its settled draw calls)."""
-    r = scene.render
-    return bool(r.axes or r.bounds or r.title or r.scalar_bar or scene.labels)
-
-
 @dataclass(frozen=True)
 class Screen:
     """A frame's view at its output size: what every figure is projected with."""
@@ -492,4 +485,5 @@ __all__ = [
     "project",
     "scalar_bar",
     "tick_text",
+    "with_room",
 ]

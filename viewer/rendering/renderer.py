@@ -21,9 +21,9 @@ import numpy as np
 
 from viewer.errors import SceneError, ViewerError
 from viewer.geometry.loading import DEFAULT_CACHE_BYTES, GeometryCache, Loaded, load_scene_geometry
-from viewer.rendering import figures, lifetime, replay
+from viewer.rendering import lifetime, replay
 from viewer.rendering.draws import DrawItem, Draws, begin, units, with_values
-from viewer.rendering.figuredraw import figures_over
+from viewer.rendering.figuredraw import figures_over, with_room
 from viewer.rendering.frame import Frame, resolved_scene
 from viewer.rendering.gpumeshes import GpuMeshes
 from viewer.rendering.guard import ContextGuard
@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     import moderngl
 
     from viewer.rendering import lod
+    from viewer.rendering.figures import Figure, ScalarBar
 
 __all__ = ["DrawItem", "Renderer"]
 
@@ -129,8 +130,8 @@ class Renderer:
         self._lod: dict[tuple[int, ...], lod.Entry] = {}  # geometry ids -> proxies, budget
         # The scalar bar a frame with render.scalar_bar draws (figures.scalar_bar(...)); the
         # figures the last frame drew (None: none asked, nothing compiled or drawn).
-        self.legend: figures.ScalarBar | None = None
-        self.figure: figures.Figure | None = None
+        self.legend: ScalarBar | None = None
+        self.figure: Figure | None = None
 
     # ------------------------------------------------------------------ threads, context
 
@@ -246,7 +247,7 @@ class Renderer:
                 frame = fitted
             r = s.render  # (a target of another size may have replaced this one's since)
             target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
-            frame = figures.with_room(s, frame, (r.width, r.height), self.legend)  # passes too
+            frame = with_room(s, frame, (r.width, r.height), self.legend)  # passes too
             self._seen, self._uprights = replay.remember(self._seen, seen, self._uprights)
             # Set first: the previous frame's scene is then let go before the draw trims
             # the GPU buffers of geometries that are gone.
@@ -429,7 +430,7 @@ class Renderer:
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
         before = sum(timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
-        frame = figures.with_room(loaded.scene, frame, fbo.size, self.legend)  # scalar bar
+        frame = with_room(loaded.scene, frame, fbo.size, self.legend)  # scalar bar
         begin(self._ctx, fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece: over
         memo, calls = self.record.calls(loaded, frame, cells)
         self.plans = [item.plan for item in memo.items]

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from viewer.errors import SceneError
 from viewer.files import stamp
 from viewer.geometry.loading import Loaded, side_files_changed
-from viewer.rendering import figures
 from viewer.rendering.draws import with_values
+from viewer.rendering.figuredraw import wanted
 from viewer.rendering.frame import Frame, resolve_frame
 from viewer.rendering.upright import world_up
 from viewer.scene import overrides
@@ -305,7 +305,7 @@ class Recorder:
         r = seen.scene.render
         if drew is None or drew.loaded is not last.loaded or drew.frame is not last.frame:
             return None
-        if r.wireframe or r.node_normals or figures.wanted(seen.scene):
+        if r.wireframe or r.node_normals or wanted(seen.scene):
             return None  # (the replay draws cells only)
         looks = self.draws.looks
         base = None  # view-free values, where the lights are fixed in the world
