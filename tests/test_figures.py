@@ -171,3 +171,25 @@ def test_keywords_reach_the_render_keys():
     )
     with pytest.raises(SceneError, match="render.title"):
         keyword_overrides(base, {"title": 3})
+
+
+def test_the_figures_program_keeps_to_glsl_es_300():
+    """What a browser's GLSL ES 3.00 lacks is absent: no geometry stage, no 1D samplers, no
+    desktop-only built-ins; the fragment stage states its float precision under GL_ES
+    before any declaration. (Compiled as desktop GLSL 3.30 by the pixel tests.)"""
+    import re
+
+    from viewer.rendering.plan import figures_key
+    from viewer.rendering.programs import PROGRAM_STAGES
+
+    assert PROGRAM_STAGES["text"] == ("vertex_shader", "fragment_shader")
+    for srgb in (False, True):
+        for stage, src in figures_key(srgb).sources().items():
+            body = src.text.split("\n", 1)[1]  # after the #version line
+            for banned in ("sampler1D", "texture1D", "texture2D(", "gl_FragColor", "#version"):
+                assert banned not in body, (stage, banned)
+            assert not re.search(r"\b(double|dvec\d|noperspective)\b", body), stage
+            if stage == "fragment_shader":
+                pre = body.index("precision highp float;")
+                assert body.rfind("#ifdef GL_ES", 0, pre) >= 0
+                assert pre < body.index("out vec4 f_color")

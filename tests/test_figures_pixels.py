@@ -325,3 +325,27 @@ def test_window_toggles_reach_the_render_keys():
     s1 = st.COMMANDS["bounds"](st.COMMANDS["axes"](st.COMMANDS["scalar bar"](s0)))
     r = st.render_scene(s1, Scene(meshes=(MeshSpec(path="m.ply"),))).render
     assert (r.axes, r.bounds, r.scalar_bar) == (False, True, False)
+
+
+def test_notebook_view_draws_the_figures_and_its_keys_toggle_them(tmp_path):
+    from viewer.surfaces.notebook import View
+
+    path = box_ply(tmp_path / "b.ply")
+    red = (255, 0, 0)
+    view = View(path, axes=True, title="N", size=(W, H), samples=0, backend="egl")
+    try:
+        first = view.frame()
+        assert (first == red).all(axis=-1).sum() > 10  # the triad's X axis
+        assert np.array_equal(first, viewer_render(view))  # as viewer.render draws it
+        assert view.handle_event({"type": "key_down", "key": "a", "modifiers": ()})
+        off = view.frame()
+        assert not (off == red).all(axis=-1).any()  # A: the axes off
+        assert is_ink(off[: figures.MARGIN_PX + 24]).any()  # the title stays
+    finally:
+        view.release()
+
+
+def viewer_render(view) -> np.ndarray:
+    import viewer
+
+    return viewer.render(view.scene_now(), backend="egl")
