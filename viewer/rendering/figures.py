@@ -12,9 +12,10 @@ covering [i, i + 1) x [j, j + 1), as the PNG's rows run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -191,7 +192,13 @@ def project(
     """World points (n, 3) -> (pixel xy (n, 2), NDC z (n,), clip w (n,)) in float64, with the
     frame's matrices (world relative to `origin`, as the scene's buffers are)."""
     o = np.zeros(3) if origin is None else np.asarray(origin, np.float64)
-    m = view.projection_matrix() @ view.view_matrix(o)
+    return project_with(view.projection_matrix() @ view.view_matrix(o), points, width, height, o)
+
+
+def project_with(
+    m: np.ndarray, points: np.ndarray, width: int, height: int, o: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`project` with the (4, 4) matrix m = P V(o) made once."""
     p = np.asarray(points, np.float64).reshape(-1, 3) - o
     clip = np.concatenate([p, np.ones((len(p), 1))], axis=1) @ m.T
     w = clip[:, 3]
@@ -234,9 +241,15 @@ class Screen:
     height: int
     origin: np.ndarray | None = None
 
+    @functools.cached_property
+    def _matrix(self) -> tuple[np.ndarray, np.ndarray]:
+        o = np.zeros(3) if self.origin is None else np.asarray(self.origin, np.float64)
+        return self.view.projection_matrix() @ self.view.view_matrix(o), o
+
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """`project` of world points with this frame's view and size."""
-        return project(points, self.view, self.width, self.height, self.origin)
+        """`project` of world points with this frame's view and size (its matrix made once)."""
+        m, o = self._matrix
+        return project_with(m, points, self.width, self.height, o)
 
     def shown(self, xy: np.ndarray) -> float:
         """The share of the segment xy[0] -> xy[1] (pixels) that lies within the image, in
@@ -244,7 +257,7 @@ class Screen:
         t = np.linspace(0.0, 1.0, 33)[:, None]
         p = xy[0] + t * (xy[1] - xy[0])
         ok = (p >= 0).all(axis=1) & (p[:, 0] <= self.width) & (p[:, 1] <= self.height)
-        return round(20.0 * float(ok.mean())) / 20.0
+        return round(20.0 * np.count_nonzero(ok) / len(ok)) / 20.0
 
 
 Bounds = tuple[np.ndarray, np.ndarray]
@@ -306,54 +319,75 @@ def box_edges(lo: np.ndarray, hi: np.ndarray, axis: int) -> list[tuple[np.ndarra
     return out
 
 
+class Edge(NamedTuple):
+    """One of the box's edges along `axis`, from p (at lo[axis]) to q, and on screen."""
+
+    axis: int
+    p: np.ndarray
+    q: np.ndarray
+    xy: np.ndarray  # (2, 2) pixels
+    z: np.ndarray  # (2,) NDC depth
+    w: np.ndarray  # (2,) clip w
+
+
+def projected_edges(lo: np.ndarray, hi: np.ndarray, sc: Screen) -> list[Edge]:
+    """The box's 12 edges, projected in one go."""
+    ends = [(axis, p, q) for axis in range(3) for p, q in box_edges(lo, hi, axis)]
+    xy, z, w = sc.project(np.array([pt for _, p, q in ends for pt in (p, q)]))
+    return [
+        Edge(axis, p, q, xy[2 * i : 2 * i + 2], z[2 * i : 2 * i + 2], w[2 * i : 2 * i + 2])
+        for i, (axis, p, q) in enumerate(ends)
+    ]
+
+
 def labelled_edge(
-    lo: np.ndarray, hi: np.ndarray, axis: int, sc: Screen
-) -> tuple[np.ndarray, np.ndarray] | None:
+    lo: np.ndarray, hi: np.ndarray, axis: int, sc: Screen, edges: list[Edge] | None = None
+) -> Edge | None:
     """The edge along `axis` that carries its ticks: of the four, in front of the eye and
     at least 2 px long on screen, those most within the image first, then the one whose
     midpoint lies farthest from the box's projected centre (the outline, away from the
     object), ties to the lowest on screen, then the leftmost; None when none qualifies
     (an edge seen end on)."""
     centre, _, cw = sc.project((lo + hi) / 2.0)
+    if cw[0] <= 0:
+        return None
     best, key = None, None
-    for p, q in box_edges(lo, hi, axis):
-        xy, _, w = sc.project(np.stack([p, q]))
-        if (w <= 0).any() or cw[0] <= 0 or np.hypot(*(xy[1] - xy[0])) < 2.0:
+    for e in edges if edges is not None else projected_edges(lo, hi, sc):
+        xy = e.xy
+        if e.axis != axis or (e.w <= 0).any() or math.dist(xy[0], xy[1]) < 2.0:
             continue
         mid = xy.mean(axis=0)
-        dist = round(float(np.hypot(*(mid - centre[0]))), 6)
-        k = (sc.shown(xy), dist, round(float(mid[1]), 6), -mid[0])
+        dist = round(math.dist(mid, centre[0]), 6)
+        k = (sc.shown(xy), dist, round(float(mid[1]), 6), -float(mid[0]))
         if key is None or k > key:
-            best, key = (p, q), k
+            best, key = e, k
     return best
 
 
 def _bounds(fig: Figure, bounds: Bounds, sc: Screen, color: RGB) -> None:
     lo, hi = (np.asarray(b, np.float64) for b in bounds)
-    for axis in range(3):
-        for p, q in box_edges(lo, hi, axis):
-            xy, z, w = sc.project(np.stack([p, q]))
-            if (w > 0).all():
-                d = (float(z[0]) - BOUNDS_DEPTH_BIAS, float(z[1]) - BOUNDS_DEPTH_BIAS)
-                (x0, y0), (x1, y1) = xy.tolist()
-                fig.lines.append(Line(x0, y0, x1, y1, color, d))
+    edges = projected_edges(lo, hi, sc)
+    for e in edges:
+        if (e.w > 0).all():
+            d = (float(e.z[0]) - BOUNDS_DEPTH_BIAS, float(e.z[1]) - BOUNDS_DEPTH_BIAS)
+            (x0, y0), (x1, y1) = e.xy.tolist()
+            fig.lines.append(Line(x0, y0, x1, y1, color, d))
     centre = sc.project((lo + hi) / 2.0)[0][0]
     for axis in range(3):
-        edge = labelled_edge(lo, hi, axis, sc)
+        edge = labelled_edge(lo, hi, axis, sc, edges)
         if edge is None:
             continue
-        p, q = edge
         ticks, step = nice_ticks(float(lo[axis]), float(hi[axis]))
-        pts = np.repeat(p[None, :], len(ticks), axis=0)
+        pts = np.repeat(edge.p[None, :], len(ticks), axis=0)
         pts[:, axis] = ticks
         xy = sc.project(pts)[0]
-        nx, ny = tick_normal(sc.project(np.stack([p, q]))[0], centre)
-        for (x, y), v in zip(xy, ticks, strict=True):
+        nx, ny = tick_normal(edge.xy, centre)
+        for (x, y), v in zip(xy.tolist(), ticks.tolist(), strict=True):
             fig.lines.append(Line(x, y, x + TICK_PX * nx, y + TICK_PX * ny, color))
             tx, ty = x + (TICK_PX + 3) * nx, y + (TICK_PX + 3) * ny
             anchor = "c" if abs(nx) < 0.5 else ("l" if nx > 0 else "r")
             ty += 0.0 if abs(nx) >= 0.5 else (TEXT_PX * 0.6 * (1 if ny > 0 else -1))
-            _text(fig, tick_text(float(v), step), tx, ty, color, TEXT_PX, anchor)
+            _text(fig, tick_text(v, step), tx, ty, color, TEXT_PX, anchor)
 
 
 def tick_normal(edge_xy: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
