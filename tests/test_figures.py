@@ -193,3 +193,11 @@ def test_the_figures_program_keeps_to_glsl_es_300():
                 pre = body.index("precision highp float;")
                 assert body.rfind("#ifdef GL_ES", 0, pre) >= 0
                 assert pre < body.index("out vec4 f_color")
+
+
+def test_a_tick_value_yields_to_a_string_it_would_overlap():
+    fig = figures.Figure()
+    figures._text(fig, "0.05", 100, 100, (1.0, 1.0, 1.0), 14, "l", True)
+    figures._text(fig, "-0.05", 110, 104, (1.0, 1.0, 1.0), 14, "l", True)  # on top of it
+    figures._text(fig, "0.10", 100, 130, (1.0, 1.0, 1.0), 14, "l", True)  # clear below
+    assert [(st.x, st.y) for st in fig.stamps] == [(100, 100 - 17 // 2), (100, 130 - 17 // 2)]

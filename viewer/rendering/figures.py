@@ -216,9 +216,19 @@ def ink(scene: Scene) -> RGB:
     return INK
 
 
-def _text(fig: Figure, s: str, x: float, y: float, color: RGB, px: int, anchor: str) -> None:
+def _text(
+    fig: Figure,
+    s: str,
+    x: float,
+    y: float,
+    color: RGB,
+    px: int,
+    anchor: str,
+    yield_to_others: bool = False,
+) -> None:
     """A string at (x, y): anchor "l" its left edge, "r" its right, "c" its centre (each
-    vertically centred on y), "t" its top centre."""
+    vertically centred on y), "t" its top centre. `yield_to_others` (tick values): left
+    out where its box would overlap a string already placed (two axes' values at a corner)."""
     img = glyphs(s, px)
     h, w = img.shape
     if anchor == "t":
@@ -226,7 +236,16 @@ def _text(fig: Figure, s: str, x: float, y: float, color: RGB, px: int, anchor: 
     else:
         x0 = {"l": x, "r": x - w, "c": x - w / 2.0}[anchor]
         y0 = y - h / 2.0
-    fig.stamps.append(Stamp(img, int(round(x0)), int(round(y0)), color))
+    st = Stamp(img, int(round(x0)), int(round(y0)), color)
+    if yield_to_others and any(_overlap(st, other) for other in fig.stamps):
+        return
+    fig.stamps.append(st)
+
+
+def _overlap(a: Stamp, b: Stamp) -> bool:
+    """Whether two strings' boxes overlap (their ink's rows and columns, 1 px apart)."""
+    (ah, aw), (bh, bw) = a.image.shape, b.image.shape
+    return a.x < b.x + bw and b.x < a.x + aw and a.y + 2 < b.y + bh and b.y + 2 < a.y + ah
 
 
 # --------------------------------------------------------------------------- the figures
@@ -387,7 +406,7 @@ def _bounds(fig: Figure, bounds: Bounds, sc: Screen, color: RGB) -> None:
             tx, ty = x + (TICK_PX + 3) * nx, y + (TICK_PX + 3) * ny
             anchor = "c" if abs(nx) < 0.5 else ("l" if nx > 0 else "r")
             ty += 0.0 if abs(nx) >= 0.5 else (TEXT_PX * 0.6 * (1 if ny > 0 else -1))
-            _text(fig, tick_text(v, step), tx, ty, color, TEXT_PX, anchor)
+            _text(fig, tick_text(v, step), tx, ty, color, TEXT_PX, anchor, True)
 
 
 def tick_normal(edge_xy: np.ndarray, centre: np.ndarray) -> tuple[float, float]:
