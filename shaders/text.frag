@@ -1,13 +1,14 @@
 // Figures' pixels, encoded as the scene's output says (output_frag.glsl), blended over the
-// scene's encoded pixels (in output space). u_mode 0: solid u_color (lines); 1: u_color
-// with u_tex's red channel as coverage (text from Pillow); 2: u_tex's colour itself (the
-// scalar bar's table, sampled nearest, so each pixel is one entry of the map exactly).
+// scene's encoded pixels (in output space). u_mode 0: the vertex colour (lines); 1: the
+// vertex colour with u_tex's red channel as coverage (strings from Pillow, one atlas); 2:
+// u_tex's colour itself (the scalar bar's table, sampled nearest, so each pixel is one
+// entry of the map exactly).
 #ifdef GL_ES
 precision highp float;
 #endif
 #include "output_frag.glsl"
 in vec2 v_uv;
-uniform vec3 u_color;
+in vec3 v_color;
 uniform int u_mode;
 uniform sampler2D u_tex;
 
@@ -17,5 +18,5 @@ void main() {
         return;
     }
     float a = u_mode == 1 ? texture(u_tex, v_uv).r : 1.0;
-    f_color = vec4(encode_output(clamp(u_color, 0.0, 1.0)), a);
+    f_color = vec4(encode_output(clamp(v_color, 0.0, 1.0)), a);
 }

@@ -116,6 +116,7 @@ position = [0, 0, 0]
         ('[render]\ntitle = "a\\nb"\n', "render.title: expected one line"),
         ("[render]\ntitle = '" + "x" * 201 + "'\n", "at most 200 characters"),
         ("[render]\naxes = 1\n", "render.axes"),
+        ('[[label]]\ntext = "a"\nposition = [0, 0, 0]\n' * 1001, "at most 1000 [[label]]"),
     ],
 )
 def test_bad_figure_keys_are_one_line_naming_the_file(tmp_path, body, says):

@@ -81,17 +81,35 @@ def figures_over(
     return fig
 
 
-def _quad(x: float, y: float, w: float, h: float, v_top: float, v_bottom: float) -> np.ndarray:
-    """Two triangles covering pixels [x, x + w) x [y, y + h), texture u 0..1 left to right."""
-    rows = [
-        (x, y, 0.0, 0.0, v_top),
-        (x + w, y, 0.0, 1.0, v_top),
-        (x, y + h, 0.0, 0.0, v_bottom),
-        (x + w, y, 0.0, 1.0, v_top),
-        (x + w, y + h, 0.0, 1.0, v_bottom),
-        (x, y + h, 0.0, 0.0, v_bottom),
-    ]
-    return np.array(rows, np.float32)
+RGB3 = tuple[float, float, float]
+ATLAS_WIDTH = 2048  # the strings' texture: shelves of this width (wider: one string's)
+
+
+def _quad(
+    x: float, y: float, w: float, h: float, uv: tuple[float, float, float, float], c: RGB3
+) -> list[tuple[float, ...]]:
+    """Two triangles covering pixels [x, x + w) x [y, y + h); uv (left, top, right,
+    bottom) the texture's coordinates at those edges, c the colour of every corner."""
+    u0, v0, u1, v1 = uv
+    corners = [(x, y, u0, v0), (x + w, y, u1, v0), (x, y + h, u0, v1), (x + w, y + h, u1, v1)]
+    return [(px, py, 0.0, u, v, *c) for px, py, u, v in (corners[i] for i in (0, 1, 2, 1, 3, 2))]
+
+
+def atlas(images: list[np.ndarray]) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """The coverage images packed on shelves into one (H, W) uint8 texture, 1 px apart, and
+    each image's top-left corner in it: one upload and one draw call for every string."""
+    width = max([ATLAS_WIDTH, *(im.shape[1] + 1 for im in images)])
+    at, x, y, shelf = [], 0, 0, 0
+    for im in images:
+        h, w = im.shape
+        if x + w > width:
+            x, y, shelf = 0, y + shelf + 1, 0
+        at.append((x, y))
+        x, shelf = x + w + 1, max(shelf, h)
+    out = np.zeros((y + shelf, width), np.uint8)
+    for im, (x, y) in zip(images, at, strict=True):
+        out[y : y + im.shape[0], x : x + im.shape[1]] = im
+    return out, at
 
 
 def draw_figure(
@@ -102,7 +120,8 @@ def draw_figure(
     srgb: bool,
     cull_back: bool,
 ) -> None:
-    """Draw `fig` into the bound framebuffer of `size` (its viewport the whole of it)."""
+    """Draw `fig` into the bound framebuffer of `size` (its viewport the whole of it): the
+    depth-tested lines, the lines on top, the scalar bars, then every string at once."""
     import moderngl
 
     prog = programs.get(figures_key(srgb))
@@ -110,49 +129,53 @@ def draw_figure(
     released: list[moderngl.Buffer | moderngl.VertexArray | moderngl.Texture] = []
 
     def run(
-        data: np.ndarray,
-        mode: int,
-        color: tuple[float, float, float] = (1.0, 1.0, 1.0),
-        tex: moderngl.Texture | None = None,
-        prim: int | None = None,
+        rows: list, mode: int, tex: moderngl.Texture | None = None, lines: bool = False
     ) -> None:
-        vbo = ctx.buffer(np.ascontiguousarray(data, np.float32).tobytes())
-        vao = ctx.vertex_array(prog, [(vbo, "3f 2f", "a_pos", "a_uv")])
+        vbo = ctx.buffer(np.asarray(rows, np.float32).tobytes())
+        vao = ctx.vertex_array(prog, [(vbo, "3f 2f 3f", "a_pos", "a_uv", "a_color")])
         released.extend((vao, vbo))
-        values: dict[str, object] = {"u_mode": mode, "u_color": tuple(map(float, color))}
+        values: dict[str, object] = {"u_mode": mode}
         if tex is not None:
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)  # each pixel one texel
+            tex.repeat_x = tex.repeat_y = False
+            released.append(tex)
             tex.use(0)
             values["u_tex"] = 0
         write_uniforms(prog, values)
-        vao.render(moderngl.TRIANGLES if prim is None else prim)
+        vao.render(moderngl.LINES if lines else moderngl.TRIANGLES)
 
     ctx.multisample = False
     ctx.disable(moderngl.CULL_FACE)
     try:
-        # the box's edges first, depth-tested: a face in front of an edge hides it
-        by_color: dict[tuple, list] = {}
-        for ln in fig.lines:
-            by_color.setdefault((ln.depth is not None, ln.color), []).append(ln)
-        for depth in (True, False):
+        for depth in (True, False):  # the box's edges first: a face in front hides them
+            rows = [
+                row
+                for ln in fig.lines
+                if (ln.depth is not None) == depth
+                for row in (
+                    (ln.x0, ln.y0, ln.depth[0] if ln.depth else 0.0, 0.0, 0.0, *ln.color),
+                    (ln.x1, ln.y1, ln.depth[1] if ln.depth else 0.0, 0.0, 0.0, *ln.color),
+                )
+            ]
             if depth:
                 ctx.enable(moderngl.DEPTH_TEST)
             else:
                 ctx.disable(moderngl.DEPTH_TEST)
-            for (d, color), lines in by_color.items():
-                if d != depth:
-                    continue
-                rows = []
-                for ln in lines:
-                    z0, z1 = ln.depth if ln.depth is not None else (0.0, 0.0)
-                    rows += [(ln.x0, ln.y0, z0, 0.0, 0.0), (ln.x1, ln.y1, z1, 0.0, 0.0)]
-                run(np.array(rows), 0, color, prim=moderngl.LINES)
+            if rows:
+                run(rows, 0, lines=True)
         for bar in fig.bars:  # the table's entries, bottom row = table[0]
-            n = len(bar.table)
-            tex = ctx.texture((1, n), 3, np.ascontiguousarray(bar.table).tobytes(), dtype="f4")
-            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            tex.repeat_x = tex.repeat_y = False
-            released.append(tex)
-            run(_quad(bar.x, bar.y, bar.width, bar.height, 1.0, 0.0), 2, tex=tex)
+            data = np.ascontiguousarray(bar.table).tobytes()
+            tex = ctx.texture((1, len(bar.table)), 3, data, dtype="f4")
+            run(_quad(bar.x, bar.y, bar.width, bar.height, (0, 1, 1, 0), (1, 1, 1)), 2, tex)
+        if not fig.stamps:
+            return
+        img, at = atlas([st.image for st in fig.stamps])
+        ah, aw = img.shape
+        quads: list[tuple[float, ...]] = []
+        for st, (ax, ay) in zip(fig.stamps, at, strict=True):
+            h, w = st.image.shape  # image row 0 (the top) is the texture's row ay
+            uv = (ax / aw, ay / ah, (ax + w) / aw, (ay + h) / ah)
+            quads += _quad(st.x, st.y, w, h, uv, st.color)
         ctx.enable(moderngl.BLEND)
         # colour: over; alpha: coverage added (a transparent background's alpha)
         ctx.blend_func = (  # type: ignore[assignment]  # (moderngl's stub: 2 values only)
@@ -162,13 +185,7 @@ def draw_figure(
             moderngl.ONE_MINUS_SRC_ALPHA,
         )
         try:
-            for st in fig.stamps:  # image row 0 (the top) is the texture's first row
-                h, w = st.image.shape
-                tex = ctx.texture((w, h), 1, np.ascontiguousarray(st.image).tobytes())
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                released.append(tex)
-                run(_quad(st.x, st.y, w, h, 0.0, 1.0), 1, st.color, tex=tex)
+            run(quads, 1, ctx.texture((aw, ah), 1, np.ascontiguousarray(img).tobytes()))
         finally:
             ctx.disable(moderngl.BLEND)
             ctx.blend_func = (moderngl.ONE, moderngl.ZERO)  # GL's own: no blending

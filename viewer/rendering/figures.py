@@ -25,6 +25,7 @@ from viewer.rendering.text import TEXT_PX, glyphs
 if TYPE_CHECKING:
     from viewer.rendering.camera import View
     from viewer.rendering.frame import Frame
+    from viewer.scene.labels import Label
     from viewer.scene.spec import RGB, Scene
 
 TITLE_PX = 18  # the title's text height
@@ -299,8 +300,8 @@ def layout(
     color = ink(scene)
     if r.bounds and bounds is not None:
         _bounds(fig, bounds, sc, color)
-    for label in scene.labels:
-        _label(fig, label.text, np.array(label.position), label.color, sc)
+    if scene.labels:
+        _labels(fig, scene.labels, sc)
     if r.axes:
         _triad(fig, sc)
     if r.title:
@@ -422,15 +423,17 @@ MARK = np.full((3, 3), 255, np.uint8)  # a label's point: 3 x 3 pixels centred o
 MARK.setflags(write=False)
 
 
-def _label(fig: Figure, text: str, pos: np.ndarray, color: RGB, sc: Screen) -> None:
-    """A label's text beside a 3 x 3 mark at its projected position; none behind the eye
-    or outside the depth range."""
-    xy, z, w = sc.project(pos)
-    if w[0] <= 0 or not -1.0 <= z[0] <= 1.0:
-        return
-    x, y = float(xy[0, 0]), float(xy[0, 1])
-    fig.stamps.append(Stamp(MARK, int(math.floor(x)) - 1, int(math.floor(y)) - 1, color))
-    _text(fig, text, x + 5, y, color, TEXT_PX, "l")
+def _labels(fig: Figure, labels: tuple[Label, ...], sc: Screen) -> None:
+    """Each label's text beside a 3 x 3 mark at its projected position (all projected at
+    once); none behind the eye, outside the depth range or wholly off the image."""
+    xy, z, w = sc.project(np.array([lb.position for lb in labels], np.float64))
+    for lb, (x, y), zi, wi in zip(labels, xy.tolist(), z.tolist(), w.tolist(), strict=True):
+        if wi <= 0 or not -1.0 <= zi <= 1.0 or not (-2 <= x <= sc.width + 1):
+            continue
+        if not -TEXT_PX <= y <= sc.height + TEXT_PX:
+            continue
+        fig.stamps.append(Stamp(MARK, int(math.floor(x)) - 1, int(math.floor(y)) - 1, lb.color))
+        _text(fig, lb.text, x + 5, y, lb.color, TEXT_PX, "l")
 
 
 def triad_size(width: int, height: int) -> float:

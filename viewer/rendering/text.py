@@ -29,7 +29,7 @@ def font(px: int) -> ImageFont.FreeTypeFont:
     return ImageFont.truetype(str(files("viewer.assets").joinpath("DejaVuSans.ttf")), px)
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=4096)  # a scene's labels (at most 1000) and tick values
 def glyphs(text: str, px: int = TEXT_PX) -> np.ndarray:
     """`text` as an (h, w) uint8 coverage image: its ink's box from the font's ascent line
     down to its descent, so strings of one size share a baseline when their tops align."""

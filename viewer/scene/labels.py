@@ -11,6 +11,7 @@ if TYPE_CHECKING:
     from viewer.scene.spec import _Ctx
 
 MAX_TEXT = 200  # characters of a title or a label's text
+MAX_LABELS = 1000  # [[label]] tables: each is a texture drawn every frame
 RGB = tuple[float, float, float]
 
 
@@ -38,6 +39,8 @@ def parse_labels(c: _Ctx, raw: Any) -> tuple[Label, ...]:
         raw = [raw]
     if not isinstance(raw, list):
         raise c.err("label", "expected [[label]] entries")
+    if len(raw) > MAX_LABELS:
+        raise c.err("label", f"at most {MAX_LABELS} [[label]] tables, got {len(raw)}")
     out = []
     for i, t in enumerate(raw):
         key = f"label[{i}]"
