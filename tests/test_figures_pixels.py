@@ -349,3 +349,14 @@ def viewer_render(view) -> np.ndarray:
     import viewer
 
     return viewer.render(view.scene_now(), backend="egl")
+
+
+def test_text_over_a_transparent_background_is_premultiplied_as_the_scene_is(renderer, tmp_path):
+    s = front_scene(box_ply(tmp_path / "b.ply"), title="Clear", background=None)
+    rgba = renderer.render(s).astype(int)
+    assert rgba.shape == (H, W, 4)
+    top = rgba[: figures.MARGIN_PX + 24]  # the title's band, above the box
+    a = top[..., 3]
+    assert (a == 255).sum() > 10 and ((a > 0) & (a < 255)).sum() > 10  # ink and its edges
+    # white over transparent black: each channel equals the coverage (premultiplied)
+    assert (np.abs(top[..., :3] - a[..., None]) <= 1).all()
