@@ -777,3 +777,27 @@ def test_legend_colours_are_the_definition(kw):
                   nan=(1.0, 0.0, 1.0))  # fmt: skip
     np.testing.assert_allclose(legend.colors(v), want, atol=1e-6)
     assert legend.table.shape == (kw.get("bands") or 256, 3)
+
+
+@pytest.mark.parametrize("bands", [0, 5])
+def test_scalar_bar_shows_the_drawn_fields_map(renderer, bands):
+    """--scalar-bar with a field: the bar's column holds the field's map (matplotlib's
+    entries, or its `bands` entries) from bottom to top, and its range is the data's."""
+    s = scene(strip(), "phong", scalars="s", bands=bands)
+    s = dataclasses.replace(s, render=dataclasses.replace(s.render, width=240, height=160))
+    img = renderer.render(
+        dataclasses.replace(s, render=dataclasses.replace(s.render, scalar_bar=True))
+    )
+    bar = renderer.figure.bars[0]
+    column = img[bar.y : bar.y + bar.height, bar.x + bar.width // 2].astype(int)
+    want = np.round(255 * table("viridis", bands or 256)).astype(int)
+    n = len(want)
+    for row in range(bar.height):  # row 0 at the top: the table's last entry
+        f = (bar.height - (row + 0.5)) / bar.height
+        if abs(f * n - round(f * n)) > 1e-3:  # not on a boundary between two entries
+            assert (column[row] == want[min(int(f * n), n - 1)]).all(), row
+    if bands:
+        assert len({tuple(c) for c in column}) == bands
+    no_bar = renderer.render(s)  # scalar_bar off: no bar
+    assert renderer.figure is None or not renderer.figure.bars
+    assert no_bar.shape == img.shape

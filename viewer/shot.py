@@ -12,6 +12,7 @@ from viewer.errors import ViewerError
 from viewer.oneshot import shoot
 from viewer.scene.colorflags import add_color_flags
 from viewer.scene.figureflags import add_figure_flags
+from viewer.scene.overlayflags import add_overlay_flags
 from viewer.scene.overrides import (
     add_mesh_flags,
     add_view_flags,
@@ -44,6 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_mesh_flags(p)
     add_color_flags(p)
     add_figure_flags(p)
+    add_overlay_flags(p)
     p.add_argument(
         "--backend",
         choices=["auto", "egl", "osmesa"],

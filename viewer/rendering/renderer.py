@@ -23,6 +23,7 @@ from viewer.errors import SceneError, ViewerError
 from viewer.geometry.loading import DEFAULT_CACHE_BYTES, GeometryCache, Loaded, load_scene_geometry
 from viewer.rendering import lifetime, replay
 from viewer.rendering.draws import DrawItem, Draws, begin, units, with_values
+from viewer.rendering.figuredraw import bar_for, figures_over, with_room
 from viewer.rendering.frame import Frame, resolved_scene
 from viewer.rendering.gpumeshes import GpuMeshes
 from viewer.rendering.guard import ContextGuard
@@ -43,6 +44,7 @@ if TYPE_CHECKING:
     import moderngl
 
     from viewer.rendering import lod
+    from viewer.rendering.figures import Figure, ScalarBar
 
 __all__ = ["DrawItem", "Renderer"]
 
@@ -126,6 +128,10 @@ class Renderer:
         # the GPU's time (--explain); otherwise the read-back's own wait covers it.
         self.sync_draw = False
         self._lod: dict[tuple[int, ...], lod.Entry] = {}  # geometry ids -> proxies, budget
+        # The scalar bar a frame with render.scalar_bar draws (figures.scalar_bar(...)); the
+        # figures the last frame drew (None: none asked, nothing compiled or drawn).
+        self.legend: ScalarBar | None = None
+        self.figure: Figure | None = None
 
     # ------------------------------------------------------------------ threads, context
 
@@ -241,6 +247,7 @@ class Renderer:
                 frame = fitted
             r = s.render  # (a target of another size may have replaced this one's since)
             target = self.target(r.width, r.height, r.samples if r.samples > 1 else 0)
+            frame = with_room(s, frame, (r.width, r.height), bar_for(loaded, self.legend))
             self._seen, self._uprights = replay.remember(self._seen, seen, self._uprights)
             # Set first: the previous frame's scene is then let go before the draw trims
             # the GPU buffers of geometries that are gone.
@@ -423,6 +430,8 @@ class Renderer:
         setup = ("compile", "upload", "normals")  # timed on their own, not as drawing
         before = sum(timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
+        bar = bar_for(loaded, self.legend)  # the scalar bar: set by code, or the field's
+        frame = with_room(loaded.scene, frame, fbo.size, bar)
         begin(self._ctx, fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece: over
         memo, calls = self.record.calls(loaded, frame, cells)
         self.plans = [item.plan for item in memo.items]
@@ -435,6 +444,9 @@ class Renderer:
                 draw_overlays(
                     self._ctx, self.programs, self.gpu, loaded, memo.mvp, wire, normals, span
                 )
+        self.figure = figures_over(  # axes, bounds, title, labels, scalar bar (or None)
+            self._ctx, self.programs, self.gpu, loaded, frame, fbo, cells, memo.items, bar
+        )
         if finish:  # GL is asynchronous: drawing is done when the driver says so
             self._ctx.finish()
         spent = sum(timings.get(k, 0.0) for k in setup) - before

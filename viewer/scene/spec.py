@@ -8,22 +8,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from viewer.errors import SceneError, ViewerError
+from viewer.errors import SceneError
 from viewer.scene.cameracheck import FOV_RANGE, UP_ZERO, VIEW_UNDEFINED, same_point, up_is_zero
 from viewer.scene.colors import RGB, parse_color
 from viewer.scene.fieldkeys import field_keys
+from viewer.scene.labels import Label, parse_labels, text_value
 from viewer.scene.orbit import HELPERS, helper_value, placed_with_helpers
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from viewer.scene.tomlfile import read_toml, tomllib  # noqa: F401 (tomllib: re-exported)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -183,6 +179,12 @@ class Render:
     # The window's frame budget: while the camera moves it draws the level of detail that
     # fits (rendering/lod.py); 0 = always the full scene. Never changes a still frame.
     frame_budget_ms: float = 33.0
+    # Figures drawn over the scene (rendering/figures.py, docs/figures.md): the axes triad,
+    # the bounding box with ticks, a title at the top centre, the scalar bar of a field.
+    axes: bool = False
+    bounds: bool = False
+    title: str = ""
+    scalar_bar: bool = False
 
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -196,6 +198,7 @@ class Scene:
     lights: tuple[Light, ...] | None = None  # None: the default light kit (key and fill)
     render: Render = field(default_factory=Render)
     source: Path | None = None
+    labels: tuple[Label, ...] = ()  # [[label]] tables
 
     def replace(self, **changes: Any) -> Scene:
         return dataclasses.replace(self, **changes)
@@ -305,7 +308,7 @@ FITS = ("box", "sphere")
 UP_FROM = ("given", "format", "shape")
 _LIGHT_KEYS = (*field_names(Light, "vector"), "direction", "position")  # vector: by type
 RENDER_KEYS = field_names(Render)
-_TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
+_TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render", "label"}
 FIGURE_ONLY = (
     "a figure of panels: `viewer shot` draws it (`viewer show` and a batch draw one scene)"
 )
@@ -468,9 +471,13 @@ def _render(c: _Ctx, t: dict) -> Render:
         kw["background"] = None if bg == "none" else c.color(bg, "render.background")
     if "samples" in t:
         kw["samples"] = c.integer(t["samples"], "render.samples", 0, 64)
-    for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite"):
+    for k in ("wireframe", "node_normals", "cull_back", "debug_nonfinite", "axes", "bounds"):
         if k in t:
             kw[k] = c.boolean(t[k], f"render.{k}")
+    if "scalar_bar" in t:
+        kw["scalar_bar"] = c.boolean(t["scalar_bar"], "render.scalar_bar")
+    if "title" in t:
+        kw["title"] = text_value(c, t["title"], "render.title")
     if "output" in t:
         kw["output"] = c.choice(t["output"], "render.output", OUTPUTS)
     if "texture_filter" in t:
@@ -530,6 +537,8 @@ def parse_scene(
         kw["lights"] = tuple(_light(c, t, f"light[{i}]") for i, t in enumerate(lights))
     if "render" in data:
         kw["render"] = _render(c, data["render"])
+    if "label" in data:
+        kw["labels"] = parse_labels(c, data["label"])
     return Scene(**kw)
 
 
@@ -537,37 +546,6 @@ def default_scene_path() -> Path:
     from importlib.resources import files
 
     return Path(str(files("viewer.assets").joinpath("default.toml")))
-
-
-MAX_NESTING = 64  # arrays and inline tables inside each other: a scene needs 3
-
-
-def _nesting(text: str) -> int:
-    """The deepest [ / { nesting outside strings and comments (the parser recurses on it)."""
-    depth = best = 0
-    quote = None
-    i, n = 0, len(text)
-    while i < n:
-        ch = text[i]
-        if quote:
-            if ch == "\\" and quote == '"':
-                i += 1
-            elif text.startswith(quote, i):
-                i += len(quote) - 1
-                quote = None
-        elif ch == "#":
-            j = text.find("\n", i)
-            i = n if j < 0 else j
-        elif ch in "\"'":
-            quote = ch * 3 if text.startswith(ch * 3, i) else ch
-            i += len(quote) - 1
-        elif ch in "[{":
-            depth += 1
-            best = max(best, depth)
-        elif ch in "]}":
-            depth = max(0, depth - 1)
-        i += 1
-    return best
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -578,33 +556,6 @@ def load_scene(path: str | Path) -> Scene:
 
     default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
     return parse_scene(data, str(p), p.resolve().parent, default_mesh)
-
-
-def read_toml(p: Path) -> dict:
-    """A scene file's TOML document, read within the limits (regular file, size, nesting);
-    each failure one line naming the file. Scene files and figure files (scene/panels.py)
-    are read by this one function."""
-    from viewer.files import describe, read_regular
-
-    name = describe(p)
-    if not p.exists() and not p.is_symlink():
-        raise SceneError(f"{name}: no such scene file")
-    try:
-        raw = read_regular(p, "scene")  # a FIFO or /dev/zero is one line, never a hang
-    except ViewerError as e:
-        raise SceneError(str(e)) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SceneError(f"{name}: not a UTF-8 text (TOML) file") from None
-    depth = _nesting(text) if text.count("[") + text.count("{") > MAX_NESTING else 0
-    if depth > MAX_NESTING:
-        raise SceneError(f"{name}: invalid TOML: nested {depth} deep (at most {MAX_NESTING})")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{name}: invalid TOML: {e}") from None
-    return data
 
 
 def scene_for_mesh(path: str | Path) -> Scene:
@@ -688,4 +639,7 @@ def to_toml(scene: Scene) -> str:
     for f in dataclasses.fields(Render):
         v = getattr(scene.render, f.name)
         out.append(f"{f.name} = {_fmt(v) if v is not None else _fmt('none')}")
+    for label in scene.labels:
+        out += ["", "[[label]]", f"text = {_fmt(label.text)}"]
+        out += [f"position = {_fmt(label.position)}", f"color = {_fmt(label.color)}"]
     return "\n".join(out) + "\n"
