@@ -129,7 +129,10 @@ def test_rerendering_the_embedded_scene_gives_identical_pixels(tmp_path, flags):
 
 
 def test_shading_all_is_three_labelled_panels(tmp_path, renderer):
-    img, text = shot(tmp_path, *SMALL, "--shading", "all")
+    # --size is the whole figure's, as for every figure: 3 panels of 96x72 over their labels
+    img, text = shot(
+        tmp_path, "--size", f"288x{72 + LABEL_HEIGHT}", "--samples", "0", "--shading", "all"
+    )
     h, w = 72, 96
     assert img.shape == (h + LABEL_HEIGHT, 3 * w, 3)
     panels = [img[:h, i * w : (i + 1) * w] for i in range(3)]

@@ -123,7 +123,9 @@ def test_cube_faces_in_the_default_view_are_within_045_of_each_other(tmp_path, o
     assert len(masks) == 3  # +x, +y and +z: turned 30 degrees and raised 20
     toml = tmp_path / "cube.toml"
     toml.write_text(sc.to_toml(s))
-    img, _ = _shot([str(toml), "--shading", "all"], tmp_path / "all.png")
+    img, _ = _shot(
+        [str(toml), "--shading", "all", "--size", f"{3 * W}x{H + 28}"], tmp_path / "all.png"
+    )
     for k, method in enumerate(sc.SHADINGS):
         panel = img[:H, k * W : (k + 1) * W]
         lum = [_luminance(panel[mask]) for _, mask in masks]

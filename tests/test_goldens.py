@@ -208,7 +208,9 @@ def test_golden_shading_all(renderer, meshes, tmp_path, assert_matches_golden):
     toml.write_text(sc.to_toml(_scene(path)))
     out = tmp_path / "all.png"
     r = subprocess.run(
-        [sys.executable, "-m", "viewer", "shot", str(toml), "--shading", "all", "-o", str(out)],
+        # --size is the whole figure's: three 200x150 panels over their 28-pixel labels
+        [sys.executable, "-m", "viewer", "shot", str(toml), "--shading", "all", "--size", "600x178"]
+        + ["-o", str(out)],
         capture_output=True,
         text=True,
         cwd=ROOT,

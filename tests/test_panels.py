@@ -240,13 +240,37 @@ def test_triptych_is_the_grid_of_the_three_methods(tmp_path):
     """--shading all: each of its three panels is that method's render alone."""
     a = box_obj(tmp_path / "a.obj")
     out = tmp_path / "all.png"
-    r = run("shot", str(a), "--shading", "all", "--size", "64x48", "-o", str(out))
+    r = run(
+        "shot", str(a), "--shading", "all", "--size", f"192x{48 + LABEL_HEIGHT}", "-o", str(out)
+    )
     assert r.returncode == 0, r.stderr
     img = read(out)[0]
     assert img.shape == (48 + LABEL_HEIGHT, 3 * 64, 3)
     for i, m in enumerate(("flat", "gouraud", "phong")):
         alone = viewer.render(a, shading=m, size=(64, 48))
         np.testing.assert_array_equal(img[:48, 64 * i : 64 * (i + 1)], alone)
+    assert np.abs(img[:48, :64].astype(int) - img[:48, 128:]).max() > 0  # flat is not Phong
+
+
+@pytest.mark.gpu
+def test_triptych_size_is_the_whole_figure_and_its_scene_reshoots(tmp_path):
+    """--shading all is a figure: --size 161x100 gives three 53x72 panels (161 // 3 and
+    100 - 28), and the PNG's scene, a figure file, shoots the very pixels again."""
+    a = box_obj(tmp_path / "a.obj")
+    out, again = tmp_path / "all.png", tmp_path / "again.png"
+    r = run("shot", str(a), "--shading", "all", "--size", "161x100", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    img, text = read(out)
+    assert img.shape == (100, 159, 3)
+    for i, m in enumerate(("flat", "gouraud", "phong")):
+        alone = viewer.render(a, shading=m, size=(53, 72))
+        np.testing.assert_array_equal(img[:72, 53 * i : 53 * (i + 1)], alone)
+    fig = tmp_path / "fig.toml"
+    fig.write_text(text["viewer:scene"])
+    assert [p.label for p in load_figure(fig).panels] == ["flat", "Gouraud", "Phong"]
+    r = run("shot", str(fig), "-o", str(again))
+    assert r.returncode == 0, r.stderr
+    np.testing.assert_array_equal(read(again)[0], img)
 
 
 @pytest.mark.gpu  # runs `viewer shot` (conftest counts its subprocesses as contexts)
@@ -262,6 +286,8 @@ def test_triptych_is_the_grid_of_the_three_methods(tmp_path):
         (["F"], "panel[0].colour: unknown key"),
         (["B", "--panel-labels"], "--panel-labels: only with a figure"),
         (["B", "--grid", "2x1", "--shading", "all"], "--shading all: not with a figure"),
+        (["B", "--shading", "all", "--mask", "m.png"], "--mask: give one shading method, not"),
+        (["B", "--shading", "all", "--size", "20x20"], "--size: 20x20 is too small for a 3x1"),
     ],
 )
 def test_cli_figure_errors_are_one_line_and_no_file(tmp_path, args, problem):

@@ -294,6 +294,8 @@ def shot(scene: Path, out: Path, *extra: str) -> np.ndarray:
             str(out),
             "--shading",
             "all",
+            "--size",
+            f"{3 * W}x{H + 28}",  # the whole figure's: 3 panels of W x H over their labels
             *extra,
         ],
         check=False,

@@ -242,7 +242,7 @@ def test_bare_mesh_gets_the_readme_defaults(tmp_path, up):
             "--shading",
             "all",
             "--size",
-            f"{w}x{h}",
+            f"{3 * w}x{h + 28}",  # the whole figure's: 3 panels of w x h over their labels
             "--samples",
             "0",
             "--up",

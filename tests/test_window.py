@@ -192,7 +192,7 @@ def highlight(img: np.ndarray) -> np.ndarray:
 
 
 def test_flat_gouraud_phong_keys_give_viewer_shot_pixels(viewer):
-    ref = shot_cli(viewer.folder, "scene.toml", "--shading", "all")
+    ref = shot_cli(viewer.folder, "scene.toml", "--shading", "all", "--size", f"{3 * W}x{H + 28}")
     panels = {m: ref[:H, i * W : (i + 1) * W] for i, m in enumerate(("flat", "gouraud", "phong"))}
     for key, method in (("f", "flat"), ("g", "gouraud"), ("p", "phong")):
         viewer.keys(key)

@@ -22,6 +22,7 @@ from viewer.errors import SceneError, ViewerError
 if TYPE_CHECKING:
     from viewer.rendering.renderer import Renderer
     from viewer.scene.panels import Figure
+    from viewer.scene.spec import Scene
 
 
 def render_figure(
@@ -177,12 +178,93 @@ def shoot_figure(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     for panel in figure.panels:
         check_meshes(panel.scene)  # before a context is made: a missing mesh fails fast
     img, drawn = render_figure(figure, backend=args.backend, say_empty=True)
+    write_png(out, img, _text(figure_to_toml(drawn), args), compress_level=1)
+    print(describe(out), file=stdout or sys.stdout)
+    return 0
+
+
+def _text(toml: str, args: argparse.Namespace) -> dict[str, str]:
+    """A figure PNG's text chunks: its figure file, the command (and a batch item's
+    `made-from`, what --resume compares); UTF-8, an undecodable name kept escaped."""
     text = {
-        "viewer:scene": figure_to_toml(drawn),
+        "viewer:scene": toml,
         "viewer:command": shlex.join(getattr(args, "argv", []) or []),
         "Software": "viewer",
     }
-    text = {k: v.encode("utf-8", "backslashreplace").decode("utf-8") for k, v in text.items()}
-    write_png(out, img, text, compress_level=1)
+    if getattr(args, "made_from", None):
+        text["viewer:made-from"] = args.made_from
+    return {k: v.encode("utf-8", "backslashreplace").decode("utf-8") for k, v in text.items()}
+
+
+# --------------------------------------------------------------------------- --shading all
+
+TRIPTYCH = ("flat", "gouraud", "phong")
+TRIPTYCH_LABELS = ("flat", "Gouraud", "Phong")
+NOT_WITH_ALL = ("depth", "mask", "reference", "diff")
+
+
+def triptych(scene: Scene) -> Figure:
+    """`--shading all`: the 3x1 figure of the three methods, labelled, the scene's render
+    size the whole figure's (as `--size` is for every figure)."""
+    from viewer.scene.panels import figure_of_scenes
+
+    scenes = [scene.replace(render=dataclasses.replace(scene.render, shading=m)) for m in TRIPTYCH]
+    return figure_of_scenes(scenes, (3, 1), None, True, names=list(TRIPTYCH_LABELS))
+
+
+def shoot_triptych(
+    args: argparse.Namespace,
+    scene: Scene,
+    renderer: Renderer | None = None,
+    stdout: TextIO | None = None,
+    t_start: float | None = None,
+    t_parse: float | None = None,
+) -> int:
+    """`viewer shot --shading all` (one input, or a batch item with the worker's `renderer`):
+    the triptych figure written as every figure is; `--explain` gives the one scene's plan
+    of the three methods."""
+    import time
+
+    from viewer.errors import warn
+    from viewer.files import describe
+    from viewer.rendering.renderer import Renderer
+    from viewer.rendering.visible import nothing_visible
+    from viewer.scene.overrides import naming
+    from viewer.scene.panels import figure_to_toml
+    from viewer.surfaces.offscreen import write_png
+
+    for flag in NOT_WITH_ALL:
+        if getattr(args, flag, None):
+            raise ViewerError(f"--{flag}: give one shading method, not all (one picture's)")
+    figure = triptych(scene)  # the size checked before a context is made
+    r = Renderer(backend=args.backend) if renderer is None else renderer
+    sync, r.sync_draw = r.sync_draw, bool(args.explain)  # --explain times the GPU's draw
+    try:
+        img, drawn = render_figure(figure, renderer=r)
+        assert r.last_frame is not None  # render_figure just drew
+        loaded, frame = r.last_frame[0], r.last_frame[1]
+        spheres = [g.bounding_sphere() for g in loaded.geometries]  # one view for all three
+        why = nothing_visible(frame.view, spheres, figure.panels[0].scene.render.height)
+        if why is not None:
+            warn(why)
+        t0 = time.perf_counter()
+        out = Path(args.output)
+        write_png(out, img, _text(figure_to_toml(drawn), args), compress_level=1)
+        r.timings["encode"] = time.perf_counter() - t0
+        if args.explain:
+            from viewer.rendering.explain import explain
+
+            first = figure.panels[0].scene
+            with naming(first):
+                loaded = r.load(first)
+            if t_parse is not None:
+                r.timings["parse"] = t_parse
+            if t_start is not None:
+                r.timings["total"] = time.perf_counter() - t_start
+            print(explain(r, loaded, first, list(TRIPTYCH)), file=stdout or sys.stdout)
+    finally:
+        r.sync_draw = sync  # a kept renderer (a batch) goes on as it was
+        if renderer is None:
+            r.release()
     print(describe(out), file=stdout or sys.stdout)
     return 0

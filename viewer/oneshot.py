@@ -46,7 +46,7 @@ def shoot(
     from viewer.scene import spec as sc
     from viewer.scene.overrides import check_meshes, naming
     from viewer.surfaces.arguments import scene_from_args
-    from viewer.surfaces.offscreen import side_by_side, write_all_or_none, write_png
+    from viewer.surfaces.offscreen import write_all_or_none, write_png
 
     out = Path(args.output)
     passes = _pass_outputs(args)  # --depth, --normal, --mask: refused before rendering
@@ -68,6 +68,10 @@ def shoot(
     t_parse = time.perf_counter() - t0
     if getattr(args, "turntable", None) is not None:
         return _shoot_turntable(args, scene, renderer, stdout)
+    if shading == "all":  # the 3x1 figure of the three methods (viewer/figure.py)
+        from viewer.figure import shoot_triptych
+
+        return shoot_triptych(args, scene, renderer, stdout, t_start, t_parse)
     if renderer is None:  # a cold shot: the context is made while the mesh is read
         r, loaded = _renderer_while_loading(scene, args.backend, args.samples is not None)
     else:
@@ -78,29 +82,23 @@ def shoot(
     sync, r.sync_draw = r.sync_draw, bool(args.explain)  # --explain times the GPU's draw
     with naming(scene):
         check_drawable(loaded.geometries)  # only zero-area cells: one line, no black PNG
-    methods = ["flat", "gouraud", "phong"] if shading == "all" else [scene.render.shading]
-    images = []
-    frame = None
+    methods = [scene.render.shading]
     try:
-        for m in methods:
-            with naming(scene):
-                frame = resolve_frame(scene, loaded, m)
-            if m == methods[0]:
-                spheres = [g.bounding_sphere() for g in loaded.geometries]
-                why = nothing_visible(frame.view, spheres, scene.render.height)
-                if why is not None:
-                    warn(why)  # exit 0 with an empty picture never goes unsaid
-            images.append(r.render(scene, frame=frame))
+        with naming(scene):
+            frame = resolve_frame(scene, loaded, methods[0])
+        spheres = [g.bounding_sphere() for g in loaded.geometries]
+        why = nothing_visible(frame.view, spheres, scene.render.height)
+        if why is not None:
+            warn(why)  # exit 0 with an empty picture never goes unsaid
+        img = r.render(scene, frame=frame)
     finally:
         r.sync_draw = sync  # a kept renderer (a batch) goes on as it was
-    img = images[0] if len(images) == 1 else side_by_side(images, ["flat", "Gouraud", "Phong"])
     if passes:  # drawn before anything is written: a failure leaves no file behind
         from viewer.rendering.passes import draw_passes
 
         assert r.last_frame is not None  # the render above
         drawn = draw_passes(r, *r.last_frame[:2])
     t0 = time.perf_counter()
-    assert frame is not None  # methods is never empty
     resolved = resolved_scene(scene, frame)
     text = {
         "viewer:scene": sc.to_toml(resolved),
