@@ -161,7 +161,7 @@ def test_figure_file_errors_name_the_file_and_panel(tmp_path, change, problem):
 
 
 def test_a_figure_file_is_no_plain_scene(tmp_path):
-    """`viewer show` and a batch read one scene: a figure file is one line, not panel 1."""
+    """A batch reads one scene: a figure file is one line, not panel 1."""
     path = tmp_path / "fig.toml"
     path.write_text(FIGURE)
     with pytest.raises(SceneError, match=r"fig.toml: panel: a figure of panels: `viewer shot`"):
@@ -301,6 +301,17 @@ def test_cli_figure_errors_are_one_line_and_no_file(tmp_path, args, problem):
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert problem in r.stderr, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.obj", "f.toml"]
+
+
+@pytest.mark.gpu  # runs `viewer show` (conftest counts its subprocesses as contexts)
+def test_show_of_several_inputs_needs_a_grid(tmp_path):
+    """`viewer show a b`: one line before any window (several inputs make one figure)."""
+    a, b = box_obj(tmp_path / "a.obj"), box_obj(tmp_path / "b.obj")
+    r = run("show", str(a), str(b))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip() == (
+        "viewer show: error: one input, not 2 (several make one figure with --grid COLSxROWS)"
+    )
 
 
 def test_the_figure_file_of_docs_figures_md_parses(tmp_path):

@@ -78,12 +78,18 @@ def display():
 class Viewer:
     """A running `viewer show` with its window id and its output lines."""
 
-    def __init__(self, display: str, folder: Path) -> None:
+    def __init__(
+        self,
+        display: str,
+        folder: Path,
+        args: tuple[str, ...] = ("scene.toml",),
+        title: str = r"^viewer: scene\.toml \|",
+    ) -> None:
         self.env = {**os.environ, "DISPLAY": display}
         self.env.pop("WAYLAND_DISPLAY", None)
         self.folder = folder
         self.proc = subprocess.Popen(
-            [*VIEWER, "show", "scene.toml"],
+            [*VIEWER, "show", *args],
             cwd=folder,
             env=self.env,
             stdout=subprocess.PIPE,
@@ -97,7 +103,7 @@ class Viewer:
                 target=lambda s=stream, q=q: [q.put(x.rstrip("\n")) for x in s], daemon=True
             ).start()
         # The title gets its state (" | phong | ...") once the mesh has loaded and drawn.
-        self.wid = self.xdo("search", "--sync", "--name", r"^viewer: scene\.toml \|").split()[0]
+        self.wid = self.xdo("search", "--sync", "--name", title).split()[0]
         self.xdo("windowfocus", "--sync", self.wid)
 
     def xdo(self, *args: str) -> str:
@@ -332,3 +338,35 @@ def test_no_display_exits_2_pointing_at_viewer_shot(tmp_path):
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "viewer shot" in lines[0], r.stderr
         assert r.stdout == ""
+
+
+def test_a_figure_window_is_the_shot_of_the_figure_and_a_drag_turns_one_panel(display, tmp_path):
+    """`viewer show a.toml b.toml --grid 2x1`: one window whose read-back is `viewer shot`
+    of the same figure (pixel for pixel), each panel's background where the layout says; a
+    drag in the left panel turns that panel only, and the `S` figure file re-shoots it."""
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=2).export(tmp_path / "sphere.ply")
+    for name, bg in (("a", "[1.0, 0.0, 0.0]"), ("b", "[0.0, 0.0, 1.0]")):
+        text = SCENE.format(w=W, h=H) + f"background = {bg}\n"
+        (tmp_path / f"{name}.toml").write_text(text)
+    fig = ("a.toml", "b.toml", "--grid", "2x1", "--size", "320x148", "--panel-labels")
+    v = Viewer(display, tmp_path, fig, r"^viewer: 2 inputs \| figure 2x1")
+    try:
+        img, _ = v.shot()
+        assert img.shape == (148, 320, 3)  # two 160x120 panels over a 28-pixel label strip
+        assert diff(img, shot_cli(tmp_path, *fig)) == 0
+        assert img[2, 2].tolist() == [255, 0, 0] and img[117, 157].tolist() == [255, 0, 0]
+        assert img[2, 162].tolist() == [0, 0, 255] and img[117, 317].tolist() == [0, 0, 255]
+        assert img[120:].max() > 200 and img[120:, :, 2].min() == 0  # labels on black
+        v.xdo("mousemove", "--window", v.wid, "80", "60")
+        v.xdo("mousedown", "1")
+        for _ in range(4):
+            v.xdo("mousemove_relative", "--", "10", "0")
+        v.xdo("mouseup", "1")
+        turned, toml = v.shot()
+        assert diff(turned[:120, :160], img[:120, :160]) > 20  # the left panel turned
+        assert diff(turned[:, 160:], img[:, 160:]) == 0  # the right one did not
+        assert diff(shot_cli(tmp_path, toml.name), turned) == 0
+    finally:
+        assert v.close() == 0, v.stderr()

@@ -20,7 +20,7 @@ from viewer.files import describe
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("viewer.shot", "render a scene or mesh to a PNG, headless (EGL or OSMesa)"),
-    "show": ("viewer.surfaces.window", "open a window with keyboard toggles for the model's terms"),
+    "show": ("viewer.show", "open a window with keyboard toggles for the model's terms"),
     "compare": (
         "viewer.checking.compare_cli",
         "compare two images, or two folders of them: benign differences vs regressions",

@@ -297,7 +297,7 @@ _LIGHT_KEYS = (*field_names(Light, "vector"), "direction", "position")  # vector
 RENDER_KEYS = field_names(Render)
 _TOP_KEYS = {"mesh", "camera", "material", "ambient", "light", "render"}
 FIGURE_ONLY = (
-    "a figure of panels: `viewer shot` draws it (`viewer show` and a batch draw one scene)"
+    "a figure of panels: `viewer shot` and `viewer show` draw it (a batch draws one scene)"
 )
 MAX_SIZE = 16384
 # camera.near, far and height: beyond, float32 matrices hold 0 or inf (1/height, near/far);

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 _GL_READ_FRAMEBUFFER, _GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
 _GL_COLOR_BUFFER_BIT, _GL_NEAREST, _GL_LINEAR, _GL_BACK = 0x4000, 0x2600, 0x2601, 0x0405
 _GL_PACK_ALIGNMENT, _GL_RGB, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0D05, 0x1907, 0x1908, 0x1401
+_GL_SCISSOR_TEST = 0x0C11
 
 
 class Blit:
@@ -34,6 +35,7 @@ class Blit:
         self._bind = fn("glBindFramebuffer", u, u)
         self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
         self._read_buffer = fn("glReadBuffer", u)
+        self._disable = fn("glDisable", u)
         self._pixel_store = fn("glPixelStorei", u, i)
         self._read_pixels = fn("glReadPixels", i, i, i, i, u, u, ctypes.c_void_p)
 
@@ -47,6 +49,19 @@ class Blit:
         sw, sh = src or (w, h)
         f = _GL_NEAREST if (sw, sh) == (w, h) else _GL_LINEAR
         self._blit(0, 0, sw, sh, 0, 0, w, h, _GL_COLOR_BUFFER_BIT, f)
+
+    def copy(
+        self, src_fbo: moderngl.Framebuffer, size: tuple[int, int], at: tuple[int, int]
+    ) -> None:
+        """Copy `size` pixels of `src_fbo` 1:1 onto the back buffer with their lower left
+        corner at `at` (GL's rows, bottom up): a figure's panel into its rectangle. The
+        scissor test clips a blit, and moderngl leaves it on with the last target's box
+        (programs.py's warm-up restores it so): off, or a panel beyond that box is lost."""
+        self._disable(_GL_SCISSOR_TEST)
+        self._bind(_GL_READ_FRAMEBUFFER, src_fbo.glo)
+        self._bind(_GL_DRAW_FRAMEBUFFER, 0)
+        (w, h), (x, y) = size, at
+        self._blit(0, 0, w, h, x, y, x + w, y + h, _GL_COLOR_BUFFER_BIT, _GL_NEAREST)
 
     def read(self, w: int, h: int, alpha: bool) -> np.ndarray:
         """The window's back buffer (what the next swap shows), row 0 at the top."""

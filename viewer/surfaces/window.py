@@ -83,9 +83,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument(
         "input",
-        nargs="?",
-        help="scene .toml or mesh file (default: built-in scene); one file: for a folder, a "
-        "glob or a manifest, 'viewer shot ... -o DIR' renders each",
+        nargs="*",
+        help="scene .toml or mesh file (default: built-in scene); one file, or several with "
+        "--grid (one figure); for a folder, a glob or a manifest, 'viewer shot ... -o DIR' "
+        "renders each",
     )
     p.add_argument(
         "--shading",
