@@ -349,3 +349,82 @@ def test_the_release_position_ends_a_throttled_drag(renderer):
     assert v.handle_event({"type": "pointer_up", "x": 25, "y": 0, "button": 1, "modifiers": ()})
     assert azimuth(v) - a0 == pytest.approx(-10.0, abs=1e-9)
     assert v.drag is None
+
+
+# ------------------------------------------------------------------ a figure in the widget
+
+TEAPOT = str(ROOT / "examples" / "teapot.stl")
+FIG = dict(size=(128, 48), samples=0)  # two 64x48 panels
+
+
+def up(x, y):
+    return {"type": "pointer_up", "x": x, "y": y, "button": 1, "modifiers": ()}
+
+
+def fresh_figure(renderer):
+    from viewer.figure import api_figure
+    from viewer.rendering.renderer import Renderer
+    from viewer.surfaces.notebookfigure import FigureView
+
+    fig = api_figure([BUNNY, TEAPOT], (2, 1), None, False, dict(FIG))
+    return FigureView(fig, renderer=Renderer(ctx=renderer.ctx, freeze_after=0))
+
+
+def test_a_figure_widget_is_viewer_render_and_a_drag_turns_the_panel_under_it(renderer):
+    v = fresh_figure(renderer)
+    first = v.frame()
+    assert v.size == (128, 48)
+    assert np.array_equal(first, viewer.render([BUNNY, TEAPOT], grid=(2, 1), **FIG))
+    assert v.handle_event(move(70, 20)) is False  # no button held: nothing
+    assert v.handle_event(down(70, 20)) is False  # in the right panel (x >= 64)
+    v.handle_event(move(80, 20))
+    v.handle_event(move(120, 20))  # the drag stays with its panel, whatever the pointer
+    v.handle_event(up(120, 20))
+    img = v.frame()
+    assert v.frames_drawn == 2
+    assert np.array_equal(img[:, :64], first[:, :64])  # the left panel did not move
+    assert not np.array_equal(img[:, 64:], first[:, 64:])
+    now = v.figure_now()
+    assert np.array_equal(img[:, 64:], viewer.render(now.panels[1].scene))
+    assert np.array_equal(img[:, :64], viewer.render(now.panels[0].scene))
+
+
+def test_a_figure_widget_keys_act_on_every_panel_and_clicks_pick(renderer):
+    v = fresh_figure(renderer)
+    before = v.frame()
+    assert v.handle_event({"type": "key_down", "key": "f", "modifiers": ()}) is True
+    img = v.frame()
+    for i, path in enumerate((BUNNY, TEAPOT)):
+        assert v.panels[i].state.shading == "flat"
+        flat = viewer.render(path, shading="flat", size=(64, 48), samples=0)
+        assert np.array_equal(img[:, 64 * i : 64 * (i + 1)], flat)
+        assert not np.array_equal(flat, before[:, 64 * i : 64 * (i + 1)])
+    assert v.handle_event({"type": "resize", "width": 300, "height": 300}) is False
+    v.handle_event(down(1, 1))  # the left panel's corner: background
+    v.handle_event(up(1, 1))
+    v.handle_event(down(96, 24))  # the right panel's centre: the teapot
+    v.handle_event(up(96, 24))
+    assert v.printed[0] == "panel 0: pick: no surface under the cursor"
+    assert v.printed[1].startswith("panel 1: pick: mesh 0 node "), v.printed
+
+
+def test_the_widget_of_a_figure_file_shows_its_panels(tmp_path):
+    pytest.importorskip("jupyter_rfb")
+    fig = tmp_path / "fig.toml"
+    fig.write_text(
+        f'[render]\nwidth = 128\nheight = 76\nsamples = 0\n[[mesh]]\npath = "{BUNNY}"\n'
+        "[grid]\ncolumns = 2\nrows = 1\nlabels = true\n"
+        '[[panel]]\nview = "front"\n[[panel]]\nview = "top"\n'
+    )
+    w = viewer.widget(fig)
+    try:
+        img = w.get_frame()
+        assert img.shape == (76, 128, 3)  # two 64x48 panels over a 28-pixel label strip
+        for i, view in enumerate(("front", "top")):
+            alone = viewer.render(BUNNY, view=view, size=(64, 48), samples=0)
+            assert np.array_equal(img[:48, 64 * i : 64 * (i + 1)], alone), view
+        assert img[48:].max() > 200  # the labels
+    finally:
+        w.close()
+    with pytest.raises(viewer.ViewerError, match="a figure file takes no keywords"):
+        viewer.widget(fig, size=(10, 10))

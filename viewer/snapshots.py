@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -203,9 +204,39 @@ def mask(scene: Any = None, **kw: Any) -> np.ndarray:
     return snapshot(scene, **kw).mask
 
 
-def widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:
+def widget(
+    scene: Any = None,
+    *,
+    backend: str = "auto",
+    grid: tuple[int, int] | None = None,
+    views: list[str] | None = None,
+    labels: bool = False,
+    **overrides: Any,
+) -> Any:
     """An interactive view in Jupyter (a jupyter_rfb remote-frame-buffer widget): the same
-    Renderer, controller and key bindings as `viewer show`; frames drawn on demand."""
+    Renderer, controller and key bindings as `viewer show`; frames drawn on demand. A
+    figure (`grid=` with a list of scenes, `views=`, or a figure file) as `viewer.render`
+    makes it: one widget of its panels, the pointer acting on the panel under it."""
+    from viewer.errors import SceneError
+    from viewer.scene.figureflags import has_panels
+
+    figure = None
+    if grid is not None or views is not None:
+        from viewer.figure import api_figure
+
+        figure = api_figure(scene, grid, views, labels, overrides)
+    elif isinstance(scene, (str, os.PathLike)) and has_panels(Path(scene)):
+        if overrides or labels:
+            raise SceneError(f"widget(): {scene}: a figure file takes no keywords")
+        from viewer.scene.panels import load_figure
+
+        figure = load_figure(Path(scene))
+    elif labels:
+        raise SceneError("widget(): labels: only with grid= or views= (a figure's panels)")
+    if figure is not None:
+        from viewer.surfaces.notebookfigure import make_figure_widget
+
+        return make_figure_widget(figure, backend=backend)
     from viewer.surfaces.notebook import make_widget
 
     return make_widget(scene, backend=backend, **overrides)

@@ -74,6 +74,8 @@ class View:
         self.controller = Controller(camera, loaded.centre, loaded.radius, r.width / r.height)
         self.controller.home = self.controller.view = frame.view  # viewer shot's framing
         self.state = st.State.of(self.scene)
+        self.loaded = loaded  # the meshes a click picks on
+        self.pressed: tuple[float, float] | None = None  # where button 1 went down
         self.drag: tuple[str, float, float] | None = None
         self.dirty = False
         self.frames_drawn = 1
@@ -96,6 +98,7 @@ class View:
             button = event.get("button", 1)
             if button == 1:
                 self.drag = ("camera pan" if shift else "camera orbit", event["x"], event["y"])
+                self.pressed = (event["x"], event["y"])
             elif button == 2:
                 self.drag = ("camera pan", event["x"], event["y"])
         elif kind == "pointer_move" and self.drag is not None:
@@ -105,7 +108,10 @@ class View:
             # the last stretch of a quick drag is not lost.
             if self.drag is not None and "x" in event and "y" in event:
                 self._drag_to(event["x"], event["y"])
-            self.drag = None
+                p = self.pressed
+                if p is not None and abs(event["x"] - p[0]) + abs(event["y"] - p[1]) < 3:
+                    self.pick(event["x"], event["y"])  # a click, as the window's
+            self.drag, self.pressed = None, None
         elif kind == "wheel":
             dy = float(event.get("dy", 0.0))
             if dy:
@@ -131,6 +137,17 @@ class View:
             self.controller.orbit(x - x0, y - y0)
         else:
             self.controller.pan(x - x0, y - y0, self.logical[1])
+
+    def pick(self, x: float, y: float) -> None:
+        """A click without drag (picking on, `I`): the surface point under (x, y), the
+        window's line (rendering/picking.py), kept in `printed` for the widget's output."""
+        if not self.state.picking:
+            return
+        from viewer.rendering.picking import pick
+
+        w, h = self.logical
+        got = pick(self.loaded.geometries, self.controller.view, x, y, round(w), round(h))
+        self.printed.append(got.line() if got else "pick: no surface under the cursor")
 
     def command(self, name: str | None) -> None:
         """A command of the bindings table, as the window runs it (surfaces/commands.py);
@@ -201,7 +218,7 @@ def widget_class() -> type:
         def handle_event(self, event: dict) -> None:
             if self.view.handle_event(event):
                 self.request_draw()
-            if event.get("type") == "key_down" and self.view.printed:
+            if self.view.printed:  # `H`'s help, a click's pick
                 self.print("\n".join(self.view.printed))
                 self.view.printed.clear()
             if event.get("type") == "close":
