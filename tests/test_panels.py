@@ -273,6 +273,27 @@ def test_triptych_size_is_the_whole_figure_and_its_scene_reshoots(tmp_path):
     np.testing.assert_array_equal(read(again)[0], img)
 
 
+@pytest.mark.gpu
+def test_a_batch_of_triptychs_writes_each_single_shots_pixels(tmp_path):
+    """--shading all in a batch (the worker's kept renderer): each item's PNG is the very
+    triptych a single shot writes, and carries what --resume compares."""
+    a = box_obj(tmp_path / "a.obj")
+    b = box_obj(tmp_path / "b.obj", half=(0.1, 0.3, 0.2))
+    size = ["--size", f"192x{48 + LABEL_HEIGHT}", "--shading", "all"]
+    (tmp_path / "out").mkdir()
+    r = run("shot", str(a), str(b), *size, "-o", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    for mesh in (a, b):
+        single = tmp_path / f"{mesh.stem}-single.png"
+        r = run("shot", str(mesh), *size, "-o", str(single))
+        assert r.returncode == 0, r.stderr
+        img, text = read(tmp_path / "out" / f"{mesh.stem}.png")
+        assert "viewer:made-from" in text
+        np.testing.assert_array_equal(img, read(single)[0])
+        alone = viewer.render(mesh, shading="gouraud", size=(64, 48))
+        np.testing.assert_array_equal(img[:48, 64:128], alone)
+
+
 @pytest.mark.gpu  # runs `viewer shot` (conftest counts its subprocesses as contexts)
 @pytest.mark.parametrize(
     ("args", "problem"),
