@@ -692,6 +692,7 @@ def test_viewer_show_takes_the_field_flags(tmp_path):
         [str(mesh), "--scalars", "temperature", "--cmap", "plasma", "--clim=-1,5", "--bands",
          "4", "--nan-color", "red"]
     )  # fmt: skip
+    args.input = args.input[0]  # as viewer/show.py hands one input to the window
     m = scene_from_args(args).meshes[0]
     assert (m.scalars, m.cmap, m.clim, m.bands, m.nan_color) == (
         "temperature", "plasma", (-1.0, 5.0), 4, (1.0, 0.0, 0.0)
