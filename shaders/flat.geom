@@ -14,6 +14,9 @@ in vec3 g_color[];
 in vec2 g_uv[];
 #endif
 flat out vec3 f_I;
+#ifdef ALPHA_TEXTURE
+flat out float f_alpha;  // glTF BLEND: the texel's alpha at the centre's UV
+#endif
 
 void main() {
     vec3 p0 = g_pos[0], p1 = g_pos[1], p2 = g_pos[2];
@@ -41,12 +44,18 @@ void main() {
 #endif
     C *= T.rgb;
 #endif
+#ifdef ALPHA_TEXTURE
+    float alpha = T.a;
+#endif
     vec3 I = illuminate(centre, N, C);
 #ifdef HAS_EMISSIVE_TEXTURE
     I += emission_at((g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);  // Ie at the centre's UV too
 #endif
     for (int i = 0; i < 3; ++i) {
         f_I = I;
+#ifdef ALPHA_TEXTURE
+        f_alpha = alpha;
+#endif
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();
     }

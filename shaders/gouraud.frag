@@ -21,6 +21,9 @@ void main() {
 #ifdef ALPHA_MASK
     if (T.a < u_alpha_cutoff) discard;
 #endif
+#ifdef ALPHA_TEXTURE
+    frag_alpha = T.a;  // glTF BLEND: the texel's alpha times u_opacity
+#endif
     vec3 I = gl_FrontFacing ? v_factor_front * T.rgb + v_rest_front
                             : v_factor_back * T.rgb + v_rest_back;
 #else

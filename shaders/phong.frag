@@ -47,6 +47,9 @@ void main() {
     if (T.a < u_alpha_cutoff) discard;
 #endif
     C *= T.rgb;
+#ifdef ALPHA_TEXTURE
+    frag_alpha = T.a;  // glTF BLEND: the texel's alpha times u_opacity
+#endif
 #endif
 #ifdef HAS_EMISSIVE_TEXTURE
     write_pixel(illuminate(P, N, C) + emission_at(v_uv));  // Ie at the fragment's UV

@@ -681,17 +681,33 @@ def test_alpha_mask_cutoff_is_on_texel_alpha_times_the_factors(renderer, tmp_pat
 
 
 @pytest.mark.gpu
-def test_alpha_blend_is_drawn_opaque(renderer, tmp_path, capfd):
-    """alphaMode BLEND: drawn opaque (documented, and said in one warning line): every pixel
-    is the texel, whatever its alpha."""
+@pytest.mark.parametrize("shading", ["flat", "phong"])
+def test_alpha_blend_blends_texel_alpha_times_the_factor(renderer, tmp_path, capfd, shading):
+    """alphaMode BLEND: the texel's alpha (flat: at the cell centre's UV) times
+    baseColorFactor's alpha 0.8 is the surface's opacity; the texel is blended over the
+    background on linear values, then sRGB-encoded (numpy: a*I + (1-a)*decode(bg)). No
+    warning any more."""
     tex = alpha_checker()
-    path = write_glb(tmp_path / "blend.glb", tex, "BLEND")
+    j, binary = glb_json(write_glb(tmp_path / "blend.glb", tex, "BLEND"))
+    j["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [1.0, 1.0, 1.0, 0.8]
+    path = write_glb_json(tmp_path / "blend8.glb", j, binary)
     capfd.readouterr()
-    img = render(renderer, path, "phong", "nearest", output="srgb", background=(0.0, 1.0, 1.0))
-    err = capfd.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "BLEND parts are drawn opaque" in err[0], err
-    I, ok = expected_grid(tex, "phong", "nearest", srgb=True)
-    check(img, I, ok, output="srgb")
+    bg = (0.0, 1.0, 0.5)
+    img = render(renderer, path, shading, "nearest", output="srgb", background=bg)
+    assert capfd.readouterr().err.strip() == ""
+    I, ok = expected_grid(tex, shading, "nearest", srgb=True)
+    nodes, cells, uv, _n = grid()
+    cell, bary = locate(nodes, cells, pixel_centres())
+    at = uv[cells].mean(axis=1)[cell] if shading == "flat" else (
+        (uv[cells[cell]] * bary[..., None]).sum(axis=2))  # fmt: skip
+    a = 0.8 * sample(tex, at, "nearest")[..., 3:4]
+    assert a.min() == 0.0 and a.max() == 0.8  # from none to the factor
+    blended = a * np.clip(I, 0.0, 1.0) + (1.0 - a) * decode(bg)
+    check(img, blended, ok, output="srgb", min_share=0.5)
+    # Blending the encoded values instead is visibly different where a is in between.
+    wrong = a * encode(np.clip(I, 0.0, 1.0)) + (1.0 - a) * np.asarray(bg)
+    mid = ok[..., None] & (a > 0.2) & (a < 0.7)
+    assert np.abs(np.round(255 * wrong) - to_pixel(blended, "srgb"))[mid[..., 0]].max() > 8
 
 
 # --------------------------------------------------------------------------- real files

@@ -352,8 +352,6 @@ def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) ->
                 "texture coordinates (UVs) in the file; drawn without it"
             )
             materials[k] = dataclasses.replace(fm, texture=None, emissive_texture=None)
-    if any(fm is not None and fm.alpha_mode == "BLEND" for fm in materials):
-        warn(f"{describe(path)}: alphaMode BLEND parts are drawn opaque (no blending)")
     maps = cache.get("not drawn")
     if maps:
         warn(

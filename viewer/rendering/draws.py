@@ -13,8 +13,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.geometry.mesh import Geometry, Part
+from viewer.rendering import transparency
 from viewer.rendering.materials import part_colored, part_emissive, part_material, part_textured
-from viewer.rendering.plan import MeshPlan, marks_plan, mesh_plan
+from viewer.rendering.plan import MeshPlan, marks_plan, mesh_plan, transparent_plan
 from viewer.rendering.programs import FROZEN_LIMIT, ProgramCache, ProgramKey, value_items
 from viewer.rendering.uniforms import (
     VIEW_NAMES,
@@ -50,6 +51,7 @@ class DrawItem:
     part: Part
     material: Material
     plan: MeshPlan
+    opacity: float = 1.0  # u_opacity of a transparent item (rendering/transparency.py)
 
 
 class DrawRange(NamedTuple):
@@ -177,7 +179,8 @@ class Draws:
         """What one frame draws: each part of each mesh, with the material it is drawn with
         (rendering/materials.py) and its program plan."""
         r = loaded.scene.render
-        srgb = loaded.scene.output == "srgb"
+        peel = transparency.transparent_scene(loaded, frame)  # then linear out, encoded after
+        srgb = loaded.scene.output == "srgb" and not peel
         out = []
         for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries, strict=True)):
             base = frame.materials[i] if frame.materials else spec.material
@@ -229,9 +232,14 @@ class Draws:
                         fm is not None and fm.emissive_transform is not None,
                     ),
                 )
+                alpha = transparency.item_alpha(spec, part, base) if peel else (1.0, False)
+                if peel and transparency.is_transparent(alpha):
+                    if alpha[0] <= 0.0:
+                        continue  # opacity 0: it adds nothing to any pixel
+                    plan = transparent_plan(plan, alpha[1])
                 if self.plan_hook is not None:
                     plan = self.plan_hook(plan, frame)
-                out.append(DrawItem(i, j, part, material, plan))
+                out.append(DrawItem(i, j, part, material, plan, alpha[0]))
         self.n_items = len(out)
         return out
 
@@ -271,6 +279,8 @@ class Draws:
             for name in VIEW_NAMES:  # the view's: set per frame
                 values.pop(name, None)
             fm = item.part.material
+            if item.plan.features.transparent:
+                values["u_opacity"] = item.opacity
             if fm is not None and item.plan.features.alpha_mask:
                 values.update(alpha_cutoff(fm.alpha_cutoff, fm.alpha))
             if fm is not None:  # glTF's UV transforms, where the program has them

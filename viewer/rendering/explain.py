@@ -121,6 +121,9 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
                 lines.append(f"    uniforms:   {', '.join(active_uniforms(prog))}")
             for why in plan.left_out:
                 lines.append(f"    left out:   {why}")
+    from viewer.rendering.peeling import explain_line
+
+    lines.append(explain_line(renderer.peeled))
     lines.append("  buffers uploaded (bytes):")
     total = 0
     for name, nbytes in renderer.uploaded.items():

@@ -33,6 +33,8 @@ HAS_EMISSIVE_TEXTURE = "HAS_EMISSIVE_TEXTURE"
 ALPHA_MASK = "ALPHA_MASK"
 TEXTURE_TRANSFORM = "TEXTURE_TRANSFORM"
 EMISSIVE_TRANSFORM = "EMISSIVE_TRANSFORM"
+TRANSPARENT = "TRANSPARENT"
+ALPHA_TEXTURE = "ALPHA_TEXTURE"
 NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
 NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
 _TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
@@ -51,6 +53,7 @@ class Features:
     alpha_mask: bool = False
     texture_transform: bool = False
     emissive_transform: bool = False
+    transparent: bool = False
     dir_lights: int = 0
     point_lights: int = 0
 
@@ -67,6 +70,7 @@ def features(defines: tuple[tuple[str, str], ...]) -> Features:
         alpha_mask=ALPHA_MASK in d,
         texture_transform=TEXTURE_TRANSFORM in d,
         emissive_transform=EMISSIVE_TRANSFORM in d,
+        transparent=TRANSPARENT in d,
         dir_lights=int(d.get(NUM_DIR_LIGHTS, 0)),
         point_lights=int(d.get(NUM_POINT_LIGHTS, 0)),
     )
@@ -240,6 +244,17 @@ def mesh_plan(
     if debug_nonfinite:
         defines.append(("DEBUG_NONFINITE", ""))
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))
+
+
+def transparent_plan(plan: MeshPlan, texel_alpha: bool) -> MeshPlan:
+    """`plan` drawn as a transparent layer (rendering/peeling.py): premultiplied linear
+    output with u_opacity, times the texel's alpha where `texel_alpha` (glTF BLEND with a
+    base-colour texture the program samples)."""
+    extra = [(TRANSPARENT, "")]
+    if texel_alpha and plan.features.textured:
+        extra.append((ALPHA_TEXTURE, ""))
+    key = ProgramKey(plan.key.method, plan.key.defines + tuple(extra), plan.key.constants)
+    return MeshPlan(key, plan.attributes, plan.left_out)
 
 
 def marks_plan(

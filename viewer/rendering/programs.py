@@ -37,6 +37,7 @@ PROGRAM_STAGES = {
     "lines": ("vertex_shader", "fragment_shader"),
     "marks": ("vertex_shader", "fragment_shader"),  # point clouds and polylines
     "passes": ("vertex_shader", "geometry_shader", "fragment_shader"),  # depth, normals, mask
+    "peel": ("vertex_shader", "fragment_shader"),  # depth peeling's full-screen passes
 }
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 # The uniforms that carry the scene's values (material, lights, the scene's extent), not the

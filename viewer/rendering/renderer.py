@@ -27,6 +27,7 @@ from viewer.rendering.frame import Frame, resolved_scene
 from viewer.rendering.gpumeshes import GpuMeshes
 from viewer.rendering.guard import ContextGuard
 from viewer.rendering.overlays import draw_overlays, overlay_runs
+from viewer.rendering.peeling import Peeler
 from viewer.rendering.plan import MeshPlan, check_drawable
 from viewer.rendering.programs import ProgramCache
 from viewer.rendering.replay import (
@@ -37,12 +38,14 @@ from viewer.rendering.replay import (
     Upright,
 )
 from viewer.rendering.targets import Target, Targets
+from viewer.rendering.transparency import transparent_scene
 from viewer.scene.spec import Render, Scene
 
 if TYPE_CHECKING:
     import moderngl
 
     from viewer.rendering import lod
+    from viewer.rendering.peeling import Peeled
 
 __all__ = ["DrawItem", "Renderer"]
 
@@ -126,6 +129,8 @@ class Renderer:
         # the GPU's time (--explain); otherwise the read-back's own wait covers it.
         self.sync_draw = False
         self._lod: dict[tuple[int, ...], lod.Entry] = {}  # geometry ids -> proxies, budget
+        self._peeler = Peeler(ctx, self.programs)  # transparency's float targets, when used
+        self.peeled: Peeled | None = None  # what the last frame peeled (None: nothing)
 
     # ------------------------------------------------------------------ threads, context
 
@@ -259,7 +264,7 @@ class Renderer:
     def _replayable(self, seen: Seen, fits: bool) -> Replay | None:
         """What `_replay` needs to draw this scene again (replay.Recorder.replayable)."""
         last = self._last
-        if last is None or self.sync_draw or not self.guard.owns:
+        if last is None or self.sync_draw or not self.guard.owns or self.peeled is not None:
             return None
         return self.record.replayable(seen, last, fits, self.plans)
 
@@ -424,10 +429,16 @@ class Renderer:
         before = sum(timings.get(k, 0.0) for k in setup)
         r = loaded.scene.render
         begin(self._ctx, fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece: over
-        memo, calls = self.record.calls(loaded, frame, cells)
-        self.plans = [item.plan for item in memo.items]
-        draws.run(calls)
-        if r.wireframe or r.node_normals:
+        self.peeled = None
+        if transparent_scene(loaded, frame):  # peeled whole, in the first piece (peeling.py)
+            if cells is None or cells[0] <= 0:
+                self.peeled, self.plans = self._peeler.frame(self, loaded, frame, fbo)
+            cells = (0, 0)  # no overlays after it: they are in its opaque image
+        else:
+            memo, calls = self.record.calls(loaded, frame, cells)
+            self.plans = [item.plan for item in memo.items]
+            draws.run(calls)
+        if cells != (0, 0) and (r.wireframe or r.node_normals):
             at = sum(units(loaded.geometries[i.mesh], i.part) for i in memo.items)  # before
             span = None if cells is None else (max(cells[0] - at, 0), cells[1] - at)
             if span is None or span[1] > 0:
@@ -465,6 +476,7 @@ class Renderer:
         with self.guard.using():
             self.gpu.release()
             self.targets.release()
+            self._peeler.release()
             self._forget_frames()
 
     def release(self) -> None:

@@ -91,6 +91,7 @@ def apply_overrides(
     side_files: str | Path | None = None,
     normals: str | None = None,
     crease_angle: float | None = None,
+    opacity: float | None = None,
     output: str | None = None,
     view: str | None = None,
     azimuth: float | None = None,
@@ -175,6 +176,12 @@ def apply_overrides(
                 f"crease_angle: must be in 0..180 degrees, got {float(crease_angle):g}"
             )
         mesh_kw["crease_angle"] = float(crease_angle)
+    if opacity is not None:
+        if isinstance(opacity, bool) or not isinstance(opacity, numbers.Real):
+            raise SceneError(f"opacity: expected a number in 0..1, got {_shown(opacity)}")
+        if not 0.0 <= float(opacity) <= 1.0:  # NaN fails this too
+            raise SceneError(f"opacity: must be in 0..1, got {float(opacity):g}")
+        mesh_kw["opacity"] = float(opacity)
     if mesh_kw:
         meshes = tuple(dataclasses.replace(m, **mesh_kw) for m in meshes)
     return dataclasses.replace(scene, camera=camera, render=rend, meshes=meshes)
@@ -407,6 +414,7 @@ FLAG_NAMES = {
     "zoom": "--zoom",
     "normals": "--normals",
     "crease_angle": "--crease-angle",
+    "opacity": "--opacity",
     "side_files": "--side-files",
     "output": "--encoding",
     "debug_nonfinite": "--debug-nonfinite",
@@ -531,6 +539,12 @@ def add_mesh_flags(p: argparse.ArgumentParser) -> None:
         help="with --normals auto: split nodes where cells meet at more than DEG degrees",
     )
     p.add_argument(
+        "--opacity",
+        type=float,
+        metavar="A",
+        help="every mesh's opacity, 0..1 (below 1: drawn transparent, depth-peeled)",
+    )
+    p.add_argument(
         "--encoding",
         choices=OUTPUTS,
         help="pixel encoding: linear (the model's value), srgb, or auto (srgb for glTF)",
@@ -550,5 +564,6 @@ def mesh_overrides(args: argparse.Namespace) -> dict[str, Any]:
         "side_files": args.side_files,
         "normals": args.normals,
         "crease_angle": args.crease_angle,
+        "opacity": args.opacity,
         "output": args.encoding,
     }

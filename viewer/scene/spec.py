@@ -108,6 +108,8 @@ class MeshSpec:
     # normals split where adjacent cells meet at more than `crease_angle` degrees.
     normals: str = "auto"
     crease_angle: float = DEFAULT_CREASE_ANGLE
+    # 0..1: 1 opaque (the default), below 1 drawn transparent (depth peeling: docs/figures.md).
+    opacity: float = 1.0
     material: Material = field(default_factory=Material)
     transform: Transform = field(default_factory=Transform)
     # A folder beyond the mesh's own from which its side files (materials, textures,
@@ -361,6 +363,8 @@ def _mesh(
         kw["normals"] = c.choice(t["normals"], f"{key}.normals", NORMALS)
     if "crease_angle" in t:
         kw["crease_angle"] = c.number(t["crease_angle"], f"{key}.crease_angle", lo=0.0, hi=180.0)
+    if "opacity" in t:
+        kw["opacity"] = c.number(t["opacity"], f"{key}.opacity", lo=0.0, hi=1.0)
     kw["material"] = (
         _material(c, t["material"], f"{key}.material", material) if "material" in t else material
     )
@@ -627,6 +631,8 @@ def to_toml(scene: Scene) -> str:
         out.append(f"path = {_fmt(str(Path(m.path).resolve()))}")
         out.append(f"normals = {_fmt(m.normals)}")
         out.append(f"crease_angle = {_fmt(float(m.crease_angle))}")
+        if m.opacity != 1.0:
+            out.append(f"opacity = {_fmt(float(m.opacity))}")
         if m.side_files is not None:
             out.append(f"side_files = {_fmt(str(Path(m.side_files).resolve()))}")
         out.append("[mesh.material]")  # the keys the user gave: the file's fill the rest

@@ -1,0 +1,6 @@
+// Depth peeling's full-screen passes (rendering/peeling.py): one triangle that covers the
+// viewport, from gl_VertexID alone (no vertex buffer; GLSL ES 3.00 has it too).
+void main() {
+    vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+    gl_Position = vec4(p, 0.0, 1.0);
+}

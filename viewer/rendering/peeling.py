@@ -1,0 +1,218 @@
+"""Transparency: order-independent, by depth peeling, blended on linear values.
+
+A scene with a transparent surface (a mesh's `opacity` below 1, a glTF part with alphaMode
+BLEND whose baseColorFactor alpha is below 1 or whose base-colour texture it samples) is
+drawn in float targets (RGBA32F), every program's output left linear (no OUTPUT_SRGB):
+
+1. the opaque surfaces (and marks, overlays) into the opaque image, writing depth;
+2. up to MAX_LAYERS layers of the transparent surfaces, nearest first: layer k keeps, per
+   pixel, the nearest fragment behind layer k-1's (its depth kept exactly in an R32F
+   target) and in front of the opaque depth; each layer is composited under those before
+   it (premultiplied alpha, blend 1 - dst alpha, 1). An occlusion query stops at the first
+   empty layer; surfaces beyond the MAX_LAYERS nearest at a pixel are left out;
+3. one full-screen pass: the layers over the opaque image, then the output encoding
+   (sRGB or linear) once, into the 8-bit target (MSAA or not: every sample the same value).
+
+A scene without transparency takes none of this: the same programs, passes and pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from viewer.rendering.draws import begin
+from viewer.rendering.overlays import draw_overlays
+from viewer.rendering.programs import ProgramCache, ProgramKey
+from viewer.rendering.transparency import MAX_LAYERS, srgb_to_linear
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import moderngl
+
+    from viewer.geometry.loading import Loaded
+    from viewer.rendering.draws import DrawCall, DrawItem, Draws
+    from viewer.rendering.frame import Frame
+    from viewer.rendering.plan import MeshPlan
+    from viewer.rendering.renderer import Renderer
+    from viewer.scene.spec import Render
+
+UNIT_PEEL_DEPTH, UNIT_OPAQUE_DEPTH = 2, 3  # texture units (0, 1: the part's maps)
+
+
+@dataclass(frozen=True)
+class Peeled:
+    """What the last transparent frame drew (`--explain`)."""
+
+    layers: int  # layers that held a fragment
+    full: bool  # MAX_LAYERS were peeled and the last still held one: deeper ones left out
+    transparent_items: int
+
+
+class Peeler:
+    """The float targets (kept for the last size) and the full-screen programs."""
+
+    def __init__(self, ctx: moderngl.Context, programs: ProgramCache) -> None:
+        self.ctx, self.programs = ctx, programs
+        self.size: tuple[int, int] | None = None
+        self._objects: list = []
+        self._vao: dict[ProgramKey, moderngl.VertexArray] = {}
+        self.last: Peeled | None = None
+
+    def _targets(self, size: tuple[int, int]) -> None:
+        import moderngl
+
+        if self.size == size:
+            return
+        self.release()
+        ctx = self.ctx
+
+        def rgba(components: int = 4) -> moderngl.Texture:
+            t = ctx.texture(size, components, dtype="f4")
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            return t
+
+        self.opaque = rgba()
+        self.opaque_depth = ctx.depth_texture(size)
+        self.opaque_depth.compare_func = ""  # read as depth values, not compared
+        self.opaque_fbo = ctx.framebuffer([self.opaque], self.opaque_depth)
+        self.layer = rgba()
+        self.layer_z = (rgba(1), rgba(1))  # ping-pong: one written, the other read
+        self.layer_depth = ctx.depth_renderbuffer(size)
+        self.layer_fbos = tuple(
+            ctx.framebuffer([self.layer, z], self.layer_depth) for z in self.layer_z
+        )
+        self.accum = rgba()
+        self.accum_fbo = ctx.framebuffer([self.accum])
+        self._objects = [self.opaque, self.opaque_depth, self.opaque_fbo, self.layer]
+        self._objects += [*self.layer_z, self.layer_depth, *self.layer_fbos]
+        self._objects += [self.accum, self.accum_fbo]
+        self.size = size
+
+    def _pass(self, defines: tuple[tuple[str, str], ...]) -> tuple:
+        key = ProgramKey("peel", defines)
+        prog = self.programs.get(key)
+        vao = self._vao.get(key)
+        if vao is None:
+            vao = self._vao[key] = self.ctx.vertex_array(prog, [])
+        return prog, vao
+
+    def frame(
+        self, renderer: Renderer, loaded: Loaded, frame: Frame, fbo: moderngl.Framebuffer
+    ) -> tuple[Peeled, list[MeshPlan]]:
+        """The renderer's whole frame, peeled into `fbo` (Renderer._draw calls it for a frame
+        with transparency); returns what it peeled and the items' plans."""
+        memo, calls = renderer.record.calls(loaded, frame, None)
+        r = loaded.scene.render
+
+        def overlays() -> None:
+            if r.wireframe or r.node_normals:
+                wire, normals = r.wireframe, r.node_normals
+                gpu, mvp = renderer.gpu, memo.mvp
+                draw_overlays(self.ctx, self.programs, gpu, loaded, mvp, wire, normals)
+
+        srgb = loaded.scene.output == "srgb"
+        peeled = self.draw(fbo, r, srgb, memo.items, calls, renderer.draws, overlays)
+        return peeled, [item.plan for item in memo.items]
+
+    def draw(
+        self,
+        fbo: moderngl.Framebuffer,
+        r: Render,
+        srgb: bool,
+        items: list[DrawItem],
+        calls: list[DrawCall],
+        draws: Draws,
+        opaque_extra: Callable[[], None],
+    ) -> Peeled:
+        """The frame's `calls` (one per item) peeled and composited into `fbo`;
+        `opaque_extra` draws what else belongs to the opaque image (the overlays)."""
+        import moderngl
+
+        ctx = self.ctx
+        self._targets(fbo.size)
+        pairs = list(zip(items, calls, strict=True))
+        opaque = [c for i, c in pairs if not i.plan.features.transparent]
+        clear = [c for i, c in pairs if i.plan.features.transparent]
+        bg = r.background
+        begin(ctx, self.opaque_fbo, r, clear=False)
+        if bg is None:
+            self.opaque_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            lin = srgb_to_linear(bg) if srgb else bg
+            self.opaque_fbo.clear(lin[0], lin[1], lin[2], 1.0, depth=1.0)
+        draws.run(opaque)
+        opaque_extra()
+        self.accum_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        comp, comp_vao = self._pass((("PEEL_COMPOSITE", ""),))
+        comp["u_layer"].value = 0
+        layers, full = 0, False
+        progs = {c.program: c.names for c in clear}
+        for k in range(MAX_LAYERS if clear else 0):
+            write = self.layer_fbos[k % 2]
+            begin(ctx, write, r, clear=False)
+            write.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            self.layer_z[(k + 1) % 2].use(location=UNIT_PEEL_DEPTH)
+            self.opaque_depth.use(location=UNIT_OPAQUE_DEPTH)
+            for prog, names in progs.items():
+                for name, v in (
+                    ("u_peel_layer", k),
+                    ("u_peel_depth", UNIT_PEEL_DEPTH),
+                    ("u_opaque_depth", UNIT_OPAQUE_DEPTH),
+                ):
+                    if name in names:
+                        prog[name].value = v  # type: ignore[union-attr]
+            query = ctx.query(samples=True)
+            with query:
+                draws.run(clear)
+            if query.samples == 0:
+                break
+            layers += 1
+            full = k == MAX_LAYERS - 1
+            self.accum_fbo.use()
+            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_equation = (moderngl.FUNC_ADD, moderngl.FUNC_ADD)
+            ctx.blend_func = moderngl.ONE_MINUS_DST_ALPHA, moderngl.ONE
+            self.layer.use(location=0)
+            comp_vao.render(moderngl.TRIANGLES, vertices=3)
+            ctx.disable(moderngl.BLEND)
+            ctx.blend_func = moderngl.ONE, moderngl.ZERO  # GL's initial state
+        final, final_vao = self._pass((("OUTPUT_SRGB", ""),) if srgb else ())
+        begin(ctx, fbo, r, clear=False)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self.opaque.use(location=0)
+        self.accum.use(location=1)
+        final["u_opaque"].value = 0
+        final["u_layers"].value = 1
+        final_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable(moderngl.DEPTH_TEST)
+        if r.cull_back:
+            ctx.enable(moderngl.CULL_FACE)
+        self.last = Peeled(layers, full, len(clear))
+        return self.last
+
+    def release(self) -> None:
+        """Free the float targets (the programs stay in the cache)."""
+        for o in self._objects:
+            o.release()
+        self._objects, self.size = [], None
+        for vao in self._vao.values():
+            vao.release()
+        self._vao = {}
+
+
+def explain_line(peeled: Peeled | None) -> str:
+    """`--explain`'s line: the peeling pass and its layers, or that it was left out."""
+    if peeled is None:
+        return "  transparency: left out (no transparent surface: no peeling pass, no float target)"
+    beyond = "; deeper surfaces left out" if peeled.full else ""
+    return (
+        f"  transparency: depth peeling of {peeled.transparent_items} transparent draw(s), "
+        f"{peeled.layers} layer(s) peeled of at most {MAX_LAYERS} (stopped at the first empty "
+        f"layer{beyond}), blended in RGBA32F on linear values, encoded once after"
+    )
+
+
+__all__ = ["Peeled", "Peeler", "explain_line"]

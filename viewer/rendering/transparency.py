@@ -1,0 +1,63 @@
+"""Which surfaces are transparent, and with what alpha (rendering/peeling.py draws them).
+
+A mesh's `opacity` below 1, or a glTF part with alphaMode BLEND (drawn with the file's
+colours) whose baseColorFactor alpha is below 1 or whose base-colour texture is sampled
+(its texels' alpha multiplies the opacity per point). MASK and OPAQUE parts stay as they
+were; points and lines are drawn opaque.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from viewer.rendering.materials import part_textured
+
+if TYPE_CHECKING:
+    from viewer.geometry.loading import Loaded
+    from viewer.geometry.mesh import Part
+    from viewer.rendering.frame import Frame
+    from viewer.scene.spec import Material, MeshSpec
+
+MAX_LAYERS = 8  # transparent layers peeled at most per pixel (exact up to this depth)
+
+
+def item_alpha(spec: MeshSpec, part: Part, base: Material) -> tuple[float, bool]:
+    """(opacity, texel alpha) of a mesh part: the mesh's `opacity` times, for a glTF BLEND
+    part drawn with the file's colours, baseColorFactor's alpha; texel alpha: that part's
+    base-colour texture's alpha multiplies it per point too."""
+    fm = part.material
+    blend = fm is not None and base.file_colors and fm.alpha_mode == "BLEND"
+    if not blend or fm is None:
+        return spec.opacity, False
+    return spec.opacity * fm.alpha, part_textured(part, base)
+
+
+def is_transparent(alpha: tuple[float, bool]) -> bool:
+    """A part with this (opacity, texel alpha) is drawn as a transparent layer."""
+    return alpha[0] < 1.0 or alpha[1]
+
+
+def transparent_scene(loaded: Loaded, frame: Frame) -> bool:
+    """Does the frame draw a transparent surface (then every program writes linear values
+    to the float targets, and the final pass encodes)?"""
+    sc = loaded.scene
+    for i, (spec, geo) in enumerate(zip(sc.meshes, loaded.geometries, strict=True)):
+        if geo.kind != "cells":
+            continue  # points and lines are drawn opaque
+        base = frame.materials[i] if frame.materials else spec.material
+        if any(is_transparent(item_alpha(spec, p, base)) for p in geo.draw_parts):
+            return True
+    return False
+
+
+def srgb_to_linear(c: tuple[float, float, float]) -> tuple[float, float, float]:
+    """The sRGB decoding (IEC 61966-2-1): the background given as the pixel's value is
+    cleared as the linear value that the final pass encodes back to it."""
+    x = np.asarray(c, np.float64)
+    lin = np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+    return (float(lin[0]), float(lin[1]), float(lin[2]))
+
+
+__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "srgb_to_linear", "transparent_scene"]
