@@ -6,13 +6,13 @@
 // float target, linear (OUTPUT_SRGB is then left out: the final pass encodes), premultiplied
 // by the surface's alpha (u_opacity, times the texel's alpha with ALPHA_TEXTURE), and only
 // for the fragment nearest behind the layer peeled before and in front of the opaque
-// surfaces; location 1 keeps its depth for the next layer.
+// surfaces; location 1 keeps its depth, exactly, for the next layer.
 #ifdef TRANSPARENT
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out vec4 f_depth;
 uniform float u_opacity;
 uniform int u_peel_layer;  // 0: the nearest layer, no layer before it
-uniform sampler2D u_peel_depth;  // the layer before's depths (R32F, unit 2)
+uniform sampler2D u_peel_depth;  // the layer before's (depth, 1) (RG32F, unit 2)
 uniform sampler2D u_opaque_depth;  // the opaque surfaces' depth buffer (unit 3)
 float frag_alpha = 1.0;  // the texel's alpha (ALPHA_TEXTURE), set by main before write_pixel
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
@@ -40,13 +40,14 @@ void write_pixel(vec3 I) {
     ivec2 px = ivec2(gl_FragCoord.xy);
     float z = gl_FragCoord.z;
     if (z >= texelFetch(u_opaque_depth, px, 0).r) discard;  // behind an opaque surface
-    if (u_peel_layer > 0 && z <= texelFetch(u_peel_depth, px, 0).r) discard;  // peeled
+    vec2 peeled = texelFetch(u_peel_depth, px, 0).rg;  // (depth, 1), or (0, 0): none there
+    if (u_peel_layer > 0 && (peeled.g == 0.0 || z <= peeled.r)) discard;  // peeled already
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
     frag_alpha = f_alpha;
 #endif
     float a = clamp(u_opacity * frag_alpha, 0.0, 1.0);
     f_color = vec4(clamp(I, 0.0, 1.0) * a, a);
-    f_depth = vec4(z, 0.0, 0.0, 1.0);
+    f_depth = vec4(z, 1.0, 0.0, 1.0);
 #else
     f_color = vec4(encode_output(clamp(I, 0.0, 1.0)), 1.0);
 #endif

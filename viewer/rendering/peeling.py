@@ -6,9 +6,11 @@ drawn in float targets (RGBA32F), every program's output left linear (no OUTPUT_
 
 1. the opaque surfaces (and marks, overlays) into the opaque image, writing depth;
 2. up to MAX_LAYERS layers of the transparent surfaces, nearest first: layer k keeps, per
-   pixel, the nearest fragment behind layer k-1's (its depth kept exactly in an R32F
-   target) and in front of the opaque depth; each layer is composited under those before
-   it (premultiplied alpha, blend 1 - dst alpha, 1). An occlusion query stops at the first
+   pixel, the nearest fragment behind layer k-1's (its depth kept exactly in an RG32F
+   target, with a flag: a pixel layer k-1 left empty stays empty) and in front of the
+   opaque depth; each layer is composited under those before it (premultiplied alpha,
+   blend 1 - dst alpha, 1). Two surfaces at one depth at a pixel count as one (the one
+   drawn first). An occlusion query stops at the first
    empty layer; surfaces beyond the MAX_LAYERS nearest at a pixel are left out;
 3. one full-screen pass: the layers over the opaque image, then the output encoding
    (sRGB or linear) once, into the 8-bit target (MSAA or not: every sample the same value).
@@ -78,7 +80,7 @@ class Peeler:
         self.opaque_depth.compare_func = ""  # read as depth values, not compared
         self.opaque_fbo = ctx.framebuffer([self.opaque], self.opaque_depth)
         self.layer = rgba()
-        self.layer_z = (rgba(1), rgba(1))  # ping-pong: one written, the other read
+        self.layer_z = (rgba(2), rgba(2))  # (depth, 1) ping-pong: one written, one read
         self.layer_depth = ctx.depth_renderbuffer(size)
         self.layer_fbos = tuple(
             ctx.framebuffer([self.layer, z], self.layer_depth) for z in self.layer_z

@@ -1,0 +1,379 @@
+"""Transparency (rendering/peeling.py) against a numpy compositing of the same surfaces.
+
+The scenes are written here: quads in planes tilted about x (an orthographic view along -z
+sees each as a rectangle whose depth is linear in y), and spheres. numpy finds, at each pixel
+centre, every surface the ray meets, sorts them by depth and composites them front to back
+over the opaque surface or the background (premultiplied: C += (1 - A) a c, A += (1 - A) a),
+on linear values, then encodes once. Pixels within a pixel of an edge, or where two
+surfaces' depths are within 0.05 (an intersection line), are not compared.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
+
+SIZE = 64  # pixels, square
+HEIGHT = 4.0  # the orthographic view's height in world units: x, y in -2..2
+PX = HEIGHT / SIZE
+
+
+def unlit(color) -> Material:
+    """I = Ca (ka 1, kd 0, ks 0, Ia 1): the pixel is the colour itself."""
+    return Material(ka=1.0, kd=0.0, ks=0.0, ambient_color=color, diffuse_color=color)
+
+
+def encode(c):
+    c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def decode(c):
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def quad_mesh(x0, x1, y0, y1, z0, z1):
+    import viewer
+
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z1], [x0, y1, z1]], float)
+    return viewer.Mesh(v, np.array([[0, 1, 2], [0, 2, 3]]))
+
+
+# (x0, x1, y0, y1, z at y0, z at y1), colour, opacity: crossing, and interpenetrating (the
+# third is tilted through the first at y = 0 and through the second at y = 5/6).
+QUADS = [
+    ((-1.5, 0.5, -1.5, 0.5, 0.0, 0.0), (1.0, 0.1, 0.1), 0.5),
+    ((-0.5, 1.5, -1.0, 1.0, 0.5, 0.5), (0.1, 0.9, 0.2), 0.4),
+    ((-1.0, 1.0, -1.5, 1.5, -0.9, 0.9), (0.2, 0.3, 1.0), 0.6),
+    ((-1.8, 1.8, -0.3, 0.3, -0.3, -0.3), (0.9, 0.8, 0.2), 0.7),
+]
+
+
+def centres():
+    """World (x, y) of every pixel centre, row 0 at the top."""
+    c = (np.arange(SIZE) + 0.5) * PX - HEIGHT / 2
+    return np.meshgrid(c, -c)
+
+
+def quad_hits(q):
+    """(covered, depth z, near an edge) per pixel for one quad."""
+    x0, x1, y0, y1, z0, z1 = q
+    x, y = centres()
+    inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
+    near = (np.minimum(np.abs(x - x0), np.abs(x - x1)) < PX) & (y > y0 - PX) & (y < y1 + PX)
+    near |= (np.minimum(np.abs(y - y0), np.abs(y - y1)) < PX) & (x > x0 - PX) & (x < x1 + PX)
+    z = z0 + (y - y0) / (y1 - y0) * (z1 - z0)
+    return inside, z, near
+
+
+def composite(layers, under, encoded=False):
+    """Front-to-back compositing of [(covered, z, colour, alpha)] over `under` (H, W, 3),
+    nearest first (largest z: the eye is at +z). `encoded`: blend sRGB-encoded colours
+    instead (the wrong way, for contrast). Returns linear (or encoded) RGB and the mask of
+    pixels where two surfaces' depths are too close to order."""
+    h, w = under.shape[:2]
+    zs = np.stack([np.where(c, z, -1e9) for c, z, _, _ in layers])  # -1e9: not met
+    order = np.argsort(-zs, axis=0)
+    s = np.sort(zs, axis=0)
+    met = s > -1e8
+    close = ((np.diff(s, axis=0) < 0.05) & met[1:] & met[:-1]).any(axis=0)
+    C, A = np.zeros((h, w, 3)), np.zeros((h, w, 1))
+    cols = [encode(c) if encoded else np.asarray(c, float) for _, _, c, _ in layers]
+    for k in range(len(layers)):
+        idx = order[k]
+        for j, (cov, _z, _c, a) in enumerate(layers):
+            m = (idx == j) & cov
+            C[m] += (1 - A[m]) * a * cols[j]
+            A[m] += (1 - A[m]) * a
+    return C + (1 - A) * under, close
+
+
+def scene_of(specs, output="linear", background=(0.05, 0.05, 0.1), samples=0, lights=()):
+    return Scene(
+        meshes=tuple(specs),
+        camera=Camera(
+            eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0), projection="orthographic", height=HEIGHT
+        ),
+        lights=tuple(lights),
+        ambient=(1.0, 1.0, 1.0),
+        render=Render(
+            width=SIZE,
+            height=SIZE,
+            samples=samples,
+            output=output,
+            background=background,
+            shading="flat",
+        ),
+    )
+
+
+def quad_specs(order, material=unlit):
+    return [
+        MeshSpec(
+            Path(f"<quad {i}>"),
+            data=quad_mesh(*QUADS[i][0]),
+            material=material(QUADS[i][1]),
+            opacity=QUADS[i][2],
+        )  # fmt: skip
+        for i in order
+    ]
+
+
+def quads_expected(bg_pixel, output):
+    bg = decode(bg_pixel) if output == "srgb" else np.asarray(bg_pixel, float)
+    layers, near = [], np.zeros((SIZE, SIZE), bool)
+    for q, color, a in QUADS:
+        cov, z, edge = quad_hits(q)
+        layers.append((cov, z, color, a))
+        near |= edge
+    lin, close = composite(layers, np.broadcast_to(bg, (SIZE, SIZE, 3)))
+    return lin, ~(near | close), layers
+
+
+def to_pixel(lin, output):
+    return np.round(255 * (encode(lin) if output == "srgb" else np.clip(lin, 0, 1)))
+
+
+def assert_pixels(img, want, ok, tol=1.0, min_share=0.5):
+    err = np.abs(img[..., :3].astype(float) - want).max(axis=2)
+    bad = ok & (err > tol)
+    assert ok.mean() > min_share, ok.mean()  # most pixels were compared
+    assert not bad.any(), (
+        f"{int(bad.sum())} of {int(ok.sum())} pixels off by up to {err[ok].max():.0f}, first "
+        f"at {tuple(np.argwhere(bad)[0])}"
+    )
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("output", ["linear", "srgb"])
+@pytest.mark.parametrize("order", [(0, 1, 2, 3), (3, 2, 1, 0), (2, 0, 3, 1)])
+def test_crossing_quads_match_numpy_in_any_draw_order(renderer, output, order):
+    bg = (0.05, 0.05, 0.1)
+    img = renderer.render(scene_of(quad_specs(order), output=output, background=bg))
+    lin, ok, _ = quads_expected(bg, output)
+    assert_pixels(img, to_pixel(lin, output), ok)
+    assert renderer.peeled is not None and renderer.peeled.layers == 4  # at most 4 deep
+    if output == "srgb":  # blending the encoded values is a different, wrong picture
+        wrong, _ = composite(quads_expected(bg, output)[2], np.broadcast_to(bg, (64, 64, 3)),
+                             encoded=True)  # fmt: skip
+        wrong_px = np.round(255 * np.clip(wrong, 0, 1))
+        assert np.abs(wrong_px - to_pixel(lin, output))[ok].max() > 10
+        assert np.abs(img[..., :3] - wrong_px)[ok].max() > 10
+
+
+@pytest.mark.gpu
+def test_lit_quads_match_numpy(renderer):
+    """ka Ca Ia + Ii kd Cd max(N.L, 0) per quad (a directional light; orthographic, each
+    plane's value is one colour), composited as the unlit ones, sRGB output."""
+    d = np.array([0.3, -0.4, -1.0])
+    Ii = np.array([0.8, 0.8, 0.8])
+    L = -d / np.linalg.norm(d)
+
+    def lit(color):
+        return Material(ka=0.3, kd=0.7, ks=0.0, ambient_color=color, diffuse_color=color)
+
+    light = Light(type="directional", vector=tuple(d), intensity=tuple(Ii))
+    s = scene_of(quad_specs(range(4), lit), output="srgb", lights=[light])
+    img = renderer.render(s)
+    layers, near = [], np.zeros((SIZE, SIZE), bool)
+    for (x0, x1, y0, y1, z0, z1), color, a in QUADS:
+        cov, z, edge = quad_hits((x0, x1, y0, y1, z0, z1))
+        n = np.cross([x1 - x0, 0, 0], [0, y1 - y0, z1 - z0])
+        n = n / np.linalg.norm(n)
+        c = np.asarray(color)
+        I = 0.3 * c + Ii * 0.7 * c * max(float(n @ L), 0.0)
+        layers.append((cov, z, np.clip(I, 0, 1), a))
+        near |= edge
+    lin, close = composite(layers, np.broadcast_to(decode((0.05, 0.05, 0.1)), (64, 64, 3)))
+    assert_pixels(img, to_pixel(lin, "srgb"), ~(near | close))
+
+
+def sphere(radius, subdivisions=4):
+    import trimesh
+
+    import viewer
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return viewer.Mesh(np.asarray(m.vertices), np.asarray(m.faces))
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("output", ["linear", "srgb"])
+def test_sphere_inside_a_transparent_sphere(renderer, output):
+    """An opaque sphere (r 0.7) inside a transparent one (r 1.5, opacity 0.3): its front and
+    back surfaces are two layers where the ray misses the inner sphere, one before it."""
+    outer_c, inner_c, bg = (0.2, 0.5, 1.0), (1.0, 0.5, 0.1), (0.0, 0.0, 0.0)
+    specs = [
+        MeshSpec(Path("<outer>"), data=sphere(1.5), material=unlit(outer_c), opacity=0.3),
+        MeshSpec(Path("<inner>"), data=sphere(0.7), material=unlit(inner_c)),
+    ]
+    for order in (specs, specs[::-1]):
+        img = renderer.render(scene_of(order, output=output, background=bg))
+        x, y = centres()
+        r = np.hypot(x, y)
+        a, c = 0.3, np.asarray(outer_c)
+        bg_lin = decode(bg) if output == "srgb" else np.asarray(bg)
+        two = a * c + (1 - a) * a * c + (1 - a) ** 2 * bg_lin  # front and back of the glass
+        one = a * c + (1 - a) * np.asarray(inner_c)
+        want = np.where((r < 0.7)[..., None], one, np.where((r < 1.5)[..., None], two, bg_lin))
+        ok = (np.abs(r - 0.7) > 0.08) & (np.abs(r - 1.5) > 0.08)
+        assert_pixels(img, to_pixel(want, output), ok)
+        assert renderer.peeled is not None and renderer.peeled.layers == 2
+
+
+@pytest.mark.gpu
+def test_opacity_one_is_the_opaque_path(renderer):
+    """opacity 1 is opaque: the same defines, the same pixels, no peeling pass."""
+    base = quad_specs(range(4))
+    opaque = [MeshSpec(s.path, data=s.data, material=s.material) for s in base]
+    ones = [MeshSpec(s.path, data=s.data, material=s.material, opacity=1.0) for s in base]
+    a = renderer.render(scene_of(opaque, output="srgb"))
+    plans_a = list(renderer.plans)
+    assert renderer.peeled is None
+    b = renderer.render(scene_of(ones, output="srgb"))
+    assert renderer.peeled is None
+    assert renderer.plans == plans_a
+    assert all(("OUTPUT_SRGB", "") in p.key.defines for p in plans_a)
+    assert not any("TRANSPARENT" in dict(p.key.defines) for p in plans_a)
+    assert np.array_equal(a, b)
+    c = renderer.render(scene_of(quad_specs(range(4)), output="srgb"))
+    assert not any(("OUTPUT_SRGB", "") in p.key.defines for p in renderer.plans)  # encoded after
+    assert not np.array_equal(a, c)
+
+
+@pytest.mark.gpu
+def test_transparent_background_alpha_and_premultiplied_rgb(renderer):
+    """background none: alpha = 1 - prod(1 - a_i) of the surfaces at the pixel, RGB the
+    encoded straight colour times alpha: round(255 * encode(C / A) * A)."""
+    img = renderer.render(scene_of(quad_specs(range(4)), output="srgb", background=None))
+    assert img.shape == (SIZE, SIZE, 4)
+    lin, ok, layers = quads_expected((0.0, 0.0, 0.0), "srgb")  # over black, alpha 0
+    A = 1.0 - np.prod([np.where(cov, 1.0 - a, 1.0) for cov, _, _, a in layers], axis=0)
+    assert np.abs(img[..., 3] - np.round(255 * A))[ok].max() <= 1
+    straight = lin / np.maximum(A, 1e-9)[..., None]
+    want = np.round(255 * encode(straight) * A[..., None])
+    covered = ok & (A > 0)
+    assert_pixels(img, want, covered, min_share=0.25)
+    assert (img[~covered & ok] == 0).all()  # nothing there: transparent black
+
+
+@pytest.mark.gpu
+def test_layers_beyond_the_limit_are_left_out(renderer):
+    """10 stacked quads, MAX_LAYERS = 8: the 8 nearest are composited, the rest left out."""
+    from viewer.rendering.transparency import MAX_LAYERS
+
+    n = MAX_LAYERS + 2
+    cols = [(k / n, 1 - k / n, 0.5) for k in range(n)]
+    specs = [
+        MeshSpec(
+            Path(f"<q{k}>"),
+            data=quad_mesh(-1, 1, -1, 1, k * 0.1, k * 0.1),
+            material=unlit(cols[k]),
+            opacity=0.3,
+        )  # fmt: skip
+        for k in range(n)
+    ]
+    img = renderer.render(scene_of(specs[::-1], background=(0.0, 0.0, 0.0)))
+    assert renderer.peeled is not None
+    assert renderer.peeled.layers == MAX_LAYERS and renderer.peeled.full
+    C, A = np.zeros(3), 0.0
+    for k in range(n - 1, n - 1 - MAX_LAYERS, -1):  # nearest first: the largest z
+        C, A = C + (1 - A) * 0.3 * np.asarray(cols[k]), A + (1 - A) * 0.3
+    assert np.abs(img[32, 32].astype(float) - np.round(255 * C)).max() <= 1
+
+
+@pytest.mark.gpu
+def test_msaa_interior_pixels_are_the_single_sample_ones(renderer):
+    """With MSAA the peeled image is written to every sample: away from edges the pixels are
+    those of samples 0; at edges they are the single-sample ones (docs: the edge rule)."""
+    a = renderer.render(scene_of(quad_specs(range(4)), samples=0))
+    b = renderer.render(scene_of(quad_specs(range(4)), samples=4))
+    assert np.array_equal(a, b)
+
+
+@pytest.mark.gpu
+def test_explain_names_the_peeling_pass(renderer):
+    from viewer.rendering.explain import explain
+
+    s = scene_of(quad_specs(range(4)))
+    renderer.render(s)
+    loaded = renderer.last_frame.loaded
+    text = explain(renderer, loaded, loaded.scene, ["flat"])
+    assert "transparency: depth peeling of 4 transparent draw(s), 4 layer(s) peeled" in text
+    assert "TRANSPARENT" in text
+    s = scene_of([MeshSpec(x.path, data=x.data, material=x.material) for x in quad_specs([0])])
+    renderer.render(s)
+    loaded = renderer.last_frame.loaded
+    text = explain(renderer, loaded, loaded.scene, ["flat"])
+    assert "transparency: left out (no transparent surface" in text
+    assert "TRANSPARENT" not in text
+
+
+@pytest.mark.parametrize(
+    ("toml", "message"),
+    [
+        ("opacity = 1.5", "opacity: must be <= 1, got 1.5"),
+        ("opacity = -0.1", "opacity: must be >= 0, got -0.1"),
+        ('opacity = "half"', "opacity: expected a number, got str 'half'"),
+    ],
+)
+def test_bad_opacity_in_a_scene_is_one_line(tmp_path, toml, message):
+    from viewer.errors import SceneError
+    from viewer.scene.spec import load_scene
+
+    p = tmp_path / "s.toml"
+    p.write_text(f'[[mesh]]\npath = "m.ply"\n{toml}\n')
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value).count("\n") == 0 and message in str(e.value) and str(p) in str(e.value)
+
+
+@pytest.mark.parametrize("value", [1.01, -1, float("nan"), "0.5", True])
+def test_bad_opacity_keyword_is_one_line(value):
+    from viewer.errors import SceneError
+    from viewer.scene.overrides import keyword_overrides
+
+    with pytest.raises(SceneError, match=r"^opacity: ") as e:
+        keyword_overrides(Scene(meshes=(MeshSpec(Path("m.ply")),)), {"opacity": value})
+    assert "\n" not in str(e.value)
+
+
+def test_opacity_keyword_and_scene_round_trip(tmp_path):
+    from viewer.scene.overrides import keyword_overrides
+    from viewer.scene.spec import load_scene, to_toml
+
+    s = keyword_overrides(Scene(meshes=(MeshSpec(tmp_path / "m.ply"),) * 2), {"opacity": 0.25})
+    assert [m.opacity for m in s.meshes] == [0.25, 0.25]
+    p = tmp_path / "s.toml"
+    p.write_text(to_toml(s))
+    assert [m.opacity for m in load_scene(p).meshes] == [0.25, 0.25]
+
+
+@pytest.mark.gpu
+def test_opacity_flag_out_of_range_exits_2_with_one_line(tmp_path):
+    from cli_run import SMALL, viewer
+
+    out = tmp_path / "o.png"
+    r = viewer("shot", "-o", str(out), "--opacity", "2", *SMALL)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == "viewer shot: error: --opacity: must be in 0..1, got 2", r.stderr
+    assert not out.exists()
+
+
+def test_every_layer_order_of_the_numpy_model_is_the_same():
+    """The reference itself: compositing is order-free in draw order (the sort decides)."""
+    _, _, layers = quads_expected((0.1, 0.1, 0.1), "linear")
+    bg = np.broadcast_to(np.array([0.1, 0.1, 0.1]), (SIZE, SIZE, 3))
+    first, _ = composite(layers, bg)
+    for perm in itertools.islice(itertools.permutations(layers), 1, 6):
+        again, _ = composite(list(perm), bg)
+        assert np.allclose(first, again)
+    one = [(np.ones((SIZE, SIZE), bool), np.zeros((SIZE, SIZE)), (1.0, 0.0, 0.0), 0.25)]
+    c, _ = composite(one, bg)
+    assert np.allclose(c[0, 0], [0.25 + 0.75 * 0.1, 0.075, 0.075])
