@@ -377,3 +377,42 @@ def test_every_layer_order_of_the_numpy_model_is_the_same():
     one = [(np.ones((SIZE, SIZE), bool), np.zeros((SIZE, SIZE)), (1.0, 0.0, 0.0), 0.25)]
     c, _ = composite(one, bg)
     assert np.allclose(c[0, 0], [0.25 + 0.75 * 0.1, 0.075, 0.075])
+
+
+@pytest.mark.gpu
+def test_new_glsl_compiles_as_glsl_es_300():
+    """The peeling's GLSL (the TRANSPARENT output, ALPHA_TEXTURE, the full-screen passes)
+    compiles as GLSL ES 3.00 in Mesa's GLES 3 context; a sampler1D does not (the check can
+    fail). Flat's geometry stage is not ES and not new: its fragment side is not checked."""
+    import json
+    import subprocess
+    import sys
+
+    from viewer.rendering.programs import expand
+
+    def es(name, defines):
+        text = expand(name, defines).text
+        return text.replace("#version 330 core", "#version 300 es\nprecision highp float;", 1)
+
+    lit = (("HAS_AMBIENT", ""), ("HAS_DIFFUSE", ""), ("NUM_DIR_LIGHTS", "1"))
+    lit += (("NUM_POINT_LIGHTS", "1"), ("OUTPUT_SRGB", ""))
+    peel = (("TRANSPARENT", ""), ("HAS_TEXTURE", ""), ("ALPHA_TEXTURE", ""))
+    items = [
+        ["peel.vert", "vert", es("peel.vert", ())],
+        ["peel.frag composite", "frag", es("peel.frag", (("PEEL_COMPOSITE", ""),))],
+        ["peel.frag final", "frag", es("peel.frag", (("OUTPUT_SRGB", ""),))],
+        ["gouraud.frag", "frag", es("gouraud.frag", lit[:3] + peel)],
+        ["phong.frag", "frag", es("phong.frag", lit + peel)],
+        ["phong.frag untextured", "frag", es("phong.frag", lit + peel[:1])],
+        ["sampler1D", "frag", "#version 300 es\nuniform sampler1D s;\nvoid main() {}\n"],
+    ]
+    script = Path(__file__).with_name("gles_compile.py")
+    r = subprocess.run(
+        [sys.executable, str(script)], input=json.dumps(items), capture_output=True,
+        text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    got = json.loads(r.stdout)
+    for name, _, _ in items[:-1]:
+        assert got[name][0], f"{name}: {got[name][1]}"
+    assert not got["sampler1D"][0]
