@@ -416,3 +416,25 @@ def test_new_glsl_compiles_as_glsl_es_300():
     for name, _, _ in items[:-1]:
         assert got[name][0], f"{name}: {got[name][1]}"
     assert not got["sampler1D"][0]
+
+
+@pytest.mark.gpu
+def test_a_transparent_frame_drawn_in_pieces_equals_one_draw(renderer):
+    """The window's path (Renderer.draw with cells=(lo, hi), a slow frame in pieces): a
+    frame with transparency is peeled whole in its first piece, the later ones add
+    nothing, so the pieces give the render()'s pixels."""
+    from viewer.rendering.frame import resolve_frame
+
+    s = scene_of(quad_specs(range(4)), output="srgb")
+    whole = renderer.render(s)
+    assert np.array_equal(renderer.render(s), whole)  # the same Scene again: no replay
+    loaded = renderer.load(s)
+    frame = resolve_frame(s, loaded)
+    n = renderer.draw_units(loaded, frame)
+    t = renderer.target(SIZE, SIZE, 0)
+    with renderer.using():
+        t.fbo.clear(1.0, 1.0, 1.0, 1.0)
+    for lo, hi in ((0, 3), (3, 5), (5, n)):
+        renderer.draw(loaded, frame, t.fbo, cells=(lo, hi))
+    with renderer.using():
+        assert np.array_equal(t.read(alpha=False), whole)
