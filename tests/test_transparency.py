@@ -10,6 +10,7 @@ surfaces' depths are within 0.05 (an intersection line), are not compared.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from pathlib import Path
 
@@ -438,3 +439,29 @@ def test_a_transparent_frame_drawn_in_pieces_equals_one_draw(renderer):
         renderer.draw(loaded, frame, t.fbo, cells=(lo, hi))
     with renderer.using():
         assert np.array_equal(t.read(alpha=False), whole)
+
+
+@pytest.mark.gpu
+def test_wireframe_keeps_its_pixel_colour_in_a_transparent_srgb_scene(renderer):
+    """The overlays' colours are pixel values (WIRE_COLOR * 255, not encoded): in the float
+    image they are decoded, so the final encoding gives them back. A quad's own wire lies in
+    front of its surface (the wire's depth bias), so the transparent quad leaves it as is."""
+    from viewer.rendering.uniforms import WIRE_COLOR
+
+    def shot(opacity):
+        spec = MeshSpec(Path("<q>"), data=quad_mesh(-1, 1, -1, 1, 0, 0),
+                        material=unlit((0.2, 0.6, 0.9)), opacity=opacity)  # fmt: skip
+        s = scene_of([spec], output="srgb")
+        s = s.replace(render=dataclasses.replace(s.render, wireframe=True))
+        return renderer.render(s)
+
+    wire = np.round(255 * np.asarray(WIRE_COLOR))
+    opaque, glass = shot(1.0), shot(0.5)
+    assert renderer.peeled is not None
+    on_wire = (opaque == wire).all(axis=2)
+    assert on_wire.sum() > 2 * SIZE  # the quad's edges and its diagonal
+    assert (glass[on_wire] == wire).all()
+    inside = np.zeros((SIZE, SIZE), bool)
+    inside[20:44, 20:44] = True
+    inside &= ~on_wire
+    assert (glass[inside] != opaque[inside]).any(axis=1).all()  # the quad is see-through

@@ -108,13 +108,14 @@ class Peeler:
         memo, calls = renderer.record.calls(loaded, frame, None)
         r = loaded.scene.render
 
-        def overlays() -> None:
+        srgb = loaded.scene.output == "srgb"
+
+        def overlays() -> None:  # their colours are pixel values: decoded for the float image
             if r.wireframe or r.node_normals:
                 wire, normals = r.wireframe, r.node_normals
                 gpu, mvp = renderer.gpu, memo.mvp
-                draw_overlays(self.ctx, self.programs, gpu, loaded, mvp, wire, normals)
+                draw_overlays(self.ctx, self.programs, gpu, loaded, mvp, wire, normals, None, srgb)
 
-        srgb = loaded.scene.output == "srgb"
         peeled = self.draw(fbo, r, srgb, memo.items, calls, renderer.draws, overlays)
         return peeled, [item.plan for item in memo.items]
 
