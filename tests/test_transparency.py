@@ -465,3 +465,34 @@ def test_wireframe_keeps_its_pixel_colour_in_a_transparent_srgb_scene(renderer):
     inside[20:44, 20:44] = True
     inside &= ~on_wire
     assert (glass[inside] != opaque[inside]).any(axis=1).all()  # the quad is see-through
+
+
+@pytest.mark.gpu
+def test_gltf_blend_without_a_texture_blends_its_factor_alpha(renderer, tmp_path):
+    """A glTF quad (written here) with alphaMode BLEND and baseColorFactor (0.8, 0.2, 0.1,
+    0.25), no texture, over an opaque one with OPAQUE: the factor's alpha blends it (Ca =
+    Cd = the factor's rgb, unlit), and its opacity key multiplies it; the OPAQUE one stays
+    opaque, the glTF's sRGB output encodes the linear blend."""
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+
+    def glb(name, z, rgba, mode):
+        v = np.array([[-1, -1, z], [1, -1, z], [1, 1, z], [-1, 1, z]], float)
+        m = trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+        mat = PBRMaterial(baseColorFactor=rgba, alphaMode=mode, metallicFactor=0.0)
+        m.visual = trimesh.visual.TextureVisuals(material=mat)
+        p = tmp_path / name
+        p.write_bytes(trimesh.Scene(m).export(file_type="glb"))
+        return p
+
+    front = glb("front.glb", 0.5, [0.8, 0.2, 0.1, 0.25], "BLEND")
+    back = glb("back.glb", 0.0, [0.1, 0.3, 0.9, 0.25], "OPAQUE")
+    mat = Material(ka=1.0, kd=0.0, ks=0.0, given=frozenset({"ka", "kd", "ks"}))
+    for opacity in (1.0, 0.5):
+        specs = [MeshSpec(front, material=mat, opacity=opacity), MeshSpec(back, material=mat)]
+        s = scene_of(specs, output="srgb", background=(0.0, 0.0, 0.0))
+        img = renderer.render(s).astype(float)
+        a = 0.25 * opacity
+        want = a * np.array([0.8, 0.2, 0.1]) + (1 - a) * np.array([0.1, 0.3, 0.9])
+        assert np.abs(img[32, 32] - np.round(255 * encode(want))).max() <= 1, img[32, 32]
+        assert renderer.peeled is not None and renderer.peeled.layers == 1
