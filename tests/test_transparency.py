@@ -95,7 +95,8 @@ def composite(layers, under, encoded=False):
     return C + (1 - A) * under, close
 
 
-def scene_of(specs, output="linear", background=(0.05, 0.05, 0.1), samples=0, lights=()):
+def scene_of(specs, output="linear", background=(0.05, 0.05, 0.1), samples=0, lights=(),
+             shading="flat"):  # fmt: skip
     return Scene(
         meshes=tuple(specs),
         camera=Camera(
@@ -109,7 +110,7 @@ def scene_of(specs, output="linear", background=(0.05, 0.05, 0.1), samples=0, li
             samples=samples,
             output=output,
             background=background,
-            shading="flat",
+            shading=shading,
         ),
     )
 
@@ -169,18 +170,22 @@ def test_crossing_quads_match_numpy_in_any_draw_order(renderer, output, order):
 
 
 @pytest.mark.gpu
-def test_lit_quads_match_numpy(renderer):
-    """ka Ca Ia + Ii kd Cd max(N.L, 0) per quad (a directional light; orthographic, each
-    plane's value is one colour), composited as the unlit ones, sRGB output."""
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_lit_quads_match_numpy(renderer, shading):
+    """ka Ca Ia + Ii (kd Cd max(N.L, 0) + ks Cs max(V.R, 0)^n) per quad (a directional
+    light; orthographic, each
+    plane's value is one colour, by each method: a plane's node normals are its normal),
+    composited as the unlit ones, sRGB output."""
     d = np.array([0.3, -0.4, -1.0])
     Ii = np.array([0.8, 0.8, 0.8])
     L = -d / np.linalg.norm(d)
 
     def lit(color):
-        return Material(ka=0.3, kd=0.7, ks=0.0, ambient_color=color, diffuse_color=color)
+        return Material(ka=0.3, kd=0.6, ks=0.4, n=8.0, ambient_color=color, diffuse_color=color,
+                        specular_color=(1.0, 1.0, 1.0))  # fmt: skip
 
     light = Light(type="directional", vector=tuple(d), intensity=tuple(Ii))
-    s = scene_of(quad_specs(range(4), lit), output="srgb", lights=[light])
+    s = scene_of(quad_specs(range(4), lit), output="srgb", lights=[light], shading=shading)
     img = renderer.render(s)
     layers, near = [], np.zeros((SIZE, SIZE), bool)
     for (x0, x1, y0, y1, z0, z1), color, a in QUADS:
@@ -188,7 +193,8 @@ def test_lit_quads_match_numpy(renderer):
         n = np.cross([x1 - x0, 0, 0], [0, y1 - y0, z1 - z0])
         n = n / np.linalg.norm(n)
         c = np.asarray(color)
-        I = 0.3 * c + Ii * 0.7 * c * max(float(n @ L), 0.0)
+        R = 2 * float(n @ L) * n - L  # the reflected light; V = +z (orthographic)
+        I = 0.3 * c + Ii * (0.6 * c * max(float(n @ L), 0.0) + 0.4 * max(R[2], 0.0) ** 8)
         layers.append((cov, z, np.clip(I, 0, 1), a))
         near |= edge
     lin, close = composite(layers, np.broadcast_to(decode((0.05, 0.05, 0.1)), (64, 64, 3)))
