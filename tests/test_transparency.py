@@ -502,3 +502,21 @@ def test_gltf_blend_without_a_texture_blends_its_factor_alpha(renderer, tmp_path
         want = a * np.array([0.8, 0.2, 0.1]) + (1 - a) * np.array([0.1, 0.3, 0.9])
         assert np.abs(img[32, 32] - np.round(255 * encode(want))).max() <= 1, img[32, 32]
         assert renderer.peeled is not None and renderer.peeled.layers == 1
+
+
+@pytest.mark.gpu
+def test_the_notebook_view_draws_opacity_as_viewer_render(renderer):
+    """The notebook's View (viewer.widget's frames) takes `opacity=` as render() does: its
+    first frame is render()'s of the same scene and keyword, not the opaque one."""
+    import viewer
+    from viewer.surfaces.notebook import View
+
+    specs = [
+        MeshSpec(Path("<outer>"), data=sphere(1.5, 2), material=unlit((0.2, 0.5, 1.0))),
+        MeshSpec(Path("<inner>"), data=sphere(0.7, 2), material=unlit((1.0, 0.5, 0.1))),
+    ]
+    s = scene_of(specs, output="srgb", background=(0.0, 0.0, 0.0))
+    view = View(s, renderer=renderer, opacity=0.3)
+    assert view.scene.meshes[0].opacity == 0.3
+    assert np.array_equal(view.last, viewer.render(s, opacity=0.3))
+    assert not np.array_equal(view.last, viewer.render(s))
