@@ -564,6 +564,6 @@ def mesh_overrides(args: argparse.Namespace) -> dict[str, Any]:
         "side_files": args.side_files,
         "normals": args.normals,
         "crease_angle": args.crease_angle,
-        "opacity": args.opacity,
+        "opacity": getattr(args, "opacity", None),  # (a namespace made without the flag)
         "output": args.encoding,
     }
