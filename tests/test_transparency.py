@@ -520,3 +520,26 @@ def test_the_notebook_view_draws_opacity_as_viewer_render(renderer):
     assert view.scene.meshes[0].opacity == 0.3
     assert np.array_equal(view.last, viewer.render(s, opacity=0.3))
     assert not np.array_equal(view.last, viewer.render(s))
+
+
+@pytest.mark.gpu
+def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
+    """The float targets (72 bytes a pixel) are checked against the available memory as the
+    8-bit target is (19 bytes a pixel at 0 samples): one line naming the size, nothing
+    drawn; a smaller scene draws afterwards."""
+    from viewer.errors import SceneError
+    from viewer.geometry import readers
+    from viewer.rendering.peeling import FLOAT_BYTES_PER_PIXEL
+
+    assert FLOAT_BYTES_PER_PIXEL == 72
+    monkeypatch.setattr(readers, "available_memory", lambda: 100 * 100 * 30)
+    s = scene_of(quad_specs(range(4)))
+    big = s.replace(render=dataclasses.replace(s.render, width=100, height=100))
+    with pytest.raises(SceneError) as e:
+        renderer.render(big)
+    msg = str(e.value)
+    assert msg.startswith("render: transparency at 100x100 needs about ") and "\n" not in msg
+    assert msg.endswith("GiB available; use a smaller size")
+    img = renderer.render(s)  # 64x64: 295 KB of float targets, within the 300 KB
+    lin, ok, _ = quads_expected((0.05, 0.05, 0.1), "linear")
+    assert_pixels(img, to_pixel(lin, "linear"), ok)

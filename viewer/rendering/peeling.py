@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from viewer.errors import SceneError
 from viewer.rendering.draws import begin
 from viewer.rendering.overlays import draw_overlays
 from viewer.rendering.programs import ProgramCache, ProgramKey
@@ -52,6 +53,26 @@ class Peeled:
     transparent_items: int
 
 
+FLOAT_BYTES_PER_PIXEL = 3 * 16 + 2 * 8 + 2 * 4  # 3 RGBA32F, 2 RG32F, 2 depth buffers
+
+
+def float_targets_problem(ctx: moderngl.Context, width: int, height: int) -> str | None:
+    """Why the context cannot hold the float targets of a width x height frame, or None:
+    the driver's texture size limit, then memory (llvmpipe keeps them in system memory)."""
+    limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 0)
+    if limit and max(width, height) > limit:
+        return f"transparency at {width}x{height} needs textures larger than {limit}x{limit}"
+    from viewer.geometry.readers import available_memory
+
+    need, have = width * height * FLOAT_BYTES_PER_PIXEL, available_memory()
+    if have and need > have:
+        return (
+            f"transparency at {width}x{height} needs about {need / 2**30:.1f} GiB of float "
+            f"targets, more than the {have / 2**30:.1f} GiB available"
+        )
+    return None
+
+
 class Peeler:
     """The float targets (kept for the last size) and the full-screen programs."""
 
@@ -69,6 +90,9 @@ class Peeler:
             return
         self.release()
         ctx = self.ctx
+        problem = float_targets_problem(ctx, *size)
+        if problem is not None:
+            raise SceneError(f"render: {problem}; use a smaller size")
 
         def rgba(components: int = 4) -> moderngl.Texture:
             t = ctx.texture(size, components, dtype="f4")
@@ -198,6 +222,10 @@ class Peeler:
 
     def release(self) -> None:
         """Free the float targets (the programs stay in the cache)."""
+        if getattr(self.ctx, "fbo", None) in self._objects:
+            # moderngl rebinds the framebuffer bound last after each creation: not a
+            # released one (as targets.py's Target.release).
+            (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
         for o in self._objects:
             o.release()
         self._objects, self.size = [], None
