@@ -391,11 +391,19 @@ def test_new_glsl_compiles_as_glsl_es_300():
     """The peeling's GLSL (the TRANSPARENT output, ALPHA_TEXTURE, the full-screen passes)
     compiles as GLSL ES 3.00 in Mesa's GLES 3 context; a sampler1D does not (the check can
     fail). Flat's geometry stage is not ES and not new: its fragment side is not checked."""
+    import ctypes.util
     import json
+    import os
     import subprocess
     import sys
 
     from viewer.rendering.programs import expand
+
+    if ctypes.util.find_library("GLESv2") is None:
+        msg = "the GLSL ES check needs libGLESv2 (apt-get install libgles2)"
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(msg)
+        pytest.skip(msg)
 
     def es(name, defines):
         text = expand(name, defines).text
