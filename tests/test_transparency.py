@@ -296,6 +296,30 @@ def test_layers_beyond_the_limit_are_left_out(renderer):
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("samples", [0, 4])
+def test_pixels_no_transparent_surface_covers_are_the_opaque_paths(renderer, samples):
+    """An opaque sphere, MSAA or not, with a transparent quad over a part of it: every pixel
+    at least a pixel away from the quad is the picture of the sphere alone, exactly (its
+    antialiased edges too); under the quad the sphere shows through, blended."""
+    sph = MeshSpec(Path("<s>"), data=sphere(1.2, 3), material=unlit((1.0, 0.5, 0.1)))
+    quad = MeshSpec(Path("<q>"), data=quad_mesh(-0.6, 1.8, -0.6, 0.4, 1.5, 1.5),
+                    material=unlit((0.1, 0.4, 1.0)), opacity=0.5)  # fmt: skip
+    alone = renderer.render(scene_of([sph], output="srgb", samples=samples))
+    assert renderer.peeled is None
+    both = renderer.render(scene_of([quad, sph], output="srgb", samples=samples))
+    assert renderer.peeled is not None and renderer.peeled.layers == 1
+    _, _, near = quad_hits((-0.6, 1.8, -0.6, 0.4, 1.5, 1.5))
+    cov = quad_hits((-0.6, 1.8, -0.6, 0.4, 1.5, 1.5))[0]
+    away = ~(cov | near)
+    assert np.array_equal(both[away], alone[away])
+    if samples:  # the sphere's edge is antialiased away from the quad: in-between values
+        edge = away & (alone[..., 0] > 20) & (alone[..., 0] < 250)  # not 13 (background)
+        assert edge.sum() > 20
+    under = cov & ~near
+    assert (both[under] != alone[under]).any(axis=1).all()
+
+
+@pytest.mark.gpu
 def test_msaa_interior_pixels_are_the_single_sample_ones(renderer):
     """With MSAA the peeled image is written to every sample: away from edges the pixels are
     those of samples 0; at edges they are the single-sample ones (docs: the edge rule)."""
@@ -457,8 +481,8 @@ def test_a_transparent_frame_drawn_in_pieces_equals_one_draw(renderer):
 
 @pytest.mark.gpu
 def test_wireframe_keeps_its_pixel_colour_in_a_transparent_srgb_scene(renderer):
-    """The overlays' colours are pixel values (WIRE_COLOR * 255, not encoded): in the float
-    image they are decoded, so the final encoding gives them back. A quad's own wire lies in
+    """The overlays are drawn with the opaque surfaces, as without transparency: their
+    colour is the pixel value (WIRE_COLOR * 255, not encoded). A quad's own wire lies in
     front of its surface (the wire's depth bias), so the transparent quad leaves it as is."""
     from viewer.rendering.uniforms import WIRE_COLOR
 
@@ -532,14 +556,14 @@ def test_the_notebook_view_draws_opacity_as_viewer_render(renderer):
 
 @pytest.mark.gpu
 def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
-    """The float targets (72 bytes a pixel) are checked against the available memory as the
+    """The float targets (60 bytes a pixel) are checked against the available memory as the
     8-bit target is (19 bytes a pixel at 0 samples): one line naming the size, nothing
     drawn; a smaller scene draws afterwards."""
     from viewer.errors import SceneError
     from viewer.geometry import readers
     from viewer.rendering.peeling import FLOAT_BYTES_PER_PIXEL
 
-    assert FLOAT_BYTES_PER_PIXEL == 72
+    assert FLOAT_BYTES_PER_PIXEL == 60
     monkeypatch.setattr(readers, "available_memory", lambda: 100 * 100 * 30)
     s = scene_of(quad_specs(range(4)))
     big = s.replace(render=dataclasses.replace(s.render, width=100, height=100))
@@ -548,6 +572,6 @@ def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
     msg = str(e.value)
     assert msg.startswith("render: transparency at 100x100 needs about ") and "\n" not in msg
     assert msg.endswith("GiB available; use a smaller size")
-    img = renderer.render(s)  # 64x64: 295 KB of float targets, within the 300 KB
+    img = renderer.render(s)  # 64x64: 246 KB of float targets, within the 300 KB
     lin, ok, _ = quads_expected((0.05, 0.05, 0.1), "linear")
     assert_pixels(img, to_pixel(lin, "linear"), ok)

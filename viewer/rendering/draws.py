@@ -179,8 +179,8 @@ class Draws:
         """What one frame draws: each part of each mesh, with the material it is drawn with
         (rendering/materials.py) and its program plan."""
         r = loaded.scene.render
-        peel = transparency.transparent_scene(loaded, frame)  # then linear out, encoded after
-        srgb = loaded.scene.output == "srgb" and not peel
+        peel = transparency.transparent_scene(loaded, frame)
+        srgb = loaded.scene.output == "srgb"
         out = []
         for i, (spec, geo) in enumerate(zip(loaded.scene.meshes, loaded.geometries, strict=True)):
             base = frame.materials[i] if frame.materials else spec.material

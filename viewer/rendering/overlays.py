@@ -8,7 +8,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 from viewer.rendering.programs import ProgramKey
-from viewer.rendering.transparency import srgb_to_linear
 from viewer.rendering.uniforms import overlay_values, write_uniforms
 
 if TYPE_CHECKING:
@@ -56,11 +55,9 @@ def draw_overlays(
     wire: bool,
     normals: bool,
     span: tuple[int, int] | None = None,
-    decode: bool = False,
 ) -> None:
     """The wireframe and normals overlays; `span`: only that range of their lines (a
-    piece of a frame drawn in pieces, `Renderer.draw(cells=...)`); `decode`: their colours
-    (pixel values) sRGB-decoded, for a float target encoded after (peeling.py)."""
+    piece of a frame drawn in pieces, `Renderer.draw(cells=...)`)."""
     prog = programs.get(LINES)
     write_uniforms(prog, {"u_mvp": mvp_b})
     # Lines without multisampling, in an MSAA target too: each line pixel's samples all
@@ -69,7 +66,7 @@ def draw_overlays(
     # against 1.9x with multisampled lines).
     ctx.multisample = False
     try:
-        _lines(gpu, loaded, prog, wire, normals, span, decode)
+        _lines(gpu, loaded, prog, wire, normals, span)
     finally:
         ctx.multisample = True
 
@@ -81,15 +78,8 @@ def _lines(
     wire: bool,
     normals: bool,
     span: tuple[int, int] | None,
-    decode: bool = False,
 ) -> None:
     import moderngl
-
-    def values(kind: str) -> dict[str, object]:
-        v = overlay_values(kind)
-        if decode:
-            v["u_color"] = srgb_to_linear(v["u_color"])  # type: ignore[arg-type]
-        return v
 
     ranges: dict[tuple[int, str], tuple[int, int]] = {}
     if span is not None:
@@ -122,7 +112,7 @@ def _lines(
                     index_buffer=gpu.buffer(g, "edges"),
                     index_element_size=4,
                 )
-            write_uniforms(prog, values("wire"))
+            write_uniforms(prog, overlay_values("wire"))
             render(vao, geo, "wire")
         if normals:
             key = ("normals",)
@@ -131,5 +121,5 @@ def _lines(
                 vao = g.vaos[key] = ctx.vertex_array(
                     prog, [(gpu.buffer(g, "normal_lines"), "3f", "a_pos")]
                 )
-            write_uniforms(prog, values("normals"))
+            write_uniforms(prog, overlay_values("normals"))
             render(vao, geo, "normals")

@@ -1,19 +1,21 @@
 """Transparency: order-independent, by depth peeling, blended on linear values.
 
 A scene with a transparent surface (a mesh's `opacity` below 1, a glTF part with alphaMode
-BLEND whose baseColorFactor alpha is below 1 or whose base-colour texture it samples) is
-drawn in float targets (RGBA32F), every program's output left linear (no OUTPUT_SRGB):
+BLEND whose baseColorFactor alpha is below 1 or whose base-colour texture it samples):
 
-1. the opaque surfaces (and marks, overlays) into the opaque image, writing depth;
-2. up to MAX_LAYERS layers of the transparent surfaces, nearest first: layer k keeps, per
-   pixel, the nearest fragment behind layer k-1's (its depth kept exactly in an RG32F
-   target, with a flag: a pixel layer k-1 left empty stays empty) and in front of the
-   opaque depth; each layer is composited under those before it (premultiplied alpha,
-   blend 1 - dst alpha, 1). Two surfaces at one depth at a pixel count as one (the one
-   drawn first). An occlusion query stops at the first
-   empty layer; surfaces beyond the MAX_LAYERS nearest at a pixel are left out;
-3. one full-screen pass: the layers over the opaque image, then the output encoding
-   (sRGB or linear) once, into the 8-bit target (MSAA or not: every sample the same value).
+1. the opaque surfaces (and marks, overlays) are drawn as without transparency, into the
+   8-bit target (MSAA and all), then read back resolved, with their depth;
+2. up to MAX_LAYERS layers of the transparent surfaces, nearest first, into float targets
+   (RGBA32F), their programs' output linear (no OUTPUT_SRGB): layer k keeps, per pixel, the
+   nearest fragment behind layer k-1's (its depth kept exactly in an RG32F target, with a
+   flag: a pixel layer k-1 left empty stays empty) and in front of the opaque depth; each
+   layer is composited under those before it (premultiplied alpha, blend 1 - dst alpha, 1).
+   Two surfaces at one depth at a pixel count as one (the one drawn first). An occlusion
+   query stops at the first empty layer; surfaces beyond the MAX_LAYERS nearest at a pixel
+   are left out;
+3. one full-screen pass over the target: where a layer covers the pixel, the layers over
+   the opaque pixel (decoded to linear), encoded once (sRGB or linear), the same value to
+   every sample; elsewhere nothing, so those pixels are the opaque path's own.
 
 A scene without transparency takes none of this: the same programs, passes and pixels.
 """
@@ -27,7 +29,7 @@ from viewer.errors import SceneError
 from viewer.rendering.draws import begin
 from viewer.rendering.overlays import draw_overlays
 from viewer.rendering.programs import ProgramCache, ProgramKey
-from viewer.rendering.transparency import MAX_LAYERS, srgb_to_linear
+from viewer.rendering.transparency import MAX_LAYERS
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -53,7 +55,8 @@ class Peeled:
     transparent_items: int
 
 
-FLOAT_BYTES_PER_PIXEL = 3 * 16 + 2 * 8 + 2 * 4  # 3 RGBA32F, 2 RG32F, 2 depth buffers
+# RGBA8 + depth (the opaque image), 2 RGBA32F (a layer, the layers), 2 RG32F, a depth buffer
+FLOAT_BYTES_PER_PIXEL = 4 + 4 + 2 * 16 + 2 * 8 + 4
 
 
 def float_targets_problem(ctx: moderngl.Context, width: int, height: int) -> str | None:
@@ -99,7 +102,8 @@ class Peeler:
             t.filter = (moderngl.NEAREST, moderngl.NEAREST)
             return t
 
-        self.opaque = rgba()
+        self.opaque = ctx.texture(size, 4)  # the opaque image, resolved: the 8-bit pixels
+        self.opaque.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.opaque_depth = ctx.depth_texture(size)
         self.opaque_depth.compare_func = ""  # read as depth values, not compared
         self.opaque_fbo = ctx.framebuffer([self.opaque], self.opaque_depth)
@@ -131,14 +135,13 @@ class Peeler:
         with transparency); returns what it peeled and the items' plans."""
         memo, calls = renderer.record.calls(loaded, frame, None)
         r = loaded.scene.render
-
         srgb = loaded.scene.output == "srgb"
 
-        def overlays() -> None:  # their colours are pixel values: decoded for the float image
+        def overlays() -> None:  # in the opaque image, as without transparency
             if r.wireframe or r.node_normals:
                 wire, normals = r.wireframe, r.node_normals
                 gpu, mvp = renderer.gpu, memo.mvp
-                draw_overlays(self.ctx, self.programs, gpu, loaded, mvp, wire, normals, None, srgb)
+                draw_overlays(self.ctx, self.programs, gpu, loaded, mvp, wire, normals)
 
         peeled = self.draw(fbo, r, srgb, memo.items, calls, renderer.draws, overlays)
         return peeled, [item.plan for item in memo.items]
@@ -153,30 +156,28 @@ class Peeler:
         draws: Draws,
         opaque_extra: Callable[[], None],
     ) -> Peeled:
-        """The frame's `calls` (one per item) peeled and composited into `fbo`;
-        `opaque_extra` draws what else belongs to the opaque image (the overlays)."""
+        """The frame's `calls` (one per item) into `fbo`, cleared and bound: the opaque
+        ones as without transparency (`opaque_extra`: the overlays too), then the
+        transparent ones peeled and composited over them."""
         import moderngl
 
         ctx = self.ctx
-        self._targets(fbo.size)
         pairs = list(zip(items, calls, strict=True))
         opaque = [c for i, c in pairs if not i.plan.features.transparent]
         clear = [c for i, c in pairs if i.plan.features.transparent]
-        bg = r.background
-        begin(ctx, self.opaque_fbo, r, clear=False)
-        if bg is None:
-            self.opaque_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        else:
-            lin = srgb_to_linear(bg) if srgb else bg
-            self.opaque_fbo.clear(lin[0], lin[1], lin[2], 1.0, depth=1.0)
-        draws.run(opaque)
+        draws.run(opaque)  # the opaque path's own pixels, MSAA and all
         opaque_extra()
+        if not clear:
+            self.last = Peeled(0, False, 0)
+            return self.last
+        self._targets(fbo.size)
+        ctx.copy_framebuffer(self.opaque_fbo, fbo)  # resolved colour, and depth
         self.accum_fbo.clear(0.0, 0.0, 0.0, 0.0)
         comp, comp_vao = self._pass((("PEEL_COMPOSITE", ""),))
         comp["u_layer"].value = 0
         layers, full = 0, False
         progs = {c.program: c.names for c in clear}
-        for k in range(MAX_LAYERS if clear else 0):
+        for k in range(MAX_LAYERS):
             write = self.layer_fbos[k % 2]
             begin(ctx, write, r, clear=False)
             write.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)

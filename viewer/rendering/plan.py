@@ -248,12 +248,13 @@ def mesh_plan(
 
 def transparent_plan(plan: MeshPlan, texel_alpha: bool) -> MeshPlan:
     """`plan` drawn as a transparent layer (rendering/peeling.py): premultiplied linear
-    output with u_opacity, times the texel's alpha where `texel_alpha` (glTF BLEND with a
-    base-colour texture the program samples)."""
+    output (no OUTPUT_SRGB: the composite is encoded once, after) with u_opacity, times the
+    texel's alpha where `texel_alpha` (glTF BLEND with a base-colour texture it samples)."""
     extra = [(TRANSPARENT, "")]
     if texel_alpha and plan.features.textured:
         extra.append((ALPHA_TEXTURE, ""))
-    key = ProgramKey(plan.key.method, plan.key.defines + tuple(extra), plan.key.constants)
+    kept = tuple(d for d in plan.key.defines if d[0] != "OUTPUT_SRGB")  # encoded after
+    key = ProgramKey(plan.key.method, kept + tuple(extra), plan.key.constants)
     return MeshPlan(key, plan.attributes, plan.left_out)
 
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from viewer.rendering.materials import part_textured
 
 if TYPE_CHECKING:
@@ -52,12 +50,4 @@ def transparent_scene(loaded: Loaded, frame: Frame) -> bool:
     return False
 
 
-def srgb_to_linear(c: tuple[float, float, float]) -> tuple[float, float, float]:
-    """The sRGB decoding (IEC 61966-2-1): the background given as the pixel's value is
-    cleared as the linear value that the final pass encodes back to it."""
-    x = np.asarray(c, np.float64)
-    lin = np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
-    return (float(lin[0]), float(lin[1]), float(lin[2]))
-
-
-__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "srgb_to_linear", "transparent_scene"]
+__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "transparent_scene"]
