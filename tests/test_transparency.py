@@ -344,6 +344,13 @@ def test_explain_names_the_peeling_pass(renderer):
     text = explain(renderer, loaded, loaded.scene, ["flat"])
     assert "transparency: left out (no transparent surface" in text
     assert "TRANSPARENT" not in text
+    zero = [MeshSpec(x.path, data=x.data, material=x.material, opacity=0.0)
+            for x in quad_specs([0])]  # fmt: skip
+    img = renderer.render(scene_of(zero, background=(0.2, 0.4, 0.6)))
+    assert (img == np.round(255 * np.array([0.2, 0.4, 0.6]))).all()  # nothing drawn
+    loaded = renderer.last_frame.loaded
+    text = explain(renderer, loaded, loaded.scene, ["flat"])
+    assert "transparency: every transparent part has opacity 0" in text
 
 
 @pytest.mark.parametrize(

@@ -239,6 +239,8 @@ def explain_line(peeled: Peeled | None) -> str:
     """`--explain`'s line: the peeling pass and its layers, or that it was left out."""
     if peeled is None:
         return "  transparency: left out (no transparent surface: no peeling pass, no float target)"
+    if not peeled.transparent_items:
+        return "  transparency: every transparent part has opacity 0 (not drawn, nothing peeled)"
     beyond = "; deeper surfaces left out" if peeled.full else ""
     return (
         f"  transparency: depth peeling of {peeled.transparent_items} transparent draw(s), "
