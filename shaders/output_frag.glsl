@@ -14,6 +14,7 @@ uniform float u_opacity;
 uniform int u_peel_layer;  // 0: the nearest layer, no layer before it
 uniform sampler2D u_peel_depth;  // the layer before's (depth, 1) (RG32F, unit 2)
 uniform sampler2D u_opaque_depth;  // the opaque surfaces' depth buffer (unit 3)
+uniform int u_peel_scale;  // the layers' samples per pixel along each axis (MSAA: 2x2, ...)
 float frag_alpha = 1.0;  // the texel's alpha (ALPHA_TEXTURE), set by main before write_pixel
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
 flat in float f_alpha;  // flat.geom's: the texel's alpha at the cell centre's UV
@@ -39,7 +40,7 @@ void write_pixel(vec3 I) {
 #ifdef TRANSPARENT
     ivec2 px = ivec2(gl_FragCoord.xy);
     float z = gl_FragCoord.z;
-    if (z >= texelFetch(u_opaque_depth, px, 0).r) discard;  // behind an opaque surface
+    if (z >= texelFetch(u_opaque_depth, px / u_peel_scale, 0).r) discard;  // behind the opaque
     vec2 peeled = texelFetch(u_peel_depth, px, 0).rg;  // (depth, 1), or (0, 0): none there
     if (u_peel_layer > 0 && (peeled.g == 0.0 || z <= peeled.r)) discard;  // peeled already
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)

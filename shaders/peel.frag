@@ -13,6 +13,7 @@ void main() { f_color = texelFetch(u_layer, ivec2(gl_FragCoord.xy), 0); }
 #else
 uniform sampler2D u_opaque;  // the opaque pixels (RGBA8: encoded, premultiplied by coverage)
 uniform sampler2D u_layers;  // the layers composited (RGBA32F: linear, premultiplied)
+uniform int u_scale;  // u_layers' samples per pixel along each axis
 
 vec3 decode_output(vec3 c) {
 #ifdef OUTPUT_SRGB
@@ -26,11 +27,19 @@ vec3 decode_output(vec3 c) {
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 t = texelFetch(u_layers, px, 0);
-    if (t.a <= 0.0) discard;  // no transparent surface here
     vec4 o = texelFetch(u_opaque, px, 0);
     vec3 o_lin = o.a > 0.0 ? decode_output(o.rgb / o.a) * o.a : vec3(0.0);
-    vec4 c = vec4(t.rgb + (1.0 - t.a) * o_lin, t.a + (1.0 - t.a) * o.a);
-    f_color = vec4(encode_output(clamp(c.rgb / c.a, 0.0, 1.0)) * c.a, c.a);
+    vec4 sum = vec4(0.0);
+    float covered = 0.0;
+    for (int j = 0; j < u_scale; ++j) {
+        for (int i = 0; i < u_scale; ++i) {  // each sample: its layers over the opaque pixel
+            vec4 t = texelFetch(u_layers, px * u_scale + ivec2(i, j), 0);
+            covered = max(covered, t.a);
+            sum += vec4(t.rgb + (1.0 - t.a) * o_lin, t.a + (1.0 - t.a) * o.a);
+        }
+    }
+    if (covered <= 0.0) discard;  // no transparent surface here
+    vec4 c = sum / float(u_scale * u_scale);  // the samples' mean, on linear values
+    f_color = vec4(encode_output(clamp(c.rgb / max(c.a, 1e-30), 0.0, 1.0)) * c.a, c.a);
 }
 #endif

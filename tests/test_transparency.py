@@ -56,19 +56,21 @@ QUADS = [
 ]
 
 
-def centres():
-    """World (x, y) of every pixel centre, row 0 at the top."""
-    c = (np.arange(SIZE) + 0.5) * PX - HEIGHT / 2
+def centres(size=SIZE):
+    """World (x, y) of every pixel centre, row 0 at the top (`size`: of a finer grid, the
+    2x2 samples of each pixel at twice the size)."""
+    c = (np.arange(size) + 0.5) * (HEIGHT / size) - HEIGHT / 2
     return np.meshgrid(c, -c)
 
 
-def quad_hits(q):
-    """(covered, depth z, near an edge) per pixel for one quad."""
+def quad_hits(q, size=SIZE, margin=PX):
+    """(covered, depth z, within `margin` of an edge) per pixel for one quad."""
     x0, x1, y0, y1, z0, z1 = q
-    x, y = centres()
+    x, y = centres(size)
     inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
-    near = (np.minimum(np.abs(x - x0), np.abs(x - x1)) < PX) & (y > y0 - PX) & (y < y1 + PX)
-    near |= (np.minimum(np.abs(y - y0), np.abs(y - y1)) < PX) & (x > x0 - PX) & (x < x1 + PX)
+    m = margin
+    near = (np.minimum(np.abs(x - x0), np.abs(x - x1)) < m) & (y > y0 - m) & (y < y1 + m)
+    near |= (np.minimum(np.abs(y - y0), np.abs(y - y1)) < m) & (x > x0 - m) & (x < x1 + m)
     z = z0 + (y - y0) / (y1 - y0) * (z1 - z0)
     return inside, z, near
 
@@ -115,26 +117,27 @@ def scene_of(specs, output="linear", background=(0.05, 0.05, 0.1), samples=0, li
     )
 
 
-def quad_specs(order, material=unlit):
+def quad_specs(order, material=unlit, quads=None):
+    quads = QUADS if quads is None else quads
     return [
         MeshSpec(
             Path(f"<quad {i}>"),
-            data=quad_mesh(*QUADS[i][0]),
-            material=material(QUADS[i][1]),
-            opacity=QUADS[i][2],
+            data=quad_mesh(*quads[i][0]),
+            material=material(quads[i][1]),
+            opacity=quads[i][2],
         )  # fmt: skip
         for i in order
     ]
 
 
-def quads_expected(bg_pixel, output):
+def quads_expected(bg_pixel, output, size=SIZE, margin=PX, quads=None):
     bg = decode(bg_pixel) if output == "srgb" else np.asarray(bg_pixel, float)
-    layers, near = [], np.zeros((SIZE, SIZE), bool)
-    for q, color, a in QUADS:
-        cov, z, edge = quad_hits(q)
+    layers, near = [], np.zeros((size, size), bool)
+    for q, color, a in QUADS if quads is None else quads:
+        cov, z, edge = quad_hits(q, size, margin)
         layers.append((cov, z, color, a))
         near |= edge
-    lin, close = composite(layers, np.broadcast_to(bg, (SIZE, SIZE, 3)))
+    lin, close = composite(layers, np.broadcast_to(bg, (size, size, 3)))
     return lin, ~(near | close), layers
 
 
@@ -320,12 +323,35 @@ def test_pixels_no_transparent_surface_covers_are_the_opaque_paths(renderer, sam
 
 
 @pytest.mark.gpu
-def test_msaa_interior_pixels_are_the_single_sample_ones(renderer):
-    """With MSAA the peeled image is written to every sample: away from edges the pixels are
-    those of samples 0; at edges they are the single-sample ones (docs: the edge rule)."""
-    a = renderer.render(scene_of(quad_specs(range(4)), samples=0))
-    b = renderer.render(scene_of(quad_specs(range(4)), samples=4))
-    assert np.array_equal(a, b)
+@pytest.mark.parametrize("output", ["linear", "srgb"])
+def test_msaa_peels_the_layers_at_a_grid_of_samples(renderer, output):
+    """With 4 samples the layers are peeled at 2x2 samples a pixel and their composites
+    averaged on linear values: away from edges the pixels are those of samples 0; at the
+    edges they are numpy's compositing averaged over the same 2x2 sample positions (a pixel
+    at 0 samples takes one sample's: more than 20/255 off at the edges)."""
+    from viewer.rendering.peeling import layer_scale
+
+    assert [layer_scale(n) for n in (0, 1, 2, 4, 8, 16, 64)] == [1, 1, 1, 2, 3, 4, 4]
+    bg = (0.05, 0.05, 0.1)
+    d = 0.3 * PX  # the quads moved off the pixel grid, so that edges split pixels' samples
+    quads = [((x0 + d, x1 + d, y0 + d, y1 + d, z0, z1), c, o)
+             for (x0, x1, y0, y1, z0, z1), c, o in QUADS]  # fmt: skip
+    a = renderer.render(scene_of(quad_specs(range(4), quads=quads), samples=0, output=output))
+    b = renderer.render(scene_of(quad_specs(range(4), quads=quads), samples=4, output=output))
+    lin, ok, _ = quads_expected(bg, output, quads=quads)
+    assert np.abs(a.astype(int) - b.astype(int))[ok].max() <= 1
+    # numpy at the 2x2 samples of each pixel (at x + 1/4, x + 3/4), averaged linear; no
+    # sample centre lies within 0.05 pixel of an edge, so each sample's coverage is exact
+    fine, fine_ok, fine_layers = quads_expected(bg, output, 2 * SIZE, 0.05 * PX, quads)
+    size = SIZE
+    mean = fine.reshape(size, 2, size, 2, 3).mean(axis=(1, 3))
+    edge_ok = fine_ok.reshape(size, 2, size, 2).all(axis=(1, 3)) | ok
+    blocks = [cov.reshape(size, 2, size, 2) for cov, _, _, _ in fine_layers]
+    crossed = np.any([b.any(axis=(1, 3)) & ~b.all(axis=(1, 3)) for b in blocks], axis=0)
+    mixed = crossed & edge_ok  # pixels an edge crosses, off intersections
+    assert mixed.sum() > 100
+    assert_pixels(b, to_pixel(mean, output), edge_ok, min_share=0.5)
+    assert np.abs(a.astype(int) - b.astype(int))[mixed].max() > 20  # not one sample's
 
 
 @pytest.mark.gpu
@@ -578,7 +604,7 @@ def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
         renderer.render(big)
     msg = str(e.value)
     assert msg.startswith("render: transparency at 100x100 needs about ") and "\n" not in msg
-    assert msg.endswith("GiB available; use a smaller size")
+    assert msg.endswith("GiB available; use a smaller size or fewer samples")
     img = renderer.render(s)  # 64x64: 246 KB of float targets, within the 300 KB
     lin, ok, _ = quads_expected((0.05, 0.05, 0.1), "linear")
     assert_pixels(img, to_pixel(lin, "linear"), ok)

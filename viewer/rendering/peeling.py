@@ -55,19 +55,32 @@ class Peeled:
     transparent_items: int
 
 
-# RGBA8 + depth (the opaque image), 2 RGBA32F (a layer, the layers), 2 RG32F, a depth buffer
-FLOAT_BYTES_PER_PIXEL = 4 + 4 + 2 * 16 + 2 * 8 + 4
+# Bytes a pixel: RGBA8 + depth (the opaque image read back), and per sample of the layers
+# (SCALE x SCALE a pixel) two RGBA32F (a layer, the layers), two RG32F and a depth buffer.
+OPAQUE_BYTES, LAYER_BYTES = 4 + 4, 2 * 16 + 2 * 8 + 4
+FLOAT_BYTES_PER_PIXEL = OPAQUE_BYTES + LAYER_BYTES  # at scale 1 (no MSAA)
 
 
-def float_targets_problem(ctx: moderngl.Context, width: int, height: int) -> str | None:
-    """Why the context cannot hold the float targets of a width x height frame, or None:
-    the driver's texture size limit, then memory (llvmpipe keeps them in system memory)."""
+def layer_scale(samples: int) -> int:
+    """The layers' samples per pixel along each axis for the render's MSAA count: the
+    square grid nearest it (4 -> 2x2, 8 -> 3x3, 16 and more -> 4x4; 0 and 2 -> 1)."""
+    return max(1, min(4, round(max(samples, 1) ** 0.5)))
+
+
+def float_targets_problem(
+    ctx: moderngl.Context, width: int, height: int, scale: int = 1
+) -> str | None:
+    """Why the context cannot hold the targets of a width x height frame with layers of
+    `scale` x `scale` samples a pixel, or None: the driver's texture size limit, then
+    memory (llvmpipe keeps them in system memory)."""
     limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 0)
-    if limit and max(width, height) > limit:
-        return f"transparency at {width}x{height} needs textures larger than {limit}x{limit}"
+    if limit and max(width, height) * scale > limit:
+        w, h = width * scale, height * scale
+        return f"transparency at {width}x{height} needs {w}x{h} textures, more than {limit}"
     from viewer.geometry.readers import available_memory
 
-    need, have = width * height * FLOAT_BYTES_PER_PIXEL, available_memory()
+    need = width * height * (OPAQUE_BYTES + scale * scale * LAYER_BYTES)
+    have = available_memory()
     if have and need > have:
         return (
             f"transparency at {width}x{height} needs about {need / 2**30:.1f} GiB of float "
@@ -81,24 +94,25 @@ class Peeler:
 
     def __init__(self, ctx: moderngl.Context, programs: ProgramCache) -> None:
         self.ctx, self.programs = ctx, programs
-        self.size: tuple[int, int] | None = None
+        self.size: tuple[int, int, int] | None = None  # width, height, scale
         self._objects: list = []
         self._vao: dict[ProgramKey, moderngl.VertexArray] = {}
         self.last: Peeled | None = None
 
-    def _targets(self, size: tuple[int, int]) -> None:
+    def _targets(self, size: tuple[int, int], scale: int) -> None:
         import moderngl
 
-        if self.size == size:
+        if self.size == (*size, scale):
             return
         self.release()
         ctx = self.ctx
-        problem = float_targets_problem(ctx, *size)
+        problem = float_targets_problem(ctx, *size, scale)
         if problem is not None:
-            raise SceneError(f"render: {problem}; use a smaller size")
+            raise SceneError(f"render: {problem}; use a smaller size or fewer samples")
+        fine = (size[0] * scale, size[1] * scale)  # the layers' samples
 
         def rgba(components: int = 4) -> moderngl.Texture:
-            t = ctx.texture(size, components, dtype="f4")
+            t = ctx.texture(fine, components, dtype="f4")
             t.filter = (moderngl.NEAREST, moderngl.NEAREST)
             return t
 
@@ -109,7 +123,7 @@ class Peeler:
         self.opaque_fbo = ctx.framebuffer([self.opaque], self.opaque_depth)
         self.layer = rgba()
         self.layer_z = (rgba(2), rgba(2))  # (depth, 1) ping-pong: one written, one read
-        self.layer_depth = ctx.depth_renderbuffer(size)
+        self.layer_depth = ctx.depth_renderbuffer(fine)
         self.layer_fbos = tuple(
             ctx.framebuffer([self.layer, z], self.layer_depth) for z in self.layer_z
         )
@@ -118,7 +132,7 @@ class Peeler:
         self._objects = [self.opaque, self.opaque_depth, self.opaque_fbo, self.layer]
         self._objects += [*self.layer_z, self.layer_depth, *self.layer_fbos]
         self._objects += [self.accum, self.accum_fbo]
-        self.size = size
+        self.size = (*size, scale)
 
     def _pass(self, defines: tuple[tuple[str, str], ...]) -> tuple:
         key = ProgramKey("peel", defines)
@@ -170,7 +184,8 @@ class Peeler:
         if not clear:
             self.last = Peeled(0, False, 0)
             return self.last
-        self._targets(fbo.size)
+        scale = layer_scale(r.samples)
+        self._targets(fbo.size, scale)
         ctx.copy_framebuffer(self.opaque_fbo, fbo)  # resolved colour, and depth
         self.accum_fbo.clear(0.0, 0.0, 0.0, 0.0)
         comp, comp_vao = self._pass((("PEEL_COMPOSITE", ""),))
@@ -188,6 +203,7 @@ class Peeler:
                     ("u_peel_layer", k),
                     ("u_peel_depth", UNIT_PEEL_DEPTH),
                     ("u_opaque_depth", UNIT_OPAQUE_DEPTH),
+                    ("u_peel_scale", scale),
                 ):
                     if name in names:
                         prog[name].value = v  # type: ignore[union-attr]
@@ -199,6 +215,7 @@ class Peeler:
             layers += 1
             full = k == MAX_LAYERS - 1
             self.accum_fbo.use()
+            ctx.viewport = (0, 0, self.accum.width, self.accum.height)
             ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.enable(moderngl.BLEND)
             ctx.blend_equation = (moderngl.FUNC_ADD, moderngl.FUNC_ADD)
@@ -212,6 +229,7 @@ class Peeler:
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.opaque.use(location=0)
         self.accum.use(location=1)
+        final["u_scale"].value = scale
         final["u_opaque"].value = 0
         final["u_layers"].value = 1
         final_vao.render(moderngl.TRIANGLES, vertices=3)
