@@ -362,7 +362,8 @@ def test_explain_names_the_peeling_pass(renderer):
     renderer.render(s)
     loaded = renderer.last_frame.loaded
     text = explain(renderer, loaded, loaded.scene, ["flat"])
-    assert "transparency: depth peeling of 4 transparent draw(s), 4 layer(s) peeled" in text
+    assert "transparency: depth peeling of 4 transparent draw(s), 4 layer(s) of at most 8 " in text
+    assert "(then empty) at 1x1 sample(s) a pixel" in text
     assert "TRANSPARENT" in text
     s = scene_of([MeshSpec(x.path, data=x.data, material=x.material) for x in quad_specs([0])])
     renderer.render(s)

@@ -53,6 +53,7 @@ class Peeled:
     layers: int  # layers that held a fragment
     full: bool  # MAX_LAYERS were peeled and the last still held one: deeper ones left out
     transparent_items: int
+    scale: int = 1  # layer samples a pixel along each axis (layer_scale)
 
 
 # Bytes a pixel: RGBA8 + depth (the opaque image read back), and per sample of the layers
@@ -236,7 +237,7 @@ class Peeler:
         ctx.enable(moderngl.DEPTH_TEST)
         if r.cull_back:
             ctx.enable(moderngl.CULL_FACE)
-        self.last = Peeled(layers, full, len(clear))
+        self.last = Peeled(layers, full, len(clear), scale)
         return self.last
 
     def release(self) -> None:
@@ -259,11 +260,12 @@ def explain_line(peeled: Peeled | None) -> str:
         return "  transparency: left out (no transparent surface: no peeling pass, no float target)"
     if not peeled.transparent_items:
         return "  transparency: every transparent part has opacity 0 (not drawn, nothing peeled)"
-    beyond = "; deeper surfaces left out" if peeled.full else ""
+    why = "the last still full: deeper surfaces left out" if peeled.full else "then empty"
     return (
         f"  transparency: depth peeling of {peeled.transparent_items} transparent draw(s), "
-        f"{peeled.layers} layer(s) peeled of at most {MAX_LAYERS} (stopped at the first empty "
-        f"layer{beyond}), blended in RGBA32F on linear values, encoded once after"
+        f"{peeled.layers} layer(s) of at most {MAX_LAYERS} ({why}) at "
+        f"{peeled.scale}x{peeled.scale} sample(s) a pixel, blended in RGBA32F on linear "
+        "values, encoded once after"
     )
 
 
