@@ -609,3 +609,28 @@ def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
     img = renderer.render(s)  # 64x64: 246 KB of float targets, within the 300 KB
     lin, ok, _ = quads_expected((0.05, 0.05, 0.1), "linear")
     assert_pixels(img, to_pixel(lin, "linear"), ok)
+
+
+@pytest.mark.gpu
+def test_a_transparent_shot_carries_its_opacity_and_renders_again_the_same(renderer, tmp_path):
+    """`viewer shot --opacity`: the PNG's embedded scene says the opacity, and rendering it
+    again gives the PNG's pixels exactly."""
+    from cli_run import viewer as run
+    from PIL import Image
+
+    from viewer.scene.spec import load_scene
+
+    mesh = tmp_path / "sphere.ply"
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=2).export(mesh)
+    out = tmp_path / "glass.png"
+    r = run("shot", str(mesh), "-o", str(out), "--opacity", "0.4", "--size", "96x72")
+    assert r.returncode == 0, r.stderr
+    im = Image.open(out)
+    toml = tmp_path / "again.toml"
+    toml.write_text(im.text["viewer:scene"])
+    s = load_scene(toml)
+    assert [m.opacity for m in s.meshes] == [0.4]
+    assert np.array_equal(renderer.render(s), np.asarray(im)[..., :3])
+    assert renderer.peeled is not None
