@@ -615,14 +615,13 @@ def test_float_targets_beyond_the_memory_are_one_line(renderer, monkeypatch):
 def test_a_transparent_shot_carries_its_opacity_and_renders_again_the_same(renderer, tmp_path):
     """`viewer shot --opacity`: the PNG's embedded scene says the opacity, and rendering it
     again gives the PNG's pixels exactly."""
+    import trimesh
     from cli_run import viewer as run
     from PIL import Image
 
     from viewer.scene.spec import load_scene
 
     mesh = tmp_path / "sphere.ply"
-    import trimesh
-
     trimesh.creation.icosphere(subdivisions=2).export(mesh)
     out = tmp_path / "glass.png"
     r = run("shot", str(mesh), "-o", str(out), "--opacity", "0.4", "--size", "96x72")
