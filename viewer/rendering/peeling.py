@@ -99,6 +99,7 @@ class Peeler:
         self._objects: list = []
         self._vao: dict[ProgramKey, moderngl.VertexArray] = {}
         self.last: Peeled | None = None
+        self._query: moderngl.Query | None = None
 
     def _targets(self, size: tuple[int, int], scale: int) -> None:
         import moderngl
@@ -208,7 +209,9 @@ class Peeler:
                 ):
                     if name in names:
                         prog[name].value = v  # type: ignore[union-attr]
-            query = ctx.query(samples=True)
+            if self._query is None:  # one, reused (moderngl's queries have no release())
+                self._query = ctx.query(samples=True)
+            query = self._query
             with query:
                 draws.run(clear)
             if query.samples == 0:
