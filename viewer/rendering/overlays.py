@@ -5,7 +5,7 @@ Lines without multisampling, so that each line pixel is exactly the overlay's co
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from viewer.rendering.programs import ProgramKey
 from viewer.rendering.uniforms import overlay_values, write_uniforms
@@ -44,6 +44,27 @@ def overlay_runs(gpu: GpuMeshes, loaded: Loaded, wire: bool, normals: bool) -> l
             gpu.buffer(g, "normal_lines")
             out.append(OverlayRun(geo, "normals", g.counts["normal_lines"] // 6))
     return out
+
+
+def overlays_after(
+    ctx: moderngl.Context,
+    programs: ProgramCache,
+    gpu: GpuMeshes,
+    loaded: Loaded,
+    memo: Any,
+    cells: tuple[int, int] | None,
+) -> None:
+    """The wireframe and normals overlays after the cells of `memo` (draws.Memo), or the
+    part of them in the piece `cells` of a frame drawn in pieces; nothing when not asked."""
+    r = loaded.scene.render
+    if not (r.wireframe or r.node_normals):
+        return
+    from viewer.rendering.draws import units
+
+    at = sum(units(loaded.geometries[i.mesh], i.part) for i in memo.items)  # before them
+    span = None if cells is None else (max(cells[0] - at, 0), cells[1] - at)
+    if span is None or span[1] > 0:
+        draw_overlays(ctx, programs, gpu, loaded, memo.mvp, r.wireframe, r.node_normals, span)
 
 
 def draw_overlays(

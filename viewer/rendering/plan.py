@@ -36,6 +36,8 @@ EMISSIVE_TRANSFORM = "EMISSIVE_TRANSFORM"
 HAS_FIELD = "HAS_FIELD"  # a scalar field through a colour map is Cd and Ca (field.glsl)
 FIELD_LOG = "FIELD_LOG"
 FIELD_BANDS = "FIELD_BANDS"
+TRANSPARENT = "TRANSPARENT"
+ALPHA_TEXTURE = "ALPHA_TEXTURE"
 NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
 NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
 _TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
@@ -54,6 +56,7 @@ class Features:
     alpha_mask: bool = False
     texture_transform: bool = False
     emissive_transform: bool = False
+    transparent: bool = False
     dir_lights: int = 0
     point_lights: int = 0
     field: bool = False
@@ -73,6 +76,7 @@ def features(defines: tuple[tuple[str, str], ...]) -> Features:
         alpha_mask=ALPHA_MASK in d,
         texture_transform=TEXTURE_TRANSFORM in d,
         emissive_transform=EMISSIVE_TRANSFORM in d,
+        transparent=TRANSPARENT in d,
         dir_lights=int(d.get(NUM_DIR_LIGHTS, 0)),
         point_lights=int(d.get(NUM_POINT_LIGHTS, 0)),
         field=HAS_FIELD in d,
@@ -262,6 +266,18 @@ def mesh_plan(
     if debug_nonfinite:
         defines.append(("DEBUG_NONFINITE", ""))
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))
+
+
+def transparent_plan(plan: MeshPlan, texel_alpha: bool) -> MeshPlan:
+    """`plan` drawn as a transparent layer (rendering/peeling.py): premultiplied linear
+    output (no OUTPUT_SRGB: the composite is encoded once, after) with u_opacity, times the
+    texel's alpha where `texel_alpha` (glTF BLEND with a base-colour texture it samples)."""
+    extra = [(TRANSPARENT, "")]
+    if texel_alpha and plan.features.textured:
+        extra.append((ALPHA_TEXTURE, ""))
+    kept = tuple(d for d in plan.key.defines if d[0] != "OUTPUT_SRGB")  # encoded after
+    key = ProgramKey(plan.key.method, kept + tuple(extra), plan.key.constants)
+    return MeshPlan(key, plan.attributes, plan.left_out)
 
 
 def marks_plan(

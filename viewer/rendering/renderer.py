@@ -27,7 +27,8 @@ from viewer.rendering.figuredraw import bar_for, figures_over, with_room
 from viewer.rendering.frame import Frame, resolved_scene
 from viewer.rendering.gpumeshes import GpuMeshes
 from viewer.rendering.guard import ContextGuard
-from viewer.rendering.overlays import draw_overlays, overlay_runs
+from viewer.rendering.overlays import overlay_runs, overlays_after
+from viewer.rendering.peeling import Peeler
 from viewer.rendering.plan import MeshPlan, check_drawable
 from viewer.rendering.programs import ProgramCache
 from viewer.rendering.replay import (
@@ -38,6 +39,7 @@ from viewer.rendering.replay import (
     Upright,
 )
 from viewer.rendering.targets import Target, Targets
+from viewer.rendering.transparency import transparent_scene
 from viewer.scene.spec import Render, Scene
 
 if TYPE_CHECKING:
@@ -45,6 +47,7 @@ if TYPE_CHECKING:
 
     from viewer.rendering import lod
     from viewer.rendering.figures import Figure, ScalarBar
+    from viewer.rendering.peeling import Peeled
 
 __all__ = ["DrawItem", "Renderer"]
 
@@ -132,6 +135,8 @@ class Renderer:
         # figures the last frame drew (None: none asked, nothing compiled or drawn).
         self.legend: ScalarBar | None = None
         self.figure: Figure | None = None
+        self._peeler = Peeler(ctx, self.programs)  # transparency's float targets, when used
+        self.peeled: Peeled | None = None  # what the last frame peeled (None: nothing)
 
     # ------------------------------------------------------------------ threads, context
 
@@ -266,7 +271,7 @@ class Renderer:
     def _replayable(self, seen: Seen, fits: bool) -> Replay | None:
         """What `_replay` needs to draw this scene again (replay.Recorder.replayable)."""
         last = self._last
-        if last is None or self.sync_draw or not self.guard.owns:
+        if last is None or self.sync_draw or not self.guard.owns or self.peeled is not None:
             return None
         return self.record.replayable(seen, last, fits, self.plans)
 
@@ -433,20 +438,21 @@ class Renderer:
         bar = bar_for(loaded, self.legend)  # the scalar bar: set by code, or the field's
         frame = with_room(loaded.scene, frame, fbo.size, bar)
         begin(self._ctx, fbo, r, clear=cells is None or cells[0] <= 0)  # a later piece: over
-        memo, calls = self.record.calls(loaded, frame, cells)
-        self.plans = [item.plan for item in memo.items]
-        draws.run(calls)
-        if r.wireframe or r.node_normals:
-            at = sum(units(loaded.geometries[i.mesh], i.part) for i in memo.items)  # before
-            span = None if cells is None else (max(cells[0] - at, 0), cells[1] - at)
-            if span is None or span[1] > 0:
-                wire, normals = r.wireframe, r.node_normals
-                draw_overlays(
-                    self._ctx, self.programs, self.gpu, loaded, memo.mvp, wire, normals, span
-                )
-        self.figure = figures_over(  # axes, bounds, title, labels, scalar bar (or None)
-            self._ctx, self.programs, self.gpu, loaded, frame, fbo, cells, memo.items, bar
-        )
+        self.peeled, memo, figured = None, None, True
+        if transparent_scene(loaded, frame):  # peeled whole, in the first piece (peeling.py)
+            if figured := cells is None or cells[0] <= 0:  # a later piece: nothing more
+                self.peeled, self.plans = self._peeler.frame(self, loaded, frame, fbo)
+        else:
+            memo, calls = self.record.calls(loaded, frame, cells)
+            self.plans = [item.plan for item in memo.items]
+            draws.run(calls)
+        if memo is not None:  # wireframe, normals (peeling draws its own)
+            overlays_after(self._ctx, self.programs, self.gpu, loaded, memo, cells)
+        if figured:  # axes, bounds, title, labels, scalar bar (or None), over the whole frame
+            pieces, items = (cells, memo.items) if memo is not None else (None, [])
+            self.figure = figures_over(
+                self._ctx, self.programs, self.gpu, loaded, frame, fbo, pieces, items, bar
+            )
         if finish:  # GL is asynchronous: drawing is done when the driver says so
             self._ctx.finish()
         spent = sum(timings.get(k, 0.0) for k in setup) - before
@@ -477,6 +483,7 @@ class Renderer:
         with self.guard.using():
             self.gpu.release()
             self.targets.release()
+            self._peeler.release()
             self._forget_frames()
 
     def release(self) -> None:
