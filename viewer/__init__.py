@@ -31,7 +31,7 @@ from viewer.errors import ViewerError
 from viewer.scene.memory import Mesh
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Scene, load, load_scene
 
-__all__ += ["turntable", "snapshot", "widget"]  # lazy: notebooks and animations
+__all__ += ["turntable", "snapshot", "widget", "export"]  # lazy: notebooks, animations, pages
 
 
 def __getattr__(name: str):
@@ -48,6 +48,10 @@ def __getattr__(name: str):
         from viewer import snapshots
 
         return getattr(snapshots, name)
+    if name == "export":
+        from viewer.exporting import export
+
+        return export
     if name == "compare":
         from viewer.checking.compare import compare
 

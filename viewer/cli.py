@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "accuracy": ("viewer.checking.accuracy", "error against run time of flat, Gouraud and Phong"),
     "bench": ("viewer.checking.bench", "benchmarks: cold start, frame time, node normals"),
+    "export": ("viewer.exporting", "write a scene as one self-contained HTML page (WebGL2)"),
 }
 
 

@@ -29,6 +29,10 @@ if TYPE_CHECKING:
     import moderngl
 
 GLSL_VERSION = "#version 330 core"
+# The browser's target (WebGL2): GLSL ES 3.00 with every type at high precision, the same
+# files and defines (viewer/surfaces/webpage.py); its flat route has no geometry stage.
+GLSL_ES_VERSION = "#version 300 es"
+ES_PRECISION = ("precision highp float;", "precision highp int;", "precision highp sampler2D;")
 STAGE_SUFFIX = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}
 PROGRAM_STAGES = {
     "flat": ("vertex_shader", "geometry_shader", "fragment_shader"),
@@ -37,6 +41,8 @@ PROGRAM_STAGES = {
     "lines": ("vertex_shader", "fragment_shader"),
     "marks": ("vertex_shader", "fragment_shader"),  # point clouds and polylines
     "passes": ("vertex_shader", "geometry_shader", "fragment_shader"),  # depth, normals, mask
+    # flat without a geometry stage (WebGL2): per-cell attributes, `flat` interpolation
+    "flat_cells": ("vertex_shader", "fragment_shader"),
 }
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 # The uniforms that carry the scene's values (material, lights, the scene's extent), not the
@@ -75,13 +81,18 @@ class Source:
         return ("?", line)
 
 
-def expand(name: str, defines: tuple[tuple[str, str], ...]) -> Source:
-    """#version, then the defines, then the file with its includes expanded (each once)."""
-    lines: list[str] = [GLSL_VERSION]
+def expand(name: str, defines: tuple[tuple[str, str], ...], es: bool = False) -> Source:
+    """#version, then the defines, then the file with its includes expanded (each once).
+    `es`: for GLSL ES 3.00 (WebGL2): its version line, the precision statements after the
+    defines."""
+    lines: list[str] = [GLSL_ES_VERSION if es else GLSL_VERSION]
     origin: list[tuple[str, int]] = [("<prefix>", 1)]
     for k, v in defines:
         lines.append(f"#define {k} {v}".rstrip())
         origin.append(("<defines>", len(origin)))
+    if es:
+        lines.extend(ES_PRECISION)
+        origin.extend(("<prefix>", len(origin) + i) for i in range(len(ES_PRECISION)))
     seen: set[str] = set()
 
     def add(fname: str) -> None:
@@ -191,11 +202,11 @@ class ProgramKey:
     # (uniform, GLSL value) compiled in as constants; () for the program with uniforms only
     constants: tuple[tuple[str, str], ...] = ()
 
-    def sources(self) -> dict[str, Source]:
+    def sources(self, es: bool = False) -> dict[str, Source]:
         out: dict[str, Source] = {}
         found: set[str] = set()
         for stage in PROGRAM_STAGES[self.method]:
-            src = expand(f"{self.method}.{STAGE_SUFFIX[stage]}", self.defines)
+            src = expand(f"{self.method}.{STAGE_SUFFIX[stage]}", self.defines, es)
             if self.constants:
                 text, names = freeze(src.text, self.constants)
                 src, found = Source(text, src.line_map), found | names

@@ -1,0 +1,381 @@
+// viewer's browser page (viewer/surfaces/webpage.py inlines this file). It draws with the
+// programs Python expanded from shaders/ for GLSL ES 3.00 and the uniform values Python
+// computed; here are only the camera's matrices (rendering/matrices.py's formulas, float64),
+// the cells' centres and normals for flat's geometry-free route, and the input.
+// Contract: the picture is the first <canvas>; documentElement.dataset.viewer is "still"
+// once the full-detail frame is drawn, "loading" or "moving" before.
+"use strict";
+(async function () {
+  const root = document.documentElement;
+  root.dataset.viewer = "loading";
+  const meta = JSON.parse(document.getElementById("viewer-meta").textContent);
+  const canvas = document.getElementById("view");
+  const status = document.getElementById("status");
+  const say = (t) => { status.textContent = t; };
+
+  async function inflate(b64) {
+    const raw = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const stream = new Blob([raw]).stream().pipeThrough(new DecompressionStream("deflate"));
+    return await new Response(stream).arrayBuffer();
+  }
+  const buffer = await inflate(document.getElementById("viewer-data").textContent.trim());
+  const view = (d) => {
+    const T = { float32: Float32Array, uint32: Uint32Array, uint8: Uint8Array }[d.type];
+    return new T(buffer, d.offset, d.length / T.BYTES_PER_ELEMENT);
+  };
+
+  const gl = canvas.getContext("webgl2", {
+    antialias: false, preserveDrawingBuffer: true, alpha: true, depth: true,
+  });
+  if (!gl) { say("this browser has no WebGL2"); root.dataset.viewer = "failed"; return; }
+  const W = meta.width, H = meta.height;
+
+  // MSAA as the PNG's: a multisampled renderbuffer of the scene's sample count, resolved
+  // by a blit (the context's own antialias flag would let the browser pick the count).
+  let msaa = null;
+  if (meta.samples > 1) {
+    const n = Math.min(meta.samples, gl.getParameter(gl.MAX_SAMPLES));
+    const fb = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
+    const color = gl.createRenderbuffer();
+    gl.bindRenderbuffer(gl.RENDERBUFFER, color);
+    gl.renderbufferStorageMultisample(gl.RENDERBUFFER, n, gl.RGBA8, W, H);
+    gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.RENDERBUFFER, color);
+    const depth = gl.createRenderbuffer();
+    gl.bindRenderbuffer(gl.RENDERBUFFER, depth);
+    gl.renderbufferStorageMultisample(gl.RENDERBUFFER, n, gl.DEPTH_COMPONENT24, W, H);
+    gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.RENDERBUFFER, depth);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    msaa = { fb, samples: n };
+  }
+
+  // Geometry: the indexed buffers (Gouraud, Phong) and flat's unshared corners.
+  const meshes = meta.meshes.map((m) => {
+    const pos = view(m.a_pos), cells = view(m.cells);
+    const out = { cells: cells.length / 3, textures: {} };
+    const upload = (target, data) => {
+      const b = gl.createBuffer();
+      gl.bindBuffer(target, b);
+      gl.bufferData(target, data, gl.STATIC_DRAW);
+      return b;
+    };
+    out.indexed = { a_pos: [upload(gl.ARRAY_BUFFER, pos), 3] };
+    out.indexed.a_normal = [upload(gl.ARRAY_BUFFER, view(m.a_normal)), 3];
+    const color = m.a_color ? view(m.a_color) : null, uv = m.a_uv ? view(m.a_uv) : null;
+    if (color) out.indexed.a_color = [upload(gl.ARRAY_BUFFER, color), 3];
+    if (uv) out.indexed.a_uv = [upload(gl.ARRAY_BUFFER, uv), 2];
+    out.index = upload(gl.ELEMENT_ARRAY_BUFFER, cells);
+    // Flat: each corner carries its cell's centre, normal, mean colour and mean UV (float64
+    // sums of the float32 nodes, as flat.geom's, rounded once).
+    const nc = out.cells, P = new Float32Array(nc * 9), C = new Float32Array(nc * 9);
+    const N = new Float32Array(nc * 9);
+    const K = color ? new Float32Array(nc * 9) : null, U = uv ? new Float32Array(nc * 6) : null;
+    for (let c = 0; c < nc; c++) {
+      const i0 = cells[3 * c], i1 = cells[3 * c + 1], i2 = cells[3 * c + 2];
+      const x0 = pos[3 * i0], y0 = pos[3 * i0 + 1], z0 = pos[3 * i0 + 2];
+      const x1 = pos[3 * i1], y1 = pos[3 * i1 + 1], z1 = pos[3 * i1 + 2];
+      const x2 = pos[3 * i2], y2 = pos[3 * i2 + 1], z2 = pos[3 * i2 + 2];
+      const ax = x1 - x0, ay = y1 - y0, az = z1 - z0, bx = x2 - x0, by = y2 - y0, bz = z2 - z0;
+      let nx = ay * bz - az * by, ny = az * bx - ax * bz, nz = ax * by - ay * bx;
+      const len = Math.hypot(nx, ny, nz);
+      if (len > 0) { nx /= len; ny /= len; nz /= len; } else { nx = 0; ny = 0; nz = 1; }
+      const cx = (x0 + x1 + x2) / 3, cy = (y0 + y1 + y2) / 3, cz = (z0 + z1 + z2) / 3;
+      const corners = [i0, i1, i2];
+      for (let k = 0; k < 3; k++) {
+        const o = 9 * c + 3 * k, i = corners[k];
+        P[o] = pos[3 * i]; P[o + 1] = pos[3 * i + 1]; P[o + 2] = pos[3 * i + 2];
+        C[o] = cx; C[o + 1] = cy; C[o + 2] = cz;
+        N[o] = nx; N[o + 1] = ny; N[o + 2] = nz;
+        if (K) {
+          for (let j = 0; j < 3; j++) {
+            K[o + j] = (color[3 * i0 + j] + color[3 * i1 + j] + color[3 * i2 + j]) / 3;
+          }
+        }
+        if (U) {
+          for (let j = 0; j < 2; j++) {
+            U[6 * c + 2 * k + j] = (uv[2 * i0 + j] + uv[2 * i1 + j] + uv[2 * i2 + j]) / 3;
+          }
+        }
+      }
+    }
+    out.flat = {
+      a_pos: [upload(gl.ARRAY_BUFFER, P), 3],
+      a_centre: [upload(gl.ARRAY_BUFFER, C), 3],
+      a_cell_normal: [upload(gl.ARRAY_BUFFER, N), 3],
+    };
+    if (K) out.flat.a_color = [upload(gl.ARRAY_BUFFER, K), 3];
+    if (U) out.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
+    for (const [name, t] of Object.entries(m.textures)) {
+      const tex = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D, tex);
+      gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+      gl.texImage2D(gl.TEXTURE_2D, 0, t.srgb ? gl.SRGB8_ALPHA8 : gl.RGBA8, t.width, t.height,
+        0, gl.RGBA, gl.UNSIGNED_BYTE, view(t));
+      const f = meta.nearest ? gl.NEAREST : gl.LINEAR;
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, f);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, f);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.REPEAT);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.REPEAT);
+      out.textures[name] = tex;
+    }
+    return out;
+  });
+
+  // Programs, compiled at first use.
+  const programs = [];
+  function program(i) {
+    if (programs[i]) return programs[i];
+    const src = meta.programs[i];
+    const p = gl.createProgram();
+    for (const [type, text] of [[gl.VERTEX_SHADER, src.vertex], [gl.FRAGMENT_SHADER, src.fragment]]) {
+      const s = gl.createShader(type);
+      gl.shaderSource(s, text);
+      gl.compileShader(s);
+      if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
+      gl.attachShader(p, s);
+    }
+    gl.linkProgram(p);
+    if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(p));
+    const uniforms = [];
+    for (let k = 0; k < gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS); k++) {
+      const u = gl.getActiveUniform(p, k);
+      uniforms.push({ name: u.name.replace(/\[0\]$/, ""), type: u.type,
+        loc: gl.getUniformLocation(p, u.name) });
+    }
+    programs[i] = { p, uniforms, vaos: new Map() };
+    return programs[i];
+  }
+  function vao(prog, mesh, flat) {
+    const key = meta.meshes.indexOf(mesh.src) + (flat ? ":flat" : ":indexed");
+    let v = prog.vaos.get(key);
+    if (v) return v;
+    v = gl.createVertexArray();
+    gl.bindVertexArray(v);
+    const attrs = flat ? mesh.flat : mesh.indexed;
+    for (const [name, [buf, size]] of Object.entries(attrs)) {
+      const loc = gl.getAttribLocation(prog.p, name);
+      if (loc < 0) continue;
+      gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+      gl.enableVertexAttribArray(loc);
+      gl.vertexAttribPointer(loc, size, gl.FLOAT, false, 0, 0);
+    }
+    if (!flat) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, mesh.index);
+    gl.bindVertexArray(null);
+    prog.vaos.set(key, v);
+    return v;
+  }
+  meshes.forEach((m, i) => { m.src = meta.meshes[i]; });
+
+  // The camera: matrices.py's look_at, perspective and orthographic, in float64.
+  const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+  const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+  const mul = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+    a[0] * b[1] - a[1] * b[0]];
+  const unit = (a) => mul(a, 1 / Math.sqrt(dot(a, a)));
+  function lookAt(eye, target, up) {
+    const f = unit(sub(target, eye));
+    let u = sub(up, mul(f, dot(up, f)));
+    u = mul(u, 1 / Math.sqrt(dot(u, u)));
+    const r = cross(f, u), b = [-f[0], -f[1], -f[2]];
+    const rows = [r, u, b];
+    const m = [[...r, 0], [...u, 0], [...b, 0], [0, 0, 0, 1]];
+    for (let i = 0; i < 3; i++) m[i][3] = -dot(rows[i], eye);
+    return m;
+  }
+  function projection(c) {
+    const a = W / H, m = [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]];
+    if (c.projection === "orthographic") {
+      m[0][0] = 2 / (c.height * a); m[1][1] = 2 / c.height;
+      m[2][2] = -2 / (c.far - c.near); m[2][3] = -(c.far + c.near) / (c.far - c.near);
+      m[3][3] = 1;
+    } else {
+      const t = 1 / Math.tan((c.fov * Math.PI / 180) / 2);
+      m[0][0] = t / a; m[1][1] = t;
+      m[2][2] = (c.far + c.near) / (c.near - c.far);
+      m[2][3] = 2 * c.far * c.near / (c.near - c.far);
+      m[3][2] = -1;
+    }
+    return m;
+  }
+  function mvp(c) {
+    const o = meta.origin;
+    const v = lookAt(sub(c.eye, o), sub(c.target, o), c.up), p = projection(c);
+    const out = new Float32Array(16);  // column-major
+    for (let i = 0; i < 4; i++) {
+      for (let j = 0; j < 4; j++) {
+        let s = 0;
+        for (let k = 0; k < 4; k++) s += p[i][k] * v[k][j];
+        out[4 * j + i] = s;
+      }
+    }
+    return out;
+  }
+  // Near and far after a move: camera.py's sphere bracket, 0.99 (d - r) and 1.01 (d + r).
+  function refit(c) {
+    const f = unit(sub(c.target, c.eye)), d = dot(sub(meta.centre, c.eye), f);
+    const r = meta.radius;
+    c.far = 1.01 * (d + r);
+    c.near = Math.max(0.99 * (d - r), c.far * 1e-4);
+  }
+
+  const state = {
+    shading: meta.shading,
+    terms: [true, true, true, true],
+    camera: JSON.parse(JSON.stringify(meta.camera)),
+  };
+
+  function draw() {
+    const c = state.camera;
+    const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
+      c.projection;
+    const items = meta.variants[name];
+    const m4 = mvp(c);
+    const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
+    gl.bindFramebuffer(gl.FRAMEBUFFER, msaa ? msaa.fb : null);
+    gl.viewport(0, 0, W, H);
+    const bg = meta.background;
+    gl.clearColor(bg[0], bg[1], bg[2], 1);
+    gl.clearDepth(1);
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+    gl.enable(gl.DEPTH_TEST);
+    gl.depthFunc(gl.LESS);
+    gl.frontFace(gl.CCW);
+    if (meta.cull_back) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else {
+      gl.disable(gl.CULL_FACE);
+    }
+    const flat = state.shading === "flat";
+    for (const item of items) {
+      const prog = program(item.program), mesh = meshes[item.mesh];
+      gl.useProgram(prog.p);
+      const values = meta.values[item.values];
+      const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
+      let unitNo = 0;
+      for (const u of prog.uniforms) {
+        if (u.type === gl.SAMPLER_2D) {
+          gl.activeTexture(gl.TEXTURE0 + unitNo);
+          gl.bindTexture(gl.TEXTURE_2D, mesh.textures[item.textures[u.name]]);
+          gl.uniform1i(u.loc, unitNo++);
+          continue;
+        }
+        const v = u.name in own ? own[u.name] : values[u.name];
+        if (v === undefined) throw new Error(`no value for ${u.name}`);
+        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
+        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
+        else if (u.type === gl.FLOAT) gl.uniform1f(u.loc, v);
+        else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
+        else throw new Error(`uniform type of ${u.name}`);
+      }
+      gl.bindVertexArray(vao(prog, mesh, flat));
+      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * item.start, 3 * item.count);
+      else gl.drawElements(gl.TRIANGLES, 3 * item.count, gl.UNSIGNED_INT, 12 * item.start);
+    }
+    gl.bindVertexArray(null);
+    if (msaa) {
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, msaa.fb);
+      gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    }
+  }
+
+  // The camera as a scene snippet: `viewer shot` of it draws this still frame.
+  const num = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
+  const vec = (v) => `[${v.map(num).join(", ")}]`;
+  function snippet() {
+    const c = state.camera;
+    return [
+      "[render]", `shading = "${state.shading}"`, "", "[camera]",
+      `eye = ${vec(c.eye)}`, `target = ${vec(c.target)}`, `up = ${vec(c.up)}`,
+      `fov = ${num(c.fov)}`, `projection = "${c.projection}"`, `near = ${num(c.near)}`,
+      `far = ${num(c.far)}`, `height = ${num(c.height)}`,
+    ].join("\n");
+  }
+
+  let settle = null;
+  function still() {
+    draw();
+    gl.finish();
+    document.getElementById("camera").textContent = snippet();
+    root.dataset.viewer = "still";
+  }
+  function moved() {
+    root.dataset.viewer = "moving";
+    draw();
+    clearTimeout(settle);
+    settle = setTimeout(still, 150);
+  }
+
+  // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
+  const keys = new Map();
+  for (const b of meta.bindings) if (b.key.length === 1 && !b.mods) keys.set(b.key, b.command);
+  document.getElementById("help").textContent = meta.bindings
+    .map((b) => `${(b.mods ? b.mods + "+" : "") + b.key}`.padEnd(14) + b.doc).join("\n");
+  function rotate(v, axis, angle) {  // Rodrigues
+    const k = unit(axis), cs = Math.cos(angle), sn = Math.sin(angle);
+    return add(add(mul(v, cs), mul(cross(k, v), sn)), mul(k, dot(k, v) * (1 - cs)));
+  }
+  function command(cmd) {
+    const c = state.camera, [what, arg] = cmd.split(" ");
+    if (what === "shading") {
+      const order = ["flat", "gouraud", "phong"];
+      state.shading = arg === "cycle" ? order[(order.indexOf(state.shading) + 1) % 3] : arg;
+    } else if (what === "term") {
+      const i = meta.terms.indexOf(arg);
+      state.terms[i] = !state.terms[i];
+    } else if (cmd === "camera projection") {
+      if (c.projection === "perspective") {
+        c.projection = "orthographic";
+        c.height = 2 * Math.sqrt(dot(sub(c.eye, c.target), sub(c.eye, c.target))) *
+          Math.tan((c.fov * Math.PI / 180) / 2);
+      } else c.projection = "perspective";
+    } else if (cmd === "camera reset") {
+      state.camera = JSON.parse(JSON.stringify(meta.camera));
+    } else return false;
+    return true;
+  }
+  window.addEventListener("keydown", (e) => {
+    if (e.ctrlKey || e.metaKey || e.altKey) return;
+    const cmd = keys.get(e.key.length === 1 ? e.key.toUpperCase() : e.key);
+    if (cmd && command(cmd)) { e.preventDefault(); moved(); }
+  });
+  let drag = null;
+  canvas.addEventListener("pointerdown", (e) => {
+    drag = { x: e.clientX, y: e.clientY };
+    canvas.setPointerCapture(e.pointerId);
+  });
+  canvas.addEventListener("pointerup", () => { drag = null; });
+  canvas.addEventListener("pointermove", (e) => {
+    if (!drag) return;
+    const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+    if (dx === 0 && dy === 0) return;  // a click without a drag changes nothing
+    drag = { x: e.clientX, y: e.clientY };
+    const c = state.camera, speed = Math.PI / H;
+    let off = sub(c.eye, c.target);
+    const right = cross(unit(mul(off, -1)), c.up);
+    off = rotate(off, c.up, -dx * speed);
+    const up = rotate(c.up, right, -dy * speed);
+    off = rotate(off, right, -dy * speed);
+    c.eye = add(c.target, off);
+    c.up = up;
+    refit(c);
+    moved();
+  });
+  canvas.addEventListener("wheel", (e) => {
+    e.preventDefault();
+    const c = state.camera, s = Math.exp(Math.sign(e.deltaY) * 0.1);
+    c.eye = add(c.target, mul(sub(c.eye, c.target), s));
+    c.height *= s;
+    refit(c);
+    moved();
+  }, { passive: false });
+
+  try {
+    still();
+  } catch (err) {
+    say(`viewer: ${err.message}`);
+    root.dataset.viewer = "failed";
+    throw err;
+  }
+})();

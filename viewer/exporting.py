@@ -1,0 +1,59 @@
+"""`viewer export SCENE_OR_MESH -o view.html` and `viewer.export(...)`: the scene as one
+self-contained HTML page that draws it in the browser (WebGL2) with the same programs
+(viewer/surfaces/webpage.py; docs/export.md). No GL context is made here."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from viewer.scene.colorflags import add_color_flags
+from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag, vec3_flag
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", nargs="?", help="scene .toml or mesh file (default: built-in scene)")
+    p.add_argument("-o", "--output", required=True, help="the HTML file to write")
+    p.add_argument(
+        "--shading", choices=["flat", "gouraud", "phong"], help="the method the page opens with"
+    )
+    p.add_argument("--size", type=size_flag, metavar="WxH", help="canvas size in pixels")
+    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
+    p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
+    p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
+    add_view_flags(p)
+    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
+    add_mesh_flags(p)
+    add_color_flags(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from viewer.surfaces.arguments import scene_from_args
+
+    export(scene_from_args(args), args.output)
+    return 0
+
+
+def export(scene: Any = None, output: str | Path = "view.html", **overrides: Any) -> Path:
+    """Scene, scene file, mesh file or mesh in memory (as `viewer.render` takes, with its
+    keywords) -> `output`, one HTML file (scripts, meshes, textures inside; no network).
+    Written whole or not at all; what the page cannot draw is a ViewerError naming it."""
+    from viewer.geometry.loading import load_scene_geometry
+    from viewer.rendering import replay
+    from viewer.rendering.frame import resolve_frame
+    from viewer.rendering.plan import check_drawable
+    from viewer.surfaces.offscreen import atomic_file
+    from viewer.surfaces.webpage import page_html
+
+    s = replay.scene_of(scene, None, overrides)
+    with replay.naming(s):
+        replay.check_meshes(s)
+        loaded = load_scene_geometry(s)
+        check_drawable(loaded.geometries)
+        frame = resolve_frame(s, loaded)
+        text = page_html(s, loaded, frame)
+    path = Path(output)
+    with atomic_file(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return path

@@ -1,0 +1,266 @@
+"""The third surface: one self-contained HTML page that draws a scene in the browser (WebGL2).
+
+The page gets the same programs as the other surfaces: plan.py's defines for each method,
+set of terms and projection the page can switch to, expanded by programs.py for GLSL ES 3.00
+(flat by its `flat_cells` route: WebGL2 has no geometry stage), and uniforms.py's values.
+The page itself (assets/viewer.js) only feeds them: it computes the camera's matrices and
+the cells' centres and normals, never the illumination model. The meshes and textures go in
+one deflated, base64-encoded blob the page inflates with the browser's DecompressionStream.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import itertools
+import json
+import zlib
+from importlib.resources import files
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+
+from viewer.errors import SceneError
+from viewer.rendering import plan as planmod
+from viewer.rendering.draws import Draws
+from viewer.rendering.plan import Terms
+from viewer.rendering.programs import ProgramKey
+from viewer.surfaces.bindings import BINDINGS
+
+if TYPE_CHECKING:
+    from viewer.geometry.loading import Loaded
+    from viewer.rendering.frame import Frame
+    from viewer.scene.spec import Scene
+
+METHODS = ("flat", "gouraud", "phong")
+# The window's commands the page has (bindings.py's rows of these go into the page). Not
+# there: lights, material keys, node normals, cull toggle, screenshot, quit (a page has its
+# own), pan; W, the wireframe, needs the lines program and the cells' edges: not yet ported.
+PAGE_COMMANDS = frozenset(
+    {
+        "shading flat",
+        "shading gouraud",
+        "shading phong",
+        "shading cycle",
+        "term ambient",
+        "term diffuse",
+        "term specular",
+        "term emission",
+        "camera projection",
+        "camera reset",
+        "camera orbit",
+        "camera zoom",
+    }
+)
+# The defines whose inputs the page provides; a program with any other (a feature added to
+# the desktop surfaces since) is refused by name rather than drawn without it.
+PAGE_DEFINES = frozenset(
+    {
+        planmod.HAS_EMISSION,
+        planmod.HAS_AMBIENT,
+        planmod.HAS_DIFFUSE,
+        planmod.HAS_SPECULAR,
+        planmod.HAS_NODE_COLOR,
+        planmod.HAS_TEXTURE,
+        planmod.HAS_EMISSIVE_TEXTURE,
+        planmod.ALPHA_MASK,
+        planmod.TEXTURE_TRANSFORM,
+        planmod.EMISSIVE_TRANSFORM,
+        planmod.NUM_DIR_LIGHTS,
+        planmod.NUM_POINT_LIGHTS,
+        "SPECULAR_SQUARINGS",
+        "ORTHOGRAPHIC",
+        "OUTPUT_SRGB",
+        "DEBUG_NONFINITE",
+        "SHADING_FLAT",
+        "SHADING_GOURAUD",
+        "SHADING_PHONG",
+    }
+)
+TERM_NAMES = ("ambient", "diffuse", "specular", "emission")  # the keys 1..4, in order
+
+
+def _refuse(scene: Scene, loaded: Loaded) -> None:
+    """What the page cannot draw, refused with one line naming it."""
+    r = scene.render
+    if r.background is None:
+        raise SceneError("export: render.background = none (transparent) is not in the page")
+    for flag in ("wireframe", "node_normals"):
+        if getattr(r, flag):
+            raise SceneError(f"export: render.{flag} = true: the page draws no overlay lines")
+    for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
+        if geo.kind != "cells":
+            kind = "point cloud" if geo.kind == "points" else "polyline"
+            raise SceneError(f"export: {spec.path}: a {kind}; the page draws cells only")
+
+
+class _Plans(Draws):
+    """Draws' choice of items, plans and uniform values, without a context (no GL call is
+    made: the page does the drawing)."""
+
+    def __init__(self) -> None:
+        super().__init__(cast(Any, None), cast(Any, None), cast(Any, None), {}, freeze_after=0)
+
+
+def _json_value(v: object) -> object:
+    if isinstance(v, bytes):
+        return [float(x) for x in np.frombuffer(v, np.float32)]
+    if isinstance(v, tuple):
+        return [float(x) for x in v]
+    return v
+
+
+class _Blob:
+    """The page's binary data: arrays one after the other, each 4-byte aligned."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+        self.size = 0
+
+    def add(self, a: np.ndarray) -> dict[str, object]:
+        data = np.ascontiguousarray(a).tobytes()
+        at = self.size
+        pad = (-len(data)) % 4
+        self.parts.append(data + b"\0" * pad)
+        self.size += len(data) + pad
+        return {"offset": at, "length": len(data), "type": str(a.dtype)}
+
+    def encoded(self) -> str:
+        return base64.b64encode(zlib.compress(b"".join(self.parts), 6)).decode("ascii")
+
+
+def _check_defines(key: ProgramKey) -> None:
+    for name, _ in key.defines:
+        if name not in PAGE_DEFINES:
+            raise SceneError(f"export: {name}: a feature the browser page does not draw yet")
+
+
+def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any], str]:
+    """(the page's description as JSON-ready data, the base64 blob of its arrays)."""
+    _refuse(scene, loaded)
+    blob = _Blob()
+    meshes = []
+    for geo in loaded.geometries:
+        drawn = geo.with_node_normals()
+        m: dict[str, object] = {
+            "a_pos": blob.add((drawn.nodes - loaded.origin).astype("<f4")),
+            "a_normal": blob.add(np.asarray(drawn.normals(), "<f4")),
+            "cells": blob.add(np.asarray(drawn.cells, "<u4")),
+        }
+        if drawn.node_colors is not None:
+            m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
+        if drawn.uv is not None:
+            m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
+        textures = {}
+        for j, part in enumerate(geo.draw_parts):
+            fm = part.material
+            if fm is None:
+                continue
+            for which, image, srgb in (
+                ("diffuse", fm.texture, fm.texture_srgb),
+                ("emissive", fm.emissive_texture, fm.emissive_srgb),
+            ):
+                if image is not None:
+                    img = np.ascontiguousarray(np.asarray(image, np.uint8)[::-1])  # GL's rows
+                    h, w = img.shape[:2]
+                    entry = {"width": w, "height": h, "srgb": bool(srgb), **blob.add(img)}
+                    textures[f"{j}:{which}"] = entry
+        m["textures"] = textures
+        meshes.append(m)
+    sources: dict[tuple[str, str], int] = {}
+    values: dict[str, int] = {}
+    variants: dict[str, list[dict[str, object]]] = {}
+    looks = _Plans()
+    for method, on, projection in itertools.product(
+        METHODS, itertools.product((True, False), repeat=4), ("perspective", "orthographic")
+    ):
+        terms = Terms(ambient=on[0], diffuse=on[1], specular=on[2], emission=on[3])
+        view = dataclasses.replace(frame.view, projection=projection)
+        f = dataclasses.replace(frame, view=view, shading=method, terms=terms)
+        items, base = looks.look(loaded, f)
+        drawn_items = []
+        for item, vals in zip(items, base, strict=True):
+            key = item.plan.key
+            _check_defines(key)
+            if method == "flat":
+                key = ProgramKey("flat_cells", key.defines)
+            srcs = key.sources(es=True)
+            pair = (srcs["vertex_shader"].text, srcs["fragment_shader"].text)
+            program = sources.setdefault(pair, len(sources))
+            v = json.dumps({k: _json_value(x) for k, x in vals.items()}, sort_keys=True)
+            value = values.setdefault(v, len(values))
+            maps = {}
+            feats = item.plan.features
+            if feats.textured:
+                maps["u_texture"] = f"{item.index}:diffuse"
+            if feats.emissive_textured:
+                maps["u_emissive"] = f"{item.index}:emissive"
+            drawn_items.append(
+                {
+                    "mesh": item.mesh,
+                    "start": item.part.start,
+                    "count": item.part.count,
+                    "program": program,
+                    "values": value,
+                    "textures": maps,
+                }
+            )
+        name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}"
+        variants[name] = drawn_items
+    v = frame.view
+    r = scene.render
+    data: dict[str, Any] = {
+        "width": r.width,
+        "height": r.height,
+        "samples": r.samples if r.samples > 1 else 0,
+        "background": list(r.background or (0.0, 0.0, 0.0)),
+        "cull_back": r.cull_back,
+        "nearest": r.texture_filter == "nearest",
+        "shading": frame.shading,
+        "camera": {
+            "eye": [float(x) for x in v.eye],
+            "target": [float(x) for x in v.target],
+            "up": [float(x) for x in v.up],
+            "fov": v.fov,
+            "projection": v.projection,
+            "near": v.near,
+            "far": v.far,
+            "height": v.height,
+        },
+        "origin": [float(x) for x in loaded.origin],
+        "centre": [float(x) for x in loaded.centre],
+        "radius": float(loaded.radius),
+        "meshes": meshes,
+        "programs": [{"vertex": a, "fragment": b} for a, b in sources],
+        "values": [json.loads(s) for s in values],
+        "variants": variants,
+        "bindings": [
+            {"key": b.key, "mods": b.mods, "command": b.command, "doc": b.doc}
+            for b in BINDINGS
+            if b.command in PAGE_COMMANDS
+        ],
+        "terms": list(TERM_NAMES),
+    }
+    return data, blob.encoded()
+
+
+def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
+    """The whole page: its canvas first, then the help and camera text, the data, the script."""
+    data, blob = page_data(scene, loaded, frame)
+    script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
+    meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    w, h = data["width"], data["height"]
+    title = html.escape(", ".join(Path(m.path).name for m in scene.meshes) or "viewer")
+    return (
+        "<!doctype html>\n<html><head><meta charset='utf-8'>"
+        f"<title>viewer: {title}</title>"
+        "<style>body{margin:0;font:12px monospace}canvas{display:block}"
+        "pre{margin:4px}</style></head><body>"
+        f"<canvas id='view' width='{w}' height='{h}' style='width:{w}px;height:{h}px'>"
+        "</canvas><div id='status'></div><pre id='camera'></pre><pre id='help'></pre>"
+        f"<script type='application/json' id='viewer-meta'>{meta}</script>"
+        f"<script type='application/octet-stream' id='viewer-data'>{blob}</script>"
+        f"<script>\n{script}\n</script></body></html>\n"
+    )
