@@ -46,7 +46,7 @@ def export(scene: Any = None, output: str | Path = "view.html", **overrides: Any
     from viewer.surfaces.offscreen import atomic_file
     from viewer.surfaces.webpage import page_html
 
-    s = replay.scene_of(scene, None, overrides)
+    s = replay.scene_of(scene, overrides.pop("shading", None), overrides)
     with replay.naming(s):
         replay.check_meshes(s)
         loaded = load_scene_geometry(s)

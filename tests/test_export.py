@@ -1,0 +1,230 @@
+"""`viewer export`: the page drawn by headless Chromium (Debian's `chromium`, WebGL2 through
+SwiftShader, driven by playwright) against `viewer shot` of the same scene (viewer.compare),
+for flat, Gouraud and Phong with point and directional lights, node colours, a base-colour
+texture, MSAA off and on; the page's input; the refusals. One browser for the module.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import io
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomllib
+
+import viewer
+from viewer.scene.spec import Light, Material
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+SIZE = (160, 120)
+LIGHTS = [
+    Light("point", (2.0, 3.0, 4.0), (0.8, 0.8, 0.8)),
+    Light("directional", (-1.0, -0.5, -1.0), (0.4, 0.5, 0.6)),
+]
+MATERIAL = Material(ka=0.2, kd=0.7, ks=0.5, n=16.0)
+
+
+def torus(nu: int = 24, nv: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A torus (R 1, r 0.4): nodes, cells, UVs (a seamless grid, wrapped)."""
+    u, v = np.meshgrid(np.arange(nu) / nu, np.arange(nv) / nv, indexing="ij")
+    a, b = 2 * np.pi * u.ravel(), 2 * np.pi * v.ravel()
+    nodes = np.stack(
+        [(1 + 0.4 * np.cos(b)) * np.cos(a), (1 + 0.4 * np.cos(b)) * np.sin(a), 0.4 * np.sin(b)],
+        axis=1,
+    )
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    n00, n10 = i * nv + j, ((i + 1) % nu) * nv + j
+    n01, n11 = i * nv + (j + 1) % nv, ((i + 1) % nu) * nv + (j + 1) % nv
+    cells = np.concatenate([np.stack([n00, n10, n11], 1), np.stack([n00, n11, n01], 1)])
+    return nodes, cells, np.stack([u.ravel(), v.ravel()], axis=1)
+
+
+def colored_mesh() -> viewer.Mesh:
+    nodes, cells, _ = torus()
+    colors = 0.5 + 0.5 * np.stack([np.cos(nodes[:, 0]), np.sin(2 * nodes[:, 1]), nodes[:, 2]], 1)
+    return viewer.Mesh(nodes, cells, colors=np.clip(colors, 0, 1), material=MATERIAL)
+
+
+def textured_mesh() -> viewer.Mesh:
+    nodes, cells, uv = torus()
+    rng = np.random.default_rng(27)
+    tex = rng.integers(40, 255, size=(4, 8, 3), dtype=np.uint8)  # 4 x 8 texels of colour
+    return viewer.Mesh(nodes, cells, uv=uv * [2.0, 1.0], texture=tex, material=MATERIAL)
+
+
+@pytest.fixture(scope="module")
+def page():
+    if CHROMIUM is None:
+        pytest.skip("no chromium on PATH (apt-get install chromium)")
+    pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        try:
+            pg = browser.new_page(viewport={"width": 600, "height": 500}, device_scale_factor=1)
+            errors: list[str] = []
+            pg.on("pageerror", lambda e: errors.append(str(e)))
+            pg.errors = errors  # type: ignore[attr-defined]
+            yield pg
+        finally:
+            browser.close()
+
+
+def open_page(page, path: Path) -> None:
+    page.errors.clear()
+    page.goto(path.as_uri())
+    wait_still(page)
+
+
+def wait_still(page) -> None:
+    page.wait_for_function(
+        "['still', 'failed'].includes(document.documentElement.dataset.viewer)", timeout=30000
+    )
+    assert page.errors == []
+    assert page.evaluate("document.documentElement.dataset.viewer") == "still"
+
+
+def canvas_pixels(page) -> np.ndarray:
+    from PIL import Image
+
+    url = page.evaluate("document.querySelector('canvas').toDataURL('image/png')")
+    img = Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1])))
+    return np.asarray(img.convert("RGB"))
+
+
+def assert_same(expected: np.ndarray, actual: np.ndarray) -> None:
+    assert actual.shape == expected.shape
+    result = viewer.compare(expected, actual)
+    assert result.passed, str(result)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("samples", [0, 4])
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_with_node_colours(page, tmp_path, shading, samples):
+    mesh = colored_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=samples, lights=LIGHTS, view="iso")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    web = canvas_pixels(page)
+    shot = viewer.render(mesh, **kw)
+    assert web.std() > 10  # something lit was drawn, not a cleared canvas
+    assert_same(shot, web)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_with_a_texture(page, tmp_path, shading):
+    mesh = textured_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=4, lights=LIGHTS[:1], view="top")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    shot = viewer.render(mesh, **kw)
+    assert_same(shot, canvas_pixels(page))
+
+
+def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
+    out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
+    text = out.read_text()
+    assert "http://" not in text and "https://" not in text  # nothing fetched
+    open_page(page, out)
+    box = page.evaluate(
+        "(() => { const c = document.querySelector('canvas'); const r = "
+        "c.getBoundingClientRect(); return [c.width, c.height, r.width, r.height, "
+        "document.body.firstElementChild === c]; })()"
+    )
+    assert box == [SIZE[0], SIZE[1], SIZE[0], SIZE[1], True]
+
+
+def camera_snippet(page) -> str:
+    return page.evaluate("document.getElementById('camera').textContent")
+
+
+@pytest.mark.gpu
+def test_a_drag_orbits_and_its_still_is_the_shot_of_its_camera(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    before = canvas_pixels(page)
+    snippet0 = camera_snippet(page)
+    page.mouse.click(80, 60)  # a click without a drag changes nothing
+    page.wait_for_timeout(300)
+    assert camera_snippet(page) == snippet0
+    assert np.array_equal(canvas_pixels(page), before)
+    page.mouse.move(80, 60)
+    page.mouse.down()
+    page.mouse.move(110, 50, steps=4)
+    page.mouse.up()
+    wait_still(page)
+    snippet = camera_snippet(page)
+    assert snippet != snippet0
+    after = canvas_pixels(page)
+    assert np.abs(after.astype(int) - before).max() > 50  # the picture moved
+    # The printed camera, shot by viewer: the same picture.
+    cam = tomllib.loads(snippet)["camera"]
+    drawn = viewer.render(mesh, return_scene=True, **kw)[1]
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
+    scene = dataclasses.replace(drawn, camera=dataclasses.replace(drawn.camera, **given))
+    assert_same(viewer.render(scene), after)
+
+
+@pytest.mark.gpu
+def test_the_g_key_gives_the_gouraud_shot(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=4, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    page.keyboard.press("g")
+    wait_still(page)
+    assert_same(viewer.render(mesh, **{**kw, "shading": "gouraud"}), canvas_pixels(page))
+    page.keyboard.press("2")  # the diffuse term off
+    wait_still(page)
+    assert "gouraud" in camera_snippet(page)
+
+
+def test_the_bindings_in_the_page_are_the_tables(tmp_path):
+    from viewer.surfaces.bindings import BINDINGS
+    from viewer.surfaces.webpage import PAGE_COMMANDS
+
+    out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE)
+    meta = re.search(r"id='viewer-meta'>(.*?)</script>", out.read_text(), re.S)
+    assert meta is not None
+    rows = json.loads(meta.group(1))["bindings"]
+    assert rows == [
+        {"key": b.key, "mods": b.mods, "command": b.command, "doc": b.doc}
+        for b in BINDINGS
+        if b.command in PAGE_COMMANDS
+    ]
+    assert {r["key"] for r in rows} >= {"F", "G", "P", "1", "2", "3", "4", "O", "R"}
+
+
+def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
+    cloud = tmp_path / "cloud.ply"
+    cloud.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+    )
+    out = tmp_path / "view.html"
+    for args in ([str(cloud)], ["--background", "none"]):
+        r = subprocess.run(
+            [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert "export:" in r.stderr
+        assert not out.exists()
+        assert list(tmp_path.iterdir()) == [cloud]
