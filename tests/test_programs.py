@@ -264,6 +264,7 @@ MODEL_STAGES = {
     ("gouraud", "vertex_shader"),
     ("phong", "fragment_shader"),
     ("marks", "vertex_shader"),  # points with normals: once per point (its #ifdef aside)
+    ("flat_cells", "vertex_shader"),  # WebGL2's flat: once per cell, its corners agreeing
 }
 
 
@@ -641,3 +642,14 @@ def test_no_buffer_for_an_attribute_the_driver_dropped(renderer, tmp_path):
     renderer.render(scene, shading="phong")
     assert set(uploads_for(renderer, path)) == {"a_pos", "cells"}
     assert renderer.load(scene).geometries[0]._node_normals is None
+
+
+def test_the_es_target_is_the_same_files_with_its_version_and_precision():
+    key = ProgramKey("phong", (("SHADING_PHONG", ""), ("NUM_DIR_LIGHTS", "1")))
+    core, es = key.sources()["fragment_shader"], key.sources(es=True)["fragment_shader"]
+    lines = es.text.splitlines()
+    assert lines[0] == "#version 300 es"
+    assert lines[3:6] == list(programs.ES_PRECISION)  # after the two defines
+    body = [ln for ln in lines[1:] if not ln.startswith("precision ")]
+    assert body == core.text.splitlines()[1:]  # nothing else differs
+    assert es.locate(7) == core.locate(4)  # the line map counts the precision lines
