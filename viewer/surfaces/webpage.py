@@ -189,8 +189,8 @@ def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any
             srcs = key.sources(es=True)
             pair = (srcs["vertex_shader"].text, srcs["fragment_shader"].text)
             program = sources.setdefault(pair, len(sources))
-            v = json.dumps({k: _json_value(x) for k, x in vals.items()}, sort_keys=True)
-            value = values.setdefault(v, len(values))
+            text = json.dumps({k: _json_value(x) for k, x in vals.items()}, sort_keys=True)
+            value = values.setdefault(text, len(values))
             maps = {}
             feats = item.plan.features
             if feats.textured:
