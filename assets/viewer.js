@@ -13,16 +13,21 @@
   const status = document.getElementById("status");
   const say = (t) => { status.textContent = t; };
 
-  async function inflate(b64) {
-    const raw = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
-    const stream = new Blob([raw]).stream().pipeThrough(new DecompressionStream("deflate"));
+  // base64 decoded by the browser (a data: URL, nothing fetched), inflated by its
+  // DecompressionStream: the proxies' blob first (the first picture), then the rest.
+  async function inflate(id) {
+    const b64 = document.getElementById(id).textContent.trim();
+    const raw = await (await fetch(`data:application/octet-stream;base64,${b64}`)).blob();
+    const stream = raw.stream().pipeThrough(new DecompressionStream("deflate"));
     return await new Response(stream).arrayBuffer();
   }
-  const buffer = await inflate(document.getElementById("viewer-data").textContent.trim());
+  const buffers = [null, null];
   const view = (d) => {
     const T = { float32: Float32Array, uint32: Uint32Array, uint8: Uint8Array }[d.type];
-    return new T(buffer, d.offset, d.length / T.BYTES_PER_ELEMENT);
+    return new T(buffers[d.blob], d.offset, d.length / T.BYTES_PER_ELEMENT);
   };
+  const times = { first: null, still: null, frames: 0 };
+  window.viewerPage = { times };
 
   const gl = canvas.getContext("webgl2", {
     antialias: false, preserveDrawingBuffer: true, alpha: true, depth: true,
@@ -49,25 +54,31 @@
     msaa = { fb, samples: n };
   }
 
-  // Geometry: the indexed buffers (Gouraud, Phong) and flat's unshared corners.
-  const meshes = meta.meshes.map((m) => {
-    const pos = view(m.a_pos), cells = view(m.cells);
-    const out = { cells: cells.length / 3, textures: {} };
-    const upload = (target, data) => {
-      const b = gl.createBuffer();
-      gl.bindBuffer(target, b);
-      gl.bufferData(target, data, gl.STATIC_DRAW);
-      return b;
-    };
-    out.indexed = { a_pos: [upload(gl.ARRAY_BUFFER, pos), 3] };
-    out.indexed.a_normal = [upload(gl.ARRAY_BUFFER, view(m.a_normal)), 3];
-    const color = m.a_color ? view(m.a_color) : null, uv = m.a_uv ? view(m.a_uv) : null;
-    if (color) out.indexed.a_color = [upload(gl.ARRAY_BUFFER, color), 3];
-    if (uv) out.indexed.a_uv = [upload(gl.ARRAY_BUFFER, uv), 2];
+  // Geometry: each level's indexed buffers (Gouraud, Phong) and, made when flat first
+  // draws it, flat's unshared corners.
+  const upload = (target, data) => {
+    const b = gl.createBuffer();
+    gl.bindBuffer(target, b);
+    gl.bufferData(target, data, gl.STATIC_DRAW);
+    return b;
+  };
+  function level(d) {
+    const pos = view(d.a_pos), cells = view(d.cells);
+    const out = { d, parts: d.parts, indexed: { a_pos: [upload(gl.ARRAY_BUFFER, pos), 3] } };
+    out.indexed.a_normal = [upload(gl.ARRAY_BUFFER, view(d.a_normal)), 3];
+    if (d.a_color) out.indexed.a_color = [upload(gl.ARRAY_BUFFER, view(d.a_color)), 3];
+    if (d.a_uv) out.indexed.a_uv = [upload(gl.ARRAY_BUFFER, view(d.a_uv)), 2];
     out.index = upload(gl.ELEMENT_ARRAY_BUFFER, cells);
-    // Flat: each corner carries its cell's centre, normal, mean colour and mean UV (float64
-    // sums of the float32 nodes, as flat.geom's, rounded once).
-    const nc = out.cells, P = new Float32Array(nc * 9), C = new Float32Array(nc * 9);
+    return out;
+  }
+  // Flat: each corner carries its cell's centre, normal, mean colour and mean UV (float64
+  // sums of the float32 nodes, as flat.geom's, rounded once).
+  function flatBuffers(lv) {
+    if (lv.flat) return lv.flat;
+    const pos = view(lv.d.a_pos), cells = view(lv.d.cells);
+    const color = lv.d.a_color ? view(lv.d.a_color) : null;
+    const uv = lv.d.a_uv ? view(lv.d.a_uv) : null;
+    const nc = cells.length / 3, P = new Float32Array(nc * 9), C = new Float32Array(nc * 9);
     const N = new Float32Array(nc * 9);
     const K = color ? new Float32Array(nc * 9) : null, U = uv ? new Float32Array(nc * 6) : null;
     for (let c = 0; c < nc; c++) {
@@ -98,13 +109,17 @@
         }
       }
     }
-    out.flat = {
+    lv.flat = {
       a_pos: [upload(gl.ARRAY_BUFFER, P), 3],
       a_centre: [upload(gl.ARRAY_BUFFER, C), 3],
       a_cell_normal: [upload(gl.ARRAY_BUFFER, N), 3],
     };
-    if (K) out.flat.a_color = [upload(gl.ARRAY_BUFFER, K), 3];
-    if (U) out.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
+    if (K) lv.flat.a_color = [upload(gl.ARRAY_BUFFER, K), 3];
+    if (U) lv.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
+    return lv.flat;
+  }
+  function textures(m) {
+    const out = {};
     for (const [name, t] of Object.entries(m.textures)) {
       const tex = gl.createTexture();
       gl.bindTexture(gl.TEXTURE_2D, tex);
@@ -116,10 +131,10 @@
       gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, f);
       gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.REPEAT);
       gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.REPEAT);
-      out.textures[name] = tex;
+      out[name] = tex;
     }
     return out;
-  });
+  }
 
   // Programs, compiled at first use.
   const programs = [];
@@ -145,13 +160,15 @@
     programs[i] = { p, uniforms, vaos: new Map() };
     return programs[i];
   }
-  function vao(prog, mesh, flat) {
-    const key = meta.meshes.indexOf(mesh.src) + (flat ? ":flat" : ":indexed");
+  let vaoIds = 0;
+  function vao(prog, lv, flat) {
+    if (lv.id === undefined) lv.id = vaoIds++;
+    const key = lv.id + (flat ? ":flat" : ":indexed");
     let v = prog.vaos.get(key);
     if (v) return v;
+    const attrs = flat ? flatBuffers(lv) : lv.indexed;
     v = gl.createVertexArray();
     gl.bindVertexArray(v);
-    const attrs = flat ? mesh.flat : mesh.indexed;
     for (const [name, [buf, size]] of Object.entries(attrs)) {
       const loc = gl.getAttribLocation(prog.p, name);
       if (loc < 0) continue;
@@ -159,12 +176,11 @@
       gl.enableVertexAttribArray(loc);
       gl.vertexAttribPointer(loc, size, gl.FLOAT, false, 0, 0);
     }
-    if (!flat) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, mesh.index);
+    if (!flat) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, lv.index);
     gl.bindVertexArray(null);
     prog.vaos.set(key, v);
     return v;
   }
-  meshes.forEach((m, i) => { m.src = meta.meshes[i]; });
 
   // The camera: matrices.py's look_at, perspective and orthographic, in float64.
   const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -226,15 +242,37 @@
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
-  function draw() {
+  // meshes[i]: { textures, levels: [proxy, full] or [full] } as their blobs arrive
+  const meshes = meta.meshes.map(() => ({ textures: {}, levels: [] }));
+  // Moving frames may be drawn at 1/k of the size per axis, single-sampled, and scaled up
+  // (the frame budget's second lever: SwiftShader's time goes with the pixels).
+  const smallTargets = new Map();
+  function smallTarget(k) {
+    let t = smallTargets.get(k);
+    if (t) return t;
+    const w = Math.ceil(W / k), h = Math.ceil(H / k), fb = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
+    for (const [format, at] of [[gl.RGBA8, gl.COLOR_ATTACHMENT0],
+      [gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT]]) {
+      const rb = gl.createRenderbuffer();
+      gl.bindRenderbuffer(gl.RENDERBUFFER, rb);
+      gl.renderbufferStorage(gl.RENDERBUFFER, format, w, h);
+      gl.framebufferRenderbuffer(gl.FRAMEBUFFER, at, gl.RENDERBUFFER, rb);
+    }
+    t = { fb, w, h };
+    smallTargets.set(k, t);
+    return t;
+  }
+  function draw(proxy, k = 1) {
     const c = state.camera;
+    const t = k > 1 ? smallTarget(k) : msaa ? { fb: msaa.fb, w: W, h: H } : null;
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
       c.projection;
     const items = meta.variants[name];
     const m4 = mvp(c);
     const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
-    gl.bindFramebuffer(gl.FRAMEBUFFER, msaa ? msaa.fb : null);
-    gl.viewport(0, 0, W, H);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : null);
+    gl.viewport(0, 0, t ? t.w : W, t ? t.h : H);
     const bg = meta.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
     gl.clearDepth(1);
@@ -248,6 +286,8 @@
     const flat = state.shading === "flat";
     for (const item of items) {
       const prog = program(item.program), mesh = meshes[item.mesh];
+      const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
+      const [start, count] = lv.parts[item.part];
       gl.useProgram(prog.p);
       const values = meta.values[item.values];
       const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
@@ -267,15 +307,17 @@
         else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
         else throw new Error(`uniform type of ${u.name}`);
       }
-      gl.bindVertexArray(vao(prog, mesh, flat));
-      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * item.start, 3 * item.count);
-      else gl.drawElements(gl.TRIANGLES, 3 * item.count, gl.UNSIGNED_INT, 12 * item.start);
+      gl.bindVertexArray(vao(prog, lv, flat));
+      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
+      else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
     }
     gl.bindVertexArray(null);
-    if (msaa) {
-      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, msaa.fb);
+    times.frames++;
+    if (t) {  // the multisampled frame resolved, or the small one scaled up
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
-      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+      gl.blitFramebuffer(0, 0, t.w, t.h, 0, 0, W, H, gl.COLOR_BUFFER_BIT,
+        k > 1 ? gl.LINEAR : gl.NEAREST);
       gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     }
   }
@@ -293,19 +335,38 @@
     ].join("\n");
   }
 
-  let settle = null;
+  // The level of detail while moving: the proxies where the last full frame took longer
+  // than the scene's frame budget (render.frame_budget_ms), as the window does; and the
+  // moving frame's pixels halved per axis while it is over the budget (down to 1/8),
+  // doubled again while under a quarter of it. The still frame is always the full one.
+  let fullMs = 0, settle = null, moveScale = 1;
+  const pixel = new Uint8Array(4);
+  function finish() { gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, pixel); }
   function still() {
-    draw();
-    gl.finish();
+    const t0 = performance.now();
+    draw(false);
+    finish();
+    fullMs = performance.now() - t0;
     document.getElementById("camera").textContent = snippet();
     root.dataset.viewer = "still";
   }
   function moved() {
     root.dataset.viewer = "moving";
-    draw();
+    const budget = meta.frame_budget_ms;
+    if (budget > 0) {
+      const t0 = performance.now();
+      draw(fullMs > budget, moveScale);
+      finish();
+      const ms = performance.now() - t0;
+      if (ms > budget && moveScale < 8) moveScale *= 2;
+      else if (ms < budget / 4 && moveScale > 1) moveScale /= 2;
+    } else draw(false);
     clearTimeout(settle);
     settle = setTimeout(still, 150);
   }
+  window.viewerPage.moveFrame = (dx, dy) => { orbit(dx, dy); moved(); finish(); };
+  window.viewerPage.stillFrame = still;
+  window.viewerPage.moveScale = () => moveScale;
 
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();
@@ -351,6 +412,10 @@
     const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
     if (dx === 0 && dy === 0) return;  // a click without a drag changes nothing
     drag = { x: e.clientX, y: e.clientY };
+    orbit(dx, dy);
+    moved();
+  });
+  function orbit(dx, dy) {
     const c = state.camera, speed = Math.PI / H;
     let off = sub(c.eye, c.target);
     const right = cross(unit(mul(off, -1)), c.up);
@@ -360,8 +425,7 @@
     c.eye = add(c.target, off);
     c.up = up;
     refit(c);
-    moved();
-  });
+  }
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
     const c = state.camera, s = Math.exp(Math.sign(e.deltaY) * 0.1);
@@ -372,7 +436,22 @@
   }, { passive: false });
 
   try {
+    buffers[0] = await inflate("viewer-data0");
+    const arrive = (blob) => meta.meshes.forEach((m, i) => {
+      for (const d of m.levels) if (d.a_pos.blob === blob) meshes[i].levels.push(level(d));
+    });
+    meta.meshes.forEach((m, i) => { meshes[i].textures = textures(m); });
+    arrive(0);  // the proxies of large meshes, small meshes whole
+    if (meta.meshes.some((m) => m.levels.length > 1)) {
+      draw(true);  // the first picture
+      finish();
+      times.first = performance.now();
+      buffers[1] = await inflate("viewer-data1");
+      arrive(1);
+    }
     still();
+    times.still = performance.now();
+    if (times.first === null) times.first = times.still;
   } catch (err) {
     say(`viewer: ${err.message}`);
     root.dataset.viewer = "failed";

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from viewer.errors import SceneError
+from viewer.rendering import lod
 from viewer.rendering import plan as planmod
 from viewer.rendering.draws import Draws
 from viewer.rendering.plan import Terms
@@ -31,6 +32,7 @@ from viewer.surfaces.bindings import BINDINGS
 
 if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
+    from viewer.geometry.mesh import Geometry
     from viewer.rendering.frame import Frame
     from viewer.scene.spec import Scene
 
@@ -79,6 +81,7 @@ PAGE_DEFINES = frozenset(
         "SHADING_PHONG",
     }
 )
+PROXY_CELLS = lod.LEVEL_CELLS[0]  # the proxy drawn first and while moving (rendering/lod.py)
 TERM_NAMES = ("ambient", "diffuse", "specular", "emission")  # the keys 1..4, in order
 
 
@@ -113,9 +116,10 @@ def _json_value(v: object) -> object:
 
 
 class _Blob:
-    """The page's binary data: arrays one after the other, each 4-byte aligned."""
+    """Binary data of the page: arrays one after the other, each 4-byte aligned."""
 
-    def __init__(self) -> None:
+    def __init__(self, index: int) -> None:
+        self.index = index
         self.parts: list[bytes] = []
         self.size = 0
 
@@ -125,7 +129,7 @@ class _Blob:
         pad = (-len(data)) % 4
         self.parts.append(data + b"\0" * pad)
         self.size += len(data) + pad
-        return {"offset": at, "length": len(data), "type": str(a.dtype)}
+        return {"blob": self.index, "offset": at, "length": len(data), "type": str(a.dtype)}
 
     def encoded(self) -> str:
         return base64.b64encode(zlib.compress(b"".join(self.parts), 6)).decode("ascii")
@@ -137,22 +141,37 @@ def _check_defines(key: ProgramKey) -> None:
             raise SceneError(f"export: {name}: a feature the browser page does not draw yet")
 
 
-def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any], str]:
-    """(the page's description as JSON-ready data, the base64 blob of its arrays)."""
+def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
+    """One level of detail of a mesh: its arrays in `blob` and its parts' cell ranges."""
+    drawn = geo.with_node_normals()
+    m: dict[str, object] = {
+        "a_pos": blob.add((drawn.nodes - origin).astype("<f4")),
+        "a_normal": blob.add(np.asarray(drawn.normals(), "<f4")),
+        "cells": blob.add(np.asarray(drawn.cells, "<u4")),
+        "parts": [[p.start, p.count] for p in geo.draw_parts],
+    }
+    if drawn.node_colors is not None:
+        m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
+    if drawn.uv is not None:
+        m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
+    return m
+
+
+def page_data(
+    scene: Scene, loaded: Loaded, frame: Frame
+) -> tuple[dict[str, Any], tuple[_Blob, _Blob]]:
+    """(the page's description as JSON-ready data, the blobs of its arrays: the first
+    picture's, the rest)."""
     _refuse(scene, loaded)
-    blob = _Blob()
+    blobs = (_Blob(0), _Blob(1))  # the proxies' (read first: the first picture), the rest
     meshes = []
-    for geo in loaded.geometries:
-        drawn = geo.with_node_normals()
-        m: dict[str, object] = {
-            "a_pos": blob.add((drawn.nodes - loaded.origin).astype("<f4")),
-            "a_normal": blob.add(np.asarray(drawn.normals(), "<f4")),
-            "cells": blob.add(np.asarray(drawn.cells, "<u4")),
-        }
-        if drawn.node_colors is not None:
-            m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
-        if drawn.uv is not None:
-            m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
+    for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
+        levels = []
+        if scene.render.frame_budget_ms > 0 and lod.units(geo) >= lod.MIN_RATIO * PROXY_CELLS:
+            p = lod.proxy(geo.drawn(), PROXY_CELLS, spec)
+            if len(p.draw_parts) == len(geo.draw_parts):  # item i draws part i at each level
+                levels.append(_level(blobs[0], p, loaded.origin))
+        levels.append(_level(blobs[1 if levels else 0], geo, loaded.origin))
         textures = {}
         for j, part in enumerate(geo.draw_parts):
             fm = part.material
@@ -165,10 +184,9 @@ def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any
                 if image is not None:
                     img = np.ascontiguousarray(np.asarray(image, np.uint8)[::-1])  # GL's rows
                     h, w = img.shape[:2]
-                    entry = {"width": w, "height": h, "srgb": bool(srgb), **blob.add(img)}
+                    entry = {"width": w, "height": h, "srgb": bool(srgb), **blobs[0].add(img)}
                     textures[f"{j}:{which}"] = entry
-        m["textures"] = textures
-        meshes.append(m)
+        meshes.append({"levels": levels, "textures": textures})
     sources: dict[tuple[str, str], int] = {}
     values: dict[str, int] = {}
     variants: dict[str, list[dict[str, object]]] = {}
@@ -200,8 +218,7 @@ def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any
             drawn_items.append(
                 {
                     "mesh": item.mesh,
-                    "start": item.part.start,
-                    "count": item.part.count,
+                    "part": item.index,
                     "program": program,
                     "values": value,
                     "textures": maps,
@@ -219,6 +236,7 @@ def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any
         "cull_back": r.cull_back,
         "nearest": r.texture_filter == "nearest",
         "shading": frame.shading,
+        "frame_budget_ms": r.frame_budget_ms,
         "camera": {
             "eye": [float(x) for x in v.eye],
             "target": [float(x) for x in v.target],
@@ -243,12 +261,12 @@ def page_data(scene: Scene, loaded: Loaded, frame: Frame) -> tuple[dict[str, Any
         ],
         "terms": list(TERM_NAMES),
     }
-    return data, blob.encoded()
+    return data, blobs
 
 
 def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
     """The whole page: its canvas first, then the help and camera text, the data, the script."""
-    data, blob = page_data(scene, loaded, frame)
+    data, blobs = page_data(scene, loaded, frame)
     script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
     meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     w, h = data["width"], data["height"]
@@ -261,6 +279,9 @@ def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
         f"<canvas id='view' width='{w}' height='{h}' style='width:{w}px;height:{h}px'>"
         "</canvas><div id='status'></div><pre id='camera'></pre><pre id='help'></pre>"
         f"<script type='application/json' id='viewer-meta'>{meta}</script>"
-        f"<script type='application/octet-stream' id='viewer-data'>{blob}</script>"
+        f"<script type='application/octet-stream' id='viewer-data0'>{blobs[0].encoded()}"
+        "</script>"
+        f"<script type='application/octet-stream' id='viewer-data1'>{blobs[1].encoded()}"
+        "</script>"
         f"<script>\n{script}\n</script></body></html>\n"
     )
