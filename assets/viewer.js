@@ -244,35 +244,25 @@
 
   // meshes[i]: { textures, levels: [proxy, full] or [full] } as their blobs arrive
   const meshes = meta.meshes.map(() => ({ textures: {}, levels: [] }));
-  // Moving frames may be drawn at 1/k of the size per axis, single-sampled, and scaled up
-  // (the frame budget's second lever: SwiftShader's time goes with the pixels).
-  const smallTargets = new Map();
-  function smallTarget(k) {
-    let t = smallTargets.get(k);
-    if (t) return t;
-    const w = Math.ceil(W / k), h = Math.ceil(H / k), fb = gl.createFramebuffer();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
-    for (const [format, at] of [[gl.RGBA8, gl.COLOR_ATTACHMENT0],
-      [gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT]]) {
-      const rb = gl.createRenderbuffer();
-      gl.bindRenderbuffer(gl.RENDERBUFFER, rb);
-      gl.renderbufferStorage(gl.RENDERBUFFER, format, w, h);
-      gl.framebufferRenderbuffer(gl.FRAMEBUFFER, at, gl.RENDERBUFFER, rb);
-    }
-    t = { fb, w, h };
-    smallTargets.set(k, t);
-    return t;
+  // Moving frames may be drawn at 1/k of the size per axis, single-sampled: the canvas's
+  // drawing buffer shrinks (its CSS size stays the scene's) and the browser scales it up
+  // (the frame budget's second lever: a software WebGL's time goes with the pixels).
+  function canvasSize(k) {
+    const w = Math.ceil(W / k), h = Math.ceil(H / k);
+    if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
+    return { fb: null, w, h };
   }
   function draw(proxy, k = 1) {
     const c = state.camera;
-    const t = k > 1 ? smallTarget(k) : msaa ? { fb: msaa.fb, w: W, h: H } : null;
+    const small = canvasSize(k);
+    const t = k > 1 ? null : msaa ? { fb: msaa.fb, w: W, h: H } : null;
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
       c.projection;
     const items = meta.variants[name];
     const m4 = mvp(c);
     const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
     gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : null);
-    gl.viewport(0, 0, t ? t.w : W, t ? t.h : H);
+    gl.viewport(0, 0, small.w, small.h);
     const bg = meta.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
     gl.clearDepth(1);
@@ -313,11 +303,10 @@
     }
     gl.bindVertexArray(null);
     times.frames++;
-    if (t) {  // the multisampled frame resolved, or the small one scaled up
+    if (t) {  // the multisampled frame resolved to the canvas
       gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
-      gl.blitFramebuffer(0, 0, t.w, t.h, 0, 0, W, H, gl.COLOR_BUFFER_BIT,
-        k > 1 ? gl.LINEAR : gl.NEAREST);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
       gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     }
   }
@@ -337,9 +326,10 @@
 
   // The level of detail while moving: the proxies where the last full frame took longer
   // than the scene's frame budget (render.frame_budget_ms), as the window does; and the
-  // moving frame's pixels halved per axis while it is over the budget (down to 1/8),
-  // doubled again while under a quarter of it. The still frame is always the full one.
-  let fullMs = 0, settle = null, moveScale = 1;
+  // moving frame's pixels halved per axis (down to 1/8) while moving frames come further
+  // apart than the budget. Moving frames are drawn at the display's pace (one per animation
+  // frame, however many events came); the still frame is always the full one.
+  let fullMs = 0, settle = null, moveScale = 1, pending = false, lastAt = null;
   const pixel = new Uint8Array(4);
   function finish() { gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, pixel); }
   function still() {
@@ -347,26 +337,47 @@
     draw(false);
     finish();
     fullMs = performance.now() - t0;
+    lastAt = null;
+    if (moveScale > 1) moveScale /= 2;  // the next move tries the finer pixels again
     document.getElementById("camera").textContent = snippet();
     root.dataset.viewer = "still";
   }
-  function moved() {
-    root.dataset.viewer = "moving";
+  function movingFrame(now) {
+    pending = false;
     const budget = meta.frame_budget_ms;
     if (budget > 0) {
-      const t0 = performance.now();
+      if (lastAt !== null && now - lastAt > budget && moveScale < 8) moveScale *= 2;
+      lastAt = now;
       draw(fullMs > budget, moveScale);
-      finish();
-      const ms = performance.now() - t0;
-      if (ms > budget && moveScale < 8) moveScale *= 2;
-      else if (ms < budget / 4 && moveScale > 1) moveScale /= 2;
     } else draw(false);
+  }
+  function moved() {
+    root.dataset.viewer = "moving";
     clearTimeout(settle);
     settle = setTimeout(still, 150);
+    if (!pending) {
+      pending = true;
+      requestAnimationFrame(movingFrame);
+    }
   }
-  window.viewerPage.moveFrame = (dx, dy) => { orbit(dx, dy); moved(); finish(); };
-  window.viewerPage.stillFrame = still;
-  window.viewerPage.moveScale = () => moveScale;
+  // For benchmarks/export.py: `frames` animation frames, each orbiting a little -> fps.
+  window.viewerPage.orbitFps = (frames) => new Promise((resolve) => {
+    let n = 0, t0 = null;
+    const step = (now) => {
+      if (t0 === null) t0 = now;
+      if (n++ < frames) {
+        orbit(4, 1);
+        moved();
+        requestAnimationFrame(step);
+      } else resolve({ fps: (frames - 1) * 1000 / (now - t0), scale: moveScale });
+    };
+    requestAnimationFrame(step);
+  });
+  window.viewerPage.fullFps = (frames) => {
+    const t0 = performance.now();
+    for (let i = 0; i < frames; i++) still();
+    return frames * 1000 / (performance.now() - t0);
+  };
 
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();

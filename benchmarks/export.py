@@ -9,10 +9,11 @@ usage: python benchmarks/export.py [--cells 1300000] [--size 800x600] [--frames 
 - the page in headless Chromium (Debian's `chromium`, WebGL2 through SwiftShader): from the
   navigation's start to its first picture (the proxy; target <= 3 s) and to its full-detail
   still (target <= 6 s), as the page's performance.now() records them;
-- the orbit: `--frames` moving frames at the page's size (the proxy where the full frame is
-  over the frame budget, as the window does, and the pixels scaled down while a moving frame
-  is over it; target >= 30 fps) after 20 frames of settling, each finished (a 1-pixel
-  read-back) before the next, and the full-detail frame's rate beside it.
+- the orbit: `--frames` animation frames each orbiting a little, at the page's size, after 20
+  frames of settling (the proxy where the full frame is over the frame budget, as the window
+  does, and the pixels scaled down while moving frames come further apart than it; target
+  >= 30 fps): the frames the browser presented per second, its compositing included; and
+  the full-detail frame's rate beside it (each finished by a 1-pixel read-back).
 
 Figures in docs/export.md.
 """
@@ -105,22 +106,14 @@ def main() -> int:
                 f"still {times['still'] / 1000:.2f} s (target <= 6 s)"
             )
             n = args.frames
-            page.evaluate("for (let i = 0; i < 20; i++) window.viewerPage.moveFrame(4, 1)")
-            fps = page.evaluate(
-                f"(() => {{ const t0 = performance.now(); for (let i = 0; i < {n}; i++) "
-                "window.viewerPage.moveFrame(4, 1); "
-                f"return {n} * 1000 / (performance.now() - t0); }})()"
-            )
+            page.evaluate("window.viewerPage.orbitFps(20)")  # the pixels' scale settles
+            moving = page.evaluate(f"window.viewerPage.orbitFps({n})")
             page.wait_for_function("document.documentElement.dataset.viewer === 'still'")
-            full = page.evaluate(
-                "(() => { const t0 = performance.now(); for (let i = 0; i < 5; i++) "
-                "window.viewerPage.stillFrame(); return 5000 / (performance.now() - t0); })()"
-            )
-            k = page.evaluate("window.viewerPage.moveScale()")
+            full = page.evaluate("window.viewerPage.fullFps(3)")
             print(
-                f"orbit at {w}x{h}: {fps:.1f} fps while moving (target >= 30; the proxy, "
-                f"pixels 1/{k} per axis, after 20 frames' settling), {full:.1f} fps at "
-                "full detail"
+                f"orbit at {w}x{h}: {moving['fps']:.1f} fps while moving (target >= 30; the "
+                f"proxy, pixels 1/{moving['scale']} per axis, after 20 frames' settling), "
+                f"{full:.1f} fps at full detail"
             )
         finally:
             browser.close()
