@@ -118,6 +118,29 @@
     if (U) lv.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
     return lv.flat;
   }
+  // The wireframe's edges, each once (overlays.py's): made when W first draws this level.
+  function edges(lv) {
+    if (lv.edges) return lv.edges;
+    const cells = view(lv.d.cells), n = view(lv.d.a_pos).length / 3;
+    const keys = new Float64Array(cells.length);  // a * n + b, a < b: exact below 2^53
+    for (let c = 0; c < cells.length; c += 3) {
+      for (let k = 0; k < 3; k++) {
+        const a = cells[c + k], b = cells[c + (k + 1) % 3];
+        keys[c + k] = a < b ? a * n + b : b * n + a;
+      }
+    }
+    keys.sort();
+    const out = new Uint32Array(2 * keys.length);
+    let m = 0;
+    for (let i = 0; i < keys.length; i++) {
+      if (i > 0 && keys[i] === keys[i - 1]) continue;
+      const a = Math.floor(keys[i] / n);
+      out[m++] = a;
+      out[m++] = keys[i] - a * n;
+    }
+    lv.edges = { index: upload(gl.ELEMENT_ARRAY_BUFFER, out.subarray(0, m)), count: m };
+    return lv.edges;
+  }
   function textures(m) {
     const out = {};
     for (const [name, t] of Object.entries(m.textures)) {
@@ -140,7 +163,7 @@
   const programs = [];
   function program(i) {
     if (programs[i]) return programs[i];
-    const src = meta.programs[i];
+    const src = i === "lines" ? meta.lines : meta.programs[i];
     const p = gl.createProgram();
     for (const [type, text] of [[gl.VERTEX_SHADER, src.vertex], [gl.FRAGMENT_SHADER, src.fragment]]) {
       const s = gl.createShader(type);
@@ -161,12 +184,12 @@
     return programs[i];
   }
   let vaoIds = 0;
-  function vao(prog, lv, flat) {
+  function vao(prog, lv, flat, wire = false) {
     if (lv.id === undefined) lv.id = vaoIds++;
-    const key = lv.id + (flat ? ":flat" : ":indexed");
+    const key = lv.id + (wire ? ":wire" : flat ? ":flat" : ":indexed");
     let v = prog.vaos.get(key);
     if (v) return v;
-    const attrs = flat ? flatBuffers(lv) : lv.indexed;
+    const attrs = flat && !wire ? flatBuffers(lv) : lv.indexed;
     v = gl.createVertexArray();
     gl.bindVertexArray(v);
     for (const [name, [buf, size]] of Object.entries(attrs)) {
@@ -176,7 +199,8 @@
       gl.enableVertexAttribArray(loc);
       gl.vertexAttribPointer(loc, size, gl.FLOAT, false, 0, 0);
     }
-    if (!flat) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, lv.index);
+    if (wire) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, edges(lv).index);
+    else if (!flat) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, lv.index);
     gl.bindVertexArray(null);
     prog.vaos.set(key, v);
     return v;
@@ -239,6 +263,7 @@
   const state = {
     shading: meta.shading,
     terms: [true, true, true, true],
+    wire: meta.wireframe,
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
@@ -300,6 +325,22 @@
       gl.bindVertexArray(vao(prog, lv, flat));
       if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
       else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
+    }
+    if (state.wire) {  // the cells' edges, unlit, pulled towards the eye by the depth bias
+      const prog = program("lines");
+      gl.useProgram(prog.p);
+      const own = { u_mvp: m4, ...meta.lines.values };
+      for (const u of prog.uniforms) {
+        const v = own[u.name];
+        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
+        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
+        else gl.uniform1f(u.loc, v);
+      }
+      for (const mesh of meshes) {
+        const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
+        gl.bindVertexArray(vao(prog, lv, false, true));
+        gl.drawElements(gl.LINES, edges(lv).count, gl.UNSIGNED_INT, 0);
+      }
     }
     gl.bindVertexArray(null);
     times.frames++;
@@ -396,6 +437,8 @@
     } else if (what === "term") {
       const i = meta.terms.indexOf(arg);
       state.terms[i] = !state.terms[i];
+    } else if (cmd === "wireframe") {
+      state.wire = !state.wire;
     } else if (cmd === "camera projection") {
       if (c.projection === "perspective") {
         c.projection = "orthographic";

@@ -171,12 +171,7 @@ def test_a_drag_orbits_and_its_still_is_the_shot_of_its_camera(page, tmp_path):
     assert snippet != snippet0
     after = canvas_pixels(page)
     assert np.abs(after.astype(int) - before).max() > 50  # the picture moved
-    # The printed camera, shot by viewer: the same picture.
-    cam = tomllib.loads(snippet)["camera"]
-    drawn = viewer.render(mesh, return_scene=True, **kw)[1]
-    given = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
-    scene = dataclasses.replace(drawn, camera=dataclasses.replace(drawn.camera, **given))
-    assert_same(viewer.render(scene), after)
+    assert_same(shot_of_the_printed_camera(page, mesh, kw), after)  # the printed camera's
 
 
 @pytest.mark.gpu
@@ -191,6 +186,35 @@ def test_the_g_key_gives_the_gouraud_shot(page, tmp_path):
     page.keyboard.press("2")  # the diffuse term off
     wait_still(page)
     assert "gouraud" in camera_snippet(page)
+
+
+def shot_of_the_printed_camera(page, mesh, kw) -> np.ndarray:
+    """viewer.render of the scene with the page's printed camera (tomllib reads it)."""
+    cam = tomllib.loads(camera_snippet(page))["camera"]
+    drawn = viewer.render(mesh, return_scene=True, **kw)[1]
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
+    return viewer.render(
+        dataclasses.replace(drawn, camera=dataclasses.replace(drawn.camera, **given))
+    )
+
+
+@pytest.mark.gpu
+def test_w_gives_the_wireframe_shot_and_o_the_orthographic_one(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    plain = canvas_pixels(page)
+    page.keyboard.press("w")
+    wait_still(page)
+    wired = canvas_pixels(page)
+    assert (np.abs(wired.astype(int) - plain).max(axis=2) > 50).sum() > 200  # lines drawn
+    assert_same(viewer.render(mesh, wireframe=True, **kw), wired)
+    page.keyboard.press("w")
+    page.keyboard.press("o")
+    wait_still(page)
+    assert 'projection = "orthographic"' in camera_snippet(page)
+    assert_same(shot_of_the_printed_camera(page, mesh, kw), canvas_pixels(page))
 
 
 def test_the_bindings_in_the_page_are_the_tables(tmp_path):
@@ -215,8 +239,21 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
         "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
     )
+    tri = tmp_path / "tri.ply"
+    tri.write_text(
+        cloud.read_text().replace(
+            "end_header", "element face 1\nproperty list uchar int vertex_indices\nend_header"
+        )
+        + "3 0 1 2\n"
+    )
+    normals = tmp_path / "normals.toml"
+    normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
     out = tmp_path / "view.html"
-    for args in ([str(cloud)], ["--background", "none"]):
+    for args, says in (
+        ([str(cloud)], "cloud.ply: a point cloud; the page draws cells only"),
+        (["--background", "none"], "render.background = none (transparent) is not in the page"),
+        ([str(normals)], "render.node_normals = true: the page draws no node normals"),
+    ):
         r = subprocess.run(
             [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
             capture_output=True,
@@ -225,6 +262,6 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         )
         assert r.returncode == 2, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
-        assert "export:" in r.stderr
+        assert says in r.stderr
         assert not out.exists()
-        assert list(tmp_path.iterdir()) == [cloud]
+        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals])  # no temp file

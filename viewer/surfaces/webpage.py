@@ -28,6 +28,7 @@ from viewer.rendering import plan as planmod
 from viewer.rendering.draws import Draws
 from viewer.rendering.plan import Terms
 from viewer.rendering.programs import ProgramKey
+from viewer.rendering.uniforms import overlay_values
 from viewer.surfaces.bindings import BINDINGS
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
 # there: lights, material keys, node normals, cull toggle, screenshot, quit (a page has its
-# own), pan; W, the wireframe, needs the lines program and the cells' edges: not yet ported.
+# own), pan.
 PAGE_COMMANDS = frozenset(
     {
         "shading flat",
@@ -50,6 +51,7 @@ PAGE_COMMANDS = frozenset(
         "term diffuse",
         "term specular",
         "term emission",
+        "wireframe",
         "camera projection",
         "camera reset",
         "camera orbit",
@@ -90,9 +92,8 @@ def _refuse(scene: Scene, loaded: Loaded) -> None:
     r = scene.render
     if r.background is None:
         raise SceneError("export: render.background = none (transparent) is not in the page")
-    for flag in ("wireframe", "node_normals"):
-        if getattr(r, flag):
-            raise SceneError(f"export: render.{flag} = true: the page draws no overlay lines")
+    if r.node_normals:
+        raise SceneError("export: render.node_normals = true: the page draws no node normals")
     for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         if geo.kind != "cells":
             kind = "point cloud" if geo.kind == "points" else "polyline"
@@ -252,6 +253,8 @@ def page_data(
         "radius": float(loaded.radius),
         "meshes": meshes,
         "programs": [{"vertex": a, "fragment": b} for a, b in sources],
+        "wireframe": r.wireframe,
+        "lines": _lines_program(),
         "values": [json.loads(s) for s in values],
         "variants": variants,
         "bindings": [
@@ -262,6 +265,16 @@ def page_data(
         "terms": list(TERM_NAMES),
     }
     return data, blobs
+
+
+def _lines_program() -> dict[str, object]:
+    """The overlays' program (shaders/lines.*) for the W key, with the wireframe's values."""
+    srcs = ProgramKey("lines", ()).sources(es=True)
+    return {
+        "vertex": srcs["vertex_shader"].text,
+        "fragment": srcs["fragment_shader"].text,
+        "values": {k: _json_value(v) for k, v in overlay_values("wire").items()},
+    }
 
 
 def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
