@@ -123,6 +123,23 @@ def test_page_is_the_shot_with_node_colours(page, tmp_path, shading, samples):
 
 
 @pytest.mark.gpu
+def test_the_pages_msaa_changes_the_pixels_the_shots_does(page, tmp_path):
+    """MSAA on is not a no-op in the page: 4 samples change the pixels (cell and silhouette
+    edges) that they change in viewer shot, and about as many."""
+    mesh = colored_mesh()
+    kw = dict(shading="flat", size=SIZE, lights=LIGHTS)
+    web, shot = [], []
+    for samples in (0, 4):
+        open_page(page, viewer.export(mesh, tmp_path / f"s{samples}.html", samples=samples, **kw))
+        web.append(canvas_pixels(page).astype(int))
+        shot.append(viewer.render(mesh, samples=samples, **kw).astype(int))
+    in_web = np.abs(web[1] - web[0]).max(axis=2) > 10
+    in_shot = np.abs(shot[1] - shot[0]).max(axis=2) > 10
+    assert in_shot.sum() > 200
+    assert (in_web & in_shot).sum() > 0.7 * (in_web | in_shot).sum()
+
+
+@pytest.mark.gpu
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_page_is_the_shot_with_a_texture(page, tmp_path, shading):
     mesh = textured_mesh()
