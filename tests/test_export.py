@@ -234,6 +234,39 @@ def test_w_gives_the_wireframe_shot_and_o_the_orthographic_one(page, tmp_path):
     assert_same(shot_of_the_printed_camera(page, mesh, kw), canvas_pixels(page))
 
 
+def png_pixels(data: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
+@pytest.mark.gpu
+def test_the_static_widget_is_the_page_with_the_shot_as_its_fallback(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS)
+    bundle = viewer.widget(mesh, static=True, **kw)._repr_mimebundle_()
+    shot = viewer.render(mesh, **kw)
+    assert np.array_equal(png_pixels(base64.b64decode(bundle["image/png"])), shot)
+    doc = tmp_path / "output.html"  # the notebook's output cell, as nbviewer shows it
+    doc.write_text(f"<!doctype html><html><body>{bundle['text/html']}</body></html>")
+    # Scripts run: the page, in its iframe, draws the shot.
+    page.goto(doc.as_uri())
+    page.wait_for_selector("iframe")
+    frame = page.frames[1]
+    frame.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    url = frame.evaluate("document.querySelector('canvas').toDataURL('image/png')")
+    assert_same(shot, png_pixels(base64.b64decode(url.split(",", 1)[1])))
+    # Scripts stripped or off: the <img> is the shot.
+    context = page.context.browser.new_context(java_script_enabled=False)
+    try:
+        bare = context.new_page()
+        bare.goto(doc.as_uri())
+        assert bare.locator("iframe").count() == 0
+        assert np.array_equal(png_pixels(bare.locator("img").screenshot()), shot)
+    finally:
+        context.close()
+
+
 def test_the_bindings_in_the_page_are_the_tables(tmp_path):
     from viewer.surfaces.bindings import BINDINGS
     from viewer.surfaces.webpage import PAGE_COMMANDS

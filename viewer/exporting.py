@@ -39,20 +39,10 @@ def export(scene: Any = None, output: str | Path = "view.html", **overrides: Any
     """Scene, scene file, mesh file or mesh in memory (as `viewer.render` takes, with its
     keywords) -> `output`, one HTML file (scripts, meshes, textures inside; no network).
     Written whole or not at all; what the page cannot draw is a ViewerError naming it."""
-    from viewer.geometry.loading import load_scene_geometry
-    from viewer.rendering import replay
-    from viewer.rendering.frame import resolve_frame
-    from viewer.rendering.plan import check_drawable
     from viewer.surfaces.offscreen import atomic_file
-    from viewer.surfaces.webpage import page_html
+    from viewer.surfaces.webpage import scene_page
 
-    s = replay.scene_of(scene, overrides.pop("shading", None), overrides)
-    with replay.naming(s):
-        replay.check_meshes(s)
-        loaded = load_scene_geometry(s)
-        check_drawable(loaded.geometries)
-        frame = resolve_frame(s, loaded)
-        text = page_html(s, loaded, frame)
+    text = scene_page(scene, **overrides)[1]
     path = Path(output)
     with atomic_file(path) as tmp:
         tmp.write_text(text, encoding="utf-8")

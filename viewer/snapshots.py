@@ -203,9 +203,17 @@ def mask(scene: Any = None, **kw: Any) -> np.ndarray:
     return snapshot(scene, **kw).mask
 
 
-def widget(scene: Any = None, *, backend: str = "auto", **overrides: Any) -> Any:
+def widget(
+    scene: Any = None, *, backend: str = "auto", static: bool = False, **overrides: Any
+) -> Any:
     """An interactive view in Jupyter (a jupyter_rfb remote-frame-buffer widget): the same
-    Renderer, controller and key bindings as `viewer show`; frames drawn on demand."""
+    Renderer, controller and key bindings as `viewer show`; frames drawn on demand.
+    `static=True`: the exported page instead (no kernel needed: a saved notebook keeps it),
+    with the shot's PNG as its fallback (surfaces/staticview.py)."""
+    if static:
+        from viewer.surfaces.staticview import static_view
+
+        return static_view(scene, backend=backend, **overrides)
     from viewer.surfaces.notebook import make_widget
 
     return make_widget(scene, backend=backend, **overrides)

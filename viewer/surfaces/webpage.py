@@ -298,3 +298,19 @@ def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
         "</script>"
         f"<script>\n{script}\n</script></body></html>\n"
     )
+
+
+def scene_page(scene: Any = None, **overrides: Any) -> tuple[Scene, str]:
+    """(the Scene drawn, its page): `scene` as viewer.render takes it, with its keywords;
+    checked and loaded as a shot's, refused (one line) where the page cannot draw it."""
+    from viewer.geometry.loading import load_scene_geometry
+    from viewer.rendering import replay
+    from viewer.rendering.frame import resolve_frame
+    from viewer.rendering.plan import check_drawable
+
+    s = replay.scene_of(scene, overrides.pop("shading", None), overrides)
+    with replay.naming(s):
+        replay.check_meshes(s)
+        loaded = load_scene_geometry(s)
+        check_drawable(loaded.geometries)
+        return s, page_html(s, loaded, resolve_frame(s, loaded))
