@@ -422,7 +422,7 @@
 
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();
-  for (const b of meta.bindings) if (b.key.length === 1 && !b.mods) keys.set(b.key, b.command);
+  for (const b of meta.bindings) if (!b.mods) keys.set(b.key, b.command);  // F, 1, Tab
   document.getElementById("help").textContent = meta.bindings
     .map((b) => `${(b.mods ? b.mods + "+" : "") + b.key}`.padEnd(14) + b.doc).join("\n");
   function rotate(v, axis, angle) {  // Rodrigues
@@ -490,6 +490,7 @@
   }, { passive: false });
 
   try {
+    times.script = performance.now();
     buffers[0] = await inflate("viewer-data0");
     const arrive = (blob) => meta.meshes.forEach((m, i) => {
       for (const d of m.levels) if (d.a_pos.blob === blob) meshes[i].levels.push(level(d));
@@ -501,7 +502,9 @@
       finish();
       times.first = performance.now();
       buffers[1] = await inflate("viewer-data1");
+      times.inflated = performance.now();
       arrive(1);
+      times.uploaded = performance.now();
     }
     still();
     times.still = performance.now();

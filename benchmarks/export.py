@@ -105,6 +105,12 @@ def main() -> int:
                 f"first picture {times['first'] / 1000:.2f} s (target <= 3 s), full-detail "
                 f"still {times['still'] / 1000:.2f} s (target <= 6 s)"
             )
+            print(
+                "  (script starts {script:.2f} s, full blob inflated {inflated:.2f} s, uploaded "
+                "{uploaded:.2f} s, full frame drawn {still:.2f} s)".format(
+                    **{k: times[k] / 1000 for k in ("script", "inflated", "uploaded", "still")}
+                )
+            )
             n = args.frames
             page.evaluate("window.viewerPage.orbitFps(20)")  # the pixels' scale settles
             moving = page.evaluate(f"window.viewerPage.orbitFps({n})")
