@@ -200,9 +200,10 @@ def test_the_g_key_gives_the_gouraud_shot(page, tmp_path):
     page.keyboard.press("g")
     wait_still(page)
     assert_same(viewer.render(mesh, **{**kw, "shading": "gouraud"}), canvas_pixels(page))
-    page.keyboard.press("2")  # the diffuse term off
+    page.keyboard.press("Tab")  # the cycle: Gouraud -> Phong
     wait_still(page)
-    assert "gouraud" in camera_snippet(page)
+    assert 'shading = "phong"' in camera_snippet(page)
+    assert_same(viewer.render(mesh, **kw), canvas_pixels(page))
 
 
 def shot_of_the_printed_camera(page, mesh, kw) -> np.ndarray:
