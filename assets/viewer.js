@@ -373,11 +373,25 @@
   let fullMs = 0, settle = null, moveScale = 1, pending = false, lastAt = null;
   const pixel = new Uint8Array(4);
   function finish() { gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, pixel); }
+  // In a compare report's live pair (checking/liveviews.py): a camera the user moved is
+  // posted to the report, which sets it in the other view; a camera set so is not posted.
+  let userMoved = false;
+  window.addEventListener("message", (e) => {
+    const d = e.data;
+    if (!d || d.viewer !== "set" || e.source !== window.parent) return;
+    state.camera = JSON.parse(JSON.stringify(d.camera));
+    userMoved = false;
+    still();
+  });
   function still() {
     const t0 = performance.now();
     draw(false);
     finish();
     fullMs = performance.now() - t0;
+    if (userMoved && window.parent !== window) {
+      window.parent.postMessage({ viewer: "camera", camera: state.camera }, "*");
+    }
+    userMoved = false;
     lastAt = null;
     if (moveScale > 1) moveScale /= 2;  // the next move tries the finer pixels again
     document.getElementById("camera").textContent = snippet();
@@ -394,6 +408,7 @@
   }
   function moved() {
     root.dataset.viewer = "moving";
+    userMoved = true;
     clearTimeout(settle);
     settle = setTimeout(still, 150);
     if (!pending) {

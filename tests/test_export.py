@@ -18,10 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 
 import viewer
-from viewer.scene.spec import Light, Material
+from viewer.scene.spec import Light, Material, tomllib
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SIZE = (160, 120)
@@ -316,3 +315,88 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         assert says in r.stderr
         assert not out.exists()
         assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals])  # no temp file
+
+
+def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    faces = np.zeros(len(cells), dtype=[("n", "u1"), ("i", "<i4", 3)])
+    faces["n"], faces["i"] = 3, cells
+    path.write_bytes(head.encode("ascii") + nodes.astype("<f4").tobytes() + faces.tobytes())
+
+
+def viewer_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "viewer", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.gpu
+def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_path):
+    from viewer.surfaces.offscreen import write_png
+
+    nodes, cells, _ = torus()
+    for side, shading in (("A", "phong"), ("B", "flat")):
+        (tmp_path / side).mkdir()
+        write_ply(tmp_path / side / "torus.ply", nodes, cells)
+        png = tmp_path / side / "t.png"
+        r = viewer_cli(
+            "shot",
+            str(tmp_path / side / "torus.ply"),
+            "-o",
+            str(png),
+            "--shading",
+            shading,
+            "--size",
+            "160x120",
+            "--samples",
+            "0",
+        )
+        assert r.returncode == 0, r.stderr
+    # A PNG whose scene names a mesh outside its folder: no live view, nothing read there.
+    outside = tmp_path / "secret.ply"
+    write_ply(outside, nodes, cells)
+    for side, level in (("A", 0), ("B", 200)):
+        scene = '[[mesh]]\npath = "../secret.ply"\n'
+        write_png(
+            tmp_path / side / "evil.png",
+            np.full((120, 160, 3), level, np.uint8),
+            {"viewer:scene": scene},
+        )
+    report = tmp_path / "R.html"
+    r = viewer_cli(
+        "compare", str(tmp_path / "A"), str(tmp_path / "B"), "--html", str(report), "--live"
+    )
+    assert r.returncode == 1, r.stderr
+    text = report.read_text()
+    assert text.count('<iframe class="live') == 2  # the one differing pair with its scenes
+    assert "no live views: expected: " in text and "secret.ply" in text
+    assert "outside the mesh file&#x27;s folder" in text
+    page.errors.clear()
+    page.set_viewport_size({"width": 1200, "height": 1600})
+    page.goto(report.as_uri())
+    handles = [page.locator(f"iframe.live.{side}") for side in ("expected", "actual")]
+    views = [h.element_handle().content_frame() for h in handles]
+    for v in views:
+        v.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    snippet = "document.getElementById('camera').textContent"
+    before = [v.evaluate(snippet) for v in views]
+    box = handles[0].bounding_box()
+    x, y = box["x"] + 80, box["y"] + 60
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 30, y - 10, steps=4)
+    page.mouse.up()
+    views[0].wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    moved = views[0].evaluate(snippet)
+    assert moved != before[0]
+    camera = lambda t: tomllib.loads(t)["camera"]  # noqa: E731
+    for _ in range(100):  # the other view is set through the report's script
+        if camera(views[1].evaluate(snippet)) == camera(moved):
+            break
+        page.wait_for_timeout(200)
+    assert camera(views[1].evaluate(snippet)) == camera(moved)
+    assert 'shading = "flat"' in views[1].evaluate(snippet)  # each keeps its own method

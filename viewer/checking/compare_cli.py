@@ -50,6 +50,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="REPORT.html",
         help="two folders: write a static report, every pair worst first (docs/batch.md)",
     )
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="with --html: each differing pair's scenes (carried in its PNGs) as two live "
+        "views side by side, their cameras together (docs/export.md)",
+    )
     from viewer.jobs import add_flags
 
     add_flags(p, json_flag=False)

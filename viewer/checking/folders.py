@@ -136,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
         raise ViewerError(f"--html {describe(html)}: the report must be an .html file")
     if html is not None and not (html.parent if str(html.parent) else Path(".")).is_dir():
         raise ViewerError(f"--html {describe(html)}: the folder {html.parent} does not exist")
+    if getattr(args, "live", False) and html is None:
+        raise ViewerError("--live: needs --html REPORT.html (the live views are in the report)")
     in_a, in_b = pngs(a), pngs(b)
     if not in_a and not in_b:
         raise ViewerError(f"no PNG files in {describe(a)} or {describe(b)}")
@@ -187,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
     if html is not None:
         from viewer.checking.report import write_report
 
-        write_report(html, everything, extra, seconds)
+        write_report(html, everything, {**extra, "live": getattr(args, "live", False)}, seconds)
         jobs.say(f"viewer compare: report {describe(html)}")
     doc = (
         jobs.summary("compare", everything, engine, workers, seconds, **extra)

@@ -4,7 +4,8 @@ images, the diff overlay and the numbers, worst first.
 Why static and self-contained: CI keeps it as an artifact and a person opens it from there,
 with no server and nothing fetched. REPORT.html plus the folder REPORT_files/ beside it (the
 images copied, the overlays drawn) is the whole report; it names no path outside itself.
-No script: the index is a table of links, the order is fixed when written.
+No script: the index is a table of links, the order is fixed when written; only `--live`
+adds one, which keeps each pair's two live views' cameras together (liveviews.py).
 """
 
 from __future__ import annotations
@@ -145,8 +146,13 @@ def write_report(
             f'<table class="index">{"".join(rows[bad:])}</table></details>'
         )
     parts.append("</nav><main>")
+    live = about.get("live", False)
     for i, o in enumerate(ordered):
-        parts.append(_section(i, o, assets))
+        parts.append(_section(i, o, assets, _live(i, o, assets, roots) if live else ""))
+    if live:
+        from viewer.checking.liveviews import SYNC_SCRIPT
+
+        parts.append(SYNC_SCRIPT)
     parts.append("</main></body></html>\n")
     from viewer.surfaces.offscreen import atomic_file
 
@@ -164,7 +170,30 @@ def _row(i: int, o: Outcome) -> str:
     )
 
 
-def _section(i: int, o: Outcome, assets: Path) -> str:
+def _live(i: int, o: Outcome, assets: Path, roots: dict[str, str]) -> str:
+    """A differing pair's live views (liveviews.py), or the one line saying why not."""
+    if o.status != "differ" or not (o.input and o.output):
+        return ""
+    from viewer.checking.liveviews import live_pair
+    from viewer.errors import ViewerError
+
+    out = assets / "live" / f"p{i}"
+    try:
+        live_pair(
+            Path(o.input), Path(o.output), (Path(roots["expected"]), Path(roots["actual"])), out
+        )
+    except ViewerError as e:
+        return f'<p class="no-live">no live views: {_e(e)}</p>'
+    frames = "".join(
+        f'<iframe class="live {side}" title="{side}, live" '
+        f'src="{quote(Path(assets.name, "live", f"p{i}", f"{side}.html").as_posix())}" '
+        'style="border:1px solid #999;width:48%;height:520px"></iframe>'
+        for side in ("expected", "actual")
+    )
+    return f'<div class="live-pair">{frames}</div>'
+
+
+def _section(i: int, o: Outcome, assets: Path, live: str = "") -> str:
     rel = o.extra.get("path", "")
     figures = []
     for kind in KINDS:
@@ -196,6 +225,7 @@ def _section(i: int, o: Outcome, assets: Path) -> str:
         + "</h2>"
         + (f'<p class="reason">{_e(o.error)}</p>' if o.error else "")
         + f'<div class="images">{"".join(figures)}</div>'
+        + live
         + (_numbers(numbers) if numbers else "")
         + "</section>"
     )
