@@ -10,6 +10,7 @@ import base64
 import dataclasses
 import io
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -400,3 +401,65 @@ def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_pa
         page.wait_for_timeout(200)
     assert camera(views[1].evaluate(snippet)) == camera(moved)
     assert 'shading = "flat"' in views[1].evaluate(snippet)  # each keeps its own method
+
+
+WATCH = r"""
+import os, sys
+opened = []
+def hook(event, args):
+    if event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
+        opened.append(os.fsdecode(args[0]))
+sys.addaudithook(hook)
+from viewer.cli import main
+try:
+    rc = main(sys.argv[1:])
+finally:
+    with open(os.environ["OPENED_LOG"], "w") as f:
+        f.write("\n".join(opened))
+sys.exit(rc)
+"""
+
+
+def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
+    """Hostile scenes in PNGs (the pattern of tests/test_hostile_files.py: a child process
+    whose every open is logged): mesh paths out of the folders, absolute, URLs, a FIFO, deep
+    nesting; each pair says why it has no live views, and the secret is never opened."""
+    from viewer.surfaces.offscreen import write_png
+
+    nodes, cells, _ = torus(6, 4)
+    secret = tmp_path / "secret.ply"
+    write_ply(secret, nodes, cells)
+    (tmp_path / "A").mkdir()
+    (tmp_path / "B").mkdir()
+    os.mkfifo(tmp_path / "A" / "fifo.ply")
+    os.symlink(secret, tmp_path / "A" / "link.ply")
+    scenes = {
+        "up.png": '[[mesh]]\npath = "../secret.ply"\n',
+        "abs.png": f"[[mesh]]\npath = {json.dumps(str(secret))}\n",
+        "url.png": '[[mesh]]\npath = "https://example.com/secret.ply"\n',
+        "fifo.png": '[[mesh]]\npath = "fifo.ply"\n',
+        "link.png": '[[mesh]]\npath = "link.ply"\n',
+        "deep.png": "x = " + "[" * 200 + "]" * 200 + "\n",
+    }
+    for name, scene in scenes.items():
+        for side, level in (("A", 0), ("B", 200)):
+            img = np.full((12, 16, 3), level, np.uint8)
+            write_png(tmp_path / side / name, img, {"viewer:scene": scene})
+    log = tmp_path / "opened.txt"
+    report = tmp_path / "R.html"
+    r = subprocess.run(
+        [sys.executable, "-c", WATCH, "compare", "A", "B", "--html", str(report), "--live"],
+        cwd=tmp_path,
+        env={**os.environ, "OPENED_LOG": str(log)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    text = report.read_text()
+    assert text.count("no live views: expected: ") == len(scenes)
+    assert "<iframe" not in text
+    opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
+    assert str(secret.resolve()) not in opened
+    assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
