@@ -506,6 +506,7 @@
 
   try {
     times.script = performance.now();
+    meta.programs = JSON.parse(new TextDecoder().decode(await inflate("viewer-programs")));
     buffers[0] = await inflate("viewer-data0");
     const arrive = (blob) => meta.meshes.forEach((m, i) => {
       for (const d of m.levels) if (d.a_pos.blob === blob) meshes[i].levels.push(level(d));

@@ -252,7 +252,7 @@ def page_data(
         "centre": [float(x) for x in loaded.centre],
         "radius": float(loaded.radius),
         "meshes": meshes,
-        "programs": [{"vertex": a, "fragment": b} for a, b in sources],
+        "programs": [{"vertex": a, "fragment": b} for a, b in sources],  # deflated apart
         "wireframe": r.wireframe,
         "lines": _lines_program(),
         "values": [json.loads(s) for s in values],
@@ -280,6 +280,8 @@ def _lines_program() -> dict[str, object]:
 def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
     """The whole page: its canvas first, then the help and camera text, the data, the script."""
     data, blobs = page_data(scene, loaded, frame)
+    # The programs' GLSL (48 variants of about 14 KiB for a lit scene) deflates 20-fold.
+    programs = zlib.compress(json.dumps(data.pop("programs")).encode("utf-8"), 9)
     script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
     meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     w, h = data["width"], data["height"]
@@ -292,6 +294,8 @@ def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
         f"<canvas id='view' width='{w}' height='{h}' style='width:{w}px;height:{h}px'>"
         "</canvas><div id='status'></div><pre id='camera'></pre><pre id='help'></pre>"
         f"<script type='application/json' id='viewer-meta'>{meta}</script>"
+        "<script type='application/octet-stream' id='viewer-programs'>"
+        f"{base64.b64encode(programs).decode('ascii')}</script>"
         f"<script type='application/octet-stream' id='viewer-data0'>{blobs[0].encoded()}"
         "</script>"
         f"<script type='application/octet-stream' id='viewer-data1'>{blobs[1].encoded()}"
