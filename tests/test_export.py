@@ -463,3 +463,20 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
     assert str(secret.resolve()) not in opened
     assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
+
+
+def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
+    """A key added to the scene for a later feature (axes, say) is refused while it is set,
+    never drawn without it."""
+    from viewer.errors import SceneError
+    from viewer.scene import spec
+    from viewer.surfaces.webpage import _unknown_keys
+
+    @dataclasses.dataclass(frozen=True)
+    class Render(spec.Render):
+        axes: bool = False
+
+    _unknown_keys(Render())  # at its default: drawn
+    _unknown_keys(spec.Render(wireframe=True, samples=0))  # known keys
+    with pytest.raises(SceneError, match=r"^export: render.axes: not drawn by the browser"):
+        _unknown_keys(Render(axes=True))

@@ -87,8 +87,56 @@ PROXY_CELLS = lod.LEVEL_CELLS[0]  # the proxy drawn first and while moving (rend
 TERM_NAMES = ("ambient", "diffuse", "specular", "emission")  # the keys 1..4, in order
 
 
+# The scene keys the page draws as viewer shot does (every other key, one added to the scene
+# for a later feature included, is refused by name when it is not at its default).
+PAGE_KEYS = {
+    "Scene": frozenset({"meshes", "camera", "ambient", "lights", "render", "source"}),
+    "MeshSpec": frozenset(
+        {"path", "normals", "crease_angle", "material", "transform", "side_files", "data"}
+    ),
+    "Render": frozenset(
+        {
+            "shading",
+            "width",
+            "height",
+            "background",
+            "samples",
+            "wireframe",
+            "node_normals",
+            "cull_back",
+            "debug_nonfinite",
+            "output",
+            "point_size",
+            "texture_filter",
+            "frame_budget_ms",
+        }
+    ),
+}
+_TABLES = {"Scene": "", "MeshSpec": "mesh.", "Render": "render."}
+
+
+def _unknown_keys(obj: object) -> None:
+    """Refuse a key of `obj` (a Scene, MeshSpec or Render) the page does not know, set."""
+    name = type(obj).__name__
+    for f in dataclasses.fields(cast(Any, obj)):
+        if f.name in PAGE_KEYS[name]:
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = dataclasses.MISSING
+        if getattr(obj, f.name) != default:
+            raise SceneError(f"export: {_TABLES[name]}{f.name}: not drawn by the browser page yet")
+
+
 def _refuse(scene: Scene, loaded: Loaded) -> None:
     """What the page cannot draw, refused with one line naming it."""
+    _unknown_keys(scene)
+    _unknown_keys(scene.render)
+    for spec in scene.meshes:
+        _unknown_keys(spec)
     r = scene.render
     if r.background is None:
         raise SceneError("export: render.background = none (transparent) is not in the page")
