@@ -36,13 +36,13 @@ ES_PRECISION = ("precision highp float;", "precision highp int;", "precision hig
 STAGE_SUFFIX = {"vertex_shader": "vert", "geometry_shader": "geom", "fragment_shader": "frag"}
 PROGRAM_STAGES = {
     "flat": ("vertex_shader", "geometry_shader", "fragment_shader"),
+    # flat without a geometry stage (WebGL2): per-cell attributes, `flat` interpolation
+    "flat_cells": ("vertex_shader", "fragment_shader"),
     "gouraud": ("vertex_shader", "fragment_shader"),
     "phong": ("vertex_shader", "fragment_shader"),
     "lines": ("vertex_shader", "fragment_shader"),
     "marks": ("vertex_shader", "fragment_shader"),  # point clouds and polylines
     "passes": ("vertex_shader", "geometry_shader", "fragment_shader"),  # depth, normals, mask
-    # flat without a geometry stage (WebGL2): per-cell attributes, `flat` interpolation
-    "flat_cells": ("vertex_shader", "fragment_shader"),
 }
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 # The uniforms that carry the scene's values (material, lights, the scene's extent), not the
