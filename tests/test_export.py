@@ -150,6 +150,22 @@ def test_page_is_the_shot_with_a_texture(page, tmp_path, shading):
     assert_same(shot, canvas_pixels(page))
 
 
+@pytest.mark.gpu
+@pytest.mark.parametrize("alpha_mode", ["OPAQUE", "MASK"])
+def test_page_is_the_shot_of_a_gltf_srgb_texture(page, tmp_path, alpha_mode):
+    """glTF: an sRGB base-colour texture (decoded before filtering), sRGB output, an alpha
+    mask (MASK: the texels under the cutoff not drawn)."""
+    from test_textures import checker, write_glb
+
+    alpha = np.where(np.indices((8, 16)).sum(axis=0) % 3 == 0, 0, 255)
+    glb = write_glb(tmp_path / "grid.glb", checker(alpha=alpha), alpha_mode)
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS[:1], view="iso")
+    for shading in ("flat", "gouraud", "phong"):
+        kw["shading"] = shading
+        open_page(page, viewer.export(str(glb), tmp_path / "view.html", **kw))
+        assert_same(viewer.render(str(glb), **kw), canvas_pixels(page))
+
+
 def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
     out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
     text = out.read_text()
