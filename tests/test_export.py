@@ -166,6 +166,36 @@ def test_page_is_the_shot_of_a_gltf_srgb_texture(page, tmp_path, alpha_mode):
         assert_same(viewer.render(str(glb), **kw), canvas_pixels(page))
 
 
+@pytest.mark.gpu
+def test_page_is_the_shot_of_two_parts_with_their_own_textures_and_two_meshes(page, tmp_path):
+    """An OBJ of two usemtl groups, each its own map_Kd (parts: each item draws its range
+    with its texture), beside a second mesh with node colours: one page, both meshes."""
+    from PIL import Image
+    from test_textures import checker, write_obj
+
+    path = write_obj(tmp_path, checker(seed=1))
+    Image.fromarray(checker(8, 4, seed=2), "RGBA").save(tmp_path / "other.png")
+    mtl = (tmp_path / "grid.mtl").read_text()
+    (tmp_path / "grid.mtl").write_text(mtl + mtl.replace("checker", "other"))
+    lines = path.read_text().splitlines()
+    faces = [ln for ln in lines if ln.startswith("f ")]
+    rest = [ln for ln in lines if not ln.startswith(("f ", "usemtl"))]
+    half = len(faces) // 2
+    groups = ["usemtl checker", *faces[:half], "usemtl other", *faces[half:]]
+    path.write_text("\n".join(rest + groups) + "\n")
+    nodes, cells, _ = torus()
+    write_ply(tmp_path / "torus.ply", nodes * 0.5 + [0.5, 0.5, 0.5], cells)
+    scene = tmp_path / "two.toml"
+    scene.write_text(
+        '[[mesh]]\npath = "grid.obj"\n\n[[mesh]]\npath = "torus.ply"\n\n'
+        '[mesh.material]\ndiffuse_color = "#3080ff"\n'
+    )
+    kw = dict(size=SIZE, samples=4, lights=LIGHTS, view="iso")
+    for shading in ("flat", "phong"):
+        open_page(page, viewer.export(str(scene), tmp_path / "view.html", shading=shading, **kw))
+        assert_same(viewer.render(str(scene), shading=shading, **kw), canvas_pixels(page))
+
+
 def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
     out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
     text = out.read_text()
