@@ -211,15 +211,24 @@ def widget(
     grid: tuple[int, int] | None = None,
     views: list[str] | None = None,
     labels: bool = False,
+    static: bool = False,
     **overrides: Any,
 ) -> Any:
     """An interactive view in Jupyter (a jupyter_rfb remote-frame-buffer widget): the same
     Renderer, controller and key bindings as `viewer show`; frames drawn on demand. A
     figure (`grid=` with a list of scenes, `views=`, or a figure file) as `viewer.render`
-    makes it: one widget of its panels, the pointer acting on the panel under it."""
+    makes it: one widget of its panels, the pointer acting on the panel under it.
+    `static=True`: the exported page instead (no kernel needed: a saved notebook keeps it),
+    with the shot's PNG as its fallback (surfaces/staticview.py); one scene, not a figure."""
     from viewer.errors import SceneError
     from viewer.scene.figureflags import has_panels
 
+    if static:
+        if grid is not None or views is not None or labels:
+            raise SceneError("widget(static=True): one scene (a figure's panels are not exported)")
+        from viewer.surfaces.staticview import static_view
+
+        return static_view(scene, backend=backend, **overrides)
     figure = None
     if grid is not None or views is not None:
         from viewer.figure import api_figure

@@ -1,0 +1,528 @@
+"""`viewer export`: the page drawn by headless Chromium (Debian's `chromium`, WebGL2 through
+SwiftShader, driven by playwright) against `viewer shot` of the same scene (viewer.compare),
+for flat, Gouraud and Phong with point and directional lights, node colours, a base-colour
+texture, MSAA off and on; the page's input; the refusals. One browser for the module.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import io
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import viewer
+from viewer.scene.spec import Light, Material, tomllib
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+SIZE = (160, 120)
+LIGHTS = [
+    Light("point", (2.0, 3.0, 4.0), (0.8, 0.8, 0.8)),
+    Light("directional", (-1.0, -0.5, -1.0), (0.4, 0.5, 0.6)),
+]
+MATERIAL = Material(ka=0.2, kd=0.7, ks=0.5, n=16.0)
+
+
+def torus(nu: int = 24, nv: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A torus (R 1, r 0.4): nodes, cells, UVs (a seamless grid, wrapped)."""
+    u, v = np.meshgrid(np.arange(nu) / nu, np.arange(nv) / nv, indexing="ij")
+    a, b = 2 * np.pi * u.ravel(), 2 * np.pi * v.ravel()
+    nodes = np.stack(
+        [(1 + 0.4 * np.cos(b)) * np.cos(a), (1 + 0.4 * np.cos(b)) * np.sin(a), 0.4 * np.sin(b)],
+        axis=1,
+    )
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    n00, n10 = i * nv + j, ((i + 1) % nu) * nv + j
+    n01, n11 = i * nv + (j + 1) % nv, ((i + 1) % nu) * nv + (j + 1) % nv
+    cells = np.concatenate([np.stack([n00, n10, n11], 1), np.stack([n00, n11, n01], 1)])
+    return nodes, cells, np.stack([u.ravel(), v.ravel()], axis=1)
+
+
+def colored_mesh() -> viewer.Mesh:
+    nodes, cells, _ = torus()
+    colors = 0.5 + 0.5 * np.stack([np.cos(nodes[:, 0]), np.sin(2 * nodes[:, 1]), nodes[:, 2]], 1)
+    return viewer.Mesh(nodes, cells, colors=np.clip(colors, 0, 1), material=MATERIAL)
+
+
+def textured_mesh() -> viewer.Mesh:
+    nodes, cells, uv = torus()
+    rng = np.random.default_rng(27)
+    tex = rng.integers(40, 255, size=(4, 8, 3), dtype=np.uint8)  # 4 x 8 texels of colour
+    return viewer.Mesh(nodes, cells, uv=uv * [2.0, 1.0], texture=tex, material=MATERIAL)
+
+
+@pytest.fixture(scope="module")
+def page():
+    if CHROMIUM is None:
+        pytest.skip("no chromium on PATH (apt-get install chromium)")
+    pytest.importorskip("playwright", reason="the test extra: pip install 'viewer[test]'")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        try:
+            pg = browser.new_page(viewport={"width": 600, "height": 500}, device_scale_factor=1)
+            errors: list[str] = []
+            pg.on("pageerror", lambda e: errors.append(str(e)))
+            pg.errors = errors  # type: ignore[attr-defined]
+            yield pg
+        finally:
+            browser.close()
+
+
+def open_page(page, path: Path) -> None:
+    page.errors.clear()
+    page.goto(path.as_uri())
+    wait_still(page)
+
+
+def wait_still(page) -> None:
+    page.wait_for_function(
+        "['still', 'failed'].includes(document.documentElement.dataset.viewer)", timeout=30000
+    )
+    assert page.errors == []
+    assert page.evaluate("document.documentElement.dataset.viewer") == "still"
+
+
+def canvas_pixels(page) -> np.ndarray:
+    from PIL import Image
+
+    url = page.evaluate("document.querySelector('canvas').toDataURL('image/png')")
+    img = Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1])))
+    return np.asarray(img.convert("RGB"))
+
+
+def assert_same(expected: np.ndarray, actual: np.ndarray) -> None:
+    assert actual.shape == expected.shape
+    result = viewer.compare(expected, actual)
+    assert result.passed, str(result)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("samples", [0, 4])
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_with_node_colours(page, tmp_path, shading, samples):
+    mesh = colored_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=samples, lights=LIGHTS, view="iso")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    web = canvas_pixels(page)
+    shot = viewer.render(mesh, **kw)
+    assert web.std() > 10  # something lit was drawn, not a cleared canvas
+    assert_same(shot, web)
+
+
+@pytest.mark.gpu
+def test_the_pages_msaa_changes_the_pixels_the_shots_does(page, tmp_path):
+    """MSAA on is not a no-op in the page: 4 samples change the pixels (cell and silhouette
+    edges) that they change in viewer shot, and about as many."""
+    mesh = colored_mesh()
+    kw = dict(shading="flat", size=SIZE, lights=LIGHTS)
+    web, shot = [], []
+    for samples in (0, 4):
+        open_page(page, viewer.export(mesh, tmp_path / f"s{samples}.html", samples=samples, **kw))
+        web.append(canvas_pixels(page).astype(int))
+        shot.append(viewer.render(mesh, samples=samples, **kw).astype(int))
+    in_web = np.abs(web[1] - web[0]).max(axis=2) > 10
+    in_shot = np.abs(shot[1] - shot[0]).max(axis=2) > 10
+    assert in_shot.sum() > 200
+    assert (in_web & in_shot).sum() > 0.7 * (in_web | in_shot).sum()
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_with_a_texture(page, tmp_path, shading):
+    mesh = textured_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=4, lights=LIGHTS[:1], view="top")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    shot = viewer.render(mesh, **kw)
+    assert_same(shot, canvas_pixels(page))
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("alpha_mode", ["OPAQUE", "MASK"])
+def test_page_is_the_shot_of_a_gltf_srgb_texture(page, tmp_path, alpha_mode):
+    """glTF: an sRGB base-colour texture (decoded before filtering), sRGB output, an alpha
+    mask (MASK: the texels under the cutoff not drawn)."""
+    from test_textures import checker, write_glb
+
+    alpha = np.where(np.indices((8, 16)).sum(axis=0) % 3 == 0, 0, 255)
+    glb = write_glb(tmp_path / "grid.glb", checker(alpha=alpha), alpha_mode)
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS[:1], view="iso")
+    for shading in ("flat", "gouraud", "phong"):
+        kw["shading"] = shading
+        open_page(page, viewer.export(str(glb), tmp_path / "view.html", **kw))
+        assert_same(viewer.render(str(glb), **kw), canvas_pixels(page))
+
+
+@pytest.mark.gpu
+def test_page_is_the_shot_of_two_parts_with_their_own_textures_and_two_meshes(page, tmp_path):
+    """An OBJ of two usemtl groups, each its own map_Kd (parts: each item draws its range
+    with its texture), beside a second mesh with node colours: one page, both meshes."""
+    from PIL import Image
+    from test_textures import checker, write_obj
+
+    path = write_obj(tmp_path, checker(seed=1))
+    Image.fromarray(checker(8, 4, seed=2), "RGBA").save(tmp_path / "other.png")
+    mtl = (tmp_path / "grid.mtl").read_text()
+    (tmp_path / "grid.mtl").write_text(mtl + mtl.replace("checker", "other"))
+    lines = path.read_text().splitlines()
+    faces = [ln for ln in lines if ln.startswith("f ")]
+    rest = [ln for ln in lines if not ln.startswith(("f ", "usemtl"))]
+    half = len(faces) // 2
+    groups = ["usemtl checker", *faces[:half], "usemtl other", *faces[half:]]
+    path.write_text("\n".join(rest + groups) + "\n")
+    nodes, cells, _ = torus()
+    write_ply(tmp_path / "torus.ply", nodes * 0.5 + [0.5, 0.5, 0.5], cells)
+    scene = tmp_path / "two.toml"
+    scene.write_text(
+        '[[mesh]]\npath = "grid.obj"\n\n[[mesh]]\npath = "torus.ply"\n\n'
+        '[mesh.material]\ndiffuse_color = "#3080ff"\n'
+    )
+    kw = dict(size=SIZE, samples=4, lights=LIGHTS, view="iso")
+    for shading in ("flat", "phong"):
+        open_page(page, viewer.export(str(scene), tmp_path / "view.html", shading=shading, **kw))
+        assert_same(viewer.render(str(scene), shading=shading, **kw), canvas_pixels(page))
+
+
+def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
+    out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
+    text = out.read_text()
+    assert "http://" not in text and "https://" not in text  # nothing fetched
+    open_page(page, out)
+    box = page.evaluate(
+        "(() => { const c = document.querySelector('canvas'); const r = "
+        "c.getBoundingClientRect(); return [c.width, c.height, r.width, r.height, "
+        "document.body.firstElementChild === c]; })()"
+    )
+    assert box == [SIZE[0], SIZE[1], SIZE[0], SIZE[1], True]
+
+
+def camera_snippet(page) -> str:
+    return page.evaluate("document.getElementById('camera').textContent")
+
+
+@pytest.mark.gpu
+def test_a_drag_orbits_and_its_still_is_the_shot_of_its_camera(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    before = canvas_pixels(page)
+    snippet0 = camera_snippet(page)
+    page.mouse.click(80, 60)  # a click without a drag changes nothing
+    page.wait_for_timeout(300)
+    assert camera_snippet(page) == snippet0
+    assert np.array_equal(canvas_pixels(page), before)
+    page.mouse.move(80, 60)
+    page.mouse.down()
+    page.mouse.move(110, 50, steps=4)
+    page.mouse.up()
+    wait_still(page)
+    snippet = camera_snippet(page)
+    assert snippet != snippet0
+    after = canvas_pixels(page)
+    assert np.abs(after.astype(int) - before).max() > 50  # the picture moved
+    assert_same(shot_of_the_printed_camera(page, mesh, kw), after)  # the printed camera's
+
+
+@pytest.mark.gpu
+def test_the_g_key_gives_the_gouraud_shot(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=4, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    page.keyboard.press("g")
+    wait_still(page)
+    assert_same(viewer.render(mesh, **{**kw, "shading": "gouraud"}), canvas_pixels(page))
+    page.keyboard.press("Tab")  # the cycle: Gouraud -> Phong
+    wait_still(page)
+    assert 'shading = "phong"' in camera_snippet(page)
+    assert_same(viewer.render(mesh, **kw), canvas_pixels(page))
+
+
+def shot_of_the_printed_camera(page, mesh, kw) -> np.ndarray:
+    """viewer.render of the scene with the page's printed camera (tomllib reads it)."""
+    cam = tomllib.loads(camera_snippet(page))["camera"]
+    drawn = viewer.render(mesh, return_scene=True, **kw)[1]
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in cam.items()}
+    return viewer.render(
+        dataclasses.replace(drawn, camera=dataclasses.replace(drawn.camera, **given))
+    )
+
+
+@pytest.mark.gpu
+def test_w_gives_the_wireframe_shot_and_o_the_orthographic_one(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS)
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    open_page(page, out)
+    plain = canvas_pixels(page)
+    page.keyboard.press("w")
+    wait_still(page)
+    wired = canvas_pixels(page)
+    assert (np.abs(wired.astype(int) - plain).max(axis=2) > 50).sum() > 200  # lines drawn
+    assert_same(viewer.render(mesh, wireframe=True, **kw), wired)
+    page.keyboard.press("w")
+    page.keyboard.press("o")
+    wait_still(page)
+    assert 'projection = "orthographic"' in camera_snippet(page)
+    assert_same(shot_of_the_printed_camera(page, mesh, kw), canvas_pixels(page))
+
+
+def png_pixels(data: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
+@pytest.mark.gpu
+def test_the_static_widget_is_the_page_with_the_shot_as_its_fallback(page, tmp_path):
+    mesh = colored_mesh()
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS)
+    bundle = viewer.widget(mesh, static=True, **kw)._repr_mimebundle_()
+    shot = viewer.render(mesh, **kw)
+    assert np.array_equal(png_pixels(base64.b64decode(bundle["image/png"])), shot)
+    doc = tmp_path / "output.html"  # the notebook's output cell, as nbviewer shows it
+    doc.write_text(f"<!doctype html><html><body>{bundle['text/html']}</body></html>")
+    # Scripts run: the page, in its iframe, draws the shot.
+    page.goto(doc.as_uri())
+    page.wait_for_selector("iframe")
+    frame = page.frames[1]
+    frame.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    url = frame.evaluate("document.querySelector('canvas').toDataURL('image/png')")
+    assert_same(shot, png_pixels(base64.b64decode(url.split(",", 1)[1])))
+    # Scripts stripped or off: the <img> is the shot.
+    context = page.context.browser.new_context(java_script_enabled=False)
+    try:
+        bare = context.new_page()
+        bare.goto(doc.as_uri())
+        assert bare.locator("iframe").count() == 0
+        assert np.array_equal(png_pixels(bare.locator("img").screenshot()), shot)
+    finally:
+        context.close()
+
+
+def test_the_bindings_in_the_page_are_the_tables(tmp_path):
+    from viewer.surfaces.bindings import BINDINGS
+    from viewer.surfaces.webpage import PAGE_COMMANDS
+
+    out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE)
+    meta = re.search(r"id='viewer-meta'>(.*?)</script>", out.read_text(), re.S)
+    assert meta is not None
+    rows = json.loads(meta.group(1))["bindings"]
+    assert rows == [
+        {"key": b.key, "mods": b.mods, "command": b.command, "doc": b.doc}
+        for b in BINDINGS
+        if b.command in PAGE_COMMANDS
+    ]
+    assert {r["key"] for r in rows} >= {"F", "G", "P", "1", "2", "3", "4", "O", "R"}
+
+
+def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
+    cloud = tmp_path / "cloud.ply"
+    cloud.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+    )
+    tri = tmp_path / "tri.ply"
+    tri.write_text(
+        cloud.read_text().replace(
+            "end_header", "element face 1\nproperty list uchar int vertex_indices\nend_header"
+        )
+        + "3 0 1 2\n"
+    )
+    normals = tmp_path / "normals.toml"
+    normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
+    out = tmp_path / "view.html"
+    for args, says in (
+        ([str(cloud)], "cloud.ply: a point cloud; the page draws cells only"),
+        (["--background", "none"], "render.background = none (transparent) is not in the page"),
+        ([str(normals)], "render.node_normals = true: the page draws no node normals"),
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert says in r.stderr
+        assert not out.exists()
+        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals])  # no temp file
+
+
+def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    faces = np.zeros(len(cells), dtype=[("n", "u1"), ("i", "<i4", 3)])
+    faces["n"], faces["i"] = 3, cells
+    path.write_bytes(head.encode("ascii") + nodes.astype("<f4").tobytes() + faces.tobytes())
+
+
+def viewer_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "viewer", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.gpu
+def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_path):
+    from viewer.surfaces.offscreen import write_png
+
+    nodes, cells, _ = torus()
+    for side, shading in (("A", "phong"), ("B", "flat")):
+        (tmp_path / side).mkdir()
+        write_ply(tmp_path / side / "torus.ply", nodes, cells)
+        png = tmp_path / side / "t.png"
+        r = viewer_cli(
+            "shot",
+            str(tmp_path / side / "torus.ply"),
+            "-o",
+            str(png),
+            "--shading",
+            shading,
+            "--size",
+            "160x120",
+            "--samples",
+            "0",
+        )
+        assert r.returncode == 0, r.stderr
+    # A PNG whose scene names a mesh outside its folder: no live view, nothing read there.
+    outside = tmp_path / "secret.ply"
+    write_ply(outside, nodes, cells)
+    for side, level in (("A", 0), ("B", 200)):
+        scene = '[[mesh]]\npath = "../secret.ply"\n'
+        write_png(
+            tmp_path / side / "evil.png",
+            np.full((120, 160, 3), level, np.uint8),
+            {"viewer:scene": scene},
+        )
+    report = tmp_path / "R.html"
+    r = viewer_cli(
+        "compare", str(tmp_path / "A"), str(tmp_path / "B"), "--html", str(report), "--live"
+    )
+    assert r.returncode == 1, r.stderr
+    text = report.read_text()
+    assert text.count('<iframe class="live') == 2  # the one differing pair with its scenes
+    assert "no live views: expected: " in text and "secret.ply" in text
+    assert "outside the mesh file&#x27;s folder" in text
+    page.errors.clear()
+    page.set_viewport_size({"width": 1200, "height": 1600})
+    page.goto(report.as_uri())
+    handles = [page.locator(f"iframe.live.{side}") for side in ("expected", "actual")]
+    views = [h.element_handle().content_frame() for h in handles]
+    for v in views:
+        v.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    snippet = "document.getElementById('camera').textContent"
+    before = [v.evaluate(snippet) for v in views]
+    box = handles[0].bounding_box()
+    x, y = box["x"] + 80, box["y"] + 60
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 30, y - 10, steps=4)
+    page.mouse.up()
+    views[0].wait_for_function("document.documentElement.dataset.viewer === 'still'")
+    moved = views[0].evaluate(snippet)
+    assert moved != before[0]
+    camera = lambda t: tomllib.loads(t)["camera"]  # noqa: E731
+    for _ in range(100):  # the other view is set through the report's script
+        if camera(views[1].evaluate(snippet)) == camera(moved):
+            break
+        page.wait_for_timeout(200)
+    assert camera(views[1].evaluate(snippet)) == camera(moved)
+    assert 'shading = "flat"' in views[1].evaluate(snippet)  # each keeps its own method
+
+
+WATCH = r"""
+import os, sys
+opened = []
+def hook(event, args):
+    if event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
+        opened.append(os.fsdecode(args[0]))
+sys.addaudithook(hook)
+from viewer.cli import main
+try:
+    rc = main(sys.argv[1:])
+finally:
+    with open(os.environ["OPENED_LOG"], "w") as f:
+        f.write("\n".join(opened))
+sys.exit(rc)
+"""
+
+
+def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
+    """Hostile scenes in PNGs (the pattern of tests/test_hostile_files.py: a child process
+    whose every open is logged): mesh paths out of the folders, absolute, URLs, a FIFO, deep
+    nesting; each pair says why it has no live views, and the secret is never opened."""
+    from viewer.surfaces.offscreen import write_png
+
+    nodes, cells, _ = torus(6, 4)
+    secret = tmp_path / "secret.ply"
+    write_ply(secret, nodes, cells)
+    (tmp_path / "A").mkdir()
+    (tmp_path / "B").mkdir()
+    os.mkfifo(tmp_path / "A" / "fifo.ply")
+    os.symlink(secret, tmp_path / "A" / "link.ply")
+    scenes = {
+        "up.png": '[[mesh]]\npath = "../secret.ply"\n',
+        "abs.png": f"[[mesh]]\npath = {json.dumps(str(secret))}\n",
+        "url.png": '[[mesh]]\npath = "https://example.com/secret.ply"\n',
+        "fifo.png": '[[mesh]]\npath = "fifo.ply"\n',
+        "link.png": '[[mesh]]\npath = "link.ply"\n',
+        "deep.png": "x = " + "[" * 200 + "]" * 200 + "\n",
+    }
+    for name, scene in scenes.items():
+        for side, level in (("A", 0), ("B", 200)):
+            img = np.full((12, 16, 3), level, np.uint8)
+            write_png(tmp_path / side / name, img, {"viewer:scene": scene})
+    log = tmp_path / "opened.txt"
+    report = tmp_path / "R.html"
+    r = subprocess.run(
+        [sys.executable, "-c", WATCH, "compare", "A", "B", "--html", str(report), "--live"],
+        cwd=tmp_path,
+        env={**os.environ, "OPENED_LOG": str(log)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    text = report.read_text()
+    assert text.count("no live views: expected: ") == len(scenes)
+    assert "<iframe" not in text
+    opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
+    assert str(secret.resolve()) not in opened
+    assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
+
+
+def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
+    """A key added to the scene for a later feature (axes, say) is refused while it is set,
+    never drawn without it."""
+    from viewer.errors import SceneError
+    from viewer.scene import spec
+    from viewer.surfaces.webpage import _unknown_keys
+
+    @dataclasses.dataclass(frozen=True)
+    class Render(spec.Render):
+        axes: bool = False
+
+    _unknown_keys(Render())  # at its default: drawn
+    _unknown_keys(spec.Render(wireframe=True, samples=0))  # known keys
+    with pytest.raises(SceneError, match=r"^export: render.axes: not drawn by the browser"):
+        _unknown_keys(Render(axes=True))
