@@ -46,17 +46,22 @@ SIZES = ((800, 600), (1920, 1080))
 METHODS = ("flat", "gouraud", "phong")
 PEERS = ("f3d", "pyvista", "pyrender")
 FORMATS = {
-    "ply": "binary PLY as trimesh writes it",
-    "meshlab": "binary PLY with normals and colours as MeshLab writes it",
-    "stl": "binary STL",
-    "obj": "OBJ as trimesh writes it",
+    "ply": "trimesh's icosphere, binary PLY as trimesh exports it",
+    "meshlab": "the same nodes and cells, binary PLY in MeshLab's layout (_write_meshlab)",
+    "stl": "binary STL as trimesh exports it (a soup: the floor merges it with trimesh)",
+    "obj": "OBJ as trimesh exports it",
 }
-# The issue's targets
+# One real scan in its scanner's order (ASCII PLY as the Stanford zipper wrote it, with its
+# confidence and intensity columns), shipped in examples/ (source and licence there).
+SCAN = Path(__file__).resolve().parents[2] / "examples" / "bunny.ply"
+# The issue's targets (#28, and #17's kept)
 NODE_TARGET = 0.8  # node normals, no MSAA: at most this share of the floor ...
-NODE_TARGET_CELLS = (1280, 1310720)  # ... at these sizes
-DEFAULT_TARGET = 1.1  # every default: at most this share of the floor at 1.3M cells
+NODE_TARGET_CELLS = CELLS  # ... at every size, on every file
+DEFAULT_TARGET = 0.8  # every default: at most this share of the 4x MSAA floor ...
+DEFAULT_TARGET_CELLS = (1280, 1310720)  # ... at these sizes (the only ones it runs at)
+DEFAULT_PLAIN_TARGET = 1.1  # #17's: every default at most this share of the plain floor, 1.3M
 FRAME_TARGET = 1.1  # steady frames, read-back included, against the same cell order
-MIN_ROUNDS = 7
+MIN_ROUNDS = 11
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -79,7 +84,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--formats",
         default=",".join(FORMATS),
-        help="cold rows beside the PLY icospheres, at the largest --cells: "
+        help="the cold rows' files, each at every --cells: "
         + ", ".join(f"{k} ({v})" for k, v in FORMATS.items()),
     )
     p.add_argument(
@@ -88,6 +93,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="PYTHON",
         help="the Python whose f3d, pyvista and pyrender are timed, where installed "
         "(default: this one; pyrender needs numpy<2, so often another environment)",
+    )
+    p.add_argument(
+        "--scan",
+        default=str(SCAN) if SCAN.is_file() else "",
+        help="a real scan in its scanner's order, timed cold as it is ('' for none; "
+        "default: the repository's examples/bunny.ply)",
+    )
+    p.add_argument(
+        "--cache",
+        default="",
+        help="where the generated meshes are kept (default $VIEWER_BENCH_CACHE, else "
+        "~/.cache/viewer-bench)",
     )
     p.add_argument("--only", default="cold,frame,normals", help="comma list of parts to run")
     p.add_argument("--json", action="store_true", help="stdout holds only the JSON records")
@@ -104,6 +121,15 @@ def _med(xs: list[float]) -> float:
 # --------------------------------------------------------------------------- meshes
 
 
+def _cells_of(path: Path) -> int:
+    """The cell count a PLY header states (the scan's row says its size)."""
+    from viewer.geometry.plyheader import MAX_HEADER, parse_header
+
+    with open(path, "rb") as f:
+        h = parse_header(f.read(MAX_HEADER))
+    return next(e.count for e in h.elements if e.name == "face")
+
+
 def _level(cells: int) -> int:
     level = round(np.log(cells / 20) / np.log(4))
     if 20 * 4**level != cells:
@@ -111,46 +137,62 @@ def _level(cells: int) -> int:
     return level
 
 
+def cache_folder() -> Path:
+    """Where the bench's generated meshes are kept between runs (not in the repository):
+    $VIEWER_BENCH_CACHE, else $XDG_CACHE_HOME/viewer-bench, else ~/.cache/viewer-bench."""
+    env = os.environ.get("VIEWER_BENCH_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "viewer-bench"
+
+
 def icosphere_file(folder: Path, cells: int, fmt: str = "ply") -> Path:
-    """The bench's meshes: float32 icospheres without normals in the file (MeshLab's layout
-    carries them, and colours: the node-normal scene recomputes them anyway)."""
+    """The bench's meshes, written by others' tools in their own order: trimesh's own
+    `icosphere` (its node and cell order, float64 nodes), exported by trimesh (PLY, STL, OBJ)
+    or in MeshLab's PLY layout; no normals in any file (so no path skips the work the floor
+    does). Made once into `folder` (named by trimesh's version, which decides the order)."""
     import trimesh
 
-    from viewer.checking.exact import icosphere
-
-    nodes, faces = icosphere(_level(cells))
-    path = folder / f"icosphere-{cells}-{fmt}.{'ply' if fmt == 'meshlab' else fmt}"
+    version = importlib.metadata.version("trimesh")
+    ext = {"meshlab": "ply"}.get(fmt, fmt)
+    path = folder / f"icosphere-{cells}-{fmt}-trimesh{version}.{ext}"
     if path.exists():
         return path
+    folder.mkdir(parents=True, exist_ok=True)
+    tm = trimesh.creation.icosphere(subdivisions=_level(cells))
+    tmp = path.with_name(path.name + ".part")
     if fmt == "meshlab":
-        _write_meshlab(path, nodes, faces)
+        _write_meshlab(tmp, np.asarray(tm.vertices), np.asarray(tm.faces))
     else:
-        tm = trimesh.Trimesh(np.asarray(nodes, np.float32), faces, process=False)
-        tm.export(path)
+        tm.export(tmp, file_type=ext)
+    tmp.replace(path)  # a run cut short leaves no half-written mesh under the real name
     return path
 
 
 def _write_meshlab(path: Path, nodes: np.ndarray, faces: np.ndarray) -> None:
+    """Binary PLY in the layout MeshLab's exporter (vcglib's PLY writer) gives a mesh with
+    no normals, colours or quality: its comment line, float x y z, and the faces as
+    `list uchar int vertex_indices`; nodes and cells in the order given (MeshLab keeps the
+    order it read). Written here, since MeshLab is not a Python package."""
     head = (
         "ply\nformat binary_little_endian 1.0\ncomment VCGLIB generated\n"
         f"element vertex {len(nodes)}\n"
-        + "".join(f"property float {k}\n" for k in ("x", "y", "z", "nx", "ny", "nz"))
-        + "".join(f"property uchar {k}\n" for k in ("red", "green", "blue", "alpha"))
+        + "".join(f"property float {k}\n" for k in ("x", "y", "z"))
         + f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
-    v = np.zeros(len(nodes), [("p", "<f4", 3), ("n", "<f4", 3), ("c", "u1", 4)])
-    v["p"] = nodes
-    v["n"] = nodes / np.linalg.norm(nodes, axis=1, keepdims=True)
-    v["c"] = (204, 77, 51, 255)
     f = np.zeros(len(faces), [("k", "u1"), ("i", "<i4", 3)])
     f["k"], f["i"] = 3, faces
-    path.write_bytes(head.encode() + v.tobytes() + f.tobytes())
+    path.write_bytes(head.encode() + np.asarray(nodes, "<f4").tobytes() + f.tobytes())
 
 
-def node_scene(mesh: Path, fixed_light: bool = False) -> Path:
-    """The floor's work: node normals, no MSAA, Phong. `fixed_light`: the yardsticks' light,
-    fixed in the world (the default one follows the eye, which an orbit would change)."""
-    path = mesh.with_suffix(".frames.toml" if fixed_light else ".node.toml")
+def node_scene(mesh: Path, fixed_light: bool = False, folder: Path | None = None) -> Path:
+    """The floor's work: node normals, no MSAA, Phong. `fixed_light`: the yardsticks' one
+    light, fixed in the world (the default kit's two follow the eye, which an orbit would
+    change); the cold floor draws that light too. The scene file goes into `folder` (default:
+    beside the mesh)."""
+    folder = mesh.parent if folder is None else folder
+    path = folder / (mesh.stem + (".frames.toml" if fixed_light else ".node.toml"))
     light = '\n[[light]]\ntype = "directional"\ndirection = [-1.0, -1.0, -1.0]\n'
     path.write_text(
         f'[mesh]\npath = {json.dumps(str(mesh))}\nnormals = "node"\n\n'
@@ -225,22 +267,27 @@ def run_child(cmd: list[str]) -> tuple[float, float]:
 
 
 def cold_commands(
-    mesh: Path, size: tuple[int, int], out: Path, peers: list[str], peers_python: str
+    mesh: Path,
+    size: tuple[int, int],
+    out: Path,
+    peers: list[str],
+    peers_python: str,
+    defaults: bool = True,
 ) -> dict[str, list[str]]:
+    """The cold programs of one row: ours (node normals, no MSAA, the floor's one light)
+    against the floor; with `defaults`, every default (4x MSAA, "auto" normals, the default
+    light kit) against the floor doing the same (bare_cold.py SAMPLES=4); the peers."""
     w, h = size
     shot = [sys.executable, "-m", "viewer", "shot"]
+    scene = node_scene(mesh, fixed_light=True, folder=out)
+    floor = [sys.executable, str(BENCH_DIR / "bare_cold.py"), str(mesh)]
     cmds = {
-        "ours": [*shot, str(node_scene(mesh)), "-o", str(out / "ours.png"), "--size", f"{w}x{h}"],
-        "defaults": [*shot, str(mesh), "-o", str(out / "defaults.png"), "--size", f"{w}x{h}"],
-        "floor": [
-            sys.executable,
-            str(BENCH_DIR / "bare_cold.py"),
-            str(mesh),
-            str(out / "floor.png"),
-            str(w),
-            str(h),
-        ],
+        "ours": [*shot, str(scene), "-o", str(out / "ours.png"), "--size", f"{w}x{h}"],
+        "floor": [*floor, str(out / "floor.png"), str(w), str(h)],
     }
+    if defaults:
+        cmds["defaults"] = [*shot, str(mesh), "-o", str(out / "defaults.png"), "--size", f"{w}x{h}"]
+        cmds["floor4"] = [*floor, str(out / "floor4.png"), str(w), str(h), "4"]
     for name in peers:
         cmds[name] = [
             peers_python,
@@ -254,14 +301,22 @@ def cold_commands(
     return cmds
 
 
+def cold_order(names: list[str], i: int) -> list[str]:
+    """Round i's order: rotated by one every two rounds, and reversed every other round, so
+    each program runs before and after each other one equally often."""
+    k = (i // 2) % len(names)
+    order = names[k:] + names[:k]
+    return order[::-1] if i % 2 else order
+
+
 def cold(cmds: dict[str, list[str]], rounds: int) -> dict:
-    """Every program once per round, the order rotated each round; the first round warms
-    the file cache and is dropped. Ratios: medians of the per-round ratios to the floor."""
+    """Every program once per round in cold_order(); the first round warms the file cache
+    and is dropped. Ratios: medians of the per-round ratios to the floor (every default: to
+    the 4x MSAA floor, and to the plain one)."""
     names = list(cmds)
     runs: dict[str, list[tuple[float, float]]] = {n: [] for n in names}
     for i in range(rounds + 1):
-        k = i % len(names)
-        for name in names[k:] + names[:k]:
+        for name in cold_order(names, i):
             r = run_child(cmds[name])
             if i:
                 runs[name].append(r)
@@ -269,15 +324,18 @@ def cold(cmds: dict[str, list[str]], rounds: int) -> dict:
     for name, rs in runs.items():
         rec[f"{name}_s"] = _med([x[0] for x in rs])
         rec[f"{name}_mib"] = _med([x[1] for x in rs])
-    floor = runs["floor"]
-    for name, rs in runs.items():
-        if name != "floor":
-            rec[f"{name}/floor"] = _med([a[0] / b[0] for a, b in zip(rs, floor, strict=True)])
-    rec["ours/floor_mib"] = _med([a[1] / b[1] for a, b in zip(runs["ours"], floor, strict=True)])
+
+    def ratio(a: str, b: str, k: int = 0) -> float:
+        return _med([x[k] / y[k] for x, y in zip(runs[a], runs[b], strict=True)])
+
+    for name in runs:
+        if name not in ("floor", "floor4"):
+            rec[f"{name}/floor"] = ratio(name, "floor")
+    if "floor4" in runs:
+        rec["defaults/floor4"] = ratio("defaults", "floor4")
+    rec["ours/floor_mib"] = ratio("ours", "floor", 1)
     if "f3d" in runs:
-        rec["ours/f3d"] = _med(
-            [a[0] / b[0] for a, b in zip(runs["ours"], runs["f3d"], strict=True)]
-        )
+        rec["ours/f3d"] = ratio("ours", "f3d")
     return rec
 
 
@@ -443,15 +501,22 @@ def report(records: list[dict], targets: list | None = None) -> str:
             lines.append(packages_line(rec["packages"]))
         elif part == "cold":
             peers = [p for p in PEERS if f"{p}_s" in rec]
+            has_defaults = "defaults_s" in rec
             head = (
                 f"cold {rec['format']:<8}{n:>10,} cells {size:>9}: ours {rec['ours_s']:6.3f} s "
-                f"{rec['ours_mib']:5.0f} MiB | defaults {rec['defaults_s']:6.3f} s | floor "
-                f"{rec['floor_s']:6.3f} s {rec['floor_mib']:5.0f} MiB"
+                f"{rec['ours_mib']:5.0f} MiB | floor {rec['floor_s']:6.3f} s "
+                f"{rec['floor_mib']:5.0f} MiB"
+                + (
+                    f" | defaults {rec['defaults_s']:6.3f} s | floor 4x MSAA "
+                    f"{rec['floor4_s']:6.3f} s"
+                    if has_defaults
+                    else ""
+                )
                 + "".join(f" | {p} {rec[f'{p}_s']:6.3f} s" for p in peers)
             )
             judged = [f"ours/floor {_x(rec['ours/floor'])}"]
             tag = f"{rec['format']} {n:,}"
-            if n in NODE_TARGET_CELLS:
+            if n in NODE_TARGET_CELLS or rec["format"] == "scan":
                 judged.append(
                     _judge(rec["ours/floor"] <= NODE_TARGET, f"<= {NODE_TARGET}x ({tag})", targets)
                 )
@@ -464,15 +529,24 @@ def report(records: list[dict], targets: list | None = None) -> str:
                 f"RSS {_x(rec['ours/floor_mib'])} "
                 + _judge(rec["ours/floor_mib"] <= 1.0, f"RSS <= floor's ({tag})", targets)
             )
-            judged.append(f"defaults/floor {_x(rec['defaults/floor'])}")
-            if n >= 1310720:
+            if has_defaults:
                 judged.append(
-                    _judge(
-                        rec["defaults/floor"] <= DEFAULT_TARGET,
-                        f"defaults <= {DEFAULT_TARGET}x ({tag})",
+                    f"defaults/floor4 {_x(rec['defaults/floor4'])} "
+                    + _judge(
+                        rec["defaults/floor4"] <= DEFAULT_TARGET,
+                        f"defaults <= {DEFAULT_TARGET}x 4x MSAA floor ({tag})",
                         targets,
                     )
                 )
+                judged.append(f"defaults/floor {_x(rec['defaults/floor'])}")
+                if n >= 1310720:
+                    judged.append(
+                        _judge(
+                            rec["defaults/floor"] <= DEFAULT_PLAIN_TARGET,
+                            f"defaults <= {DEFAULT_PLAIN_TARGET}x plain floor ({tag})",
+                            targets,
+                        )
+                    )
             judged += [f"{p}/floor {_x(rec[f'{p}/floor'])}" for p in peers]
             if rec["rounds"] < MIN_ROUNDS:
                 judged.append(f"({rec['rounds']} rounds: fewer than {MIN_ROUNDS})")
@@ -515,9 +589,13 @@ def summary(targets: list) -> str:
 
 LEGEND = (
     "cold: whole processes, bytecode cache on, peak RSS per child (getrusage); ours = viewer "
-    "shot with node normals, no MSAA, Phong (the floor's work); defaults = viewer shot MESH "
-    "(4x MSAA, 'auto' normals); floor = yardsticks/bare_cold.py; ratios are medians of "
-    "per-round ratios over interleaved rounds.\n"
+    "shot with node normals, no MSAA, Phong, the floor's one light; floor = "
+    "yardsticks/bare_cold.py (trimesh.load(path, process=False), merge_vertices() for an STL); "
+    "defaults = viewer shot MESH (4x MSAA, 'auto' normals, the default key and fill lights) "
+    "against floor 4x MSAA = bare_cold.py with 4x multisampled renderbuffers, one resolve and "
+    "the same two lights; files: trimesh's icosphere as trimesh exports it, in MeshLab's PLY "
+    "layout, and a scan in its scanner's order; ratios are medians of per-round ratios over "
+    "interleaved rounds, the order rotated and reversed (cold_order).\n"
     "frames: ours (Renderer.draw; render() with RGB read back; render() with a new eye each "
     "frame) and bare (yardsticks/bare_frame.py) drawing our nodes and cells in our order, "
     "interleaved in one context; medians of per-frame ratios."
@@ -545,19 +623,26 @@ def run(args: argparse.Namespace) -> int:
     records: list[dict] = [{"part": "packages", "packages": pk}]
     progress(packages_line(pk))
     targets: list = []
+    cache = Path(args.cache) if args.cache else cache_folder()
     with tempfile.TemporaryDirectory(prefix="viewer-bench-") as tmp:
         folder = Path(tmp)
-        meshes = {n: icosphere_file(folder, n, "ply") for n in cells}
+        meshes = {n: icosphere_file(cache, n, "ply") for n in cells}
         if "cold" in parts:
-            rows = [("ply", n) for n in cells]
-            rows += [(f, max(cells)) for f in formats if f != "ply"]
-            for fmt, n in rows:
-                mesh = icosphere_file(folder, n, fmt)
-                cmds = cold_commands(mesh, cold_size, folder, peers, args.peers_python)
+            rows: list[tuple[str, int, Path]] = [
+                (fmt, n, icosphere_file(cache, n, fmt)) for fmt in formats for n in cells
+            ]
+            if args.scan and Path(args.scan).is_file():
+                rows.append(("scan", 0, Path(args.scan)))
+            for fmt, n, mesh in rows:
+                defaults = n in DEFAULT_TARGET_CELLS or fmt == "scan"
+                cmds = cold_commands(
+                    mesh, cold_size, folder, peers, args.peers_python, defaults=defaults
+                )
                 rec = {
                     "part": "cold",
                     "format": fmt,
-                    "cells": n,
+                    "cells": n or _cells_of(mesh),
+                    "file": str(mesh),
                     "size": f"{cold_size[0]}x{cold_size[1]}",
                     **cold(cmds, args.rounds),
                 }
