@@ -79,10 +79,7 @@ class Geometry:
         s = self._sphere
         if s is None or s[0] is not self.nodes:
             used = self.nodes
-            lo, hi = used.min(axis=0), used.max(axis=0)
-            centre = (lo + hi) * 0.5
-            radius = float(np.sqrt(((used - centre) ** 2).sum(axis=1).max()))
-            s = self._sphere = (used, (lo, hi), (centre, radius))
+            s = self._sphere = (used, *_bounds_and_sphere(used))
         return s
 
     @property
@@ -148,6 +145,26 @@ class Geometry:
             raise ValueError(f"{self.name}: nodes split at creases; use with_node_normals()")
         assert self._node_normals is not None  # with_node_normals() set it
         return self._node_normals
+
+
+def _bounds_and_sphere(nodes: np.ndarray) -> tuple:
+    """((lo, hi), (centre, radius)) of the nodes, a column at a time: the same numbers as
+    nodes.min(axis=0), nodes.max(axis=0) and ((nodes - centre) ** 2).sum(axis=1)'s largest
+    root (that sum adds x^2 + y^2 first, then z^2; tests/test_geometry.py), at a tenth of
+    the cost (axis-0 reductions of (N, 3) arrays: 42 against 5 ms at 1.3M cells)."""
+    if not len(nodes):  # what the (N, 3) reductions raise on
+        raise ValueError("zero-size array: no bounds")
+    cols = [nodes[:, k] for k in range(3)]
+    lo = np.array([c.min() for c in cols])
+    hi = np.array([c.max() for c in cols])
+    centre = (lo + hi) * 0.5
+    d2 = np.subtract(cols[0], centre[0])
+    d2 *= d2
+    for k in (1, 2):
+        dk = np.subtract(cols[k], centre[k])
+        dk *= dk
+        d2 += dk
+    return (lo, hi), (centre, float(np.sqrt(d2.max())))
 
 
 def build(

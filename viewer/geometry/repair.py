@@ -12,12 +12,19 @@ microseconds against a build's hundreds of milliseconds at 1.3M cells).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from viewer.errors import MeshError, warn
-from viewer.geometry.normals import MERGE_BITS, PARALLEL_CELLS, in_two, position_groups
+from viewer.geometry.normals import (
+    MERGE_BITS,
+    PARALLEL_CELLS,
+    _halves,
+    in_two,
+    position_groups,
+)
 from viewer.geometry.polygons import MAX_CORNERS, refan
 from viewer.geometry.raw import RawMesh
 
@@ -329,10 +336,84 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     return order[~dup_sorted]
 
 
+# _sorted_cells' key: a cell's nodes in ascending order, 20 bits each, above a 3-bit code of
+# the order its corners give them: code = 4 (a < b) + 2 (b < c) + (c < a), one of 1..6 for
+# three distinct nodes. _RANKS[code] is then each corner's rank among the three, and
+# _SHIFTS[code] where in the key its node sits.
+_NODE_BITS = 20
+_RANKS = np.zeros((8, 3), np.int64)
+for _perm in itertools.permutations(range(3)):
+    _RANKS[4 * (_perm[0] < _perm[1]) + 2 * (_perm[1] < _perm[2]) + (_perm[2] < _perm[0])] = _perm
+_SHIFTS = 3 + _NODE_BITS * (2 - _RANKS)
+
+
+def _sorted_cells(cells: np.ndarray) -> np.ndarray | None:
+    """The cells in _canonical_unique's order, each as the file wound it (the same array
+    as rows(cells, _canonical_unique(cells))), or None where this way cannot tell: a node
+    index of 2**20 or more, or a duplicate cell (the caller's path keeps the first one).
+
+    Why: on a clean mesh in another tool's order an argsort of the keys and a gather of the
+    cells' rows by it were most of the load (63 and 30 ms at 1.3M cells). Here each cell's
+    key also carries how its corners order its nodes, so the keys themselves are sorted (a
+    value sort: 13 ms) and the cells are read back out of them (19 ms), without a gather.
+    Cells must have three distinct nodes (drop_degenerate ran)."""
+    n = len(cells)
+    if not n:
+        return None
+    key = np.empty(n, np.int64)
+    top = [0, 0]
+
+    def encode(lo: int, hi: int) -> None:
+        a, b, c = (np.asarray(cells[lo:hi, k], np.int64) for k in range(3))
+        small = np.minimum(np.minimum(a, b), c)
+        large = np.maximum(np.maximum(a, b), c)
+        top[lo > 0] = int(large.max()) if hi > lo else 0
+        k = key[lo:hi]
+        np.add(a, b, out=k)
+        k += c
+        k -= small
+        k -= large  # the middle node
+        k <<= 3 + _NODE_BITS
+        k |= small << (3 + 2 * _NODE_BITS)
+        k |= large << 3
+        code = (a < b).view(np.uint8) << 2
+        code |= (b < c).view(np.uint8) << 1
+        code |= (c < a).view(np.uint8)
+        k |= code
+
+    _halves(encode, n)
+    if max(top) >= 1 << _NODE_BITS:
+        return None
+    done = bool((key[1:] > key[:-1]).all())  # the file's order is the canonical one
+    ks = key if done else np.sort(key)
+    nodes = ks >> 3
+    if (nodes[1:] == nodes[:-1]).any():
+        return None  # duplicates
+    if done:
+        return cells
+    out = np.empty((n, 3), np.int64)
+    mask = (1 << _NODE_BITS) - 1
+
+    def decode(lo: int, hi: int) -> None:
+        part = ks[lo:hi]
+        code = part & 7
+        for k in range(3):
+            col = out[lo:hi, k]
+            np.right_shift(part, _SHIFTS[:, k].take(code), out=col)
+            col &= mask
+
+    _halves(decode, n)
+    return out.astype(cells.dtype, copy=False)
+
+
 def canonical_order(m: Repair) -> Repair:
     """Duplicate cells dropped silently and the rest in a canonical order (_canonical_unique);
     with parts, grouped by part and canonical within each (parts are drawn in runs)."""
     assert m.group_cells is not None  # merge ran
+    if m.part is None and m.group_cells is m.cells:  # no parts, no node split off its group
+        fast = _sorted_cells(m.cells)
+        if fast is not None:
+            return replace(m, cells=fast, group_cells=None, duplicates=0)
     keep = _canonical_unique(m.group_cells)
     duplicates = len(m.cells) - len(keep)
     part = m.part

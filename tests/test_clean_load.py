@@ -1,0 +1,123 @@
+"""A clean file pays only for the checks that can fail on it (#28), with the same results.
+
+The canonical cell order read back out of sorted keys (repair._sorted_cells) and the bounds
+taken a column at a time (mesh._bounds_and_sphere) must give exactly what the general code
+gave: the expected arrays are made here from the definitions (cells sorted by their sorted
+node triple, each as the file wound it; numpy's axis reductions), never by the code under
+test. A clean mesh in another tool's order must not take the argsort and row gather.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from viewer.geometry import mesh as M
+from viewer.geometry import repair as R
+from viewer.geometry.mesh import build, load_geometry
+from viewer.geometry.raw import RawMesh
+
+
+def canonical(cells: np.ndarray) -> np.ndarray:
+    """The canonical order by its definition: by the ascending node triple, the file's
+    winding kept (the triples here are distinct)."""
+    s = np.sort(cells, axis=1)
+    return cells[np.lexsort((s[:, 2], s[:, 1], s[:, 0]))]
+
+
+def random_cells(rng: np.random.Generator, n_nodes: int, n_cells: int) -> np.ndarray:
+    """Distinct cells of three distinct nodes, in random order and windings (all six)."""
+    c = rng.integers(0, n_nodes, (3 * n_cells, 3))
+    c = c[(c[:, 0] != c[:, 1]) & (c[:, 1] != c[:, 2]) & (c[:, 0] != c[:, 2])]
+    _, first = np.unique(np.sort(c, axis=1), axis=0, return_index=True)
+    c = c[np.sort(first)][:n_cells]
+    return c[rng.permutation(len(c))]
+
+
+@pytest.mark.parametrize("n_nodes", [4, 50, 5000, (1 << 20) - 1])
+def test_sorted_cells_are_the_canonical_order_with_each_winding(n_nodes):
+    rng = np.random.default_rng(n_nodes)
+    cells = random_cells(rng, n_nodes, 300_000 if n_nodes > 4 else 4)
+    windings = {tuple(np.argsort(c)) for c in cells[:2000].tolist()}
+    assert len(windings) == (6 if n_nodes > 4 else len(windings))  # every corner order
+    got = R._sorted_cells(cells)
+    assert got is not None
+    np.testing.assert_array_equal(got, canonical(cells))
+    assert got.dtype == cells.dtype
+
+
+def test_sorted_cells_keep_the_dtype_and_an_ordered_file_as_it_is():
+    rng = np.random.default_rng(3)
+    cells = canonical(random_cells(rng, 900, 1000)).astype(np.uint32)
+    assert R._sorted_cells(cells) is cells  # already canonical: no copy, no decode
+    shuffled = cells[rng.permutation(len(cells))]
+    got = R._sorted_cells(shuffled)
+    assert got is not None and got.dtype == np.uint32
+    np.testing.assert_array_equal(got, cells)
+
+
+def test_sorted_cells_leave_duplicates_and_large_indices_to_the_general_path():
+    cells = np.array([[0, 1, 2], [2, 3, 0], [1, 2, 0]], np.int64)  # [1,2,0] repeats [0,1,2]
+    assert R._sorted_cells(cells) is None
+    opposite = np.array([[0, 1, 2], [2, 1, 0]], np.int64)  # either winding is a duplicate
+    assert R._sorted_cells(opposite) is None
+    big = np.array([[0, 1, 1 << 20], [0, 1, 2]], np.int64)
+    assert R._sorted_cells(big) is None
+    # and the general path still drops them (the first in file order kept)
+    m = R.Repair("x", np.zeros((3, 3)), cells, 3, group_cells=cells)
+    out = R.canonical_order(m)
+    assert out.duplicates == 1
+    np.testing.assert_array_equal(out.cells, [[0, 1, 2], [2, 3, 0]])
+
+
+def test_a_clean_shuffled_mesh_takes_neither_argsort_nor_gather(monkeypatch, tmp_path):
+    """trimesh's icosphere with its cells shuffled, as binary PLY: the load sorts key values
+    only, and builds the same cells as the definition's order."""
+    s = trimesh.creation.icosphere(subdivisions=4)
+    rng = np.random.default_rng(5)
+    faces = s.faces[rng.permutation(len(s.faces))]
+    path = tmp_path / "shuffled.ply"
+    trimesh.Trimesh(s.vertices, faces, process=False).export(path)
+
+    def refuse(*a, **k):
+        raise AssertionError("the general canonical order ran on a clean mesh")
+
+    monkeypatch.setattr(R, "_canonical_unique", refuse)
+    geo = load_geometry(path, normals="node")
+    np.testing.assert_array_equal(geo.cells, canonical(faces).astype(np.uint32))
+    assert geo.duplicates == 0
+
+
+def test_colour_seams_still_take_the_general_path(monkeypatch):
+    """Cells whose nodes were split from their position groups (per-cell colours) need the
+    indices of the order: the general path gives them, and the same cells as before."""
+    s = trimesh.creation.icosphere(subdivisions=2)
+    faces = s.faces[::-1].astype(np.int64)
+    plain = build(RawMesh(s.vertices.copy(), faces, None, None, None), Path("a.ply"))
+    np.testing.assert_array_equal(plain.cells, canonical(faces))
+    calls = []
+    general = R._canonical_unique
+    monkeypatch.setattr(R, "_canonical_unique", lambda g: calls.append(1) or general(g))
+    colors = np.tile(np.float32([0.2, 0.4, 0.6]), (len(faces), 1))
+    seams = build(RawMesh(s.vertices.copy(), faces, None, colors, None), Path("b.ply"))
+    assert calls == [1]
+    got = {tuple(map(tuple, t)) for t in seams.nodes[seams.cells].tolist()}
+    assert got == {tuple(map(tuple, t)) for t in s.vertices[faces].tolist()}
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_bounds_and_sphere_are_the_axis_reductions_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    n = [1, 2, 7, 100_003][seed]
+    v = rng.standard_normal((n, 3)) * rng.uniform(1e-3, 1e6, (n, 1)) + rng.normal(0, 1e3, 3)
+    (lo, hi), (centre, radius) = M._bounds_and_sphere(v)
+    np.testing.assert_array_equal(lo, v.min(axis=0))
+    np.testing.assert_array_equal(hi, v.max(axis=0))
+    want_c = (v.min(axis=0) + v.max(axis=0)) * 0.5
+    np.testing.assert_array_equal(centre, want_c)
+    assert radius == float(np.sqrt(((v - want_c) ** 2).sum(axis=1).max()))
+    columns = np.asfortranarray(v)  # a reader may give columns (fastread's STL)
+    assert M._bounds_and_sphere(columns)[1][1] == radius
