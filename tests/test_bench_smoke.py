@@ -4,6 +4,7 @@ ours first cost the first side 1-2%: benchmarks/frame_order.py)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -41,11 +42,13 @@ def test_the_bench_runs_end_to_end_and_counts_its_targets(tmp_path):
         capture_output=True,
         text=True,
         timeout=300,
+        env={**os.environ, "VIEWER_BENCH_CACHE": str(tmp_path / "cache")},
     )
     assert got.returncode == 0, got.stderr[-2000:]
     out = got.stdout
     assert "targets met:" in out and "scipy" in out
-    for part in ("cold ply", "frame flat", "frame gouraud", "frame phong", "normals"):
+    assert list((tmp_path / "cache").glob("icosphere-1280-ply-trimesh*.ply"))
+    for part in ("cold ply", "cold scan", "frame flat", "frame phong", "normals"):
         assert part in out, part
 
 
