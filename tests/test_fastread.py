@@ -63,7 +63,7 @@ def test_the_repo_files_it_should_take_it_takes(monkeypatch):
     # binary STLs and MeshLab's coloured PLY (node and cell colours)
     assert {"20mm-xyz-cube.stl", "teapot.stl", "torus.STL", "cycloidal.ply"} <= took
     assert "ADIS16480.STL" not in took  # ASCII
-    assert "bunny.ply" not in took  # ASCII PLY
+    assert "bunny.ply" in took  # ASCII PLY as the scanner wrote it (plyascii.py)
 
 
 # --------------------------------------------------------------------------- PLY variants
@@ -200,11 +200,6 @@ def test_trimesh_written_plys(tmp_path, monkeypatch):
 
 
 FALLBACKS = {
-    "ascii": lambda p, n, c: p.write_text(
-        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
-        "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
-    ),
     "uv": lambda p, n, c: _ply(p, XYZ + [("s", "float"), ("t", "float")], _uv(n), c),
     # signed colours (float, uchar and ushort ones are read: tests/test_file_colors.py)
     "short colours": lambda p, n, c: _ply(
@@ -254,6 +249,101 @@ def test_polygon_and_truncated_plys_go_to_trimesh(tmp_path):
     edges = data.replace(b"end_header", b"element edge 0\nproperty int vertex1\nend_header")
     (tmp_path / "edge.ply").write_bytes(edges)
     assert fastread.read_fast(tmp_path / "edge.ply") is None
+
+
+# --------------------------------------------------------------------------- ASCII PLY
+
+ASCII_HEAD = (
+    "ply\nformat ascii 1.0\ncomment zipper output\nelement vertex {n}\n{vprops}"
+    "element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
+)
+SCAN = [("x", "float"), ("y", "float"), ("z", "float"), ("confidence", "float")]
+SCAN += [("intensity", "float")]
+
+
+def _ascii(
+    path: Path,
+    nodes: np.ndarray,
+    cells: np.ndarray,
+    vprops: list[tuple[str, str]] = SCAN,
+    node_fmt: str = "{:.6g}",
+    end: str = " \n",
+    sep: str = " ",
+) -> Path:
+    """An ASCII PLY as the Stanford zipper writes one (a trailing space on each node line)."""
+    rng = np.random.default_rng(len(nodes))
+    extra = rng.uniform(0, 1, (len(nodes), len(vprops) - 3))
+    rows = np.column_stack([nodes, extra])
+    head = ASCII_HEAD.format(
+        n=len(nodes), m=len(cells), vprops="".join(f"property {t} {k}\n" for k, t in vprops)
+    )
+    body = "".join(sep.join(node_fmt.format(v) for v in r) + end for r in rows)
+    body += "".join("3 " + " ".join(map(str, c)) + "\n" for c in cells.tolist())
+    path.write_text(head + body)
+    return path
+
+
+def test_ascii_plys_read_as_trimesh_reads_them(tmp_path, monkeypatch):
+    import trimesh
+
+    nodes, cells = _icosahedron()
+    nodes = nodes * 0.0731 + 0.0123  # decimals that float32 rounds (trimesh's cast)
+    took = [
+        _ascii(tmp_path / "scan.ply", nodes, cells),
+        _ascii(tmp_path / "long.ply", nodes, cells, node_fmt="{:.17g}"),  # float64 digits
+        _ascii(tmp_path / "xyz.ply", nodes, cells, vprops=SCAN[:3], end="\n"),
+        _ascii(tmp_path / "tabs.ply", nodes, cells, sep="\t"),
+        _ascii(tmp_path / "exp.ply", nodes * 1e-7, cells, node_fmt="{:.5e}"),
+        _ascii(
+            tmp_path / "double.ply",
+            nodes,
+            cells,
+            [("x", "double"), ("y", "double"), ("z", "double")],
+        ),
+        _ascii(tmp_path / "int-quality.ply", nodes, cells, SCAN[:3] + [("quality", "uchar")]),
+    ]
+    unterminated = tmp_path / "no-final-newline.ply"
+    unterminated.write_bytes(took[0].read_bytes().rstrip(b"\n"))
+    took.append(unterminated)
+    exported = tmp_path / "trimesh.ply"
+    trimesh.Trimesh(nodes, cells, process=False).export(exported, encoding="ascii")
+    took.append(exported)
+    bad = cells.copy()
+    bad[2, 1], bad[4, 0] = 10_000, -3  # passed on for build() to drop, by both readers
+    took.append(_ascii(tmp_path / "bad-index.ply", nodes, bad))
+    for path in took:
+        assert _check(path, monkeypatch), path.name
+
+
+def test_other_ascii_plys_go_to_trimesh(tmp_path):
+    nodes, cells = _icosahedron()
+    good = _ascii(tmp_path / "good.ply", nodes, cells).read_bytes()
+    head, body = good.split(b"end_header\n")
+    head += b"end_header\n"
+    first_face = body.index(b"\n3 ") + 1
+    cases = {
+        "crlf": good.replace(b"\n", b"\r\n"),
+        "blank line": head + body.replace(b"\n", b"\n\n", 1),
+        "nan": head + b"nan" + body[body.index(b" ") :],
+        "quad": head + body[:first_face] + b"4 0 1 2 3" + body[body.index(b"\n", first_face) :],
+        "missing number": head + body[body.index(b" ") + 1 :],
+        "1-2": head + b"1-2" + body[body.index(b" ") :],
+        "fraction index": head
+        + body[:first_face]
+        + b"3 0 1 2.5"
+        + body[body.index(b"\n", first_face) :],
+        "colours": _ascii(
+            tmp_path / "c.ply", nodes, cells, SCAN[:3] + [("red", "uchar")]
+        ).read_bytes(),
+        "normals": _ascii(
+            tmp_path / "n.ply", nodes, cells, SCAN[:3] + [("nx", "float")]
+        ).read_bytes(),
+        "lines beyond": good + b"1 2 3\n",
+    }
+    for case, data in cases.items():
+        path = tmp_path / "m.ply"
+        path.write_bytes(data)
+        assert fastread.read_fast(path) is None, case
 
 
 # --------------------------------------------------------------------------- STL, OBJ

@@ -62,7 +62,13 @@ def _ply_header(head: bytes) -> PlyHeader | None:
 
 def _read_ply(path: Path) -> RawMesh | None:
     with open(path, "rb") as f:
-        h = _ply_header(f.read(MAX_HEADER))
+        head = f.read(MAX_HEADER)
+        h = _ply_header(head)
+        if h is None:
+            from viewer.geometry.plyascii import plain_ascii_header, read_ply_ascii
+
+            a = plain_ascii_header(head)  # a scan as its scanner wrote it
+            return None if a is None else read_ply_ascii(path, a)
         if h is None or [e.name for e in h.elements] != ["vertex", "face"]:
             return None
         order, start = cast(str, h.order), h.body  # binary: _ply_header checked
