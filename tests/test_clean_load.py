@@ -121,3 +121,44 @@ def test_bounds_and_sphere_are_the_axis_reductions_bit_for_bit(seed):
     assert radius == float(np.sqrt(((v - want_c) ** 2).sum(axis=1).max()))
     columns = np.asfortranarray(v)  # a reader may give columns (fastread's STL)
     assert M._bounds_and_sphere(columns)[1][1] == radius
+
+
+def _strip(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """n cells along a line (zero area: collinear), then one real triangle at the end."""
+    nodes = np.zeros((n + 3, 3))
+    nodes[: n + 2, 0] = np.arange(n + 2)
+    nodes[n + 2] = (0.0, 1.0, 0.0)
+    cells = np.stack([np.arange(n), np.arange(1, n + 1), np.arange(2, n + 2)], axis=1)
+    return nodes, np.vstack([cells, [[0, 1, n + 2]]]).astype(np.int64)
+
+
+@pytest.mark.parametrize("n", [1, 255, 256, 5000])
+def test_nothing_to_draw_agrees_with_every_cell_normal(n):
+    """The probe (a few cells first) decides as the whole cell-normal array would: a mesh
+    whose one non-degenerate cell is last is drawable; without it, it is refused."""
+    from viewer.geometry.normals import any_cell_area, cell_normals
+    from viewer.rendering.plan import nothing_to_draw
+
+    nodes, cells = _strip(n)
+    assert any_cell_area(nodes, cells) == bool(np.any(cell_normals(nodes, cells)[0])) is True
+    flat = cells[:-1]
+    assert any_cell_area(nodes, flat) == bool(np.any(cell_normals(nodes, flat)[0])) is False
+    geo = M.Geometry(nodes=nodes, cells=flat.astype(np.uint32), name="strip")
+    assert "have zero area" in nothing_to_draw(geo)
+    assert nothing_to_draw(M.Geometry(nodes=nodes, cells=cells.astype(np.uint32))) is None
+
+
+def test_a_drawable_mesh_is_not_asked_for_every_cell_normal(monkeypatch):
+    from viewer.geometry import normals as N
+    from viewer.rendering.plan import nothing_to_draw
+
+    s = trimesh.creation.icosphere(subdivisions=4)
+    geo = M.Geometry(nodes=s.vertices.copy(), cells=s.faces.astype(np.uint32))
+    seen = []
+    unit = N._unit_columns
+    monkeypatch.setattr(
+        N, "_unit_columns", lambda nodes, *c: seen.append(len(c[0])) or unit(nodes, *c)
+    )
+    monkeypatch.setattr(M.Geometry, "cell_normals", lambda self: 1 / 0)
+    assert nothing_to_draw(geo) is None
+    assert seen == [256]  # the probe only, not the 5,120 cells

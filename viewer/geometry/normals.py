@@ -134,6 +134,22 @@ def _corner_columns(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     )
 
 
+def any_cell_area(nodes: np.ndarray, cells: np.ndarray, probe: int = 256) -> bool:
+    """Does any cell have an area above the degenerate threshold (a non-zero row of
+    cell_normals)? The first `probe` cells are tried first, against the whole mesh's extent
+    as cell_normals uses it: on a drawable mesh one of them almost always answers, so the
+    check that a mesh is not all zero-area cells no longer computes every cell normal (96 ms
+    at 1.3M cells)."""
+    if not len(cells):
+        return False
+    cols = _corner_columns(cells[:probe])
+    if (_unit_columns(nodes, *cols)[3] > 0).any():
+        return True
+    if len(cells) <= probe:
+        return False
+    return bool((_unit_columns(nodes, *_corner_columns(cells))[3] > 0).any())
+
+
 def cell_normals(nodes: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit cell normals (cross product of two edges) and doubled areas; degenerate -> 0."""
     ux, uy, uz, area2 = _unit_columns(nodes, *_corner_columns(cells))

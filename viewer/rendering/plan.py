@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from viewer.errors import MeshError
 from viewer.rendering.programs import ProgramKey
 from viewer.scene.spec import Light, Material
@@ -290,9 +288,10 @@ def nothing_to_draw(geometry: Geometry) -> str | None:
     the rasteriser draws as nothing."""
     if geometry.kind != "cells":
         return None  # points and lines are drawn at any size
-    normals = geometry.cell_normals()  # zero rows: degenerate cells
-    if len(normals) and not np.any(normals):
-        n = len(normals)
+    from viewer.geometry.normals import any_cell_area  # the cell normals' zero rows
+
+    if len(geometry.cells) and not any_cell_area(geometry.nodes, geometry.cells):
+        n = len(geometry.cells)
         return (
             f"{geometry.name}: all {n} cell{'s' if n != 1 else ''} have zero area (collinear "
             "nodes); nothing to draw (repair the mesh in a modeller)"
