@@ -162,3 +162,48 @@ def test_a_drawable_mesh_is_not_asked_for_every_cell_normal(monkeypatch):
     monkeypatch.setattr(M.Geometry, "cell_normals", lambda self: 1 / 0)
     assert nothing_to_draw(geo) is None
     assert seen == [256]  # the probe only, not the 5,120 cells
+
+
+def test_a_clean_file_is_checked_for_finite_nodes_and_bounded_once(monkeypatch, tmp_path):
+    """drop_unusable's finite pass and check_extent's bounds serve the rest of the load: the
+    bounds the Geometry holds are check_extent's, and the same numbers as numpy's."""
+    s = trimesh.creation.icosphere(subdivisions=3)
+    path = tmp_path / "ico.ply"
+    s.export(path)
+    finite_calls = []
+    isfinite = np.isfinite
+
+    def counted(x, *a, **k):
+        if getattr(x, "shape", ())[-1:] == (3,) and len(x) == len(s.vertices):
+            finite_calls.append(1)
+        return isfinite(x, *a, **k)
+
+    monkeypatch.setattr(R.np, "isfinite", counted)
+    geo = load_geometry(path, normals="node")
+    monkeypatch.undo()
+    assert finite_calls == [1]
+    assert geo._sphere is not None and geo._sphere[0] is geo.nodes  # set by build()
+    lo, hi = geo.bounds
+    np.testing.assert_array_equal(lo, geo.nodes.min(axis=0))
+    np.testing.assert_array_equal(hi, geo.nodes.max(axis=0))
+    centre, radius = geo.bounding_sphere()
+    assert radius == float(np.sqrt(((geo.nodes - centre) ** 2).sum(axis=1).max()))
+
+
+def test_a_transform_or_a_non_finite_node_is_still_checked(tmp_path):
+    """The finite flag is the record's, reset by a transform: an overflowing scale and a
+    NaN node are refused or dropped as before."""
+    from viewer.errors import MeshError
+
+    s = trimesh.creation.icosphere(subdivisions=1)
+    path = tmp_path / "ico.ply"
+    s.export(path)
+    huge = np.eye(4)
+    huge[:3, :3] *= 1e308
+    huge[:3, 3] = 1e308  # finite entries, nodes beyond float64 after the transform
+    with pytest.raises(MeshError, match="overflow"), np.errstate(over="ignore", invalid="ignore"):
+        load_geometry(path, huge)
+    nodes = s.vertices.copy()
+    nodes[3] = np.nan
+    geo = build(RawMesh(nodes, s.faces.astype(np.int64), None, None, None), Path("n.ply"))
+    assert np.isfinite(geo.nodes).all() and len(geo.cells) < len(s.faces)

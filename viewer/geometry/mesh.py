@@ -147,16 +147,18 @@ class Geometry:
         return self._node_normals
 
 
-def _bounds_and_sphere(nodes: np.ndarray) -> tuple:
+def _bounds_and_sphere(nodes: np.ndarray, bounds: tuple | None = None) -> tuple:
     """((lo, hi), (centre, radius)) of the nodes, a column at a time: the same numbers as
     nodes.min(axis=0), nodes.max(axis=0) and ((nodes - centre) ** 2).sum(axis=1)'s largest
     root (that sum adds x^2 + y^2 first, then z^2; tests/test_geometry.py), at a tenth of
-    the cost (axis-0 reductions of (N, 3) arrays: 42 against 5 ms at 1.3M cells)."""
+    the cost (axis-0 reductions of (N, 3) arrays: 42 against 5 ms at 1.3M cells).
+    `bounds`: (lo, hi) of these very nodes, taken the same way already (check_extent)."""
     if not len(nodes):  # what the (N, 3) reductions raise on
         raise ValueError("zero-size array: no bounds")
     cols = [nodes[:, k] for k in range(3)]
-    lo = np.array([c.min() for c in cols])
-    hi = np.array([c.max() for c in cols])
+    if bounds is None:
+        bounds = (np.array([c.min() for c in cols]), np.array([c.max() for c in cols]))
+    lo, hi = bounds
     centre = (lo + hi) * 0.5
     d2 = np.subtract(cols[0], centre[0])
     d2 *= d2
@@ -205,6 +207,8 @@ def build(
         uv=None if m.uv is None else m.uv.astype(np.float32),
         parts=_parts(raw, m.part, len(m.cells), use_file_colors),
     )
+    if m.bounds is not None and m.bounds_of is geo.nodes and len(geo.nodes):  # unmerged
+        geo._sphere = (geo.nodes, *_bounds_and_sphere(geo.nodes, m.bounds))
     if mode == "auto":
         usable = fnormals is not None and (
             np.isfinite(fnormals).all() and (np.abs(fnormals).sum(axis=1) > 0).all()

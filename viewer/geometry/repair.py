@@ -53,6 +53,12 @@ class Repair:
     groups: np.ndarray | None = None  # (N,) position group of each node (after merge)
     group_cells: np.ndarray | None = None  # cells by position group (after merge)
     duplicates: int = 0  # duplicate cells dropped (either winding)
+    # Every node finite (drop_unusable's one pass saw it; to_world's transform undoes it)
+    finite: bool = False
+    # check_extent's (lo, hi) and the nodes array they are of: build() reuses them while the
+    # nodes are that array (the merge may replace it)
+    bounds: tuple[np.ndarray, np.ndarray] | None = None
+    bounds_of: np.ndarray | None = None
 
 
 def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -121,6 +127,7 @@ def drop_unusable(m: Repair) -> Repair:
     finite: np.ndarray
     if cells.min() >= 0 and cells.max() < len(nodes) and np.isfinite(nodes).all():
         in_range = finite = np.ones(n_cells, bool)
+        m = replace(m, finite=True)  # every node, so whichever drop_unused keeps
     else:
         in_range = np.asarray(((cells >= 0) & (cells < len(nodes))).all(axis=1))
         safe = np.where(in_range[:, None], cells, 0)
@@ -192,7 +199,7 @@ def to_world(m: Repair, matrix: np.ndarray | None) -> Repair:
     cells = m.cells
     if np.linalg.det(matrix[:3, :3]) < 0:
         cells = cells[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
-    return replace(m, nodes=nodes, file_normals=fnormals, cells=cells)
+    return replace(m, nodes=nodes, file_normals=fnormals, cells=cells, finite=False)
 
 
 def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -206,7 +213,7 @@ def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def check_extent(m: Repair) -> Repair:
     """Refused (one line) where float32 shading or float64 positions lose the shape."""
     name, nodes = m.name, m.nodes
-    if not np.isfinite(nodes).all():
+    if not m.finite and not np.isfinite(nodes).all():
         raise MeshError(
             f"{name}: node coordinates overflow after the transform; use a smaller scale"
         )
@@ -227,7 +234,7 @@ def check_extent(m: Repair) -> Repair:
             f"where float64 coordinates are {step:.3g} apart: its nodes were rounded and its "
             "shape is lost; move it nearer the origin ([mesh.transform] translate)"
         )
-    return m
+    return replace(m, bounds=(lo, hi), bounds_of=nodes)
 
 
 def merge(m: Repair) -> Repair:
