@@ -309,12 +309,25 @@ def _exact_heads(cols: tuple) -> np.ndarray:
     return head
 
 
+# Above PARALLEL_CELLS each thread takes its half in runs of this many items, so that an
+# elementwise pass's temporaries stay in cache: _unit_columns at 1.3M cells took 39.5 ms in
+# two half-length calls, 16.0 ms in runs of 32,768 (23.6 in runs of 8,192, 19.6 of 131,072).
+CHUNK = 32_768
+
+
 def _halves(part: Callable[[int, int], None], n: int) -> None:
-    """part(0, n), or part(0, n/2) and part(n/2, n) in two threads above PARALLEL_CELLS."""
-    if n >= PARALLEL_CELLS:
-        in_two([lambda: part(0, n // 2), lambda: part(n // 2, n)])
-    else:
+    """part(0, n), or above PARALLEL_CELLS the two halves in two threads, each as part()
+    over consecutive runs of CHUNK items. `part` must be elementwise over its range (no
+    result may depend on where a range starts or ends): the results are then the same."""
+    if n < PARALLEL_CELLS:
         part(0, n)
+        return
+
+    def runs(lo: int, hi: int) -> None:
+        for a in range(lo, hi, CHUNK):
+            part(a, min(a + CHUNK, hi))
+
+    in_two([lambda: runs(0, n // 2), lambda: runs(n // 2, n)])
 
 
 def _components(a_ids: tuple, b_ids: tuple) -> np.ndarray:

@@ -368,13 +368,13 @@ def _sorted_cells(cells: np.ndarray) -> np.ndarray | None:
     if not n:
         return None
     key = np.empty(n, np.int64)
-    top = [0, 0]
+    top = [0]  # each range's largest node (list.append: atomic across the two threads)
 
     def encode(lo: int, hi: int) -> None:
         a, b, c = (np.asarray(cells[lo:hi, k], np.int64) for k in range(3))
         small = np.minimum(np.minimum(a, b), c)
         large = np.maximum(np.maximum(a, b), c)
-        top[lo > 0] = int(large.max()) if hi > lo else 0
+        top.append(int(large.max()) if hi > lo else 0)
         k = key[lo:hi]
         np.add(a, b, out=k)
         k += c
