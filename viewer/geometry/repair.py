@@ -12,12 +12,19 @@ microseconds against a build's hundreds of milliseconds at 1.3M cells).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from viewer.errors import MeshError, warn
-from viewer.geometry.normals import MERGE_BITS, PARALLEL_CELLS, in_two, position_groups
+from viewer.geometry.normals import (
+    MERGE_BITS,
+    PARALLEL_CELLS,
+    _halves,
+    in_two,
+    position_groups,
+)
 from viewer.geometry.polygons import MAX_CORNERS, refan
 from viewer.geometry.raw import RawMesh
 
@@ -48,6 +55,12 @@ class Repair:
     duplicates: int = 0  # duplicate cells dropped (either winding)
     node_field: np.ndarray | None = None  # (N,) the drawn scalar per node (fields.py)
     cell_field: np.ndarray | None = None  # (M,) per cell, until split_corners
+    # Every node finite (drop_unusable's one pass saw it; to_world's transform undoes it)
+    finite: bool = False
+    # check_extent's (lo, hi) and the nodes array they are of: build() reuses them while the
+    # nodes are that array (the merge may replace it)
+    bounds: tuple[np.ndarray, np.ndarray] | None = None
+    bounds_of: np.ndarray | None = None
 
 
 def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -125,6 +138,7 @@ def drop_unusable(m: Repair) -> Repair:
     finite: np.ndarray
     if cells.min() >= 0 and cells.max() < len(nodes) and np.isfinite(nodes).all():
         in_range = finite = np.ones(n_cells, bool)
+        m = replace(m, finite=True)  # every node, so whichever drop_unused keeps
     else:
         in_range = np.asarray(((cells >= 0) & (cells < len(nodes))).all(axis=1))
         safe = np.where(in_range[:, None], cells, 0)
@@ -212,7 +226,7 @@ def to_world(m: Repair, matrix: np.ndarray | None) -> Repair:
     cells = m.cells
     if np.linalg.det(matrix[:3, :3]) < 0:
         cells = cells[:, [0, 2, 1]]  # a mirror flips winding; keep normals outward
-    return replace(m, nodes=nodes, file_normals=fnormals, cells=cells)
+    return replace(m, nodes=nodes, file_normals=fnormals, cells=cells, finite=False)
 
 
 def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,7 +240,7 @@ def _column_bounds(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def check_extent(m: Repair) -> Repair:
     """Refused (one line) where float32 shading or float64 positions lose the shape."""
     name, nodes = m.name, m.nodes
-    if not np.isfinite(nodes).all():
+    if not m.finite and not np.isfinite(nodes).all():
         raise MeshError(
             f"{name}: node coordinates overflow after the transform; use a smaller scale"
         )
@@ -247,7 +261,7 @@ def check_extent(m: Repair) -> Repair:
             f"where float64 coordinates are {step:.3g} apart: its nodes were rounded and its "
             "shape is lost; move it nearer the origin ([mesh.transform] translate)"
         )
-    return m
+    return replace(m, bounds=(lo, hi), bounds_of=nodes)
 
 
 def merge(m: Repair) -> Repair:
@@ -357,10 +371,84 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     return order[~dup_sorted]
 
 
+# _sorted_cells' key: a cell's nodes in ascending order, 20 bits each, above a 3-bit code of
+# the order its corners give them: code = 4 (a < b) + 2 (b < c) + (c < a), one of 1..6 for
+# three distinct nodes. _RANKS[code] is then each corner's rank among the three, and
+# _SHIFTS[code] where in the key its node sits.
+_NODE_BITS = 20
+_RANKS = np.zeros((8, 3), np.int64)
+for _perm in itertools.permutations(range(3)):
+    _RANKS[4 * (_perm[0] < _perm[1]) + 2 * (_perm[1] < _perm[2]) + (_perm[2] < _perm[0])] = _perm
+_SHIFTS = 3 + _NODE_BITS * (2 - _RANKS)
+
+
+def _sorted_cells(cells: np.ndarray) -> np.ndarray | None:
+    """The cells in _canonical_unique's order, each as the file wound it (the same array
+    as rows(cells, _canonical_unique(cells))), or None where this way cannot tell: a node
+    index of 2**20 or more, or a duplicate cell (the caller's path keeps the first one).
+
+    Why: on a clean mesh in another tool's order an argsort of the keys and a gather of the
+    cells' rows by it were most of the load (63 and 30 ms at 1.3M cells). Here each cell's
+    key also carries how its corners order its nodes, so the keys themselves are sorted (a
+    value sort: 13 ms) and the cells are read back out of them (19 ms), without a gather.
+    Cells must have three distinct nodes (drop_degenerate ran)."""
+    n = len(cells)
+    if not n:
+        return None
+    key = np.empty(n, np.int64)
+    top = [0]  # each range's largest node (list.append: atomic across the two threads)
+
+    def encode(lo: int, hi: int) -> None:
+        a, b, c = (np.asarray(cells[lo:hi, k], np.int64) for k in range(3))
+        small = np.minimum(np.minimum(a, b), c)
+        large = np.maximum(np.maximum(a, b), c)
+        top.append(int(large.max()) if hi > lo else 0)
+        k = key[lo:hi]
+        np.add(a, b, out=k)
+        k += c
+        k -= small
+        k -= large  # the middle node
+        k <<= 3 + _NODE_BITS
+        k |= small << (3 + 2 * _NODE_BITS)
+        k |= large << 3
+        code = (a < b).view(np.uint8) << 2
+        code |= (b < c).view(np.uint8) << 1
+        code |= (c < a).view(np.uint8)
+        k |= code
+
+    _halves(encode, n)
+    if max(top) >= 1 << _NODE_BITS:
+        return None
+    done = bool((key[1:] > key[:-1]).all())  # the file's order is the canonical one
+    ks = key if done else np.sort(key)
+    nodes = ks >> 3
+    if (nodes[1:] == nodes[:-1]).any():
+        return None  # duplicates
+    if done:
+        return cells
+    out = np.empty((n, 3), np.int64)
+    mask = (1 << _NODE_BITS) - 1
+
+    def decode(lo: int, hi: int) -> None:
+        part = ks[lo:hi]
+        code = part & 7
+        for k in range(3):
+            col = out[lo:hi, k]
+            np.right_shift(part, _SHIFTS[:, k].take(code), out=col)
+            col &= mask
+
+    _halves(decode, n)
+    return out.astype(cells.dtype, copy=False)
+
+
 def canonical_order(m: Repair) -> Repair:
     """Duplicate cells dropped silently and the rest in a canonical order (_canonical_unique);
     with parts, grouped by part and canonical within each (parts are drawn in runs)."""
     assert m.group_cells is not None  # merge ran
+    if m.part is None and m.group_cells is m.cells:  # no parts, no node split off its group
+        fast = _sorted_cells(m.cells)
+        if fast is not None:
+            return replace(m, cells=fast, group_cells=None, duplicates=0)
     keep = _canonical_unique(m.group_cells)
     duplicates = len(m.cells) - len(keep)
     part = m.part
