@@ -511,7 +511,9 @@ def test_explain_names_the_field_and_only_then(tmp_path):
                     cwd=tmp_path)  # fmt: skip
     assert plain.returncode == 0, plain.stderr
     text = plain.stdout.replace(str(tmp_path), "DIR")  # the folder's name holds "field"
-    assert "field" not in text.lower() and "HAS_FIELD" not in text
+    left_out = "scalar field: left out (none asked): no field code, no a_field buffer"
+    assert left_out in text and "scalar field: left out" not in with_field.stdout
+    assert "field temperature" not in text and "HAS_FIELD" not in text
     assert "s.ply:a_color" not in plain.stdout and "cmap" not in plain.stdout
 
 

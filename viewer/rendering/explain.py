@@ -32,6 +32,10 @@ TIMED_STAGES = (
 )
 
 
+# What a scene without a scalar field leaves out (issue #26: --explain says so).
+NO_FIELD_LINE = "  scalar field: left out (none asked): no field code, no a_field buffer, no table"
+
+
 def field_line(spec: MeshSpec, geo: Geometry) -> str | None:
     """What a drawn scalar field adds to the plan, or None without one."""
     if geo.field_values is None:
@@ -100,6 +104,7 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         f"  render: {', '.join(methods)}; {r.width}x{r.height}, {samples}, "
         f"{frames[0].view.projection}; lights: {_lights(scene, frames[0].lights)}"
     )
+    n_fields = 0
     for i, (spec, geo) in enumerate(zip(scene.meshes, loaded.geometries, strict=True)):
         colours = "node colours" if geo.node_colors is not None else "no node colours"
         what = (
@@ -125,6 +130,9 @@ def explain(renderer: Renderer, loaded: Loaded, scene: Scene, methods: list[str]
         field = field_line(spec, geo)
         if field:  # a mesh without a field: no line, no define, no buffer, no table
             lines.append(field)
+            n_fields += 1
+    if not n_fields:
+        lines.append(NO_FIELD_LINE)
     for m, frame in zip(methods, frames, strict=True):
         groups: dict[tuple, list] = {}  # parts of one mesh drawn with one program: one entry
         for item in renderer.items(loaded, frame):
