@@ -72,8 +72,13 @@ class View:
         up3 = cast(Vec3, tuple(up))  # world_up's up is a 3-vector
         camera = dataclasses.replace(fitted, up=up3, near=c.near, far=c.far)
         self.controller = Controller(camera, loaded.centre, loaded.radius, r.width / r.height)
-        self.controller.home = self.controller.view = frame.view  # viewer shot's framing
-        self.state = st.State.of(self.scene)
+        # viewer shot's framing, less the scalar bar's room: each frame that draws the bar
+        # makes room again (figures.with_room), one without it is not shrunk
+        home = dataclasses.replace(frame.view, shrink=None)
+        self.controller.home = self.controller.view = home
+        # The bar as viewer.render draws it (off unless asked; the window's is on), so the
+        # first frame and the state agree and `C`'s first press shows or hides it.
+        self.state = dataclasses.replace(st.State.of(self.scene), scalar_bar=r.scalar_bar)
         self.loaded = loaded  # the meshes a click picks on
         self.pressed: tuple[float, float] | None = None  # where button 1 went down
         self.drag: tuple[str, float, float] | None = None
