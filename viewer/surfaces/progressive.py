@@ -67,8 +67,10 @@ class Progressive:
 
     def view_loaded(self, loaded: Loaded, state: st.State, scene: Scene) -> Loaded:
         """`loaded` with the overlay and culling toggles, one object per (mesh, toggles):
-        the renderer reuses a frame's set-up only for the very same objects."""
+        the renderer reuses a frame's set-up only for the very same objects. Every toggle
+        render_scene reads is in the key (the figures' too: `A`, `X`, `C`)."""
         key = (id(loaded), state.wireframe, state.node_normals, state.cull_back)
+        key += (state.axes, state.bounds, state.scalar_bar)
         out = self._views.get(key)
         if out is None or out[0] is not loaded:
             shown = dataclasses.replace(loaded, scene=st.render_scene(state, scene))

@@ -1,0 +1,84 @@
+"""The window's scalar bar and axes (issue #26: the bar on in the window, off in viewer shot
+unless asked; `C` and `A` in the one binding table), in a real window under Xvfb driven by
+real key presses (tests/test_window.py's harness). The window's read-back is held against
+viewer shot with the same figures, and the bar against matplotlib's viridis end entries."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib import colormaps
+from test_window import Viewer, diff, display, shot_cli  # noqa: F401  (display: the fixture)
+
+pytestmark = [pytest.mark.window, pytest.mark.gpu]
+
+W, H = 320, 240
+SCENE = """\
+[[mesh]]
+path = "field.ply"
+scalars = "height"
+[[light]]
+type = "directional"
+direction = [-1.0, -1.0, -1.0]
+[render]
+width = {w}
+height = {h}
+samples = 0
+"""
+
+
+def field_ply(path) -> None:
+    """An icosphere with a node property `height` = z (ASCII PLY written here)."""
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    head = (
+        f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\n"
+        f"property float z\nproperty float height\nelement face {len(f)}\n"
+        "property list uchar int vertex_indices\nend_header\n"
+    )
+    rows = [f"{x:.6f} {y:.6f} {z:.6f} {z:.6f}" for x, y, z in v]
+    rows += [f"3 {a} {b} {c}" for a, b, c in f]
+    path.write_text(head + "\n".join(rows) + "\n")
+
+
+def bar_block(img: np.ndarray) -> tuple[int, int, int, int]:
+    """(top, bottom, left, right) of the pixels holding viridis' last and first entries
+    exactly, right of the image's middle (where the bar's strip goes)."""
+    ends = np.round(255 * np.asarray(colormaps["viridis"]([1.0, 0.0]))[:, :3]).astype(int)
+    half = img[:, W // 2 :].astype(int)
+    top = np.argwhere((half == ends[0]).all(axis=-1))
+    bottom = np.argwhere((half == ends[1]).all(axis=-1))
+    assert len(top) and len(bottom), "no viridis end entries right of the middle"
+    assert set(top[:, 1]) == set(bottom[:, 1])  # one column run: the bar's width
+    return (
+        int(top[:, 0].min()),
+        int(bottom[:, 0].max()),
+        int(top[:, 1].min()) + W // 2,
+        int(top[:, 1].max()) + W // 2,
+    )
+
+
+def test_the_windows_bar_is_on_at_start_and_c_and_a_toggle_as_shot_draws(display, tmp_path):  # noqa: F811
+    field_ply(tmp_path / "field.ply")
+    (tmp_path / "scene.toml").write_text(SCENE.format(w=W, h=H))
+    v = Viewer(display, tmp_path)
+    try:
+        first, _ = v.shot()
+        assert diff(first, shot_cli(tmp_path, "scene.toml", "--scalar-bar")) == 0  # on
+        top, bottom, left, right = bar_block(first)
+        assert bottom - top > H // 2 and right - left >= 8  # a tall bar at the right
+        assert right < W - 4  # inside the image, with its margin
+        v.keys("c")
+        off, _ = v.shot()
+        plain = shot_cli(tmp_path, "scene.toml")
+        assert diff(off, plain) == 0  # C: off, and the object not shrunk for it
+        with pytest.raises(AssertionError, match="no viridis end entries"):
+            bar_block(plain)
+        v.keys("a")
+        axes, _ = v.shot()
+        assert diff(axes, shot_cli(tmp_path, "scene.toml", "--axes")) == 0
+        assert diff(axes, plain) > 100  # the triad's red, green, blue
+    finally:
+        assert v.close() == 0, v.stderr()
