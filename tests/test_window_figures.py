@@ -1,9 +1,12 @@
 """The window's scalar bar and axes (issue #26: the bar on in the window, off in viewer shot
-unless asked; `C` and `A` in the one binding table), in a real window under Xvfb driven by
-real key presses (tests/test_window.py's harness). The window's read-back is held against
-viewer shot with the same figures, and the bar against matplotlib's viridis end entries."""
+unless asked; `C` and `A` in the one binding table; a click prints the field's value), in a
+real window under Xvfb driven by real key presses and clicks (tests/test_window.py's
+harness). The window's read-back is held against viewer shot with the same figures, the bar
+against matplotlib's viridis end entries, the printed value against the node's z."""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
@@ -80,5 +83,12 @@ def test_the_windows_bar_is_on_at_start_and_c_and_a_toggle_as_shot_draws(display
         axes, _ = v.shot()
         assert diff(axes, shot_cli(tmp_path, "scene.toml", "--axes")) == 0
         assert diff(axes, plain) > 100  # the triad's red, green, blue
+        v.xdo("mousemove", "--window", v.wid, str(W // 2), str(H // 2))
+        v.xdo("click", "1")  # a click on the sphere: its node, position and field value
+        line = v.line(v.out)
+        m = re.fullmatch(r"pick: mesh 0 node \d+ at \((.*)\), value (\S+) \(cell .*\)", line)
+        assert m, line
+        node = [float(c) for c in m.group(1).split(", ")]
+        assert float(m.group(2)) == pytest.approx(node[2], abs=1e-5)  # height = z
     finally:
         assert v.close() == 0, v.stderr()
