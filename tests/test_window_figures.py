@@ -1,8 +1,9 @@
-"""The window's scalar bar and axes (issue #26: the bar on in the window, off in viewer shot
-unless asked; `C` and `A` in the one binding table; a click prints the field's value), in a
-real window under Xvfb driven by real key presses and clicks (tests/test_window.py's
-harness). The window's read-back is held against viewer shot with the same figures, the bar
-against matplotlib's viridis end entries, the printed value against the node's z."""
+"""The window's scalar bar, axes and bounds (issue #26: the bar on in the window, off in
+viewer shot unless asked; `C`, `A` and `X` in the one binding table; a click prints the
+field's value), in a real window under Xvfb driven by real key presses and clicks
+(tests/test_window.py's harness). The window's read-back is held against viewer shot with
+the same figures, the bar against matplotlib's viridis end entries, the printed value
+against the node's z."""
 
 from __future__ import annotations
 
@@ -83,6 +84,10 @@ def test_the_windows_bar_is_on_at_start_and_c_and_a_toggle_as_shot_draws(display
         axes, _ = v.shot()
         assert diff(axes, shot_cli(tmp_path, "scene.toml", "--axes")) == 0
         assert diff(axes, plain) > 100  # the triad's red, green, blue
+        v.keys("x")
+        boxed, _ = v.shot()
+        assert diff(boxed, shot_cli(tmp_path, "scene.toml", "--axes", "--bounds")) == 0
+        assert diff(boxed, axes) > 100  # the box's white lines and values
         v.xdo("mousemove", "--window", v.wid, str(W // 2), str(H // 2))
         v.xdo("click", "1")  # a click on the sphere: its node, position and field value
         line = v.line(v.out)
