@@ -83,7 +83,7 @@ def test_bad_grid_is_one_line(text, problem):
 
 def test_figure_of_scenes_refuses_a_grid_too_small():
     s = sc.Scene(meshes=(sc.MeshSpec(path=Path("a.ply")),))
-    with pytest.raises(SceneError, match="a 1x1 grid holds 1 panels, not 2"):
+    with pytest.raises(SceneError, match="a 1x1 grid holds 1 panel, not 2"):
         figure_of_scenes([s, s], (1, 1))
 
 
@@ -143,7 +143,7 @@ def test_figure_file_panels_inherit_and_override(tmp_path):
     ("change", "problem"),
     [
         (("[[panel]]\nview", "[[panel]]\ncolour = 1\nview"), "panel[0].colour: unknown key"),
-        (("columns = 2\nrows = 1", "columns = 1\nrows = 1"), "grid: a 1x1 grid holds 1 panels"),
+        (("columns = 2\nrows = 1", "columns = 1\nrows = 1"), "grid: a 1x1 grid holds 1 panel"),
         (("columns = 2", "columns = 0"), "grid: columns must be an integer in 1..64, got 0"),
         (('view = "top"', 'view = "up"'), "panel[0]: camera.view: expected one of"),
         (("[panel.render]\n", "[panel.render]\nwidth = 50\n"), "panel[1].render.width: the"),
@@ -298,7 +298,7 @@ def test_a_batch_of_triptychs_writes_each_single_shots_pixels(tmp_path):
 @pytest.mark.parametrize(
     ("args", "problem"),
     [
-        (["B", "B", "--grid", "1x1"], "--grid: a 1x1 grid holds 1 panels, not 2"),
+        (["B", "B", "--grid", "1x1"], "--grid: a 1x1 grid holds 1 panel, not 2"),
         (["B", "--grid", "0x2"], "--grid: columns must be an integer in 1..64, got 0"),
         (["B", "--grid", "2x1", "--turntable", "3"], "--turntable: not with a figure"),
         (["B", "--views", "front,up"], "--views: expected names from"),

@@ -96,7 +96,9 @@ def panel_size(width: int, height: int, cols: int, rows: int, labels: bool) -> t
 def check_fits(n: int, cols: int, rows: int, where: str = "--grid") -> None:
     """A grid with room for `n` panels; else one line."""
     if n > cols * rows:
-        raise SceneError(f"{where}: a {cols}x{rows} grid holds {cols * rows} panels, not {n}")
+        room = cols * rows
+        held = f"{room} panel" + ("s" if room != 1 else "")
+        raise SceneError(f"{where}: a {cols}x{rows} grid holds {held}, not {n}")
 
 
 def sized(scene: sc.Scene, w: int, h: int) -> sc.Scene:
