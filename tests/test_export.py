@@ -346,10 +346,12 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
     normals = tmp_path / "normals.toml"
     normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
     out = tmp_path / "view.html"
-    for args, says in (
-        ([str(cloud)], "cloud.ply: a point cloud; the page draws cells only"),
-        (["--background", "none"], "render.background = none (transparent) is not in the page"),
-        ([str(normals)], "render.node_normals = true: the page draws no node normals"),
+    later = "not drawn by the browser page yet"
+    for args, says in (  # each line names the input and the flag or key
+        ([str(cloud)], f"{cloud}: a point cloud; the page draws cells only"),
+        ([str(tri), "--background", "none"], f"{tri}: --background (a transparent background)"),
+        ([str(tri), "--opacity", "0.5"], f"error: {tri}: --opacity (transparency): {later}"),
+        ([str(normals)], f"{normals}: render.node_normals (the node-normal overlay): {later}"),
     ):
         r = subprocess.run(
             [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
@@ -512,17 +514,45 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
 
 
 def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
-    """A key added to the scene for a later feature (axes, say) is refused while it is set,
-    never drawn without it."""
+    """A key added to the scene for a later feature is refused while it is set, never drawn
+    without it; the line names the input (scene file, else the mesh) and the key."""
     from viewer.errors import SceneError
     from viewer.scene import spec
     from viewer.surfaces.webpage import _unknown_keys
 
     @dataclasses.dataclass(frozen=True)
     class Render(spec.Render):
-        axes: bool = False
+        glow: bool = False
 
-    _unknown_keys(Render())  # at its default: drawn
-    _unknown_keys(spec.Render(wireframe=True, samples=0))  # known keys
-    with pytest.raises(SceneError, match=r"^export: render.axes: not drawn by the browser"):
-        _unknown_keys(Render(axes=True))
+    mesh = spec.Scene(meshes=(spec.MeshSpec(Path("a.ply")),))
+    _unknown_keys(Render(), mesh)  # at its default: drawn
+    _unknown_keys(spec.Render(wireframe=True, samples=0), mesh)  # known keys
+    with pytest.raises(SceneError, match=r"^a.ply: render.glow: not drawn by the browser"):
+        _unknown_keys(Render(glow=True), mesh)
+    scene = dataclasses.replace(mesh, source=Path("s.toml"))
+    with pytest.raises(SceneError, match=r"^s.toml: render.glow: not drawn by the browser"):
+        _unknown_keys(Render(glow=True), scene)
+
+
+def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
+    """From a scene file: the file and the key as the file spells it (mesh[i]. of several)."""
+    from viewer.errors import SceneError
+
+    nodes, cells, _ = torus(6, 4)
+    write_ply(tmp_path / "t.ply", nodes, cells)
+    scene = tmp_path / "two.toml"
+    scene.write_text(
+        '[[mesh]]\npath = "t.ply"\n\n[[mesh]]\npath = "t.ply"\nopacity = 0.5\n\n'
+        '[render]\ntitle = "hi"\n'
+    )
+    out = tmp_path / "view.html"
+    with pytest.raises(SceneError) as e:
+        viewer.export(str(scene), out)
+    assert str(e.value) == f"{scene}: render.title (a title): not drawn by the browser page yet"
+    scene.write_text(scene.read_text().replace('title = "hi"', ""))
+    with pytest.raises(SceneError) as e:
+        viewer.export(str(scene), out)
+    assert str(e.value) == (
+        f"{scene}: mesh[1].opacity (transparency): not drawn by the browser page yet"
+    )
+    assert not out.exists()

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.geometry.mesh import Geometry
     from viewer.rendering.frame import Frame
-    from viewer.scene.spec import Scene
+    from viewer.scene.spec import MeshSpec, Scene
 
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
@@ -115,8 +115,43 @@ PAGE_KEYS = {
 _TABLES = {"Scene": "", "MeshSpec": "mesh.", "Render": "render."}
 
 
-def _unknown_keys(obj: object) -> None:
-    """Refuse a key of `obj` (a Scene, MeshSpec or Render) the page does not know, set."""
+# What each key the page refuses draws, for its one line (`bunny.ply: --opacity
+# (transparency): not drawn by the browser page yet`).
+FEATURES = {
+    "labels": "text labels",
+    "opacity": "transparency",
+    "axes": "the axes triad",
+    "bounds": "the bounding box",
+    "title": "a title",
+    "scalar_bar": "the scalar bar",
+    "background": "a transparent background",
+    "node_normals": "the node-normal overlay",
+}
+
+
+def _where(scene: Scene, spec: MeshSpec | None = None) -> str:
+    """The input a refusal names: the scene file, else the mesh's (or the meshes') path."""
+    if scene.source is not None:
+        return str(scene.source)
+    specs = [spec] if spec is not None else scene.meshes
+    return ", ".join(str(s.path) for s in specs) or "<scene>"
+
+
+def _refusal(scene: Scene, table: str, key: str, spec: MeshSpec | None = None) -> SceneError:
+    """One line naming the input and the key: its flag where the input is a mesh (set by a
+    flag or keyword, not a scene file) and the key has one."""
+    from viewer.scene.overrides import FLAG_NAMES
+
+    flags = {**FLAG_NAMES, "background": "--background"}
+    name = flags[key] if scene.source is None and key in flags else f"{table}{key}"
+    feature = FEATURES.get(key)
+    what = f"{name} ({feature})" if feature else name
+    return SceneError(f"{_where(scene, spec)}: {what}: not drawn by the browser page yet")
+
+
+def _unknown_keys(obj: object, scene: Scene, spec: MeshSpec | None = None) -> None:
+    """Refuse a key of `obj` (a Scene, MeshSpec or Render) the page does not know, set;
+    the line names `scene`'s input (the mesh `spec`'s for a mesh key)."""
     name = type(obj).__name__
     for f in dataclasses.fields(cast(Any, obj)):
         if f.name in PAGE_KEYS[name]:
@@ -128,24 +163,27 @@ def _unknown_keys(obj: object) -> None:
         else:
             default = dataclasses.MISSING
         if getattr(obj, f.name) != default:
-            raise SceneError(f"export: {_TABLES[name]}{f.name}: not drawn by the browser page yet")
+            table = _TABLES[name]
+            if spec is not None and len(scene.meshes) > 1:  # which [[mesh]], as check_meshes
+                table = f"mesh[{[id(m) for m in scene.meshes].index(id(spec))}]."
+            raise _refusal(scene, table, f.name, spec)
 
 
 def _refuse(scene: Scene, loaded: Loaded) -> None:
-    """What the page cannot draw, refused with one line naming it."""
-    _unknown_keys(scene)
-    _unknown_keys(scene.render)
+    """What the page cannot draw, refused with one line naming the input and the key."""
+    _unknown_keys(scene, scene)
+    _unknown_keys(scene.render, scene)
     for spec in scene.meshes:
-        _unknown_keys(spec)
+        _unknown_keys(spec, scene, spec)
     r = scene.render
     if r.background is None:
-        raise SceneError("export: render.background = none (transparent) is not in the page")
+        raise _refusal(scene, "render.", "background")
     if r.node_normals:
-        raise SceneError("export: render.node_normals = true: the page draws no node normals")
+        raise _refusal(scene, "render.", "node_normals")
     for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         if geo.kind != "cells":
             kind = "point cloud" if geo.kind == "points" else "polyline"
-            raise SceneError(f"export: {spec.path}: a {kind}; the page draws cells only")
+            raise SceneError(f"{spec.path}: a {kind}; the page draws cells only")
 
 
 class _Plans(Draws):
@@ -184,10 +222,11 @@ class _Blob:
         return base64.b64encode(zlib.compress(b"".join(self.parts), 6)).decode("ascii")
 
 
-def _check_defines(key: ProgramKey) -> None:
+def _check_defines(key: ProgramKey, scene: Scene) -> None:
     for name, _ in key.defines:
         if name not in PAGE_DEFINES:
-            raise SceneError(f"export: {name}: a feature the browser page does not draw yet")
+            where = _where(scene)
+            raise SceneError(f"{where}: {name}: a feature the browser page does not draw yet")
 
 
 def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
@@ -250,7 +289,7 @@ def page_data(
         drawn_items = []
         for item, vals in zip(items, base, strict=True):
             key = item.plan.key
-            _check_defines(key)
+            _check_defines(key, scene)
             if method == "flat":
                 key = ProgramKey("flat_cells", key.defines)
             srcs = key.sources(es=True)
