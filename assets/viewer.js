@@ -68,19 +68,22 @@
     out.indexed.a_normal = [upload(gl.ARRAY_BUFFER, view(d.a_normal)), 3];
     if (d.a_color) out.indexed.a_color = [upload(gl.ARRAY_BUFFER, view(d.a_color)), 3];
     if (d.a_uv) out.indexed.a_uv = [upload(gl.ARRAY_BUFFER, view(d.a_uv)), 2];
+    if (d.a_field) out.indexed.a_field = [upload(gl.ARRAY_BUFFER, view(d.a_field)), 1];
     out.index = upload(gl.ELEMENT_ARRAY_BUFFER, cells);
     return out;
   }
-  // Flat: each corner carries its cell's centre, normal, mean colour and mean UV (float64
-  // sums of the float32 nodes, as flat.geom's, rounded once).
+  // Flat: each corner carries its cell's centre, normal, mean colour, mean scalar and mean
+  // UV (float64 sums of the float32 nodes, as flat.geom's, rounded once).
   function flatBuffers(lv) {
     if (lv.flat) return lv.flat;
     const pos = view(lv.d.a_pos), cells = view(lv.d.cells);
     const color = lv.d.a_color ? view(lv.d.a_color) : null;
     const uv = lv.d.a_uv ? view(lv.d.a_uv) : null;
+    const field = lv.d.a_field ? view(lv.d.a_field) : null;
     const nc = cells.length / 3, P = new Float32Array(nc * 9), C = new Float32Array(nc * 9);
     const N = new Float32Array(nc * 9);
     const K = color ? new Float32Array(nc * 9) : null, U = uv ? new Float32Array(nc * 6) : null;
+    const S = field ? new Float32Array(nc * 3) : null;
     for (let c = 0; c < nc; c++) {
       const i0 = cells[3 * c], i1 = cells[3 * c + 1], i2 = cells[3 * c + 2];
       const x0 = pos[3 * i0], y0 = pos[3 * i0 + 1], z0 = pos[3 * i0 + 2];
@@ -102,6 +105,7 @@
             K[o + j] = (color[3 * i0 + j] + color[3 * i1 + j] + color[3 * i2 + j]) / 3;
           }
         }
+        if (S) S[3 * c + k] = (field[i0] + field[i1] + field[i2]) / 3;
         if (U) {
           for (let j = 0; j < 2; j++) {
             U[6 * c + 2 * k + j] = (uv[2 * i0 + j] + uv[2 * i1 + j] + uv[2 * i2 + j]) / 3;
@@ -116,6 +120,7 @@
     };
     if (K) lv.flat.a_color = [upload(gl.ARRAY_BUFFER, K), 3];
     if (U) lv.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
+    if (S) lv.flat.a_field = [upload(gl.ARRAY_BUFFER, S), 1];
     return lv.flat;
   }
   // The wireframe's edges, each once (overlays.py's): made when W first draws this level.
@@ -141,9 +146,27 @@
     lv.edges = { index: upload(gl.ELEMENT_ARRAY_BUFFER, out.subarray(0, m)), count: m };
     return lv.edges;
   }
+  // A colour map's table (field.glsl): K x 1 float32 RGB texels, linear (nearest for bands),
+  // clamped at the ends, as gpumeshes.py's. Linear filtering of float32 texels needs
+  // OES_texture_float_linear; without it the table is half floats (filterable in WebGL2).
+  const floatLinear = gl.getExtension("OES_texture_float_linear") !== null;
+  function cmapTexture(t) {
+    const tex = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, tex);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    const format = t.nearest || floatLinear ? gl.RGB32F : gl.RGB16F;
+    gl.texImage2D(gl.TEXTURE_2D, 0, format, t.width, 1, 0, gl.RGB, gl.FLOAT, view(t));
+    const f = t.nearest ? gl.NEAREST : gl.LINEAR;
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, f);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, f);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+    return tex;
+  }
   function textures(m) {
     const out = {};
     for (const [name, t] of Object.entries(m.textures)) {
+      if (t.cmap) { out[name] = cmapTexture(t); continue; }
       const tex = gl.createTexture();
       gl.bindTexture(gl.TEXTURE_2D, tex);
       gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);

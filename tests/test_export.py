@@ -196,6 +196,32 @@ def test_page_is_the_shot_of_two_parts_with_their_own_textures_and_two_meshes(pa
         assert_same(viewer.render(str(scene), shading=shading, **kw), canvas_pixels(page))
 
 
+def field_mesh() -> viewer.Mesh:
+    """The torus with a node field "s" (smooth) and a cell field "c" (positive, one NaN)."""
+    nodes, cells, _ = torus()
+    s = nodes[:, 2] + 0.3 * np.cos(3 * np.arctan2(nodes[:, 1], nodes[:, 0]))
+    c = 1.0 + np.arange(len(cells)) % 17 * 0.5
+    c[5] = np.nan
+    return viewer.Mesh(nodes, cells, fields={"s": s, "c": c}, material=MATERIAL)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_of_a_scalar_field(page, tmp_path, shading):
+    """field.glsl in the page: a node field through a continuous map and range, and a cell
+    field (flat: the cell's own value) in log-scaled bands with a NaN colour."""
+    mesh = field_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    for field in (
+        dict(scalars="s", cmap="plasma", clim=(-0.4, 0.5)),
+        dict(scalars="c", bands=5, log=True, nan_color=(1.0, 0.0, 1.0)),
+    ):
+        open_page(page, viewer.export(mesh, tmp_path / "view.html", **kw, **field))
+        web = canvas_pixels(page)
+        assert_same(viewer.render(mesh, **kw, **field), web)
+        assert not viewer.compare(viewer.render(mesh, **kw), web).passed  # the map was drawn
+
+
 def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
     out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
     text = out.read_text()

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.geometry.mesh import Geometry
     from viewer.rendering.frame import Frame
+    from viewer.rendering.legend import Legend
     from viewer.scene.spec import MeshSpec, Scene
 
 METHODS = ("flat", "gouraud", "phong")
@@ -74,6 +75,9 @@ PAGE_DEFINES = frozenset(
         planmod.EMISSIVE_TRANSFORM,
         planmod.NUM_DIR_LIGHTS,
         planmod.NUM_POINT_LIGHTS,
+        planmod.HAS_FIELD,
+        planmod.FIELD_LOG,
+        planmod.FIELD_BANDS,
         "SPECULAR_SQUARINGS",
         "ORTHOGRAPHIC",
         "OUTPUT_SRGB",
@@ -93,6 +97,7 @@ PAGE_KEYS = {
     "Scene": frozenset({"meshes", "camera", "ambient", "lights", "render", "source"}),
     "MeshSpec": frozenset(
         {"path", "normals", "crease_angle", "material", "transform", "side_files", "data"}
+        | {"scalars", "cmap", "clim", "log", "bands", "nan_color"}  # the field (field.glsl)
     ),
     "Render": frozenset(
         {
@@ -242,6 +247,8 @@ def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
         m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
     if drawn.uv is not None:
         m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
+    if drawn.field_values is not None:  # gpumeshes.py's a_field: one float32 per node
+        m["a_field"] = blob.add(np.asarray(drawn.field_values, "<f4"))
     return m
 
 
@@ -303,6 +310,8 @@ def page_data(
                 maps["u_texture"] = f"{item.index}:diffuse"
             if feats.emissive_textured:
                 maps["u_emissive"] = f"{item.index}:emissive"
+            if feats.field and item.legend is not None:
+                maps["u_cmap"] = _cmap(blobs[0], meshes[item.mesh]["textures"], item.legend)
             drawn_items.append(
                 {
                     "mesh": item.mesh,
@@ -352,6 +361,17 @@ def page_data(
         "terms": list(TERM_NAMES),
     }
     return data, blobs
+
+
+def _cmap(blob: _Blob, textures: dict[str, Any], legend: Legend) -> str:
+    """The name of `legend`'s table among a mesh's textures, added once: K x 1 float32 RGB
+    texels, linear (nearest for bands), clamped, as gpumeshes.py's colormap."""
+    table = np.ascontiguousarray(legend.table, "<f4")
+    name = f"cmap:{legend.cmap}:{len(table)}:{'bands' if legend.bands else 'linear'}"
+    if name not in textures:
+        entry = {"width": len(table), "height": 1, "cmap": True, "nearest": bool(legend.bands)}
+        textures[name] = {**entry, **blob.add(table)}
+    return name
 
 
 def _lines_program() -> dict[str, object]:
