@@ -287,6 +287,7 @@
     shading: meta.shading,
     terms: [true, true, true, true],
     wire: meta.wireframe,
+    cull: meta.cull_back,
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
@@ -318,7 +319,7 @@
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);
     gl.frontFace(gl.CCW);
-    if (meta.cull_back) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else {
+    if (state.cull) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else {
       gl.disable(gl.CULL_FACE);
     }
     const flat = state.shading === "flat";
@@ -381,7 +382,7 @@
   function snippet() {
     const c = state.camera;
     return [
-      "[render]", `shading = "${state.shading}"`, "", "[camera]",
+      "[render]", `shading = "${state.shading}"`, `cull_back = ${state.cull}`, "", "[camera]",
       `eye = ${vec(c.eye)}`, `target = ${vec(c.target)}`, `up = ${vec(c.up)}`,
       `fov = ${num(c.fov)}`, `projection = "${c.projection}"`, `near = ${num(c.near)}`,
       `far = ${num(c.far)}`, `height = ${num(c.height)}`,
@@ -477,6 +478,8 @@
       state.terms[i] = !state.terms[i];
     } else if (cmd === "wireframe") {
       state.wire = !state.wire;
+    } else if (cmd === "cull back") {
+      state.cull = !state.cull;
     } else if (cmd === "camera projection") {
       if (c.projection === "perspective") {
         c.projection = "orthographic";
@@ -494,19 +497,33 @@
     if (cmd && command(cmd)) { e.preventDefault(); moved(); }
   });
   let drag = null;
+  // Left drag orbits; right drag and Shift+left drag pan (the window's gestures).
   canvas.addEventListener("pointerdown", (e) => {
-    drag = { x: e.clientX, y: e.clientY };
+    drag = { x: e.clientX, y: e.clientY, pan: e.button === 2 || (e.button === 0 && e.shiftKey) };
     canvas.setPointerCapture(e.pointerId);
   });
+  canvas.addEventListener("contextmenu", (e) => e.preventDefault());
   canvas.addEventListener("pointerup", () => { drag = null; });
   canvas.addEventListener("pointermove", (e) => {
     if (!drag) return;
     const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
     if (dx === 0 && dy === 0) return;  // a click without a drag changes nothing
-    drag = { x: e.clientX, y: e.clientY };
-    orbit(dx, dy);
+    drag = { x: e.clientX, y: e.clientY, pan: drag.pan };
+    if (drag.pan) pan(dx, dy); else orbit(dx, dy);
     moved();
   });
+  // controller.py's pan: the point under the cursor at the target's depth follows it.
+  function pan(dx, dy) {
+    const c = state.camera, f = unit(sub(c.target, c.eye));
+    const up = unit(sub(c.up, mul(f, dot(c.up, f)))), right = cross(f, up);
+    const d = Math.sqrt(dot(sub(c.eye, c.target), sub(c.eye, c.target)));
+    const perPx = c.projection === "orthographic" ? c.height / H
+      : 2 * d * Math.tan((c.fov * Math.PI / 180) / 2) / H;
+    const shift = mul(add(mul(right, -dx), mul(up, dy)), perPx);
+    c.eye = add(c.eye, shift);
+    c.target = add(c.target, shift);
+    refit(c);
+  }
   function orbit(dx, dy) {
     const c = state.camera, speed = Math.PI / H;
     let off = sub(c.eye, c.target);

@@ -307,6 +307,48 @@ def test_w_gives_the_wireframe_shot_and_o_the_orthographic_one(page, tmp_path):
     assert_same(shot_of_the_printed_camera(page, mesh, kw), canvas_pixels(page))
 
 
+@pytest.mark.gpu
+def test_b_culls_and_right_or_shift_drags_pan_as_the_shots(page, tmp_path):
+    """B: back-face culling (an open tube shows its inside); right drag and Shift+left drag
+    pan: the target and eye move together, and each still is the printed camera's shot."""
+    nodes, cells, _ = torus()
+    mesh = viewer.Mesh(nodes, cells[nodes[cells[:, 0], 2] <= 0], material=MATERIAL)
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    open_page(page, viewer.export(mesh, tmp_path / "view.html", **kw))
+    plain = canvas_pixels(page)
+    page.keyboard.press("b")
+    wait_still(page)
+    culled = canvas_pixels(page)
+    assert "cull_back = true" in camera_snippet(page)
+    assert (np.abs(culled.astype(int) - plain).max(axis=2) > 30).sum() > 100  # inside gone
+    assert_same(viewer.render(mesh, cull_back=True, **kw), culled)
+    for button, shift in (("right", False), ("left", True)):
+        before = tomllib.loads(camera_snippet(page))["camera"]
+        if shift:
+            page.keyboard.down("Shift")
+        page.mouse.move(80, 60)
+        page.mouse.down(button=button)
+        page.mouse.move(100, 70, steps=3)
+        page.mouse.up(button=button)
+        if shift:
+            page.keyboard.up("Shift")
+        wait_still(page)
+        after = tomllib.loads(camera_snippet(page))["camera"]
+        # controller.py's pan of (20, 10) pixels: the point at the target's depth follows
+        eye, target, up = (np.array(before[k]) for k in ("eye", "target", "up"))
+        f = (target - eye) / np.linalg.norm(target - eye)
+        u = up - f * (up @ f)
+        u /= np.linalg.norm(u)
+        per_px = 2 * np.linalg.norm(target - eye) * np.tan(np.radians(before["fov"]) / 2) / 120
+        expected = (-20 * np.cross(f, u) + 10 * u) * per_px
+        moved = np.subtract(after["target"], before["target"])
+        assert np.allclose(moved, expected, rtol=1e-6, atol=1e-9), (moved, expected)
+        offset = np.subtract(after["eye"], after["target"])
+        assert np.allclose(offset, eye - target, atol=1e-9)  # panned, not orbited
+        shot = shot_of_the_printed_camera(page, mesh, {**kw, "cull_back": True})
+        assert_same(shot, canvas_pixels(page))
+
+
 def png_pixels(data: bytes) -> np.ndarray:
     from PIL import Image
 

@@ -40,8 +40,7 @@ if TYPE_CHECKING:
 
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
-# there: lights, material keys, node normals, cull toggle, screenshot, quit (a page has its
-# own), pan.
+# there: lights, material keys, node normals, figures, screenshot, quit (a page has its own).
 PAGE_COMMANDS = frozenset(
     {
         "shading flat",
@@ -56,7 +55,9 @@ PAGE_COMMANDS = frozenset(
         "camera projection",
         "camera reset",
         "camera orbit",
+        "camera pan",
         "camera zoom",
+        "cull back",
     }
 )
 # The defines whose inputs the page provides; a program with any other (a feature added to
