@@ -288,6 +288,7 @@
     terms: [true, true, true, true],
     wire: meta.wireframe,
     cull: meta.cull_back,
+    light: -1,  // -1: all of the scene's lights; i: light i alone (L)
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
@@ -306,7 +307,7 @@
     const small = canvasSize(k);
     const t = k > 1 ? null : msaa ? { fb: msaa.fb, w: W, h: H } : null;
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
-      c.projection;
+      `${c.projection}:${state.light}`;
     const items = meta.variants[name];
     const m4 = mvp(c);
     const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
@@ -379,6 +380,14 @@
   // The camera as a scene snippet: `viewer shot` of it draws this still frame.
   const num = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
   const vec = (v) => `[${v.map(num).join(", ")}]`;
+  // Light i alone (L) as the scene's one [[light]]; with all of them, the scene's own.
+  function lightSnippet() {
+    if (state.light < 0) return [];
+    const li = meta.lights[state.light];
+    const where = li.type === "directional" ? "direction" : "position";
+    return ["", "[[light]]", `type = "${li.type}"`, `${where} = ${vec(li.vector)}`,
+      `intensity = ${vec(li.intensity)}`];
+  }
   function snippet() {
     const c = state.camera;
     return [
@@ -386,6 +395,7 @@
       `eye = ${vec(c.eye)}`, `target = ${vec(c.target)}`, `up = ${vec(c.up)}`,
       `fov = ${num(c.fov)}`, `projection = "${c.projection}"`, `near = ${num(c.near)}`,
       `far = ${num(c.far)}`, `height = ${num(c.height)}`,
+      ...lightSnippet(),
     ].join("\n");
   }
 
@@ -461,7 +471,7 @@
 
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();
-  for (const b of meta.bindings) if (!b.mods) keys.set(b.key, b.command);  // F, 1, Tab
+  for (const b of meta.bindings) keys.set(`${b.mods}+${b.key}`, b.command);  // F, 1, Tab
   document.getElementById("help").textContent = meta.bindings
     .map((b) => `${(b.mods ? b.mods + "+" : "") + b.key}`.padEnd(14) + b.doc).join("\n");
   function rotate(v, axis, angle) {  // Rodrigues
@@ -478,6 +488,9 @@
       state.terms[i] = !state.terms[i];
     } else if (cmd === "wireframe") {
       state.wire = !state.wire;
+    } else if (cmd === "lights cycle") {  // state.py's cycle_light
+      const n = meta.lights.length, next = state.light + 1;
+      state.light = next >= n || n < 2 ? -1 : next;
     } else if (cmd === "cull back") {
       state.cull = !state.cull;
     } else if (cmd === "camera projection") {
@@ -493,7 +506,11 @@
   }
   window.addEventListener("keydown", (e) => {
     if (e.ctrlKey || e.metaKey || e.altKey) return;
-    const cmd = keys.get(e.key.length === 1 ? e.key.toUpperCase() : e.key);
+    // bindings.lookup: a letter typed upper case is Shift+letter (`L` cycles, `Shift+L` is
+    // the headlight, not in the page); other keys are the character typed (`+`, `[`).
+    const letter = e.key.length === 1 && e.key.toLowerCase() !== e.key.toUpperCase();
+    const shift = letter && e.key === e.key.toUpperCase() ? "Shift" : "";
+    const cmd = keys.get(`${shift}+${letter ? e.key.toUpperCase() : e.key}`);
     if (cmd && command(cmd)) { e.preventDefault(); moved(); }
   });
   let drag = null;

@@ -349,6 +349,35 @@ def test_b_culls_and_right_or_shift_drags_pan_as_the_shots(page, tmp_path):
         assert_same(shot, canvas_pixels(page))
 
 
+@pytest.mark.gpu
+def test_l_cycles_the_lights_as_the_shots_of_each_alone(page, tmp_path):
+    """L: all lights, then each alone (the snippet prints it as the scene's [[light]]), then
+    all again; Shift+L (the headlight) is not in the page and changes nothing."""
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, view="iso")
+    open_page(page, viewer.export(mesh, tmp_path / "view.html", lights=LIGHTS, **kw))
+    every = canvas_pixels(page)
+    for light in LIGHTS:
+        page.keyboard.press("l")
+        wait_still(page)
+        printed = tomllib.loads(camera_snippet(page))["light"]
+        where = "direction" if light.type == "directional" else "position"
+        assert printed == [
+            {"type": light.type, where: list(light.vector), "intensity": list(light.intensity)}
+        ]
+        alone = canvas_pixels(page)
+        assert_same(viewer.render(mesh, lights=[light], **kw), alone)
+        assert not viewer.compare(every, alone).passed
+    page.keyboard.press("l")
+    wait_still(page)
+    assert "[[light]]" not in camera_snippet(page)
+    assert np.array_equal(canvas_pixels(page), every)
+    page.keyboard.press("Shift+L")
+    page.wait_for_timeout(300)
+    assert page.evaluate("document.documentElement.dataset.viewer") == "still"
+    assert np.array_equal(canvas_pixels(page), every)
+
+
 def png_pixels(data: bytes) -> np.ndarray:
     from PIL import Image
 

@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
-# there: lights, material keys, node normals, figures, screenshot, quit (a page has its own).
+# there: the headlight, material keys, node normals, figures, screenshot, quit (a page has
+# its own).
 PAGE_COMMANDS = frozenset(
     {
         "shading flat",
@@ -58,6 +59,7 @@ PAGE_COMMANDS = frozenset(
         "camera pan",
         "camera zoom",
         "cull back",
+        "lights cycle",
     }
 )
 # The defines whose inputs the page provides; a program with any other (a feature added to
@@ -287,12 +289,20 @@ def page_data(
     values: dict[str, int] = {}
     variants: dict[str, list[dict[str, object]]] = {}
     looks = _Plans()
-    for method, on, projection in itertools.product(
-        METHODS, itertools.product((True, False), repeat=4), ("perspective", "orthographic")
+    # `L` (state.py's cycle_light): all of the scene's lights, then each alone; the
+    # default kit counts as one (commands.n_lights), so it has no cycle.
+    n_lights = len(scene.lights) if scene.lights is not None else 1
+    choices = (-1, *range(n_lights)) if n_lights > 1 else (-1,)
+    for method, on, projection, light in itertools.product(
+        METHODS,
+        itertools.product((True, False), repeat=4),
+        ("perspective", "orthographic"),
+        choices,
     ):
         terms = Terms(ambient=on[0], diffuse=on[1], specular=on[2], emission=on[3])
         view = dataclasses.replace(frame.view, projection=projection)
-        f = dataclasses.replace(frame, view=view, shading=method, terms=terms)
+        lights = frame.lights if light < 0 else frame.lights[light : light + 1]
+        f = dataclasses.replace(frame, view=view, shading=method, terms=terms, lights=lights)
         items, base = looks.look(loaded, f)
         drawn_items = []
         for item, vals in zip(items, base, strict=True):
@@ -322,7 +332,7 @@ def page_data(
                     "textures": maps,
                 }
             )
-        name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}"
+        name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}:{light}"
         variants[name] = drawn_items
     v = frame.view
     r = scene.render
@@ -360,6 +370,12 @@ def page_data(
             if b.command in PAGE_COMMANDS
         ],
         "terms": list(TERM_NAMES),
+        "lights": [  # for the snippet of a light alone (`L`), as scene TOML spells it
+            {"type": li.type, "vector": [float(x) for x in li.vector], "intensity": li.intensity}
+            for li in frame.lights
+        ]
+        if n_lights > 1
+        else [],
     }
     return data, blobs
 
