@@ -186,7 +186,8 @@
   const programs = [];
   function program(i) {
     if (programs[i]) return programs[i];
-    const src = i === "lines" ? meta.lines : meta.programs[i];
+    const src = i === "lines" ? meta.lines : typeof i === "string" ? meta.peel[i]
+      : meta.programs[i];
     const p = gl.createProgram();
     for (const [type, text] of [[gl.VERTEX_SHADER, src.vertex], [gl.FRAGMENT_SHADER, src.fragment]]) {
       const s = gl.createShader(type);
@@ -309,9 +310,10 @@
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
       `${c.projection}:${state.light}`;
     const items = meta.variants[name];
+    const peel = meta.peel && items.some((item) => item.transparent);
     const m4 = mvp(c);
     const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
-    gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : null);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : peel ? peelTargets().opaqueFb : null);
     gl.viewport(0, 0, small.w, small.h);
     const bg = meta.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
@@ -324,33 +326,8 @@
       gl.disable(gl.CULL_FACE);
     }
     const flat = state.shading === "flat";
-    for (const item of items) {
-      const prog = program(item.program), mesh = meshes[item.mesh];
-      const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
-      const [start, count] = lv.parts[item.part];
-      gl.useProgram(prog.p);
-      const values = meta.values[item.values];
-      const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
-      let unitNo = 0;
-      for (const u of prog.uniforms) {
-        if (u.type === gl.SAMPLER_2D) {
-          gl.activeTexture(gl.TEXTURE0 + unitNo);
-          gl.bindTexture(gl.TEXTURE_2D, mesh.textures[item.textures[u.name]]);
-          gl.uniform1i(u.loc, unitNo++);
-          continue;
-        }
-        const v = u.name in own ? own[u.name] : values[u.name];
-        if (v === undefined) throw new Error(`no value for ${u.name}`);
-        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
-        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
-        else if (u.type === gl.FLOAT) gl.uniform1f(u.loc, v);
-        else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
-        else throw new Error(`uniform type of ${u.name}`);
-      }
-      gl.bindVertexArray(vao(prog, lv, flat));
-      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
-      else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
-    }
+    const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
+    drawItems(peel ? items.filter((item) => !item.transparent) : items, own, {}, proxy, flat);
     if (state.wire) {  // the cells' edges, unlit, pulled towards the eye by the depth bias
       const prog = program("lines");
       gl.useProgram(prog.p);
@@ -369,12 +346,151 @@
     }
     gl.bindVertexArray(null);
     times.frames++;
-    if (t) {  // the multisampled frame resolved to the canvas
+    if (peel) peelFrame(items.filter((item) => item.transparent), own, proxy, flat, t);
+    else if (t) {  // the multisampled frame resolved to the canvas
       gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
       gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
       gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     }
+  }
+  // Each item's program, uniforms (uniforms.py's values, the camera's `own`) and textures
+  // (the mesh's, or `extra`'s by sampler name: the peel targets), then its cells.
+  function drawItems(items, own, extra, proxy, flat) {
+    for (const item of items) {
+      const prog = program(item.program), mesh = meshes[item.mesh];
+      const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
+      const [start, count] = lv.parts[item.part];
+      gl.useProgram(prog.p);
+      const values = meta.values[item.values];
+      let unitNo = 0;
+      for (const u of prog.uniforms) {
+        if (u.type === gl.SAMPLER_2D) {
+          gl.activeTexture(gl.TEXTURE0 + unitNo);
+          gl.bindTexture(gl.TEXTURE_2D, extra[u.name] || mesh.textures[item.textures[u.name]]);
+          gl.uniform1i(u.loc, unitNo++);
+          continue;
+        }
+        const v = u.name in own ? own[u.name] : values[u.name];
+        if (v === undefined) throw new Error(`no value for ${u.name}`);
+        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
+        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
+        else if (u.type === gl.FLOAT) gl.uniform1f(u.loc, v);
+        else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
+        else throw new Error(`uniform type of ${u.name}`);
+      }
+      gl.bindVertexArray(vao(prog, lv, flat));
+      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
+      else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
+    }
+    gl.bindVertexArray(null);
+  }
+
+  // Transparency: rendering/peeling.py's passes with its programs (shaders/peel.*). The
+  // opaque frame (in `t`, the MSAA target, or the canvas) is resolved into an RGBA8 colour
+  // and a depth texture; meta.peel.layers layers of the transparent items, nearest first,
+  // at scale x scale samples a pixel into RGBA32F (the layer) and RG32F (its depth) targets,
+  // each composited under those before (blend 1 - dst alpha, 1) in RGBA32F; then the final
+  // pass over the opaque pixels into the canvas. WebGL2's occlusion queries answer a frame
+  // later, so every layer is drawn (an empty one adds nothing: the same sum).
+  let peelT = null;
+  function peelTargets() {
+    if (peelT) return peelT;
+    for (const ext of ["EXT_color_buffer_float", "EXT_float_blend"]) {
+      if (!gl.getExtension(ext)) throw new Error(`transparency needs WebGL2's ${ext}`);
+    }
+    const s = meta.peel.scale, fw = W * s, fh = H * s;
+    const tex = (w, h, format) => {
+      const x = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D, x);
+      gl.texStorage2D(gl.TEXTURE_2D, 1, format, w, h);
+      for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
+        gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
+      }
+      return x;
+    };
+    const fbo = (colors, depth, rb = false) => {
+      const f = gl.createFramebuffer();
+      gl.bindFramebuffer(gl.FRAMEBUFFER, f);
+      colors.forEach((c, i) => gl.framebufferTexture2D(gl.FRAMEBUFFER,
+        gl.COLOR_ATTACHMENT0 + i, gl.TEXTURE_2D, c, 0));
+      if (depth && rb) {
+        gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.RENDERBUFFER, depth);
+      } else if (depth) {
+        gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.TEXTURE_2D, depth, 0);
+      }
+      gl.drawBuffers(colors.map((_, i) => gl.COLOR_ATTACHMENT0 + i));
+      if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) {
+        throw new Error("transparency: the browser cannot draw into float targets");
+      }
+      return f;
+    };
+    const opaque = tex(W, H, gl.RGBA8), opaqueDepth = tex(W, H, gl.DEPTH_COMPONENT24);
+    const layer = tex(fw, fh, gl.RGBA32F), z = [tex(fw, fh, gl.RG32F), tex(fw, fh, gl.RG32F)];
+    const depth = gl.createRenderbuffer();
+    gl.bindRenderbuffer(gl.RENDERBUFFER, depth);
+    gl.renderbufferStorage(gl.RENDERBUFFER, gl.DEPTH_COMPONENT24, fw, fh);
+    const accum = tex(fw, fh, gl.RGBA32F);
+    peelT = {
+      opaque, opaqueDepth, layer, z, accum, fw, fh,
+      opaqueFb: fbo([opaque], opaqueDepth),
+      layerFbs: [fbo([layer, z[0]], depth, true), fbo([layer, z[1]], depth, true)],
+      accumFb: fbo([accum], null),
+    };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    return peelT;
+  }
+  function fullScreen(name, samplers, ints) {
+    const prog = program(name);
+    gl.useProgram(prog.p);
+    let unitNo = 0;
+    for (const u of prog.uniforms) {
+      if (u.type === gl.SAMPLER_2D) {
+        gl.activeTexture(gl.TEXTURE0 + unitNo);
+        gl.bindTexture(gl.TEXTURE_2D, samplers[u.name]);
+        gl.uniform1i(u.loc, unitNo++);
+      } else gl.uniform1i(u.loc, ints[u.name]);
+    }
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+  }
+  function peelFrame(clear, own, proxy, flat, t) {
+    const p = peelTargets(), zero = new Float32Array(4);
+    if (t) {  // the multisampled opaque frame resolved, colour and depth (else drawn there)
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
+      gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, p.opaqueFb);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.DEPTH_BUFFER_BIT, gl.NEAREST);
+    }
+    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, p.opaqueFb);
+    gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);  // the canvas: the opaque pixels
+    gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, p.accumFb);
+    gl.clearBufferfv(gl.COLOR, 0, zero);
+    for (let k = 0; k < meta.peel.layers; k++) {
+      gl.bindFramebuffer(gl.FRAMEBUFFER, p.layerFbs[k % 2]);
+      gl.viewport(0, 0, p.fw, p.fh);
+      gl.clearBufferfv(gl.COLOR, 0, zero);
+      gl.clearBufferfv(gl.COLOR, 1, zero);
+      gl.clearBufferfv(gl.DEPTH, 0, new Float32Array([1]));
+      gl.enable(gl.DEPTH_TEST);
+      if (state.cull) gl.enable(gl.CULL_FACE);
+      const extra = { u_peel_depth: p.z[(k + 1) % 2], u_opaque_depth: p.opaqueDepth };
+      const layerOwn = { ...own, u_peel_layer: k, u_peel_scale: meta.peel.scale };
+      drawItems(clear, layerOwn, extra, proxy, flat);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, p.accumFb);
+      gl.disable(gl.DEPTH_TEST);
+      gl.disable(gl.CULL_FACE);
+      gl.enable(gl.BLEND);
+      gl.blendEquation(gl.FUNC_ADD);
+      gl.blendFunc(gl.ONE_MINUS_DST_ALPHA, gl.ONE);
+      fullScreen("composite", { u_layer: p.layer }, {});
+      gl.disable(gl.BLEND);
+      gl.blendFunc(gl.ONE, gl.ZERO);
+    }
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.viewport(0, 0, W, H);
+    fullScreen("final", { u_opaque: p.opaque, u_layers: p.accum }, { u_scale: meta.peel.scale });
+    gl.enable(gl.DEPTH_TEST);
   }
 
   // The camera as a scene snippet: `viewer shot` of it draws this still frame.
@@ -435,7 +551,8 @@
     pending = false;
     const budget = meta.frame_budget_ms;
     if (budget > 0) {
-      if (lastAt !== null && now - lastAt > budget && moveScale < 8) moveScale *= 2;
+      const shrink = moveScale < 8 && !meta.peel;  // the peel targets are the scene's size
+      if (lastAt !== null && now - lastAt > budget && shrink) moveScale *= 2;
       lastAt = now;
       draw(fullMs > budget, moveScale);
     } else draw(false);

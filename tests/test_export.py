@@ -222,6 +222,41 @@ def test_page_is_the_shot_of_a_scalar_field(page, tmp_path, shading):
         assert not viewer.compare(viewer.render(mesh, **kw), web).passed  # the map was drawn
 
 
+def glass_scene(tmp_path: Path) -> Path:
+    """A torus of opacity 0.45 in front of an opaque one, lit by LIGHTS."""
+    nodes, cells, _ = torus()
+    write_ply(tmp_path / "torus.ply", nodes, cells)
+    lights = "".join(
+        f'[[light]]\ntype = "{li.type}"\n'
+        f"{'direction' if li.type == 'directional' else 'position'} = {list(li.vector)}\n"
+        f"intensity = {list(li.intensity)}\n\n"
+        for li in LIGHTS
+    )
+    scene = tmp_path / "glass.toml"
+    scene.write_text(
+        f'{lights}[[mesh]]\npath = "torus.ply"\n[mesh.material]\ndiffuse_color = "#e08030"\n\n'
+        '[[mesh]]\npath = "torus.ply"\nopacity = 0.45\n[mesh.material]\n'
+        'diffuse_color = "#3080ff"\nks = 0.6\n[mesh.transform]\ntranslate = [0.3, 0.2, 0.6]\n'
+    )
+    return scene
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize(
+    "shading, samples", [("flat", 0), ("gouraud", 0), ("phong", 0), ("phong", 4)]
+)
+def test_page_is_the_shot_of_a_transparent_scene(page, tmp_path, shading, samples):
+    """Depth peeling in the page with peeling.py's programs: a torus of opacity 0.45 over an
+    opaque one, as viewer shot draws it, and unlike the scene drawn opaque."""
+    scene = glass_scene(tmp_path)
+    kw = dict(shading=shading, size=SIZE, samples=samples, view="iso")
+    open_page(page, viewer.export(str(scene), tmp_path / "view.html", **kw))
+    web = canvas_pixels(page)
+    assert_same(viewer.render(str(scene), **kw), web)
+    opaque = viewer.render(str(scene), opacity=1.0, **kw)
+    assert (np.abs(opaque.astype(int) - web).max(axis=2) > 30).sum() > 300  # seen through
+
+
 def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
     out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
     text = out.read_text()
@@ -446,8 +481,10 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
     later = "not drawn by the browser page yet"
     for args, says in (  # each line names the input and the flag or key
         ([str(cloud)], f"{cloud}: a point cloud; the page draws cells only"),
-        ([str(tri), "--background", "none"], f"{tri}: --background (a transparent background)"),
-        ([str(tri), "--opacity", "0.5"], f"error: {tri}: --opacity (transparency): {later}"),
+        (
+            [str(tri), "--background", "none"],
+            f"error: {tri}: --background (a transparent background): {later}",
+        ),
         ([str(normals)], f"{normals}: render.node_normals (the node-normal overlay): {later}"),
     ):
         r = subprocess.run(
@@ -634,22 +671,30 @@ def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
 def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
     """From a scene file: the file and the key as the file spells it (mesh[i]. of several)."""
     from viewer.errors import SceneError
+    from viewer.scene import spec
+    from viewer.surfaces.webpage import _unknown_keys
 
     nodes, cells, _ = torus(6, 4)
     write_ply(tmp_path / "t.ply", nodes, cells)
     scene = tmp_path / "two.toml"
     scene.write_text(
-        '[[mesh]]\npath = "t.ply"\n\n[[mesh]]\npath = "t.ply"\nopacity = 0.5\n\n'
-        '[render]\ntitle = "hi"\n'
+        '[[mesh]]\npath = "t.ply"\n\n[[mesh]]\npath = "t.ply"\n\n[render]\ntitle = "hi"\n'
     )
     out = tmp_path / "view.html"
     with pytest.raises(SceneError) as e:
         viewer.export(str(scene), out)
     assert str(e.value) == f"{scene}: render.title (a title): not drawn by the browser page yet"
-    scene.write_text(scene.read_text().replace('title = "hi"', ""))
-    with pytest.raises(SceneError) as e:
-        viewer.export(str(scene), out)
-    assert str(e.value) == (
-        f"{scene}: mesh[1].opacity (transparency): not drawn by the browser page yet"
-    )
     assert not out.exists()
+
+    @dataclasses.dataclass(frozen=True)
+    class MeshSpec(spec.MeshSpec):
+        glow: float = 0.0  # a mesh key of a later feature
+
+    two = spec.Scene(meshes=(MeshSpec(Path("a.ply")), MeshSpec(Path("b.ply"), glow=1.0)))
+    two = dataclasses.replace(two, source=scene)
+    with pytest.raises(SceneError) as e:
+        _unknown_keys(two.meshes[1], two, two.meshes[1])
+    assert str(e.value) == f"{scene}: mesh[1].glow: not drawn by the browser page yet"
+    one = spec.Scene(meshes=(two.meshes[1],))  # a mesh input: its path
+    with pytest.raises(SceneError, match=r"^b.ply: mesh.glow: not drawn by the browser"):
+        _unknown_keys(one.meshes[0], one, one.meshes[0])

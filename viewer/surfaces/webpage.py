@@ -81,6 +81,7 @@ PAGE_DEFINES = frozenset(
         planmod.HAS_FIELD,
         planmod.FIELD_LOG,
         planmod.FIELD_BANDS,
+        planmod.TRANSPARENT,  # depth peeling: the peel passes below (not ALPHA_TEXTURE yet)
         "SPECULAR_SQUARINGS",
         "ORTHOGRAPHIC",
         "OUTPUT_SRGB",
@@ -101,6 +102,7 @@ PAGE_KEYS = {
     "MeshSpec": frozenset(
         {"path", "normals", "crease_angle", "material", "transform", "side_files", "data"}
         | {"scalars", "cmap", "clim", "log", "bands", "nan_color"}  # the field (field.glsl)
+        | {"opacity"}  # transparency: depth peeling (peeling.py's passes)
     ),
     "Render": frozenset(
         {
@@ -123,11 +125,10 @@ PAGE_KEYS = {
 _TABLES = {"Scene": "", "MeshSpec": "mesh.", "Render": "render."}
 
 
-# What each key the page refuses draws, for its one line (`bunny.ply: --opacity
-# (transparency): not drawn by the browser page yet`).
+# What each key the page refuses draws, for its one line (`bunny.ply: --background
+# (a transparent background): not drawn by the browser page yet`).
 FEATURES = {
     "labels": "text labels",
-    "opacity": "transparency",
     "axes": "the axes triad",
     "bounds": "the bounding box",
     "title": "a title",
@@ -289,6 +290,7 @@ def page_data(
     values: dict[str, int] = {}
     variants: dict[str, list[dict[str, object]]] = {}
     looks = _Plans()
+    peeled: list[bool] = []  # whether a variant draws a transparent item
     # `L` (state.py's cycle_light): all of the scene's lights, then each alone; the
     # default kit counts as one (commands.n_lights), so it has no cycle.
     n_lights = len(scene.lights) if scene.lights is not None else 1
@@ -330,10 +332,12 @@ def page_data(
                     "program": program,
                     "values": value,
                     "textures": maps,
+                    "transparent": item.plan.features.transparent,
                 }
             )
         name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}:{light}"
         variants[name] = drawn_items
+        peeled.append(any(d["transparent"] for d in drawn_items))
     v = frame.view
     r = scene.render
     data: dict[str, Any] = {
@@ -362,6 +366,7 @@ def page_data(
         "programs": [{"vertex": a, "fragment": b} for a, b in sources],  # deflated apart
         "wireframe": r.wireframe,
         "lines": _lines_program(),
+        "peel": _peel_programs(scene) if any(peeled) else None,
         "values": [json.loads(s) for s in values],
         "variants": variants,
         "bindings": [
@@ -389,6 +394,20 @@ def _cmap(blob: _Blob, textures: dict[str, Any], legend: Legend) -> str:
         entry = {"width": len(table), "height": 1, "cmap": True, "nearest": bool(legend.bands)}
         textures[name] = {**entry, **blob.add(table)}
     return name
+
+
+def _peel_programs(scene: Scene) -> dict[str, object]:
+    """peeling.py's full-screen passes (shaders/peel.*) and its constants: the composite of
+    one layer, the final pass over the opaque pixels, the layers' samples per pixel."""
+    from viewer.rendering.peeling import layer_scale
+    from viewer.rendering.transparency import MAX_LAYERS
+
+    final = (("OUTPUT_SRGB", ""),) if scene.output == "srgb" else ()
+    out: dict[str, object] = {"layers": MAX_LAYERS, "scale": layer_scale(scene.render.samples)}
+    for name, defines in (("composite", (("PEEL_COMPOSITE", ""),)), ("final", final)):
+        srcs = ProgramKey("peel", defines).sources(es=True)
+        out[name] = {"vertex": srcs["vertex_shader"].text, "fragment": srcs["fragment_shader"].text}
+    return out
 
 
 def _lines_program() -> dict[str, object]:
