@@ -290,6 +290,7 @@
     wire: meta.wireframe,
     cull: meta.cull_back,
     light: -1,  // -1: all of the scene's lights; i: light i alone (L)
+    headlight: false,  // Shift+L: a directional light along the view direction, last
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
@@ -308,7 +309,7 @@
     const small = canvasSize(k);
     const t = k > 1 ? null : msaa ? { fb: msaa.fb, w: W, h: H } : null;
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
-      `${c.projection}:${state.light}`;
+      `${c.projection}:${state.light}:${state.headlight ? 1 : 0}`;
     const items = meta.variants[name];
     const peel = meta.peel && items.some((item) => item.transparent);
     const m4 = mvp(c);
@@ -371,7 +372,10 @@
           gl.uniform1i(u.loc, unitNo++);
           continue;
         }
-        const v = u.name in own ? own[u.name] : values[u.name];
+        let v = u.name in own ? own[u.name] : values[u.name];
+        if (u.name === "u_dir_L" && state.headlight) {  // the headlight's row: -forward
+          v = [...v.slice(0, -3), ...own.u_to_viewer];
+        }
         if (v === undefined) throw new Error(`no value for ${u.name}`);
         if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
         else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
@@ -496,13 +500,19 @@
   // The camera as a scene snippet: `viewer shot` of it draws this still frame.
   const num = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
   const vec = (v) => `[${v.map(num).join(", ")}]`;
-  // Light i alone (L) as the scene's one [[light]]; with all of them, the scene's own.
+  // The lights in effect as the scene's [[light]] tables where L or Shift+L changed them
+  // (light i alone; the headlight along the view direction, last); else the scene's own.
   function lightSnippet() {
-    if (state.light < 0) return [];
-    const li = meta.lights[state.light];
-    const where = li.type === "directional" ? "direction" : "position";
-    return ["", "[[light]]", `type = "${li.type}"`, `${where} = ${vec(li.vector)}`,
-      `intensity = ${vec(li.intensity)}`];
+    if (state.light < 0 && !state.headlight) return [];
+    const c = state.camera;
+    const lights = state.light < 0 ? [...meta.lights] : [meta.lights[state.light]];
+    if (state.headlight) {
+      lights.push({ type: "directional", vector: unit(sub(c.target, c.eye)),
+        intensity: meta.headlight });
+    }
+    return lights.flatMap((li) => ["", "[[light]]", `type = "${li.type}"`,
+      `${li.type === "directional" ? "direction" : "position"} = ${vec(li.vector)}`,
+      `intensity = ${vec(li.intensity)}`]);
   }
   function snippet() {
     const c = state.camera;
@@ -606,8 +616,10 @@
     } else if (cmd === "wireframe") {
       state.wire = !state.wire;
     } else if (cmd === "lights cycle") {  // state.py's cycle_light
-      const n = meta.lights.length, next = state.light + 1;
+      const n = meta.n_lights, next = state.light + 1;
       state.light = next >= n || n < 2 ? -1 : next;
+    } else if (cmd === "headlight") {
+      state.headlight = !state.headlight;
     } else if (cmd === "cull back") {
       state.cull = !state.cull;
     } else if (cmd === "camera projection") {

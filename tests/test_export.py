@@ -387,7 +387,8 @@ def test_b_culls_and_right_or_shift_drags_pan_as_the_shots(page, tmp_path):
 @pytest.mark.gpu
 def test_l_cycles_the_lights_as_the_shots_of_each_alone(page, tmp_path):
     """L: all lights, then each alone (the snippet prints it as the scene's [[light]]), then
-    all again; Shift+L (the headlight) is not in the page and changes nothing."""
+    all again. Shift+L: the headlight along the view direction, after them, following an
+    orbit; the snippet's lights and camera are the shot's."""
     mesh = colored_mesh()
     kw = dict(shading="phong", size=SIZE, samples=0, view="iso")
     open_page(page, viewer.export(mesh, tmp_path / "view.html", lights=LIGHTS, **kw))
@@ -407,10 +408,34 @@ def test_l_cycles_the_lights_as_the_shots_of_each_alone(page, tmp_path):
     wait_still(page)
     assert "[[light]]" not in camera_snippet(page)
     assert np.array_equal(canvas_pixels(page), every)
+    for orbit in (False, True):
+        if orbit:
+            page.mouse.move(80, 60)
+            page.mouse.down()
+            page.mouse.move(110, 45, steps=3)
+            page.mouse.up()
+        else:
+            page.keyboard.press("Shift+L")
+        wait_still(page)
+        printed = tomllib.loads(camera_snippet(page))
+        cam, lights = printed["camera"], printed["light"]
+        forward = np.subtract(cam["target"], cam["eye"])
+        assert len(lights) == len(LIGHTS) + 1 and lights[-1]["type"] == "directional"
+        assert np.allclose(lights[-1]["direction"], forward / np.linalg.norm(forward), atol=1e-12)
+        assert lights[-1]["intensity"] == [1.0, 1.0, 1.0]
+        given = [
+            Light(
+                li["type"], tuple(li.get("direction", li.get("position"))), tuple(li["intensity"])
+            )
+            for li in lights
+        ]
+        headlit = canvas_pixels(page)
+        shot = shot_of_the_printed_camera(page, mesh, {**kw, "lights": given})
+        assert_same(shot, headlit)
+        assert not viewer.compare(every, headlit).passed  # the headlight adds light
     page.keyboard.press("Shift+L")
-    page.wait_for_timeout(300)
-    assert page.evaluate("document.documentElement.dataset.viewer") == "still"
-    assert np.array_equal(canvas_pixels(page), every)
+    wait_still(page)
+    assert "[[light]]" not in camera_snippet(page)
 
 
 def png_pixels(data: bytes) -> np.ndarray:

@@ -29,7 +29,9 @@ from viewer.rendering.draws import Draws
 from viewer.rendering.plan import Terms
 from viewer.rendering.programs import ProgramKey
 from viewer.rendering.uniforms import overlay_values
+from viewer.scene.spec import Light
 from viewer.surfaces.bindings import BINDINGS
+from viewer.surfaces.state import HEADLIGHT
 
 if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
@@ -40,8 +42,7 @@ if TYPE_CHECKING:
 
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
-# there: the headlight, material keys, node normals, figures, screenshot, quit (a page has
-# its own).
+# there: material keys, node normals, figures, screenshot, quit (a page has its own).
 PAGE_COMMANDS = frozenset(
     {
         "shading flat",
@@ -60,6 +61,7 @@ PAGE_COMMANDS = frozenset(
         "camera zoom",
         "cull back",
         "lights cycle",
+        "headlight",
     }
 )
 # The defines whose inputs the page provides; a program with any other (a feature added to
@@ -295,15 +297,21 @@ def page_data(
     # default kit counts as one (commands.n_lights), so it has no cycle.
     n_lights = len(scene.lights) if scene.lights is not None else 1
     choices = (-1, *range(n_lights)) if n_lights > 1 else (-1,)
-    for method, on, projection, light in itertools.product(
+    # Shift+L (state.py's frame): a directional light of HEADLIGHT along the view direction,
+    # after the others. Planned here at the exported view; the page sets its one
+    # camera-made value, u_dir_L's last row, -forward (the u_to_viewer it computes too).
+    head = Light("directional", tuple(float(x) for x in frame.view.forward), HEADLIGHT)
+    for method, on, projection, light, headlight in itertools.product(
         METHODS,
         itertools.product((True, False), repeat=4),
         ("perspective", "orthographic"),
         choices,
+        (False, True),
     ):
         terms = Terms(ambient=on[0], diffuse=on[1], specular=on[2], emission=on[3])
         view = dataclasses.replace(frame.view, projection=projection)
         lights = frame.lights if light < 0 else frame.lights[light : light + 1]
+        lights = (*lights, head) if headlight else lights
         f = dataclasses.replace(frame, view=view, shading=method, terms=terms, lights=lights)
         items, base = looks.look(loaded, f)
         drawn_items = []
@@ -335,7 +343,8 @@ def page_data(
                     "transparent": item.plan.features.transparent,
                 }
             )
-        name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}:{light}"
+        terms_on = "".join("1" if x else "0" for x in on)
+        name = f"{method}:{terms_on}:{projection}:{light}:{int(headlight)}"
         variants[name] = drawn_items
         peeled.append(any(d["transparent"] for d in drawn_items))
     v = frame.view
@@ -375,12 +384,12 @@ def page_data(
             if b.command in PAGE_COMMANDS
         ],
         "terms": list(TERM_NAMES),
-        "lights": [  # for the snippet of a light alone (`L`), as scene TOML spells it
+        "lights": [  # for the snippet of a light alone (`L`) or the headlight, as TOML has it
             {"type": li.type, "vector": [float(x) for x in li.vector], "intensity": li.intensity}
             for li in frame.lights
-        ]
-        if n_lights > 1
-        else [],
+        ],
+        "n_lights": n_lights,
+        "headlight": list(HEADLIGHT),
     }
     return data, blobs
 
