@@ -432,7 +432,8 @@ def _lines_program() -> dict[str, object]:
 def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
     """The whole page: its canvas first, then the help and camera text, the data, the script."""
     data, blobs = page_data(scene, loaded, frame)
-    # The programs' GLSL (48 variants of about 14 KiB for a lit scene) deflates 20-fold.
+    # The programs' GLSL (84 programs, 1.5 MB for a lit scene with the headlight's) deflates
+    # 58-fold.
     programs = zlib.compress(json.dumps(data.pop("programs")).encode("utf-8"), 9)
     script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
     meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
