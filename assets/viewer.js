@@ -68,19 +68,22 @@
     out.indexed.a_normal = [upload(gl.ARRAY_BUFFER, view(d.a_normal)), 3];
     if (d.a_color) out.indexed.a_color = [upload(gl.ARRAY_BUFFER, view(d.a_color)), 3];
     if (d.a_uv) out.indexed.a_uv = [upload(gl.ARRAY_BUFFER, view(d.a_uv)), 2];
+    if (d.a_field) out.indexed.a_field = [upload(gl.ARRAY_BUFFER, view(d.a_field)), 1];
     out.index = upload(gl.ELEMENT_ARRAY_BUFFER, cells);
     return out;
   }
-  // Flat: each corner carries its cell's centre, normal, mean colour and mean UV (float64
-  // sums of the float32 nodes, as flat.geom's, rounded once).
+  // Flat: each corner carries its cell's centre, normal, mean colour, mean scalar and mean
+  // UV (float64 sums of the float32 nodes, as flat.geom's, rounded once).
   function flatBuffers(lv) {
     if (lv.flat) return lv.flat;
     const pos = view(lv.d.a_pos), cells = view(lv.d.cells);
     const color = lv.d.a_color ? view(lv.d.a_color) : null;
     const uv = lv.d.a_uv ? view(lv.d.a_uv) : null;
+    const field = lv.d.a_field ? view(lv.d.a_field) : null;
     const nc = cells.length / 3, P = new Float32Array(nc * 9), C = new Float32Array(nc * 9);
     const N = new Float32Array(nc * 9);
     const K = color ? new Float32Array(nc * 9) : null, U = uv ? new Float32Array(nc * 6) : null;
+    const S = field ? new Float32Array(nc * 3) : null;
     for (let c = 0; c < nc; c++) {
       const i0 = cells[3 * c], i1 = cells[3 * c + 1], i2 = cells[3 * c + 2];
       const x0 = pos[3 * i0], y0 = pos[3 * i0 + 1], z0 = pos[3 * i0 + 2];
@@ -102,6 +105,7 @@
             K[o + j] = (color[3 * i0 + j] + color[3 * i1 + j] + color[3 * i2 + j]) / 3;
           }
         }
+        if (S) S[3 * c + k] = (field[i0] + field[i1] + field[i2]) / 3;
         if (U) {
           for (let j = 0; j < 2; j++) {
             U[6 * c + 2 * k + j] = (uv[2 * i0 + j] + uv[2 * i1 + j] + uv[2 * i2 + j]) / 3;
@@ -116,6 +120,7 @@
     };
     if (K) lv.flat.a_color = [upload(gl.ARRAY_BUFFER, K), 3];
     if (U) lv.flat.a_uv = [upload(gl.ARRAY_BUFFER, U), 2];
+    if (S) lv.flat.a_field = [upload(gl.ARRAY_BUFFER, S), 1];
     return lv.flat;
   }
   // The wireframe's edges, each once (overlays.py's): made when W first draws this level.
@@ -141,9 +146,27 @@
     lv.edges = { index: upload(gl.ELEMENT_ARRAY_BUFFER, out.subarray(0, m)), count: m };
     return lv.edges;
   }
+  // A colour map's table (field.glsl): K x 1 float32 RGB texels, linear (nearest for bands),
+  // clamped at the ends, as gpumeshes.py's. Linear filtering of float32 texels needs
+  // OES_texture_float_linear; without it the table is half floats (filterable in WebGL2).
+  const floatLinear = gl.getExtension("OES_texture_float_linear") !== null;
+  function cmapTexture(t) {
+    const tex = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, tex);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    const format = t.nearest || floatLinear ? gl.RGB32F : gl.RGB16F;
+    gl.texImage2D(gl.TEXTURE_2D, 0, format, t.width, 1, 0, gl.RGB, gl.FLOAT, view(t));
+    const f = t.nearest ? gl.NEAREST : gl.LINEAR;
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, f);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, f);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+    return tex;
+  }
   function textures(m) {
     const out = {};
     for (const [name, t] of Object.entries(m.textures)) {
+      if (t.cmap) { out[name] = cmapTexture(t); continue; }
       const tex = gl.createTexture();
       gl.bindTexture(gl.TEXTURE_2D, tex);
       gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
@@ -163,7 +186,8 @@
   const programs = [];
   function program(i) {
     if (programs[i]) return programs[i];
-    const src = i === "lines" ? meta.lines : meta.programs[i];
+    const src = i === "lines" ? meta.lines : typeof i === "string" ? meta.peel[i]
+      : meta.programs[i];
     const p = gl.createProgram();
     for (const [type, text] of [[gl.VERTEX_SHADER, src.vertex], [gl.FRAGMENT_SHADER, src.fragment]]) {
       const s = gl.createShader(type);
@@ -264,6 +288,9 @@
     shading: meta.shading,
     terms: [true, true, true, true],
     wire: meta.wireframe,
+    cull: meta.cull_back,
+    light: -1,  // -1: all of the scene's lights; i: light i alone (L)
+    headlight: false,  // Shift+L: a directional light along the view direction, last
     camera: JSON.parse(JSON.stringify(meta.camera)),
   };
 
@@ -282,11 +309,12 @@
     const small = canvasSize(k);
     const t = k > 1 ? null : msaa ? { fb: msaa.fb, w: W, h: H } : null;
     const name = `${state.shading}:${state.terms.map((t) => (t ? "1" : "0")).join("")}:` +
-      c.projection;
+      `${c.projection}:${state.light}:${state.headlight ? 1 : 0}`;
     const items = meta.variants[name];
+    const peel = meta.peel && items.some((item) => item.transparent);
     const m4 = mvp(c);
     const eye = sub(c.eye, meta.origin), toViewer = unit(sub(c.eye, c.target));
-    gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : null);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, t ? t.fb : peel ? peelTargets().opaqueFb : null);
     gl.viewport(0, 0, small.w, small.h);
     const bg = meta.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
@@ -295,37 +323,12 @@
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);
     gl.frontFace(gl.CCW);
-    if (meta.cull_back) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else {
+    if (state.cull) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else {
       gl.disable(gl.CULL_FACE);
     }
     const flat = state.shading === "flat";
-    for (const item of items) {
-      const prog = program(item.program), mesh = meshes[item.mesh];
-      const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
-      const [start, count] = lv.parts[item.part];
-      gl.useProgram(prog.p);
-      const values = meta.values[item.values];
-      const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
-      let unitNo = 0;
-      for (const u of prog.uniforms) {
-        if (u.type === gl.SAMPLER_2D) {
-          gl.activeTexture(gl.TEXTURE0 + unitNo);
-          gl.bindTexture(gl.TEXTURE_2D, mesh.textures[item.textures[u.name]]);
-          gl.uniform1i(u.loc, unitNo++);
-          continue;
-        }
-        const v = u.name in own ? own[u.name] : values[u.name];
-        if (v === undefined) throw new Error(`no value for ${u.name}`);
-        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
-        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
-        else if (u.type === gl.FLOAT) gl.uniform1f(u.loc, v);
-        else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
-        else throw new Error(`uniform type of ${u.name}`);
-      }
-      gl.bindVertexArray(vao(prog, lv, flat));
-      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
-      else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
-    }
+    const own = { u_mvp: m4, u_eye: eye, u_to_viewer: toViewer };
+    drawItems(peel ? items.filter((item) => !item.transparent) : items, own, {}, proxy, flat);
     if (state.wire) {  // the cells' edges, unlit, pulled towards the eye by the depth bias
       const prog = program("lines");
       gl.useProgram(prog.p);
@@ -344,24 +347,181 @@
     }
     gl.bindVertexArray(null);
     times.frames++;
-    if (t) {  // the multisampled frame resolved to the canvas
+    if (peel) peelFrame(items.filter((item) => item.transparent), own, proxy, flat, t);
+    else if (t) {  // the multisampled frame resolved to the canvas
       gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
       gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
       gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     }
   }
+  // Each item's program, uniforms (uniforms.py's values, the camera's `own`) and textures
+  // (the mesh's, or `extra`'s by sampler name: the peel targets), then its cells.
+  function drawItems(items, own, extra, proxy, flat) {
+    for (const item of items) {
+      const prog = program(item.program), mesh = meshes[item.mesh];
+      const lv = proxy ? mesh.levels[0] : mesh.levels[mesh.levels.length - 1];
+      const [start, count] = lv.parts[item.part];
+      gl.useProgram(prog.p);
+      const values = meta.values[item.values];
+      let unitNo = 0;
+      for (const u of prog.uniforms) {
+        if (u.type === gl.SAMPLER_2D) {
+          gl.activeTexture(gl.TEXTURE0 + unitNo);
+          gl.bindTexture(gl.TEXTURE_2D, extra[u.name] || mesh.textures[item.textures[u.name]]);
+          gl.uniform1i(u.loc, unitNo++);
+          continue;
+        }
+        let v = u.name in own ? own[u.name] : values[u.name];
+        if (u.name === "u_dir_L" && state.headlight) {  // the headlight's row: -forward
+          v = [...v.slice(0, -3), ...own.u_to_viewer];
+        }
+        if (v === undefined) throw new Error(`no value for ${u.name}`);
+        if (u.type === gl.FLOAT_MAT4) gl.uniformMatrix4fv(u.loc, false, v);
+        else if (u.type === gl.FLOAT_VEC3) gl.uniform3fv(u.loc, new Float32Array(v));
+        else if (u.type === gl.FLOAT) gl.uniform1f(u.loc, v);
+        else if (u.type === gl.INT) gl.uniform1i(u.loc, v);
+        else throw new Error(`uniform type of ${u.name}`);
+      }
+      gl.bindVertexArray(vao(prog, lv, flat));
+      if (flat) gl.drawArrays(gl.TRIANGLES, 3 * start, 3 * count);
+      else gl.drawElements(gl.TRIANGLES, 3 * count, gl.UNSIGNED_INT, 12 * start);
+    }
+    gl.bindVertexArray(null);
+  }
+
+  // Transparency: rendering/peeling.py's passes with its programs (shaders/peel.*). The
+  // opaque frame (in `t`, the MSAA target, or the canvas) is resolved into an RGBA8 colour
+  // and a depth texture; meta.peel.layers layers of the transparent items, nearest first,
+  // at scale x scale samples a pixel into RGBA32F (the layer) and RG32F (its depth) targets,
+  // each composited under those before (blend 1 - dst alpha, 1) in RGBA32F; then the final
+  // pass over the opaque pixels into the canvas. WebGL2's occlusion queries answer a frame
+  // later, so every layer is drawn (an empty one adds nothing: the same sum).
+  let peelT = null;
+  function peelTargets() {
+    if (peelT) return peelT;
+    for (const ext of ["EXT_color_buffer_float", "EXT_float_blend"]) {
+      if (!gl.getExtension(ext)) throw new Error(`transparency needs WebGL2's ${ext}`);
+    }
+    const s = meta.peel.scale, fw = W * s, fh = H * s;
+    const tex = (w, h, format) => {
+      const x = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D, x);
+      gl.texStorage2D(gl.TEXTURE_2D, 1, format, w, h);
+      for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
+        gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
+      }
+      return x;
+    };
+    const fbo = (colors, depth, rb = false) => {
+      const f = gl.createFramebuffer();
+      gl.bindFramebuffer(gl.FRAMEBUFFER, f);
+      colors.forEach((c, i) => gl.framebufferTexture2D(gl.FRAMEBUFFER,
+        gl.COLOR_ATTACHMENT0 + i, gl.TEXTURE_2D, c, 0));
+      if (depth && rb) {
+        gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.RENDERBUFFER, depth);
+      } else if (depth) {
+        gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.TEXTURE_2D, depth, 0);
+      }
+      gl.drawBuffers(colors.map((_, i) => gl.COLOR_ATTACHMENT0 + i));
+      if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) {
+        throw new Error("transparency: the browser cannot draw into float targets");
+      }
+      return f;
+    };
+    const opaque = tex(W, H, gl.RGBA8), opaqueDepth = tex(W, H, gl.DEPTH_COMPONENT24);
+    const layer = tex(fw, fh, gl.RGBA32F), z = [tex(fw, fh, gl.RG32F), tex(fw, fh, gl.RG32F)];
+    const depth = gl.createRenderbuffer();
+    gl.bindRenderbuffer(gl.RENDERBUFFER, depth);
+    gl.renderbufferStorage(gl.RENDERBUFFER, gl.DEPTH_COMPONENT24, fw, fh);
+    const accum = tex(fw, fh, gl.RGBA32F);
+    peelT = {
+      opaque, opaqueDepth, layer, z, accum, fw, fh,
+      opaqueFb: fbo([opaque], opaqueDepth),
+      layerFbs: [fbo([layer, z[0]], depth, true), fbo([layer, z[1]], depth, true)],
+      accumFb: fbo([accum], null),
+    };
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    return peelT;
+  }
+  function fullScreen(name, samplers, ints) {
+    const prog = program(name);
+    gl.useProgram(prog.p);
+    let unitNo = 0;
+    for (const u of prog.uniforms) {
+      if (u.type === gl.SAMPLER_2D) {
+        gl.activeTexture(gl.TEXTURE0 + unitNo);
+        gl.bindTexture(gl.TEXTURE_2D, samplers[u.name]);
+        gl.uniform1i(u.loc, unitNo++);
+      } else gl.uniform1i(u.loc, ints[u.name]);
+    }
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+  }
+  function peelFrame(clear, own, proxy, flat, t) {
+    const p = peelTargets(), zero = new Float32Array(4);
+    if (t) {  // the multisampled opaque frame resolved, colour and depth (else drawn there)
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.fb);
+      gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, p.opaqueFb);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+      gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.DEPTH_BUFFER_BIT, gl.NEAREST);
+    }
+    gl.bindFramebuffer(gl.READ_FRAMEBUFFER, p.opaqueFb);
+    gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);  // the canvas: the opaque pixels
+    gl.blitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, p.accumFb);
+    gl.clearBufferfv(gl.COLOR, 0, zero);
+    for (let k = 0; k < meta.peel.layers; k++) {
+      gl.bindFramebuffer(gl.FRAMEBUFFER, p.layerFbs[k % 2]);
+      gl.viewport(0, 0, p.fw, p.fh);
+      gl.clearBufferfv(gl.COLOR, 0, zero);
+      gl.clearBufferfv(gl.COLOR, 1, zero);
+      gl.clearBufferfv(gl.DEPTH, 0, new Float32Array([1]));
+      gl.enable(gl.DEPTH_TEST);
+      if (state.cull) gl.enable(gl.CULL_FACE);
+      const extra = { u_peel_depth: p.z[(k + 1) % 2], u_opaque_depth: p.opaqueDepth };
+      const layerOwn = { ...own, u_peel_layer: k, u_peel_scale: meta.peel.scale };
+      drawItems(clear, layerOwn, extra, proxy, flat);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, p.accumFb);
+      gl.disable(gl.DEPTH_TEST);
+      gl.disable(gl.CULL_FACE);
+      gl.enable(gl.BLEND);
+      gl.blendEquation(gl.FUNC_ADD);
+      gl.blendFunc(gl.ONE_MINUS_DST_ALPHA, gl.ONE);
+      fullScreen("composite", { u_layer: p.layer }, {});
+      gl.disable(gl.BLEND);
+      gl.blendFunc(gl.ONE, gl.ZERO);
+    }
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.viewport(0, 0, W, H);
+    fullScreen("final", { u_opaque: p.opaque, u_layers: p.accum }, { u_scale: meta.peel.scale });
+    gl.enable(gl.DEPTH_TEST);
+  }
 
   // The camera as a scene snippet: `viewer shot` of it draws this still frame.
   const num = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
   const vec = (v) => `[${v.map(num).join(", ")}]`;
+  // The lights in effect as the scene's [[light]] tables where L or Shift+L changed them
+  // (light i alone; the headlight along the view direction, last); else the scene's own.
+  function lightSnippet() {
+    if (state.light < 0 && !state.headlight) return [];
+    const c = state.camera;
+    const lights = state.light < 0 ? [...meta.lights] : [meta.lights[state.light]];
+    if (state.headlight) {
+      lights.push({ type: "directional", vector: unit(sub(c.target, c.eye)),
+        intensity: meta.headlight });
+    }
+    return lights.flatMap((li) => ["", "[[light]]", `type = "${li.type}"`,
+      `${li.type === "directional" ? "direction" : "position"} = ${vec(li.vector)}`,
+      `intensity = ${vec(li.intensity)}`]);
+  }
   function snippet() {
     const c = state.camera;
     return [
-      "[render]", `shading = "${state.shading}"`, "", "[camera]",
+      "[render]", `shading = "${state.shading}"`, `cull_back = ${state.cull}`, "", "[camera]",
       `eye = ${vec(c.eye)}`, `target = ${vec(c.target)}`, `up = ${vec(c.up)}`,
       `fov = ${num(c.fov)}`, `projection = "${c.projection}"`, `near = ${num(c.near)}`,
       `far = ${num(c.far)}`, `height = ${num(c.height)}`,
+      ...lightSnippet(),
     ].join("\n");
   }
 
@@ -401,7 +561,8 @@
     pending = false;
     const budget = meta.frame_budget_ms;
     if (budget > 0) {
-      if (lastAt !== null && now - lastAt > budget && moveScale < 8) moveScale *= 2;
+      const shrink = moveScale < 8 && !meta.peel;  // the peel targets are the scene's size
+      if (lastAt !== null && now - lastAt > budget && shrink) moveScale *= 2;
       lastAt = now;
       draw(fullMs > budget, moveScale);
     } else draw(false);
@@ -437,7 +598,7 @@
 
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();
-  for (const b of meta.bindings) if (!b.mods) keys.set(b.key, b.command);  // F, 1, Tab
+  for (const b of meta.bindings) keys.set(`${b.mods}+${b.key}`, b.command);  // F, 1, Tab
   document.getElementById("help").textContent = meta.bindings
     .map((b) => `${(b.mods ? b.mods + "+" : "") + b.key}`.padEnd(14) + b.doc).join("\n");
   function rotate(v, axis, angle) {  // Rodrigues
@@ -454,6 +615,13 @@
       state.terms[i] = !state.terms[i];
     } else if (cmd === "wireframe") {
       state.wire = !state.wire;
+    } else if (cmd === "lights cycle") {  // state.py's cycle_light
+      const n = meta.n_lights, next = state.light + 1;
+      state.light = next >= n || n < 2 ? -1 : next;
+    } else if (cmd === "headlight") {
+      state.headlight = !state.headlight;
+    } else if (cmd === "cull back") {
+      state.cull = !state.cull;
     } else if (cmd === "camera projection") {
       if (c.projection === "perspective") {
         c.projection = "orthographic";
@@ -467,23 +635,41 @@
   }
   window.addEventListener("keydown", (e) => {
     if (e.ctrlKey || e.metaKey || e.altKey) return;
-    const cmd = keys.get(e.key.length === 1 ? e.key.toUpperCase() : e.key);
+    // bindings.lookup: a letter typed upper case is Shift+letter (`L` cycles, `Shift+L` is
+    // the headlight, not in the page); other keys are the character typed (`+`, `[`).
+    const letter = e.key.length === 1 && e.key.toLowerCase() !== e.key.toUpperCase();
+    const shift = letter && e.key === e.key.toUpperCase() ? "Shift" : "";
+    const cmd = keys.get(`${shift}+${letter ? e.key.toUpperCase() : e.key}`);
     if (cmd && command(cmd)) { e.preventDefault(); moved(); }
   });
   let drag = null;
+  // Left drag orbits; right drag and Shift+left drag pan (the window's gestures).
   canvas.addEventListener("pointerdown", (e) => {
-    drag = { x: e.clientX, y: e.clientY };
+    drag = { x: e.clientX, y: e.clientY, pan: e.button === 2 || (e.button === 0 && e.shiftKey) };
     canvas.setPointerCapture(e.pointerId);
   });
+  canvas.addEventListener("contextmenu", (e) => e.preventDefault());
   canvas.addEventListener("pointerup", () => { drag = null; });
   canvas.addEventListener("pointermove", (e) => {
     if (!drag) return;
     const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
     if (dx === 0 && dy === 0) return;  // a click without a drag changes nothing
-    drag = { x: e.clientX, y: e.clientY };
-    orbit(dx, dy);
+    drag = { x: e.clientX, y: e.clientY, pan: drag.pan };
+    if (drag.pan) pan(dx, dy); else orbit(dx, dy);
     moved();
   });
+  // controller.py's pan: the point under the cursor at the target's depth follows it.
+  function pan(dx, dy) {
+    const c = state.camera, f = unit(sub(c.target, c.eye));
+    const up = unit(sub(c.up, mul(f, dot(c.up, f)))), right = cross(f, up);
+    const d = Math.sqrt(dot(sub(c.eye, c.target), sub(c.eye, c.target)));
+    const perPx = c.projection === "orthographic" ? c.height / H
+      : 2 * d * Math.tan((c.fov * Math.PI / 180) / 2) / H;
+    const shift = mul(add(mul(right, -dx), mul(up, dy)), perPx);
+    c.eye = add(c.eye, shift);
+    c.target = add(c.target, shift);
+    refit(c);
+  }
   function orbit(dx, dy) {
     const c = state.camera, speed = Math.PI / H;
     let off = sub(c.eye, c.target);

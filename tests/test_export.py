@@ -196,6 +196,67 @@ def test_page_is_the_shot_of_two_parts_with_their_own_textures_and_two_meshes(pa
         assert_same(viewer.render(str(scene), shading=shading, **kw), canvas_pixels(page))
 
 
+def field_mesh() -> viewer.Mesh:
+    """The torus with a node field "s" (smooth) and a cell field "c" (positive, one NaN)."""
+    nodes, cells, _ = torus()
+    s = nodes[:, 2] + 0.3 * np.cos(3 * np.arctan2(nodes[:, 1], nodes[:, 0]))
+    c = 1.0 + np.arange(len(cells)) % 17 * 0.5
+    c[5] = np.nan
+    return viewer.Mesh(nodes, cells, fields={"s": s, "c": c}, material=MATERIAL)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_page_is_the_shot_of_a_scalar_field(page, tmp_path, shading):
+    """field.glsl in the page: a node field through a continuous map and range, and a cell
+    field (flat: the cell's own value) in log-scaled bands with a NaN colour."""
+    mesh = field_mesh()
+    kw = dict(shading=shading, size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    for field in (
+        dict(scalars="s", cmap="plasma", clim=(-0.4, 0.5)),
+        dict(scalars="c", bands=5, log=True, nan_color=(1.0, 0.0, 1.0)),
+    ):
+        open_page(page, viewer.export(mesh, tmp_path / "view.html", **kw, **field))
+        web = canvas_pixels(page)
+        assert_same(viewer.render(mesh, **kw, **field), web)
+        assert not viewer.compare(viewer.render(mesh, **kw), web).passed  # the map was drawn
+
+
+def glass_scene(tmp_path: Path) -> Path:
+    """A torus of opacity 0.45 in front of an opaque one, lit by LIGHTS."""
+    nodes, cells, _ = torus()
+    write_ply(tmp_path / "torus.ply", nodes, cells)
+    lights = "".join(
+        f'[[light]]\ntype = "{li.type}"\n'
+        f"{'direction' if li.type == 'directional' else 'position'} = {list(li.vector)}\n"
+        f"intensity = {list(li.intensity)}\n\n"
+        for li in LIGHTS
+    )
+    scene = tmp_path / "glass.toml"
+    scene.write_text(
+        f'{lights}[[mesh]]\npath = "torus.ply"\n[mesh.material]\ndiffuse_color = "#e08030"\n\n'
+        '[[mesh]]\npath = "torus.ply"\nopacity = 0.45\n[mesh.material]\n'
+        'diffuse_color = "#3080ff"\nks = 0.6\n[mesh.transform]\ntranslate = [0.3, 0.2, 0.6]\n'
+    )
+    return scene
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize(
+    "shading, samples", [("flat", 0), ("gouraud", 0), ("phong", 0), ("phong", 4)]
+)
+def test_page_is_the_shot_of_a_transparent_scene(page, tmp_path, shading, samples):
+    """Depth peeling in the page with peeling.py's programs: a torus of opacity 0.45 over an
+    opaque one, as viewer shot draws it, and unlike the scene drawn opaque."""
+    scene = glass_scene(tmp_path)
+    kw = dict(shading=shading, size=SIZE, samples=samples, view="iso")
+    open_page(page, viewer.export(str(scene), tmp_path / "view.html", **kw))
+    web = canvas_pixels(page)
+    assert_same(viewer.render(str(scene), **kw), web)
+    opaque = viewer.render(str(scene), opacity=1.0, **kw)
+    assert (np.abs(opaque.astype(int) - web).max(axis=2) > 30).sum() > 300  # seen through
+
+
 def test_the_canvas_is_first_and_at_the_scene_size(page, tmp_path):
     out = viewer.export(colored_mesh(), tmp_path / "view.html", size=SIZE, lights=LIGHTS)
     text = out.read_text()
@@ -281,6 +342,102 @@ def test_w_gives_the_wireframe_shot_and_o_the_orthographic_one(page, tmp_path):
     assert_same(shot_of_the_printed_camera(page, mesh, kw), canvas_pixels(page))
 
 
+@pytest.mark.gpu
+def test_b_culls_and_right_or_shift_drags_pan_as_the_shots(page, tmp_path):
+    """B: back-face culling (an open tube shows its inside); right drag and Shift+left drag
+    pan: the target and eye move together, and each still is the printed camera's shot."""
+    nodes, cells, _ = torus()
+    mesh = viewer.Mesh(nodes, cells[nodes[cells[:, 0], 2] <= 0], material=MATERIAL)
+    kw = dict(shading="gouraud", size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    open_page(page, viewer.export(mesh, tmp_path / "view.html", **kw))
+    plain = canvas_pixels(page)
+    page.keyboard.press("b")
+    wait_still(page)
+    culled = canvas_pixels(page)
+    assert "cull_back = true" in camera_snippet(page)
+    assert (np.abs(culled.astype(int) - plain).max(axis=2) > 30).sum() > 100  # inside gone
+    assert_same(viewer.render(mesh, cull_back=True, **kw), culled)
+    for button, shift in (("right", False), ("left", True)):
+        before = tomllib.loads(camera_snippet(page))["camera"]
+        if shift:
+            page.keyboard.down("Shift")
+        page.mouse.move(80, 60)
+        page.mouse.down(button=button)
+        page.mouse.move(100, 70, steps=3)
+        page.mouse.up(button=button)
+        if shift:
+            page.keyboard.up("Shift")
+        wait_still(page)
+        after = tomllib.loads(camera_snippet(page))["camera"]
+        # controller.py's pan of (20, 10) pixels: the point at the target's depth follows
+        eye, target, up = (np.array(before[k]) for k in ("eye", "target", "up"))
+        f = (target - eye) / np.linalg.norm(target - eye)
+        u = up - f * (up @ f)
+        u /= np.linalg.norm(u)
+        per_px = 2 * np.linalg.norm(target - eye) * np.tan(np.radians(before["fov"]) / 2) / 120
+        expected = (-20 * np.cross(f, u) + 10 * u) * per_px
+        moved = np.subtract(after["target"], before["target"])
+        assert np.allclose(moved, expected, rtol=1e-6, atol=1e-9), (moved, expected)
+        offset = np.subtract(after["eye"], after["target"])
+        assert np.allclose(offset, eye - target, atol=1e-9)  # panned, not orbited
+        shot = shot_of_the_printed_camera(page, mesh, {**kw, "cull_back": True})
+        assert_same(shot, canvas_pixels(page))
+
+
+@pytest.mark.gpu
+def test_l_cycles_the_lights_as_the_shots_of_each_alone(page, tmp_path):
+    """L: all lights, then each alone (the snippet prints it as the scene's [[light]]), then
+    all again. Shift+L: the headlight along the view direction, after them, following an
+    orbit; the snippet's lights and camera are the shot's."""
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, view="iso")
+    open_page(page, viewer.export(mesh, tmp_path / "view.html", lights=LIGHTS, **kw))
+    every = canvas_pixels(page)
+    for light in LIGHTS:
+        page.keyboard.press("l")
+        wait_still(page)
+        printed = tomllib.loads(camera_snippet(page))["light"]
+        where = "direction" if light.type == "directional" else "position"
+        assert printed == [
+            {"type": light.type, where: list(light.vector), "intensity": list(light.intensity)}
+        ]
+        alone = canvas_pixels(page)
+        assert_same(viewer.render(mesh, lights=[light], **kw), alone)
+        assert not viewer.compare(every, alone).passed
+    page.keyboard.press("l")
+    wait_still(page)
+    assert "[[light]]" not in camera_snippet(page)
+    assert np.array_equal(canvas_pixels(page), every)
+    for orbit in (False, True):
+        if orbit:
+            page.mouse.move(80, 60)
+            page.mouse.down()
+            page.mouse.move(110, 45, steps=3)
+            page.mouse.up()
+        else:
+            page.keyboard.press("Shift+L")
+        wait_still(page)
+        printed = tomllib.loads(camera_snippet(page))
+        cam, lights = printed["camera"], printed["light"]
+        forward = np.subtract(cam["target"], cam["eye"])
+        assert len(lights) == len(LIGHTS) + 1 and lights[-1]["type"] == "directional"
+        assert np.allclose(lights[-1]["direction"], forward / np.linalg.norm(forward), atol=1e-12)
+        assert lights[-1]["intensity"] == [1.0, 1.0, 1.0]
+        given = [
+            Light(
+                li["type"], tuple(li.get("direction", li.get("position"))), tuple(li["intensity"])
+            )
+            for li in lights
+        ]
+        headlit = canvas_pixels(page)
+        shot = shot_of_the_printed_camera(page, mesh, {**kw, "lights": given})
+        assert_same(shot, headlit)
+        assert not viewer.compare(every, headlit).passed  # the headlight adds light
+    page.keyboard.press("Shift+L")
+    wait_still(page)
+    assert "[[light]]" not in camera_snippet(page)
+
+
 def png_pixels(data: bytes) -> np.ndarray:
     from PIL import Image
 
@@ -346,10 +503,14 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
     normals = tmp_path / "normals.toml"
     normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
     out = tmp_path / "view.html"
-    for args, says in (
-        ([str(cloud)], "cloud.ply: a point cloud; the page draws cells only"),
-        (["--background", "none"], "render.background = none (transparent) is not in the page"),
-        ([str(normals)], "render.node_normals = true: the page draws no node normals"),
+    later = "not drawn by the browser page yet"
+    for args, says in (  # each line names the input and the flag or key
+        ([str(cloud)], f"{cloud}: a point cloud; the page draws cells only"),
+        (
+            [str(tri), "--background", "none"],
+            f"error: {tri}: --background (a transparent background): {later}",
+        ),
+        ([str(normals)], f"{normals}: render.node_normals (the node-normal overlay): {later}"),
     ):
         r = subprocess.run(
             [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
@@ -512,17 +673,53 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
 
 
 def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
-    """A key added to the scene for a later feature (axes, say) is refused while it is set,
-    never drawn without it."""
+    """A key added to the scene for a later feature is refused while it is set, never drawn
+    without it; the line names the input (scene file, else the mesh) and the key."""
     from viewer.errors import SceneError
     from viewer.scene import spec
     from viewer.surfaces.webpage import _unknown_keys
 
     @dataclasses.dataclass(frozen=True)
     class Render(spec.Render):
-        axes: bool = False
+        glow: bool = False
 
-    _unknown_keys(Render())  # at its default: drawn
-    _unknown_keys(spec.Render(wireframe=True, samples=0))  # known keys
-    with pytest.raises(SceneError, match=r"^export: render.axes: not drawn by the browser"):
-        _unknown_keys(Render(axes=True))
+    mesh = spec.Scene(meshes=(spec.MeshSpec(Path("a.ply")),))
+    _unknown_keys(Render(), mesh)  # at its default: drawn
+    _unknown_keys(spec.Render(wireframe=True, samples=0), mesh)  # known keys
+    with pytest.raises(SceneError, match=r"^a.ply: render.glow: not drawn by the browser"):
+        _unknown_keys(Render(glow=True), mesh)
+    scene = dataclasses.replace(mesh, source=Path("s.toml"))
+    with pytest.raises(SceneError, match=r"^s.toml: render.glow: not drawn by the browser"):
+        _unknown_keys(Render(glow=True), scene)
+
+
+def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
+    """From a scene file: the file and the key as the file spells it (mesh[i]. of several)."""
+    from viewer.errors import SceneError
+    from viewer.scene import spec
+    from viewer.surfaces.webpage import _unknown_keys
+
+    nodes, cells, _ = torus(6, 4)
+    write_ply(tmp_path / "t.ply", nodes, cells)
+    scene = tmp_path / "two.toml"
+    scene.write_text(
+        '[[mesh]]\npath = "t.ply"\n\n[[mesh]]\npath = "t.ply"\n\n[render]\ntitle = "hi"\n'
+    )
+    out = tmp_path / "view.html"
+    with pytest.raises(SceneError) as e:
+        viewer.export(str(scene), out)
+    assert str(e.value) == f"{scene}: render.title (a title): not drawn by the browser page yet"
+    assert not out.exists()
+
+    @dataclasses.dataclass(frozen=True)
+    class MeshSpec(spec.MeshSpec):
+        glow: float = 0.0  # a mesh key of a later feature
+
+    two = spec.Scene(meshes=(MeshSpec(Path("a.ply")), MeshSpec(Path("b.ply"), glow=1.0)))
+    two = dataclasses.replace(two, source=scene)
+    with pytest.raises(SceneError) as e:
+        _unknown_keys(two.meshes[1], two, two.meshes[1])
+    assert str(e.value) == f"{scene}: mesh[1].glow: not drawn by the browser page yet"
+    one = spec.Scene(meshes=(two.meshes[1],))  # a mesh input: its path
+    with pytest.raises(SceneError, match=r"^b.ply: mesh.glow: not drawn by the browser"):
+        _unknown_keys(one.meshes[0], one, one.meshes[0])

@@ -29,18 +29,20 @@ from viewer.rendering.draws import Draws
 from viewer.rendering.plan import Terms
 from viewer.rendering.programs import ProgramKey
 from viewer.rendering.uniforms import overlay_values
+from viewer.scene.spec import Light
 from viewer.surfaces.bindings import BINDINGS
+from viewer.surfaces.state import HEADLIGHT
 
 if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
     from viewer.geometry.mesh import Geometry
     from viewer.rendering.frame import Frame
-    from viewer.scene.spec import Scene
+    from viewer.rendering.legend import Legend
+    from viewer.scene.spec import MeshSpec, Scene
 
 METHODS = ("flat", "gouraud", "phong")
 # The window's commands the page has (bindings.py's rows of these go into the page). Not
-# there: lights, material keys, node normals, cull toggle, screenshot, quit (a page has its
-# own), pan.
+# there: material keys, node normals, figures, screenshot, quit (a page has its own).
 PAGE_COMMANDS = frozenset(
     {
         "shading flat",
@@ -55,7 +57,11 @@ PAGE_COMMANDS = frozenset(
         "camera projection",
         "camera reset",
         "camera orbit",
+        "camera pan",
         "camera zoom",
+        "cull back",
+        "lights cycle",
+        "headlight",
     }
 )
 # The defines whose inputs the page provides; a program with any other (a feature added to
@@ -74,6 +80,10 @@ PAGE_DEFINES = frozenset(
         planmod.EMISSIVE_TRANSFORM,
         planmod.NUM_DIR_LIGHTS,
         planmod.NUM_POINT_LIGHTS,
+        planmod.HAS_FIELD,
+        planmod.FIELD_LOG,
+        planmod.FIELD_BANDS,
+        planmod.TRANSPARENT,  # depth peeling: the peel passes below (not ALPHA_TEXTURE yet)
         "SPECULAR_SQUARINGS",
         "ORTHOGRAPHIC",
         "OUTPUT_SRGB",
@@ -93,6 +103,8 @@ PAGE_KEYS = {
     "Scene": frozenset({"meshes", "camera", "ambient", "lights", "render", "source"}),
     "MeshSpec": frozenset(
         {"path", "normals", "crease_angle", "material", "transform", "side_files", "data"}
+        | {"scalars", "cmap", "clim", "log", "bands", "nan_color"}  # the field (field.glsl)
+        | {"opacity"}  # transparency: depth peeling (peeling.py's passes)
     ),
     "Render": frozenset(
         {
@@ -115,8 +127,42 @@ PAGE_KEYS = {
 _TABLES = {"Scene": "", "MeshSpec": "mesh.", "Render": "render."}
 
 
-def _unknown_keys(obj: object) -> None:
-    """Refuse a key of `obj` (a Scene, MeshSpec or Render) the page does not know, set."""
+# What each key the page refuses draws, for its one line (`bunny.ply: --background
+# (a transparent background): not drawn by the browser page yet`).
+FEATURES = {
+    "labels": "text labels",
+    "axes": "the axes triad",
+    "bounds": "the bounding box",
+    "title": "a title",
+    "scalar_bar": "the scalar bar",
+    "background": "a transparent background",
+    "node_normals": "the node-normal overlay",
+}
+
+
+def _where(scene: Scene, spec: MeshSpec | None = None) -> str:
+    """The input a refusal names: the scene file, else the mesh's (or the meshes') path."""
+    if scene.source is not None:
+        return str(scene.source)
+    specs = [spec] if spec is not None else scene.meshes
+    return ", ".join(str(s.path) for s in specs) or "<scene>"
+
+
+def _refusal(scene: Scene, table: str, key: str, spec: MeshSpec | None = None) -> SceneError:
+    """One line naming the input and the key: its flag where the input is a mesh (set by a
+    flag or keyword, not a scene file) and the key has one."""
+    from viewer.scene.overrides import FLAG_NAMES
+
+    flags = {**FLAG_NAMES, "background": "--background"}
+    name = flags[key] if scene.source is None and key in flags else f"{table}{key}"
+    feature = FEATURES.get(key)
+    what = f"{name} ({feature})" if feature else name
+    return SceneError(f"{_where(scene, spec)}: {what}: not drawn by the browser page yet")
+
+
+def _unknown_keys(obj: object, scene: Scene, spec: MeshSpec | None = None) -> None:
+    """Refuse a key of `obj` (a Scene, MeshSpec or Render) the page does not know, set;
+    the line names `scene`'s input (the mesh `spec`'s for a mesh key)."""
     name = type(obj).__name__
     for f in dataclasses.fields(cast(Any, obj)):
         if f.name in PAGE_KEYS[name]:
@@ -128,24 +174,27 @@ def _unknown_keys(obj: object) -> None:
         else:
             default = dataclasses.MISSING
         if getattr(obj, f.name) != default:
-            raise SceneError(f"export: {_TABLES[name]}{f.name}: not drawn by the browser page yet")
+            table = _TABLES[name]
+            if spec is not None and len(scene.meshes) > 1:  # which [[mesh]], as check_meshes
+                table = f"mesh[{[id(m) for m in scene.meshes].index(id(spec))}]."
+            raise _refusal(scene, table, f.name, spec)
 
 
 def _refuse(scene: Scene, loaded: Loaded) -> None:
-    """What the page cannot draw, refused with one line naming it."""
-    _unknown_keys(scene)
-    _unknown_keys(scene.render)
+    """What the page cannot draw, refused with one line naming the input and the key."""
+    _unknown_keys(scene, scene)
+    _unknown_keys(scene.render, scene)
     for spec in scene.meshes:
-        _unknown_keys(spec)
+        _unknown_keys(spec, scene, spec)
     r = scene.render
     if r.background is None:
-        raise SceneError("export: render.background = none (transparent) is not in the page")
+        raise _refusal(scene, "render.", "background")
     if r.node_normals:
-        raise SceneError("export: render.node_normals = true: the page draws no node normals")
+        raise _refusal(scene, "render.", "node_normals")
     for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         if geo.kind != "cells":
             kind = "point cloud" if geo.kind == "points" else "polyline"
-            raise SceneError(f"export: {spec.path}: a {kind}; the page draws cells only")
+            raise SceneError(f"{spec.path}: a {kind}; the page draws cells only")
 
 
 class _Plans(Draws):
@@ -184,10 +233,11 @@ class _Blob:
         return base64.b64encode(zlib.compress(b"".join(self.parts), 6)).decode("ascii")
 
 
-def _check_defines(key: ProgramKey) -> None:
+def _check_defines(key: ProgramKey, scene: Scene) -> None:
     for name, _ in key.defines:
         if name not in PAGE_DEFINES:
-            raise SceneError(f"export: {name}: a feature the browser page does not draw yet")
+            where = _where(scene)
+            raise SceneError(f"{where}: {name}: a feature the browser page does not draw yet")
 
 
 def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
@@ -203,6 +253,8 @@ def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
         m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
     if drawn.uv is not None:
         m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
+    if drawn.field_values is not None:  # gpumeshes.py's a_field: one float32 per node
+        m["a_field"] = blob.add(np.asarray(drawn.field_values, "<f4"))
     return m
 
 
@@ -240,17 +292,32 @@ def page_data(
     values: dict[str, int] = {}
     variants: dict[str, list[dict[str, object]]] = {}
     looks = _Plans()
-    for method, on, projection in itertools.product(
-        METHODS, itertools.product((True, False), repeat=4), ("perspective", "orthographic")
+    peeled: list[bool] = []  # whether a variant draws a transparent item
+    # `L` (state.py's cycle_light): all of the scene's lights, then each alone; the
+    # default kit counts as one (commands.n_lights), so it has no cycle.
+    n_lights = len(scene.lights) if scene.lights is not None else 1
+    choices = (-1, *range(n_lights)) if n_lights > 1 else (-1,)
+    # Shift+L (state.py's frame): a directional light of HEADLIGHT along the view direction,
+    # after the others. Planned here at the exported view; the page sets its one
+    # camera-made value, u_dir_L's last row, -forward (the u_to_viewer it computes too).
+    head = Light("directional", tuple(float(x) for x in frame.view.forward), HEADLIGHT)
+    for method, on, projection, light, headlight in itertools.product(
+        METHODS,
+        itertools.product((True, False), repeat=4),
+        ("perspective", "orthographic"),
+        choices,
+        (False, True),
     ):
         terms = Terms(ambient=on[0], diffuse=on[1], specular=on[2], emission=on[3])
         view = dataclasses.replace(frame.view, projection=projection)
-        f = dataclasses.replace(frame, view=view, shading=method, terms=terms)
+        lights = frame.lights if light < 0 else frame.lights[light : light + 1]
+        lights = (*lights, head) if headlight else lights
+        f = dataclasses.replace(frame, view=view, shading=method, terms=terms, lights=lights)
         items, base = looks.look(loaded, f)
         drawn_items = []
         for item, vals in zip(items, base, strict=True):
             key = item.plan.key
-            _check_defines(key)
+            _check_defines(key, scene)
             if method == "flat":
                 key = ProgramKey("flat_cells", key.defines)
             srcs = key.sources(es=True)
@@ -264,6 +331,8 @@ def page_data(
                 maps["u_texture"] = f"{item.index}:diffuse"
             if feats.emissive_textured:
                 maps["u_emissive"] = f"{item.index}:emissive"
+            if feats.field and item.legend is not None:
+                maps["u_cmap"] = _cmap(blobs[0], meshes[item.mesh]["textures"], item.legend)
             drawn_items.append(
                 {
                     "mesh": item.mesh,
@@ -271,10 +340,13 @@ def page_data(
                     "program": program,
                     "values": value,
                     "textures": maps,
+                    "transparent": item.plan.features.transparent,
                 }
             )
-        name = f"{method}:{''.join('1' if x else '0' for x in on)}:{projection}"
+        terms_on = "".join("1" if x else "0" for x in on)
+        name = f"{method}:{terms_on}:{projection}:{light}:{int(headlight)}"
         variants[name] = drawn_items
+        peeled.append(any(d["transparent"] for d in drawn_items))
     v = frame.view
     r = scene.render
     data: dict[str, Any] = {
@@ -303,6 +375,7 @@ def page_data(
         "programs": [{"vertex": a, "fragment": b} for a, b in sources],  # deflated apart
         "wireframe": r.wireframe,
         "lines": _lines_program(),
+        "peel": _peel_programs(scene) if any(peeled) else None,
         "values": [json.loads(s) for s in values],
         "variants": variants,
         "bindings": [
@@ -311,8 +384,39 @@ def page_data(
             if b.command in PAGE_COMMANDS
         ],
         "terms": list(TERM_NAMES),
+        "lights": [  # for the snippet of a light alone (`L`) or the headlight, as TOML has it
+            {"type": li.type, "vector": [float(x) for x in li.vector], "intensity": li.intensity}
+            for li in frame.lights
+        ],
+        "n_lights": n_lights,
+        "headlight": list(HEADLIGHT),
     }
     return data, blobs
+
+
+def _cmap(blob: _Blob, textures: dict[str, Any], legend: Legend) -> str:
+    """The name of `legend`'s table among a mesh's textures, added once: K x 1 float32 RGB
+    texels, linear (nearest for bands), clamped, as gpumeshes.py's colormap."""
+    table = np.ascontiguousarray(legend.table, "<f4")
+    name = f"cmap:{legend.cmap}:{len(table)}:{'bands' if legend.bands else 'linear'}"
+    if name not in textures:
+        entry = {"width": len(table), "height": 1, "cmap": True, "nearest": bool(legend.bands)}
+        textures[name] = {**entry, **blob.add(table)}
+    return name
+
+
+def _peel_programs(scene: Scene) -> dict[str, object]:
+    """peeling.py's full-screen passes (shaders/peel.*) and its constants: the composite of
+    one layer, the final pass over the opaque pixels, the layers' samples per pixel."""
+    from viewer.rendering.peeling import layer_scale
+    from viewer.rendering.transparency import MAX_LAYERS
+
+    final = (("OUTPUT_SRGB", ""),) if scene.output == "srgb" else ()
+    out: dict[str, object] = {"layers": MAX_LAYERS, "scale": layer_scale(scene.render.samples)}
+    for name, defines in (("composite", (("PEEL_COMPOSITE", ""),)), ("final", final)):
+        srcs = ProgramKey("peel", defines).sources(es=True)
+        out[name] = {"vertex": srcs["vertex_shader"].text, "fragment": srcs["fragment_shader"].text}
+    return out
 
 
 def _lines_program() -> dict[str, object]:
@@ -328,7 +432,8 @@ def _lines_program() -> dict[str, object]:
 def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
     """The whole page: its canvas first, then the help and camera text, the data, the script."""
     data, blobs = page_data(scene, loaded, frame)
-    # The programs' GLSL (48 variants of about 14 KiB for a lit scene) deflates 20-fold.
+    # The programs' GLSL (84 programs, 1.5 MB for a lit scene with the headlight's) deflates
+    # 58-fold.
     programs = zlib.compress(json.dumps(data.pop("programs")).encode("utf-8"), 9)
     script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
     meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
