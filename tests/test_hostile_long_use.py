@@ -103,10 +103,13 @@ def test_one_renderer_through_100_sizes_and_sample_counts_keeps_its_memory():
 
 def test_geometry_cache_is_bounded_by_bytes_least_recently_used_first(tmp_path, renderer):
     paths = spheres(tmp_path, 12)
-    geo = renderer.load(as_scene(paths[0])).geometries[0]
-    geo.with_node_normals()  # what a Gouraud frame computes, whatever ran before this test
-    geo.cell_normals()
-    one = geometry_bytes(geo)
+    probe = Renderer(ctx=renderer.ctx)  # one geometry as a Gouraud frame leaves it cached
+    try:
+        probe.render(paths[0], shading="gouraud", **SMALL)
+        (geo,) = probe.geometry_cache.values()
+        one = geometry_bytes(geo)
+    finally:
+        probe.release()
     bound = int(3.5 * one)
     r = Renderer(ctx=renderer.ctx, cache_bytes=bound)
     try:

@@ -50,7 +50,7 @@ class Progressive:
         self.owed_full = False
         self.building = False  # the loader is still building proxies of the mesh on screen
         self.unmeasured: list[Level] = []  # proxies not drawn yet: measured when idle
-        self._views: dict[tuple[int, bool, bool, bool], tuple[Loaded, Loaded]] = {}
+        self._views: dict[tuple[int | bool, ...], tuple[Loaded, Loaded]] = {}
         self._frame: tuple[st.State, View, Frame] | None = None  # one Frame per view
         self._targets: dict[tuple[int, int], Target] = {}  # single-sample: full and half size
 
@@ -69,8 +69,8 @@ class Progressive:
         """`loaded` with the overlay and culling toggles, one object per (mesh, toggles):
         the renderer reuses a frame's set-up only for the very same objects. Every toggle
         render_scene reads is in the key (the figures' too: `A`, `X`, `C`)."""
-        key = (id(loaded), state.wireframe, state.node_normals, state.cull_back)
-        key += (state.axes, state.bounds, state.scalar_bar)
+        key: tuple[int | bool, ...] = (id(loaded), state.wireframe, state.node_normals)
+        key += (state.cull_back, state.axes, state.bounds, state.scalar_bar)
         out = self._views.get(key)
         if out is None or out[0] is not loaded:
             shown = dataclasses.replace(loaded, scene=st.render_scene(state, scene))

@@ -265,7 +265,7 @@ def page_data(
     picture's, the rest)."""
     _refuse(scene, loaded)
     blobs = (_Blob(0), _Blob(1))  # the proxies' (read first: the first picture), the rest
-    meshes = []
+    meshes: list[dict[str, Any]] = []
     for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         levels = []
         if scene.render.frame_budget_ms > 0 and lod.units(geo) >= lod.MIN_RATIO * PROXY_CELLS:
@@ -300,7 +300,8 @@ def page_data(
     # Shift+L (state.py's frame): a directional light of HEADLIGHT along the view direction,
     # after the others. Planned here at the exported view; the page sets its one
     # camera-made value, u_dir_L's last row, -forward (the u_to_viewer it computes too).
-    head = Light("directional", tuple(float(x) for x in frame.view.forward), HEADLIGHT)
+    fx, fy, fz = (float(x) for x in frame.view.forward)
+    head = Light("directional", (fx, fy, fz), HEADLIGHT)
     for method, on, projection, light, headlight in itertools.product(
         METHODS,
         itertools.product((True, False), repeat=4),
