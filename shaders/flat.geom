@@ -17,6 +17,10 @@ in vec3 g_color[];
 in vec2 g_uv[];
 #endif
 flat out vec3 f_I;
+#ifdef NODE_ALPHA
+in float g_alpha[];
+flat out float f_node_alpha;  // the mean of the cell's node alphas, as C is of its colours
+#endif
 #ifdef ALPHA_TEXTURE
 flat out float f_alpha;  // glTF BLEND: the texel's alpha at the centre's UV
 #endif
@@ -61,6 +65,9 @@ void main() {
         f_I = I;
 #ifdef ALPHA_TEXTURE
         f_alpha = alpha;
+#endif
+#ifdef NODE_ALPHA
+        f_node_alpha = (g_alpha[0] + g_alpha[1] + g_alpha[2]) / 3.0;
 #endif
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();

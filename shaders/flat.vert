@@ -12,6 +12,10 @@ in vec2 a_uv;
 out vec2 g_uv;
 #endif
 out vec3 g_pos;
+#ifdef NODE_ALPHA
+in float a_alpha;  // glTF BLEND: COLOR_0's alpha (output_frag.glsl multiplies it in)
+out float g_alpha;
+#endif
 uniform mat4 u_mvp;
 
 void main() {
@@ -23,6 +27,9 @@ void main() {
 #endif
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
     g_uv = a_uv;
+#endif
+#ifdef NODE_ALPHA
+    g_alpha = a_alpha;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);
 }

@@ -12,6 +12,10 @@ in float a_field;  // mapped here, per node: the colours are interpolated (field
 #elif defined(HAS_NODE_COLOR)
 in vec3 a_color;
 #endif
+#ifdef NODE_ALPHA
+in float a_alpha;  // glTF BLEND: COLOR_0's alpha (output_frag.glsl multiplies it in)
+out float v_alpha;
+#endif
 uniform mat4 u_mvp;
 #if defined(HAS_TEXTURE) || defined(HAS_EMISSIVE_TEXTURE)
 in vec2 a_uv;
@@ -45,6 +49,9 @@ void main() {
 #else
     v_I_front = illuminate(a_pos, N, C);
     v_I_back = illuminate(a_pos, -N, C);
+#endif
+#ifdef NODE_ALPHA
+    v_alpha = a_alpha;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);
 }

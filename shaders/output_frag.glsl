@@ -4,7 +4,8 @@
 // (IEC 61966-2-1), which glTF's colours and textures are authored for.
 // TRANSPARENT (a scene with transparency: rendering/peeling.py): the pixel is written to a
 // float target, linear (OUTPUT_SRGB is then left out: the final pass encodes), premultiplied
-// by the surface's alpha (u_opacity, times the texel's alpha with ALPHA_TEXTURE), and only
+// by the surface's alpha (u_opacity, times the texel's alpha with ALPHA_TEXTURE, times the
+// node alpha with NODE_ALPHA: glTF BLEND's COLOR_0 alpha), and only
 // for the fragment nearest behind the layer peeled before and in front of the opaque
 // surfaces; location 1 keeps its depth, exactly, for the next layer.
 #ifdef TRANSPARENT
@@ -18,6 +19,13 @@ uniform int u_peel_scale;  // the layers' samples per pixel along each axis (MSA
 float frag_alpha = 1.0;  // the texel's alpha (ALPHA_TEXTURE), set by main before write_pixel
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
 flat in float f_alpha;  // flat.geom's: the texel's alpha at the cell centre's UV
+#endif
+#ifdef NODE_ALPHA
+#ifdef SHADING_FLAT
+flat in float f_node_alpha;  // flat.geom's: the mean of the cell's node alphas (COLOR_0)
+#else
+in float v_alpha;  // the node alphas (COLOR_0), interpolated as the colours are
+#endif
 #endif
 #else
 out vec4 f_color;
@@ -45,6 +53,11 @@ void write_pixel(vec3 I) {
     if (u_peel_layer > 0 && (peeled.g == 0.0 || z <= peeled.r)) discard;  // peeled already
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
     frag_alpha = f_alpha;
+#endif
+#if defined(NODE_ALPHA) && defined(SHADING_FLAT)
+    frag_alpha *= f_node_alpha;
+#elif defined(NODE_ALPHA)
+    frag_alpha *= v_alpha;
 #endif
     float a = clamp(u_opacity * frag_alpha, 0.0, 1.0);
     f_color = vec4(clamp(I, 0.0, 1.0) * a, a);

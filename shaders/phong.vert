@@ -10,6 +10,10 @@ out float v_field;
 in vec3 a_color;
 out vec3 v_color;
 #endif
+#ifdef NODE_ALPHA
+in float a_alpha;  // glTF BLEND: COLOR_0's alpha (output_frag.glsl multiplies it in)
+out float v_alpha;
+#endif
 uniform mat4 u_mvp;
 #ifdef PHONG_POSITION
 out vec3 v_pos;
@@ -39,6 +43,9 @@ void main() {
     v_field = a_field;
 #elif defined(HAS_NODE_COLOR)
     v_color = a_color;
+#endif
+#ifdef NODE_ALPHA
+    v_alpha = a_alpha;
 #endif
     gl_Position = u_mvp * vec4(a_pos, 1.0);
 }

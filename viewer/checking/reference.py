@@ -257,7 +257,7 @@ def _shade_surface(
     # The side seen: the cell's winding as seen from the eye (its normal against the ray).
     back = np.einsum("ij,ij->i", Nc, dirs) > 0
     sign = np.where(back, -1.0, 1.0)[:, None]
-    colors = s.node_colors
+    colors = None if s.node_colors is None else s.node_colors[:, :3]  # RGB (no node alpha)
     m = s.material
     if shading == "flat":
         centre = s.nodes[s.cells].mean(axis=1)[cell]

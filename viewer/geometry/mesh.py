@@ -47,7 +47,8 @@ class Geometry:
 
     nodes: np.ndarray  # (N, 3) float64, world space
     cells: np.ndarray  # (M, 3) uint32
-    node_colors: np.ndarray | None = None  # (N, 3) float32 in 0..1
+    node_colors: np.ndarray | None = None  # (N, 3) float32 in 0..1; (N, 4): glTF BLEND's
+    # COLOR_0 alpha as a fourth column (geometry/nodealpha.py), carried as the colours are
     file_normals: np.ndarray | None = None  # (N, 3) float64, world space, unit
     groups: np.ndarray | None = None  # (N,) int64
     name: str = ""

@@ -305,6 +305,7 @@ def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) ->
     range and material (concatenated here: trimesh's own concatenation merges materials);
     `fed`: what _trimesh_load read for the materials (a glTF's JSON materials)."""
     from viewer.geometry.materials import from_visual, gltf_default
+    from viewer.geometry.nodealpha import same_width, with_node_alpha
 
     nodes, cells, node_cols, cell_cols, normals, uvs = [], [], [], [], [], []
     part_of_cell, materials, colored = [], [], []
@@ -343,6 +344,9 @@ def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) ->
         if fm is None and path.suffix.lower() in (".glb", ".gltf"):  # no material: glTF's
             fm = cache.setdefault("gltf default", gltf_default(describe(path)))
         materials.append(fm)
+        if nc is not None:  # COLOR_0's alpha where the part blends (geometry/nodealpha.py)
+            blend = fm is not None and fm.alpha_mode == "BLEND"
+            node_cols[-1] = with_node_alpha(nc, getattr(mesh, "visual", None), blend)
         colored.append(nc is not None or cc is not None)
         offset += len(v)
     for k, fm in enumerate(materials):
@@ -382,7 +386,7 @@ def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) ->
                     cols.append(nc if nc is not None else np.ones((len(v), 3), np.float32))
                     if cc is not None:  # rare: face colours beside node colours; mean per node
                         cols[-1] = np.ones((len(v), 3), np.float32)
-                node_colors = np.concatenate(cols)
+                node_colors = np.concatenate(same_width(cols))
     file_normals = None
     if all(x is not None for x in normals):
         # none is None (checked just above)

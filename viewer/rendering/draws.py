@@ -246,10 +246,11 @@ class Draws:
                     field=field,
                 )
                 alpha = transparency.item_alpha(spec, part, base) if peel else (1.0, False)
-                if peel and transparency.is_transparent(alpha):
+                nodes_a = peel and legend is None and transparency.node_alpha(geo, part, base)
+                if peel and (transparency.is_transparent(alpha) or nodes_a):
                     if alpha[0] <= 0.0:
                         continue  # opacity 0: it adds nothing to any pixel
-                    plan = transparent_plan(plan, alpha[1])
+                    plan = transparent_plan(plan, alpha[1], nodes_a)
                 if self.plan_hook is not None:
                     plan = self.plan_hook(plan, frame)
                 out.append(DrawItem(i, j, part, material, plan, legend, alpha[0]))

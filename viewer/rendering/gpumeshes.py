@@ -150,9 +150,7 @@ class GpuMeshes:
         vao = g.vaos.get(key)
         if vao is None:
             content = [
-                (self.buffer(g, a), {"a_uv": "2f", "a_field": "1f"}.get(a, "3f"), a)
-                for a in plan.attributes
-                if a in prog
+                (self.buffer(g, a), _FORMATS.get(a, "3f"), a) for a in plan.attributes if a in prog
             ]
             if geo.kind == "points":
                 vao = self.ctx.vertex_array(prog, content)
@@ -279,6 +277,9 @@ class GpuMeshes:
         self.meshes.clear()
 
 
+_FORMATS = {"a_uv": "2f", "a_field": "1f", "a_alpha": "1f"}  # per node; others 3 floats
+
+
 def _alive(g: GpuMesh) -> Geometry:
     """The geometry of `g` (being drawn: held by the caller, so never freed here)."""
     geo = g.geometry
@@ -302,8 +303,10 @@ def _buffer_data(
         p = geo.nodes - origin
         length = NORMAL_LENGTH * max(geo.bounding_sphere()[1], 1e-300)
         return np.stack([p, p + normals * length], axis=1).astype("f4")
-    if name == "a_color":
-        return np.asarray(geo.node_colors, "f4")
+    if name == "a_color":  # RGB: a fourth column (BLEND's COLOR_0 alpha) is a_alpha's
+        return np.ascontiguousarray(np.asarray(geo.node_colors)[:, :3], "f4")
+    if name == "a_alpha":
+        return np.ascontiguousarray(np.asarray(geo.node_colors)[:, 3], "f4")
     if name == "a_uv":
         return np.asarray(geo.uv, "f4")
     if name == "a_field":

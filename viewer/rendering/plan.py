@@ -36,6 +36,7 @@ FIELD_LOG = "FIELD_LOG"
 FIELD_BANDS = "FIELD_BANDS"
 TRANSPARENT = "TRANSPARENT"
 ALPHA_TEXTURE = "ALPHA_TEXTURE"
+NODE_ALPHA = "NODE_ALPHA"  # glTF BLEND: COLOR_0's alpha per node (a_alpha) times u_opacity
 NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
 NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
 _TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
@@ -55,6 +56,7 @@ class Features:
     texture_transform: bool = False
     emissive_transform: bool = False
     transparent: bool = False
+    node_alpha: bool = False
     dir_lights: int = 0
     point_lights: int = 0
     field: bool = False
@@ -75,6 +77,7 @@ def features(defines: tuple[tuple[str, str], ...]) -> Features:
         texture_transform=TEXTURE_TRANSFORM in d,
         emissive_transform=EMISSIVE_TRANSFORM in d,
         transparent=TRANSPARENT in d,
+        node_alpha=NODE_ALPHA in d,
         dir_lights=int(d.get(NUM_DIR_LIGHTS, 0)),
         point_lights=int(d.get(NUM_POINT_LIGHTS, 0)),
         field=HAS_FIELD in d,
@@ -96,7 +99,7 @@ class Terms:
 @dataclass(frozen=True)
 class MeshPlan:
     key: ProgramKey
-    attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv, a_field
+    attributes: tuple[str, ...]  # a_pos, a_normal, a_color, a_uv, a_field, a_alpha
     left_out: tuple[str, ...] = field(default=())  # one sentence per feature left out
     # The defines read back once, as typed fields (not part of the plan's identity).
     features: Features = field(init=False, compare=False, repr=False)
@@ -266,16 +269,22 @@ def mesh_plan(
     return MeshPlan(ProgramKey(method, tuple(defines)), tuple(attributes), tuple(left))
 
 
-def transparent_plan(plan: MeshPlan, texel_alpha: bool) -> MeshPlan:
+def transparent_plan(plan: MeshPlan, texel_alpha: bool, node_alpha: bool = False) -> MeshPlan:
     """`plan` drawn as a transparent layer (rendering/peeling.py): premultiplied linear
     output (no OUTPUT_SRGB: the composite is encoded once, after) with u_opacity, times the
-    texel's alpha where `texel_alpha` (glTF BLEND with a base-colour texture it samples)."""
+    texel's alpha where `texel_alpha` (glTF BLEND with a base-colour texture it samples),
+    times COLOR_0's alpha per node where `node_alpha` (NODE_ALPHA and the a_alpha buffer:
+    only then, so a mesh without node alpha keeps its program and its buffers)."""
     extra = [(TRANSPARENT, "")]
     if texel_alpha and plan.features.textured:
         extra.append((ALPHA_TEXTURE, ""))
+    attributes = plan.attributes
+    if node_alpha:
+        extra.append((NODE_ALPHA, ""))
+        attributes += ("a_alpha",)
     kept = tuple(d for d in plan.key.defines if d[0] != "OUTPUT_SRGB")  # encoded after
     key = ProgramKey(plan.key.method, kept + tuple(extra), plan.key.constants)
-    return MeshPlan(key, plan.attributes, plan.left_out)
+    return MeshPlan(key, attributes, plan.left_out)
 
 
 def marks_plan(

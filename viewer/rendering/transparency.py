@@ -2,19 +2,21 @@
 
 A mesh's `opacity` below 1, or a glTF part with alphaMode BLEND (drawn with the file's
 colours) whose baseColorFactor alpha is below 1 or whose base-colour texture is sampled
-(its texels' alpha multiplies the opacity per point). MASK and OPAQUE parts stay as they
-were; points and lines are drawn opaque.
+(its texels' alpha multiplies the opacity per point), or whose nodes carry COLOR_0's
+alpha below 1 (it multiplies the opacity per node, interpolated as the colours are). MASK
+and OPAQUE parts stay as they were; points and lines are drawn opaque.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from viewer.rendering.materials import part_textured
+from viewer.geometry.nodealpha import has_node_alpha
+from viewer.rendering.materials import part_colored, part_textured
 
 if TYPE_CHECKING:
     from viewer.geometry.loading import Loaded
-    from viewer.geometry.mesh import Part
+    from viewer.geometry.mesh import Geometry, Part
     from viewer.rendering.frame import Frame
     from viewer.scene.spec import Material, MeshSpec
 
@@ -32,6 +34,15 @@ def item_alpha(spec: MeshSpec, part: Part, base: Material) -> tuple[float, bool]
     return spec.opacity * fm.alpha, part_textured(part, base)
 
 
+def node_alpha(geo: Geometry, part: Part, base: Material) -> bool:
+    """Is a part's alpha COLOR_0's per node too: a glTF BLEND part drawn with the file's
+    colours whose nodes carry an alpha column (geometry/nodealpha.py: only BLEND parts with
+    some node alpha below 1 get one)? Then the part is a transparent layer."""
+    fm = part.material
+    blend = fm is not None and base.file_colors and fm.alpha_mode == "BLEND"
+    return blend and part_colored(geo, part, base) and has_node_alpha(geo.node_colors)
+
+
 def is_transparent(alpha: tuple[float, bool]) -> bool:
     """A part with this (opacity, texel alpha) is drawn as a transparent layer."""
     return alpha[0] < 1.0 or alpha[1]
@@ -45,9 +56,10 @@ def transparent_scene(loaded: Loaded, frame: Frame) -> bool:
         if geo.kind != "cells":
             continue  # points and lines are drawn opaque
         base = frame.materials[i] if frame.materials else spec.material
-        if any(is_transparent(item_alpha(spec, p, base)) for p in geo.draw_parts):
-            return True
+        for p in geo.draw_parts:
+            if is_transparent(item_alpha(spec, p, base)) or node_alpha(geo, p, base):
+                return True
     return False
 
 
-__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "transparent_scene"]
+__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "node_alpha", "transparent_scene"]

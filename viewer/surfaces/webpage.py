@@ -250,7 +250,7 @@ def _level(blob: _Blob, geo: Geometry, origin: np.ndarray) -> dict[str, object]:
         "parts": [[p.start, p.count] for p in geo.draw_parts],
     }
     if drawn.node_colors is not None:
-        m["a_color"] = blob.add(np.asarray(drawn.node_colors, "<f4"))
+        m["a_color"] = blob.add(np.ascontiguousarray(drawn.node_colors[:, :3], "<f4"))
     if drawn.uv is not None:
         m["a_uv"] = blob.add(np.asarray(drawn.uv, "<f4"))
     if drawn.field_values is not None:  # gpumeshes.py's a_field: one float32 per node

@@ -1,0 +1,62 @@
+"""glTF COLOR_0's alpha, kept as a fourth column of a part's node colours.
+
+glTF's base colour is baseColorFactor x texture x COLOR_0 (RGBA). Its alpha only counts
+where the part's alphaMode is BLEND (OPAQUE ignores it, as the spec says), so only such a
+part's colours get the column, and only where some node's alpha is below 1: every other mesh
+keeps (N, 3) colours and draws, uploads and compiles exactly what it did without this module.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def node_alpha(visual: object, n: int) -> np.ndarray | None:
+    """COLOR_0's alpha per node in 0..1 (float, or normalised unsigned byte or short, as the
+    accessor stores it: trimesh's vertex_attributes["color"]), or None: no fourth
+    component, or every node's alpha is 1."""
+    v: Any = visual  # trimesh's visuals are untyped
+    attrs = getattr(v, "vertex_attributes", None) or {}
+    raw = attrs.get("color") if hasattr(attrs, "get") else None
+    if raw is None and getattr(v, "kind", None) == "vertex":
+        raw = getattr(v, "vertex_colors", None)  # RGBA unsigned bytes
+    if raw is None:
+        return None
+    c = np.asarray(raw)
+    if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 4 or c.dtype.kind not in "uif":
+        return None
+    scale = float(np.iinfo(c.dtype).max) if c.dtype.kind in "ui" else 1.0
+    a = np.clip(c[:, 3].astype(np.float32) / np.float32(scale), 0.0, 1.0)
+    if not np.isfinite(a).all():
+        return None  # the colours' own check (repair.check_colors) drops them
+    return a if (a < 1.0).any() else None
+
+
+def with_node_alpha(colors: np.ndarray, visual: object, blend: bool) -> np.ndarray:
+    """A part's (N, 3) node colours with COLOR_0's alpha as a fourth column where `blend`
+    (the part's alphaMode is BLEND) and the file gives one below 1; else `colors` itself."""
+    if not blend:
+        return colors
+    a = node_alpha(visual, len(colors))
+    if a is None:
+        return colors
+    return np.concatenate([colors[:, :3], a[:, None]], axis=1).astype(np.float32)
+
+
+def same_width(cols: list[np.ndarray]) -> list[np.ndarray]:
+    """Parts' node colours made one width for their concatenation: where one part has an
+    alpha column, the others get alpha 1 (opaque nodes)."""
+    if all(c.shape[1] == 3 for c in cols):
+        return cols
+    one = np.float32(1.0)
+    return [c if c.shape[1] == 4 else np.insert(c, 3, one, axis=1) for c in cols]
+
+
+def has_node_alpha(colors: np.ndarray | None) -> bool:
+    """Do these node colours carry an alpha column (geometry's (N, 4) colours)?"""
+    return colors is not None and colors.ndim == 2 and colors.shape[1] == 4
+
+
+__all__ = ["has_node_alpha", "node_alpha", "same_width", "with_node_alpha"]
