@@ -2,7 +2,9 @@
 in Mesa's GLES 3 context: the scalar field (field.glsl, in the Gouraud and Phong programs
 with HAS_FIELD, its log scale and bands, opaque and as a transparent layer, and flat's
 vertex stage), the figures' program (text.vert, text.frag) and depth peeling's passes
-(peel.vert, peel.frag). The sources are the programs' own: plan.py's defines for each case,
+(peel.vert, peel.frag), and glTF BLEND's COLOR_0 alpha (NODE_ALPHA: Gouraud and Phong
+layers with node colours, with and without the texel's alpha, and flat's vertex stage). The
+sources are the programs' own: plan.py's defines for each case,
 expanded by programs.py with es=True, the route viewer/surfaces/webpage.py takes. The
 compile runs in a child process (tests/gles_compile.py): a GLES context made current in
 pytest's process would take the thread from the renderer's. Flat's geometry stage is not
@@ -73,6 +75,23 @@ def _field_keys() -> list[tuple[str, ProgramKey]]:
     return keys
 
 
+def _node_alpha_keys() -> list[tuple[str, ProgramKey]]:
+    """NODE_ALPHA's layers (a_alpha, v_alpha into output_frag.glsl), alone and beside
+    ALPHA_TEXTURE."""
+    keys = []
+    for method in ("gouraud", "phong"):
+        for textured in (False, True):
+            p = mesh_plan(
+                method, Material(), LIGHTS, (0.1, 0.1, 0.1), has_node_colors=True,
+                orthographic=False, srgb=True, has_texture=textured,
+            )  # fmt: skip
+            t = transparent_plan(p, textured, True)
+            assert ("NODE_ALPHA", "") in t.key.defines and "a_alpha" in t.attributes
+            assert (("ALPHA_TEXTURE", "") in t.key.defines) == textured
+            keys.append((f"{method} node alpha textured={textured}", t.key))
+    return keys
+
+
 @pytest.mark.gpu
 def test_every_new_glsl_of_issue_26_compiles_as_glsl_es_300():
     """Each program compiles (its log shown where not); a sampler1D and a geometry stage's
@@ -87,6 +106,13 @@ def test_every_new_glsl_of_issue_26_compiles_as_glsl_es_300():
     )  # fmt: skip
     assert PROGRAM_STAGES["flat"][1] == "geometry_shader"
     items += _stages("flat field", flat.key, skip=("geometry_shader", "fragment_shader"))
+    for name, key in _node_alpha_keys():
+        items += _stages(name, key)
+    flat_alpha = mesh_plan(
+        "flat", Material(), LIGHTS, (0.1, 0.1, 0.1), has_node_colors=True, orthographic=False,
+    )  # fmt: skip
+    flat_alpha = transparent_plan(flat_alpha, False, True)
+    items += _stages("flat node alpha", flat_alpha.key, skip=("geometry_shader", "fragment_shader"))
     for srgb in (False, True):
         items += _stages(f"figures srgb={srgb}", figures_key(srgb))
     for label, defines in (
@@ -96,7 +122,7 @@ def test_every_new_glsl_of_issue_26_compiles_as_glsl_es_300():
     ):
         items += _stages(label, ProgramKey("peel", defines))
     n_good = len(items)
-    assert n_good == 16 * 2 + 8 * 2 + 1 + 2 * 2 + 3 * 2  # every case above, each stage
+    assert n_good == 16 * 2 + 8 * 2 + 1 + 4 * 2 + 1 + 2 * 2 + 3 * 2  # every case, each stage
     geom = expand("flat.geom", flat.key.defines, es=True).text
     items += [
         ["sampler1D", "frag", "#version 300 es\nuniform sampler1D s;\nvoid main() {}\n"],
