@@ -213,3 +213,32 @@ def test_the_browser_page_refuses_node_alpha_by_name(tmp_path):
     line = r.stderr.strip()
     assert "\n" not in line and "NODE_ALPHA" in line and "Traceback" not in line, line
     assert not out.exists()
+
+
+def test_repair_crease_splits_and_lod_proxies_carry_the_alpha_column(tmp_path):
+    """The fourth column goes where the colours go: through repair (the glb's two quads,
+    8 nodes), a crease split (a 90-degree fold: the shared edge's nodes doubled) and a
+    level-of-detail proxy (clustered: averages of the nodes' RGBA)."""
+    from viewer.geometry.loading import load_scene_geometry
+    from viewer.geometry.mesh import Geometry, _split_creases
+    from viewer.rendering import lod
+
+    geo = load_scene_geometry(Scene(meshes=(MeshSpec(glb(tmp_path)),))).geometries[0]
+    assert geo.node_colors.shape == (8, 4)
+    want = {tuple(np.round(c, 6)) for q in QUADS for c in np.asarray(corners(q), np.float32)}
+    assert {tuple(np.round(c, 6)) for c in geo.node_colors} == want
+    fold_nodes = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    rgba = np.array([[1, 0, 0, 0.1], [0, 1, 0, 0.2], [0, 0, 1, 0.3], [1, 1, 0, 0.4]], np.float32)
+    fold = Geometry(
+        fold_nodes, np.array([[0, 1, 2], [0, 3, 1]], np.uint32), node_colors=rgba,
+        groups=np.arange(4),
+    )  # fmt: skip
+    split = _split_creases(fold, 30.0)
+    assert len(split.nodes) == 6 and split.node_colors.shape == (6, 4)
+    for i, p in enumerate(split.nodes):  # each copy keeps its source's RGBA
+        (src,) = np.flatnonzero((fold_nodes == p).all(axis=1))
+        assert np.array_equal(split.node_colors[i], rgba[src])
+    small = lod.proxy(geo, 1)
+    assert small.node_colors is not None and small.node_colors.shape[1] == 4
+    a = small.node_colors[:, 3]
+    assert (a >= 0.2 - 1e-6).all() and (a <= 0.9 + 1e-6).all()
