@@ -57,6 +57,13 @@ void main() {
 #ifdef ALPHA_TEXTURE
     float alpha = T.a;
 #endif
+#if defined(NODE_ALPHA) && defined(ALPHA_MASK)
+    float cell_alpha = (g_alpha[0] + g_alpha[1] + g_alpha[2]) / 3.0;  // as C: the mean
+#ifdef HAS_TEXTURE
+    cell_alpha *= T.a;
+#endif
+    if (cell_alpha < u_alpha_cutoff) return;  // glTF MASK: the whole cell is cut
+#endif
     vec3 I = illuminate(centre, N, C);
 #ifdef HAS_EMISSIVE_TEXTURE
     I += emission_at((g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);  // Ie at the centre's UV too

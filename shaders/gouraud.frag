@@ -29,6 +29,11 @@ void main() {
 #else
     vec3 I = gl_FrontFacing ? v_I_front : v_I_back;
 #endif
+#if defined(NODE_ALPHA) && defined(ALPHA_MASK) && defined(HAS_TEXTURE)
+    if (T.a * v_alpha < u_alpha_cutoff) discard;  // glTF MASK: texel x COLOR_0 alpha
+#elif defined(NODE_ALPHA) && defined(ALPHA_MASK)
+    if (v_alpha < u_alpha_cutoff) discard;  // glTF MASK: COLOR_0's alpha
+#endif
 #ifdef HAS_EMISSIVE_TEXTURE
     I += emission_at(v_uv);
 #endif

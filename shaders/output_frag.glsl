@@ -20,15 +20,15 @@ float frag_alpha = 1.0;  // the texel's alpha (ALPHA_TEXTURE), set by main befor
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
 flat in float f_alpha;  // flat.geom's: the texel's alpha at the cell centre's UV
 #endif
-#ifdef NODE_ALPHA
+#else
+out vec4 f_color;
+#endif
+#ifdef NODE_ALPHA  // glTF COLOR_0's alpha: blended (BLEND, TRANSPARENT) or cut (ALPHA_MASK)
 #ifdef SHADING_FLAT
 flat in float f_node_alpha;  // flat.geom's: the mean of the cell's node alphas (COLOR_0)
 #else
 in float v_alpha;  // the node alphas (COLOR_0), interpolated as the colours are
 #endif
-#endif
-#else
-out vec4 f_color;
 #endif
 
 vec3 encode_output(vec3 c) {
@@ -54,10 +54,10 @@ void write_pixel(vec3 I) {
 #if defined(ALPHA_TEXTURE) && defined(SHADING_FLAT)
     frag_alpha = f_alpha;
 #endif
-#if defined(NODE_ALPHA) && defined(SHADING_FLAT)
+#if defined(NODE_ALPHA) && defined(SHADING_FLAT) && !defined(ALPHA_MASK)
     frag_alpha *= f_node_alpha;
-#elif defined(NODE_ALPHA)
-    frag_alpha *= v_alpha;
+#elif defined(NODE_ALPHA) && !defined(ALPHA_MASK)
+    frag_alpha *= v_alpha;  // (MASK's node alpha only cuts: the fragment stage's test)
 #endif
     float a = clamp(u_opacity * frag_alpha, 0.0, 1.0);
     f_color = vec4(clamp(I, 0.0, 1.0) * a, a);

@@ -56,6 +56,11 @@ void main() {
     frag_alpha = T.a;  // glTF BLEND: the texel's alpha times u_opacity
 #endif
 #endif
+#if defined(NODE_ALPHA) && defined(ALPHA_MASK) && defined(HAS_TEXTURE)
+    if (T.a * v_alpha < u_alpha_cutoff) discard;  // glTF MASK: texel x COLOR_0 alpha
+#elif defined(NODE_ALPHA) && defined(ALPHA_MASK)
+    if (v_alpha < u_alpha_cutoff) discard;  // glTF MASK: COLOR_0's alpha
+#endif
 #ifdef HAS_EMISSIVE_TEXTURE
     write_pixel(illuminate(P, N, C) + emission_at(v_uv));  // Ie at the fragment's UV
 #else

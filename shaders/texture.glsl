@@ -7,7 +7,8 @@
 // TEXTURE_TRANSFORM, EMISSIVE_TRANSFORM: glTF KHR_texture_transform, the affine map of the
 // UVs each texture is sampled at (rows u_*_u, u_*_v of the 2 x 3 matrix, on v-up UVs).
 // ALPHA_MASK: glTF alphaMode MASK, texels whose alpha (times the factor's) is below the cutoff
-// are not drawn.
+// are not drawn; with NODE_ALPHA the alpha is the texel's times COLOR_0's (glTF's base colour
+// alpha: factor x texture x COLOR_0), the cell's mean of it with flat.
 #ifdef HAS_TEXTURE
 uniform sampler2D u_texture;
 #ifdef ALPHA_MASK
@@ -23,6 +24,9 @@ vec4 sample_texture(vec2 uv) {
 #endif
     return textureLod(u_texture, uv, 0.0);
 }
+#endif
+#if defined(ALPHA_MASK) && !defined(HAS_TEXTURE)
+uniform float u_alpha_cutoff;  // MASK on COLOR_0's alpha alone (NODE_ALPHA), over the factor's
 #endif
 #ifdef HAS_EMISSIVE_TEXTURE
 uniform sampler2D u_emissive;

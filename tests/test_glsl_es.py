@@ -3,7 +3,8 @@ in Mesa's GLES 3 context: the scalar field (field.glsl, in the Gouraud and Phong
 with HAS_FIELD, its log scale and bands, opaque and as a transparent layer, and flat's
 vertex stage), the figures' program (text.vert, text.frag) and depth peeling's passes
 (peel.vert, peel.frag), and glTF BLEND's COLOR_0 alpha (NODE_ALPHA: Gouraud and Phong
-layers with node colours, with and without the texel's alpha, and flat's vertex stage). The
+layers with node colours, with and without the texel's alpha, their MASK programs, and
+flat's vertex stage). The
 sources are the programs' own: plan.py's defines for each case,
 expanded by programs.py with es=True, the route viewer/surfaces/webpage.py takes. The
 compile runs in a child process (tests/gles_compile.py): a GLES context made current in
@@ -77,7 +78,7 @@ def _field_keys() -> list[tuple[str, ProgramKey]]:
 
 def _node_alpha_keys() -> list[tuple[str, ProgramKey]]:
     """NODE_ALPHA's layers (a_alpha, v_alpha into output_frag.glsl), alone and beside
-    ALPHA_TEXTURE."""
+    ALPHA_TEXTURE, and its MASK programs (opaque, the cutoff test on it)."""
     keys = []
     for method in ("gouraud", "phong"):
         for textured in (False, True):
@@ -89,6 +90,13 @@ def _node_alpha_keys() -> list[tuple[str, ProgramKey]]:
             assert ("NODE_ALPHA", "") in t.key.defines and "a_alpha" in t.attributes
             assert (("ALPHA_TEXTURE", "") in t.key.defines) == textured
             keys.append((f"{method} node alpha textured={textured}", t.key))
+            m = mesh_plan(
+                method, Material(), LIGHTS, (0.1, 0.1, 0.1), has_node_colors=True,
+                orthographic=False, srgb=True, has_texture=textured, alpha_mask=textured,
+                node_mask=True,
+            )  # fmt: skip
+            assert {("NODE_ALPHA", ""), ("ALPHA_MASK", "")} <= set(m.key.defines)
+            keys.append((f"{method} node mask textured={textured}", m.key))
     return keys
 
 
@@ -122,7 +130,7 @@ def test_every_new_glsl_of_issue_26_compiles_as_glsl_es_300():
     ):
         items += _stages(label, ProgramKey("peel", defines))
     n_good = len(items)
-    assert n_good == 16 * 2 + 8 * 2 + 1 + 4 * 2 + 1 + 2 * 2 + 3 * 2  # every case, each stage
+    assert n_good == 16 * 2 + 8 * 2 + 1 + 8 * 2 + 1 + 2 * 2 + 3 * 2  # every case, each stage
     geom = expand("flat.geom", flat.key.defines, es=True).text
     items += [
         ["sampler1D", "frag", "#version 300 es\nuniform sampler1D s;\nvoid main() {}\n"],

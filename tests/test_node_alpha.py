@@ -242,3 +242,32 @@ def test_repair_crease_splits_and_lod_proxies_carry_the_alpha_column(tmp_path):
     assert small.node_colors is not None and small.node_colors.shape[1] == 4
     a = small.node_colors[:, 3]
     assert (a >= 0.2 - 1e-6).all() and (a <= 0.9 + 1e-6).all()
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_mask_holds_color_0_alpha_to_the_cutoff(renderer, tmp_path, shading):
+    """alphaMode MASK (alphaCutoff 0.5, the default): a point is drawn, opaque, where its
+    alpha (baseColorFactor's 1 x COLOR_0's, interpolated; flat: the cell's mean) is at least
+    the cutoff, and not at all below it."""
+    layers = surfaces(shading)
+    want = np.broadcast_to(BG, (SIZE, SIZE, 3)).copy()
+    best = np.full((SIZE, SIZE), -1e9)
+    unsure = np.zeros((SIZE, SIZE), bool)
+    cut_somewhere = np.zeros((SIZE, SIZE), bool)
+    for (cov, z, rgb, a, u), (rect, _, (a0, a1)) in zip(layers, QUADS, strict=True):
+        drawn = cov & (a >= 0.5)
+        front = drawn & (z > best)
+        want[front], best[front] = rgb[front], z[front]
+        slope = abs(a1 - a0) * PX / (rect[3] - rect[2])  # alpha's change over a pixel
+        unsure |= u | (cov & (np.abs(a - 0.5) < 2 * slope))
+        cut_somewhere |= cov & ~drawn
+    c0, c1 = layers[0][0], layers[1][0]
+    unsure |= c0 & c1 & (np.abs(layers[0][1] - layers[1][1]) < 0.05)
+    img = renderer.render(scene(glb(tmp_path, mode="MASK"), shading))
+    check(img, want, ~unsure)
+    assert (cut_somewhere & ~unsure).sum() > 100  # the cutoff decided many compared pixels
+    assert renderer.peeled is None  # MASK is opaque: no peeling
+    last = renderer.last_frame
+    (item, *_) = renderer.items(last.loaded, last.frame)
+    assert {("NODE_ALPHA", ""), ("ALPHA_MASK", "")} <= set(item.plan.key.defines)

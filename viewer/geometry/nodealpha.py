@@ -1,9 +1,10 @@
 """glTF COLOR_0's alpha, kept as a fourth column of a part's node colours.
 
 glTF's base colour is baseColorFactor x texture x COLOR_0 (RGBA). Its alpha only counts
-where the part's alphaMode is BLEND (OPAQUE ignores it, as the spec says), so only such a
-part's colours get the column, and only where some node's alpha is below 1: every other mesh
-keeps (N, 3) colours and draws, uploads and compiles exactly what it did without this module.
+where the part's alphaMode is BLEND (blended) or MASK (held to alphaCutoff); OPAQUE ignores
+it, as the spec says. So only such a part's colours get the column, and only where some
+node's alpha is below 1: every other mesh keeps (N, 3) colours and draws, uploads and
+compiles exactly what it did without this module.
 """
 
 from __future__ import annotations
@@ -34,10 +35,10 @@ def node_alpha(visual: object, n: int) -> np.ndarray | None:
     return a if (a < 1.0).any() else None
 
 
-def with_node_alpha(colors: np.ndarray, visual: object, blend: bool) -> np.ndarray:
-    """A part's (N, 3) node colours with COLOR_0's alpha as a fourth column where `blend`
-    (the part's alphaMode is BLEND) and the file gives one below 1; else `colors` itself."""
-    if not blend:
+def with_node_alpha(colors: np.ndarray, visual: object, reads: bool) -> np.ndarray:
+    """A part's (N, 3) node colours with COLOR_0's alpha as a fourth column where `reads`
+    (the part's alphaMode is BLEND or MASK) and the file gives one below 1; else `colors`."""
+    if not reads:
         return colors
     a = node_alpha(visual, len(colors))
     if a is None:

@@ -344,9 +344,9 @@ def joined(parts: list, path: Path, side: SideFiles, fed: dict | None = None) ->
         if fm is None and path.suffix.lower() in (".glb", ".gltf"):  # no material: glTF's
             fm = cache.setdefault("gltf default", gltf_default(describe(path)))
         materials.append(fm)
-        if nc is not None:  # COLOR_0's alpha where the part blends (geometry/nodealpha.py)
-            blend = fm is not None and fm.alpha_mode == "BLEND"
-            node_cols[-1] = with_node_alpha(nc, getattr(mesh, "visual", None), blend)
+        if nc is not None:  # COLOR_0's alpha where BLEND or MASK reads it (nodealpha.py)
+            reads = fm is not None and fm.alpha_mode in ("BLEND", "MASK")
+            node_cols[-1] = with_node_alpha(nc, getattr(mesh, "visual", None), reads)
         colored.append(nc is not None or cc is not None)
         offset += len(v)
     for k, fm in enumerate(materials):

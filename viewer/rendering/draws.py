@@ -244,6 +244,7 @@ class Draws:
                         fm is not None and fm.emissive_transform is not None,
                     ),
                     field=field,
+                    node_mask=transparency.node_mask(geo, part, base),
                 )
                 alpha = transparency.item_alpha(spec, part, base) if peel else (1.0, False)
                 nodes_a = peel and legend is None and transparency.node_alpha(geo, part, base)

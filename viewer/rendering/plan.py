@@ -36,7 +36,7 @@ FIELD_LOG = "FIELD_LOG"
 FIELD_BANDS = "FIELD_BANDS"
 TRANSPARENT = "TRANSPARENT"
 ALPHA_TEXTURE = "ALPHA_TEXTURE"
-NODE_ALPHA = "NODE_ALPHA"  # glTF BLEND: COLOR_0's alpha per node (a_alpha) times u_opacity
+NODE_ALPHA = "NODE_ALPHA"  # COLOR_0's alpha per node (a_alpha): BLEND's, or MASK's cutoff
 NUM_DIR_LIGHTS = "NUM_DIR_LIGHTS"
 NUM_POINT_LIGHTS = "NUM_POINT_LIGHTS"
 _TERMS = {"EMISSION": HAS_EMISSION, "AMBIENT": HAS_AMBIENT}
@@ -149,6 +149,7 @@ def mesh_plan(
     has_emissive_texture: bool = False,
     transforms: tuple[bool, bool] = (False, False),
     field: tuple[bool, bool] | None = None,
+    node_mask: bool = False,
 ) -> MeshPlan:
     """Decide the defines and attributes for one mesh (or part) drawn with `method`.
 
@@ -157,7 +158,8 @@ def mesh_plan(
     sRGB-encoded (render.output); `has_emissive_texture`: its emissive map multiplies Ie;
     `transforms`: the diffuse and the emissive map have a UV transform (glTF); `field`: a
     scalar field's (log scale, bands) where one is drawn: its mapped colour is the node's
-    (or cell's) Cd and Ca, in place of file colours and textures."""
+    (or cell's) Cd and Ca, in place of file colours and textures; `node_mask`: glTF MASK
+    whose nodes carry COLOR_0's alpha: it takes part in the cutoff test (NODE_ALPHA)."""
     left: list[str] = []
     colors = (has_node_colors and material.file_colors) or field is not None
     if field is not None:
@@ -262,6 +264,11 @@ def mesh_plan(
             defines.append((EMISSIVE_TRANSFORM, ""))
     elif has_emissive_texture and material.file_colors:
         left.append("emissive texture: no emission term reads it")
+    if node_mask and material.file_colors and field is None:
+        if (ALPHA_MASK, "") not in defines:
+            defines.append((ALPHA_MASK, ""))
+        defines.append((NODE_ALPHA, ""))
+        attributes.append("a_alpha")
     if srgb:
         defines.append(("OUTPUT_SRGB", ""))
     if debug_nonfinite:

@@ -43,6 +43,14 @@ def node_alpha(geo: Geometry, part: Part, base: Material) -> bool:
     return blend and part_colored(geo, part, base) and has_node_alpha(geo.node_colors)
 
 
+def node_mask(geo: Geometry, part: Part, base: Material) -> bool:
+    """Does a glTF MASK part's cutoff test read COLOR_0's alpha (its nodes carry one)? The
+    spec's alpha is the base colour's: factor x texture x COLOR_0."""
+    fm = part.material
+    mask = fm is not None and base.file_colors and fm.alpha_mode == "MASK"
+    return mask and part_colored(geo, part, base) and has_node_alpha(geo.node_colors)
+
+
 def is_transparent(alpha: tuple[float, bool]) -> bool:
     """A part with this (opacity, texel alpha) is drawn as a transparent layer."""
     return alpha[0] < 1.0 or alpha[1]
@@ -62,4 +70,11 @@ def transparent_scene(loaded: Loaded, frame: Frame) -> bool:
     return False
 
 
-__all__ = ["MAX_LAYERS", "is_transparent", "item_alpha", "node_alpha", "transparent_scene"]
+__all__ = [
+    "MAX_LAYERS",
+    "is_transparent",
+    "item_alpha",
+    "node_alpha",
+    "node_mask",
+    "transparent_scene",
+]
