@@ -17,6 +17,10 @@ in vec3 g_color[];
 in vec2 g_uv[];
 #endif
 flat out vec3 f_I;
+#ifdef NODE_ALPHA
+in float g_alpha[];
+flat out float f_node_alpha;  // the mean of the cell's node alphas, as C is of its colours
+#endif
 #ifdef ALPHA_TEXTURE
 flat out float f_alpha;  // glTF BLEND: the texel's alpha at the centre's UV
 #endif
@@ -53,6 +57,13 @@ void main() {
 #ifdef ALPHA_TEXTURE
     float alpha = T.a;
 #endif
+#if defined(NODE_ALPHA) && defined(ALPHA_MASK)
+    float cell_alpha = (g_alpha[0] + g_alpha[1] + g_alpha[2]) / 3.0;  // as C: the mean
+#ifdef HAS_TEXTURE
+    cell_alpha *= T.a;
+#endif
+    if (cell_alpha < u_alpha_cutoff) return;  // glTF MASK: the whole cell is cut
+#endif
     vec3 I = illuminate(centre, N, C);
 #ifdef HAS_EMISSIVE_TEXTURE
     I += emission_at((g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);  // Ie at the centre's UV too
@@ -61,6 +72,9 @@ void main() {
         f_I = I;
 #ifdef ALPHA_TEXTURE
         f_alpha = alpha;
+#endif
+#ifdef NODE_ALPHA
+        f_node_alpha = (g_alpha[0] + g_alpha[1] + g_alpha[2]) / 3.0;
 #endif
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();
