@@ -73,9 +73,15 @@ def _extent(X: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> float:
 
 
 def _unit_columns(
-    nodes: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+    nodes: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    longest: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cell normal components and doubled areas from corner index columns (degenerate -> 0).
+    `longest`, if given (length M), gets each cell's longest squared edge, from the edges
+    already in cache (slivers.py's bound: no separate pass over the cells for it).
 
     Column arrays and np.take: gathers of one coordinate at a time stay in cache, which makes
     this several times faster than row gathers and np.cross on (M, 3) arrays. Written into
@@ -112,6 +118,22 @@ def _unit_columns(
         area2 += np.multiply(cz, cz, out=tmp)
         area2 += np.multiply(cy, cy, out=tmp)
         np.sqrt(area2, out=area2)
+        if longest is not None:
+            ll = longest[lo:hi]
+            np.multiply(ux, ux, out=ll)
+            ll += np.multiply(uy, uy, out=tmp)
+            ll += np.multiply(uz, uz, out=tmp)
+            lv = np.multiply(vx, vx)
+            lv += np.multiply(vy, vy, out=tmp)
+            lv += np.multiply(vz, vz, out=tmp)
+            np.maximum(ll, lv, out=ll)
+            vx -= ux  # the third edge, c - b (vx.. are not read again)
+            vy -= uy
+            vz -= uz
+            np.multiply(vx, vx, out=lv)
+            lv += np.multiply(vy, vy, out=tmp)
+            lv += np.multiply(vz, vz, out=tmp)
+            np.maximum(ll, lv, out=ll)
         ok = area2 > floor
         if ok.all():
             cx /= area2
@@ -358,17 +380,25 @@ def node_normals(
 
 
 def node_normals_and_cells(
-    nodes: np.ndarray, cells: np.ndarray, groups: np.ndarray | None = None
+    nodes: np.ndarray,
+    cells: np.ndarray,
+    groups: np.ndarray | None = None,
+    sums: dict | None = None,
 ) -> tuple[np.ndarray, tuple, tuple]:
     """(node_normals(...), the corner index columns, (ux, uy, uz, doubled area) of the unit
     cell normals it averaged): for callers that need the cell normals too (creases.py),
-    which then need not compute them again (47 ms at 1.3M cells)."""
+    which then need not compute them again (47 ms at 1.3M cells). `sums`, if given, gets
+    per position group the length of the summed unit normals ("length") and the count of
+    non-degenerate corners ("count"), and per cell its longest squared edge ("longest"):
+    creases.py bounds every corner's angle to its node normal, and slivers.py the cells'
+    smallest angles, from them."""
     if groups is None:
         groups, n_groups = position_groups(nodes)
     else:
         n_groups = int(groups.max()) + 1 if len(groups) else 0
     cols = _corner_columns(cells)
-    ux, uy, uz, area2 = _unit_columns(nodes, *cols)
+    longest = None if sums is None else np.empty(len(cells))
+    ux, uy, uz, area2 = _unit_columns(nodes, *cols, longest=longest)
     # Merged meshes have one node per group (groups = 0..n-1): no remapping needed.
     identity = n_groups == len(groups) and np.array_equal(groups, np.arange(n_groups))
     corner = cols if identity else tuple(groups.take(c) for c in cols)
@@ -392,6 +422,8 @@ def node_normals_and_cells(
     count = got["count"]
     length = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     bad = length <= CANCELLED * np.maximum(count, 1.0)
+    if sums is not None:
+        sums.update(length=length, count=count, longest=longest)
     out = np.zeros_like(acc)
     good = ~bad
     if good.all():

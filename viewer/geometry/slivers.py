@@ -28,8 +28,16 @@ from viewer.geometry.normals import _halves
 SLIVER_ANGLE = 10.0
 
 
+# Rounding slack of the no-sliver bound, relative (the dot products and areas it bounds are
+# within a few ulps, 1e-15, of their exact values).
+BOUND_SLACK = 1e-9
+
+
 def corner_weights(
-    nodes: np.ndarray, cols: tuple[np.ndarray, np.ndarray, np.ndarray], area2: np.ndarray
+    nodes: np.ndarray,
+    cols: tuple[np.ndarray, np.ndarray, np.ndarray],
+    area2: np.ndarray,
+    longest: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """(M, 3) weights of the cells' corners (corner k of cell c: cells[c, k]): angle / 60
     degrees, at most 1, on sliver cells, 1 elsewhere; None where no cell is a sliver (the
@@ -38,8 +46,18 @@ def corner_weights(
 
     A corner's angle is atan2(|e1 x e2|, e1 . e2) of its two edges, and |e1 x e2| is the
     doubled area at all three corners, so the test `angle < SLIVER_ANGLE` is
-    `area2 < tan(SLIVER_ANGLE) * (e1 . e2)`: three dot products a cell, in two threads."""
+    `area2 < tan(SLIVER_ANGLE) * (e1 . e2)`: three dot products a cell, in two threads.
+
+    `longest` (each cell's longest squared edge, normals.node_normals_and_cells' "longest")
+    skips them where it proves there is no sliver: e1 . e2 <= |e1| |e2| <= longest, so a
+    cell with area2 >= tan(SLIVER_ANGLE) * longest is none (at 1.3M cells 2 against 20-25
+    ms; any cell it cannot clear sends every cell through the test as before)."""
     tan_s = math.tan(math.radians(SLIVER_ANGLE))
+    if longest is not None:
+        unsure = area2 < (tan_s * (1.0 + BOUND_SLACK)) * longest
+        unsure &= area2 > 0
+        if not unsure.any():
+            return None
     a, b, c = cols
     m = len(a)
     X, Y, Z = (np.ascontiguousarray(nodes[:, k]) for k in range(3))
