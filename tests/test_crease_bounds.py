@@ -122,3 +122,23 @@ def test_split_is_the_same_with_the_bounds_off(seed, monkeypatch):
     slow = creases.split_creases(v, f, g, 30.0)
     for a, b in zip(fast, slow, strict=True):
         assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("cells", [1_000, 250_000])  # one pass, and the two threads' runs
+def test_longest_edge_leaves_the_cell_normals_as_they_were(cells):
+    """_unit_columns with `longest` gives the same normals and areas bit for bit, and each
+    cell's longest squared edge as numpy computes it from the three edges."""
+    from viewer.geometry.normals import _corner_columns, _unit_columns
+
+    rng = np.random.default_rng(7)
+    v = rng.standard_normal((cells // 2 + 3, 3))
+    f = rng.integers(0, len(v), (cells, 3))
+    cols = _corner_columns(f)
+    longest = np.empty(cells)
+    with_l = _unit_columns(v, *cols, longest=longest)
+    without = _unit_columns(v, *cols)
+    for a, b in zip(with_l, without, strict=True):
+        assert np.array_equal(a, b)
+    e = [v[f[:, (k + 1) % 3]] - v[f[:, k]] for k in range(3)]
+    want = np.max([np.einsum("ij,ij->i", x, x) for x in e], axis=0)
+    np.testing.assert_allclose(longest, want, rtol=1e-12)
