@@ -57,13 +57,13 @@ class PanelView:
 
     def __init__(self, owner: FigureWindow, scene: Scene, label: str, loaded: Loaded) -> None:
         from viewer.surfaces.controller import Controller
-        from viewer.surfaces.window import _camera_of
+        from viewer.surfaces.window import camera_of
 
         self.owner, self.scene, self.label, self.loaded = owner, scene, label, loaded
         self.state = st.State.of(scene)
         r = scene.render
         self.controller: Controller | None = Controller(
-            _camera_of(scene, loaded),
+            camera_of(scene, loaded),
             loaded.centre,
             loaded.radius,
             r.width / r.height,
@@ -324,16 +324,10 @@ class FigureWindow:
 
 def run(figure: Figure, args: argparse.Namespace) -> int:
     """`viewer show` of a figure: the window until Esc or its close button."""
-    from viewer.surfaces.window import NO_DISPLAY, _require_display
+    from viewer.surfaces.window import require_display, start_glfw
 
-    _require_display()
-    try:
-        import glfw
-    except ImportError as e:  # the glfw package is there but not its shared library
-        raise ViewerError(NO_DISPLAY.format(why=f" (glfw: {e})")) from None
-    glfw.ERROR_REPORTING = "ignore"
-    if not glfw.init():
-        raise ViewerError(NO_DISPLAY.format(why=" (glfw cannot connect to it)"))
+    require_display()
+    glfw = start_glfw()
     inputs = list(args.input or [])
     name = Path(inputs[0]).name if len(inputs) == 1 else f"{len(inputs) or 1} inputs"
     try:

@@ -219,7 +219,7 @@ class Window:
 
         fw, fh = self.glfw.get_framebuffer_size(self.win)
         self.controller = Controller(
-            _camera_of(scene, loaded),
+            camera_of(scene, loaded),
             loaded.centre,
             loaded.radius,
             fw / fh if fw and fh else scene.render.width / scene.render.height,
@@ -255,7 +255,7 @@ class Window:
                 if not first:
                     self.state = self.state.reloaded(scene)
                 c.rebound(
-                    _camera_of(scene, loaded),
+                    camera_of(scene, loaded),
                     loaded.centre,
                     loaded.radius,
                     loaded.bounds,
@@ -506,24 +506,24 @@ class Window:
             self._poll_files()
 
 
-def _camera_of(scene: Scene, loaded: Loaded) -> Camera:
+def camera_of(scene: Scene, loaded: Loaded) -> Camera:
     """The scene's camera with its up made concrete (the format's, or --up auto's guess), as
-    resolve_frame makes it for `viewer shot`."""
+    resolve_frame makes it for `viewer shot`; the figure window's panels start from it too."""
     from viewer.rendering.upright import world_up
 
     return world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
 
 
-def _require_display() -> None:
+def require_display() -> None:
+    """A ViewerError (one line) before any work where no display is named: the mesh and
+    figure windows both refuse the same way."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise ViewerError(NO_DISPLAY.format(why=" (DISPLAY and WAYLAND_DISPLAY are unset)"))
 
 
-def run(args: argparse.Namespace) -> int:
-    before = _stamp(scene_file(args.input))  # before the scene file is read: edits reload
-    scene = scene_from_args(args)
-    _require_display()
-    head = HeadStart(scene)  # the file is read while glfw starts and the window opens
+def start_glfw() -> ModuleType:
+    """The glfw module, initialised, or a ViewerError (one line) where its library is missing
+    or it cannot connect to the display; the caller calls glfw.terminate() at the end."""
     try:
         import glfw
     except ImportError as e:  # the glfw package is there but not its shared library
@@ -531,6 +531,15 @@ def run(args: argparse.Namespace) -> int:
     glfw.ERROR_REPORTING = "ignore"  # its messages become our one line, below
     if not glfw.init():
         raise ViewerError(NO_DISPLAY.format(why=" (glfw cannot connect to it)"))
+    return glfw
+
+
+def run(args: argparse.Namespace) -> int:
+    before = _stamp(scene_file(args.input))  # before the scene file is read: edits reload
+    scene = scene_from_args(args)
+    require_display()
+    head = HeadStart(scene)  # the file is read while glfw starts and the window opens
+    glfw = start_glfw()
     try:
         Window(glfw, scene, args, before, head).loop()
     finally:
