@@ -20,7 +20,6 @@ from typing import Any
 
 from viewer.errors import ViewerError
 from viewer.files import describe, read_regular
-from viewer.scene.spec import tomllib  # tomllib or, before 3.11, tomli
 
 SCENE_KEY = "viewer:scene"
 MAX_SCENE_TEXT = 1 << 20  # bytes of scene text read from one PNG (inflated too)
@@ -84,17 +83,12 @@ def png_scene(png: Path, root: Path) -> Any:
     not read."""
     from viewer.geometry.sidefiles import SideFiles
     from viewer.scene.spec import parse_scene
-    from viewer.scene.tomlfile import MAX_NESTING, _nesting
+    from viewer.scene.tomlfile import loads_toml
 
     text = png_text(png, SCENE_KEY)
     if text is None:
         raise ViewerError(f"{describe(png)}: carries no scene ({SCENE_KEY})")
-    if text.count("[") + text.count("{") > MAX_NESTING and _nesting(text) > MAX_NESTING:
-        raise ViewerError(f"{describe(png)}: its scene is nested too deep")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ViewerError(f"{describe(png)}: its scene is not valid TOML: {e}") from None
+    data = loads_toml(text, f"{describe(png)}: its scene")
     raw = data.get("mesh")
     tables = [raw] if isinstance(raw, dict) else raw if isinstance(raw, list) else []
     if not tables:

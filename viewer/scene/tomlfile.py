@@ -62,6 +62,12 @@ def read_toml(p: Path) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise SceneError(f"{name}: not a UTF-8 text (TOML) file") from None
+    return loads_toml(text, name)
+
+
+def loads_toml(text: str, name: str) -> dict:
+    """A TOML text parsed within the nesting limit; SceneError `name: invalid TOML: ...`
+    otherwise. Scene files and the scenes PNGs carry (checking/liveviews.py) share it."""
     depth = _nesting(text) if text.count("[") + text.count("{") > MAX_NESTING else 0
     if depth > MAX_NESTING:
         raise SceneError(f"{name}: invalid TOML: nested {depth} deep (at most {MAX_NESTING})")
