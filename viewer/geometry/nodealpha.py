@@ -14,22 +14,36 @@ from typing import Any
 import numpy as np
 
 
-def node_alpha(visual: object, n: int) -> np.ndarray | None:
-    """COLOR_0's alpha per node in 0..1 (float, or normalised unsigned byte or short, as the
-    accessor stores it: trimesh's vertex_attributes["color"]), or None: no fourth
-    component, or every node's alpha is 1."""
-    v: Any = visual  # trimesh's visuals are untyped
-    attrs = getattr(v, "vertex_attributes", None) or {}
-    raw = attrs.get("color") if hasattr(attrs, "get") else None
-    if raw is None and getattr(v, "kind", None) == "vertex":
-        raw = getattr(v, "vertex_colors", None)  # RGBA unsigned bytes
+def color_attribute(visual: object) -> object | None:
+    """A visual's COLOR_0 as trimesh keeps it (vertex_attributes["color"]), or None."""
+    attrs = getattr(visual, "vertex_attributes", None) or {}
+    return attrs.get("color") if hasattr(attrs, "get") else None
+
+
+def color_columns(raw: object | None, n: int, width: int) -> np.ndarray | None:
+    """COLOR_0's first `width` components per node in 0..1 (float, or normalised unsigned
+    byte or short, as the accessor stores it), or None where it is not (n, >= width)
+    numbers: readers.py's node colours and node_alpha decode it by this one rule."""
     if raw is None:
         return None
     c = np.asarray(raw)
-    if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 4 or c.dtype.kind not in "uif":
+    if c.ndim != 2 or c.shape[0] != n or c.shape[1] < width or c.dtype.kind not in "uif":
         return None
     scale = float(np.iinfo(c.dtype).max) if c.dtype.kind in "ui" else 1.0
-    a = np.clip(c[:, 3].astype(np.float32) / np.float32(scale), 0.0, 1.0)
+    return np.clip(c[:, :width].astype(np.float32) / np.float32(scale), 0.0, 1.0)
+
+
+def node_alpha(visual: object, n: int) -> np.ndarray | None:
+    """COLOR_0's alpha per node in 0..1 (color_columns' rule), or None: no fourth
+    component, or every node's alpha is 1."""
+    v: Any = visual  # trimesh's visuals are untyped
+    raw = color_attribute(v)
+    if raw is None and getattr(v, "kind", None) == "vertex":
+        raw = getattr(v, "vertex_colors", None)  # RGBA unsigned bytes
+    c = color_columns(raw, n, 4)
+    if c is None:
+        return None
+    a = c[:, 3]
     if not np.isfinite(a).all():
         return None  # the colours' own check (repair.check_colors) drops them
     return a if (a < 1.0).any() else None
@@ -60,4 +74,11 @@ def has_node_alpha(colors: np.ndarray | None) -> bool:
     return colors is not None and colors.ndim == 2 and colors.shape[1] == 4
 
 
-__all__ = ["has_node_alpha", "node_alpha", "same_width", "with_node_alpha"]
+__all__ = [
+    "color_attribute",
+    "color_columns",
+    "has_node_alpha",
+    "node_alpha",
+    "same_width",
+    "with_node_alpha",
+]

@@ -126,15 +126,9 @@ def _file_colors(mesh: trimesh.Trimesh) -> tuple[np.ndarray | None, np.ndarray |
 def _attribute_colors(visual: object, n: int) -> np.ndarray | None:
     """A textured visual's node colours (trimesh's vertex_attributes["color"], glTF COLOR_0
     as its accessor stores it: float, or normalized unsigned byte or short) in 0..1."""
-    attrs = getattr(visual, "vertex_attributes", None) or {}
-    raw = attrs.get("color") if hasattr(attrs, "get") else None
-    if raw is None:
-        return None
-    c = np.asarray(raw)
-    if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 3 or c.dtype.kind not in "uif":
-        return None
-    scale = float(np.iinfo(c.dtype).max) if c.dtype.kind in "ui" else 1.0
-    return np.clip(c[:, :3].astype(np.float32) / np.float32(scale), 0.0, 1.0)
+    from viewer.geometry.nodealpha import color_attribute, color_columns
+
+    return color_columns(color_attribute(visual), n, 3)
 
 
 def _file_uv(mesh: trimesh.Trimesh) -> np.ndarray | None:
