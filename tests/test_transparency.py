@@ -449,19 +449,11 @@ def test_new_glsl_compiles_as_glsl_es_300():
     """The peeling's GLSL (the TRANSPARENT output, ALPHA_TEXTURE, the full-screen passes)
     compiles as GLSL ES 3.00 in Mesa's GLES 3 context; a sampler1D does not (the check can
     fail). Flat's geometry stage is not ES and not new: its fragment side is not checked."""
-    import ctypes.util
-    import json
-    import os
-    import subprocess
-    import sys
+    from test_glsl_es import _compile, _needs_gles
 
     from viewer.rendering.programs import expand
 
-    if ctypes.util.find_library("GLESv2") is None:
-        msg = "the GLSL ES check needs libGLESv2 (apt-get install libgles2)"
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+    _needs_gles()
 
     def es(name, defines):
         text = expand(name, defines).text
@@ -479,13 +471,7 @@ def test_new_glsl_compiles_as_glsl_es_300():
         ["phong.frag untextured", "frag", es("phong.frag", lit + peel[:1])],
         ["sampler1D", "frag", "#version 300 es\nuniform sampler1D s;\nvoid main() {}\n"],
     ]
-    script = Path(__file__).with_name("gles_compile.py")
-    r = subprocess.run(
-        [sys.executable, str(script)], input=json.dumps(items), capture_output=True,
-        text=True, timeout=120,
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    got = json.loads(r.stdout)
+    got = _compile(items)
     for name, _, _ in items[:-1]:
         assert got[name][0], f"{name}: {got[name][1]}"
     assert not got["sampler1D"][0]
