@@ -28,14 +28,12 @@ from viewer.scene.panels import (
 
 
 def box_obj(path: Path, half: tuple[float, float, float] = (0.3, 0.2, 0.1)) -> Path:
-    """An axis-aligned box, written here (12 triangles)."""
+    """An axis-aligned box of these half sizes, written here by test_traps' box_obj (12
+    triangles; doubling then halving is exact, so the file's text is the same)."""
+    from test_traps import box_obj as box_of_size
+
     hx, hy, hz = half
-    v = [(x, y, z) for x in (-hx, hx) for y in (-hy, hy) for z in (-hz, hz)]
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    lines = [f"v {x} {y} {z}" for x, y, z in v]
-    lines += [f"f {a + 1} {b + 1} {c + 1}\nf {a + 1} {c + 1} {d + 1}" for a, b, c, d in quads]
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return box_of_size(path, (2 * hx, 2 * hy, 2 * hz))
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
