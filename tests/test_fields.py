@@ -133,7 +133,9 @@ def test_lit(renderer, method):
 def test_srgb_encodes_the_final_pixel(renderer):
     img = renderer.render(scene(strip(), "phong", output="srgb", scalars="s"))
     want, inside = expected("phong", VALUES, 0.0, 10.0)
-    srgb = np.where(want <= 0.0031308, 12.92 * want, 1.055 * want ** (1 / 2.4) - 0.055)
+    from test_output import encode  # IEC 61966-2-1, checked against its table there
+
+    srgb = encode(want)
     check(img, srgb, inside, tol=2.5 / 255)  # the encoding's slope near 0 enlarges errors
 
 

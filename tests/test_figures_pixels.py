@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from cli_run import SMALL, viewer
+from test_output import encode as srgb  # IEC 61966-2-1, checked against its table there
 
 from viewer.checking import reference as ref
 from viewer.rendering import figures
@@ -200,10 +201,6 @@ def viridis() -> np.ndarray:
     from matplotlib import colormaps
 
     return np.asarray(colormaps["viridis"].colors, dtype=np.float64)  # (256, 3)
-
-
-def srgb(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
 @pytest.mark.parametrize("output", ["linear", "srgb"])

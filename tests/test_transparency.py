@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_output import encode  # IEC 61966-2-1, checked against its table there
+from test_textures import decode
 
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
@@ -27,16 +29,6 @@ PX = HEIGHT / SIZE
 def unlit(color) -> Material:
     """I = Ca (ka 1, kd 0, ks 0, Ia 1): the pixel is the colour itself."""
     return Material(ka=1.0, kd=0.0, ks=0.0, ambient_color=color, diffuse_color=color)
-
-
-def encode(c):
-    c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
-
-
-def decode(c):
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def quad_mesh(x0, x1, y0, y1, z0, z1):
