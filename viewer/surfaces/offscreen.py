@@ -210,14 +210,6 @@ def _write_atomic(
             )
 
 
-def _font(size: int):
-    from importlib.resources import files
-
-    from PIL import ImageFont
-
-    return ImageFont.truetype(str(files("viewer.assets").joinpath("DejaVuSans.ttf")), size)
-
-
 def side_by_side(images: list[np.ndarray], labels: list[str]) -> np.ndarray:
     """Panels left to right, each with its label centred in a strip below it: the grid's
     one row (`grid_image`)."""
@@ -245,7 +237,9 @@ def grid_image(
             out[y : y + h, x : x + w, 3] = 255
     if labels is None:
         return out
-    font = _font(16)
+    from viewer.rendering.text import font as text_font  # the figures' one font loader
+
+    font = text_font(16)
     for r in range(rows):
         y = r * (h + strip) + h
         band = Image.fromarray(out[y : y + strip, :, :3].copy(), "RGB")
