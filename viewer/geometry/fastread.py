@@ -49,13 +49,15 @@ def read_fast(path: Path) -> RawMesh | None:
 # --------------------------------------------------------------------------- PLY
 
 
-def _ply_header(head: bytes) -> PlyHeader | None:
-    """The header of a plain binary PLY (plyheader.py's parse), or None."""
+def _plain_header(head: bytes) -> PlyHeader | None:
+    """The header of a PLY 1.0 in the plain grammar (plyheader.py's parse: exactly one format
+    line, no texture, nothing after the elements), binary or ASCII, or None. Parsed once for
+    both readers."""
     try:
         h = parse_header(head)
     except PlyHeaderError:
         return None
-    if not h.regular or h.textured or h.trailing or h.order is None or h.version != "1.0":
+    if not h.regular or h.textured or h.trailing or h.version != "1.0":
         return None  # a texture: the trimesh path reads it through the side files
     return h
 
@@ -63,15 +65,16 @@ def _ply_header(head: bytes) -> PlyHeader | None:
 def _read_ply(path: Path) -> RawMesh | None:
     with open(path, "rb") as f:
         head = f.read(MAX_HEADER)
-        h = _ply_header(head)
+        h = _plain_header(head)
         if h is None:
-            from viewer.geometry.plyascii import plain_ascii_header, read_ply_ascii
-
-            a = plain_ascii_header(head)  # a scan as its scanner wrote it
-            return None if a is None else read_ply_ascii(path, a)
-        if h is None or [e.name for e in h.elements] != ["vertex", "face"]:
             return None
-        order, start = cast(str, h.order), h.body  # binary: _ply_header checked
+        if h.order is None:  # no byte order: ascii, a scan as its scanner wrote it
+            from viewer.geometry.plyascii import read_ply_ascii
+
+            return read_ply_ascii(path, h)
+        if [e.name for e in h.elements] != ["vertex", "face"]:
+            return None
+        order, start = cast(str, h.order), h.body  # binary: _plain_header checked
         (vertex_el, face_el) = h.elements
         n_nodes, n_cells = vertex_el.count, face_el.count
         vprops, fprops = vertex_el.properties, face_el.properties

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from viewer.geometry.plyheader import PlyHeader, PlyHeaderError, parse_header
+from viewer.geometry.plyheader import PlyHeader
 from viewer.geometry.raw import RawMesh
 
 # Node properties trimesh keeps aside (vertex_attributes, which nothing here reads): a
@@ -33,21 +33,9 @@ _INTS = ("i1", "u1", "i2", "u2", "i4", "u4")
 _PLAIN = b"0123456789+-.eE \t\n"
 
 
-def plain_ascii_header(head: bytes) -> PlyHeader | None:
-    """The header of an ASCII PLY 1.0 in the plain grammar (plyheader.py), or None."""
-    try:
-        h = parse_header(head)
-    except PlyHeaderError:
-        return None
-    # regular: exactly one format line; no byte order: it says ascii
-    if h.order is not None or h.version != "1.0" or not h.regular or h.textured or h.trailing:
-        return None
-    return h
-
-
 def read_ply_ascii(path: Path, h: PlyHeader) -> RawMesh | None:
     """The RawMesh of an ASCII PLY in the plain layout, or None (the trimesh path's);
-    `h`: its plain_ascii_header."""
+    `h`: its header, plain (fastread._plain_header) with no byte order (it says ascii)."""
     if [e.name for e in h.elements] != ["vertex", "face"]:
         return None
     vertex, face = h.elements
