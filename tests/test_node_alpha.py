@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gltf_node_alpha import write_glb
+from test_transparency import assert_pixels
 
 from viewer.scene.spec import Camera, Material, MeshSpec, Render, Scene
 
@@ -104,14 +105,9 @@ def composite(layers, under):
 
 
 def check(img, want_lin, ok):
-    want = np.round(255 * np.clip(want_lin, 0, 1))
-    err = np.abs(img[..., :3].astype(float) - want).max(axis=2)
-    assert ok.sum() > 0.25 * SIZE * SIZE, ok.sum()
-    bad = ok & (err > 1)
-    assert not bad.any(), (
-        f"{int(bad.sum())} of {int(ok.sum())} pixels off by up to {err[ok].max():.0f}, first "
-        f"at {tuple(np.argwhere(bad)[0])}"
-    )
+    """test_transparency's pixel check: within 1 of 255 x the linear model, over a quarter
+    of the image at least."""
+    assert_pixels(img, np.round(255 * np.clip(want_lin, 0, 1)), ok, tol=1.0, min_share=0.25)
 
 
 @pytest.mark.gpu
