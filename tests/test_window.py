@@ -324,11 +324,13 @@ def test_reload_on_change_and_a_broken_file_keeps_the_last_good(viewer):
     assert "reloaded" in viewer.reload_line()
 
 
-def test_no_display_exits_2_pointing_at_viewer_shot(tmp_path):
+@pytest.mark.parametrize("figure", [[], ["--views", "front,top"]], ids=["scene", "figure"])
+def test_no_display_exits_2_pointing_at_viewer_shot(tmp_path, figure):
+    """The mesh window and the figure window (window.require_display, start_glfw)."""
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     for extra in ({}, {"DISPLAY": ":59999"}):
         r = subprocess.run(
-            [*VIEWER, "show", str(ROOT / "assets" / "default.toml")],
+            [*VIEWER, "show", str(ROOT / "assets" / "default.toml"), *figure],
             env={**env, **extra},
             capture_output=True,
             text=True,
