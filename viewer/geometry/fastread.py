@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Literal, cast
+from typing import Literal
 
 import numpy as np
 
@@ -74,7 +74,7 @@ def _read_ply(path: Path) -> RawMesh | None:
             return read_ply_ascii(path, h)
         if [e.name for e in h.elements] != ["vertex", "face"]:
             return None
-        order, start = cast(str, h.order), h.body  # binary: _plain_header checked
+        order, start = h.order, h.body  # binary: checked above
         (vertex_el, face_el) = h.elements
         n_nodes, n_cells = vertex_el.count, face_el.count
         vprops, fprops = vertex_el.properties, face_el.properties
