@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_output import encode  # IEC 61966-2-1, checked against its table there
+from test_textures import decode
 
 from viewer.scene.spec import Camera, Light, Material, MeshSpec, Render, Scene
 
@@ -27,16 +29,6 @@ PX = HEIGHT / SIZE
 def unlit(color) -> Material:
     """I = Ca (ka 1, kd 0, ks 0, Ia 1): the pixel is the colour itself."""
     return Material(ka=1.0, kd=0.0, ks=0.0, ambient_color=color, diffuse_color=color)
-
-
-def encode(c):
-    c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
-
-
-def decode(c):
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def quad_mesh(x0, x1, y0, y1, z0, z1):
@@ -449,19 +441,11 @@ def test_new_glsl_compiles_as_glsl_es_300():
     """The peeling's GLSL (the TRANSPARENT output, ALPHA_TEXTURE, the full-screen passes)
     compiles as GLSL ES 3.00 in Mesa's GLES 3 context; a sampler1D does not (the check can
     fail). Flat's geometry stage is not ES and not new: its fragment side is not checked."""
-    import ctypes.util
-    import json
-    import os
-    import subprocess
-    import sys
+    from test_glsl_es import _compile, _needs_gles
 
     from viewer.rendering.programs import expand
 
-    if ctypes.util.find_library("GLESv2") is None:
-        msg = "the GLSL ES check needs libGLESv2 (apt-get install libgles2)"
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+    _needs_gles()
 
     def es(name, defines):
         text = expand(name, defines).text
@@ -479,13 +463,7 @@ def test_new_glsl_compiles_as_glsl_es_300():
         ["phong.frag untextured", "frag", es("phong.frag", lit + peel[:1])],
         ["sampler1D", "frag", "#version 300 es\nuniform sampler1D s;\nvoid main() {}\n"],
     ]
-    script = Path(__file__).with_name("gles_compile.py")
-    r = subprocess.run(
-        [sys.executable, str(script)], input=json.dumps(items), capture_output=True,
-        text=True, timeout=120,
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    got = json.loads(r.stdout)
+    got = _compile(items)
     for name, _, _ in items[:-1]:
         assert got[name][0], f"{name}: {got[name][1]}"
     assert not got["sampler1D"][0]
