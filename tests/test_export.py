@@ -723,3 +723,80 @@ def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
     one = spec.Scene(meshes=(two.meshes[1],))  # a mesh input: its path
     with pytest.raises(SceneError, match=r"^b.ply: mesh.glow: not drawn by the browser"):
         _unknown_keys(one.meshes[0], one, one.meshes[0])
+
+
+STATES = """
+window.viewerStates = [];
+new MutationObserver((records) => {
+  for (const r of records) window.viewerStates.push(r.oldValue);
+  window.viewerStates.push(document.documentElement.dataset.viewer);
+}).observe(document, {subtree: true, attributeFilter: ["data-viewer"], attributeOldValue: true});
+"""
+
+
+def states(pg) -> list[str]:
+    """The dataset.viewer values since the last call, repeats folded (STATES records them)."""
+    seen = pg.evaluate("window.viewerStates.splice(0)")
+    return [s for i, s in enumerate(seen) if s is not None and (i == 0 or s != seen[i - 1])]
+
+
+def covering(pg) -> list[list[float]]:
+    """Points of the canvas (every 7th pixel) where the topmost element is not the canvas."""
+    return pg.evaluate(
+        "(() => { const c = document.querySelector('canvas'), out = [];"
+        " for (let x = 0.5; x < c.width; x += 7) for (let y = 0.5; y < c.height; y += 7)"
+        "   if (document.elementFromPoint(x, y) !== c) out.push([x, y]); return out; })()"
+    )
+
+
+@pytest.mark.gpu
+def test_the_keys_wheel_and_reset_give_the_shots_and_nothing_covers_the_canvas(page, tmp_path):
+    """The page's contract and the rest of its keys: dataset.viewer is "loading" before the
+    first still and "moving" between an input and its still; nothing lies over the canvas;
+    the wheel zooms (exp(0.1) per notch, the printed camera's shot); `F` is the flat shot, `1`
+    and `3` drop the ambient and specular terms (the shots of ka = 0, ks = 0), `R` resets."""
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    pg = page.context.browser.new_page(
+        viewport={"width": 600, "height": 500}, device_scale_factor=1
+    )
+    try:
+        pg.add_init_script(STATES)
+        pg.goto(out.as_uri())
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert states(pg)[0] == "loading" and states(pg) == []
+        first, snippet0 = canvas_pixels(pg), camera_snippet(pg)
+        assert covering(pg) == []
+        pg.mouse.move(80, 60)
+        pg.mouse.wheel(0, 100)
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert states(pg)[-2:] == ["moving", "still"]
+        cam0, cam = (tomllib.loads(s)["camera"] for s in (snippet0, camera_snippet(pg)))
+        far0 = np.subtract(cam0["eye"], cam0["target"])
+        far = np.subtract(cam["eye"], cam["target"])
+        assert np.allclose(far, far0 * np.exp(0.1), rtol=1e-9)  # one notch out
+        zoomed = canvas_pixels(pg)
+        assert not viewer.compare(first, zoomed).passed
+        assert_same(shot_of_the_printed_camera(pg, mesh, kw), zoomed)
+        pg.keyboard.press("r")
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert camera_snippet(pg) == snippet0
+        assert np.array_equal(canvas_pixels(pg), first)
+        pg.keyboard.press("f")
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert_same(viewer.render(mesh, **{**kw, "shading": "flat"}), canvas_pixels(pg))
+        pg.keyboard.press("p")
+        for key, material in (
+            ("1", dataclasses.replace(MATERIAL, ka=0.0)),
+            ("3", dataclasses.replace(MATERIAL, ka=0.0, ks=0.0)),
+        ):
+            pg.keyboard.press(key)
+            pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+            dropped = dataclasses.replace(mesh, material=material)
+            web = canvas_pixels(pg)
+            assert_same(viewer.render(dropped, **kw), web)
+            assert not viewer.compare(first, web).passed  # the term was lit before
+        assert covering(pg) == []  # nor after the keys (no frame rate or help drawn over)
+    finally:
+        pg.close()
