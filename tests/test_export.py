@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -800,3 +801,44 @@ def test_the_keys_wheel_and_reset_give_the_shots_and_nothing_covers_the_canvas(p
         assert covering(pg) == []  # nor after the keys (no frame rate or help drawn over)
     finally:
         pg.close()
+
+
+def test_the_pages_programs_are_lines_of_the_shader_files_and_its_script_has_none(tmp_path):
+    """One shader source: every line of every program in the page (the methods', the
+    wireframe's, the peeling passes') is a line of a file in shaders/ or the ES target's
+    #version, #define and precision lines; the model (`illuminate`) is defined only by
+    lighting.glsl's lines; the page's own script holds no GLSL and no lighting."""
+    root = Path(viewer.__file__).resolve().parent.parent / "shaders"
+    shader_lines = {ln for f in root.iterdir() if f.is_file() for ln in f.read_text().splitlines()}
+    lighting = set((root / "lighting.glsl").read_text().splitlines())
+    out = viewer.export(str(glass_scene(tmp_path)), tmp_path / "view.html", size=SIZE)
+    text = out.read_text()
+
+    def blob(name: str) -> str:
+        found = re.search(rf"id='{name}'>(.*?)</script>", text, re.S)
+        assert found is not None
+        return found.group(1)
+
+    meta = json.loads(blob("viewer-meta"))
+    programs = json.loads(zlib.decompress(base64.b64decode(blob("viewer-programs"))))
+    stages = [p[s] for p in programs for s in ("vertex", "fragment")]
+    stages += [meta["lines"][s] for s in ("vertex", "fragment")]
+    stages += [meta["peel"][p][s] for p in ("composite", "final") for s in ("vertex", "fragment")]
+    assert len(stages) > 20
+    lit = 0
+    for src in stages:
+        own = [
+            ln
+            for ln in src.splitlines()
+            if ln not in shader_lines
+            and not ln.startswith(("#version 300 es", "#define "))
+            and not ln.startswith("precision highp ")
+        ]
+        assert own == [], own[:3]
+        defining = [ln for ln in src.splitlines() if re.match(r"\s*vec3\s+illuminate\s*\(", ln)]
+        assert all(ln in lighting for ln in defining)
+        lit += bool(defining)
+    assert lit >= len(programs)  # each method's program carries the model
+    script = text.rsplit("<script>", 1)[1]
+    for word in ("#version", "void main", "illuminate", "gl_FragColor", "pow("):
+        assert word not in script
