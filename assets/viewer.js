@@ -599,8 +599,10 @@
   // Input: the window's bindings (bindings.py's rows the page has, emitted by Python).
   const keys = new Map();
   for (const b of meta.bindings) keys.set(`${b.mods}+${b.key}`, b.command);  // F, 1, Tab
+  const label = (b) => (b.mods ? b.mods + "+" : "") + b.key;  // "Shift+Left drag": 15
+  const width = Math.max(...meta.bindings.map((b) => label(b).length)) + 2;
   document.getElementById("help").textContent = meta.bindings
-    .map((b) => `${(b.mods ? b.mods + "+" : "") + b.key}`.padEnd(14) + b.doc).join("\n");
+    .map((b) => label(b).padEnd(width) + b.doc).join("\n");
   function rotate(v, axis, angle) {  // Rodrigues
     const k = unit(axis), cs = Math.cos(angle), sn = Math.sin(angle);
     return add(add(mul(v, cs), mul(cross(k, v), sn)), mul(k, dot(k, v) * (1 - cs)));

@@ -755,7 +755,11 @@ def test_the_keys_wheel_and_reset_give_the_shots_and_nothing_covers_the_canvas(p
     """The page's contract and the rest of its keys: dataset.viewer is "loading" before the
     first still and "moving" between an input and its still; nothing lies over the canvas;
     the wheel zooms (exp(0.1) per notch, the printed camera's shot); `F` is the flat shot, `1`
-    and `3` drop the ambient and specular terms (the shots of ka = 0, ks = 0), `R` resets."""
+    and `3` drop the ambient and specular terms (the shots of ka = 0, ks = 0), `R` resets;
+    the help under the canvas is bindings.py's rows."""
+    from viewer.surfaces.bindings import BINDINGS
+    from viewer.surfaces.webpage import PAGE_COMMANDS
+
     mesh = colored_mesh()
     kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS, view="iso")
     out = viewer.export(mesh, tmp_path / "view.html", **kw)
@@ -769,6 +773,11 @@ def test_the_keys_wheel_and_reset_give_the_shots_and_nothing_covers_the_canvas(p
         assert states(pg)[0] == "loading" and states(pg) == []
         first, snippet0 = canvas_pixels(pg), camera_snippet(pg)
         assert covering(pg) == []
+        rows = [b for b in BINDINGS if b.command in PAGE_COMMANDS]
+        helped = pg.evaluate("document.getElementById('help').textContent").splitlines()
+        assert len(helped) == len(rows)
+        for ln, b in zip(helped, rows, strict=True):
+            assert ln.startswith(f"{b.mods}+{b.key} ".lstrip("+")) and ln.endswith(b.doc), ln
         pg.mouse.move(80, 60)
         pg.mouse.wheel(0, 100)
         pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
