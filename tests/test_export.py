@@ -667,6 +667,16 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     assert "Traceback" not in r.stderr
     text = report.read_text()
     assert text.count("no live views: expected: ") == len(scenes)
+    why = {
+        "up.png": "its mesh ../secret.ply: outside the mesh file&#x27;s folder",
+        "abs.png": f"its mesh {secret}: an absolute path",
+        "url.png": "its mesh https://example.com/secret.ply: a URL",
+        "fifo.png": "its mesh fifo.ply: not a regular file",
+        "link.png": "its mesh link.ply: outside the mesh file&#x27;s folder",
+        "deep.png": "its scene is nested too deep",
+    }
+    for name, says in why.items():  # each pair's one line names its PNG and why
+        assert f"no live views: expected: A/{name}: {says}<" in text, name
     assert "<iframe" not in text
     opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
     assert str(secret.resolve()) not in opened
