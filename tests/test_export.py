@@ -503,6 +503,8 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
     )
     normals = tmp_path / "normals.toml"
     normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
+    clouds = tmp_path / "clouds.toml"
+    clouds.write_text('[[mesh]]\npath = "tri.ply"\n\n[[mesh]]\npath = "cloud.ply"\n')
     out = tmp_path / "view.html"
     later = "not drawn by the browser page yet"
     for args, says in (  # each line names the input and the flag or key
@@ -512,6 +514,7 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
             f"error: {tri}: --background (a transparent background): {later}",
         ),
         ([str(normals)], f"{normals}: render.node_normals (the node-normal overlay): {later}"),
+        ([str(clouds)], f"{clouds}: {cloud}: a point cloud; the page draws cells only"),
     ):
         r = subprocess.run(
             [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
@@ -523,7 +526,7 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert says in r.stderr
         assert not out.exists()
-        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals])  # no temp file
+        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals, clouds])  # no temp
 
 
 def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:

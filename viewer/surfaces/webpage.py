@@ -194,7 +194,8 @@ def _refuse(scene: Scene, loaded: Loaded) -> None:
     for spec, geo in zip(scene.meshes, loaded.geometries, strict=True):
         if geo.kind != "cells":
             kind = "point cloud" if geo.kind == "points" else "polyline"
-            raise SceneError(f"{spec.path}: a {kind}; the page draws cells only")
+            where = f"{scene.source}: {spec.path}" if scene.source is not None else str(spec.path)
+            raise SceneError(f"{where}: a {kind}; the page draws cells only")
 
 
 class _Plans(Draws):
