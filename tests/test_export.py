@@ -643,6 +643,10 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     (tmp_path / "A").mkdir()
     (tmp_path / "B").mkdir()
     os.mkfifo(tmp_path / "A" / "fifo.ply")
+    (tmp_path / "secret.mtl").write_text("newmtl m\nKd 0 1 0\n")
+    obj = "mtllib ../secret.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n"
+    for side in ("A", "B"):
+        (tmp_path / side / "m.obj").write_text(obj)
     os.symlink(secret, tmp_path / "A" / "link.ply")
     scenes = {
         "up.png": '[[mesh]]\npath = "../secret.ply"\n',
@@ -651,6 +655,7 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
         "fifo.png": '[[mesh]]\npath = "fifo.ply"\n',
         "link.png": '[[mesh]]\npath = "link.ply"\n',
         "deep.png": "x = " + "[" * 200 + "]" * 200 + "\n",
+        "grant.png": '[[mesh]]\npath = "m.obj"\nside_files = ".."\n',  # a folder granted
     }
     for name, scene in scenes.items():
         for side, level in (("A", 0), ("B", 200)):
@@ -669,7 +674,10 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     text = report.read_text()
-    assert text.count("no live views: expected: ") == len(scenes)
+    opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
+    assert str(secret.resolve()) not in opened
+    assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
+    assert str((tmp_path / "secret.mtl").resolve()) not in opened
     why = {
         "up.png": "its mesh ../secret.ply: outside the mesh file&#x27;s folder",
         "abs.png": f"its mesh {secret}: an absolute path",
@@ -677,13 +685,12 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
         "fifo.png": "its mesh fifo.ply: not a regular file",
         "link.png": "its mesh link.ply: outside the mesh file&#x27;s folder",
         "deep.png": "its scene is nested too deep",
+        "grant.png": "its mesh m.obj: side_files ..: outside the compared folder",
     }
     for name, says in why.items():  # each pair's one line names its PNG and why
         assert f"no live views: expected: A/{name}: {says}<" in text, name
+    assert text.count("no live views: expected: ") == len(scenes)
     assert "<iframe" not in text
-    opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
-    assert str(secret.resolve()) not in opened
-    assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
 
 
 def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
@@ -864,3 +871,21 @@ def test_the_pages_programs_are_lines_of_the_shader_files_and_its_script_has_non
     script = text.rsplit("<script>", 1)[1]
     for word in ("#version", "void main", "illuminate", "gl_FragColor", "pow("):
         assert word not in script
+
+
+def test_a_pngs_side_files_folder_inside_the_compared_folder_is_kept(tmp_path):
+    """The other side of the side_files rule: a folder inside the compared one (here its
+    `tex` subfolder, named from a PNG one level down) is resolved and kept."""
+    from viewer.checking.liveviews import png_scene
+    from viewer.surfaces.offscreen import write_png
+
+    (tmp_path / "A" / "tex").mkdir(parents=True)
+    (tmp_path / "A" / "run").mkdir()
+    nodes, cells, _ = torus(6, 4)
+    write_ply(tmp_path / "A" / "run" / "t.ply", nodes, cells)
+    png = tmp_path / "A" / "run" / "t.png"
+    scene = '[[mesh]]\npath = "t.ply"\nside_files = "../tex"\n'
+    write_png(png, np.zeros((12, 16, 3), np.uint8), {"viewer:scene": scene})
+    got = png_scene(png, tmp_path / "A").meshes[0]
+    assert Path(got.side_files) == (tmp_path / "A" / "tex").resolve()
+    assert Path(got.path) == (tmp_path / "A" / "run" / "t.ply").resolve()

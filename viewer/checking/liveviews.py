@@ -7,7 +7,8 @@ A PNG's scene is untrusted input: its text is read within the PNG's size limit a
 any scene file is (nesting limit, every key checked), and each mesh path it names is resolved
 by the side-file rules (geometry/sidefiles.py): a regular file in the PNG's folder or below
 the compared folder of its side, never a URL, an absolute path elsewhere or a `..` out of
-them; the mesh is then read by the readers' own checks and limits. A pair that cannot have
+them, and a mesh's `side_files` folder (the user's permission) only inside the compared
+folder; the mesh is then read by the readers' own checks and limits. A pair that cannot have
 its live views says why, in one line, in its section.
 """
 
@@ -109,7 +110,23 @@ def png_scene(png: Path, root: Path) -> Any:
             why = side.refused.get(name, "not found")
             raise ViewerError(f"{describe(png)}: its mesh {describe(name)}: {why}")
         t["path"] = str(real)
+        if isinstance(t.get("side_files"), str):
+            t["side_files"] = _side_folder(png, root, name, t["side_files"])
     return parse_scene(data, str(png), png.parent, None)
+
+
+def _side_folder(png: Path, root: Path, mesh: str, name: str) -> str:
+    """A mesh's `side_files` folder as a PNG's scene names it, allowed only inside `root`
+    (the compared folder): the folder side_files grants is the user's to give, never an
+    untrusted file's. ViewerError (one line) where it is outside."""
+    folder = (png.parent / name).resolve()
+    top = root.resolve()
+    if folder != top and top not in folder.parents:
+        raise ViewerError(
+            f"{describe(png)}: its mesh {describe(mesh)}: side_files {describe(name)}: "
+            "outside the compared folder"
+        )
+    return str(folder)
 
 
 def live_pair(expected: Path, actual: Path, roots: tuple[Path, Path], out: Path) -> str:
