@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -502,6 +503,8 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
     )
     normals = tmp_path / "normals.toml"
     normals.write_text('[[mesh]]\npath = "tri.ply"\n\n[render]\nnode_normals = true\n')
+    clouds = tmp_path / "clouds.toml"
+    clouds.write_text('[[mesh]]\npath = "tri.ply"\n\n[[mesh]]\npath = "cloud.ply"\n')
     out = tmp_path / "view.html"
     later = "not drawn by the browser page yet"
     for args, says in (  # each line names the input and the flag or key
@@ -511,6 +514,7 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
             f"error: {tri}: --background (a transparent background): {later}",
         ),
         ([str(normals)], f"{normals}: render.node_normals (the node-normal overlay): {later}"),
+        ([str(clouds)], f"{clouds}: {cloud}: a point cloud; the page draws cells only"),
     ):
         r = subprocess.run(
             [sys.executable, "-m", "viewer", "export", *args, "-o", str(out)],
@@ -522,7 +526,7 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert says in r.stderr
         assert not out.exists()
-        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals])  # no temp file
+        assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals, clouds])  # no temp
 
 
 def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
@@ -639,6 +643,10 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     (tmp_path / "A").mkdir()
     (tmp_path / "B").mkdir()
     os.mkfifo(tmp_path / "A" / "fifo.ply")
+    (tmp_path / "secret.mtl").write_text("newmtl m\nKd 0 1 0\n")
+    obj = "mtllib ../secret.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n"
+    for side in ("A", "B"):
+        (tmp_path / side / "m.obj").write_text(obj)
     os.symlink(secret, tmp_path / "A" / "link.ply")
     scenes = {
         "up.png": '[[mesh]]\npath = "../secret.ply"\n',
@@ -647,6 +655,7 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
         "fifo.png": '[[mesh]]\npath = "fifo.ply"\n',
         "link.png": '[[mesh]]\npath = "link.ply"\n',
         "deep.png": "x = " + "[" * 200 + "]" * 200 + "\n",
+        "grant.png": '[[mesh]]\npath = "m.obj"\nside_files = ".."\n',  # a folder granted
     }
     for name, scene in scenes.items():
         for side, level in (("A", 0), ("B", 200)):
@@ -665,11 +674,23 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     text = report.read_text()
-    assert text.count("no live views: expected: ") == len(scenes)
-    assert "<iframe" not in text
     opened = {os.path.realpath(p) for p in log.read_text().splitlines() if p}
     assert str(secret.resolve()) not in opened
     assert str((tmp_path / "A" / "fifo.ply").resolve()) not in opened
+    assert str((tmp_path / "secret.mtl").resolve()) not in opened
+    why = {
+        "up.png": "its mesh ../secret.ply: outside the mesh file&#x27;s folder",
+        "abs.png": f"its mesh {secret}: an absolute path",
+        "url.png": "its mesh https://example.com/secret.ply: a URL",
+        "fifo.png": "its mesh fifo.ply: not a regular file",
+        "link.png": "its mesh link.ply: outside the mesh file&#x27;s folder",
+        "deep.png": "its scene is nested too deep",
+        "grant.png": "its mesh m.obj: side_files ..: outside the compared folder",
+    }
+    for name, says in why.items():  # each pair's one line names its PNG and why
+        assert f"no live views: expected: A/{name}: {says}<" in text, name
+    assert text.count("no live views: expected: ") == len(scenes)
+    assert "<iframe" not in text
 
 
 def test_a_scene_key_the_page_does_not_know_is_refused_by_name():
@@ -723,3 +744,148 @@ def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
     one = spec.Scene(meshes=(two.meshes[1],))  # a mesh input: its path
     with pytest.raises(SceneError, match=r"^b.ply: mesh.glow: not drawn by the browser"):
         _unknown_keys(one.meshes[0], one, one.meshes[0])
+
+
+STATES = """
+window.viewerStates = [];
+new MutationObserver((records) => {
+  for (const r of records) window.viewerStates.push(r.oldValue);
+  window.viewerStates.push(document.documentElement.dataset.viewer);
+}).observe(document, {subtree: true, attributeFilter: ["data-viewer"], attributeOldValue: true});
+"""
+
+
+def states(pg) -> list[str]:
+    """The dataset.viewer values since the last call, repeats folded (STATES records them)."""
+    seen = pg.evaluate("window.viewerStates.splice(0)")
+    return [s for i, s in enumerate(seen) if s is not None and (i == 0 or s != seen[i - 1])]
+
+
+def covering(pg) -> list[list[float]]:
+    """Points of the canvas (every 7th pixel) where the topmost element is not the canvas."""
+    return pg.evaluate(
+        "(() => { const c = document.querySelector('canvas'), out = [];"
+        " for (let x = 0.5; x < c.width; x += 7) for (let y = 0.5; y < c.height; y += 7)"
+        "   if (document.elementFromPoint(x, y) !== c) out.push([x, y]); return out; })()"
+    )
+
+
+@pytest.mark.gpu
+def test_the_keys_wheel_and_reset_give_the_shots_and_nothing_covers_the_canvas(page, tmp_path):
+    """The page's contract and the rest of its keys: dataset.viewer is "loading" before the
+    first still and "moving" between an input and its still; nothing lies over the canvas;
+    the wheel zooms (exp(0.1) per notch, the printed camera's shot); `F` is the flat shot, `1`
+    and `3` drop the ambient and specular terms (the shots of ka = 0, ks = 0), `R` resets;
+    the help under the canvas is bindings.py's rows."""
+    from viewer.surfaces.bindings import BINDINGS
+    from viewer.surfaces.webpage import PAGE_COMMANDS
+
+    mesh = colored_mesh()
+    kw = dict(shading="phong", size=SIZE, samples=0, lights=LIGHTS, view="iso")
+    out = viewer.export(mesh, tmp_path / "view.html", **kw)
+    pg = page.context.browser.new_page(
+        viewport={"width": 600, "height": 500}, device_scale_factor=1
+    )
+    try:
+        pg.add_init_script(STATES)
+        pg.goto(out.as_uri())
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert states(pg)[0] == "loading" and states(pg) == []
+        first, snippet0 = canvas_pixels(pg), camera_snippet(pg)
+        assert covering(pg) == []
+        rows = [b for b in BINDINGS if b.command in PAGE_COMMANDS]
+        helped = pg.evaluate("document.getElementById('help').textContent").splitlines()
+        assert len(helped) == len(rows)
+        for ln, b in zip(helped, rows, strict=True):
+            assert ln.startswith(f"{b.mods}+{b.key} ".lstrip("+")) and ln.endswith(b.doc), ln
+        pg.mouse.move(80, 60)
+        pg.mouse.wheel(0, 100)
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert states(pg)[-2:] == ["moving", "still"]
+        cam0, cam = (tomllib.loads(s)["camera"] for s in (snippet0, camera_snippet(pg)))
+        far0 = np.subtract(cam0["eye"], cam0["target"])
+        far = np.subtract(cam["eye"], cam["target"])
+        assert np.allclose(far, far0 * np.exp(0.1), rtol=1e-9)  # one notch out
+        zoomed = canvas_pixels(pg)
+        assert not viewer.compare(first, zoomed).passed
+        assert_same(shot_of_the_printed_camera(pg, mesh, kw), zoomed)
+        pg.keyboard.press("r")
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert camera_snippet(pg) == snippet0
+        assert np.array_equal(canvas_pixels(pg), first)
+        pg.keyboard.press("f")
+        pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+        assert_same(viewer.render(mesh, **{**kw, "shading": "flat"}), canvas_pixels(pg))
+        pg.keyboard.press("p")
+        for key, material in (
+            ("1", dataclasses.replace(MATERIAL, ka=0.0)),
+            ("3", dataclasses.replace(MATERIAL, ka=0.0, ks=0.0)),
+        ):
+            pg.keyboard.press(key)
+            pg.wait_for_function("document.documentElement.dataset.viewer === 'still'")
+            dropped = dataclasses.replace(mesh, material=material)
+            web = canvas_pixels(pg)
+            assert_same(viewer.render(dropped, **kw), web)
+            assert not viewer.compare(first, web).passed  # the term was lit before
+        assert covering(pg) == []  # nor after the keys (no frame rate or help drawn over)
+    finally:
+        pg.close()
+
+
+def test_the_pages_programs_are_lines_of_the_shader_files_and_its_script_has_none(tmp_path):
+    """One shader source: every line of every program in the page (the methods', the
+    wireframe's, the peeling passes') is a line of a file in shaders/ or the ES target's
+    #version, #define and precision lines; the model (`illuminate`) is defined only by
+    lighting.glsl's lines; the page's own script holds no GLSL and no lighting."""
+    root = Path(viewer.__file__).resolve().parent.parent / "shaders"
+    shader_lines = {ln for f in root.iterdir() if f.is_file() for ln in f.read_text().splitlines()}
+    lighting = set((root / "lighting.glsl").read_text().splitlines())
+    out = viewer.export(str(glass_scene(tmp_path)), tmp_path / "view.html", size=SIZE)
+    text = out.read_text()
+
+    def blob(name: str) -> str:
+        found = re.search(rf"id='{name}'>(.*?)</script>", text, re.S)
+        assert found is not None
+        return found.group(1)
+
+    meta = json.loads(blob("viewer-meta"))
+    programs = json.loads(zlib.decompress(base64.b64decode(blob("viewer-programs"))))
+    stages = [p[s] for p in programs for s in ("vertex", "fragment")]
+    stages += [meta["lines"][s] for s in ("vertex", "fragment")]
+    stages += [meta["peel"][p][s] for p in ("composite", "final") for s in ("vertex", "fragment")]
+    assert len(stages) > 20
+    lit = 0
+    for src in stages:
+        own = [
+            ln
+            for ln in src.splitlines()
+            if ln not in shader_lines
+            and not ln.startswith(("#version 300 es", "#define "))
+            and not ln.startswith("precision highp ")
+        ]
+        assert own == [], own[:3]
+        defining = [ln for ln in src.splitlines() if re.match(r"\s*vec3\s+illuminate\s*\(", ln)]
+        assert all(ln in lighting for ln in defining)
+        lit += bool(defining)
+    assert lit >= len(programs)  # each method's program carries the model
+    script = text.rsplit("<script>", 1)[1]
+    for word in ("#version", "void main", "illuminate", "gl_FragColor", "pow("):
+        assert word not in script
+
+
+def test_a_pngs_side_files_folder_inside_the_compared_folder_is_kept(tmp_path):
+    """The other side of the side_files rule: a folder inside the compared one (here its
+    `tex` subfolder, named from a PNG one level down) is resolved and kept."""
+    from viewer.checking.liveviews import png_scene
+    from viewer.surfaces.offscreen import write_png
+
+    (tmp_path / "A" / "tex").mkdir(parents=True)
+    (tmp_path / "A" / "run").mkdir()
+    nodes, cells, _ = torus(6, 4)
+    write_ply(tmp_path / "A" / "run" / "t.ply", nodes, cells)
+    png = tmp_path / "A" / "run" / "t.png"
+    scene = '[[mesh]]\npath = "t.ply"\nside_files = "../tex"\n'
+    write_png(png, np.zeros((12, 16, 3), np.uint8), {"viewer:scene": scene})
+    got = png_scene(png, tmp_path / "A").meshes[0]
+    assert Path(got.side_files) == (tmp_path / "A" / "tex").resolve()
+    assert Path(got.path) == (tmp_path / "A" / "run" / "t.ply").resolve()
