@@ -684,7 +684,7 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
         "url.png": "its mesh https://example.com/secret.ply: a URL",
         "fifo.png": "its mesh fifo.ply: not a regular file",
         "link.png": "its mesh link.ply: outside the mesh file&#x27;s folder",
-        "deep.png": "its scene is nested too deep",
+        "deep.png": "its scene: invalid TOML: nested 200 deep (at most 64)",
         "grant.png": "its mesh m.obj: side_files ..: outside the compared folder",
     }
     for name, says in why.items():  # each pair's one line names its PNG and why
