@@ -357,3 +357,25 @@ def test_text_over_a_transparent_background_is_premultiplied_as_the_scene_is(ren
     assert (a == 255).sum() > 10 and ((a > 0) & (a < 255)).sum() > 10  # ink and its edges
     # white over transparent black: each channel equals the coverage (premultiplied)
     assert (np.abs(top[..., :3] - a[..., None]) <= 1).all()
+
+
+def test_bounds_framing_holds_the_whole_box(renderer, tmp_path):
+    """With bounds, the fitted view holds the box's eight corners (projected here from the
+    resolved camera alone), where the nodes' own fit of a sphere leaves corners out."""
+    from viewer.checking.exact import icosphere
+    from viewer.scene.memory import Mesh
+
+    nodes, cells = icosphere(3)
+    spec = MeshSpec(path=tmp_path / "sphere", data=Mesh(nodes, cells))
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    lo, hi = nodes.min(axis=0), nodes.max(axis=0)
+    corners = lo + (corners + 1) / 2 * (hi - lo)
+    inside = []
+    for bounds in (False, True):
+        s = Scene(meshes=(spec,), render=Render(width=W, height=H, samples=0, bounds=bounds))
+        renderer.render(s)
+        cam = renderer.last_scene.camera
+        px, depth = persp_px(corners, cam)
+        assert (depth > 0).all()
+        inside.append(bool(((px >= 0) & (px <= [W, H])).all()))
+    assert inside == [False, True]

@@ -85,8 +85,12 @@ def test_the_windows_bar_is_on_at_start_and_c_and_a_toggle_as_shot_draws(display
         assert diff(axes, shot_cli(tmp_path, "scene.toml", "--axes")) == 0
         assert diff(axes, plain) > 100  # the triad's red, green, blue
         v.keys("x")
-        boxed, _ = v.shot()
-        assert diff(boxed, shot_cli(tmp_path, "scene.toml", "--axes", "--bounds")) == 0
+        boxed, toml = v.shot()
+        # X keeps the window's camera (a shot with --bounds frames the box too): the shot of
+        # the window's own scene file, its camera and toggles written out, is the same
+        assert diff(boxed, shot_cli(tmp_path, str(toml))) == 0
+        framed = shot_cli(tmp_path, "scene.toml", "--axes", "--bounds")
+        assert diff(framed, boxed) > 0  # the shot's framing holds the whole box
         assert diff(boxed, axes) > 100  # the box's white lines and values
         v.xdo("mousemove", "--window", v.wid, str(W // 2), str(H // 2))
         v.xdo("click", "1")  # a click on the sphere: its node, position and field value

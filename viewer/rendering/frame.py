@@ -10,6 +10,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, cast
 
+import numpy as np
+
 from viewer.rendering import camera as cam
 from viewer.rendering.lights import default_lights
 from viewer.rendering.plan import Terms
@@ -40,9 +42,13 @@ def resolve_frame(
     r = scene.render
     camera = scene.camera if camera is None else camera
     camera = world_up(camera, [m.path for m in scene.meshes], loaded.bounds)
-    view = cam.frame(
-        camera, loaded.centre, loaded.radius, r.width / r.height, loaded.bounds, loaded.points
-    )
+    points, radius = loaded.points, loaded.radius
+    if r.bounds and loaded.bounds is not None:  # --bounds: the whole box in view too, by
+        lo, hi = loaded.bounds  # both fits: its corners with the nodes, a sphere about them
+        corners = np.array([[(lo, hi)[(k >> a) & 1][a] for a in range(3)] for k in range(8)])
+        points = [*points, corners]
+        radius = max(radius, float(np.linalg.norm(corners - loaded.centre, axis=1).max()))
+    view = cam.frame(camera, loaded.centre, radius, r.width / r.height, loaded.bounds, points)
     lights = scene.lights if scene.lights is not None else default_lights(view)
     return Frame(view=view, lights=tuple(lights), shading=shading or r.shading)
 
