@@ -8,8 +8,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from viewer.scene.colorflags import add_color_flags
-from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag, vec3_flag
+from viewer.scene.sceneflags import add_scene_flags
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -18,14 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--shading", choices=["flat", "gouraud", "phong"], help="the method the page opens with"
     )
-    p.add_argument("--size", type=size_flag, metavar="WxH", help="canvas size in pixels")
-    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
-    p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
-    add_view_flags(p)
-    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    add_mesh_flags(p)
-    add_color_flags(p)
+    add_scene_flags(p, "canvas size in pixels")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,15 +10,9 @@ import argparse
 
 from viewer.errors import ViewerError
 from viewer.oneshot import shoot
-from viewer.scene.colorflags import add_color_flags
 from viewer.scene.figureflags import add_figure_flags
 from viewer.scene.overlayflags import add_overlay_flags
-from viewer.scene.overrides import (
-    add_mesh_flags,
-    add_view_flags,
-    size_flag,
-    vec3_flag,
-)
+from viewer.scene.sceneflags import add_scene_flags
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,14 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=["flat", "gouraud", "phong", "all"],
         help="shading method; all = the three side by side, labelled",
     )
-    p.add_argument("--size", type=size_flag, metavar="WxH", help="image size in pixels")
-    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    p.add_argument("--eye", type=vec3_flag, metavar="X,Y,Z", help="camera position (world)")
-    p.add_argument("--target", type=vec3_flag, metavar="X,Y,Z", help="point looked at (world)")
-    add_view_flags(p)
-    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    add_mesh_flags(p)
-    add_color_flags(p)
+    add_scene_flags(p, "image size in pixels")
     add_figure_flags(p)
     add_overlay_flags(p)
     p.add_argument(

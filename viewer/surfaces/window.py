@@ -78,9 +78,8 @@ class Shown(NamedTuple):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from viewer.scene.colorflags import add_color_flags
     from viewer.scene.overlayflags import add_overlay_flags
-    from viewer.scene.overrides import add_mesh_flags, add_view_flags, size_flag
+    from viewer.scene.sceneflags import add_scene_flags
 
     p.add_argument(
         "input",
@@ -94,11 +93,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=["flat", "gouraud", "phong"],
         help="shading method to start with (F, G, P switch it in the window)",
     )
-    p.add_argument("--size", type=size_flag, metavar="WxH", help="framebuffer size of the window")
-    p.add_argument("--samples", type=int, metavar="N", help="MSAA samples (0 = off)")
-    add_view_flags(p)
-    add_mesh_flags(p)
-    add_color_flags(p)
+    add_scene_flags(p, "framebuffer size of the window", camera=False)
     add_overlay_flags(p, window=True)
 
 
