@@ -146,13 +146,9 @@ class FigureWindow:
     # ------------------------------------------------------------------ input
 
     def _install_callbacks(self) -> None:
-        g, w = self.glfw, self.win
-        g.set_key_callback(w, self._on_key)
-        g.set_char_callback(w, self._on_char)
-        g.set_mouse_button_callback(w, self._on_button)
-        g.set_cursor_pos_callback(w, self._on_cursor)
-        g.set_scroll_callback(w, self._on_scroll)
-        g.set_window_refresh_callback(w, lambda _w: self._touch())
+        from viewer.surfaces.window import install_callbacks
+
+        install_callbacks(self)  # the same handlers' names; no resize (a fixed-size window)
 
     def _touch(self) -> None:
         self.dirty = True

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from viewer.errors import ViewerError
 from viewer.files import describe
@@ -270,14 +270,8 @@ class Window:
     # ------------------------------------------------------------------ input
 
     def _install_callbacks(self) -> None:
-        g, w = self.glfw, self.win
-        g.set_key_callback(w, self._on_key)
-        g.set_char_callback(w, self._on_char)
-        g.set_mouse_button_callback(w, self._on_button)
-        g.set_cursor_pos_callback(w, self._on_cursor)
-        g.set_scroll_callback(w, self._on_scroll)
-        g.set_framebuffer_size_callback(w, self._on_resize)
-        g.set_window_refresh_callback(w, lambda _w: self._touch())
+        install_callbacks(self)
+        self.glfw.set_framebuffer_size_callback(self.win, self._on_resize)
 
     def _touch(self) -> None:
         self.dirty = True
@@ -507,6 +501,18 @@ def camera_of(scene: Scene, loaded: Loaded) -> Camera:
     from viewer.rendering.upright import world_up
 
     return world_up(scene.camera, [m.path for m in scene.meshes], loaded.bounds)
+
+
+def install_callbacks(host: Any) -> None:
+    """A window's input callbacks (`host`: a Window or a figure's window, each with glfw,
+    win and the _on_* handlers); a refresh only marks it dirty."""
+    g, w = host.glfw, host.win
+    g.set_key_callback(w, host._on_key)
+    g.set_char_callback(w, host._on_char)
+    g.set_mouse_button_callback(w, host._on_button)
+    g.set_cursor_pos_callback(w, host._on_cursor)
+    g.set_scroll_callback(w, host._on_scroll)
+    g.set_window_refresh_callback(w, lambda _w: host._touch())
 
 
 def require_display() -> None:
