@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import viewer
+from viewer.checking.reference import write_ply  # float32 nodes, as most tools write
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -49,20 +50,6 @@ def torus(cells: int) -> tuple[np.ndarray, np.ndarray]:
     return nodes, cells_
 
 
-def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
-    head = (
-        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
-    )
-    faces = np.zeros(len(cells), dtype=[("n", "u1"), ("i", "<i4", 3)])
-    faces["n"], faces["i"] = 3, cells
-    with open(path, "wb") as f:
-        f.write(head.encode("ascii"))
-        f.write(nodes.astype("<f4").tobytes())
-        f.write(faces.tobytes())
-
-
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cells", type=int, default=1_300_000)
@@ -80,7 +67,7 @@ def main() -> int:
     folder.mkdir(parents=True, exist_ok=True)
     nodes, cells = torus(args.cells)
     ply = folder / "torus.ply"
-    write_ply(ply, nodes, cells)
+    write_ply(ply, nodes, cells, single=True)
     w, h = (int(x) for x in args.size.split("x"))
     t0 = time.perf_counter()
     page_path = viewer.export(str(ply), folder / "torus.html", size=(w, h), samples=args.samples)

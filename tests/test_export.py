@@ -20,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_hostile_files import WATCH  # the hostile suite's watch: every file the child opens
 
 import viewer
+from viewer.checking.reference import write_ply
 from viewer.scene.spec import Light, Material, tomllib
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -185,7 +187,7 @@ def test_page_is_the_shot_of_two_parts_with_their_own_textures_and_two_meshes(pa
     groups = ["usemtl checker", *faces[:half], "usemtl other", *faces[half:]]
     path.write_text("\n".join(rest + groups) + "\n")
     nodes, cells, _ = torus()
-    write_ply(tmp_path / "torus.ply", nodes * 0.5 + [0.5, 0.5, 0.5], cells)
+    write_ply(tmp_path / "torus.ply", nodes * 0.5 + [0.5, 0.5, 0.5], cells, single=True)
     scene = tmp_path / "two.toml"
     scene.write_text(
         '[[mesh]]\npath = "grid.obj"\n\n[[mesh]]\npath = "torus.ply"\n\n'
@@ -226,7 +228,7 @@ def test_page_is_the_shot_of_a_scalar_field(page, tmp_path, shading):
 def glass_scene(tmp_path: Path) -> Path:
     """A torus of opacity 0.45 in front of an opaque one, lit by LIGHTS."""
     nodes, cells, _ = torus()
-    write_ply(tmp_path / "torus.ply", nodes, cells)
+    write_ply(tmp_path / "torus.ply", nodes, cells, single=True)
     lights = "".join(
         f'[[light]]\ntype = "{li.type}"\n'
         f"{'direction' if li.type == 'directional' else 'position'} = {list(li.vector)}\n"
@@ -529,17 +531,6 @@ def test_what_the_page_cannot_draw_is_refused_and_nothing_written(tmp_path):
         assert sorted(tmp_path.iterdir()) == sorted([cloud, tri, normals, clouds])  # no temp
 
 
-def write_ply(path: Path, nodes: np.ndarray, cells: np.ndarray) -> None:
-    head = (
-        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(nodes)}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        f"element face {len(cells)}\nproperty list uchar int vertex_indices\nend_header\n"
-    )
-    faces = np.zeros(len(cells), dtype=[("n", "u1"), ("i", "<i4", 3)])
-    faces["n"], faces["i"] = 3, cells
-    path.write_bytes(head.encode("ascii") + nodes.astype("<f4").tobytes() + faces.tobytes())
-
-
 def viewer_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "viewer", *args], capture_output=True, text=True, timeout=300
@@ -553,7 +544,7 @@ def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_pa
     nodes, cells, _ = torus()
     for side, shading in (("A", "phong"), ("B", "flat")):
         (tmp_path / side).mkdir()
-        write_ply(tmp_path / side / "torus.ply", nodes, cells)
+        write_ply(tmp_path / side / "torus.ply", nodes, cells, single=True)
         png = tmp_path / side / "t.png"
         r = viewer_cli(
             "shot",
@@ -570,7 +561,7 @@ def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_pa
         assert r.returncode == 0, r.stderr
     # A PNG whose scene names a mesh outside its folder: no live view, nothing read there.
     outside = tmp_path / "secret.ply"
-    write_ply(outside, nodes, cells)
+    write_ply(outside, nodes, cells, single=True)
     for side, level in (("A", 0), ("B", 200)):
         scene = '[[mesh]]\npath = "../secret.ply"\n'
         write_png(
@@ -614,23 +605,6 @@ def test_the_compare_reports_live_views_keep_their_cameras_together(page, tmp_pa
     assert 'shading = "flat"' in views[1].evaluate(snippet)  # each keeps its own method
 
 
-WATCH = r"""
-import os, sys
-opened = []
-def hook(event, args):
-    if event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
-        opened.append(os.fsdecode(args[0]))
-sys.addaudithook(hook)
-from viewer.cli import main
-try:
-    rc = main(sys.argv[1:])
-finally:
-    with open(os.environ["OPENED_LOG"], "w") as f:
-        f.write("\n".join(opened))
-sys.exit(rc)
-"""
-
-
 def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
     """Hostile scenes in PNGs (the pattern of tests/test_hostile_files.py: a child process
     whose every open is logged): mesh paths out of the folders, absolute, URLs, a FIFO, deep
@@ -639,7 +613,7 @@ def test_a_pngs_scene_never_opens_a_mesh_outside_its_folders(tmp_path):
 
     nodes, cells, _ = torus(6, 4)
     secret = tmp_path / "secret.ply"
-    write_ply(secret, nodes, cells)
+    write_ply(secret, nodes, cells, single=True)
     (tmp_path / "A").mkdir()
     (tmp_path / "B").mkdir()
     os.mkfifo(tmp_path / "A" / "fifo.ply")
@@ -721,7 +695,7 @@ def test_a_refusal_names_the_scene_file_and_which_mesh(tmp_path):
     from viewer.surfaces.webpage import _unknown_keys
 
     nodes, cells, _ = torus(6, 4)
-    write_ply(tmp_path / "t.ply", nodes, cells)
+    write_ply(tmp_path / "t.ply", nodes, cells, single=True)
     scene = tmp_path / "two.toml"
     scene.write_text(
         '[[mesh]]\npath = "t.ply"\n\n[[mesh]]\npath = "t.ply"\n\n[render]\ntitle = "hi"\n'
@@ -882,7 +856,7 @@ def test_a_pngs_side_files_folder_inside_the_compared_folder_is_kept(tmp_path):
     (tmp_path / "A" / "tex").mkdir(parents=True)
     (tmp_path / "A" / "run").mkdir()
     nodes, cells, _ = torus(6, 4)
-    write_ply(tmp_path / "A" / "run" / "t.ply", nodes, cells)
+    write_ply(tmp_path / "A" / "run" / "t.ply", nodes, cells, single=True)
     png = tmp_path / "A" / "run" / "t.png"
     scene = '[[mesh]]\npath = "t.ply"\nside_files = "../tex"\n'
     write_png(png, np.zeros((12, 16, 3), np.uint8), {"viewer:scene": scene})
