@@ -805,4 +805,5 @@ def test_scalar_bar_shows_the_drawn_fields_map(renderer, bands):
         assert len({tuple(c) for c in column}) == bands
     no_bar = renderer.render(s)  # scalar_bar off: no bar
     assert renderer.figure is None or not renderer.figure.bars
-    assert no_bar.shape == img.shape
+    region = (slice(bar.y, bar.y + bar.height), slice(bar.x, bar.x + bar.width))
+    assert not np.array_equal(no_bar[region], img[region])  # the bar's pixels are gone
