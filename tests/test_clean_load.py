@@ -22,10 +22,10 @@ from viewer.geometry.raw import RawMesh
 
 
 def canonical(cells: np.ndarray) -> np.ndarray:
-    """The canonical order by its definition: by the ascending node triple, the file's
-    winding kept (the triples here are distinct)."""
+    """The canonical order by its definition: by the largest, then the smallest, then the
+    middle node, the file's winding kept (the triples here are distinct)."""
     s = np.sort(cells, axis=1)
-    return cells[np.lexsort((s[:, 2], s[:, 1], s[:, 0]))]
+    return cells[np.lexsort((s[:, 1], s[:, 0], s[:, 2]))]
 
 
 def random_cells(rng: np.random.Generator, n_nodes: int, n_cells: int) -> np.ndarray:

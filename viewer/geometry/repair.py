@@ -344,7 +344,11 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     order is kept. Sorting by node set makes the picture independent of the file's cell order:
     where distinct cells overlap at equal depth (coplanar overlaps in CAD exports), the depth
     test keeps whichever is drawn first, so the file order would otherwise decide the pixels.
-    (It also draws neighbouring cells together, which the vertex cache likes.)
+
+    The set's key is (largest, smallest, middle node): a cell comes once its last node has
+    appeared, beside the cells that node closes, so the nodes a draw shades were shaded just
+    before (on llvmpipe 0.86-0.96x the draw of (smallest, middle, largest) on trimesh's,
+    swept and shuffled 1.3M-cell icospheres: docs/benchmarks.md, "The canonical cell order").
     """
     # Each cell's nodes in ascending order, a column at a time (3x cheaper than np.sort(axis=1))
     a, b, c = (np.asarray(g[:, k], np.int64) for k in range(3))
@@ -352,7 +356,7 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
     hi = np.maximum(np.maximum(a, b), c)
     mid = a + b + c - lo - hi
     if len(g) and int(hi.max()) < (1 << 21):
-        key = (lo << 42) | (mid << 21) | hi
+        key = (hi << 42) | (lo << 21) | mid
         if (key[1:] > key[:-1]).all():
             return np.arange(len(key))  # the file's order is the canonical one, no duplicates
         order = _argsort_unique(key)  # unstable: 4x cheaper than stable, and ties are rare
@@ -364,22 +368,24 @@ def _canonical_unique(g: np.ndarray) -> np.ndarray:
         ks = key[order]
         dup_sorted = np.r_[False, ks[1:] == ks[:-1]]
     else:
-        s = np.stack((lo, mid, hi), axis=1)
-        order = np.lexsort((hi, mid, lo))
+        s = np.stack((hi, lo, mid), axis=1)
+        order = np.lexsort((mid, lo, hi))
         ks = s[order]
         dup_sorted = np.r_[False, (ks[1:] == ks[:-1]).all(axis=1)]
     return order[~dup_sorted]
 
 
-# _sorted_cells' key: a cell's nodes in ascending order, 20 bits each, above a 3-bit code of
-# the order its corners give them: code = 4 (a < b) + 2 (b < c) + (c < a), one of 1..6 for
-# three distinct nodes. _RANKS[code] is then each corner's rank among the three, and
-# _SHIFTS[code] where in the key its node sits.
+# _sorted_cells' key: a cell's largest, smallest and middle node (_canonical_unique's order),
+# 20 bits each, above a 3-bit code of the order its corners give them: code = 4 (a < b) +
+# 2 (b < c) + (c < a), one of 1..6 for three distinct nodes. _RANKS[code] is then each
+# corner's rank among the three, and _SHIFTS[code] where in the key its node sits (_FIELD:
+# the field of each rank, counted from the code up: middle 0, smallest 1, largest 2).
 _NODE_BITS = 20
 _RANKS = np.zeros((8, 3), np.int64)
 for _perm in itertools.permutations(range(3)):
     _RANKS[4 * (_perm[0] < _perm[1]) + 2 * (_perm[1] < _perm[2]) + (_perm[2] < _perm[0])] = _perm
-_SHIFTS = 3 + _NODE_BITS * (2 - _RANKS)
+_FIELD = np.array([1, 0, 2])
+_SHIFTS = 3 + _NODE_BITS * _FIELD[_RANKS]
 
 
 def _sorted_cells(cells: np.ndarray) -> np.ndarray | None:
@@ -408,9 +414,9 @@ def _sorted_cells(cells: np.ndarray) -> np.ndarray | None:
         k += c
         k -= small
         k -= large  # the middle node
-        k <<= 3 + _NODE_BITS
-        k |= small << (3 + 2 * _NODE_BITS)
-        k |= large << 3
+        k <<= 3
+        k |= small << (3 + _NODE_BITS)
+        k |= large << (3 + 2 * _NODE_BITS)
         code = (a < b).view(np.uint8) << 2
         code |= (b < c).view(np.uint8) << 1
         code |= (c < a).view(np.uint8)
