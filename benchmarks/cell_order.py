@@ -1,5 +1,6 @@
 """What the cell order costs a frame on llvmpipe: the canonical order (repair.py's
-_sorted_cells: by sorted node indices), a Morton (Z-order) order of the cells' centroids
+_sorted_cells: by largest, smallest, middle node), the ascending order it replaced (by
+smallest, middle, largest), a Morton (Z-order) order of the cells' centroids
 quantised to 2**BITS steps in the bounds (ties in the canonical order), and the file's own
 order where the file's nodes are the loaded ones. Frames from the bare yardstick's frame
 module (viewer.checking.bench), one context, the orders interleaved, medians of per-round
@@ -76,8 +77,11 @@ def main() -> None:
         print(f"Morton order and gather: {1e3 * statistics.median(cost):.1f} ms (median of 5)")
         mod = B._bare_frame_module()
         mesh = str(args.mesh)
+        s = np.sort(cells, axis=1)  # the key before (largest, smallest, middle): ascending
+        ascending = np.ascontiguousarray(cells[np.lexsort((s[:, 2], s[:, 1], s[:, 0]))])
         builds = {
             "canonical": mod.build(mesh, w, h, r.ctx, mesh=(nodes, cells)),
+            "ascending": mod.build(mesh, w, h, r.ctx, mesh=(nodes, ascending)),
             "morton": mod.build(mesh, w, h, r.ctx, mesh=(nodes, morton)),
         }
         own = trimesh.load(mesh, process=False)

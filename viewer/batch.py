@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, cast
 
 from viewer import jobs
 from viewer.errors import SceneError, ViewerError
-from viewer.files import describe, stamp
+from viewer.files import describe, installed, stamp
 
 if TYPE_CHECKING:
     from viewer.rendering.renderer import Renderer
@@ -215,12 +215,10 @@ def unique_names(rels: dict[str, str]) -> dict[str, str]:
 def _manifest_items(path: Path, out_dir: Path) -> list[Item]:
     """A manifest's shots: each table a scene (its paths relative to the manifest) plus its
     `output` (relative to -o DIR). A table that is no valid scene fails alone."""
-    from importlib.resources import files
-
     from viewer.scene import spec as sc
 
     name = describe(path)
-    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
+    default_mesh = installed("viewer.assets", "default.ply")
     items = []
     for i, table in enumerate(_manifest(path) or []):
         label = f"{path}#shot[{i}]"

@@ -9,8 +9,11 @@ that the error names, so `/dev/zero` or a 2 GiB file is one line, not a memory b
 from __future__ import annotations
 
 import errno
+import importlib
 import os
 import stat
+from functools import cache
+from pathlib import Path
 from typing import NamedTuple
 
 from viewer.errors import ViewerError, describe
@@ -95,3 +98,16 @@ def read_regular(path: str | os.PathLike, what: str, limit: int | None = None) -
         raise ViewerError(f"{name}: cannot read: {e.strerror}") from None
     finally:
         os.close(fd)
+
+
+@cache
+def _package_folder(package: str) -> Path:
+    return Path(importlib.import_module(package).__file__ or "").parent
+
+
+def installed(package: str, name: str) -> Path:
+    """A data file of one of viewer's packages (`viewer.assets`, `viewer.shaders`), by the
+    package's own folder (the repository's assets/ or shaders/ in an editable install).
+    Not importlib.resources: its import (with tempfile and random) was 9 ms of a 0.2 s cold
+    shot, and viewer installs as files, never as a zip."""
+    return _package_folder(package) / name

@@ -6,7 +6,6 @@ EGL and OSMesa share Mesa's dispatch library; use one backend per process.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -90,6 +89,8 @@ class _OSMesaLoader:
     OSMESA_MAJOR, OSMESA_MINOR = 0x36, 0x37
 
     def __init__(self) -> None:
+        import ctypes.util  # only here: it imports subprocess, which an EGL shot never needs
+
         name = ctypes.util.find_library("OSMesa")
         lib = None
         for cand in ([name] if name else []) + ["libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"]:

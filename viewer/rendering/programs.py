@@ -18,12 +18,12 @@ from collections import OrderedDict
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, replace
 from functools import cache
-from importlib.resources import files
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from viewer.errors import ViewerError
+from viewer.files import installed
 
 if TYPE_CHECKING:
     import moderngl
@@ -67,7 +67,7 @@ FROZEN_LIMIT = 8  # programs with compiled-in values kept per context (least rec
 @cache
 def read_shader(name: str) -> str:
     try:
-        return files("viewer.shaders").joinpath(name).read_text(encoding="utf-8")
+        return installed("viewer.shaders", name).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ViewerError(f"shaders/{name}: shader file missing from the installation") from None
 

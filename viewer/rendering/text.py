@@ -22,11 +22,11 @@ TEXT_PX = 14  # the figures' text height in pixels (the font's em size)
 @functools.cache
 def font(px: int) -> ImageFont.FreeTypeFont:
     """The shipped font at `px` pixels (loaded once per size)."""
-    from importlib.resources import files
-
     from PIL import ImageFont
 
-    return ImageFont.truetype(str(files("viewer.assets").joinpath("DejaVuSans.ttf")), px)
+    from viewer.files import installed
+
+    return ImageFont.truetype(str(installed("viewer.assets", "DejaVuSans.ttf")), px)
 
 
 @functools.lru_cache(maxsize=4096)  # a scene's labels (at most 1000) and tick values

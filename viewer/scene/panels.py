@@ -162,7 +162,7 @@ def load_figure(path: str | Path) -> Figure:
     height the figure's size), a [grid] table (columns, rows, labels) and [[panel]] tables,
     each with the scene keys (its own mesh list, camera, ... merged over the file's) and
     `label`, `view`, `shading`. Errors name the file and the panel."""
-    from importlib.resources import files
+    from viewer.files import installed
 
     p = Path(path)
     data = dict(sc.read_toml(p))
@@ -188,7 +188,7 @@ def load_figure(path: str | Path) -> Figure:
         w, h = panel_size(width, height, cols, rows, labels)
     except SceneError as e:
         raise SceneError(f"{name}: render: {str(e).split(': ', 1)[1]}") from None
-    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
+    default_mesh = installed("viewer.assets", "default.ply")
     panels = []
     for i, raw in enumerate(raw_panels):
         key = f"panel[{i}]"

@@ -547,18 +547,18 @@ def parse_scene(
 
 
 def default_scene_path() -> Path:
-    from importlib.resources import files
+    from viewer.files import installed
 
-    return Path(str(files("viewer.assets").joinpath("default.toml")))
+    return installed("viewer.assets", "default.toml")
 
 
 def load_scene(path: str | Path) -> Scene:
     """Read a scene TOML file. Errors name the file (and the line, where TOML gives one)."""
     p = Path(path)
     data = read_toml(p)
-    from importlib.resources import files
+    from viewer.files import installed
 
-    default_mesh = Path(str(files("viewer.assets").joinpath("default.ply")))
+    default_mesh = installed("viewer.assets", "default.ply")
     return parse_scene(data, str(p), p.resolve().parent, default_mesh)
 
 

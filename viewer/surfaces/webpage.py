@@ -16,13 +16,13 @@ import html
 import itertools
 import json
 import zlib
-from importlib.resources import files
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from viewer.errors import SceneError
+from viewer.files import installed
 from viewer.rendering import lod
 from viewer.rendering import plan as planmod
 from viewer.rendering.draws import Draws
@@ -437,7 +437,7 @@ def page_html(scene: Scene, loaded: Loaded, frame: Frame) -> str:
     # The programs' GLSL (84 programs, 1.5 MB for a lit scene with the headlight's) deflates
     # 58-fold.
     programs = zlib.compress(json.dumps(data.pop("programs")).encode("utf-8"), 9)
-    script = files("viewer.assets").joinpath("viewer.js").read_text(encoding="utf-8")
+    script = installed("viewer.assets", "viewer.js").read_text(encoding="utf-8")
     meta = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     w, h = data["width"], data["height"]
     title = html.escape(", ".join(Path(m.path).name for m in scene.meshes) or "viewer")
