@@ -124,14 +124,51 @@ def encode_png(f: BinaryIO, image: np.ndarray, text: dict[str, str], compress_le
 def png_bytes(head: bytes, rows: np.ndarray, text: dict[str, str], compress_level: int) -> bytes:
     """A PNG from its IHDR fields and its filtered rows (a 0 filter byte leading each), with
     iTXt text chunks as Pillow's add_itxt writes them (uncompressed, no language)."""
-    import zlib
-
     parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", head)]
     for key, value in text.items():
         parts.append(_chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + value.encode()))
-    parts.append(_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)))
+    flat = np.ascontiguousarray(rows, np.uint8).reshape(-1)  # no copy: rows are C-ordered
+    parts.append(_chunk(b"IDAT", deflate(flat.data, compress_level)))
     parts.append(_chunk(b"IEND", b""))
     return b"".join(parts)
+
+
+SPLIT_BYTES = 1 << 18  # below this a second thread costs more than it saves
+
+
+def deflate(data: memoryview, level: int) -> bytes:
+    """zlib.compress(data, level), in slices on up to 4 cores: each slice a raw deflate
+    stream ended by a sync flush (a byte-aligned empty block), the last by the final block;
+    joined under one zlib header and the whole data's Adler-32 they make one valid stream,
+    decoded by any inflater to the same bytes. zlib lets go of the GIL while it works. An
+    800x600 shot: 5.4-5.8 ms in one call, 3.3-3.4 ms in two (0.8% more bytes: each slice
+    starts with an empty dictionary)."""
+    import os
+    import threading
+    import zlib
+
+    n = len(data)
+    k = max(1, min(4, os.cpu_count() or 1, n // SPLIT_BYTES))
+    if k == 1:
+        return zlib.compress(data, level)
+    cuts = [n * i // k for i in range(k + 1)]
+    out: list[bytes] = [b""] * k
+
+    def part(i: int) -> None:
+        c = zlib.compressobj(level, zlib.DEFLATED, -15)
+        last = i == k - 1
+        out[i] = c.compress(data[cuts[i] : cuts[i + 1]]) + c.flush(
+            zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH
+        )
+
+    threads = [threading.Thread(target=part, args=(i,)) for i in range(k - 1)]
+    for t in threads:
+        t.start()
+    part(k - 1)
+    for t in threads:
+        t.join()
+    header = zlib.compress(b"", level)[:2]  # CMF and FLG for this level
+    return header + b"".join(out) + zlib.adler32(data).to_bytes(4, "big")
 
 
 @contextmanager
