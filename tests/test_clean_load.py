@@ -2,9 +2,10 @@
 
 The canonical cell order read back out of sorted keys (repair._sorted_cells) and the bounds
 taken a column at a time (mesh._bounds_and_sphere) must give exactly what the general code
-gave: the expected arrays are made here from the definitions (cells sorted by their sorted
-node triple, each as the file wound it; numpy's axis reductions), never by the code under
-test. A clean mesh in another tool's order must not take the argsort and row gather.
+gave: the expected arrays are made here from the definitions (cells sorted by their largest,
+smallest and middle node, each as the file wound it; numpy's axis reductions), never by the
+code under test. A clean mesh in another tool's order must not take the argsort and row
+gather.
 """
 
 from __future__ import annotations

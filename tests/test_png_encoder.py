@@ -58,6 +58,28 @@ def test_it_splits_where_it_says(monkeypatch):
     assert started == []
 
 
+@pytest.mark.parametrize("failing", [0, 3])
+def test_a_slice_that_fails_fails_the_whole_deflate(monkeypatch, failing):
+    """An error in any slice (out of memory: the first or the last compressor made, in
+    whichever thread makes it) is raised, never a stream with a hole in it."""
+    import os
+
+    real = zlib.compressobj
+    calls = []
+
+    def flaky(*args):
+        calls.append(1)
+        if len(calls) == 1 + failing:
+            raise MemoryError("slice")
+        return real(*args)
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    monkeypatch.setattr(zlib, "compressobj", flaky)
+    data = _data("runs", 4 * SPLIT_BYTES, np.random.default_rng(1))
+    with pytest.raises(MemoryError, match="slice"):
+        deflate(memoryview(data).cast("B"), 1)
+
+
 @pytest.mark.parametrize("shape", [(1, 1, 3), (37, 53, 4), (600, 800, 3), (1080, 1920, 4)])
 def test_png_decodes_to_the_same_pixels(shape):
     rng = np.random.default_rng(shape[0])

@@ -127,7 +127,7 @@ def png_bytes(head: bytes, rows: np.ndarray, text: dict[str, str], compress_leve
     parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", head)]
     for key, value in text.items():
         parts.append(_chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + value.encode()))
-    flat = np.ascontiguousarray(rows, np.uint8).reshape(-1)  # no copy: rows are C-ordered
+    flat = np.ascontiguousarray(rows).reshape(-1).view(np.uint8)  # the bytes, never converted
     parts.append(_chunk(b"IDAT", deflate(flat.data, compress_level)))
     parts.append(_chunk(b"IEND", b""))
     return b"".join(parts)
@@ -153,13 +153,17 @@ def deflate(data: memoryview, level: int) -> bytes:
         return zlib.compress(data, level)
     cuts = [n * i // k for i in range(k + 1)]
     out: list[bytes] = [b""] * k
+    errors: list[BaseException] = []
 
     def part(i: int) -> None:
-        c = zlib.compressobj(level, zlib.DEFLATED, -15)
-        last = i == k - 1
-        out[i] = c.compress(data[cuts[i] : cuts[i + 1]]) + c.flush(
-            zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH
-        )
+        try:
+            c = zlib.compressobj(level, zlib.DEFLATED, -15)
+            last = i == k - 1
+            out[i] = c.compress(data[cuts[i] : cuts[i + 1]]) + c.flush(
+                zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH
+            )
+        except BaseException as e:  # noqa: BLE001 (raised in the caller's thread below)
+            errors.append(e)
 
     threads = [threading.Thread(target=part, args=(i,)) for i in range(k - 1)]
     for t in threads:
@@ -167,6 +171,8 @@ def deflate(data: memoryview, level: int) -> bytes:
     part(k - 1)
     for t in threads:
         t.join()
+    if errors:  # a slice that failed (out of memory) must fail the write, not corrupt it
+        raise errors[0]
     header = zlib.compress(b"", level)[:2]  # CMF and FLG for this level
     return header + b"".join(out) + zlib.adler32(data).to_bytes(4, "big")
 
