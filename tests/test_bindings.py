@@ -44,6 +44,20 @@ def test_issue_keys_are_bound():
         assert bindings.lookup(key, mods) == command, key
 
 
+def test_drags_come_from_the_table():
+    """The window, a figure's window and the notebook widget start drags from bindings.drag:
+    left orbits, right and shift-left pan, shift-right still pans, a middle button nothing."""
+    expected = {
+        ("Left", False): "camera orbit",
+        ("Left", True): "camera pan",
+        ("Right", False): "camera pan",
+        ("Right", True): "camera pan",
+        ("Middle", False): None,
+    }
+    for (button, shift), command in expected.items():
+        assert bindings.drag(button, shift) == command, (button, shift)
+
+
 def test_unbound_keys_do_nothing():
     for key in ("z", "Z", "9", "=", "F1"):
         assert bindings.lookup(key) is None, key

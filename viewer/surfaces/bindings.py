@@ -80,9 +80,20 @@ BINDINGS: tuple[Binding, ...] = (
 )
 
 _KEYS: dict[tuple[str, str], str] = {}
+_DRAGS: dict[tuple[str, str], str] = {}  # ("Left", "Shift") -> "camera pan"
 for _b in BINDINGS:
     if _b.key not in MOUSE:
         _KEYS[(_b.key, _b.mods)] = _b.command
+    elif _b.key.endswith(" drag"):
+        _DRAGS[(_b.key.removesuffix(" drag"), _b.mods)] = _b.command
+
+
+def drag(button: str, shift: bool) -> str | None:
+    """The command a drag with this button ("Left", "Right") starts, from the table: every
+    surface (the window, a figure's window, the notebook widget) reads it here. Shift with
+    a button the table binds only plain drags the plain command (Shift+Right pans)."""
+    plain = _DRAGS.get((button, ""))
+    return _DRAGS.get((button, "Shift"), plain) if shift else plain
 
 
 def lookup(key: str, mods: str = "") -> str | None:

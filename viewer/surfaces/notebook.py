@@ -100,12 +100,12 @@ class View:
                 self.controller.resize(fw / fh)
         elif kind == "pointer_down":
             shift = "Shift" in tuple(event.get("modifiers", ()))
-            button = event.get("button", 1)
-            if button == 1:
-                self.drag = ("camera pan" if shift else "camera orbit", event["x"], event["y"])
-                self.pressed = (event["x"], event["y"])
-            elif button == 2:
-                self.drag = ("camera pan", event["x"], event["y"])
+            which = {1: "Left", 2: "Right"}.get(event.get("button", 1))
+            command = bindings.drag(which, shift) if which else None
+            if command is not None:
+                self.drag = (command, event["x"], event["y"])
+                if which == "Left":
+                    self.pressed = (event["x"], event["y"])
         elif kind == "pointer_move" and self.drag is not None:
             self._drag_to(event["x"], event["y"])
         elif kind == "pointer_up":

@@ -303,11 +303,9 @@ class Window:
                     self._pick(x, y)
             return
         self.pressed = (x, y)
-        if button == g.MOUSE_BUTTON_LEFT:
-            kind = "camera pan" if mods & g.MOD_SHIFT else "camera orbit"
-        elif button == g.MOUSE_BUTTON_RIGHT:
-            kind = "camera pan"
-        else:
+        which = {g.MOUSE_BUTTON_LEFT: "Left", g.MOUSE_BUTTON_RIGHT: "Right"}.get(button)
+        kind = bindings.drag(which, bool(mods & g.MOD_SHIFT)) if which else None
+        if kind is None:
             return
         self.drag = (kind, x, y)
 
