@@ -1,8 +1,6 @@
 """`python -m viewer ...` is the `viewer` command."""
 
-import sys
-
-from viewer.cli import main
+from viewer.cli import entry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -162,5 +162,46 @@ def _one_line_warnings() -> None:
     warnings.showwarning = show
 
 
+def entry() -> NoReturn:
+    """The `viewer` program (the console script and `python -m viewer`): main(), then out."""
+    leave(main())
+
+
+def leave(code: int) -> NoReturn:
+    """sys.exit(code) without the interpreter's teardown, where nothing needs it.
+
+    After a shot's PNG is on disk, a normal exit still frees every object and module and
+    runs Mesa's and LLVM's destructors for a GL context the process takes with it: 25-30 ms
+    of a 0.2-0.5 s shot (benchmarks/exit_cost.py). What a normal exit does that matters
+    is done first: stdout and stderr are flushed and the atexit handlers run (logging's,
+    multiprocessing's, weakref.finalize's). The normal exit is kept wherever more could be
+    pending: a non-daemon thread still alive (threading's own exit hooks, as
+    concurrent.futures registers, run only then), a profiler or tracer attached (cProfile
+    writes its file after the program returns), `python -i`, or a stream that cannot be
+    flushed (Python then reports it). mypy leaves the same way."""
+    import atexit
+    import os
+    import threading
+
+    main_thread = threading.main_thread()
+    pending = any(t is not main_thread and not t.daemon for t in threading.enumerate())
+    if pending or sys.flags.inspect or sys.getprofile() or sys.gettrace():
+        sys.exit(code)
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except (OSError, ValueError):
+        sys.exit(code)  # Python's own exit reports the stream and sets the status
+    atexit._run_exitfuncs()  # noqa: SLF001 (what Py_Finalize runs; not run again below)
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except (OSError, ValueError):
+        code = code or 120  # Python's status when its exit cannot flush stdout
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()
