@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 from typing import NoReturn
@@ -164,7 +165,41 @@ def _one_line_warnings() -> None:
 
 def entry() -> NoReturn:
     """The `viewer` program (the console script and `python -m viewer`): main(), then out."""
+    if sys.argv[1:2] == ["shot"]:
+        reuse_freed_memory()
     leave(main())
+
+
+# glibc's mallopt parameters, and the largest block the heap may serve on a 64-bit system
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_HEAP_BLOCK = 32 << 20
+_KEEP = (1 << 31) - 1
+
+
+def reuse_freed_memory() -> bool:
+    """Let this process reuse the memory it frees instead of handing it back and faulting
+    fresh pages in again (glibc only; True where it took effect).
+
+    By default glibc maps each block above 128 KiB on its own and unmaps it when freed, and
+    trims the heap's top: a shot's arrays (16-42 MB at 1.3M cells) and llvmpipe's scene
+    memory are then zero-filled page by page each time. Blocks up to 32 MiB now come from
+    the heap and freed memory stays for the next allocation. `viewer shot` on trimesh's
+    1.3M-cell PLY: 0.923x the time with node normals, 0.946x with every default; 81,920
+    cells 1.011x (9 and 7 interleaved rounds, GLIBC_TUNABLES giving the same settings);
+    peak RSS 318-354 against 354 MiB, and 443 against 478 MiB. Set for `viewer shot` only:
+    a short process whose peak is what it holds anyway, not a long-lived window."""
+    if not hasattr(os, "confstr"):
+        return False
+    try:
+        if not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc"):
+            return False
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, ValueError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, _HEAP_BLOCK) and mallopt(_M_TRIM_THRESHOLD, _KEEP))
 
 
 def leave(code: int) -> NoReturn:
@@ -180,7 +215,6 @@ def leave(code: int) -> NoReturn:
     writes its file after the program returns), `python -i`, or a stream that cannot be
     flushed (Python then reports it). mypy leaves the same way."""
     import atexit
-    import os
     import threading
 
     main_thread = threading.main_thread()
