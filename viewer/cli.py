@@ -184,10 +184,11 @@ def reuse_freed_memory() -> bool:
     trims the heap's top: a shot's arrays (16-42 MB at 1.3M cells) and llvmpipe's scene
     memory are then zero-filled page by page each time. Blocks up to 32 MiB now come from
     the heap and freed memory stays for the next allocation. `viewer shot` on trimesh's
-    1.3M-cell PLY: 0.923x the time with node normals, 0.946x with every default; 81,920
-    cells 1.011x (9 and 7 interleaved rounds, GLIBC_TUNABLES giving the same settings);
-    peak RSS 318-354 against 354 MiB, and 443 against 478 MiB. Set for `viewer shot` only:
-    a short process whose peak is what it holds anyway, not a long-lived window."""
+    1.3M-cell PLY with node normals: 0.937x the time (11 interleaved rounds); through
+    GLIBC_TUNABLES the same settings gave 0.923x, 0.946x with every default and 1.011x at
+    81,920 cells; peak RSS 318-354 against 354 MiB, and 443 against 478 MiB
+    (docs/benchmarks.md, "Round four"). Set for `viewer shot` only: a short process whose
+    peak is what it holds anyway, not a long-lived window."""
     if not hasattr(os, "confstr"):
         return False
     try:
