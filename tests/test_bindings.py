@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import types
 
 from datapaths import ROOT
 
@@ -56,6 +57,22 @@ def test_drags_come_from_the_table():
     }
     for (button, shift), command in expected.items():
         assert bindings.drag(button, shift) == command, (button, shift)
+
+
+def test_glfw_buttons_and_shift_map_to_the_same_drags():
+    """The two GLFW windows pass glfw's button and modifier values: GLFW's own constants
+    (left 0, right 1, middle 2, Shift bit 1), written out here."""
+    g = types.SimpleNamespace(MOUSE_BUTTON_LEFT=0, MOUSE_BUTTON_RIGHT=1, MOD_SHIFT=1)
+    expected = {
+        (0, 0): "camera orbit",
+        (0, 1): "camera pan",
+        (0, 2): "camera orbit",  # Ctrl alone: the plain drag
+        (1, 0): "camera pan",
+        (1, 1): "camera pan",
+        (2, 0): None,
+    }
+    for (button, mods), command in expected.items():
+        assert bindings.glfw_drag(g, button, mods) == command, (button, mods)
 
 
 def test_unbound_keys_do_nothing():

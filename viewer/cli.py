@@ -222,20 +222,23 @@ def leave(code: int) -> NoReturn:
     pending = any(t is not main_thread and not t.daemon for t in threading.enumerate())
     if pending or sys.flags.inspect or sys.getprofile() or sys.gettrace():
         sys.exit(code)
-    try:
-        for stream in (sys.stdout, sys.stderr):
-            if stream is not None:
-                stream.flush()
-    except (OSError, ValueError):
+    if not _flushed():
         sys.exit(code)  # Python's own exit reports the stream and sets the status
     atexit._run_exitfuncs()  # noqa: SLF001 (what Py_Finalize runs; not run again below)
+    if not _flushed():  # what the handlers printed
+        code = code or 120  # Python's status when its exit cannot flush stdout
+    os._exit(code)
+
+
+def _flushed() -> bool:
+    """stdout and stderr flushed; False where one cannot be (a closed pipe, a closed file)."""
     try:
         for stream in (sys.stdout, sys.stderr):
             if stream is not None:
                 stream.flush()
     except (OSError, ValueError):
-        code = code or 120  # Python's status when its exit cannot flush stdout
-    os._exit(code)
+        return False
+    return True
 
 
 if __name__ == "__main__":  # pragma: no cover

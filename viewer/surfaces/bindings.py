@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,12 @@ def drag(button: str, shift: bool) -> str | None:
     a button the table binds only plain drags the plain command (Shift+Right pans)."""
     plain = _DRAGS.get((button, ""))
     return _DRAGS.get((button, "Shift"), plain) if shift else plain
+
+
+def glfw_drag(glfw: Any, button: int, mods: int) -> str | None:
+    """drag() for a GLFW mouse button and modifier bits (the window and a figure's window)."""
+    which = {glfw.MOUSE_BUTTON_LEFT: "Left", glfw.MOUSE_BUTTON_RIGHT: "Right"}.get(button)
+    return drag(which, bool(mods & glfw.MOD_SHIFT)) if which else None
 
 
 def lookup(key: str, mods: str = "") -> str | None:

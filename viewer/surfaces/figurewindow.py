@@ -191,8 +191,7 @@ class FigureWindow:
         if i is None:
             return
         self.pressed = (x, y)
-        which = {g.MOUSE_BUTTON_LEFT: "Left", g.MOUSE_BUTTON_RIGHT: "Right"}.get(button)
-        kind = bindings.drag(which, bool(mods & g.MOD_SHIFT)) if which else None
+        kind = bindings.glfw_drag(g, button, mods)
         if kind is None:
             return
         self.drag = (kind, i, x, y)
