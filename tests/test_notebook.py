@@ -163,6 +163,8 @@ def test_the_jupyter_rfb_widget_routes_its_messages(capsys):
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 PIXELS_JS = """img => {
+    // between frames jupyter_rfb swaps the <img>'s source: nothing decoded yet reads as 0x0
+    if (!img.complete || img.naturalWidth === 0) return [0, 0, []];
     const c = document.createElement('canvas');
     c.width = img.naturalWidth; c.height = img.naturalHeight;
     const g = c.getContext('2d');
@@ -178,7 +180,8 @@ def free_port() -> int:
 
 
 def shown(page) -> np.ndarray:
-    """The picture the widget's <img> shows, decoded by the browser, as (H, W, 3)."""
+    """The picture the widget's <img> shows, decoded by the browser, as (H, W, 3); (0, 0, 3)
+    while its next frame is still loading (the callers poll again)."""
     img = page.locator("img.renderview-view").element_handle()
     w, h, data = page.evaluate(PIXELS_JS, img)
     return np.array(data, np.uint8).reshape(h, w, 4)[:, :, :3]
@@ -275,10 +278,12 @@ def drive(page) -> None:
     deadline = time.monotonic() + 60
     while True:
         got = shown(page)
-        near = np.abs(got.astype(int) - turned.astype(int))
-        if got.shape == turned.shape and (near > 1).mean() < 0.002:
+        same = got.shape == turned.shape
+        near = np.abs(got.astype(int) - turned.astype(int)) if same else None
+        if near is not None and (near > 1).mean() < 0.002:
             break
-        assert time.monotonic() < deadline, f"drag: mean |diff| {near.mean():.2f}"
+        why = f"mean |diff| {near.mean():.2f}" if near is not None else f"shape {got.shape}"
+        assert time.monotonic() < deadline, f"drag: {why}"
         page.wait_for_timeout(200)
     assert np.abs(got.astype(int) - flat.astype(int)).mean() > 2.0
 
